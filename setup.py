@@ -1,0 +1,39 @@
+"""ament_python / setuptools build for uvg_ros.
+
+The same console scripts serve `ros2 run uvg_ros <node>` on a full ROS 2 install
+(setup.cfg puts them under lib/uvg_ros for colcon) and plain PATH use in the venv.
+"""
+
+from glob import glob
+
+from setuptools import find_packages, setup
+
+PACKAGE = "uvg_ros"
+
+NODES = [
+    "biped_sim",
+    "uvg_controller",
+    "nmpc_controller",
+    "cot_monitor",
+    "recorder",
+]
+
+setup(
+    name=PACKAGE,
+    version="0.1.0",
+    packages=find_packages(exclude=["test", "benchmarks"]),
+    data_files=[
+        ("share/ament_index/resource_index/packages", [f"resource/{PACKAGE}"]),
+        (f"share/{PACKAGE}", ["package.xml"]),
+        (f"share/{PACKAGE}/config", glob("config/*.yaml")),
+    ],
+    install_requires=["numpy", "scipy", "casadi", "pyyaml", "mcap", "mcap-ros2-support"],
+    zip_safe=True,
+    maintainer="uvg_ros developers",
+    description="UVG control of a planar kneed biped, benchmarked against TOPT + NMPC",
+    license="Apache-2.0",
+    entry_points={
+        "console_scripts": ["uvg-ros = uvg_ros.cli:main"]
+        + [f"{node} = uvg_ros.nodes.{node}:main" for node in NODES],
+    },
+)
