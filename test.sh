@@ -1,0 +1,28 @@
+#!/usr/bin/env bash
+# The one test command: lint, then the pytest suite in the ROS 2 environment.
+#   ./test.sh                       everything
+#   ./test.sh test/test_x.py -k y   extra arguments go to pytest as they are
+# Needs ./setup.sh first. Both steps always run; exits non-zero if either fails.
+set -euo pipefail
+
+REPO="$(cd "$(dirname "${BASH_SOURCE[0]}")" && pwd)"
+cd "$REPO"
+[[ -x .venv/bin/python ]] || { echo "test.sh: no .venv here: run ./setup.sh first" >&2; exit 2; }
+
+echo "== ruff check ."
+lint=0
+.venv/bin/ruff check . || lint=$?
+
+# AMENT_PREFIX_PATH, LD_LIBRARY_PATH and ROS_AUTOMATIC_DISCOVERY_RANGE=LOCALHOST, as
+# uvg_ros.rosenv gives them to node subprocesses; the suite and each test that talks
+# DDS get a ROS_DOMAIN_ID of their own (test/conftest.py).
+eval "$(.venv/bin/python -m uvg_ros.rosenv)"
+
+echo "== pytest"
+tests=0
+.venv/bin/python -m pytest -q "$@" || tests=$?
+
+if ((lint || tests)); then
+  echo "test.sh: FAILED (ruff exit $lint, pytest exit $tests)" >&2
+  exit 1
+fi

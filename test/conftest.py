@@ -1,0 +1,25 @@
+"""Shared fixtures: a private DDS domain for the session and for each test that asks."""
+
+from __future__ import annotations
+
+import os
+
+import pytest
+
+from uvg_ros import rosenv
+
+
+def pytest_configure(config):
+    """Keep in-process rclpy (and children that inherit os.environ) off everyone's domain."""
+    if "ROS_DOMAIN_ID" not in os.environ:
+        os.environ["ROS_DOMAIN_ID"] = str(rosenv.free_domain_id())  # held until exit
+    os.environ.setdefault("ROS_AUTOMATIC_DISCOVERY_RANGE", "LOCALHOST")
+    rosenv.prepare_current_process()
+
+
+@pytest.fixture
+def domain_id():
+    """A ROS_DOMAIN_ID no other test or test run on this machine is using."""
+    domain = rosenv.free_domain_id()
+    yield domain
+    rosenv.release_domain_id(domain)
