@@ -225,6 +225,15 @@ class BipedModel:
         the same B^T that maps torques to generalised forces, so power = tau . omega."""
         return self.actuation.T @ np.asarray(dq, dtype=float)
 
+    @cached_property
+    def section_mask(self) -> np.ndarray:
+        """Which entries of the minimal state are degrees of freedom (rigid knees are
+        held at zero by their constraint and are not)."""
+        free = np.ones(self.n_angles, bool)
+        if self.rigid_knees:
+            free[[1, 3]] = False
+        return np.concatenate([free, free])
+
     def state_from_reduced(self, z, leg, x0=0.0):
         q, dq = self.reconstruct[leg](z)
         q = np.asarray(q).ravel()

@@ -104,7 +104,11 @@ class TorsoParams:
 
 @dataclass(frozen=True)
 class BipedParams:
-    """A whole biped design. ``torso is None`` gives the 6-DOF passive biped."""
+    """A whole biped design. ``torso is None`` gives the 6-DOF passive biped.
+
+    ``scuff_check = False`` adopts the compass-gait convention of the literature: a
+    rigid-legged swing foot may pass through the ground behind the stance foot.
+    """
 
     name: str
     gravity: float
@@ -115,6 +119,7 @@ class BipedParams:
     kneecap: KneecapParams
     foot: FootParams
     torso: TorsoParams | None = None
+    scuff_check: bool = True
     notes: str = field(default="", compare=False)
 
     @property
@@ -143,7 +148,7 @@ class BipedParams:
 
 
 _TOP_KEYS = {"name", "gravity", "hip_mass", "femur", "tibia", "knee", "kneecap", "foot",
-             "torso", "notes"}
+             "torso", "scuff_check", "notes"}
 _LINK_KEYS = {"mass", "com", "inertia", "length"}
 _KNEE_KEYS = {"fourbar": {"type", "femur_points", "tibia_points", "range_deg"},
               "pin": {"type", "range_deg"},
@@ -259,7 +264,8 @@ def from_dict(data: dict, source: str = "parameters") -> BipedParams:
 
 
 def _from_dict(data):
-    _mapping(data, "biped", _TOP_KEYS, _TOP_KEYS - {"torso", "notes", "hip_mass", "name"})
+    _mapping(data, "biped", _TOP_KEYS,
+             _TOP_KEYS - {"torso", "notes", "hip_mass", "name", "kneecap", "scuff_check"})
     knee = _knee(data["knee"], "knee")
     rigid = knee.type == "rigid"
     # With a rigid knee a massless link is fine (the constraint carries it); otherwise
@@ -282,12 +288,15 @@ def _from_dict(data):
     if not isinstance(name, str):
         raise ParameterError(f"name must be a string (got {name!r})")
     notes = data.get("notes", "")
+    scuff_check = data.get("scuff_check", True)
+    if not isinstance(scuff_check, bool):
+        raise ParameterError(f"scuff_check must be true or false (got {scuff_check!r})")
     params = BipedParams(
         name=name,
         gravity=_number(data["gravity"], "gravity", positive=True),
         hip_mass=_number(data.get("hip_mass", 0.0), "hip_mass", nonnegative=True),
         femur=femur, tibia=tibia, knee=knee, kneecap=kneecap,
-        foot=_foot(data["foot"], "foot"), torso=torso,
+        foot=_foot(data["foot"], "foot"), torso=torso, scuff_check=scuff_check,
         notes=notes if isinstance(notes, str) else "")
     if params.total_mass <= 0:
         raise ParameterError("the biped has no mass (hip_mass and every link mass are 0)")
@@ -347,4 +356,6 @@ def to_dict(params: BipedParams) -> dict:
            "foot": foot}
     if params.torso is not None:
         out["torso"] = link(params.torso)
+    if not params.scuff_check:
+        out["scuff_check"] = False
     return out

@@ -219,8 +219,16 @@ class Simulator:
         def normal_force(tt, zz):
             return float(np.asarray(grf(zz, m.actuation @ torques(tt, zz), a)).ravel()[1])
 
+        # The compass-gait convention lets the swing foot pass through the ground
+        # behind the stance foot; the height guard then waits for it to come back up.
+        below = [False]
+
+        def swing_height(tt, zz):
+            height = event_values(tt, zz)[0]
+            return -height if below[0] else height
+
         guards = [
-            _guard(lambda tt, zz: event_values(tt, zz)[0]),                 # 0 swing height
+            _guard(swing_height),                                           # 0 swing height
             _guard(lambda tt, zz: event_values(tt, zz)[2] - fall_y),        # 1 hip low
             _guard(lambda tt, zz: buckle - zz[k_idx]),                      # 2 stance knee
             _guard(lambda tt, zz: event_values(tt, zz)[4] - beta_lo),       # 3 off the heel
@@ -254,6 +262,10 @@ class Simulator:
             te, ze = float(sol.t_events[i][0]), sol.y_events[i][0]
             if i == 0:
                 ahead = event_values(te, ze)[1]
+                if below[0] or (ahead <= 0 and not m.params.scuff_check):
+                    below[0] = not below[0]
+                    t, z = te, ze
+                    continue
                 if ahead > 0:
                     return te, ze
                 if te - step_start < 0.05:
