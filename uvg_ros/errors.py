@@ -17,7 +17,8 @@ class SimulationFailure(UvgError):
     """A simulation ended in a failure mode (fall, scuff, ...); carries the event."""
 
     def __init__(self, event):
-        super().__init__(f"{event.kind} at step {event.step} (t={event.time:.4f} s): {event.detail}")
+        super().__init__(
+            f"{event.kind} at step {event.step} (t={event.time:.4f} s): {event.detail}")
         self.event = event
 
 

@@ -43,11 +43,11 @@ class Foot:
     # -- closed-form geometry, generic over numpy / casadi (module ``m``) -------------
     def support(self, beta, m=np):
         return self.a0 + sum(ak * m.cos(k * beta) + bk * m.sin(k * beta)
-                             for k, (ak, bk) in enumerate(zip(self.a, self.b), start=1))
+                             for k, (ak, bk) in enumerate(zip(self.a, self.b, strict=True), start=1))
 
     def support_d(self, beta, m=np):
         return sum(k * (-ak * m.sin(k * beta) + bk * m.cos(k * beta))
-                   for k, (ak, bk) in enumerate(zip(self.a, self.b), start=1))
+                   for k, (ak, bk) in enumerate(zip(self.a, self.b, strict=True), start=1))
 
     def contact_point(self, beta, m=np):
         """Contour point (tibia frame, m) whose outward normal is at angle beta."""
@@ -57,12 +57,12 @@ class Foot:
 
     def curvature_radius(self, beta, m=np):
         return self.a0 + sum((1 - k * k) * (ak * m.cos(k * beta) + bk * m.sin(k * beta))
-                             for k, (ak, bk) in enumerate(zip(self.a, self.b), start=1))
+                             for k, (ak, bk) in enumerate(zip(self.a, self.b, strict=True), start=1))
 
     def arc_length(self, beta, m=np):
         """Contour length (m) from beta = 0 to beta (an antiderivative of rho)."""
         out = self.a0 * beta
-        for k, (ak, bk) in enumerate(zip(self.a, self.b), start=1):
+        for k, (ak, bk) in enumerate(zip(self.a, self.b, strict=True), start=1):
             if k > 1:
                 out = out + (1 - k * k) * (ak * m.sin(k * beta) - bk * (m.cos(k * beta) - 1)) / k
         return out

@@ -36,7 +36,7 @@ class FourBar:
         """Tibia origin in the femur frame (m) at flexion ``theta_k`` (rad)."""
         c, s = m.cos(theta_k), m.sin(theta_k)
         centres = []
-        for (ax, ay), (bx, by) in zip(self.femur_points, self.tibia_points):
+        for (ax, ay), (bx, by) in zip(self.femur_points, self.tibia_points, strict=True):
             # R(-th_k) B = (c bx + s by, -s bx + c by)
             centres.append((ax - (c * bx + s * by), ay - (-s * bx + c * by)))
         (x1, y1), (x2, y2) = centres
@@ -75,7 +75,7 @@ class FourBar:
             femur_pts = [distal, distal + np.array([0.0, r])]
             tibia_pts = [r * np.array([math.cos(gamma), math.sin(gamma)]), np.zeros(2)]
         lengths = tuple(float(np.linalg.norm(a - distal - b))
-                        for a, b in zip(femur_pts, tibia_pts))
+                        for a, b in zip(femur_pts, tibia_pts, strict=True))
         if min(lengths) <= 1e-9:
             raise ParameterError("knee: a ligament has zero length at zero flexion")
         as_tuple = (tuple(map(tuple, map(np.ndarray.tolist, femur_pts))),

@@ -154,9 +154,10 @@ def find_gait(model: BipedModel, slope: float, z_guess, controller=None,
                        f"(residual {residual:.2e})")
 
 
-def settle(model, slope, z, steps=30, controller=None, config=SimConfig()):
+def settle(model, slope, z, steps=30, controller=None, config: SimConfig | None = None):
     """Iterate the step map (a walker left to itself); returns the last section state
     and the history of step-to-step changes, or raises on failure."""
+    config = config or SimConfig()
     changes = []
     for _ in range(steps):
         out = step_map(model, slope, z, controller, config)

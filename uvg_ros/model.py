@@ -105,13 +105,13 @@ class BipedModel:
         C = ca.jtimes(ca.mtimes(M, dq), q, dq) - ca.gradient(kinetic, q)
         cap = p.kneecap
         cap_energy = 0
-        engage, ramp = math.radians(cap.engage_deg), math.radians(0.2)
+        engage = math.radians(cap.engage_deg)
         for leg in (1, 2):
             k = leg_indices(leg)[1]
             depth = ca.fmax(0, engage - q[k])
-            # damping ramps in over 0.2 deg so the torque is continuous at contact
-            torque = ca.fmax(0, cap.stiffness * depth
-                             - cap.damping * ca.fmin(1, depth / ramp) * dq[k])
+            # Hunt-Crossley: damping grows with depth, so the torque is continuous at
+            # contact and smooth while engaged; the cap pushes, never pulls.
+            torque = ca.fmax(0, depth * (cap.stiffness - cap.damping * dq[k]))
             C[k] -= torque
             cap_energy += 0.5 * cap.stiffness * depth ** 2
         G = ca.gradient(potential, q)
@@ -123,7 +123,7 @@ class BipedModel:
                                   ["q", "dq", "a"], ["T", "V", "kneecap"])
 
         self.s, self.J, self.Jdot_dq = {}, {}, {}
-        self.dynamics, self.impact, self.rhs = {}, {}, {}
+        self.dynamics, self.impact, self.impact_locked, self.rhs = {}, {}, {}, {}
         self.reconstruct, self.grf, self.events = {}, {}, {}
         theta, dtheta = ca.SX.sym("theta", self.n_angles), ca.SX.sym("dtheta", self.n_angles)
         for leg in (1, 2):
@@ -142,6 +142,16 @@ class BipedModel:
             imp = ca.solve(kkt, ca.vertcat(ca.mtimes(M, dq), ca.SX.zeros(nc)))
             self.impact[leg] = ca.Function(f"impact{leg}", [q, dq], [imp[:n], imp[n:]],
                                            ["q", "dq_minus"], ["dq_plus", "impulse"])
+            if not self.rigid_knees:
+                # Both knees resting on their caps act as rigid stops (see heelstrike()).
+                locks = ca.SX.zeros(n, 2)
+                locks[3, 0], locks[5, 1] = 1, 1
+                A = ca.horzcat(J, locks)
+                kkt_l = ca.blockcat([[M, -A], [A.T, ca.SX.zeros(nc + 2, nc + 2)]])
+                imp_l = ca.solve(kkt_l, ca.vertcat(ca.mtimes(M, dq), ca.SX.zeros(nc + 2)))
+                self.impact_locked[leg] = ca.Function(
+                    f"impact_locked{leg}", [q, dq], [imp_l[:n], imp_l[n:]],
+                    ["q", "dq_minus"], ["dq_plus", "impulse"])
 
             # Minimal coordinates: hip from the stance foot's closure (X0 = 0).
             hip_xy = self._hip_from_stance(theta, leg)
@@ -233,6 +243,33 @@ class BipedModel:
         if self.rigid_knees:
             free[[1, 3]] = False
         return np.concatenate([free, free])
+
+    def heelstrike(self, q, dq_minus, new_leg, lock_kneecaps=True):
+        """Plastic impact (eq. 18) of ``new_leg``'s foot; returns (dq_plus, impulse).
+
+        With ``lock_kneecaps`` a knee resting on its kneecap acts as a rigid stop during
+        the impact when the impulse presses it into the cap (a stiff cap's contact is
+        shorter than the impact); a stop that would pull is released (tried in turn).
+        """
+        M = self.mass_matrix(q)
+        J = self.jacobian(q, new_leg)
+        engage = math.radians(self.params.kneecap.engage_deg) + math.radians(0.5)
+        candidates = []
+        if lock_kneecaps and not self.rigid_knees:
+            candidates = [leg_indices(leg)[1] for leg in (1, 2) if q[leg_indices(leg)[1]] <= engage]
+        while True:
+            rows = [J] + [np.eye(self.n)[:, [k]] for k in candidates]
+            A = np.hstack(rows)
+            nc = A.shape[1]
+            kkt = np.block([[M, -A], [A.T, np.zeros((nc, nc))]])
+            sol = np.linalg.solve(kkt, np.concatenate([M @ dq_minus, np.zeros(nc)]))
+            dq_plus, impulse = sol[:self.n], sol[self.n:]
+            # A cap impulse pushes flexion positive; a negative one would pull.
+            pulling = [k for k, imp in zip(candidates, impulse[J.shape[1]:], strict=True)
+                       if imp < 0]
+            if not pulling:
+                return dq_plus, impulse[:J.shape[1]]
+            candidates = [k for k in candidates if k not in pulling]
 
     def state_from_reduced(self, z, leg, x0=0.0):
         q, dq = self.reconstruct[leg](z)

@@ -65,8 +65,9 @@ class KneeParams:
 
 @dataclass(frozen=True)
 class KneecapParams:
-    """Viscoelastic kneecap: torque ``stiffness * d + damping * d_dot`` (never pulling)
-    for hyperextension ``d = engage - th_k > 0``. N m/rad, N m s/rad, deg."""
+    """Viscoelastic (Hunt-Crossley) kneecap: for hyperextension ``d = engage - th_k > 0``
+    the torque on th_k is ``d * (stiffness + damping * d_dot)``, never pulling.
+    Units: stiffness N m/rad, damping N m s/rad^2, engage_deg deg."""
 
     stiffness: float = 0.0
     damping: float = 0.0
@@ -301,8 +302,8 @@ def _from_dict(data):
     if params.total_mass <= 0:
         raise ParameterError("the biped has no mass (hip_mass and every link mass are 0)")
     # Geometry that needs more than a type check: raises ParameterError itself.
-    from .fourbar import FourBar
     from .foot import Foot
+    from .fourbar import FourBar
 
     FourBar.from_params(params)
     Foot.from_params(params.foot)

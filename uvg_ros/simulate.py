@@ -56,6 +56,7 @@ class SimConfig:
     buckle_deg: float = 15.0         # stance-knee flexion that counts as buckling
     record_dt: float = 0.005         # s between recorded samples (passive runs)
     max_solver_step: float = 0.01    # s; keeps the kneecap contact resolved
+    lock_kneecaps: bool = True       # knees on their caps are rigid stops in impacts
 
 
 @dataclass
@@ -104,88 +105,155 @@ class Trajectory:
 
 
 class _Stop(Exception):
-    def __init__(self, kind, detail):
+    def __init__(self, kind, detail, t):
         super().__init__(detail)
-        self.kind, self.detail = kind, detail
+        self.kind, self.detail, self.t = kind, detail, t
 
 
 class Simulator:
-    """Runs a ``BipedModel`` on a slope ``a`` (rad) with an optional controller."""
+    """Runs a ``BipedModel`` on a slope ``a`` (rad) with an optional controller.
+
+    Two ways to drive it: ``run()`` for a whole batch with the controller given here,
+    or ``reset()`` then ``advance(duration, torques)`` repeatedly, which is what a
+    lockstep ROS node does (the controller then lives in another process).
+    """
 
     def __init__(self, model: BipedModel, slope: float, controller=None,
-                 config: SimConfig | None = None):
+                 config: SimConfig | None = None, record: bool = True):
         self.model, self.slope = model, float(slope)
         self.controller = controller
         self.config = config or SimConfig()
-        self._zero_u = np.zeros(model.n)
+        self.record = record
         lo, hi = model.params.knee.range_deg
         self._knee_range = (math.radians(lo), math.radians(hi))
+        self.failure: Failure | None = None
 
-    # -------------------------------------------------------------------- public API
-    def run(self, q0, dq0, stance: int, steps: int, t0: float = 0.0,
-            x0: float | None = None) -> Trajectory:
-        """Simulate up to ``steps`` heelstrikes from full state (q0, dq0) on ``stance``.
-
-        ``x0`` is the stance foot's ground reference; by default it is taken so that the
-        rolling constraint holds at q0 (the hip position in q0 is kept).
-        """
+    # -------------------------------------------------------------------- stepping API
+    def reset(self, q0, dq0, stance: int, t0: float = 0.0, x0: float | None = None):
+        """Start from full state (q0, dq0) on ``stance``. ``x0`` is the stance foot's
+        ground reference; by default the one that makes the rolling constraint hold at
+        q0 (the hip position in q0 is kept)."""
         m = self.model
         q0, dq0 = np.asarray(q0, float), np.asarray(dq0, float)
-        x0 = m.contact_x0(q0, stance) if x0 is None else x0
-        rec = _Recorder(m)
-        t, z, steps_done = t0, m.reduced_from_state(q0, dq0), []
-        failure = None
-        if not np.all(np.isfinite(z)):
-            failure = Failure("nonfinite", 0, t, "initial state is not finite")
-        step_start = t
-        while failure is None and len(steps_done) < steps:
+        self.t, self.stance, self.step_start = float(t0), int(stance), float(t0)
+        self.z = m.reduced_from_state(q0, dq0)
+        self.x0 = m.contact_x0(q0, stance) if x0 is None else float(x0)
+        self.steps: list[StepEvent] = []
+        self.failure = None
+        self._rec = _Recorder(m)
+        self._below = False
+        if not (np.all(np.isfinite(self.z)) and math.isfinite(self.x0)):
+            self.failure = Failure("nonfinite", 0, self.t, "initial state is not finite")
+
+    @property
+    def state(self) -> State:
+        q, dq = self.model.state_from_reduced(self.z, self.stance, self.x0)
+        return State(self.t, q, dq, self.stance)
+
+    def advance(self, duration: float, torques=None, max_steps: int | None = None) -> list:
+        """Integrate ``duration`` seconds holding motor ``torques`` (4,) (or calling a
+        function ``torques(State) -> (4,)`` continuously), through any heelstrikes.
+
+        Stops early at a failure (``self.failure``) or after ``max_steps`` heelstrikes.
+        Returns the StepEvents completed during the call.
+        """
+        done = []
+        if self.failure is not None:
+            return done
+        t_end = self.t + duration
+        source = torques
+        if not callable(torques):
+            source = np.zeros(4) if torques is None else np.asarray(torques, float)
+            if source.shape != (4,) or not np.all(np.isfinite(source)):
+                self.failure = Failure("nonfinite", len(self.steps), self.t,
+                                       f"torques {source!r} are not 4 finite numbers")
+                return done
+        while self.t < t_end - 1e-12 and (max_steps is None or len(done) < max_steps):
             try:
-                t, z = self._single_stance(t, z, stance, x0, rec, step_start,
-                                           len(steps_done))
+                struck = self._integrate(t_end, source)
             except _Stop as stop:
-                failure = Failure(stop.kind, len(steps_done), rec.last_t, stop.detail)
+                self.failure = Failure(stop.kind, len(self.steps), stop.t, stop.detail)
                 break
-            q, dq = m.state_from_reduced(z, stance, x0)
-            old_contact = x0 + m.foot.arc_length(float(m.events[stance](q)[4]))
-            new = other(stance)
-            dq_plus = np.asarray(m.impact[new](q, dq)[0]).ravel()
-            ke = (float(m.energy(q, dq, self.slope)[0]), float(m.energy(q, dq_plus, 0.0)[0]))
-            x0 = m.contact_x0(q, new)
-            new_contact = x0 + m.foot.arc_length(float(m.events[new](q)[4]))
-            steps_done.append(StepEvent(len(steps_done) + 1, t, float(q[0]),
-                                        new_contact - old_contact, t - step_start,
-                                        ke[0] - ke[1], new))
-            rec.add_event_sample(t, q, dq_plus, new)
-            stance, z, step_start = new, m.reduced_from_state(q, dq_plus), t
-            lift = self._liftoff_speed(q, dq_plus, stance)
-            if lift <= 0:
-                failure = Failure("no_liftoff", len(steps_done), t,
-                                  f"trailing foot leaves the impact with normal speed "
-                                  f"{lift:.3g} m/s (it would stay on the ground)")
-        q_end, dq_end = m.state_from_reduced(z, stance, x0)
-        traj = rec.finish()
-        traj.steps, traj.failure = steps_done, failure
-        traj.final = (t, q_end, dq_end, stance, x0)
+            if struck:
+                done.append(self._heelstrike())
+                if self.failure is not None:
+                    break
+        return done
+
+    def trajectory(self) -> Trajectory:
+        """Everything recorded since reset()."""
+        traj = self._rec.finish()
+        traj.steps, traj.failure = list(self.steps), self.failure
+        q, dq = self.model.state_from_reduced(self.z, self.stance, self.x0)
+        traj.final = (self.t, q, dq, self.stance, self.x0)
         return traj
 
-    # -------------------------------------------------------------------- internals
-    def _liftoff_speed(self, q, dq, stance):
-        """Normal velocity (m/s) of the trailing (new swing) foot's lowest point."""
-        jac = np.asarray(self.model.swing_foot_jacobian[stance](q))
-        return float((jac @ dq)[1])
+    # -------------------------------------------------------------------- batch API
+    def run(self, q0, dq0, stance: int, steps: int, t0: float = 0.0,
+            x0: float | None = None) -> Trajectory:
+        """Simulate up to ``steps`` heelstrikes with this simulator's controller."""
+        self.reset(q0, dq0, stance, t0, x0)
+        ctrl = self.controller
+        limit = self.config.max_step_time
+        while self.failure is None and len(self.steps) < steps:
+            remaining = steps - len(self.steps)
+            if ctrl is None:
+                self.advance(limit * remaining, None, max_steps=remaining)
+            elif ctrl.period <= 0:
+                self.advance(limit * remaining, self._checked_torques, max_steps=remaining)
+            else:
+                try:
+                    tau = self._checked_torques(self.state)
+                except _Stop as stop:
+                    self.failure = Failure(stop.kind, len(self.steps), stop.t, stop.detail)
+                    break
+                self.advance(ctrl.period, tau, max_steps=remaining)
+        return self.trajectory()
 
-    def _torques(self, t, z, stance, x0):
-        q, dq = self.model.state_from_reduced(z, stance, x0)
-        tau = np.asarray(self.controller.torques(State(t, q, dq, stance)), dtype=float)
+    # -------------------------------------------------------------------- internals
+    def _checked_torques(self, state):
+        try:
+            tau = np.asarray(self.controller.torques(state), dtype=float)
+        except ControllerError as err:
+            raise _Stop("nonfinite", str(err), state.t) from None
         if tau.shape != (4,) or not np.all(np.isfinite(tau)):
-            raise _Stop("nonfinite", f"controller returned {tau!r} (need 4 finite torques)")
+            raise _Stop("nonfinite", f"controller returned {tau!r} (need 4 finite torques)",
+                        state.t)
         return tau
 
-    def _single_stance(self, t, z, stance, x0, rec, step_start, step_index):
-        """Integrate one stance phase; returns (t, z) at the heelstrike."""
+    def _heelstrike(self) -> StepEvent:
+        m = self.model
+        q, dq = m.state_from_reduced(self.z, self.stance, self.x0)
+        old_contact = self.x0 + m.foot.arc_length(float(m.events[self.stance](q)[4]))
+        new = other(self.stance)
+        dq_plus = m.heelstrike(q, dq, new, self.config.lock_kneecaps)[0]
+        loss = float(m.energy(q, dq, 0.0)[0]) - float(m.energy(q, dq_plus, 0.0)[0])
+        self.x0 = m.contact_x0(q, new)
+        new_contact = self.x0 + m.foot.arc_length(float(m.events[new](q)[4]))
+        event = StepEvent(len(self.steps) + 1, self.t, float(q[0]), new_contact - old_contact,
+                          self.t - self.step_start, loss, new)
+        self.steps.append(event)
+        if self.record:
+            self._rec.add_event_sample(self.t, q, dq_plus, new)
+        self.stance, self.z, self.step_start = new, m.reduced_from_state(q, dq_plus), self.t
+        self._below = False
+        jac = np.asarray(m.swing_foot_jacobian[new](q))
+        lift = float((jac @ dq_plus)[1])
+        if lift <= 0:
+            self.failure = Failure("no_liftoff", len(self.steps), self.t,
+                                   f"trailing foot leaves the impact with normal speed "
+                                   f"{lift:.3g} m/s (it would stay on the ground)")
+        return event
+
+    def _integrate(self, t_end, torques) -> bool:
+        """Integrate the current stance phase to ``t_end`` or its first event.
+
+        ``torques`` is a held (4,) array or a function of State. Returns True when the
+        phase ends in a heelstrike (state left just before the impact); raises _Stop on
+        a failure.
+        """
         m, cfg, a = self.model, self.config, self.slope
-        ctrl = self.controller
-        held = ctrl is not None and ctrl.period > 0  # zero-order hold, else continuous
+        stance, x0 = self.stance, self.x0
         rhs, events_fn, grf = m.rhs[stance], m.events[stance], m.grf[stance]
         k_idx = leg_indices(stance)[1] - 2        # index in the minimal coordinates
         sw_k = leg_indices(other(stance))[1] - 2
@@ -194,7 +262,7 @@ class Simulator:
         beta_lo, beta_hi = m.foot.beta_range
         cache = {}
 
-        def event_values(tt, zz):
+        def event_values(zz):
             key = zz.tobytes()
             if key not in cache:
                 if len(cache) > 64:
@@ -203,88 +271,88 @@ class Simulator:
                 cache[key] = np.asarray(events_fn(q)).ravel()
             return cache[key]
 
-        tau_hold = np.zeros(4)
-
-        def torques(tt, zz):
-            if ctrl is None:
-                return tau_hold
-            return tau_hold if held else self._torques(tt, zz, stance, x0)
+        if callable(torques):
+            def tau_of(tt, zz):
+                q, dq = m.state_from_reduced(zz, stance, x0)
+                return torques(State(tt, q, dq, stance))
+        else:
+            def tau_of(tt, zz):
+                return torques
 
         def f(tt, zz):
-            out = np.asarray(rhs(zz, m.actuation @ torques(tt, zz), a)).ravel()
+            out = np.asarray(rhs(zz, m.actuation @ tau_of(tt, zz), a)).ravel()
             if not np.all(np.isfinite(out)):
-                raise _Stop("nonfinite", f"non-finite acceleration at t={tt:.4f} s")
+                raise _Stop("nonfinite", f"non-finite acceleration at t={tt:.4f} s", tt)
             return out
 
         def normal_force(tt, zz):
-            return float(np.asarray(grf(zz, m.actuation @ torques(tt, zz), a)).ravel()[1])
-
-        # The compass-gait convention lets the swing foot pass through the ground
-        # behind the stance foot; the height guard then waits for it to come back up.
-        below = [False]
+            return float(np.asarray(grf(zz, m.actuation @ tau_of(tt, zz), a)).ravel()[1])
 
         def swing_height(tt, zz):
-            height = event_values(tt, zz)[0]
-            return -height if below[0] else height
+            # The compass-gait convention lets the swing foot pass through the ground
+            # behind the stance foot; the guard then waits for it to come back up.
+            height = event_values(zz)[0]
+            return -height if self._below else height
 
         guards = [
-            _guard(swing_height),                                           # 0 swing height
-            _guard(lambda tt, zz: event_values(tt, zz)[2] - fall_y),        # 1 hip low
-            _guard(lambda tt, zz: buckle - zz[k_idx]),                      # 2 stance knee
-            _guard(lambda tt, zz: event_values(tt, zz)[4] - beta_lo),       # 3 off the heel
-            _guard(lambda tt, zz: beta_hi - event_values(tt, zz)[4]),       # 4 off the toe
-            _guard(normal_force),                                           # 5 foot lifts
-            _guard(lambda tt, zz: self._knee_range[1] - zz[sw_k]),          # 6 swing knee
+            _guard(swing_height),                                       # 0 swing height
+            _guard(lambda tt, zz: event_values(zz)[2] - fall_y),        # 1 hip low
+            _guard(lambda tt, zz: buckle - zz[k_idx]),                  # 2 stance knee
+            _guard(lambda tt, zz: event_values(zz)[4] - beta_lo),       # 3 off the heel
+            _guard(lambda tt, zz: beta_hi - event_values(zz)[4]),       # 4 off the toe
+            _guard(normal_force),                                       # 5 foot lifts
+            _guard(lambda tt, zz: self._knee_range[1] - zz[sw_k]),      # 6 swing knee
         ]
-        t_limit = step_start + cfg.max_step_time
-        while True:
-            if held:
-                tau_hold = self._torques(t, z, stance, x0)
-                t_end = min(t + ctrl.period, t_limit)
-            else:
-                t_end = t_limit
-            sol = solve_ivp(f, (t, t_end), z, method="DOP853", rtol=cfg.rtol, atol=cfg.atol,
-                            events=guards, dense_output=True, max_step=cfg.max_solver_step)
-            if sol.status == -1:
-                raise _Stop("nonfinite", f"integrator failed: {sol.message}")
-            hit = [i for i, te in enumerate(sol.t_events) if len(te)]
-            t_stop = min(sol.t_events[i][0] for i in hit) if hit else t_end
-            rec.add_segment(sol, t, float(t_stop), stance, x0, torques, self)
-            if not hit:
-                t, z = t_end, sol.y[:, -1]
-                if not np.all(np.isfinite(z)):
-                    raise _Stop("nonfinite", f"state became non-finite at t={t:.4f} s")
-                if t >= t_limit:
-                    raise _Stop("fall", f"no heelstrike within {cfg.max_step_time:g} s of "
-                                f"the step's start (step {step_index + 1})")
-                continue
-            i = min(hit, key=lambda j: sol.t_events[j][0])
-            te, ze = float(sol.t_events[i][0]), sol.y_events[i][0]
-            if i == 0:
-                ahead = event_values(te, ze)[1]
-                if below[0] or (ahead <= 0 and not m.params.scuff_check):
-                    below[0] = not below[0]
-                    t, z = te, ze
-                    continue
-                if ahead > 0:
-                    return te, ze
-                if te - step_start < 0.05:
-                    raise _Stop("no_liftoff", "trailing foot touched the ground again "
-                                f"{te - step_start:.3f} s after the impact")
-                raise _Stop("scuff", f"swing foot hit the ground {-ahead * 1000:.1f} mm "
-                            "behind the stance foot")
-            q, _ = m.state_from_reduced(ze, stance, x0)
-            details = {
-                1: ("fall", f"hip height {q[1]:.3f} m below {fall_y:.3f} m"),
-                2: ("knee_buckle", f"stance knee flexed to {math.degrees(ze[k_idx]):.1f} deg "
-                    f"(limit {cfg.buckle_deg:g} deg)"),
-                3: ("fall", "stance foot rolled off its heel"),
-                4: ("fall", "stance foot rolled off its toe"),
-                5: ("fall", "stance foot's normal force turned negative (the foot lifts)"),
-                6: ("knee_buckle", "swing knee flexed past the knee's range "
-                    f"({math.degrees(self._knee_range[1]):.0f} deg)"),
-            }
-            raise _Stop(*details[i])
+        t_limit = self.step_start + cfg.max_step_time
+        stop_at = min(t_end, t_limit)
+        sol = solve_ivp(f, (self.t, stop_at), self.z, method="DOP853", rtol=cfg.rtol,
+                        atol=cfg.atol, events=guards, dense_output=True,
+                        max_step=cfg.max_solver_step)
+        if sol.status == -1:
+            raise _Stop("nonfinite", f"integrator failed: {sol.message}", self.t)
+        hit = [i for i, te in enumerate(sol.t_events) if len(te)]
+        t_stop = min(sol.t_events[i][0] for i in hit) if hit else stop_at
+        if self.record:
+            self._rec.add_segment(sol, self.t, float(t_stop), stance, x0, tau_of, self)
+        if not hit:
+            self.t, self.z = stop_at, sol.y[:, -1]
+            if not np.all(np.isfinite(self.z)):
+                raise _Stop("nonfinite", f"state became non-finite at t={self.t:.4f} s", self.t)
+            if self.t >= t_limit - 1e-12:
+                raise _Stop("fall", f"no heelstrike within {cfg.max_step_time:g} s of the "
+                            f"step's start (step {len(self.steps) + 1})", self.t)
+            return False
+        i = min(hit, key=lambda j: sol.t_events[j][0])
+        te, ze = float(sol.t_events[i][0]), sol.y_events[i][0]
+        self.t, self.z = te, ze
+        if i == 0:
+            ahead = event_values(ze)[1]
+            # Without the scuff check, crossings near mid-stance (feet side by side, as
+            # rigid legs have) are passed through: a heelstrike needs a step of at
+            # least 5 % of the leg length.
+            near = ahead <= 0.05 * m.params.leg_length
+            if self._below or (near and not m.params.scuff_check):
+                self._below = not self._below
+                return False
+            if ahead > 0:
+                return True
+            if te - self.step_start < 0.05:
+                raise _Stop("no_liftoff", "trailing foot touched the ground again "
+                            f"{te - self.step_start:.3f} s after the impact", te)
+            raise _Stop("scuff", f"swing foot hit the ground {-ahead * 1000:.1f} mm "
+                        "behind the stance foot", te)
+        q, _ = m.state_from_reduced(ze, stance, x0)
+        details = {
+            1: ("fall", f"hip height {q[1]:.3f} m below {fall_y:.3f} m"),
+            2: ("knee_buckle", f"stance knee flexed to {math.degrees(ze[k_idx]):.1f} deg "
+                f"(limit {cfg.buckle_deg:g} deg)"),
+            3: ("fall", "stance foot rolled off its heel"),
+            4: ("fall", "stance foot rolled off its toe"),
+            5: ("fall", "stance foot's normal force turned negative (the foot lifts)"),
+            6: ("knee_buckle", "swing knee flexed past the knee's range "
+                f"({math.degrees(self._knee_range[1]):.0f} deg)"),
+        }
+        raise _Stop(*details[i], te)
 
 
 def _guard(fn):
@@ -299,7 +367,6 @@ class _Recorder:
     def __init__(self, model: BipedModel):
         self.model = model
         self.t, self.q, self.dq, self.tau, self.lam, self.stance = [], [], [], [], [], []
-        self.last_t = 0.0
 
     def add_segment(self, sol, t0, t1, stance, x0, torques, sim):
         """Samples [t0, t1) of one integrated segment every ``record_dt``."""
@@ -319,7 +386,6 @@ class _Recorder:
             self.tau.append(tau)
             self.lam.append(np.asarray(m.grf[stance](z, m.actuation @ tau, sim.slope)).ravel()[:2])
             self.stance.append(stance)
-        self.last_t = t1
 
     def add_event_sample(self, t, q, dq, stance):
         self.t.append(t)
