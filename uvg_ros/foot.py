@@ -41,13 +41,17 @@ class Foot:
     fit_error: float = 0.0
 
     # -- closed-form geometry, generic over numpy / casadi (module ``m``) -------------
+    def _terms(self):
+        """(k, a_k, b_k) for k = 1..K."""
+        return [(k, ak, bk) for k, (ak, bk) in enumerate(zip(self.a, self.b, strict=True), 1)]
+
     def support(self, beta, m=np):
         return self.a0 + sum(ak * m.cos(k * beta) + bk * m.sin(k * beta)
-                             for k, (ak, bk) in enumerate(zip(self.a, self.b, strict=True), start=1))
+                             for k, ak, bk in self._terms())
 
     def support_d(self, beta, m=np):
         return sum(k * (-ak * m.sin(k * beta) + bk * m.cos(k * beta))
-                   for k, (ak, bk) in enumerate(zip(self.a, self.b, strict=True), start=1))
+                   for k, ak, bk in self._terms())
 
     def contact_point(self, beta, m=np):
         """Contour point (tibia frame, m) whose outward normal is at angle beta."""
@@ -57,12 +61,12 @@ class Foot:
 
     def curvature_radius(self, beta, m=np):
         return self.a0 + sum((1 - k * k) * (ak * m.cos(k * beta) + bk * m.sin(k * beta))
-                             for k, (ak, bk) in enumerate(zip(self.a, self.b, strict=True), start=1))
+                             for k, ak, bk in self._terms())
 
     def arc_length(self, beta, m=np):
         """Contour length (m) from beta = 0 to beta (an antiderivative of rho)."""
         out = self.a0 * beta
-        for k, (ak, bk) in enumerate(zip(self.a, self.b, strict=True), start=1):
+        for k, ak, bk in self._terms():
             if k > 1:
                 out = out + (1 - k * k) * (ak * m.sin(k * beta) - bk * (m.cos(k * beta) - 1)) / k
         return out
