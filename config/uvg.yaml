@@ -1,0 +1,44 @@
+# A run of the stack with the UVG controller: `uvg-ros run --params config/uvg.yaml`,
+# or each node by hand: `ros2 run uvg_ros <node> --ros-args --params-file config/uvg.yaml`.
+# ROS 2 parameter file: one section per node, `/**` for every node of the run. The
+# nodes declare these parameters with types and ranges; a wrong type, a value out of
+# range, an unknown key or an unknown controller stops the run with one line naming it.
+# Doubles must be written as doubles (1.0, not 1). Units: SI, angles in degrees.
+
+/**:
+  ros__parameters:
+    # Which controller node the run starts (<controller>_controller). config/nmpc.yaml
+    # swaps it by this key and its own section.
+    controller: uvg
+    # The biped design (uvg_ros.params); relative paths: this file's directory, then
+    # the working directory, then the uvg_ros share config/ directory.
+    biped_file: biped.yaml
+    # Virtual slope a* of the passive gait UVG replicates on level ground (deg,
+    # downhill < 0); also picks the initial state (the passive gait at a*).
+    a_star_deg: -0.6
+
+biped_sim:
+  ros__parameters:
+    mode: lockstep          # or realtime
+    control_period: 0.001   # s: 1 kHz zero-order hold
+    slope_deg: 0.0          # level ground
+    steps: 10               # heelstrikes, then the run is done (0: until a failure)
+    max_time: 0.0           # s simulated; 0: no limit
+    torque_limits: [50.0, 50.0, 50.0, 50.0]  # N m: leg1_hip, leg1_knee, leg2_hip, leg2_knee
+    command_timeout: 2.0    # s wall without a valid command -> controller_timeout
+    startup_timeout: 60.0   # s wall for discovery and the first command
+    resend_period: 0.1      # s wall between re-sends of the first state
+    marker_period: 0.02     # s simulated between stick-figure markers (50 Hz)
+    status_period: 0.5      # s wall between SimStatus messages
+
+uvg_controller:
+  ros__parameters:
+    diagnostics_every: 1    # ControllerDiagnostics for every update
+
+cot_monitor:
+  ros__parameters: {}
+
+recorder:
+  ros__parameters:
+    bag_path: ""            # empty: bags/<this file>-<time>.mcap (uvg-ros run --bag PATH)
+    compression: zstd
