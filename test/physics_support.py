@@ -1,0 +1,182 @@
+"""Shared helpers for the physics tests: designs, and kinematics written independently
+of ``uvg_ros.model`` (plain NumPy, from the parameters alone) so that the model's
+energies and the impact's momentum balance are checked against a second derivation.
+
+Conventions are those of ``uvg_ros/params.py``: ground frame, links hang along local
+-y, ``q = [x_h, y_h, th1f, th1k, th2f, th2k(, th_c)]``, tibia angle ``th_f - th_k``.
+"""
+
+from __future__ import annotations
+
+import copy
+import math
+from functools import cache
+from pathlib import Path
+
+import numpy as np
+import yaml
+from scipy.integrate import solve_ivp
+
+from uvg_ros import params as params_mod
+from uvg_ros.fourbar import FourBar
+from uvg_ros.model import BipedModel
+
+ROOT = Path(__file__).resolve().parent.parent
+COMPASS_YAML = ROOT / "config" / "compass_gait.yaml"
+BIPED_YAML = ROOT / "config" / "biped.yaml"
+KNEED_YAML = ROOT / "test" / "data" / "kneed_test.yaml"
+
+COMPASS_SLOPE = -0.0525  # rad, the classic 3 deg of the compass-gait literature
+#: Section state near the compass gait's fixed point at -3 deg (Goswami et al. 1996).
+COMPASS_GUESS = np.array([0.27, 0.0, -0.27, 0.0, -1.09, 0.0, -0.38, 0.0])
+
+
+def kneed_dict() -> dict:
+    """The kneed fixture as plain data, for tests that derive variants of it."""
+    return yaml.safe_load(KNEED_YAML.read_text())
+
+
+@cache
+def compass_model() -> BipedModel:
+    return BipedModel(params_mod.load(COMPASS_YAML))
+
+
+@cache
+def kneed_model() -> BipedModel:
+    return BipedModel(params_mod.load(KNEED_YAML))
+
+
+@cache
+def pin_arc_model() -> BipedModel:
+    """The kneed fixture with a pin knee, an arc foot and no torso."""
+    data = kneed_dict()
+    data["knee"] = {"type": "pin", "range_deg": [-10.0, 100.0]}
+    data["foot"] = {"type": "arc", "center": [0.02, -0.38], "radius": 0.12,
+                    "range_deg": [-160.0, -20.0]}
+    del data["torso"]
+    return BipedModel(params_mod.from_dict(data))
+
+
+def variant(mutate) -> dict:
+    """A deep copy of the kneed fixture's data after ``mutate(data)``."""
+    data = copy.deepcopy(kneed_dict())
+    mutate(data)
+    return data
+
+
+# ---------------------------------------------------------------------------------
+# Independent kinematics (complex-step friendly: every operation accepts complex q)
+
+
+def _rot(theta, p):
+    c, s = np.cos(theta), np.sin(theta)
+    return np.array([c * p[0] - s * p[1], s * p[0] + c * p[1]])
+
+
+def bodies(params, q):
+    """[(mass, inertia, com position (2,), link angle or None)] at configuration q."""
+    bar = FourBar.from_params(params)
+    hip = np.array([q[0], q[1]])
+    out = [(params.hip_mass, 0.0, hip, None)]
+    for f, k in ((2, 3), (4, 5)):
+        th_f, th_k = q[f], q[k]
+        th_t = th_f - th_k
+        knee = hip + _rot(th_f, np.array(bar.tibia_origin(th_k)))
+        out.append((params.femur.mass, params.femur.inertia,
+                    hip + _rot(th_f, (0.0, -params.femur.com)), th_f))
+        out.append((params.tibia.mass, params.tibia.inertia,
+                    knee + _rot(th_t, (0.0, -params.tibia.com)), th_t))
+    if params.torso is not None:
+        th_c = q[6]
+        out.append((params.torso.mass, params.torso.inertia,
+                    hip + params.torso.com * np.array([np.cos(th_c), np.sin(th_c)]), th_c))
+    return out
+
+
+def knee_position(params, q, leg):
+    """World position of leg's tibia origin."""
+    f, k = (2, 3) if leg == 1 else (4, 5)
+    bar = FourBar.from_params(params)
+    return np.array([q[0], q[1]]) + _rot(q[f], np.array(bar.tibia_origin(q[k])))
+
+
+def contact_point(model, q, leg):
+    """World point of leg's foot whose outward normal points straight down."""
+    f, k = (2, 3) if leg == 1 else (4, 5)
+    th_t = q[f] - q[k]
+    local = np.array(model.foot.contact_point(-math.pi / 2 - th_t))
+    return knee_position(model.params, q, leg) + _rot(th_t, local)
+
+
+def velocities(params, q, dq, h=1e-20):
+    """[(mass, inertia, position, velocity, angular velocity)] by complex-step
+    differentiation of ``bodies`` along dq (exact to rounding)."""
+    q, dq = np.asarray(q, float), np.asarray(dq, float)
+    real = bodies(params, q)
+    moved = bodies(params, q + 1j * h * dq)
+    out = []
+    for (mass, inertia, pos, angle), (_, _, pos_c, angle_c) in zip(real, moved, strict=True):
+        vel = np.imag(pos_c) / h
+        omega = 0.0 if angle is None else float(np.imag(angle_c) / h)
+        out.append((mass, inertia, np.real(pos), vel, omega))
+    return out
+
+
+def kinetic_energy(params, q, dq) -> float:
+    return sum(0.5 * m * float(v @ v) + 0.5 * i * w * w
+               for m, i, _, v, w in velocities(params, q, dq))
+
+
+def potential_energy(params, q, slope) -> float:
+    g = params.gravity
+    return sum(m * g * (math.sin(slope) * p[0] + math.cos(slope) * p[1])
+               for m, _, p, _ in bodies(params, np.asarray(q, float)))
+
+
+def angular_momentum(params, q, dq, point) -> float:
+    """Whole-body angular momentum (kg m^2/s) about a fixed world point."""
+    total = 0.0
+    for m, i, p, v, w in velocities(params, q, dq):
+        r = p - point
+        total += m * (r[0] * v[1] - r[1] * v[0]) + i * w
+    return total
+
+
+# ---------------------------------------------------------------------------------
+# States
+
+
+def random_stance_state(model, rng, leg=1):
+    """A random single-stance state (q, dq) that satisfies leg's rolling constraint."""
+    n = model.n_angles
+    angles = rng.uniform(-0.3, 0.3, n)
+    rates = rng.uniform(-1.5, 1.5, n)
+    if model.rigid_knees:
+        angles[[1, 3]] = rates[[1, 3]] = 0.0
+    else:
+        angles[[1, 3]] = rng.uniform(0.1, 0.6, 2)  # flexed knees, kneecaps free
+    if model.has_torso:
+        angles[4] = math.pi / 2 + rng.uniform(-0.3, 0.3)
+    return model.state_from_reduced(np.concatenate([angles, rates]), leg, rng.uniform(-1, 1))
+
+
+def pre_impact_state(sim, q0, dq0, stance=1):
+    """Run ``sim`` to its first heelstrike; return (q-, dq-, q_event, dq_plus) where
+    (q-, dq-) is the state at the heelstrike before the impact (integrated here, to the
+    located event time, from the simulator's last state before it) and the rest is what
+    the simulator recorded for the event."""
+    m = sim.model
+    first = sim.run(q0, dq0, stance, steps=1)
+    assert first.steps, f"no heelstrike ({first.failure})"
+    t_hit = first.steps[0].time
+    sim.reset(q0, dq0, stance)
+    sim.advance(t_hit - first.t[0] - 1e-6)  # stops 1 us before the heelstrike
+    state = sim.state
+    assert not sim.steps and sim.failure is None
+    z = m.reduced_from_state(state.q, state.dq)
+    zero_u = np.zeros(m.n)
+    sol = solve_ivp(lambda t, zz: np.asarray(m.rhs[stance](zz, zero_u, sim.slope)).ravel(),
+                    (state.t, t_hit), z, method="DOP853", rtol=1e-13, atol=1e-13)
+    q, dq = m.state_from_reduced(sol.y[:, -1], stance, sim.x0)
+    event = np.flatnonzero(first.t == t_hit)[-1]
+    return q, dq, first.q[event], first.dq[event]
