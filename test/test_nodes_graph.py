@@ -1,0 +1,365 @@
+"""Launch-free integration tests of the ROS 2 graph: real node processes over Fast DDS.
+
+Each test gets its own ROS_DOMAIN_ID (``domain_id`` fixture) with localhost discovery,
+starts the nodes as subprocesses (``python -m uvg_ros.nodes.<node>`` or
+``uvg-ros run``) and bounds every wait.
+
+Equality with the library: a lockstep run makes the same calls as
+``uvg_ros.stepping.reference_run`` in one process (state -> torques -> advance one
+control period) with the same float64 numbers carried through CDR, so step count,
+speed and the monitor's COT must agree to rounding (1e-12 relative). Against
+``Simulator.run`` + ``cot.trajectory_cot`` (the batch library path) the trajectory is the
+same, so steps and speed agree to rounding too, but the COT integral is sampled
+differently around each heelstrike (the batch recorder adds samples at the impact, the
+stream samples only control instants): that is at most one control period of motor
+power per step, i.e. a relative difference below period / step period (0.004 / 0.58 s
+= 0.7 %); the test allows 1 %.
+"""
+
+from __future__ import annotations
+
+import json
+import math
+import signal
+import subprocess
+import sys
+import time
+from pathlib import Path
+
+import numpy as np
+import pytest
+import yaml
+from graph_support import A_STAR_DEG, COMPASS, RigidKneeUvg, compass_scenario
+
+from uvg_ros import rosenv
+from uvg_ros.bag import BagReader
+
+REPO = Path(__file__).resolve().parents[1]
+KNEED = REPO / "test" / "data" / "kneed_test.yaml"
+PERIOD = 0.004
+STEPS = 3
+WAIT = ["/joint_states=3", "/applied_effort=2", "/gait_events=2", "/sim_status=1",
+        "/clock=1", "/biped_markers=1"]
+#: Bound on any one process or run, s.
+BOUND = 60.0
+
+
+def write_params(path: Path, biped: Path, q0, dq0, stance, bag: Path, **sim) -> Path:
+    data = {
+        "/**": {"ros__parameters": {"biped_file": str(biped), "a_star_deg": A_STAR_DEG}},
+        "biped_sim": {"ros__parameters": {
+            "initial_q": [float(x) for x in q0], "initial_dq": [float(x) for x in dq0],
+            "initial_stance": int(stance), "control_period": PERIOD, "steps": STEPS,
+            "command_timeout": 5.0, "startup_timeout": 30.0, **sim}},
+        "recorder": {"ros__parameters": {"bag_path": str(bag), "biped_file": str(biped)}},
+    }
+    path.write_text(yaml.safe_dump(data))
+    return path
+
+
+class Graph:
+    """Node processes of one test, stopped (SIGINT, then SIGKILL) at the end."""
+
+    def __init__(self, tmp: Path, domain: int):
+        self.tmp, self.env = tmp, rosenv.ros_environment(domain_id=domain)
+        self.procs: dict[str, subprocess.Popen] = {}
+
+    def start(self, name: str, argv: list[str], params: Path):
+        log = open(self.tmp / f"{name}.log", "wb")  # noqa: SIM115
+        self.procs[name] = subprocess.Popen(
+            [sys.executable, *argv, "--ros-args", "--params-file", str(params)],
+            env=self.env, stdout=log, stderr=subprocess.STDOUT, stdin=subprocess.DEVNULL)
+        log.close()
+
+    def node(self, name: str, params: Path):
+        self.start(name, ["-m", f"uvg_ros.nodes.{name}"], params)
+
+    def log(self, name: str) -> str:
+        return (self.tmp / f"{name}.log").read_text(errors="replace")
+
+    def wait(self, name: str, timeout: float = BOUND) -> int:
+        return self.procs[name].wait(timeout)
+
+    def wait_for_log(self, name: str, text: str, timeout: float = BOUND):
+        end = time.monotonic() + timeout
+        while text not in self.log(name):
+            assert time.monotonic() < end, f"{name} never logged {text!r}:\n{self.log(name)}"
+            assert self.procs[name].poll() is None, f"{name} died:\n{self.log(name)}"
+            time.sleep(0.05)
+
+    def stop(self, name: str) -> int:
+        proc = self.procs[name]
+        if proc.poll() is None:
+            proc.send_signal(signal.SIGINT)
+            try:
+                proc.wait(15)
+            except subprocess.TimeoutExpired:
+                proc.kill()
+                proc.wait()
+        return proc.returncode
+
+    def close(self):
+        for name in list(self.procs):
+            self.stop(name)
+
+
+@pytest.fixture
+def graph(tmp_path, domain_id):
+    g = Graph(tmp_path, domain_id)
+    yield g
+    g.close()
+
+
+def read_bag(path: Path) -> dict:
+    reader = BagReader(path)
+    out = {"events": [], "reports": [], "status": [], "states": 0}
+    for m in reader.messages():
+        if m.topic == "/gait_events":
+            out["events"].append(m.message)
+        elif m.topic == "/cot_report":
+            out["reports"].append(m.message)
+        elif m.topic == "/sim_status":
+            out["status"].append(m.message)
+    out["info"] = reader.info
+    return out
+
+
+def counters(detail: str) -> dict:
+    return {k: int(v) for k, v in (kv.split("=") for kv in detail.split("; ")[-1].split())}
+
+
+# --------------------------------------------------------------------------- tests
+
+
+def test_lockstep_run_equals_library_and_bag_reads_back(graph, tmp_path):
+    model, q0, dq0, stance = compass_scenario()
+    bag = tmp_path / "run.mcap"
+    params = write_params(tmp_path / "run.yaml", COMPASS, q0, dq0, stance, bag,
+                          wait_for_subscribers=WAIT)
+    graph.node("recorder", params)
+    graph.node("cot_monitor", params)
+    graph.start("controller", [str(REPO / "test" / "graph_support.py")], params)
+    graph.node("biped_sim", params)
+    assert graph.wait("biped_sim") == 0, graph.log("biped_sim")
+    for name in ("controller", "cot_monitor", "recorder"):
+        assert graph.stop(name) == 0, graph.log(name)
+
+    # The library, the same scenario in one process.
+    from uvg_ros.cot import trajectory_cot
+    from uvg_ros.simulate import Simulator
+    from uvg_ros.stepping import SimSession, reference_run
+
+    law = RigidKneeUvg(model, math.radians(A_STAR_DEG), PERIOD)
+    ref = reference_run(SimSession(model, 0.0, PERIOD, q0, dq0, stance, steps=STEPS), law)
+    batch = Simulator(model, 0.0, law).run(q0, dq0, stance, STEPS)
+
+    got = read_bag(bag)
+    strikes = [e for e in got["events"] if e.event == "heelstrike"]
+    final = got["status"][-1]
+    assert final.status == "done" and final.steps_completed == STEPS == ref["steps"]
+    assert [e.event for e in got["events"]] == ["heelstrike"] * STEPS + ["done"]
+    assert len(batch.steps) == STEPS and batch.failure is None
+    speed = (strikes[-1].hip_x - q0[0]) / sum(e.step_period for e in strikes)
+    assert speed == pytest.approx(ref["speed"], rel=1e-12)
+    batch_speed = (batch.steps[-1].hip_x - q0[0]) / sum(s.step_period for s in batch.steps)
+    assert speed == pytest.approx(batch_speed, rel=1e-12)
+    monitor = got["reports"][-1]
+    assert [r.step_index for r in got["reports"]] == list(range(STEPS))
+    assert monitor.cumulative_cot == pytest.approx(ref["cot"], rel=1e-12)
+    assert monitor.cumulative_cot == pytest.approx(trajectory_cot(model, batch)["cot"],
+                                                   rel=0.01)
+    # UVG at a* replicates the slope: COT near sin|a*| (paper §IV.B), within 5 %.
+    assert monitor.cumulative_cot == pytest.approx(math.sin(math.radians(3.0)), rel=0.05)
+
+    # Message counts: what the simulator says it sent is what the bag holds.
+    info, c = got["info"], counters(final.detail)
+    assert not info.truncated
+    assert info.counts["/joint_states"] == c["states"] + c["resends"]
+    assert info.counts["/applied_effort"] == c["applied"]
+    assert info.counts["/clock"] == c["states"]
+    assert info.counts["/cot_report"] == STEPS
+    assert info.counts["/effort_command"] >= c["applied"]
+    meta = info.channels["/joint_states"][1]
+    assert meta["topic_type_hash"].startswith("RIHS01_")
+    assert "reliability: reliable" in meta["offered_qos_profiles"]
+
+    # Other readers: mcap + mcap_ros2, and rosbags, decode every message.
+    from mcap.reader import make_reader
+    from mcap_ros2.decoder import DecoderFactory
+    from rosbags.highlevel import AnyReader
+
+    with open(bag, "rb") as f:
+        reader = make_reader(f, decoder_factories=[DecoderFactory()])
+        assert reader.get_header().profile == "ros2"
+        decoded = sum(1 for _ in reader.iter_decoded_messages())
+    with AnyReader([bag]) as ar:
+        assert sum(1 for conn, _, raw in ar.messages()
+                   if ar.deserialize(raw, conn.msgtype) is not None) == decoded
+    assert decoded == sum(info.counts.values())
+
+    # The offline analysis recomputes the monitor's figures from the bag alone.
+    from uvg_ros.analyze import analyze
+
+    result = analyze(bag)
+    assert result["steps"] == STEPS and result["monitor_max_abs_diff"] == 0.0
+    assert result["cot"] == monitor.cumulative_cot
+    assert result["speed_mps"] == pytest.approx(speed, rel=1e-12)
+
+
+def test_killing_the_controller_ends_the_run_with_controller_timeout(graph, tmp_path):
+    model, q0, dq0, stance = compass_scenario()
+    bag = tmp_path / "kill.mcap"
+    params = write_params(tmp_path / "kill.yaml", COMPASS, q0, dq0, stance, bag, steps=0,
+                          control_period=0.002, command_timeout=1.0,
+                          wait_for_subscribers=["/joint_states=2", "/sim_status=1"])
+    graph.node("recorder", params)
+    graph.start("controller", [str(REPO / "test" / "graph_support.py")], params)
+    graph.node("biped_sim", params)
+    graph.wait_for_log("biped_sim", "starting the run")
+    time.sleep(0.5)
+    graph.procs["controller"].kill()
+    killed = time.monotonic()
+    assert graph.wait("biped_sim", timeout=15.0) == 2, graph.log("biped_sim")
+    took = time.monotonic() - killed
+    assert took < 1.0 + 5.0, f"the simulator needed {took:.1f} s to notice"
+    assert graph.stop("recorder") == 0
+    got = read_bag(bag)
+    assert got["status"][-1].status == "controller_timeout"
+    assert got["events"][-1].event == "timeout"
+    assert "controller_timeout" in graph.log("biped_sim")
+
+
+def run_cli(args, env, timeout=BOUND, **kw):
+    return subprocess.run([sys.executable, "-m", "uvg_ros.cli", *args], env=env,
+                          capture_output=True, text=True, timeout=timeout,
+                          stdin=subprocess.DEVNULL, **kw)
+
+
+def kneed_state():
+    from uvg_ros import params
+    from uvg_ros.model import BipedModel
+
+    model = BipedModel(params.load(KNEED))
+    z = np.array([0.2, 0.0, -0.2, 0.0, -0.3, -1.0, 0.0, -0.5, 0.0, 0.0])
+    q0, dq0 = model.state_from_reduced(z, 1)
+    return model, q0, dq0
+
+
+def test_uvg_run_with_the_product_controller_equals_library(tmp_path, domain_id):
+    """uvg-ros run, UVG node, a kneed design with torso that buckles in its first step:
+    the graph reports the library's failure at the library's time."""
+    model, q0, dq0 = kneed_state()
+    bag = tmp_path / "kneed.mcap"
+    params = write_params(tmp_path / "kneed.yaml", KNEED, q0, dq0, 1, bag)
+    env = rosenv.ros_environment(domain_id=domain_id)
+    done = run_cli(["run", "--params", str(params), "--json"], env)
+    assert done.returncode == 1, done.stderr
+    summary = json.loads(done.stdout)
+
+    from uvg_ros.stepping import SimSession, reference_run
+    from uvg_ros.uvg import UvgController
+
+    session = SimSession(model, 0.0, PERIOD, q0, dq0, 1, steps=STEPS)
+    ref = reference_run(session, UvgController(model, math.radians(A_STAR_DEG), PERIOD))
+    assert summary["status"] == ref["status"] == "knee_buckle"
+    assert summary["sim_time_s"] == pytest.approx(session.sim.failure.time, abs=1e-12)
+    assert summary["bag"] == str(bag) and summary["joint_states_lost"] == 0
+    assert summary["exit_codes"]["uvg_controller"] == 0
+    got = read_bag(bag)
+    assert got["events"][-1].event == "knee_buckle"
+
+
+def test_sigint_to_uvg_ros_run_leaves_a_readable_bag(tmp_path, domain_id):
+    _, q0, dq0 = kneed_state()
+    bag = tmp_path / "interrupted.mcap"
+    # 1e-4 s periods: the 0.24 s to the knee buckle take a few seconds of round trips.
+    params = write_params(tmp_path / "int.yaml", KNEED, q0, dq0, 1, bag,
+                          control_period=0.0001)
+    env = rosenv.ros_environment(domain_id=domain_id)
+    proc = subprocess.Popen([sys.executable, "-m", "uvg_ros.cli", "run", "--params",
+                             str(params), "--json"], env=env, stdout=subprocess.PIPE,
+                            stderr=subprocess.PIPE, text=True, stdin=subprocess.DEVNULL)
+    sim_log = bag.with_suffix(".logs") / "biped_sim.log"
+    end = time.monotonic() + BOUND
+    while not (sim_log.is_file() and "starting the run" in sim_log.read_text()):
+        assert time.monotonic() < end and proc.poll() is None, proc.communicate()
+        time.sleep(0.05)
+    time.sleep(0.5)
+    proc.send_signal(signal.SIGINT)
+    out, err = proc.communicate(timeout=BOUND)
+    assert proc.returncode == 130, err
+    summary = json.loads(out)
+    assert summary["status"] == "interrupted"
+    got = read_bag(bag)
+    assert not got["info"].truncated
+    assert got["info"].counts["/joint_states"] > 0
+    assert got["status"][-1].status == "interrupted"
+
+
+# --------------------------------------------------------------------------- bad input
+
+
+def bad_file(tmp_path: Path, name: str, **sections) -> Path:
+    base = {"/**": {"ros__parameters": {"biped_file": str(KNEED)}},
+            "biped_sim": {"ros__parameters": {}}}
+    for section, values in sections.items():
+        key = "/**" if section == "all" else section
+        base.setdefault(key, {"ros__parameters": {}})["ros__parameters"].update(values)
+    path = tmp_path / name
+    path.write_text(yaml.safe_dump(base))
+    return path
+
+
+def one_line_error(proc) -> str:
+    lines = [ln for ln in proc.stderr.splitlines() if ln.strip()]
+    assert proc.returncode != 0
+    assert "Traceback" not in proc.stderr, proc.stderr
+    assert len(lines) == 1, proc.stderr
+    return lines[0]
+
+
+@pytest.mark.parametrize("case, sections, words", [
+    ("wrong type", {"biped_sim": {"control_period": 1}}, ["control_period", "double"]),
+    ("out of range", {"biped_sim": {"control_period": 5.0}}, ["control_period", "[0.0001"]),
+    ("unknown controller", {"all": {"controller": "pid"}}, ["controller", "'pid'"]),
+    ("unknown key", {"biped_sim": {"control_perod": 0.001}}, ["control_perod"]),
+    ("bad choice", {"biped_sim": {"mode": "fast"}}, ["mode", "lockstep"]),
+    ("missing biped file", {"all": {"biped_file": "/no/such/biped.yaml"}}, ["biped_file"]),
+])
+def test_bad_parameter_files_fail_with_one_line(tmp_path, case, sections, words):
+    path = bad_file(tmp_path, "bad.yaml", **sections)
+    line = one_line_error(run_cli(["run", "--params", str(path)], rosenv.ros_environment()))
+    for word in words:
+        assert word in line, line
+
+
+def test_missing_parameter_file_fails_with_one_line(tmp_path):
+    line = one_line_error(run_cli(["run", "--params", str(tmp_path / "nope.yaml")],
+                                  rosenv.ros_environment()))
+    assert "nope.yaml" in line and "no such" in line
+
+
+@pytest.mark.parametrize("sections, words", [
+    ({"biped_sim": {"control_period": 1}}, ["biped_sim", "control_period", "double"]),
+    ({"biped_sim": {"steps": -3}}, ["biped_sim", "steps", "[0"]),
+    ({"biped_sim": {"torque_limits": [1.0, 2.0]}}, ["torque_limits", "4 entries"]),
+])
+def test_a_node_rejects_a_bad_parameter_with_one_line(tmp_path, domain_id, sections, words):
+    path = bad_file(tmp_path, "node.yaml", **sections)
+    proc = subprocess.run([sys.executable, "-m", "uvg_ros.nodes.biped_sim", "--ros-args",
+                           "--params-file", str(path)],
+                          env=rosenv.ros_environment(domain_id=domain_id), capture_output=True,
+                          text=True, timeout=BOUND, stdin=subprocess.DEVNULL)
+    line = one_line_error(proc)
+    assert proc.returncode == 1
+    for word in words:
+        assert word in line, line
+
+
+def test_a_node_rejects_a_missing_parameter_file(tmp_path, domain_id):
+    proc = subprocess.run([sys.executable, "-m", "uvg_ros.nodes.cot_monitor", "--ros-args",
+                           "--params-file", str(tmp_path / "gone.yaml")],
+                          env=rosenv.ros_environment(domain_id=domain_id), capture_output=True,
+                          text=True, timeout=BOUND, stdin=subprocess.DEVNULL)
+    assert "gone.yaml" in one_line_error(proc)
+
