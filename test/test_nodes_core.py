@@ -1,0 +1,186 @@
+"""The stack's ROS-free core: command checks, limits, the COT stream's ordering, the
+MCAP writer/reader (schemas, QoS text, truncation, foreign files), run-file checks."""
+
+from __future__ import annotations
+
+import math
+import random
+from types import SimpleNamespace
+
+import numpy as np
+import pytest
+import yaml
+
+from uvg_ros.bag import BagError, BagReader, BagWriter, message_definition, qos_yaml, type_hash
+from uvg_ros.cot import CotAccumulator
+from uvg_ros.cot_stream import CotStream
+from uvg_ros.errors import ParameterError
+from uvg_ros.node_params import check_run_file
+from uvg_ros.stepping import CommandRejected, check_command
+from uvg_ros.topics import MOTOR_NAMES
+
+
+def test_commands_are_checked_and_reordered_by_name():
+    tau = check_command(list(reversed(MOTOR_NAMES)), [4.0, 3.0, 2.0, 1.0])
+    assert tau.tolist() == [1.0, 2.0, 3.0, 4.0]
+    for names, efforts in [(MOTOR_NAMES[:3], [1.0] * 3), (MOTOR_NAMES, [1.0] * 3),
+                           (("a", "b", "c", "d"), [1.0] * 4),
+                           (MOTOR_NAMES[:3] + MOTOR_NAMES[:1], [1.0] * 4),
+                           (MOTOR_NAMES, [1.0, math.nan, 0.0, 0.0]),
+                           (MOTOR_NAMES, [1.0, math.inf, 0.0, 0.0])]:
+        with pytest.raises(CommandRejected):
+            check_command(names, efforts)
+
+
+class _Model:
+    """Just what CotStream needs: mass, gravity, joint_rates (the identity here)."""
+
+    params = SimpleNamespace(total_mass=10.0, gravity=9.81)
+
+    @staticmethod
+    def joint_rates(dq):
+        return np.asarray(dq, float)[:4]
+
+
+def _stream_inputs(seed=0):
+    rng = np.random.default_rng(seed)
+    inputs, stance, x = [], 1, 0.0
+    for k in range(60):
+        stamp = 1_000_000 * k
+        if k in (20, 41):  # heelstrikes between two control instants
+            stance = 3 - stance
+            inputs.append(("strike", stamp - 300_000, k // 20 - 1, x, 0.02))
+        x += 0.01
+        inputs.append(("state", stamp, rng.normal(size=4), x, stance))
+        inputs.append(("effort", stamp, rng.normal(size=4)))
+    return inputs
+
+
+def _feed(stream, inputs):
+    for item in inputs:
+        getattr(stream, f"add_{'heelstrike' if item[0] == 'strike' else item[0]}")(*item[1:])
+    stream.flush()
+    return stream.reports
+
+
+def _interleave(inputs, seed):
+    """A random merge of the three topics' streams, each kept in its own order (what a
+    reliable topic guarantees; across topics there is no order)."""
+    rng = random.Random(seed)
+    queues = {kind: [i for i in inputs if i[0] == kind] for kind in ("state", "effort",
+                                                                    "strike")}
+    out = []
+    while any(queues.values()):
+        kind = rng.choice([k for k, q in queues.items() if q])
+        out.append(queues[kind].pop(0))
+    return out
+
+
+def test_cot_stream_reorders_inputs_from_different_topics():
+    inputs = _stream_inputs()
+    ordered = _feed(CotStream(_Model()), inputs)
+    assert [r["step_index"] for r in ordered] == [0, 1]
+    for seed in range(20):
+        assert _feed(CotStream(_Model()), _interleave(inputs, seed)) == ordered
+
+
+def test_cot_stream_is_the_accumulator_fed_in_time_order():
+    inputs = _stream_inputs(1)
+    reports = _feed(CotStream(_Model()), inputs)
+    acc, by_stamp, expect = CotAccumulator(10.0, 9.81), {}, []
+    for item in inputs:
+        if item[0] == "effort":
+            by_stamp[item[1]] = item[2]
+    for item in inputs:
+        if item[0] == "state":
+            acc.add_sample(item[1] * 1e-9, by_stamp[item[1]], item[2], item[3])
+        elif item[0] == "strike":
+            expect.append(acc.heelstrike(item[3])[0])
+    assert [r["step_cot"] for r in reports] == expect
+
+
+def test_schemas_carry_their_dependencies_like_rosbag2():
+    text = message_definition("uvg_ros_msgs/msg/GaitEvent")
+    assert text.startswith("# One discrete event")
+    assert "\n" + "=" * 80 + "\nMSG: std_msgs/Header\n" in text
+    assert "\nMSG: builtin_interfaces/Time\n" in text
+    assert text.count("MSG: builtin_interfaces/Time") == 1
+    assert type_hash("sensor_msgs/msg/JointState").startswith("RIHS01_")
+    qos = yaml.safe_load(qos_yaml([{"history": "keep_last", "depth": 7,
+                                    "durability": "transient_local"}]))
+    assert qos[0]["depth"] == 7 and qos[0]["durability"] == "transient_local"
+    assert qos[0]["deadline"] == {"sec": 9223372036, "nsec": 854775807}
+
+
+def _cdr_status(i: int) -> bytes:
+    """A SimStatus in CDR as it travels (rclpy's serialize_message pads its buffer)."""
+    from rclpy.serialization import deserialize_message, serialize_message
+    from uvg_ros_msgs.msg import SimStatus
+
+    data = serialize_message(SimStatus(status="running", steps_completed=i))
+    assert deserialize_message(data, SimStatus).steps_completed == i
+    return data
+
+
+def test_a_truncated_bag_is_read_up_to_its_last_complete_message(tmp_path):
+    path = tmp_path / "whole.mcap"
+    writer = BagWriter(path, compression="none", chunk_size=2048)
+    writer.add_topic("/sim_status", "uvg_ros_msgs/msg/SimStatus", [{"depth": 1}])
+    for i in range(500):
+        writer.write("/sim_status", _cdr_status(i), 1000 + i)
+    writer.close()
+    whole = BagReader(path)
+    assert [m.message.steps_completed for m in whole.messages()] == list(range(500))
+    assert not whole.info.truncated
+    cut = tmp_path / "cut.mcap"
+    cut.write_bytes(path.read_bytes()[: path.stat().st_size // 2])
+    part = BagReader(cut)
+    got = [m.message.steps_completed for m in part.messages()]
+    assert part.info.truncated and part.info.problem
+    assert 0 < len(got) < 500 and got == list(range(len(got)))
+
+
+def test_foreign_and_missing_files_raise_one_clear_error(tmp_path):
+    with pytest.raises(BagError, match="no such file"):
+        BagReader(tmp_path / "none.mcap")
+    text = tmp_path / "text.mcap"
+    text.write_text("hello")
+    with pytest.raises(BagError, match="not an MCAP file"):
+        BagReader(text)
+    from mcap.writer import Writer
+
+    other = tmp_path / "other.mcap"
+    with open(other, "wb") as f:
+        w = Writer(f)
+        w.start(profile="ros1", library="test")
+        w.finish()
+    with pytest.raises(BagError, match="profile 'ros1'"):
+        list(BagReader(other).messages())
+
+
+def _file(tmp_path, data) -> str:
+    path = tmp_path / "p.yaml"
+    path.write_text(yaml.safe_dump(data))
+    return str(path)
+
+
+def test_run_files_name_the_section_and_key_at_fault(tmp_path):
+    ok = {"/**": {"ros__parameters": {"biped_file": "x.yaml", "a_star_deg": -1.0}},
+          "biped_sim": {"ros__parameters": {"steps": 4}}}
+    run = check_run_file(_file(tmp_path, ok), {"biped_sim": {"steps": 2}})
+    assert run.controller == "uvg" and run.values["biped_sim"]["steps"] == 2
+    assert run.values["uvg_controller"]["a_star_deg"] == -1.0
+    assert run.nodes[-1] == "biped_sim"
+    for data, words in [
+        ({"bipd_sim": {"ros__parameters": {}}}, ["bipd_sim", "not a node"]),
+        ({"biped_sim": {"steps": 3}}, ["ros__parameters"]),
+        ({"/**": {"ros__parameters": {"stepz": 3}}}, ["stepz"]),
+        ({"recorder": {"ros__parameters": {"compression": "gzip"}}}, ["compression", "zstd"]),
+        ({"biped_sim": {"ros__parameters": {"initial_q": [0.0, 1.0]}}}, ["initial_q", "7"]),
+        ({"/**": {"ros__parameters": {"controller": "nmpc"}}}, ["nmpc", "not available"]),
+    ]:
+        with pytest.raises(ParameterError) as err:
+            check_run_file(_file(tmp_path, data))
+        assert "\n" not in str(err.value)
+        for word in words:
+            assert word in str(err.value), str(err.value)
