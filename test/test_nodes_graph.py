@@ -229,6 +229,28 @@ def test_killing_the_controller_ends_the_run_with_controller_timeout(graph, tmp_
     assert "controller_timeout" in graph.log("biped_sim")
 
 
+def test_realtime_mode_paces_the_run_by_the_wall_clock(graph, tmp_path):
+    model, q0, dq0, stance = compass_scenario()
+    bag = tmp_path / "rt.mcap"
+    params = write_params(tmp_path / "rt.yaml", COMPASS, q0, dq0, stance, bag, steps=2,
+                          mode="realtime", wait_for_subscribers=["/joint_states=2",
+                                                                 "/sim_status=1"])
+    graph.node("recorder", params)
+    graph.start("controller", [str(REPO / "test" / "graph_support.py")], params)
+    graph.node("biped_sim", params)
+    graph.wait_for_log("biped_sim", "starting the run")
+    started = time.monotonic()
+    graph.wait("biped_sim")
+    wall = time.monotonic() - started
+    assert graph.stop("recorder") == 0
+    final = read_bag(bag)["status"][-1]
+    # Held commands may cost the (unstable) gait its second step; either way the run
+    # ends with a status, and simulated time did not run ahead of the wall clock.
+    assert final.status in ("done", "fall", "scuff", "knee_buckle", "no_liftoff")
+    assert final.sim_time <= wall + 0.1
+    assert final.sim_time > 0.5 and final.missed_deadlines >= 0
+
+
 def run_cli(args, env, timeout=BOUND, **kw):
     return subprocess.run([sys.executable, "-m", "uvg_ros.cli", *args], env=env,
                           capture_output=True, text=True, timeout=timeout,

@@ -259,7 +259,8 @@ class BipedSim(Node):
         self.publish_status()
         self.exit_code = EXIT_OK if s.status in (DONE, INTERRUPTED) else EXIT_RUN_FAILED
         log = self.get_logger().info if self.exit_code == EXIT_OK else self.get_logger().error
-        log(f"run ended: {s.status} ({s.detail}); {s.counters.detail()}")
+        log(f"run ended: {s.status} ({s.detail}); {s.counters.detail()} "
+            f"rejected={s.counters.rejected} missed_deadlines={s.counters.missed_deadlines}")
         self.finished = True
 
     def reject(self, reason: str):
