@@ -19,6 +19,7 @@
 
 from __future__ import annotations
 
+import importlib.util
 import json
 import math
 import os
@@ -75,6 +76,10 @@ def run(args) -> int:
     except ParameterError as err:
         raise ParameterError(f"{run_file.path}: parameter 'biped_file': {err}") from None
     biped_params.load(biped_file)  # one-line error now rather than in four nodes
+    if not sim_values["initial_q"] and importlib.util.find_spec("uvg_ros.walk") is None:
+        raise ParameterError(f"{run_file.path}: biped_sim: parameter 'initial_q' is empty "
+                             "and uvg_ros.walk (the gait's initial state) is not available "
+                             "yet: set initial_q, initial_dq and initial_stance")
     bag = run_file.values["recorder"]["bag_path"] or \
         f"bags/{run_file.path.stem}-{datetime.now():%Y%m%d-%H%M%S}.mcap"
     bag = Path(bag).expanduser().resolve()

@@ -323,17 +323,22 @@ def resolve_data_file(name: str, base: Path | None = None) -> Path:
             return path
         raise ParameterError(f"{path}: no such file")
     candidates = ([base / path] if base is not None else []) + [Path.cwd() / path]
-    share = _share_config()
-    if share is not None:
-        candidates.append(share / path)
     for candidate in candidates:
         if candidate.is_file():
             return candidate.resolve()
+    share = _share_config()
+    if share is not None:
+        candidates.append(share / path)
+        if (share / path).is_file():
+            return (share / path).resolve()
     looked = ", ".join(str(c.parent) for c in candidates)
     raise ParameterError(f"{name}: no such file (looked in {looked})")
 
 
 def _share_config() -> Path | None:
+    from . import rosenv
+
+    rosenv.prepare_current_process()  # the ament index needs AMENT_PREFIX_PATH
     try:
         from ament_index_python.packages import (
             PackageNotFoundError,
@@ -343,5 +348,5 @@ def _share_config() -> Path | None:
         return None
     try:
         return Path(get_package_share_directory("uvg_ros")) / "config"
-    except (PackageNotFoundError, KeyError, ValueError):
+    except (PackageNotFoundError, KeyError, ValueError, OSError):
         return None
