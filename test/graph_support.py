@@ -55,7 +55,14 @@ class RigidKneeUvg:
 
 
 def controller_main(args=None) -> int:
-    """A stand-in controller node answering /joint_states with RigidKneeUvg."""
+    """A stand-in controller node answering /joint_states with RigidKneeUvg.
+
+    With UVG_TEST_BAD_COMMANDS=1 in the environment it first sends, for every state,
+    a command with the wrong names and one with a NaN, and scales the good one by 100
+    (beyond any sensible torque limit): the simulator's rejections and limits at work."""
+    import os
+
+    bad = os.environ.get("UVG_TEST_BAD_COMMANDS") == "1"
     from rclpy.node import Node
     from sensor_msgs.msg import JointState
     from uvg_ros_msgs.msg import EffortCommand
@@ -81,6 +88,13 @@ def controller_main(args=None) -> int:
                 self.pub.publish(self.last[1])
                 return
             tau = self.law.torques(self.read(msg))
+            if bad:
+                for names, efforts in ((["a", "b", "c", "d"], [0.0] * 4),
+                                       (list(topics.MOTOR_NAMES), [math.nan] * 4)):
+                    wrong = EffortCommand(name=names, effort=efforts, controller="bad")
+                    wrong.header.stamp = msg.header.stamp
+                    self.pub.publish(wrong)
+                tau = 100.0 * tau
             reply = EffortCommand(state_seq=self.count, name=list(topics.MOTOR_NAMES),
                                   effort=[float(x) for x in tau], controller="test_uvg")
             reply.header.stamp = msg.header.stamp

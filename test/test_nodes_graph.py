@@ -229,6 +229,30 @@ def test_killing_the_controller_ends_the_run_with_controller_timeout(graph, tmp_
     assert "controller_timeout" in graph.log("biped_sim")
 
 
+def test_bad_commands_are_rejected_and_big_ones_clamped(graph, tmp_path):
+    model, q0, dq0, stance = compass_scenario()
+    bag = tmp_path / "bad.mcap"
+    params = write_params(tmp_path / "bad.yaml", COMPASS, q0, dq0, stance, bag, steps=0,
+                          max_time=0.1, torque_limits=[0.5, 0.5, 0.5, 0.5],
+                          wait_for_subscribers=["/joint_states=2", "/applied_effort=1",
+                                                "/sim_status=1"])
+    graph.env["UVG_TEST_BAD_COMMANDS"] = "1"
+    graph.node("recorder", params)
+    graph.start("controller", [str(REPO / "test" / "graph_support.py")], params)
+    graph.node("biped_sim", params)
+    assert graph.wait("biped_sim") == 0, graph.log("biped_sim")
+    assert graph.stop("recorder") == 0
+    reader = BagReader(bag)
+    applied = [m.message.effort for m in reader.messages(["/applied_effort"])]
+    final = read_bag(bag)["status"][-1]
+    c = counters(final.detail)
+    assert final.status == "done" and c["applied"] == len(applied) == 25
+    assert final.rejected_commands == 2 * c["applied"]
+    assert c["clamped"] == c["applied"]
+    assert max(abs(x) for effort in applied for x in effort) == 0.5
+    assert "rejected effort command" in graph.log("biped_sim")
+
+
 def test_realtime_mode_paces_the_run_by_the_wall_clock(graph, tmp_path):
     model, q0, dq0, stance = compass_scenario()
     bag = tmp_path / "rt.mcap"
