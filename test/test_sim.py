@@ -116,10 +116,15 @@ def test_swing_foot_into_the_ground_behind_is_a_scuff():
 
 
 def test_trailing_foot_that_does_not_lift_is_reported():
-    # the kneed fixture's heelstrike leaves the trailing foot moving into the ground
+    # the kneed fixture's heelstrike is not a clean transfer of support: the trailing
+    # foot moves into the ground, or the new stance foot would need a pulling force at
+    # once (checked at the start of the phase, before the trailing foot touches down)
     traj = _run(kneed_model(), -0.01,
                 [0.05, 0.0, -0.1, 0.6, math.pi / 2, -1.0, 0.0, 3.0, -1.0, 0.0], steps=5)
-    _assert_stopped(traj, "no_liftoff", 1)
+    assert traj.failure is not None and traj.failure.step == 1
+    assert traj.failure.kind in ("no_liftoff", "fall"), traj.failure
+    if traj.failure.kind == "fall":
+        assert "normal force" in traj.failure.detail
     # at the impact itself, or as the trailing foot touches down again right after it
     assert 0 <= traj.failure.time - traj.steps[0].time < 0.05
 
@@ -156,16 +161,14 @@ def test_stepping_api_stays_stopped_after_a_failure():
     assert sim.advance(1.0) == [] and sim.t == t_failed
 
 
-# Known gap (reported to the lead): guards fire on downward zero crossings only, so a
-# state that starts already past a guard's threshold is not flagged.
-@pytest.mark.xfail(strict=True, reason="guards miss a state that starts past a threshold")
+# Guards fire on downward zero crossings, so a state that starts already past a
+# threshold must be caught by the check at the start of each phase.
 def test_stance_knee_starting_past_the_buckle_limit():
     traj = _run(kneed_model(), -0.01,
                 [0.0, math.radians(20.0), -0.3, 0.3, math.pi / 2, 0, 0, 0, 0, 0])
     _assert_stopped(traj, "knee_buckle", 0)
 
 
-@pytest.mark.xfail(strict=True, reason="guards miss a state that starts past a threshold")
 def test_stance_foot_pulled_at_the_start_is_a_fall_at_once():
     # so fast that the stance foot would need a pulling normal force from t = 0
     model = compass_model()

@@ -26,6 +26,7 @@ from functools import cached_property
 import casadi as ca
 import numpy as np
 
+from .codegen import compile_functions
 from .foot import Foot
 from .fourbar import FourBar
 from .params import BipedParams
@@ -56,6 +57,9 @@ def _rot(theta, p):
 
 class BipedModel:
     """Symbolic-once, numeric-fast model of one biped design."""
+
+    #: A knee this close to its cap (deg) at heelstrike closes on it within the impact.
+    LOCK_TOLERANCE_DEG = 2.0
 
     def __init__(self, params: BipedParams):
         self.params = params
@@ -112,8 +116,10 @@ class BipedModel:
             # Hunt-Crossley: damping grows with depth, so the torque is continuous at
             # contact and smooth while engaged; the cap pushes, never pulls.
             torque = ca.fmax(0, depth * (cap.stiffness - cap.damping * dq[k]))
+            # An optional knee spring pulls the knee back towards the cap (conservative).
+            torque -= cap.spring * (q[k] - engage)
             C[k] -= torque
-            cap_energy += 0.5 * cap.stiffness * depth ** 2
+            cap_energy += 0.5 * cap.stiffness * depth ** 2 + 0.5 * cap.spring * (q[k] - engage) ** 2
         G = ca.gradient(potential, q)
 
         self.M = ca.Function("M", [q], [M], ["q"], ["M"])
@@ -124,7 +130,8 @@ class BipedModel:
 
         self.s, self.J, self.Jdot_dq = {}, {}, {}
         self.dynamics, self.impact, self.impact_locked, self.rhs = {}, {}, {}, {}
-        self.reconstruct, self.grf, self.events = {}, {}, {}
+        self.reconstruct, self.grf, self.events, self.events_z = {}, {}, {}, {}
+        self.rhs_jacobian = {}
         theta, dtheta = ca.SX.sym("theta", self.n_angles), ca.SX.sym("dtheta", self.n_angles)
         for leg in (1, 2):
             s_leg = self._stance_constraint(q, x0, leg)
@@ -166,6 +173,11 @@ class BipedModel:
             self.reconstruct[leg] = ca.Function(f"reconstruct{leg}", [z], [q_r, dq_r],
                                                 ["z"], ["q", "dq"])
             self.events[leg] = ca.Function(f"events{leg}", [q], [self._event_values(q, leg)])
+            self.events_z[leg] = ca.Function(f"events_z{leg}", [z], [self.events[leg](q_r)],
+                                             ["z"], ["events"])
+            dz = self.rhs[leg](z, u, a)
+            self.rhs_jacobian[leg] = ca.Function(f"rhs_jacobian{leg}", [z, u, a],
+                                                 [ca.jacobian(dz, z)], ["z", "u", "a"], ["jac"])
         # Lowest point of each leg's foot (x, y) and, keyed by the stance leg, the
         # Jacobian of the swing foot's lowest point (its velocity at lift-off).
         self.foot_point = {}
@@ -219,6 +231,16 @@ class BipedModel:
 
     # ------------------------------------------------------------------ numeric helpers
     @cached_property
+    def fast(self) -> dict:
+        """Compiled versions of the simulator's hot functions (see codegen.py), keyed
+        (name, leg): rhs, grf, events_z, reconstruct."""
+        functions = {}
+        for leg in (1, 2):
+            for name in ("rhs", "grf", "events_z", "reconstruct"):
+                functions[(name, leg)] = getattr(self, name)[leg]
+        return compile_functions(functions, "biped")
+
+    @cached_property
     def actuation(self) -> np.ndarray:
         """B (n x 4): motor torques [hip1, knee1, hip2, knee2] (N m) -> generalised forces.
         Hip motors react on the torso when there is one (eq. 13)."""
@@ -247,16 +269,17 @@ class BipedModel:
     def heelstrike(self, q, dq_minus, new_leg, lock_kneecaps=True):
         """Plastic impact (eq. 18) of ``new_leg``'s foot; returns (dq_plus, impulse).
 
-        With ``lock_kneecaps`` a knee resting on its kneecap acts as a rigid stop during
-        the impact when the impulse presses it into the cap (a stiff cap's contact is
-        shorter than the impact); a stop that would pull is released (tried in turn).
+        With ``lock_kneecaps`` a knee on (or within LOCK_TOLERANCE_DEG of) its kneecap
+        acts as a rigid stop during the impact when the impulse presses it into the cap
+        (a stiff cap's contact is shorter than the impact); a stop that would pull is
+        released (tried in turn).
         """
         M = self.mass_matrix(q)
         J = self.jacobian(q, new_leg)
-        engage = math.radians(self.params.kneecap.engage_deg) + math.radians(0.5)
+        engage = math.radians(self.params.kneecap.engage_deg + self.LOCK_TOLERANCE_DEG)
         candidates = []
         if lock_kneecaps and not self.rigid_knees:
-            candidates = [leg_indices(leg)[1] for leg in (1, 2) if q[leg_indices(leg)[1]] <= engage]
+            candidates = [k for k in (3, 5) if q[k] <= engage]
         while True:
             rows = [J] + [np.eye(self.n)[:, [k]] for k in candidates]
             A = np.hstack(rows)
@@ -272,10 +295,10 @@ class BipedModel:
             candidates = [k for k in candidates if k not in pulling]
 
     def state_from_reduced(self, z, leg, x0=0.0):
-        q, dq = self.reconstruct[leg](z)
-        q = np.asarray(q).ravel()
+        q, dq = self.fast[("reconstruct", leg)](z)
+        q = np.array(q, dtype=float)
         q[IX] += x0
-        return q, np.asarray(dq).ravel()
+        return q, np.asarray(dq, dtype=float)
 
     def reduced_from_state(self, q, dq):
         return np.concatenate([q[2:], dq[2:]])

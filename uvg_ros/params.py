@@ -67,11 +67,14 @@ class KneeParams:
 class KneecapParams:
     """Viscoelastic (Hunt-Crossley) kneecap: for hyperextension ``d = engage - th_k > 0``
     the torque on th_k is ``d * (stiffness + damping * d_dot)``, never pulling.
-    Units: stiffness N m/rad, damping N m s/rad^2, engage_deg deg."""
+    ``spring`` is an optional linear knee spring, ``-spring * (th_k - engage)`` on th_k at
+    every flexion (an elastic band across the knee; conservative).
+    Units: stiffness and spring N m/rad, damping N m s/rad^2, engage_deg deg."""
 
     stiffness: float = 0.0
     damping: float = 0.0
     engage_deg: float = 0.0
+    spring: float = 0.0
 
 
 @dataclass(frozen=True)
@@ -154,7 +157,7 @@ _LINK_KEYS = {"mass", "com", "inertia", "length"}
 _KNEE_KEYS = {"fourbar": {"type", "femur_points", "tibia_points", "range_deg"},
               "pin": {"type", "range_deg"},
               "rigid": {"type"}}
-_KNEECAP_KEYS = {"stiffness", "damping", "engage_deg"}
+_KNEECAP_KEYS = {"stiffness", "damping", "engage_deg", "spring"}
 _FOOT_KEYS = {"points": {"type", "points", "fit_order"},
               "arc": {"type", "center", "radius", "range_deg"},
               "point": {"type", "position"}}
@@ -278,7 +281,8 @@ def _from_dict(data):
     kneecap = KneecapParams(
         stiffness=_number(cap.get("stiffness", 0.0), "kneecap.stiffness", nonnegative=True),
         damping=_number(cap.get("damping", 0.0), "kneecap.damping", nonnegative=True),
-        engage_deg=_number(cap.get("engage_deg", 0.0), "kneecap.engage_deg"))
+        engage_deg=_number(cap.get("engage_deg", 0.0), "kneecap.engage_deg"),
+        spring=_number(cap.get("spring", 0.0), "kneecap.spring", nonnegative=True))
     if not rigid and kneecap.stiffness <= 0:
         raise ParameterError("kneecap.stiffness must be > 0 for a free knee "
                              f"(got {kneecap.stiffness:g})")
@@ -353,7 +357,7 @@ def to_dict(params: BipedParams) -> dict:
     out = {"name": params.name, "gravity": params.gravity, "hip_mass": params.hip_mass,
            "femur": link(params.femur), "tibia": link(params.tibia), "knee": knee,
            "kneecap": {"stiffness": params.kneecap.stiffness, "damping": params.kneecap.damping,
-                       "engage_deg": params.kneecap.engage_deg},
+                       "engage_deg": params.kneecap.engage_deg, "spring": params.kneecap.spring},
            "foot": foot}
     if params.torso is not None:
         out["torso"] = link(params.torso)

@@ -15,14 +15,14 @@ reports the stable range. Slopes are in rad here (``a < 0`` is downhill, see
 from __future__ import annotations
 
 import math
-from dataclasses import dataclass, field
+from dataclasses import dataclass, field, replace
 
 import numpy as np
 from scipy.optimize import brentq
 
 from .gait import Gait, GaitNotFound, find_gait, scan_slopes, settle
 from .model import BipedModel
-from .params import BipedParams
+from .params import BipedParams, KneeParams
 
 #: Near the compass gait's fixed point at 3 deg in section coordinates [th1f, th1k,
 #: th2f, th2k, rates...]: half inter-leg angle 0.27 rad (Goswami et al. 1996).
@@ -77,11 +77,26 @@ def section_from_heelstrike(model: BipedModel, alpha: float, speed: float,
     return model.reduced_from_state(model.W @ q, model.W @ dq_plus)
 
 
+def rigid_twin(params: BipedParams) -> BipedParams:
+    """The same design with its knees locked (compass-gait convention for the swing
+    foot): its gait is easy to find and is where a kneed gait usually starts from."""
+    return replace(params, knee=KneeParams("rigid"), scuff_check=False)
+
+
 def candidate_states(model: BipedModel, slope: float):
     """Heuristic section states (2 n_angles,), most plausible first (a generator)."""
     if is_compass_like(model):
         # Step angle and rates grow with slope^(1/3) (Garcia et al. 1998's scaling).
         yield _COMPASS_Z * (max(abs(slope), 1e-4) / _COMPASS_SLOPE) ** (1 / 3)
+    if not model.rigid_knees:
+        # A kneed walker released from its rigid-knee twin's gait usually settles onto
+        # its own gait (the swing knee then flexes and locks again before heelstrike).
+        try:
+            twin = find_passive_gait(BipedModel(rigid_twin(model.params)), slope)
+        except GaitNotFound:
+            pass
+        else:
+            yield twin.z
     for alpha in ALPHAS:
         for speed in SPEEDS:
             for ratio in SWING_RATIOS:

@@ -57,6 +57,9 @@ class SimConfig:
     record_dt: float = 0.005         # s between recorded samples (passive runs)
     max_solver_step: float = 0.01    # s; keeps the kneecap contact resolved
     lock_kneecaps: bool = True       # knees on their caps are rigid stops in impacts
+    # Explicit Dormand-Prince 8(5,3): with the compiled right-hand side it beats the
+    # implicit methods even while a knee rests on its stiff cap (benchmarked).
+    method: str = "DOP853"
 
 
 @dataclass
@@ -254,7 +257,9 @@ class Simulator:
         """
         m, cfg, a = self.model, self.config, self.slope
         stance, x0 = self.stance, self.x0
-        rhs, events_fn, grf = m.rhs[stance], m.events[stance], m.grf[stance]
+        fast = m.fast
+        rhs, grf = fast[("rhs", stance)], fast[("grf", stance)]
+        events_fn = fast[("events_z", stance)]
         k_idx = leg_indices(stance)[1] - 2        # index in the minimal coordinates
         sw_k = leg_indices(other(stance))[1] - 2
         fall_y = cfg.fall_height * m.params.leg_length
@@ -267,8 +272,7 @@ class Simulator:
             if key not in cache:
                 if len(cache) > 64:
                     cache.clear()
-                q, _ = m.state_from_reduced(zz, stance, x0)
-                cache[key] = np.asarray(events_fn(q)).ravel()
+                cache[key] = events_fn(zz)
             return cache[key]
 
         if callable(torques):
@@ -280,13 +284,16 @@ class Simulator:
                 return torques
 
         def f(tt, zz):
-            out = np.asarray(rhs(zz, m.actuation @ tau_of(tt, zz), a)).ravel()
+            out = rhs(zz, m.actuation @ tau_of(tt, zz), a)
             if not np.all(np.isfinite(out)):
                 raise _Stop("nonfinite", f"non-finite acceleration at t={tt:.4f} s", tt)
             return out
 
+        def jacobian(tt, zz):
+            return np.asarray(m.rhs_jacobian[stance](zz, m.actuation @ tau_of(tt, zz), a))
+
         def normal_force(tt, zz):
-            return float(np.asarray(grf(zz, m.actuation @ tau_of(tt, zz), a)).ravel()[1])
+            return float(grf(zz, m.actuation @ tau_of(tt, zz), a)[1])
 
         def swing_height(tt, zz):
             # The compass-gait convention lets the swing foot pass through the ground
@@ -303,11 +310,20 @@ class Simulator:
             _guard(normal_force),                                       # 5 foot lifts
             _guard(lambda tt, zz: self._knee_range[1] - zz[sw_k]),      # 6 swing knee
         ]
+        details = {
+            1: "fall", 2: "knee_buckle", 3: "fall", 4: "fall", 5: "fall", 6: "knee_buckle",
+        }
+        # A guard only fires on a crossing, so a limit already passed at the start of
+        # the phase (a bad initial state, or right after an impact) is caught here.
+        for i in range(1, len(guards)):
+            if guards[i](self.t, self.z) < 0:
+                raise _Stop(details[i], self._guard_detail(i, self.z, stance, x0), self.t)
         t_limit = self.step_start + cfg.max_step_time
         stop_at = min(t_end, t_limit)
-        sol = solve_ivp(f, (self.t, stop_at), self.z, method="DOP853", rtol=cfg.rtol,
+        extra = {"jac": jacobian} if cfg.method in ("LSODA", "Radau", "BDF") else {}
+        sol = solve_ivp(f, (self.t, stop_at), self.z, method=cfg.method, rtol=cfg.rtol,
                         atol=cfg.atol, events=guards, dense_output=True,
-                        max_step=cfg.max_solver_step)
+                        max_step=cfg.max_solver_step, **extra)
         if sol.status == -1:
             raise _Stop("nonfinite", f"integrator failed: {sol.message}", self.t)
         hit = [i for i, te in enumerate(sol.t_events) if len(te)]
@@ -341,18 +357,22 @@ class Simulator:
                             f"{te - self.step_start:.3f} s after the impact", te)
             raise _Stop("scuff", f"swing foot hit the ground {-ahead * 1000:.1f} mm "
                         "behind the stance foot", te)
-        q, _ = m.state_from_reduced(ze, stance, x0)
-        details = {
-            1: ("fall", f"hip height {q[1]:.3f} m below {fall_y:.3f} m"),
-            2: ("knee_buckle", f"stance knee flexed to {math.degrees(ze[k_idx]):.1f} deg "
-                f"(limit {cfg.buckle_deg:g} deg)"),
-            3: ("fall", "stance foot rolled off its heel"),
-            4: ("fall", "stance foot rolled off its toe"),
-            5: ("fall", "stance foot's normal force turned negative (the foot lifts)"),
-            6: ("knee_buckle", "swing knee flexed past the knee's range "
-                f"({math.degrees(self._knee_range[1]):.0f} deg)"),
-        }
-        raise _Stop(*details[i], te)
+        raise _Stop(details[i], self._guard_detail(i, ze, stance, x0), te)
+
+    def _guard_detail(self, i, z, stance, x0):
+        m, cfg = self.model, self.config
+        q, _ = m.state_from_reduced(z, stance, x0)
+        k_idx = leg_indices(stance)[1] - 2
+        return {
+            1: f"hip height {q[1]:.3f} m below {cfg.fall_height * m.params.leg_length:.3f} m",
+            2: f"stance knee flexed to {math.degrees(z[k_idx]):.1f} deg "
+               f"(limit {cfg.buckle_deg:g} deg)",
+            3: "stance foot rolled off its heel",
+            4: "stance foot rolled off its toe",
+            5: "stance foot's normal force turned negative (the foot lifts)",
+            6: "swing knee flexed past the knee's range "
+               f"({math.degrees(self._knee_range[1]):.0f} deg)",
+        }[i]
 
 
 def _guard(fn):

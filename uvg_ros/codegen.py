@@ -1,0 +1,119 @@
+"""Compile CasADi functions to C for the simulator's hot loop (generated code).
+
+The generated C is written to a cache directory (``$UVG_ROS_CACHE`` or
+``~/.cache/uvg_ros``) under a name that hashes the functions' serialised form, so it
+is compiled once per model and CasADi version and reused. The C is CasADi's own
+output for the same symbolic expressions, so results equal the interpreted
+functions' to rounding. Without a C compiler the interpreted functions are used
+(slower, same numbers) and a note says so once.
+"""
+
+from __future__ import annotations
+
+import ctypes
+import hashlib
+import os
+import shutil
+import subprocess
+import sys
+import tempfile
+from pathlib import Path
+
+import casadi as ca
+import numpy as np
+
+_warned = False
+
+
+def cache_dir() -> Path:
+    base = os.environ.get("UVG_ROS_CACHE") or os.path.join(Path.home(), ".cache", "uvg_ros")
+    return Path(base)
+
+
+def compile_functions(functions: dict, label: str) -> dict:
+    """Return {key: callable} with the same signatures, compiled when possible."""
+    global _warned
+    compiler = shutil.which(os.environ.get("CC", "cc")) or shutil.which("gcc")
+    if compiler is None or os.environ.get("UVG_ROS_NO_CODEGEN"):
+        if not _warned and compiler is None:
+            print("uvg_ros: no C compiler found; using interpreted CasADi functions",
+                  file=sys.stderr)
+            _warned = True
+        return dict(functions)
+    digest = hashlib.sha256(ca.__version__.encode())
+    for key in sorted(functions, key=str):
+        digest.update(str(key).encode())
+        digest.update(functions[key].serialize().encode())
+    name = f"{label}_{digest.hexdigest()[:16]}"
+    directory = cache_dir()
+    library = directory / f"{name}.so"
+    if not library.exists():
+        directory.mkdir(parents=True, exist_ok=True)
+        with tempfile.TemporaryDirectory(dir=directory) as tmp:
+            generator = ca.CodeGenerator(f"{name}.c", {"with_header": False})
+            for fn in functions.values():
+                generator.add(fn)
+            generator.generate(tmp + os.sep)
+            built = Path(tmp) / f"{name}.so"
+            try:
+                subprocess.run([compiler, "-O1", "-shared", "-fPIC", "-o", str(built),
+                                str(Path(tmp) / f"{name}.c"), "-lm"],
+                               check=True, capture_output=True, text=True)
+            except subprocess.CalledProcessError as err:  # keep working, just slower
+                print(f"uvg_ros: code generation failed ({err.stderr.strip()[:200]}); "
+                      "using interpreted CasADi functions", file=sys.stderr)
+                return dict(functions)
+            os.replace(built, library)  # atomic: concurrent builders do not clash
+    lib = ctypes.CDLL(str(library))
+    return {key: CompiledFunction(lib, fn) for key, fn in functions.items()}
+
+
+class CompiledFunction:
+    """Calls one generated C function through ctypes with preallocated buffers: the
+    same inputs and outputs as the CasADi Function (NumPy arrays; column vectors come
+    back flat), at a few microseconds of overhead instead of tens."""
+
+    def __init__(self, lib, fn: ca.Function):
+        self.name = fn.name()
+        self._call = getattr(lib, self.name)
+        work = getattr(lib, f"{self.name}_work")
+        sizes = [ctypes.c_longlong() for _ in range(4)]
+        if work(*(ctypes.byref(v) for v in sizes)):
+            raise RuntimeError(f"{self.name}_work failed")
+        n_arg, n_res, n_iw, n_w = (v.value for v in sizes)
+        self._inputs = [np.zeros(fn.nnz_in(i)) for i in range(fn.n_in())]
+        self._outputs = [np.zeros(fn.nnz_out(i)) for i in range(fn.n_out())]
+        for i in range(fn.n_in()):
+            if fn.nnz_in(i) != fn.numel_in(i):
+                raise ValueError(f"{self.name}: sparse input {i} is not supported")
+        self._shapes = [(fn.size1_out(i), fn.size2_out(i)) for i in range(fn.n_out())]
+        self._scatter = []
+        for i in range(fn.n_out()):
+            sp = fn.sparsity_out(i)
+            self._scatter.append(None if sp.is_dense() else (np.array(sp.row()),
+                                                              np.array(sp.get_col())))
+        self._iw = np.zeros(max(n_iw, 1), dtype=np.int64)
+        self._w = np.zeros(max(n_w, 1))
+        ptr = ctypes.c_void_p
+        self._arg = (ptr * max(n_arg, 1))(*[b.ctypes.data for b in self._inputs])
+        self._res = (ptr * max(n_res, 1))(*[b.ctypes.data for b in self._outputs])
+        self._call.argtypes = [ptr, ptr, ptr, ptr, ctypes.c_int]
+        self._call.restype = ctypes.c_int
+        self._ptrs = (ctypes.addressof(self._arg), ctypes.addressof(self._res),
+                      self._iw.ctypes.data, self._w.ctypes.data)
+
+    def __call__(self, *args):
+        for buf, value in zip(self._inputs, args, strict=True):
+            buf[:] = np.ravel(value, order="F")
+        if self._call(*self._ptrs, 0):
+            raise RuntimeError(f"{self.name}: evaluation failed")
+        outs = []
+        for buf, (rows, cols), scatter in zip(self._outputs, self._shapes, self._scatter,
+                                              strict=True):
+            if scatter is None:
+                out = buf.reshape((rows, cols), order="F").copy()
+            else:
+                out = np.zeros((rows, cols))
+                out[scatter[0], scatter[1]] = buf
+            outs.append(out[:, 0] if cols == 1 else out)
+        return outs[0] if len(outs) == 1 else tuple(outs)
