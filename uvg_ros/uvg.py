@@ -44,7 +44,9 @@ class UvgLaw:
         self._law = {}
         for leg in (1, 2):
             J = ref.J[leg](q)
-            u0 = gamma - ca.mtimes(J, gamma[:2])
+            # Columns 0-1 of J are the rolling constraint; any rigid-knee columns are
+            # in the null space of A as well, but the foot columns already suffice.
+            u0 = gamma - ca.mtimes(J[:, :2], gamma[:2])
             self._law[leg] = ca.Function(f"uvg{leg}", [q], [u0[2:6]], ["q"], ["tau"])
 
     def u0(self, q, stance: int) -> np.ndarray:
