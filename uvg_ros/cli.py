@@ -18,7 +18,7 @@ from pathlib import Path
 
 import numpy as np
 
-from . import analyze, launcher
+from . import analyze, launcher, walk_cli
 from .errors import UvgError
 from .gait import GaitNotFound
 
@@ -200,6 +200,10 @@ def _print_scan(rows, stable, about):
 COMMANDS: dict[str, Command] = {
     "passive": Command("passive gaits: fixed point, stability, slope scan",
                        _passive_arguments, _passive),
+    "torso": Command("torso design for UVG: u_c over the cycle, equilibria, margin",
+                     walk_cli.torso_arguments, walk_cli.torso),
+    "walk": Command("walk the active biped on level ground (library simulator)",
+                    walk_cli.walk_arguments, walk_cli.walk_command),
     "run": Command("run the ROS 2 stack (simulator, controller, COT monitor, recorder)",
                    launcher.add_arguments, launcher.run),
     "analyze": Command("analyse a recorded run (MCAP) offline: speed, COT, torques, plots",

@@ -14,15 +14,19 @@ reports the stable range. Slopes are in rad here (``a < 0`` is downhill, see
 
 from __future__ import annotations
 
+import hashlib
+import json
 import math
+import os
 from dataclasses import dataclass, field, replace
 
 import numpy as np
 from scipy.optimize import brentq
 
+from .codegen import cache_dir
 from .gait import Gait, GaitNotFound, find_gait, scan_slopes, settle
 from .model import BipedModel
-from .params import BipedParams, KneeParams
+from .params import BipedParams, KneeParams, to_dict
 
 #: Near the compass gait's fixed point at 3 deg in section coordinates [th1f, th1k,
 #: th2f, th2k, rates...]: half inter-leg angle 0.27 rad (Goswami et al. 1996).
@@ -148,6 +152,54 @@ def find_passive_gait(model: BipedModel, slope: float, guess=None,
     heuristic state in turn, up to ``attempts`` of them. Raises GaitNotFound."""
     if guess is not None:
         return find_gait(model, slope, np.asarray(guess, float))
+    seed = _seed_cache_get(model, slope)
+    if seed is not None:  # a fixed point found before: Newton re-verifies it
+        try:
+            return find_gait(model, slope, seed)
+        except GaitNotFound:
+            pass
+    gait = _search(model, slope, attempts)
+    _seed_cache_put(model, slope, gait.z)
+    return gait
+
+
+def _seed_key(model: BipedModel, slope: float) -> str:
+    text = json.dumps({"params": to_dict(model.params), "slope": round(slope, 12)},
+                      sort_keys=True)
+    return hashlib.sha256(text.encode()).hexdigest()[:24]
+
+
+def _seed_file():
+    return cache_dir() / "gait_seeds.json"
+
+
+def _seed_cache_get(model, slope):
+    """A fixed point found earlier for this design and slope (only a seed for Newton,
+    never a result: the gait is always recomputed from it)."""
+    try:
+        seeds = json.loads(_seed_file().read_text())
+        return np.array(seeds[_seed_key(model, slope)], dtype=float)
+    except (OSError, ValueError, KeyError, TypeError):
+        return None
+
+
+def _seed_cache_put(model, slope, z):
+    path = _seed_file()
+    try:
+        path.parent.mkdir(parents=True, exist_ok=True)
+        try:
+            seeds = json.loads(path.read_text())
+        except (OSError, ValueError):
+            seeds = {}
+        seeds[_seed_key(model, slope)] = [float(v) for v in z]
+        tmp = path.with_suffix(f".{os.getpid()}.tmp")
+        tmp.write_text(json.dumps(seeds))
+        os.replace(tmp, path)
+    except OSError:
+        pass  # a cache is an optimisation only
+
+
+def _search(model, slope, attempts):
     reasons = []
     for settled in settled_states(model, slope):
         try:
