@@ -116,7 +116,7 @@ def map_jacobian(model, slope, z, controller=None, config=MAP_CONFIG, eps=1e-6,
 
 
 def find_gait(model: BipedModel, slope: float, z_guess, controller=None,
-              config: SimConfig = MAP_CONFIG, tol: float = 1e-10,
+              config: SimConfig = MAP_CONFIG, tol: float = 1e-9,
               max_iter: int = 25) -> Gait:
     """Newton's method for the fixed point of the step map on ``slope`` (rad).
 

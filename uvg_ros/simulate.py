@@ -69,7 +69,7 @@ class StepEvent:
     step: int
     time: float            # s, heelstrike time
     hip_x: float           # m
-    step_length: float     # m, new stance contact - old stance contact
+    step_length: float     # m, this heelstrike's footprint - the previous one's
     step_period: float     # s
     energy_loss: float     # J, kinetic energy lost in the impact
     new_stance: int
@@ -141,6 +141,8 @@ class Simulator:
         self.t, self.stance, self.step_start = float(t0), int(stance), float(t0)
         self.z = m.reduced_from_state(q0, dq0)
         self.x0 = m.contact_x0(q0, stance) if x0 is None else float(x0)
+        # Where the stance foot touches now: the run starts just after a heelstrike.
+        self.strike_x = self._contact_x(q0, stance)
         self.steps: list[StepEvent] = []
         self.failure = None
         self._rec = _Recorder(m)
@@ -227,14 +229,15 @@ class Simulator:
     def _heelstrike(self) -> StepEvent:
         m = self.model
         q, dq = m.state_from_reduced(self.z, self.stance, self.x0)
-        old_contact = self.x0 + m.foot.arc_length(float(m.events[self.stance](q)[4]))
         new = other(self.stance)
         dq_plus = m.heelstrike(q, dq, new, self.config.lock_kneecaps)[0]
         loss = float(m.energy(q, dq, 0.0)[0]) - float(m.energy(q, dq_plus, 0.0)[0])
         self.x0 = m.contact_x0(q, new)
-        new_contact = self.x0 + m.foot.arc_length(float(m.events[new](q)[4]))
-        event = StepEvent(len(self.steps) + 1, self.t, float(q[0]), new_contact - old_contact,
-                          self.t - self.step_start, loss, new)
+        # step length: from the last heelstrike's footprint to this one's
+        new_contact = self._contact_x(q, new)
+        event = StepEvent(len(self.steps) + 1, self.t, float(q[0]),
+                          new_contact - self.strike_x, self.t - self.step_start, loss, new)
+        self.strike_x = new_contact
         self.steps.append(event)
         if self.record:
             self._rec.add_event_sample(self.t, q, dq_plus, new)
@@ -247,6 +250,10 @@ class Simulator:
                                    f"trailing foot leaves the impact with normal speed "
                                    f"{lift:.3g} m/s (it would stay on the ground)")
         return event
+
+    def _contact_x(self, q, leg) -> float:
+        """Ground x (m) of leg's foot contact point at configuration q."""
+        return float(np.asarray(self.model.foot_point[leg](q)).ravel()[0])
 
     def _integrate(self, t_end, torques) -> bool:
         """Integrate the current stance phase to ``t_end`` or its first event.

@@ -9,13 +9,13 @@ level ground and reports speed, step period, COT (eq. 25, whole steps) against
 from __future__ import annotations
 
 import math
-from dataclasses import dataclass, field
+from dataclasses import dataclass, field, replace
 
 import numpy as np
 
 from .cot import trajectory_cot
 from .errors import UvgError
-from .gait import Gait, find_gait, step_map
+from .gait import MAP_CONFIG, Gait, find_gait, step_map
 from .model import BipedModel
 from .params import BipedParams
 from .simulate import SimConfig, Simulator, Trajectory
@@ -48,6 +48,19 @@ def initial_state(params: BipedParams, a_star: float, gait: Gait | None = None,
     if torso_angle is None:
         torso_angle = analyze_torso(params, gait).theta_stable
     return np.append(q, torso_angle), np.append(dq, 0.0), 1
+
+
+def uvg_limit_cycle(params: BipedParams, a_star: float, gait: Gait | None = None) -> Gait:
+    """The controlled biped's own period-one gait on level ground under UVG (torso
+    included), by Newton on the closed-loop step map from the passive fixed point with
+    the torso at rest at its equilibrium. Its eigenvalues are the closed loop's."""
+    gait = gait or reference_gait(params, a_star)
+    active = BipedModel(params)
+    q0, dq0, _ = initial_state(params, a_star, gait)
+    z0 = active.reduced_from_state(q0, dq0)
+    config = replace(MAP_CONFIG, rtol=1e-10, atol=1e-11)  # the 1 kHz hold costs time
+    return find_gait(active, 0.0, z0, controller=UvgController(active, a_star),
+                     config=config, tol=1e-8)
 
 
 @dataclass

@@ -1,0 +1,205 @@
+"""UVG law, torso design and level-ground walking (issue 3).
+
+Physics checks that fail if the law or the walk were wrong: the law annihilates
+A (Gamma - u0) along a trajectory, the closed form equals the general null-space
+solution, the torso equilibria balance u_c, and the level-ground gait replicates the
+passive one at a COT close to sin|a*|.
+"""
+
+from __future__ import annotations
+
+import math
+from dataclasses import replace
+from pathlib import Path
+
+import numpy as np
+import pytest
+
+from uvg_ros import params as params_mod
+from uvg_ros.errors import ControllerError
+from uvg_ros.gait import find_gait
+from uvg_ros.model import BipedModel
+from uvg_ros.simulate import SimConfig, Simulator
+from uvg_ros.torso import TorsoCannotBalance, analyze_torso
+from uvg_ros.uvg import UvgController, UvgLaw
+from uvg_ros.walk import initial_state, reference_gait, uvg_limit_cycle, walk
+
+ROOT = Path(__file__).resolve().parents[1]
+A_STAR = math.radians(-0.6)
+
+
+@pytest.fixture(scope="module")
+def design():
+    return params_mod.load(ROOT / "config" / "biped.yaml")
+
+
+@pytest.fixture(scope="module")
+def gait(design):
+    return reference_gait(design, A_STAR)
+
+
+@pytest.fixture(scope="module")
+def uvg_walk(design, gait):
+    # 100 steps: the issue's acceptance run (about a minute on one core)
+    return walk(design, A_STAR, 100, gait=gait)
+
+
+def _A(model, q, stance):
+    M = model.mass_matrix(q)
+    J = model.jacobian(q, stance)
+    delta = np.linalg.inv(J.T @ np.linalg.solve(M, J))
+    return np.eye(model.n) - J @ delta @ J.T @ np.linalg.inv(M)
+
+
+def test_law_satisfies_eq7_along_a_walk(design, uvg_walk):
+    law = UvgLaw(BipedModel(design), A_STAR)
+    traj = uvg_walk.trajectory
+    worst = 0.0
+    for i in range(0, len(traj.t), 97):
+        q, stance = traj.q[i][:6], int(traj.stance[i])
+        gamma = np.asarray(law.gamma(q)).ravel()
+        residual = _A(law.reference, q, stance) @ (gamma - law.u0(q, stance))
+        worst = max(worst, float(np.abs(residual).max()))
+    # |Gamma| ~ M g sin a* ~ 2.5 N; 1e-10 leaves room for the 6x6 inverses' rounding
+    assert worst < 1e-10
+
+
+def test_closed_form_equals_general_null_space_solution(design, uvg_walk):
+    law = UvgLaw(BipedModel(design), A_STAR)
+    traj = uvg_walk.trajectory
+    for i in range(0, len(traj.t), 211):
+        q, stance = traj.q[i], int(traj.stance[i])
+        # both are solutions of the same 6x6 system; SVD rounding ~1e-12 N m
+        assert np.allclose(law.torques(q, stance), law.general_solution(q, stance),
+                           atol=1e-9, rtol=0)
+
+
+def test_law_is_zero_on_the_virtual_slope_itself(design, uvg_walk):
+    # a* = 0: Gamma = 0, so the level-ground law must ask for no torque at all
+    law = UvgLaw(BipedModel(design), 0.0)
+    q = uvg_walk.trajectory.q[10]
+    assert np.abs(law.torques(q, 1)).max() < 1e-12
+
+
+def test_non_finite_state_is_refused(design):
+    ctrl = UvgController(BipedModel(design), A_STAR)
+    q = np.zeros(7)
+    q[3] = math.nan
+    with pytest.raises(ControllerError, match="non-finite"):
+        ctrl.law.torques(q, 1)
+
+
+def test_torso_equilibria_balance_u_c(design, gait):
+    t = analyze_torso(design, gait)
+    capacity = design.torso.mass * design.gravity * design.torso.com
+    for theta in (t.theta_stable, t.theta_unstable):
+        assert capacity * math.cos(theta) == pytest.approx(t.u_c_mean, rel=1e-12)
+    assert -math.pi / 2 < t.theta_stable < 0 < t.theta_unstable  # 4th and 1st quadrants
+    # the paper's observation (Fig. 2b): u_c is nearly constant over the cycle
+    assert (t.u_c_max - t.u_c_min) < 0.1 * abs(t.u_c_mean)
+    assert t.margin == pytest.approx(capacity / max(abs(t.u_c_min), abs(t.u_c_max)))
+
+
+def test_torso_that_cannot_balance_is_refused_with_the_minimum(design, gait):
+    weak = replace(design, torso=replace(design.torso, com=0.005))
+    with pytest.raises(TorsoCannotBalance, match=r"need torso.mass \* gravity \* torso.com >"):
+        analyze_torso(weak, gait)
+
+
+def test_hundred_level_steps_at_the_cost_of_the_slope(uvg_walk):
+    rep = uvg_walk
+    assert rep.status == "ok", rep.detail
+    assert rep.steps_completed == 100
+    # eq. 25 uses |power|, the slope's gravity work is signed: the paper finds the two
+    # nearly coincident; 15 % is the issue's bound
+    assert rep.cot == pytest.approx(rep.cot_theory, rel=0.15)
+    assert -90.0 < rep.torso_deg["min"] <= rep.torso_deg["max"] < 0.0  # 4th quadrant
+    # the level-ground gait replicates the slope gait (joint angles, deg)
+    assert rep.replication_error_deg < 1.0
+
+
+def test_level_gait_replicates_passive_speed_and_period(uvg_walk, gait):
+    # same trajectory => same step period and speed (torso motion perturbs it slightly)
+    assert uvg_walk.step_period_s == pytest.approx(gait.step_period, rel=0.01)
+    assert uvg_walk.speed_mps == pytest.approx(gait.speed, rel=0.01)
+
+
+def test_without_uvg_the_biped_stops_on_level_ground(design, gait):
+    # the control is what sustains the gait: passive on level ground, it runs down
+    q0, dq0, stance = initial_state(design, A_STAR, gait)
+    traj = Simulator(BipedModel(design), 0.0, None, SimConfig()).run(q0, dq0, stance, 20)
+    assert traj.failure is not None
+
+
+def _section(model, traj, event):
+    """The closed-loop section state just after ``event``, relabelled to leg 1."""
+    i = int(np.searchsorted(traj.t, event.time))
+    q, dq = traj.q[i], traj.dq[i]
+    if event.new_stance == 2:
+        q, dq = model.W @ q, model.W @ dq
+    return model.reduced_from_state(q, dq)
+
+
+@pytest.fixture(scope="module")
+def limit_cycle(design, gait):
+    return uvg_limit_cycle(design, A_STAR, gait)
+
+
+def test_closed_loop_keeps_the_passive_stability(limit_cycle, gait):
+    # UVG replicates the passive dynamics: the leg modes of the closed loop are the
+    # passive gait's (finite differences through 1 kHz zero-order hold: 1e-3)
+    closed = sorted(np.abs(limit_cycle.eigenvalues), reverse=True)
+    passive = sorted(np.abs(gait.eigenvalues), reverse=True)
+    assert limit_cycle.stable
+    legs = [e for e in closed if abs(e - 1) > 0.01]  # drop the torso's slow pair
+    assert legs[0] == pytest.approx(passive[0], abs=1e-3)
+    assert limit_cycle.speed == pytest.approx(gait.speed, rel=0.01)
+
+
+# Rates only: the angles of a section state are tied to the heelstrike geometry (swing
+# foot on the ground), so moving one alone would start from an impossible state.
+@pytest.mark.parametrize("offset", [(5, 0.02), (5, -0.02), (7, 0.10)],
+                         ids=["stance-rate-up", "stance-rate-down", "swing-rate"])
+def test_converges_to_the_limit_cycle_from_off_cycle_starts(design, limit_cycle, offset):
+    """Fig. 4: knee and femoral states at each step's onset approach the limit cycle."""
+    active = BipedModel(design)
+    z = limit_cycle.z.copy()
+    index, delta = offset
+    z[index] += delta * (abs(z[index]) if index == 5 else 1.0)
+    q0, dq0 = active.state_from_reduced(z, 1)
+    traj = Simulator(active, 0.0, UvgController(active, A_STAR)).run(q0, dq0, 1, 30)
+    assert traj.failure is None, traj.failure
+    legs = np.r_[0:4, 5:9]  # knee and femoral angles and rates (Fig. 4), not the torso
+    distance = np.array([float(np.abs(_section(active, traj, e) - limit_cycle.z)[legs].max())
+                         for e in traj.steps])
+    # The leg modes decay at the passive rate (|eig| 0.58); what remains is the torso's
+    # slow mode (|eig| 0.999), excited by the perturbation, at the 1e-3 level.
+    assert distance[-1] < 1e-3
+    assert distance[-10:].max() < 0.2 * distance[:3].max()
+
+
+@pytest.fixture(scope="module")
+def range_gaits(design, gait):
+    """Passive gaits at five a* across the stable range, continued from -0.6 deg."""
+    reference = BipedModel(design.passive_reference())
+    gaits, z = {}, gait.z
+    for a_deg in (-0.5, -0.4):
+        gaits[a_deg] = find_gait(reference, math.radians(a_deg), z)
+        z = gaits[a_deg].z
+    z = gait.z
+    for a_deg in (-0.7, -0.75):
+        gaits[a_deg] = find_gait(reference, math.radians(a_deg), z)
+        z = gaits[a_deg].z
+    gaits[-0.6] = gait
+    return gaits
+
+
+@pytest.mark.parametrize("a_deg", [-0.4, -0.5, -0.6, -0.7, -0.75])
+def test_uvg_walks_across_the_passive_range(design, range_gaits, a_deg):
+    gait = range_gaits[a_deg]
+    assert gait.stable
+    rep = walk(design, gait.slope, 20, gait=gait)
+    assert rep.status == "ok", rep.detail
+    # 20 steps are enough for the COT bound here (the 100-step run above checks it long)
+    assert rep.cot == pytest.approx(math.sin(abs(gait.slope)), rel=0.15)
+    assert rep.torso_deg["max"] < 0.0
