@@ -22,6 +22,7 @@ import math
 import casadi as ca
 import numpy as np
 
+from .codegen import compile_functions
 from .errors import ControllerError
 from .model import BipedModel
 
@@ -48,6 +49,8 @@ class UvgLaw:
             # in the null space of A as well, but the foot columns already suffice.
             u0 = gamma - ca.mtimes(J[:, :2], gamma[:2])
             self._law[leg] = ca.Function(f"uvg{leg}", [q], [u0[2:6]], ["q"], ["tau"])
+        # The per-update path: the same expressions as generated C (codegen.py).
+        self._fast = compile_functions(self._law, "uvg")
 
     def u0(self, q, stance: int) -> np.ndarray:
         """Full generalised-force vector u0 (6,) of eq. (8) on the passive reference."""
@@ -59,7 +62,7 @@ class UvgLaw:
         q = np.asarray(q, dtype=float)
         if not np.all(np.isfinite(q)):
             raise ControllerError(f"UVG: non-finite state reached the controller: {q!r}")
-        return np.asarray(self._law[stance](q[:6])).ravel()
+        return np.asarray(self._fast[stance](q[:6]), dtype=float).ravel()
 
     def general_solution(self, q, stance: int) -> np.ndarray:
         """Eq. (9) solved the long way: null space of A by SVD, then the 6 x 6 system
