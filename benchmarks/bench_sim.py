@@ -48,9 +48,11 @@ def sim_speed(model, gait, repeats):
     return max(rates), float(np.median(rates)), simulated
 
 
-def rhs_cost(model, z, slope, calls):
-    """(median, p99) microseconds per ``model.rhs[1]`` call."""
-    rhs, u = model.rhs[1], np.zeros(model.n)
+def rhs_cost(model, z, slope, calls, compiled=True):
+    """(median, p99) microseconds per right-hand-side call: the compiled C the
+    simulator uses (``model.fast``), or the interpreted CasADi ``model.rhs[1]``."""
+    rhs = model.fast[("rhs", 1)] if compiled else model.rhs[1]
+    u = np.zeros(model.n)
     for _ in range(200):  # warm up
         rhs(z, u, slope)
     samples = np.empty(calls)
@@ -68,7 +70,7 @@ def main(argv=None):
     args = parser.parse_args(argv)
 
     header = (f"{'design':<22} {'slope':>6} {'sim s':>6} {'sim s / wall s':>20} "
-              f"{'rhs us (median / p99)':>22}")
+              f"{'rhs us C (median / p99)':>24} {'rhs us CasADi VM':>18}")
     print(header)
     print("-" * len(header))
     for name, path, slope_deg in DESIGNS:
@@ -85,9 +87,10 @@ def main(argv=None):
             print(f"{name:<22} {slope_deg:6.2f}  no gait ({err}); rhs {med:.1f} / {p99:.1f} us")
             continue
         med, p99 = rhs_cost(model, gait.z, slope, args.calls)
+        vm_med, vm_p99 = rhs_cost(model, gait.z, slope, args.calls, compiled=False)
         speed = f"{median:.2f} (best {best:.2f})"
         print(f"{name:<22} {slope_deg:6.2f} {simulated:6.2f} {speed:>20} "
-              f"{med:10.1f} / {p99:.1f}")
+              f"{med:12.1f} / {p99:.1f} {vm_med:10.1f} / {vm_p99:.1f}")
 
 
 if __name__ == "__main__":
