@@ -173,3 +173,14 @@ def test_malformed_yaml(tmp_path):
 def test_yaml_that_is_not_a_mapping(tmp_path):
     message = _load_error(tmp_path, text="- 1\n- 2\n")
     assert "mapping" in message
+
+
+def test_four_bar_needs_exactly_two_ligament_ends(tmp_path):
+    message = _load_error(tmp_path, variant(
+        lambda d: d["knee"]["femur_points"].append([0.0, 0.01])))
+    assert "knee.femur_points" in message and "exactly 2" in message
+
+
+def test_notes_must_be_text(tmp_path):
+    message = _load_error(tmp_path, variant(lambda d: d.update(notes=[1, 2])))
+    assert "notes" in message and "string" in message

@@ -226,8 +226,14 @@ def _knee(data, key):
     if lo_hi[0] >= lo_hi[1]:
         raise ParameterError(f"{key}.range_deg must be increasing (got {list(lo_hi)})")
     if kind == "fourbar":
-        return KneeParams(kind, _points(data["femur_points"], f"{key}.femur_points", 2)[:2],
-                          _points(data["tibia_points"], f"{key}.tibia_points", 2)[:2], lo_hi)
+        ends = []
+        for name in ("femur_points", "tibia_points"):
+            points = _points(data[name], f"{key}.{name}", 2)
+            if len(points) != 2:
+                raise ParameterError(f"{key}.{name} must be exactly 2 [x, y] ligament ends, "
+                                     f"one per ligament (got {len(points)})")
+            ends.append(points)
+        return KneeParams(kind, ends[0], ends[1], lo_hi)
     return KneeParams(kind, range_deg=lo_hi)
 
 
@@ -293,6 +299,8 @@ def _from_dict(data):
     if not isinstance(name, str):
         raise ParameterError(f"name must be a string (got {name!r})")
     notes = data.get("notes", "")
+    if not isinstance(notes, str):
+        raise ParameterError(f"notes must be a string (got {type(notes).__name__})")
     scuff_check = data.get("scuff_check", True)
     if not isinstance(scuff_check, bool):
         raise ParameterError(f"scuff_check must be true or false (got {scuff_check!r})")
@@ -302,7 +310,7 @@ def _from_dict(data):
         hip_mass=_number(data.get("hip_mass", 0.0), "hip_mass", nonnegative=True),
         femur=femur, tibia=tibia, knee=knee, kneecap=kneecap,
         foot=_foot(data["foot"], "foot"), torso=torso, scuff_check=scuff_check,
-        notes=notes if isinstance(notes, str) else "")
+        notes=notes)
     if params.total_mass <= 0:
         raise ParameterError("the biped has no mass (hip_mass and every link mass are 0)")
     # Geometry that needs more than a type check: raises ParameterError itself.
