@@ -16,6 +16,7 @@ import numpy as np
 from .cot import trajectory_cot
 from .errors import UvgError
 from .gait import MAP_CONFIG, Gait, find_gait, step_map
+from .jsonsafe import plain
 from .model import BipedModel
 from .params import BipedParams
 from .simulate import SimConfig, Simulator, Trajectory
@@ -83,7 +84,7 @@ class WalkReport:
             "status", "steps_completed", "speed_mps", "step_period_s", "cot", "cot_theory",
             "torso_deg", "max_torque_nm", "replication_error_deg", "detail")}
         out.update(self.extra)
-        return {k: _plain(v) for k, v in out.items()}
+        return plain(out)
 
 
 MOTORS = ("hip1", "knee1", "hip2", "knee2")
@@ -152,12 +153,3 @@ def replication_error_deg(active: BipedModel, traj: Trajectory, gait: Gait,
     slope_gait = angles(passive.t[pm], passive.q[pm], 1, passive.t[0], passive.steps[0].time)
     return float(np.degrees(np.max(np.abs(walked - slope_gait))))
 
-
-def _plain(value):
-    if isinstance(value, dict):
-        return {k: _plain(v) for k, v in value.items()}
-    if isinstance(value, (np.floating, np.integer)):
-        return value.item()
-    if isinstance(value, float) and not math.isfinite(value):
-        return None
-    return value

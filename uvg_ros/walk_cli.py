@@ -16,6 +16,7 @@ import numpy as np
 from . import params as params_mod
 from .errors import UvgError
 from .gait import GaitNotFound
+from .jsonsafe import plain
 from .torso import analyze_torso
 from .walk import MOTORS, initial_state, reference_gait, walk
 
@@ -57,7 +58,7 @@ def torso(args) -> int:
         torso_equilibrium(params, analysis, args.plot)
         out["plot"] = args.plot
     if args.json:
-        print(json.dumps(_plain(out)))
+        print(json.dumps(plain(out), allow_nan=False))
         return 0
     print(f"torso of {params.name} at a* = {args.a_star:g} deg")
     print(f"  u_c = -(u1f + u2f): mean {analysis.u_c_mean:.4f}, min {analysis.u_c_min:.4f}, "
@@ -129,7 +130,7 @@ def walk_command(args) -> int:
 
         out["plots"] = walk_plots(active, rep, gait, args.plot)
     if args.json:
-        print(json.dumps(_plain(out)))
+        print(json.dumps(plain(out), allow_nan=False))
     else:
         _print_walk(out)
     return 0 if rep.status == "ok" else 1
@@ -150,14 +151,3 @@ def _print_walk(s):
     print("  max |torque| N m       " + ", ".join(
         f"{m} {s['max_torque_nm'][m]:.3f}" for m in MOTORS))
 
-
-def _plain(value):
-    if isinstance(value, dict):
-        return {k: _plain(v) for k, v in value.items()}
-    if isinstance(value, (list, tuple)):
-        return [_plain(v) for v in value]
-    if isinstance(value, (np.floating, np.integer)):
-        value = value.item()
-    if isinstance(value, float) and not math.isfinite(value):
-        return None
-    return value
