@@ -18,7 +18,7 @@ from pathlib import Path
 
 import numpy as np
 
-from . import analyze, launcher, walk_cli
+from . import analyze, launcher, topt, walk_cli
 from .errors import UvgError
 from .gait import GaitNotFound
 
@@ -208,6 +208,8 @@ COMMANDS: dict[str, Command] = {
                    launcher.add_arguments, launcher.run),
     "analyze": Command("analyse a recorded run (MCAP) offline: speed, COT, torques, plots",
                        analyze.add_arguments, analyze.run),
+    "topt": Command("trajectory optimisation of one periodic step at a given speed (TOPT)",
+                    topt.add_arguments, topt.run),
 }
 
 

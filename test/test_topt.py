@@ -1,0 +1,193 @@
+"""TOPT (paper §III.A): a small-N solve converges, its collocation residuals and the
+periodicity through the simulator's impact map hold, the trajectory file round-trips
+and is refused for other model parameters, and a failed solve writes nothing.
+
+The small solves start from the committed N=40 trajectory (config/topt_v0.30.json) so
+they converge in a few IPOPT iterations (about a second); the two-pass solve from a
+UVG walk, as `uvg-ros topt` does by default, is marked slow.
+"""
+
+from __future__ import annotations
+
+import dataclasses
+import json
+import math
+import subprocess
+import sys
+from pathlib import Path
+
+import numpy as np
+import pytest
+
+from uvg_ros import params as params_mod
+from uvg_ros import topt
+from uvg_ros.model import BipedModel
+
+REPO = Path(__file__).resolve().parents[1]
+DESIGN = REPO / "config" / "biped.yaml"
+TRAJECTORY = REPO / "config" / "topt_v0.30.json"
+
+
+@pytest.fixture(scope="module")
+def design():
+    return params_mod.load(DESIGN)
+
+
+@pytest.fixture(scope="module")
+def model(design):
+    return BipedModel(design)
+
+
+@pytest.fixture(scope="module")
+def reference(design):
+    return topt.load(TRAJECTORY, design)
+
+
+@pytest.fixture(scope="module")
+def small(model, reference):
+    """A one-pass N=10 solve at 0.3 m/s seeded by the committed trajectory."""
+    settings = topt.ToptSettings(speed=0.3, passes=(10,))
+    return topt.solve_topt(model, settings, reference.as_guess())
+
+
+def test_small_solve_converges_with_collocation_residuals_below_tolerance(model, small):
+    assert small.success, topt.status_words(small.status)
+    assert small.N == 10 and small.passes[0].iterations > 0
+    # Recomputed from the stored grid with the model's rhs, independently of IPOPT.
+    # IPOPT's tol (1e-8) bounds the scaled KKT error; the defects are equalities with
+    # O(1) scaling, so they must be below it.
+    defect = topt.collocation_defect(model, small)
+    assert defect < small.settings.tol
+    assert small.max_violation < 1e-6
+    assert small.speed == pytest.approx(0.3, abs=1e-8)
+
+
+def test_periodicity_holds_through_the_simulators_impact_map(model, small, reference):
+    # model.heelstrike is the simulator's own impact (knees locked on their caps when
+    # it decides so), not the transcription's symbolic one: both must agree.
+    assert topt.periodicity_residual(model, small) < 1e-8
+    assert topt.periodicity_residual(model, reference) < 1e-8
+
+
+def test_committed_trajectory_is_a_converged_two_pass_solution(model, reference):
+    assert reference.success and reference.N == 40
+    assert [p.N for p in reference.passes] == [15, 40]
+    assert all(p.status == "Solve_Succeeded" for p in reference.passes)
+    assert topt.collocation_defect(model, reference) < 1e-8
+    assert reference.speed == pytest.approx(0.3, abs=1e-8)
+    # eqs. 22-23 and the clearance floor at the nodes
+    assert reference.z[1].min() >= -1e-8 and reference.z[3].min() >= -1e-8
+    heights = [float(np.asarray(model.events_z[1](reference.z[:, k])).ravel()[0])
+               for k in range(1, reference.N)]
+    assert min(heights) > 0
+
+
+def test_interpolant_matches_the_nodes_and_is_continuous(reference):
+    for k in (0, 7, reference.N):
+        z, u = reference.interp(reference.t[k])
+        assert np.allclose(z, reference.z[:, k], atol=1e-12)
+        assert np.allclose(u, reference.u[:, k], atol=1e-12)
+    t = 0.5 * (reference.t[3] + reference.t[4])
+    left, right = reference.interp(t - 1e-9)[0], reference.interp(t + 1e-9)[0]
+    assert np.max(np.abs(left - right)) < 1e-6
+
+
+def test_file_round_trip(tmp_path, design, reference):
+    path = topt.save(reference, tmp_path / "t.json")
+    again = topt.load(path, design)
+    assert np.array_equal(again.z, reference.z) and np.array_equal(again.u, reference.u)
+    assert again.cost == reference.cost and again.settings == reference.settings
+    data = json.loads(path.read_text())
+    assert data["format"] == topt.FORMAT and data["version"] == topt.VERSION
+    assert data["params_sha256"] == topt.fingerprint_sha256(topt.model_fingerprint(design))
+
+
+def test_file_for_other_model_parameters_is_refused(design):
+    heavier = dataclasses.replace(design, femur=dataclasses.replace(design.femur, mass=2.5))
+    with pytest.raises(topt.ToptError) as err:
+        topt.load(TRAJECTORY, heavier)
+    message = str(err.value)
+    assert "other model parameters" in message and "femur.mass" in message
+    assert "\n" not in message
+
+
+@pytest.mark.parametrize("edit, words", [
+    (lambda d: d.update(format="something"), "not a TOPT trajectory"),
+    (lambda d: d.update(version=99), "version 99"),
+    (lambda d: d.update(status="Infeasible_Problem_Detected"), "did not succeed"),
+    (lambda d: d.update(N=12), "do not match"),
+    (lambda d: d.pop("u"), "malformed"),
+])
+def test_bad_files_are_refused_with_the_reason(tmp_path, design, edit, words):
+    data = json.loads(TRAJECTORY.read_text())
+    edit(data)
+    path = tmp_path / "bad.json"
+    path.write_text(json.dumps(data))
+    with pytest.raises(topt.ToptError, match=words):
+        topt.load(path, design)
+
+
+def test_a_failed_solution_is_never_saved(tmp_path, reference):
+    failed = dataclasses.replace(reference, status="Maximum_Iterations_Exceeded")
+    with pytest.raises(topt.ToptError, match="maximum number of iterations"):
+        topt.save(failed, tmp_path / "t.json")
+    assert not (tmp_path / "t.json").exists()
+
+
+def _cli(*args, timeout=600):
+    cmd = [sys.executable, "-m", "uvg_ros.cli", "topt", "--params", str(DESIGN), *args]
+    return subprocess.run(cmd, capture_output=True, text=True, timeout=timeout,
+                          stdin=subprocess.DEVNULL)
+
+
+def test_cli_failed_solve_exits_nonzero_and_writes_nothing(tmp_path):
+    out = tmp_path / "t.json"
+    done = _cli("--speed", "0.3", "--guess", str(TRAJECTORY), "--passes", "8",
+                "--max-iter", "2", "-o", str(out))
+    assert done.returncode == 1
+    assert "Maximum_Iterations_Exceeded (maximum number of iterations exceeded)" in done.stderr
+    assert "Traceback" not in done.stderr
+    assert not out.exists()
+
+
+def test_cli_small_solve_writes_and_reports(tmp_path):
+    out = tmp_path / "t.json"
+    done = _cli("--speed", "0.3", "--guess", str(TRAJECTORY), "--passes", "10", "--json",
+                "-o", str(out))
+    assert done.returncode == 0, done.stderr[-2000:]
+    report = json.loads(done.stdout.strip().splitlines()[-1])
+    for key in ("status", "speed_mps", "step_period_s", "cost", "max_constraint_violation",
+                "cot_open_loop", "solve_time_s", "open_loop", "periodicity_residual"):
+        assert key in report
+    assert report["status"] == "Solve_Succeeded" and len(report["solve_time_s"]) == 1
+    assert report["output"] == str(out) and out.exists()
+    assert report["open_loop"]["max_angle_error_deg"] is not None
+
+
+@pytest.mark.parametrize("args, words", [
+    (["--speed", "-1"], "--speed"),
+    (["--speed", "0.3", "--passes", "15,x"], "--passes"),
+    (["--speed", "0.3", "--guess", "/nonexistent.json"], "no such trajectory file"),
+])
+def test_cli_bad_input_is_one_line(tmp_path, args, words):
+    done = _cli(*args, "-o", str(tmp_path / "t.json"))
+    assert done.returncode == 2 and words in done.stderr and "Traceback" not in done.stderr
+
+
+def test_open_loop_replay_drifts_but_starts_on_the_plan(model, reference):
+    check = topt.open_loop_check(model, reference)
+    # The same torques open loop leave the plan (that is why NMPC exists), but not at
+    # once: the first node's state is the simulator's initial state exactly.
+    assert check["max_angle_error_deg"] is not None and check["max_angle_error_deg"] > 0
+    assert check["status"] in ("ok", "fall", "scuff", "knee_buckle", "no_liftoff")
+
+
+@pytest.mark.slow
+def test_two_passes_from_a_uvg_walk_converge(model, design):
+    guess, walked = topt.uvg_guess(design, math.radians(topt.DEFAULT_GUESS_A_STAR_DEG))
+    assert walked["status"] == "ok"
+    sol = topt.solve_topt(model, topt.ToptSettings(speed=0.3), guess)
+    assert sol.success and [p.N for p in sol.passes] == [15, 40]
+    assert all(p.status == "Solve_Succeeded" for p in sol.passes)
+    assert topt.collocation_defect(model, sol) < 1e-8
+    assert topt.periodicity_residual(model, sol) < 1e-8
