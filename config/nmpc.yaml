@@ -1,26 +1,56 @@
-# A run with the NMPC controller (paper §III, eq. 24) tracking the TOPT trajectory.
-# Same structure as config/uvg.yaml: only `controller` and the controller's own
-# section differ, so the rest of the stack runs unchanged. The nmpc_controller node
-# is not written yet: until it is, `uvg-ros run --params config/nmpc.yaml` stops at
-# once with "controller 'nmpc' is not available yet".
+# A run with the NMPC controller (paper §III.B, eq. 24) tracking the TOPT trajectory
+# config/topt_v0.30.json (v = 0.3 m/s; `uvg-ros topt --params config/biped.yaml
+# --speed 0.3 -o config/topt_v0.30.json` made it). Same structure as config/uvg.yaml:
+# `controller` and the controller's own section differ, and the run starts on the
+# trajectory's first state instead of the passive gait (test/test_nmpc.py checks that
+# initial_q/initial_dq below equal the file's start state).
+# `uvg-ros run --params config/nmpc.yaml` walks 10 steps and records a bag.
 
 /**:
   ros__parameters:
     controller: nmpc
     biped_file: biped.yaml
-    a_star_deg: -0.6
+    a_star_deg: -0.6        # unused by NMPC (biped_sim needs it only without initial_q)
 
 biped_sim:
   ros__parameters:
     mode: lockstep
-    control_period: 0.001
+    control_period: 0.001   # s: states at 1 kHz; the NMPC solves every Ts and holds
     slope_deg: 0.0
     steps: 10
     torque_limits: [50.0, 50.0, 50.0, 50.0]
-    command_timeout: 5.0    # s: NMPC solves take longer than a UVG update
+    command_timeout: 5.0    # s wall
+    # The trajectory's state at t = 0 (just after a heelstrike, leg 1 in stance).
+    initial_q: [-0.43974240281032356, 0.899666716168906, 0.007833436020229453, -9.994429006992751e-09, -0.1368095827611374, 0.029906595026143203, -1.0099747151927791]
+    initial_dq: [0.3704851071779634, 0.018568362955358894, -0.41180261592383677, -3.268273686975809e-16, -0.8502025570753334, -1.173558694442571e-16, 0.14559054777182287]
+    initial_stance: 1
 
-# nmpc_controller:          # its parameters (horizons, Ts, weights, the TOPT
-#   ros__parameters: {}     # reference file) are declared by that node
+nmpc_controller:
+  ros__parameters:
+    # Relative paths: this file's directory, the working directory, then share config/.
+    trajectory_file: topt_v0.30.json
+    horizon: 3              # p
+    control_horizon: 2      # m
+    sample_time: 0.025      # s, Ts
+    substeps: 5             # RK4 steps per Ts in f_d
+    # Q (diagonal): q_angle / q_rate times q_state per state [th1f, th1k, th2f, th2k,
+    # th_c, then rates] (stance leg = 1), times q_stage per prediction stage; R on the
+    # deviation from the TOPT torque. Tuned on the closed-loop step map (docs/topt_nmpc.md).
+    q_angle: 1000.0
+    q_rate: 0.3
+    q_state: [0.2, 4.0, 1.0, 0.5, 1.0, 0.2, 4.0, 1.0, 0.5, 1.0]
+    q_stage: [1.0, 1.0, 3.0]
+    r: 0.005
+    r_stage: [1.0, 1.0, 1.0]
+    q_height: 100000.0      # 1/m^2: swing-foot height error
+    torque_limit: 50.0      # N m
+    clearance_penalty: 10000.0
+    clearance_active: 0.005
+    max_iterations: 4
+    step_tolerance: 0.001
+    qp_solver: daqp
+    phase: time
+    diagnostics_every: 1    # ControllerDiagnostics for every solve
 
 cot_monitor:
   ros__parameters: {}
@@ -28,3 +58,4 @@ cot_monitor:
 recorder:
   ros__parameters:
     bag_path: ""
+    compression: zstd

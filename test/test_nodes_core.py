@@ -177,7 +177,8 @@ def test_run_files_name_the_section_and_key_at_fault(tmp_path):
         ({"/**": {"ros__parameters": {"stepz": 3}}}, ["stepz"]),
         ({"recorder": {"ros__parameters": {"compression": "gzip"}}}, ["compression", "zstd"]),
         ({"biped_sim": {"ros__parameters": {"initial_q": [0.0, 1.0]}}}, ["initial_q", "7"]),
-        ({"/**": {"ros__parameters": {"controller": "nmpc"}}}, ["nmpc", "not available"]),
+        ({"/**": {"ros__parameters": {"controller": "nmpc"}},
+          "nmpc_controller": {"ros__parameters": {"horizon": 0}}}, ["horizon", "[1, 50]"]),
     ]:
         with pytest.raises(ParameterError) as err:
             check_run_file(_file(tmp_path, data))

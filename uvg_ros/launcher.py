@@ -75,7 +75,8 @@ def run(args) -> int:
         biped_file = resolve_data_file(sim_values["biped_file"], base=run_file.path.parent)
     except ParameterError as err:
         raise ParameterError(f"{run_file.path}: parameter 'biped_file': {err}") from None
-    biped_params.load(biped_file)  # one-line error now rather than in four nodes
+    design = biped_params.load(biped_file)  # one-line error now rather than in four nodes
+    files = _controller_files(run_file, design)
     if not sim_values["initial_q"] and importlib.util.find_spec("uvg_ros.walk") is None:
         raise ParameterError(f"{run_file.path}: biped_sim: parameter 'initial_q' is empty "
                              "and uvg_ros.walk (the gait's initial state) is not available "
@@ -83,7 +84,7 @@ def run(args) -> int:
     bag = run_file.values["recorder"]["bag_path"] or \
         f"bags/{run_file.path.stem}-{datetime.now():%Y%m%d-%H%M%S}.mcap"
     bag = Path(bag).expanduser().resolve()
-    summary = Launch(run_file, biped_file, bag, args.timeout).execute()
+    summary = Launch(run_file, biped_file, bag, args.timeout, files).execute()
     if args.json:
         print(json.dumps(_plain(summary), allow_nan=False))
     else:
@@ -93,12 +94,33 @@ def run(args) -> int:
     return EXIT_INTERRUPTED if summary["status"] == "interrupted" else EXIT_RUN_FAILED
 
 
+def _controller_files(run_file, design) -> dict:
+    """{node: {parameter: absolute path}} of the controller's data files, found like
+    biped_file (next to the run file first) and checked now: NMPC's trajectory must
+    load and be solved for this design."""
+    if run_file.controller != "nmpc":
+        return {}
+    from .topt import load as load_trajectory
+
+    node = "nmpc_controller"
+    try:
+        path = resolve_data_file(run_file.values[node]["trajectory_file"],
+                                 base=run_file.path.parent)
+    except ParameterError as err:
+        raise ParameterError(f"{run_file.path}: {node}: parameter 'trajectory_file': "
+                             f"{err}") from None
+    load_trajectory(path, design)
+    return {node: {"trajectory_file": path}}
+
+
 class Launch:
     """One run of the stack (see the module docstring)."""
 
-    def __init__(self, run_file, biped_file: Path, bag: Path, timeout: float):
+    def __init__(self, run_file, biped_file: Path, bag: Path, timeout: float,
+                 files: dict | None = None):
         self.run_file, self.biped_file, self.bag, self.timeout = (run_file, biped_file, bag,
                                                                   timeout)
+        self.files = files or {}  # node -> {parameter: absolute path}
         self.logs = bag.with_suffix(".logs")
         self.procs: dict[str, subprocess.Popen] = {}
         self.stop_signal = ""
@@ -117,6 +139,7 @@ class Launch:
                         wait_for_subscribers=WAIT_FOR)
         if node == "recorder":
             sets["bag_path"] = self.bag
+        sets.update(self.files.get(node, {}))
         cmd = [sys.executable, "-m", f"uvg_ros.nodes.{node}", "--ros-args",
                "--params-file", str(self.run_file.path)]
         for name, value in sets.items():

@@ -160,6 +160,50 @@ UVG_CONTROLLER = (
           "0 = never", range=(0, 1_000_000)),
 )
 
+#: NMPC tracking a TOPT trajectory (uvg_ros.nmpc; defaults equal NmpcSettings').
+NMPC_CONTROLLER = (
+    BIPED_FILE,
+    Param("trajectory_file", "string", "topt_v0.30.json",
+          "TOPT trajectory file (uvg-ros topt) to track; must have been solved for the "
+          "biped_file's parameters. Relative paths as biped_file"),
+    Param("horizon", "int", 3, "prediction horizon p (samples)", range=(1, 50)),
+    Param("control_horizon", "int", 2, "control horizon m (samples, <= horizon)",
+          range=(1, 50)),
+    Param("sample_time", "double", 0.025, "NMPC sampling time Ts (s); torques are held "
+          "in between", range=(1e-3, 1.0)),
+    Param("substeps", "int", 5, "RK4 steps per Ts in the prediction model", range=(1, 100)),
+    Param("q_angle", "double", 1000.0, "state weight Q on angles (1/rad^2)",
+          range=(0.0, 1e9)),
+    Param("q_rate", "double", 0.3, "state weight Q on rates (s^2/rad^2)", range=(0.0, 1e9)),
+    Param("q_state", "double_array", [0.2, 4.0, 1.0, 0.5, 1.0, 0.2, 4.0, 1.0, 0.5, 1.0],
+          "per-state multipliers of Q [th1f, th1k, th2f, th2k, th_c, then rates], stance "
+          "leg = leg 1", range=(0.0, 1e9), lengths=(10,)),
+    Param("q_stage", "double_array", [1.0, 1.0, 3.0], "Q_i multiplier per prediction stage "
+          "(horizon entries)", range=(0.0, 1e9)),
+    Param("r", "double", 0.005, "input weight R on the deviation from the reference "
+          "torque (1/(N m)^2)", range=(0.0, 1e9)),
+    Param("r_stage", "double_array", [1.0, 1.0, 1.0], "R_i multiplier per prediction "
+          "stage (horizon entries)", range=(0.0, 1e9)),
+    Param("q_height", "double", 1e5, "weight on the swing-foot height error (1/m^2)",
+          range=(0.0, 1e12)),
+    Param("torque_limit", "double", 50.0, "bound on each motor torque in the NMPC (N m)",
+          range=(0.0, 1e6)),
+    Param("clearance_penalty", "double", 1e4, "L1 penalty on swing-foot clearance "
+          "violation (1/m)", range=(0.0, 1e12)),
+    Param("clearance_active", "double", 0.005, "clearance constraint applies where the "
+          "reference foot is higher than this (m)", range=(0.0, 1.0)),
+    Param("max_iterations", "int", 4, "Gauss-Newton SQP iterations per update",
+          range=(1, 100)),
+    Param("step_tolerance", "double", 1e-3, "SQP converged when the torque step is below "
+          "this (N m)", range=(0.0, 1e3)),
+    Param("qp_solver", "string", "daqp", "casadi QP plugin of the SQP",
+          choices=("daqp", "qrqp", "qpoases", "osqp")),
+    Param("phase", "string", "time", "reference index within a step: time since the "
+          "heelstrike, or the hip's advance", choices=("time", "hip")),
+    Param("diagnostics_every", "int", 1, "publish ControllerDiagnostics every N solves; "
+          "0 = never", range=(0, 1_000_000)),
+)
+
 COT_MONITOR = (BIPED_FILE,)
 
 RECORDER = (
@@ -180,8 +224,9 @@ RECORDER = (
 #: Controller name -> node name. A controller is available once its module exists.
 CONTROLLERS = {"uvg": "uvg_controller", "nmpc": "nmpc_controller"}
 
-#: Node name -> its parameters (controller nodes not written yet have none here).
-NODES = {"biped_sim": BIPED_SIM, "uvg_controller": UVG_CONTROLLER, "nmpc_controller": (),
+#: Node name -> its parameters.
+NODES = {"biped_sim": BIPED_SIM, "uvg_controller": UVG_CONTROLLER,
+         "nmpc_controller": NMPC_CONTROLLER,
          "cot_monitor": COT_MONITOR, "recorder": RECORDER}
 
 #: Keys every node accepts (rclpy declares them itself) and keys of the run, not a node.

@@ -1,0 +1,284 @@
+"""NMPC (paper §III.B, eq. 24) tracking the committed TOPT trajectory at 0.3 m/s.
+
+The library simulator is the "perfect model": the NMPC predicts with the same rhs the
+simulator integrates. What remains between them is the reference itself (trapezoidal
+collocation holds the dynamics at the nodes only, 12 ms apart; its torques are linear
+between nodes while the NMPC holds each for Ts = 25 ms) and the stiff kneecap near the
+knee bounds, so the reference is reproduced closely but not exactly: over one step the
+angles stay within 0.5 deg (observed 0.23) and the heelstrike within 2 ms of T.
+"""
+
+from __future__ import annotations
+
+import dataclasses
+import json
+import math
+import os
+import subprocess
+import sys
+from pathlib import Path
+
+import numpy as np
+import pytest
+import yaml
+
+from uvg_ros import nmpc, node_params, topt
+from uvg_ros import params as params_mod
+from uvg_ros.collocation import relabel_minimal
+from uvg_ros.errors import UvgError
+from uvg_ros.model import BipedModel
+from uvg_ros.simulate import Simulator, State
+
+REPO = Path(__file__).resolve().parents[1]
+DESIGN = REPO / "config" / "biped.yaml"
+TRAJECTORY = REPO / "config" / "topt_v0.30.json"
+
+
+@pytest.fixture(scope="module")
+def design():
+    return params_mod.load(DESIGN)
+
+
+@pytest.fixture(scope="module")
+def model(design):
+    return BipedModel(design)
+
+
+@pytest.fixture(scope="module")
+def reference(design):
+    return topt.load(TRAJECTORY, design)
+
+
+@pytest.fixture(scope="module")
+def problem(model):
+    return nmpc.NmpcProblem(model, nmpc.NmpcSettings())
+
+
+def test_perfect_model_reproduces_the_reference_over_a_step(model, reference, problem):
+    ctrl = nmpc.NmpcController(model, reference, problem=problem)
+    q0, dq0, stance = topt.initial_full_state(model, reference)
+    traj = Simulator(model, 0.0, ctrl).run(q0, dq0, stance, steps=1)
+    assert traj.status == "ok" and len(traj.steps) == 1
+    assert traj.steps[0].step_period == pytest.approx(reference.period, abs=2e-3)
+    errors = nmpc.tracking_errors(model, reference, traj)
+    assert errors["per_step_max_angle_error_deg"][0] < 0.5
+    assert ctrl.fallbacks == 0 and ctrl.updates >= reference.period / 0.025
+    # the torques stay near the feedforward: the reference is nearly consistent
+    assert np.max(np.abs(traj.tau)) < 1.5 * np.max(np.abs(reference.u))
+
+
+def test_reference_re_indexed_at_heelstrike_with_legs_relabelled(model, reference, problem):
+    """A state with leg 2 in stance is the mirror (W) of one with leg 1: the NMPC must
+    answer with the mirrored torques, and its step clock restarts at the heelstrike."""
+    z = reference.z[:, 4]
+    q1, dq1 = model.state_from_reduced(z, 1)
+    q2, dq2 = model.state_from_reduced(relabel_minimal(model.n_angles) @ z, 2)
+    t_step = reference.t[4]
+    a = nmpc.NmpcController(model, reference, problem=problem)
+    a.update(State(0.0, q1, dq1, 1))          # a step on leg 1 starts at t = 0
+    tau1 = a.update(State(t_step, q1, dq1, 1)).tau
+    b = nmpc.NmpcController(model, reference, problem=problem)
+    b.update(State(0.0, *model.state_from_reduced(reference.z[:, 0], 1), 1))
+    b.update(State(10.0, q2, dq2, 2))         # heelstrike onto leg 2 at t = 10 s
+    tau2 = b.update(State(10.0 + t_step, q2, dq2, 2)).tau
+    # equal up to the SQP's stopping tolerance (the step clocks differ by rounding)
+    tol = nmpc.NmpcSettings().step_tolerance
+    assert np.allclose(tau2, tau1[topt.SWAP_MOTORS], rtol=0, atol=tol)
+    assert np.all(np.isfinite(tau1))
+
+
+def test_torques_are_held_between_samples(model, reference, problem):
+    ctrl = nmpc.NmpcController(model, reference, problem=problem)
+    q, dq = model.state_from_reduced(reference.z[:, 0], 1)
+    first = ctrl.update(State(0.0, q, dq, 1))
+    held = ctrl.update(State(0.010, q, dq, 1))
+    again = ctrl.update(State(0.025, q, dq, 1))
+    assert first.solved and not held.solved and again.solved
+    assert np.array_equal(held.tau, first.tau) and ctrl.updates == 2
+
+
+class _BrokenProblem:
+    """Stands in for NmpcProblem: its predictions are NaN (a failed solve)."""
+
+    def __init__(self, real):
+        self.p, self.m, self.nx, self.nu = real.p, real.m, real.nx, real.nu
+
+    def eval(self, *args):
+        n = self.nx * self.p + 4 * self.p
+        return (np.full(n, np.nan), np.full((n, self.nu), np.nan), np.full(self.p, np.nan),
+                np.full((self.p, self.nu), np.nan))
+
+
+def test_failed_solve_falls_back_to_the_feedforward_and_is_counted(model, reference, problem):
+    ctrl = nmpc.NmpcController(model, reference, problem=_BrokenProblem(problem))
+    q, dq = model.state_from_reduced(reference.z[:, 0], 1)
+    ctrl.update(State(0.0, q, dq, 1))  # the step (and its clock) starts here
+    q, dq = model.state_from_reduced(reference.z[:, 6], 1)
+    out = ctrl.update(State(reference.t[6], q, dq, 1))
+    assert out.fallback and out.status.startswith("fallback")
+    assert np.all(np.isfinite(out.tau))
+    assert np.allclose(out.tau, reference.interp(reference.t[6])[1])
+    assert ctrl.fallbacks == 2 and ctrl.summary()["fallbacks"] == 2
+
+
+def test_non_finite_state_raises_instead_of_returning_nan(model, reference, problem):
+    ctrl = nmpc.NmpcController(model, reference, problem=problem)
+    q, dq = model.state_from_reduced(reference.z[:, 0], 1)
+    q[3] = np.nan
+    with pytest.raises(UvgError, match="non-finite"):
+        ctrl.update(State(0.0, q, dq, 1))
+
+
+def test_reference_for_other_model_parameters_is_refused(design, reference):
+    other = BipedModel(dataclasses.replace(
+        design, torso=dataclasses.replace(design.torso, mass=21.0)))
+    with pytest.raises(topt.ToptError, match="torso.mass"):
+        nmpc.NmpcController(other, reference)
+
+
+@pytest.mark.parametrize("change, words", [
+    ({"control_horizon": 4}, "control_horizon"),
+    ({"q_stage": (1.0, 1.0)}, "q_stage"),
+    ({"phase": "space"}, "phase"),
+    ({"r": -1.0}, ">= 0"),
+])
+def test_bad_settings_are_refused(change, words):
+    with pytest.raises(UvgError, match=words):
+        dataclasses.replace(nmpc.NmpcSettings(), **change).check()
+
+
+def test_node_parameter_defaults_equal_the_library_settings():
+    table = {p.name: p.default for p in node_params.NMPC_CONTROLLER}
+    defaults = nmpc.NmpcSettings()
+    for field in dataclasses.fields(defaults):
+        if field.name in table:
+            value = getattr(defaults, field.name)
+            expected = list(value) if isinstance(value, tuple) else value
+            assert table[field.name] == expected, field.name
+    assert set(table) - {f.name for f in dataclasses.fields(defaults)} == {
+        "biped_file", "trajectory_file", "diagnostics_every"}
+
+
+def test_nmpc_run_file_starts_on_the_trajectory(model, reference):
+    run = yaml.safe_load((REPO / "config" / "nmpc.yaml").read_text())
+    sim = run["biped_sim"]["ros__parameters"]
+    q0, dq0, stance = topt.initial_full_state(model, reference)
+    assert np.allclose(sim["initial_q"], q0, atol=1e-15)
+    assert np.allclose(sim["initial_dq"], dq0, atol=1e-15)
+    assert sim["initial_stance"] == stance
+    section = run["nmpc_controller"]["ros__parameters"]
+    settings = nmpc.settings_from(section)
+    assert settings == nmpc.NmpcSettings()  # the file documents the defaults
+
+
+def _walk_cli(steps):
+    cmd = [sys.executable, "-m", "uvg_ros.cli", "walk", "--params", str(DESIGN),
+           "--controller", "nmpc", "--trajectory", str(TRAJECTORY), "--steps", str(steps),
+           "--json"]
+    return subprocess.run(cmd, capture_output=True, text=True, timeout=600,
+                          stdin=subprocess.DEVNULL)
+
+
+def test_walk_command_with_nmpc_reports_like_uvg():
+    done = _walk_cli(2)
+    assert done.returncode == 0, done.stderr[-2000:]
+    out = json.loads(done.stdout.strip().splitlines()[-1])
+    for key in ("status", "steps_completed", "speed_mps", "step_period_s", "cot",
+                "torso_deg", "max_torque_nm", "nmpc", "tracking"):
+        assert key in out
+    assert out["status"] == "ok" and out["steps_completed"] == 2
+    assert out["nmpc"]["fallbacks"] == 0
+
+
+@pytest.mark.slow
+def test_ten_steps_tracked_with_bounded_error(design):
+    rep = nmpc.walk_nmpc(design, TRAJECTORY, 10)
+    assert rep.status == "ok" and rep.steps_completed == 10
+    assert rep.speed_mps == pytest.approx(0.3, abs=0.01)
+    track = rep.extra["tracking"]
+    assert track["max_angle_error_deg"] < 1.0
+    assert rep.extra["nmpc"]["fallbacks"] == 0
+    # bounded: the last steps are no worse than the first ones
+    per_step = track["per_step_max_angle_error_deg"][:10]
+    assert max(per_step[5:]) < 2 * max(per_step[:5])
+
+
+def test_graph_run_refuses_a_trajectory_for_another_design(tmp_path):
+    """`uvg-ros run` checks the trajectory against the biped before starting nodes."""
+    run = yaml.safe_load((REPO / "config" / "nmpc.yaml").read_text())
+    run["/**"]["ros__parameters"]["biped_file"] = str(REPO / "test" / "data" /
+                                                      "kneed_test.yaml")
+    run["nmpc_controller"]["ros__parameters"]["trajectory_file"] = str(TRAJECTORY)
+    path = tmp_path / "other.yaml"
+    path.write_text(yaml.safe_dump(run))
+    done = subprocess.run([sys.executable, "-m", "uvg_ros.cli", "run", "--params", str(path)],
+                          capture_output=True, text=True, timeout=120,
+                          stdin=subprocess.DEVNULL)
+    assert done.returncode == 2
+    assert "other model parameters" in done.stderr and "Traceback" not in done.stderr
+
+
+def test_node_refuses_a_trajectory_for_another_design():
+    from uvg_ros import rosenv
+
+    env = rosenv.ros_environment()
+    cmd = [sys.executable, "-m", "uvg_ros.nodes.nmpc_controller", "--ros-args",
+           "-p", f"biped_file:={REPO / 'test' / 'data' / 'kneed_test.yaml'}",
+           "-p", f"trajectory_file:={TRAJECTORY}"]
+    done = subprocess.run(cmd, env=env, capture_output=True, text=True, timeout=120,
+                          stdin=subprocess.DEVNULL)
+    assert done.returncode == 1
+    lines = [ln for ln in done.stderr.splitlines() if ln.strip()]
+    assert lines and lines[-1].startswith("nmpc_controller:")
+    assert "other model parameters" in lines[-1] and "Traceback" not in done.stderr
+
+
+def _run_graph(tmp_path, domain_id, steps):
+    from uvg_ros import rosenv
+
+    bag = tmp_path / "nmpc.mcap"
+    env = rosenv.ros_environment()
+    env["ROS_DOMAIN_ID"] = str(domain_id)
+    cmd = [str(Path(sys.executable).with_name("uvg-ros")), "run", "--params",
+           str(REPO / "config" / "nmpc.yaml"), "--steps", str(steps), "--bag", str(bag),
+           "--json"]
+    if not os.path.exists(cmd[0]):
+        cmd[:1] = [sys.executable, "-m", "uvg_ros.cli"]
+    done = subprocess.run(cmd, env=env, capture_output=True, text=True, timeout=900,
+                          stdin=subprocess.DEVNULL)
+    assert done.returncode == 0, done.stderr[-2000:]
+    return json.loads(done.stdout.strip().splitlines()[-1]), bag
+
+
+def _check_graph_equals_library(graph, bag, design, steps):
+    assert graph["status"] == "done" and graph["steps"] == steps
+    assert graph["controller"] == "nmpc"
+    library = nmpc.walk_nmpc(design, TRAJECTORY, steps)
+    assert library.status == "ok" and library.steps_completed == steps
+    # Same model, initial state, 1 kHz hold and NMPC sampling in both; the node sees
+    # time as integer ns stamps, the library as float sums (~1e-12 s apart).
+    assert graph["speed_mps"] == pytest.approx(library.speed_mps, rel=1e-6)
+    assert graph["cot"] == pytest.approx(library.cot, rel=5e-3)  # see test_run_uvg.py
+    from uvg_ros.bag import BagReader
+
+    reader = BagReader(bag)
+    diagnostics = [m for m in reader.messages() if m.topic == "/controller_diagnostics"]
+    assert diagnostics and all(d.message.controller == "nmpc" for d in diagnostics)
+    assert all(d.message.success for d in diagnostics)
+    assert max(d.message.solve_time for d in diagnostics) < 1.0
+    assert all(math.isfinite(d.message.tracking_error) for d in diagnostics)
+
+
+def test_graph_run_equals_library_walk(tmp_path, domain_id, design):
+    graph, bag = _run_graph(tmp_path, domain_id, 2)
+    _check_graph_equals_library(graph, bag, design, 2)
+
+
+@pytest.mark.slow
+def test_graph_run_walks_ten_steps_and_the_bag_analyses(tmp_path, domain_id, design):
+    graph, bag = _run_graph(tmp_path, domain_id, 10)
+    _check_graph_equals_library(graph, bag, design, 10)
+    done = subprocess.run([sys.executable, "-m", "uvg_ros.cli", "analyze", str(bag),
+                           "--json"], capture_output=True, text=True, timeout=300,
+                          stdin=subprocess.DEVNULL)
+    assert done.returncode == 0, done.stderr[-2000:]
