@@ -1,0 +1,107 @@
+"""Cost of one NMPC update against Ts, next to the UVG update, and TOPT's wall time.
+
+    .venv/bin/python benchmarks/bench_nmpc.py [--params config/biped.yaml]
+        [--trajectory config/topt_v0.30.json] [--steps 10] [--no-topt]
+
+1. NMPC (eq. 24, p=3, m=2, Ts=25 ms) tracks the trajectory for ``--steps`` steps in the
+   library simulator; every solve's wall time is kept (``NmpcController.solve_times``).
+2. On the same states the NMPC saw, one UVG update (``UvgController.torques``, a* =
+   -0.6 deg) is timed, in the same process: the paper's O(n) against O(i p n^3) claim
+   as a ratio of medians.
+3. TOPT at the trajectory's speed from the default UVG guess (both passes), as
+   ``uvg-ros topt`` runs it: wall time per pass (skip with ``--no-topt``).
+"""
+
+from __future__ import annotations
+
+import argparse
+import math
+import time
+from pathlib import Path
+
+import numpy as np
+
+from uvg_ros import nmpc, topt
+from uvg_ros import params as params_mod
+from uvg_ros.model import BipedModel
+from uvg_ros.simulate import Simulator, State
+from uvg_ros.uvg import UvgController
+
+REPO = Path(__file__).resolve().parents[1]
+
+
+class _Recording(nmpc.NmpcController):
+    """Keeps the states at which a solve happened."""
+
+    def __init__(self, *args, **kwargs):
+        super().__init__(*args, **kwargs)
+        self.states = []
+
+    def update(self, state):
+        out = super().update(state)
+        if out.solved:
+            self.states.append(state)
+        return out
+
+
+def ms(samples_s):
+    a = np.asarray(samples_s) * 1e3
+    return float(np.median(a)), float(np.percentile(a, 99)), float(np.max(a))
+
+
+def main():
+    parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
+    parser.add_argument("--params", default=str(REPO / "config" / "biped.yaml"))
+    parser.add_argument("--trajectory", default=str(REPO / "config" / "topt_v0.30.json"))
+    parser.add_argument("--steps", type=int, default=10)
+    parser.add_argument("--no-topt", action="store_true")
+    args = parser.parse_args()
+    design = params_mod.load(args.params)
+    model = BipedModel(design)
+    ref = topt.load(args.trajectory, design)
+
+    ctrl = _Recording(model, ref)
+    q0, dq0, stance = topt.initial_full_state(model, ref)
+    wall = time.perf_counter()
+    traj = Simulator(model, ref.settings.slope, ctrl, record=False).run(q0, dq0, stance,
+                                                                       args.steps)
+    wall = time.perf_counter() - wall
+    s = ctrl.settings
+    med, p99, worst = ms(ctrl.solve_times)
+    print(f"NMPC p={s.horizon} m={s.control_horizon} Ts={1e3 * s.sample_time:g} ms, "
+          f"{s.substeps} RK4 substeps, Gauss-Newton SQP + {s.qp_solver}: "
+          f"{ctrl.updates} solves over {len(traj.steps)} steps ({traj.status}), "
+          f"{ctrl.fallbacks} fallbacks, statuses {dict(ctrl.statuses)}")
+    print(f"  per update: median {med:.2f} ms, p99 {p99:.2f} ms, max {worst:.2f} ms "
+          f"= {med / (1e3 * s.sample_time):.1%} / {p99 / (1e3 * s.sample_time):.1%} of Ts")
+    print(f"  simulated {traj.final[0]:.2f} s in {wall:.2f} s "
+          "wall (simulator included)")
+
+    uvg = UvgController(model, math.radians(-0.6))
+    states = [State(st.t, np.asarray(st.q), np.asarray(st.dq), st.stance)
+              for st in ctrl.states]
+    times = []
+    for _ in range(max(1, 20000 // max(len(states), 1))):
+        for st in states:
+            start = time.perf_counter()
+            uvg.torques(st)
+            times.append(time.perf_counter() - start)
+    umed, up99, _ = ms(times)
+    print(f"UVG update on the same {len(states)} states: median {1e3 * umed:.1f} us, "
+          f"p99 {1e3 * up99:.1f} us ({len(times)} calls)")
+    print(f"  ratio NMPC / UVG (medians): {med / umed:.0f}x")
+
+    if args.no_topt:
+        return
+    start = time.perf_counter()
+    guess, walked = topt.uvg_guess(design, math.radians(topt.DEFAULT_GUESS_A_STAR_DEG))
+    guess_s = time.perf_counter() - start
+    sol = topt.solve_topt(model, topt.ToptSettings(speed=ref.speed), guess)
+    passes = ", ".join(f"N={p.N}: {p.solve_time_s:.1f} s ({p.iterations} it, {p.status})"
+                       for p in sol.passes)
+    print(f"TOPT at {ref.speed:.2f} m/s: guess (UVG walk, 3 steps) {guess_s:.1f} s; "
+          f"{passes}; cost {sol.cost:.4f}")
+
+
+if __name__ == "__main__":
+    main()
