@@ -21,6 +21,7 @@ import numpy as np
 from . import analyze, launcher, topt, walk_cli
 from .errors import UvgError
 from .gait import GaitNotFound
+from .jsonsafe import plain
 
 
 @dataclass(frozen=True)
@@ -143,23 +144,8 @@ def _passive(args) -> int:
     return 0
 
 
-def _finite(value):
-    """JSON-safe copy: NumPy scalars become Python ones, NaN/inf become null."""
-    if isinstance(value, dict):
-        return {k: _finite(v) for k, v in value.items()}
-    if isinstance(value, (list, tuple, np.ndarray)):
-        return [_finite(v) for v in value]
-    if isinstance(value, (bool, np.bool_)):
-        return bool(value)
-    if isinstance(value, (int, np.integer)):
-        return int(value)
-    if isinstance(value, (float, np.floating)):
-        return float(value) if math.isfinite(value) else None
-    return value
-
-
 def _print_json(obj):
-    print(json.dumps(_finite(obj), allow_nan=False))
+    print(json.dumps(plain(obj), allow_nan=False))
 
 
 def _describe(about):
