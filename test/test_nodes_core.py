@@ -99,6 +99,19 @@ def test_cot_stream_is_the_accumulator_fed_in_time_order():
     assert [r["step_cot"] for r in reports] == expect
 
 
+def test_cot_stream_skips_a_state_whose_torques_were_lost():
+    # One effort message lost (a queue overflow): the stream must not stall there, or
+    # every later sample would go uncounted and the run's COT would come out far low.
+    inputs = _stream_inputs(2)
+    lost_stamp = 5_000_000
+    kept = [i for i in inputs if not (i[0] == "effort" and i[1] == lost_stamp)]
+    stream = CotStream(_Model())
+    reports = _feed(stream, kept)
+    assert stream.lost == 1
+    assert stream.samples == 59  # every other state is still counted
+    assert [r["step_index"] for r in reports] == [0, 1]
+
+
 def test_schemas_carry_their_dependencies_like_rosbag2():
     text = message_definition("uvg_ros_msgs/msg/GaitEvent")
     assert text.startswith("# One discrete event")

@@ -41,6 +41,7 @@ class CotStream:
         self._last_stamp = -1
         self.reports: list[dict] = []
         self.samples = 0
+        self.lost = 0  # states whose torques never arrived (skipped)
 
     # ------------------------------------------------------------------ input
     def add_state(self, stamp: int, dq, hip_x: float, stance: int) -> list[dict]:
@@ -85,7 +86,13 @@ class CotStream:
                 continue
             tau = self._efforts.pop(stamp, None)
             if tau is None:
-                break
+                if not any(later > stamp for later in self._efforts):
+                    break  # its torques are still on the way
+                # A later state's torques arrived first: this one's were lost (a
+                # subscriber queue overflowed). Skip it rather than stall for good.
+                self._states.pop(0)
+                self.lost += 1
+                continue
             self._states.pop(0)
             self.acc.add_sample(stamp * 1e-9, tau, np.array(omega), hip_x)
             self.samples += 1

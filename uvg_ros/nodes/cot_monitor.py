@@ -24,6 +24,10 @@ from ..node_params import COT_MONITOR
 from . import common
 from .common import EXIT_OK, StateReader, declare, from_time, qos, to_time
 
+#: The monitor must see every state and torque of a run (1 kHz); a deep reader queue
+#: rides out a slow moment of this Python process instead of dropping samples.
+MONITOR_DEPTH = 10000
+
 NAME = "cot_monitor"
 
 
@@ -40,11 +44,11 @@ class CotMonitor(Node):
         self.pub = self.create_publisher(CotReport, topics.COT_REPORT.name,
                                          qos(topics.COT_REPORT))
         self.create_subscription(JointState, topics.JOINT_STATES.name, self.on_joint_state,
-                                 qos(topics.JOINT_STATES))
+                                 qos(topics.JOINT_STATES, MONITOR_DEPTH))
         self.create_subscription(EffortCommand, topics.APPLIED_EFFORT.name,
-                                 self.on_applied_effort, qos(topics.APPLIED_EFFORT))
+                                 self.on_applied_effort, qos(topics.APPLIED_EFFORT, MONITOR_DEPTH))
         self.create_subscription(GaitEvent, topics.GAIT_EVENTS.name, self.on_gait_event,
-                                 qos(topics.GAIT_EVENTS))
+                                 qos(topics.GAIT_EVENTS, MONITOR_DEPTH))
         self.create_subscription(SimStatus, topics.SIM_STATUS.name, self.on_sim_status,
                                  qos(topics.SIM_STATUS))
 
