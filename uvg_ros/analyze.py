@@ -30,6 +30,7 @@ from . import params as biped_params
 from . import topics
 from .bag import BIPED_METADATA, BagError, BagReader
 from .cot_stream import CotStream
+from .jsonsafe import plain
 from .model import BipedModel
 
 
@@ -194,27 +195,15 @@ def add_arguments(parser):
                         help="biped design, if the bag does not hold it")
 
 
-def _plain(value):
-    if isinstance(value, dict):
-        return {k: _plain(v) for k, v in value.items() if not k.startswith("_")}
-    if isinstance(value, (list, tuple)):
-        return [_plain(v) for v in value]
-    if isinstance(value, (float, np.floating)):
-        return float(value) if math.isfinite(value) else None
-    if isinstance(value, np.integer):
-        return int(value)
-    return value
-
-
 def run(args) -> int:
     """``uvg-ros analyze``: 0 when the bag was read (even if truncated)."""
     result = analyze(args.bag, args.biped)
     if args.plot:
         result["plots"] = [str(p) for p in plot(result, args.plot)]
     if args.json:
-        print(json.dumps(_plain(result), allow_nan=False))
+        print(json.dumps(plain(result, skip_private=True), allow_nan=False))
         return 0
-    r = _plain(result)
+    r = plain(result, skip_private=True)
     print(f"{r['bag']}: {r['design']}, status {r['status']}, {r['steps']} steps, "
           f"{r['sim_time_s']:.3f} s simulated")
     if r["truncated"]:

@@ -8,11 +8,13 @@ import math
 import numpy as np
 
 
-def plain(value):
+def plain(value, skip_private: bool = False):
+    """The JSON-safe copy; ``skip_private`` drops dict keys starting with "_"."""
     if isinstance(value, dict):
-        return {k: plain(v) for k, v in value.items()}
+        return {k: plain(v, skip_private) for k, v in value.items()
+                if not (skip_private and str(k).startswith("_"))}
     if isinstance(value, (list, tuple, np.ndarray)):
-        return [plain(v) for v in value]
+        return [plain(v, skip_private) for v in value]
     if isinstance(value, (bool, np.bool_)):
         return bool(value)
     if isinstance(value, (int, np.integer)):

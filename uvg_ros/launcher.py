@@ -34,6 +34,7 @@ from pathlib import Path
 from . import params as biped_params
 from . import rosenv, topics
 from .errors import ParameterError, UvgError
+from .jsonsafe import plain
 from .node_params import check_run_file, resolve_data_file
 
 #: Exit codes: 0 done; 1 the run ended otherwise (failure, timeout, a node died);
@@ -86,7 +87,7 @@ def run(args) -> int:
     bag = Path(bag).expanduser().resolve()
     summary = Launch(run_file, biped_file, bag, args.timeout, files).execute()
     if args.json:
-        print(json.dumps(_plain(summary), allow_nan=False))
+        print(json.dumps(plain(summary), allow_nan=False))
     else:
         _print_summary(summary)
     if summary["status"] == "done":
@@ -301,14 +302,6 @@ def _recorded_counts(bag: Path) -> dict | None:
         return None
     by_id = {cid: ch.topic for cid, ch in summary.channels.items()}
     return {by_id[cid]: n for cid, n in summary.statistics.channel_message_counts.items()}
-
-
-def _plain(value):
-    if isinstance(value, dict):
-        return {k: _plain(v) for k, v in value.items()}
-    if isinstance(value, float):
-        return value if math.isfinite(value) else None
-    return value
 
 
 def _print_summary(s: dict):
