@@ -33,7 +33,7 @@ setup(
     description="UVG control of a planar kneed biped, benchmarked against TOPT + NMPC",
     license="Apache-2.0",
     entry_points={
-        "console_scripts": ["uvg-ros = uvg_ros.cli:main"]
-        + [f"{node} = uvg_ros.nodes.{node}:main" for node in NODES],
+        "console_scripts": ["uvg-ros = uvg_ros.cli.main:main"]
+        + [f"{node} = uvg_ros.ros.nodes.{node}:main" for node in NODES],
     },
 )

@@ -106,7 +106,7 @@ for script in uvg-ros biped_sim uvg_controller nmpc_controller cot_monitor recor
 done
 [[ ! -e "$VENV/lib/uvg_ros" ]] || fail ".venv/lib/uvg_ros exists: console scripts went astray"
 "$PY" - <<'EOF' || fail "ROS 2 import check"
-from uvg_ros import rosenv
+from uvg_ros.ros import rosenv
 
 rosenv.prepare_current_process()
 import rclpy

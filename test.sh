@@ -14,9 +14,9 @@ lint=0
 .venv/bin/ruff check . || lint=$?
 
 # AMENT_PREFIX_PATH, LD_LIBRARY_PATH and ROS_AUTOMATIC_DISCOVERY_RANGE=LOCALHOST, as
-# uvg_ros.rosenv gives them to node subprocesses; the suite and each test that talks
+# uvg_ros.ros.rosenv gives them to node subprocesses; the suite and each test that talks
 # DDS get a ROS_DOMAIN_ID of their own (test/conftest.py).
-eval "$(.venv/bin/python -m uvg_ros.rosenv)"
+eval "$(.venv/bin/python -m uvg_ros.ros.rosenv)"
 
 echo "== pytest"
 tests=0

@@ -30,7 +30,7 @@ from pathlib import Path
 
 import yaml
 
-from uvg_ros import rosenv
+from uvg_ros.ros import rosenv
 
 REPO = Path(__file__).resolve().parents[1]
 sys.path.insert(0, str(REPO / "test"))  # the graph tests' scenario and stand-in controller
@@ -40,13 +40,13 @@ import sys, rclpy
 from rclpy.node import Node
 from sensor_msgs.msg import JointState
 from uvg_ros_msgs.msg import EffortCommand
-from uvg_ros.nodes.common import qos
-from uvg_ros import topics
+from uvg_ros.ros.nodes.common import qos
+from uvg_ros.ros import topics
 rclpy.init()
 node = Node("bench_echo")
 pub = node.create_publisher(EffortCommand, "/bench_pong", qos(topics.EFFORT_COMMAND))
 def on_ping(msg):
-    reply = EffortCommand(name=list(topics.MOTOR_NAMES), effort=[0.0] * 4)
+    reply = EffortCommand(name=list(MOTOR_NAMES), effort=[0.0] * 4)
     reply.header.stamp = msg.header.stamp
     pub.publish(reply)
 node.create_subscription(JointState, "/bench_ping", on_ping, qos(topics.JOINT_STATES))
@@ -64,8 +64,8 @@ def ping_pong(env: dict, round_trips: int) -> float:
     from sensor_msgs.msg import JointState
     from uvg_ros_msgs.msg import EffortCommand
 
-    from uvg_ros import topics
-    from uvg_ros.nodes.common import qos
+    from uvg_ros.ros import topics
+    from uvg_ros.ros.nodes.common import qos
 
     echo = subprocess.Popen([sys.executable, "-c", ECHO], env=env, stdin=subprocess.DEVNULL)
     context = rclpy.Context()
@@ -110,7 +110,7 @@ def ping_pong(env: dict, round_trips: int) -> float:
 
 def bag_throughput(bag: Path) -> dict:
     """Control steps per second and lost messages, from the recording alone."""
-    from uvg_ros.bag import BagReader
+    from uvg_ros.ros.bag import BagReader
 
     reader = BagReader(bag)
     times = [m.log_time for m in reader.messages(["/joint_states"], decode=False)]
@@ -145,10 +145,10 @@ def lockstep_stand_in(env: dict, tmp: Path) -> dict:
         "recorder": {"ros__parameters": {"bag_path": str(bag), "biped_file": str(COMPASS)}}}))
     args = ["--ros-args", "--params-file", str(params)]
     procs = {}
-    for name, cmd in [("recorder", ["-m", "uvg_ros.nodes.recorder"]),
-                      ("cot_monitor", ["-m", "uvg_ros.nodes.cot_monitor"]),
+    for name, cmd in [("recorder", ["-m", "uvg_ros.ros.nodes.recorder"]),
+                      ("cot_monitor", ["-m", "uvg_ros.ros.nodes.cot_monitor"]),
                       ("controller", [str(REPO / "test" / "graph_support.py")]),
-                      ("biped_sim", ["-m", "uvg_ros.nodes.biped_sim"])]:
+                      ("biped_sim", ["-m", "uvg_ros.ros.nodes.biped_sim"])]:
         procs[name] = subprocess.Popen([sys.executable, *cmd, *args], env=env,
                                        stdin=subprocess.DEVNULL, stdout=subprocess.DEVNULL,
                                        stderr=subprocess.DEVNULL)
@@ -175,7 +175,7 @@ def library_rate() -> float:
 
     from graph_support import A_STAR_DEG, RigidKneeUvg, compass_scenario
 
-    from uvg_ros.stepping import SimSession, reference_run
+    from uvg_ros.sim.session import SimSession, reference_run
 
     model, q0, dq0, stance = compass_scenario()
     session = SimSession(model, 0.0, 0.001, q0, dq0, stance, steps=4)

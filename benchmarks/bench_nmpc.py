@@ -21,11 +21,12 @@ from pathlib import Path
 
 import numpy as np
 
-from uvg_ros import nmpc, topt
-from uvg_ros import params as params_mod
-from uvg_ros.model import BipedModel
-from uvg_ros.simulate import Simulator, State
-from uvg_ros.uvg import UvgController
+from uvg_ros.control import nmpc
+from uvg_ros.control.uvg import UvgController
+from uvg_ros.model import params as params_mod
+from uvg_ros.model.equations import BipedModel
+from uvg_ros.optim import topt
+from uvg_ros.sim.simulator import Simulator, State
 
 REPO = Path(__file__).resolve().parents[1]
 

@@ -6,7 +6,7 @@ the cost of one dynamics evaluation (``model.rhs[1]``, the reduced single-stance
 right-hand side the integrator calls), median and 99th percentile in microseconds.
 
 Designs: the compass gait at -3 deg, and ``config/biped.yaml`` at -0.6 deg when that
-file exists (its passive reference, gait found with ``uvg_ros.passive``).
+file exists (its passive reference, gait found with ``uvg_ros.gait.passive``).
 
     python benchmarks/bench_sim.py [--repeats 5] [--calls 20000]
 """
@@ -20,10 +20,10 @@ from pathlib import Path
 
 import numpy as np
 
-from uvg_ros import params as params_mod
-from uvg_ros.gait import GaitNotFound
-from uvg_ros.passive import find_passive_gait, passive_model
-from uvg_ros.simulate import Simulator
+from uvg_ros.gait.passive import find_passive_gait, passive_model
+from uvg_ros.gait.poincare import GaitNotFound
+from uvg_ros.model import params as params_mod
+from uvg_ros.sim.simulator import Simulator
 
 CONFIG = Path(__file__).resolve().parent.parent / "config"
 DESIGNS = [("compass_gait", CONFIG / "compass_gait.yaml", -3.0),

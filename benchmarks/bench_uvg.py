@@ -16,11 +16,11 @@ from pathlib import Path
 
 import numpy as np
 
-from uvg_ros import params as params_mod
-from uvg_ros.model import BipedModel
-from uvg_ros.simulate import State
-from uvg_ros.uvg import UvgController
-from uvg_ros.walk import walk
+from uvg_ros.control.uvg import UvgController
+from uvg_ros.gait.walk import walk
+from uvg_ros.model import params as params_mod
+from uvg_ros.model.equations import BipedModel
+from uvg_ros.sim.simulator import State
 
 
 def percentiles(samples_s):

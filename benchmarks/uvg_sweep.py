@@ -15,10 +15,10 @@ import math
 import time
 from pathlib import Path
 
-from uvg_ros import params as params_mod
-from uvg_ros.gait import find_gait
-from uvg_ros.model import BipedModel
-from uvg_ros.walk import reference_gait, walk
+from uvg_ros.gait.poincare import find_gait
+from uvg_ros.gait.walk import reference_gait, walk
+from uvg_ros.model import params as params_mod
+from uvg_ros.model.equations import BipedModel
 
 HEADER = ("| a* (deg) | speed (m/s) | step period (s) | COT | sin\\|a*\\| | COT / sin\\|a*\\| "
           "| torso min..max (deg) | replication (deg) | status |")

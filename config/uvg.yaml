@@ -10,7 +10,7 @@
     # Which controller node the run starts (<controller>_controller). config/nmpc.yaml
     # swaps it by this key and its own section.
     controller: uvg
-    # The biped design (uvg_ros.params); relative paths: this file's directory, then
+    # The biped design (uvg_ros.model.params); relative paths: this file's directory, then
     # the working directory, then the uvg_ros share config/ directory.
     biped_file: biped.yaml
     # Virtual slope a* of the passive gait UVG replicates on level ground (deg,

@@ -6,7 +6,7 @@ import os
 
 import pytest
 
-from uvg_ros import rosenv
+from uvg_ros.ros import rosenv
 
 
 def pytest_configure(config):

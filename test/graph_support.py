@@ -5,7 +5,7 @@ Scenario: the compass gait (config/compass_gait.yaml, rigid knees) on level grou
 started on its period-one passive gait of the -3 deg slope, driven by the UVG law for
 a* = -3 deg, so it walks on level ground as it does passively on the slope (the
 fixed point is unstable, |eig| 4.3, but stays within 1e-9 of the cycle for the few
-steps a test takes). ``uvg_ros.uvg.UvgLaw`` cannot be built for rigid knees yet (its
+steps a test takes). ``uvg_ros.control.uvg.UvgLaw`` cannot be built for rigid knees yet (its
 stance Jacobian has two extra knee-lock columns), so this module carries the same
 closed form restricted to the two rolling-constraint columns,
 ``u0 = Gamma - J[:, :2] Gamma[x_h, y_h]``, as a library-style controller and as a
@@ -31,8 +31,8 @@ GAIT_Z = [0.2570354169014327, 0.0, -0.2570354169014339, 0.0,
 
 def compass_scenario():
     """(model, q0, dq0, stance) of the compass-gait scenario."""
-    from uvg_ros import params
-    from uvg_ros.model import BipedModel
+    from uvg_ros.model import params
+    from uvg_ros.model.equations import BipedModel
 
     model = BipedModel(params.load(COMPASS))
     q0, dq0 = model.state_from_reduced(np.array(GAIT_Z), 1)
@@ -67,8 +67,9 @@ def controller_main(args=None) -> int:
     from sensor_msgs.msg import JointState
     from uvg_ros_msgs.msg import EffortCommand
 
-    from uvg_ros import topics
-    from uvg_ros.nodes import common
+    from uvg_ros.model.names import MOTOR_NAMES
+    from uvg_ros.ros import topics
+    from uvg_ros.ros.nodes import common
 
     class Controller(Node):
         def __init__(self):
@@ -90,12 +91,12 @@ def controller_main(args=None) -> int:
             tau = self.law.torques(self.read(msg))
             if bad:
                 for names, efforts in ((["a", "b", "c", "d"], [0.0] * 4),
-                                       (list(topics.MOTOR_NAMES), [math.nan] * 4)):
+                                       (list(MOTOR_NAMES), [math.nan] * 4)):
                     wrong = EffortCommand(name=names, effort=efforts, controller="bad")
                     wrong.header.stamp = msg.header.stamp
                     self.pub.publish(wrong)
                 tau = 100.0 * tau
-            reply = EffortCommand(state_seq=self.count, name=list(topics.MOTOR_NAMES),
+            reply = EffortCommand(state_seq=self.count, name=list(MOTOR_NAMES),
                                   effort=[float(x) for x in tau], controller="test_uvg")
             reply.header.stamp = msg.header.stamp
             self.pub.publish(reply)

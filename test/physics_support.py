@@ -17,9 +17,9 @@ import numpy as np
 import yaml
 from scipy.integrate import solve_ivp
 
-from uvg_ros import params as params_mod
-from uvg_ros.fourbar import FourBar
-from uvg_ros.model import BipedModel
+from uvg_ros.model import params as params_mod
+from uvg_ros.model.equations import BipedModel
+from uvg_ros.model.fourbar import FourBar
 
 ROOT = Path(__file__).resolve().parent.parent
 COMPASS_YAML = ROOT / "config" / "compass_gait.yaml"

@@ -13,7 +13,7 @@ import pytest
 import yaml
 from physics_support import COMPASS_YAML, ROOT
 
-from uvg_ros.cli import main
+from uvg_ros.cli.main import main
 
 COMPASS = str(COMPASS_YAML)
 REQUIRED = {"found", "slope_deg", "step_length_m", "step_period_s", "speed_mps",

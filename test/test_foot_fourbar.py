@@ -8,12 +8,12 @@ import numpy as np
 import pytest
 from physics_support import contact_point, knee_position, kneed_dict, variant
 
-from uvg_ros import params as params_mod
 from uvg_ros.errors import ParameterError
-from uvg_ros.foot import Foot, fit_points
-from uvg_ros.fourbar import FourBar
-from uvg_ros.model import BipedModel
-from uvg_ros.params import FootParams
+from uvg_ros.model import params as params_mod
+from uvg_ros.model.equations import BipedModel
+from uvg_ros.model.foot import Foot, fit_points
+from uvg_ros.model.fourbar import FourBar
+from uvg_ros.model.params import FootParams
 
 
 def _rot(theta, p):

@@ -9,9 +9,9 @@ import numpy as np
 import pytest
 from physics_support import BIPED_YAML, COMPASS_GUESS, COMPASS_SLOPE, compass_model
 
-from uvg_ros import params as params_mod
-from uvg_ros.gait import find_gait, settle, step_map
-from uvg_ros.passive import find_passive_gait, passive_model
+from uvg_ros.gait.passive import find_passive_gait, passive_model
+from uvg_ros.gait.poincare import find_gait, settle, step_map
+from uvg_ros.model import params as params_mod
 
 
 @pytest.fixture(scope="module")

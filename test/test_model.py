@@ -23,7 +23,7 @@ from physics_support import (
 from scipy.integrate import solve_ivp
 from scipy.optimize import brentq
 
-from uvg_ros.simulate import SimConfig, Simulator
+from uvg_ros.sim.simulator import SimConfig, Simulator
 
 MODELS = {"kneed": kneed_model, "pin_arc": pin_arc_model, "compass": compass_model}
 

@@ -22,12 +22,14 @@ import numpy as np
 import pytest
 import yaml
 
-from uvg_ros import nmpc, node_params, topt
-from uvg_ros import params as params_mod
-from uvg_ros.collocation import relabel_minimal
+from uvg_ros.control import nmpc
 from uvg_ros.errors import UvgError
-from uvg_ros.model import BipedModel
-from uvg_ros.simulate import Simulator, State
+from uvg_ros.model import params as params_mod
+from uvg_ros.model.equations import BipedModel
+from uvg_ros.optim import topt
+from uvg_ros.optim.collocation import relabel_minimal
+from uvg_ros.ros import node_params
+from uvg_ros.sim.simulator import Simulator, State
 
 REPO = Path(__file__).resolve().parents[1]
 DESIGN = REPO / "config" / "biped.yaml"
@@ -219,10 +221,10 @@ def test_graph_run_refuses_a_trajectory_for_another_design(tmp_path):
 
 
 def test_node_refuses_a_trajectory_for_another_design():
-    from uvg_ros import rosenv
+    from uvg_ros.ros import rosenv
 
     env = rosenv.ros_environment()
-    cmd = [sys.executable, "-m", "uvg_ros.nodes.nmpc_controller", "--ros-args",
+    cmd = [sys.executable, "-m", "uvg_ros.ros.nodes.nmpc_controller", "--ros-args",
            "-p", f"biped_file:={REPO / 'test' / 'data' / 'kneed_test.yaml'}",
            "-p", f"trajectory_file:={TRAJECTORY}"]
     done = subprocess.run(cmd, env=env, capture_output=True, text=True, timeout=120,
@@ -234,7 +236,7 @@ def test_node_refuses_a_trajectory_for_another_design():
 
 
 def _run_graph(tmp_path, domain_id, steps):
-    from uvg_ros import rosenv
+    from uvg_ros.ros import rosenv
 
     bag = tmp_path / "nmpc.mcap"
     env = rosenv.ros_environment()
@@ -259,7 +261,7 @@ def _check_graph_equals_library(graph, bag, design, steps):
     # time as integer ns stamps, the library as float sums (~1e-12 s apart).
     assert graph["speed_mps"] == pytest.approx(library.speed_mps, rel=1e-6)
     assert graph["cot"] == pytest.approx(library.cot, rel=5e-3)  # see test_run_uvg.py
-    from uvg_ros.bag import BagReader
+    from uvg_ros.ros.bag import BagReader
 
     reader = BagReader(bag)
     diagnostics = [m for m in reader.messages() if m.topic == "/controller_diagnostics"]

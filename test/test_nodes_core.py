@@ -11,13 +11,13 @@ import numpy as np
 import pytest
 import yaml
 
-from uvg_ros.bag import BagError, BagReader, BagWriter, message_definition, qos_yaml, type_hash
-from uvg_ros.cot import CotAccumulator
-from uvg_ros.cot_stream import CotStream
 from uvg_ros.errors import ParameterError
-from uvg_ros.node_params import check_run_file
-from uvg_ros.stepping import CommandRejected, check_command
-from uvg_ros.topics import MOTOR_NAMES
+from uvg_ros.metrics.cot import CotAccumulator
+from uvg_ros.metrics.cot_stream import CotStream
+from uvg_ros.model.names import MOTOR_NAMES
+from uvg_ros.ros.bag import BagError, BagReader, BagWriter, message_definition, qos_yaml, type_hash
+from uvg_ros.ros.node_params import check_run_file
+from uvg_ros.sim.session import CommandRejected, check_command
 
 
 def test_commands_are_checked_and_reordered_by_name():

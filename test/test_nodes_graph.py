@@ -1,11 +1,11 @@
 """Launch-free integration tests of the ROS 2 graph: real node processes over Fast DDS.
 
 Each test gets its own ROS_DOMAIN_ID (``domain_id`` fixture) with localhost discovery,
-starts the nodes as subprocesses (``python -m uvg_ros.nodes.<node>`` or
+starts the nodes as subprocesses (``python -m uvg_ros.ros.nodes.<node>`` or
 ``uvg-ros run``) and bounds every wait.
 
 Equality with the library: a lockstep run makes the same calls as
-``uvg_ros.stepping.reference_run`` in one process (state -> torques -> advance one
+``uvg_ros.sim.session.reference_run`` in one process (state -> torques -> advance one
 control period) with the same float64 numbers carried through CDR, so step count,
 speed and the monitor's COT must agree to rounding (1e-12 relative). Against
 ``Simulator.run`` + ``cot.trajectory_cot`` (the batch library path) the trajectory is the
@@ -31,8 +31,8 @@ import pytest
 import yaml
 from graph_support import A_STAR_DEG, COMPASS, RigidKneeUvg, compass_scenario
 
-from uvg_ros import rosenv
-from uvg_ros.bag import BagReader
+from uvg_ros.ros import rosenv
+from uvg_ros.ros.bag import BagReader
 
 REPO = Path(__file__).resolve().parents[1]
 KNEED = REPO / "test" / "data" / "kneed_test.yaml"
@@ -72,7 +72,7 @@ class Graph:
         log.close()
 
     def node(self, name: str, params: Path):
-        self.start(name, ["-m", f"uvg_ros.nodes.{name}"], params)
+        self.start(name, ["-m", f"uvg_ros.ros.nodes.{name}"], params)
 
     def log(self, name: str) -> str:
         return (self.tmp / f"{name}.log").read_text(errors="replace")
@@ -145,9 +145,9 @@ def test_lockstep_run_equals_library_and_bag_reads_back(graph, tmp_path):
         assert graph.stop(name) == 0, graph.log(name)
 
     # The library, the same scenario in one process.
-    from uvg_ros.cot import trajectory_cot
-    from uvg_ros.simulate import Simulator
-    from uvg_ros.stepping import SimSession, reference_run
+    from uvg_ros.metrics.cot import trajectory_cot
+    from uvg_ros.sim.session import SimSession, reference_run
+    from uvg_ros.sim.simulator import Simulator
 
     law = RigidKneeUvg(model, math.radians(A_STAR_DEG), PERIOD)
     ref = reference_run(SimSession(model, 0.0, PERIOD, q0, dq0, stance, steps=STEPS), law)
@@ -198,7 +198,7 @@ def test_lockstep_run_equals_library_and_bag_reads_back(graph, tmp_path):
     assert decoded == sum(info.counts.values())
 
     # The offline analysis recomputes the monitor's figures from the bag alone.
-    from uvg_ros.analyze import analyze
+    from uvg_ros.ros.analyze import analyze
 
     result = analyze(bag)
     assert result["steps"] == STEPS and result["monitor_max_abs_diff"] == 0.0
@@ -282,8 +282,8 @@ def run_cli(args, env, timeout=BOUND, **kw):
 
 
 def kneed_state():
-    from uvg_ros import params
-    from uvg_ros.model import BipedModel
+    from uvg_ros.model import params
+    from uvg_ros.model.equations import BipedModel
 
     model = BipedModel(params.load(KNEED))
     z = np.array([0.2, 0.0, -0.2, 0.0, -0.3, -1.0, 0.0, -0.5, 0.0, 0.0])
@@ -302,8 +302,8 @@ def test_uvg_run_with_the_product_controller_equals_library(tmp_path, domain_id)
     assert done.returncode == 1, done.stderr
     summary = json.loads(done.stdout)
 
-    from uvg_ros.stepping import SimSession, reference_run
-    from uvg_ros.uvg import UvgController
+    from uvg_ros.control.uvg import UvgController
+    from uvg_ros.sim.session import SimSession, reference_run
 
     session = SimSession(model, 0.0, PERIOD, q0, dq0, 1, steps=STEPS)
     ref = reference_run(session, UvgController(model, math.radians(A_STAR_DEG), PERIOD))
@@ -392,7 +392,7 @@ def test_missing_parameter_file_fails_with_one_line(tmp_path):
 ])
 def test_a_node_rejects_a_bad_parameter_with_one_line(tmp_path, domain_id, sections, words):
     path = bad_file(tmp_path, "node.yaml", **sections)
-    proc = subprocess.run([sys.executable, "-m", "uvg_ros.nodes.biped_sim", "--ros-args",
+    proc = subprocess.run([sys.executable, "-m", "uvg_ros.ros.nodes.biped_sim", "--ros-args",
                            "--params-file", str(path)],
                           env=rosenv.ros_environment(domain_id=domain_id), capture_output=True,
                           text=True, timeout=BOUND, stdin=subprocess.DEVNULL)
@@ -403,7 +403,7 @@ def test_a_node_rejects_a_bad_parameter_with_one_line(tmp_path, domain_id, secti
 
 
 def test_a_node_rejects_a_missing_parameter_file(tmp_path, domain_id):
-    proc = subprocess.run([sys.executable, "-m", "uvg_ros.nodes.cot_monitor", "--ros-args",
+    proc = subprocess.run([sys.executable, "-m", "uvg_ros.ros.nodes.cot_monitor", "--ros-args",
                            "--params-file", str(tmp_path / "gone.yaml")],
                           env=rosenv.ros_environment(domain_id=domain_id), capture_output=True,
                           text=True, timeout=BOUND, stdin=subprocess.DEVNULL)

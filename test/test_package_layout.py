@@ -78,7 +78,7 @@ def test_package_xml_config_and_ament_marker_land_in_share(colcon_install):
 def test_every_module_of_the_package_is_installed(colcon_install):
     _, python_lib = colcon_install
     modules = sorted(p.relative_to(REPO) for p in (REPO / PACKAGE).rglob("*.py"))
-    assert Path(PACKAGE, "rosenv.py") in modules
+    assert Path(PACKAGE, "ros", "nodes", "biped_sim.py") in modules  # subpackages included
     for module in modules:
         assert (python_lib / module).is_file(), module
 

@@ -10,8 +10,8 @@ import pytest
 import yaml
 from physics_support import COMPASS_YAML, KNEED_YAML, variant
 
-from uvg_ros import params as params_mod
 from uvg_ros.errors import ParameterError, UvgError
+from uvg_ros.model import params as params_mod
 
 
 def _load_error(tmp_path, data=None, text=None) -> str:

@@ -1,4 +1,4 @@
-"""The interface package uvg_ros_msgs and the run-time environment of uvg_ros.rosenv.
+"""The interface package uvg_ros_msgs and the run-time environment of uvg_ros.ros.rosenv.
 
 Messages must import in this interpreter, survive a CDR round trip, and travel
 between two processes over Fast DDS on loopback, in a domain of the test's own.
@@ -21,7 +21,7 @@ from uvg_ros_msgs.msg import (
     SimStatus,
 )
 
-from uvg_ros import rosenv
+from uvg_ros.ros import rosenv
 
 #: Bound on any one child process, s. Discovery on loopback takes ~1 s here.
 CHILD_TIMEOUT = 60.0

@@ -20,10 +20,10 @@ from pathlib import Path
 
 import pytest
 
-from uvg_ros import params as params_mod
-from uvg_ros import rosenv
-from uvg_ros.bag import BagReader
-from uvg_ros.walk import reference_gait, walk
+from uvg_ros.gait.walk import reference_gait, walk
+from uvg_ros.model import params as params_mod
+from uvg_ros.ros import rosenv
+from uvg_ros.ros.bag import BagReader
 
 REPO = Path(__file__).resolve().parents[1]
 STEPS = 3

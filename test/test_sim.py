@@ -16,7 +16,7 @@ from physics_support import (
     kneed_model,
 )
 
-from uvg_ros.simulate import FAILURES, SimConfig, Simulator
+from uvg_ros.sim.simulator import FAILURES, SimConfig, Simulator
 
 
 def _run(model, slope, z, steps=3, controller=None):

@@ -19,9 +19,9 @@ from pathlib import Path
 import numpy as np
 import pytest
 
-from uvg_ros import params as params_mod
-from uvg_ros import topt
-from uvg_ros.model import BipedModel
+from uvg_ros.model import params as params_mod
+from uvg_ros.model.equations import BipedModel
+from uvg_ros.optim import topt
 
 REPO = Path(__file__).resolve().parents[1]
 DESIGN = REPO / "config" / "biped.yaml"

@@ -15,14 +15,14 @@ from pathlib import Path
 import numpy as np
 import pytest
 
-from uvg_ros import params as params_mod
+from uvg_ros.control.uvg import UvgController, UvgLaw
 from uvg_ros.errors import ControllerError
-from uvg_ros.gait import find_gait
-from uvg_ros.model import BipedModel
-from uvg_ros.simulate import SimConfig, Simulator
-from uvg_ros.torso import TorsoCannotBalance, analyze_torso
-from uvg_ros.uvg import UvgController, UvgLaw
-from uvg_ros.walk import initial_state, reference_gait, uvg_limit_cycle, walk
+from uvg_ros.gait.poincare import find_gait
+from uvg_ros.gait.torso import TorsoCannotBalance, analyze_torso
+from uvg_ros.gait.walk import initial_state, reference_gait, uvg_limit_cycle, walk
+from uvg_ros.model import params as params_mod
+from uvg_ros.model.equations import BipedModel
+from uvg_ros.sim.simulator import SimConfig, Simulator
 
 ROOT = Path(__file__).resolve().parents[1]
 A_STAR = math.radians(-0.6)

@@ -1,0 +1,1 @@
+"""``uvg-ros``: the command line. ``main`` holds the parser and the subcommands."""

@@ -1,0 +1,153 @@
+"""``uvg-ros torso`` and ``uvg-ros walk``: the UVG torso design and level-ground walks.
+
+Both start from the passive reference gait at ``--a-star`` (found, or re-verified
+from the seed cache, by Newton); a slope without a stable passive gait is refused
+with the reason, since UVG can only replicate a gait that exists.
+"""
+
+from __future__ import annotations
+
+import json
+import math
+from pathlib import Path
+
+import numpy as np
+
+from uvg_ros.errors import UvgError
+from uvg_ros.gait.poincare import GaitNotFound
+from uvg_ros.gait.torso import analyze_torso
+from uvg_ros.gait.walk import MOTORS, initial_state, reference_gait, walk
+from uvg_ros.io.jsonsafe import plain
+from uvg_ros.model import params as params_mod
+
+CONTROLLERS = ("uvg", "nmpc")
+
+
+def _gait_at(params, a_star_deg):
+    if not math.isfinite(a_star_deg) or a_star_deg >= 0:
+        raise UvgError(f"--a-star must be a negative (downhill) slope in deg (got {a_star_deg})")
+    try:
+        gait = reference_gait(params, math.radians(a_star_deg))
+    except GaitNotFound as err:
+        raise UvgError(f"a* = {a_star_deg:g} deg is outside this design's passive range: "
+                       f"{err}; try `uvg-ros passive --scan` for the range") from None
+    if not gait.stable:
+        raise UvgError(f"a* = {a_star_deg:g} deg is outside this design's stable passive "
+                       f"range (max |eigenvalue| {max(abs(gait.eigenvalues)):.3f} >= 1); "
+                       "`uvg-ros passive --scan` reports the range")
+    return gait
+
+
+# ------------------------------------------------------------------------------- torso
+def torso_arguments(parser):
+    parser.add_argument("--params", required=True, metavar="FILE", help="biped YAML")
+    parser.add_argument("--a-star", dest="a_star", type=float, required=True, metavar="DEG",
+                        help="virtual slope a* (deg, negative), inside the passive range")
+    parser.add_argument("--json", action="store_true", help="print one JSON object")
+    parser.add_argument("--plot", metavar="PNG", help="write Fig. 3a (u_c and w_c vs th_c)")
+
+
+def torso(args) -> int:
+    params = params_mod.load(args.params)
+    gait = _gait_at(params, args.a_star)
+    analysis = analyze_torso(params, gait)
+    out = {"a_star_deg": args.a_star, **analysis.summary()}
+    if args.plot:
+        from uvg_ros.report.plots import torso_equilibrium
+
+        torso_equilibrium(params, analysis, args.plot)
+        out["plot"] = args.plot
+    if args.json:
+        print(json.dumps(plain(out), allow_nan=False))
+        return 0
+    print(f"torso of {params.name} at a* = {args.a_star:g} deg")
+    print(f"  u_c = -(u1f + u2f): mean {analysis.u_c_mean:.4f}, min {analysis.u_c_min:.4f}, "
+          f"max {analysis.u_c_max:.4f} N m")
+    print(f"  m_c g r_c = {analysis.gravity_torque_max:.4f} N m (margin "
+          f"{analysis.margin:.2f} x max |u_c|)")
+    print(f"  equilibria: {math.degrees(analysis.theta_stable):+.2f} deg (stable), "
+          f"{math.degrees(analysis.theta_unstable):+.2f} deg (unstable)")
+    return 0
+
+
+# -------------------------------------------------------------------------------- walk
+def walk_arguments(parser):
+    parser.add_argument("--params", required=True, metavar="FILE", help="biped YAML")
+    parser.add_argument("--controller", choices=CONTROLLERS, default="uvg",
+                        help="uvg (closed form) or nmpc (tracks a TOPT trajectory)")
+    parser.add_argument("--a-star", dest="a_star", type=float, default=-0.6, metavar="DEG",
+                        help="UVG virtual slope a* (deg, default -0.6)")
+    parser.add_argument("--trajectory", metavar="PATH",
+                        help="nmpc: the TOPT trajectory file to track")
+    parser.add_argument("--steps", type=int, default=10, help="steps to walk (default 10)")
+    parser.add_argument("--initial", metavar="JSON",
+                        help="initial state: JSON object with q, dq (full coordinates) "
+                             "and stance; default: the passive fixed point")
+    parser.add_argument("--json", action="store_true", help="print one JSON object")
+    parser.add_argument("--plot", metavar="DIR", help="write Figs. 2, 3a and 6-style PNGs")
+
+
+def _read_initial(path, n):
+    try:
+        data = json.loads(Path(path).read_text())
+        q, dq = np.array(data["q"], float), np.array(data["dq"], float)
+        stance = int(data.get("stance", 1))
+    except FileNotFoundError:
+        raise UvgError(f"{path}: no such initial-state file") from None
+    except (OSError, ValueError, KeyError, TypeError) as err:
+        raise UvgError(f"{path}: not an initial state ({err}); need {{q, dq, stance}}") from None
+    if q.shape != (n,) or dq.shape != (n,) or stance not in (1, 2):
+        raise UvgError(f"{path}: q and dq must have {n} entries and stance be 1 or 2")
+    if not (np.all(np.isfinite(q)) and np.all(np.isfinite(dq))):
+        raise UvgError(f"{path}: q and dq must be finite")
+    return q, dq, stance
+
+
+def walk_command(args) -> int:
+    if args.steps < 1:
+        raise UvgError(f"--steps must be >= 1 (got {args.steps})")
+    params = params_mod.load(args.params)
+    if params.torso is None:
+        raise UvgError(f"{args.params}: the active biped needs a torso (eqs. 10-13)")
+    from uvg_ros.model.equations import BipedModel
+
+    active = BipedModel(params)
+    initial = _read_initial(args.initial, active.n) if args.initial else None
+    if args.controller == "nmpc":
+        from uvg_ros.control.nmpc import walk_nmpc  # TOPT + NMPC benchmark (issue 5)
+
+        rep = walk_nmpc(params, args.trajectory, args.steps, initial)
+        gait = None
+    else:
+        if args.trajectory:
+            raise UvgError("--trajectory goes with --controller nmpc")
+        gait = _gait_at(params, args.a_star)
+        start = initial or initial_state(params, gait.slope, gait)
+        rep = walk(params, gait.slope, args.steps, initial=start, gait=gait)
+    out = {"controller": args.controller, "a_star_deg": args.a_star, **rep.summary()}
+    if args.plot:
+        from uvg_ros.report.plots import walk_plots
+
+        out["plots"] = walk_plots(active, rep, gait, args.plot)
+    if args.json:
+        print(json.dumps(plain(out), allow_nan=False))
+    else:
+        _print_walk(out)
+    return 0 if rep.status == "ok" else 1
+
+
+def _print_walk(s):
+    print(f"{s['controller']} walk on level ground: {s['status']} after "
+          f"{s['steps_completed']} steps" + (f" ({s['detail']})" if s["detail"] else ""))
+    for key, unit in (("speed_mps", "m/s"), ("step_period_s", "s"), ("cot", ""),
+                      ("cot_theory", "(sin|a*|)"), ("replication_error_deg", "deg")):
+        value = s.get(key)
+        text = "n/a" if value is None else f"{value:.4f}"
+        print(f"  {key:22s} {text} {unit}")
+    if s["torso_deg"]:
+        t = s["torso_deg"]
+        print(f"  torso deg              mean {t['mean']:.2f}, min {t['min']:.2f}, "
+              f"max {t['max']:.2f}")
+    print("  max |torque| N m       " + ", ".join(
+        f"{m} {s['max_torque_nm'][m]:.3f}" for m in MOTORS))
+

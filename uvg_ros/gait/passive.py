@@ -1,0 +1,305 @@
+"""Passive gaits without a hand-made guess, and their continuation over slopes.
+
+``find_passive_gait(model, slope)`` needs no initial state. ``candidate_states`` makes
+heuristic Poincare-section states (just after heelstrike, leg 1 in stance) by staging a
+heelstrike: straight legs about +-alpha with the swing foot on the ground, stance rate
+-v/L, swing rate a fraction of it, then the model's own impact and relabelling, so
+every candidate is a consistent post-impact state (the compass gait first tries its
+known gait, scaled to the slope). Each candidate settles for a few passive steps
+(``gait.settle``); Newton (``gait.find_gait``) starts from the ones that survive.
+``scan`` continues a gait found at one slope to its neighbours in both directions and
+reports the stable range. Slopes are in rad here (``a < 0`` is downhill, see
+``params.py``); the command line speaks degrees.
+"""
+
+from __future__ import annotations
+
+import hashlib
+import json
+import math
+import os
+from dataclasses import dataclass, field, replace
+
+import numpy as np
+from scipy.optimize import brentq
+
+from uvg_ros.gait.poincare import Gait, GaitNotFound, find_gait, scan_slopes, settle
+from uvg_ros.model.codegen import cache_dir
+from uvg_ros.model.equations import BipedModel
+from uvg_ros.model.params import BipedParams, KneeParams, to_dict
+
+#: Near the compass gait's fixed point at 3 deg in section coordinates [th1f, th1k,
+#: th2f, th2k, rates...]: half inter-leg angle 0.27 rad (Goswami et al. 1996).
+_COMPASS_Z = np.array([0.2713, 0.0, -0.2713, 0.0, -1.093, 0.0, -0.376, 0.0])
+_COMPASS_SLOPE = 0.0525  # rad
+
+#: Heuristic grid, tried in this order (middle values first: most gaits live there):
+#: half inter-leg angles at heelstrike (rad), walking speeds (m/s), and the swing
+#: femur's rate just before heelstrike as a multiple of the stance leg's (a passive
+#: swing leg is usually already swinging back at heelstrike: ratio ~1).
+ALPHAS = (0.2, 0.15, 0.27, 0.1)
+SPEEDS = (0.6, 0.9, 0.4, 1.2)
+SWING_RATIOS = (1.0, 0.5, 0.0)
+
+
+def passive_model(params: BipedParams) -> BipedModel:
+    """The passive reference model: a torso is replaced by its mass at the hip
+    (DESIGN.md section 4); a torso-less design is used as it is."""
+    return BipedModel(params.passive_reference())
+
+
+def is_compass_like(model: BipedModel) -> bool:
+    """Rigid knees and a point foot: the compass gait's heuristic applies."""
+    return model.rigid_knees and model.foot.a0 == 0.0
+
+
+def section_from_heelstrike(model: BipedModel, alpha: float, speed: float,
+                            swing_ratio: float) -> np.ndarray | None:
+    """A section state made by a heelstrike: straight legs, stance (leg 1) at -alpha
+    rotating forward at speed/L, swing leg (leg 2) turned until its foot touches the
+    ground ahead, rotating at swing_ratio times the stance rate; then the impact
+    (``model.heelstrike``) and the leg relabelling W. None if no such touchdown."""
+    n = model.n_angles
+    z = np.zeros(2 * n)
+    z[0] = -alpha
+    z[n] = -speed / model.params.leg_length
+    z[n + 2] = swing_ratio * z[n]
+
+    def swing_height(th2f):
+        z[2] = th2f
+        q, _ = model.state_from_reduced(z, 1)
+        return float(model.events[1](q)[0])
+
+    try:
+        z[2] = brentq(swing_height, 0.0, 2.0 * alpha + 0.3, xtol=1e-12)
+    except ValueError:
+        return None
+    q, dq = model.state_from_reduced(z, 1)
+    if float(model.events[1](q)[1]) <= 0:  # the touchdown must be ahead
+        return None
+    dq_plus, _ = model.heelstrike(q, dq, 2)
+    return model.reduced_from_state(model.W @ q, model.W @ dq_plus)
+
+
+def rigid_twin(params: BipedParams) -> BipedParams:
+    """The same design with its knees locked (compass-gait convention for the swing
+    foot): its gait is easy to find and is where a kneed gait usually starts from."""
+    return replace(params, knee=KneeParams("rigid"), scuff_check=False)
+
+
+def candidate_states(model: BipedModel, slope: float):
+    """Heuristic section states (2 n_angles,), most plausible first (a generator)."""
+    if is_compass_like(model):
+        # Step angle and rates grow with slope^(1/3) (Garcia et al. 1998's scaling).
+        yield _COMPASS_Z * (max(abs(slope), 1e-4) / _COMPASS_SLOPE) ** (1 / 3)
+    if not model.rigid_knees:
+        # A kneed walker released from its rigid-knee twin's gait usually settles onto
+        # its own gait (the swing knee then flexes and locks again before heelstrike).
+        try:
+            twin = find_passive_gait(BipedModel(rigid_twin(model.params)), slope)
+        except GaitNotFound:
+            pass
+        else:
+            yield twin.z
+    for alpha in ALPHAS:
+        for speed in SPEEDS:
+            for ratio in SWING_RATIOS:
+                z = section_from_heelstrike(model, alpha, speed, ratio)
+                if z is not None:
+                    yield z
+
+
+@dataclass
+class Settled:
+    """A candidate that survived ``steps`` passive steps."""
+
+    start: np.ndarray
+    z: np.ndarray
+    change: float  # max |step-to-step change| of the section state over the last step
+
+
+def settled_states(model: BipedModel, slope: float, steps: int = 4):
+    """Candidates that walk ``steps`` passive steps on ``slope`` (rad), in the order of
+    ``candidate_states`` (a generator: stop reading when you have enough)."""
+    for z0 in candidate_states(model, slope):
+        try:
+            z, changes = settle(model, slope, z0, steps=steps)
+        except GaitNotFound:
+            continue
+        yield Settled(z0, z, changes[-1])
+
+
+def initial_guess(model: BipedModel, slope: float, steps: int = 4,
+                  survivors: int = 2) -> np.ndarray:
+    """The best settled heuristic state on ``slope`` (rad): the most converged of the
+    first ``survivors`` candidates that walk ``steps`` steps. Raises GaitNotFound."""
+    found = []
+    for settled in settled_states(model, slope, steps):
+        found.append(settled)
+        if len(found) >= survivors:
+            break
+    if not found:
+        raise GaitNotFound(f"no heuristic initial state walks {steps} passive steps on "
+                           f"{math.degrees(slope):.3g} deg")
+    return min(found, key=lambda s: s.change).z
+
+
+def find_passive_gait(model: BipedModel, slope: float, guess=None,
+                      attempts: int = 3) -> Gait:
+    """Fixed point of the passive step map on ``slope`` (rad).
+
+    With ``guess`` (a section state) Newton starts there; otherwise from each settled
+    heuristic state in turn, up to ``attempts`` of them. Raises GaitNotFound."""
+    if guess is not None:
+        return find_gait(model, slope, np.asarray(guess, float))
+    seed = _seed_cache_get(model, slope)
+    if seed is not None:  # a fixed point found before: Newton re-verifies it
+        try:
+            return find_gait(model, slope, seed)
+        except GaitNotFound:
+            pass
+    gait = _search(model, slope, attempts)
+    _seed_cache_put(model, slope, gait.z)
+    return gait
+
+
+def _seed_key(model: BipedModel, slope: float) -> str:
+    text = json.dumps({"params": to_dict(model.params), "slope": round(slope, 12)},
+                      sort_keys=True)
+    return hashlib.sha256(text.encode()).hexdigest()[:24]
+
+
+def _seed_file():
+    return cache_dir() / "gait_seeds.json"
+
+
+def _seed_cache_get(model, slope):
+    """A fixed point found earlier for this design and slope (only a seed for Newton,
+    never a result: the gait is always recomputed from it)."""
+    try:
+        seeds = json.loads(_seed_file().read_text())
+        return np.array(seeds[_seed_key(model, slope)], dtype=float)
+    except (OSError, ValueError, KeyError, TypeError):
+        return None
+
+
+def _seed_cache_put(model, slope, z):
+    path = _seed_file()
+    try:
+        path.parent.mkdir(parents=True, exist_ok=True)
+        try:
+            seeds = json.loads(path.read_text())
+        except (OSError, ValueError):
+            seeds = {}
+        seeds[_seed_key(model, slope)] = [float(v) for v in z]
+        tmp = path.with_suffix(f".{os.getpid()}.tmp")
+        tmp.write_text(json.dumps(seeds))
+        os.replace(tmp, path)
+    except OSError:
+        pass  # a cache is an optimisation only
+
+
+def _search(model, slope, attempts):
+    reasons = []
+    for settled in settled_states(model, slope):
+        try:
+            return find_gait(model, slope, settled.z)
+        except GaitNotFound as err:
+            reasons.append(str(err))
+        if len(reasons) >= attempts:
+            break
+    where = f"{math.degrees(slope):.3g} deg"
+    if not reasons:
+        raise GaitNotFound(f"no heuristic initial state walks passively on {where}")
+    raise GaitNotFound(f"Newton failed from {len(reasons)} settled initial states on "
+                       f"{where} (first: {reasons[0]})")
+
+
+# ------------------------------------------------------------------------ slope scans
+@dataclass
+class ScanPoint:
+    slope: float                 # rad
+    gait: Gait | None
+    reason: str = ""
+
+    def summary(self) -> dict:
+        if self.gait is None:
+            return {"slope_deg": math.degrees(self.slope), "found": False,
+                    "reason": self.reason}
+        s = self.gait.summary()
+        keep = ("found", "slope_deg", "step_length_m", "step_period_s", "speed_mps",
+                "eigenvalues_abs", "stable")
+        return {k: s[k] for k in keep}
+
+
+@dataclass
+class Scan:
+    """Gaits over a slope grid (ordered as given) and the stable range found."""
+
+    points: list = field(default_factory=list)
+    start: float | None = None   # rad, where the first gait was found
+
+    @property
+    def found(self) -> bool:
+        return any(p.gait is not None for p in self.points)
+
+    def stable_range(self) -> tuple[float, float] | None:
+        """(lo, hi) slopes (rad, lo < hi) of the contiguous run of stable gaits that
+        contains the start slope, else the longest such run; None if none is stable."""
+        runs, run = [], []
+        for p in self.points:
+            if p.gait is not None and p.gait.stable:
+                run.append(p.slope)
+            elif run:
+                runs.append(run)
+                run = []
+        if run:
+            runs.append(run)
+        if not runs:
+            return None
+        chosen = next((r for r in runs if self.start in r), max(runs, key=len))
+        return min(chosen), max(chosen)
+
+
+def scan(model: BipedModel, slopes, guess=None, start=None, misses: int = 2,
+         start_attempts: int = 3) -> Scan:
+    """Passive gaits over ``slopes`` (rad, ordered), by continuation.
+
+    The first gait is sought at the grid slope nearest ``start`` (else the grid's
+    middle) and, failing that, at up to ``start_attempts`` slopes in all in order of
+    distance from it; from there each fixed point
+    seeds its neighbour's Newton (``gait.scan_slopes``), outwards in both directions,
+    until ``misses`` slopes in a row have no gait."""
+    slopes = [float(s) for s in slopes]
+    if not slopes:
+        return Scan()
+    centre = start if start is not None else 0.5 * (slopes[0] + slopes[-1])
+    order = sorted(range(len(slopes)), key=lambda i: abs(slopes[i] - centre))
+    points = {}
+    first = None
+    for i in order[:start_attempts]:
+        try:
+            gait = find_passive_gait(model, slopes[i], guess)
+        except GaitNotFound as err:
+            points[i] = ScanPoint(slopes[i], None, str(err))
+            continue
+        points[i], first = ScanPoint(slopes[i], gait), i
+        break
+    if first is not None:
+        for direction in (range(first + 1, len(slopes)), range(first - 1, -1, -1)):
+            z, missed = points[first].gait.z, 0
+            for i in direction:
+                if missed >= misses:
+                    points.setdefault(i, ScanPoint(slopes[i], None,
+                                                   "not tried: continuation lost the gait"))
+                    continue
+                (slope, gait, reason), = scan_slopes(model, [slopes[i]], z)
+                points[i] = ScanPoint(slope, gait, reason)
+                if gait is None:
+                    missed += 1
+                else:
+                    z, missed = gait.z, 0
+    result = Scan([points.get(i, ScanPoint(s, None, "not tried"))
+                   for i, s in enumerate(slopes)],
+                  slopes[first] if first is not None else None)
+    return result

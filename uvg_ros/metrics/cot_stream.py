@@ -1,0 +1,111 @@
+"""Eq. 25 COT from a stream of states, applied torques and heelstrikes (no rclpy).
+
+The COT monitor node, the offline bag analysis and the in-process reference run all
+feed this class, so their figures are the same numbers. Inputs are keyed by the
+integer stamp (ns) of the state they belong to:
+
+* ``add_state(stamp, dq, hip_x, stance)``: a state at a control instant;
+* ``add_effort(stamp, tau)``: the motor torques held from that state on;
+* ``add_heelstrike(stamp, step_index, hip_x, step_period)``: a heelstrike.
+
+The three arrive on different topics, so not necessarily in time order; the stream
+puts them back in order. A sample (state + its torques) is fed to
+``cot.CotAccumulator`` once both halves are in; a change of the stance leg between
+consecutive states means a heelstrike lies between them, and the later sample waits
+for it. Each heelstrike closes a step and yields a report (the fields of
+``uvg_ros_msgs/CotReport``).
+
+Time base: samples sit at the control instants; the trapezoid between the last
+instant before a heelstrike and the first after it is counted in the new step (its
+share is at most one control period of motor power per step).
+"""
+
+from __future__ import annotations
+
+import bisect
+import math
+
+import numpy as np
+
+from uvg_ros.metrics.cot import CotAccumulator
+
+
+class CotStream:
+    def __init__(self, model):
+        self.model = model
+        self.acc = CotAccumulator(model.params.total_mass, model.params.gravity)
+        self._states: list = []       # sorted (stamp, omega, hip_x, stance), unprocessed
+        self._efforts: dict = {}      # stamp -> tau
+        self._strikes: list = []      # sorted (stamp, step_index, hip_x, step_period)
+        self._last_stance: int | None = None
+        self._last_stamp = -1
+        self.reports: list[dict] = []
+        self.samples = 0
+        self.lost = 0  # states whose torques never arrived (skipped)
+
+    # ------------------------------------------------------------------ input
+    def add_state(self, stamp: int, dq, hip_x: float, stance: int) -> list[dict]:
+        if stamp <= self._last_stamp or any(s[0] == stamp for s in self._states):
+            return []  # a re-sent or stale state
+        omega = self.model.joint_rates(np.asarray(dq, float))
+        bisect.insort(self._states, (stamp, tuple(omega), float(hip_x), int(stance)))
+        return self._drain()
+
+    def add_effort(self, stamp: int, tau) -> list[dict]:
+        if stamp > self._last_stamp:
+            self._efforts[stamp] = np.asarray(tau, float)
+        return self._drain()
+
+    def add_heelstrike(self, stamp: int, step_index: int, hip_x: float,
+                       step_period: float) -> list[dict]:
+        bisect.insort(self._strikes, (stamp, int(step_index), float(hip_x), float(step_period)))
+        return self._drain()
+
+    def flush(self) -> list[dict]:
+        """At the run's end: close every heelstrike still pending."""
+        out = self._drain()
+        while self._strikes:
+            out.append(self._close(self._strikes.pop(0)))
+        return out
+
+    # ------------------------------------------------------------------ output
+    @property
+    def cumulative_cot(self) -> float:
+        return self.acc.cumulative_cot
+
+    def _drain(self) -> list[dict]:
+        out = []
+        while self._states:
+            stamp, omega, hip_x, stance = self._states[0]
+            if self._last_stance is not None and stance != self._last_stance:
+                # A heelstrike lies in (previous instant, stamp]: wait for it.
+                if not self._strikes or self._strikes[0][0] > stamp:
+                    break
+                out.append(self._close(self._strikes.pop(0)))
+                self._last_stance = stance
+                continue
+            tau = self._efforts.pop(stamp, None)
+            if tau is None:
+                if not any(later > stamp for later in self._efforts):
+                    break  # its torques are still on the way
+                # A later state's torques arrived first: this one's were lost (a
+                # subscriber queue overflowed). Skip it rather than stall for good.
+                self._states.pop(0)
+                self.lost += 1
+                continue
+            self._states.pop(0)
+            self.acc.add_sample(stamp * 1e-9, tau, np.array(omega), hip_x)
+            self.samples += 1
+            self._last_stance, self._last_stamp = stance, stamp
+        return out
+
+    def _close(self, strike) -> dict:
+        stamp, index, hip_x, period = strike
+        step_cot, energy, distance = self.acc.heelstrike(hip_x)
+        report = {"stamp": stamp, "step_index": index, "step_cot": step_cot,
+                  "cumulative_cot": self.acc.cumulative_cot, "step_energy": energy,
+                  "cumulative_energy": self.acc.total_energy, "step_distance": distance,
+                  "cumulative_distance": self.acc.total_distance,
+                  "speed": distance / period if period > 0 else math.nan}
+        self.reports.append(report)
+        return report

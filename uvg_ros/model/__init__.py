@@ -1,0 +1,8 @@
+"""The biped: design parameters, foot and knee geometry, equations of motion.
+
+``params`` (validated YAML), ``foot`` (convex rolling feet), ``fourbar`` (crossed
+four-bar knee, pin knee as a special case), ``equations`` (``BipedModel``: M, C, G,
+constraints, KKT dynamics, impact, derived once with CasADi), ``codegen`` (the hot
+functions as generated C), ``names`` (coordinate and motor names, state slices),
+``stick`` (stick-figure points). Imports nothing else of uvg_ros but ``errors``.
+"""

@@ -1,0 +1,329 @@
+"""The biped's equations of motion, derived once with CasADi and reused everywhere.
+
+``BipedModel(params)`` derives, symbolically (CasADi SX) and once per design:
+
+* ``M(q)``, ``C(q, dq)`` (Coriolis, centrifugal and viscoelastic kneecap terms),
+  ``G(q, a)`` (gravity on slope ``a``) of eq. (2);
+* for each stance leg j: the rolling constraint ``s_j(q, X0)`` (X0 is where the foot's
+  normal-angle-zero point would touch the ground), ``J_j = ds/dq^T`` and ``J_j^T dq``'s
+  derivative term ``Jdot_j^T dq``;
+* the explicit constrained dynamics (eqs. 3 and 15, as one KKT solve, which also
+  covers massless links held by rigid-knee constraints) and the GRF ``lambda``;
+* the plastic heelstrike impact (eq. 18) for the new stance leg;
+* minimal single-stance coordinates: the hip position follows from the stance foot's
+  rolling constraint in closed form, so the simulator integrates the joint angles only
+  and the constraint holds to rounding error by construction.
+
+The same CasADi functions are called with NumPy arrays by the simulator and the UVG
+law and with CasADi symbols by TOPT and NMPC. See ``params.py`` for conventions.
+"""
+
+from __future__ import annotations
+
+import math
+from functools import cached_property
+
+import casadi as ca
+import numpy as np
+
+from uvg_ros.model.codegen import compile_functions
+from uvg_ros.model.foot import Foot
+from uvg_ros.model.fourbar import FourBar
+from uvg_ros.model.params import BipedParams
+
+IX, IY = 0, 1  # hip position indices in q
+
+
+def leg_indices(leg: int) -> tuple[int, int]:
+    """(femur, knee) indices of leg 1 or 2 in q."""
+    return (2, 3) if leg == 1 else (4, 5)
+
+
+def other(leg: int) -> int:
+    return 3 - leg
+
+
+def relabel(n: int) -> np.ndarray:
+    """Leg-swap permutation W (n x n) on q or dq: legs 1 and 2 exchange coordinates."""
+    perm = list(range(n))
+    perm[2], perm[3], perm[4], perm[5] = 4, 5, 2, 3
+    return np.eye(n)[perm]
+
+
+def _rot(theta, p):
+    c, s = ca.cos(theta), ca.sin(theta)
+    return (c * p[0] - s * p[1], s * p[0] + c * p[1])
+
+
+class BipedModel:
+    """Symbolic-once, numeric-fast model of one biped design."""
+
+    #: A knee this close to its cap (deg) at heelstrike closes on it within the impact.
+    LOCK_TOLERANCE_DEG = 2.0
+
+    def __init__(self, params: BipedParams):
+        self.params = params
+        self.foot = Foot.from_params(params.foot)
+        self.knee = FourBar.from_params(params)
+        self.has_torso = params.torso is not None
+        self.n = 7 if self.has_torso else 6
+        self.n_angles = self.n - 2
+        self.rigid_knees = params.knee.type == "rigid"
+        self.W = relabel(self.n)
+        self._derive()
+
+    # ------------------------------------------------------------------ derivation
+    def _derive(self):
+        p, n = self.params, self.n
+        q, dq = ca.SX.sym("q", n), ca.SX.sym("dq", n)
+        u, a, x0 = ca.SX.sym("u", n), ca.SX.sym("a"), ca.SX.sym("X0")
+        hip = (q[IX], q[IY])
+        bodies = [(p.hip_mass, 0.0, hip, None)]  # (mass, inertia, position, angle)
+        self._knee_sym, self._tibia_angle = {}, {}
+        for leg in (1, 2):
+            f, k = leg_indices(leg)
+            th_f, th_k = q[f], q[k]
+            th_t = th_f - th_k
+            femur_com = _add(hip, _rot(th_f, (0.0, -p.femur.com)))
+            knee = _add(hip, _rot(th_f, self.knee.tibia_origin(th_k, ca)))
+            tibia_com = _add(knee, _rot(th_t, (0.0, -p.tibia.com)))
+            bodies.append((p.femur.mass, p.femur.inertia, femur_com, th_f))
+            bodies.append((p.tibia.mass, p.tibia.inertia, tibia_com, th_t))
+            self._knee_sym[leg], self._tibia_angle[leg] = knee, th_t
+        if self.has_torso:
+            th_c = q[6]
+            torso_com = _add(hip, (p.torso.com * ca.cos(th_c), p.torso.com * ca.sin(th_c)))
+            bodies.append((p.torso.mass, p.torso.inertia, torso_com, th_c))
+
+        kinetic, potential = 0, 0
+        g = p.gravity
+        for mass, inertia, pos, angle in bodies:
+            pos_vec = ca.vertcat(*pos)
+            vel = ca.jtimes(pos_vec, q, dq)
+            kinetic += 0.5 * mass * ca.dot(vel, vel)
+            if angle is not None and inertia:
+                omega = ca.jtimes(angle, q, dq)
+                kinetic += 0.5 * inertia * omega ** 2
+            potential += mass * g * (ca.sin(a) * pos[0] + ca.cos(a) * pos[1])
+        M = ca.hessian(kinetic, dq)[0]
+        C = ca.jtimes(ca.mtimes(M, dq), q, dq) - ca.gradient(kinetic, q)
+        cap = p.kneecap
+        cap_energy = 0
+        engage = math.radians(cap.engage_deg)
+        for leg in (1, 2):
+            k = leg_indices(leg)[1]
+            depth = ca.fmax(0, engage - q[k])
+            # Hunt-Crossley: damping grows with depth, so the torque is continuous at
+            # contact and smooth while engaged; the cap pushes, never pulls.
+            torque = ca.fmax(0, depth * (cap.stiffness - cap.damping * dq[k]))
+            # An optional knee spring pulls the knee back towards the cap (conservative).
+            torque -= cap.spring * (q[k] - engage)
+            C[k] -= torque
+            cap_energy += 0.5 * cap.stiffness * depth ** 2 + 0.5 * cap.spring * (q[k] - engage) ** 2
+        G = ca.gradient(potential, q)
+
+        self.M = ca.Function("M", [q], [M], ["q"], ["M"])
+        self.C = ca.Function("C", [q, dq], [C], ["q", "dq"], ["C"])
+        self.G = ca.Function("G", [q, a], [G], ["q", "a"], ["G"])
+        self.energy = ca.Function("energy", [q, dq, a], [kinetic, potential, cap_energy],
+                                  ["q", "dq", "a"], ["T", "V", "kneecap"])
+
+        self.s, self.J, self.Jdot_dq = {}, {}, {}
+        self.dynamics, self.impact, self.impact_locked, self.rhs = {}, {}, {}, {}
+        self.reconstruct, self.grf, self.events, self.events_z = {}, {}, {}, {}
+        self.rhs_jacobian = {}
+        theta, dtheta = ca.SX.sym("theta", self.n_angles), ca.SX.sym("dtheta", self.n_angles)
+        for leg in (1, 2):
+            s_leg = self._stance_constraint(q, x0, leg)
+            J = ca.jacobian(s_leg, q).T
+            Jd = ca.jtimes(ca.mtimes(J.T, dq), q, dq)
+            nc = s_leg.shape[0]
+            kkt = ca.blockcat([[M, -J], [J.T, ca.SX.zeros(nc, nc)]])
+            sol = ca.solve(kkt, ca.vertcat(u - C - G, -Jd))
+            qdd, lam = sol[:n], sol[n:]
+            self.s[leg] = ca.Function(f"s{leg}", [q, x0], [s_leg])
+            self.J[leg] = ca.Function(f"J{leg}", [q], [J])
+            self.Jdot_dq[leg] = ca.Function(f"Jdot_dq{leg}", [q, dq], [Jd])
+            self.dynamics[leg] = ca.Function(f"dynamics{leg}", [q, dq, u, a], [qdd, lam],
+                                             ["q", "dq", "u", "a"], ["qdd", "lam"])
+            imp = ca.solve(kkt, ca.vertcat(ca.mtimes(M, dq), ca.SX.zeros(nc)))
+            self.impact[leg] = ca.Function(f"impact{leg}", [q, dq], [imp[:n], imp[n:]],
+                                           ["q", "dq_minus"], ["dq_plus", "impulse"])
+            if not self.rigid_knees:
+                # Both knees resting on their caps act as rigid stops (see heelstrike()).
+                locks = ca.SX.zeros(n, 2)
+                locks[3, 0], locks[5, 1] = 1, 1
+                A = ca.horzcat(J, locks)
+                kkt_l = ca.blockcat([[M, -A], [A.T, ca.SX.zeros(nc + 2, nc + 2)]])
+                imp_l = ca.solve(kkt_l, ca.vertcat(ca.mtimes(M, dq), ca.SX.zeros(nc + 2)))
+                self.impact_locked[leg] = ca.Function(
+                    f"impact_locked{leg}", [q, dq], [imp_l[:n], imp_l[n:]],
+                    ["q", "dq_minus"], ["dq_plus", "impulse"])
+
+            # Minimal coordinates: hip from the stance foot's closure (X0 = 0).
+            hip_xy = self._hip_from_stance(theta, leg)
+            dhip = ca.jtimes(hip_xy, theta, dtheta)
+            q_r, dq_r = ca.vertcat(hip_xy, theta), ca.vertcat(dhip, dtheta)
+            qdd_r, lam_r = self.dynamics[leg](q_r, dq_r, u, a)
+            z = ca.vertcat(theta, dtheta)
+            self.rhs[leg] = ca.Function(f"rhs{leg}", [z, u, a], [ca.vertcat(dtheta, qdd_r[2:])],
+                                        ["z", "u", "a"], ["dz"])
+            self.grf[leg] = ca.Function(f"grf{leg}", [z, u, a], [lam_r], ["z", "u", "a"],
+                                        ["lam"])
+            self.reconstruct[leg] = ca.Function(f"reconstruct{leg}", [z], [q_r, dq_r],
+                                                ["z"], ["q", "dq"])
+            self.events[leg] = ca.Function(f"events{leg}", [q], [self._event_values(q, leg)])
+            self.events_z[leg] = ca.Function(f"events_z{leg}", [z], [self.events[leg](q_r)],
+                                             ["z"], ["events"])
+            dz = self.rhs[leg](z, u, a)
+            self.rhs_jacobian[leg] = ca.Function(f"rhs_jacobian{leg}", [z, u, a],
+                                                 [ca.jacobian(dz, z)], ["z", "u", "a"], ["jac"])
+        # Lowest point of each leg's foot (x, y) and, keyed by the stance leg, the
+        # Jacobian of the swing foot's lowest point (its velocity at lift-off).
+        self.foot_point = {}
+        self.swing_foot_jacobian = {}
+        for leg in (1, 2):
+            point = ca.vertcat(*self._lowest_point(q, leg))
+            self.foot_point[leg] = ca.Function(f"foot_point{leg}", [q], [point])
+            self.swing_foot_jacobian[other(leg)] = ca.Function(
+                f"swing_foot_jacobian{other(leg)}", [q], [ca.jacobian(point, q)])
+
+    def _foot_contact(self, q, leg, clamp):
+        """World contact point of leg's foot for the ground normal (beta, point)."""
+        th_t = self._tibia_angle[leg]
+        beta = -math.pi / 2 - th_t
+        if clamp:
+            lo, hi = self.foot.beta_range
+            beta = ca.fmin(ca.fmax(beta, lo), hi)
+        local = self.foot.contact_point(beta, ca)
+        world = _add(self._knee_sym[leg], _rot(th_t, local))
+        return beta, world
+
+    def _stance_constraint(self, q, x0, leg):
+        beta, (cx, cy) = self._foot_contact(q, leg, clamp=False)
+        rows = [cx - x0 - self.foot.arc_length(beta, ca), cy]
+        if self.rigid_knees:
+            rows += [q[3], q[5]]
+        return ca.vertcat(*rows)
+
+    def _lowest_point(self, q, leg):
+        _, (x, y) = self._foot_contact(q, leg, clamp=True)
+        return x, y
+
+    def _hip_from_stance(self, theta, leg):
+        """Hip (x, y) that makes the stance constraint hold with X0 = 0."""
+        q = ca.vertcat(0, 0, theta)
+        f, k = leg_indices(leg)
+        th_t = q[f] - q[k]
+        beta = -math.pi / 2 - th_t
+        lx, ly = _rot(th_t, self.foot.contact_point(beta, ca))
+        knee_x = self.foot.arc_length(beta, ca) - lx
+        knee_y = -ly
+        ox, oy = _rot(q[f], self.knee.tibia_origin(q[k], ca))
+        return ca.vertcat(knee_x - ox, knee_y - oy)
+
+    def _event_values(self, q, leg):
+        """[swing foot height, swing ahead of stance (m), hip height, stance knee flexion,
+        stance normal angle beta] for stance ``leg``."""
+        sw_x, sw_y = self._lowest_point(q, other(leg))
+        beta, (st_x, _) = self._foot_contact(q, leg, clamp=False)
+        return ca.vertcat(sw_y, sw_x - st_x, q[IY], q[leg_indices(leg)[1]], beta)
+
+    # ------------------------------------------------------------------ numeric helpers
+    @cached_property
+    def fast(self) -> dict:
+        """Compiled versions of the simulator's hot functions (see codegen.py), keyed
+        (name, leg): rhs, grf, events_z, reconstruct."""
+        functions = {}
+        for leg in (1, 2):
+            for name in ("rhs", "grf", "events_z", "reconstruct"):
+                functions[(name, leg)] = getattr(self, name)[leg]
+        return compile_functions(functions, "biped")
+
+    @cached_property
+    def actuation(self) -> np.ndarray:
+        """B (n x 4): motor torques [hip1, knee1, hip2, knee2] (N m) -> generalised forces.
+        Hip motors react on the torso when there is one (eq. 13)."""
+        B = np.zeros((self.n, 4))
+        for col, (f, k) in enumerate((leg_indices(1), leg_indices(2))):
+            B[f, 2 * col] = 1.0
+            B[k, 2 * col + 1] = 1.0
+            if self.has_torso:
+                B[6, 2 * col] = -1.0
+        return B
+
+    def joint_rates(self, dq) -> np.ndarray:
+        """Relative joint velocities (rad/s) of the four motors [hip1, knee1, hip2, knee2];
+        the same B^T that maps torques to generalised forces, so power = tau . omega."""
+        return self.actuation.T @ np.asarray(dq, dtype=float)
+
+    @cached_property
+    def section_mask(self) -> np.ndarray:
+        """Which entries of the minimal state are degrees of freedom (rigid knees are
+        held at zero by their constraint and are not)."""
+        free = np.ones(self.n_angles, bool)
+        if self.rigid_knees:
+            free[[1, 3]] = False
+        return np.concatenate([free, free])
+
+    def heelstrike(self, q, dq_minus, new_leg, lock_kneecaps=True):
+        """Plastic impact (eq. 18) of ``new_leg``'s foot; returns (dq_plus, impulse).
+
+        With ``lock_kneecaps`` a knee on (or within LOCK_TOLERANCE_DEG of) its kneecap
+        acts as a rigid stop during the impact when the impulse presses it into the cap
+        (a stiff cap's contact is shorter than the impact); a stop that would pull is
+        released (tried in turn).
+        """
+        M = self.mass_matrix(q)
+        J = self.jacobian(q, new_leg)
+        engage = math.radians(self.params.kneecap.engage_deg + self.LOCK_TOLERANCE_DEG)
+        candidates = []
+        if lock_kneecaps and not self.rigid_knees:
+            candidates = [k for k in (3, 5) if q[k] <= engage]
+        while True:
+            rows = [J] + [np.eye(self.n)[:, [k]] for k in candidates]
+            A = np.hstack(rows)
+            nc = A.shape[1]
+            kkt = np.block([[M, -A], [A.T, np.zeros((nc, nc))]])
+            sol = np.linalg.solve(kkt, np.concatenate([M @ dq_minus, np.zeros(nc)]))
+            dq_plus, impulse = sol[:self.n], sol[self.n:]
+            # A cap impulse pushes flexion positive; a negative one would pull.
+            pulling = [k for k, imp in zip(candidates, impulse[J.shape[1]:], strict=True)
+                       if imp < 0]
+            if not pulling:
+                return dq_plus, impulse[:J.shape[1]]
+            candidates = [k for k in candidates if k not in pulling]
+
+    def state_from_reduced(self, z, leg, x0=0.0):
+        q, dq = self.fast[("reconstruct", leg)](z)
+        q = np.array(q, dtype=float)
+        q[IX] += x0
+        return q, np.asarray(dq, dtype=float)
+
+    def reduced_from_state(self, q, dq):
+        return np.concatenate([q[2:], dq[2:]])
+
+    def total_energy(self, q, dq, a) -> float:
+        t, v, cap = self.energy(q, dq, a)
+        return float(t) + float(v) + float(cap)
+
+    def mass_matrix(self, q) -> np.ndarray:
+        return np.asarray(self.M(q))
+
+    def jacobian(self, q, leg) -> np.ndarray:
+        return np.asarray(self.J[leg](q))
+
+    def gravity(self, q, a) -> np.ndarray:
+        return np.asarray(self.G(q, a)).ravel()
+
+    def contact_x0(self, q, leg) -> float:
+        """X0 that makes leg's rolling constraint hold at configuration q."""
+        return float(self.s[leg](q, 0.0)[0])
+
+    def joint_names(self) -> list[str]:
+        names = ["hip_x", "hip_y", "leg1_hip", "leg1_knee", "leg2_hip", "leg2_knee"]
+        return names + (["torso"] if self.has_torso else [])
+
+
+def _add(a, b):
+    return (a[0] + b[0], a[1] + b[1])

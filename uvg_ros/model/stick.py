@@ -1,0 +1,37 @@
+"""Stick-figure points of the biped (NumPy, ground frame), for markers and plots.
+
+``stick_points(model, q)`` -> {"leg1": (3, 2), "leg2": (3, 2), "torso": (2, 2) or
+absent}: hip -> knee (tibia origin) -> lowest foot point per leg, hip -> torso tip. The
+knee comes from the model's own four-bar (``BipedModel.knee.tibia_origin``), the foot
+point from ``BipedModel.foot_point``, so the figure is the model's kinematics.
+"""
+
+from __future__ import annotations
+
+import math
+
+import numpy as np
+
+from uvg_ros.model.equations import BipedModel, leg_indices
+
+
+def _rot(theta: float, p) -> np.ndarray:
+    c, s = math.cos(theta), math.sin(theta)
+    return np.array([c * p[0] - s * p[1], s * p[0] + c * p[1]])
+
+
+def stick_points(model: BipedModel, q) -> dict[str, np.ndarray]:
+    """Link end points (m, ground frame: x along the ground, y its normal)."""
+    q = np.asarray(q, float)
+    hip = q[:2]
+    out = {}
+    for leg in (1, 2):
+        f, k = leg_indices(leg)
+        knee = hip + _rot(q[f], model.knee.tibia_origin(q[k], np))
+        foot = np.asarray(model.foot_point[leg](q)).ravel()
+        out[f"leg{leg}"] = np.array([hip, knee, foot])
+    if model.has_torso:
+        length = model.params.torso.length
+        tip = hip + length * np.array([math.cos(q[6]), math.sin(q[6])])
+        out["torso"] = np.array([hip, tip])
+    return out

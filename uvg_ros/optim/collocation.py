@@ -1,0 +1,87 @@
+"""Trapezoidal direct collocation of one walking step, shared by passive-gait design
+and TOPT (paper §III.A).
+
+One step is single stance on leg 1 over ``[0, T]`` with ``N`` equal intervals; the
+decision variables are the minimal states ``Z`` (2 n_a x N+1: joint angles and rates),
+optionally the motor torques ``U`` (4 x N+1) and the step time ``T``. The dynamics are
+the model's own ``rhs[1]`` (eq. 15), so the optimiser and the simulator integrate the
+same expressions. The step closes with the heelstrike map of leg 2 and the leg swap W
+(eqs. 17-19): ``Z[:, 0] = W z(T)+``.
+"""
+
+from __future__ import annotations
+
+import casadi as ca
+import numpy as np
+
+from uvg_ros.model.equations import BipedModel
+
+
+def relabel_minimal(n_angles: int) -> np.ndarray:
+    """Leg swap W on the minimal state z = [angles, rates] (legs 1 and 2 exchange)."""
+    perm = list(range(n_angles))
+    perm[0], perm[1], perm[2], perm[3] = 2, 3, 0, 1
+    half = np.eye(n_angles)[perm]
+    return np.kron(np.eye(2), half)
+
+
+class StepTranscription:
+    """Builds the collocation variables and constraints of one step inside ``opti``.
+
+    Attributes after construction: ``Z``, ``U`` (or None), ``T``, ``q``/``dq`` (lists of
+    full coordinates per node, symbolic), ``events`` (per-node [swing height, swing
+    ahead, hip height, stance knee, beta]), ``z_plus`` (post-impact relabelled state),
+    ``impulse`` and the helpers ``speed`` and ``hip_advance``.
+    """
+
+    def __init__(self, model: BipedModel, slope: float, N: int, opti: ca.Opti,
+                 actuated: bool, lock_knees_at_impact: bool):
+        self.model, self.N, self.opti = model, N, opti
+        na = model.n_angles
+        self.Z = opti.variable(2 * na, N + 1)
+        self.T = opti.variable()
+        self.U = opti.variable(4, N + 1) if actuated else None
+        B = ca.DM(model.actuation)
+        h = self.T / N
+        self.h = h
+        zero_u = ca.DM.zeros(model.n)
+        self.u = [B @ self.U[:, k] if actuated else zero_u for k in range(N + 1)]
+        f = [model.rhs[1](self.Z[:, k], self.u[k], slope) for k in range(N + 1)]
+        for k in range(N):
+            opti.subject_to(self.Z[:, k + 1] - self.Z[:, k] - h / 2 * (f[k] + f[k + 1]) == 0)
+        self.f = f
+        self.q, self.dq, self.events = [], [], []
+        for k in range(N + 1):
+            q, dq = model.reconstruct[1](self.Z[:, k])
+            self.q.append(q)
+            self.dq.append(dq)
+            self.events.append(model.events[1](q))
+        impact = model.impact_locked[2] if lock_knees_at_impact else model.impact[2]
+        dq_plus, self.impulse = impact(self.q[N], self.dq[N])
+        z_plus = ca.vertcat(self.q[N][2:], dq_plus[2:])
+        self.z_plus = ca.DM(relabel_minimal(na)) @ z_plus
+        opti.subject_to(self.Z[:, 0] == self.z_plus)
+        self.hip_advance = self.q[N][0] - self.q[0][0]
+        self.speed = self.hip_advance / self.T
+
+    def grf(self, k, slope):
+        return self.model.grf[1](self.Z[:, k], self.u[k], slope)
+
+    def liftoff_speed(self):
+        """Normal velocity (m/s) of the trailing foot's lowest point at the step start."""
+        jac = self.model.swing_foot_jacobian[1](self.q[0])
+        return (jac @ self.dq[0])[1]
+
+    def initial_guess(self, times, states, controls=None, period=None):
+        """Seed Z (and U, T) by linear interpolation of a sampled trajectory."""
+        times = np.asarray(times, float)
+        period = float(period if period is not None else times[-1] - times[0])
+        grid = times[0] + np.linspace(0.0, period, self.N + 1)
+        states = np.asarray(states, float)
+        self.opti.set_initial(self.Z, np.vstack([np.interp(grid, times, row)
+                                                 for row in states]))
+        self.opti.set_initial(self.T, period)
+        if controls is not None and self.U is not None:
+            controls = np.asarray(controls, float)
+            self.opti.set_initial(self.U, np.vstack([np.interp(grid, times, row)
+                                                     for row in controls]))

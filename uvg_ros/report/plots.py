@@ -1,0 +1,123 @@
+"""Figures in the style of the paper (PNG, matplotlib's non-interactive Agg backend)."""
+
+from __future__ import annotations
+
+import math
+from pathlib import Path
+
+import matplotlib
+
+matplotlib.use("Agg")
+import matplotlib.pyplot as plt  # noqa: E402
+import numpy as np  # noqa: E402
+
+from uvg_ros.gait.torso import analyze_torso, femoral_reaction  # noqa: E402
+
+
+def torso_equilibrium(params, analysis, path):
+    """Fig. 3a: u_c (band over the cycle) and w_c(th_c) with the two equilibria."""
+    theta = np.linspace(-math.pi / 2, math.pi / 2, 361)
+    w_c = params.torso.mass * params.gravity * params.torso.com * np.cos(theta)
+    fig, ax = plt.subplots(figsize=(6, 4))
+    ax.plot(np.degrees(theta), w_c, label=r"$w_c = m_c g r_c \cos\theta_c$")
+    ax.axhspan(analysis.u_c_min, analysis.u_c_max, color="tab:purple", alpha=0.3,
+               label=r"$u_c$ over the cycle")
+    ax.axhline(analysis.u_c_mean, color="tab:purple")
+    for th, style, name in ((analysis.theta_stable, "o", "stable"),
+                            (analysis.theta_unstable, "x", "unstable")):
+        ax.plot(math.degrees(th), analysis.u_c_mean, style, color="k", ms=9, label=name)
+    ax.set_xlabel(r"torso angle $\theta_c$ (deg)")
+    ax.set_ylabel("torque (N m)")
+    ax.legend()
+    ax.grid(True, alpha=0.3)
+    fig.tight_layout()
+    fig.savefig(path, dpi=110)
+    plt.close(fig)
+    return str(path)
+
+
+def femoral_torques(params, gait, path):
+    """Fig. 2: UVG femoral torques over one step and their negative sum u_c."""
+    times, u_c, femoral = femoral_reaction(params, gait)
+    fig, (a, b) = plt.subplots(2, 1, figsize=(6, 5), sharex=True)
+    a.plot(times, femoral[:, 0], label=r"$u_{\theta 1f}$ (stance)")
+    a.plot(times, femoral[:, 1], label=r"$u_{\theta 2f}$ (swing)")
+    a.set_ylabel("N m")
+    a.legend()
+    b.plot(times, u_c, color="tab:purple", label=r"$u_c = -(u_{\theta 1f}+u_{\theta 2f})$")
+    b.set_ylabel("N m")
+    b.set_xlabel("time in step (s)")
+    b.legend()
+    for ax in (a, b):
+        ax.grid(True, alpha=0.3)
+    fig.tight_layout()
+    fig.savefig(path, dpi=110)
+    plt.close(fig)
+    return str(path)
+
+
+def phase_portraits(model, traj, path, label="UVG", reference=None):
+    """Fig. 6 style: angle vs rate of femur, knee (leg 1) and torso."""
+    panels = [(2, r"$\theta_{1f}$"), (3, r"$\theta_{1k}$")]
+    if model.has_torso:
+        panels.append((6, r"$\theta_c$"))
+    fig, axes = plt.subplots(1, len(panels), figsize=(4 * len(panels), 3.6))
+    for ax, (i, name) in zip(np.atleast_1d(axes), panels, strict=True):
+        ax.plot(np.degrees(traj.q[:, i]), np.degrees(traj.dq[:, i]), lw=0.8, label=label)
+        if reference is not None:
+            ax.plot(np.degrees(reference.q[:, i]), np.degrees(reference.dq[:, i]), "--",
+                    lw=0.8, label="reference")
+        ax.set_xlabel(f"{name} (deg)")
+        ax.set_ylabel(f"rate of {name} (deg/s)")
+        ax.grid(True, alpha=0.3)
+    np.atleast_1d(axes)[0].legend()
+    fig.tight_layout()
+    fig.savefig(path, dpi=110)
+    plt.close(fig)
+    return str(path)
+
+
+def step_onsets(model, trajectories, path, fixed_point=None):
+    """Fig. 4: knee and femoral states at the onset of each step (stance = leg 1
+    after relabelling), for several runs started off the limit cycle."""
+    fig, (a, b) = plt.subplots(1, 2, figsize=(9, 3.8))
+    for k, traj in enumerate(trajectories):
+        rows = []
+        for event in traj.steps:
+            i = int(np.searchsorted(traj.t, event.time))
+            if i >= len(traj.t):
+                continue
+            q = traj.q[i] if event.new_stance == 1 else model.W @ traj.q[i]
+            rows.append(q)
+        rows = np.array(rows)
+        if len(rows):
+            a.plot(np.degrees(rows[:, 3]), np.degrees(rows[:, 5]), "o-", ms=3,
+                   label=f"run {k + 1}")
+            b.plot(np.degrees(rows[:, 2]), np.degrees(rows[:, 4]), "o-", ms=3)
+    if fixed_point is not None:
+        a.plot(np.degrees(fixed_point[1]), np.degrees(fixed_point[3]), "k*", ms=12,
+               label="fixed point")
+        b.plot(np.degrees(fixed_point[0]), np.degrees(fixed_point[2]), "k*", ms=12)
+    a.set_xlabel(r"stance knee (deg)")
+    a.set_ylabel(r"swing knee (deg)")
+    b.set_xlabel(r"stance femur (deg)")
+    b.set_ylabel(r"swing femur (deg)")
+    a.legend(fontsize=7)
+    for ax in (a, b):
+        ax.grid(True, alpha=0.3)
+    fig.tight_layout()
+    fig.savefig(path, dpi=110)
+    plt.close(fig)
+    return str(path)
+
+
+def walk_plots(active, rep, gait, directory):
+    """The walk's figures into ``directory``; returns their paths."""
+    out = Path(directory)
+    out.mkdir(parents=True, exist_ok=True)
+    paths = [phase_portraits(active, rep.trajectory, out / "phase_portraits.png")]
+    if gait is not None and active.has_torso:
+        paths.append(femoral_torques(active.params, gait, out / "femoral_torques.png"))
+        paths.append(torso_equilibrium(active.params, analyze_torso(active.params, gait),
+                                       out / "torso_equilibrium.png"))
+    return paths

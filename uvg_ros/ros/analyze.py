@@ -1,0 +1,227 @@
+"""Offline analysis of a run's MCAP recording (no ROS graph, no rclpy).
+
+``analyze(path)`` reads the bag with ``uvg_ros.ros.bag.BagReader`` and recomputes, from
+the recorded messages alone:
+
+* steps and speed, from ``/gait_events`` and the first ``/joint_states``;
+* eq. 25 COT per step and in total, by running ``CotStream`` (the COT monitor's own
+  code) on ``/joint_states``, ``/applied_effort`` and the heelstrikes, and the largest
+  difference to the monitor's recorded ``/cot_report`` figures;
+* the torso's angle range and each motor's torque range;
+* the final ``/sim_status`` and the recorder's counts.
+
+The biped design comes from the bag's ``uvg_ros_biped`` metadata (written by the
+recorder) or from ``biped=``. A bag cut short by a crash is analysed up to its last
+complete message, and the result says so (``truncated``).
+
+``--plot DIR`` writes Figs. 5-7-style figures: ``phase.png`` (joint angle vs rate),
+``torques.png`` (motor torques vs time), ``power.png`` (motor power |tau omega|).
+"""
+
+from __future__ import annotations
+
+import json
+import math
+from pathlib import Path
+
+import numpy as np
+
+from uvg_ros.io.jsonsafe import plain
+from uvg_ros.metrics.cot_stream import CotStream
+from uvg_ros.model import params as biped_params
+from uvg_ros.model.equations import BipedModel
+from uvg_ros.model.names import MOTOR_NAMES
+from uvg_ros.ros import topics
+from uvg_ros.ros.bag import BIPED_METADATA, BagError, BagReader
+
+
+def _ns(stamp) -> int:
+    return int(stamp.sec) * 1_000_000_000 + int(stamp.nanosec)
+
+
+def _design(reader: BagReader, biped):
+    if biped is not None:
+        return biped_params.load(biped)
+    meta = reader.info.metadata.get(BIPED_METADATA)
+    if not meta or "params_json" not in meta:
+        raise BagError(f"{reader.path}: the bag holds no biped design (metadata "
+                       f"{BIPED_METADATA}); give it with --biped FILE")
+    return biped_params.from_dict(json.loads(meta["params_json"]), f"{reader.path} metadata")
+
+
+def analyze(path, biped=None) -> dict:
+    """Figures of one recorded run (see module docstring); raises BagError/UvgError."""
+    reader = BagReader(path)
+    wanted = {topics.JOINT_STATES.name, topics.APPLIED_EFFORT.name, topics.GAIT_EVENTS.name,
+              topics.COT_REPORT.name, topics.SIM_STATUS.name}
+    states, efforts, events, reports, status = [], {}, [], [], None
+    for m in reader.messages():
+        if m.topic not in wanted:
+            continue
+        msg = m.message
+        if m.topic == topics.JOINT_STATES.name:
+            states.append((_ns(msg.header.stamp), list(msg.name), np.array(msg.position),
+                           np.array(msg.velocity)))
+        elif m.topic == topics.APPLIED_EFFORT.name:
+            by_name = dict(zip(msg.name, msg.effort, strict=False))
+            efforts[_ns(msg.header.stamp)] = np.array([by_name.get(n, math.nan)
+                                                       for n in MOTOR_NAMES])
+        elif m.topic == topics.GAIT_EVENTS.name:
+            events.append(msg)
+        elif m.topic == topics.COT_REPORT.name:
+            reports.append(msg)
+        else:
+            status = msg
+    info = reader.info
+    design = _design(reader, biped)
+    model = BipedModel(design)
+    names = model.joint_names()
+    if not states:
+        raise BagError(f"{reader.path}: no {topics.JOINT_STATES.name} messages"
+                       + (" (the file is truncated)" if info.truncated else ""))
+
+    # One row per distinct state, in stamp order (re-sent states share a stamp).
+    seen, rows = set(), []
+    for stamp, msg_names, pos, vel in sorted(states, key=lambda s: s[0]):
+        if stamp in seen:
+            continue
+        seen.add(stamp)
+        index = [msg_names.index(n) for n in names]
+        stance = int(round(pos[msg_names.index(topics.STANCE_NAME)]))
+        rows.append((stamp, pos[index], vel[index], stance))
+    t = np.array([r[0] for r in rows]) * 1e-9
+    q = np.array([r[1] for r in rows])
+    dq = np.array([r[2] for r in rows])
+
+    stream = CotStream(model)
+    strikes = [e for e in events if e.event == "heelstrike"]
+    for stamp, qq, vv, stance in rows:
+        stream.add_state(stamp, vv, qq[0], stance)
+        if stamp in efforts:
+            stream.add_effort(stamp, efforts[stamp])
+    for e in strikes:
+        stream.add_heelstrike(_ns(e.header.stamp), e.step_index, e.hip_x, e.step_period)
+    stream.flush()
+    steps = [{"step_index": r["step_index"], "cot": r["step_cot"],
+              "energy_j": r["step_energy"], "distance_m": r["step_distance"],
+              "speed_mps": r["speed"]} for r in stream.reports]
+    duration = sum(e.step_period for e in strikes)
+    speed = (strikes[-1].hip_x - q[0, 0]) / duration if strikes and duration > 0 else math.nan
+    monitor_diff = None
+    if reports:
+        recorded = {r.step_index: r.cumulative_cot for r in reports}
+        diffs = [abs(recorded[r["step_index"]] - r["cumulative_cot"])
+                 for r in stream.reports if r["step_index"] in recorded]
+        monitor_diff = max(diffs) if diffs else None
+
+    stamps = sorted(s for s in efforts if s in seen)
+    tau = np.array([efforts[s] for s in stamps]) if stamps else np.zeros((0, 4))
+    result = {
+        "bag": str(reader.path),
+        "design": design.name,
+        "truncated": info.truncated,
+        "problem": info.problem,
+        "status": status.status if status is not None else None,
+        "status_detail": status.detail if status is not None else None,
+        "steps": len(strikes),
+        "end_event": next((e.event for e in reversed(events) if e.event != "heelstrike"), None),
+        "sim_time_s": float(t[-1] - t[0]),
+        "speed_mps": float(speed),
+        "cot": float(stream.cumulative_cot) if stream.reports else math.nan,
+        "energy_j": float(stream.acc.total_energy),
+        "distance_m": float(stream.acc.total_distance),
+        "monitor_cot": float(reports[-1].cumulative_cot) if reports else None,
+        "monitor_max_abs_diff": monitor_diff,
+        "per_step": steps,
+        "torque_range_nm": {n: [float(tau[:, i].min()), float(tau[:, i].max())]
+                            for i, n in enumerate(MOTOR_NAMES)} if len(tau) else {},
+        "torso_range_deg": ([float(np.degrees(q[:, 6].min())), float(np.degrees(q[:, 6].max()))]
+                            if model.has_torso else None),
+        "messages": dict(info.counts),
+    }
+    row_of = {r[0]: i for i, r in enumerate(rows)}
+    omega = np.array([model.joint_rates(dq[row_of[st]]) for st in stamps]).reshape(-1, 4)
+    result["_series"] = {"t": t, "q": q, "dq": dq, "names": names,
+                         "tau_t": np.array(stamps) * 1e-9, "tau": tau, "omega": omega}
+    return result
+
+
+def plot(result: dict, directory) -> list[Path]:
+    """Write phase.png, torques.png, power.png into ``directory``; returns the paths."""
+    import matplotlib
+
+    matplotlib.use("Agg")
+    import matplotlib.pyplot as plt
+
+    out = Path(directory)
+    out.mkdir(parents=True, exist_ok=True)
+    s = result["_series"]
+    written = []
+
+    fig, axes = plt.subplots(1, len(s["names"]) - 2, figsize=(3.2 * (len(s["names"]) - 2), 3))
+    for ax, i in zip(np.atleast_1d(axes), range(2, len(s["names"])), strict=True):
+        ax.plot(np.degrees(s["q"][:, i]), np.degrees(s["dq"][:, i]), lw=0.8)
+        ax.set_xlabel(f"{s['names'][i]} (deg)")
+        ax.set_ylabel("rate (deg/s)")
+    fig.suptitle(f"phase portrait: {result['design']}")
+    fig.tight_layout()
+    written.append(out / "phase.png")
+    fig.savefig(written[-1], dpi=120)
+    plt.close(fig)
+
+    for name, values, label in (("torques", s["tau"], "torque (N m)"),
+                                ("power", np.abs(s["tau"] * s["omega"]), "|power| (W)")):
+        fig, ax = plt.subplots(figsize=(8, 3.5))
+        for i, motor in enumerate(MOTOR_NAMES):
+            if len(values):
+                ax.plot(s["tau_t"], values[:, i], lw=0.8, label=motor)
+        ax.set_xlabel("sim time (s)")
+        ax.set_ylabel(label)
+        ax.legend(loc="upper right", fontsize=8)
+        fig.tight_layout()
+        written.append(out / f"{name}.png")
+        fig.savefig(written[-1], dpi=120)
+        plt.close(fig)
+    return written
+
+
+# --------------------------------------------------------------------------- command line
+
+
+def add_arguments(parser):
+    parser.add_argument("bag", metavar="PATH.mcap", help="recording of a run")
+    parser.add_argument("--json", action="store_true", help="print one JSON object")
+    parser.add_argument("--plot", metavar="DIR", help="write phase, torque and power plots")
+    parser.add_argument("--biped", metavar="FILE",
+                        help="biped design, if the bag does not hold it")
+
+
+def run(args) -> int:
+    """``uvg-ros analyze``: 0 when the bag was read (even if truncated)."""
+    result = analyze(args.bag, args.biped)
+    if args.plot:
+        result["plots"] = [str(p) for p in plot(result, args.plot)]
+    if args.json:
+        print(json.dumps(plain(result, skip_private=True), allow_nan=False))
+        return 0
+    r = plain(result, skip_private=True)
+    print(f"{r['bag']}: {r['design']}, status {r['status']}, {r['steps']} steps, "
+          f"{r['sim_time_s']:.3f} s simulated")
+    if r["truncated"]:
+        print(f"  TRUNCATED: analysed up to the last complete message ({r['problem']})")
+    fmt = lambda x, spec: "n/a" if x is None else format(x, spec)  # noqa: E731
+    print(f"  speed {fmt(r['speed_mps'], '.4f')} m/s, COT {fmt(r['cot'], '.5f')} "
+          f"(monitor {fmt(r['monitor_cot'], '.5f')}), energy {r['energy_j']:.3f} J over "
+          f"{r['distance_m']:.3f} m")
+    for st in r["per_step"]:
+        print(f"  step {st['step_index']:3d}: COT {fmt(st['cot'], '.5f')}, "
+              f"{st['distance_m']:.4f} m, {fmt(st['speed_mps'], '.4f')} m/s")
+    for motor, (lo, hi) in r["torque_range_nm"].items():
+        print(f"  {motor:10s} torque {lo:+8.3f} .. {hi:+8.3f} N m")
+    if r["torso_range_deg"]:
+        lo, hi = r["torso_range_deg"]
+        print(f"  torso angle {lo:.2f} .. {hi:.2f} deg")
+    for p in result.get("plots", []):
+        print(f"  wrote {p}")
+    return 0
+

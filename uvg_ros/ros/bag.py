@@ -1,0 +1,318 @@
+"""MCAP recordings the way rosbag2 writes them, and a reader for them (no rclpy here).
+
+Writing (``BagWriter``): profile ``ros2``; one schema per type, encoding ``ros2msg``,
+whose text is the type's ``.msg`` file followed by each dependency as rosbag2's local
+message-definition source lays it out (a line of 80 ``=``, ``MSG: pkg/Type``, the
+text; depth first, each type once); channels with message encoding ``cdr`` and
+metadata ``offered_qos_profiles`` (the publishers' QoS, rosbag2's YAML form) and
+``topic_type_hash`` (``RIHS01_...`` from the type's description file). Data are the
+CDR bytes as received. Times are integer nanoseconds: ``log_time`` when the recorder
+received the message (system clock), ``publish_time`` when it was sent.
+
+Reading (``BagReader``): a generator over ``BagMessage`` records, decoded with the
+schemas stored in the file (``mcap_ros2``), so no ROS installation is needed. A file
+cut short by a crash is read up to its last complete record and says so
+(``truncated``); a missing file, a file that is not MCAP and an MCAP file of another
+profile raise ``BagError`` with one line.
+"""
+
+from __future__ import annotations
+
+import json
+import os
+import re
+import struct
+from collections.abc import Iterator
+from dataclasses import dataclass, field
+from pathlib import Path
+
+from uvg_ros.errors import UvgError
+
+DELIMITER = "=" * 80 + "\n"
+_FIELD_TYPE = re.compile(r"(?:^|\n)\s*([a-zA-Z0-9_/]+)(?:\[[^\]]*\])?\s+")
+_PRIMITIVES = {"bool", "byte", "char", "float32", "float64", "int8", "uint8", "int16",
+               "uint16", "int32", "uint32", "int64", "uint64", "string", "wstring"}
+#: Metadata record holding the biped design of a run (JSON of params.to_dict).
+BIPED_METADATA = "uvg_ros_biped"
+#: rmw's "infinite" duration, as rosbag2 writes it.
+INFINITE_NS = 9223372036854775807
+
+
+class BagError(UvgError):
+    """A recording cannot be written or read; the message says which and why."""
+
+
+# --------------------------------------------------------------------------- definitions
+
+
+def _share_dirs() -> list[Path]:
+    prefixes = [p for p in os.environ.get("AMENT_PREFIX_PATH", "").split(os.pathsep) if p]
+    if not prefixes:
+        from uvg_ros.ros import rosenv
+
+        prefix = rosenv.ros_prefix()
+        prefixes = [str(prefix)] if prefix else []
+    return [Path(p) / "share" for p in prefixes]
+
+
+def _split_type(type_name: str) -> tuple[str, str, str]:
+    parts = type_name.split("/")
+    if len(parts) == 2:
+        return parts[0], "msg", parts[1]
+    if len(parts) == 3:
+        return parts[0], parts[1], parts[2]
+    raise BagError(f"{type_name!r} is not a ROS 2 type name (pkg/msg/Type)")
+
+
+def _interface_file(type_name: str, suffix: str) -> Path:
+    pkg, ns, name = _split_type(type_name)
+    for share in _share_dirs():
+        path = share / pkg / ns / f"{name}{suffix}"
+        if path.is_file():
+            return path
+    raise BagError(f"no {suffix} file for {type_name} in the ament prefixes "
+                   f"(AMENT_PREFIX_PATH={os.environ.get('AMENT_PREFIX_PATH', '')!r})")
+
+
+def message_definition(type_name: str) -> str:
+    """The ros2msg schema text of ``type_name`` with all its dependencies."""
+    seen: set[str] = set()
+
+    def expand(name: str, depth: int) -> str:
+        if depth > 50:
+            raise BagError(f"message definitions of {type_name} nest too deeply")
+        pkg = _split_type(name)[0]
+        text = _interface_file(name, ".msg").read_text()
+        deps = set()
+        for match in _FIELD_TYPE.finditer(text):
+            dep = match.group(1)
+            if dep in _PRIMITIVES:
+                continue
+            deps.add(dep if "/" in dep else f"{pkg}/{dep}")
+        out = text
+        for dep in sorted(deps):
+            if dep not in seen:
+                seen.add(dep)
+                out += "\n" + DELIMITER + f"MSG: {dep}\n" + expand(dep, depth + 1)
+        return out
+
+    return expand(type_name, 0)
+
+
+def type_hash(type_name: str) -> str:
+    """The RIHS01 type hash of ``type_name`` from its type-description file ('' if none)."""
+    try:
+        path = _interface_file(type_name, ".json")
+    except BagError:
+        return ""
+    data = json.loads(path.read_text())
+    full = "/".join(_split_type(type_name))
+    for entry in data.get("type_hashes", []):
+        if entry.get("type_name") == full:
+            return entry.get("hash_string", "")
+    return ""
+
+
+def _duration(ns: int) -> str:
+    ns = INFINITE_NS if ns is None or ns >= INFINITE_NS or ns < 0 else int(ns)
+    return f"\n    sec: {ns // 1_000_000_000}\n    nsec: {ns % 1_000_000_000}"
+
+
+def qos_yaml(profiles: list[dict]) -> str:
+    """rosbag2's ``offered_qos_profiles`` text for plain QoS dicts with keys history,
+    depth, reliability, durability (rmw names: keep_last, reliable, transient_local,
+    ...), deadline, lifespan, liveliness_lease_duration (ns; None = infinite),
+    liveliness, avoid_ros_namespace_conventions."""
+    if not profiles:
+        return ""
+    out = []
+    for p in profiles:
+        out.append(
+            f"- history: {p.get('history', 'keep_last')}\n"
+            f"  depth: {int(p.get('depth', 0))}\n"
+            f"  reliability: {p.get('reliability', 'reliable')}\n"
+            f"  durability: {p.get('durability', 'volatile')}\n"
+            f"  deadline:{_duration(p.get('deadline'))}\n"
+            f"  lifespan:{_duration(p.get('lifespan'))}\n"
+            f"  liveliness: {p.get('liveliness', 'automatic')}\n"
+            f"  liveliness_lease_duration:{_duration(p.get('liveliness_lease_duration'))}\n"
+            f"  avoid_ros_namespace_conventions: "
+            f"{'true' if p.get('avoid_ros_namespace_conventions') else 'false'}")
+    return "\n".join(out)
+
+
+# --------------------------------------------------------------------------- writing
+
+
+class BagWriter:
+    """Writes one MCAP file. ``add_topic`` before the first ``write`` on that topic."""
+
+    def __init__(self, path, compression: str = "zstd", chunk_size: int = 262144,
+                 library: str = "uvg_ros recorder"):
+        from mcap.writer import CompressionType, Writer
+
+        self.path = Path(path)
+        try:
+            self.path.parent.mkdir(parents=True, exist_ok=True)
+            self._file = open(self.path, "wb")  # noqa: SIM115 (closed in close())
+        except OSError as err:
+            raise BagError(f"{self.path}: cannot write ({err.strerror})") from None
+        kind = {"none": CompressionType.NONE, "lz4": CompressionType.LZ4,
+                "zstd": CompressionType.ZSTD}[compression]
+        self._writer = Writer(self._file, chunk_size=chunk_size, compression=kind)
+        self._writer.start(profile="ros2", library=library)
+        self._schemas: dict[str, int] = {}
+        self._channels: dict[str, int] = {}
+        self.counts: dict[str, int] = {}
+        self.closed = False
+
+    def add_topic(self, topic: str, type_name: str, offered_qos: list[dict] | None = None,
+                  hash_string: str | None = None) -> int:
+        if topic in self._channels:
+            return self._channels[topic]
+        if type_name not in self._schemas:
+            self._schemas[type_name] = self._writer.register_schema(
+                name=type_name, encoding="ros2msg",
+                data=message_definition(type_name).encode())
+        metadata = {"offered_qos_profiles": qos_yaml(offered_qos or []),
+                    "topic_type_hash": type_hash(type_name) if hash_string is None
+                    else hash_string}
+        channel = self._writer.register_channel(topic=topic, message_encoding="cdr",
+                                                schema_id=self._schemas[type_name],
+                                                metadata=metadata)
+        self._channels[topic] = channel
+        self.counts[topic] = 0
+        return channel
+
+    def has_topic(self, topic: str) -> bool:
+        return topic in self._channels
+
+    def write(self, topic: str, data: bytes, log_time: int, publish_time: int | None = None,
+              sequence: int = 0):
+        self._writer.add_message(self._channels[topic], log_time=int(log_time), data=data,
+                                 publish_time=int(log_time if publish_time is None
+                                                  else publish_time),
+                                 sequence=int(sequence) & 0xFFFFFFFF)
+        self.counts[topic] += 1
+
+    def add_metadata(self, name: str, data: dict):
+        self._writer.add_metadata(name, {str(k): str(v) for k, v in data.items()})
+
+    def flush(self):
+        self._file.flush()
+
+    def close(self):
+        if not self.closed:
+            self._writer.finish()
+            self._file.close()
+            self.closed = True
+
+
+# --------------------------------------------------------------------------- reading
+
+
+@dataclass
+class BagMessage:
+    """One recorded message: ``topic``, ``type`` (pkg/msg/Type), ``log_time`` and
+    ``publish_time`` (int ns), ``data`` (CDR bytes), ``message`` (decoded, attribute
+    access by field name, or None when not decoded)."""
+
+    topic: str
+    type: str
+    log_time: int
+    publish_time: int
+    sequence: int
+    data: bytes
+    message: object = None
+
+
+@dataclass
+class BagInfo:
+    profile: str = ""
+    library: str = ""
+    channels: dict = field(default_factory=dict)   # topic -> (type, metadata)
+    metadata: dict = field(default_factory=dict)   # name -> {key: value}
+    counts: dict = field(default_factory=dict)     # topic -> messages read
+    truncated: bool = False
+    problem: str = ""
+
+
+class BagReader:
+    """Reads a recording front to back; ``info`` fills in as it goes."""
+
+    def __init__(self, path):
+        self.path = Path(path)
+        if not self.path.is_file():
+            raise BagError(f"{self.path}: no such file")
+        with open(self.path, "rb") as f:
+            head = f.read(8)
+        if head != b"\x89MCAP0\r\n":
+            raise BagError(f"{self.path}: not an MCAP file")
+        self.info = BagInfo()
+
+    def messages(self, topics=None, decode: bool = True) -> Iterator[BagMessage]:
+        """Messages in file order (for a recorder, receive order); ``topics`` filters."""
+        from mcap import records
+        from mcap.exceptions import McapError
+        from mcap.stream_reader import StreamReader
+        from mcap_ros2.decoder import DecoderFactory
+
+        wanted = set(topics) if topics is not None else None
+        factory = DecoderFactory()
+        schemas, channels, decoders = {}, {}, {}
+        info = self.info = BagInfo()
+        finished = False
+        with open(self.path, "rb") as f:
+            reader = StreamReader(f, validate_crcs=True)
+            try:
+                for record in reader.records:
+                    if isinstance(record, records.Header):
+                        info.profile, info.library = record.profile, record.library
+                        if record.profile != "ros2":
+                            raise BagError(f"{self.path}: MCAP profile {record.profile!r}, "
+                                           "not a ROS 2 recording ('ros2')")
+                    elif isinstance(record, records.Schema):
+                        schemas[record.id] = record
+                    elif isinstance(record, records.Channel):
+                        channels[record.id] = record
+                        schema = schemas.get(record.schema_id)
+                        info.channels[record.topic] = (schema.name if schema else "",
+                                                       dict(record.metadata))
+                        info.counts.setdefault(record.topic, 0)
+                    elif isinstance(record, records.Metadata):
+                        info.metadata[record.name] = dict(record.metadata)
+                    elif isinstance(record, records.Footer):
+                        finished = True
+                    elif isinstance(record, records.Message):
+                        channel = channels.get(record.channel_id)
+                        if channel is None:
+                            raise BagError(f"{self.path}: message on unknown channel "
+                                           f"{record.channel_id}")
+                        if wanted is not None and channel.topic not in wanted:
+                            continue
+                        schema = schemas.get(channel.schema_id)
+                        decoded = None
+                        if decode:
+                            if channel.id not in decoders:
+                                decoders[channel.id] = factory.decoder_for(
+                                    channel.message_encoding, schema)
+                            decoder = decoders[channel.id]
+                            if decoder is None:
+                                raise BagError(f"{self.path}: topic {channel.topic}: cannot "
+                                               f"decode {channel.message_encoding!r} with "
+                                               "this schema")
+                            decoded = decoder(record.data)
+                        info.counts[channel.topic] = info.counts.get(channel.topic, 0) + 1
+                        yield BagMessage(channel.topic, schema.name if schema else "",
+                                         record.log_time, record.publish_time,
+                                         record.sequence, record.data, decoded)
+            except McapError as err:
+                info.truncated = True
+                info.problem = f"{type(err).__name__}: {err}"
+            except (ValueError, EOFError, OSError, struct.error) as err:  # short reads in records
+                info.truncated = True
+                info.problem = f"{type(err).__name__}: {err}"
+        if not finished and not info.truncated:
+            info.truncated, info.problem = True, "no footer (the writer did not finish)"
+        if not info.profile:
+            raise BagError(f"{self.path}: no MCAP header record")

@@ -1,0 +1,375 @@
+"""``uvg-ros run``: the whole stack as separate processes, without a launch system.
+
+1. Check the parameter file (``node_params.check_run_file``: sections, keys, types,
+   ranges, a known controller) and the biped design, before starting anything.
+2. Pick the DDS domain: ``ROS_DOMAIN_ID`` if the user set one, else a free one
+   (``rosenv.free_domain_id``); discovery stays on localhost.
+3. Start recorder, cot_monitor, the controller node and biped_sim (each
+   ``python -m uvg_ros.ros.nodes.<node> --ros-args --params-file FILE -p ...``) in their
+   own sessions, logs in ``<bag>.logs/``. biped_sim waits until the other three
+   subscribe, so the recording starts with the first state.
+4. Wait for biped_sim to end the run (N steps, a failure, a controller timeout), watching
+   ``/sim_status`` and ``/cot_report`` from a small node of its own; a node that dies
+   early, a signal, or ``--timeout`` stops the run.
+5. Stop the rest in order with SIGINT (controller, monitor, then the recorder, which
+   finalises the bag), SIGKILL only after a grace period.
+6. Print the summary (status, steps, speed, COT, bag, messages recorded vs published);
+   exit 0 only when the run is done.
+"""
+
+from __future__ import annotations
+
+import importlib.util
+import json
+import math
+import os
+import re
+import signal
+import subprocess
+import sys
+import time
+from datetime import datetime
+from pathlib import Path
+
+from uvg_ros.errors import ParameterError, UvgError
+from uvg_ros.io.jsonsafe import plain
+from uvg_ros.model import params as biped_params
+from uvg_ros.ros import rosenv, topics
+from uvg_ros.ros.node_params import check_run_file, resolve_data_file
+
+#: Exit codes: 0 done; 1 the run ended otherwise (failure, timeout, a node died);
+#: 2 bad input (cli.py's convention for UvgError); 130 interrupted.
+EXIT_DONE, EXIT_RUN_FAILED, EXIT_INTERRUPTED = 0, 1, 130
+#: Subscribers biped_sim waits for: controller, cot_monitor, recorder and this process.
+WAIT_FOR = ("['/joint_states=3', '/applied_effort=2', '/gait_events=3', '/sim_status=2', "
+            "'/clock=1', '/biped_markers=1']")
+GRACE_S = {"biped_sim": 10.0, "recorder": 20.0}
+DEFAULT_GRACE_S = 8.0
+
+
+def add_arguments(parser):
+    parser.add_argument("--params", metavar="FILE", default=None,
+                        help="ROS 2 parameter file of the run (default: config/uvg.yaml)")
+    parser.add_argument("--steps", type=int, metavar="N", default=None,
+                        help="heelstrikes to simulate (default: the file's biped_sim.steps)")
+    parser.add_argument("--bag", metavar="PATH",
+                        help="MCAP file to write (default: bags/<params>-<time>.mcap)")
+    parser.add_argument("--timeout", type=float, metavar="S", default=600.0,
+                        help="wall-clock limit of the whole run (default 600 s)")
+    parser.add_argument("--json", action="store_true", help="print one JSON object")
+
+
+def run(args) -> int:
+    """Entry point of ``uvg-ros run``."""
+    if args.steps is not None and args.steps < 0:
+        raise UvgError(f"--steps must be >= 0 (got {args.steps})")
+    params_path = (Path(args.params) if args.params is not None
+                   else resolve_data_file("uvg.yaml", base=Path("config")))
+    overrides = {"biped_sim": {}, "recorder": {}}
+    if args.steps is not None:
+        overrides["biped_sim"]["steps"] = args.steps
+    if args.bag:
+        overrides["recorder"]["bag_path"] = args.bag
+    run_file = check_run_file(params_path, overrides)
+    sim_values = run_file.values["biped_sim"]
+    try:
+        biped_file = resolve_data_file(sim_values["biped_file"], base=run_file.path.parent)
+    except ParameterError as err:
+        raise ParameterError(f"{run_file.path}: parameter 'biped_file': {err}") from None
+    design = biped_params.load(biped_file)  # one-line error now rather than in four nodes
+    files = _controller_files(run_file, design)
+    if not sim_values["initial_q"] and importlib.util.find_spec("uvg_ros.gait.walk") is None:
+        raise ParameterError(f"{run_file.path}: biped_sim: parameter 'initial_q' is empty "
+                             "and uvg_ros.gait.walk (the gait's initial state) is not available "
+                             "yet: set initial_q, initial_dq and initial_stance")
+    bag = run_file.values["recorder"]["bag_path"] or \
+        f"bags/{run_file.path.stem}-{datetime.now():%Y%m%d-%H%M%S}.mcap"
+    bag = Path(bag).expanduser().resolve()
+    summary = Launch(run_file, biped_file, bag, args.timeout, files).execute()
+    if args.json:
+        print(json.dumps(plain(summary), allow_nan=False))
+    else:
+        _print_summary(summary)
+    if summary["status"] == "done":
+        return EXIT_DONE
+    return EXIT_INTERRUPTED if summary["status"] == "interrupted" else EXIT_RUN_FAILED
+
+
+def _controller_files(run_file, design) -> dict:
+    """{node: {parameter: absolute path}} of the controller's data files, found like
+    biped_file (next to the run file first) and checked now: NMPC's trajectory must
+    load and be solved for this design."""
+    if run_file.controller != "nmpc":
+        return {}
+    from uvg_ros.optim.topt import load as load_trajectory
+
+    node = "nmpc_controller"
+    try:
+        path = resolve_data_file(run_file.values[node]["trajectory_file"],
+                                 base=run_file.path.parent)
+    except ParameterError as err:
+        raise ParameterError(f"{run_file.path}: {node}: parameter 'trajectory_file': "
+                             f"{err}") from None
+    load_trajectory(path, design)
+    return {node: {"trajectory_file": path}}
+
+
+class Launch:
+    """One run of the stack (see the module docstring)."""
+
+    def __init__(self, run_file, biped_file: Path, bag: Path, timeout: float,
+                 files: dict | None = None):
+        self.run_file, self.biped_file, self.bag, self.timeout = (run_file, biped_file, bag,
+                                                                  timeout)
+        self.files = files or {}  # node -> {parameter: absolute path}
+        self.logs = bag.with_suffix(".logs")
+        self.procs: dict[str, subprocess.Popen] = {}
+        self.stop_signal = ""
+        self.status = None       # last SimStatus
+        self.report = None       # last CotReport
+        self.heelstrikes = 0
+        self.step_periods: dict[int, float] = {}  # step index -> period (s)
+
+    # ------------------------------------------------------------------ processes
+    def command(self, node: str) -> list[str]:
+        # "-p node:name:=value" addresses the node, so it wins over the file's sections
+        # (a bare "-p name:=value" counts as /** and loses to them).
+        sets = {"biped_file": self.biped_file}
+        if node == "biped_sim":
+            sets.update(steps=self.run_file.values["biped_sim"]["steps"],
+                        wait_for_subscribers=WAIT_FOR)
+        if node == "recorder":
+            sets["bag_path"] = self.bag
+        sets.update(self.files.get(node, {}))
+        cmd = [sys.executable, "-m", f"uvg_ros.ros.nodes.{node}", "--ros-args",
+               "--params-file", str(self.run_file.path)]
+        for name, value in sets.items():
+            cmd += ["-p", f"{node}:{name}:={value}"]
+        return cmd
+
+    def start(self, node: str, env: dict):
+        log = open(self.logs / f"{node}.log", "wb")  # noqa: SIM115 (child owns it)
+        self.procs[node] = subprocess.Popen(self.command(node), env=env, stdout=log,
+                                            stderr=subprocess.STDOUT, stdin=subprocess.DEVNULL,
+                                            start_new_session=True)
+        log.close()
+
+    def stop(self, node: str):
+        """SIGINT, then SIGKILL after the node's grace period; returns its exit code."""
+        proc = self.procs.get(node)
+        if proc is None:
+            return None
+        if proc.poll() is None:
+            proc.send_signal(signal.SIGINT)
+            try:
+                proc.wait(GRACE_S.get(node, DEFAULT_GRACE_S))
+            except subprocess.TimeoutExpired:
+                proc.kill()
+                proc.wait()
+        return proc.returncode
+
+    # ------------------------------------------------------------------ the run
+    def execute(self) -> dict:
+        own_domain = "ROS_DOMAIN_ID" not in os.environ
+        domain = rosenv.free_domain_id() if own_domain else int(os.environ["ROS_DOMAIN_ID"])
+        env = rosenv.ros_environment(domain_id=domain)
+        self.logs.mkdir(parents=True, exist_ok=True)
+        self.bag.parent.mkdir(parents=True, exist_ok=True)
+        previous = {s: signal.signal(s, self._on_signal) for s in (signal.SIGINT, signal.SIGTERM)}
+        started = time.monotonic()
+        outcome, codes = "", {}
+        try:
+            listener = _Listener(domain, self)
+            try:
+                for node in self.run_file.nodes:
+                    self.start(node, env)
+                outcome = self._wait(listener, started)
+                sim_code = self.stop("biped_sim")
+                listener.spin_until(self._final_status, 2.0)
+                if self._expect_report() and not self.stop_signal:
+                    listener.spin_until(self._report_complete, 3.0)
+                codes = {"biped_sim": sim_code}
+                for node in self.run_file.nodes:
+                    if node not in ("biped_sim", "recorder"):
+                        codes[node] = self.stop(node)
+                listener.spin_until(lambda: False, 0.2)
+                codes["recorder"] = self.stop("recorder")
+            finally:
+                for node in list(self.procs):
+                    self.stop(node)
+                listener.close()
+        finally:
+            for s, h in previous.items():
+                signal.signal(s, h)
+            if own_domain:
+                rosenv.release_domain_id(domain)
+        return self._summary(outcome, codes, time.monotonic() - started, domain)
+
+    def _on_signal(self, signum, _frame):
+        self.stop_signal = signal.Signals(signum).name
+
+    def _wait(self, listener, started) -> str:
+        while True:
+            listener.spin_once(0.05)
+            if self.stop_signal:
+                return f"stopped by {self.stop_signal}"
+            sim = self.procs["biped_sim"]
+            if sim.poll() is not None:
+                return ""
+            for node, proc in self.procs.items():
+                if node != "biped_sim" and proc.poll() is not None and \
+                        node != self.run_file.nodes[2]:
+                    return f"{node} exited early (code {proc.returncode})"
+            if time.monotonic() - started > self.timeout:
+                return f"the run took longer than --timeout {self.timeout:g} s"
+
+    def _final_status(self) -> bool:
+        return self.status is not None and self.status.status != "running"
+
+    def _expect_report(self) -> bool:
+        return self.heelstrikes > 0
+
+    def _report_complete(self) -> bool:
+        return self.report is not None and self.report.step_index + 1 >= self.heelstrikes
+
+    # ------------------------------------------------------------------ summary
+    def _summary(self, outcome, codes, wall, domain) -> dict:
+        st = self.status
+        status = st.status if st is not None else None
+        if self.stop_signal:
+            status = "interrupted"
+        elif outcome:
+            status = "error" if status in (None, "running", "interrupted") else status
+        elif status is None:
+            status = "error"
+            outcome = f"biped_sim ended (code {codes.get('biped_sim')}) without a final status"
+        counts = _recorded_counts(self.bag)
+        published = _published_states(st.detail if st is not None else "")
+        recorded = counts.get(topics.JOINT_STATES.name) if counts else None
+        r = self.report
+        return {
+            "status": status,
+            "detail": outcome or (st.detail.split("; ")[0] if st is not None else ""),
+            "steps": int(st.steps_completed) if st is not None else self.heelstrikes,
+            "sim_time_s": float(st.sim_time) if st is not None else math.nan,
+            "speed_mps": _speed(r, self.step_periods),
+            "cot": float(r.cumulative_cot) if r is not None else math.nan,
+            "rejected_commands": int(st.rejected_commands) if st is not None else 0,
+            "missed_deadlines": int(st.missed_deadlines) if st is not None else 0,
+            "bag": str(self.bag) if self.bag.is_file() else None,
+            "logs": str(self.logs),
+            "recorded": counts,
+            "joint_states_published": published,
+            "joint_states_lost": (published - recorded
+                                  if published is not None and recorded is not None else None),
+            "exit_codes": codes,
+            "controller": self.run_file.controller,
+            "params": str(self.run_file.path),
+            "domain_id": domain,
+            "wall_time_s": wall,
+        }
+
+
+def _speed(report, periods: dict) -> float:
+    """Hip advance over the reported steps / their duration (m/s)."""
+    if report is None:
+        return math.nan
+    duration = sum(p for i, p in periods.items() if i <= report.step_index)
+    return report.cumulative_distance / duration if duration > 0 else math.nan
+
+
+def _published_states(detail: str) -> int | None:
+    """States sent by biped_sim (first sends + re-sends), from its SimStatus detail."""
+    states = re.search(r"\bstates=(\d+)", detail)
+    resends = re.search(r"\bresends=(\d+)", detail)
+    if not states:
+        return None
+    return int(states.group(1)) + (int(resends.group(1)) if resends else 0)
+
+
+def _recorded_counts(bag: Path) -> dict | None:
+    """Messages per topic from the bag's summary (None if there is no readable file)."""
+    if not bag.is_file():
+        return None
+    from mcap.reader import make_reader
+
+    try:
+        with open(bag, "rb") as f:
+            summary = make_reader(f).get_summary()
+    except Exception:  # noqa: BLE001 (a truncated bag has no summary; report none)
+        return None
+    if summary is None or summary.statistics is None:
+        return None
+    by_id = {cid: ch.topic for cid, ch in summary.channels.items()}
+    return {by_id[cid]: n for cid, n in summary.statistics.channel_message_counts.items()}
+
+
+def _print_summary(s: dict):
+    def num(x, spec):
+        return "n/a" if x is None or (isinstance(x, float) and not math.isfinite(x)) \
+            else format(x, spec)
+
+    print(f"run: {s['status']}" + (f" ({s['detail']})" if s["detail"] else ""))
+    print(f"  steps {s['steps']}, {num(s['sim_time_s'], '.3f')} s simulated in "
+          f"{s['wall_time_s']:.1f} s, controller {s['controller']}")
+    print(f"  speed {num(s['speed_mps'], '.4f')} m/s, COT {num(s['cot'], '.5f')}")
+    print(f"  commands rejected {s['rejected_commands']}, missed deadlines "
+          f"{s['missed_deadlines']}")
+    if s["bag"]:
+        lost = s["joint_states_lost"]
+        print(f"  bag {s['bag']} (joint states: {num(s['joint_states_published'], 'd')} "
+              f"published, {num(lost, 'd')} lost)")
+    print(f"  logs {s['logs']}")
+
+
+class _Listener:
+    """The launcher's own node: final SimStatus, CotReports, heelstrike count."""
+
+    def __init__(self, domain: int, launch: Launch):
+        from uvg_ros.ros.nodes.common import qos
+
+        os.environ.setdefault("ROS_AUTOMATIC_DISCOVERY_RANGE", "LOCALHOST")
+        rosenv.prepare_current_process()
+        import rclpy
+        from rclpy.executors import SingleThreadedExecutor
+        from rclpy.signals import SignalHandlerOptions
+        from uvg_ros_msgs.msg import CotReport, GaitEvent, SimStatus
+
+        self.rclpy = rclpy
+        self.context = rclpy.Context()
+        rclpy.init(context=self.context, domain_id=domain,
+                   signal_handler_options=SignalHandlerOptions.NO)
+        self.node = rclpy.create_node("uvg_ros_run", context=self.context)
+        self.executor = SingleThreadedExecutor(context=self.context)
+        self.executor.add_node(self.node)
+
+        def on_status(msg):
+            launch.status = msg
+
+        def on_report(msg):
+            launch.report = msg
+
+        def on_event(msg):
+            if msg.event == GaitEvent.EVENT_HEELSTRIKE:
+                launch.heelstrikes = max(launch.heelstrikes, msg.step_index + 1)
+                launch.step_periods[msg.step_index] = msg.step_period
+
+        self.node.create_subscription(SimStatus, topics.SIM_STATUS.name, on_status,
+                                      qos(topics.SIM_STATUS))
+        self.node.create_subscription(CotReport, topics.COT_REPORT.name, on_report,
+                                      qos(topics.COT_REPORT))
+        self.node.create_subscription(GaitEvent, topics.GAIT_EVENTS.name, on_event,
+                                      qos(topics.GAIT_EVENTS))
+
+    def spin_once(self, timeout: float):
+        self.executor.spin_once(timeout_sec=timeout)
+
+    def spin_until(self, condition, timeout: float):
+        end = time.monotonic() + timeout
+        while not condition() and time.monotonic() < end:
+            self.spin_once(0.05)
+
+    def close(self):
+        self.executor.shutdown()
+        self.node.destroy_node()
+        self.rclpy.try_shutdown(context=self.context)

@@ -1,0 +1,367 @@
+"""biped_sim: the hybrid simulator as a ROS 2 node (``uvg_ros.sim.session.SimSession``).
+
+Publishes the state on ``/joint_states`` (see ``uvg_ros.ros.topics`` for the convention),
+sim time on ``/clock``, ``/gait_events`` (each heelstrike and the run's end),
+``/applied_effort`` (the torques held from each state on, after limits),
+``/sim_status`` (periodic, and latched at the end) and ``/biped_markers``; applies
+``/effort_command`` (zero-order hold for one control period).
+
+Modes (parameter ``mode``):
+
+* ``lockstep`` (default): publish a state, wait for the command that echoes its stamp,
+  hold it for one control period, publish the next state. Deterministic, and as fast as
+  the graph allows. Until the first reply the current state is re-sent every
+  ``resend_period`` (a message right after discovery can be lost); if no valid reply
+  comes within ``startup_timeout`` (first) or ``command_timeout`` (later), the run ends
+  with status ``controller_timeout``.
+* ``realtime``: after the first reply, a wall-clock timer advances one control period
+  per tick, holding the newest valid command; a state left unanswered by the next tick
+  is a missed deadline, a tick that starts late an overrun.
+
+Commands with the wrong length, wrong joint names, non-finite values, or a stamp that
+answers no current state are rejected: counted, logged, never applied. Answers to a
+state already answered (after a re-send) are counted as duplicates and dropped.
+Torques beyond ``torque_limits`` are clamped and counted.
+
+Exit status: 0 when the run is done (or stopped by a signal), 2 when it ended in a
+failure mode or a controller timeout, 1 on a parameter error.
+"""
+
+from __future__ import annotations
+
+import math
+import time
+
+import numpy as np
+from geometry_msgs.msg import Point
+from rclpy.duration import Duration
+from rclpy.node import Node
+from rosgraph_msgs.msg import Clock
+from sensor_msgs.msg import JointState
+from uvg_ros_msgs.msg import EffortCommand, GaitEvent, SimStatus
+from visualization_msgs.msg import Marker, MarkerArray
+
+from uvg_ros.errors import ParameterError
+from uvg_ros.model import params as biped_params
+from uvg_ros.model.equations import BipedModel
+from uvg_ros.model.names import MOTOR_NAMES
+from uvg_ros.model.stick import stick_points
+from uvg_ros.ros import topics
+from uvg_ros.ros.node_params import BIPED_SIM
+from uvg_ros.ros.nodes import common
+from uvg_ros.ros.nodes.common import EXIT_OK, EXIT_RUN_FAILED, declare, from_time, qos, to_time
+from uvg_ros.sim.session import (
+    CONTROLLER_TIMEOUT,
+    DONE,
+    INTERRUPTED,
+    CommandRejected,
+    SimSession,
+    check_command,
+    stamp_ns,
+)
+
+NAME = "biped_sim"
+
+
+def initial_state(values: dict, params, model: BipedModel):
+    """(q0, dq0, stance) from the parameters, else from uvg_ros.gait.walk.initial_state."""
+    q, dq = values["initial_q"], values["initial_dq"]
+    if q:
+        if len(q) != model.n or len(dq) != model.n:
+            raise ParameterError(f"{NAME}: parameters 'initial_q' and 'initial_dq' need "
+                                 f"{model.n} entries each for this biped (got {len(q)} and "
+                                 f"{len(dq)})")
+        return np.array(q), np.array(dq), values["initial_stance"]
+    if dq:
+        raise ParameterError(f"{NAME}: parameter 'initial_dq' is set but 'initial_q' is not")
+    try:
+        from uvg_ros.gait.walk import initial_state as gait_state
+    except ImportError:
+        raise ParameterError(f"{NAME}: parameter 'initial_q' is empty and uvg_ros.gait.walk "
+                             "(the gait's initial state) is not available: set initial_q, "
+                             "initial_dq and initial_stance") from None
+    q0, dq0, stance = gait_state(params, math.radians(values["a_star_deg"]))
+    return np.asarray(q0, float), np.asarray(dq0, float), int(stance)
+
+
+class BipedSim(Node):
+    def __init__(self):
+        super().__init__(NAME)
+        v = self.values = declare(self, BIPED_SIM)
+        biped_file = common.data_file(NAME, v["biped_file"], "biped_file")
+        self.params = biped_params.load(biped_file)
+        self.model = BipedModel(self.params)
+        q0, dq0, stance = initial_state(v, self.params, self.model)
+        self.session = SimSession(self.model, math.radians(v["slope_deg"]),
+                                  v["control_period"], q0, dq0, stance, steps=v["steps"],
+                                  max_time=v["max_time"], limits=np.array(v["torque_limits"]))
+        self.names = self.model.joint_names() + [topics.STANCE_NAME]
+        self.lockstep = v["mode"] == "lockstep"
+        self.finished = False
+        self.exit_code = EXIT_OK
+        self.phase = "discovery"          # -> running -> ended
+        self.started_wall = time.monotonic()
+        self.awaiting: int | None = None  # stamp (ns) of the state waiting for its command
+        self.state_msg: JointState | None = None
+        self.sent_wall = 0.0              # when the awaited state was first sent
+        self.last_send = 0.0
+        self.first_reply = False
+        self.last_valid_wall = 0.0
+        self.answered: list[int] = []     # recent stamps already answered
+        self.pending: tuple | None = None  # realtime: (stamp, tau) newest valid command
+        self.held_stamp = -1
+        self.next_tick = 0.0
+        self.last_marker_t = -math.inf
+
+        self.pub_state = self.create_publisher(JointState, topics.JOINT_STATES.name,
+                                               qos(topics.JOINT_STATES))
+        self.pub_clock = self.create_publisher(Clock, topics.CLOCK.name, qos(topics.CLOCK))
+        self.pub_events = self.create_publisher(GaitEvent, topics.GAIT_EVENTS.name,
+                                                qos(topics.GAIT_EVENTS))
+        self.pub_status = self.create_publisher(SimStatus, topics.SIM_STATUS.name,
+                                                qos(topics.SIM_STATUS))
+        self.pub_markers = self.create_publisher(MarkerArray, topics.MARKERS.name,
+                                                 qos(topics.MARKERS))
+        self.pub_applied = self.create_publisher(EffortCommand, topics.APPLIED_EFFORT.name,
+                                                 qos(topics.APPLIED_EFFORT))
+        self.create_subscription(EffortCommand, topics.EFFORT_COMMAND.name,
+                                 self.on_effort_command, qos(topics.EFFORT_COMMAND))
+        self.watchdog = self.create_timer(min(0.05, v["resend_period"]), self.on_watchdog)
+        self.status_timer = self.create_timer(v["status_period"], self.publish_status)
+        self.tick_timer = None
+        self.wait_for = self.parse_wait_for(v["wait_for_subscribers"])
+        self.get_logger().info(
+            f"{self.params.name}: {v['mode']} at {1 / v['control_period']:g} Hz, "
+            f"slope {v['slope_deg']:g} deg, steps {v['steps'] or 'unlimited'}")
+        if self.session.finished:  # e.g. a non-finite initial state
+            self.end()
+
+    def parse_wait_for(self, entries) -> list:
+        pubs = {p.topic_name: p for p in (self.pub_state, self.pub_clock, self.pub_events,
+                                          self.pub_status, self.pub_markers, self.pub_applied)}
+        out = []
+        for entry in entries:
+            topic, _, count = entry.partition("=")
+            if topic not in pubs or not count.isdigit():
+                raise ParameterError(f"{NAME}: parameter 'wait_for_subscribers': {entry!r} "
+                                     f"must be '/topic=N' with a topic of {', '.join(pubs)}")
+            out.append((pubs[topic], int(count)))
+        return out
+
+    # ------------------------------------------------------------------ publishing
+    def publish_state(self, resend: bool = False):
+        if not resend:
+            state = self.session.state
+            stamp = stamp_ns(state.t)
+            msg = JointState()
+            msg.header.stamp = to_time(stamp)
+            msg.name = self.names
+            msg.position = [float(x) for x in state.q] + [float(state.stance)]
+            msg.velocity = [float(x) for x in state.dq] + [0.0]
+            msg.effort = [float(x) for x in self.session.generalised_effort()] + [0.0]
+            self.state_msg, self.awaiting = msg, stamp
+            self.sent_wall = time.monotonic()
+            self.session.counters.states_published += 1
+            self.pub_clock.publish(Clock(clock=msg.header.stamp))
+            self.maybe_publish_markers(state)
+        else:
+            self.session.counters.resends += 1
+        self.last_send = time.monotonic()
+        self.pub_state.publish(self.state_msg)
+
+    def maybe_publish_markers(self, state):
+        period = self.values["marker_period"]
+        if period <= 0 or state.t - self.last_marker_t < period - 1e-9:
+            return
+        self.last_marker_t = state.t
+        stamp = to_time(stamp_ns(state.t))
+        array = MarkerArray()
+        colours = {"leg1": (0.2, 0.4, 1.0), "leg2": (1.0, 0.4, 0.2), "torso": (0.2, 0.8, 0.3)}
+        for i, (part, pts) in enumerate(stick_points(self.model, state.q).items()):
+            m = Marker()
+            m.header.frame_id, m.header.stamp = topics.GROUND_FRAME, stamp
+            m.ns, m.id, m.type, m.action = "biped", i, Marker.LINE_STRIP, Marker.ADD
+            m.pose.orientation.w = 1.0
+            m.scale.x = 0.02
+            m.color.r, m.color.g, m.color.b = colours[part]
+            m.color.a = 1.0
+            m.points = [Point(x=float(x), y=0.0, z=float(y)) for x, y in pts]
+            array.markers.append(m)
+        ground = Marker()
+        ground.header.frame_id, ground.header.stamp = topics.GROUND_FRAME, stamp
+        ground.ns, ground.id, ground.type = "ground", 0, Marker.LINE_STRIP
+        ground.pose.orientation.w = 1.0
+        ground.scale.x = 0.01
+        ground.color.r = ground.color.g = ground.color.b = 0.5
+        ground.color.a = 1.0
+        x = float(state.q[0])
+        ground.points = [Point(x=x - 2.0), Point(x=x + 2.0)]
+        array.markers.append(ground)
+        self.pub_markers.publish(array)
+
+    def publish_event(self, kind: str, step_index: int, stance: int, t: float, hip_x: float,
+                      step_length=0.0, step_period=0.0, loss=0.0, detail=""):
+        msg = GaitEvent(step_index=int(step_index), stance_leg=int(stance), event=kind,
+                        hip_x=float(hip_x), step_length=float(step_length),
+                        step_period=float(step_period), impact_energy_loss=float(loss),
+                        detail=detail)
+        msg.header.stamp = to_time(stamp_ns(t))
+        msg.header.frame_id = topics.GROUND_FRAME
+        self.pub_events.publish(msg)
+
+    def publish_status(self):
+        s = self.session
+        msg = SimStatus(status=s.status, steps_completed=s.steps_completed,
+                        sim_time=float(s.state.t - s.t0),
+                        rejected_commands=s.counters.rejected,
+                        missed_deadlines=s.counters.missed_deadlines,
+                        detail=(s.detail + "; " if s.detail else "") + s.counters.detail())
+        msg.header.stamp = to_time(stamp_ns(s.state.t))
+        self.pub_status.publish(msg)
+
+    # ------------------------------------------------------------------ the run
+    def start(self):
+        self.phase = "running"
+        self.get_logger().info("starting the run")
+        self.publish_state()
+
+    def step(self, tau: np.ndarray, stamp: int):
+        """Hold ``tau`` (checked) from the state at ``stamp`` for one period."""
+        s = self.session
+        tau = s.clamp(tau)
+        applied = EffortCommand(state_seq=s.counters.states_published - 1,
+                                name=list(MOTOR_NAMES),
+                                effort=[float(x) for x in tau], controller="applied")
+        applied.header.stamp = to_time(stamp)
+        self.pub_applied.publish(applied)
+        stance = s.state.stance
+        for ev in s.apply(tau):
+            self.publish_event(GaitEvent.EVENT_HEELSTRIKE, ev.step - 1, stance, ev.time,
+                               ev.hip_x, ev.step_length, ev.step_period, ev.energy_loss)
+            stance = ev.new_stance
+        self.publish_state()
+        if s.finished:
+            self.end()
+
+    def end(self, status: str | None = None, detail: str = ""):
+        """Publish the run's end (event, latched status) and stop spinning."""
+        if self.phase == "ended":
+            return
+        s = self.session
+        if status is not None:
+            s.end(status, detail)
+        self.phase = "ended"
+        state = s.state
+        kind = {DONE: GaitEvent.EVENT_DONE, CONTROLLER_TIMEOUT: GaitEvent.EVENT_TIMEOUT}.get(
+            s.status, s.status)
+        if s.status != INTERRUPTED:
+            self.publish_event(kind, s.steps_completed, state.stance, state.t, state.q[0],
+                               detail=s.detail)
+        self.publish_status()
+        self.exit_code = EXIT_OK if s.status in (DONE, INTERRUPTED) else EXIT_RUN_FAILED
+        log = self.get_logger().info if self.exit_code == EXIT_OK else self.get_logger().error
+        log(f"run ended: {s.status} ({s.detail}); {s.counters.detail()} "
+            f"rejected={s.counters.rejected} missed_deadlines={s.counters.missed_deadlines}")
+        self.finished = True
+
+    def reject(self, reason: str):
+        self.session.counters.rejected += 1
+        self.get_logger().warning(f"rejected effort command: {reason}",
+                                  throttle_duration_sec=1.0)
+
+    # ------------------------------------------------------------------ callbacks
+    def on_effort_command(self, msg: EffortCommand):
+        if self.phase != "running":
+            return
+        stamp = from_time(msg.header.stamp)
+        if stamp in self.answered:
+            self.session.counters.duplicates += 1
+            return
+        try:
+            if self.lockstep and stamp != self.awaiting:
+                raise CommandRejected(f"stamp {stamp} ns answers no current state "
+                                      f"(waiting for {self.awaiting} ns)")
+            if not self.lockstep and (stamp > self.awaiting or stamp <= self.held_stamp):
+                raise CommandRejected(f"stamp {stamp} ns is stale or unknown")
+            tau = check_command(msg.name, msg.effort)
+        except CommandRejected as err:
+            self.reject(str(err))
+            return
+        self.last_valid_wall = time.monotonic()
+        self.answered = (self.answered + [stamp])[-16:]
+        if not self.first_reply:
+            self.first_reply = True
+            if not self.lockstep:
+                self.next_tick = time.monotonic() + self.values["control_period"]
+                self.tick_timer = self.create_timer(self.values["control_period"],
+                                                    self.on_tick)
+        if self.lockstep:
+            self.step(tau, stamp)
+        else:
+            self.pending = (stamp, tau)
+            if self.held_stamp < 0:  # the first command starts the clock
+                self.held_stamp = stamp
+
+    def on_tick(self):
+        """Realtime: one control period with the newest valid command."""
+        if self.phase != "running":
+            return
+        now = time.monotonic()
+        period = self.values["control_period"]
+        if now > self.next_tick + period:
+            self.session.counters.overruns += 1
+            self.next_tick = now
+        self.next_tick += period
+        if self.pending is None or self.pending[0] != self.awaiting:
+            self.session.counters.missed_deadlines += 1
+        if self.pending is not None:
+            self.held_stamp, tau = self.pending
+            self.pending = None
+        else:
+            tau = self.session.held
+        self.step(tau, self.awaiting)
+
+    def on_watchdog(self):
+        now = time.monotonic()
+        v = self.values
+        if self.phase == "discovery":
+            if self.subscribers_ready():
+                self.start()
+            elif now - self.started_wall > v["startup_timeout"]:
+                self.end(CONTROLLER_TIMEOUT, f"subscribers not there within "
+                         f"{v['startup_timeout']:g} s")
+            return
+        if self.phase != "running":
+            return
+        if not self.first_reply:
+            if now - self.sent_wall > v["startup_timeout"]:
+                self.end(CONTROLLER_TIMEOUT, f"no effort command within startup_timeout "
+                         f"{v['startup_timeout']:g} s")
+            elif now - self.last_send >= v["resend_period"]:
+                self.publish_state(resend=True)
+            return
+        since = now - (self.sent_wall if self.lockstep else self.last_valid_wall)
+        if self.lockstep:
+            since = now - max(self.sent_wall, self.last_valid_wall)
+        if since > v["command_timeout"]:
+            self.end(CONTROLLER_TIMEOUT, f"no valid effort command for {since:.2f} s "
+                     f"(command_timeout {v['command_timeout']:g} s)")
+
+    def subscribers_ready(self) -> bool:
+        return all(pub.get_subscription_count() >= need for pub, need in self.wait_for)
+
+    # ------------------------------------------------------------------ shutdown
+    def close(self, reason: str, spin=None):
+        if self.phase != "ended":
+            self.end(INTERRUPTED, f"stopped by {reason}")
+        # Reliable data go out at once; acknowledgements wait for a heartbeat (seconds
+        # in Fast DDS), so give the last messages a bounded moment rather than an ack.
+        self.pub_status.wait_for_all_acked(Duration(seconds=0.5))
+
+
+def main(args=None) -> int:
+    return common.run(BipedSim, NAME, args)
+
+
+if __name__ == "__main__":
+    raise SystemExit(main())

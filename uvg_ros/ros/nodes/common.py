@@ -1,0 +1,262 @@
+"""What every node shares: QoS from the topic map, declared parameters, and ``run``,
+the start-up and shutdown sequence behind each node's ``main``.
+
+Shutdown: SIGINT and SIGTERM set a stop flag (Python handlers; rclpy is initialised
+with ``SignalHandlerOptions.NO``), the spin loop returns, and the node's ``close``
+runs with the context still alive, so the simulator can publish its final status and
+the recorder can take what is still queued and finalise its file. rclpy's own
+handlers would shut the context down first. ``ExternalShutdownException`` (the
+context shut down by someone else) ends the loop the same way.
+
+Errors a user can fix (``UvgError``: a bad parameter, a missing file) print one line,
+``<node>: <message>``, and exit with status 1; anything else is a bug and keeps its
+traceback.
+"""
+
+from __future__ import annotations
+
+import signal
+import sys
+import time
+from pathlib import Path
+
+import numpy as np
+import rclpy
+from builtin_interfaces.msg import Time
+from rcl_interfaces.msg import (
+    FloatingPointRange,
+    IntegerRange,
+    ParameterDescriptor,
+    ParameterType,
+)
+from rclpy.exceptions import (
+    InvalidParameterTypeException,
+    InvalidParameterValueException,
+    ParameterUninitializedException,
+)
+from rclpy.executors import ExternalShutdownException, SingleThreadedExecutor
+from rclpy.impl.implementation_singleton import rclpy_implementation as _rclpy
+from rclpy.parameter import Parameter
+from rclpy.qos import DurabilityPolicy, HistoryPolicy, QoSProfile, ReliabilityPolicy
+from rclpy.signals import SignalHandlerOptions
+
+from uvg_ros.errors import ParameterError, UvgError
+from uvg_ros.ros import rosenv, topics
+from uvg_ros.ros.node_params import Param, read_params_file, resolve_data_file, spec
+from uvg_ros.ros.topics import Topic
+from uvg_ros.sim.simulator import State
+
+#: Exit statuses of the nodes.
+EXIT_OK, EXIT_ERROR, EXIT_RUN_FAILED = 0, 1, 2
+
+_TYPES = {"bool": ParameterType.PARAMETER_BOOL, "int": ParameterType.PARAMETER_INTEGER,
+          "double": ParameterType.PARAMETER_DOUBLE, "string": ParameterType.PARAMETER_STRING,
+          "double_array": ParameterType.PARAMETER_DOUBLE_ARRAY,
+          "string_array": ParameterType.PARAMETER_STRING_ARRAY}
+_PARAM_TYPES = {"bool": Parameter.Type.BOOL, "int": Parameter.Type.INTEGER,
+                "double": Parameter.Type.DOUBLE, "string": Parameter.Type.STRING,
+                "double_array": Parameter.Type.DOUBLE_ARRAY,
+                "string_array": Parameter.Type.STRING_ARRAY}
+
+
+def qos(topic: Topic, depth: int | None = None) -> QoSProfile:
+    """The topic map's QoS for ``topic``: reliable, keep last, volatile or latched."""
+    return QoSProfile(history=HistoryPolicy.KEEP_LAST, depth=depth or topic.depth,
+                      reliability=ReliabilityPolicy.RELIABLE,
+                      durability=DurabilityPolicy.TRANSIENT_LOCAL if topic.latched
+                      else DurabilityPolicy.VOLATILE)
+
+
+# --------------------------------------------------------------------------- parameters
+
+
+def _descriptor(param: Param) -> ParameterDescriptor:
+    notes = []
+    if param.choices:
+        notes.append(f"one of: {', '.join(param.choices)}")
+    if param.lengths:
+        notes.append(f"entries: {' or '.join(map(str, param.lengths))}")
+    if param.range and param.kind == "double_array":
+        notes.append(f"each in [{param.range[0]:g}, {param.range[1]:g}]")
+    desc = ParameterDescriptor(name=param.name, type=_TYPES[param.kind],
+                               description=param.description,
+                               additional_constraints="; ".join(notes), read_only=True)
+    if param.range and param.kind == "double":
+        desc.floating_point_range = [FloatingPointRange(from_value=float(param.range[0]),
+                                                        to_value=float(param.range[1]))]
+    if param.range and param.kind == "int":
+        desc.integer_range = [IntegerRange(from_value=int(param.range[0]),
+                                           to_value=int(param.range[1]))]
+    return desc
+
+
+def declare(node, params) -> dict:
+    """Declare ``params`` on ``node`` with descriptors; their values, checked.
+
+    Raises ParameterError naming the parameter (wrong type, out of range, bad choice
+    or array length)."""
+    values = {}
+    where = f"{node.get_name()}: "
+    for param in params:
+        empty = isinstance(param.default, list) and not param.default
+        default = _PARAM_TYPES[param.kind] if empty else param.default
+        try:
+            node.declare_parameter(param.name, default, _descriptor(param))
+        except (InvalidParameterTypeException, InvalidParameterValueException) as err:
+            given = getattr(node, "_parameter_overrides", {}).get(param.name)
+            if given is not None:
+                param.check(given.value, where)  # raises with our wording
+            raise ParameterError(f"{where}parameter '{param.name}': {err}") from None
+        try:
+            value = node.get_parameter(param.name).value
+        except ParameterUninitializedException:
+            value = []
+        values[param.name] = param.check(list(value) if param.kind.endswith("array")
+                                         else value, where)
+    return values
+
+
+def data_file(node_name: str, value: str, param: str) -> Path:
+    """A file named by a parameter (see node_params.resolve_data_file), or ParameterError."""
+    try:
+        return resolve_data_file(value)
+    except ParameterError as err:
+        raise ParameterError(f"{node_name}: parameter '{param}': {err}") from None
+
+
+def check_params_files(node_name: str, argv: list[str]):
+    """Every ``--params-file`` in ``argv`` exists and is a parameter file whose section
+    for this node names only its parameters (rcl would ignore a typo silently)."""
+    known = spec(node_name) if node_name in _known_nodes() else None
+    args = list(argv)
+    for i, arg in enumerate(args):
+        if arg != "--params-file":
+            continue
+        if i + 1 >= len(args):
+            raise ParameterError("--params-file needs a file name")
+        sections = read_params_file(args[i + 1])
+        for section, values in sections.items():
+            if section.split("/")[-1] != node_name or known is None:
+                continue
+            for key in values:
+                if key not in known and key != "use_sim_time":
+                    raise ParameterError(f"{args[i + 1]}: {node_name}: '{key}' is not a "
+                                         f"parameter of {node_name} "
+                                         f"(known: {', '.join(sorted(known))})")
+
+
+def _known_nodes():
+    from uvg_ros.ros.node_params import NODES
+
+    return NODES
+
+
+# --------------------------------------------------------------------------- messages
+
+
+def to_time(ns: int) -> Time:
+    return Time(sec=int(ns // 1_000_000_000), nanosec=int(ns % 1_000_000_000))
+
+
+def from_time(stamp) -> int:
+    return int(stamp.sec) * 1_000_000_000 + int(stamp.nanosec)
+
+
+class StateReader:
+    """JointState -> library State, for the coordinate names of ``model``."""
+
+    def __init__(self, model):
+        self.names = model.joint_names()
+        self._index: tuple | None = None
+        self._key: tuple | None = None
+
+    def __call__(self, msg) -> State:
+        key = tuple(msg.name)
+        if key != self._key:
+            missing = [n for n in self.names + [topics.STANCE_NAME] if n not in key]
+            if missing:
+                raise UvgError(f"joint state lacks {missing}")
+            if len(msg.position) != len(key) or len(msg.velocity) != len(key):
+                raise UvgError("joint state position/velocity lengths differ from name")
+            self._index = tuple(key.index(n) for n in self.names)
+            self._stance = key.index(topics.STANCE_NAME)
+            self._key = key
+        pos, vel = np.asarray(msg.position), np.asarray(msg.velocity)
+        q, dq = pos[list(self._index)], vel[list(self._index)]
+        stance = int(round(pos[self._stance]))
+        if stance not in (1, 2):
+            raise UvgError(f"stance_leg {pos[self._stance]!r} is not 1 or 2")
+        t = msg.header.stamp.sec + 1e-9 * msg.header.stamp.nanosec
+        return State(t, q, dq, stance)
+
+
+# --------------------------------------------------------------------------- running
+
+
+class _Stop:
+    requested = False
+    signal_name = ""
+
+
+def run(node_class, node_name: str, args=None) -> int:
+    """Create ``node_class()`` and spin it until it is ``finished`` or a signal stops it.
+
+    A node provides ``finished`` (bool), ``exit_code`` and ``close(reason, spin)``,
+    called once with the context still alive (``spin(timeout_s)`` runs callbacks, e.g.
+    to take queued messages). Returns the exit status."""
+    rosenv.prepare_current_process()  # the ament index needs AMENT_PREFIX_PATH
+    argv = list(sys.argv if args is None else args)
+    stop = _Stop()
+    try:
+        check_params_files(node_name, argv)
+    except UvgError as err:
+        print(f"{node_name}: {err}", file=sys.stderr)
+        return EXIT_ERROR
+
+    def on_signal(signum, _frame):
+        stop.requested = True
+        stop.signal_name = signal.Signals(signum).name
+
+    previous = {s: signal.signal(s, on_signal) for s in (signal.SIGINT, signal.SIGTERM)}
+    node = None
+    try:
+        try:
+            rclpy.init(args=argv, signal_handler_options=SignalHandlerOptions.NO)
+        except _rclpy.RCLError as err:
+            first = str(err).split(", at ")[0]
+            print(f"{node_name}: cannot start: {first}", file=sys.stderr)
+            return EXIT_ERROR
+        try:
+            node = node_class()
+        except UvgError as err:
+            message = str(err)
+            if not message.startswith(f"{node_name}:"):
+                message = f"{node_name}: {message}"
+            print(message, file=sys.stderr)
+            return EXIT_ERROR
+        executor = SingleThreadedExecutor()
+        executor.add_node(node)
+        reason = "finished"
+        try:
+            while not node.finished:
+                if stop.requested:
+                    reason = stop.signal_name
+                    break
+                executor.spin_once(timeout_sec=0.05)
+        except ExternalShutdownException:
+            reason = "context shut down"
+        node.close(reason, lambda timeout: executor.spin_once(timeout_sec=timeout))
+        return node.exit_code
+    finally:
+        if node is not None:
+            try:
+                node.destroy_node()
+            except Exception:  # noqa: BLE001 (the context may already be gone)
+                pass
+        rclpy.try_shutdown()
+        for s, handler in previous.items():
+            signal.signal(s, handler)
+
+
+def wall_ns() -> int:
+    return time.time_ns()

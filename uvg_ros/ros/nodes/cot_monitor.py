@@ -1,0 +1,111 @@
+"""cot_monitor: eq. 25 cost of transport online, per step and cumulative.
+
+Feeds ``uvg_ros.metrics.cot_stream.CotStream`` (the library's ``CotAccumulator`` underneath)
+with ``/joint_states`` (rates and hip position), ``/applied_effort`` (the torques the
+simulator held from each state on) and ``/gait_events`` (heelstrikes), and publishes a
+``/cot_report`` for every completed step (latched: the last report waits for late
+subscribers). The offline analysis of a bag runs the same stream on the same messages,
+so both give the same figures.
+"""
+
+from __future__ import annotations
+
+from rclpy.duration import Duration
+from rclpy.node import Node
+from sensor_msgs.msg import JointState
+from uvg_ros_msgs.msg import CotReport, EffortCommand, GaitEvent, SimStatus
+
+from uvg_ros.errors import UvgError
+from uvg_ros.metrics.cot_stream import CotStream
+from uvg_ros.model import params as biped_params
+from uvg_ros.model.equations import BipedModel
+from uvg_ros.model.names import MOTOR_NAMES
+from uvg_ros.ros import topics
+from uvg_ros.ros.node_params import COT_MONITOR
+from uvg_ros.ros.nodes import common
+from uvg_ros.ros.nodes.common import EXIT_OK, StateReader, declare, from_time, qos, to_time
+
+#: The monitor must see every state and torque of a run (1 kHz); a deep reader queue
+#: rides out a slow moment of this Python process instead of dropping samples.
+MONITOR_DEPTH = 10000
+
+NAME = "cot_monitor"
+
+
+class CotMonitor(Node):
+    def __init__(self):
+        super().__init__(NAME)
+        v = declare(self, COT_MONITOR)
+        biped_file = common.data_file(NAME, v["biped_file"], "biped_file")
+        self.model = BipedModel(biped_params.load(biped_file))
+        self.stream = CotStream(self.model)
+        self.read_state = StateReader(self.model)
+        self.finished = False
+        self.exit_code = EXIT_OK
+        self.pub = self.create_publisher(CotReport, topics.COT_REPORT.name,
+                                         qos(topics.COT_REPORT))
+        self.create_subscription(JointState, topics.JOINT_STATES.name, self.on_joint_state,
+                                 qos(topics.JOINT_STATES, MONITOR_DEPTH))
+        self.create_subscription(EffortCommand, topics.APPLIED_EFFORT.name,
+                                 self.on_applied_effort, qos(topics.APPLIED_EFFORT, MONITOR_DEPTH))
+        self.create_subscription(GaitEvent, topics.GAIT_EVENTS.name, self.on_gait_event,
+                                 qos(topics.GAIT_EVENTS, MONITOR_DEPTH))
+        self.create_subscription(SimStatus, topics.SIM_STATUS.name, self.on_sim_status,
+                                 qos(topics.SIM_STATUS))
+
+    def on_joint_state(self, msg: JointState):
+        try:
+            state = self.read_state(msg)
+        except UvgError as err:
+            self.get_logger().error(f"ignoring a joint state: {err}", throttle_duration_sec=1.0)
+            return
+        self.publish(self.stream.add_state(from_time(msg.header.stamp), state.dq, state.q[0],
+                                           state.stance))
+
+    def on_applied_effort(self, msg: EffortCommand):
+        by_name = dict(zip(msg.name, msg.effort, strict=False))
+        try:
+            tau = [by_name[n] for n in MOTOR_NAMES]
+        except KeyError:
+            self.get_logger().error(f"applied effort names {list(msg.name)} are not "
+                                    f"{list(MOTOR_NAMES)}", throttle_duration_sec=1.0)
+            return
+        self.publish(self.stream.add_effort(from_time(msg.header.stamp), tau))
+
+    def on_gait_event(self, msg: GaitEvent):
+        if msg.event == GaitEvent.EVENT_HEELSTRIKE:
+            self.publish(self.stream.add_heelstrike(from_time(msg.header.stamp),
+                                                    msg.step_index, msg.hip_x,
+                                                    msg.step_period))
+        else:
+            self.publish(self.stream.flush())
+
+    def on_sim_status(self, msg: SimStatus):
+        if msg.status != SimStatus.STATUS_RUNNING:
+            self.publish(self.stream.flush())
+
+    def publish(self, reports):
+        for r in reports:
+            msg = CotReport(step_index=r["step_index"], step_cot=float(r["step_cot"]),
+                            cumulative_cot=float(r["cumulative_cot"]),
+                            step_energy=float(r["step_energy"]),
+                            cumulative_energy=float(r["cumulative_energy"]),
+                            step_distance=float(r["step_distance"]),
+                            cumulative_distance=float(r["cumulative_distance"]),
+                            speed=float(r["speed"]))
+            msg.header.stamp = to_time(r["stamp"])
+            self.pub.publish(msg)
+            self.get_logger().info(f"step {r['step_index']}: COT {r['step_cot']:.4f}, "
+                                   f"cumulative {r['cumulative_cot']:.4f}, "
+                                   f"speed {r['speed']:.3f} m/s")
+
+    def close(self, reason: str, spin=None):
+        self.pub.wait_for_all_acked(Duration(seconds=1.0))
+
+
+def main(args=None) -> int:
+    return common.run(CotMonitor, NAME, args)
+
+
+if __name__ == "__main__":
+    raise SystemExit(main())

@@ -1,0 +1,146 @@
+"""recorder: every message of the run into one MCAP file, as rosbag2 writes it.
+
+Subscribes *raw* (the CDR bytes are written as received, never re-serialised) to each
+topic of ``topics``, reliable, keep last ``qos_depth``, transient local where the topic
+map latches the topic. A channel is created when its first message arrives, with the
+publishers' QoS (from the graph) and the type hash (``uvg_ros.ros.bag``). On SIGINT or
+SIGTERM it takes what is still queued, then writes the summary and closes the file;
+the counts of received messages per topic go to the log and into the file's metadata
+record ``uvg_ros_recorder``.
+"""
+
+from __future__ import annotations
+
+import importlib
+import json
+import time
+from datetime import datetime
+from pathlib import Path
+
+from rclpy.node import Node
+from rclpy.qos import QoSProfile
+
+from uvg_ros.errors import ParameterError
+from uvg_ros.model import params as biped_params
+from uvg_ros.ros import topics
+from uvg_ros.ros.bag import BIPED_METADATA, INFINITE_NS, BagError, BagWriter
+from uvg_ros.ros.node_params import RECORDER
+from uvg_ros.ros.nodes import common
+from uvg_ros.ros.nodes.common import EXIT_OK, declare, qos
+from uvg_ros.ros.topics import Topic
+
+NAME = "recorder"
+
+
+def parse_topic(entry: str) -> Topic:
+    """'/name' (a topic of the stack) or '/name:pkg/msg/Type' -> Topic."""
+    name, _, type_name = entry.partition(":")
+    if not name.startswith("/"):
+        raise ParameterError(f"{NAME}: parameter 'topics': {entry!r} must start with '/'")
+    if type_name:
+        if len(type_name.split("/")) != 3:
+            raise ParameterError(f"{NAME}: parameter 'topics': {entry!r}: type must be "
+                                 "pkg/msg/Type")
+        known = topics.BY_NAME.get(name)
+        return Topic(name, type_name, "?", "?", "?", depth=known.depth if known else 100,
+                     latched=known.latched if known else False)
+    if name not in topics.BY_NAME:
+        raise ParameterError(f"{NAME}: parameter 'topics': {name} is not a topic of the "
+                             f"stack; give its type as {name}:pkg/msg/Type")
+    return topics.BY_NAME[name]
+
+
+def message_class(type_name: str):
+    pkg, ns, name = type_name.split("/")
+    try:
+        return getattr(importlib.import_module(f"{pkg}.{ns}"), name)
+    except (ImportError, AttributeError):
+        raise ParameterError(f"{NAME}: parameter 'topics': type {type_name} is not "
+                             "installed") from None
+
+
+def _ns(duration) -> int:
+    ns = int(duration.nanoseconds)
+    return INFINITE_NS if ns <= 0 or ns >= INFINITE_NS else ns
+
+
+def qos_dict(profile: QoSProfile) -> dict:
+    """A publisher's QoS as the plain dict uvg_ros.ros.bag.qos_yaml writes."""
+    return {"history": profile.history.short_key, "depth": profile.depth,
+            "reliability": profile.reliability.short_key,
+            "durability": profile.durability.short_key,
+            "deadline": _ns(profile.deadline), "lifespan": _ns(profile.lifespan),
+            "liveliness": profile.liveliness.short_key,
+            "liveliness_lease_duration": _ns(profile.liveliness_lease_duration),
+            "avoid_ros_namespace_conventions": profile.avoid_ros_namespace_conventions}
+
+
+class Recorder(Node):
+    def __init__(self):
+        super().__init__(NAME)
+        v = self.values = declare(self, RECORDER)
+        path = v["bag_path"] or f"bags/run-{datetime.now():%Y%m%d-%H%M%S}.mcap"
+        self.path = Path(path).expanduser().resolve()
+        self.topics = [parse_topic(entry) for entry in v["topics"]]
+        classes = {t.name: message_class(t.type) for t in self.topics}
+        try:
+            self.writer = BagWriter(self.path, v["compression"], v["chunk_size"])
+        except BagError as err:
+            raise ParameterError(f"{NAME}: parameter 'bag_path': {err}") from None
+        if v["biped_file"]:
+            design = biped_params.load(common.data_file(NAME, v["biped_file"], "biped_file"))
+            self.writer.add_metadata(BIPED_METADATA, {
+                "name": design.name, "source": v["biped_file"],
+                "params_json": json.dumps(biped_params.to_dict(design))})
+            self.writer.flush()
+        self.finished = False
+        self.exit_code = EXIT_OK
+        self.received = {t.name: 0 for t in self.topics}
+        self.started = time.time()
+        for t in self.topics:
+            self.create_subscription(classes[t.name], t.name, self._callback(t),
+                                     qos(t, v["qos_depth"]), raw=True)
+        self.create_timer(1.0, self.writer.flush)
+        self.get_logger().info(f"recording {len(self.topics)} topics to {self.path}")
+
+    def _callback(self, topic: Topic):
+        def on_message(data: bytes, info):
+            self.on_message(topic, data, info)
+        return on_message
+
+    def on_message(self, topic: Topic, data: bytes, info):
+        if not self.writer.has_topic(topic.name):
+            offered = [qos_dict(e.qos_profile)
+                       for e in self.get_publishers_info_by_topic(topic.name)]
+            self.writer.add_topic(topic.name, topic.type, offered)
+        received = info.get("received_timestamp") or time.time_ns()
+        sent = info.get("source_timestamp") or received
+        self.writer.write(topic.name, data, received, sent,
+                          info.get("publication_sequence_number") or 0)
+        self.received[topic.name] += 1
+
+    def close(self, reason: str, spin=None):
+        # Take what is still queued: spin until a round brings nothing new (<= 5 s).
+        if spin is not None:
+            deadline, quiet = time.monotonic() + 5.0, 0
+            while quiet < 3 and time.monotonic() < deadline:
+                before = sum(self.received.values())
+                spin(0.05)
+                quiet = quiet + 1 if sum(self.received.values()) == before else 0
+        counts = {name: n for name, n in self.received.items()}
+        self.writer.add_metadata("uvg_ros_recorder", {
+            **{f"received {name}": n for name, n in counts.items()},
+            "stopped_by": reason, "started_unix": f"{self.started:.3f}",
+            "stopped_unix": f"{time.time():.3f}"})
+        self.writer.close()
+        total = sum(counts.values())
+        self.get_logger().info(f"wrote {total} messages to {self.path} ({reason}): "
+                               + ", ".join(f"{k} {n}" for k, n in counts.items() if n))
+
+
+def main(args=None) -> int:
+    return common.run(Recorder, NAME, args)
+
+
+if __name__ == "__main__":
+    raise SystemExit(main())

@@ -1,0 +1,139 @@
+"""Run-time environment for ROS 2 from the PyPI wheels (no rclpy import here).
+
+The Kilted wheels install into the venv prefix (``.venv/lib``, ``.venv/share``) and
+ship no RPATH. What they need at run time:
+
+- ``LD_LIBRARY_PATH`` with ``<prefix>/lib`` and ``site-packages/ros_*.libs``. The
+  wheel ``ros-wheels-bootstrapper`` handles this for every ``.venv/bin/python``: its
+  ``.pth`` file re-executes the interpreter once at start-up with those directories
+  added and sets ``_ROS_WHEELS_BOOTSTRAP_COMPLETE=1``. Our own messages
+  (``uvg_ros_msgs``, installed by setup.sh into ``<prefix>/lib``) ride on the same
+  path, so nothing has to be done in-process. The dynamic linker reads the variable
+  only at start-up, so it cannot be set from inside a running process; it is added
+  here for subprocesses so that they work even when started with the guard set.
+- ``AMENT_PREFIX_PATH``: the ament index (``ament_index_python``, package share
+  directories) raises without it; rclpy itself starts without it. Set to the prefix
+  when unset. On a sourced ROS 2 install it is already set and left alone.
+- ``ROS_AUTOMATIC_DISCOVERY_RANGE=LOCALHOST`` (subprocesses only, default): a run of
+  several nodes on this machine stays on loopback unless the caller says otherwise.
+- ``ROS_DOMAIN_ID``: given explicitly (see :func:`free_domain_id`) so that parallel
+  runs and tests do not hear each other.
+
+``python -m uvg_ros.ros.rosenv`` prints ``export`` lines for a shell.
+"""
+
+from __future__ import annotations
+
+import fcntl
+import os
+import random
+import shlex
+import sys
+import tempfile
+from collections.abc import Mapping
+from pathlib import Path
+
+#: Domain IDs handed out by :func:`free_domain_id`. 0 (everyone's default) is left
+#: out; on Linux, Fast DDS's port mapping stays clear of ephemeral ports up to 101.
+DOMAIN_ID_RANGE = range(1, 102)
+
+_held_domain_locks: dict[int, int] = {}
+
+
+def ros_prefix() -> Path | None:
+    """The prefix of the ROS 2 wheels, i.e. this interpreter's venv, or None if absent."""
+    prefix = Path(sys.prefix)
+    if (prefix / "share" / "ament_index" / "resource_index").is_dir():
+        return prefix
+    return None
+
+
+def _library_dirs(prefix: Path) -> list[str]:
+    """Directories the wheels' shared libraries (and ours) are loaded from."""
+    site = prefix / "lib" / f"python{sys.version_info.major}.{sys.version_info.minor}"
+    libs = sorted(str(p) for p in (site / "site-packages").glob("ros_*.libs") if p.is_dir())
+    return [str(prefix / "lib"), *libs]
+
+
+def _prepend_path(value: str | None, dirs: list[str]) -> str:
+    parts = [p for p in (value or "").split(os.pathsep) if p]
+    return os.pathsep.join([d for d in dirs if d not in parts] + parts)
+
+
+def ros_environment(
+    base: Mapping[str, str] | None = None, *, domain_id: int | None = None
+) -> dict[str, str]:
+    """Environment for spawning ROS 2 node subprocesses.
+
+    ``base`` (default ``os.environ``) is copied, never modified. Variables already set
+    in it win, except that the wheels' library directories are prepended to
+    ``LD_LIBRARY_PATH`` when missing, and ``domain_id``, when given, sets
+    ``ROS_DOMAIN_ID``.
+    """
+    env = dict(os.environ if base is None else base)
+    prefix = ros_prefix()
+    if prefix is not None:
+        if not env.get("AMENT_PREFIX_PATH"):
+            env["AMENT_PREFIX_PATH"] = str(prefix)
+        env["LD_LIBRARY_PATH"] = _prepend_path(env.get("LD_LIBRARY_PATH"), _library_dirs(prefix))
+    env.setdefault("ROS_AUTOMATIC_DISCOVERY_RANGE", "LOCALHOST")
+    if domain_id is not None:
+        env["ROS_DOMAIN_ID"] = str(int(domain_id))
+    return env
+
+
+def prepare_current_process() -> None:
+    """Set in ``os.environ`` what can still take effect here; call before importing rclpy.
+
+    Only ``AMENT_PREFIX_PATH`` (when unset). The library path is the bootstrapper's
+    job (see the module docstring); discovery range and domain are left to the user.
+    """
+    prefix = ros_prefix()
+    if prefix is not None and not os.environ.get("AMENT_PREFIX_PATH"):
+        os.environ["AMENT_PREFIX_PATH"] = str(prefix)
+
+
+def free_domain_id() -> int:
+    """A ROS_DOMAIN_ID no other process on this machine holds through this function.
+
+    Each ID is held by an exclusive ``flock`` on a file in the temp directory until
+    :func:`release_domain_id` or the end of this process, so concurrent test runs on
+    one machine get different domains. Raises RuntimeError when the range is taken.
+    """
+    lock_dir = Path(tempfile.gettempdir()) / "uvg_ros_domain_ids"
+    lock_dir.mkdir(exist_ok=True)
+    candidates = [d for d in DOMAIN_ID_RANGE if d not in _held_domain_locks]
+    random.shuffle(candidates)
+    for domain in candidates:
+        fd = os.open(lock_dir / f"{domain}.lock", os.O_CREAT | os.O_RDWR, 0o666)
+        try:
+            fcntl.flock(fd, fcntl.LOCK_EX | fcntl.LOCK_NB)
+        except BlockingIOError:
+            os.close(fd)
+            continue
+        _held_domain_locks[domain] = fd
+        return domain
+    raise RuntimeError(f"no free ROS_DOMAIN_ID in {DOMAIN_ID_RANGE}")
+
+
+def release_domain_id(domain: int) -> None:
+    """Give back an ID from :func:`free_domain_id` (no-op if this process does not hold it)."""
+    fd = _held_domain_locks.pop(domain, None)
+    if fd is not None:
+        os.close(fd)
+
+
+#: What :func:`ros_environment` may add or change (``ROS_DOMAIN_ID`` only on request).
+MANAGED_VARIABLES = ("AMENT_PREFIX_PATH", "LD_LIBRARY_PATH", "ROS_AUTOMATIC_DISCOVERY_RANGE")
+
+
+def main() -> None:
+    """Print ``export`` lines for :data:`MANAGED_VARIABLES`, for a shell to ``eval``."""
+    env = ros_environment()
+    for key in MANAGED_VARIABLES:
+        if key in env:
+            print(f"export {key}={shlex.quote(env[key])}")
+
+
+if __name__ == "__main__":
+    main()

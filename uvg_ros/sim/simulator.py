@@ -1,0 +1,431 @@
+"""Hybrid simulator: single-stance flow, located heelstrike, impact, leg switch.
+
+The simulator integrates the minimal single-stance coordinates of a ``BipedModel``
+(joint angles and rates; the hip follows from the rolling constraint) with SciPy's
+adaptive Dormand-Prince, locating every event as a root of a named guard function:
+
+* ``heelstrike``: swing-foot height crosses 0 downwards while the swing foot is ahead
+  of the stance foot -> plastic impact (eq. 18), leg switch, next step;
+* ``scuff``: the same crossing with the swing foot behind (or at) the stance foot;
+* ``no_liftoff``: the trailing foot does not leave the ground after an impact;
+* ``knee_buckle``: the stance knee flexes past ``buckle_deg``, or a knee leaves the
+  knee's range;
+* ``fall``: hip height below ``fall_height`` x leg length, the stance foot's normal
+  force turns negative (it would lift), the stance foot rolls off its contour, or no
+  heelstrike within ``max_step_time``;
+* ``nonfinite``: the state or a controller output is not finite.
+
+A failure ends the run: it is reported with step, time and detail, never skipped.
+A controller is any object with ``period`` (s; 0 = evaluated inside the integrator)
+and ``torques(state) -> 4 motor torques`` [hip1, knee1, hip2, knee2] (N m); its output
+is held (zero-order hold) over each control period.
+"""
+
+from __future__ import annotations
+
+import math
+from dataclasses import dataclass, field
+
+import numpy as np
+from scipy.integrate import solve_ivp
+
+from uvg_ros.errors import ControllerError
+from uvg_ros.model.equations import BipedModel, leg_indices, other
+
+FAILURES = ("fall", "scuff", "knee_buckle", "no_liftoff", "nonfinite")
+
+
+@dataclass(frozen=True)
+class State:
+    """What a controller sees: time (s), q, dq (full coordinates), stance leg (1/2)."""
+
+    t: float
+    q: np.ndarray
+    dq: np.ndarray
+    stance: int
+
+
+@dataclass(frozen=True)
+class SimConfig:
+    """Integration and failure-detection settings (SI units)."""
+
+    rtol: float = 1e-9
+    atol: float = 1e-10
+    max_step_time: float = 3.0       # s without a heelstrike -> fall
+    fall_height: float = 0.5         # fraction of leg length
+    buckle_deg: float = 15.0         # stance-knee flexion that counts as buckling
+    record_dt: float = 0.005         # s between recorded samples (passive runs)
+    max_solver_step: float = 0.01    # s; keeps the kneecap contact resolved
+    lock_kneecaps: bool = True       # knees on their caps are rigid stops in impacts
+    # Explicit Dormand-Prince 8(5,3): with the compiled right-hand side it beats the
+    # implicit methods even while a knee rests on its stiff cap (benchmarked).
+    method: str = "DOP853"
+
+
+@dataclass
+class StepEvent:
+    """One completed step, recorded at its heelstrike."""
+
+    step: int
+    time: float            # s, heelstrike time
+    hip_x: float           # m
+    step_length: float     # m, this heelstrike's footprint - the previous one's
+    step_period: float     # s
+    energy_loss: float     # J, kinetic energy lost in the impact
+    new_stance: int
+
+
+@dataclass
+class Failure:
+    kind: str
+    step: int
+    time: float
+    detail: str
+
+
+@dataclass
+class Trajectory:
+    """Simulation record. Arrays are sampled in time: t (N,), q and dq (N, n), tau (N, 4)
+    motor torques, lam (N, 2) stance GRF, stance (N,) stance leg."""
+
+    t: np.ndarray
+    q: np.ndarray
+    dq: np.ndarray
+    tau: np.ndarray
+    lam: np.ndarray
+    stance: np.ndarray
+    steps: list = field(default_factory=list)
+    failure: Failure | None = None
+    final: tuple | None = None  # (t, q, dq, stance, x0) after the last event
+
+    @property
+    def status(self) -> str:
+        return self.failure.kind if self.failure else "ok"
+
+    @property
+    def steps_completed(self) -> int:
+        return len(self.steps)
+
+
+class _Stop(Exception):
+    def __init__(self, kind, detail, t):
+        super().__init__(detail)
+        self.kind, self.detail, self.t = kind, detail, t
+
+
+class Simulator:
+    """Runs a ``BipedModel`` on a slope ``a`` (rad) with an optional controller.
+
+    Two ways to drive it: ``run()`` for a whole batch with the controller given here,
+    or ``reset()`` then ``advance(duration, torques)`` repeatedly, which is what a
+    lockstep ROS node does (the controller then lives in another process).
+    """
+
+    def __init__(self, model: BipedModel, slope: float, controller=None,
+                 config: SimConfig | None = None, record: bool = True):
+        self.model, self.slope = model, float(slope)
+        self.controller = controller
+        self.config = config or SimConfig()
+        self.record = record
+        lo, hi = model.params.knee.range_deg
+        self._knee_range = (math.radians(lo), math.radians(hi))
+        self.failure: Failure | None = None
+
+    # -------------------------------------------------------------------- stepping API
+    def reset(self, q0, dq0, stance: int, t0: float = 0.0, x0: float | None = None):
+        """Start from full state (q0, dq0) on ``stance``. ``x0`` is the stance foot's
+        ground reference; by default the one that makes the rolling constraint hold at
+        q0 (the hip position in q0 is kept)."""
+        m = self.model
+        q0, dq0 = np.asarray(q0, float), np.asarray(dq0, float)
+        self.t, self.stance, self.step_start = float(t0), int(stance), float(t0)
+        self.z = m.reduced_from_state(q0, dq0)
+        self.x0 = m.contact_x0(q0, stance) if x0 is None else float(x0)
+        # Where the stance foot touches now: the run starts just after a heelstrike.
+        self.strike_x = self._contact_x(q0, stance)
+        self.steps: list[StepEvent] = []
+        self.failure = None
+        self._rec = _Recorder(m)
+        self._below = False
+        if not (np.all(np.isfinite(self.z)) and math.isfinite(self.x0)):
+            self.failure = Failure("nonfinite", 0, self.t, "initial state is not finite")
+
+    @property
+    def state(self) -> State:
+        q, dq = self.model.state_from_reduced(self.z, self.stance, self.x0)
+        return State(self.t, q, dq, self.stance)
+
+    def advance(self, duration: float, torques=None, max_steps: int | None = None) -> list:
+        """Integrate ``duration`` seconds holding motor ``torques`` (4,) (or calling a
+        function ``torques(State) -> (4,)`` continuously), through any heelstrikes.
+
+        Stops early at a failure (``self.failure``) or after ``max_steps`` heelstrikes.
+        Returns the StepEvents completed during the call.
+        """
+        done = []
+        if self.failure is not None:
+            return done
+        t_end = self.t + duration
+        source = torques
+        if not callable(torques):
+            source = np.zeros(4) if torques is None else np.asarray(torques, float)
+            if source.shape != (4,) or not np.all(np.isfinite(source)):
+                self.failure = Failure("nonfinite", len(self.steps), self.t,
+                                       f"torques {source!r} are not 4 finite numbers")
+                return done
+        while self.t < t_end - 1e-12 and (max_steps is None or len(done) < max_steps):
+            try:
+                struck = self._integrate(t_end, source)
+            except _Stop as stop:
+                self.failure = Failure(stop.kind, len(self.steps), stop.t, stop.detail)
+                break
+            if struck:
+                done.append(self._heelstrike())
+                if self.failure is not None:
+                    break
+        return done
+
+    def trajectory(self) -> Trajectory:
+        """Everything recorded since reset()."""
+        traj = self._rec.finish()
+        traj.steps, traj.failure = list(self.steps), self.failure
+        q, dq = self.model.state_from_reduced(self.z, self.stance, self.x0)
+        traj.final = (self.t, q, dq, self.stance, self.x0)
+        return traj
+
+    # -------------------------------------------------------------------- batch API
+    def run(self, q0, dq0, stance: int, steps: int, t0: float = 0.0,
+            x0: float | None = None) -> Trajectory:
+        """Simulate up to ``steps`` heelstrikes with this simulator's controller."""
+        self.reset(q0, dq0, stance, t0, x0)
+        ctrl = self.controller
+        limit = self.config.max_step_time
+        while self.failure is None and len(self.steps) < steps:
+            remaining = steps - len(self.steps)
+            if ctrl is None:
+                self.advance(limit * remaining, None, max_steps=remaining)
+            elif ctrl.period <= 0:
+                self.advance(limit * remaining, self._checked_torques, max_steps=remaining)
+            else:
+                try:
+                    tau = self._checked_torques(self.state)
+                except _Stop as stop:
+                    self.failure = Failure(stop.kind, len(self.steps), stop.t, stop.detail)
+                    break
+                self.advance(ctrl.period, tau, max_steps=remaining)
+        return self.trajectory()
+
+    # -------------------------------------------------------------------- internals
+    def _checked_torques(self, state):
+        try:
+            tau = np.asarray(self.controller.torques(state), dtype=float)
+        except ControllerError as err:
+            raise _Stop("nonfinite", str(err), state.t) from None
+        if tau.shape != (4,) or not np.all(np.isfinite(tau)):
+            raise _Stop("nonfinite", f"controller returned {tau!r} (need 4 finite torques)",
+                        state.t)
+        return tau
+
+    def _heelstrike(self) -> StepEvent:
+        m = self.model
+        q, dq = m.state_from_reduced(self.z, self.stance, self.x0)
+        new = other(self.stance)
+        dq_plus = m.heelstrike(q, dq, new, self.config.lock_kneecaps)[0]
+        loss = float(m.energy(q, dq, 0.0)[0]) - float(m.energy(q, dq_plus, 0.0)[0])
+        self.x0 = m.contact_x0(q, new)
+        # step length: from the last heelstrike's footprint to this one's
+        new_contact = self._contact_x(q, new)
+        event = StepEvent(len(self.steps) + 1, self.t, float(q[0]),
+                          new_contact - self.strike_x, self.t - self.step_start, loss, new)
+        self.strike_x = new_contact
+        self.steps.append(event)
+        if self.record:
+            self._rec.add_event_sample(self.t, q, dq_plus, new)
+        self.stance, self.z, self.step_start = new, m.reduced_from_state(q, dq_plus), self.t
+        self._below = False
+        jac = np.asarray(m.swing_foot_jacobian[new](q))
+        lift = float((jac @ dq_plus)[1])
+        if lift <= 0:
+            self.failure = Failure("no_liftoff", len(self.steps), self.t,
+                                   f"trailing foot leaves the impact with normal speed "
+                                   f"{lift:.3g} m/s (it would stay on the ground)")
+        return event
+
+    def _contact_x(self, q, leg) -> float:
+        """Ground x (m) of leg's foot contact point at configuration q."""
+        return float(np.asarray(self.model.foot_point[leg](q)).ravel()[0])
+
+    def _integrate(self, t_end, torques) -> bool:
+        """Integrate the current stance phase to ``t_end`` or its first event.
+
+        ``torques`` is a held (4,) array or a function of State. Returns True when the
+        phase ends in a heelstrike (state left just before the impact); raises _Stop on
+        a failure.
+        """
+        m, cfg, a = self.model, self.config, self.slope
+        stance, x0 = self.stance, self.x0
+        fast = m.fast
+        rhs, grf = fast[("rhs", stance)], fast[("grf", stance)]
+        events_fn = fast[("events_z", stance)]
+        k_idx = leg_indices(stance)[1] - 2        # index in the minimal coordinates
+        sw_k = leg_indices(other(stance))[1] - 2
+        fall_y = cfg.fall_height * m.params.leg_length
+        buckle = math.radians(cfg.buckle_deg)
+        beta_lo, beta_hi = m.foot.beta_range
+        cache = {}
+
+        def event_values(zz):
+            key = zz.tobytes()
+            if key not in cache:
+                if len(cache) > 64:
+                    cache.clear()
+                cache[key] = events_fn(zz)
+            return cache[key]
+
+        if callable(torques):
+            def tau_of(tt, zz):
+                q, dq = m.state_from_reduced(zz, stance, x0)
+                return torques(State(tt, q, dq, stance))
+        else:
+            def tau_of(tt, zz):
+                return torques
+
+        def f(tt, zz):
+            out = rhs(zz, m.actuation @ tau_of(tt, zz), a)
+            if not np.all(np.isfinite(out)):
+                raise _Stop("nonfinite", f"non-finite acceleration at t={tt:.4f} s", tt)
+            return out
+
+        def jacobian(tt, zz):
+            return np.asarray(m.rhs_jacobian[stance](zz, m.actuation @ tau_of(tt, zz), a))
+
+        def normal_force(tt, zz):
+            return float(grf(zz, m.actuation @ tau_of(tt, zz), a)[1])
+
+        def swing_height(tt, zz):
+            # The compass-gait convention lets the swing foot pass through the ground
+            # behind the stance foot; the guard then waits for it to come back up.
+            height = event_values(zz)[0]
+            return -height if self._below else height
+
+        guards = [
+            _guard(swing_height),                                       # 0 swing height
+            _guard(lambda tt, zz: event_values(zz)[2] - fall_y),        # 1 hip low
+            _guard(lambda tt, zz: buckle - zz[k_idx]),                  # 2 stance knee
+            _guard(lambda tt, zz: event_values(zz)[4] - beta_lo),       # 3 off the heel
+            _guard(lambda tt, zz: beta_hi - event_values(zz)[4]),       # 4 off the toe
+            _guard(normal_force),                                       # 5 foot lifts
+            _guard(lambda tt, zz: self._knee_range[1] - zz[sw_k]),      # 6 swing knee
+        ]
+        details = {
+            1: "fall", 2: "knee_buckle", 3: "fall", 4: "fall", 5: "fall", 6: "knee_buckle",
+        }
+        # A guard only fires on a crossing, so a limit already passed at the start of
+        # the phase (a bad initial state, or right after an impact) is caught here.
+        for i in range(1, len(guards)):
+            if guards[i](self.t, self.z) < 0:
+                raise _Stop(details[i], self._guard_detail(i, self.z, stance, x0), self.t)
+        t_limit = self.step_start + cfg.max_step_time
+        stop_at = min(t_end, t_limit)
+        extra = {"jac": jacobian} if cfg.method in ("LSODA", "Radau", "BDF") else {}
+        sol = solve_ivp(f, (self.t, stop_at), self.z, method=cfg.method, rtol=cfg.rtol,
+                        atol=cfg.atol, events=guards, dense_output=True,
+                        max_step=cfg.max_solver_step, **extra)
+        if sol.status == -1:
+            raise _Stop("nonfinite", f"integrator failed: {sol.message}", self.t)
+        hit = [i for i, te in enumerate(sol.t_events) if len(te)]
+        t_stop = min(sol.t_events[i][0] for i in hit) if hit else stop_at
+        if self.record:
+            self._rec.add_segment(sol, self.t, float(t_stop), stance, x0, tau_of, self)
+        if not hit:
+            self.t, self.z = stop_at, sol.y[:, -1]
+            if not np.all(np.isfinite(self.z)):
+                raise _Stop("nonfinite", f"state became non-finite at t={self.t:.4f} s", self.t)
+            if self.t >= t_limit - 1e-12:
+                raise _Stop("fall", f"no heelstrike within {cfg.max_step_time:g} s of the "
+                            f"step's start (step {len(self.steps) + 1})", self.t)
+            return False
+        i = min(hit, key=lambda j: sol.t_events[j][0])
+        te, ze = float(sol.t_events[i][0]), sol.y_events[i][0]
+        self.t, self.z = te, ze
+        if i == 0:
+            ahead = event_values(ze)[1]
+            # Without the scuff check, crossings near mid-stance (feet side by side, as
+            # rigid legs have) are passed through: a heelstrike needs a step of at
+            # least 5 % of the leg length.
+            near = ahead <= 0.05 * m.params.leg_length
+            if self._below or (near and not m.params.scuff_check):
+                self._below = not self._below
+                return False
+            if ahead > 0:
+                return True
+            if te - self.step_start < 0.05:
+                raise _Stop("no_liftoff", "trailing foot touched the ground again "
+                            f"{te - self.step_start:.3f} s after the impact", te)
+            raise _Stop("scuff", f"swing foot hit the ground {-ahead * 1000:.1f} mm "
+                        "behind the stance foot", te)
+        raise _Stop(details[i], self._guard_detail(i, ze, stance, x0), te)
+
+    def _guard_detail(self, i, z, stance, x0):
+        m, cfg = self.model, self.config
+        q, _ = m.state_from_reduced(z, stance, x0)
+        k_idx = leg_indices(stance)[1] - 2
+        return {
+            1: f"hip height {q[1]:.3f} m below {cfg.fall_height * m.params.leg_length:.3f} m",
+            2: f"stance knee flexed to {math.degrees(z[k_idx]):.1f} deg "
+               f"(limit {cfg.buckle_deg:g} deg)",
+            3: "stance foot rolled off its heel",
+            4: "stance foot rolled off its toe",
+            5: "stance foot's normal force turned negative (the foot lifts)",
+            6: "swing knee flexed past the knee's range "
+               f"({math.degrees(self._knee_range[1]):.0f} deg)",
+        }[i]
+
+
+def _guard(fn):
+    """A terminal guard that fires when ``fn`` crosses zero downwards."""
+    fn.terminal, fn.direction = True, -1
+    return fn
+
+
+class _Recorder:
+    """Collects samples on a regular grid of each integrated segment."""
+
+    def __init__(self, model: BipedModel):
+        self.model = model
+        self.t, self.q, self.dq, self.tau, self.lam, self.stance = [], [], [], [], [], []
+
+    def add_segment(self, sol, t0, t1, stance, x0, torques, sim):
+        """Samples [t0, t1) of one integrated segment every ``record_dt``."""
+        m = self.model
+        dt = sim.config.record_dt
+        ctrl = sim.controller
+        if ctrl is not None and ctrl.period > 0:
+            dt = min(dt, ctrl.period)
+        count = max(1, int(math.ceil((t1 - t0) / dt - 1e-9)))
+        for tt in np.linspace(t0, t1, count, endpoint=False):
+            z = sol.sol(tt)
+            q, dq = m.state_from_reduced(z, stance, x0)
+            tau = np.array(torques(tt, z), dtype=float)
+            self.t.append(tt)
+            self.q.append(q)
+            self.dq.append(dq)
+            self.tau.append(tau)
+            self.lam.append(np.asarray(m.grf[stance](z, m.actuation @ tau, sim.slope)).ravel()[:2])
+            self.stance.append(stance)
+
+    def add_event_sample(self, t, q, dq, stance):
+        self.t.append(t)
+        self.q.append(q)
+        self.dq.append(dq)
+        self.tau.append(self.tau[-1] if self.tau else np.zeros(4))
+        self.lam.append(np.full(2, np.nan))
+        self.stance.append(stance)
+
+    def finish(self) -> Trajectory:
+        n = self.model.n
+        if not self.t:
+            return Trajectory(np.zeros(0), np.zeros((0, n)), np.zeros((0, n)), np.zeros((0, 4)),
+                              np.zeros((0, 2)), np.zeros(0, int))
+        return Trajectory(np.array(self.t), np.array(self.q), np.array(self.dq),
+                          np.array(self.tau), np.array(self.lam), np.array(self.stance))
