@@ -26,7 +26,8 @@ from uvg_ros.control.uvg import UvgController
 from uvg_ros.model import params as params_mod
 from uvg_ros.model.equations import BipedModel
 from uvg_ros.optim import topt
-from uvg_ros.sim.simulator import Simulator, State
+from uvg_ros.sim.controller import State
+from uvg_ros.sim.simulator import Simulator
 
 REPO = Path(__file__).resolve().parents[1]
 

@@ -20,7 +20,7 @@ from uvg_ros.control.uvg import UvgController
 from uvg_ros.gait.walk import walk
 from uvg_ros.model import params as params_mod
 from uvg_ros.model.equations import BipedModel
-from uvg_ros.sim.simulator import State
+from uvg_ros.sim.controller import State
 
 
 def percentiles(samples_s):

@@ -25,11 +25,12 @@ import yaml
 from uvg_ros.control import nmpc
 from uvg_ros.errors import UvgError
 from uvg_ros.model import params as params_mod
+from uvg_ros.model import relabel
 from uvg_ros.model.equations import BipedModel
 from uvg_ros.optim import topt
-from uvg_ros.optim.collocation import relabel_minimal
 from uvg_ros.ros import node_params
-from uvg_ros.sim.simulator import Simulator, State
+from uvg_ros.sim.controller import State
+from uvg_ros.sim.simulator import Simulator
 
 REPO = Path(__file__).resolve().parents[1]
 DESIGN = REPO / "config" / "biped.yaml"
@@ -74,7 +75,7 @@ def test_reference_re_indexed_at_heelstrike_with_legs_relabelled(model, referenc
     answer with the mirrored torques, and its step clock restarts at the heelstrike."""
     z = reference.z[:, 4]
     q1, dq1 = model.state_from_reduced(z, 1)
-    q2, dq2 = model.state_from_reduced(relabel_minimal(model.n_angles) @ z, 2)
+    q2, dq2 = model.state_from_reduced(relabel.minimal(model.n_angles) @ z, 2)
     t_step = reference.t[4]
     a = nmpc.NmpcController(model, reference, problem=problem)
     a.update(State(0.0, q1, dq1, 1))          # a step on leg 1 starts at t = 0
@@ -85,7 +86,7 @@ def test_reference_re_indexed_at_heelstrike_with_legs_relabelled(model, referenc
     tau2 = b.update(State(10.0 + t_step, q2, dq2, 2)).tau
     # equal up to the SQP's stopping tolerance (the step clocks differ by rounding)
     tol = nmpc.NmpcSettings().step_tolerance
-    assert np.allclose(tau2, tau1[topt.SWAP_MOTORS], rtol=0, atol=tol)
+    assert np.allclose(tau2, relabel.motors(tau1), rtol=0, atol=tol)
     assert np.all(np.isfinite(tau1))
 
 

@@ -45,10 +45,11 @@ import casadi as ca
 import numpy as np
 
 from uvg_ros.errors import ControllerError, UvgError
+from uvg_ros.model import relabel
 from uvg_ros.model.codegen import compile_functions
 from uvg_ros.model.equations import BipedModel
-from uvg_ros.optim.collocation import relabel_minimal
-from uvg_ros.optim.topt import SWAP_MOTORS, ToptSolution, check_model
+from uvg_ros.optim.topt import ToptSolution, check_model
+from uvg_ros.settings import setting
 
 #: Quiet options per QP plugin (qpOASES prints a banner on construction regardless).
 QP_OPTIONS = {"qrqp": {"print_iter": False, "print_header": False, "print_info": False},
@@ -66,28 +67,46 @@ class NmpcSettings:
     """Eq. 24 settings. Weights: angles per rad^2, rates per (rad/s)^2, torques per
     (N m)^2; ``clearance_penalty`` per m of clearance violation."""
 
-    horizon: int = 3                  # p
-    control_horizon: int = 2          # m
-    sample_time: float = 0.025        # s, Ts
-    substeps: int = 5                 # RK4 steps per Ts in f_d
-    q_angle: float = 1000.0
-    q_rate: float = 0.3
-    r: float = 0.005
-    # Per-state multipliers of Q [th1f, th1k, th2f, th2k, th_c, rates]: the stance
-    # femur (whose rotation about the foot no motor drives) is weighed lightly, the
-    # stance knee heavily (see docs/topt_nmpc.md for the tuning).
-    q_state: tuple = (0.2, 4.0, 1.0, 0.5, 1.0, 0.2, 4.0, 1.0, 0.5, 1.0)
-    q_stage: tuple = (1.0, 1.0, 3.0)  # Q_i = q_stage[i-1] * Q
-    r_stage: tuple = (1.0, 1.0, 1.0)  # R_i = r_stage[i-1] * R
-    torque_limit: float = 50.0        # N m
-    q_height: float = 1e5             # per m^2: swing-foot height error (an output of e)
-    clearance_penalty: float = 1e4
-    clearance_active: float = 0.005   # m: h applies where the reference clears by this
-    max_iterations: int = 4
-    step_tolerance: float = 1e-3      # N m: converged when the step is below this
-    call_period: float = 0.001        # s: how often the simulator asks (hold between)
-    qp_solver: str = "daqp"           # casadi conic plugin for the SQP's QPs
-    phase: str = "time"               # reference index: time since heelstrike, or "hip"
+    horizon: int = setting(3, "prediction horizon p (samples)", range=(1, 50))
+    control_horizon: int = setting(2, "control horizon m (samples, <= horizon)",
+                                   range=(1, 50))
+    sample_time: float = setting(0.025, "NMPC sampling time Ts (s); torques are held in "
+                                 "between", range=(1e-3, 1.0))
+    substeps: int = setting(5, "RK4 steps per Ts in the prediction model", range=(1, 100))
+    q_angle: float = setting(1000.0, "state weight Q on angles (1/rad^2)", range=(0.0, 1e9))
+    q_rate: float = setting(0.3, "state weight Q on rates (s^2/rad^2)", range=(0.0, 1e9))
+    r: float = setting(0.005, "input weight R on the deviation from the reference torque "
+                       "(1/(N m)^2)", range=(0.0, 1e9))
+    # The stance femur (whose rotation about the foot no motor drives) is weighed
+    # lightly, the stance knee heavily (docs/topt_nmpc.md has the tuning).
+    q_state: tuple = setting((0.2, 4.0, 1.0, 0.5, 1.0, 0.2, 4.0, 1.0, 0.5, 1.0),
+                             "per-state multipliers of Q [th1f, th1k, th2f, th2k, th_c, "
+                             "then rates], stance leg = leg 1", range=(0.0, 1e9),
+                             lengths=(10,))
+    q_stage: tuple = setting((1.0, 1.0, 3.0), "Q_i multiplier per prediction stage "
+                             "(horizon entries)", range=(0.0, 1e9))
+    r_stage: tuple = setting((1.0, 1.0, 1.0), "R_i multiplier per prediction stage "
+                             "(horizon entries)", range=(0.0, 1e9))
+    torque_limit: float = setting(50.0, "bound on each motor torque in the NMPC (N m)",
+                                  range=(0.0, 1e6))
+    q_height: float = setting(1e5, "weight on the swing-foot height error (1/m^2)",
+                              range=(0.0, 1e12))
+    clearance_penalty: float = setting(1e4, "L1 penalty on swing-foot clearance violation "
+                                       "(1/m)", range=(0.0, 1e12))
+    clearance_active: float = setting(0.005, "clearance constraint applies where the "
+                                      "reference foot is higher than this (m)",
+                                      range=(0.0, 1.0))
+    max_iterations: int = setting(4, "Gauss-Newton SQP iterations per update",
+                                  range=(1, 100))
+    step_tolerance: float = setting(1e-3, "SQP converged when the torque step is below "
+                                    "this (N m)", range=(0.0, 1e3))
+    qp_solver: str = setting("daqp", "casadi QP plugin of the SQP",
+                             choices=("daqp", "qrqp", "qpoases", "osqp"))
+    phase: str = setting("time", "reference index within a step: time since the "
+                         "heelstrike, or the hip's advance", choices=PHASES)
+    # How often the simulator asks (s; torques held between): the simulator's control
+    # period, set by whoever wires the two together, not a tuning knob.
+    call_period: float = 0.001
 
     def check(self):
         p, m = self.horizon, self.control_horizon
@@ -224,7 +243,7 @@ class NmpcController:
         self.settings = s = (settings or NmpcSettings()).check()
         self.period = s.call_period
         self.problem = problem or NmpcProblem(model, s, reference.settings.slope)
-        self.W = relabel_minimal(model.n_angles)
+        self.W = relabel.minimal(model.n_angles)
         nx, na = self.problem.nx, model.n_angles
         qdiag = np.concatenate([np.full(na, s.q_angle), np.full(na, s.q_rate)])
         qdiag = qdiag * np.asarray(s.q_state, float)
@@ -352,7 +371,7 @@ class NmpcController:
             self._dev = U - uref[:4 * m]
         self.statuses[status.split(":")[0]] += 1
         if swap:
-            tau = tau[SWAP_MOTORS]
+            tau = tau[relabel.MOTOR_SWAP]
         tau = np.asarray(tau, float).copy()
         elapsed = time.perf_counter() - start
         self.solve_times.append(elapsed)
@@ -468,7 +487,7 @@ def tracking_errors(model: BipedModel, ref: ToptSolution, traj) -> dict:
     """State tracking error of a run against the reference, re-indexed at each
     heelstrike (time since it): max |angle error| (deg) and |rate error| (deg/s) over
     the run, per step, and the RMS angle error (deg)."""
-    W = relabel_minimal(model.n_angles)
+    W = relabel.minimal(model.n_angles)
     starts = [traj.t[0] if len(traj.t) else 0.0] + [e.time for e in traj.steps]
     per_step, sq, count, worst_rate = [], 0.0, 0, 0.0
     for k, t0 in enumerate(starts):

@@ -26,28 +26,16 @@ from functools import cached_property
 import casadi as ca
 import numpy as np
 
+from uvg_ros.model import relabel
 from uvg_ros.model.codegen import compile_functions
 from uvg_ros.model.foot import Foot
 from uvg_ros.model.fourbar import FourBar
+from uvg_ros.model.names import KNEES, leg_joints, other_leg
 from uvg_ros.model.params import BipedParams
 
 IX, IY = 0, 1  # hip position indices in q
 
 
-def leg_indices(leg: int) -> tuple[int, int]:
-    """(femur, knee) indices of leg 1 or 2 in q."""
-    return (2, 3) if leg == 1 else (4, 5)
-
-
-def other(leg: int) -> int:
-    return 3 - leg
-
-
-def relabel(n: int) -> np.ndarray:
-    """Leg-swap permutation W (n x n) on q or dq: legs 1 and 2 exchange coordinates."""
-    perm = list(range(n))
-    perm[2], perm[3], perm[4], perm[5] = 4, 5, 2, 3
-    return np.eye(n)[perm]
 
 
 def _rot(theta, p):
@@ -69,7 +57,7 @@ class BipedModel:
         self.n = 7 if self.has_torso else 6
         self.n_angles = self.n - 2
         self.rigid_knees = params.knee.type == "rigid"
-        self.W = relabel(self.n)
+        self.W = relabel.full(self.n)
         self._derive()
 
     # ------------------------------------------------------------------ derivation
@@ -81,7 +69,7 @@ class BipedModel:
         bodies = [(p.hip_mass, 0.0, hip, None)]  # (mass, inertia, position, angle)
         self._knee_sym, self._tibia_angle = {}, {}
         for leg in (1, 2):
-            f, k = leg_indices(leg)
+            f, k = leg_joints(leg)
             th_f, th_k = q[f], q[k]
             th_t = th_f - th_k
             femur_com = _add(hip, _rot(th_f, (0.0, -p.femur.com)))
@@ -111,7 +99,7 @@ class BipedModel:
         cap_energy = 0
         engage = math.radians(cap.engage_deg)
         for leg in (1, 2):
-            k = leg_indices(leg)[1]
+            k = leg_joints(leg)[1]
             depth = ca.fmax(0, engage - q[k])
             # Hunt-Crossley: damping grows with depth, so the torque is continuous at
             # contact and smooth while engaged; the cap pushes, never pulls.
@@ -185,8 +173,8 @@ class BipedModel:
         for leg in (1, 2):
             point = ca.vertcat(*self._lowest_point(q, leg))
             self.foot_point[leg] = ca.Function(f"foot_point{leg}", [q], [point])
-            self.swing_foot_jacobian[other(leg)] = ca.Function(
-                f"swing_foot_jacobian{other(leg)}", [q], [ca.jacobian(point, q)])
+            self.swing_foot_jacobian[other_leg(leg)] = ca.Function(
+                f"swing_foot_jacobian{other_leg(leg)}", [q], [ca.jacobian(point, q)])
 
     def _foot_contact(self, q, leg, clamp):
         """World contact point of leg's foot for the ground normal (beta, point)."""
@@ -213,7 +201,7 @@ class BipedModel:
     def _hip_from_stance(self, theta, leg):
         """Hip (x, y) that makes the stance constraint hold with X0 = 0."""
         q = ca.vertcat(0, 0, theta)
-        f, k = leg_indices(leg)
+        f, k = leg_joints(leg)
         th_t = q[f] - q[k]
         beta = -math.pi / 2 - th_t
         lx, ly = _rot(th_t, self.foot.contact_point(beta, ca))
@@ -225,9 +213,9 @@ class BipedModel:
     def _event_values(self, q, leg):
         """[swing foot height, swing ahead of stance (m), hip height, stance knee flexion,
         stance normal angle beta] for stance ``leg``."""
-        sw_x, sw_y = self._lowest_point(q, other(leg))
+        sw_x, sw_y = self._lowest_point(q, other_leg(leg))
         beta, (st_x, _) = self._foot_contact(q, leg, clamp=False)
-        return ca.vertcat(sw_y, sw_x - st_x, q[IY], q[leg_indices(leg)[1]], beta)
+        return ca.vertcat(sw_y, sw_x - st_x, q[IY], q[leg_joints(leg)[1]], beta)
 
     # ------------------------------------------------------------------ numeric helpers
     @cached_property
@@ -245,7 +233,7 @@ class BipedModel:
         """B (n x 4): motor torques [hip1, knee1, hip2, knee2] (N m) -> generalised forces.
         Hip motors react on the torso when there is one (eq. 13)."""
         B = np.zeros((self.n, 4))
-        for col, (f, k) in enumerate((leg_indices(1), leg_indices(2))):
+        for col, (f, k) in enumerate((leg_joints(1), leg_joints(2))):
             B[f, 2 * col] = 1.0
             B[k, 2 * col + 1] = 1.0
             if self.has_torso:
@@ -279,7 +267,7 @@ class BipedModel:
         engage = math.radians(self.params.kneecap.engage_deg + self.LOCK_TOLERANCE_DEG)
         candidates = []
         if lock_kneecaps and not self.rigid_knees:
-            candidates = [k for k in (3, 5) if q[k] <= engage]
+            candidates = [k for k in KNEES if q[k] <= engage]
         while True:
             rows = [J] + [np.eye(self.n)[:, [k]] for k in candidates]
             A = np.hstack(rows)

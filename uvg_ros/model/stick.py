@@ -12,7 +12,8 @@ import math
 
 import numpy as np
 
-from uvg_ros.model.equations import BipedModel, leg_indices
+from uvg_ros.model.equations import BipedModel
+from uvg_ros.model.names import leg_joints
 
 
 def _rot(theta: float, p) -> np.ndarray:
@@ -26,7 +27,7 @@ def stick_points(model: BipedModel, q) -> dict[str, np.ndarray]:
     hip = q[:2]
     out = {}
     for leg in (1, 2):
-        f, k = leg_indices(leg)
+        f, k = leg_joints(leg)
         knee = hip + _rot(q[f], model.knee.tibia_origin(q[k], np))
         foot = np.asarray(model.foot_point[leg](q)).ravel()
         out[f"leg{leg}"] = np.array([hip, knee, foot])

@@ -14,15 +14,8 @@ from __future__ import annotations
 import casadi as ca
 import numpy as np
 
+from uvg_ros.model import relabel
 from uvg_ros.model.equations import BipedModel
-
-
-def relabel_minimal(n_angles: int) -> np.ndarray:
-    """Leg swap W on the minimal state z = [angles, rates] (legs 1 and 2 exchange)."""
-    perm = list(range(n_angles))
-    perm[0], perm[1], perm[2], perm[3] = 2, 3, 0, 1
-    half = np.eye(n_angles)[perm]
-    return np.kron(np.eye(2), half)
 
 
 class StepTranscription:
@@ -59,7 +52,7 @@ class StepTranscription:
         impact = model.impact_locked[2] if lock_knees_at_impact else model.impact[2]
         dq_plus, self.impulse = impact(self.q[N], self.dq[N])
         z_plus = ca.vertcat(self.q[N][2:], dq_plus[2:])
-        self.z_plus = ca.DM(relabel_minimal(na)) @ z_plus
+        self.z_plus = ca.DM(relabel.minimal(na)) @ z_plus
         opti.subject_to(self.Z[:, 0] == self.z_plus)
         self.hip_advance = self.q[N][0] - self.q[0][0]
         self.speed = self.hip_advance / self.T

@@ -55,15 +55,14 @@ import numpy as np
 from uvg_ros.errors import UvgError
 from uvg_ros.io.jsonsafe import plain
 from uvg_ros.metrics.cot import energy, motor_power
+from uvg_ros.model import relabel
 from uvg_ros.model.equations import BipedModel
 from uvg_ros.model.params import BipedParams, to_dict
-from uvg_ros.optim.collocation import StepTranscription, relabel_minimal
+from uvg_ros.optim.collocation import StepTranscription
 
 FORMAT = "uvg_ros.topt_trajectory"
 VERSION = 1
 
-#: Motor torque relabelling W for [hip1, knee1, hip2, knee2] (legs exchange).
-SWAP_MOTORS = np.array([2, 3, 0, 1])
 
 STATE_NAMES = ("th1f", "th1k", "th2f", "th2k", "th_c",
                "dth1f", "dth1k", "dth2f", "dth2k", "dth_c")
@@ -227,8 +226,8 @@ def guess_from_trajectory(model: BipedModel, traj, step: int | None = None) -> G
     z = np.hstack([traj.q[idx, 2:], traj.dq[idx, 2:]]).T
     u = traj.tau[idx].T
     if stance == 2:
-        z = relabel_minimal(model.n_angles) @ z
-        u = u[SWAP_MOTORS]
+        z = relabel.minimal(model.n_angles) @ z
+        u = u[relabel.MOTOR_SWAP]
     return Guess(traj.t[idx] - t0, z, u, t1 - t0, f"simulated step {step + 1}")
 
 
@@ -417,7 +416,7 @@ def periodicity_residual(model: BipedModel, sol: ToptSolution) -> float:
     (``model.heelstrike``, knees locked on their caps as it decides)."""
     q, dq = (np.asarray(x).ravel() for x in model.reconstruct[1](sol.z[:, -1]))
     dq_plus = model.heelstrike(q, dq, 2, lock_kneecaps=sol.settings.lock_knees_at_impact)[0]
-    z_plus = relabel_minimal(model.n_angles) @ np.concatenate([q[2:], dq_plus[2:]])
+    z_plus = relabel.minimal(model.n_angles) @ np.concatenate([q[2:], dq_plus[2:]])
     return float(np.max(np.abs(sol.z[:, 0] - z_plus)))
 
 

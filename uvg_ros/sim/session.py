@@ -17,7 +17,8 @@ import numpy as np
 from uvg_ros.errors import UvgError
 from uvg_ros.model.equations import BipedModel
 from uvg_ros.model.names import MOTOR_NAMES
-from uvg_ros.sim.simulator import SimConfig, Simulator, State, StepEvent
+from uvg_ros.sim.controller import State
+from uvg_ros.sim.simulator import SimConfig, Simulator, StepEvent
 
 #: SimStatus values this module produces (see uvg_ros_msgs/SimStatus).
 RUNNING, DONE, CONTROLLER_TIMEOUT, INTERRUPTED = ("running", "done", "controller_timeout",

@@ -16,9 +16,8 @@ adaptive Dormand-Prince, locating every event as a root of a named guard functio
 * ``nonfinite``: the state or a controller output is not finite.
 
 A failure ends the run: it is reported with step, time and detail, never skipped.
-A controller is any object with ``period`` (s; 0 = evaluated inside the integrator)
-and ``torques(state) -> 4 motor torques`` [hip1, knee1, hip2, knee2] (N m); its output
-is held (zero-order hold) over each control period.
+The controller is a ``uvg_ros.sim.controller.Controller``; its output is held
+(zero-order hold) over each control period.
 """
 
 from __future__ import annotations
@@ -30,19 +29,11 @@ import numpy as np
 from scipy.integrate import solve_ivp
 
 from uvg_ros.errors import ControllerError
-from uvg_ros.model.equations import BipedModel, leg_indices, other
+from uvg_ros.model.equations import BipedModel
+from uvg_ros.model.names import leg_joints, other_leg
+from uvg_ros.sim.controller import Controller, State
 
 FAILURES = ("fall", "scuff", "knee_buckle", "no_liftoff", "nonfinite")
-
-
-@dataclass(frozen=True)
-class State:
-    """What a controller sees: time (s), q, dq (full coordinates), stance leg (1/2)."""
-
-    t: float
-    q: np.ndarray
-    dq: np.ndarray
-    stance: int
 
 
 @dataclass(frozen=True)
@@ -121,7 +112,7 @@ class Simulator:
     lockstep ROS node does (the controller then lives in another process).
     """
 
-    def __init__(self, model: BipedModel, slope: float, controller=None,
+    def __init__(self, model: BipedModel, slope: float, controller: Controller | None = None,
                  config: SimConfig | None = None, record: bool = True):
         self.model, self.slope = model, float(slope)
         self.controller = controller
@@ -229,7 +220,7 @@ class Simulator:
     def _heelstrike(self) -> StepEvent:
         m = self.model
         q, dq = m.state_from_reduced(self.z, self.stance, self.x0)
-        new = other(self.stance)
+        new = other_leg(self.stance)
         dq_plus = m.heelstrike(q, dq, new, self.config.lock_kneecaps)[0]
         loss = float(m.energy(q, dq, 0.0)[0]) - float(m.energy(q, dq_plus, 0.0)[0])
         self.x0 = m.contact_x0(q, new)
@@ -267,8 +258,8 @@ class Simulator:
         fast = m.fast
         rhs, grf = fast[("rhs", stance)], fast[("grf", stance)]
         events_fn = fast[("events_z", stance)]
-        k_idx = leg_indices(stance)[1] - 2        # index in the minimal coordinates
-        sw_k = leg_indices(other(stance))[1] - 2
+        k_idx = leg_joints(stance)[1] - 2        # index in the minimal coordinates
+        sw_k = leg_joints(other_leg(stance))[1] - 2
         fall_y = cfg.fall_height * m.params.leg_length
         buckle = math.radians(cfg.buckle_deg)
         beta_lo, beta_hi = m.foot.beta_range
@@ -369,7 +360,7 @@ class Simulator:
     def _guard_detail(self, i, z, stance, x0):
         m, cfg = self.model, self.config
         q, _ = m.state_from_reduced(z, stance, x0)
-        k_idx = leg_indices(stance)[1] - 2
+        k_idx = leg_joints(stance)[1] - 2
         return {
             1: f"hip height {q[1]:.3f} m below {cfg.fall_height * m.params.leg_length:.3f} m",
             2: f"stance knee flexed to {math.degrees(z[k_idx]):.1f} deg "

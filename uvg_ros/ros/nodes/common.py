@@ -44,7 +44,7 @@ from uvg_ros.errors import ParameterError, UvgError
 from uvg_ros.ros import rosenv, topics
 from uvg_ros.ros.node_params import Param, read_params_file, resolve_data_file, spec
 from uvg_ros.ros.topics import Topic
-from uvg_ros.sim.simulator import State
+from uvg_ros.sim.controller import State
 
 #: Exit statuses of the nodes.
 EXIT_OK, EXIT_ERROR, EXIT_RUN_FAILED = 0, 1, 2
