@@ -90,29 +90,17 @@ def test_boolean_is_not_a_number(tmp_path):
     assert "gravity" in message and "number" in message
 
 
-def test_zero_mass_on_a_free_knee(tmp_path):
-    message = _load_error(tmp_path, variant(lambda d: d["tibia"].update(mass=0.0)))
-    assert "tibia.mass" in message and "> 0" in message
-
-
-def test_negative_torso_mass(tmp_path):
-    message = _load_error(tmp_path, variant(lambda d: d["torso"].update(mass=-2.0)))
-    assert "torso.mass" in message and "> 0" in message
-
-
-def test_non_positive_length(tmp_path):
-    message = _load_error(tmp_path, variant(lambda d: d["femur"].update(length=0.0)))
-    assert "femur.length" in message and "> 0" in message
-
-
-def test_non_positive_gravity(tmp_path):
-    message = _load_error(tmp_path, variant(lambda d: d.update(gravity=-9.81)))
-    assert "gravity" in message and "> 0" in message
-
-
-def test_negative_inertia(tmp_path):
-    message = _load_error(tmp_path, variant(lambda d: d["femur"].update(inertia=-0.01)))
-    assert "femur.inertia" in message and ">= 0" in message
+@pytest.mark.parametrize("section, change, words", [
+    ("tibia", {"mass": 0.0}, ("tibia.mass", "> 0")),      # a free knee needs a tibia mass
+    ("torso", {"mass": -2.0}, ("torso.mass", "> 0")),
+    ("femur", {"length": 0.0}, ("femur.length", "> 0")),
+    (None, {"gravity": -9.81}, ("gravity", "> 0")),
+    ("femur", {"inertia": -0.01}, ("femur.inertia", ">= 0")),
+])
+def test_out_of_range_numbers_name_their_key(tmp_path, section, change, words):
+    message = _load_error(tmp_path, variant(
+        lambda d: (d[section] if section else d).update(change)))
+    assert all(w in message for w in words), message
 
 
 def test_com_off_the_link(tmp_path):

@@ -13,14 +13,5 @@ class ParameterError(UvgError):
     """A parameter file or value is invalid. The message names the offending key."""
 
 
-class SimulationFailure(UvgError):
-    """A simulation ended in a failure mode (fall, scuff, ...); carries the event."""
-
-    def __init__(self, event):
-        super().__init__(
-            f"{event.kind} at step {event.step} (t={event.time:.4f} s): {event.detail}")
-        self.event = event
-
-
 class ControllerError(UvgError):
     """A controller was handed a state it cannot act on (e.g. non-finite)."""

@@ -214,12 +214,19 @@ def _link(data, key, cls, *, mass_positive=True):
     return link
 
 
-def _knee(data, key):
+def _kind(data, key, kinds) -> str:
+    """The ``type`` entry of section ``key``, one of ``kinds``."""
+    words = ", ".join(list(kinds)[:-1]) + f" or {list(kinds)[-1]}"
     if not isinstance(data, dict) or "type" not in data:
-        raise ParameterError(f"{key}.type is missing (fourbar, pin or rigid)")
+        raise ParameterError(f"{key}.type is missing ({words})")
     kind = data["type"]
-    if kind not in _KNEE_KEYS:
-        raise ParameterError(f"{key}.type must be fourbar, pin or rigid (got {kind!r})")
+    if kind not in kinds:
+        raise ParameterError(f"{key}.type must be {words} (got {kind!r})")
+    return kind
+
+
+def _knee(data, key):
+    kind = _kind(data, key, _KNEE_KEYS)
     required = {"type", "femur_points", "tibia_points"} if kind == "fourbar" else {"type"}
     _mapping(data, key, _KNEE_KEYS[kind], required)
     lo_hi = _vector(data.get("range_deg", [-15.0, 120.0]), f"{key}.range_deg", 2)
@@ -238,11 +245,7 @@ def _knee(data, key):
 
 
 def _foot(data, key):
-    if not isinstance(data, dict) or "type" not in data:
-        raise ParameterError(f"{key}.type is missing (points, arc or point)")
-    kind = data["type"]
-    if kind not in _FOOT_KEYS:
-        raise ParameterError(f"{key}.type must be points, arc or point (got {kind!r})")
+    kind = _kind(data, key, _FOOT_KEYS)
     required = {"type", "points"} if kind == "points" else _FOOT_KEYS[kind]
     _mapping(data, key, _FOOT_KEYS[kind], required)
     if kind == "points":

@@ -12,6 +12,15 @@ import matplotlib.pyplot as plt  # noqa: E402
 import numpy as np  # noqa: E402
 
 from uvg_ros.gait.torso import analyze_torso, femoral_reaction  # noqa: E402
+from uvg_ros.model.names import TORSO, leg_joints  # noqa: E402
+
+
+def _save(fig, path) -> str:
+    """Lay out, write as PNG and release ``fig``; returns the path written."""
+    fig.tight_layout()
+    fig.savefig(path, dpi=110)
+    plt.close(fig)
+    return str(path)
 
 
 def torso_equilibrium(params, analysis, path):
@@ -30,10 +39,7 @@ def torso_equilibrium(params, analysis, path):
     ax.set_ylabel("torque (N m)")
     ax.legend()
     ax.grid(True, alpha=0.3)
-    fig.tight_layout()
-    fig.savefig(path, dpi=110)
-    plt.close(fig)
-    return str(path)
+    return _save(fig, path)
 
 
 def femoral_torques(params, gait, path):
@@ -50,17 +56,15 @@ def femoral_torques(params, gait, path):
     b.legend()
     for ax in (a, b):
         ax.grid(True, alpha=0.3)
-    fig.tight_layout()
-    fig.savefig(path, dpi=110)
-    plt.close(fig)
-    return str(path)
+    return _save(fig, path)
 
 
 def phase_portraits(model, traj, path, label="UVG", reference=None):
     """Fig. 6 style: angle vs rate of femur, knee (leg 1) and torso."""
-    panels = [(2, r"$\theta_{1f}$"), (3, r"$\theta_{1k}$")]
+    femur, knee = leg_joints(1)
+    panels = [(femur, r"$\theta_{1f}$"), (knee, r"$\theta_{1k}$")]
     if model.has_torso:
-        panels.append((6, r"$\theta_c$"))
+        panels.append((TORSO, r"$\theta_c$"))
     fig, axes = plt.subplots(1, len(panels), figsize=(4 * len(panels), 3.6))
     for ax, (i, name) in zip(np.atleast_1d(axes), panels, strict=True):
         ax.plot(np.degrees(traj.q[:, i]), np.degrees(traj.dq[:, i]), lw=0.8, label=label)
@@ -71,44 +75,7 @@ def phase_portraits(model, traj, path, label="UVG", reference=None):
         ax.set_ylabel(f"rate of {name} (deg/s)")
         ax.grid(True, alpha=0.3)
     np.atleast_1d(axes)[0].legend()
-    fig.tight_layout()
-    fig.savefig(path, dpi=110)
-    plt.close(fig)
-    return str(path)
-
-
-def step_onsets(model, trajectories, path, fixed_point=None):
-    """Fig. 4: knee and femoral states at the onset of each step (stance = leg 1
-    after relabelling), for several runs started off the limit cycle."""
-    fig, (a, b) = plt.subplots(1, 2, figsize=(9, 3.8))
-    for k, traj in enumerate(trajectories):
-        rows = []
-        for event in traj.steps:
-            i = int(np.searchsorted(traj.t, event.time))
-            if i >= len(traj.t):
-                continue
-            q = traj.q[i] if event.new_stance == 1 else model.W @ traj.q[i]
-            rows.append(q)
-        rows = np.array(rows)
-        if len(rows):
-            a.plot(np.degrees(rows[:, 3]), np.degrees(rows[:, 5]), "o-", ms=3,
-                   label=f"run {k + 1}")
-            b.plot(np.degrees(rows[:, 2]), np.degrees(rows[:, 4]), "o-", ms=3)
-    if fixed_point is not None:
-        a.plot(np.degrees(fixed_point[1]), np.degrees(fixed_point[3]), "k*", ms=12,
-               label="fixed point")
-        b.plot(np.degrees(fixed_point[0]), np.degrees(fixed_point[2]), "k*", ms=12)
-    a.set_xlabel(r"stance knee (deg)")
-    a.set_ylabel(r"swing knee (deg)")
-    b.set_xlabel(r"stance femur (deg)")
-    b.set_ylabel(r"swing femur (deg)")
-    a.legend(fontsize=7)
-    for ax in (a, b):
-        ax.grid(True, alpha=0.3)
-    fig.tight_layout()
-    fig.savefig(path, dpi=110)
-    plt.close(fig)
-    return str(path)
+    return _save(fig, path)
 
 
 def walk_plots(active, rep, gait, directory):
