@@ -29,7 +29,7 @@ from pathlib import Path
 import numpy as np
 import pytest
 import yaml
-from graph_support import A_STAR_DEG, COMPASS, RigidKneeUvg, compass_scenario
+from graph_support import A_STAR_DEG, COMPASS, compass_scenario, compass_uvg
 
 from uvg_ros.ros import rosenv
 from uvg_ros.ros.bag import BagReader
@@ -149,7 +149,7 @@ def test_lockstep_run_equals_library_and_bag_reads_back(graph, tmp_path):
     from uvg_ros.sim.session import SimSession, reference_run
     from uvg_ros.sim.simulator import Simulator
 
-    law = RigidKneeUvg(model, math.radians(A_STAR_DEG), PERIOD)
+    law = compass_uvg(model, PERIOD)
     ref = reference_run(SimSession(model, 0.0, PERIOD, q0, dq0, stance, steps=STEPS), law)
     batch = Simulator(model, 0.0, law).run(q0, dq0, stance, STEPS)
 

@@ -1,0 +1,125 @@
+"""ControllerNode: any library controller (``uvg_ros.sim.controller.Controller``) as a
+ROS 2 node; the UVG and NMPC nodes and the graph tests' stand-in subclass it.
+
+What every controller node does the same way lives here: answer each
+``/joint_states`` message with an ``/effort_command`` whose ``header.stamp`` echoes the
+state's stamp and whose ``state_seq`` counts the distinct states answered (0-based);
+answer a re-sent state (same stamp) with the same command again; give a state it
+cannot act on (names missing, non-finite values or torques, a ``UvgError`` of the
+controller) no answer, count it and log it; publish ``/controller_diagnostics`` every
+``diagnostics_every``-th update. A subclass says which parameters it declares
+(``PARAMS``), builds the model and the library controller from their values
+(``build``) and, if it reports diagnostics, what one update reports (``diagnostics``).
+"""
+
+from __future__ import annotations
+
+import time
+
+import numpy as np
+from rclpy.node import Node
+from sensor_msgs.msg import JointState
+from uvg_ros_msgs.msg import ControllerDiagnostics, EffortCommand
+
+from uvg_ros.errors import UvgError
+from uvg_ros.model.equations import BipedModel
+from uvg_ros.model.names import MOTOR_NAMES
+from uvg_ros.ros import topics
+from uvg_ros.ros.nodes.common import EXIT_OK, StateReader, declare, qos
+from uvg_ros.sim.controller import Controller, State
+
+
+class ControllerNode(Node):
+    """``NAME``: node name; ``LABEL``: the ``controller`` field of its messages;
+    ``PARAMS``: its node_params table. ``diagnostics_every`` comes from the parameter of
+    that name (a node without it publishes no diagnostics)."""
+
+    NAME = ""
+    LABEL = ""
+    PARAMS: tuple = ()
+
+    def __init__(self):
+        super().__init__(self.NAME)
+        self.values = declare(self, self.PARAMS)
+        self.model, self.controller = self.build(self.values)
+        self.read_state = StateReader(self.model)
+        self.diagnostics_every = self.values.get("diagnostics_every", 0)
+        self.finished = False
+        self.exit_code = EXIT_OK
+        self.updates = 0     # updates that reported diagnostics
+        self.answered = 0    # distinct states answered
+        self.failures = 0    # states left without a command
+        self.last: tuple | None = None  # (stamp sec, nanosec), the reply sent for it
+        self.pub_command = self.create_publisher(EffortCommand, topics.EFFORT_COMMAND.name,
+                                                 qos(topics.EFFORT_COMMAND))
+        self.pub_diag = self.create_publisher(ControllerDiagnostics, topics.DIAGNOSTICS.name,
+                                              qos(topics.DIAGNOSTICS))
+        self.create_subscription(JointState, topics.JOINT_STATES.name, self.on_joint_state,
+                                 qos(topics.JOINT_STATES))
+
+    # ------------------------------------------------------------------ subclass hooks
+    def build(self, values: dict) -> tuple[BipedModel, Controller]:
+        """The model and the library controller, from the declared parameter values."""
+        raise NotImplementedError
+
+    def diagnostics(self, error: UvgError | None, solve_time: float) -> dict | None:
+        """ControllerDiagnostics fields of the call just made (``solve_time`` s, wall;
+        ``error`` when it gave no command), or None when the call was no update."""
+        return None
+
+    def summary(self) -> str:
+        """What the stop message adds after the counts."""
+        return ""
+
+    # ------------------------------------------------------------------ callbacks
+    def on_joint_state(self, msg: JointState):
+        stamp = (msg.header.stamp.sec, msg.header.stamp.nanosec)
+        if self.last is not None and self.last[0] == stamp:
+            self.pub_command.publish(self.last[1])  # a re-sent state: same answer
+            return
+        start = time.perf_counter()
+        try:
+            tau = self.torques(self.read_state(msg))
+        except UvgError as err:
+            self.failures += 1
+            self.get_logger().error(f"no command for this state: {err}",
+                                    throttle_duration_sec=1.0)
+            self.publish_diagnostics(msg, self.diagnostics(err, time.perf_counter() - start))
+            return
+        self.reply(msg, tau)
+        self.publish_diagnostics(msg, self.diagnostics(None, time.perf_counter() - start))
+
+    def torques(self, state: State) -> np.ndarray:
+        """The controller's torques (4,) N m for ``state``, checked finite."""
+        tau = np.asarray(self.controller.torques(state), float)
+        if tau.shape != (len(MOTOR_NAMES),) or not np.all(np.isfinite(tau)):
+            raise UvgError(f"{self.LABEL} returned {tau!r}")
+        return tau
+
+    def reply(self, msg: JointState, tau: np.ndarray):
+        """Send ``tau`` as the answer to the state ``msg``, and keep it for a re-send."""
+        reply = EffortCommand(state_seq=self.answered, name=list(MOTOR_NAMES),
+                              effort=[float(x) for x in tau], controller=self.LABEL)
+        reply.header.stamp = msg.header.stamp
+        self.pub_command.publish(reply)
+        self.answered += 1
+        self.last = ((msg.header.stamp.sec, msg.header.stamp.nanosec), reply)
+
+    def publish_diagnostics(self, msg: JointState, fields: dict | None):
+        if fields is None:
+            return
+        self.updates += 1
+        every = self.diagnostics_every
+        if not every or self.updates % every:
+            return
+        diag = ControllerDiagnostics(controller=self.LABEL, **{
+            "cost": 0.0, "tracking_error": 0.0, "fallback_count": 0,
+            "update_count": self.updates, **fields})
+        diag.header.stamp = msg.header.stamp
+        self.pub_diag.publish(diag)
+
+    def close(self, reason: str, spin=None):
+        extra = self.summary()
+        self.get_logger().info(f"stopping ({reason}): {self.answered} states answered, "
+                               f"{self.failures} without a command" + (f"; {extra}" if extra
+                                                                       else ""))
