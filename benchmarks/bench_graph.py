@@ -40,6 +40,7 @@ import sys, rclpy
 from rclpy.node import Node
 from sensor_msgs.msg import JointState
 from uvg_ros_msgs.msg import EffortCommand
+from uvg_ros.model.names import MOTOR_NAMES
 from uvg_ros.ros.nodes.common import qos
 from uvg_ros.ros import topics
 rclpy.init()
@@ -114,12 +115,9 @@ def bag_throughput(bag: Path) -> dict:
 
     reader = BagReader(bag)
     times = [m.log_time for m in reader.messages(["/joint_states"], decode=False)]
-    final = [m.message for m in BagReader(bag).messages(["/sim_status"])][-1]
+    final = [m.message for m in reader.messages(["/sim_status"])][-1]
     c = {k: int(v) for k, v in (kv.split("=") for kv in final.detail.split("; ")[-1].split())}
-    full = BagReader(bag)
-    for _ in full.messages(decode=False):
-        pass
-    counts = full.info.counts
+    counts = reader.info.counts
     return {"control_steps": c["applied"],
             "steps_per_s": (len(times) - 1) / ((times[-1] - times[0]) * 1e-9),
             "status": final.status,
@@ -171,16 +169,14 @@ def lockstep_launcher(env: dict, tmp: Path, params: Path) -> dict:
 
 def library_rate() -> float:
     """Control steps per second of the same scenario without ROS (stepping.reference_run)."""
-    import math
-
-    from graph_support import A_STAR_DEG, RigidKneeUvg, compass_scenario
+    from graph_support import compass_scenario, compass_uvg
 
     from uvg_ros.sim.session import SimSession, reference_run
 
     model, q0, dq0, stance = compass_scenario()
     session = SimSession(model, 0.0, 0.001, q0, dq0, stance, steps=4)
     start = time.perf_counter()
-    reference_run(session, RigidKneeUvg(model, math.radians(A_STAR_DEG), 0.001))
+    reference_run(session, compass_uvg(model, 0.001))
     return session.counters.commands_applied / (time.perf_counter() - start)
 
 

@@ -143,14 +143,50 @@ def test_a_truncated_bag_is_read_up_to_its_last_complete_message(tmp_path):
         writer.write("/sim_status", _cdr_status(i), 1000 + i)
     writer.close()
     whole = BagReader(path)
+    assert whole.info.counts == {"/sim_status": 500} and not whole.info.truncated
     assert [m.message.steps_completed for m in whole.messages()] == list(range(500))
-    assert not whole.info.truncated
     cut = tmp_path / "cut.mcap"
     cut.write_bytes(path.read_bytes()[: path.stat().st_size // 2])
     part = BagReader(cut)
-    got = [m.message.steps_completed for m in part.messages()]
     assert part.info.truncated and part.info.problem
+    got = [m.message.steps_completed for m in part.messages()]
     assert 0 < len(got) < 500 and got == list(range(len(got)))
+    assert part.info.counts == {"/sim_status": len(got)}
+
+
+def test_bag_statistics_from_the_summary_equal_those_of_a_scan(tmp_path):
+    """The same records with a statistics record (BagWriter) and without one: the
+    reader takes the first from the summary, scans the second; both agree, and neither
+    needs the messages read first."""
+    from mcap.writer import CompressionType, Writer
+
+    counts = {"/a": 3, "/b": 5}
+    with_stats = tmp_path / "stats.mcap"
+    writer = BagWriter(with_stats, compression="none")
+    for topic, n in counts.items():
+        writer.add_topic(topic, "uvg_ros_msgs/msg/SimStatus", [{"depth": 1}], "h")
+        for i in range(n):
+            writer.write(topic, _cdr_status(i), 1000 + i)
+    writer.add_metadata("run", {"k": "v"})
+    writer.close()
+    without = tmp_path / "scan.mcap"
+    with open(without, "wb") as f:
+        w = Writer(f, compression=CompressionType.NONE, use_statistics=False)
+        w.start(profile="ros2", library="test")
+        schema = w.register_schema("uvg_ros_msgs/msg/SimStatus", "ros2msg",
+                                   message_definition("uvg_ros_msgs/msg/SimStatus").encode())
+        for topic, n in counts.items():
+            channel = w.register_channel(topic, "cdr", schema, BagReader(with_stats)
+                                         .info.channels[topic][1])
+            for i in range(n):
+                w.add_message(channel, 1000 + i, _cdr_status(i), 1000 + i)
+        w.add_metadata("run", {"k": "v"})
+        w.finish()
+    a, b = BagReader(with_stats).info, BagReader(without).info
+    assert a.counts == b.counts == counts
+    assert a.metadata == b.metadata == {"run": {"k": "v"}}
+    assert a.channels == b.channels and a.channels["/a"][0] == "uvg_ros_msgs/msg/SimStatus"
+    assert not a.truncated and not b.truncated
 
 
 def test_foreign_and_missing_files_raise_one_clear_error(tmp_path):

@@ -30,7 +30,7 @@ from uvg_ros.io.jsonsafe import plain
 from uvg_ros.metrics.cot_stream import CotStream
 from uvg_ros.model import params as biped_params
 from uvg_ros.model.equations import BipedModel
-from uvg_ros.model.names import MOTOR_NAMES
+from uvg_ros.model.names import MOTOR_NAMES, coordinate_names
 from uvg_ros.ros import topics
 from uvg_ros.ros.bag import BIPED_METADATA, BagError, BagReader
 
@@ -75,7 +75,7 @@ def analyze(path, biped=None) -> dict:
     info = reader.info
     design = _design(reader, biped)
     model = BipedModel(design)
-    names = model.joint_names()
+    names = list(coordinate_names(model.n))
     if not states:
         raise BagError(f"{reader.path}: no {topics.JOINT_STATES.name} messages"
                        + (" (the file is truncated)" if info.truncated else ""))

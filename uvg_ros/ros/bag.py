@@ -10,10 +10,12 @@ CDR bytes as received. Times are integer nanoseconds: ``log_time`` when the reco
 received the message (system clock), ``publish_time`` when it was sent.
 
 Reading (``BagReader``): a generator over ``BagMessage`` records, decoded with the
-schemas stored in the file (``mcap_ros2``), so no ROS installation is needed. A file
-cut short by a crash is read up to its last complete record and says so
-(``truncated``); a missing file, a file that is not MCAP and an MCAP file of another
-profile raise ``BagError`` with one line.
+schemas stored in the file (``mcap_ros2``), so no ROS installation is needed, and the
+file's statistics (``info``: channels, metadata, counts per topic), from the summary
+section or, for a file without one, by a scan of its own. A file cut short by a crash
+is read up to its last complete record and says so (``info.truncated``); a missing
+file, a file that is not MCAP and an MCAP file of another profile raise ``BagError``
+with one line.
 """
 
 from __future__ import annotations
@@ -24,9 +26,18 @@ import re
 import struct
 from collections.abc import Iterator
 from dataclasses import dataclass, field
+from functools import cached_property
 from pathlib import Path
 
+from mcap import records
+from mcap.exceptions import McapError
+from mcap.reader import make_reader
+from mcap.stream_reader import StreamReader
+from mcap.writer import CompressionType, Writer
+from mcap_ros2.decoder import DecoderFactory
+
 from uvg_ros.errors import UvgError
+from uvg_ros.ros import rosenv
 
 DELIMITER = "=" * 80 + "\n"
 _FIELD_TYPE = re.compile(r"(?:^|\n)\s*([a-zA-Z0-9_/]+)(?:\[[^\]]*\])?\s+")
@@ -48,8 +59,6 @@ class BagError(UvgError):
 def _share_dirs() -> list[Path]:
     prefixes = [p for p in os.environ.get("AMENT_PREFIX_PATH", "").split(os.pathsep) if p]
     if not prefixes:
-        from uvg_ros.ros import rosenv
-
         prefix = rosenv.ros_prefix()
         prefixes = [str(prefix)] if prefix else []
     return [Path(p) / "share" for p in prefixes]
@@ -149,8 +158,6 @@ class BagWriter:
 
     def __init__(self, path, compression: str = "zstd", chunk_size: int = 262144,
                  library: str = "uvg_ros recorder"):
-        from mcap.writer import CompressionType, Writer
-
         self.path = Path(path)
         try:
             self.path.parent.mkdir(parents=True, exist_ok=True)
@@ -226,19 +233,28 @@ class BagMessage:
     message: object = None
 
 
-@dataclass
+@dataclass(frozen=True)
 class BagInfo:
+    """What a recording holds: its header's ``profile`` and ``library``; ``channels``
+    {topic: (type, channel metadata)}; ``metadata`` {record name: {key: value}};
+    ``counts`` {topic: messages}, in channel order; ``truncated`` with the ``problem``
+    when the file ends before its footer or in a damaged record."""
+
     profile: str = ""
     library: str = ""
-    channels: dict = field(default_factory=dict)   # topic -> (type, metadata)
-    metadata: dict = field(default_factory=dict)   # name -> {key: value}
-    counts: dict = field(default_factory=dict)     # topic -> messages read
+    channels: dict = field(default_factory=dict)
+    metadata: dict = field(default_factory=dict)
+    counts: dict = field(default_factory=dict)
     truncated: bool = False
     problem: str = ""
 
 
+#: What a short or damaged file raises inside the mcap readers.
+_READ_ERRORS = (McapError, ValueError, EOFError, OSError, struct.error)
+
+
 class BagReader:
-    """Reads a recording front to back; ``info`` fills in as it goes."""
+    """One recording: ``messages()`` in file order, ``info`` its statistics."""
 
     def __init__(self, path):
         self.path = Path(path)
@@ -248,71 +264,110 @@ class BagReader:
             head = f.read(8)
         if head != b"\x89MCAP0\r\n":
             raise BagError(f"{self.path}: not an MCAP file")
-        self.info = BagInfo()
+
+    @cached_property
+    def info(self) -> BagInfo:
+        """Statistics of the file, computed on first use: from its summary section when
+        the file is complete, else by one scan up to its last complete record."""
+        return self._summary_info() or self._scan_info()
 
     def messages(self, topics=None, decode: bool = True) -> Iterator[BagMessage]:
-        """Messages in file order (for a recorder, receive order); ``topics`` filters."""
-        from mcap import records
-        from mcap.exceptions import McapError
-        from mcap.stream_reader import StreamReader
-        from mcap_ros2.decoder import DecoderFactory
-
+        """Messages in file order (for a recorder, receive order); ``topics`` filters.
+        A truncated file ends at its last complete message (``info`` says so)."""
         wanted = set(topics) if topics is not None else None
         factory = DecoderFactory()
         schemas, channels, decoders = {}, {}, {}
-        info = self.info = BagInfo()
-        finished = False
+        for record in self._records({}):
+            if isinstance(record, records.Schema):
+                schemas[record.id] = record
+            elif isinstance(record, records.Channel):
+                channels[record.id] = record
+            elif isinstance(record, records.Message):
+                channel = channels.get(record.channel_id)
+                if channel is None:
+                    raise BagError(f"{self.path}: message on unknown channel "
+                                   f"{record.channel_id}")
+                if wanted is not None and channel.topic not in wanted:
+                    continue
+                schema = schemas.get(channel.schema_id)
+                decoded = None
+                if decode:
+                    if channel.id not in decoders:
+                        decoders[channel.id] = factory.decoder_for(channel.message_encoding,
+                                                                   schema)
+                    decoder = decoders[channel.id]
+                    if decoder is None:
+                        raise BagError(f"{self.path}: topic {channel.topic}: cannot decode "
+                                       f"{channel.message_encoding!r} with this schema")
+                    decoded = decoder(record.data)
+                yield BagMessage(channel.topic, schema.name if schema else "",
+                                 record.log_time, record.publish_time, record.sequence,
+                                 record.data, decoded)
+
+    def _records(self, end: dict) -> Iterator:
+        """The file's records in order, after a ros2 header; stops at the first short or
+        damaged record and leaves ``end["problem"]`` ('' for a complete file)."""
+        end["problem"] = ""
+        header, finished = False, False
         with open(self.path, "rb") as f:
-            reader = StreamReader(f, validate_crcs=True)
             try:
-                for record in reader.records:
+                for record in StreamReader(f, validate_crcs=True).records:
                     if isinstance(record, records.Header):
-                        info.profile, info.library = record.profile, record.library
-                        if record.profile != "ros2":
-                            raise BagError(f"{self.path}: MCAP profile {record.profile!r}, "
-                                           "not a ROS 2 recording ('ros2')")
-                    elif isinstance(record, records.Schema):
-                        schemas[record.id] = record
-                    elif isinstance(record, records.Channel):
-                        channels[record.id] = record
-                        schema = schemas.get(record.schema_id)
-                        info.channels[record.topic] = (schema.name if schema else "",
-                                                       dict(record.metadata))
-                        info.counts.setdefault(record.topic, 0)
-                    elif isinstance(record, records.Metadata):
-                        info.metadata[record.name] = dict(record.metadata)
+                        header = True
+                        _check_profile(self.path, record.profile)
                     elif isinstance(record, records.Footer):
                         finished = True
-                    elif isinstance(record, records.Message):
-                        channel = channels.get(record.channel_id)
-                        if channel is None:
-                            raise BagError(f"{self.path}: message on unknown channel "
-                                           f"{record.channel_id}")
-                        if wanted is not None and channel.topic not in wanted:
-                            continue
-                        schema = schemas.get(channel.schema_id)
-                        decoded = None
-                        if decode:
-                            if channel.id not in decoders:
-                                decoders[channel.id] = factory.decoder_for(
-                                    channel.message_encoding, schema)
-                            decoder = decoders[channel.id]
-                            if decoder is None:
-                                raise BagError(f"{self.path}: topic {channel.topic}: cannot "
-                                               f"decode {channel.message_encoding!r} with "
-                                               "this schema")
-                            decoded = decoder(record.data)
-                        info.counts[channel.topic] = info.counts.get(channel.topic, 0) + 1
-                        yield BagMessage(channel.topic, schema.name if schema else "",
-                                         record.log_time, record.publish_time,
-                                         record.sequence, record.data, decoded)
-            except McapError as err:
-                info.truncated = True
-                info.problem = f"{type(err).__name__}: {err}"
-            except (ValueError, EOFError, OSError, struct.error) as err:  # short reads in records
-                info.truncated = True
-                info.problem = f"{type(err).__name__}: {err}"
-        if not finished and not info.truncated:
-            info.truncated, info.problem = True, "no footer (the writer did not finish)"
-        if not info.profile:
+                    yield record
+            except _READ_ERRORS as err:
+                end["problem"] = f"{type(err).__name__}: {err}"
+        if not header:
             raise BagError(f"{self.path}: no MCAP header record")
+        if not finished and not end["problem"]:
+            end["problem"] = "no footer (the writer did not finish)"
+
+    def _scan_info(self) -> BagInfo:
+        schemas, channels, metadata, counts, names = {}, {}, {}, {}, {}
+        profile = library = ""
+        end: dict = {}
+        for record in self._records(end):
+            if isinstance(record, records.Header):
+                profile, library = record.profile, record.library
+            elif isinstance(record, records.Schema):
+                schemas[record.id] = record.name
+            elif isinstance(record, records.Channel):
+                names[record.id] = record.topic
+                channels[record.topic] = (schemas.get(record.schema_id, ""),
+                                          dict(record.metadata))
+                counts.setdefault(record.topic, 0)
+            elif isinstance(record, records.Metadata):
+                metadata[record.name] = dict(record.metadata)
+            elif isinstance(record, records.Message) and record.channel_id in names:
+                counts[names[record.channel_id]] += 1
+        return BagInfo(profile, library, channels, metadata, counts,
+                       bool(end["problem"]), end["problem"])
+
+    def _summary_info(self) -> BagInfo | None:
+        """From the summary section; None when the file has none or no statistics."""
+        try:
+            with open(self.path, "rb") as f:
+                reader = make_reader(f)
+                header = reader.get_header()
+                summary = reader.get_summary()
+                if summary is None or summary.statistics is None:
+                    return None
+                metadata = {m.name: dict(m.metadata) for m in reader.iter_metadata()}
+        except _READ_ERRORS:
+            return None
+        _check_profile(self.path, header.profile)
+        channels, counts = {}, {}
+        stats = summary.statistics.channel_message_counts
+        for cid, channel in sorted(summary.channels.items()):
+            schema = summary.schemas.get(channel.schema_id)
+            channels[channel.topic] = (schema.name if schema else "", dict(channel.metadata))
+            counts[channel.topic] = counts.get(channel.topic, 0) + stats.get(cid, 0)
+        return BagInfo(header.profile, header.library, channels, metadata, counts)
+
+
+def _check_profile(path: Path, profile: str):
+    if profile != "ros2":
+        raise BagError(f"{path}: MCAP profile {profile!r}, not a ROS 2 recording ('ros2')")

@@ -9,8 +9,8 @@
    own sessions, logs in ``<bag>.logs/``. biped_sim waits until the other three
    subscribe, so the recording starts with the first state.
 4. Wait for biped_sim to end the run (N steps, a failure, a controller timeout), watching
-   ``/sim_status`` and ``/cot_report`` from a small node of its own; a node that dies
-   early, a signal, or ``--timeout`` stops the run.
+   ``/sim_status`` and ``/cot_report`` from a node of its own (``nodes.run_listener``);
+   a node that dies early, a signal, or ``--timeout`` stops the run.
 5. Stop the rest in order with SIGINT (controller, monitor, then the recorder, which
    finalises the bag), SIGKILL only after a grace period.
 6. Print the summary (status, steps, speed, COT, bag, messages recorded vs published);
@@ -34,7 +34,9 @@ from pathlib import Path
 from uvg_ros.errors import ParameterError, UvgError
 from uvg_ros.io.jsonsafe import plain
 from uvg_ros.model import params as biped_params
+from uvg_ros.optim.topt import load as load_trajectory
 from uvg_ros.ros import rosenv, topics
+from uvg_ros.ros.bag import BagError, BagReader
 from uvg_ros.ros.node_params import check_run_file, resolve_data_file
 
 #: Exit codes: 0 done; 1 the run ended otherwise (failure, timeout, a node died);
@@ -63,6 +65,7 @@ def run(args) -> int:
     """Entry point of ``uvg-ros run``."""
     if args.steps is not None and args.steps < 0:
         raise UvgError(f"--steps must be >= 0 (got {args.steps})")
+    rosenv.prepare_current_process()  # the ament index (share config/) and the listener
     params_path = (Path(args.params) if args.params is not None
                    else resolve_data_file("uvg.yaml", base=Path("config")))
     overrides = {"biped_sim": {}, "recorder": {}}
@@ -101,8 +104,6 @@ def _controller_files(run_file, design) -> dict:
     load and be solved for this design."""
     if run_file.controller != "nmpc":
         return {}
-    from uvg_ros.optim.topt import load as load_trajectory
-
     node = "nmpc_controller"
     try:
         path = resolve_data_file(run_file.values[node]["trajectory_file"],
@@ -179,7 +180,12 @@ class Launch:
         started = time.monotonic()
         outcome, codes = "", {}
         try:
-            listener = _Listener(domain, self)
+            # rclpy only when a run starts: the other uvg-ros commands need no ROS.
+            from uvg_ros.ros.nodes.run_listener import RunListener
+
+            # The listener's discovery stays on loopback like the nodes' (ros_environment).
+            os.environ.setdefault("ROS_AUTOMATIC_DISCOVERY_RANGE", "LOCALHOST")
+            listener = RunListener(domain, self)
             try:
                 for node in self.run_file.nodes:
                     self.start(node, env)
@@ -288,20 +294,14 @@ def _published_states(detail: str) -> int | None:
 
 
 def _recorded_counts(bag: Path) -> dict | None:
-    """Messages per topic from the bag's summary (None if there is no readable file)."""
+    """Messages per topic in the bag (None if there is no complete, readable file)."""
     if not bag.is_file():
         return None
-    from mcap.reader import make_reader
-
     try:
-        with open(bag, "rb") as f:
-            summary = make_reader(f).get_summary()
-    except Exception:  # noqa: BLE001 (a truncated bag has no summary; report none)
+        info = BagReader(bag).info
+    except BagError:
         return None
-    if summary is None or summary.statistics is None:
-        return None
-    by_id = {cid: ch.topic for cid, ch in summary.channels.items()}
-    return {by_id[cid]: n for cid, n in summary.statistics.channel_message_counts.items()}
+    return None if info.truncated else dict(info.counts)
 
 
 def _print_summary(s: dict):
@@ -320,56 +320,3 @@ def _print_summary(s: dict):
         print(f"  bag {s['bag']} (joint states: {num(s['joint_states_published'], 'd')} "
               f"published, {num(lost, 'd')} lost)")
     print(f"  logs {s['logs']}")
-
-
-class _Listener:
-    """The launcher's own node: final SimStatus, CotReports, heelstrike count."""
-
-    def __init__(self, domain: int, launch: Launch):
-        from uvg_ros.ros.nodes.common import qos
-
-        os.environ.setdefault("ROS_AUTOMATIC_DISCOVERY_RANGE", "LOCALHOST")
-        rosenv.prepare_current_process()
-        import rclpy
-        from rclpy.executors import SingleThreadedExecutor
-        from rclpy.signals import SignalHandlerOptions
-        from uvg_ros_msgs.msg import CotReport, GaitEvent, SimStatus
-
-        self.rclpy = rclpy
-        self.context = rclpy.Context()
-        rclpy.init(context=self.context, domain_id=domain,
-                   signal_handler_options=SignalHandlerOptions.NO)
-        self.node = rclpy.create_node("uvg_ros_run", context=self.context)
-        self.executor = SingleThreadedExecutor(context=self.context)
-        self.executor.add_node(self.node)
-
-        def on_status(msg):
-            launch.status = msg
-
-        def on_report(msg):
-            launch.report = msg
-
-        def on_event(msg):
-            if msg.event == GaitEvent.EVENT_HEELSTRIKE:
-                launch.heelstrikes = max(launch.heelstrikes, msg.step_index + 1)
-                launch.step_periods[msg.step_index] = msg.step_period
-
-        self.node.create_subscription(SimStatus, topics.SIM_STATUS.name, on_status,
-                                      qos(topics.SIM_STATUS))
-        self.node.create_subscription(CotReport, topics.COT_REPORT.name, on_report,
-                                      qos(topics.COT_REPORT))
-        self.node.create_subscription(GaitEvent, topics.GAIT_EVENTS.name, on_event,
-                                      qos(topics.GAIT_EVENTS))
-
-    def spin_once(self, timeout: float):
-        self.executor.spin_once(timeout_sec=timeout)
-
-    def spin_until(self, condition, timeout: float):
-        end = time.monotonic() + timeout
-        while not condition() and time.monotonic() < end:
-            self.spin_once(0.05)
-
-    def close(self):
-        self.executor.shutdown()
-        self.node.destroy_node()
-        self.rclpy.try_shutdown(context=self.context)
