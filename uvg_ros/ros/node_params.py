@@ -30,8 +30,16 @@ from pathlib import Path
 
 import yaml
 
+from uvg_ros.control.nmpc import NmpcSettings
 from uvg_ros.errors import ParameterError
+from uvg_ros.model.names import MOTOR_NAMES
 from uvg_ros.ros import topics
+from uvg_ros.settings import described
+
+try:
+    from ament_index_python.packages import PackageNotFoundError, get_package_share_directory
+except ImportError:  # no ROS 2 here: files are looked up in the working directory only
+    PackageNotFoundError, get_package_share_directory = LookupError, None
 
 KINDS = ("bool", "int", "double", "string", "double_array", "string_array")
 
@@ -129,8 +137,8 @@ BIPED_SIM = (
           range=(0, 1_000_000)),
     Param("max_time", "double", 0.0, "simulated time limit (s); 0 = none", range=(0.0, 1e6)),
     Param("torque_limits", "double_array", [100.0, 100.0, 100.0, 100.0],
-          "per-motor torque limit |tau| <= limit, N m, order leg1_hip, leg1_knee, leg2_hip, "
-          "leg2_knee; larger commands are clamped (and counted)", range=(0.0, 1e6),
+          f"per-motor torque limit |tau| <= limit, N m, order {', '.join(MOTOR_NAMES)}; "
+          "larger commands are clamped (and counted)", range=(0.0, 1e6),
           lengths=(4,)),
     Param("initial_q", "double_array", [], "initial coordinates q (empty: the gait's state "
           "from uvg_ros.gait.walk.initial_state)", range=(-1e3, 1e3), lengths=(0, 6, 7)),
@@ -160,46 +168,43 @@ UVG_CONTROLLER = (
           "0 = never", range=(0, 1_000_000)),
 )
 
-#: NMPC tracking a TOPT trajectory (uvg_ros.control.nmpc; defaults equal NmpcSettings').
+def settings_params(cls) -> tuple[Param, ...]:
+    """One Param per described field of the settings dataclass ``cls``
+    (``uvg_ros.settings.setting``): name, default, description, range, choices and
+    lengths from the field; the kind from the default's type."""
+    out = []
+    for f in described(cls):
+        meta = f.metadata
+        default = list(f.default) if isinstance(f.default, tuple) else f.default
+        out.append(Param(f.name, _kind(f.name, default), default, meta["description"],
+                         range=meta["range"], choices=meta["choices"],
+                         lengths=meta["lengths"]))
+    return tuple(out)
+
+
+def _kind(name: str, default) -> str:
+    if isinstance(default, bool):
+        return "bool"
+    if isinstance(default, int):
+        return "int"
+    if isinstance(default, float):
+        return "double"
+    if isinstance(default, str):
+        return "string"
+    if isinstance(default, list) and default and all(isinstance(v, float) for v in default):
+        return "double_array"
+    if isinstance(default, list) and default and all(isinstance(v, str) for v in default):
+        return "string_array"
+    raise TypeError(f"setting {name!r}: no ROS 2 parameter type for default {default!r}")
+
+
+#: NMPC tracking a TOPT trajectory: the node's files, then NmpcSettings' fields.
 NMPC_CONTROLLER = (
     BIPED_FILE,
     Param("trajectory_file", "string", "topt_v0.30.json",
           "TOPT trajectory file (uvg-ros topt) to track; must have been solved for the "
           "biped_file's parameters. Relative paths as biped_file"),
-    Param("horizon", "int", 3, "prediction horizon p (samples)", range=(1, 50)),
-    Param("control_horizon", "int", 2, "control horizon m (samples, <= horizon)",
-          range=(1, 50)),
-    Param("sample_time", "double", 0.025, "NMPC sampling time Ts (s); torques are held "
-          "in between", range=(1e-3, 1.0)),
-    Param("substeps", "int", 5, "RK4 steps per Ts in the prediction model", range=(1, 100)),
-    Param("q_angle", "double", 1000.0, "state weight Q on angles (1/rad^2)",
-          range=(0.0, 1e9)),
-    Param("q_rate", "double", 0.3, "state weight Q on rates (s^2/rad^2)", range=(0.0, 1e9)),
-    Param("q_state", "double_array", [0.2, 4.0, 1.0, 0.5, 1.0, 0.2, 4.0, 1.0, 0.5, 1.0],
-          "per-state multipliers of Q [th1f, th1k, th2f, th2k, th_c, then rates], stance "
-          "leg = leg 1", range=(0.0, 1e9), lengths=(10,)),
-    Param("q_stage", "double_array", [1.0, 1.0, 3.0], "Q_i multiplier per prediction stage "
-          "(horizon entries)", range=(0.0, 1e9)),
-    Param("r", "double", 0.005, "input weight R on the deviation from the reference "
-          "torque (1/(N m)^2)", range=(0.0, 1e9)),
-    Param("r_stage", "double_array", [1.0, 1.0, 1.0], "R_i multiplier per prediction "
-          "stage (horizon entries)", range=(0.0, 1e9)),
-    Param("q_height", "double", 1e5, "weight on the swing-foot height error (1/m^2)",
-          range=(0.0, 1e12)),
-    Param("torque_limit", "double", 50.0, "bound on each motor torque in the NMPC (N m)",
-          range=(0.0, 1e6)),
-    Param("clearance_penalty", "double", 1e4, "L1 penalty on swing-foot clearance "
-          "violation (1/m)", range=(0.0, 1e12)),
-    Param("clearance_active", "double", 0.005, "clearance constraint applies where the "
-          "reference foot is higher than this (m)", range=(0.0, 1.0)),
-    Param("max_iterations", "int", 4, "Gauss-Newton SQP iterations per update",
-          range=(1, 100)),
-    Param("step_tolerance", "double", 1e-3, "SQP converged when the torque step is below "
-          "this (N m)", range=(0.0, 1e3)),
-    Param("qp_solver", "string", "daqp", "casadi QP plugin of the SQP",
-          choices=("daqp", "qrqp", "qpoases", "osqp")),
-    Param("phase", "string", "time", "reference index within a step: time since the "
-          "heelstrike, or the hip's advance", choices=("time", "hip")),
+    *settings_params(NmpcSettings),
     Param("diagnostics_every", "int", 1, "publish ControllerDiagnostics every N solves; "
           "0 = never", range=(0, 1_000_000)),
 )
@@ -381,15 +386,10 @@ def resolve_data_file(name: str, base: Path | None = None) -> Path:
 
 
 def _share_config() -> Path | None:
-    from uvg_ros.ros import rosenv
-
-    rosenv.prepare_current_process()  # the ament index needs AMENT_PREFIX_PATH
-    try:
-        from ament_index_python.packages import (
-            PackageNotFoundError,
-            get_package_share_directory,
-        )
-    except ImportError:
+    """The uvg_ros share config/ directory from the ament index, or None. The index
+    needs AMENT_PREFIX_PATH: a process sets it with ``rosenv.prepare_current_process``
+    before looking files up (the nodes' ``common.run`` and ``uvg-ros run`` do)."""
+    if get_package_share_directory is None:
         return None
     try:
         return Path(get_package_share_directory("uvg_ros")) / "config"

@@ -9,7 +9,7 @@ message), all others *volatile*.
 
 Joint-state convention on ``/joint_states`` (``sensor_msgs/JointState``):
 
-* ``name``: the model's generalised coordinates ``BipedModel.joint_names()``
+* ``name``: the model's generalised coordinates, ``uvg_ros.model.names.coordinate_names``
   (``hip_x, hip_y, leg1_hip, leg1_knee, leg2_hip, leg2_knee[, torso]``), then the
   discrete entry ``stance_leg`` (position 1.0 or 2.0, velocity and effort 0), so a state
   is complete in one message (a controller needs the stance leg with q and dq);
@@ -19,8 +19,8 @@ Joint-state convention on ``/joint_states`` (``sensor_msgs/JointState``):
 * ``header.stamp``: simulation time of the state (ns), unique per state: it is the
   key a controller echoes in ``EffortCommand.header.stamp``.
 
-Motor names in ``EffortCommand.name``: the coordinates the four motors drive,
-``leg1_hip, leg1_knee, leg2_hip, leg2_knee`` (``BipedModel.actuation`` column order).
+Motor names in ``EffortCommand.name``: ``uvg_ros.model.names.MOTOR_NAMES``, the
+coordinates the four motors drive (``BipedModel.actuation`` column order).
 A hip motor acts between torso and femur; its torque enters q as ``B`` says.
 """
 

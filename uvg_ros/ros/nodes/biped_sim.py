@@ -44,7 +44,7 @@ from visualization_msgs.msg import Marker, MarkerArray
 from uvg_ros.errors import ParameterError
 from uvg_ros.model import params as biped_params
 from uvg_ros.model.equations import BipedModel
-from uvg_ros.model.names import MOTOR_NAMES
+from uvg_ros.model.names import MOTOR_NAMES, coordinate_names
 from uvg_ros.model.stick import stick_points
 from uvg_ros.ros import topics
 from uvg_ros.ros.node_params import BIPED_SIM
@@ -95,7 +95,7 @@ class BipedSim(Node):
         self.session = SimSession(self.model, math.radians(v["slope_deg"]),
                                   v["control_period"], q0, dq0, stance, steps=v["steps"],
                                   max_time=v["max_time"], limits=np.array(v["torque_limits"]))
-        self.names = self.model.joint_names() + [topics.STANCE_NAME]
+        self.names = [*coordinate_names(self.model.n), topics.STANCE_NAME]
         self.lockstep = v["mode"] == "lockstep"
         self.finished = False
         self.exit_code = EXIT_OK

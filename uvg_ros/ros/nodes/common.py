@@ -17,7 +17,6 @@ from __future__ import annotations
 
 import signal
 import sys
-import time
 from pathlib import Path
 
 import numpy as np
@@ -41,8 +40,9 @@ from rclpy.qos import DurabilityPolicy, HistoryPolicy, QoSProfile, ReliabilityPo
 from rclpy.signals import SignalHandlerOptions
 
 from uvg_ros.errors import ParameterError, UvgError
+from uvg_ros.model.names import coordinate_names
 from uvg_ros.ros import rosenv, topics
-from uvg_ros.ros.node_params import Param, read_params_file, resolve_data_file, spec
+from uvg_ros.ros.node_params import NODES, Param, read_params_file, resolve_data_file, spec
 from uvg_ros.ros.topics import Topic
 from uvg_ros.sim.controller import State
 
@@ -127,7 +127,7 @@ def data_file(node_name: str, value: str, param: str) -> Path:
 def check_params_files(node_name: str, argv: list[str]):
     """Every ``--params-file`` in ``argv`` exists and is a parameter file whose section
     for this node names only its parameters (rcl would ignore a typo silently)."""
-    known = spec(node_name) if node_name in _known_nodes() else None
+    known = spec(node_name) if node_name in NODES else None
     args = list(argv)
     for i, arg in enumerate(args):
         if arg != "--params-file":
@@ -145,12 +145,6 @@ def check_params_files(node_name: str, argv: list[str]):
                                          f"(known: {', '.join(sorted(known))})")
 
 
-def _known_nodes():
-    from uvg_ros.ros.node_params import NODES
-
-    return NODES
-
-
 # --------------------------------------------------------------------------- messages
 
 
@@ -163,10 +157,10 @@ def from_time(stamp) -> int:
 
 
 class StateReader:
-    """JointState -> library State, for the coordinate names of ``model``."""
+    """JointState -> library State, for the coordinates of ``model``."""
 
     def __init__(self, model):
-        self.names = model.joint_names()
+        self.names = list(coordinate_names(model.n))
         self._index: tuple | None = None
         self._key: tuple | None = None
 
@@ -257,6 +251,3 @@ def run(node_class, node_name: str, args=None) -> int:
         for s, handler in previous.items():
             signal.signal(s, handler)
 
-
-def wall_ns() -> int:
-    return time.time_ns()
