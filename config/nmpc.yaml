@@ -27,6 +27,8 @@ biped_sim:
 
 nmpc_controller:
   ros__parameters:
+    # Besides the two files and diagnostics_every, the fields of NmpcSettings
+    # (uvg_ros.control.nmpc), at their defaults; `ros2 param describe` gives each.
     # Relative paths: this file's directory, the working directory, then share config/.
     trajectory_file: topt_v0.30.json
     horizon: 3              # p

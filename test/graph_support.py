@@ -55,8 +55,7 @@ class StandInController(ControllerNode):
     a command with the wrong names and one with a NaN, and scales the good one by 100
     (beyond any sensible torque limit): the simulator's rejections and limits at work."""
 
-    NAME = "test_controller"
-    LABEL = "test_uvg"
+    NAME, LABEL = "test_controller", "test_uvg"
     bad = os.environ.get("UVG_TEST_BAD_COMMANDS") == "1"
 
     def build(self, values):

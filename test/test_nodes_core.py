@@ -1,22 +1,26 @@
 """The stack's ROS-free core: command checks, limits, the COT stream's ordering, the
-MCAP writer/reader (schemas, QoS text, truncation, foreign files), run-file checks."""
+MCAP writer/reader (schemas, QoS text, truncation, statistics, foreign files), run-file
+checks, node parameters from settings fields."""
 
 from __future__ import annotations
 
 import math
 import random
+from dataclasses import dataclass
 from types import SimpleNamespace
 
 import numpy as np
 import pytest
 import yaml
 
+from uvg_ros.control.nmpc import NmpcSettings
 from uvg_ros.errors import ParameterError
 from uvg_ros.metrics.cot import CotAccumulator
 from uvg_ros.metrics.cot_stream import CotStream
 from uvg_ros.model.names import MOTOR_NAMES
 from uvg_ros.ros.bag import BagError, BagReader, BagWriter, message_definition, qos_yaml, type_hash
-from uvg_ros.ros.node_params import check_run_file
+from uvg_ros.ros.node_params import check_run_file, settings_params, spec
+from uvg_ros.settings import described, setting
 from uvg_ros.sim.session import CommandRejected, check_command
 
 
@@ -234,3 +238,29 @@ def test_run_files_name_the_section_and_key_at_fault(tmp_path):
         assert "\n" not in str(err.value)
         for word in words:
             assert word in str(err.value), str(err.value)
+
+
+@dataclass(frozen=True)
+class _Settings:
+    count: int = setting(3, "a count", range=(1, 9))
+    length: float = setting(0.5, "a length (m)", range=(0.0, 1.0))
+    weights: tuple = setting((1.0, 2.0), "weights", range=(0.0, 5.0), lengths=(2,))
+    mode: str = setting("a", "a mode", choices=("a", "b"))
+    internal: float = 1.0  # no description: not a parameter
+
+
+def test_node_parameters_are_the_described_settings_fields():
+    params = {p.name: p for p in settings_params(_Settings)}
+    assert list(params) == ["count", "length", "weights", "mode"]
+    assert [p.kind for p in params.values()] == ["int", "double", "double_array", "string"]
+    assert params["weights"].default == [1.0, 2.0] and params["weights"].lengths == (2,)
+    assert params["length"].description == "a length (m)"
+    for name, bad in [("count", 10), ("length", 1.5), ("weights", [1.0]), ("mode", "c")]:
+        with pytest.raises(ParameterError, match=name):
+            params[name].check(bad)
+    nmpc = spec("nmpc_controller")
+    for f in described(NmpcSettings):
+        default = getattr(NmpcSettings(), f.name)
+        assert nmpc[f.name].default == (list(default) if isinstance(default, tuple)
+                                        else default)
+        assert nmpc[f.name].range == f.metadata["range"], f.name

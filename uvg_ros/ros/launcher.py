@@ -19,7 +19,6 @@
 
 from __future__ import annotations
 
-import importlib.util
 import json
 import math
 import os
@@ -79,12 +78,8 @@ def run(args) -> int:
         biped_file = resolve_data_file(sim_values["biped_file"], base=run_file.path.parent)
     except ParameterError as err:
         raise ParameterError(f"{run_file.path}: parameter 'biped_file': {err}") from None
-    design = biped_params.load(biped_file)  # one-line error now rather than in four nodes
+    design = biped_params.load(biped_file)  # one line here rather than one per node
     files = _controller_files(run_file, design)
-    if not sim_values["initial_q"] and importlib.util.find_spec("uvg_ros.gait.walk") is None:
-        raise ParameterError(f"{run_file.path}: biped_sim: parameter 'initial_q' is empty "
-                             "and uvg_ros.gait.walk (the gait's initial state) is not available "
-                             "yet: set initial_q, initial_dq and initial_stance")
     bag = run_file.values["recorder"]["bag_path"] or \
         f"bags/{run_file.path.stem}-{datetime.now():%Y%m%d-%H%M%S}.mcap"
     bag = Path(bag).expanduser().resolve()

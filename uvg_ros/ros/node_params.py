@@ -4,7 +4,9 @@ Each node declares the parameters listed here with ROS 2 descriptors (type, rang
 description; see ``uvg_ros.ros.nodes.common``), so ``ros2 param describe`` shows them and a
 wrong file fails at start-up. ``uvg-ros run`` checks a whole file against the same
 tables before starting any process (:func:`check_run_file`), so a typo costs one line
-and no start-up time.
+and no start-up time. A node whose parameters are a library settings dataclass takes
+them from its fields (:func:`settings_params`: the NMPC node, ``NmpcSettings``), so
+defaults, descriptions and ranges are written once.
 
 Parameter files are ordinary ROS 2 YAML::
 
@@ -23,7 +25,6 @@ and the parameter.
 
 from __future__ import annotations
 
-import importlib.util
 import math
 from dataclasses import dataclass
 from pathlib import Path
@@ -226,7 +227,7 @@ RECORDER = (
           range=(1, 1_000_000)),
 )
 
-#: Controller name -> node name. A controller is available once its module exists.
+#: Controller name -> node name.
 CONTROLLERS = {"uvg": "uvg_controller", "nmpc": "nmpc_controller"}
 
 #: Node name -> its parameters.
@@ -242,11 +243,6 @@ RUN_KEYS = {"controller": Param("controller", "string", "uvg",
 
 def spec(node: str) -> dict[str, Param]:
     return {p.name: p for p in NODES[node]}
-
-
-def controller_available(name: str) -> bool:
-    node = CONTROLLERS.get(name)
-    return node is not None and importlib.util.find_spec(f"uvg_ros.ros.nodes.{node}") is not None
 
 
 # --------------------------------------------------------------------------- files
@@ -345,10 +341,6 @@ def check_run_file(path, overrides: dict | None = None) -> RunFile:
     if controller not in CONTROLLERS:
         raise ParameterError(f"{path}: /**: parameter 'controller': unknown controller "
                              f"{controller!r} (known: {', '.join(CONTROLLERS)})")
-    if not controller_available(controller):
-        raise ParameterError(f"{path}: /**: parameter 'controller': controller {controller!r} "
-                             f"is not available yet (no node uvg_ros.ros.nodes."
-                             f"{CONTROLLERS[controller]})")
     run = RunFile(path, controller, {})
     for node in run.nodes:
         known = spec(node)

@@ -42,6 +42,7 @@ from uvg_ros_msgs.msg import EffortCommand, GaitEvent, SimStatus
 from visualization_msgs.msg import Marker, MarkerArray
 
 from uvg_ros.errors import ParameterError
+from uvg_ros.gait.walk import initial_state as gait_state
 from uvg_ros.model import params as biped_params
 from uvg_ros.model.equations import BipedModel
 from uvg_ros.model.names import MOTOR_NAMES, coordinate_names
@@ -74,12 +75,6 @@ def initial_state(values: dict, params, model: BipedModel):
         return np.array(q), np.array(dq), values["initial_stance"]
     if dq:
         raise ParameterError(f"{NAME}: parameter 'initial_dq' is set but 'initial_q' is not")
-    try:
-        from uvg_ros.gait.walk import initial_state as gait_state
-    except ImportError:
-        raise ParameterError(f"{NAME}: parameter 'initial_q' is empty and uvg_ros.gait.walk "
-                             "(the gait's initial state) is not available: set initial_q, "
-                             "initial_dq and initial_stance") from None
     q0, dq0, stance = gait_state(params, math.radians(values["a_star_deg"]))
     return np.asarray(q0, float), np.asarray(dq0, float), int(stance)
 

@@ -22,9 +22,11 @@ from sensor_msgs.msg import JointState
 from uvg_ros_msgs.msg import ControllerDiagnostics, EffortCommand
 
 from uvg_ros.errors import UvgError
+from uvg_ros.model import params as biped_params
 from uvg_ros.model.equations import BipedModel
 from uvg_ros.model.names import MOTOR_NAMES
 from uvg_ros.ros import topics
+from uvg_ros.ros.nodes import common
 from uvg_ros.ros.nodes.common import EXIT_OK, StateReader, declare, qos
 from uvg_ros.sim.controller import Controller, State
 
@@ -66,6 +68,11 @@ class ControllerNode(Node):
         """ControllerDiagnostics fields of the call just made (``solve_time`` s, wall;
         ``error`` when it gave no command), or None when the call was no update."""
         return None
+
+    def load_biped(self, values: dict):
+        """The design (``uvg_ros.model.params``) named by the ``biped_file`` parameter."""
+        return biped_params.load(common.data_file(self.NAME, values["biped_file"],
+                                                  "biped_file"))
 
     def summary(self) -> str:
         """What the stop message adds after the counts."""

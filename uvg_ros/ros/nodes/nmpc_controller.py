@@ -22,25 +22,20 @@ import math
 import time
 
 from uvg_ros.control.nmpc import NmpcController, settings_from
-from uvg_ros.model import params as biped_params
 from uvg_ros.model.equations import BipedModel
 from uvg_ros.optim.topt import load as load_trajectory
 from uvg_ros.ros.node_params import NMPC_CONTROLLER
 from uvg_ros.ros.nodes import common
 from uvg_ros.ros.nodes.controller_node import ControllerNode
 
-NAME = "nmpc_controller"
-
 
 class NmpcControllerNode(ControllerNode):
-    NAME = NAME
-    LABEL = "nmpc"
-    PARAMS = NMPC_CONTROLLER
+    NAME, LABEL, PARAMS = "nmpc_controller", "nmpc", NMPC_CONTROLLER
 
     def build(self, values):
-        biped_file = common.data_file(NAME, values["biped_file"], "biped_file")
-        trajectory_file = common.data_file(NAME, values["trajectory_file"], "trajectory_file")
-        params = biped_params.load(biped_file)
+        params = self.load_biped(values)
+        trajectory_file = common.data_file(self.NAME, values["trajectory_file"],
+                                           "trajectory_file")
         model = BipedModel(params)
         reference = load_trajectory(trajectory_file, params)
         settings = settings_from(values)
@@ -75,7 +70,7 @@ class NmpcControllerNode(ControllerNode):
 
 
 def main(args=None) -> int:
-    return common.run(NmpcControllerNode, NAME, args)
+    return common.run(NmpcControllerNode, NmpcControllerNode.NAME, args)
 
 
 if __name__ == "__main__":

@@ -12,23 +12,17 @@ from __future__ import annotations
 import math
 
 from uvg_ros.control.uvg import UvgController
-from uvg_ros.model import params as biped_params
 from uvg_ros.model.equations import BipedModel
 from uvg_ros.ros.node_params import UVG_CONTROLLER
 from uvg_ros.ros.nodes import common
 from uvg_ros.ros.nodes.controller_node import ControllerNode
 
-NAME = "uvg_controller"
-
 
 class UvgControllerNode(ControllerNode):
-    NAME = NAME
-    LABEL = "uvg"
-    PARAMS = UVG_CONTROLLER
+    NAME, LABEL, PARAMS = "uvg_controller", "uvg", UVG_CONTROLLER
 
     def build(self, values):
-        biped_file = common.data_file(NAME, values["biped_file"], "biped_file")
-        model = BipedModel(biped_params.load(biped_file))
+        model = BipedModel(self.load_biped(values))
         self.get_logger().info(f"UVG at a* = {values['a_star_deg']:g} deg for "
                                f"{model.params.name}")
         return model, UvgController(model, math.radians(values["a_star_deg"]))
@@ -39,7 +33,7 @@ class UvgControllerNode(ControllerNode):
 
 
 def main(args=None) -> int:
-    return common.run(UvgControllerNode, NAME, args)
+    return common.run(UvgControllerNode, UvgControllerNode.NAME, args)
 
 
 if __name__ == "__main__":
