@@ -1,4 +1,5 @@
-"""Launch-free integration tests of the ROS 2 graph: real node processes over Fast DDS.
+"""Launch-free integration tests of the ROS 2 graph: real node processes over Fast DDS
+(and, first, the controller nodes' base class in this process).
 
 Each test gets its own ROS_DOMAIN_ID (``domain_id`` fixture) with localhost discovery,
 starts the nodes as subprocesses (``python -m uvg_ros.ros.nodes.<node>`` or
@@ -25,14 +26,19 @@ import subprocess
 import sys
 import time
 from pathlib import Path
+from types import SimpleNamespace
 
 import numpy as np
 import pytest
+import rclpy
 import yaml
 from graph_support import A_STAR_DEG, COMPASS, compass_scenario, compass_uvg
+from sensor_msgs.msg import JointState
 
+from uvg_ros.model.names import MOTOR_NAMES, coordinate_names
 from uvg_ros.ros import rosenv
 from uvg_ros.ros.bag import BagReader
+from uvg_ros.ros.nodes.controller_node import ControllerNode
 
 REPO = Path(__file__).resolve().parents[1]
 KNEED = REPO / "test" / "data" / "kneed_test.yaml"
@@ -129,6 +135,66 @@ def counters(detail: str) -> dict:
 
 
 # --------------------------------------------------------------------------- tests
+
+
+class _Ramp:
+    """A library controller: torques [t, 0, 0, 0]; non-finite from t = 3 s on."""
+
+    period = 0.0
+
+    def __init__(self):
+        self.calls = 0
+
+    def torques(self, state):
+        self.calls += 1
+        return np.array([state.t if state.t < 3.0 else math.nan, 0.0, 0.0, 0.0])
+
+
+class _RampNode(ControllerNode):
+    NAME, LABEL = "test_ramp", "ramp"
+
+    def build(self, values):
+        return compass_scenario()[0], _Ramp()
+
+    def diagnostics(self, error, solve_time):
+        return {"solve_time": solve_time, "success": error is None,
+                "solver_status": "ok" if error is None else str(error)}
+
+
+def joint_state(model, sec: int, names=None) -> JointState:
+    names = list(coordinate_names(model.n)) + ["stance_leg"] if names is None else names
+    msg = JointState(name=names, position=[0.1] * (len(names) - 1) + [1.0],
+                     velocity=[0.0] * len(names))
+    msg.header.stamp.sec = sec
+    return msg
+
+
+def test_a_controller_node_echoes_stamps_answers_resends_and_counts_failures(domain_id):
+    """ControllerNode in this process, its publishers replaced by lists."""
+    rclpy.init(domain_id=domain_id)
+    try:
+        node = _RampNode()
+        sent, diags = [], []
+        node.pub_command = SimpleNamespace(publish=sent.append)
+        node.pub_diag = SimpleNamespace(publish=diags.append)
+        node.diagnostics_every = 2
+        model = node.model
+        node.on_joint_state(joint_state(model, 1))
+        node.on_joint_state(joint_state(model, 1))  # re-sent: the same answer, no new call
+        node.on_joint_state(joint_state(model, 2))
+        node.on_joint_state(joint_state(model, 4, ["hip_x"]))  # names missing
+        node.on_joint_state(joint_state(model, 3))  # non-finite torques
+        assert [(m.header.stamp.sec, m.state_seq, m.effort[0]) for m in sent] == [
+            (1, 0, 1.0), (1, 0, 1.0), (2, 1, 2.0)]
+        assert sent[0] is sent[1] and node.controller.calls == 3
+        assert all(list(m.name) == list(MOTOR_NAMES) and m.controller == "ramp" for m in sent)
+        assert (node.answered, node.failures) == (2, 2)
+        # Four updates (two answered, two refused), every second one published.
+        assert [(d.update_count, d.success) for d in diags] == [(2, True), (4, False)]
+        assert "returned" in diags[1].solver_status
+        node.destroy_node()
+    finally:
+        rclpy.try_shutdown()
 
 
 def test_lockstep_run_equals_library_and_bag_reads_back(graph, tmp_path):

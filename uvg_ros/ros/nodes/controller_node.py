@@ -127,6 +127,6 @@ class ControllerNode(Node):
 
     def close(self, reason: str, spin=None):
         extra = self.summary()
-        self.get_logger().info(f"stopping ({reason}): {self.answered} states answered, "
-                               f"{self.failures} without a command" + (f"; {extra}" if extra
-                                                                       else ""))
+        counts = f"{self.answered} states answered, {self.failures} without a command"
+        self.get_logger().info(f"stopping ({reason}): {counts}" + (f"; {extra}" if extra
+                                                                    else ""))
