@@ -25,6 +25,7 @@ import signal
 import subprocess
 import sys
 import time
+from dataclasses import dataclass, field
 from pathlib import Path
 from types import SimpleNamespace
 
@@ -137,16 +138,16 @@ def counters(detail: str) -> dict:
 # --------------------------------------------------------------------------- tests
 
 
+@dataclass
 class _Ramp:
-    """A library controller: torques [t, 0, 0, 0]; non-finite from t = 3 s on."""
+    """A library controller: torques [t, 0, 0, 0], non-finite from t = 3 s on;
+    ``asked`` lists the times of the states it was asked about."""
 
-    period = 0.0
-
-    def __init__(self):
-        self.calls = 0
+    period: float = 0.0
+    asked: list = field(default_factory=list)
 
     def torques(self, state):
-        self.calls += 1
+        self.asked.append(state.t)
         return np.array([state.t if state.t < 3.0 else math.nan, 0.0, 0.0, 0.0])
 
 
@@ -186,7 +187,7 @@ def test_a_controller_node_echoes_stamps_answers_resends_and_counts_failures(dom
         node.on_joint_state(joint_state(model, 3))  # non-finite torques
         assert [(m.header.stamp.sec, m.state_seq, m.effort[0]) for m in sent] == [
             (1, 0, 1.0), (1, 0, 1.0), (2, 1, 2.0)]
-        assert sent[0] is sent[1] and node.controller.calls == 3
+        assert sent[0] is sent[1] and node.controller.asked == [1.0, 2.0, 3.0]
         assert all(list(m.name) == list(MOTOR_NAMES) and m.controller == "ramp" for m in sent)
         assert (node.answered, node.failures) == (2, 2)
         # Four updates (two answered, two refused), every second one published.
