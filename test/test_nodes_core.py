@@ -1,22 +1,26 @@
 """The stack's ROS-free core: command checks, limits, the COT stream's ordering, the
-MCAP writer/reader (schemas, QoS text, truncation, foreign files), run-file checks."""
+MCAP writer/reader (schemas, QoS text, truncation, statistics, foreign files), run-file
+checks, node parameters from settings fields."""
 
 from __future__ import annotations
 
 import math
 import random
+from dataclasses import dataclass
 from types import SimpleNamespace
 
 import numpy as np
 import pytest
 import yaml
 
+from uvg_ros.control.nmpc import NmpcSettings
 from uvg_ros.errors import ParameterError
 from uvg_ros.metrics.cot import CotAccumulator
 from uvg_ros.metrics.cot_stream import CotStream
 from uvg_ros.model.names import MOTOR_NAMES
 from uvg_ros.ros.bag import BagError, BagReader, BagWriter, message_definition, qos_yaml, type_hash
-from uvg_ros.ros.node_params import check_run_file
+from uvg_ros.ros.node_params import check_run_file, settings_params, spec
+from uvg_ros.settings import described, setting
 from uvg_ros.sim.session import CommandRejected, check_command
 
 
@@ -143,14 +147,50 @@ def test_a_truncated_bag_is_read_up_to_its_last_complete_message(tmp_path):
         writer.write("/sim_status", _cdr_status(i), 1000 + i)
     writer.close()
     whole = BagReader(path)
+    assert whole.info.counts == {"/sim_status": 500} and not whole.info.truncated
     assert [m.message.steps_completed for m in whole.messages()] == list(range(500))
-    assert not whole.info.truncated
     cut = tmp_path / "cut.mcap"
     cut.write_bytes(path.read_bytes()[: path.stat().st_size // 2])
     part = BagReader(cut)
-    got = [m.message.steps_completed for m in part.messages()]
     assert part.info.truncated and part.info.problem
+    got = [m.message.steps_completed for m in part.messages()]
     assert 0 < len(got) < 500 and got == list(range(len(got)))
+    assert part.info.counts == {"/sim_status": len(got)}
+
+
+def test_bag_statistics_from_the_summary_equal_those_of_a_scan(tmp_path):
+    """The same records with a statistics record (BagWriter) and without one: the
+    reader takes the first from the summary, scans the second; both agree, and neither
+    needs the messages read first."""
+    from mcap.writer import CompressionType, Writer
+
+    counts = {"/a": 3, "/b": 5}
+    with_stats = tmp_path / "stats.mcap"
+    writer = BagWriter(with_stats, compression="none")
+    for topic, n in counts.items():
+        writer.add_topic(topic, "uvg_ros_msgs/msg/SimStatus", [{"depth": 1}], "h")
+        for i in range(n):
+            writer.write(topic, _cdr_status(i), 1000 + i)
+    writer.add_metadata("run", {"k": "v"})
+    writer.close()
+    without = tmp_path / "scan.mcap"
+    with open(without, "wb") as f:
+        w = Writer(f, compression=CompressionType.NONE, use_statistics=False)
+        w.start(profile="ros2", library="test")
+        schema = w.register_schema("uvg_ros_msgs/msg/SimStatus", "ros2msg",
+                                   message_definition("uvg_ros_msgs/msg/SimStatus").encode())
+        for topic, n in counts.items():
+            channel = w.register_channel(topic, "cdr", schema, BagReader(with_stats)
+                                         .info.channels[topic][1])
+            for i in range(n):
+                w.add_message(channel, 1000 + i, _cdr_status(i), 1000 + i)
+        w.add_metadata("run", {"k": "v"})
+        w.finish()
+    a, b = BagReader(with_stats).info, BagReader(without).info
+    assert a.counts == b.counts == counts
+    assert a.metadata == b.metadata == {"run": {"k": "v"}}
+    assert a.channels == b.channels and a.channels["/a"][0] == "uvg_ros_msgs/msg/SimStatus"
+    assert not a.truncated and not b.truncated
 
 
 def test_foreign_and_missing_files_raise_one_clear_error(tmp_path):
@@ -198,3 +238,29 @@ def test_run_files_name_the_section_and_key_at_fault(tmp_path):
         assert "\n" not in str(err.value)
         for word in words:
             assert word in str(err.value), str(err.value)
+
+
+@dataclass(frozen=True)
+class _Settings:
+    count: int = setting(3, "a count", range=(1, 9))
+    length: float = setting(0.5, "a length (m)", range=(0.0, 1.0))
+    weights: tuple = setting((1.0, 2.0), "weights", range=(0.0, 5.0), lengths=(2,))
+    mode: str = setting("a", "a mode", choices=("a", "b"))
+    internal: float = 1.0  # no description: not a parameter
+
+
+def test_node_parameters_are_the_described_settings_fields():
+    params = {p.name: p for p in settings_params(_Settings)}
+    assert list(params) == ["count", "length", "weights", "mode"]
+    assert [p.kind for p in params.values()] == ["int", "double", "double_array", "string"]
+    assert params["weights"].default == [1.0, 2.0] and params["weights"].lengths == (2,)
+    assert params["length"].description == "a length (m)"
+    for name, bad in [("count", 10), ("length", 1.5), ("weights", [1.0]), ("mode", "c")]:
+        with pytest.raises(ParameterError, match=name):
+            params[name].check(bad)
+    nmpc = spec("nmpc_controller")
+    for f in described(NmpcSettings):
+        default = getattr(NmpcSettings(), f.name)
+        assert nmpc[f.name].default == (list(default) if isinstance(default, tuple)
+                                        else default)
+        assert nmpc[f.name].range == f.metadata["range"], f.name

@@ -42,9 +42,10 @@ from uvg_ros_msgs.msg import EffortCommand, GaitEvent, SimStatus
 from visualization_msgs.msg import Marker, MarkerArray
 
 from uvg_ros.errors import ParameterError
+from uvg_ros.gait.walk import initial_state as gait_state
 from uvg_ros.model import params as biped_params
 from uvg_ros.model.equations import BipedModel
-from uvg_ros.model.names import MOTOR_NAMES
+from uvg_ros.model.names import MOTOR_NAMES, coordinate_names
 from uvg_ros.model.stick import stick_points
 from uvg_ros.ros import topics
 from uvg_ros.ros.node_params import BIPED_SIM
@@ -74,12 +75,6 @@ def initial_state(values: dict, params, model: BipedModel):
         return np.array(q), np.array(dq), values["initial_stance"]
     if dq:
         raise ParameterError(f"{NAME}: parameter 'initial_dq' is set but 'initial_q' is not")
-    try:
-        from uvg_ros.gait.walk import initial_state as gait_state
-    except ImportError:
-        raise ParameterError(f"{NAME}: parameter 'initial_q' is empty and uvg_ros.gait.walk "
-                             "(the gait's initial state) is not available: set initial_q, "
-                             "initial_dq and initial_stance") from None
     q0, dq0, stance = gait_state(params, math.radians(values["a_star_deg"]))
     return np.asarray(q0, float), np.asarray(dq0, float), int(stance)
 
@@ -95,7 +90,7 @@ class BipedSim(Node):
         self.session = SimSession(self.model, math.radians(v["slope_deg"]),
                                   v["control_period"], q0, dq0, stance, steps=v["steps"],
                                   max_time=v["max_time"], limits=np.array(v["torque_limits"]))
-        self.names = self.model.joint_names() + [topics.STANCE_NAME]
+        self.names = [*coordinate_names(self.model.n), topics.STANCE_NAME]
         self.lockstep = v["mode"] == "lockstep"
         self.finished = False
         self.exit_code = EXIT_OK
