@@ -43,34 +43,70 @@ if [[ ! -x "$VENV/bin/python" ]]; then
 fi
 PY="$VENV/bin/python"
 
-# --- 2. Python packages ----------------------------------------------------------------
-step "pip: upgrading pip, installing requirements.txt"
-pip install --upgrade pip
-pip install -r "$REPO/requirements.txt"
-
-# --- 3. Fix the wheels' exported CMake files -------------------------------------------
-# The *__rosidl_generator_pyExport.cmake files of the message wheels name the build
-# host's Python and NumPy include dirs (/opt/python/cp311-cp311/...). CMake refuses an
-# imported target whose include dir does not exist, so point them at this venv's.
-# Only files still naming /opt/python are touched: a second run changes nothing, and a
-# reinstalled wheel is fixed again.
-step "rewriting /opt/python/cp311-cp311 include dirs in the wheels' CMake exports"
-PY_INCLUDE="$("$PY" -c 'import sysconfig; print(sysconfig.get_paths()["include"])')"
-NP_INCLUDE="$("$PY" -c 'import numpy; print(numpy.get_include())')"
-[[ -f "$PY_INCLUDE/Python.h" ]] || fail "no Python.h in $PY_INCLUDE (install the Python 3.11 headers)"
-mapfile -t stale < <(grep -l '/opt/python/cp311-cp311' "$VENV"/share/*/cmake/*.cmake || true)
-if ((${#stale[@]})); then
-  sed -i -e "s#/opt/python/cp311-cp311/include/python3\.11#$PY_INCLUDE#g" \
-         -e "s#/opt/python/cp311-cp311/lib/python3\.11/site-packages/numpy/_core/include#$NP_INCLUDE#g" \
-         "${stale[@]}"
-  echo "fixed ${#stale[@]} file(s)"
+# --- 2. Python packages, from the lock ---------------------------------------------------
+# requirements.txt is the lock: every package, transitive ones too, pinned with its sha256
+# hashes (generated from requirements.in by pip-compile; how to refresh it: the top of
+# requirements.in). Installed with --require-hashes, so nothing unpinned or unhashed gets
+# in. --no-build-isolation: the one sdist in the lock (empy) is built with the venv's own
+# locked setuptools instead of whatever setuptools an isolated build would fetch.
+LOCK="$REPO/requirements.txt"
+[[ -f "$LOCK" ]] || fail "no $LOCK (the lock; see requirements.in)"
+locked() { sed -n "s/^$1==\([^ ]*\).*/\1/p" "$LOCK"; }
+installed() { "$PY" -c "from importlib.metadata import version; print(version('$1'))" 2>/dev/null || true; }
+# The lock's entries (pin, hashes, comments) for the given distributions, as a requirements
+# file for pip install -r.
+lock_entries() {
+  awk -v want=" $* " '/^[^ #]/ { split($1, pin, "=="); keep = index(want, " " pin[1] " ") > 0 } keep' "$LOCK"
+}
+# pip itself, then setuptools (for the build below), are installed from the lock first, and
+# only when the venv's version differs from the locked one.
+PIP_LOCKED="$(locked pip)"
+SETUPTOOLS_LOCKED="$(locked setuptools)"
+[[ -n "$PIP_LOCKED" && -n "$SETUPTOOLS_LOCKED" ]] || fail "$LOCK pins no pip or no setuptools"
+if [[ "$(installed pip)" != "$PIP_LOCKED" || "$(installed setuptools)" != "$SETUPTOOLS_LOCKED" ]]; then
+  step "pip: installing the locked pip $PIP_LOCKED and setuptools $SETUPTOOLS_LOCKED"
+  lock_entries pip setuptools >"$VENV/setup-bootstrap-requirements.txt"
+  pip install --require-hashes --no-deps -r "$VENV/setup-bootstrap-requirements.txt"
 fi
-if grep -l '/opt/python/' "$VENV"/share/*/cmake/*.cmake; then
-  fail "the CMake files above still name /opt/python/...: a path form setup.sh does not know"
+step "pip: installing the lock requirements.txt (hash-checked)"
+pip install --require-hashes --no-build-isolation -r "$LOCK"
+
+# --- 3. Wheels exactly as pip installed them -------------------------------------------------
+# The message wheels' *__rosidl_generator_pyExport.cmake files name their build host's
+# Python and NumPy include dirs (/opt/python/cp311-cp311/...); msg_defs/CMakeLists.txt
+# replaces those in its own build and leaves the files alone. Venvs made by an older
+# setup.sh had those files edited in place: reinstall any distribution whose CMake files no
+# longer match its RECORD, so every venv holds the wheels' own bytes.
+mapfile -t edited < <("$PY" - <<'EOF'
+import base64
+import hashlib
+import re
+from importlib import metadata
+
+for dist in metadata.distributions():
+    for f in dist.files or ():
+        if f.hash is None or f.hash.mode != "sha256" or not str(f).endswith(".cmake"):
+            continue
+        try:
+            data = f.locate().read_bytes()
+        except OSError:
+            data = b""
+        digest = base64.urlsafe_b64encode(hashlib.sha256(data).digest()).rstrip(b"=").decode()
+        if digest != f.hash.value:
+            print(re.sub(r"[-_.]+", "-", dist.metadata["Name"]).lower())  # the lock's spelling
+            break
+EOF
+)
+if ((${#edited[@]})); then
+  step "reinstalling ${#edited[@]} wheel(s) whose CMake files were edited: ${edited[*]}"
+  lock_entries "${edited[@]}" >"$VENV/setup-reinstall-requirements.txt"
+  pip install --require-hashes --no-deps --force-reinstall -r "$VENV/setup-reinstall-requirements.txt"
 fi
 
 # --- 4. Interface package msg_defs/ -> uvg_ros_msgs in the venv -------------------------
 step "building msg_defs/ (uvg_ros_msgs) into .venv"
+PY_INCLUDE="$("$PY" -c 'import sysconfig; print(sysconfig.get_paths()["include"])')"
+[[ -f "$PY_INCLUDE/Python.h" ]] || fail "no Python.h in $PY_INCLUDE (install the Python 3.11 headers)"
 export PATH="$VENV/bin:$PATH"
 export CMAKE_PREFIX_PATH="$VENV"
 export CMAKE_BUILD_PARALLEL_LEVEL="${CMAKE_BUILD_PARALLEL_LEVEL:-2}"
@@ -91,9 +127,10 @@ cmake --install "$BUILD" >"$BUILD/setup-install.log" 2>&1 ||
 # scripts to .venv/bin (setup.cfg's [install] install_scripts=$base/lib/uvg_ros applies
 # only to `setup.py install`, i.e. to colcon, which `ros2 run` needs). An editable wheel
 # carries no data_files, so their place in the venv's ament index is filled here with
-# links into the repo, as colcon --symlink-install would.
+# links into the repo, as colcon --symlink-install would. --no-deps: its requirements all
+# come from the lock above (pip check below confirms they are met).
 step "pip install -e . (uvg_ros)"
-pip install --no-build-isolation -e "$REPO"
+pip install --no-build-isolation --no-deps -e "$REPO"
 mkdir -p "$VENV/share/ament_index/resource_index/packages" "$VENV/share/uvg_ros"
 touch "$VENV/share/ament_index/resource_index/packages/uvg_ros"
 ln -sfn "$REPO/package.xml" "$VENV/share/uvg_ros/package.xml"
@@ -101,6 +138,7 @@ ln -sfn "$REPO/config" "$VENV/share/uvg_ros/config"
 
 # --- 6. Check -----------------------------------------------------------------------------
 step "checking the result"
+check="$("$PY" -m pip check 2>&1)" || { echo "$check"; fail "pip check: requirements not met"; }
 for script in uvg-ros biped_sim uvg_controller nmpc_controller cot_monitor recorder; do
   [[ -x "$VENV/bin/$script" ]] || fail "console script $script missing from .venv/bin"
 done
