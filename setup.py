@@ -27,7 +27,18 @@ setup(
         (f"share/{PACKAGE}", ["package.xml"]),
         (f"share/{PACKAGE}/config", glob("config/*.yaml") + glob("config/*.json")),
     ],
-    install_requires=["numpy", "scipy", "casadi", "pyyaml", "mcap", "mcap-ros2-support"],
+    # Every third-party module uvg_ros imports, by PyPI name (test/test_dependencies.py
+    # checks); the exact versions are pinned in the lock requirements.txt. ROS 2 packages
+    # (rclpy, the message packages) are package.xml's: on a ROS install they are not pip's.
+    install_requires=[
+        "casadi",
+        "matplotlib",
+        "mcap",
+        "mcap-ros2-support",
+        "numpy",
+        "pyyaml",
+        "scipy",
+    ],
     zip_safe=True,
     maintainer="uvg_ros developers",
     description="UVG control of a planar kneed biped, benchmarked against TOPT + NMPC",
