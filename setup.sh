@@ -128,9 +128,16 @@ cmake --install "$BUILD" >"$BUILD/setup-install.log" 2>&1 ||
 # only to `setup.py install`, i.e. to colcon, which `ros2 run` needs). An editable wheel
 # carries no data_files, so their place in the venv's ament index is filled here with
 # links into the repo, as colcon --symlink-install would. --no-deps: its requirements all
-# come from the lock above (pip check below confirms they are met).
-step "pip install -e . (uvg_ros)"
-pip install --no-build-isolation --no-deps -e "$REPO"
+# come from the lock above (pip check below confirms they are met). Skipped when neither
+# setup.py nor setup.cfg changed since the last install from this repository.
+EDITABLE_STAMP="$VENV/setup-editable.sha256"
+editable_key="$(cat "$REPO/setup.py" "$REPO/setup.cfg" | sha256sum | cut -d' ' -f1) $REPO"
+if [[ "$(cat "$EDITABLE_STAMP" 2>/dev/null)" != "$editable_key" || -z "$(installed uvg_ros)" ||
+      ! -x "$VENV/bin/uvg-ros" ]]; then
+  step "pip install -e . (uvg_ros)"
+  pip install --no-build-isolation --no-deps -e "$REPO"
+  printf '%s\n' "$editable_key" >"$EDITABLE_STAMP"
+fi
 mkdir -p "$VENV/share/ament_index/resource_index/packages" "$VENV/share/uvg_ros"
 touch "$VENV/share/ament_index/resource_index/packages/uvg_ros"
 ln -sfn "$REPO/package.xml" "$VENV/share/uvg_ros/package.xml"
