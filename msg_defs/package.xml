@@ -10,6 +10,9 @@
   <buildtool_depend>ament_cmake</buildtool_depend>
   <buildtool_depend>rosidl_default_generators</buildtool_depend>
 
+  <!-- The packages whose types the .msg files use: only std_msgs (Header); its own
+       dependency builtin_interfaces (Time) comes with it. test/test_dependencies.py
+       checks this list against the .msg files. -->
   <depend>std_msgs</depend>
 
   <exec_depend>rosidl_default_runtime</exec_depend>
