@@ -30,6 +30,9 @@ SHARED = {"uvg_ros", "uvg_ros.errors", "uvg_ros.settings"}
 ROS_ROOTS = ("rclpy", "rosidl", "rcl_interfaces", "rmw", "uvg_ros_msgs", "std_msgs",
              "sensor_msgs", "geometry_msgs", "visualization_msgs", "rosgraph_msgs",
              "builtin_interfaces", "ament_index_python")
+#: What the offline ROS modules may still load: the ament index reader is plain Python
+#: that finds files, and works without a ROS environment.
+OFFLINE_ALLOWED = {"ament_index_python"}
 #: ROS modules that must work without a ROS environment (offline analysis, parameters).
 ROS_OFFLINE = ("uvg_ros.ros.topics", "uvg_ros.ros.node_params", "uvg_ros.ros.rosenv",
                "uvg_ros.ros.bag", "uvg_ros.ros.analyze")
@@ -98,7 +101,8 @@ def test_the_core_imports_without_ros():
 
 def test_offline_ros_modules_import_without_rclpy():
     loaded = loaded_after_import(ROS_OFFLINE)
-    assert not [r for r in ROS_ROOTS if r in loaded]
+    assert "mcap" in loaded  # the import really happened
+    assert not [r for r in ROS_ROOTS if r in loaded and r not in OFFLINE_ALLOWED]
 
 
 def violations(layer: str, module: str, names: set[str]) -> list[str]:
