@@ -30,12 +30,20 @@ from uvg_ros.model import relabel
 from uvg_ros.model.codegen import compile_functions
 from uvg_ros.model.foot import Foot
 from uvg_ros.model.fourbar import FourBar
-from uvg_ros.model.names import KNEES, leg_joints, other_leg
+from uvg_ros.model.names import (
+    EVENTS,
+    HIP_X,
+    HIP_Y,
+    JOINTS,
+    KNEES,
+    MOTOR_NAMES,
+    TORSO,
+    angle_index,
+    coordinate_names,
+    leg_joints,
+    other_leg,
+)
 from uvg_ros.model.params import BipedParams
-
-IX, IY = 0, 1  # hip position indices in q
-
-
 
 
 def _rot(theta, p):
@@ -55,7 +63,7 @@ class BipedModel:
         self.knee = FourBar.from_params(params)
         self.has_torso = params.torso is not None
         self.n = 7 if self.has_torso else 6
-        self.n_angles = self.n - 2
+        self.n_angles = self.n - JOINTS.start
         self.rigid_knees = params.knee.type == "rigid"
         self.W = relabel.full(self.n)
         self._derive()
@@ -65,7 +73,7 @@ class BipedModel:
         p, n = self.params, self.n
         q, dq = ca.SX.sym("q", n), ca.SX.sym("dq", n)
         u, a, x0 = ca.SX.sym("u", n), ca.SX.sym("a"), ca.SX.sym("X0")
-        hip = (q[IX], q[IY])
+        hip = (q[HIP_X], q[HIP_Y])
         bodies = [(p.hip_mass, 0.0, hip, None)]  # (mass, inertia, position, angle)
         self._knee_sym, self._tibia_angle = {}, {}
         for leg in (1, 2):
@@ -79,7 +87,7 @@ class BipedModel:
             bodies.append((p.tibia.mass, p.tibia.inertia, tibia_com, th_t))
             self._knee_sym[leg], self._tibia_angle[leg] = knee, th_t
         if self.has_torso:
-            th_c = q[6]
+            th_c = q[TORSO]
             torso_com = _add(hip, (p.torso.com * ca.cos(th_c), p.torso.com * ca.sin(th_c)))
             bodies.append((p.torso.mass, p.torso.inertia, torso_com, th_c))
 
@@ -139,8 +147,9 @@ class BipedModel:
                                            ["q", "dq_minus"], ["dq_plus", "impulse"])
             if not self.rigid_knees:
                 # Both knees resting on their caps act as rigid stops (see heelstrike()).
-                locks = ca.SX.zeros(n, 2)
-                locks[3, 0], locks[5, 1] = 1, 1
+                locks = ca.SX.zeros(n, len(KNEES))
+                for col, k in enumerate(KNEES):
+                    locks[k, col] = 1
                 A = ca.horzcat(J, locks)
                 kkt_l = ca.blockcat([[M, -A], [A.T, ca.SX.zeros(nc + 2, nc + 2)]])
                 imp_l = ca.solve(kkt_l, ca.vertcat(ca.mtimes(M, dq), ca.SX.zeros(nc + 2)))
@@ -154,7 +163,7 @@ class BipedModel:
             q_r, dq_r = ca.vertcat(hip_xy, theta), ca.vertcat(dhip, dtheta)
             qdd_r, lam_r = self.dynamics[leg](q_r, dq_r, u, a)
             z = ca.vertcat(theta, dtheta)
-            self.rhs[leg] = ca.Function(f"rhs{leg}", [z, u, a], [ca.vertcat(dtheta, qdd_r[2:])],
+            self.rhs[leg] = ca.Function(f"rhs{leg}", [z, u, a], [ca.vertcat(dtheta, qdd_r[JOINTS])],
                                         ["z", "u", "a"], ["dz"])
             self.grf[leg] = ca.Function(f"grf{leg}", [z, u, a], [lam_r], ["z", "u", "a"],
                                         ["lam"])
@@ -191,7 +200,7 @@ class BipedModel:
         beta, (cx, cy) = self._foot_contact(q, leg, clamp=False)
         rows = [cx - x0 - self.foot.arc_length(beta, ca), cy]
         if self.rigid_knees:
-            rows += [q[3], q[5]]
+            rows += [q[k] for k in KNEES]
         return ca.vertcat(*rows)
 
     def _lowest_point(self, q, leg):
@@ -211,11 +220,12 @@ class BipedModel:
         return ca.vertcat(knee_x - ox, knee_y - oy)
 
     def _event_values(self, q, leg):
-        """[swing foot height, swing ahead of stance (m), hip height, stance knee flexion,
-        stance normal angle beta] for stance ``leg``."""
+        """The event vector of stance ``leg``, components named by ``names.EVENTS``."""
         sw_x, sw_y = self._lowest_point(q, other_leg(leg))
         beta, (st_x, _) = self._foot_contact(q, leg, clamp=False)
-        return ca.vertcat(sw_y, sw_x - st_x, q[IY], q[leg_joints(leg)[1]], beta)
+        values = {"swing_height": sw_y, "swing_ahead": sw_x - st_x, "hip_height": q[HIP_Y],
+                  "stance_knee": q[leg_joints(leg)[1]], "stance_normal": beta}
+        return ca.vertcat(*(values[name] for name in EVENTS))
 
     # ------------------------------------------------------------------ numeric helpers
     @cached_property
@@ -230,18 +240,18 @@ class BipedModel:
 
     @cached_property
     def actuation(self) -> np.ndarray:
-        """B (n x 4): motor torques [hip1, knee1, hip2, knee2] (N m) -> generalised forces.
+        """B (n x 4): motor torques (N m, ``MOTOR_NAMES`` order) -> generalised forces.
         Hip motors react on the torso when there is one (eq. 13)."""
-        B = np.zeros((self.n, 4))
+        B = np.zeros((self.n, len(MOTOR_NAMES)))
         for col, (f, k) in enumerate((leg_joints(1), leg_joints(2))):
             B[f, 2 * col] = 1.0
             B[k, 2 * col + 1] = 1.0
             if self.has_torso:
-                B[6, 2 * col] = -1.0
+                B[TORSO, 2 * col] = -1.0
         return B
 
     def joint_rates(self, dq) -> np.ndarray:
-        """Relative joint velocities (rad/s) of the four motors [hip1, knee1, hip2, knee2];
+        """Relative joint velocities (rad/s) of the four motors (``MOTOR_NAMES`` order);
         the same B^T that maps torques to generalised forces, so power = tau . omega."""
         return self.actuation.T @ np.asarray(dq, dtype=float)
 
@@ -251,7 +261,7 @@ class BipedModel:
         held at zero by their constraint and are not)."""
         free = np.ones(self.n_angles, bool)
         if self.rigid_knees:
-            free[[1, 3]] = False
+            free[[angle_index(k) for k in KNEES]] = False
         return np.concatenate([free, free])
 
     def heelstrike(self, q, dq_minus, new_leg, lock_kneecaps=True):
@@ -285,11 +295,12 @@ class BipedModel:
     def state_from_reduced(self, z, leg, x0=0.0):
         q, dq = self.fast[("reconstruct", leg)](z)
         q = np.array(q, dtype=float)
-        q[IX] += x0
+        q[HIP_X] += x0
         return q, np.asarray(dq, dtype=float)
 
     def reduced_from_state(self, q, dq):
-        return np.concatenate([q[2:], dq[2:]])
+        """Minimal state z = [joint angles, joint rates] of full state (q, dq)."""
+        return np.concatenate([q[JOINTS], dq[JOINTS]])
 
     def total_energy(self, q, dq, a) -> float:
         t, v, cap = self.energy(q, dq, a)
@@ -309,8 +320,8 @@ class BipedModel:
         return float(self.s[leg](q, 0.0)[0])
 
     def joint_names(self) -> list[str]:
-        names = ["hip_x", "hip_y", "leg1_hip", "leg1_knee", "leg2_hip", "leg2_knee"]
-        return names + (["torso"] if self.has_torso else [])
+        """Names of the n full coordinates (``names.COORDINATES``)."""
+        return list(coordinate_names(self.n))
 
 
 def _add(a, b):

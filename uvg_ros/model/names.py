@@ -56,3 +56,21 @@ def angles(z):
 def rates(z):
     """The joint rates of a minimal state z = [angles, rates]."""
     return z[len(z) // 2:]
+
+
+#: Indices of the hip's x and y in q.
+HIP_X, HIP_Y = 0, 1
+
+
+def angle_index(coordinate: int) -> int:
+    """Position of joint coordinate ``coordinate`` (its index in q) among a minimal state's
+    angles, which are z's first entries (its rate sits ``n_angles`` further on)."""
+    return coordinate - JOINTS.start
+
+
+#: Components of the event vector ``BipedModel.events[leg](q)`` (= ``events_z[leg](z)``)
+#: of stance leg ``leg``, in order: the swing foot's lowest point above the ground (m),
+#: that point's x ahead of the stance foot's contact (m), the hip height (m), the stance
+#: knee flexion (rad), the stance foot's ground-normal angle beta (rad, tibia frame).
+EVENTS = ("swing_height", "swing_ahead", "hip_height", "stance_knee", "stance_normal")
+SWING_HEIGHT, SWING_AHEAD, HIP_HEIGHT, STANCE_KNEE, STANCE_NORMAL = range(len(EVENTS))
