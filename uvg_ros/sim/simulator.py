@@ -2,14 +2,15 @@
 
 The simulator integrates the minimal single-stance coordinates of a ``BipedModel``
 (joint angles and rates; the hip follows from the rolling constraint) with SciPy's
-adaptive Dormand-Prince, locating every event as a root of a named guard function:
+adaptive Dormand-Prince, locating every event as a root of one of the named guards of
+``uvg_ros.sim.events``. A run ends in one of ``FAILURES``:
 
-* ``heelstrike``: swing-foot height crosses 0 downwards while the swing foot is ahead
-  of the stance foot -> plastic impact (eq. 18), leg switch, next step;
+* ``heelstrike`` (no failure): swing-foot height crosses 0 downwards while the swing
+  foot is ahead of the stance foot -> plastic impact (eq. 18), leg switch, next step;
 * ``scuff``: the same crossing with the swing foot behind (or at) the stance foot;
 * ``no_liftoff``: the trailing foot does not leave the ground after an impact;
-* ``knee_buckle``: the stance knee flexes past ``buckle_deg``, or a knee leaves the
-  knee's range;
+* ``knee_buckle``: the stance knee flexes past ``buckle_deg``, or the swing knee leaves
+  the knee's range;
 * ``fall``: hip height below ``fall_height`` x leg length, the stance foot's normal
   force turns negative (it would lift), the stance foot rolls off its contour, or no
   heelstrike within ``max_step_time``;
@@ -24,16 +25,31 @@ from __future__ import annotations
 
 import math
 from dataclasses import dataclass, field
+from typing import NamedTuple
 
 import numpy as np
 from scipy.integrate import solve_ivp
 
 from uvg_ros.errors import ControllerError
 from uvg_ros.model.equations import BipedModel
-from uvg_ros.model.names import leg_joints, other_leg
+from uvg_ros.model.names import HIP_X, other_leg
 from uvg_ros.sim.controller import Controller, State
+from uvg_ros.sim.events import (
+    FAILURES,
+    FALL,
+    HEELSTRIKE,
+    NO_LIFTOFF,
+    NONFINITE,
+    PASS,
+    Guard,
+    Signals,
+    stance_guards,
+    stance_signals,
+    touchdown,
+)
 
-FAILURES = ("fall", "scuff", "knee_buckle", "no_liftoff", "nonfinite")
+__all__ = ["FAILURES", "Failure", "FinalState", "SimConfig", "Simulator", "StepEvent",
+           "Trajectory"]
 
 
 @dataclass(frozen=True)
@@ -68,10 +84,24 @@ class StepEvent:
 
 @dataclass
 class Failure:
+    """How a run ended: ``kind`` (one of FAILURES), at heelstrike count ``step`` and time
+    ``time`` (s), with a one-line ``detail``."""
+
     kind: str
     step: int
     time: float
     detail: str
+
+
+class FinalState(NamedTuple):
+    """The state after the last event: time (s), q and dq (n,), stance leg, and X0, the
+    stance foot's ground reference (m)."""
+
+    t: float
+    q: np.ndarray
+    dq: np.ndarray
+    stance: int
+    x0: float
 
 
 @dataclass
@@ -87,7 +117,7 @@ class Trajectory:
     stance: np.ndarray
     steps: list = field(default_factory=list)
     failure: Failure | None = None
-    final: tuple | None = None  # (t, q, dq, stance, x0) after the last event
+    final: FinalState | None = None
 
     @property
     def status(self) -> str:
@@ -118,8 +148,13 @@ class Simulator:
         self.controller = controller
         self.config = config or SimConfig()
         self.record = record
-        lo, hi = model.params.knee.range_deg
-        self._knee_range = (math.radians(lo), math.radians(hi))
+        touch, *failures = stance_guards(model, self.config.fall_height,
+                                         self.config.buckle_deg)
+        #: The guard that ends a step, and its reverse, watched while the swing foot is
+        #: below the ground (the compass-gait convention lets it pass through).
+        self._touchdown, self._resurface = touch, touch.reversed("swing_foot_up")
+        #: The failure guards, in the order they are checked at the start of a phase.
+        self.guards: tuple[Guard, ...] = tuple(failures)
         self.failure: Failure | None = None
 
     # -------------------------------------------------------------------- stepping API
@@ -139,7 +174,7 @@ class Simulator:
         self._rec = _Recorder(m)
         self._below = False
         if not (np.all(np.isfinite(self.z)) and math.isfinite(self.x0)):
-            self.failure = Failure("nonfinite", 0, self.t, "initial state is not finite")
+            self.failure = Failure(NONFINITE, 0, self.t, "initial state is not finite")
 
     @property
     def state(self) -> State:
@@ -161,7 +196,7 @@ class Simulator:
         if not callable(torques):
             source = np.zeros(4) if torques is None else np.asarray(torques, float)
             if source.shape != (4,) or not np.all(np.isfinite(source)):
-                self.failure = Failure("nonfinite", len(self.steps), self.t,
+                self.failure = Failure(NONFINITE, len(self.steps), self.t,
                                        f"torques {source!r} are not 4 finite numbers")
                 return done
         while self.t < t_end - 1e-12 and (max_steps is None or len(done) < max_steps):
@@ -181,7 +216,7 @@ class Simulator:
         traj = self._rec.finish()
         traj.steps, traj.failure = list(self.steps), self.failure
         q, dq = self.model.state_from_reduced(self.z, self.stance, self.x0)
-        traj.final = (self.t, q, dq, self.stance, self.x0)
+        traj.final = FinalState(self.t, q, dq, self.stance, self.x0)
         return traj
 
     # -------------------------------------------------------------------- batch API
@@ -211,9 +246,9 @@ class Simulator:
         try:
             tau = np.asarray(self.controller.torques(state), dtype=float)
         except ControllerError as err:
-            raise _Stop("nonfinite", str(err), state.t) from None
+            raise _Stop(NONFINITE, str(err), state.t) from None
         if tau.shape != (4,) or not np.all(np.isfinite(tau)):
-            raise _Stop("nonfinite", f"controller returned {tau!r} (need 4 finite torques)",
+            raise _Stop(NONFINITE, f"controller returned {tau!r} (need 4 finite torques)",
                         state.t)
         return tau
 
@@ -226,7 +261,7 @@ class Simulator:
         self.x0 = m.contact_x0(q, new)
         # step length: from the last heelstrike's footprint to this one's
         new_contact = self._contact_x(q, new)
-        event = StepEvent(len(self.steps) + 1, self.t, float(q[0]),
+        event = StepEvent(len(self.steps) + 1, self.t, float(q[HIP_X]),
                           new_contact - self.strike_x, self.t - self.step_start, loss, new)
         self.strike_x = new_contact
         self.steps.append(event)
@@ -237,7 +272,7 @@ class Simulator:
         jac = np.asarray(m.swing_foot_jacobian[new](q))
         lift = float((jac @ dq_plus)[1])
         if lift <= 0:
-            self.failure = Failure("no_liftoff", len(self.steps), self.t,
+            self.failure = Failure(NO_LIFTOFF, len(self.steps), self.t,
                                    f"trailing foot leaves the impact with normal speed "
                                    f"{lift:.3g} m/s (it would stay on the ground)")
         return event
@@ -258,72 +293,57 @@ class Simulator:
         fast = m.fast
         rhs, grf = fast[("rhs", stance)], fast[("grf", stance)]
         events_fn = fast[("events_z", stance)]
-        k_idx = leg_joints(stance)[1] - 2        # index in the minimal coordinates
-        sw_k = leg_joints(other_leg(stance))[1] - 2
-        fall_y = cfg.fall_height * m.params.leg_length
-        buckle = math.radians(cfg.buckle_deg)
-        beta_lo, beta_hi = m.foot.beta_range
-        cache = {}
-
-        def event_values(zz):
-            key = zz.tobytes()
-            if key not in cache:
-                if len(cache) > 64:
-                    cache.clear()
-                cache[key] = events_fn(zz)
-            return cache[key]
 
         if callable(torques):
             def tau_of(tt, zz):
                 q, dq = m.state_from_reduced(zz, stance, x0)
                 return torques(State(tt, q, dq, stance))
+
+            def u_of(tt, zz):
+                return m.actuation @ tau_of(tt, zz)
         else:
+            held = m.actuation @ torques
+
             def tau_of(tt, zz):
                 return torques
 
+            def u_of(tt, zz):
+                return held
+
         def f(tt, zz):
-            out = rhs(zz, m.actuation @ tau_of(tt, zz), a)
+            out = rhs(zz, u_of(tt, zz), a)
             if not np.all(np.isfinite(out)):
-                raise _Stop("nonfinite", f"non-finite acceleration at t={tt:.4f} s", tt)
+                raise _Stop(NONFINITE, f"non-finite acceleration at t={tt:.4f} s", tt)
             return out
 
         def jacobian(tt, zz):
-            return np.asarray(m.rhs_jacobian[stance](zz, m.actuation @ tau_of(tt, zz), a))
+            return np.asarray(m.rhs_jacobian[stance](zz, u_of(tt, zz), a))
 
-        def normal_force(tt, zz):
-            return float(grf(zz, m.actuation @ tau_of(tt, zz), a)[1])
+        last = [None, None]  # the solver asks every guard at the same (t, z) in turn
 
-        def swing_height(tt, zz):
-            # The compass-gait convention lets the swing foot pass through the ground
-            # behind the stance foot; the guard then waits for it to come back up.
-            height = event_values(zz)[0]
-            return -height if self._below else height
+        def signals(tt, zz) -> Signals:
+            key = (tt, zz.tobytes())
+            if key != last[0]:
+                events = np.asarray(events_fn(zz), float).ravel()
+                lam = np.asarray(grf(zz, u_of(tt, zz), a), float).ravel()
+                last[0], last[1] = key, stance_signals(events, zz, lam, stance)
+            return last[1]
 
-        guards = [
-            _guard(swing_height),                                       # 0 swing height
-            _guard(lambda tt, zz: event_values(zz)[2] - fall_y),        # 1 hip low
-            _guard(lambda tt, zz: buckle - zz[k_idx]),                  # 2 stance knee
-            _guard(lambda tt, zz: event_values(zz)[4] - beta_lo),       # 3 off the heel
-            _guard(lambda tt, zz: beta_hi - event_values(zz)[4]),       # 4 off the toe
-            _guard(normal_force),                                       # 5 foot lifts
-            _guard(lambda tt, zz: self._knee_range[1] - zz[sw_k]),      # 6 swing knee
-        ]
-        details = {
-            1: "fall", 2: "knee_buckle", 3: "fall", 4: "fall", 5: "fall", 6: "knee_buckle",
-        }
+        watched = (self._resurface if self._below else self._touchdown, *self.guards)
         # A guard only fires on a crossing, so a limit already passed at the start of
         # the phase (a bad initial state, or right after an impact) is caught here.
-        for i in range(1, len(guards)):
-            if guards[i](self.t, self.z) < 0:
-                raise _Stop(details[i], self._guard_detail(i, self.z, stance, x0), self.t)
+        now = signals(self.t, self.z)
+        for guard in self.guards:
+            if guard.value(now) < 0:
+                raise _Stop(guard.kind, guard.describe(now), self.t)
         t_limit = self.step_start + cfg.max_step_time
         stop_at = min(t_end, t_limit)
         extra = {"jac": jacobian} if cfg.method in ("LSODA", "Radau", "BDF") else {}
         sol = solve_ivp(f, (self.t, stop_at), self.z, method=cfg.method, rtol=cfg.rtol,
-                        atol=cfg.atol, events=guards, dense_output=True,
-                        max_step=cfg.max_solver_step, **extra)
+                        atol=cfg.atol, events=[_Watch(g, signals) for g in watched],
+                        dense_output=True, max_step=cfg.max_solver_step, **extra)
         if sol.status == -1:
-            raise _Stop("nonfinite", f"integrator failed: {sol.message}", self.t)
+            raise _Stop(NONFINITE, f"integrator failed: {sol.message}", self.t)
         hit = [i for i, te in enumerate(sol.t_events) if len(te)]
         t_stop = min(sol.t_events[i][0] for i in hit) if hit else stop_at
         if self.record:
@@ -331,52 +351,40 @@ class Simulator:
         if not hit:
             self.t, self.z = stop_at, sol.y[:, -1]
             if not np.all(np.isfinite(self.z)):
-                raise _Stop("nonfinite", f"state became non-finite at t={self.t:.4f} s", self.t)
+                raise _Stop(NONFINITE, f"state became non-finite at t={self.t:.4f} s",
+                            self.t)
             if self.t >= t_limit - 1e-12:
-                raise _Stop("fall", f"no heelstrike within {cfg.max_step_time:g} s of the "
+                raise _Stop(FALL, f"no heelstrike within {cfg.max_step_time:g} s of the "
                             f"step's start (step {len(self.steps) + 1})", self.t)
             return False
         i = min(hit, key=lambda j: sol.t_events[j][0])
         te, ze = float(sol.t_events[i][0]), sol.y_events[i][0]
         self.t, self.z = te, ze
-        if i == 0:
-            ahead = event_values(ze)[1]
-            # Without the scuff check, crossings near mid-stance (feet side by side, as
-            # rigid legs have) are passed through: a heelstrike needs a step of at
-            # least 5 % of the leg length.
-            near = ahead <= 0.05 * m.params.leg_length
-            if self._below or (near and not m.params.scuff_check):
-                self._below = not self._below
-                return False
-            if ahead > 0:
-                return True
-            if te - self.step_start < 0.05:
-                raise _Stop("no_liftoff", "trailing foot touched the ground again "
-                            f"{te - self.step_start:.3f} s after the impact", te)
-            raise _Stop("scuff", f"swing foot hit the ground {-ahead * 1000:.1f} mm "
-                        "behind the stance foot", te)
-        raise _Stop(details[i], self._guard_detail(i, ze, stance, x0), te)
-
-    def _guard_detail(self, i, z, stance, x0):
-        m, cfg = self.model, self.config
-        q, _ = m.state_from_reduced(z, stance, x0)
-        k_idx = leg_joints(stance)[1] - 2
-        return {
-            1: f"hip height {q[1]:.3f} m below {cfg.fall_height * m.params.leg_length:.3f} m",
-            2: f"stance knee flexed to {math.degrees(z[k_idx]):.1f} deg "
-               f"(limit {cfg.buckle_deg:g} deg)",
-            3: "stance foot rolled off its heel",
-            4: "stance foot rolled off its toe",
-            5: "stance foot's normal force turned negative (the foot lifts)",
-            6: "swing knee flexed past the knee's range "
-               f"({math.degrees(self._knee_range[1]):.0f} deg)",
-        }[i]
+        crossed = signals(te, ze)
+        if watched[i].kind is not None:
+            raise _Stop(watched[i].kind, watched[i].describe(crossed), te)
+        outcome, detail = touchdown(crossed, te - self.step_start, below=self._below,
+                                    leg_length=m.params.leg_length,
+                                    scuff_check=m.params.scuff_check)
+        if outcome == PASS:
+            self._below = not self._below
+            return False
+        if outcome == HEELSTRIKE:
+            return True
+        raise _Stop(outcome, detail, te)
 
 
-def _guard(fn):
-    """A terminal guard that fires when ``fn`` crosses zero downwards."""
-    fn.terminal, fn.direction = True, -1
-    return fn
+class _Watch:
+    """A guard as a ``solve_ivp`` event: its value at (t, z), direction and terminal."""
+
+    __slots__ = ("guard", "signals", "direction", "terminal")
+
+    def __init__(self, guard: Guard, signals):
+        self.guard, self.signals = guard, signals
+        self.direction, self.terminal = guard.direction, guard.terminal
+
+    def __call__(self, t, z):
+        return self.guard.value(self.signals(t, z))
 
 
 class _Recorder:
