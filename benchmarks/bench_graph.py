@@ -170,17 +170,19 @@ def lockstep_launcher(env: dict, tmp: Path, params: Path) -> dict:
 
 
 def library_rate() -> float:
-    """Control steps per second of the same scenario without ROS (stepping.reference_run)."""
+    """Control steps per second of the same scenario without ROS (sim.session.reference_run)."""
     import math
 
     from graph_support import A_STAR_DEG, RigidKneeUvg, compass_scenario
 
+    from uvg_ros.metrics.cot_stream import CotStream
     from uvg_ros.sim.session import SimSession, reference_run
 
     model, q0, dq0, stance = compass_scenario()
     session = SimSession(model, 0.0, 0.001, q0, dq0, stance, steps=4)
     start = time.perf_counter()
-    reference_run(session, RigidKneeUvg(model, math.radians(A_STAR_DEG), 0.001))
+    reference_run(session, RigidKneeUvg(model, math.radians(A_STAR_DEG), 0.001),
+                  CotStream(model))
     return session.counters.commands_applied / (time.perf_counter() - start)
 
 

@@ -146,26 +146,29 @@ def test_lockstep_run_equals_library_and_bag_reads_back(graph, tmp_path):
 
     # The library, the same scenario in one process.
     from uvg_ros.metrics.cot import trajectory_cot
+    from uvg_ros.metrics.cot_stream import CotStream
     from uvg_ros.sim.session import SimSession, reference_run
     from uvg_ros.sim.simulator import Simulator
 
     law = RigidKneeUvg(model, math.radians(A_STAR_DEG), PERIOD)
-    ref = reference_run(SimSession(model, 0.0, PERIOD, q0, dq0, stance, steps=STEPS), law)
+    stream = CotStream(model)
+    ref = reference_run(SimSession(model, 0.0, PERIOD, q0, dq0, stance, steps=STEPS), law,
+                        stream)
     batch = Simulator(model, 0.0, law).run(q0, dq0, stance, STEPS)
 
     got = read_bag(bag)
     strikes = [e for e in got["events"] if e.event == "heelstrike"]
     final = got["status"][-1]
-    assert final.status == "done" and final.steps_completed == STEPS == ref["steps"]
+    assert final.status == "done" and final.steps_completed == STEPS == ref.steps
     assert [e.event for e in got["events"]] == ["heelstrike"] * STEPS + ["done"]
     assert len(batch.steps) == STEPS and batch.failure is None
     speed = (strikes[-1].hip_x - q0[0]) / sum(e.step_period for e in strikes)
-    assert speed == pytest.approx(ref["speed"], rel=1e-12)
+    assert speed == pytest.approx(ref.speed, rel=1e-12)
     batch_speed = (batch.steps[-1].hip_x - q0[0]) / sum(s.step_period for s in batch.steps)
     assert speed == pytest.approx(batch_speed, rel=1e-12)
     monitor = got["reports"][-1]
     assert [r.step_index for r in got["reports"]] == list(range(STEPS))
-    assert monitor.cumulative_cot == pytest.approx(ref["cot"], rel=1e-12)
+    assert monitor.cumulative_cot == pytest.approx(stream.cumulative_cot, rel=1e-12)
     assert monitor.cumulative_cot == pytest.approx(trajectory_cot(model, batch)["cot"],
                                                    rel=0.01)
     # UVG at a* replicates the slope: COT near sin|a*| (paper §IV.B), within 5 %.
@@ -307,7 +310,7 @@ def test_uvg_run_with_the_product_controller_equals_library(tmp_path, domain_id)
 
     session = SimSession(model, 0.0, PERIOD, q0, dq0, 1, steps=STEPS)
     ref = reference_run(session, UvgController(model, math.radians(A_STAR_DEG), PERIOD))
-    assert summary["status"] == ref["status"] == "knee_buckle"
+    assert summary["status"] == ref.status == "knee_buckle"
     assert summary["sim_time_s"] == pytest.approx(session.sim.failure.time, abs=1e-12)
     assert summary["bag"] == str(bag) and summary["joint_states_lost"] == 0
     assert summary["exit_codes"]["uvg_controller"] == 0

@@ -5,19 +5,23 @@ torque limits and run-end bookkeeping around ``Simulator``'s stepping API.
 (state -> torques -> ``advance(period, torques, max_steps=remaining)``), one control
 period per call, so a lockstep run in the ROS graph and :func:`reference_run` in one
 process make the same calls with the same numbers and give the same trajectory.
+:func:`reference_run` feeds a ``Monitor`` (the COT stream of ``uvg_ros.metrics``, which
+the caller builds: the simulator does not compute metrics) what the graph's COT monitor
+receives, with the same stamps.
 """
 
 from __future__ import annotations
 
 import math
 from dataclasses import dataclass, field
+from typing import Protocol
 
 import numpy as np
 
 from uvg_ros.errors import UvgError
 from uvg_ros.model.equations import BipedModel
-from uvg_ros.model.names import MOTOR_NAMES
-from uvg_ros.sim.controller import State
+from uvg_ros.model.names import HIP_X, MOTOR_NAMES
+from uvg_ros.sim.controller import Controller, State
 from uvg_ros.sim.simulator import SimConfig, Simulator, StepEvent
 
 #: SimStatus values this module produces (see uvg_ros_msgs/SimStatus).
@@ -149,40 +153,75 @@ class SimSession:
         return self.model.actuation @ self.held
 
     def speed(self) -> float:
-        """Mean speed over the completed steps (m/s): hip advance / their duration."""
-        return speed_of(self.model, self.q0, self.sim.steps)
+        """Mean speed over the completed steps (m/s): (hip x at the last heelstrike -
+        start) / the sum of their periods; nan before the first."""
+        steps = self.sim.steps
+        if not steps:
+            return math.nan
+        duration = sum(s.step_period for s in steps)
+        return (steps[-1].hip_x - float(self.q0[HIP_X])) / duration
 
 
-def speed_of(model, q0, steps) -> float:
-    """(hip x at the last heelstrike - start) / sum of step periods (m/s); nan if none."""
-    if not steps:
-        return math.nan
-    duration = sum(s.step_period for s in steps)
-    return (steps[-1].hip_x - float(q0[0])) / duration
+class Monitor(Protocol):
+    """What the graph's COT monitor receives, in order, keyed by message stamps (integer
+    ns): joint states, effort commands, heelstrike events (``CotStream`` is one)."""
+
+    def add_state(self, stamp: int, dq, hip_x: float, stance: int): ...
+
+    def add_effort(self, stamp: int, tau): ...
+
+    def add_heelstrike(self, stamp: int, step_index: int, hip_x: float,
+                       step_period: float): ...
+
+    def flush(self): ...
 
 
-def reference_run(session: SimSession, controller) -> dict:
+@dataclass(frozen=True)
+class ReferenceRun:
+    """How an in-process run ended: ``status`` (a SimStatus value: done or a failure
+    kind), its ``detail``, heelstrikes ``steps``, mean ``speed`` (m/s), end time (s)."""
+
+    status: str
+    detail: str
+    steps: int
+    speed: float
+    time: float
+
+
+def reference_run(session: SimSession, controller: Controller,
+                  monitor: Monitor | None = None) -> ReferenceRun:
     """Drive ``session`` in-process with ``controller.torques(state)``, exactly as the
-    lockstep graph does, feeding the COT stream with the same samples as the COT monitor.
-    Returns {status, steps, speed, cot, energy, distance, reports}."""
-    from uvg_ros.metrics.cot_stream import CotStream
-
-    stream = CotStream(session.model)
+    lockstep graph does, feeding ``monitor`` the samples the graph's COT monitor gets."""
+    monitor = _Unmonitored() if monitor is None else monitor
     while not session.finished:
         state = session.state
         key = stamp_ns(state.t)
-        stream.add_state(key, state.dq, state.q[0], state.stance)
+        monitor.add_state(key, state.dq, state.q[HIP_X], state.stance)
         tau = session.clamp(np.asarray(controller.torques(state), float))
-        stream.add_effort(key, tau)
+        monitor.add_effort(key, tau)
         for ev in session.apply(tau):
-            stream.add_heelstrike(stamp_ns(ev.time), ev.step - 1, ev.hip_x, ev.step_period)
+            monitor.add_heelstrike(stamp_ns(ev.time), ev.step - 1, ev.hip_x, ev.step_period)
     final = session.state
-    stream.add_state(stamp_ns(final.t), final.dq, final.q[0], final.stance)
-    stream.flush()
-    return {"status": session.status, "steps": session.steps_completed,
-            "speed": session.speed(), "cot": stream.cumulative_cot,
-            "energy": stream.acc.total_energy, "distance": stream.acc.total_distance,
-            "reports": stream.reports}
+    monitor.add_state(stamp_ns(final.t), final.dq, final.q[HIP_X], final.stance)
+    monitor.flush()
+    return ReferenceRun(session.status, session.detail, session.steps_completed,
+                        session.speed(), final.t)
+
+
+class _Unmonitored:
+    """A Monitor that ignores everything."""
+
+    def add_state(self, stamp, dq, hip_x, stance):
+        pass
+
+    def add_effort(self, stamp, tau):
+        pass
+
+    def add_heelstrike(self, stamp, step_index, hip_x, step_period):
+        pass
+
+    def flush(self):
+        pass
 
 
 def stamp_ns(t: float) -> int:
