@@ -2,7 +2,7 @@
 of ``uvg_ros.model`` (plain NumPy, from the parameters alone) so that the model's
 energies and the impact's momentum balance are checked against a second derivation.
 
-Conventions are those of ``uvg_ros/params.py``: ground frame, links hang along local
+Conventions are those of ``uvg_ros/model/params.py``: ground frame, links hang along local
 -y, ``q = [x_h, y_h, th1f, th1k, th2f, th2k(, th_c)]``, tibia angle ``th_f - th_k``.
 """
 
@@ -20,6 +20,7 @@ from scipy.integrate import solve_ivp
 from uvg_ros.model import params as params_mod
 from uvg_ros.model.equations import BipedModel
 from uvg_ros.model.fourbar import FourBar
+from uvg_ros.model.names import HIP, KNEES, TORSO, angle_index, leg_joints
 
 ROOT = Path(__file__).resolve().parent.parent
 COMPASS_YAML = ROOT / "config" / "compass_gait.yaml"
@@ -76,9 +77,9 @@ def _rot(theta, p):
 def bodies(params, q):
     """[(mass, inertia, com position (2,), link angle or None)] at configuration q."""
     bar = FourBar.from_params(params)
-    hip = np.array([q[0], q[1]])
+    hip = np.array(q[HIP])
     out = [(params.hip_mass, 0.0, hip, None)]
-    for f, k in ((2, 3), (4, 5)):
+    for f, k in (leg_joints(1), leg_joints(2)):
         th_f, th_k = q[f], q[k]
         th_t = th_f - th_k
         knee = hip + _rot(th_f, np.array(bar.tibia_origin(th_k)))
@@ -87,7 +88,7 @@ def bodies(params, q):
         out.append((params.tibia.mass, params.tibia.inertia,
                     knee + _rot(th_t, (0.0, -params.tibia.com)), th_t))
     if params.torso is not None:
-        th_c = q[6]
+        th_c = q[TORSO]
         out.append((params.torso.mass, params.torso.inertia,
                     hip + params.torso.com * np.array([np.cos(th_c), np.sin(th_c)]), th_c))
     return out
@@ -95,14 +96,14 @@ def bodies(params, q):
 
 def knee_position(params, q, leg):
     """World position of leg's tibia origin."""
-    f, k = (2, 3) if leg == 1 else (4, 5)
+    f, k = leg_joints(leg)
     bar = FourBar.from_params(params)
-    return np.array([q[0], q[1]]) + _rot(q[f], np.array(bar.tibia_origin(q[k])))
+    return np.array(q[HIP]) + _rot(q[f], np.array(bar.tibia_origin(q[k])))
 
 
 def contact_point(model, q, leg):
     """World point of leg's foot whose outward normal points straight down."""
-    f, k = (2, 3) if leg == 1 else (4, 5)
+    f, k = leg_joints(leg)
     th_t = q[f] - q[k]
     local = np.array(model.foot.contact_point(-math.pi / 2 - th_t))
     return knee_position(model.params, q, leg) + _rot(th_t, local)
@@ -151,12 +152,13 @@ def random_stance_state(model, rng, leg=1):
     n = model.n_angles
     angles = rng.uniform(-0.3, 0.3, n)
     rates = rng.uniform(-1.5, 1.5, n)
+    knees = [angle_index(k) for k in KNEES]
     if model.rigid_knees:
-        angles[[1, 3]] = rates[[1, 3]] = 0.0
+        angles[knees] = rates[knees] = 0.0
     else:
-        angles[[1, 3]] = rng.uniform(0.1, 0.6, 2)  # flexed knees, kneecaps free
+        angles[knees] = rng.uniform(0.1, 0.6, len(knees))  # flexed knees, kneecaps free
     if model.has_torso:
-        angles[4] = math.pi / 2 + rng.uniform(-0.3, 0.3)
+        angles[angle_index(TORSO)] = math.pi / 2 + rng.uniform(-0.3, 0.3)
     return model.state_from_reduced(np.concatenate([angles, rates]), leg, rng.uniform(-1, 1))
 
 

@@ -13,6 +13,7 @@ from uvg_ros.model import params as params_mod
 from uvg_ros.model.equations import BipedModel
 from uvg_ros.model.foot import Foot, fit_points
 from uvg_ros.model.fourbar import FourBar
+from uvg_ros.model.names import HIP, leg_joints
 from uvg_ros.model.params import FootParams
 
 
@@ -76,10 +77,11 @@ def test_pin_knee_is_a_revolute_joint():
     for _ in range(10):
         q = np.concatenate([rng.uniform(-1, 1, 2), rng.uniform(-0.5, 1.5, 4),
                             [rng.uniform(0, math.pi)]])
-        for leg, f in ((1, 2), (2, 4)):
-            femur_end = q[:2] + _rot(q[f], (0.0, -params.femur.length))
+        for leg in (1, 2):
+            f, k = leg_joints(leg)
+            femur_end = q[HIP] + _rot(q[f], (0.0, -params.femur.length))
             np.testing.assert_allclose(knee_position(params, q, leg), femur_end, atol=1e-12)
-            th_t = q[f] - q[f + 1]
+            th_t = q[f] - q[k]
             beta = np.clip(-math.pi / 2 - th_t, *model.foot.beta_range)
             expected = femur_end + _rot(th_t, model.foot.contact_point(beta))
             np.testing.assert_allclose(np.asarray(model.foot_point[leg](q)).ravel(), expected,
@@ -155,7 +157,8 @@ def test_model_rolls_a_point_set_circle_like_a_wheel():
     for _ in range(20):
         z = np.concatenate([rng.uniform(-0.5, 0.5, 4), [1.5], np.zeros(5)])
         q, _ = model.state_from_reduced(z, 1)
-        th_t = q[2] - q[3]
+        f, k = leg_joints(1)
+        th_t = q[f] - q[k]
         centre = knee_position(model.params, q, 1) + _rot(th_t, CENTRE)
         beta = -math.pi / 2 - th_t
         np.testing.assert_allclose(centre, (RADIUS * beta, RADIUS), atol=1e-9)

@@ -23,6 +23,7 @@ from physics_support import (
 from scipy.integrate import solve_ivp
 from scipy.optimize import brentq
 
+from uvg_ros.model.names import HIP, JOINTS, KNEES, STANCE_NORMAL, angle_index, leg_joints
 from uvg_ros.sim.simulator import SimConfig, Simulator
 
 MODELS = {"kneed": kneed_model, "pin_arc": pin_arc_model, "compass": compass_model}
@@ -81,7 +82,7 @@ def test_energy_conserved_in_unforced_single_stance(name):
         kinetic.append(t_kin)
         cap.append(t_cap)
     if not model.rigid_knees:
-        knees = sol.y[[1, 3]]
+        knees = sol.y[[angle_index(k) for k in KNEES]]
         engage = math.radians(model.params.kneecap.engage_deg)
         assert knees.min() > engage + 0.05, "a kneecap engaged: not an undamped run"
         assert knees.max() < math.radians(model.params.knee.range_deg[1])
@@ -89,7 +90,7 @@ def test_energy_conserved_in_unforced_single_stance(name):
     scale = _scale(model)
     # Real energy exchange happened (else constancy would prove nothing) ...
     assert np.ptp(kinetic) > 0.01 * scale
-    # ... and the total stayed put: 1e-6 is the issue's bound; the integration error at
+    # ... and the total stayed put: 1e-6 is the acceptance bound; the integration error at
     # rtol = atol = 1e-12 is ~1e-11, so any missing or wrong term in M, C or G shows.
     assert np.max(np.abs(np.array(energy) - energy[0])) < 1e-6 * scale
 
@@ -125,7 +126,7 @@ def test_rolling_residual_along_simulated_steps(name):
         residual = np.array([_flat(model.s[leg](q, x0)) for q in traj.q[idx]])
         # The hip comes from the closure in closed form: the residual is rounding only.
         assert np.abs(residual).max() < 1e-9
-        beta = [float(model.events[leg](q)[4]) for q in traj.q[idx]]
+        beta = [float(model.events[leg](q)[STANCE_NORMAL]) for q in traj.q[idx]]
         rolled = max(rolled, np.ptp(model.foot.arc_length(np.array(beta))))
     if model.foot.a0 > 0:  # a round foot really rolled, so the x row was exercised
         assert rolled > 0.02
@@ -171,12 +172,12 @@ def test_constrained_acceleration_is_consistent(name):
             # d/dt of the reconstructed hip velocity along the reduced flow.
             z = model.reduced_from_state(q, dq)
             dz = _flat(model.rhs[leg](z, u, slope))
-            np.testing.assert_allclose(dz[model.n_angles:], qdd[2:], rtol=1e-10, atol=1e-10)
+            np.testing.assert_allclose(dz[model.n_angles:], qdd[JOINTS], rtol=1e-10, atol=1e-10)
             h = 1e-5
             dq_fwd = _flat(model.reconstruct[leg](z + h * dz)[1])
             dq_bwd = _flat(model.reconstruct[leg](z - h * dz)[1])
             # central difference along the flow: O(h^2 |d3 z|) ~ 1e-8 on |qdd| ~ 1-100
-            np.testing.assert_allclose((dq_fwd - dq_bwd)[:2] / (2 * h), qdd[:2],
+            np.testing.assert_allclose((dq_fwd - dq_bwd)[HIP] / (2 * h), qdd[HIP],
                                        rtol=1e-6, atol=1e-6)
 
 
@@ -250,16 +251,19 @@ def test_kneecap_locking_impact_keeps_the_laws():
     model = kneed_model()
     z = np.array([-0.25, 0.0, 0.3, 0.0, 1.4, -1.2, -1.0, -0.5, 0.0, 0.0])
 
+    swing_femur = angle_index(leg_joints(2)[0])
+    trailing_knee = leg_joints(1)[1]
+
     def swing_height(th2f):
-        z[2] = th2f
+        z[swing_femur] = th2f
         return contact_point(model, model.state_from_reduced(z, 1)[0], 2)[1]
 
-    z[2] = brentq(swing_height, 0.0, 0.6, xtol=1e-14)  # leg 2's foot on the ground
+    z[swing_femur] = brentq(swing_height, 0.0, 0.6, xtol=1e-14)  # leg 2's foot on the ground
     q, dq = model.state_from_reduced(z, 1)
     assert abs(contact_point(model, q, 2)[1]) < 1e-12
     assert (model.jacobian(q, 2).T @ dq)[1] < 0  # the swing foot is coming down
     dq_plus, _ = model.heelstrike(q, dq, 2, lock_kneecaps=True)
     _impact_checks(model, q, dq, dq_plus, 2)
     unlocked = _flat(model.impact[2](q, dq)[0])
-    assert unlocked[3] < -0.1  # without the stop the trailing knee would hyperextend
-    assert dq_plus[3] == pytest.approx(0.0, abs=1e-12)
+    assert unlocked[trailing_knee] < -0.1  # without the stop it would hyperextend
+    assert dq_plus[trailing_knee] == pytest.approx(0.0, abs=1e-12)

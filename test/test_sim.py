@@ -16,6 +16,7 @@ from physics_support import (
     kneed_model,
 )
 
+from uvg_ros.model.names import HIP_X, leg_joints
 from uvg_ros.sim.simulator import FAILURES, SimConfig, Simulator
 
 
@@ -52,7 +53,7 @@ def test_step_events_match_an_independent_account():
         feet.append(contact_point(model, q, event.new_stance)[0])
         assert event.step_length == pytest.approx(feet[-1] - feet[-2], abs=1e-12)
         assert event.step_period == pytest.approx(event.time - t_prev, abs=1e-12)
-        assert event.hip_x == pytest.approx(q[0], abs=1e-12)
+        assert event.hip_x == pytest.approx(q[HIP_X], abs=1e-12)
         # the impact loses what kinetic energy the independent sum says it keeps
         kept = kinetic_energy(model.params, q, dq_plus)
         before = traj.dq[i - 1]  # last sample before the impact, <= record_dt earlier
@@ -103,7 +104,9 @@ def test_loaded_flexed_stance_knee_buckles():
     traj = _run(kneed_model(), -0.01,
                 [0.0, math.radians(10.0), -0.3, 0.3, math.pi / 2, 0, 0, 0, 0, 0])
     _assert_stopped(traj, "knee_buckle", 0)
-    assert traj.q[-1][3] < math.radians(15.0) + 1e-3  # stopped at the 15 deg limit
+    stance_knee = leg_joints(1)[1]
+    # stopped at the buckle limit
+    assert traj.q[-1][stance_knee] < math.radians(SimConfig().buckle_deg) + 1e-3
 
 
 def test_swing_foot_into_the_ground_behind_is_a_scuff():
@@ -132,7 +135,7 @@ def test_trailing_foot_that_does_not_lift_is_reported():
 def test_non_finite_initial_state():
     model = compass_model()
     q, dq = model.state_from_reduced(COMPASS_GUESS, 1)
-    dq[2] = math.nan
+    dq[leg_joints(1)[0]] = math.nan
     traj = Simulator(model, COMPASS_SLOPE).run(q, dq, 1, steps=3)
     _assert_stopped(traj, "nonfinite", 0)
     assert len(traj.t) == 0

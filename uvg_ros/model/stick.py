@@ -13,7 +13,7 @@ import math
 import numpy as np
 
 from uvg_ros.model.equations import BipedModel
-from uvg_ros.model.names import leg_joints
+from uvg_ros.model.names import HIP, TORSO, leg_joints
 
 
 def _rot(theta: float, p) -> np.ndarray:
@@ -24,7 +24,7 @@ def _rot(theta: float, p) -> np.ndarray:
 def stick_points(model: BipedModel, q) -> dict[str, np.ndarray]:
     """Link end points (m, ground frame: x along the ground, y its normal)."""
     q = np.asarray(q, float)
-    hip = q[:2]
+    hip = q[HIP]
     out = {}
     for leg in (1, 2):
         f, k = leg_joints(leg)
@@ -33,6 +33,6 @@ def stick_points(model: BipedModel, q) -> dict[str, np.ndarray]:
         out[f"leg{leg}"] = np.array([hip, knee, foot])
     if model.has_torso:
         length = model.params.torso.length
-        tip = hip + length * np.array([math.cos(q[6]), math.sin(q[6])])
+        tip = hip + length * np.array([math.cos(q[TORSO]), math.sin(q[TORSO])])
         out["torso"] = np.array([hip, tip])
     return out
