@@ -129,6 +129,8 @@ class Trajectory:
 
 
 class _Stop(Exception):
+    """A failure met inside a phase: its kind, detail and time (s)."""
+
     def __init__(self, kind, detail, t):
         super().__init__(detail)
         self.kind, self.detail, self.t = kind, detail, t
@@ -410,7 +412,8 @@ class _Recorder:
             self.q.append(q)
             self.dq.append(dq)
             self.tau.append(tau)
-            self.lam.append(np.asarray(m.grf[stance](z, m.actuation @ tau, sim.slope)).ravel()[:2])
+            lam = np.asarray(m.grf[stance](z, m.actuation @ tau, sim.slope)).ravel()
+            self.lam.append(lam[:2])  # the rolling contact's [tangential, normal] (N)
             self.stance.append(stance)
 
     def add_event_sample(self, t, q, dq, stance):
