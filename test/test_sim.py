@@ -16,7 +16,9 @@ from physics_support import (
     kneed_model,
 )
 
+from uvg_ros.metrics.cot_stream import CotStream
 from uvg_ros.model.names import HIP_X, leg_joints
+from uvg_ros.sim.session import SimSession, reference_run
 from uvg_ros.sim.simulator import FAILURES, SimConfig, Simulator
 
 
@@ -83,6 +85,33 @@ def test_zero_order_hold_controller_is_called_once_per_period():
     assert held.steps[0].time == pytest.approx(passive.steps[0].time, abs=1e-7)
     expected = math.ceil(held.steps[0].time / ctrl.period)
     assert expected <= ctrl.calls <= expected + 1
+
+
+class _Zero:
+    """A held controller that applies no torque."""
+
+    period = 0.02
+
+    def torques(self, state):
+        return np.zeros(4)
+
+
+def test_reference_run_makes_the_calls_of_the_batch_run():
+    """reference_run steps a session one control period at a time, as the lockstep graph
+    does, and Simulator.run makes the same calls: the same steps, speed and end time, and
+    the monitor sees every heelstrike."""
+    model = compass_model()
+    q0, dq0 = model.state_from_reduced(COMPASS_GUESS, 1)
+    stream = CotStream(model)
+    session = SimSession(model, COMPASS_SLOPE, _Zero.period, q0, dq0, 1, steps=2)
+    ref = reference_run(session, _Zero(), stream)
+    batch = Simulator(model, COMPASS_SLOPE, _Zero()).run(q0, dq0, 1, steps=2)
+    assert (ref.status, ref.steps) == ("done", 2) and batch.failure is None
+    speed = (batch.steps[-1].hip_x - q0[HIP_X]) / sum(s.step_period for s in batch.steps)
+    # same calls with the same numbers: equal to rounding
+    assert ref.speed == pytest.approx(speed, rel=1e-12)
+    assert ref.time == pytest.approx(batch.final.t, abs=1e-12)
+    assert [r["step_index"] for r in stream.reports] == [0, 1]
 
 
 # ------------------------------------------------------------------------- failures
