@@ -16,6 +16,9 @@ from physics_support import (
     kneed_model,
 )
 
+from uvg_ros.metrics.cot_stream import CotStream
+from uvg_ros.model.names import HIP_X, leg_joints
+from uvg_ros.sim.session import SimSession, reference_run
 from uvg_ros.sim.simulator import FAILURES, SimConfig, Simulator
 
 
@@ -52,7 +55,7 @@ def test_step_events_match_an_independent_account():
         feet.append(contact_point(model, q, event.new_stance)[0])
         assert event.step_length == pytest.approx(feet[-1] - feet[-2], abs=1e-12)
         assert event.step_period == pytest.approx(event.time - t_prev, abs=1e-12)
-        assert event.hip_x == pytest.approx(q[0], abs=1e-12)
+        assert event.hip_x == pytest.approx(q[HIP_X], abs=1e-12)
         # the impact loses what kinetic energy the independent sum says it keeps
         kept = kinetic_energy(model.params, q, dq_plus)
         before = traj.dq[i - 1]  # last sample before the impact, <= record_dt earlier
@@ -84,6 +87,33 @@ def test_zero_order_hold_controller_is_called_once_per_period():
     assert expected <= ctrl.calls <= expected + 1
 
 
+class _Zero:
+    """A held controller that applies no torque."""
+
+    period = 0.02
+
+    def torques(self, state):
+        return np.zeros(4)
+
+
+def test_reference_run_makes_the_calls_of_the_batch_run():
+    """reference_run steps a session one control period at a time, as the lockstep graph
+    does, and Simulator.run makes the same calls: the same steps, speed and end time, and
+    the monitor sees every heelstrike."""
+    model = compass_model()
+    q0, dq0 = model.state_from_reduced(COMPASS_GUESS, 1)
+    stream = CotStream(model)
+    session = SimSession(model, COMPASS_SLOPE, _Zero.period, q0, dq0, 1, steps=2)
+    ref = reference_run(session, _Zero(), stream)
+    batch = Simulator(model, COMPASS_SLOPE, _Zero()).run(q0, dq0, 1, steps=2)
+    assert (ref.status, ref.steps) == ("done", 2) and batch.failure is None
+    speed = (batch.steps[-1].hip_x - q0[HIP_X]) / sum(s.step_period for s in batch.steps)
+    # same calls with the same numbers: equal to rounding
+    assert ref.speed == pytest.approx(speed, rel=1e-12)
+    assert ref.time == pytest.approx(batch.final.t, abs=1e-12)
+    assert [r["step_index"] for r in stream.reports] == [0, 1]
+
+
 # ------------------------------------------------------------------------- failures
 def test_falling_backwards_is_a_fall():
     # compass gait, stance leg well ahead and rotating backwards: it falls back
@@ -103,7 +133,9 @@ def test_loaded_flexed_stance_knee_buckles():
     traj = _run(kneed_model(), -0.01,
                 [0.0, math.radians(10.0), -0.3, 0.3, math.pi / 2, 0, 0, 0, 0, 0])
     _assert_stopped(traj, "knee_buckle", 0)
-    assert traj.q[-1][3] < math.radians(15.0) + 1e-3  # stopped at the 15 deg limit
+    stance_knee = leg_joints(1)[1]
+    # stopped at the buckle limit
+    assert traj.q[-1][stance_knee] < math.radians(SimConfig().buckle_deg) + 1e-3
 
 
 def test_swing_foot_into_the_ground_behind_is_a_scuff():
@@ -132,7 +164,7 @@ def test_trailing_foot_that_does_not_lift_is_reported():
 def test_non_finite_initial_state():
     model = compass_model()
     q, dq = model.state_from_reduced(COMPASS_GUESS, 1)
-    dq[2] = math.nan
+    dq[leg_joints(1)[0]] = math.nan
     traj = Simulator(model, COMPASS_SLOPE).run(q, dq, 1, steps=3)
     _assert_stopped(traj, "nonfinite", 0)
     assert len(traj.t) == 0
