@@ -14,49 +14,37 @@ import json
 import math
 import subprocess
 import sys
-from pathlib import Path
 
+import design_support
 import numpy as np
 import pytest
+from design_support import DESIGN, TRAJECTORY
 
-from uvg_ros.model import params as params_mod
-from uvg_ros.model.equations import BipedModel
-from uvg_ros.optim import topt
+from uvg_ros.cli.topt import DEFAULT_GUESS_A_STAR_DEG, uvg_seed
+from uvg_ros.model.fingerprint import fingerprint_sha256, model_fingerprint
+from uvg_ros.optim import trajectory_file
+from uvg_ros.optim.solution import ToptError, ToptSettings, status_words
+from uvg_ros.optim.solve import solve_topt
+from uvg_ros.optim.verify import collocation_defect, open_loop_check, periodicity_residual
 
-REPO = Path(__file__).resolve().parents[1]
-DESIGN = REPO / "config" / "biped.yaml"
-TRAJECTORY = REPO / "config" / "topt_v0.30.json"
-
-
-@pytest.fixture(scope="module")
-def design():
-    return params_mod.load(DESIGN)
-
-
-@pytest.fixture(scope="module")
-def model(design):
-    return BipedModel(design)
-
-
-@pytest.fixture(scope="module")
-def reference(design):
-    return topt.load(TRAJECTORY, design)
+design, model, reference = (design_support.design, design_support.model,
+                            design_support.reference)
 
 
 @pytest.fixture(scope="module")
 def small(model, reference):
     """A one-pass N=10 solve at 0.3 m/s seeded by the committed trajectory."""
-    settings = topt.ToptSettings(speed=0.3, passes=(10,))
-    return topt.solve_topt(model, settings, reference.as_guess())
+    settings = ToptSettings(speed=0.3, passes=(10,))
+    return solve_topt(model, settings, reference.as_guess())
 
 
 def test_small_solve_converges_with_collocation_residuals_below_tolerance(model, small):
-    assert small.success, topt.status_words(small.status)
+    assert small.success, status_words(small.status)
     assert small.N == 10 and small.passes[0].iterations > 0
     # Recomputed from the stored grid with the model's rhs, independently of IPOPT.
     # IPOPT's tol (1e-8) bounds the scaled KKT error; the defects are equalities with
     # O(1) scaling, so they must be below it.
-    defect = topt.collocation_defect(model, small)
+    defect = collocation_defect(model, small)
     assert defect < small.settings.tol
     assert small.max_violation < 1e-6
     assert small.speed == pytest.approx(0.3, abs=1e-8)
@@ -65,15 +53,15 @@ def test_small_solve_converges_with_collocation_residuals_below_tolerance(model,
 def test_periodicity_holds_through_the_simulators_impact_map(model, small, reference):
     # model.heelstrike is the simulator's own impact (knees locked on their caps when
     # it decides so), not the transcription's symbolic one: both must agree.
-    assert topt.periodicity_residual(model, small) < 1e-8
-    assert topt.periodicity_residual(model, reference) < 1e-8
+    assert periodicity_residual(model, small) < 1e-8
+    assert periodicity_residual(model, reference) < 1e-8
 
 
 def test_committed_trajectory_is_a_converged_two_pass_solution(model, reference):
     assert reference.success and reference.N == 40
     assert [p.N for p in reference.passes] == [15, 40]
     assert all(p.status == "Solve_Succeeded" for p in reference.passes)
-    assert topt.collocation_defect(model, reference) < 1e-8
+    assert collocation_defect(model, reference) < 1e-8
     assert reference.speed == pytest.approx(0.3, abs=1e-8)
     # eqs. 22-23 and the clearance floor at the nodes
     assert reference.z[1].min() >= -1e-8 and reference.z[3].min() >= -1e-8
@@ -93,19 +81,19 @@ def test_interpolant_matches_the_nodes_and_is_continuous(reference):
 
 
 def test_file_round_trip(tmp_path, design, reference):
-    path = topt.save(reference, tmp_path / "t.json")
-    again = topt.load(path, design)
+    path = trajectory_file.save(reference, tmp_path / "t.json")
+    again = trajectory_file.load(path, design)
     assert np.array_equal(again.z, reference.z) and np.array_equal(again.u, reference.u)
     assert again.cost == reference.cost and again.settings == reference.settings
     data = json.loads(path.read_text())
-    assert data["format"] == topt.FORMAT and data["version"] == topt.VERSION
-    assert data["params_sha256"] == topt.fingerprint_sha256(topt.model_fingerprint(design))
+    assert data["format"] == trajectory_file.FORMAT and data["version"] == trajectory_file.VERSION
+    assert data["params_sha256"] == fingerprint_sha256(model_fingerprint(design))
 
 
 def test_file_for_other_model_parameters_is_refused(design):
     heavier = dataclasses.replace(design, femur=dataclasses.replace(design.femur, mass=2.5))
-    with pytest.raises(topt.ToptError) as err:
-        topt.load(TRAJECTORY, heavier)
+    with pytest.raises(ToptError) as err:
+        trajectory_file.load(TRAJECTORY, heavier)
     message = str(err.value)
     assert "other model parameters" in message and "femur.mass" in message
     assert "\n" not in message
@@ -114,6 +102,7 @@ def test_file_for_other_model_parameters_is_refused(design):
 @pytest.mark.parametrize("edit, words", [
     (lambda d: d.update(format="something"), "not a TOPT trajectory"),
     (lambda d: d.update(version=99), "version 99"),
+    (lambda d: d.update(version=1), r"version 1 is older .* uvg-ros topt --params"),
     (lambda d: d.update(status="Infeasible_Problem_Detected"), "did not succeed"),
     (lambda d: d.update(N=12), "do not match"),
     (lambda d: d.pop("u"), "malformed"),
@@ -123,14 +112,14 @@ def test_bad_files_are_refused_with_the_reason(tmp_path, design, edit, words):
     edit(data)
     path = tmp_path / "bad.json"
     path.write_text(json.dumps(data))
-    with pytest.raises(topt.ToptError, match=words):
-        topt.load(path, design)
+    with pytest.raises(ToptError, match=words):
+        trajectory_file.load(path, design)
 
 
 def test_a_failed_solution_is_never_saved(tmp_path, reference):
     failed = dataclasses.replace(reference, status="Maximum_Iterations_Exceeded")
-    with pytest.raises(topt.ToptError, match="maximum number of iterations"):
-        topt.save(failed, tmp_path / "t.json")
+    with pytest.raises(ToptError, match="maximum number of iterations"):
+        trajectory_file.save(failed, tmp_path / "t.json")
     assert not (tmp_path / "t.json").exists()
 
 
@@ -175,19 +164,19 @@ def test_cli_bad_input_is_one_line(tmp_path, args, words):
 
 
 def test_open_loop_replay_drifts_but_starts_on_the_plan(model, reference):
-    check = topt.open_loop_check(model, reference)
+    check = open_loop_check(model, reference)
     # The same torques open loop leave the plan (that is why NMPC exists), but not at
     # once: the first node's state is the simulator's initial state exactly.
-    assert check["max_angle_error_deg"] is not None and check["max_angle_error_deg"] > 0
-    assert check["status"] in ("ok", "fall", "scuff", "knee_buckle", "no_liftoff")
+    assert check.max_angle_error_deg is not None and check.max_angle_error_deg > 0
+    assert check.status in ("ok", "fall", "scuff", "knee_buckle", "no_liftoff")
 
 
 @pytest.mark.slow
 def test_two_passes_from_a_uvg_walk_converge(model, design):
-    guess, walked = topt.uvg_guess(design, math.radians(topt.DEFAULT_GUESS_A_STAR_DEG))
+    guess, walked = uvg_seed(model, math.radians(DEFAULT_GUESS_A_STAR_DEG))
     assert walked["status"] == "ok"
-    sol = topt.solve_topt(model, topt.ToptSettings(speed=0.3), guess)
+    sol = solve_topt(model, ToptSettings(speed=0.3), guess)
     assert sol.success and [p.N for p in sol.passes] == [15, 40]
     assert all(p.status == "Solve_Succeeded" for p in sol.passes)
-    assert topt.collocation_defect(model, sol) < 1e-8
-    assert topt.periodicity_residual(model, sol) < 1e-8
+    assert collocation_defect(model, sol) < 1e-8
+    assert periodicity_residual(model, sol) < 1e-8

@@ -18,11 +18,11 @@ from pathlib import Path
 
 import numpy as np
 
+from uvg_ros.cli import topt as topt_cli
 from uvg_ros.cli import walk as walk_cli
 from uvg_ros.errors import UvgError
 from uvg_ros.gait.poincare import GaitNotFound
 from uvg_ros.io.jsonsafe import plain
-from uvg_ros.optim import topt
 from uvg_ros.ros import analyze, launcher
 
 
@@ -197,7 +197,7 @@ COMMANDS: dict[str, Command] = {
     "analyze": Command("analyse a recorded run (MCAP) offline: speed, COT, torques, plots",
                        analyze.add_arguments, analyze.run),
     "topt": Command("trajectory optimisation of one periodic step at a given speed (TOPT)",
-                    topt.add_arguments, topt.run),
+                    topt_cli.add_arguments, topt_cli.run),
 }
 
 

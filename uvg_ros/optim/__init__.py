@@ -1,6 +1,10 @@
 """Trajectory optimisation (TOPT, paper §III.A, problem 16) of one periodic step.
 
-``collocation`` (trapezoidal transcription of one step on the model's equations),
-``topt`` (constraints, IPOPT passes, verification). May import everything above it:
-``model``, ``sim``, ``metrics``, ``io``, ``control``, ``gait``.
+``collocation`` (the method: trapezoidal transcription of one step on the model's
+equations), ``problem`` (cost and ``cst_*`` constraints, combined in ``build``),
+``solve`` (the driver: IPOPT passes, each seeded by the last), ``solution`` (settings,
+guess and solution types; the solution's interpolant), ``guess`` (a seed from a
+simulated step), ``verify`` (defects, periodicity, COT, open-loop replay),
+``trajectory_file`` (the JSON file format). May import ``model``, ``sim``, ``metrics``
+and ``io``; the controllers and walks (``control``, ``gait``) come after it.
 """

@@ -16,6 +16,11 @@ import numpy as np
 
 from uvg_ros.model import relabel
 from uvg_ros.model.equations import BipedModel
+from uvg_ros.model.names import JOINTS
+
+#: Components of ``BipedModel.events[leg](q)`` used by the constraints: swing foot height
+#: (m), swing foot ahead of the stance foot (m), stance normal angle beta (rad).
+SWING_HEIGHT, SWING_AHEAD, BETA = 0, 1, 4
 
 
 class StepTranscription:
@@ -24,7 +29,8 @@ class StepTranscription:
     Attributes after construction: ``Z``, ``U`` (or None), ``T``, ``q``/``dq`` (lists of
     full coordinates per node, symbolic), ``events`` (per-node [swing height, swing
     ahead, hip height, stance knee, beta]), ``z_plus`` (post-impact relabelled state),
-    ``impulse`` and the helpers ``speed`` and ``hip_advance``.
+    ``impulse`` and the helpers ``speed`` and ``hip_advance``; ``angle(i)`` and
+    ``rate(i)`` are the rows of Z holding coordinate q[i] (``model.names``) and its rate.
     """
 
     def __init__(self, model: BipedModel, slope: float, N: int, opti: ca.Opti,
@@ -56,6 +62,26 @@ class StepTranscription:
         opti.subject_to(self.Z[:, 0] == self.z_plus)
         self.hip_advance = self.q[N][0] - self.q[0][0]
         self.speed = self.hip_advance / self.T
+
+    def angle(self, i):
+        """Row of Z (1 x N+1): the angle of full coordinate q[i] at every node."""
+        return self.Z[i - JOINTS.start, :]
+
+    def rate(self, i):
+        """Row of Z (1 x N+1): the rate of full coordinate q[i] at every node."""
+        return self.Z[self.model.n_angles + i - JOINTS.start, :]
+
+    def swing_height(self, k):
+        """Height (m) of the swing foot's lowest point at node k."""
+        return self.events[k][SWING_HEIGHT]
+
+    def swing_ahead(self, k):
+        """Distance (m) of the swing foot ahead of the stance foot at node k."""
+        return self.events[k][SWING_AHEAD]
+
+    def stance_beta(self, k):
+        """Stance foot's normal angle beta (rad) at node k (``foot.beta_range`` bounds it)."""
+        return self.events[k][BETA]
 
     def grf(self, k, slope):
         return self.model.grf[1](self.Z[:, k], self.u[k], slope)

@@ -101,7 +101,7 @@ def _controller_files(run_file, design) -> dict:
     load and be solved for this design."""
     if run_file.controller != "nmpc":
         return {}
-    from uvg_ros.optim.topt import load as load_trajectory
+    from uvg_ros.optim.trajectory_file import load as load_trajectory
 
     node = "nmpc_controller"
     try:

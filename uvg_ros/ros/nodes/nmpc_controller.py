@@ -31,7 +31,7 @@ from uvg_ros.errors import UvgError
 from uvg_ros.model import params as biped_params
 from uvg_ros.model.equations import BipedModel
 from uvg_ros.model.names import MOTOR_NAMES
-from uvg_ros.optim.topt import load as load_trajectory
+from uvg_ros.optim.trajectory_file import load as load_trajectory
 from uvg_ros.ros import topics
 from uvg_ros.ros.node_params import NMPC_CONTROLLER
 from uvg_ros.ros.nodes import common

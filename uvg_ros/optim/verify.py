@@ -1,0 +1,126 @@
+"""Checks of a TOPT solution against the model and the simulator, independent of IPOPT:
+collocation defects, periodicity through the simulator's impact, the step's own COT
+(eq. 25), and an open-loop replay of its torques in the library simulator.
+
+``PlaybackController`` (a ``uvg_ros.sim.controller.Controller``) plays the torques back;
+``initial_full_state`` gives the simulator's start state for a solution.
+"""
+
+from __future__ import annotations
+
+import math
+from dataclasses import dataclass
+
+import numpy as np
+
+from uvg_ros.metrics.cot import energy, motor_power
+from uvg_ros.model import relabel
+from uvg_ros.model.equations import BipedModel
+from uvg_ros.model.names import JOINTS
+from uvg_ros.optim.solution import ToptSolution
+from uvg_ros.sim.controller import State
+from uvg_ros.sim.simulator import SimConfig, Simulator
+
+
+def node_rates(model: BipedModel, z: np.ndarray, u: np.ndarray, slope: float) -> np.ndarray:
+    """dz/dt (10, K) from the model's rhs (leg 1 in stance) at states z (10, K) under
+    motor torques u (4, K) N m, on a slope (rad)."""
+    B = model.actuation
+    return np.column_stack([np.asarray(model.rhs[1](z[:, k], B @ u[:, k], slope)).ravel()
+                            for k in range(z.shape[1])])
+
+
+def collocation_defect(model: BipedModel, sol: ToptSolution) -> float:
+    """max |z_{k+1} - z_k - h/2 (f_k + f_{k+1})| over the step, recomputed from the
+    stored grid with the model's rhs (rad or rad/s)."""
+    f = node_rates(model, sol.z, sol.u, sol.settings.slope)
+    h = sol.period / sol.N
+    defect = sol.z[:, 1:] - sol.z[:, :-1] - h / 2 * (f[:, 1:] + f[:, :-1])
+    return float(np.max(np.abs(defect)))
+
+
+def periodicity_residual(model: BipedModel, sol: ToptSolution) -> float:
+    """max |z(0) - W z(T)+| through the impact the simulator applies at z(T)
+    (``model.heelstrike``, knees locked on their caps as it decides)."""
+    q, dq = (np.asarray(x).ravel() for x in model.reconstruct[1](sol.z[:, -1]))
+    dq_plus = model.heelstrike(q, dq, 2, lock_kneecaps=sol.settings.lock_knees_at_impact)[0]
+    z_plus = relabel.minimal(model.n_angles) @ np.concatenate([q[JOINTS], dq_plus[JOINTS]])
+    return float(np.max(np.abs(sol.z[:, 0] - z_plus)))
+
+
+def open_loop_cot(model: BipedModel, sol: ToptSolution, per_interval: int = 20) -> float:
+    """Eq. 25 on the TOPT step itself, from its interpolant (``per_interval`` samples
+    per collocation interval)."""
+    times = np.linspace(0.0, sol.period, sol.N * per_interval + 1)
+    tau, omega = np.zeros((len(times), 4)), np.zeros((len(times), 4))
+    x = []
+    for i, t in enumerate(times):
+        z, u = sol.interp(t)
+        q, dq = (np.asarray(v).ravel() for v in model.reconstruct[1](z))
+        tau[i], omega[i] = u, model.joint_rates(dq)
+        x.append(q[0])
+    work = float(energy(times, motor_power(tau, omega)).sum())
+    p = model.params
+    distance = x[-1] - x[0]
+    return work / (p.total_mass * p.gravity * distance) if distance > 0 else math.nan
+
+
+class PlaybackController:
+    """Plays a solution's torques open loop (leg 1 in stance, from t = 0): a
+    ``Controller`` with a ``period`` s zero-order hold."""
+
+    name = "topt_open_loop"
+
+    def __init__(self, sol: ToptSolution, period: float = 0.001):
+        self.sol, self.period = sol, float(period)
+
+    def torques(self, state: State) -> np.ndarray:
+        return self.sol.interp(state.t)[1]
+
+
+def initial_full_state(model: BipedModel, sol: ToptSolution):
+    """(q0, dq0, stance=1) at the step's start, hip from the rolling constraint."""
+    q, dq = model.state_from_reduced(sol.z[:, 0], 1)
+    return q, dq, 1
+
+
+@dataclass(frozen=True)
+class OpenLoopCheck:
+    """One step replayed open loop: the simulator's status and failure detail, when it
+    ended (s, None if it did not fail), the simulated and planned heelstrike times (s),
+    and the divergence from the planned states (deg, deg/s; None without samples)."""
+
+    status: str
+    detail: str
+    end_s: float | None
+    heelstrike_s: float | None
+    planned_heelstrike_s: float
+    max_angle_error_deg: float | None
+    max_rate_error_deg_s: float | None
+    final_angle_error_deg: float | None
+
+
+def open_loop_check(model: BipedModel, sol: ToptSolution) -> OpenLoopCheck:
+    """Re-simulate the step open loop (torques played back at 1 kHz) in the library
+    simulator; the divergence from the planned states."""
+    q0, dq0, stance = initial_full_state(model, sol)
+    sim = Simulator(model, sol.settings.slope, PlaybackController(sol),
+                    SimConfig(max_step_time=2 * sol.period))
+    traj = sim.run(q0, dq0, stance, steps=1)
+    mask = (traj.stance == 1) & (traj.t <= sol.period)
+    if traj.steps:
+        mask &= traj.t < traj.steps[0].time
+    err = np.zeros((0, 2 * model.n_angles))
+    if mask.any():
+        z_sim = np.hstack([traj.q[mask][:, JOINTS], traj.dq[mask][:, JOINTS]])
+        z_ref = np.array([sol.interp(t)[0] for t in traj.t[mask]])
+        err = np.degrees(np.abs(z_sim - z_ref))
+    na = model.n_angles
+    return OpenLoopCheck(
+        status=traj.status, detail=traj.failure.detail if traj.failure else "",
+        end_s=traj.failure.time if traj.failure else None,
+        heelstrike_s=traj.steps[0].time if traj.steps else None,
+        planned_heelstrike_s=sol.period,
+        max_angle_error_deg=float(err[:, :na].max()) if len(err) else None,
+        max_rate_error_deg_s=float(err[:, na:].max()) if len(err) else None,
+        final_angle_error_deg=float(err[-1, :na].max()) if len(err) else None)
