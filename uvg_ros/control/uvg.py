@@ -17,28 +17,32 @@ The law depends on q and the stance leg only: one compiled CasADi evaluation, O(
 
 from __future__ import annotations
 
-import math
-
 import casadi as ca
 import numpy as np
 
-from uvg_ros.errors import ControllerError
+from uvg_ros.errors import ControllerError, UvgError
 from uvg_ros.model.codegen import compile_functions
 from uvg_ros.model.equations import BipedModel
+from uvg_ros.model.names import JOINTS
+from uvg_ros.sim.controller import Controller, State
 
 
 class UvgLaw:
-    """Closed-form UVG torques for a design at virtual slope ``a_star`` (rad).
+    """Closed-form UVG torques at virtual slope ``a_star`` (rad), computed on
+    ``reference``, the passive reference biped (``gait.passive.passive_model``: torso
+    mass at the hip) whose slope gait the active biped replicates.
 
-    ``torques(q, stance)`` returns the four motor torques [hip1, knee1, hip2, knee2]
-    (N m) for full coordinates ``q`` of the active biped (or of the passive one).
+    ``torques(q, stance)`` returns the four motor torques (N m, ``MOTOR_NAMES`` order)
+    for full coordinates ``q`` of the active biped (or of the passive one).
     """
 
-    def __init__(self, active: BipedModel, a_star: float):
-        self.active = active
+    def __init__(self, reference: BipedModel, a_star: float):
+        if reference.has_torso:
+            raise UvgError("UVG: the law is computed on the passive reference biped "
+                           "(torso mass at the hip), not on the active one: pass "
+                           "gait.passive.passive_model(params)")
         self.a_star = float(a_star)
-        self.reference = BipedModel(active.params.passive_reference())
-        ref = self.reference
+        self.reference = ref = reference
         q = ca.SX.sym("q", ref.n)
         gamma = ref.G(q, 0.0) - ref.G(q, self.a_star)
         self.gamma = ca.Function("gamma", [q], [gamma])
@@ -48,14 +52,14 @@ class UvgLaw:
             # Columns 0-1 of J are the rolling constraint; any rigid-knee columns are
             # in the null space of A as well, but the foot columns already suffice.
             u0 = gamma - ca.mtimes(J[:, :2], gamma[:2])
-            self._law[leg] = ca.Function(f"uvg{leg}", [q], [u0[2:6]], ["q"], ["tau"])
+            self._law[leg] = ca.Function(f"uvg{leg}", [q], [u0[JOINTS]], ["q"], ["tau"])
         # The per-update path: the same expressions as generated C (codegen.py).
         self._fast = compile_functions(self._law, "uvg")
 
     def u0(self, q, stance: int) -> np.ndarray:
         """Full generalised-force vector u0 (6,) of eq. (8) on the passive reference."""
         out = np.zeros(6)
-        out[2:] = self.torques(q, stance)
+        out[JOINTS] = self.torques(q, stance)
         return out
 
     def torques(self, q, stance: int) -> np.ndarray:
@@ -81,28 +85,15 @@ class UvgLaw:
         return sol[2:]
 
 
-class UvgController:
-    """The simulator's controller interface around ``UvgLaw``: ``period`` (s, zero-order
-    hold; 0 evaluates inside the integrator) and ``torques(state)``."""
+class UvgController(Controller):
+    """``UvgLaw`` as a ``Controller``: ``period`` (s) is the zero-order hold (0
+    evaluates inside the integrator)."""
 
     name = "uvg"
 
-    def __init__(self, active: BipedModel, a_star: float, period: float = 0.001):
-        self.law = UvgLaw(active, a_star)
+    def __init__(self, law: UvgLaw, period: float = 0.001):
+        self.law = law
         self.period = float(period)
 
-    def torques(self, state) -> np.ndarray:
+    def torques(self, state: State) -> np.ndarray:
         return self.law.torques(state.q, state.stance)
-
-
-def a_star_check(a_star_deg: float, stable_range_deg) -> str | None:
-    """A warning when a* lies outside the design's stable passive range."""
-    lo, hi = stable_range_deg
-    if not lo <= a_star_deg <= hi:
-        return (f"a* = {a_star_deg:g} deg is outside the passive stable range "
-                f"[{lo:g}, {hi:g}] deg of this design; UVG replicates passive gaits only")
-    return None
-
-
-def deg(x: float) -> float:
-    return math.degrees(x)
