@@ -21,11 +21,16 @@ from pathlib import Path
 
 import numpy as np
 
+from uvg_ros.cli.topt import DEFAULT_GUESS_A_STAR_DEG, uvg_seed
 from uvg_ros.control import nmpc
-from uvg_ros.control.uvg import UvgController
+from uvg_ros.control.uvg import UvgController, UvgLaw
+from uvg_ros.gait.passive import passive_model
 from uvg_ros.model import params as params_mod
 from uvg_ros.model.equations import BipedModel
-from uvg_ros.optim import topt
+from uvg_ros.optim import trajectory_file
+from uvg_ros.optim.solution import ToptSettings
+from uvg_ros.optim.solve import solve_topt
+from uvg_ros.optim.verify import initial_full_state
 from uvg_ros.sim.controller import State
 from uvg_ros.sim.simulator import Simulator
 
@@ -60,10 +65,10 @@ def main():
     args = parser.parse_args()
     design = params_mod.load(args.params)
     model = BipedModel(design)
-    ref = topt.load(args.trajectory, design)
+    ref = trajectory_file.load(args.trajectory, design)
 
     ctrl = _Recording(model, ref)
-    q0, dq0, stance = topt.initial_full_state(model, ref)
+    q0, dq0, stance = initial_full_state(model, ref)
     wall = time.perf_counter()
     traj = Simulator(model, ref.settings.slope, ctrl, record=False).run(q0, dq0, stance,
                                                                        args.steps)
@@ -79,7 +84,7 @@ def main():
     print(f"  simulated {traj.final[0]:.2f} s in {wall:.2f} s "
           "wall (simulator included)")
 
-    uvg = UvgController(model, math.radians(-0.6))
+    uvg = UvgController(UvgLaw(passive_model(design), math.radians(-0.6)))
     states = [State(st.t, np.asarray(st.q), np.asarray(st.dq), st.stance)
               for st in ctrl.states]
     times = []
@@ -96,9 +101,9 @@ def main():
     if args.no_topt:
         return
     start = time.perf_counter()
-    guess, walked = topt.uvg_guess(design, math.radians(topt.DEFAULT_GUESS_A_STAR_DEG))
+    guess, _ = uvg_seed(model, math.radians(DEFAULT_GUESS_A_STAR_DEG))
     guess_s = time.perf_counter() - start
-    sol = topt.solve_topt(model, topt.ToptSettings(speed=ref.speed), guess)
+    sol = solve_topt(model, ToptSettings(speed=ref.speed), guess)
     passes = ", ".join(f"N={p.N}: {p.solve_time_s:.1f} s ({p.iterations} it, {p.status})"
                        for p in sol.passes)
     print(f"TOPT at {ref.speed:.2f} m/s: guess (UVG walk, 3 steps) {guess_s:.1f} s; "

@@ -16,8 +16,8 @@ from pathlib import Path
 
 import numpy as np
 
-from uvg_ros.control.uvg import UvgController
-from uvg_ros.gait.walk import walk
+from uvg_ros.gait.passive import find_passive_gait, passive_model
+from uvg_ros.gait.walk import uvg_setup, walk
 from uvg_ros.model import params as params_mod
 from uvg_ros.model.equations import BipedModel
 from uvg_ros.sim.controller import State
@@ -36,8 +36,10 @@ def main():
     args = parser.parse_args()
     design = params_mod.load(args.params)
     a_star = math.radians(-0.6)
-    traj = walk(design, a_star, 3).trajectory
-    ctrl = UvgController(BipedModel(design), a_star)
+    active = BipedModel(design)
+    setup = uvg_setup(active, find_passive_gait(passive_model(design), a_star))
+    ctrl = setup.controller()
+    traj = walk(active, ctrl, setup.initial, 3)
     states = [State(float(t), q, dq, int(s))
               for t, q, dq, s in zip(traj.t, traj.q, traj.dq, traj.stance, strict=True)]
     times = []

@@ -15,8 +15,9 @@ import math
 import time
 from pathlib import Path
 
+from uvg_ros.gait.passive import find_passive_gait, passive_model
 from uvg_ros.gait.poincare import find_gait
-from uvg_ros.gait.walk import reference_gait, walk
+from uvg_ros.gait.walk import report, uvg_setup, walk
 from uvg_ros.model import params as params_mod
 from uvg_ros.model.equations import BipedModel
 
@@ -34,14 +35,16 @@ def main():
     parser.add_argument("--markdown", help="also write the table to this file")
     args = parser.parse_args()
     design = params_mod.load(args.params)
-    reference = BipedModel(design.passive_reference())
+    active, reference = BipedModel(design), passive_model(design)
     rows, gait = [], None
     for a_deg in sorted(args.a_star, key=lambda a: abs(a - args.a_star[0])):
         start = time.perf_counter()
         a = math.radians(a_deg)
         gait = (find_gait(reference, a, gait.z) if gait is not None
-                else reference_gait(design, a))
-        rep = walk(design, a, args.steps, gait=gait)
+                else find_passive_gait(reference, a))
+        setup = uvg_setup(active, gait)
+        rep = report(active, walk(active, setup.controller(), setup.initial, args.steps),
+                     a, gait)
         t = rep.torso_deg
         rows.append((a_deg, f"| {a_deg:.2f} | {rep.speed_mps:.3f} | {rep.step_period_s:.3f} | "
                      f"{rep.cot:.4f} | {rep.cot_theory:.4f} | {rep.cot / rep.cot_theory:.3f} | "

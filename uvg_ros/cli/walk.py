@@ -13,21 +13,30 @@ from pathlib import Path
 
 import numpy as np
 
+from uvg_ros.control.nmpc import NmpcController
+from uvg_ros.control.uvg import UvgLaw
 from uvg_ros.errors import UvgError
+from uvg_ros.gait.nmpc_walk import walk_nmpc
+from uvg_ros.gait.passive import find_passive_gait, passive_model
 from uvg_ros.gait.poincare import GaitNotFound
 from uvg_ros.gait.torso import analyze_torso
-from uvg_ros.gait.walk import MOTORS, initial_state, reference_gait, walk
+from uvg_ros.gait.walk import report, uvg_setup, walk
 from uvg_ros.io.jsonsafe import plain
 from uvg_ros.model import params as params_mod
+from uvg_ros.model.equations import BipedModel
+from uvg_ros.model.names import MOTOR_NAMES
+from uvg_ros.optim import trajectory_file
+from uvg_ros.report.plots import torso_equilibrium, walk_plots
 
 CONTROLLERS = ("uvg", "nmpc")
 
 
-def _gait_at(params, a_star_deg):
+def _gait_at(reference, a_star_deg):
+    """The stable passive gait of the passive reference model at ``a_star_deg``."""
     if not math.isfinite(a_star_deg) or a_star_deg >= 0:
         raise UvgError(f"--a-star must be a negative (downhill) slope in deg (got {a_star_deg})")
     try:
-        gait = reference_gait(params, math.radians(a_star_deg))
+        gait = find_passive_gait(reference, math.radians(a_star_deg))
     except GaitNotFound as err:
         raise UvgError(f"a* = {a_star_deg:g} deg is outside this design's passive range: "
                        f"{err}; try `uvg-ros passive --scan` for the range") from None
@@ -49,12 +58,10 @@ def torso_arguments(parser):
 
 def torso(args) -> int:
     params = params_mod.load(args.params)
-    gait = _gait_at(params, args.a_star)
-    analysis = analyze_torso(params, gait)
+    gait = _gait_at(passive_model(params), args.a_star)
+    analysis = analyze_torso(params, UvgLaw(gait.model, gait.slope), gait)
     out = {"a_star_deg": args.a_star, **analysis.summary()}
     if args.plot:
-        from uvg_ros.report.plots import torso_equilibrium
-
         torso_equilibrium(params, analysis, args.plot)
         out["plot"] = args.plot
     if args.json:
@@ -109,26 +116,26 @@ def walk_command(args) -> int:
     params = params_mod.load(args.params)
     if params.torso is None:
         raise UvgError(f"{args.params}: the active biped needs a torso (eqs. 10-13)")
-    from uvg_ros.model.equations import BipedModel
-
     active = BipedModel(params)
     initial = _read_initial(args.initial, active.n) if args.initial else None
+    torso = None
     if args.controller == "nmpc":
-        from uvg_ros.control.nmpc import walk_nmpc  # TOPT + NMPC benchmark (issue 5)
-
-        rep = walk_nmpc(params, args.trajectory, args.steps, initial)
-        gait = None
+        if not args.trajectory:
+            raise UvgError("--controller nmpc needs --trajectory PATH (a file from "
+                           "uvg-ros topt)")
+        controller = NmpcController(active, trajectory_file.load(args.trajectory, params))
+        rep = walk_nmpc(active, controller, args.steps, initial,
+                        reference_file=args.trajectory)
     else:
         if args.trajectory:
             raise UvgError("--trajectory goes with --controller nmpc")
-        gait = _gait_at(params, args.a_star)
-        start = initial or initial_state(params, gait.slope, gait)
-        rep = walk(params, gait.slope, args.steps, initial=start, gait=gait)
+        setup = uvg_setup(active, _gait_at(passive_model(params), args.a_star))
+        traj = walk(active, setup.controller(), initial or setup.initial, args.steps)
+        rep = report(active, traj, setup.gait.slope, setup.gait)
+        torso = setup.torso
     out = {"controller": args.controller, "a_star_deg": args.a_star, **rep.summary()}
     if args.plot:
-        from uvg_ros.report.plots import walk_plots
-
-        out["plots"] = walk_plots(active, rep, gait, args.plot)
+        out["plots"] = walk_plots(active, rep, torso, args.plot)
     if args.json:
         print(json.dumps(plain(out), allow_nan=False))
     else:
@@ -149,5 +156,5 @@ def _print_walk(s):
         print(f"  torso deg              mean {t['mean']:.2f}, min {t['min']:.2f}, "
               f"max {t['max']:.2f}")
     print("  max |torque| N m       " + ", ".join(
-        f"{m} {s['max_torque_nm'][m]:.3f}" for m in MOTORS))
+        f"{m} {s['max_torque_nm'][m]:.3f}" for m in MOTOR_NAMES))
 

@@ -129,21 +129,6 @@ def settled_states(model: BipedModel, slope: float, steps: int = 4):
         yield Settled(z0, z, changes[-1])
 
 
-def initial_guess(model: BipedModel, slope: float, steps: int = 4,
-                  survivors: int = 2) -> np.ndarray:
-    """The best settled heuristic state on ``slope`` (rad): the most converged of the
-    first ``survivors`` candidates that walk ``steps`` steps. Raises GaitNotFound."""
-    found = []
-    for settled in settled_states(model, slope, steps):
-        found.append(settled)
-        if len(found) >= survivors:
-            break
-    if not found:
-        raise GaitNotFound(f"no heuristic initial state walks {steps} passive steps on "
-                           f"{math.degrees(slope):.3g} deg")
-    return min(found, key=lambda s: s.change).z
-
-
 def find_passive_gait(model: BipedModel, slope: float, guess=None,
                       attempts: int = 3) -> Gait:
     """Fixed point of the passive step map on ``slope`` (rad).

@@ -43,7 +43,7 @@ class StepOutcome:
 
 @dataclass
 class Gait:
-    """A period-one gait on slope ``slope`` (rad)."""
+    """A period-one gait of ``model`` on slope ``slope`` (rad)."""
 
     slope: float
     z: np.ndarray
@@ -54,7 +54,7 @@ class Gait:
     residual: float
     iterations: int
     energy_loss: float = math.nan
-    trajectory: object = field(default=None, repr=False)
+    model: BipedModel | None = field(default=None, repr=False)
 
     @property
     def stable(self) -> bool:
@@ -149,7 +149,7 @@ def find_gait(model: BipedModel, slope: float, z_guess, controller=None,
             jac = map_jacobian(model, slope, z, controller, config, base=out.z_next)
             return Gait(slope, z, out.step_length, out.step_period,
                         out.hip_advance / out.step_period, np.linalg.eigvals(jac), residual,
-                        iteration, out.energy_loss)
+                        iteration, out.energy_loss, model)
     raise GaitNotFound(f"Newton did not converge in {max_iter} iterations "
                        f"(residual {residual:.2e})")
 

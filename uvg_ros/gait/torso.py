@@ -18,7 +18,7 @@ import numpy as np
 from uvg_ros.control.uvg import UvgLaw
 from uvg_ros.errors import UvgError
 from uvg_ros.gait.poincare import Gait, step_map
-from uvg_ros.model.equations import BipedModel
+from uvg_ros.model.names import MOTOR_NAMES
 from uvg_ros.model.params import BipedParams
 
 
@@ -54,26 +54,33 @@ class TorsoAnalysis:
         }
 
 
-def femoral_reaction(params: BipedParams, gait: Gait):
-    """u_c(t) and (u1f, u2f)(t) of the UVG law along one step of the passive gait."""
-    reference = BipedModel(params.passive_reference())
-    active = BipedModel(params)
-    law = UvgLaw(active, gait.slope)
-    out = step_map(reference, gait.slope, gait.z, keep_trajectory=True)
+#: Columns of the femoral (hip) motors in the MOTOR_NAMES order: leg1_hip, leg2_hip.
+HIP_MOTORS = [MOTOR_NAMES.index("leg1_hip"), MOTOR_NAMES.index("leg2_hip")]
+
+
+def femoral_reaction(law: UvgLaw, gait: Gait):
+    """Along one step of the passive gait ``gait`` (of ``law.reference`` at slope
+    ``law.a_star``): times (N,) s from the heelstrike, u_c (N,) N m and the femoral
+    torques (N, 2) N m [u1f, u2f] of the UVG law."""
+    if abs(gait.slope - law.a_star) > 1e-12:
+        raise UvgError(f"the UVG law is for a* = {law.a_star:g} rad but the gait is on "
+                       f"{gait.slope:g} rad")
+    out = step_map(law.reference, gait.slope, gait.z, keep_trajectory=True)
     traj = out.trajectory
     tau = np.array([law.torques(q, int(st)) for q, st in zip(traj.q, traj.stance, strict=True)])
-    femoral = tau[:, [0, 2]]
+    femoral = tau[:, HIP_MOTORS]
     return traj.t - traj.t[0], -(femoral[:, 0] + femoral[:, 1]), femoral
 
 
-def analyze_torso(params: BipedParams, gait: Gait) -> TorsoAnalysis:
-    """Equilibria and margin of the torso of ``params`` for the passive gait ``gait``.
+def analyze_torso(params: BipedParams, law: UvgLaw, gait: Gait) -> TorsoAnalysis:
+    """Equilibria and margin of the torso of the active design ``params`` under
+    ``law`` along the passive gait ``gait`` (see ``femoral_reaction``).
 
     Raises TorsoCannotBalance (stating the minimum m_c g r_c) when it cannot balance.
     """
     if params.torso is None:
         raise UvgError("the design has no torso (add a torso: mass, com, inertia, length)")
-    times, u_c, femoral = femoral_reaction(params, gait)
+    times, u_c, femoral = femoral_reaction(law, gait)
     capacity = params.torso.mass * params.gravity * params.torso.com
     worst = float(np.max(np.abs(u_c)))
     if capacity <= worst:

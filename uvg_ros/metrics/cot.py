@@ -2,7 +2,7 @@
 
     COT = sum_i integral |u_i omega_i| dt / (M g (x_h(t_f) - x_h(t_0)))
 
-over the four motors [hip1, knee1, hip2, knee2], with ``omega_i`` the relative joint
+over the four motors (``MOTOR_NAMES``), with ``omega_i`` the relative joint
 velocity the motor acts on (``BipedModel.joint_rates``: hip motors on femur minus
 torso, knee motors on knee flexion) and M the biped's total mass. Evaluated over
 whole steps (heelstrike to heelstrike). The same functions serve the library walk,

@@ -11,8 +11,6 @@ matplotlib.use("Agg")
 import matplotlib.pyplot as plt  # noqa: E402
 import numpy as np  # noqa: E402
 
-from uvg_ros.gait.torso import analyze_torso, femoral_reaction  # noqa: E402
-
 
 def torso_equilibrium(params, analysis, path):
     """Fig. 3a: u_c (band over the cycle) and w_c(th_c) with the two equilibria."""
@@ -36,9 +34,10 @@ def torso_equilibrium(params, analysis, path):
     return str(path)
 
 
-def femoral_torques(params, gait, path):
-    """Fig. 2: UVG femoral torques over one step and their negative sum u_c."""
-    times, u_c, femoral = femoral_reaction(params, gait)
+def femoral_torques(analysis, path):
+    """Fig. 2: UVG femoral torques over one step and their negative sum u_c (from a
+    ``gait.torso.TorsoAnalysis``)."""
+    times, u_c, femoral = analysis.times, analysis.u_c, analysis.u_femoral
     fig, (a, b) = plt.subplots(2, 1, figsize=(6, 5), sharex=True)
     a.plot(times, femoral[:, 0], label=r"$u_{\theta 1f}$ (stance)")
     a.plot(times, femoral[:, 1], label=r"$u_{\theta 2f}$ (swing)")
@@ -111,13 +110,13 @@ def step_onsets(model, trajectories, path, fixed_point=None):
     return str(path)
 
 
-def walk_plots(active, rep, gait, directory):
-    """The walk's figures into ``directory``; returns their paths."""
+def walk_plots(active, rep, torso, directory):
+    """The walk's figures into ``directory``, with Figs. 2 and 3a when ``torso`` (the
+    UVG torso design, ``gait.torso.TorsoAnalysis``) is given; returns their paths."""
     out = Path(directory)
     out.mkdir(parents=True, exist_ok=True)
     paths = [phase_portraits(active, rep.trajectory, out / "phase_portraits.png")]
-    if gait is not None and active.has_torso:
-        paths.append(femoral_torques(active.params, gait, out / "femoral_torques.png"))
-        paths.append(torso_equilibrium(active.params, analyze_torso(active.params, gait),
-                                       out / "torso_equilibrium.png"))
+    if torso is not None:
+        paths.append(femoral_torques(torso, out / "femoral_torques.png"))
+        paths.append(torso_equilibrium(active.params, torso, out / "torso_equilibrium.png"))
     return paths

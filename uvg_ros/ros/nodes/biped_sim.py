@@ -75,12 +75,14 @@ def initial_state(values: dict, params, model: BipedModel):
     if dq:
         raise ParameterError(f"{NAME}: parameter 'initial_dq' is set but 'initial_q' is not")
     try:
-        from uvg_ros.gait.walk import initial_state as gait_state
+        from uvg_ros.gait.passive import find_passive_gait, passive_model
+        from uvg_ros.gait.walk import uvg_setup
     except ImportError:
         raise ParameterError(f"{NAME}: parameter 'initial_q' is empty and uvg_ros.gait.walk "
                              "(the gait's initial state) is not available: set initial_q, "
                              "initial_dq and initial_stance") from None
-    q0, dq0, stance = gait_state(params, math.radians(values["a_star_deg"]))
+    gait = find_passive_gait(passive_model(params), math.radians(values["a_star_deg"]))
+    q0, dq0, stance = uvg_setup(model, gait).initial
     return np.asarray(q0, float), np.asarray(dq0, float), int(stance)
 
 

@@ -18,8 +18,9 @@ from rclpy.node import Node
 from sensor_msgs.msg import JointState
 from uvg_ros_msgs.msg import ControllerDiagnostics, EffortCommand
 
-from uvg_ros.control.uvg import UvgController
+from uvg_ros.control.uvg import UvgController, UvgLaw
 from uvg_ros.errors import UvgError
+from uvg_ros.gait.passive import passive_model
 from uvg_ros.model import params as biped_params
 from uvg_ros.model.equations import BipedModel
 from uvg_ros.model.names import MOTOR_NAMES
@@ -37,7 +38,8 @@ class UvgControllerNode(Node):
         v = self.values = declare(self, UVG_CONTROLLER)
         biped_file = common.data_file(NAME, v["biped_file"], "biped_file")
         self.model = BipedModel(biped_params.load(biped_file))
-        self.controller = UvgController(self.model, math.radians(v["a_star_deg"]))
+        self.controller = UvgController(UvgLaw(passive_model(self.model.params),
+                                               math.radians(v["a_star_deg"])))
         self.read_state = StateReader(self.model)
         self.finished = False
         self.exit_code = EXIT_OK
