@@ -21,8 +21,10 @@ import numpy as np
 from uvg_ros.cli import topt as topt_cli
 from uvg_ros.cli import walk as walk_cli
 from uvg_ros.errors import UvgError
+from uvg_ros.gait.passive import find_passive_gait, passive_model, scan
 from uvg_ros.gait.poincare import GaitNotFound
 from uvg_ros.io.jsonsafe import plain
+from uvg_ros.model import params as params_mod
 from uvg_ros.ros import analyze, launcher
 
 
@@ -93,9 +95,6 @@ def _scan_slopes_deg(args):
 
 
 def _passive(args) -> int:
-    from uvg_ros.gait.passive import find_passive_gait, passive_model, scan
-    from uvg_ros.model import params as params_mod
-
     if not args.scan and any(v is not None for v in
                              (args.slope_from, args.slope_to, args.slope_step)):
         raise UvgError("--from, --to and --step go with --scan, not --slope")
