@@ -44,7 +44,8 @@ class StepTranscription:
         h = self.T / N
         self.h = h
         zero_u = ca.DM.zeros(model.n)
-        self.u = [B @ self.U[:, k] if actuated else zero_u for k in range(N + 1)]
+        U = self.U
+        self.u = [B @ U[:, k] if U is not None else zero_u for k in range(N + 1)]
         f = [model.rhs[1](self.Z[:, k], self.u[k], slope) for k in range(N + 1)]
         for k in range(N):
             opti.subject_to(self.Z[:, k + 1] - self.Z[:, k] - h / 2 * (f[k] + f[k + 1]) == 0)

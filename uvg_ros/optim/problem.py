@@ -35,15 +35,19 @@ from uvg_ros.optim.solution import ToptError, ToptSettings
 
 def cost(st: StepTranscription):
     """Trapezoid of |tau|^2 over the step (N^2 m^2 s)."""
-    return sum(st.h / 2 * (ca.sumsqr(st.U[:, k]) + ca.sumsqr(st.U[:, k + 1]))
-               for k in range(st.N))
+    U = st.U
+    if U is None:
+        raise ToptError("the TOPT cost needs the actuated transcription")
+    return sum(st.h / 2 * (ca.sumsqr(U[:, k]) + ca.sumsqr(U[:, k + 1])) for k in range(st.N))
 
 
 def cst_speed(opti, st, s: ToptSettings):
+    """Eq. 20: the hip's mean speed over the step is ``s.speed`` (m/s)."""
     opti.subject_to(st.speed == s.speed)
 
 
 def cst_clearance(opti, st, s: ToptSettings):
+    """Eq. 21: the swing foot above a floor peaking at ``s.clearance`` (m) mid-step."""
     # The swing foot leaves the ground at k=0 and lands at k=N; a sine-shaped floor
     # keeps it clear in between without demanding an instant lift.
     for k in range(1, st.N):
@@ -51,20 +55,24 @@ def cst_clearance(opti, st, s: ToptSettings):
 
 
 def cst_knees(opti, st, s: ToptSettings):
+    """Eqs. 22-23: both knees off their caps, flexed at most ``s.knee_max`` (rad)."""
     for knee in KNEES:
         opti.subject_to(opti.bounded(0.0, st.angle(knee), s.knee_max))
 
 
 def cst_heelstrike(opti, st, s: ToptSettings):
+    """The swing foot lands at T, at least ``s.min_step`` (m) ahead of the stance foot."""
     opti.subject_to(st.swing_height(st.N) == 0.0)
     opti.subject_to(st.swing_ahead(st.N) >= s.min_step)
 
 
 def cst_liftoff(opti, st, s: ToptSettings):
+    """The trailing foot leaves the ground after the impact (normal speed, m/s)."""
     opti.subject_to(st.liftoff_speed() >= s.min_liftoff_speed)
 
 
 def cst_stance_foot(opti, st, s: ToptSettings):
+    """The stance foot pushes (normal force, N) and rolls inside its contour (beta, rad)."""
     lo, hi = st.model.foot.beta_range
     for k in range(st.N + 1):
         opti.subject_to(st.grf(k, s.slope)[1] >= s.min_normal_force)
@@ -90,6 +98,7 @@ def cst_impact_locks(opti, st, s: ToptSettings):
 
 
 def cst_bounds(opti, st, s: ToptSettings):
+    """Bounds on torques (N m), rates (rad/s), femur and torso angles (rad) and T (s)."""
     opti.subject_to(opti.bounded(-s.torque_limit, st.U, s.torque_limit))
     opti.subject_to(opti.bounded(-s.rate_limit, st.Z[st.model.n_angles:, :], s.rate_limit))
     for leg in (1, 2):

@@ -16,7 +16,7 @@ import numpy as np
 from uvg_ros.model.equations import BipedModel
 from uvg_ros.model.fingerprint import model_fingerprint
 from uvg_ros.optim.problem import build
-from uvg_ros.optim.solution import Guess, PassResult, ToptSettings, ToptSolution
+from uvg_ros.optim.solution import Guess, PassResult, ToptError, ToptSettings, ToptSolution
 from uvg_ros.optim.verify import collocation_defect, node_rates, open_loop_cot
 
 
@@ -69,7 +69,10 @@ def solve_topt(model: BipedModel, settings: ToptSettings, guess: Guess,
     """All passes of ``settings.passes``, each seeded by the previous one. Stops at the
     first pass that does not succeed and returns it (``success`` False); ``passes``
     lists every pass run. ``on_pass(solution)`` is called after each pass."""
-    history, result, first = [], None, guess.source
+    if not settings.passes:
+        raise ToptError("TOPT needs at least one pass (settings.passes is empty)")
+    history: list[PassResult] = []
+    first = guess.source
     for N in settings.passes:
         result = solve_pass(model, settings, N, guess, verbose)
         history += result.passes

@@ -45,8 +45,9 @@ from uvg_ros.optim.solution import (
 FORMAT = "uvg_ros.topt_trajectory"
 VERSION = 2
 
+_JOINT_NAMES: tuple[str, ...] = tuple(COORDINATES[JOINTS])
 #: Names of the rows of z: the joint coordinates, then their rates.
-STATE_NAMES = COORDINATES[JOINTS] + tuple(f"{name}_rate" for name in COORDINATES[JOINTS])
+STATE_NAMES = _JOINT_NAMES + tuple(f"{name}_rate" for name in _JOINT_NAMES)
 #: Names of the rows of u: the motors.
 INPUT_NAMES = MOTOR_NAMES
 
