@@ -82,7 +82,6 @@ def test_heuristic_finds_the_compass_gait_without_a_guess(compass_gait):
 
 
 @pytest.mark.slow
-@pytest.mark.skipif(not BIPED_YAML.exists(), reason="config/biped.yaml not written yet")
 def test_biped_passive_reference_walks_stably_at_minus_0_6_deg():
     model = passive_model(params_mod.load(BIPED_YAML))
     gait = find_passive_gait(model, math.radians(-0.6))

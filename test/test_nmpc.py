@@ -13,43 +13,32 @@ from __future__ import annotations
 import dataclasses
 import json
 import math
-import os
 import subprocess
 import sys
-from pathlib import Path
 
+import design_support
 import numpy as np
 import pytest
 import yaml
+from design_support import DESIGN, REPO, TRAJECTORY
+from run_support import run_stack
 
 from uvg_ros.control import nmpc
+from uvg_ros.control.sqp import GaussNewtonSqp
 from uvg_ros.errors import UvgError
-from uvg_ros.model import params as params_mod
+from uvg_ros.gait.nmpc_walk import TrackingErrors, tracking_errors, walk_nmpc
 from uvg_ros.model import relabel
 from uvg_ros.model.equations import BipedModel
-from uvg_ros.optim import topt
-from uvg_ros.ros import node_params
-from uvg_ros.sim.controller import State
+from uvg_ros.model.fingerprint import ModelMismatch
+from uvg_ros.model.names import MOTOR_NAMES
+from uvg_ros.optim.verify import initial_full_state
+from uvg_ros.ros import node_params, rosenv
+from uvg_ros.ros.bag import BagReader
+from uvg_ros.sim.controller import Controller, State
 from uvg_ros.sim.simulator import Simulator
 
-REPO = Path(__file__).resolve().parents[1]
-DESIGN = REPO / "config" / "biped.yaml"
-TRAJECTORY = REPO / "config" / "topt_v0.30.json"
-
-
-@pytest.fixture(scope="module")
-def design():
-    return params_mod.load(DESIGN)
-
-
-@pytest.fixture(scope="module")
-def model(design):
-    return BipedModel(design)
-
-
-@pytest.fixture(scope="module")
-def reference(design):
-    return topt.load(TRAJECTORY, design)
+design, model, reference = (design_support.design, design_support.model,
+                            design_support.reference)
 
 
 @pytest.fixture(scope="module")
@@ -59,15 +48,39 @@ def problem(model):
 
 def test_perfect_model_reproduces_the_reference_over_a_step(model, reference, problem):
     ctrl = nmpc.NmpcController(model, reference, problem=problem)
-    q0, dq0, stance = topt.initial_full_state(model, reference)
+    assert isinstance(ctrl, Controller)
+    q0, dq0, stance = initial_full_state(model, reference)
     traj = Simulator(model, 0.0, ctrl).run(q0, dq0, stance, steps=1)
     assert traj.status == "ok" and len(traj.steps) == 1
     assert traj.steps[0].step_period == pytest.approx(reference.period, abs=2e-3)
-    errors = nmpc.tracking_errors(model, reference, traj)
-    assert errors["per_step_max_angle_error_deg"][0] < 0.5
+    errors = tracking_errors(model, reference, traj)
+    assert errors.per_step_max_angle_error_deg[0] < 0.5
     assert ctrl.fallbacks == 0 and ctrl.updates >= reference.period / 0.025
     # the torques stay near the feedforward: the reference is nearly consistent
     assert np.max(np.abs(traj.tau)) < 1.5 * np.max(np.abs(reference.u))
+
+
+@pytest.mark.parametrize("target, lo, expected", [
+    ((2.0, -3.0), -np.inf, (1.0, -1.0)),   # the box binds, the soft bound is off
+    ((0.0, 0.0), 0.5, (0.5, 0.0)),         # the soft bound g = x0 >= 0.5 binds
+])
+def test_sqp_solves_a_bounded_least_squares_problem(target, lo, expected):
+    """min |x - target|^2 + rho max(0, lo - x0), |x| <= 1: r is linear, so one
+    Gauss-Newton step lands on the solution. rho = 10 exceeds the cost's slope at the
+    bound (2 * 0.5), so the L1 penalty is exact."""
+    c = np.asarray(target)
+
+    def linearise(x):
+        return x - c, np.eye(2), x[:1], np.eye(2)[:1]
+
+    def evaluate(x):
+        return x - c, x[:1]
+
+    out = GaussNewtonSqp(2, 1).solve(np.zeros(2), linearise, evaluate, -np.ones(2),
+                                     np.ones(2), [lo], 10.0, 10, 1e-9)
+    assert out.status == "converged" and not out.failed
+    # DAQP solves the QP to machine precision; 1e-9 leaves room for its tolerances
+    assert np.allclose(out.x, expected, atol=1e-9)
 
 
 def test_reference_re_indexed_at_heelstrike_with_legs_relabelled(model, reference, problem):
@@ -135,7 +148,7 @@ def test_non_finite_state_raises_instead_of_returning_nan(model, reference, prob
 def test_reference_for_other_model_parameters_is_refused(design, reference):
     other = BipedModel(dataclasses.replace(
         design, torso=dataclasses.replace(design.torso, mass=21.0)))
-    with pytest.raises(topt.ToptError, match="torso.mass"):
+    with pytest.raises(ModelMismatch, match="torso.mass"):
         nmpc.NmpcController(other, reference)
 
 
@@ -165,7 +178,7 @@ def test_node_parameter_defaults_equal_the_library_settings():
 def test_nmpc_run_file_starts_on_the_trajectory(model, reference):
     run = yaml.safe_load((REPO / "config" / "nmpc.yaml").read_text())
     sim = run["biped_sim"]["ros__parameters"]
-    q0, dq0, stance = topt.initial_full_state(model, reference)
+    q0, dq0, stance = initial_full_state(model, reference)
     assert np.allclose(sim["initial_q"], q0, atol=1e-15)
     assert np.allclose(sim["initial_dq"], dq0, atol=1e-15)
     assert sim["initial_stance"] == stance
@@ -191,18 +204,23 @@ def test_walk_command_with_nmpc_reports_like_uvg():
         assert key in out
     assert out["status"] == "ok" and out["steps_completed"] == 2
     assert out["nmpc"]["fallbacks"] == 0
+    assert tuple(out["max_torque_nm"]) == MOTOR_NAMES
+
+
+def _library_walk(model, reference, problem, steps):
+    return walk_nmpc(model, nmpc.NmpcController(model, reference, problem=problem), steps)
 
 
 @pytest.mark.slow
-def test_ten_steps_tracked_with_bounded_error(design):
-    rep = nmpc.walk_nmpc(design, TRAJECTORY, 10)
+def test_ten_steps_tracked_with_bounded_error(model, reference, problem):
+    rep = _library_walk(model, reference, problem, 10)
     assert rep.status == "ok" and rep.steps_completed == 10
     assert rep.speed_mps == pytest.approx(0.3, abs=0.01)
-    track = rep.extra["tracking"]
-    assert track["max_angle_error_deg"] < 1.0
+    track = TrackingErrors(**rep.extra["tracking"])
+    assert track.max_angle_error_deg < 1.0
     assert rep.extra["nmpc"]["fallbacks"] == 0
     # bounded: the last steps are no worse than the first ones
-    per_step = track["per_step_max_angle_error_deg"][:10]
+    per_step = track.per_step_max_angle_error_deg[:10]
     assert max(per_step[5:]) < 2 * max(per_step[:5])
 
 
@@ -222,8 +240,6 @@ def test_graph_run_refuses_a_trajectory_for_another_design(tmp_path):
 
 
 def test_node_refuses_a_trajectory_for_another_design():
-    from uvg_ros.ros import rosenv
-
     env = rosenv.ros_environment()
     cmd = [sys.executable, "-m", "uvg_ros.ros.nodes.nmpc_controller", "--ros-args",
            "-p", f"biped_file:={REPO / 'test' / 'data' / 'kneed_test.yaml'}",
@@ -237,33 +253,18 @@ def test_node_refuses_a_trajectory_for_another_design():
 
 
 def _run_graph(tmp_path, domain_id, steps):
-    from uvg_ros.ros import rosenv
-
     bag = tmp_path / "nmpc.mcap"
-    env = rosenv.ros_environment()
-    env["ROS_DOMAIN_ID"] = str(domain_id)
-    cmd = [str(Path(sys.executable).with_name("uvg-ros")), "run", "--params",
-           str(REPO / "config" / "nmpc.yaml"), "--steps", str(steps), "--bag", str(bag),
-           "--json"]
-    if not os.path.exists(cmd[0]):
-        cmd[:1] = [sys.executable, "-m", "uvg_ros.cli"]
-    done = subprocess.run(cmd, env=env, capture_output=True, text=True, timeout=900,
-                          stdin=subprocess.DEVNULL)
-    assert done.returncode == 0, done.stderr[-2000:]
-    return json.loads(done.stdout.strip().splitlines()[-1]), bag
+    return run_stack(REPO / "config" / "nmpc.yaml", steps, bag, domain_id), bag
 
 
-def _check_graph_equals_library(graph, bag, design, steps):
+def _check_graph_equals_library(graph, bag, library, steps):
     assert graph["status"] == "done" and graph["steps"] == steps
     assert graph["controller"] == "nmpc"
-    library = nmpc.walk_nmpc(design, TRAJECTORY, steps)
     assert library.status == "ok" and library.steps_completed == steps
     # Same model, initial state, 1 kHz hold and NMPC sampling in both; the node sees
     # time as integer ns stamps, the library as float sums (~1e-12 s apart).
     assert graph["speed_mps"] == pytest.approx(library.speed_mps, rel=1e-6)
     assert graph["cot"] == pytest.approx(library.cot, rel=5e-3)  # see test_run_uvg.py
-    from uvg_ros.ros.bag import BagReader
-
     reader = BagReader(bag)
     diagnostics = [m for m in reader.messages() if m.topic == "/controller_diagnostics"]
     assert diagnostics and all(d.message.controller == "nmpc" for d in diagnostics)
@@ -272,15 +273,16 @@ def _check_graph_equals_library(graph, bag, design, steps):
     assert all(math.isfinite(d.message.tracking_error) for d in diagnostics)
 
 
-def test_graph_run_equals_library_walk(tmp_path, domain_id, design):
+def test_graph_run_equals_library_walk(tmp_path, domain_id, model, reference, problem):
     graph, bag = _run_graph(tmp_path, domain_id, 2)
-    _check_graph_equals_library(graph, bag, design, 2)
+    _check_graph_equals_library(graph, bag, _library_walk(model, reference, problem, 2), 2)
 
 
 @pytest.mark.slow
-def test_graph_run_walks_ten_steps_and_the_bag_analyses(tmp_path, domain_id, design):
+def test_graph_run_walks_ten_steps_and_the_bag_analyses(tmp_path, domain_id, model, reference,
+                                                        problem):
     graph, bag = _run_graph(tmp_path, domain_id, 10)
-    _check_graph_equals_library(graph, bag, design, 10)
+    _check_graph_equals_library(graph, bag, _library_walk(model, reference, problem, 10), 10)
     done = subprocess.run([sys.executable, "-m", "uvg_ros.cli", "analyze", str(bag),
                            "--json"], capture_output=True, text=True, timeout=300,
                           stdin=subprocess.DEVNULL)

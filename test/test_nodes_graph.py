@@ -302,11 +302,13 @@ def test_uvg_run_with_the_product_controller_equals_library(tmp_path, domain_id)
     assert done.returncode == 1, done.stderr
     summary = json.loads(done.stdout)
 
-    from uvg_ros.control.uvg import UvgController
+    from uvg_ros.control.uvg import UvgController, UvgLaw
+    from uvg_ros.gait.passive import passive_model
     from uvg_ros.sim.session import SimSession, reference_run
 
     session = SimSession(model, 0.0, PERIOD, q0, dq0, 1, steps=STEPS)
-    ref = reference_run(session, UvgController(model, math.radians(A_STAR_DEG), PERIOD))
+    ref = reference_run(session, UvgController(UvgLaw(passive_model(model.params),
+                                                      math.radians(A_STAR_DEG)), PERIOD))
     assert summary["status"] == ref["status"] == "knee_buckle"
     assert summary["sim_time_s"] == pytest.approx(session.sim.failure.time, abs=1e-12)
     assert summary["bag"] == str(bag) and summary["joint_states_lost"] == 0

@@ -1,4 +1,4 @@
-"""UVG law, torso design and level-ground walking (issue 3).
+"""UVG law, torso design and level-ground walking.
 
 Physics checks that fail if the law or the walk were wrong: the law annihilates
 A (Gamma - u0) along a trajectory, the closed form equals the general null-space
@@ -16,10 +16,11 @@ import numpy as np
 import pytest
 
 from uvg_ros.control.uvg import UvgController, UvgLaw
-from uvg_ros.errors import ControllerError
+from uvg_ros.errors import ControllerError, UvgError
+from uvg_ros.gait.passive import find_passive_gait, passive_model
 from uvg_ros.gait.poincare import find_gait
 from uvg_ros.gait.torso import TorsoCannotBalance, analyze_torso
-from uvg_ros.gait.walk import initial_state, reference_gait, uvg_limit_cycle, walk
+from uvg_ros.gait.walk import report, uvg_limit_cycle, uvg_setup, walk
 from uvg_ros.model import params as params_mod
 from uvg_ros.model.equations import BipedModel
 from uvg_ros.sim.simulator import SimConfig, Simulator
@@ -34,14 +35,36 @@ def design():
 
 
 @pytest.fixture(scope="module")
-def gait(design):
-    return reference_gait(design, A_STAR)
+def active(design):
+    return BipedModel(design)
 
 
 @pytest.fixture(scope="module")
-def uvg_walk(design, gait):
-    # 100 steps: the issue's acceptance run (about a minute on one core)
-    return walk(design, A_STAR, 100, gait=gait)
+def reference(design):
+    return passive_model(design)
+
+
+@pytest.fixture(scope="module")
+def gait(reference):
+    return find_passive_gait(reference, A_STAR)
+
+
+@pytest.fixture(scope="module")
+def setup(active, gait):
+    return uvg_setup(active, gait)
+
+
+def _uvg_walk(active, gait, steps):
+    """``steps`` level steps of UVG at a* = gait.slope from the passive fixed point."""
+    start = uvg_setup(active, gait)
+    return report(active, walk(active, start.controller(), start.initial, steps),
+                  gait.slope, gait)
+
+
+@pytest.fixture(scope="module")
+def uvg_walk(active, gait):
+    # 100 steps: the acceptance run (about a minute on one core)
+    return _uvg_walk(active, gait, 100)
 
 
 def _A(model, q, stance):
@@ -51,8 +74,8 @@ def _A(model, q, stance):
     return np.eye(model.n) - J @ delta @ J.T @ np.linalg.inv(M)
 
 
-def test_law_satisfies_eq7_along_a_walk(design, uvg_walk):
-    law = UvgLaw(BipedModel(design), A_STAR)
+def test_law_satisfies_eq7_along_a_walk(setup, uvg_walk):
+    law = setup.law
     traj = uvg_walk.trajectory
     worst = 0.0
     for i in range(0, len(traj.t), 97):
@@ -64,8 +87,8 @@ def test_law_satisfies_eq7_along_a_walk(design, uvg_walk):
     assert worst < 1e-10
 
 
-def test_closed_form_equals_general_null_space_solution(design, uvg_walk):
-    law = UvgLaw(BipedModel(design), A_STAR)
+def test_closed_form_equals_general_null_space_solution(setup, uvg_walk):
+    law = setup.law
     traj = uvg_walk.trajectory
     for i in range(0, len(traj.t), 211):
         q, stance = traj.q[i], int(traj.stance[i])
@@ -74,23 +97,30 @@ def test_closed_form_equals_general_null_space_solution(design, uvg_walk):
                            atol=1e-9, rtol=0)
 
 
-def test_law_is_zero_on_the_virtual_slope_itself(design, uvg_walk):
+def test_law_is_zero_on_the_virtual_slope_itself(reference, uvg_walk):
     # a* = 0: Gamma = 0, so the level-ground law must ask for no torque at all
-    law = UvgLaw(BipedModel(design), 0.0)
+    law = UvgLaw(reference, 0.0)
     q = uvg_walk.trajectory.q[10]
     assert np.abs(law.torques(q, 1)).max() < 1e-12
 
 
-def test_non_finite_state_is_refused(design):
-    ctrl = UvgController(BipedModel(design), A_STAR)
+def test_non_finite_state_is_refused(setup):
+    ctrl = UvgController(setup.law)
     q = np.zeros(7)
     q[3] = math.nan
     with pytest.raises(ControllerError, match="non-finite"):
         ctrl.law.torques(q, 1)
 
 
-def test_torso_equilibria_balance_u_c(design, gait):
-    t = analyze_torso(design, gait)
+def test_law_refuses_the_active_model(active):
+    # the law replicates the passive reference (torso mass at the hip): built on the
+    # active model its Gamma would carry the torso's gravity
+    with pytest.raises(UvgError, match="passive reference"):
+        UvgLaw(active, A_STAR)
+
+
+def test_torso_equilibria_balance_u_c(design, setup, gait):
+    t = analyze_torso(design, setup.law, gait)
     capacity = design.torso.mass * design.gravity * design.torso.com
     for theta in (t.theta_stable, t.theta_unstable):
         assert capacity * math.cos(theta) == pytest.approx(t.u_c_mean, rel=1e-12)
@@ -100,10 +130,10 @@ def test_torso_equilibria_balance_u_c(design, gait):
     assert t.margin == pytest.approx(capacity / max(abs(t.u_c_min), abs(t.u_c_max)))
 
 
-def test_torso_that_cannot_balance_is_refused_with_the_minimum(design, gait):
+def test_torso_that_cannot_balance_is_refused_with_the_minimum(design, setup, gait):
     weak = replace(design, torso=replace(design.torso, com=0.005))
     with pytest.raises(TorsoCannotBalance, match=r"need torso.mass \* gravity \* torso.com >"):
-        analyze_torso(weak, gait)
+        analyze_torso(weak, setup.law, gait)
 
 
 def test_hundred_level_steps_at_the_cost_of_the_slope(uvg_walk):
@@ -124,10 +154,10 @@ def test_level_gait_replicates_passive_speed_and_period(uvg_walk, gait):
     assert uvg_walk.speed_mps == pytest.approx(gait.speed, rel=0.01)
 
 
-def test_without_uvg_the_biped_stops_on_level_ground(design, gait):
+def test_without_uvg_the_biped_stops_on_level_ground(active, setup):
     # the control is what sustains the gait: passive on level ground, it runs down
-    q0, dq0, stance = initial_state(design, A_STAR, gait)
-    traj = Simulator(BipedModel(design), 0.0, None, SimConfig()).run(q0, dq0, stance, 20)
+    q0, dq0, stance = setup.initial
+    traj = Simulator(active, 0.0, None, SimConfig()).run(q0, dq0, stance, 20)
     assert traj.failure is not None
 
 
@@ -141,8 +171,8 @@ def _section(model, traj, event):
 
 
 @pytest.fixture(scope="module")
-def limit_cycle(design, gait):
-    return uvg_limit_cycle(design, A_STAR, gait)
+def limit_cycle(active, setup):
+    return uvg_limit_cycle(active, setup)
 
 
 def test_closed_loop_keeps_the_passive_stability(limit_cycle, gait):
@@ -160,14 +190,13 @@ def test_closed_loop_keeps_the_passive_stability(limit_cycle, gait):
 # foot on the ground), so moving one alone would start from an impossible state.
 @pytest.mark.parametrize("offset", [(5, 0.02), (5, -0.02), (7, 0.10)],
                          ids=["stance-rate-up", "stance-rate-down", "swing-rate"])
-def test_converges_to_the_limit_cycle_from_off_cycle_starts(design, limit_cycle, offset):
+def test_converges_to_the_limit_cycle_from_off_cycle_starts(active, setup, limit_cycle, offset):
     """Fig. 4: knee and femoral states at each step's onset approach the limit cycle."""
-    active = BipedModel(design)
     z = limit_cycle.z.copy()
     index, delta = offset
     z[index] += delta * (abs(z[index]) if index == 5 else 1.0)
     q0, dq0 = active.state_from_reduced(z, 1)
-    traj = Simulator(active, 0.0, UvgController(active, A_STAR)).run(q0, dq0, 1, 30)
+    traj = Simulator(active, 0.0, setup.controller()).run(q0, dq0, 1, 30)
     assert traj.failure is None, traj.failure
     # Fig. 4's states: the knee and femoral angles at each step's onset (rad). The leg
     # modes decay at the passive rate (|eig| 0.58); what remains is the torso's slow
@@ -180,9 +209,8 @@ def test_converges_to_the_limit_cycle_from_off_cycle_starts(design, limit_cycle,
 
 
 @pytest.fixture(scope="module")
-def range_gaits(design, gait):
+def range_gaits(reference, gait):
     """Passive gaits at five a* across the stable range, continued from -0.6 deg."""
-    reference = BipedModel(design.passive_reference())
     gaits, z = {}, gait.z
     for a_deg in (-0.5, -0.4):
         gaits[a_deg] = find_gait(reference, math.radians(a_deg), z)
@@ -196,10 +224,10 @@ def range_gaits(design, gait):
 
 
 @pytest.mark.parametrize("a_deg", [-0.4, -0.5, -0.6, -0.7, -0.75])
-def test_uvg_walks_across_the_passive_range(design, range_gaits, a_deg):
+def test_uvg_walks_across_the_passive_range(active, range_gaits, a_deg):
     gait = range_gaits[a_deg]
     assert gait.stable
-    rep = walk(design, gait.slope, 20, gait=gait)
+    rep = _uvg_walk(active, gait, 20)
     assert rep.status == "ok", rep.detail
     # 20 steps are enough for the COT bound here (the 100-step run above checks it long)
     assert rep.cot == pytest.approx(math.sin(abs(gait.slope)), rel=0.15)

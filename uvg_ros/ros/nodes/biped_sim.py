@@ -64,7 +64,7 @@ NAME = "biped_sim"
 
 
 def initial_state(values: dict, params, model: BipedModel):
-    """(q0, dq0, stance) from the parameters, else from uvg_ros.gait.walk.initial_state."""
+    """(q0, dq0, stance) from the parameters, else UVG's start (uvg_ros.gait.walk.uvg_setup)."""
     q, dq = values["initial_q"], values["initial_dq"]
     if q:
         if len(q) != model.n or len(dq) != model.n:

@@ -1,0 +1,26 @@
+"""Running the ROS 2 stack the way a user does: ``uvg-ros run --json`` in a subprocess."""
+
+from __future__ import annotations
+
+import json
+import os
+import subprocess
+import sys
+from pathlib import Path
+
+from uvg_ros.ros import rosenv
+
+
+def run_stack(params_file, steps: int, bag, domain_id: int, timeout: float = 900) -> dict:
+    """``uvg-ros run`` of ``params_file`` for ``steps`` steps recording ``bag`` on ROS
+    domain ``domain_id``; asserts it succeeded and returns its JSON summary."""
+    env = rosenv.ros_environment()
+    env["ROS_DOMAIN_ID"] = str(domain_id)
+    cmd = [str(Path(sys.executable).with_name("uvg-ros")), "run", "--params",
+           str(params_file), "--steps", str(steps), "--bag", str(bag), "--json"]
+    if not os.path.exists(cmd[0]):
+        cmd[:1] = [sys.executable, "-m", "uvg_ros.cli"]
+    done = subprocess.run(cmd, env=env, capture_output=True, text=True, timeout=timeout,
+                          stdin=subprocess.DEVNULL)
+    assert done.returncode == 0, done.stderr[-2000:]
+    return json.loads(done.stdout.strip().splitlines()[-1])
