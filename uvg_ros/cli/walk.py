@@ -1,8 +1,10 @@
 """``uvg-ros torso`` and ``uvg-ros walk``: the UVG torso design and level-ground walks.
 
-Both start from the passive reference gait at ``--a-star`` (found, or re-verified
-from the seed cache, by Newton); a slope without a stable passive gait is refused
-with the reason, since UVG can only replicate a gait that exists.
+The torso design and UVG walks start from the passive reference gait at ``--a-star``
+(found, or re-verified from the seed cache, by Newton); a slope without a stable
+passive gait is refused with the reason, since UVG can only replicate a gait that
+exists. An NMPC walk (``--controller nmpc``) starts on its TOPT ``--trajectory``. Both
+controllers walk through ``gait.walk.walk``; the model is built once here.
 """
 
 from __future__ import annotations
