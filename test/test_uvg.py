@@ -10,8 +10,8 @@ from __future__ import annotations
 
 import math
 from dataclasses import replace
-from pathlib import Path
 
+import design_support
 import numpy as np
 import pytest
 
@@ -21,50 +21,42 @@ from uvg_ros.gait.passive import find_passive_gait, passive_model
 from uvg_ros.gait.poincare import find_gait
 from uvg_ros.gait.torso import TorsoCannotBalance, analyze_torso
 from uvg_ros.gait.walk import report, uvg_limit_cycle, uvg_setup, walk
-from uvg_ros.model import params as params_mod
-from uvg_ros.model.equations import BipedModel
 from uvg_ros.sim.simulator import SimConfig, Simulator
 
-ROOT = Path(__file__).resolve().parents[1]
 A_STAR = math.radians(-0.6)
 
 
-@pytest.fixture(scope="module")
-def design():
-    return params_mod.load(ROOT / "config" / "biped.yaml")
+# the active biped (config/biped.yaml) and its model
+design, model = design_support.design, design_support.model
 
 
 @pytest.fixture(scope="module")
-def active(design):
-    return BipedModel(design)
-
-
-@pytest.fixture(scope="module")
-def reference(design):
+def passive(design):
+    """The passive reference model the law replicates."""
     return passive_model(design)
 
 
 @pytest.fixture(scope="module")
-def gait(reference):
-    return find_passive_gait(reference, A_STAR)
+def gait(passive):
+    return find_passive_gait(passive, A_STAR)
 
 
 @pytest.fixture(scope="module")
-def setup(active, gait):
-    return uvg_setup(active, gait)
+def setup(model, gait):
+    return uvg_setup(model, gait)
 
 
-def _uvg_walk(active, gait, steps):
+def _uvg_walk(model, gait, steps):
     """``steps`` level steps of UVG at a* = gait.slope from the passive fixed point."""
-    start = uvg_setup(active, gait)
-    return report(active, walk(active, start.controller(), start.initial, steps),
+    start = uvg_setup(model, gait)
+    return report(model, walk(model, start.controller(), start.initial, steps),
                   gait.slope, gait)
 
 
 @pytest.fixture(scope="module")
-def uvg_walk(active, gait):
+def uvg_walk(model, gait):
     # 100 steps: the acceptance run (about a minute on one core)
-    return _uvg_walk(active, gait, 100)
+    return _uvg_walk(model, gait, 100)
 
 
 def _A(model, q, stance):
@@ -97,9 +89,9 @@ def test_closed_form_equals_general_null_space_solution(setup, uvg_walk):
                            atol=1e-9, rtol=0)
 
 
-def test_law_is_zero_on_the_virtual_slope_itself(reference, uvg_walk):
+def test_law_is_zero_on_the_virtual_slope_itself(passive, uvg_walk):
     # a* = 0: Gamma = 0, so the level-ground law must ask for no torque at all
-    law = UvgLaw(reference, 0.0)
+    law = UvgLaw(passive, 0.0)
     q = uvg_walk.trajectory.q[10]
     assert np.abs(law.torques(q, 1)).max() < 1e-12
 
@@ -112,11 +104,11 @@ def test_non_finite_state_is_refused(setup):
         ctrl.law.torques(q, 1)
 
 
-def test_law_refuses_the_active_model(active):
+def test_law_refuses_the_active_model(model):
     # the law replicates the passive reference (torso mass at the hip): built on the
     # active model its Gamma would carry the torso's gravity
     with pytest.raises(UvgError, match="passive reference"):
-        UvgLaw(active, A_STAR)
+        UvgLaw(model, A_STAR)
 
 
 def test_torso_equilibria_balance_u_c(design, setup, gait):
@@ -154,10 +146,10 @@ def test_level_gait_replicates_passive_speed_and_period(uvg_walk, gait):
     assert uvg_walk.speed_mps == pytest.approx(gait.speed, rel=0.01)
 
 
-def test_without_uvg_the_biped_stops_on_level_ground(active, setup):
+def test_without_uvg_the_biped_stops_on_level_ground(model, setup):
     # the control is what sustains the gait: passive on level ground, it runs down
     q0, dq0, stance = setup.initial
-    traj = Simulator(active, 0.0, None, SimConfig()).run(q0, dq0, stance, 20)
+    traj = Simulator(model, 0.0, None, SimConfig()).run(q0, dq0, stance, 20)
     assert traj.failure is not None
 
 
@@ -171,8 +163,8 @@ def _section(model, traj, event):
 
 
 @pytest.fixture(scope="module")
-def limit_cycle(active, setup):
-    return uvg_limit_cycle(active, setup)
+def limit_cycle(model, setup):
+    return uvg_limit_cycle(model, setup)
 
 
 def test_closed_loop_keeps_the_passive_stability(limit_cycle, gait):
@@ -190,44 +182,44 @@ def test_closed_loop_keeps_the_passive_stability(limit_cycle, gait):
 # foot on the ground), so moving one alone would start from an impossible state.
 @pytest.mark.parametrize("offset", [(5, 0.02), (5, -0.02), (7, 0.10)],
                          ids=["stance-rate-up", "stance-rate-down", "swing-rate"])
-def test_converges_to_the_limit_cycle_from_off_cycle_starts(active, setup, limit_cycle, offset):
+def test_converges_to_the_limit_cycle_from_off_cycle_starts(model, setup, limit_cycle, offset):
     """Fig. 4: knee and femoral states at each step's onset approach the limit cycle."""
     z = limit_cycle.z.copy()
     index, delta = offset
     z[index] += delta * (abs(z[index]) if index == 5 else 1.0)
-    q0, dq0 = active.state_from_reduced(z, 1)
-    traj = Simulator(active, 0.0, setup.controller()).run(q0, dq0, 1, 30)
+    q0, dq0 = model.state_from_reduced(z, 1)
+    traj = Simulator(model, 0.0, setup.controller()).run(q0, dq0, 1, 30)
     assert traj.failure is None, traj.failure
     # Fig. 4's states: the knee and femoral angles at each step's onset (rad). The leg
     # modes decay at the passive rate (|eig| 0.58); what remains is the torso's slow
     # mode (|eig| 0.999), which the perturbation excites: ~1e-3 in the rates.
     angles = np.r_[0:4]
-    distance = np.array([float(np.abs(_section(active, traj, e) - limit_cycle.z)[angles].max())
+    distance = np.array([float(np.abs(_section(model, traj, e) - limit_cycle.z)[angles].max())
                          for e in traj.steps])
     assert distance[-1] < 1e-3
     assert distance[-10:].max() < 0.2 * distance[:3].max()
 
 
 @pytest.fixture(scope="module")
-def range_gaits(reference, gait):
+def range_gaits(passive, gait):
     """Passive gaits at five a* across the stable range, continued from -0.6 deg."""
     gaits, z = {}, gait.z
     for a_deg in (-0.5, -0.4):
-        gaits[a_deg] = find_gait(reference, math.radians(a_deg), z)
+        gaits[a_deg] = find_gait(passive, math.radians(a_deg), z)
         z = gaits[a_deg].z
     z = gait.z
     for a_deg in (-0.7, -0.75):
-        gaits[a_deg] = find_gait(reference, math.radians(a_deg), z)
+        gaits[a_deg] = find_gait(passive, math.radians(a_deg), z)
         z = gaits[a_deg].z
     gaits[-0.6] = gait
     return gaits
 
 
 @pytest.mark.parametrize("a_deg", [-0.4, -0.5, -0.6, -0.7, -0.75])
-def test_uvg_walks_across_the_passive_range(active, range_gaits, a_deg):
+def test_uvg_walks_across_the_passive_range(model, range_gaits, a_deg):
     gait = range_gaits[a_deg]
     assert gait.stable
-    rep = _uvg_walk(active, gait, 20)
+    rep = _uvg_walk(model, gait, 20)
     assert rep.status == "ok", rep.detail
     # 20 steps are enough for the COT bound here (the 100-step run above checks it long)
     assert rep.cot == pytest.approx(math.sin(abs(gait.slope)), rel=0.15)

@@ -76,40 +76,6 @@ def phase_portraits(model, traj, path, label="UVG", reference=None):
     return str(path)
 
 
-def step_onsets(model, trajectories, path, fixed_point=None):
-    """Fig. 4: knee and femoral states at the onset of each step (stance = leg 1
-    after relabelling), for several runs started off the limit cycle."""
-    fig, (a, b) = plt.subplots(1, 2, figsize=(9, 3.8))
-    for k, traj in enumerate(trajectories):
-        rows = []
-        for event in traj.steps:
-            i = int(np.searchsorted(traj.t, event.time))
-            if i >= len(traj.t):
-                continue
-            q = traj.q[i] if event.new_stance == 1 else model.W @ traj.q[i]
-            rows.append(q)
-        rows = np.array(rows)
-        if len(rows):
-            a.plot(np.degrees(rows[:, 3]), np.degrees(rows[:, 5]), "o-", ms=3,
-                   label=f"run {k + 1}")
-            b.plot(np.degrees(rows[:, 2]), np.degrees(rows[:, 4]), "o-", ms=3)
-    if fixed_point is not None:
-        a.plot(np.degrees(fixed_point[1]), np.degrees(fixed_point[3]), "k*", ms=12,
-               label="fixed point")
-        b.plot(np.degrees(fixed_point[0]), np.degrees(fixed_point[2]), "k*", ms=12)
-    a.set_xlabel(r"stance knee (deg)")
-    a.set_ylabel(r"swing knee (deg)")
-    b.set_xlabel(r"stance femur (deg)")
-    b.set_ylabel(r"swing femur (deg)")
-    a.legend(fontsize=7)
-    for ax in (a, b):
-        ax.grid(True, alpha=0.3)
-    fig.tight_layout()
-    fig.savefig(path, dpi=110)
-    plt.close(fig)
-    return str(path)
-
-
 def walk_plots(active, rep, torso, directory):
     """The walk's figures into ``directory``, with Figs. 2 and 3a when ``torso`` (the
     UVG torso design, ``gait.torso.TorsoAnalysis``) is given; returns their paths."""
