@@ -31,18 +31,10 @@ design, model = design_support.design, design_support.model
 
 
 @pytest.fixture(scope="module")
-def passive(design):
-    """The passive reference model the law replicates."""
-    return passive_model(design)
-
-
-@pytest.fixture(scope="module")
-def gait(passive):
-    return find_passive_gait(passive, A_STAR)
-
-
-@pytest.fixture(scope="module")
-def setup(model, gait):
+def setup(design, model):
+    """UVG at a*: the passive gait of the reference model (``setup.gait.model``), the
+    law, the torso design and the start."""
+    gait = find_passive_gait(passive_model(design), A_STAR)
     return uvg_setup(model, gait)
 
 
@@ -54,9 +46,9 @@ def _uvg_walk(model, gait, steps):
 
 
 @pytest.fixture(scope="module")
-def uvg_walk(model, gait):
+def uvg_walk(model, setup):
     # 100 steps: the acceptance run (about a minute on one core)
-    return _uvg_walk(model, gait, 100)
+    return _uvg_walk(model, setup.gait, 100)
 
 
 def _A(model, q, stance):
@@ -89,9 +81,9 @@ def test_closed_form_equals_general_null_space_solution(setup, uvg_walk):
                            atol=1e-9, rtol=0)
 
 
-def test_law_is_zero_on_the_virtual_slope_itself(passive, uvg_walk):
+def test_law_is_zero_on_the_virtual_slope_itself(setup, uvg_walk):
     # a* = 0: Gamma = 0, so the level-ground law must ask for no torque at all
-    law = UvgLaw(passive, 0.0)
+    law = UvgLaw(setup.gait.model, 0.0)
     q = uvg_walk.trajectory.q[10]
     assert np.abs(law.torques(q, 1)).max() < 1e-12
 
@@ -111,8 +103,8 @@ def test_law_refuses_the_active_model(model):
         UvgLaw(model, A_STAR)
 
 
-def test_torso_equilibria_balance_u_c(design, setup, gait):
-    t = analyze_torso(design, setup.law, gait)
+def test_torso_equilibria_balance_u_c(design, setup):
+    t = analyze_torso(design, setup.law, setup.gait)
     capacity = design.torso.mass * design.gravity * design.torso.com
     for theta in (t.theta_stable, t.theta_unstable):
         assert capacity * math.cos(theta) == pytest.approx(t.u_c_mean, rel=1e-12)
@@ -122,10 +114,10 @@ def test_torso_equilibria_balance_u_c(design, setup, gait):
     assert t.margin == pytest.approx(capacity / max(abs(t.u_c_min), abs(t.u_c_max)))
 
 
-def test_torso_that_cannot_balance_is_refused_with_the_minimum(design, setup, gait):
+def test_torso_that_cannot_balance_is_refused_with_the_minimum(design, setup):
     weak = replace(design, torso=replace(design.torso, com=0.005))
     with pytest.raises(TorsoCannotBalance, match=r"need torso.mass \* gravity \* torso.com >"):
-        analyze_torso(weak, setup.law, gait)
+        analyze_torso(weak, setup.law, setup.gait)
 
 
 def test_hundred_level_steps_at_the_cost_of_the_slope(uvg_walk):
@@ -140,7 +132,8 @@ def test_hundred_level_steps_at_the_cost_of_the_slope(uvg_walk):
     assert rep.replication_error_deg < 1.0
 
 
-def test_level_gait_replicates_passive_speed_and_period(uvg_walk, gait):
+def test_level_gait_replicates_passive_speed_and_period(uvg_walk, setup):
+    gait = setup.gait
     # same trajectory => same step period and speed (torso motion perturbs it slightly)
     assert uvg_walk.step_period_s == pytest.approx(gait.step_period, rel=0.01)
     assert uvg_walk.speed_mps == pytest.approx(gait.speed, rel=0.01)
@@ -167,7 +160,8 @@ def limit_cycle(model, setup):
     return uvg_limit_cycle(model, setup)
 
 
-def test_closed_loop_keeps_the_passive_stability(limit_cycle, gait):
+def test_closed_loop_keeps_the_passive_stability(limit_cycle, setup):
+    gait = setup.gait
     # UVG replicates the passive dynamics: the leg modes of the closed loop are the
     # passive gait's (finite differences through 1 kHz zero-order hold: 1e-3)
     closed = sorted(np.abs(limit_cycle.eigenvalues), reverse=True)
@@ -201,8 +195,9 @@ def test_converges_to_the_limit_cycle_from_off_cycle_starts(model, setup, limit_
 
 
 @pytest.fixture(scope="module")
-def range_gaits(passive, gait):
+def range_gaits(setup):
     """Passive gaits at five a* across the stable range, continued from -0.6 deg."""
+    gait, passive = setup.gait, setup.gait.model
     gaits, z = {}, gait.z
     for a_deg in (-0.5, -0.4):
         gaits[a_deg] = find_gait(passive, math.radians(a_deg), z)
