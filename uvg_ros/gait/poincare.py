@@ -17,6 +17,7 @@ import numpy as np
 
 from uvg_ros.errors import UvgError
 from uvg_ros.model.equations import BipedModel
+from uvg_ros.sim.controller import Controller
 from uvg_ros.sim.simulator import SimConfig, Simulator
 
 #: Integration tolerances for map evaluations: tight, so that a fixed point maps to
@@ -76,9 +77,11 @@ class Gait:
         }
 
 
-def step_map(model: BipedModel, slope: float, z: np.ndarray, controller=None,
-             config: SimConfig = MAP_CONFIG, keep_trajectory=False) -> StepOutcome:
-    """Simulate one step from section point ``z`` (leg 1 in stance)."""
+def step_map(model: BipedModel, slope: float, z: np.ndarray,
+             controller: Controller | None = None, config: SimConfig = MAP_CONFIG,
+             keep_trajectory=False) -> StepOutcome:
+    """Simulate one step from section point ``z`` (leg 1 in stance); ``controller``
+    None: passive."""
     q, dq = model.state_from_reduced(np.asarray(z, float), 1)
     traj = Simulator(model, slope, controller, config).run(q, dq, 1, steps=1)
     if traj.failure is not None and not traj.steps:
@@ -115,7 +118,7 @@ def map_jacobian(model, slope, z, controller=None, config=MAP_CONFIG, eps=1e-6,
     return jac
 
 
-def find_gait(model: BipedModel, slope: float, z_guess, controller=None,
+def find_gait(model: BipedModel, slope: float, z_guess, controller: Controller | None = None,
               config: SimConfig = MAP_CONFIG, tol: float = 1e-9,
               max_iter: int = 25) -> Gait:
     """Newton's method for the fixed point of the step map on ``slope`` (rad).
