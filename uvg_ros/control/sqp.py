@@ -23,10 +23,11 @@ import casadi as ca
 import numpy as np
 
 #: Quiet options per QP plugin (qpOASES prints a banner on construction regardless).
-QP_OPTIONS = {"qrqp": {"print_iter": False, "print_header": False, "print_info": False},
-              "qpoases": {"printLevel": "none"},
-              "osqp": {"osqp": {"verbose": False}},
-              "daqp": {}, "hpipm": {}}
+QP_OPTIONS: dict[str, dict] = {
+    "qrqp": {"print_iter": False, "print_header": False, "print_info": False},
+    "qpoases": {"printLevel": "none"},
+    "osqp": {"osqp": {"verbose": False}},
+    "daqp": {}, "hpipm": {}}
 
 #: Regularisation added to the QP's Hessian (keeps it positive definite).
 REGULARISATION = 1e-8

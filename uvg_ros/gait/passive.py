@@ -261,18 +261,18 @@ def scan(model: BipedModel, slopes, guess=None, start=None, misses: int = 2,
     centre = start if start is not None else 0.5 * (slopes[0] + slopes[-1])
     order = sorted(range(len(slopes)), key=lambda i: abs(slopes[i] - centre))
     points = {}
-    first = None
+    first, start_z = None, None
     for i in order[:start_attempts]:
         try:
             gait = find_passive_gait(model, slopes[i], guess)
         except GaitNotFound as err:
             points[i] = ScanPoint(slopes[i], None, str(err))
             continue
-        points[i], first = ScanPoint(slopes[i], gait), i
+        points[i], first, start_z = ScanPoint(slopes[i], gait), i, gait.z
         break
     if first is not None:
         for direction in (range(first + 1, len(slopes)), range(first - 1, -1, -1)):
-            z, missed = points[first].gait.z, 0
+            z, missed = start_z, 0
             for i in direction:
                 if missed >= misses:
                     points.setdefault(i, ScanPoint(slopes[i], None,

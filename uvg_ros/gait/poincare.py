@@ -18,7 +18,7 @@ import numpy as np
 from uvg_ros.errors import UvgError
 from uvg_ros.model.equations import BipedModel
 from uvg_ros.sim.controller import Controller
-from uvg_ros.sim.simulator import SimConfig, Simulator
+from uvg_ros.sim.simulator import SimConfig, Simulator, Trajectory
 
 #: Integration tolerances for map evaluations: tight, so that a fixed point maps to
 #: itself to ~1e-10 and finite-difference Jacobians are accurate to ~1e-5.
@@ -39,7 +39,7 @@ class StepOutcome:
     step_period: float = math.nan  # s
     hip_advance: float = math.nan  # m, hip x displacement over the step
     energy_loss: float = math.nan  # J
-    trajectory: object = None
+    trajectory: Trajectory | None = None
 
 
 @dataclass
@@ -55,7 +55,7 @@ class Gait:
     residual: float
     iterations: int
     energy_loss: float = math.nan
-    model: BipedModel | None = field(default=None, repr=False)
+    model: BipedModel = field(kw_only=True, repr=False)
 
     @property
     def stable(self) -> bool:
@@ -88,12 +88,22 @@ def step_map(model: BipedModel, slope: float, z: np.ndarray,
         return StepOutcome(None, f"{traj.failure.kind}: {traj.failure.detail}",
                            trajectory=traj if keep_trajectory else None)
     event = traj.steps[0]
+    assert traj.final is not None  # the simulator records the state after each event
     _, q1, dq1, _, _ = traj.final
     z_next = model.reduced_from_state(model.W @ q1, model.W @ dq1)
     failure = f"{traj.failure.kind}: {traj.failure.detail}" if traj.failure else None
     return StepOutcome(z_next, failure, event.step_length, event.step_period,
                        float(q1[0] - q[0]), event.energy_loss,
                        traj if keep_trajectory else None)
+
+
+def passive_step(gait: Gait) -> Trajectory:
+    """One step of ``gait`` on its model and slope, from its section state (leg 1 in
+    stance) to the heelstrike and a sample past it."""
+    out = step_map(gait.model, gait.slope, gait.z, keep_trajectory=True)
+    if out.failure or out.trajectory is None:
+        raise GaitNotFound(f"the gait's own step fails ({out.failure})")
+    return out.trajectory
 
 
 def _map_or_raise(model, slope, z, controller, config):
@@ -152,7 +162,7 @@ def find_gait(model: BipedModel, slope: float, z_guess, controller: Controller |
             jac = map_jacobian(model, slope, z, controller, config, base=out.z_next)
             return Gait(slope, z, out.step_length, out.step_period,
                         out.hip_advance / out.step_period, np.linalg.eigvals(jac), residual,
-                        iteration, out.energy_loss, model)
+                        iteration, out.energy_loss, model=model)
     raise GaitNotFound(f"Newton did not converge in {max_iter} iterations "
                        f"(residual {residual:.2e})")
 

@@ -17,7 +17,7 @@ import numpy as np
 
 from uvg_ros.control.uvg import UvgLaw
 from uvg_ros.errors import UvgError
-from uvg_ros.gait.poincare import Gait, step_map
+from uvg_ros.gait.poincare import Gait, passive_step
 from uvg_ros.model.names import MOTOR_NAMES
 from uvg_ros.model.params import BipedParams
 
@@ -65,8 +65,7 @@ def femoral_reaction(law: UvgLaw, gait: Gait):
     if abs(gait.slope - law.a_star) > 1e-12:
         raise UvgError(f"the UVG law is for a* = {law.a_star:g} rad but the gait is on "
                        f"{gait.slope:g} rad")
-    out = step_map(law.reference, gait.slope, gait.z, keep_trajectory=True)
-    traj = out.trajectory
+    traj = passive_step(gait)
     tau = np.array([law.torques(q, int(st)) for q, st in zip(traj.q, traj.stance, strict=True)])
     femoral = tau[:, HIP_MOTORS]
     return traj.t - traj.t[0], -(femoral[:, 0] + femoral[:, 1]), femoral

@@ -15,7 +15,7 @@ import numpy as np
 
 from uvg_ros.control.uvg import UvgController, UvgLaw
 from uvg_ros.errors import UvgError
-from uvg_ros.gait.poincare import MAP_CONFIG, Gait, find_gait, step_map
+from uvg_ros.gait.poincare import MAP_CONFIG, Gait, find_gait, passive_step
 from uvg_ros.gait.torso import TorsoAnalysis, analyze_torso
 from uvg_ros.metrics.walk_report import SETTLE_STEPS, WalkReport, walk_metrics
 from uvg_ros.model import relabel
@@ -100,7 +100,7 @@ def replication_error_deg(traj: Trajectory, gait: Gait, samples: int = 50) -> fl
     """Max |joint angle difference| (deg) over the step phase between the last whole
     step of ``traj`` and one step of the passive ``gait``, legs relabelled to
     stance/swing."""
-    passive = step_map(gait.model, gait.slope, gait.z, keep_trajectory=True).trajectory
+    passive = passive_step(gait)
     t_start, t_end = traj.steps[-2].time, traj.steps[-1].time
     stance = traj.steps[-2].new_stance
     mask = (traj.t >= t_start) & (traj.t < t_end)

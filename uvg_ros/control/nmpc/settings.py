@@ -7,6 +7,7 @@ NMPC node derives its ROS parameter descriptors from them.
 from __future__ import annotations
 
 from dataclasses import dataclass
+from typing import Any
 
 from uvg_ros.errors import UvgError
 from uvg_ros.settings import setting
@@ -89,6 +90,6 @@ def settings_from(values: dict) -> NmpcSettings:
     """NmpcSettings from a mapping of its field names (e.g. node parameters); other
     keys are ignored, sequences become tuples."""
     known = NmpcSettings.__dataclass_fields__
-    given = {k: tuple(v) if isinstance(v, list) else v for k, v in values.items()
-             if k in known}
+    given: dict[str, Any] = {k: tuple(v) if isinstance(v, list) else v
+                             for k, v in values.items() if k in known}
     return NmpcSettings(**given).check()
