@@ -129,21 +129,6 @@ def settled_states(model: BipedModel, slope: float, steps: int = 4):
         yield Settled(z0, z, changes[-1])
 
 
-def initial_guess(model: BipedModel, slope: float, steps: int = 4,
-                  survivors: int = 2) -> np.ndarray:
-    """The best settled heuristic state on ``slope`` (rad): the most converged of the
-    first ``survivors`` candidates that walk ``steps`` steps. Raises GaitNotFound."""
-    found = []
-    for settled in settled_states(model, slope, steps):
-        found.append(settled)
-        if len(found) >= survivors:
-            break
-    if not found:
-        raise GaitNotFound(f"no heuristic initial state walks {steps} passive steps on "
-                           f"{math.degrees(slope):.3g} deg")
-    return min(found, key=lambda s: s.change).z
-
-
 def find_passive_gait(model: BipedModel, slope: float, guess=None,
                       attempts: int = 3) -> Gait:
     """Fixed point of the passive step map on ``slope`` (rad).
@@ -276,18 +261,18 @@ def scan(model: BipedModel, slopes, guess=None, start=None, misses: int = 2,
     centre = start if start is not None else 0.5 * (slopes[0] + slopes[-1])
     order = sorted(range(len(slopes)), key=lambda i: abs(slopes[i] - centre))
     points = {}
-    first = None
+    first, start_z = None, None
     for i in order[:start_attempts]:
         try:
             gait = find_passive_gait(model, slopes[i], guess)
         except GaitNotFound as err:
             points[i] = ScanPoint(slopes[i], None, str(err))
             continue
-        points[i], first = ScanPoint(slopes[i], gait), i
+        points[i], first, start_z = ScanPoint(slopes[i], gait), i, gait.z
         break
     if first is not None:
         for direction in (range(first + 1, len(slopes)), range(first - 1, -1, -1)):
-            z, missed = points[first].gait.z, 0
+            z, missed = start_z, 0
             for i in direction:
                 if missed >= misses:
                     points.setdefault(i, ScanPoint(slopes[i], None,

@@ -33,7 +33,7 @@ from pathlib import Path
 from uvg_ros.errors import ParameterError, UvgError
 from uvg_ros.io.jsonsafe import plain
 from uvg_ros.model import params as biped_params
-from uvg_ros.optim.topt import load as load_trajectory
+from uvg_ros.optim.trajectory_file import load as load_trajectory
 from uvg_ros.ros import rosenv, topics
 from uvg_ros.ros.bag import BagError, BagReader
 from uvg_ros.ros.node_params import check_run_file, resolve_data_file

@@ -42,7 +42,8 @@ from uvg_ros_msgs.msg import EffortCommand, GaitEvent, SimStatus
 from visualization_msgs.msg import Marker, MarkerArray
 
 from uvg_ros.errors import ParameterError
-from uvg_ros.gait.walk import initial_state as gait_state
+from uvg_ros.gait.passive import find_passive_gait, passive_model
+from uvg_ros.gait.walk import uvg_setup
 from uvg_ros.model import params as biped_params
 from uvg_ros.model.equations import BipedModel
 from uvg_ros.model.names import MOTOR_NAMES, coordinate_names
@@ -65,7 +66,7 @@ NAME = "biped_sim"
 
 
 def initial_state(values: dict, params, model: BipedModel):
-    """(q0, dq0, stance) from the parameters, else from uvg_ros.gait.walk.initial_state."""
+    """(q0, dq0, stance) from the parameters, else UVG's start (uvg_ros.gait.walk.uvg_setup)."""
     q, dq = values["initial_q"], values["initial_dq"]
     if q:
         if len(q) != model.n or len(dq) != model.n:
@@ -75,7 +76,8 @@ def initial_state(values: dict, params, model: BipedModel):
         return np.array(q), np.array(dq), values["initial_stance"]
     if dq:
         raise ParameterError(f"{NAME}: parameter 'initial_dq' is set but 'initial_q' is not")
-    q0, dq0, stance = gait_state(params, math.radians(values["a_star_deg"]))
+    gait = find_passive_gait(passive_model(params), math.radians(values["a_star_deg"]))
+    q0, dq0, stance = uvg_setup(model, gait).initial
     return np.asarray(q0, float), np.asarray(dq0, float), int(stance)
 
 

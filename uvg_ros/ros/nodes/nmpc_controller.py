@@ -23,7 +23,7 @@ import time
 
 from uvg_ros.control.nmpc import NmpcController, settings_from
 from uvg_ros.model.equations import BipedModel
-from uvg_ros.optim.topt import load as load_trajectory
+from uvg_ros.optim.trajectory_file import load as load_trajectory
 from uvg_ros.ros.node_params import NMPC_CONTROLLER
 from uvg_ros.ros.nodes import common
 from uvg_ros.ros.nodes.controller_node import ControllerNode

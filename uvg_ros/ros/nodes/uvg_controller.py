@@ -11,7 +11,8 @@ from __future__ import annotations
 
 import math
 
-from uvg_ros.control.uvg import UvgController
+from uvg_ros.control.uvg import UvgController, UvgLaw
+from uvg_ros.gait.passive import passive_model
 from uvg_ros.model.equations import BipedModel
 from uvg_ros.ros.node_params import UVG_CONTROLLER
 from uvg_ros.ros.nodes import common
@@ -25,7 +26,8 @@ class UvgControllerNode(ControllerNode):
         model = BipedModel(self.load_biped(values))
         self.get_logger().info(f"UVG at a* = {values['a_star_deg']:g} deg for "
                                f"{model.params.name}")
-        return model, UvgController(model, math.radians(values["a_star_deg"]))
+        law = UvgLaw(passive_model(model.params), math.radians(values["a_star_deg"]))
+        return model, UvgController(law)
 
     def diagnostics(self, error, solve_time):
         return {"solve_time": float(solve_time), "success": error is None,
