@@ -40,7 +40,7 @@ def compile_functions(functions: dict, label: str) -> dict:
                   file=sys.stderr)
             _warned = True
         return dict(functions)
-    digest = hashlib.sha256(ca.__version__.encode())
+    digest = hashlib.sha256(ca.CasadiMeta.version().encode())
     for key in sorted(functions, key=str):
         digest.update(str(key).encode())
         digest.update(functions[key].serialize().encode())

@@ -351,7 +351,7 @@ def to_dict(params: BipedParams) -> dict:
     def link(lk):
         return {"mass": lk.mass, "com": lk.com, "inertia": lk.inertia, "length": lk.length}
 
-    knee = {"type": params.knee.type}
+    knee: dict[str, object] = {"type": params.knee.type}
     if params.knee.type != "rigid":
         knee["range_deg"] = list(params.knee.range_deg)
     if params.knee.type == "fourbar":

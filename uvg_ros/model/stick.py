@@ -31,7 +31,7 @@ def stick_points(model: BipedModel, q) -> dict[str, np.ndarray]:
         knee = hip + _rot(q[f], model.knee.tibia_origin(q[k], np))
         foot = np.asarray(model.foot_point[leg](q)).ravel()
         out[f"leg{leg}"] = np.array([hip, knee, foot])
-    if model.has_torso:
+    if model.params.torso is not None:
         length = model.params.torso.length
         tip = hip + length * np.array([math.cos(q[TORSO]), math.sin(q[TORSO])])
         out["torso"] = np.array([hip, tip])

@@ -190,7 +190,7 @@ class Simulator:
         Stops early at a failure (``self.failure``) or after ``max_steps`` heelstrikes.
         Returns the StepEvents completed during the call.
         """
-        done = []
+        done: list[StepEvent] = []
         if self.failure is not None:
             return done
         t_end = self.t + duration
@@ -321,15 +321,17 @@ class Simulator:
         def jacobian(tt, zz):
             return np.asarray(m.rhs_jacobian[stance](zz, u_of(tt, zz), a))
 
-        last = [None, None]  # the solver asks every guard at the same (t, z) in turn
+        # The solver asks every guard at the same (t, z) in turn: compute once per point.
+        last: dict[tuple, Signals] = {}
 
         def signals(tt, zz) -> Signals:
             key = (tt, zz.tobytes())
-            if key != last[0]:
+            if key not in last:
                 events = np.asarray(events_fn(zz), float).ravel()
                 lam = np.asarray(grf(zz, u_of(tt, zz), a), float).ravel()
-                last[0], last[1] = key, stance_signals(events, zz, lam, stance)
-            return last[1]
+                last.clear()
+                last[key] = stance_signals(events, zz, lam, stance)
+            return last[key]
 
         watched = (self._resurface if self._below else self._touchdown, *self.guards)
         # A guard only fires on a crossing, so a limit already passed at the start of
@@ -394,7 +396,12 @@ class _Recorder:
 
     def __init__(self, model: BipedModel):
         self.model = model
-        self.t, self.q, self.dq, self.tau, self.lam, self.stance = [], [], [], [], [], []
+        self.t: list[np.ndarray] = []
+        self.q: list[np.ndarray] = []
+        self.dq: list[np.ndarray] = []
+        self.tau: list[np.ndarray] = []
+        self.lam: list[np.ndarray] = []
+        self.stance: list[np.ndarray] = []
 
     def add_segment(self, sol, t0, t1, stance, x0, torques, sim):
         """Samples [t0, t1) of one integrated segment every ``record_dt``."""
