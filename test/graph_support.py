@@ -20,7 +20,7 @@ from pathlib import Path
 import numpy as np
 from uvg_ros_msgs.msg import EffortCommand
 
-from uvg_ros.control.uvg import UvgController
+from uvg_ros.control.uvg import UvgController, UvgLaw
 from uvg_ros.model import params
 from uvg_ros.model.equations import BipedModel
 from uvg_ros.model.names import MOTOR_NAMES
@@ -44,8 +44,9 @@ def compass_scenario():
 
 
 def compass_uvg(model, period: float) -> UvgController:
-    """The scenario's controller: UVG at a* = A_STAR_DEG, held for ``period`` s."""
-    return UvgController(model, math.radians(A_STAR_DEG), period)
+    """The scenario's controller: UVG at a* = A_STAR_DEG, held for ``period`` s (the
+    compass gait has no torso: it is its own passive reference)."""
+    return UvgController(UvgLaw(model, math.radians(A_STAR_DEG)), period)
 
 
 class StandInController(ControllerNode):

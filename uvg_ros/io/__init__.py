@@ -1,4 +1,4 @@
-"""Files and machine-readable output: JSON-safe results, the TOPT trajectory file.
+"""Machine-readable output: JSON-safe copies of results (``jsonsafe.plain``).
 
 May import ``model``, ``sim`` and ``metrics``.
 """
