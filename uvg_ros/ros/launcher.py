@@ -1,13 +1,17 @@
 """``uvg-ros run``: the whole stack as separate processes, without a launch system.
 
-1. Check the parameter file (``node_params.check_run_file``: sections, keys, types,
-   ranges, a known controller) and the biped design, before starting anything.
-2. Pick the DDS domain: ``ROS_DOMAIN_ID`` if the user set one, else a free one
+1. Pick the DDS domain: ``ROS_DOMAIN_ID`` if the user set one, else a free one
    (``rosenv.free_domain_id``); discovery stays on localhost.
-3. Start recorder, cot_monitor, the controller node and biped_sim (each
-   ``python -m uvg_ros.ros.nodes.<node> --ros-args --params-file FILE -p ...``) in their
-   own sessions, logs in ``<bag>.logs/``. biped_sim waits until the other three
-   subscribe, so the recording starts with the first state.
+2. Describe the run (``run_description.describe_run``, the same description
+   ``launch/uvg.launch.py`` uses: the parameter file checked, the nodes and their
+   parameters) and check the biped design, before starting anything.
+3. Start recorder, cot_monitor, the controller node, with ``--live`` the live view
+   (``nodes.live_view``), and biped_sim (each ``python -m uvg_ros.ros.nodes.<node>
+   --ros-args --params-file FILE -p ...``) in their own sessions, logs and
+   ``pids.json`` (the processes) in ``<bag>.logs/``. biped_sim waits until the others
+   subscribe, so the recording starts with the first state. Each node dies with this
+   process (SIGTERM from the kernel, ``nodes.common.die_with_launcher``), even if
+   this process is killed with SIGKILL.
 4. Wait for biped_sim to end the run (N steps, a failure, a controller timeout), watching
    ``/sim_status`` and ``/cot_report`` from a node of its own (``nodes.run_listener``);
    a node that dies early, a signal, or ``--timeout`` stops the run.
@@ -25,25 +29,31 @@ import os
 import re
 import signal
 import subprocess
-import sys
 import time
-from datetime import datetime
 from pathlib import Path
 
-from uvg_ros.errors import ParameterError, UvgError
+from uvg_ros.errors import UvgError
 from uvg_ros.io.jsonsafe import plain
 from uvg_ros.model import params as biped_params
 from uvg_ros.optim.topt import load as load_trajectory
 from uvg_ros.ros import rosenv, topics
 from uvg_ros.ros.bag import BagError, BagReader
-from uvg_ros.ros.node_params import check_run_file, resolve_data_file
+from uvg_ros.ros.node_params import CONTROLLERS
+from uvg_ros.ros.run_description import (
+    LAUNCHER_PID,
+    LIVE_HOST,
+    LIVE_PORT,
+    NodeLaunch,
+    RunDescription,
+    default_params_file,
+    describe_run,
+)
 
 #: Exit codes: 0 done; 1 the run ended otherwise (failure, timeout, a node died);
 #: 2 bad input (cli.py's convention for UvgError); 130 interrupted.
 EXIT_DONE, EXIT_RUN_FAILED, EXIT_INTERRUPTED = 0, 1, 130
-#: Subscribers biped_sim waits for: controller, cot_monitor, recorder and this process.
-WAIT_FOR = ("['/joint_states=3', '/applied_effort=2', '/gait_events=3', '/sim_status=2', "
-            "'/clock=1', '/biped_markers=1']")
+#: The launcher's record of its processes, in the run's log directory.
+PIDS_FILE = "pids.json"
 GRACE_S = {"biped_sim": 10.0, "recorder": 20.0}
 DEFAULT_GRACE_S = 8.0
 
@@ -57,33 +67,27 @@ def add_arguments(parser):
                         help="MCAP file to write (default: bags/<params>-<time>.mcap)")
     parser.add_argument("--timeout", type=float, metavar="S", default=600.0,
                         help="wall-clock limit of the whole run (default 600 s)")
+    parser.add_argument("--live", type=int, nargs="?", const=LIVE_PORT, default=None,
+                        metavar="PORT",
+                        help="serve a live view (Foxglove WebSocket) on 127.0.0.1:PORT "
+                             f"(default port {LIVE_PORT}); off without --live")
     parser.add_argument("--json", action="store_true", help="print one JSON object")
 
 
 def run(args) -> int:
     """Entry point of ``uvg-ros run``."""
-    if args.steps is not None and args.steps < 0:
-        raise UvgError(f"--steps must be >= 0 (got {args.steps})")
     rosenv.prepare_current_process()  # the ament index (share config/) and the listener
-    params_path = (Path(args.params) if args.params is not None
-                   else resolve_data_file("uvg.yaml", base=Path("config")))
-    overrides = {"biped_sim": {}, "recorder": {}}
-    if args.steps is not None:
-        overrides["biped_sim"]["steps"] = args.steps
-    if args.bag:
-        overrides["recorder"]["bag_path"] = args.bag
-    run_file = check_run_file(params_path, overrides)
-    sim_values = run_file.values["biped_sim"]
+    own_domain = "ROS_DOMAIN_ID" not in os.environ
+    domain = rosenv.free_domain_id() if own_domain else int(os.environ["ROS_DOMAIN_ID"])
     try:
-        biped_file = resolve_data_file(sim_values["biped_file"], base=run_file.path.parent)
-    except ParameterError as err:
-        raise ParameterError(f"{run_file.path}: parameter 'biped_file': {err}") from None
-    design = biped_params.load(biped_file)  # one line here rather than one per node
-    files = _controller_files(run_file, design)
-    bag = run_file.values["recorder"]["bag_path"] or \
-        f"bags/{run_file.path.stem}-{datetime.now():%Y%m%d-%H%M%S}.mcap"
-    bag = Path(bag).expanduser().resolve()
-    summary = Launch(run_file, biped_file, bag, args.timeout, files).execute()
+        description = describe(args, domain)
+        if description.live_port is not None and not args.json:
+            print(f"live view: ws://{LIVE_HOST}:{description.live_port} (Foxglove: Open "
+                  "connection -> Foxglove WebSocket)", flush=True)
+        summary = Launch(description, domain, args.timeout).execute()
+    finally:
+        if own_domain:
+            rosenv.release_domain_id(domain)
     if args.json:
         print(json.dumps(plain(summary), allow_nan=False))
     else:
@@ -93,32 +97,32 @@ def run(args) -> int:
     return EXIT_INTERRUPTED if summary["status"] == "interrupted" else EXIT_RUN_FAILED
 
 
-def _controller_files(run_file, design) -> dict:
-    """{node: {parameter: absolute path}} of the controller's data files, found like
-    biped_file (next to the run file first) and checked now: NMPC's trajectory must
-    load and be solved for this design."""
-    if run_file.controller != "nmpc":
-        return {}
-    node = "nmpc_controller"
-    try:
-        path = resolve_data_file(run_file.values[node]["trajectory_file"],
-                                 base=run_file.path.parent)
-    except ParameterError as err:
-        raise ParameterError(f"{run_file.path}: {node}: parameter 'trajectory_file': "
-                             f"{err}") from None
-    load_trajectory(path, design)
-    return {node: {"trajectory_file": path}}
+def describe(args, domain_id: int | None = None) -> RunDescription:
+    """The run ``args`` ask for (``run_description.describe_run``), its biped design and
+    controller files checked before anything starts. Raises UvgError."""
+    if args.steps is not None and args.steps < 0:
+        raise UvgError(f"--steps must be >= 0 (got {args.steps})")
+    live = getattr(args, "live", None)
+    if live is not None and not 1 <= live <= 65535:
+        raise UvgError(f"--live: port must be in 1..65535 (got {live})")
+    params_path = Path(args.params) if args.params is not None else default_params_file()
+    description = describe_run(params_path, steps=args.steps, bag=args.bag, live_port=live,
+                               launcher_listens=True, domain_id=domain_id)
+    design = biped_params.load(description.biped_file)  # one line here, not one per node
+    if description.run_file.controller == "nmpc":
+        # NMPC's trajectory must load and be solved for this design.
+        load_trajectory(Path(description.node("nmpc_controller")
+                             .overrides["trajectory_file"]), design)
+    return description
 
 
 class Launch:
     """One run of the stack (see the module docstring)."""
 
-    def __init__(self, run_file, biped_file: Path, bag: Path, timeout: float,
-                 files: dict | None = None):
-        self.run_file, self.biped_file, self.bag, self.timeout = (run_file, biped_file, bag,
-                                                                  timeout)
-        self.files = files or {}  # node -> {parameter: absolute path}
-        self.logs = bag.with_suffix(".logs")
+    def __init__(self, description: RunDescription, domain: int, timeout: float):
+        self.description, self.domain, self.timeout = description, domain, timeout
+        self.run_file, self.bag = description.run_file, description.bag
+        self.logs = self.bag.with_suffix(".logs")
         self.procs: dict[str, subprocess.Popen] = {}
         self.stop_signal = ""
         self.status = None       # last SimStatus
@@ -127,28 +131,23 @@ class Launch:
         self.step_periods: dict[int, float] = {}  # step index -> period (s)
 
     # ------------------------------------------------------------------ processes
-    def command(self, node: str) -> list[str]:
-        # "-p node:name:=value" addresses the node, so it wins over the file's sections
-        # (a bare "-p name:=value" counts as /** and loses to them).
-        sets = {"biped_file": self.biped_file}
-        if node == "biped_sim":
-            sets.update(steps=self.run_file.values["biped_sim"]["steps"],
-                        wait_for_subscribers=WAIT_FOR)
-        if node == "recorder":
-            sets["bag_path"] = self.bag
-        sets.update(self.files.get(node, {}))
-        cmd = [sys.executable, "-m", f"uvg_ros.ros.nodes.{node}", "--ros-args",
-               "--params-file", str(self.run_file.path)]
-        for name, value in sets.items():
-            cmd += ["-p", f"{node}:{name}:={value}"]
-        return cmd
-
-    def start(self, node: str, env: dict):
-        log = open(self.logs / f"{node}.log", "wb")  # noqa: SIM115 (child owns it)
-        self.procs[node] = subprocess.Popen(self.command(node), env=env, stdout=log,
-                                            stderr=subprocess.STDOUT, stdin=subprocess.DEVNULL,
-                                            start_new_session=True)
+    def start(self, node: NodeLaunch, env: dict):
+        log = open(self.logs / f"{node.name}.log", "wb")  # noqa: SIM115 (child owns it)
+        # Own sessions: a Ctrl-C in the terminal reaches only this process, which stops
+        # the nodes in order. LAUNCHER_PID: each node dies with this process, however it
+        # ends (nodes.common.die_with_launcher), so a SIGKILL here leaves no orphans.
+        self.procs[node.name] = subprocess.Popen(
+            node.argv(), env={**env, **node.env, LAUNCHER_PID: str(os.getpid())},
+            stdout=log, stderr=subprocess.STDOUT, stdin=subprocess.DEVNULL,
+            start_new_session=True)
         log.close()
+
+    def record_pids(self):
+        """``<logs>/pids.json``: this process and its nodes, for whoever must check on
+        them after this process is gone."""
+        record = {"launcher": os.getpid(),
+                  "nodes": {name: proc.pid for name, proc in self.procs.items()}}
+        (self.logs / PIDS_FILE).write_text(json.dumps(record, indent=1) + "\n")
 
     def stop(self, node: str):
         """SIGINT, then SIGKILL after the node's grace period; returns its exit code."""
@@ -166,14 +165,14 @@ class Launch:
 
     # ------------------------------------------------------------------ the run
     def execute(self) -> dict:
-        own_domain = "ROS_DOMAIN_ID" not in os.environ
-        domain = rosenv.free_domain_id() if own_domain else int(os.environ["ROS_DOMAIN_ID"])
+        domain = self.domain
         env = rosenv.ros_environment(domain_id=domain)
         self.logs.mkdir(parents=True, exist_ok=True)
         self.bag.parent.mkdir(parents=True, exist_ok=True)
         previous = {s: signal.signal(s, self._on_signal) for s in (signal.SIGINT, signal.SIGTERM)}
         started = time.monotonic()
         outcome, codes = "", {}
+        names = self.description.names
         try:
             # rclpy only when a run starts: the other uvg-ros commands need no ROS.
             from uvg_ros.ros.nodes.run_listener import RunListener
@@ -182,15 +181,16 @@ class Launch:
             os.environ.setdefault("ROS_AUTOMATIC_DISCOVERY_RANGE", "LOCALHOST")
             listener = RunListener(domain, self)
             try:
-                for node in self.run_file.nodes:
+                for node in self.description.nodes:
                     self.start(node, env)
+                self.record_pids()
                 outcome = self._wait(listener, started)
                 sim_code = self.stop("biped_sim")
                 listener.spin_until(self._final_status, 2.0)
                 if self._expect_report() and not self.stop_signal:
                     listener.spin_until(self._report_complete, 3.0)
                 codes = {"biped_sim": sim_code}
-                for node in self.run_file.nodes:
+                for node in names:
                     if node not in ("biped_sim", "recorder"):
                         codes[node] = self.stop(node)
                 listener.spin_until(lambda: False, 0.2)
@@ -202,8 +202,6 @@ class Launch:
         finally:
             for s, h in previous.items():
                 signal.signal(s, h)
-            if own_domain:
-                rosenv.release_domain_id(domain)
         return self._summary(outcome, codes, time.monotonic() - started, domain)
 
     def _on_signal(self, signum, _frame):
@@ -219,7 +217,7 @@ class Launch:
                 return ""
             for node, proc in self.procs.items():
                 if node != "biped_sim" and proc.poll() is not None and \
-                        node != self.run_file.nodes[2]:
+                        node != CONTROLLERS[self.run_file.controller]:
                     return f"{node} exited early (code {proc.returncode})"
             if time.monotonic() - started > self.timeout:
                 return f"the run took longer than --timeout {self.timeout:g} s"

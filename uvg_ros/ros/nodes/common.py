@@ -8,6 +8,10 @@ the recorder can take what is still queued and finalise its file. rclpy's own
 handlers would shut the context down first. ``ExternalShutdownException`` (the
 context shut down by someone else) ends the loop the same way.
 
+Started by ``uvg-ros run`` (``LAUNCHER_PID`` in the environment), a node asks the kernel
+for SIGTERM when the launcher ends (``prctl(PR_SET_PDEATHSIG)``, Linux), so it stops,
+cleanly, even when the launcher is killed with SIGKILL and can stop nobody itself.
+
 Errors a user can fix (``UvgError``: a bad parameter, a missing file) print one line,
 ``<node>: <message>``, and exit with status 1; anything else is a bug and keeps its
 traceback.
@@ -15,6 +19,8 @@ traceback.
 
 from __future__ import annotations
 
+import ctypes
+import os
 import signal
 import sys
 from pathlib import Path
@@ -43,11 +49,13 @@ from uvg_ros.errors import ParameterError, UvgError
 from uvg_ros.model.names import coordinate_names
 from uvg_ros.ros import rosenv, topics
 from uvg_ros.ros.node_params import NODES, Param, read_params_file, resolve_data_file, spec
+from uvg_ros.ros.run_description import LAUNCHER_PID
 from uvg_ros.ros.topics import Topic
 from uvg_ros.sim.controller import State
 
 #: Exit statuses of the nodes.
 EXIT_OK, EXIT_ERROR, EXIT_RUN_FAILED = 0, 1, 2
+_PR_SET_PDEATHSIG = 1  # <linux/prctl.h>
 
 _TYPES = {"bool": ParameterType.PARAMETER_BOOL, "int": ParameterType.PARAMETER_INTEGER,
           "double": ParameterType.PARAMETER_DOUBLE, "string": ParameterType.PARAMETER_STRING,
@@ -187,6 +195,23 @@ class StateReader:
 # --------------------------------------------------------------------------- running
 
 
+def die_with_launcher() -> bool:
+    """When started by ``uvg-ros run``: SIGTERM to this process when the launcher ends.
+
+    Takes ``LAUNCHER_PID`` out of ``os.environ``. Returns False if the launcher has
+    already gone (between its fork and this call), True otherwise. The death signal is
+    the kernel's, so it comes even after a SIGKILL of the launcher; SIGTERM is a signal
+    every node stops on cleanly (the recorder finalises its file)."""
+    launcher = os.environ.pop(LAUNCHER_PID, "")
+    if not launcher or not sys.platform.startswith("linux"):
+        return True
+    libc = ctypes.CDLL(None, use_errno=True)
+    if libc.prctl(_PR_SET_PDEATHSIG, int(signal.SIGTERM), 0, 0, 0) != 0:
+        raise OSError(ctypes.get_errno(), "prctl(PR_SET_PDEATHSIG) failed")
+    # Asked after prctl: a launcher that died before it is no longer our parent.
+    return os.getppid() == int(launcher)
+
+
 class _Stop:
     requested = False
     signal_name = ""
@@ -214,6 +239,10 @@ def run(node_class, node_name: str, args=None) -> int:
     previous = {s: signal.signal(s, on_signal) for s in (signal.SIGINT, signal.SIGTERM)}
     node = None
     try:
+        if not die_with_launcher():  # after the handlers: its SIGTERM is a clean stop
+            print(f"{node_name}: uvg-ros run ended before this node started",
+                  file=sys.stderr)
+            return EXIT_ERROR
         try:
             rclpy.init(args=argv, signal_handler_options=SignalHandlerOptions.NO)
         except _rclpy.RCLError as err:

@@ -1,0 +1,163 @@
+"""The nodes of one run of the stack, read from its parameter file (no rclpy, no launch).
+
+The one source of a run for both ways of starting it: ``uvg-ros run``
+(``uvg_ros.ros.launcher``: each node a subprocess) and ``launch/uvg.launch.py``
+(``ros2 launch`` on a full ROS 2 install). :func:`describe_run` checks the file
+(``node_params.check_run_file``), resolves the data files it names and returns the
+nodes in start order, each with its executable, the parameter file, the parameters set
+on top of that file and the environment variables the run sets for it.
+
+biped_sim starts last and waits until every other node subscribes to its topics
+(``wait_for_subscribers``): the counts come from :data:`SUBSCRIBES`, so a recorder
+told to record fewer topics, the launcher's own listener and the live view are all
+counted, and the first state reaches everyone.
+"""
+
+from __future__ import annotations
+
+import json
+import sys
+from dataclasses import dataclass, field
+from datetime import datetime
+from pathlib import Path
+
+from uvg_ros.errors import ParameterError
+from uvg_ros.ros import topics
+from uvg_ros.ros.node_params import RunFile, check_run_file, resolve_data_file
+
+#: Node name of the live view (``uvg-ros run --live``), see ``uvg_ros.ros.nodes.live_view``.
+LIVE_VIEW = "live_view"
+#: Where the live view listens: this machine only; the port ``uvg-ros run --live`` uses.
+LIVE_HOST, LIVE_PORT = "127.0.0.1", 8765
+#: Environment variable ``uvg-ros run`` sets for its nodes: its own process id (a node
+#: dies with that process, ``nodes.common.die_with_launcher``).
+LAUNCHER_PID = "UVG_ROS_LAUNCHER_PID"
+#: Node name of the launcher's listener (``uvg_ros.ros.nodes.run_listener``), not launched.
+LISTENER = "uvg_ros_run"
+#: biped_sim's topics, in the order of its ``wait_for_subscribers`` entries.
+SIM_TOPICS = tuple(t.name for t in (topics.JOINT_STATES, topics.APPLIED_EFFORT,
+                                    topics.GAIT_EVENTS, topics.SIM_STATUS, topics.CLOCK,
+                                    topics.MARKERS))
+#: Topics each node subscribes to (the recorder's come from its ``topics`` parameter).
+SUBSCRIBES = {
+    "uvg_controller": (topics.JOINT_STATES.name,),
+    "nmpc_controller": (topics.JOINT_STATES.name,),
+    "cot_monitor": (topics.JOINT_STATES.name, topics.APPLIED_EFFORT.name,
+                    topics.GAIT_EVENTS.name),
+    LISTENER: (topics.SIM_STATUS.name, topics.COT_REPORT.name, topics.GAIT_EVENTS.name),
+    LIVE_VIEW: (topics.JOINT_STATES.name, topics.APPLIED_EFFORT.name, topics.MARKERS.name,
+                topics.COT_REPORT.name, topics.SIM_STATUS.name),
+}
+#: The node whose exit ends the run.
+ENDS_RUN = "biped_sim"
+
+
+@dataclass(frozen=True)
+class NodeLaunch:
+    """One node of the run. ``overrides`` ({parameter: str, int, float, bool or list of
+    str}) win over ``params_file``'s sections; ``env`` is set on top of the caller's."""
+
+    name: str
+    executable: str      # console script (ros2 run uvg_ros <executable>), a module of nodes/
+    params_file: Path
+    overrides: dict = field(default_factory=dict)
+    env: dict = field(default_factory=dict)
+
+    @property
+    def module(self) -> str:
+        return f"uvg_ros.ros.nodes.{self.executable}"
+
+    def argv(self, python: str = sys.executable) -> list[str]:
+        """The node's command line: ``python -m <module> --ros-args --params-file F -p ...``.
+
+        ``-p node:name:=value`` addresses the node, so it wins over the file's sections
+        (a bare ``-p name:=value`` counts as ``/**`` and loses to them). Values are
+        written as JSON, which rcl reads as YAML of the same type."""
+        cmd = [python, "-m", self.module, "--ros-args", "--params-file", str(self.params_file)]
+        for name, value in self.overrides.items():
+            cmd += ["-p", f"{self.name}:{name}:={json.dumps(value)}"]
+        return cmd
+
+
+@dataclass(frozen=True)
+class RunDescription:
+    """A checked run: its parameter file, the biped design file, the bag, the nodes."""
+
+    run_file: RunFile
+    biped_file: Path
+    bag: Path
+    nodes: tuple[NodeLaunch, ...]
+
+    def node(self, name: str) -> NodeLaunch:
+        return next(n for n in self.nodes if n.name == name)
+
+    @property
+    def names(self) -> list[str]:
+        return [n.name for n in self.nodes]
+
+    @property
+    def live_port(self) -> int | None:
+        """The live view's port, None without one."""
+        live = [n for n in self.nodes if n.name == LIVE_VIEW]
+        return live[0].overrides["port"] if live else None
+
+
+def default_params_file() -> Path:
+    """config/uvg.yaml: in the working directory, else in the uvg_ros share directory."""
+    return resolve_data_file("uvg.yaml", base=Path("config"))
+
+
+def describe_run(params, *, steps: int | None = None, bag=None, live_port: int | None = None,
+                 launcher_listens: bool = False, domain_id: int | None = None,
+                 now: datetime | None = None) -> RunDescription:
+    """The run of parameter file ``params`` (ParameterError if it is wrong).
+
+    ``steps`` and ``bag`` replace the file's biped_sim.steps and recorder.bag_path
+    (default bag: ``bags/<file stem>-<now>.mcap``); ``live_port`` adds the live view
+    serving on 127.0.0.1:<port>; ``launcher_listens``: ``uvg-ros run``'s listener is
+    one more subscriber biped_sim waits for; ``domain_id`` sets ROS_DOMAIN_ID."""
+    overrides: dict = {"biped_sim": {}, "recorder": {}}
+    if steps is not None:
+        overrides["biped_sim"]["steps"] = steps
+    if bag:
+        overrides["recorder"]["bag_path"] = str(bag)
+    run_file = check_run_file(params, overrides)
+    biped_file = _data_file(run_file, "biped_sim", "biped_file", "")
+    bag_path = run_file.values["recorder"]["bag_path"] or \
+        f"bags/{run_file.path.stem}-{(now or datetime.now()):%Y%m%d-%H%M%S}.mcap"
+    bag_path = Path(bag_path).expanduser().resolve()
+
+    names = list(run_file.nodes)
+    if live_port is not None:
+        names.insert(names.index(ENDS_RUN), LIVE_VIEW)
+    listeners = [n for n in names if n != ENDS_RUN] + ([LISTENER] if launcher_listens else [])
+    recorded = tuple(entry.partition(":")[0] for entry in run_file.values["recorder"]["topics"])
+    counts = {t: sum(t in (recorded if n == "recorder" else SUBSCRIBES.get(n, ()))
+                     for n in listeners) for t in SIM_TOPICS}
+    wait_for = [f"{t}={n}" for t, n in counts.items() if n > 0]
+
+    env = {} if domain_id is None else {"ROS_DOMAIN_ID": str(int(domain_id))}
+    nodes = []
+    for name in names:
+        sets: dict = {}
+        if name in run_file.values:
+            sets["biped_file"] = str(biped_file)
+        if name == ENDS_RUN:
+            sets.update(steps=run_file.values[name]["steps"], wait_for_subscribers=wait_for)
+        elif name == "recorder":
+            sets["bag_path"] = str(bag_path)
+        elif name == "nmpc_controller":
+            sets["trajectory_file"] = str(_data_file(run_file, name, "trajectory_file",
+                                                     f"{name}: "))
+        elif name == LIVE_VIEW:
+            sets["port"] = int(live_port)
+        nodes.append(NodeLaunch(name, name, run_file.path, sets, dict(env)))
+    return RunDescription(run_file, biped_file, bag_path, tuple(nodes))
+
+
+def _data_file(run_file: RunFile, node: str, param: str, where: str) -> Path:
+    """A data file parameter, found next to the run file first (``resolve_data_file``)."""
+    try:
+        return resolve_data_file(run_file.values[node][param], base=run_file.path.parent)
+    except ParameterError as err:
+        raise ParameterError(f"{run_file.path}: {where}parameter '{param}': {err}") from None
