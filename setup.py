@@ -26,12 +26,15 @@ setup(
         ("share/ament_index/resource_index/packages", [f"resource/{PACKAGE}"]),
         (f"share/{PACKAGE}", ["package.xml"]),
         (f"share/{PACKAGE}/config", glob("config/*.yaml") + glob("config/*.json")),
+        (f"share/{PACKAGE}/config/foxglove", glob("config/foxglove/*.json")),
+        (f"share/{PACKAGE}/launch", glob("launch/*.launch.py")),
     ],
     # Every third-party module uvg_ros imports, by PyPI name (test/test_dependencies.py
     # checks); the exact versions are pinned in the lock requirements.txt. ROS 2 packages
     # (rclpy, the message packages) are package.xml's: on a ROS install they are not pip's.
     install_requires=[
         "casadi",
+        "foxglove-sdk",
         "matplotlib",
         "mcap",
         "mcap-ros2-support",

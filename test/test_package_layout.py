@@ -4,7 +4,9 @@ The install step is the one colcon-core's Python build task runs for an ament_py
 package (non-symlink install), into a temporary prefix: executables must land in
 <prefix>/lib/uvg_ros/ (setup.cfg), package.xml and the config files in
 <prefix>/share/uvg_ros/, and the ament index marker in
-<prefix>/share/ament_index/resource_index/packages/. Nothing is run.
+<prefix>/share/ament_index/resource_index/packages/, the launch file in
+<prefix>/share/uvg_ros/launch/ (where `ros2 launch uvg_ros uvg.launch.py` looks) and the
+Foxglove layout in <prefix>/share/uvg_ros/config/foxglove/. Nothing is run.
 """
 
 from __future__ import annotations
@@ -73,6 +75,16 @@ def test_package_xml_config_and_ament_marker_land_in_share(colcon_install):
     assert (install / "share" / "ament_index" / "resource_index" / "packages" / PACKAGE).is_file()
     for config in (REPO / "config").glob("*.yaml"):
         assert filecmp.cmp(share / "config" / config.name, config, shallow=False), config.name
+
+
+def test_launch_file_and_foxglove_layout_land_in_share(colcon_install):
+    install, _ = colcon_install
+    share = install / "share" / PACKAGE
+    installed = {p.relative_to(share) for p in share.rglob("*") if p.is_file()}
+    wanted = [Path("launch", "uvg.launch.py"), Path("config", "foxglove", "uvg_live.json")]
+    for path in wanted:
+        assert path in installed, sorted(map(str, installed))
+        assert filecmp.cmp(share / path, REPO / path, shallow=False), path
 
 
 def test_every_module_of_the_package_is_installed(colcon_install):

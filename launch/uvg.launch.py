@@ -1,0 +1,43 @@
+"""The run of ``uvg-ros run`` for ``ros2 launch`` on a full ROS 2 install (optional).
+
+    ros2 launch uvg_ros uvg.launch.py [params:=FILE] [steps:=N] [bag:=PATH]
+
+The nodes, their parameters and environment are ``uvg_ros.ros.run_description.
+describe_run``'s, the description ``uvg-ros run`` starts too; this file only turns
+each described node into a ``launch_ros`` Node. The run ends when biped_sim does
+(N steps, a failure, a controller timeout): launch then stops the other nodes with
+SIGINT, and the recorder finalises its bag. Without the launcher's listener, there is
+no summary: ``uvg-ros analyze BAG`` gives the run's figures.
+"""
+
+from launch import LaunchDescription
+from launch.actions import DeclareLaunchArgument, OpaqueFunction, Shutdown
+from launch.substitutions import LaunchConfiguration
+from launch_ros.actions import Node
+
+from uvg_ros.ros.run_description import ENDS_RUN, default_params_file, describe_run
+
+ARGUMENTS = {
+    "params": "ROS 2 parameter file of the run (default: uvg_ros's config/uvg.yaml)",
+    "steps": "heelstrikes to simulate (default: the file's biped_sim.steps)",
+    "bag": "MCAP file to write (default: bags/<params>-<time>.mcap)",
+}
+
+
+def nodes(context):
+    given = {name: LaunchConfiguration(name).perform(context) for name in ARGUMENTS}
+    run = describe_run(given["params"] or default_params_file(),
+                       steps=int(given["steps"]) if given["steps"] else None,
+                       bag=given["bag"] or None)
+    return [Node(package="uvg_ros", executable=node.executable, name=node.name,
+                 parameters=[str(node.params_file), node.overrides],
+                 additional_env=node.env, output="screen",
+                 on_exit=Shutdown(reason=f"{ENDS_RUN} ended the run")
+                 if node.name == ENDS_RUN else None)
+            for node in run.nodes]
+
+
+def generate_launch_description():
+    return LaunchDescription(
+        [DeclareLaunchArgument(name, default_value="", description=text)
+         for name, text in ARGUMENTS.items()] + [OpaqueFunction(function=nodes)])

@@ -1,0 +1,133 @@
+"""launch/uvg.launch.py starts the run ``uvg-ros run`` starts, from the same description.
+
+launch and launch_ros have no wheels, so the file runs here against stand-ins that
+record what it asks for (``DeclareLaunchArgument``, ``OpaqueFunction``, ``Node``, ...);
+the nodes it would launch must be ``run_description.describe_run``'s, and equal to the
+launcher's but for the one difference the launcher adds: its own listener is one more
+subscriber biped_sim waits for, on the topics it listens to.
+"""
+
+from __future__ import annotations
+
+import ast
+import sys
+import types
+from argparse import Namespace
+from pathlib import Path
+
+import pytest
+
+from uvg_ros.ros import launcher
+from uvg_ros.ros.node_params import NODES
+from uvg_ros.ros.run_description import LISTENER, SUBSCRIBES, describe_run
+
+REPO = Path(__file__).resolve().parents[1]
+LAUNCH_FILE = REPO / "launch" / "uvg.launch.py"
+
+
+class Recorded:
+    """A stand-in for a launch action: keeps its arguments."""
+
+    def __init__(self, *args, **kwargs):
+        self.args, self.kwargs = args, kwargs
+
+
+class LaunchConfiguration:
+    def __init__(self, name):
+        self.name = name
+
+    def perform(self, context):
+        return context.launch_configurations.get(self.name, "")
+
+
+@pytest.fixture
+def launch_file(monkeypatch):
+    """The launch file's module, imported against stand-in launch packages."""
+    fakes = {
+        "launch": {"LaunchDescription": Recorded},
+        "launch.actions": {name: type(name, (Recorded,), {}) for name in
+                           ("DeclareLaunchArgument", "OpaqueFunction", "Shutdown")},
+        "launch.substitutions": {"LaunchConfiguration": LaunchConfiguration},
+        "launch_ros": {},
+        "launch_ros.actions": {"Node": type("Node", (Recorded,), {})},
+    }
+    for name, attrs in fakes.items():
+        module = types.ModuleType(name)
+        module.__dict__.update(attrs)
+        monkeypatch.setitem(sys.modules, name, module)
+    namespace: dict = {"__name__": "uvg_launch"}
+    exec(compile(LAUNCH_FILE.read_text(), str(LAUNCH_FILE), "exec"), namespace)
+    return namespace
+
+
+def launched(namespace, **arguments) -> list:
+    """The Node actions the launch file returns for ``arguments`` (launch arguments)."""
+    description = namespace["generate_launch_description"]()
+    (actions,) = description.args
+    declared = [a.args[0] for a in actions if type(a).__name__ == "DeclareLaunchArgument"]
+    assert set(arguments) <= set(declared)
+    (opaque,) = [a for a in actions if type(a).__name__ == "OpaqueFunction"]
+    context = types.SimpleNamespace(launch_configurations=arguments)
+    return opaque.kwargs["function"](context)
+
+
+def as_launched(node) -> dict:
+    """A described node in the launch file's terms."""
+    return {"package": "uvg_ros", "executable": node.executable, "name": node.name,
+            "parameters": [str(node.params_file), node.overrides],
+            "additional_env": node.env}
+
+
+def test_the_launch_file_parses_and_takes_its_nodes_from_the_description_only():
+    tree = ast.parse(LAUNCH_FILE.read_text(), filename=str(LAUNCH_FILE))
+    imported = {n.module for n in ast.walk(tree) if isinstance(n, ast.ImportFrom)}
+    imported |= {a.name for n in ast.walk(tree) if isinstance(n, ast.Import) for a in n.names}
+    assert imported == {"launch", "launch.actions", "launch.substitutions",
+                        "launch_ros.actions", "uvg_ros.ros.run_description"}
+    calls = [n.func.id for n in ast.walk(tree)
+             if isinstance(n, ast.Call) and isinstance(n.func, ast.Name)]
+    assert calls.count("describe_run") == 1 and calls.count("Node") == 1
+    # No node, executable or parameter named here: they all come from the description.
+    strings = {n.value for n in ast.walk(tree) if isinstance(n, ast.Constant)
+               and isinstance(n.value, str)}
+    named = set(NODES) | set(SUBSCRIBES) | {p.name for ps in NODES.values() for p in ps}
+    arguments = {"params", "steps", "bag"}  # launch arguments, handed to describe_run
+    assert not (strings - arguments) & named, (strings - arguments) & named
+
+
+@pytest.mark.parametrize("config", ["uvg.yaml", "nmpc.yaml"])
+def test_the_launch_file_starts_the_launchers_nodes(launch_file, config, tmp_path):
+    params, bag = REPO / "config" / config, tmp_path / "run.mcap"
+    nodes = launched(launch_file, params=str(params), steps="4", bag=str(bag))
+    got = [dict(n.kwargs) for n in nodes]
+    ends = [g.pop("on_exit") for g in got]
+    for g in got:
+        assert g.pop("output") == "screen"
+    expected = describe_run(params, steps=4, bag=bag)
+    assert got == [as_launched(n) for n in expected.nodes]
+    # The run ends with biped_sim, and only with it.
+    assert [type(e).__name__ if e is not None else None for e in ends] == \
+        [None] * (len(nodes) - 1) + ["Shutdown"]
+    assert got[-1]["name"] == "biped_sim"
+
+    ours = launcher.describe(Namespace(params=str(params), steps=4, bag=str(bag), live=None))
+    assert ours.names == [g["name"] for g in got]
+    for theirs, mine in zip(got, ours.nodes, strict=True):
+        mine_launched = as_launched(mine)
+        if mine.name != "biped_sim":
+            assert theirs == mine_launched
+            continue
+        wait_launch = theirs["parameters"][1].pop("wait_for_subscribers")
+        wait_ours = mine_launched["parameters"][1].pop("wait_for_subscribers")
+        assert theirs == mine_launched
+        counts_launch = dict(e.split("=") for e in wait_launch)
+        counts_ours = dict(e.split("=") for e in wait_ours)
+        assert counts_ours == {t: str(int(n) + (t in SUBSCRIBES[LISTENER]))
+                               for t, n in counts_launch.items()}
+        # Without the listener: controller, cot_monitor, recorder on /joint_states.
+        assert counts_launch["/joint_states"] == "3" and counts_launch["/sim_status"] == "1"
+
+
+def test_the_launch_file_defaults_to_config_uvg_yaml(launch_file, tmp_path):
+    nodes = launched(launch_file, bag=str(tmp_path / "b.mcap"))
+    assert {n.kwargs["parameters"][0] for n in nodes} == {str(REPO / "config" / "uvg.yaml")}
