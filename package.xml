@@ -35,6 +35,11 @@
        (its PyPI dependency), which uvg_ros imports too and which has no rosdep key of
        its own. -->
   <exec_depend>mcap-ros2-support</exec_depend>
+  <!-- foxglove-sdk (the live view of uvg-ros run) has no rosdep key in rosdistro's
+       rosdep/python.yaml. This key follows rosdep's "-pip" naming: resolve it with a local
+       rosdep source (python3-foxglove-sdk-pip: {ubuntu: {pip: {packages: [foxglove-sdk]}}}),
+       or skip it with rosdep install's skip-keys option and pip install foxglove-sdk. -->
+  <exec_depend>python3-foxglove-sdk-pip</exec_depend>
 
   <!-- Only the tests (test/) import these. -->
   <test_depend>python3-pytest</test_depend>

@@ -31,6 +31,8 @@ FIRST_PARTY = {"uvg_ros"}
 # keys are those of rosdistro's rosdep/python.yaml.
 THIRD_PARTY = {
     "casadi": ("casadi-pip", "casadi"),
+    # foxglove-sdk has no rosdep key; package.xml says how to resolve this one.
+    "foxglove": ("python3-foxglove-sdk-pip", "foxglove-sdk"),
     "matplotlib": ("python3-matplotlib", "matplotlib"),
     # mcap has no rosdep key of its own; it is a PyPI dependency of mcap-ros2-support.
     "mcap": ("mcap-ros2-support", "mcap"),

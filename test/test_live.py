@@ -1,0 +1,116 @@
+"""`uvg-ros run --live PORT`: a Foxglove WebSocket server on 127.0.0.1 that advertises
+and delivers the stick figure, joint states, torques, COT and status while the run goes,
+without changing the run: a lockstep run is deterministic (same numbers, same order of
+operations), so steps, speed and COT must equal those of the run without it exactly.
+
+The client is test/live_client.py (standard library); messages are decoded with rclpy's
+CDR deserialiser into the topic's type.
+"""
+
+from __future__ import annotations
+
+import json
+import socket
+import subprocess
+import sys
+from pathlib import Path
+
+from live_client import connect
+from rclpy.serialization import deserialize_message
+
+from uvg_ros.ros import rosenv, topics
+from uvg_ros.ros.live import FORWARDED, layout_json
+from uvg_ros.ros.nodes.recorder import message_class
+from uvg_ros.ros.run_description import LIVE_HOST
+
+REPO = Path(__file__).resolve().parents[1]
+LAYOUT = REPO / "config" / "foxglove" / "uvg_live.json"
+STEPS = 3
+#: Bound on a run and on the client's waits, s.
+BOUND = 120.0
+
+
+def free_port() -> int:
+    with socket.socket() as s:
+        s.bind((LIVE_HOST, 0))
+        return s.getsockname()[1]
+
+
+def listening_addresses(port: int) -> set[str]:
+    """Local IPv4/IPv6 addresses (hex, as /proc/net shows them) listening on ``port``."""
+    found = set()
+    for table in ("/proc/net/tcp", "/proc/net/tcp6"):
+        for line in Path(table).read_text().splitlines()[1:]:
+            local, state = line.split()[1], line.split()[3]
+            address, _, hex_port = local.partition(":")
+            if state == "0A" and int(hex_port, 16) == port:
+                found.add(address)
+    return found
+
+
+def uvg_run(tmp_path: Path, name: str, domain: int, *extra: str) -> subprocess.Popen:
+    return subprocess.Popen([sys.executable, "-m", "uvg_ros.cli", "run", "--params",
+                             str(REPO / "config" / "uvg.yaml"), "--steps", str(STEPS),
+                             "--bag", str(tmp_path / f"{name}.mcap"), "--json", *extra],
+                            env=rosenv.ros_environment(domain_id=domain),
+                            stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True,
+                            stdin=subprocess.DEVNULL)
+
+
+def summary(proc: subprocess.Popen) -> dict:
+    out, err = proc.communicate(timeout=BOUND)
+    assert proc.returncode == 0, err[-3000:]
+    return json.loads(out.strip().splitlines()[-1])
+
+
+def test_the_layout_file_is_the_generated_one_and_names_forwarded_topics():
+    assert LAYOUT.read_text() == layout_json(), "rewrite it: python -m uvg_ros.ros.live"
+    text = LAYOUT.read_text()
+    named = {t.name for t in topics.ALL if f'"{t.name}' in text}
+    assert named == {t.name for t in FORWARDED}
+
+
+def test_live_view_serves_every_topic_and_leaves_the_run_unchanged(tmp_path, domain_id):
+    port = free_port()
+    proc = uvg_run(tmp_path, "live", domain_id, "--live", str(port))
+    try:
+        client = connect(LIVE_HOST, port, timeout=BOUND)
+        assert listening_addresses(port) == {"0100007F"}  # 127.0.0.1, nothing else
+        got = client.collect({t.name for t in FORWARDED}, timeout=BOUND)
+        advertised = {c["topic"]: c for c in client.channels.values()}
+        client.close()
+        live = summary(proc)
+    finally:
+        if proc.poll() is None:
+            proc.kill()
+            proc.communicate()
+    assert set(advertised) == {t.name for t in FORWARDED}
+    for t in FORWARDED:
+        channel = advertised[t.name]
+        assert (channel["encoding"], channel["schemaEncoding"], channel["schemaName"]) == (
+            "cdr", "ros2msg", t.type)
+        assert got.get(t.name), f"no message on {t.name}: {sorted(got)}"
+    states = [deserialize_message(data, message_class(topics.JOINT_STATES.type))
+              for _, data in got[topics.JOINT_STATES.name]]
+    assert all(list(s.name)[-1] == topics.STANCE_NAME for s in states)
+    figure = deserialize_message(got[topics.MARKERS.name][-1][1],
+                                 message_class(topics.MARKERS.type))
+    assert {m.ns for m in figure.markers} == {"biped", "ground"}
+    reports = [deserialize_message(data, message_class(topics.COT_REPORT.type))
+               for _, data in got[topics.COT_REPORT.name]]
+    assert all(r.cumulative_cot > 0 for r in reports)
+    # Bounded rate: at most 30 Hz per topic (+1: the first tick) over the run's wall time.
+    assert len(got[topics.JOINT_STATES.name]) <= 30 * live["wall_time_s"] + 1
+    assert live["exit_codes"]["live_view"] == 0
+
+    plain = summary(uvg_run(tmp_path, "plain", domain_id))
+    assert live["status"] == plain["status"] == "done"
+    for key in ("steps", "speed_mps", "cot", "joint_states_published"):
+        assert live[key] == plain[key], key
+
+
+def test_live_port_out_of_range_is_one_line(tmp_path):
+    done = subprocess.run([sys.executable, "-m", "uvg_ros.cli", "run", "--live", "70000"],
+                          env=rosenv.ros_environment(), capture_output=True, text=True,
+                          timeout=BOUND, stdin=subprocess.DEVNULL)
+    assert done.returncode == 2 and "--live" in done.stderr and "Traceback" not in done.stderr

@@ -1,0 +1,103 @@
+"""The live view's Foxglove side (no rclpy): a WebSocket server and the layout.
+
+``LiveServer`` serves Foxglove's WebSocket protocol (foxglove-sdk) on 127.0.0.1 only,
+one channel per forwarded topic, each as the recording holds it: the topic's name,
+schema ``ros2msg`` (the type's ``.msg`` text with its dependencies,
+``uvg_ros.ros.bag.message_definition``) and CDR messages forwarded byte for byte. So
+one layout (:func:`layout`, checked in as ``config/foxglove/uvg_live.json``) serves a
+live run and its bag alike: the stick figure (``/biped_markers``, 3D panel), joint
+angles (``/joint_states`` positions), motor torques (``/applied_effort``), COT
+(``/cot_report``) and the run's status (``/sim_status``).
+
+    python -m uvg_ros.ros.live > config/foxglove/uvg_live.json   # rewrite the layout
+"""
+
+from __future__ import annotations
+
+import json
+
+import foxglove
+import foxglove.layouts as fl
+
+from uvg_ros.errors import UvgError
+from uvg_ros.model.names import COORDINATES, MOTOR_NAMES
+from uvg_ros.ros import topics
+from uvg_ros.ros.bag import message_definition
+from uvg_ros.ros.run_description import LIVE_HOST
+
+#: What the live view forwards, in layout order.
+FORWARDED = (topics.MARKERS, topics.JOINT_STATES, topics.APPLIED_EFFORT, topics.COT_REPORT,
+             topics.SIM_STATUS)
+#: Joint angles plotted: the motor coordinates, by index into /joint_states.position
+#: (the coordinates come first, in model order: topics.py's convention).
+JOINT_INDEX = {name: COORDINATES.index(name) for name in MOTOR_NAMES}
+
+
+class LiveServer:
+    """A Foxglove WebSocket server on ``LIVE_HOST``:``port`` with a channel per topic
+    of ``FORWARDED``. ``forward(topic, cdr, log_time_ns)`` sends one message to every
+    connected client (none: dropped, at no cost)."""
+
+    def __init__(self, port: int, name: str = "uvg_ros live view"):
+        self.context = foxglove.Context()  # this server's channels only, no other sink
+        try:
+            self.server = foxglove.start_server(name=name, host=LIVE_HOST, port=port,
+                                                context=self.context)
+        except Exception as err:  # noqa: BLE001 (the SDK raises plain RuntimeError)
+            raise UvgError(f"cannot serve the live view on {LIVE_HOST}:{port}: {err}") \
+                from None
+        self.channels = {
+            t.name: foxglove.Channel(t.name, message_encoding="cdr", context=self.context,
+                                     schema=foxglove.Schema(
+                                         name=t.type, encoding="ros2msg",
+                                         data=message_definition(t.type).encode()))
+            for t in FORWARDED}
+
+    @property
+    def port(self) -> int:
+        return self.server.port
+
+    def forward(self, topic: str, data: bytes, log_time: int):
+        """One CDR message of ``topic``, ``log_time`` in ns (wall, as the recorder's)."""
+        self.channels[topic].log(data, log_time=int(log_time))
+
+    def stop(self):
+        self.server.stop()
+
+
+def layout() -> fl.Layout:
+    """Stick figure left; joint angles, torques and COT right; status below the figure."""
+    angles = [fl.PlotSeries(value=f"{topics.JOINT_STATES.name}.position[{i}]", label=name)
+              for name, i in JOINT_INDEX.items()]
+    torques = [fl.PlotSeries(value=f"{topics.APPLIED_EFFORT.name}.effort[{i}]", label=name)
+               for i, name in enumerate(MOTOR_NAMES)]
+    cot = [fl.PlotSeries(value=f"{topics.COT_REPORT.name}.cumulative_cot",
+                         label="cumulative COT"),
+           fl.PlotSeries(value=f"{topics.COT_REPORT.name}.step_cot", label="step COT")]
+    figure = fl.ThreeDeePanel(title="biped", config=fl.ThreeDeeConfig(
+        fixed_frame=topics.GROUND_FRAME, follow_mode="follow-none",
+        topics={topics.MARKERS.name: fl.BaseRendererRosMarkerTopicSettings(visible=True)}))
+    status = fl.RawMessagesPanel(title="status", config=fl.RawMessagesConfig(
+        topic_path=topics.SIM_STATUS.name))
+
+    def plot(title, series, unit):
+        return fl.SplitItem(proportion=1, content=fl.PlotPanel(
+            title=f"{title} ({unit})", config=fl.PlotConfig(paths=series, show_legend=True)))
+
+    return fl.Layout(content=fl.SplitContainer(direction="row", items=[
+        fl.SplitItem(proportion=3, content=fl.SplitContainer(direction="column", items=[
+            fl.SplitItem(proportion=3, content=figure),
+            fl.SplitItem(proportion=1, content=status)])),
+        fl.SplitItem(proportion=2, content=fl.SplitContainer(direction="column", items=[
+            plot("joint angles", angles, "rad"), plot("motor torques", torques, "N m"),
+            plot("cost of transport", cot, "1")])),
+    ]))
+
+
+def layout_json() -> str:
+    """The layout as the file holds it: indented JSON, keys sorted, one final newline."""
+    return json.dumps(json.loads(layout().to_json()), indent=2, sort_keys=True) + "\n"
+
+
+if __name__ == "__main__":
+    print(layout_json(), end="")

@@ -1,0 +1,88 @@
+"""live_view: the run, live, in Foxglove (``uvg-ros run --live [PORT]``).
+
+Forwards ``/biped_markers``, ``/joint_states``, ``/applied_effort``, ``/cot_report`` and
+``/sim_status`` to a Foxglove WebSocket server on 127.0.0.1:``port``
+(``uvg_ros.ros.live``), at most ``rate_hz`` times a second, newest message first.
+
+It cannot slow the control loop: it is a process of its own; its subscriptions are
+*best effort*, keep last 1 (10 for ``/cot_report``, which comes once a step), so no
+publisher ever waits for it or resends to it; and they belong to a node no executor
+waits on (``LiveView.taps``): the middleware keeps the newest sample and this process
+wakes only on its own timer, ``rate_hz`` times a second, to take it (raw CDR, never
+deserialised), not once per message. Between ticks, older samples are overwritten and
+never reach Python.
+"""
+
+from __future__ import annotations
+
+import time
+
+from rclpy.node import Node
+from rclpy.qos import DurabilityPolicy, HistoryPolicy, QoSProfile, ReliabilityPolicy
+
+from uvg_ros.ros import topics
+from uvg_ros.ros.live import FORWARDED, LiveServer
+from uvg_ros.ros.node_params import Param
+from uvg_ros.ros.nodes import common
+from uvg_ros.ros.nodes.common import EXIT_OK, declare
+from uvg_ros.ros.nodes.recorder import message_class
+from uvg_ros.ros.run_description import LIVE_PORT, LIVE_VIEW
+
+NAME = LIVE_VIEW
+PARAMS = (
+    Param("port", "int", LIVE_PORT, "TCP port of the Foxglove WebSocket server (on "
+          "127.0.0.1 only); 0: any free port", range=(0, 65535)),
+    Param("rate_hz", "double", 30.0, "most messages per second forwarded per topic "
+          "(the newest at each tick)", range=(0.1, 1000.0)),
+)
+#: Samples kept per topic between ticks: the newest only, but every COT report.
+DEPTH = {topics.COT_REPORT.name: 10}
+
+
+class LiveView(Node):
+    def __init__(self):
+        super().__init__(NAME)
+        v = declare(self, PARAMS)
+        self.server = LiveServer(v["port"])
+        # Not added to any executor: nothing wakes this process per message.
+        self.taps = Node(f"{NAME}_taps", context=self.context)
+        self.subscriptions_by_topic = {}
+        for t in FORWARDED:
+            profile = QoSProfile(history=HistoryPolicy.KEEP_LAST,
+                                 depth=DEPTH.get(t.name, 1),
+                                 reliability=ReliabilityPolicy.BEST_EFFORT,
+                                 durability=DurabilityPolicy.VOLATILE)
+            self.subscriptions_by_topic[t.name] = self.taps.create_subscription(
+                message_class(t.type), t.name, lambda _msg: None, profile, raw=True)
+        self.forwarded = {t.name: 0 for t in FORWARDED}
+        self.finished = False
+        self.exit_code = EXIT_OK
+        self.create_timer(1.0 / v["rate_hz"], self.on_tick)
+        self.get_logger().info(f"live view on ws://127.0.0.1:{self.server.port}, "
+                               f"{v['rate_hz']:g} Hz")
+
+    def on_tick(self):
+        for topic, sub in self.subscriptions_by_topic.items():
+            for _ in range(DEPTH.get(topic, 1)):
+                with sub.handle:
+                    taken = sub.handle.take_message(sub.msg_type, sub.raw)
+                if taken is None:
+                    break
+                data, info = taken
+                received = info.get("received_timestamp") or time.time_ns()
+                self.server.forward(topic, data, received)
+                self.forwarded[topic] += 1
+
+    def close(self, reason: str, spin=None):
+        self.server.stop()
+        self.taps.destroy_node()
+        self.get_logger().info(f"live view stopped ({reason}); forwarded "
+                               + ", ".join(f"{k} {n}" for k, n in self.forwarded.items()))
+
+
+def main(args=None) -> int:
+    return common.run(LiveView, NAME, args)
+
+
+if __name__ == "__main__":
+    raise SystemExit(main())
