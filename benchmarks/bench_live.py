@@ -1,12 +1,16 @@
 """Does the live view slow the control loop? Realtime runs with and without ``--live``.
 
     .venv/bin/python benchmarks/bench_live.py [--steps N] [--rounds R] [--no-client]
+                                              [--control-period S]
 
 Each round runs config/uvg.yaml through ``uvg-ros run`` in realtime mode (biped_sim
 advances one 1 ms control period per wall tick, holding the newest command; a state
 left unanswered by the next tick is a missed deadline), once without and once with
 ``--live`` on a free port, with a Foxglove WebSocket client (test/live_client.py)
-subscribed to every channel unless ``--no-client``. Reported per run: missed
+subscribed to every channel unless ``--no-client``. ``--control-period`` replaces the
+file's 1 ms: where a round trip takes longer than 1 ms (a loaded machine), nearly every
+deadline is missed with or without the view, and only a longer period shows a
+difference. Reported per run: missed
 deadlines out of the control periods simulated, the recorder's lost joint states, the
 status, and the CPU seconds the live view used (from /proc while it runs).
 
@@ -36,10 +40,12 @@ REPO = Path(__file__).resolve().parents[1]
 sys.path.insert(0, str(REPO / "test"))  # the live-view tests' WebSocket client
 
 
-def realtime_params(tmp: Path) -> Path:
+def realtime_params(tmp: Path, period: float | None) -> Path:
     data = yaml.safe_load((REPO / "config" / "uvg.yaml").read_text())
     data["/**"]["ros__parameters"]["biped_file"] = str(REPO / "config" / "biped.yaml")
     data["biped_sim"]["ros__parameters"]["mode"] = "realtime"
+    if period is not None:
+        data["biped_sim"]["ros__parameters"]["control_period"] = float(period)
     path = tmp / "uvg_realtime.yaml"
     path.write_text(yaml.safe_dump(data))
     return path
@@ -59,7 +65,8 @@ def cpu_seconds(pid: int) -> float | None:
     return (int(fields[11]) + int(fields[12])) / os.sysconf("SC_CLK_TCK")
 
 
-def one_run(params: Path, tmp: Path, steps: int, live: bool, client: bool, n: int) -> dict:
+def one_run(params: Path, tmp: Path, steps: int, live: bool, client: bool, n: int,
+            period: float) -> dict:
     bag = tmp / f"run{n}-{'live' if live else 'plain'}.mcap"
     port = free_port()
     cmd = [sys.executable, "-m", "uvg_ros.cli", "run", "--params", str(params), "--steps",
@@ -98,7 +105,7 @@ def one_run(params: Path, tmp: Path, steps: int, live: bool, client: bool, n: in
         t.join(10)
     rosenv.release_domain_id(domain)
     s = json.loads(out.strip().splitlines()[-1]) if out.strip() else {"status": err[-500:]}
-    periods = round(s.get("sim_time_s", 0.0) / 0.001)
+    periods = round(s.get("sim_time_s", 0.0) / period)
     return {"live": live, "status": s.get("status"), "steps": s.get("steps"),
             "control_periods": periods, "missed_deadlines": s.get("missed_deadlines"),
             "missed_fraction": (s.get("missed_deadlines", 0) / periods) if periods else None,
@@ -111,16 +118,21 @@ def main(argv=None) -> int:
     parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     parser.add_argument("--steps", type=int, default=3)
     parser.add_argument("--rounds", type=int, default=2)
+    parser.add_argument("--control-period", type=float, default=None, metavar="S",
+                        help="biped_sim control_period (default: the file's, 0.001 s)")
     parser.add_argument("--no-client", action="store_true",
                         help="--live without a viewer connected")
     args = parser.parse_args(argv)
     rosenv.prepare_current_process()
     runs = []
     with tempfile.TemporaryDirectory() as tmp:
-        params = realtime_params(Path(tmp))
+        params = realtime_params(Path(tmp), args.control_period)
+        period = yaml.safe_load(params.read_text())["biped_sim"]["ros__parameters"][
+            "control_period"]
         for n in range(args.rounds):
             for live in (False, True):
-                r = one_run(params, Path(tmp), args.steps, live, not args.no_client, n)
+                r = one_run(params, Path(tmp), args.steps, live, not args.no_client, n,
+                            period)
                 runs.append(r)
                 print(f"{'live ' if live else 'plain'}: {r['status']}, {r['steps']} steps, "
                       f"missed {r['missed_deadlines']} of {r['control_periods']} deadlines, "

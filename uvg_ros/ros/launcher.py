@@ -15,7 +15,7 @@
 4. Wait for biped_sim to end the run (N steps, a failure, a controller timeout), watching
    ``/sim_status`` and ``/cot_report`` from a node of its own (``nodes.run_listener``);
    a node that dies early, a signal, or ``--timeout`` stops the run.
-5. Stop the rest in order with SIGINT (controller, monitor, then the recorder, which
+5. Stop the rest in order with SIGINT (controller, monitor, live view, then the recorder, which
    finalises the bag), SIGKILL only after a grace period.
 6. Print the summary (status, steps, speed, COT, bag, messages recorded vs published);
    exit 0 only when the run is done.
