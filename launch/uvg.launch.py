@@ -10,6 +10,7 @@ SIGINT, and the recorder finalises its bag. Without the launcher's listener, the
 no summary: ``uvg-ros analyze BAG`` gives the run's figures.
 """
 
+# ruff: noqa: I001 (this directory is named launch, so isort counts the launch package as ours)
 from launch import LaunchDescription
 from launch.actions import DeclareLaunchArgument, OpaqueFunction, Shutdown
 from launch.substitutions import LaunchConfiguration
