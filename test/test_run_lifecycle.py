@@ -13,6 +13,7 @@ from __future__ import annotations
 import json
 import os
 import signal
+import socket
 import subprocess
 import sys
 import time
@@ -56,10 +57,14 @@ def test_sigkill_of_uvg_ros_run_leaves_no_node_and_a_readable_bag(tmp_path, doma
     bag = tmp_path / "killed.mcap"
     logs = bag.with_suffix(".logs")
     env = rosenv.ros_environment(domain_id=domain_id)
+    with socket.socket() as s:  # a free port for the live view, a node like the others
+        s.bind(("127.0.0.1", 0))
+        port = s.getsockname()[1]
     # 20 steps take ~15 s of lockstep round trips: the kill comes well within the run.
     proc = subprocess.Popen([sys.executable, "-m", "uvg_ros.cli", "run", "--params",
                              str(REPO / "config" / "uvg.yaml"), "--steps", "20", "--bag",
-                             str(bag), "--json"], env=env, stdout=subprocess.PIPE,
+                             str(bag), "--live", str(port), "--json"], env=env,
+                            stdout=subprocess.PIPE,
                             stderr=subprocess.PIPE, text=True, stdin=subprocess.DEVNULL)
     try:
         sim_log = logs / "biped_sim.log"
@@ -68,7 +73,8 @@ def test_sigkill_of_uvg_ros_run_leaves_no_node_and_a_readable_bag(tmp_path, doma
         record = json.loads((logs / "pids.json").read_text())
         assert record["launcher"] == proc.pid
         nodes = record["nodes"]
-        assert set(nodes) == {"recorder", "cot_monitor", "uvg_controller", "biped_sim"}
+        assert set(nodes) == {"recorder", "cot_monitor", "uvg_controller", "live_view",
+                              "biped_sim"}
         # The record is the launcher's children, as the kernel sees them.
         assert children(proc.pid) == set(nodes.values())
         started = {name: start_time(pid) for name, pid in nodes.items()}
