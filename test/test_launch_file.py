@@ -10,6 +10,7 @@ subscriber biped_sim waits for, on the topics it listens to.
 from __future__ import annotations
 
 import ast
+import subprocess
 import sys
 import types
 from argparse import Namespace
@@ -131,3 +132,15 @@ def test_the_launch_file_starts_the_launchers_nodes(launch_file, config, tmp_pat
 def test_the_launch_file_defaults_to_config_uvg_yaml(launch_file, tmp_path):
     nodes = launched(launch_file, bag=str(tmp_path / "b.mcap"))
     assert {n.kwargs["parameters"][0] for n in nodes} == {str(REPO / "config" / "uvg.yaml")}
+
+
+def test_the_description_and_the_launcher_import_without_rclpy():
+    """The launch file may load on a machine where only its caller has ROS set up, and
+    uvg-ros's other commands start no ROS: neither module loads rclpy."""
+    probe = ("import sys, uvg_ros.ros.run_description, uvg_ros.ros.launcher; "
+             "print(sorted(m for m in sys.modules if m.split('.')[0] in "
+             "('rclpy', 'uvg_ros_msgs', 'foxglove')))")
+    done = subprocess.run([sys.executable, "-c", probe], capture_output=True, text=True,
+                          timeout=120, stdin=subprocess.DEVNULL)
+    assert done.returncode == 0, done.stderr
+    assert done.stdout.strip() == "[]"
