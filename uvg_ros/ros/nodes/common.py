@@ -200,8 +200,12 @@ def die_with_launcher() -> bool:
 
     Takes ``LAUNCHER_PID`` out of ``os.environ``. Returns False if the launcher has
     already gone (between its fork and this call), True otherwise. The death signal is
-    the kernel's, so it comes even after a SIGKILL of the launcher; SIGTERM is a signal
-    every node stops on cleanly (the recorder finalises its file)."""
+    the kernel's, so it comes even after a SIGKILL of the launcher (strictly: when the
+    launcher's thread that started this process ends, its main thread); SIGTERM is a
+    signal every node stops on cleanly (the recorder finalises its file). Set here
+    rather than in a Popen ``preexec_fn``: the launcher has threads by then (DDS,
+    OpenBLAS), and Python code between fork and exec may deadlock on their locks; the
+    getppid check covers the moment between the fork and this call."""
     launcher = os.environ.pop(LAUNCHER_PID, "")
     if not launcher or not sys.platform.startswith("linux"):
         return True
