@@ -35,7 +35,8 @@ ROS_ROOTS = ("rclpy", "rosidl", "rcl_interfaces", "rmw", "uvg_ros_msgs", "std_ms
 OFFLINE_ALLOWED = {"ament_index_python"}
 #: ROS modules that must work without a ROS environment (offline analysis, parameters).
 ROS_OFFLINE = ("uvg_ros.ros.topics", "uvg_ros.ros.node_params", "uvg_ros.ros.rosenv",
-               "uvg_ros.ros.bag", "uvg_ros.ros.analyze")
+               "uvg_ros.ros.bag", "uvg_ros.ros.analyze", "uvg_ros.ros.run_description",
+               "uvg_ros.ros.live")
 
 
 def module_name(path: Path) -> str:

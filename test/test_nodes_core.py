@@ -103,6 +103,39 @@ def test_cot_stream_is_the_accumulator_fed_in_time_order():
     assert [r["step_cot"] for r in reports] == expect
 
 
+def _ending_with_a_heelstrike(seed):
+    """A run that ends as the monitor sees it: its last heelstrike between the last two
+    states, then an end message (own topic) stamped with the last state."""
+    inputs = _stream_inputs(seed)
+    last = max(i[1] for i in inputs if i[0] == "state")
+    strike = ("strike", last - 300_000, 2, inputs[-2][3], 0.02)
+    body = [i for i in inputs if not (i[0] == "state" and i[1] == last)
+            and not (i[0] == "effort" and i[1] == last)]
+    final = ("state", last, np.zeros(4), inputs[-2][3], 1)  # stance switched back to 1
+    return body + [strike, final], ("end", last)
+
+
+def test_cot_stream_closes_the_last_step_only_when_its_samples_are_in():
+    # The end message may overtake the last states and torques (other topics): closing
+    # the step then would leave those samples out of the run's last step.
+    inputs, end = _ending_with_a_heelstrike(3)
+    complete = _feed(CotStream(_Model()), inputs)
+    assert [r["step_index"] for r in complete] == [0, 1, 2]
+    for seed in range(30):
+        merged = _interleave(inputs, seed)
+        after_last_state = next(k for k, i in enumerate(merged) if i is inputs[-1]) + 1
+        # end first, midway, right after the last state (torques may still be due), last
+        for at in (0, len(merged) // 2, after_last_state, len(merged)):
+            stream = CotStream(_Model())
+            for item in merged[:at] + [end] + merged[at:]:
+                if item[0] == "end":
+                    stream.end(item[1])
+                else:
+                    getattr(stream, f"add_{'heelstrike' if item[0] == 'strike' else item[0]}")(
+                        *item[1:])
+            assert stream.reports == complete, (seed, at)
+
+
 def test_cot_stream_skips_a_state_whose_torques_were_lost():
     # One effort message lost (a queue overflow): the stream must not stall there, or
     # every later sample would go uncounted and the run's COT would come out far low.

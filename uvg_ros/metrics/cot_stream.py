@@ -6,14 +6,17 @@ integer stamp (ns) of the state they belong to:
 
 * ``add_state(stamp, dq, hip_x, stance)``: a state at a control instant;
 * ``add_effort(stamp, tau)``: the motor torques held from that state on;
-* ``add_heelstrike(stamp, step_index, hip_x, step_period)``: a heelstrike.
+* ``add_heelstrike(stamp, step_index, hip_x, step_period)``: a heelstrike;
+* ``end(stamp)``: the run ended at the state stamped ``stamp``.
 
 The three arrive on different topics, so not necessarily in time order; the stream
 puts them back in order. A sample (state + its torques) is fed to
 ``cot.CotAccumulator`` once both halves are in; a change of the stance leg between
 consecutive states means a heelstrike lies between them, and the later sample waits
 for it. Each heelstrike closes a step and yields a report (the fields of
-``uvg_ros_msgs/CotReport``).
+``uvg_ros_msgs/CotReport``). The run's end is one more message on its own topic: the
+pending steps are closed only once every state before the last one and its torques are
+in, so a late sample is never left out of the last step.
 
 Time base: samples sit at the control instants; the trapezoid between the last
 instant before a heelstrike and the first after it is counted in the new step (its
@@ -39,6 +42,7 @@ class CotStream:
         self._strikes: list = []      # sorted (stamp, step_index, hip_x, step_period)
         self._last_stance: int | None = None
         self._last_stamp = -1
+        self._end: int | None = None  # stamp of the run's last state, once announced
         self.reports: list[dict] = []
         self.samples = 0
         self.lost = 0  # states whose torques never arrived (skipped)
@@ -61,8 +65,22 @@ class CotStream:
         bisect.insort(self._strikes, (stamp, int(step_index), float(hip_x), float(step_period)))
         return self._drain()
 
+    def end(self, stamp: int) -> list[dict]:
+        """The run ended at the state stamped ``stamp`` (its end event or final status):
+        close the pending steps as soon as every input up to that state is in, now or
+        when the last of them arrives."""
+        self._end = stamp if self._end is None else min(self._end, stamp)
+        return self._drain()
+
+    def complete_through(self, stamp: int) -> bool:
+        """The state at ``stamp`` has arrived and every earlier one has been fed."""
+        waiting = [s[0] for s in self._states]
+        arrived = self._last_stamp >= stamp or stamp in waiting
+        return arrived and all(w >= stamp for w in waiting)
+
     def flush(self) -> list[dict]:
-        """At the run's end: close every heelstrike still pending."""
+        """Close every heelstrike still pending, whatever is still on the way (the end
+        of a recording: nothing more will come)."""
         out = self._drain()
         while self._strikes:
             out.append(self._close(self._strikes.pop(0)))
@@ -74,6 +92,13 @@ class CotStream:
         return self.acc.cumulative_cot
 
     def _drain(self) -> list[dict]:
+        out = self._drain_samples()
+        if self._end is not None and self.complete_through(self._end):
+            while self._strikes and self._strikes[0][0] <= self._end:
+                out.append(self._close(self._strikes.pop(0)))
+        return out
+
+    def _drain_samples(self) -> list[dict]:
         out = []
         while self._states:
             stamp, omega, hip_x, stance = self._states[0]

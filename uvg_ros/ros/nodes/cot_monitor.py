@@ -77,12 +77,12 @@ class CotMonitor(Node):
             self.publish(self.stream.add_heelstrike(from_time(msg.header.stamp),
                                                     msg.step_index, msg.hip_x,
                                                     msg.step_period))
-        else:
-            self.publish(self.stream.flush())
+        else:  # the run's end, stamped with its last state
+            self.publish(self.stream.end(from_time(msg.header.stamp)))
 
     def on_sim_status(self, msg: SimStatus):
         if msg.status != SimStatus.STATUS_RUNNING:
-            self.publish(self.stream.flush())
+            self.publish(self.stream.end(from_time(msg.header.stamp)))
 
     def publish(self, reports):
         for r in reports:
@@ -100,6 +100,8 @@ class CotMonitor(Node):
                                    f"speed {r['speed']:.3f} m/s")
 
     def close(self, reason: str, spin=None):
+        # A run whose last inputs never came (a lost message): report what there is.
+        self.publish(self.stream.flush())
         self.pub.wait_for_all_acked(Duration(seconds=1.0))
 
 
