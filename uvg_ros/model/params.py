@@ -31,6 +31,8 @@ from pathlib import Path
 import yaml
 
 from uvg_ros.errors import ParameterError
+from uvg_ros.model.foot import Foot
+from uvg_ros.model.fourbar import FourBar
 
 
 @dataclass(frozen=True)
@@ -317,9 +319,6 @@ def _from_dict(data):
     if params.total_mass <= 0:
         raise ParameterError("the biped has no mass (hip_mass and every link mass are 0)")
     # Geometry that needs more than a type check: raises ParameterError itself.
-    from uvg_ros.model.foot import Foot
-    from uvg_ros.model.fourbar import FourBar
-
     FourBar.from_params(params)
     Foot.from_params(params.foot)
     return params
