@@ -4,6 +4,8 @@ rejected with a one-line ParameterError that names the offending key."""
 from __future__ import annotations
 
 import math
+import subprocess
+import sys
 
 import numpy as np
 import pytest
@@ -23,6 +25,9 @@ def _load_error(tmp_path, data=None, text=None) -> str:
     message = str(err.value)
     assert "\n" not in message and message.startswith(str(path))
     return message
+
+
+BIPED_YAML = COMPASS_YAML.with_name("biped.yaml")
 
 
 def _arc_points(n=7, centre=(0.02, -0.38), radius=0.12):
@@ -172,3 +177,112 @@ def test_four_bar_needs_exactly_two_ligament_ends(tmp_path):
 def test_notes_must_be_text(tmp_path):
     message = _load_error(tmp_path, variant(lambda d: d.update(notes=[1, 2])))
     assert "notes" in message and "string" in message
+
+
+# -------------------------------------------------------------- YAML 1.2 numbers
+def _yaml_with(tmp_path, section, key, literal):
+    """The kneed fixture as YAML text with ``section.key`` written as ``literal``."""
+    data = variant(lambda d: d[section].update({key: "LITERAL"}))
+    path = tmp_path / "design.yaml"
+    text = yaml.safe_dump(data)
+    assert text.count("LITERAL") == 1
+    path.write_text(text.replace("LITERAL", literal))
+    return path
+
+
+@pytest.mark.parametrize("literal, value", [
+    ("5e3", 5000.0), ("5E+3", 5000.0), ("+2e3", 2000.0), ("2.5e3", 2500.0), ("2000", 2000.0),
+])
+def test_yaml_1_2_floats_are_numbers(tmp_path, literal, value):
+    # YAML 1.1 (PyYAML's default) reads 5e3 as text; YAML 1.2 as the float 5000.
+    params = params_mod.load(_yaml_with(tmp_path, "kneecap", "stiffness", literal))
+    assert params.kneecap.stiffness == value
+
+
+def test_small_yaml_1_2_float(tmp_path):
+    params = params_mod.load(_yaml_with(tmp_path, "kneecap", "damping", "1e-3"))
+    assert params.kneecap.damping == 0.001
+
+
+@pytest.mark.parametrize("literal", ["5e3x", "1e5 kg", "e5", "heavy"])
+def test_text_that_only_looks_numeric_stays_text(tmp_path, literal):
+    path = _yaml_with(tmp_path, "tibia", "mass", literal)
+    with pytest.raises(ParameterError) as err:
+        params_mod.load(path)
+    assert str(err.value) == f"{path}: tibia.mass must be a number (got {literal!r})"
+
+
+@pytest.mark.parametrize("literal", [".nan", ".NaN", ".inf", "-.inf", "+.Inf"])
+def test_nan_and_infinity_are_refused(tmp_path, literal):
+    path = _yaml_with(tmp_path, "tibia", "mass", literal)
+    with pytest.raises(ParameterError) as err:
+        params_mod.load(path)
+    assert str(err.value).startswith(f"{path}: tibia.mass must be finite")
+
+
+# ---------------------------------------------------------------- physical ranges
+@pytest.mark.parametrize("section, key, literal, words", [
+    ("tibia", "mass", "1.0e+300", "tibia.mass must be from 1e-06 to 100000 kg"),
+    ("tibia", "mass", "1e-300", "tibia.mass must be from 1e-06 to 100000 kg"),
+    ("femur", "length", "1e4", "femur.length must be from 0.001 to 100 m"),
+    ("femur", "inertia", "1e12", "femur.inertia must be from 0 to 1e+09 kg m^2"),
+    ("torso", "mass", "2e5", "torso.mass must be from 1e-06 to 100000 kg"),
+    (None, "gravity", "1e6", "gravity must be from 0.01 to 1000 m/s^2"),
+    (None, "hip_mass", "1e200", "hip_mass must be from 0 to 100000 kg"),
+    ("kneecap", "stiffness", "1e300", "kneecap.stiffness must be from 0 to 1e+08 N m/rad"),
+    ("kneecap", "engage_deg", "1e9", "kneecap.engage_deg must be from -360 to 360 deg"),
+])
+def test_values_outside_the_physical_range_name_their_key(tmp_path, section, key, literal,
+                                                          words):
+    data = variant(lambda d: (d[section] if section else d).update({key: "LITERAL"}))
+    message = _load_error(tmp_path, text=yaml.safe_dump(data).replace("LITERAL", literal))
+    assert message == f"{tmp_path / 'design.yaml'}: {words} (got {float(literal):g})"
+
+
+def test_foot_point_far_away(tmp_path):
+    points = _arc_points()
+    points[4] = [0.02, -1e300]
+    message = _load_error(tmp_path, _with_foot_points(points))
+    assert "foot.points[4][1] must be from -100 to 100 m" in message
+
+
+def test_bounds_hold_the_repository_designs():
+    # Every design in the repository is well inside the ranges (no false refusals).
+    for path in (COMPASS_YAML, KNEED_YAML, BIPED_YAML):
+        params_mod.load(path)
+
+
+# ------------------------------------------------------------ ranges and fit order
+def test_decreasing_knee_range(tmp_path):
+    message = _load_error(tmp_path, variant(
+        lambda d: d["knee"].update(range_deg=[100.0, -10.0])))
+    assert message.endswith("knee.range_deg must be increasing (got [100.0, -10.0])")
+
+
+def test_decreasing_arc_foot_range(tmp_path):
+    foot = {"type": "arc", "center": [0.02, -0.38], "radius": 0.12,
+            "range_deg": [-30.0, -150.0]}
+    message = _load_error(tmp_path, variant(lambda d: d.update(foot=foot)))
+    assert message.endswith("foot.range_deg must be increasing (got [-30.0, -150.0])")
+
+
+@pytest.mark.parametrize("order", [0, 7, 2.5, True, "2"])
+def test_bad_fit_order(tmp_path, order):
+    message = _load_error(tmp_path, variant(lambda d: d["foot"].update(fit_order=order)))
+    assert message.endswith(f"foot.fit_order must be an integer from 1 to 6 (got {order!r})")
+
+
+# -------------------------------------------------------------- the command line
+@pytest.mark.parametrize("command", [["passive", "--slope", "-0.6"], ["walk"]],
+                         ids=["passive", "walk"])
+def test_the_cli_refuses_a_huge_mass_in_one_line(tmp_path, command):
+    data = yaml.safe_load(BIPED_YAML.read_text())
+    data["tibia"]["mass"] = "LITERAL"
+    path = tmp_path / "bad.yaml"
+    path.write_text(yaml.safe_dump(data).replace("LITERAL", "1.0e+300"))
+    done = subprocess.run([sys.executable, "-m", "uvg_ros.cli", command[0], "--params",
+                           str(path), *command[1:]], capture_output=True, text=True,
+                          timeout=120, stdin=subprocess.DEVNULL)
+    assert done.returncode == 2 and done.stdout == ""
+    assert done.stderr == (f"uvg-ros: error: {path}: tibia.mass must be from 1e-06 to "
+                           "100000 kg (got 1e+300)\n")

@@ -20,11 +20,18 @@ Conventions (written once, used everywhere):
 
 Units are SI throughout (kg, m, kg m^2, N m/rad, N m s/rad); angles in YAML files are
 given in degrees only where the key ends in ``_deg``.
+
+Files are read as YAML 1.2 for numbers: ``5e3`` and ``1e-3`` are floats (PyYAML's YAML
+1.1 resolver would read them as text). Every number must lie in the physical range
+of its kind (``_MASS`` ... ``_ANGLE_DEG`` below): generous for any walker, finite so
+that the model's float64 arithmetic stays meaningful; a value outside is refused with
+the key's name before any model is built.
 """
 
 from __future__ import annotations
 
 import math
+import re
 from dataclasses import dataclass, field, replace
 from pathlib import Path
 
@@ -165,7 +172,52 @@ _FOOT_KEYS = {"points": {"type", "points", "fit_order"},
               "point": {"type", "position"}}
 
 
-def _number(value, key, *, positive=False, nonnegative=False):
+class _Loader(yaml.SafeLoader):
+    """SafeLoader whose floats are YAML 1.2's: an exponent needs no dot (``5e3``)."""
+
+
+# YAML 1.2 core schema float (https://yaml.org/spec/1.2.2/#1032-tag-resolution). Plain
+# integers also match but resolve as int first: PyYAML tries resolvers in the order added.
+_Loader.add_implicit_resolver(
+    "tag:yaml.org,2002:float",
+    re.compile(r"""^(?:[-+]?(?:\.[0-9]+|[0-9]+(?:\.[0-9]*)?)(?:[eE][-+]?[0-9]+)?
+                   |[-+]?\.(?:inf|Inf|INF)
+                   |\.(?:nan|NaN|NAN))$""", re.X),
+    list("-+0123456789."))
+
+
+@dataclass(frozen=True)
+class _Range:
+    """Physical range of one kind of number: ``low`` <= value <= ``high`` (``unit``)."""
+
+    low: float
+    high: float
+    unit: str
+
+
+# Each range holds every walker from a toy to a vehicle with margin; finite limits keep
+# the model's float64 arithmetic meaningful (a 1e300 kg tibia overflows the mass matrix
+# and the gait search ends in a singular solve). Masses: 1 mg to 100 t; the lower bound
+# applies where a mass must be > 0 (a free link needs inertia, else M(q) is singular),
+# a mass of 0 stays allowed where the section allows it (rigid knees, the hip).
+_MASS = _Range(1e-6, 1e5, "kg")
+# Lengths and positions: 1 mm to 100 m (the foot's and knee's geometry included).
+_LENGTH = _Range(1e-3, 100.0, "m")
+# Inertias: up to the heaviest mass at the longest length, 1e5 kg x (100 m)^2.
+_INERTIA = _Range(0.0, 1e9, "kg m^2")
+# Gravity: 0.01 m/s^2 (below any body a walker could stand on, Ceres has 0.28) to 100 g.
+_GRAVITY = _Range(0.01, 1000.0, "m/s^2")
+# Kneecap and knee spring: 1e8 N m/rad deflects 1e-5 rad under 1 kN m, stiffer than any
+# steel stop; the integrator's step shrinks with sqrt(stiffness / inertia).
+_STIFFNESS = _Range(0.0, 1e8, "N m/rad")
+_DAMPING = _Range(0.0, 1e8, "N m s/rad^2")
+# Angles in degrees (knee flexion, kneecap engagement, foot normals): one turn each way;
+# sin/cos of larger arguments lose their digits.
+_ANGLE_DEG = _Range(-360.0, 360.0, "deg")
+
+
+def _number(value, key, *, positive=False, nonnegative=False, within=None):
+    """``value`` as a finite float, within the physical range ``within`` if given."""
     if isinstance(value, bool) or not isinstance(value, (int, float)):
         raise ParameterError(f"{key} must be a number (got {value!r})")
     value = float(value)
@@ -175,19 +227,27 @@ def _number(value, key, *, positive=False, nonnegative=False):
         raise ParameterError(f"{key} must be > 0 (got {value:g})")
     if nonnegative and value < 0:
         raise ParameterError(f"{key} must be >= 0 (got {value:g})")
+    if within is not None:
+        # The lower bound keeps a positive quantity away from 0; a non-negative one may be 0.
+        low = within.low if positive or not nonnegative else min(within.low, 0.0)
+        if not low <= value <= within.high:
+            raise ParameterError(f"{key} must be from {low:g} to {within.high:g} "
+                                 f"{within.unit} (got {value:g})")
     return value
 
 
-def _vector(value, key, length):
+def _vector(value, key, length, bound: _Range):
+    """A list of ``length`` numbers, each with magnitude at most ``bound.high``."""
     if not isinstance(value, (list, tuple)) or len(value) != length:
         raise ParameterError(f"{key} must be a list of {length} numbers (got {value!r})")
-    return tuple(_number(v, f"{key}[{i}]") for i, v in enumerate(value))
+    within = _Range(-bound.high, bound.high, bound.unit)
+    return tuple(_number(v, f"{key}[{i}]", within=within) for i, v in enumerate(value))
 
 
 def _points(value, key, minimum):
     if not isinstance(value, (list, tuple)) or len(value) < minimum:
         raise ParameterError(f"{key} must be a list of at least {minimum} [x, y] points")
-    return tuple(_vector(p, f"{key}[{i}]", 2) for i, p in enumerate(value))
+    return tuple(_vector(p, f"{key}[{i}]", 2, _LENGTH) for i, p in enumerate(value))
 
 
 def _mapping(value, key, allowed, required=None):
@@ -206,10 +266,12 @@ def _mapping(value, key, allowed, required=None):
 def _link(data, key, cls, *, mass_positive=True):
     _mapping(data, key, _LINK_KEYS)
     link = cls(mass=_number(data["mass"], f"{key}.mass", positive=mass_positive,
-                            nonnegative=True),
+                            nonnegative=True, within=_MASS),
                com=_number(data["com"], f"{key}.com", nonnegative=True),
-               inertia=_number(data["inertia"], f"{key}.inertia", nonnegative=True),
-               length=_number(data["length"], f"{key}.length", positive=True))
+               inertia=_number(data["inertia"], f"{key}.inertia", nonnegative=True,
+                               within=_INERTIA),
+               length=_number(data["length"], f"{key}.length", positive=True,
+                              within=_LENGTH))
     if link.com > link.length:
         raise ParameterError(f"{key}.com must lie on the link (0 <= com <= length "
                              f"{link.length:g}, got {link.com:g})")
@@ -231,7 +293,7 @@ def _knee(data, key):
     kind = _kind(data, key, _KNEE_KEYS)
     required = {"type", "femur_points", "tibia_points"} if kind == "fourbar" else {"type"}
     _mapping(data, key, _KNEE_KEYS[kind], required)
-    lo_hi = _vector(data.get("range_deg", [-15.0, 120.0]), f"{key}.range_deg", 2)
+    lo_hi = _vector(data.get("range_deg", [-15.0, 120.0]), f"{key}.range_deg", 2, _ANGLE_DEG)
     if lo_hi[0] >= lo_hi[1]:
         raise ParameterError(f"{key}.range_deg must be increasing (got {list(lo_hi)})")
     if kind == "fourbar":
@@ -258,13 +320,15 @@ def _foot(data, key):
         return FootParams(kind, points=_points(data["points"], f"{key}.points", 1),
                           fit_order=order)
     if kind == "arc":
-        lo_hi = _vector(data["range_deg"], f"{key}.range_deg", 2)
+        lo_hi = _vector(data["range_deg"], f"{key}.range_deg", 2, _ANGLE_DEG)
         if lo_hi[0] >= lo_hi[1]:
             raise ParameterError(f"{key}.range_deg must be increasing (got {list(lo_hi)})")
-        return FootParams(kind, center=_vector(data["center"], f"{key}.center", 2),
-                          radius=_number(data["radius"], f"{key}.radius", positive=True),
+        return FootParams(kind, center=_vector(data["center"], f"{key}.center", 2, _LENGTH),
+                          radius=_number(data["radius"], f"{key}.radius", positive=True,
+                                         within=_LENGTH),
                           range_deg=lo_hi)
-    return FootParams(kind, position=_vector(data["position"], f"{key}.position", 2))
+    return FootParams(kind, position=_vector(data["position"], f"{key}.position", 2,
+                                             _LENGTH))
 
 
 def from_dict(data: dict, source: str = "parameters") -> BipedParams:
@@ -290,10 +354,14 @@ def _from_dict(data):
     cap = data.get("kneecap", {})
     _mapping(cap, "kneecap", _KNEECAP_KEYS, set())
     kneecap = KneecapParams(
-        stiffness=_number(cap.get("stiffness", 0.0), "kneecap.stiffness", nonnegative=True),
-        damping=_number(cap.get("damping", 0.0), "kneecap.damping", nonnegative=True),
-        engage_deg=_number(cap.get("engage_deg", 0.0), "kneecap.engage_deg"),
-        spring=_number(cap.get("spring", 0.0), "kneecap.spring", nonnegative=True))
+        stiffness=_number(cap.get("stiffness", 0.0), "kneecap.stiffness", nonnegative=True,
+                          within=_STIFFNESS),
+        damping=_number(cap.get("damping", 0.0), "kneecap.damping", nonnegative=True,
+                        within=_DAMPING),
+        engage_deg=_number(cap.get("engage_deg", 0.0), "kneecap.engage_deg",
+                           within=_ANGLE_DEG),
+        spring=_number(cap.get("spring", 0.0), "kneecap.spring", nonnegative=True,
+                       within=_STIFFNESS))
     if not rigid and kneecap.stiffness <= 0:
         raise ParameterError("kneecap.stiffness must be > 0 for a free knee "
                              f"(got {kneecap.stiffness:g})")
@@ -311,8 +379,9 @@ def _from_dict(data):
         raise ParameterError(f"scuff_check must be true or false (got {scuff_check!r})")
     params = BipedParams(
         name=name,
-        gravity=_number(data["gravity"], "gravity", positive=True),
-        hip_mass=_number(data.get("hip_mass", 0.0), "hip_mass", nonnegative=True),
+        gravity=_number(data["gravity"], "gravity", positive=True, within=_GRAVITY),
+        hip_mass=_number(data.get("hip_mass", 0.0), "hip_mass", nonnegative=True,
+                         within=_MASS),
         femur=femur, tibia=tibia, knee=knee, kneecap=kneecap,
         foot=_foot(data["foot"], "foot"), torso=torso, scuff_check=scuff_check,
         notes=notes)
@@ -334,7 +403,7 @@ def load(path) -> BipedParams:
     except OSError as err:
         raise ParameterError(f"{path}: cannot read ({err.strerror})") from None
     try:
-        data = yaml.safe_load(text)
+        data = yaml.load(text, Loader=_Loader)  # noqa: S506 (a SafeLoader subclass)
     except yaml.YAMLError as err:
         mark = getattr(err, "problem_mark", None)
         where = f" at line {mark.line + 1}" if mark else ""
