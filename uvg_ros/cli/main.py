@@ -2,7 +2,12 @@
 
 Exit codes: 0 success; 1 no gait found (``--json`` mode, which prints
 ``{"found": false, ...}``); 2 bad input or any other ``UvgError`` (one line
-``uvg-ros: error: <message>`` on stderr, never a traceback) and argparse usage errors.
+``uvg-ros: error: <message>`` on stderr, never a traceback) and argparse usage errors;
+3 ``analyze`` of a recording that lacks a topic (its figures "unavailable", one warning
+line per topic; ``--allow-partial`` gives 0); 141 (128 + SIGPIPE) when stdout is closed
+early (``uvg-ros ... | head``): silent, the status a shell shows for any command a
+closed pipe stopped, so ``set -o pipefail`` scripts see what ``cat`` would give them,
+and not 0, since the output was not all delivered.
 Slopes on the command line are in degrees, negative downhill.
 """
 
@@ -11,6 +16,8 @@ from __future__ import annotations
 import argparse
 import json
 import math
+import os
+import signal
 import sys
 from collections.abc import Callable
 from dataclasses import dataclass
@@ -193,7 +200,8 @@ COMMANDS: dict[str, Command] = {
                     walk_cli.walk_arguments, walk_cli.walk_command),
     "run": Command("run the ROS 2 stack (simulator, controller, COT monitor, recorder)",
                    launcher.add_arguments, launcher.run),
-    "analyze": Command("analyse a recorded run (MCAP) offline: speed, COT, torques, plots",
+    "analyze": Command("analyse a recorded run (MCAP) offline: speed, COT, torques, plots "
+                       f"(exit {analyze.PARTIAL} if a topic is missing)",
                        analyze.add_arguments, analyze.run),
     "topt": Command("trajectory optimisation of one periodic step at a given speed (TOPT)",
                     topt_cli.add_arguments, topt_cli.run),
@@ -216,10 +224,19 @@ def main(argv=None) -> int:
     """Console-script entry point; returns the exit code."""
     args = build_parser().parse_args(argv)
     try:
-        return args._run(args)
+        code = args._run(args)
+        sys.stdout.flush()  # here, not at exit, so that a closed pipe is caught below
+        return code
     except UvgError as err:
         print(f"uvg-ros: error: {err}", file=sys.stderr)
         return 2
+    except BrokenPipeError:
+        # The reader went away (``| head``). Python flushes stdout again at exit: point it
+        # at /dev/null so that flush cannot fail a second time.
+        devnull = os.open(os.devnull, os.O_WRONLY)
+        os.dup2(devnull, sys.stdout.fileno())
+        os.close(devnull)
+        return 128 + signal.SIGPIPE
 
 
 if __name__ == "__main__":

@@ -14,6 +14,13 @@ The biped design comes from the bag's ``uvg_ros_biped`` metadata (written by the
 recorder) or from ``biped=``. A bag cut short by a crash is analysed up to its last
 complete message, and the result says so (``truncated``).
 
+A topic is *missing* when the bag holds no message on it and the recorder's counts
+(metadata ``uvg_ros_recorder``) do not show it as recorded; a topic the recorder
+subscribed to and got nothing on is recorded and empty (a run that fell before its
+first step has no ``/cot_report``). The figures a missing topic feeds (``NEEDS``) are
+``None`` and listed in ``unavailable``, never a 0; the command warns on stderr, one
+line per missing topic, and exits ``PARTIAL`` (3) unless ``--allow-partial``.
+
 ``--plot DIR`` writes Figs. 5-7-style figures: ``phase.png`` (joint angle vs rate),
 ``torques.png`` (motor torques vs time), ``power.png`` (motor power |tau omega|).
 """
@@ -22,6 +29,7 @@ from __future__ import annotations
 
 import json
 import math
+import sys
 from pathlib import Path
 
 import numpy as np
@@ -33,6 +41,36 @@ from uvg_ros.model.equations import BipedModel
 from uvg_ros.model.names import MOTOR_NAMES, coordinate_names
 from uvg_ros.ros import topics
 from uvg_ros.ros.bag import BIPED_METADATA, BagError, BagReader
+
+#: Exit code of ``uvg-ros analyze`` when a topic is missing and --allow-partial is not given.
+PARTIAL = 3
+#: Metadata record of the recorder's counts; key ``received <topic>`` per recorded topic.
+RECORDER_METADATA = "uvg_ros_recorder"
+
+_JS, _AE, _GE = topics.JOINT_STATES.name, topics.APPLIED_EFFORT.name, topics.GAIT_EVENTS.name
+_CR, _SS = topics.COT_REPORT.name, topics.SIM_STATUS.name
+#: The topics the analysis reads, and what each figure is computed from.
+TOPICS = (_JS, _AE, _GE, _CR, _SS)
+NEEDS = {
+    "status": (_SS,), "status_detail": (_SS,),
+    "steps": (_GE,), "end_event": (_GE,),
+    "sim_time_s": (_JS,),
+    "speed_mps": (_JS, _GE),
+    # COT needs the state (power, hip x), the torques and the heelstrikes that close steps.
+    "cot": (_JS, _AE, _GE), "energy_j": (_JS, _AE, _GE), "distance_m": (_JS, _AE, _GE),
+    "per_step": (_JS, _AE, _GE),
+    "monitor_cot": (_CR,),
+    "monitor_max_abs_diff": (_CR, _JS, _AE, _GE),
+    # Torques are taken at the recorded states (the power plot pairs them with rates).
+    "torque_range_nm": (_AE, _JS),
+    "torso_range_deg": (_JS,),
+}
+
+
+def missing_topics(info) -> list[str]:
+    """The topics of ``TOPICS`` the recording lacks (see the module docstring)."""
+    recorded = info.metadata.get(RECORDER_METADATA, {})
+    return [t for t in TOPICS if not info.counts.get(t) and f"received {t}" not in recorded]
 
 
 def _ns(stamp) -> int:
@@ -50,25 +88,27 @@ def _design(reader: BagReader, biped):
 
 
 def analyze(path, biped=None) -> dict:
-    """Figures of one recorded run (see module docstring); raises BagError/UvgError."""
+    """Figures of one recorded run (see module docstring); raises BagError/UvgError.
+    ``missing_topics`` lists what the bag lacks, ``unavailable`` the figures (None)
+    that needed it."""
+    if Path(path).is_dir():
+        raise BagError(f"{path}: is a directory, not an MCAP file")
     reader = BagReader(path)
-    wanted = {topics.JOINT_STATES.name, topics.APPLIED_EFFORT.name, topics.GAIT_EVENTS.name,
-              topics.COT_REPORT.name, topics.SIM_STATUS.name}
     states, efforts, events, reports, status = [], {}, [], [], None
     for m in reader.messages():
-        if m.topic not in wanted:
+        if m.topic not in TOPICS:
             continue
         msg = m.message
-        if m.topic == topics.JOINT_STATES.name:
+        if m.topic == _JS:
             states.append((_ns(msg.header.stamp), list(msg.name), np.array(msg.position),
                            np.array(msg.velocity)))
-        elif m.topic == topics.APPLIED_EFFORT.name:
+        elif m.topic == _AE:
             by_name = dict(zip(msg.name, msg.effort, strict=False))
             efforts[_ns(msg.header.stamp)] = np.array([by_name.get(n, math.nan)
                                                        for n in MOTOR_NAMES])
-        elif m.topic == topics.GAIT_EVENTS.name:
+        elif m.topic == _GE:
             events.append(msg)
-        elif m.topic == topics.COT_REPORT.name:
+        elif m.topic == _CR:
             reports.append(msg)
         else:
             status = msg
@@ -76,9 +116,7 @@ def analyze(path, biped=None) -> dict:
     design = _design(reader, biped)
     model = BipedModel(design)
     names = list(coordinate_names(model.n))
-    if not states:
-        raise BagError(f"{reader.path}: no {topics.JOINT_STATES.name} messages"
-                       + (" (the file is truncated)" if info.truncated else ""))
+    missing = missing_topics(info)
 
     # One row per distinct state, in stamp order (re-sent states share a stamp).
     seen, rows = set(), []
@@ -90,8 +128,8 @@ def analyze(path, biped=None) -> dict:
         stance = int(round(pos[msg_names.index(topics.STANCE_NAME)]))
         rows.append((stamp, pos[index], vel[index], stance))
     t = np.array([r[0] for r in rows]) * 1e-9
-    q = np.array([r[1] for r in rows])
-    dq = np.array([r[2] for r in rows])
+    q = np.array([r[1] for r in rows]).reshape(-1, model.n)
+    dq = np.array([r[2] for r in rows]).reshape(-1, model.n)
 
     stream = CotStream(model)
     strikes = [e for e in events if e.event == "heelstrike"]
@@ -106,7 +144,9 @@ def analyze(path, biped=None) -> dict:
               "energy_j": r["step_energy"], "distance_m": r["step_distance"],
               "speed_mps": r["speed"]} for r in stream.reports]
     duration = sum(e.step_period for e in strikes)
-    speed = (strikes[-1].hip_x - q[0, 0]) / duration if strikes and duration > 0 else math.nan
+    speed = math.nan
+    if strikes and duration > 0 and len(q):
+        speed = (strikes[-1].hip_x - q[0, 0]) / duration
     monitor_diff = None
     if reports:
         recorded = {r.step_index: r.cumulative_cot for r in reports}
@@ -125,20 +165,27 @@ def analyze(path, biped=None) -> dict:
         "status_detail": status.detail if status is not None else None,
         "steps": len(strikes),
         "end_event": next((e.event for e in reversed(events) if e.event != "heelstrike"), None),
-        "sim_time_s": float(t[-1] - t[0]),
+        "sim_time_s": float(t[-1] - t[0]) if len(t) else math.nan,
         "speed_mps": float(speed),
         "cot": float(stream.cumulative_cot) if stream.reports else math.nan,
-        "energy_j": float(stream.acc.total_energy),
-        "distance_m": float(stream.acc.total_distance),
+        # Energy and distance are summed over closed steps: none closed, nothing measured.
+        "energy_j": float(stream.acc.total_energy) if stream.reports else math.nan,
+        "distance_m": float(stream.acc.total_distance) if stream.reports else math.nan,
         "monitor_cot": float(reports[-1].cumulative_cot) if reports else None,
         "monitor_max_abs_diff": monitor_diff,
         "per_step": steps,
         "torque_range_nm": {n: [float(tau[:, i].min()), float(tau[:, i].max())]
                             for i, n in enumerate(MOTOR_NAMES)} if len(tau) else {},
         "torso_range_deg": ([float(np.degrees(q[:, 6].min())), float(np.degrees(q[:, 6].max()))]
-                            if model.has_torso else None),
+                            if model.has_torso and len(q) else None),
         "messages": dict(info.counts),
     }
+    unavailable = [f for f, needs in NEEDS.items() if set(needs) & set(missing)
+                   and (f != "torso_range_deg" or model.has_torso)]
+    for figure in unavailable:
+        result[figure] = None
+    result["missing_topics"] = missing
+    result["unavailable"] = unavailable
     row_of = {r[0]: i for i, r in enumerate(rows)}
     omega = np.array([model.joint_rates(dq[row_of[st]]) for st in stamps]).reshape(-1, 4)
     result["_series"] = {"t": t, "q": q, "dq": dq, "names": names,
@@ -147,7 +194,8 @@ def analyze(path, biped=None) -> dict:
 
 
 def plot(result: dict, directory) -> list[Path]:
-    """Write phase.png, torques.png, power.png into ``directory``; returns the paths."""
+    """Write phase.png, torques.png, power.png into ``directory`` (those whose topics the
+    bag holds); returns the paths written."""
     import matplotlib
 
     matplotlib.use("Agg")
@@ -157,6 +205,8 @@ def plot(result: dict, directory) -> list[Path]:
     out.mkdir(parents=True, exist_ok=True)
     s = result["_series"]
     written = []
+    if not len(s["t"]):
+        return written  # no states: nothing to plot (the warning names the topic)
 
     fig, axes = plt.subplots(1, len(s["names"]) - 2, figsize=(3.2 * (len(s["names"]) - 2), 3))
     for ax, i in zip(np.atleast_1d(axes), range(2, len(s["names"])), strict=True):
@@ -171,10 +221,11 @@ def plot(result: dict, directory) -> list[Path]:
 
     for name, values, label in (("torques", s["tau"], "torque (N m)"),
                                 ("power", np.abs(s["tau"] * s["omega"]), "|power| (W)")):
+        if not len(values):
+            continue  # no torques recorded
         fig, ax = plt.subplots(figsize=(8, 3.5))
         for i, motor in enumerate(MOTOR_NAMES):
-            if len(values):
-                ax.plot(s["tau_t"], values[:, i], lw=0.8, label=motor)
+            ax.plot(s["tau_t"], values[:, i], lw=0.8, label=motor)
         ax.set_xlabel("sim time (s)")
         ax.set_ylabel(label)
         ax.legend(loc="upper right", fontsize=8)
@@ -194,34 +245,58 @@ def add_arguments(parser):
     parser.add_argument("--plot", metavar="DIR", help="write phase, torque and power plots")
     parser.add_argument("--biped", metavar="FILE",
                         help="biped design, if the bag does not hold it")
+    parser.add_argument("--allow-partial", action="store_true",
+                        help=f"exit 0 even when a topic is missing (its figures are "
+                             f"'unavailable'; without this flag the exit code is {PARTIAL})")
+
+
+def warning(result: dict, topic: str) -> str:
+    """The one-line warning for a missing ``topic`` (no trailing newline)."""
+    figures = [f for f in result["unavailable"] if topic in NEEDS[f]]
+    cut = " (the file is truncated)" if result["truncated"] else ""
+    return (f"uvg-ros: warning: {result['bag']}: no {topic} messages{cut}; "
+            f"unavailable: {', '.join(figures)}")
 
 
 def run(args) -> int:
-    """``uvg-ros analyze``: 0 when the bag was read (even if truncated)."""
+    """``uvg-ros analyze``: 0 when the bag was read (even if truncated); ``PARTIAL`` when
+    a topic is missing, unless ``--allow-partial``."""
     result = analyze(args.bag, args.biped)
+    for topic in result["missing_topics"]:
+        print(warning(result, topic), file=sys.stderr)
+    code = PARTIAL if result["missing_topics"] and not args.allow_partial else 0
     if args.plot:
         result["plots"] = [str(p) for p in plot(result, args.plot)]
     if args.json:
         print(json.dumps(plain(result, skip_private=True), allow_nan=False))
-        return 0
+        return code
     r = plain(result, skip_private=True)
-    print(f"{r['bag']}: {r['design']}, status {r['status']}, {r['steps']} steps, "
-          f"{r['sim_time_s']:.3f} s simulated")
+
+    def show(figure, spec="", unit=""):
+        if figure in r["unavailable"]:
+            return "unavailable"
+        return "n/a" if r[figure] is None else format(r[figure], spec) + unit
+
+    print(f"{r['bag']}: {r['design']}, status {show('status')}, steps {show('steps')}, "
+          f"simulated {show('sim_time_s', '.3f', ' s')}")
     if r["truncated"]:
         print(f"  TRUNCATED: analysed up to the last complete message ({r['problem']})")
+    print(f"  speed {show('speed_mps', '.4f', ' m/s')}, COT {show('cot', '.5f')} "
+          f"(monitor {show('monitor_cot', '.5f')}), energy {show('energy_j', '.3f', ' J')} "
+          f"over {show('distance_m', '.3f', ' m')}")
     fmt = lambda x, spec: "n/a" if x is None else format(x, spec)  # noqa: E731
-    print(f"  speed {fmt(r['speed_mps'], '.4f')} m/s, COT {fmt(r['cot'], '.5f')} "
-          f"(monitor {fmt(r['monitor_cot'], '.5f')}), energy {r['energy_j']:.3f} J over "
-          f"{r['distance_m']:.3f} m")
-    for st in r["per_step"]:
+    for st in r["per_step"] or []:
         print(f"  step {st['step_index']:3d}: COT {fmt(st['cot'], '.5f')}, "
               f"{st['distance_m']:.4f} m, {fmt(st['speed_mps'], '.4f')} m/s")
-    for motor, (lo, hi) in r["torque_range_nm"].items():
+    if r["torque_range_nm"] is None:
+        print("  motor torques unavailable")
+    for motor, (lo, hi) in (r["torque_range_nm"] or {}).items():
         print(f"  {motor:10s} torque {lo:+8.3f} .. {hi:+8.3f} N m")
-    if r["torso_range_deg"]:
+    if "torso_range_deg" in r["unavailable"]:
+        print("  torso angle unavailable")
+    elif r["torso_range_deg"]:
         lo, hi = r["torso_range_deg"]
         print(f"  torso angle {lo:.2f} .. {hi:.2f} deg")
     for p in result.get("plots", []):
         print(f"  wrote {p}")
-    return 0
-
+    return code

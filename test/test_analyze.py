@@ -1,0 +1,238 @@
+"""``uvg-ros analyze`` on recordings that lack a topic, into a closed pipe, on a directory.
+
+One short run of the graph (the compass scenario of graph_support.py: recorder, COT
+monitor, stand-in UVG controller, simulator; 3 steps, loopback DDS on a private domain)
+is recorded once; the partial bags are copies of it without one topic, written with the
+project's BagWriter (the recorder's counts then do not list the topic either, as when
+the recorder was not told to record it).
+"""
+
+from __future__ import annotations
+
+import json
+import math
+import os
+import signal
+import subprocess
+import sys
+from pathlib import Path
+
+import pytest
+import yaml
+from graph_support import A_STAR_DEG, COMPASS, compass_scenario
+
+from uvg_ros.cli.main import main
+from uvg_ros.io.jsonsafe import plain
+from uvg_ros.ros import analyze as analyze_mod
+from uvg_ros.ros import rosenv
+from uvg_ros.ros.bag import BagReader, BagWriter
+
+REPO = Path(__file__).resolve().parents[1]
+STEPS = 3
+PERIOD = 0.004
+#: Bound on any one process, s.
+BOUND = 60.0
+JS, AE, GE, CR, SS = ("/joint_states", "/applied_effort", "/gait_events", "/cot_report",
+                      "/sim_status")
+
+
+def _record(tmp: Path, domain: int) -> Path:
+    """A bag of a 3-step lockstep run of the compass scenario (as test_nodes_graph.py)."""
+    model, q0, dq0, stance = compass_scenario()
+    bag = tmp / "full.mcap"
+    params = tmp / "run.yaml"
+    params.write_text(yaml.safe_dump({
+        "/**": {"ros__parameters": {"biped_file": str(COMPASS), "a_star_deg": A_STAR_DEG}},
+        "biped_sim": {"ros__parameters": {
+            "initial_q": [float(x) for x in q0], "initial_dq": [float(x) for x in dq0],
+            "initial_stance": int(stance), "control_period": PERIOD, "steps": STEPS,
+            "command_timeout": 5.0, "startup_timeout": 30.0,
+            "wait_for_subscribers": ["/joint_states=3", "/applied_effort=2",
+                                     "/gait_events=2", "/sim_status=1", "/clock=1"]}},
+        "recorder": {"ros__parameters": {"bag_path": str(bag), "biped_file": str(COMPASS)}},
+    }))
+    env = rosenv.ros_environment(domain_id=domain)
+    procs = {}
+    for name, argv in (("recorder", ["-m", "uvg_ros.ros.nodes.recorder"]),
+                       ("cot_monitor", ["-m", "uvg_ros.ros.nodes.cot_monitor"]),
+                       ("controller", [str(REPO / "test" / "graph_support.py")]),
+                       ("biped_sim", ["-m", "uvg_ros.ros.nodes.biped_sim"])):
+        with open(tmp / f"{name}.log", "wb") as log:
+            procs[name] = subprocess.Popen(
+                [sys.executable, *argv, "--ros-args", "--params-file", str(params)],
+                env=env, stdout=log, stderr=subprocess.STDOUT, stdin=subprocess.DEVNULL)
+    try:
+        code = procs["biped_sim"].wait(BOUND)
+        assert code == 0, (tmp / "biped_sim.log").read_text(errors="replace")
+    finally:
+        for proc in procs.values():
+            if proc.poll() is None:
+                proc.send_signal(signal.SIGINT)
+                try:
+                    proc.wait(15)
+                except subprocess.TimeoutExpired:
+                    proc.kill()
+                    proc.wait()
+    assert procs["recorder"].returncode == 0, (tmp / "recorder.log").read_text()
+    return bag
+
+
+@pytest.fixture(scope="module")
+def full_bag(tmp_path_factory):
+    domain = rosenv.free_domain_id()
+    try:
+        yield _record(tmp_path_factory.mktemp("analyze"), domain)
+    finally:
+        rosenv.release_domain_id(domain)
+
+
+def without(bag: Path, topic: str, out: Path, *, keep_count: bool = False) -> Path:
+    """A copy of ``bag`` without the messages of ``topic``; the recorder's counts keep
+    its entry only with ``keep_count`` (recorded, but nothing arrived)."""
+    reader = BagReader(bag)
+    writer = BagWriter(out)
+    for name, meta in reader.info.metadata.items():
+        writer.add_metadata(name, {k: v for k, v in meta.items()
+                                   if keep_count or k != f"received {topic}"})
+    for m in reader.messages(decode=False):
+        if m.topic == topic:
+            continue
+        if not writer.has_topic(m.topic):
+            kind, meta = reader.info.channels[m.topic]
+            writer.add_topic(m.topic, kind, hash_string=meta.get("topic_type_hash", ""))
+        writer.write(m.topic, m.data, m.log_time, m.publish_time, m.sequence)
+    writer.close()
+    assert topic not in BagReader(out).info.counts
+    return out
+
+
+def _cli(capsys, *argv):
+    code = main(["analyze", *map(str, argv)])
+    out, err = capsys.readouterr()
+    return code, out, err
+
+
+# ------------------------------------------------------------------------ full bag
+def test_the_full_recording_has_every_figure(capsys, full_bag):
+    code, out, err = _cli(capsys, full_bag, "--json")
+    assert (code, err) == (0, "")
+    r = json.loads(out)
+    assert r["missing_topics"] == [] and r["unavailable"] == []
+    assert r["steps"] == STEPS and r["status"] == "done" and r["end_event"] == "done"
+    # The recomputed COT is the monitor's, to the bit (same CotStream on the same samples).
+    assert r["cot"] == r["monitor_cot"] and r["monitor_max_abs_diff"] == 0.0
+    # UVG at a* replicates the -3 deg slope: COT near sin 3 deg (paper §IV.B), within 5 %.
+    assert r["cot"] == pytest.approx(math.sin(math.radians(3.0)), rel=0.05)
+    assert r["energy_j"] > 0 and r["distance_m"] > 0 and len(r["per_step"]) == STEPS
+
+
+# ------------------------------------------------------------------ missing topics
+def test_no_applied_effort_makes_cot_and_energy_unavailable(capsys, full_bag, tmp_path):
+    bag = without(full_bag, AE, tmp_path / "no_effort.mcap")
+    code, out, err = _cli(capsys, bag, "--json")
+    assert code == analyze_mod.PARTIAL == 3
+    assert err == (f"uvg-ros: warning: {bag}: no /applied_effort messages; unavailable: "
+                   "cot, energy_j, distance_m, per_step, monitor_max_abs_diff, "
+                   "torque_range_nm\n")
+    r = json.loads(out)
+    assert r["missing_topics"] == [AE]
+    for figure in ("cot", "energy_j", "distance_m", "per_step", "torque_range_nm",
+                   "monitor_max_abs_diff"):
+        assert r[figure] is None, figure
+    # What does not need the torques is still there: steps, speed, the monitor's COT.
+    assert r["steps"] == STEPS and r["speed_mps"] > 0 and r["monitor_cot"] > 0
+
+    code, out, err2 = _cli(capsys, bag)
+    assert code == 3 and err2 == err
+    assert "COT unavailable" in out and "energy unavailable over unavailable" in out
+    assert "motor torques unavailable" in out and "0.00000" not in out
+
+
+def test_no_gait_events_makes_steps_unavailable(capsys, full_bag, tmp_path):
+    bag = without(full_bag, GE, tmp_path / "no_events.mcap")
+    code, out, err = _cli(capsys, bag, "--json")
+    assert code == 3
+    assert err == (f"uvg-ros: warning: {bag}: no /gait_events messages; unavailable: "
+                   "steps, end_event, speed_mps, cot, energy_j, distance_m, per_step, "
+                   "monitor_max_abs_diff\n")
+    r = json.loads(out)
+    assert r["steps"] is None and r["end_event"] is None and r["cot"] is None
+    code, out, _ = _cli(capsys, bag)
+    assert code == 3 and "steps unavailable" in out and "0 steps" not in out
+
+
+@pytest.mark.parametrize("topic", [JS, AE, GE, CR, SS])
+def test_a_missing_topic_nulls_exactly_its_figures(capsys, full_bag, tmp_path, topic):
+    full = analyze_mod.analyze(full_bag)
+    bag = without(full_bag, topic, tmp_path / "partial.mcap")
+    code, out, err = _cli(capsys, bag, "--json")
+    assert code == 3
+    assert err.count("\n") == 1 and err.startswith(f"uvg-ros: warning: {bag}: no {topic} ")
+    r = json.loads(out)
+    # The compass gait has no torso: its torso range is None in any bag, not unavailable.
+    expected = [f for f, needs in analyze_mod.NEEDS.items()
+                if topic in needs and f != "torso_range_deg"]
+    assert r["unavailable"] == expected and expected
+    for figure in analyze_mod.NEEDS:
+        if figure in expected:
+            assert r[figure] is None, figure
+        else:
+            assert r[figure] == plain(full[figure]), figure
+
+    code, out2, err2 = _cli(capsys, bag, "--json", "--allow-partial")
+    assert (code, out2, err2) == (0, out, err)
+
+
+def test_a_recorded_topic_that_stayed_empty_is_not_missing(capsys, full_bag, tmp_path):
+    # The recorder subscribed to /cot_report and got nothing (a run without a completed
+    # step): nothing is missing, there is just no monitor figure.
+    bag = without(full_bag, CR, tmp_path / "quiet_monitor.mcap", keep_count=True)
+    code, out, err = _cli(capsys, bag, "--json")
+    assert (code, err) == (0, "")
+    r = json.loads(out)
+    assert r["missing_topics"] == [] and r["monitor_cot"] is None and r["cot"] > 0
+
+
+# ----------------------------------------------------------------- pipes and paths
+def _cli_process(*argv):
+    return [sys.executable, "-m", "uvg_ros.cli", "analyze", *map(str, argv)]
+
+
+@pytest.mark.parametrize("json_flag", [["--json"], []], ids=["json", "text"])
+def test_a_closed_pipe_ends_quietly_with_141(full_bag, json_flag):
+    read_end, write_end = os.pipe()
+    os.close(read_end)  # closed before the first byte: every write fails with EPIPE
+    proc = subprocess.Popen(_cli_process(full_bag, *json_flag), stdout=write_end,
+                            stderr=subprocess.PIPE, stdin=subprocess.DEVNULL, text=True)
+    os.close(write_end)
+    try:
+        _, err = proc.communicate(timeout=120)
+    finally:
+        if proc.poll() is None:
+            proc.kill()
+    assert "Traceback" not in err and "BrokenPipe" not in err
+    assert (proc.returncode, err) == (128 + signal.SIGPIPE, "")
+
+
+def test_head_of_the_json_output(full_bag):
+    script = " ".join(_cli_process(full_bag, "--json")) + " | head -c 10"
+    done = subprocess.run(["bash", "-o", "pipefail", "-c", script], capture_output=True,
+                          text=True, timeout=120, stdin=subprocess.DEVNULL)
+    assert done.stdout == '{"bag": "/' and "Traceback" not in done.stderr
+    # 0 when the whole object fitted in the pipe before head left, else 141.
+    assert done.returncode in (0, 141) and done.stderr == ""
+
+
+def test_a_directory_gets_its_own_message(capsys, tmp_path):
+    code, out, err = _cli(capsys, tmp_path)
+    assert (code, out) == (2, "")
+    assert err == f"uvg-ros: error: {tmp_path}: is a directory, not an MCAP file\n"
+    code, _, err = _cli(capsys, tmp_path / "none.mcap")
+    assert code == 2 and err == f"uvg-ros: error: {tmp_path / 'none.mcap'}: no such file\n"
+
+
+def test_plots_of_a_bag_without_torques_are_the_phase_portrait_only(full_bag, tmp_path):
+    bag = without(full_bag, AE, tmp_path / "no_effort.mcap")
+    written = analyze_mod.plot(analyze_mod.analyze(bag), tmp_path / "plots")
+    assert [p.name for p in written] == ["phase.png"]
+    assert sorted(p.name for p in (tmp_path / "plots").iterdir()) == ["phase.png"]
