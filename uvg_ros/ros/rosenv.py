@@ -16,8 +16,8 @@ ship no RPATH. What they need at run time:
   when unset. On a sourced ROS 2 install it is already set and left alone.
 - ``ROS_AUTOMATIC_DISCOVERY_RANGE=LOCALHOST`` (subprocesses only, default): a run of
   several nodes on this machine stays on loopback unless the caller says otherwise.
-- ``ROS_DOMAIN_ID``: given explicitly (see :func:`free_domain_id`) so that parallel
-  runs and tests do not hear each other.
+- ``ROS_DOMAIN_ID``: given explicitly (see :func:`free_domain_id`, held through a
+  machine-wide lock file per ID) so that parallel runs and tests do not hear each other.
 
 ``python -m uvg_ros.ros.rosenv`` prints ``export`` lines for a shell.
 """
@@ -93,26 +93,44 @@ def prepare_current_process() -> None:
         os.environ["AMENT_PREFIX_PATH"] = str(prefix)
 
 
-def free_domain_id() -> int:
+def _lock_dir() -> Path:
+    lock_dir = Path(tempfile.gettempdir()) / "uvg_ros_domain_ids"
+    lock_dir.mkdir(exist_ok=True)
+    return lock_dir
+
+
+def domain_lock_file(domain: int) -> Path:
+    """The machine-wide lock file of ``domain`` (held with ``flock`` while in use)."""
+    return _lock_dir() / f"{int(domain)}.lock"
+
+
+def claim_domain_id(domain: int) -> bool:
+    """Hold ``domain`` like :func:`free_domain_id` does; False if another process holds it."""
+    if domain in _held_domain_locks:
+        return True
+    fd = os.open(domain_lock_file(domain), os.O_CREAT | os.O_RDWR, 0o666)
+    try:
+        fcntl.flock(fd, fcntl.LOCK_EX | fcntl.LOCK_NB)
+    except BlockingIOError:
+        os.close(fd)
+        return False
+    _held_domain_locks[domain] = fd
+    return True
+
+
+def free_domain_id(exclude=()) -> int:
     """A ROS_DOMAIN_ID no other process on this machine holds through this function.
 
     Each ID is held by an exclusive ``flock`` on a file in the temp directory until
     :func:`release_domain_id` or the end of this process, so concurrent test runs on
-    one machine get different domains. Raises RuntimeError when the range is taken.
+    one machine get different domains. ``exclude``: IDs not to hand out. Raises
+    RuntimeError when the range is taken.
     """
-    lock_dir = Path(tempfile.gettempdir()) / "uvg_ros_domain_ids"
-    lock_dir.mkdir(exist_ok=True)
-    candidates = [d for d in DOMAIN_ID_RANGE if d not in _held_domain_locks]
+    candidates = [d for d in DOMAIN_ID_RANGE if d not in _held_domain_locks and d not in exclude]
     random.shuffle(candidates)
     for domain in candidates:
-        fd = os.open(lock_dir / f"{domain}.lock", os.O_CREAT | os.O_RDWR, 0o666)
-        try:
-            fcntl.flock(fd, fcntl.LOCK_EX | fcntl.LOCK_NB)
-        except BlockingIOError:
-            os.close(fd)
-            continue
-        _held_domain_locks[domain] = fd
-        return domain
+        if claim_domain_id(domain):
+            return domain
     raise RuntimeError(f"no free ROS_DOMAIN_ID in {DOMAIN_ID_RANGE}")
 
 

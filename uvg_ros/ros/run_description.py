@@ -17,7 +17,7 @@ from __future__ import annotations
 
 import json
 import sys
-from dataclasses import dataclass, field
+from dataclasses import dataclass, field, replace
 from datetime import datetime
 from pathlib import Path
 
@@ -87,6 +87,12 @@ class RunDescription:
     biped_file: Path
     bag: Path
     nodes: tuple[NodeLaunch, ...]
+
+    def in_domain(self, domain_id: int) -> RunDescription:
+        """The same run with ROS_DOMAIN_ID ``domain_id`` set for every node."""
+        return replace(self, nodes=tuple(
+            replace(n, env={**n.env, "ROS_DOMAIN_ID": str(int(domain_id))})
+            for n in self.nodes))
 
     def node(self, name: str) -> NodeLaunch:
         return next(n for n in self.nodes if n.name == name)

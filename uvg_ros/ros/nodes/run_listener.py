@@ -3,7 +3,10 @@
 It listens, in the run's domain and in a context of its own (the launcher's process
 keeps its signal handlers), to ``/sim_status`` (the final status), ``/cot_report``
 (the last report) and ``/gait_events`` (heelstrike count and step periods), and hands
-each message to the run it watches. Not a console script: the launcher spins it.
+each message to the run it watches. It also reads the ROS graph: who publishes on the
+run's topics (:meth:`RunListener.foreign_publishers`), and, before a run, which nodes
+already live in a domain (:func:`domain_nodes`). Not a console script: the launcher
+spins it.
 """
 
 from __future__ import annotations
@@ -20,6 +23,30 @@ from uvg_ros.ros import topics
 from uvg_ros.ros.nodes.common import qos
 
 NAME = "uvg_ros_run"
+#: Node name of the probe of :func:`domain_nodes`.
+PROBE = "uvg_ros_domain_probe"
+
+
+def domain_nodes(domain: int, wait_s: float) -> list[str]:
+    """Nodes other than the probe itself found in ``domain`` within ``wait_s`` s (wall):
+    a short DDS discovery in a context of its own, returned as soon as one shows up."""
+    context = rclpy.Context()
+    rclpy.init(context=context, domain_id=domain, signal_handler_options=SignalHandlerOptions.NO)
+    try:
+        node = Node(PROBE, context=context)
+        executor = SingleThreadedExecutor(context=context)
+        executor.add_node(node)
+        end = time.monotonic() + wait_s
+        found: list[str] = []
+        while not found and time.monotonic() < end:
+            executor.spin_once(timeout_sec=0.05)
+            found = [f"{ns.rstrip('/')}/{name}" for name, ns in
+                     node.get_node_names_and_namespaces() if name != PROBE]
+        executor.shutdown()
+        node.destroy_node()
+        return sorted(found)
+    finally:
+        rclpy.try_shutdown(context=context)
 
 
 class RunListener(Node):
@@ -51,6 +78,23 @@ class RunListener(Node):
         if msg.event == GaitEvent.EVENT_HEELSTRIKE:
             self.run.heelstrikes = max(self.run.heelstrikes, msg.step_index + 1)
             self.run.step_periods[msg.step_index] = msg.step_period
+
+    def foreign_publishers(self, expected: dict[str, str]) -> list[str]:
+        """Publishers on the topics of ``expected`` ({topic: the run's node publishing
+        it}) other than that one node, one line each; a second endpoint under the run
+        node's name counts as foreign too."""
+        found = []
+        for topic, own in expected.items():
+            names = [f"{i.node_namespace.rstrip('/')}/{i.node_name}"
+                     for i in self.get_publishers_info_by_topic(topic)]
+            ours = [n for n in names if n == f"/{own}"]
+            others = sorted(n for n in names if n != f"/{own}")
+            if len(ours) > 1:
+                others.append(f"a second /{own}")
+            if others:
+                found.append(f"foreign publisher on {topic}: {', '.join(others)} "
+                             f"(only /{own} may publish it)")
+        return found
 
     def spin_once(self, timeout: float):
         self.spinner.spin_once(timeout_sec=timeout)
