@@ -20,7 +20,10 @@ Modes (parameter ``mode``):
 
 Commands with the wrong length, wrong joint names, non-finite values, or a stamp that
 answers no current state are rejected: counted, logged, never applied. Answers to a
-state already answered (after a re-send) are counted as duplicates and dropped.
+state already answered (after a re-send) are counted as duplicates and dropped. A
+rejected command from a publisher that is not a controller node of the run (its
+endpoint looked up on the graph by the message's publisher GID) also counts as
+``foreign_rejected=`` in the status detail: ``uvg-ros run`` fails on those.
 Torques beyond ``torque_limits`` are clamped and counted.
 
 Exit status: 0 when the run is done (or stopped by a signal), 2 when it ended in a
@@ -49,7 +52,7 @@ from uvg_ros.model.equations import BipedModel
 from uvg_ros.model.names import MOTOR_NAMES, coordinate_names
 from uvg_ros.model.stick import stick_points
 from uvg_ros.ros import topics
-from uvg_ros.ros.node_params import BIPED_SIM
+from uvg_ros.ros.node_params import BIPED_SIM, CONTROLLERS
 from uvg_ros.ros.nodes import common
 from uvg_ros.ros.nodes.common import EXIT_OK, EXIT_RUN_FAILED, declare, from_time, qos, to_time
 from uvg_ros.sim.session import (
@@ -107,6 +110,8 @@ class BipedSim(Node):
         self.answered: list[int] = []     # recent stamps already answered
         self.pending: tuple | None = None  # realtime: (stamp, tau) newest valid command
         self.held_stamp = -1
+        self.foreign_rejected = 0
+        self.controller_gids: set[bytes] = set()  # /effort_command endpoints of the run
         self.next_tick = 0.0
         self.last_marker_t = -math.inf
 
@@ -212,7 +217,8 @@ class BipedSim(Node):
                         sim_time=float(s.state.t - s.t0),
                         rejected_commands=s.counters.rejected,
                         missed_deadlines=s.counters.missed_deadlines,
-                        detail=(s.detail + "; " if s.detail else "") + s.counters.detail())
+                        detail=(s.detail + "; " if s.detail else "") + s.counters.detail()
+                        + f" foreign_rejected={self.foreign_rejected}")
         msg.header.stamp = to_time(stamp_ns(s.state.t))
         self.pub_status.publish(msg)
 
@@ -261,13 +267,28 @@ class BipedSim(Node):
             f"rejected={s.counters.rejected} missed_deadlines={s.counters.missed_deadlines}")
         self.finished = True
 
-    def reject(self, reason: str):
+    def reject(self, reason: str, info=None):
         self.session.counters.rejected += 1
+        if not self.from_controller(info):
+            self.foreign_rejected += 1
         self.get_logger().warning(f"rejected effort command: {reason}",
                                   throttle_duration_sec=1.0)
 
+    def from_controller(self, info) -> bool:
+        """Whether the message of ``info`` (rclpy MessageInfo) came from a controller node."""
+        gid = ((info or {}).get("publisher_gid") or {}).get("data")
+        if gid is None:
+            return True  # no GID to check: not counted as foreign
+        gid = bytes(gid)
+        if gid not in self.controller_gids:
+            self.controller_gids = {
+                bytes(e.endpoint_gid) for e in
+                self.get_publishers_info_by_topic(topics.EFFORT_COMMAND.name)
+                if e.node_name in CONTROLLERS.values() and e.node_namespace == "/"}
+        return gid in self.controller_gids
+
     # ------------------------------------------------------------------ callbacks
-    def on_effort_command(self, msg: EffortCommand):
+    def on_effort_command(self, msg: EffortCommand, info: dict):
         if self.phase != "running":
             return
         stamp = from_time(msg.header.stamp)
@@ -282,7 +303,7 @@ class BipedSim(Node):
                 raise CommandRejected(f"stamp {stamp} ns is stale or unknown")
             tau = check_command(msg.name, msg.effort)
         except CommandRejected as err:
-            self.reject(str(err))
+            self.reject(str(err), info)
             return
         self.last_valid_wall = time.monotonic()
         self.answered = (self.answered + [stamp])[-16:]
