@@ -1,24 +1,38 @@
 """``uvg-ros run``: the whole stack as separate processes, without a launch system.
 
-1. Pick the DDS domain: ``ROS_DOMAIN_ID`` if the user set one, else a free one
-   (``rosenv.free_domain_id``); discovery stays on localhost.
+1. Pick the DDS domain, the run's own whatever the environment (an exported
+   ``ROS_DOMAIN_ID`` is not used): a free one (``rosenv.free_domain_id``), or the
+   ``--domain N`` asked for, refused when in use (:func:`claim_domain`). A domain is in
+   use when another process holds its machine-wide lock file (``rosenv``: every
+   ``uvg-ros run`` and the tests hold theirs for as long as they use it) or when a short
+   DDS discovery probe (``nodes.run_listener.domain_nodes``, ``PROBE_S``) finds any node
+   in it; a free domain with nodes in it is skipped the same way. Refusing rather than
+   tagging every message with a run id: the run's topics carry standard messages
+   (``sensor_msgs/JointState``, ``rosgraph_msgs/Clock``) with no field for one, and
+   every node, the bag and Foxglove would have to filter; a domain of its own isolates
+   the run at the DDS level, for all of them at once. Discovery stays on localhost.
 2. Describe the run (``run_description.describe_run``, the same description
    ``launch/uvg.launch.py`` uses: the parameter file checked, the nodes and their
    parameters) and check the biped design, before starting anything.
 3. Start recorder, cot_monitor, the controller node, with ``--live`` the live view
    (``nodes.live_view``), and biped_sim (each ``python -m uvg_ros.ros.nodes.<node>
    --ros-args --params-file FILE -p ...``) in their own sessions, logs and
-   ``pids.json`` (the processes) in ``<bag>.logs/``. biped_sim waits until the others
-   subscribe, so the recording starts with the first state. Each node dies with this
-   process (SIGTERM from the kernel, ``nodes.common.die_with_launcher``), even if
-   this process is killed with SIGKILL.
+   ``pids.json`` (the processes and the domain) in ``<bag>.logs/``. biped_sim waits until
+   the others subscribe, so the recording starts with the first state. Each node dies
+   with this process (SIGTERM from the kernel, ``nodes.common.die_with_launcher``), even
+   if this process is killed with SIGKILL.
 4. Wait for biped_sim to end the run (N steps, a failure, a controller timeout), watching
-   ``/sim_status`` and ``/cot_report`` from a node of its own (``nodes.run_listener``);
-   a node that dies early, a signal, or ``--timeout`` stops the run.
-5. Stop the rest in order with SIGINT (controller, monitor, live view, then the recorder, which
-   finalises the bag), SIGKILL only after a grace period.
-6. Print the summary (status, steps, speed, COT, bag, messages recorded vs published);
-   exit 0 only when the run is done.
+   ``/sim_status`` and ``/cot_report`` from a node of its own (``nodes.run_listener``),
+   and the graph every ``GRAPH_CHECK_S``: only the run's own node may publish on each
+   of its topics. A node that dies early, a signal, or ``--timeout`` stops the run.
+5. Stop the rest in order with SIGINT (controller, monitor, live view, then the recorder,
+   which finalises the bag), SIGKILL only after a grace period.
+6. Print the summary (status, steps, speed, COT, bag, messages recorded vs published,
+   domain) and ``problems``, one line each (also on stderr): a node that exited non-zero
+   (with the last error line of its log), a foreign publisher, commands biped_sim
+   rejected from a publisher that is not the run's controller (``foreign_rejected``), a
+   lost message (recorded < published). Exit 0 only when the run is done without a
+   problem; a done run with problems has status ``failed``.
 """
 
 from __future__ import annotations
@@ -29,6 +43,7 @@ import os
 import re
 import signal
 import subprocess
+import sys
 import time
 from pathlib import Path
 
@@ -56,6 +71,16 @@ EXIT_DONE, EXIT_RUN_FAILED, EXIT_INTERRUPTED = 0, 1, 130
 PIDS_FILE = "pids.json"
 GRACE_S = {"biped_sim": 10.0, "recorder": 20.0}
 DEFAULT_GRACE_S = 8.0
+#: Discovery probe of a domain before it is used, s: a node already there may answer
+#: the probe's first announcements or only with its periodic one, every 3 s in Fast DDS
+#: (measured here: found after 0.2-3.1 s). The probe returns at the first node it finds.
+PROBE_S = 4.0
+#: Interval of the listener's publisher check during the run (wall), s.
+GRAPH_CHECK_S = 0.5
+#: Valid ROS_DOMAIN_IDs (the DDS port mapping of ROS 2 on Linux).
+DOMAIN_IDS = range(0, 233)
+#: rclpy's log line prefix, e.g. ``[ERROR] [1712.3] [recorder]: ``.
+_LOG_PREFIX = re.compile(r"^\[(?P<level>[A-Z]+)\] \[[0-9.]+\] \[[^\]]*\]: ")
 
 
 def add_arguments(parser):
@@ -67,6 +92,9 @@ def add_arguments(parser):
                         help="MCAP file to write (default: bags/<params>-<time>.mcap)")
     parser.add_argument("--timeout", type=float, metavar="S", default=600.0,
                         help="wall-clock limit of the whole run (default 600 s)")
+    parser.add_argument("--domain", type=int, metavar="N", default=None,
+                        help="ROS_DOMAIN_ID of the run, refused when in use (default: a free "
+                             "one; an exported ROS_DOMAIN_ID is not used)")
     parser.add_argument("--live", type=int, nargs="?", const=LIVE_PORT, default=None,
                         metavar="PORT",
                         help="serve a live view (Foxglove WebSocket) on 127.0.0.1:PORT "
@@ -77,24 +105,59 @@ def add_arguments(parser):
 def run(args) -> int:
     """Entry point of ``uvg-ros run``."""
     rosenv.prepare_current_process()  # the ament index (share config/) and the listener
-    own_domain = "ROS_DOMAIN_ID" not in os.environ
-    domain = rosenv.free_domain_id() if own_domain else int(os.environ["ROS_DOMAIN_ID"])
+    # The listener's and the probe's discovery stays on loopback like the nodes'.
+    os.environ.setdefault("ROS_AUTOMATIC_DISCOVERY_RANGE", "LOCALHOST")
+    domain = None
     try:
-        description = describe(args, domain)
+        description = describe(args)  # bad input fails before any domain is probed
+        domain = claim_domain(getattr(args, "domain", None))
+        description = description.in_domain(domain)
         if description.live_port is not None and not args.json:
             print(f"live view: ws://{LIVE_HOST}:{description.live_port} (Foxglove: Open "
                   "connection -> Foxglove WebSocket)", flush=True)
         summary = Launch(description, domain, args.timeout).execute()
     finally:
-        if own_domain:
+        if domain is not None:
             rosenv.release_domain_id(domain)
     if args.json:
         print(json.dumps(plain(summary), allow_nan=False))
     else:
         _print_summary(summary)
-    if summary["status"] == "done":
+    for problem in summary["problems"]:
+        print(f"uvg-ros run: {problem}", file=sys.stderr)
+    if summary["status"] == "done" and not summary["problems"]:
         return EXIT_DONE
     return EXIT_INTERRUPTED if summary["status"] == "interrupted" else EXIT_RUN_FAILED
+
+
+def claim_domain(asked: int | None) -> int:
+    """The run's domain, held (``rosenv.claim_domain_id``) until ``release_domain_id``:
+    ``asked`` if it is free, else UvgError; None: a free domain without nodes in it."""
+    from uvg_ros.ros.nodes.run_listener import domain_nodes  # rclpy only for a run
+
+    if asked is not None:
+        if asked not in DOMAIN_IDS:
+            raise UvgError(f"--domain {asked}: a ROS_DOMAIN_ID is in "
+                           f"{DOMAIN_IDS.start}..{DOMAIN_IDS.stop - 1}")
+        if not rosenv.claim_domain_id(asked):
+            raise UvgError(f"--domain {asked}: in use by another uvg-ros run or test on "
+                           f"this machine (lock {rosenv.domain_lock_file(asked)})")
+        nodes = domain_nodes(asked, PROBE_S)
+        if nodes:
+            rosenv.release_domain_id(asked)
+            raise UvgError(f"--domain {asked}: in use, ROS nodes found on it: "
+                           f"{', '.join(nodes)}")
+        return asked
+    skipped: list[int] = []
+    while True:
+        try:
+            domain = rosenv.free_domain_id(exclude=skipped)
+        except RuntimeError as err:
+            raise UvgError(str(err)) from None
+        if not domain_nodes(domain, PROBE_S):
+            return domain
+        rosenv.release_domain_id(domain)
+        skipped.append(domain)
 
 
 def describe(args, domain_id: int | None = None) -> RunDescription:
@@ -129,6 +192,11 @@ class Launch:
         self.report = None       # last CotReport
         self.heelstrikes = 0
         self.step_periods: dict[int, float] = {}  # step index -> period (s)
+        self.foreign: list[str] = []  # foreign publishers seen, one line each
+        self.early_exit = ""          # the node whose early exit ended the run
+        controller = CONTROLLERS[self.run_file.controller]
+        self.publishers = {t.name: controller if t.publisher == "controller" else t.publisher
+                           for t in topics.ALL}
 
     # ------------------------------------------------------------------ processes
     def start(self, node: NodeLaunch, env: dict):
@@ -145,7 +213,7 @@ class Launch:
     def record_pids(self):
         """``<logs>/pids.json``: this process and its nodes, for whoever must check on
         them after this process is gone."""
-        record = {"launcher": os.getpid(),
+        record = {"launcher": os.getpid(), "domain_id": self.domain,
                   "nodes": {name: proc.pid for name, proc in self.procs.items()}}
         (self.logs / PIDS_FILE).write_text(json.dumps(record, indent=1) + "\n")
 
@@ -177,14 +245,13 @@ class Launch:
             # rclpy only when a run starts: the other uvg-ros commands need no ROS.
             from uvg_ros.ros.nodes.run_listener import RunListener
 
-            # The listener's discovery stays on loopback like the nodes' (ros_environment).
-            os.environ.setdefault("ROS_AUTOMATIC_DISCOVERY_RANGE", "LOCALHOST")
             listener = RunListener(domain, self)
             try:
                 for node in self.description.nodes:
                     self.start(node, env)
                 self.record_pids()
                 outcome = self._wait(listener, started)
+                self._check_graph(listener)
                 sim_code = self.stop("biped_sim")
                 listener.spin_until(self._final_status, 2.0)
                 if self._expect_report() and not self.stop_signal:
@@ -208,6 +275,7 @@ class Launch:
         self.stop_signal = signal.Signals(signum).name
 
     def _wait(self, listener, started) -> str:
+        checked = time.monotonic()
         while True:
             listener.spin_once(0.05)
             if self.stop_signal:
@@ -218,9 +286,25 @@ class Launch:
             for node, proc in self.procs.items():
                 if node != "biped_sim" and proc.poll() is not None and \
                         node != CONTROLLERS[self.run_file.controller]:
-                    return f"{node} exited early (code {proc.returncode})"
-            if time.monotonic() - started > self.timeout:
+                    self.early_exit = node
+                    return f"{node} exited early (code {proc.returncode})" + \
+                        self._reason(node)
+            now = time.monotonic()
+            if now - checked >= GRAPH_CHECK_S:
+                self._check_graph(listener)
+                checked = now
+            if now - started > self.timeout:
                 return f"the run took longer than --timeout {self.timeout:g} s"
+
+    def _check_graph(self, listener):
+        for line in listener.foreign_publishers(self.publishers):
+            if line not in self.foreign:
+                self.foreign.append(line)
+
+    def _reason(self, node: str) -> str:
+        """``": <the last error line of the node's log>"``, or "" if it has none."""
+        line = last_error_line(self.logs / f"{node}.log")
+        return f": {line}" if line else ""
 
     def _final_status(self) -> bool:
         return self.status is not None and self.status.status != "running"
@@ -246,8 +330,13 @@ class Launch:
         published = _published_states(st.detail if st is not None else "")
         recorded = counts.get(topics.JOINT_STATES.name) if counts else None
         r = self.report
+        lost = published - recorded if published is not None and recorded is not None else None
+        problems = self._problems(outcome, status, codes, st, recorded, published)
+        if status == "done" and problems:
+            status = "failed"
         return {
             "status": status,
+            "problems": problems,
             "detail": outcome or (st.detail.split("; ")[0] if st is not None else ""),
             "steps": int(st.steps_completed) if st is not None else self.heelstrikes,
             "sim_time_s": float(st.sim_time) if st is not None else math.nan,
@@ -259,14 +348,59 @@ class Launch:
             "logs": str(self.logs),
             "recorded": counts,
             "joint_states_published": published,
-            "joint_states_lost": (published - recorded
-                                  if published is not None and recorded is not None else None),
+            "joint_states_lost": lost,
             "exit_codes": codes,
             "controller": self.run_file.controller,
             "params": str(self.run_file.path),
             "domain_id": domain,
             "wall_time_s": wall,
         }
+
+
+    def _problems(self, outcome, status, codes, st, recorded, published) -> list[str]:
+        """Why the run is not to be trusted (or not done), one line each."""
+        problems = [outcome] if outcome and not self.stop_signal else []
+        for node, code in codes.items():
+            if code in (0, None) or node == self.early_exit:
+                continue
+            if node == "biped_sim" and code == EXIT_RUN_FAILED and status not in (
+                    "done", "interrupted", "error"):
+                continue  # the failure or timeout the status reports
+            problems.append(f"{node} exited with code {code}" + self._reason(node))
+        problems += self.foreign
+        foreign = _detail_count(st.detail if st is not None else "", "foreign_rejected")
+        if foreign:
+            problems.append(f"biped_sim rejected {foreign} effort command(s) from publishers "
+                            "that are not the run's controller")
+        if recorded is not None and published is not None and recorded != published:
+            problems.append(f"joint states lost: {recorded} recorded of {published} published"
+                            if recorded < published else
+                            f"more joint states recorded ({recorded}) than biped_sim "
+                            f"published ({published}): another publisher")
+        elif recorded is None and not problems and status != "interrupted":
+            problems.append(f"no complete recording in {self.bag}")
+        return problems
+
+
+def last_error_line(log: Path) -> str:
+    """The last line of a node's log that is not INFO/WARN/DEBUG, without rclpy's prefix
+    ("" if there is none)."""
+    try:
+        lines = log.read_text(errors="replace").splitlines()
+    except OSError:
+        return ""
+    for line in reversed(lines):
+        match = _LOG_PREFIX.match(line)
+        if not line.strip() or (match and match["level"] in ("INFO", "WARN", "DEBUG")):
+            continue
+        return line[match.end():].strip() if match else line.strip()
+    return ""
+
+
+def _detail_count(detail: str, key: str) -> int | None:
+    """``key=N`` of a SimStatus detail, None if absent."""
+    found = re.search(rf"\b{key}=(\d+)", detail)
+    return int(found.group(1)) if found else None
 
 
 def _speed(report, periods: dict) -> float:
@@ -279,11 +413,8 @@ def _speed(report, periods: dict) -> float:
 
 def _published_states(detail: str) -> int | None:
     """States sent by biped_sim (first sends + re-sends), from its SimStatus detail."""
-    states = re.search(r"\bstates=(\d+)", detail)
-    resends = re.search(r"\bresends=(\d+)", detail)
-    if not states:
-        return None
-    return int(states.group(1)) + (int(resends.group(1)) if resends else 0)
+    states = _detail_count(detail, "states")
+    return None if states is None else states + (_detail_count(detail, "resends") or 0)
 
 
 def _recorded_counts(bag: Path) -> dict | None:
@@ -304,7 +435,7 @@ def _print_summary(s: dict):
 
     print(f"run: {s['status']}" + (f" ({s['detail']})" if s["detail"] else ""))
     print(f"  steps {s['steps']}, {num(s['sim_time_s'], '.3f')} s simulated in "
-          f"{s['wall_time_s']:.1f} s, controller {s['controller']}")
+          f"{s['wall_time_s']:.1f} s, controller {s['controller']}, domain {s['domain_id']}")
     print(f"  speed {num(s['speed_mps'], '.4f')} m/s, COT {num(s['cot'], '.5f')}")
     print(f"  commands rejected {s['rejected_commands']}, missed deadlines "
           f"{s['missed_deadlines']}")
@@ -313,3 +444,5 @@ def _print_summary(s: dict):
         print(f"  bag {s['bag']} (joint states: {num(s['joint_states_published'], 'd')} "
               f"published, {num(lost, 'd')} lost)")
     print(f"  logs {s['logs']}")
+    for problem in s["problems"]:
+        print(f"  problem: {problem}")
