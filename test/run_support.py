@@ -12,8 +12,9 @@ from uvg_ros.ros import rosenv
 
 
 def run_stack(params_file, steps: int, bag, domain_id: int, timeout: float = 900) -> dict:
-    """``uvg-ros run`` of ``params_file`` for ``steps`` steps recording ``bag`` on ROS
-    domain ``domain_id``; asserts it succeeded and returns its JSON summary."""
+    """``uvg-ros run`` of ``params_file`` for ``steps`` steps recording ``bag``, with
+    ROS_DOMAIN_ID=``domain_id`` exported (the run takes a domain of its own all the
+    same); asserts it succeeded without problems and returns its JSON summary."""
     env = rosenv.ros_environment()
     env["ROS_DOMAIN_ID"] = str(domain_id)
     cmd = [str(Path(sys.executable).with_name("uvg-ros")), "run", "--params",
@@ -23,4 +24,6 @@ def run_stack(params_file, steps: int, bag, domain_id: int, timeout: float = 900
     done = subprocess.run(cmd, env=env, capture_output=True, text=True, timeout=timeout,
                           stdin=subprocess.DEVNULL)
     assert done.returncode == 0, done.stderr[-2000:]
-    return json.loads(done.stdout.strip().splitlines()[-1])
+    summary = json.loads(done.stdout.strip().splitlines()[-1])
+    assert summary["problems"] == [] and summary["domain_id"] != domain_id, summary
+    return summary

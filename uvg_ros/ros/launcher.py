@@ -325,7 +325,9 @@ class Launch:
             status = "error" if status in (None, "running", "interrupted") else status
         elif status is None:
             status = "error"
-            outcome = f"biped_sim ended (code {codes.get('biped_sim')}) without a final status"
+            outcome = f"biped_sim ended (code {codes.get('biped_sim')}) without a final " \
+                "status" + self._reason("biped_sim")
+            self.early_exit = "biped_sim"
         counts = _recorded_counts(self.bag)
         published = _published_states(st.detail if st is not None else "")
         recorded = counts.get(topics.JOINT_STATES.name) if counts else None
