@@ -73,7 +73,9 @@ class Squatter:
         end = time.monotonic() + seconds
         while time.monotonic() < end:
             if self.pub is not None:
-                self.pub.publish(EffortCommand(name=["intruder"], effort=[1.0]))
+                msg = EffortCommand(name=["intruder"], effort=[1.0])
+                msg.header.stamp.sec = 10**6  # answers no state (stamp 0 would be a duplicate)
+                self.pub.publish(msg)
             self.executor.spin_once(timeout_sec=0.05)
 
     def close(self):

@@ -111,7 +111,7 @@ class BipedSim(Node):
         self.pending: tuple | None = None  # realtime: (stamp, tau) newest valid command
         self.held_stamp = -1
         self.foreign_rejected = 0
-        self.controller_gids: set[bytes] = set()  # /effort_command endpoints of the run
+        self.publisher_kinds: dict[bytes, bool] = {}  # command publisher GID -> a controller?
         self.next_tick = 0.0
         self.last_marker_t = -math.inf
 
@@ -267,25 +267,25 @@ class BipedSim(Node):
             f"rejected={s.counters.rejected} missed_deadlines={s.counters.missed_deadlines}")
         self.finished = True
 
-    def reject(self, reason: str, info=None):
+    def reject(self, reason: str, info: dict):
         self.session.counters.rejected += 1
         if not self.from_controller(info):
             self.foreign_rejected += 1
         self.get_logger().warning(f"rejected effort command: {reason}",
                                   throttle_duration_sec=1.0)
 
-    def from_controller(self, info) -> bool:
-        """Whether the message of ``info`` (rclpy MessageInfo) came from a controller node."""
-        gid = ((info or {}).get("publisher_gid") or {}).get("data")
+    def from_controller(self, info: dict) -> bool:
+        """Whether the message of ``info`` (rclpy MessageInfo) came from a controller node:
+        its publisher GID looked up among /effort_command's endpoints on the graph."""
+        gid = (info.get("publisher_gid") or {}).get("data")
         if gid is None:
             return True  # no GID to check: not counted as foreign
         gid = bytes(gid)
-        if gid not in self.controller_gids:
-            self.controller_gids = {
-                bytes(e.endpoint_gid) for e in
-                self.get_publishers_info_by_topic(topics.EFFORT_COMMAND.name)
-                if e.node_name in CONTROLLERS.values() and e.node_namespace == "/"}
-        return gid in self.controller_gids
+        if gid not in self.publisher_kinds:
+            for e in self.get_publishers_info_by_topic(topics.EFFORT_COMMAND.name):
+                self.publisher_kinds[bytes(e.endpoint_gid)] = (
+                    e.node_name in CONTROLLERS.values() and e.node_namespace == "/")
+        return self.publisher_kinds.get(gid, False)
 
     # ------------------------------------------------------------------ callbacks
     def on_effort_command(self, msg: EffortCommand, info: dict):
