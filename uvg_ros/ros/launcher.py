@@ -358,7 +358,6 @@ class Launch:
             "wall_time_s": wall,
         }
 
-
     def _problems(self, outcome, status, codes, st, recorded, published) -> list[str]:
         """Why the run is not to be trusted (or not done), one line each."""
         problems = [outcome] if outcome and not self.stop_signal else []
@@ -445,6 +444,4 @@ def _print_summary(s: dict):
         lost = s["joint_states_lost"]
         print(f"  bag {s['bag']} (joint states: {num(s['joint_states_published'], 'd')} "
               f"published, {num(lost, 'd')} lost)")
-    print(f"  logs {s['logs']}")
-    for problem in s["problems"]:
-        print(f"  problem: {problem}")
+    print(f"  logs {s['logs']}")  # problems: one line each on stderr (run)
