@@ -251,7 +251,7 @@ class Launch:
                     self.start(node, env)
                 self.record_pids()
                 outcome = self._wait(listener, started)
-                self._check_graph(listener)
+                self._check_graph(listener, final=True)
                 sim_code = self.stop("biped_sim")
                 listener.spin_until(self._final_status, 2.0)
                 if self._expect_report() and not self.stop_signal:
@@ -296,8 +296,8 @@ class Launch:
             if now - started > self.timeout:
                 return f"the run took longer than --timeout {self.timeout:g} s"
 
-    def _check_graph(self, listener):
-        for line in listener.foreign_publishers(self.publishers):
+    def _check_graph(self, listener, final: bool = False):
+        for line in listener.foreign_publishers(self.publishers, final):
             if line not in self.foreign:
                 self.foreign.append(line)
 
@@ -444,4 +444,4 @@ def _print_summary(s: dict):
         lost = s["joint_states_lost"]
         print(f"  bag {s['bag']} (joint states: {num(s['joint_states_published'], 'd')} "
               f"published, {num(lost, 'd')} lost)")
-    print(f"  logs {s['logs']}")  # problems: one line each on stderr (run)
+    print(f"  logs {s['logs']}")  # the problems go to stderr, one line each (run)

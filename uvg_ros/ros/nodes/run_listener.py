@@ -23,6 +23,8 @@ from uvg_ros.ros import topics
 from uvg_ros.ros.nodes.common import qos
 
 NAME = "uvg_ros_run"
+#: The node name the graph gives an endpoint before its node's name is known.
+UNKNOWN_NAME = "_NODE_NAME_UNKNOWN_"
 #: Node name of the probe of :func:`domain_nodes`.
 PROBE = "uvg_ros_domain_probe"
 
@@ -79,14 +81,16 @@ class RunListener(Node):
             self.run.heelstrikes = max(self.run.heelstrikes, msg.step_index + 1)
             self.run.step_periods[msg.step_index] = msg.step_period
 
-    def foreign_publishers(self, expected: dict[str, str]) -> list[str]:
+    def foreign_publishers(self, expected: dict[str, str], final: bool = False) -> list[str]:
         """Publishers on the topics of ``expected`` ({topic: the run's node publishing
         it}) other than that one node, one line each; a second endpoint under the run
-        node's name counts as foreign too."""
+        node's name counts as foreign too. An endpoint whose node is not named yet (its
+        name arrives after the endpoint) is left for a later call, unless ``final``."""
         found = []
         for topic, own in expected.items():
             names = [f"{i.node_namespace.rstrip('/')}/{i.node_name}"
-                     for i in self.get_publishers_info_by_topic(topic)]
+                     for i in self.get_publishers_info_by_topic(topic)
+                     if final or i.node_name != UNKNOWN_NAME]
             ours = [n for n in names if n == f"/{own}"]
             others = sorted(n for n in names if n != f"/{own}")
             if len(ours) > 1:
