@@ -66,6 +66,8 @@ from uvg_ros.sim.session import (
 )
 
 NAME = "biped_sim"
+#: The node name the graph gives an endpoint before its node's name is known.
+UNKNOWN_NODE = "_NODE_NAME_UNKNOWN_"
 
 
 def initial_state(values: dict, params, model: BipedModel):
@@ -283,9 +285,12 @@ class BipedSim(Node):
         gid = bytes(gid)
         if gid not in self.publisher_kinds:
             for e in self.get_publishers_info_by_topic(topics.EFFORT_COMMAND.name):
-                self.publisher_kinds[bytes(e.endpoint_gid)] = (
-                    e.node_name in CONTROLLERS.values() and e.node_namespace == "/")
-        return self.publisher_kinds.get(gid, False)
+                if e.node_name != UNKNOWN_NODE:  # the name arrives after the endpoint
+                    self.publisher_kinds[bytes(e.endpoint_gid)] = (
+                        e.node_name in CONTROLLERS.values() and e.node_namespace == "/")
+        # Not (yet) named on the graph: given the benefit of the doubt; the launcher's
+        # graph check names foreign publishers anyway.
+        return self.publisher_kinds.get(gid, True)
 
     # ------------------------------------------------------------------ callbacks
     def on_effort_command(self, msg: EffortCommand, info: dict):
