@@ -194,6 +194,7 @@ class Launch:
         self.step_periods: dict[int, float] = {}  # step index -> period (s)
         self.foreign: list[str] = []  # foreign publishers seen, one line each
         self.early_exit = ""          # the node whose early exit ended the run
+        self.killed: set[str] = set()  # nodes SIGKILLed after their grace period
         controller = CONTROLLERS[self.run_file.controller]
         self.publishers = {t.name: controller if t.publisher == "controller" else t.publisher
                            for t in topics.ALL}
@@ -229,6 +230,7 @@ class Launch:
             except subprocess.TimeoutExpired:
                 proc.kill()
                 proc.wait()
+                self.killed.add(node)
         return proc.returncode
 
     # ------------------------------------------------------------------ the run
@@ -367,6 +369,14 @@ class Launch:
             if node == "biped_sim" and code == EXIT_RUN_FAILED and status not in (
                     "done", "interrupted", "error"):
                 continue  # the failure or timeout the status reports
+            if node in self.killed:
+                # Still starting when a run that already failed was stopped: a
+                # consequence of the reason above, not a reason of its own.
+                if not problems:
+                    problems.append(f"{node} did not stop within "
+                                    f"{GRACE_S.get(node, DEFAULT_GRACE_S):g} s of SIGINT "
+                                    "(killed)")
+                continue
             problems.append(f"{node} exited with code {code}" + self._reason(node))
         problems += self.foreign
         foreign = _detail_count(st.detail if st is not None else "", "foreign_rejected")
