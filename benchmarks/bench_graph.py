@@ -28,8 +28,6 @@ import tempfile
 import time
 from pathlib import Path
 
-import yaml
-
 from uvg_ros.ros import rosenv
 
 REPO = Path(__file__).resolve().parents[1]
@@ -127,33 +125,24 @@ def bag_throughput(bag: Path) -> dict:
 
 
 def lockstep_stand_in(env: dict, tmp: Path) -> dict:
-    from graph_support import A_STAR_DEG, COMPASS, compass_scenario
+    from graph_support import COMPASS, Graph, compass_scenario, write_params
 
     _, q0, dq0, stance = compass_scenario()
     bag = tmp / "bench.mcap"
-    params = tmp / "bench.yaml"
-    params.write_text(yaml.safe_dump({
-        "/**": {"ros__parameters": {"biped_file": str(COMPASS), "a_star_deg": A_STAR_DEG}},
-        "biped_sim": {"ros__parameters": {
-            "initial_q": q0.tolist(), "initial_dq": dq0.tolist(), "initial_stance": stance,
-            "control_period": 0.001, "steps": 4,
-            "wait_for_subscribers": ["/joint_states=3", "/applied_effort=2",
-                                     "/gait_events=2", "/sim_status=1", "/clock=1",
-                                     "/biped_markers=1"]}},
-        "recorder": {"ros__parameters": {"bag_path": str(bag), "biped_file": str(COMPASS)}}}))
-    args = ["--ros-args", "--params-file", str(params)]
-    procs = {}
-    for name, cmd in [("recorder", ["-m", "uvg_ros.ros.nodes.recorder"]),
-                      ("cot_monitor", ["-m", "uvg_ros.ros.nodes.cot_monitor"]),
-                      ("controller", [str(REPO / "test" / "graph_support.py")]),
-                      ("biped_sim", ["-m", "uvg_ros.ros.nodes.biped_sim"])]:
-        procs[name] = subprocess.Popen([sys.executable, *cmd, *args], env=env,
-                                       stdin=subprocess.DEVNULL, stdout=subprocess.DEVNULL,
-                                       stderr=subprocess.DEVNULL)
-    procs["biped_sim"].wait(600)
-    for name in ("controller", "cot_monitor", "recorder"):
-        procs[name].send_signal(2)
-        procs[name].wait(30)
+    params = write_params(tmp / "bench.yaml", COMPASS, q0, dq0, stance, bag,
+                          control_period=0.001, steps=4, startup_timeout=60.0,
+                          command_timeout=2.0,
+                          wait_for_subscribers=["/joint_states=3", "/applied_effort=2",
+                                                "/gait_events=2", "/sim_status=1", "/clock=1",
+                                                "/biped_markers=1"])
+    g = Graph(tmp, int(env["ROS_DOMAIN_ID"]))
+    for name in ("recorder", "cot_monitor"):
+        g.node(name, params)
+    g.start("controller", [str(REPO / "test" / "graph_support.py")], params)
+    g.node("biped_sim", params)
+    g.wait("biped_sim", 600)
+    for name in ("controller", "cot_monitor", "recorder"):  # the recorder last: it drains
+        g.stop(name)
     return bag_throughput(bag)
 
 

@@ -1,5 +1,6 @@
-"""Support for the launch-free graph tests (test_nodes_graph.py): a walking scenario
-and a stand-in controller node.
+"""Support for the launch-free graph tests (test_nodes_graph.py, test_analyze.py): a
+walking scenario, its parameter file, the node processes of one test, and a stand-in
+controller node.
 
 Scenario: the compass gait (config/compass_gait.yaml, rigid knees) on level ground,
 started on its period-one passive gait of the -3 deg slope, driven by the library's UVG
@@ -14,16 +15,21 @@ from __future__ import annotations
 
 import math
 import os
+import signal
+import subprocess
 import sys
+import time
 from pathlib import Path
 
 import numpy as np
+import yaml
 from uvg_ros_msgs.msg import EffortCommand
 
 from uvg_ros.control.uvg import UvgController, UvgLaw
 from uvg_ros.model import params
 from uvg_ros.model.equations import BipedModel
 from uvg_ros.model.names import MOTOR_NAMES
+from uvg_ros.ros import rosenv
 from uvg_ros.ros.nodes import common
 from uvg_ros.ros.nodes.controller_node import ControllerNode
 
@@ -34,6 +40,10 @@ A_STAR_DEG = -3.0
 #: residual 1.6e-13): [th1f, th1k, th2f, th2k, rates...], leg 1 in stance.
 GAIT_Z = [0.2570354169014327, 0.0, -0.2570354169014339, 0.0,
           -1.2105718423984468, 0.0, -0.7124888247007342, 0.0]
+PERIOD = 0.004
+STEPS = 3
+#: Bound on any one process or run, s.
+BOUND = 60.0
 
 
 def compass_scenario():
@@ -47,6 +57,65 @@ def compass_uvg(model, period: float) -> UvgController:
     """The scenario's controller: UVG at a* = A_STAR_DEG, held for ``period`` s (the
     compass gait has no torso: it is its own passive reference)."""
     return UvgController(UvgLaw(model, math.radians(A_STAR_DEG)), period)
+
+
+def write_params(path: Path, biped: Path, q0, dq0, stance, bag: Path, **sim) -> Path:
+    data = {
+        "/**": {"ros__parameters": {"biped_file": str(biped), "a_star_deg": A_STAR_DEG}},
+        "biped_sim": {"ros__parameters": {
+            "initial_q": [float(x) for x in q0], "initial_dq": [float(x) for x in dq0],
+            "initial_stance": int(stance), "control_period": PERIOD, "steps": STEPS,
+            "command_timeout": 5.0, "startup_timeout": 30.0, **sim}},
+        "recorder": {"ros__parameters": {"bag_path": str(bag), "biped_file": str(biped)}},
+    }
+    path.write_text(yaml.safe_dump(data))
+    return path
+
+
+class Graph:
+    """Node processes of one test, stopped (SIGINT, then SIGKILL) at the end."""
+
+    def __init__(self, tmp: Path, domain: int):
+        self.tmp, self.env = tmp, rosenv.ros_environment(domain_id=domain)
+        self.procs: dict[str, subprocess.Popen] = {}
+
+    def start(self, name: str, argv: list[str], params: Path):
+        log = open(self.tmp / f"{name}.log", "wb")  # noqa: SIM115
+        self.procs[name] = subprocess.Popen(
+            [sys.executable, *argv, "--ros-args", "--params-file", str(params)],
+            env=self.env, stdout=log, stderr=subprocess.STDOUT, stdin=subprocess.DEVNULL)
+        log.close()
+
+    def node(self, name: str, params: Path):
+        self.start(name, ["-m", f"uvg_ros.ros.nodes.{name}"], params)
+
+    def log(self, name: str) -> str:
+        return (self.tmp / f"{name}.log").read_text(errors="replace")
+
+    def wait(self, name: str, timeout: float = BOUND) -> int:
+        return self.procs[name].wait(timeout)
+
+    def wait_for_log(self, name: str, text: str, timeout: float = BOUND):
+        end = time.monotonic() + timeout
+        while text not in self.log(name):
+            assert time.monotonic() < end, f"{name} never logged {text!r}:\n{self.log(name)}"
+            assert self.procs[name].poll() is None, f"{name} died:\n{self.log(name)}"
+            time.sleep(0.05)
+
+    def stop(self, name: str) -> int:
+        proc = self.procs[name]
+        if proc.poll() is None:
+            proc.send_signal(signal.SIGINT)
+            try:
+                proc.wait(15)
+            except subprocess.TimeoutExpired:
+                proc.kill()
+                proc.wait()
+        return proc.returncode
+
+    def close(self):
+        for name in list(self.procs):
+            self.stop(name)
 
 
 class StandInController(ControllerNode):

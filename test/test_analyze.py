@@ -18,8 +18,7 @@ import sys
 from pathlib import Path
 
 import pytest
-import yaml
-from graph_support import A_STAR_DEG, COMPASS, compass_scenario
+from graph_support import COMPASS, STEPS, Graph, compass_scenario, write_params
 
 from uvg_ros.cli.main import main
 from uvg_ros.io.jsonsafe import plain
@@ -28,52 +27,28 @@ from uvg_ros.ros import rosenv
 from uvg_ros.ros.bag import BagReader, BagWriter
 
 REPO = Path(__file__).resolve().parents[1]
-STEPS = 3
-PERIOD = 0.004
-#: Bound on any one process, s.
-BOUND = 60.0
 JS, AE, GE, CR, SS = ("/joint_states", "/applied_effort", "/gait_events", "/cot_report",
                       "/sim_status")
 
 
 def _record(tmp: Path, domain: int) -> Path:
     """A bag of a 3-step lockstep run of the compass scenario (as test_nodes_graph.py)."""
-    model, q0, dq0, stance = compass_scenario()
+    _, q0, dq0, stance = compass_scenario()
     bag = tmp / "full.mcap"
-    params = tmp / "run.yaml"
-    params.write_text(yaml.safe_dump({
-        "/**": {"ros__parameters": {"biped_file": str(COMPASS), "a_star_deg": A_STAR_DEG}},
-        "biped_sim": {"ros__parameters": {
-            "initial_q": [float(x) for x in q0], "initial_dq": [float(x) for x in dq0],
-            "initial_stance": int(stance), "control_period": PERIOD, "steps": STEPS,
-            "command_timeout": 5.0, "startup_timeout": 30.0,
-            "wait_for_subscribers": ["/joint_states=3", "/applied_effort=2",
-                                     "/gait_events=2", "/sim_status=1", "/clock=1"]}},
-        "recorder": {"ros__parameters": {"bag_path": str(bag), "biped_file": str(COMPASS)}},
-    }))
-    env = rosenv.ros_environment(domain_id=domain)
-    procs = {}
-    for name, argv in (("recorder", ["-m", "uvg_ros.ros.nodes.recorder"]),
-                       ("cot_monitor", ["-m", "uvg_ros.ros.nodes.cot_monitor"]),
-                       ("controller", [str(REPO / "test" / "graph_support.py")]),
-                       ("biped_sim", ["-m", "uvg_ros.ros.nodes.biped_sim"])):
-        with open(tmp / f"{name}.log", "wb") as log:
-            procs[name] = subprocess.Popen(
-                [sys.executable, *argv, "--ros-args", "--params-file", str(params)],
-                env=env, stdout=log, stderr=subprocess.STDOUT, stdin=subprocess.DEVNULL)
+    params = write_params(tmp / "run.yaml", COMPASS, q0, dq0, stance, bag,
+                          wait_for_subscribers=["/joint_states=3", "/applied_effort=2",
+                                                "/gait_events=2", "/sim_status=1",
+                                                "/clock=1"])
+    g = Graph(tmp, domain)
     try:
-        code = procs["biped_sim"].wait(BOUND)
-        assert code == 0, (tmp / "biped_sim.log").read_text(errors="replace")
+        for name in ("recorder", "cot_monitor"):
+            g.node(name, params)
+        g.start("controller", [str(REPO / "test" / "graph_support.py")], params)
+        g.node("biped_sim", params)
+        assert g.wait("biped_sim") == 0, g.log("biped_sim")
     finally:
-        for proc in procs.values():
-            if proc.poll() is None:
-                proc.send_signal(signal.SIGINT)
-                try:
-                    proc.wait(15)
-                except subprocess.TimeoutExpired:
-                    proc.kill()
-                    proc.wait()
-    assert procs["recorder"].returncode == 0, (tmp / "recorder.log").read_text()
+        g.close()
+    assert g.procs["recorder"].returncode == 0, g.log("recorder")
     return bag
 
 

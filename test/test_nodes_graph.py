@@ -33,7 +33,17 @@ import numpy as np
 import pytest
 import rclpy
 import yaml
-from graph_support import A_STAR_DEG, COMPASS, compass_scenario, compass_uvg
+from graph_support import (
+    A_STAR_DEG,
+    BOUND,
+    COMPASS,
+    PERIOD,
+    STEPS,
+    Graph,
+    compass_scenario,
+    compass_uvg,
+    write_params,
+)
 from sensor_msgs.msg import JointState
 
 from uvg_ros.model.names import MOTOR_NAMES, coordinate_names
@@ -43,71 +53,8 @@ from uvg_ros.ros.nodes.controller_node import ControllerNode
 
 REPO = Path(__file__).resolve().parents[1]
 KNEED = REPO / "test" / "data" / "kneed_test.yaml"
-PERIOD = 0.004
-STEPS = 3
 WAIT = ["/joint_states=3", "/applied_effort=2", "/gait_events=2", "/sim_status=1",
         "/clock=1", "/biped_markers=1"]
-#: Bound on any one process or run, s.
-BOUND = 60.0
-
-
-def write_params(path: Path, biped: Path, q0, dq0, stance, bag: Path, **sim) -> Path:
-    data = {
-        "/**": {"ros__parameters": {"biped_file": str(biped), "a_star_deg": A_STAR_DEG}},
-        "biped_sim": {"ros__parameters": {
-            "initial_q": [float(x) for x in q0], "initial_dq": [float(x) for x in dq0],
-            "initial_stance": int(stance), "control_period": PERIOD, "steps": STEPS,
-            "command_timeout": 5.0, "startup_timeout": 30.0, **sim}},
-        "recorder": {"ros__parameters": {"bag_path": str(bag), "biped_file": str(biped)}},
-    }
-    path.write_text(yaml.safe_dump(data))
-    return path
-
-
-class Graph:
-    """Node processes of one test, stopped (SIGINT, then SIGKILL) at the end."""
-
-    def __init__(self, tmp: Path, domain: int):
-        self.tmp, self.env = tmp, rosenv.ros_environment(domain_id=domain)
-        self.procs: dict[str, subprocess.Popen] = {}
-
-    def start(self, name: str, argv: list[str], params: Path):
-        log = open(self.tmp / f"{name}.log", "wb")  # noqa: SIM115
-        self.procs[name] = subprocess.Popen(
-            [sys.executable, *argv, "--ros-args", "--params-file", str(params)],
-            env=self.env, stdout=log, stderr=subprocess.STDOUT, stdin=subprocess.DEVNULL)
-        log.close()
-
-    def node(self, name: str, params: Path):
-        self.start(name, ["-m", f"uvg_ros.ros.nodes.{name}"], params)
-
-    def log(self, name: str) -> str:
-        return (self.tmp / f"{name}.log").read_text(errors="replace")
-
-    def wait(self, name: str, timeout: float = BOUND) -> int:
-        return self.procs[name].wait(timeout)
-
-    def wait_for_log(self, name: str, text: str, timeout: float = BOUND):
-        end = time.monotonic() + timeout
-        while text not in self.log(name):
-            assert time.monotonic() < end, f"{name} never logged {text!r}:\n{self.log(name)}"
-            assert self.procs[name].poll() is None, f"{name} died:\n{self.log(name)}"
-            time.sleep(0.05)
-
-    def stop(self, name: str) -> int:
-        proc = self.procs[name]
-        if proc.poll() is None:
-            proc.send_signal(signal.SIGINT)
-            try:
-                proc.wait(15)
-            except subprocess.TimeoutExpired:
-                proc.kill()
-                proc.wait()
-        return proc.returncode
-
-    def close(self):
-        for name in list(self.procs):
-            self.stop(name)
 
 
 @pytest.fixture
