@@ -195,6 +195,7 @@ class Launch:
         self.foreign: list[str] = []  # foreign publishers seen, one line each
         self.early_exit = ""          # the node whose early exit ended the run
         self.killed: set[str] = set()  # nodes SIGKILLed after their grace period
+        self.signalled: set[str] = set()  # nodes this launcher sent SIGINT
         controller = CONTROLLERS[self.run_file.controller]
         self.publishers = {t.name: controller if t.publisher == "controller" else t.publisher
                            for t in topics.ALL}
@@ -225,6 +226,7 @@ class Launch:
             return None
         if proc.poll() is None:
             proc.send_signal(signal.SIGINT)
+            self.signalled.add(node)
             try:
                 proc.wait(GRACE_S.get(node, DEFAULT_GRACE_S))
             except subprocess.TimeoutExpired:
@@ -369,6 +371,8 @@ class Launch:
             if node == "biped_sim" and code == EXIT_RUN_FAILED and status not in (
                     "done", "interrupted", "error"):
                 continue  # the failure or timeout the status reports
+            if problems and node in self.signalled and code == -signal.SIGINT:
+                continue  # still importing when the failed run was stopped: no reason
             if node in self.killed:
                 # Still starting when a run that already failed was stopped: a
                 # consequence of the reason above, not a reason of its own.
