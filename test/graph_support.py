@@ -30,6 +30,7 @@ from uvg_ros.model import params
 from uvg_ros.model.equations import BipedModel
 from uvg_ros.model.names import MOTOR_NAMES
 from uvg_ros.ros import rosenv
+from uvg_ros.ros.node_params import CONTROLLER_WAIT_FOR
 from uvg_ros.ros.nodes import common
 from uvg_ros.ros.nodes.controller_node import ControllerNode
 
@@ -59,7 +60,10 @@ def compass_uvg(model, period: float) -> UvgController:
     return UvgController(UvgLaw(model, math.radians(A_STAR_DEG)), period)
 
 
-def write_params(path: Path, biped: Path, q0, dq0, stance, bag: Path, **sim) -> Path:
+def write_params(path: Path, biped: Path, q0, dq0, stance, bag: Path, stand_in=True,
+                 **sim) -> Path:
+    """A parameter file of the scenario; ``stand_in``: with the section of the stand-in
+    controller (for graphs started node by node; ``uvg-ros run`` knows no such node)."""
     data = {
         "/**": {"ros__parameters": {"biped_file": str(biped), "a_star_deg": A_STAR_DEG}},
         "biped_sim": {"ros__parameters": {
@@ -67,7 +71,13 @@ def write_params(path: Path, biped: Path, q0, dq0, stance, bag: Path, **sim) -> 
             "initial_stance": int(stance), "control_period": PERIOD, "steps": STEPS,
             "command_timeout": 5.0, "startup_timeout": 30.0, **sim}},
         "recorder": {"ros__parameters": {"bag_path": str(bag), "biped_file": str(biped)}},
+        # biped_sim and the recorder hear the first command (the stand-in publishes no
+        # diagnostics); a node that waits for neither would make that a race.
+        StandInController.NAME: {"ros__parameters": {
+            "wait_for_subscribers": ["/effort_command=2"]}},
     }
+    if not stand_in:
+        del data[StandInController.NAME]
     path.write_text(yaml.safe_dump(data))
     return path
 
@@ -126,6 +136,7 @@ class StandInController(ControllerNode):
     (beyond any sensible torque limit): the simulator's rejections and limits at work."""
 
     NAME, LABEL = "test_controller", "test_uvg"
+    PARAMS = (CONTROLLER_WAIT_FOR,)
     bad = os.environ.get("UVG_TEST_BAD_COMMANDS") == "1"
 
     def build(self, values):

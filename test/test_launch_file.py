@@ -144,3 +144,16 @@ def test_the_description_and_the_launcher_import_without_rclpy():
                           timeout=120, stdin=subprocess.DEVNULL)
     assert done.returncode == 0, done.stderr
     assert done.stdout.strip() == "[]"
+
+
+@pytest.mark.parametrize(("config", "controller"), [("uvg.yaml", "uvg_controller"),
+                                                    ("nmpc.yaml", "nmpc_controller")])
+def test_the_controller_waits_for_whoever_hears_its_commands(config, controller, tmp_path):
+    """biped_sim and the recorder must hear the first command: the controller subscribes
+    to /joint_states only when both listen, so biped_sim's own wait covers that."""
+    run = describe_run(REPO / "config" / config, bag=tmp_path / "b.mcap")
+    node = {n.name: n for n in run.nodes}[controller]
+    recorded = {e.partition(":")[0] for e in run.run_file.values["recorder"]["topics"]}
+    assert "/effort_command" in recorded and "/controller_diagnostics" in recorded
+    assert node.overrides["wait_for_subscribers"] == ["/effort_command=2",
+                                                      "/controller_diagnostics=1"]

@@ -313,7 +313,8 @@ def test_uvg_run_with_the_product_controller_equals_library(tmp_path, domain_id)
     the graph reports the library's failure at the library's time."""
     model, q0, dq0 = kneed_state()
     bag = tmp_path / "kneed.mcap"
-    params = write_params(tmp_path / "kneed.yaml", KNEED, q0, dq0, 1, bag)
+    params = write_params(tmp_path / "kneed.yaml", KNEED, q0, dq0, 1, bag,
+                          stand_in=False)
     env = rosenv.ros_environment(domain_id=domain_id)
     done = run_cli(["run", "--params", str(params), "--json"], env)
     assert done.returncode == 1, done.stderr
@@ -338,7 +339,7 @@ def test_sigint_to_uvg_ros_run_leaves_a_readable_bag(tmp_path, domain_id):
     _, q0, dq0 = kneed_state()
     bag = tmp_path / "interrupted.mcap"
     # 1e-4 s periods: the 0.24 s to the knee buckle take a few seconds of round trips.
-    params = write_params(tmp_path / "int.yaml", KNEED, q0, dq0, 1, bag,
+    params = write_params(tmp_path / "int.yaml", KNEED, q0, dq0, 1, bag, stand_in=False,
                           control_period=0.0001)
     env = rosenv.ros_environment(domain_id=domain_id)
     proc = subprocess.Popen([sys.executable, "-m", "uvg_ros.cli", "run", "--params",

@@ -162,9 +162,17 @@ BIPED_SIM = (
           range=(0.01, 3600.0)),
 )
 
+#: A controller subscribes to /joint_states only once its own publishers have these
+#: subscribers, so whoever records its commands hears the first one (uvg-ros run sets it).
+CONTROLLER_WAIT_FOR = Param(
+    "wait_for_subscribers", "string_array", [], "before subscribing to /joint_states, "
+    "wait until each listed topic of this node has that many subscribers: entries "
+    "'/topic=N', e.g. '/effort_command=2'; empty: subscribe at once")
+
 UVG_CONTROLLER = (
     BIPED_FILE,
     A_STAR,
+    CONTROLLER_WAIT_FOR,
     Param("diagnostics_every", "int", 1, "publish ControllerDiagnostics every N updates; "
           "0 = never", range=(0, 1_000_000)),
 )
@@ -206,6 +214,7 @@ NMPC_CONTROLLER = (
           "TOPT trajectory file (uvg-ros topt) to track; must have been solved for the "
           "biped_file's parameters. Relative paths as biped_file"),
     *settings_params(NmpcSettings),
+    CONTROLLER_WAIT_FOR,
     Param("diagnostics_every", "int", 1, "publish ControllerDiagnostics every N solves; "
           "0 = never", range=(0, 1_000_000)),
 )

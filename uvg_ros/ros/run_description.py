@@ -23,7 +23,7 @@ from pathlib import Path
 
 from uvg_ros.errors import ParameterError
 from uvg_ros.ros import topics
-from uvg_ros.ros.node_params import RunFile, check_run_file, resolve_data_file
+from uvg_ros.ros.node_params import CONTROLLERS, RunFile, check_run_file, resolve_data_file
 
 #: Node name of the live view (``uvg-ros run --live``), see ``uvg_ros.ros.nodes.live_view``.
 LIVE_VIEW = "live_view"
@@ -34,12 +34,17 @@ LIVE_HOST, LIVE_PORT = "127.0.0.1", 8765
 LAUNCHER_PID = "UVG_ROS_LAUNCHER_PID"
 #: Node name of the launcher's listener (``uvg_ros.ros.nodes.run_listener``), not launched.
 LISTENER = "uvg_ros_run"
+#: The node whose exit ends the run.
+ENDS_RUN = "biped_sim"
 #: biped_sim's topics, in the order of its ``wait_for_subscribers`` entries.
 SIM_TOPICS = tuple(t.name for t in (topics.JOINT_STATES, topics.APPLIED_EFFORT,
                                     topics.GAIT_EVENTS, topics.SIM_STATUS, topics.CLOCK,
                                     topics.MARKERS))
+#: A controller's topics, in the order of its ``wait_for_subscribers`` entries.
+CONTROLLER_TOPICS = (topics.EFFORT_COMMAND.name, topics.DIAGNOSTICS.name)
 #: Topics each node subscribes to (the recorder's come from its ``topics`` parameter).
 SUBSCRIBES = {
+    ENDS_RUN: (topics.EFFORT_COMMAND.name,),
     "uvg_controller": (topics.JOINT_STATES.name,),
     "nmpc_controller": (topics.JOINT_STATES.name,),
     "cot_monitor": (topics.JOINT_STATES.name, topics.APPLIED_EFFORT.name,
@@ -48,8 +53,6 @@ SUBSCRIBES = {
     LIVE_VIEW: (topics.JOINT_STATES.name, topics.APPLIED_EFFORT.name, topics.MARKERS.name,
                 topics.COT_REPORT.name, topics.SIM_STATUS.name),
 }
-#: The node whose exit ends the run.
-ENDS_RUN = "biped_sim"
 
 
 @dataclass(frozen=True)
@@ -138,9 +141,11 @@ def describe_run(params, *, steps: int | None = None, bag=None, live_port: int |
         names.insert(names.index(ENDS_RUN), LIVE_VIEW)
     listeners = [n for n in names if n != ENDS_RUN] + ([LISTENER] if launcher_listens else [])
     recorded = tuple(entry.partition(":")[0] for entry in run_file.values["recorder"]["topics"])
-    counts = {t: sum(t in (recorded if n == "recorder" else SUBSCRIBES.get(n, ()))
-                     for n in listeners) for t in SIM_TOPICS}
-    wait_for = [f"{t}={n}" for t, n in counts.items() if n > 0]
+
+    def wait_for(own_topics, listening):
+        counts = {t: sum(t in (recorded if n == "recorder" else SUBSCRIBES.get(n, ()))
+                         for n in listening) for t in own_topics}
+        return [f"{t}={n}" for t, n in counts.items() if n > 0]
 
     env = {} if domain_id is None else {"ROS_DOMAIN_ID": str(int(domain_id))}
     nodes = []
@@ -149,7 +154,8 @@ def describe_run(params, *, steps: int | None = None, bag=None, live_port: int |
         if name in run_file.values:
             sets["biped_file"] = str(biped_file)
         if name == ENDS_RUN:
-            sets.update(steps=run_file.values[name]["steps"], wait_for_subscribers=wait_for)
+            sets.update(steps=run_file.values[name]["steps"],
+                        wait_for_subscribers=wait_for(SIM_TOPICS, listeners))
         elif name == "recorder":
             sets["bag_path"] = str(bag_path)
         elif name == "nmpc_controller":
@@ -157,6 +163,9 @@ def describe_run(params, *, steps: int | None = None, bag=None, live_port: int |
                                                      f"{name}: "))
         elif name == LIVE_VIEW:
             sets["port"] = int(live_port)
+        if name in CONTROLLERS.values():
+            sets["wait_for_subscribers"] = wait_for(
+                CONTROLLER_TOPICS, [n for n in names if n != name])
         nodes.append(NodeLaunch(name, name, run_file.path, sets, dict(env)))
     return RunDescription(run_file, biped_file, bag_path, tuple(nodes))
 

@@ -141,16 +141,9 @@ class BipedSim(Node):
             self.end()
 
     def parse_wait_for(self, entries) -> list:
-        pubs = {p.topic_name: p for p in (self.pub_state, self.pub_clock, self.pub_events,
-                                          self.pub_status, self.pub_markers, self.pub_applied)}
-        out = []
-        for entry in entries:
-            topic, _, count = entry.partition("=")
-            if topic not in pubs or not count.isdigit():
-                raise ParameterError(f"{NAME}: parameter 'wait_for_subscribers': {entry!r} "
-                                     f"must be '/topic=N' with a topic of {', '.join(pubs)}")
-            out.append((pubs[topic], int(count)))
-        return out
+        return common.parse_wait_for(NAME, entries, (
+            self.pub_state, self.pub_clock, self.pub_events, self.pub_status,
+            self.pub_markers, self.pub_applied))
 
     # ------------------------------------------------------------------ publishing
     def publish_state(self, resend: bool = False):
@@ -371,7 +364,7 @@ class BipedSim(Node):
                      f"(command_timeout {v['command_timeout']:g} s)")
 
     def subscribers_ready(self) -> bool:
-        return all(pub.get_subscription_count() >= need for pub, need in self.wait_for)
+        return common.subscribers_ready(self.wait_for)
 
     # ------------------------------------------------------------------ shutdown
     def close(self, reason: str, spin=None):

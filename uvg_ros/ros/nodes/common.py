@@ -124,6 +124,25 @@ def declare(node, params) -> dict:
     return values
 
 
+def parse_wait_for(node_name: str, entries, publishers) -> list:
+    """``wait_for_subscribers`` entries ('/topic=N') as [(publisher, N)], the publishers
+    being the node's own; ParameterError naming the entry otherwise."""
+    pubs = {p.topic_name: p for p in publishers}
+    out = []
+    for entry in entries:
+        topic, _, count = entry.partition("=")
+        if topic not in pubs or not count.isdigit():
+            raise ParameterError(f"{node_name}: parameter 'wait_for_subscribers': {entry!r} "
+                                 f"must be '/topic=N' with a topic of {', '.join(pubs)}")
+        out.append((pubs[topic], int(count)))
+    return out
+
+
+def subscribers_ready(wait_for) -> bool:
+    """Whether each (publisher, N) of ``parse_wait_for`` has matched N subscriptions."""
+    return all(pub.get_subscription_count() >= need for pub, need in wait_for)
+
+
 def data_file(node_name: str, value: str, param: str) -> Path:
     """A file named by a parameter (see node_params.resolve_data_file), or ParameterError."""
     try:

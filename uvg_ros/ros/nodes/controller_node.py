@@ -56,6 +56,19 @@ class ControllerNode(Node):
                                                  qos(topics.EFFORT_COMMAND))
         self.pub_diag = self.create_publisher(ControllerDiagnostics, topics.DIAGNOSTICS.name,
                                               qos(topics.DIAGNOSTICS))
+        # Subscribing to the states last, once the command's listeners are matched,
+        # makes the simulator's own wait for /joint_states subscribers wait for them too.
+        self.wait_for = common.parse_wait_for(
+            self.NAME, self.values.get("wait_for_subscribers", []),
+            (self.pub_command, self.pub_diag))
+        self.wait_timer = self.create_timer(0.02, self.subscribe_when_ready)
+        self.subscribe_when_ready()
+
+    def subscribe_when_ready(self):
+        if self.wait_timer is None or not common.subscribers_ready(self.wait_for):
+            return
+        self.destroy_timer(self.wait_timer)
+        self.wait_timer = None
         self.create_subscription(JointState, topics.JOINT_STATES.name, self.on_joint_state,
                                  qos(topics.JOINT_STATES))
 
