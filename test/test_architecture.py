@@ -25,7 +25,7 @@ PACKAGE = REPO / "uvg_ros"
 LAYERS = ("model", "sim", "metrics", "io", "optim", "control", "gait", "report", "ros", "cli")
 CORE = LAYERS[: LAYERS.index("ros")]
 #: Modules every layer may import.
-SHARED = {"uvg_ros", "uvg_ros.errors", "uvg_ros.settings"}
+SHARED = {"uvg_ros", "uvg_ros.errors", "uvg_ros.settings", "uvg_ros.progress"}
 #: Top-level modules that are ROS itself (the PyPI wheels' packages and our messages).
 ROS_ROOTS = ("rclpy", "rosidl", "rcl_interfaces", "rmw", "uvg_ros_msgs", "std_msgs",
              "sensor_msgs", "geometry_msgs", "visualization_msgs", "rosgraph_msgs",

@@ -1,7 +1,7 @@
 """uvg_ros: Underactuated Virtual Gravity control of a planar kneed biped.
 
 Subpackages, each importing only itself and those above it in this list (plus the
-shared ``errors`` and ``settings``)::
+shared ``errors``, ``settings`` and ``progress``)::
 
     model     parameters, foot, four-bar knee, equations of motion, generated C, names
       |
