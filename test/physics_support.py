@@ -10,6 +10,7 @@ from __future__ import annotations
 
 import copy
 import math
+from dataclasses import dataclass
 from functools import cache
 from pathlib import Path
 
@@ -20,7 +21,7 @@ from scipy.integrate import solve_ivp
 from uvg_ros.model import params as params_mod
 from uvg_ros.model.equations import BipedModel
 from uvg_ros.model.fourbar import FourBar
-from uvg_ros.model.names import HIP, KNEES, TORSO, angle_index, leg_joints
+from uvg_ros.model.names import HIP, HIP_X, KNEES, TORSO, angle_index, leg_joints
 
 ROOT = Path(__file__).resolve().parent.parent
 COMPASS_YAML = ROOT / "config" / "compass_gait.yaml"
@@ -182,3 +183,72 @@ def pre_impact_state(sim, q0, dq0, stance=1):
     q, dq = m.state_from_reduced(sol.y[:, -1], stance, sim.x0)
     event = np.flatnonzero(first.t == t_hit)[-1]
     return q, dq, first.q[event], first.dq[event]
+
+
+# ---------------------------------------------------------------------------------
+# Eq. 25 by hand
+
+
+@dataclass(frozen=True)
+class OppositePowerCase:
+    """One step of motor samples, worked out by hand, in which two motors push against
+    their joint's motion for half of the step: eq. 25's absolute power and the net
+    (signed) power give different COTs. ``t`` (N,) s, ``dq`` (N, n) full rates of
+    ``model`` (hip rates of a torso model include the torso's), ``tau`` (N, 4) N m in
+    MOTOR_NAMES order, ``hip_x`` (N,) m, ``stance`` (N,) all on leg 1; the heelstrike that
+    closes the step is at ``t[-1]``, ``hip_x[-1]``."""
+
+    t: np.ndarray
+    dq: np.ndarray
+    tau: np.ndarray
+    hip_x: np.ndarray
+    stance: np.ndarray
+    energy_j: float       # eq. 25's numerator: sum of integral |tau omega| dt
+    net_energy_j: float   # the same with signed power (what eq. 25 is not)
+    distance_m: float
+    cot: float            # eq. 25
+    net_cot: float
+
+
+def opposite_power_case(model) -> OppositePowerCase:
+    """The hand-computed case for ``model``'s mass and gravity.
+
+    Nine samples 0.1 s apart, hip from 0 to 0.4 m. Motor by motor (omega = the joint's
+    relative rate), power samples and their trapezoid integrals:
+
+    * leg1 hip:  tau 2, omega 0, 1, 0, -1, 0, 1, 0, -1, 0 -> power 0, 2, 0, -2, ...;
+      every 0.1 s segment runs between 0 and |2| W: 8 x 0.1 x 1 = 0.8 J absolute, 0 net;
+    * leg1 knee: tau 0, -3, 0, 3, 0, -3, 0, 3, 0, omega 0.5 -> power 0, -1.5, 0, 1.5, ...:
+      8 x 0.1 x 0.75 = 0.6 J absolute, 0 net;
+    * leg2 hip:  tau 1, omega 1 -> 1 W throughout: 0.8 J both ways;
+    * leg2 knee: tau 5, omega 0 -> nothing.
+
+    Absolute 2.2 J, net 0.8 J. Powers vanish at the sign changes' samples, so the
+    trapezoid rule integrates |power| exactly. With a torso, the torso turns at 0.3 rad/s
+    and each femur at the hip motor's rate plus that (the hip motors act between torso
+    and femur).
+    """
+    t = np.round(np.arange(9) * 0.1, 12)
+    omega = np.zeros((9, 4))
+    omega[:, 0] = [0, 1, 0, -1, 0, 1, 0, -1, 0]
+    omega[:, 1] = 0.5
+    omega[:, 2] = 1.0
+    tau = np.zeros((9, 4))
+    tau[:, 0] = 2.0
+    tau[:, 1] = [0, -3, 0, 3, 0, -3, 0, 3, 0]
+    tau[:, 2] = 1.0
+    tau[:, 3] = 5.0
+    torso_rate = 0.3 if model.has_torso else 0.0
+    dq = np.zeros((9, model.n))
+    dq[:, HIP_X] = 0.5  # m/s, as the hip moves 0.4 m in 0.8 s
+    for col, (femur, knee) in enumerate((leg_joints(1), leg_joints(2))):
+        dq[:, femur] = omega[:, 2 * col] + torso_rate
+        dq[:, knee] = omega[:, 2 * col + 1]
+    if model.has_torso:
+        dq[:, TORSO] = torso_rate
+    hip_x = 0.5 * t
+    weight = model.params.total_mass * model.params.gravity
+    distance = 0.4
+    return OppositePowerCase(t=t, dq=dq, tau=tau, hip_x=hip_x, stance=np.ones(9, int),
+                             energy_j=2.2, net_energy_j=0.8, distance_m=distance,
+                             cot=2.2 / (weight * distance), net_cot=0.8 / (weight * distance))

@@ -45,7 +45,7 @@ class CotAccumulator:
     steps: int = 0
 
     def add_sample(self, t: float, tau, omega, hip_x: float):
-        power = float(np.sum(np.abs(np.asarray(tau, float) * np.asarray(omega, float))))
+        power = float(np.sum(motor_power(tau, omega)))
         if self._last is not None:
             t_prev, p_prev = self._last
             self._step_energy += 0.5 * (power + p_prev) * (t - t_prev)

@@ -1,0 +1,156 @@
+"""Eq. 25 (COT with the absolute value of motor power) against a case worked out by
+hand (``physics_support.opposite_power_case``), in which motors work against their
+joint's motion for part of the step: absolute and net power give COTs 2.75 times apart,
+so a COT from net power fails here. The same case through the library functions, the
+online accumulator, a simulated trajectory's record and the monitor's stream."""
+
+from __future__ import annotations
+
+import numpy as np
+import pytest
+from physics_support import compass_model, kneed_model, opposite_power_case
+
+from uvg_ros.metrics.cot import CotAccumulator, energy, motor_power, trajectory_cot
+from uvg_ros.metrics.cot_stream import CotStream
+from uvg_ros.sim.simulator import StepEvent, Trajectory
+
+#: Sums of a few products of short decimals: rounding only.
+EXACT = 1e-12
+MODELS = {"no-torso": compass_model, "torso": kneed_model}
+
+
+@pytest.fixture(params=sorted(MODELS))
+def model(request):
+    return MODELS[request.param]()
+
+
+def _stamp(t: float) -> int:
+    return int(round(t * 1e9))
+
+
+def test_the_hand_case_tells_absolute_from_net_power(model):
+    case = opposite_power_case(model)
+    assert case.energy_j / case.net_energy_j == pytest.approx(2.75, rel=EXACT)
+    omega = np.array([model.joint_rates(dq) for dq in case.dq])
+    power = motor_power(case.tau, omega)
+    # somewhere a torque opposes its joint's motion
+    assert np.any(case.tau * omega < 0)
+    assert np.all(power >= 0)
+    np.testing.assert_allclose(energy(case.t, power), [0.8, 0.6, 0.8, 0.0], atol=EXACT)
+
+
+def test_energy_of_fewer_than_two_samples_is_zero():
+    assert energy(np.array([0.3]), np.ones((1, 4))).tolist() == [0.0] * 4
+
+
+def test_accumulator_is_eq25(model):
+    case = opposite_power_case(model)
+    p = model.params
+    acc = CotAccumulator(p.total_mass, p.gravity)
+    for t, dq, tau, x in zip(case.t, case.dq, case.tau, case.hip_x, strict=True):
+        acc.add_sample(float(t), tau, model.joint_rates(dq), float(x))
+    step_cot, step_energy, distance = acc.heelstrike(float(case.hip_x[-1]))
+    assert step_energy == pytest.approx(case.energy_j, rel=EXACT)
+    assert distance == pytest.approx(case.distance_m, rel=EXACT)
+    assert step_cot == pytest.approx(case.cot, rel=EXACT)
+    assert acc.cumulative_cot == pytest.approx(case.cot, rel=EXACT)
+    assert (acc.steps, acc.total_energy) == (1, step_energy)
+
+
+def test_accumulator_counts_steps_and_refuses_no_progress():
+    acc = CotAccumulator(10.0, 10.0)
+    acc.add_sample(0.0, [1, 0, 0, 0], [2, 0, 0, 0], 1.0)  # 2 W
+    acc.add_sample(0.5, [1, 0, 0, 0], [2, 0, 0, 0], 1.2)
+    assert acc.heelstrike(1.5) == pytest.approx((1.0 / (100 * 0.5), 1.0, 0.5), rel=EXACT)
+    acc.add_sample(1.0, [1, 0, 0, 0], [-2, 0, 0, 0], 1.5)  # |-2 W|: 0.5 s x 2 W = 1 J
+    cot, step_energy, distance = acc.heelstrike(1.5)     # a step that went nowhere
+    assert np.isnan(cot) and (step_energy, distance) == pytest.approx((1.0, 0.0), rel=EXACT)
+    # cumulative over both steps: 2 J over 0.5 m
+    assert acc.cumulative_cot == pytest.approx(2.0 / (100 * 0.5), rel=EXACT)
+    assert acc.steps == 2
+
+
+def test_heelstrike_before_any_sample_starts_there():
+    acc = CotAccumulator(10.0, 10.0)
+    assert acc.heelstrike(2.0)[1:] == (0.0, 0.0)
+    acc.add_sample(0.0, [1, 0, 0, 0], [1, 0, 0, 0], 2.0)
+    acc.add_sample(1.0, [1, 0, 0, 0], [1, 0, 0, 0], 2.5)
+    assert acc.heelstrike(2.5)[2] == pytest.approx(0.5, rel=EXACT)
+
+
+def _trajectory(model, case, before=0.0):
+    """The case as a simulator record whose single heelstrike closes it; ``before`` s of
+    extra samples at the start (a first step) with 1 W on every motor over 0.1 m."""
+    q = np.zeros((len(case.t), model.n))
+    q[:, 0] = case.hip_x
+    t, dq, tau = case.t, case.dq, case.tau
+    steps = [StepEvent(1, float(t[-1]), float(q[-1, 0]), 0.4, 0.8, 0.0, 2)]
+    if before:
+        lead_t = np.array([0.0, before])
+        lead_q = np.zeros((2, model.n))
+        lead_q[:, 0] = [-0.1, 0.0]
+        lead_dq = np.zeros((2, model.n))
+        lead_tau = np.zeros((2, 4))  # no power: the first step costs nothing
+        t, q = np.r_[lead_t, t + before], np.vstack([lead_q, q])
+        dq, tau = np.vstack([lead_dq, dq]), np.vstack([lead_tau, tau])
+        steps = [StepEvent(1, before, 0.0, 0.1, before, 0.0, 2),
+                 StepEvent(2, float(t[-1]), float(q[-1, 0]), 0.4, 0.8, 0.0, 1)]
+    return Trajectory(t=t, q=q, dq=dq, tau=tau, lam=np.zeros((len(t), 2)),
+                      stance=np.ones(len(t), int), steps=steps)
+
+
+def test_trajectory_cot_is_eq25(model):
+    case = opposite_power_case(model)
+    out = trajectory_cot(model, _trajectory(model, case))
+    assert out["cot"] == pytest.approx(case.cot, rel=EXACT)
+    assert out["energy_j"] == pytest.approx(case.energy_j, rel=EXACT)
+    assert out["distance_m"] == pytest.approx(case.distance_m, rel=EXACT)
+    assert out["duration_s"] == pytest.approx(0.8, rel=EXACT)
+    np.testing.assert_allclose(out["per_motor_energy_j"], [0.8, 0.6, 0.8, 0.0], atol=EXACT)
+
+
+def test_trajectory_cot_over_a_later_step_only(model):
+    """Steps 1..2 of a record whose step 0 moved the hip 0.1 m at no cost: only the
+    case's step counts, from the first heelstrike's hip position."""
+    case = opposite_power_case(model)
+    traj = _trajectory(model, case, before=0.5)
+    later = trajectory_cot(model, traj, first_step=1)
+    assert later["energy_j"] == pytest.approx(case.energy_j, rel=EXACT)
+    assert later["distance_m"] == pytest.approx(case.distance_m, rel=EXACT)
+    assert later["duration_s"] == pytest.approx(0.8, rel=EXACT)
+    first = trajectory_cot(model, traj, 0, 1)
+    assert (first["energy_j"], first["distance_m"]) == pytest.approx((0.0, 0.1), abs=EXACT)
+    whole = trajectory_cot(model, traj)
+    assert whole["distance_m"] == pytest.approx(0.5, rel=EXACT)
+    assert whole["cot"] == pytest.approx(case.cot * 0.4 / 0.5, rel=EXACT)
+    # a run that ends before its first heelstrike: the distance is the hip's last x
+    open_run = trajectory_cot(model, traj, 0, 0)
+    assert open_run["distance_m"] == pytest.approx(-0.1 - traj.q[0, 0], abs=EXACT)
+    assert np.isnan(open_run["cot"])
+
+
+def test_cot_stream_is_eq25(model):
+    case = opposite_power_case(model)
+    stream = CotStream(model)
+    # efforts first for the odd samples, states first for the even ones
+    for i, (t, dq, tau, x) in enumerate(zip(case.t, case.dq, case.tau, case.hip_x,
+                                            strict=True)):
+        if i % 2:
+            assert stream.add_effort(_stamp(t), tau) == []
+            assert stream.add_state(_stamp(t), dq, x, 1) == []
+        else:
+            assert stream.add_state(_stamp(t), dq, x, 1) == []
+            assert stream.add_effort(_stamp(t), tau) == []
+    end = _stamp(case.t[-1])
+    assert stream.add_heelstrike(end, 0, float(case.hip_x[-1]), 0.8) == []  # end unknown
+    (report,) = stream.end(end)
+    assert report["step_index"] == 0 and report["stamp"] == end
+    assert report["step_energy"] == pytest.approx(case.energy_j, rel=EXACT)
+    assert report["step_distance"] == pytest.approx(case.distance_m, rel=EXACT)
+    assert report["step_cot"] == pytest.approx(case.cot, rel=EXACT)
+    assert report["cumulative_cot"] == pytest.approx(case.cot, rel=EXACT)
+    assert report["cumulative_energy"] == pytest.approx(case.energy_j, rel=EXACT)
+    assert report["cumulative_distance"] == pytest.approx(case.distance_m, rel=EXACT)
+    assert report["speed"] == pytest.approx(0.5, rel=EXACT)
+    assert stream.cumulative_cot == pytest.approx(case.cot, rel=EXACT)
+    assert (stream.samples, stream.lost) == (9, 0)
