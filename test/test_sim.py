@@ -14,10 +14,12 @@ from physics_support import (
     contact_point,
     kinetic_energy,
     kneed_model,
+    pre_impact_state,
 )
 
 from uvg_ros.metrics.cot_stream import CotStream
-from uvg_ros.model.names import HIP_X, leg_joints
+from uvg_ros.model.names import HIP_X, TORSO, angle_index, leg_joints
+from uvg_ros.sim.events import signals_at
 from uvg_ros.sim.session import SimSession, reference_run
 from uvg_ros.sim.simulator import FAILURES, SimConfig, Simulator
 
@@ -62,6 +64,12 @@ def test_step_events_match_an_independent_account():
         assert 0 < event.energy_loss < kinetic_energy(model.params, traj.q[i - 1], before)
         assert kept > 0
         t_prev = event.time
+    # the first impact's loss from the pre-impact state integrated here to the event
+    q_minus, dq_minus, q_event, dq_plus = pre_impact_state(sim, q0, dq0)
+    lost = (kinetic_energy(model.params, q_minus, dq_minus)
+            - kinetic_energy(model.params, q_event, dq_plus))
+    # q- and dq- integrated to 1e-13 against the simulator's 1e-11: 1e-8 relative
+    assert traj.steps[0].energy_loss == pytest.approx(lost, rel=1e-8)
     # near the gait, consecutive steps are alike (a wrong impact map would not be)
     lengths = [e.step_length for e in traj.steps]
     assert np.ptp(lengths) < 0.01 * np.mean(lengths)
@@ -83,8 +91,8 @@ def test_zero_order_hold_controller_is_called_once_per_period():
     passive = _run(model, COMPASS_SLOPE, COMPASS_GUESS, steps=1)
     # zero torques: the same motion (both integrate to rtol 1e-9)
     assert held.steps[0].time == pytest.approx(passive.steps[0].time, abs=1e-7)
-    expected = math.ceil(held.steps[0].time / ctrl.period)
-    assert expected <= ctrl.calls <= expected + 1
+    # one call at the start of each period up to the one the heelstrike falls in
+    assert ctrl.calls == math.ceil(held.steps[0].time / ctrl.period)
 
 
 class _Zero:
@@ -115,50 +123,170 @@ def test_reference_run_makes_the_calls_of_the_batch_run():
 
 
 # ------------------------------------------------------------------------- failures
-def test_falling_backwards_is_a_fall():
-    # compass gait, stance leg well ahead and rotating backwards: it falls back
-    traj = _run(compass_model(), COMPASS_SLOPE, [0.3, 0, -0.3, 0, 0.8, 0, 0, 0])
+# One run per guard: each starts where that guard, and only that one, is the first to
+# fire; the run ends with its kind and its exact detail, the crossed guard at zero and
+# every other guard still on its allowed side (a run that stopped for another reason,
+# or a guard switched off, fails here).
+
+#: The value of the crossed guard at the located event: the root finder's tolerance on
+#: signals of order 1 m, 1 rad or 100 N.
+AT_ZERO = 1e-8
+
+
+def _guard_run(model, slope, z, steps=3, config=None):
+    """Run from minimal state z on leg 1; return (trajectory, guard values at the end)."""
+    sim = Simulator(model, slope, None, config)
+    q, dq = model.state_from_reduced(np.asarray(z, float), 1)
+    traj = sim.run(q, dq, 1, steps=steps)
+    s = signals_at(model, sim.stance, sim.z, slope=slope)
+    return traj, {g.name: float(g.value(s)) for g in sim.guards}
+
+
+def _only(values, name):
+    """``name`` is at its crossing and every other failure guard is clear of its own."""
+    assert abs(values.pop(name)) < AT_ZERO
+    assert all(v > 0 for v in values.values()), values
+
+
+def test_hip_below_the_fall_height_is_a_fall():
+    # compass gait on level ground, stance leg 0.9 rad behind the vertical and falling
+    # back slowly, the swing leg further back (its foot well above the ground): the hip
+    # sinks to fall_height x L = 0.5 m with the stance foot still pressed down
+    model = compass_model()
+    traj, values = _guard_run(model, 0.0, [0.9, 0, 1.3, 0, 0.3, 0, 0, 0])
     _assert_stopped(traj, "fall", 0)
+    fall_y = SimConfig().fall_height * model.params.leg_length
+    assert traj.failure.detail == f"hip height {fall_y:.3f} m below {fall_y:.3f} m"
+    _only(values, "hip_low")
+
+
+@pytest.mark.parametrize("edge", ["off_heel", "off_toe"])
+def test_stance_foot_rolling_off_its_sole_is_a_fall(edge):
+    """Kneed fixture, stance tibia tilted so the contact is 0.05 rad of normal angle from
+    one end of the sole, turning towards it (forward: heel; back: toe)."""
+    model = kneed_model()
+    lo, hi = model.foot.beta_range
+    beta, rate = (lo + 0.05, 2.0) if edge == "off_heel" else (hi - 0.05, -2.0)
+    z = np.zeros(2 * model.n_angles)
+    z[angle_index(leg_joints(1)[0])] = -math.pi / 2 - beta  # straight stance knee
+    z[angle_index(leg_joints(2)[1])] = 0.3
+    z[angle_index(TORSO)] = math.pi / 2
+    z[model.n_angles + angle_index(leg_joints(1)[0])] = rate
+    traj, values = _guard_run(model, 0.0, z)
+    _assert_stopped(traj, "fall", 0)
+    part = "heel" if edge == "off_heel" else "toe"
+    assert traj.failure.detail == f"stance foot rolled off its {part}"
+    assert traj.failure.time < 0.05  # 0.05 rad at 2 rad/s, no more
+    _only(values, edge)
+
+
+def test_swing_knee_past_its_range_is_a_knee_failure():
+    # kneed fixture upright, swing knee at 95 deg flexing at 5 rad/s (range tops at 100)
+    model = kneed_model()
+    z = np.zeros(2 * model.n_angles)
+    swing_knee = angle_index(leg_joints(2)[1])
+    z[swing_knee] = math.radians(95.0)
+    z[angle_index(TORSO)] = math.pi / 2
+    z[model.n_angles + swing_knee] = 5.0
+    traj, values = _guard_run(model, 0.0, z)
+    _assert_stopped(traj, "knee_buckle", 0)
+    top = model.params.knee.range_deg[1]
+    assert traj.failure.detail == f"swing knee flexed past the knee's range ({top:.0f} deg)"
+    assert traj.q[-1][leg_joints(2)[1]] < math.radians(top) + 1e-3
+    _only(values, "swing_knee_range")
+
+
+def test_no_heelstrike_within_max_step_time_is_a_fall():
+    # the compass gait's own step takes longer than the 0.2 s allowed here
+    config = SimConfig(max_step_time=0.2)
+    traj, values = _guard_run(compass_model(), COMPASS_SLOPE, COMPASS_GUESS, config=config)
+    _assert_stopped(traj, "fall", 0)
+    assert traj.failure.detail == "no heelstrike within 0.2 s of the step's start (step 1)"
+    assert traj.failure.time == pytest.approx(0.2, abs=1e-12)
+    assert all(v > 0 for v in values.values()), values  # no guard crossed
+
+
+def test_falling_backwards_lifts_the_stance_foot():
+    # compass gait, stance leg well ahead and rotating backwards: the stance foot would
+    # have to pull before the hip is low
+    traj, values = _guard_run(compass_model(), COMPASS_SLOPE, [0.3, 0, -0.3, 0, 0.8, 0, 0, 0])
+    _assert_stopped(traj, "fall", 0)
+    assert traj.failure.detail == LIFTS
+    _only(values, "foot_lifts")
+
+
+LIFTS = "stance foot's normal force turned negative (the foot lifts)"
 
 
 def test_toppling_forward_is_a_fall():
     # rates that pitch the walker forward until the stance foot would have to pull
-    traj = _run(compass_model(), COMPASS_SLOPE, [0.1, 0, -0.1, 0, -3.5, 0, -3.5, 0])
+    traj, values = _guard_run(compass_model(), COMPASS_SLOPE,
+                              [0.1, 0, -0.1, 0, -3.5, 0, -3.5, 0])
     _assert_stopped(traj, "fall", 0)
-    assert "normal force" in traj.failure.detail
+    assert traj.failure.detail == LIFTS
+    _only(values, "foot_lifts")
 
 
 def test_loaded_flexed_stance_knee_buckles():
     # stance knee 10 deg flexed under the body's weight, nothing holding it
-    traj = _run(kneed_model(), -0.01,
-                [0.0, math.radians(10.0), -0.3, 0.3, math.pi / 2, 0, 0, 0, 0, 0])
+    traj, values = _guard_run(kneed_model(), -0.01,
+                              [0.0, math.radians(10.0), -0.3, 0.3, math.pi / 2, 0, 0, 0, 0, 0])
     _assert_stopped(traj, "knee_buckle", 0)
+    limit = SimConfig().buckle_deg
+    assert traj.failure.detail == f"stance knee flexed to {limit:.1f} deg (limit {limit:g} deg)"
     stance_knee = leg_joints(1)[1]
     # stopped at the buckle limit
-    assert traj.q[-1][stance_knee] < math.radians(SimConfig().buckle_deg) + 1e-3
+    assert traj.q[-1][stance_knee] < math.radians(limit) + 1e-3
+    _only(values, "stance_knee_buckle")
 
 
 def test_swing_foot_into_the_ground_behind_is_a_scuff():
     # swing leg behind, knee almost straight, swinging forward: the foot meets the
     # ground behind the stance foot
-    traj = _run(kneed_model(), -0.01,
-                [0.0, 0.0, -0.2, 0.05, math.pi / 2, -0.3, 0, 1.0, 0.0, 0])
+    model = kneed_model()
+    traj, values = _guard_run(model, -0.01,
+                              [0.0, 0.0, -0.2, 0.05, math.pi / 2, -0.3, 0, 1.0, 0.0, 0])
     _assert_stopped(traj, "scuff", 0)
-    assert "behind" in traj.failure.detail
+    q = traj.final.q
+    behind = contact_point(model, q, 1)[0] - contact_point(model, q, 2)[0]
+    assert behind > 0
+    # the swing foot's lowest point is its contour point under the tibia, on the ground
+    assert abs(contact_point(model, q, 2)[1]) < AT_ZERO
+    assert traj.failure.detail == (f"swing foot hit the ground {behind * 1000:.1f} mm "
+                                   "behind the stance foot")
+    assert all(v > 0 for v in values.values()), values  # a touchdown, no failure guard
 
 
-def test_trailing_foot_that_does_not_lift_is_reported():
-    # the kneed fixture's heelstrike is not a clean transfer of support: the trailing
-    # foot moves into the ground, or the new stance foot would need a pulling force at
-    # once (checked at the start of the phase, before the trailing foot touches down)
-    traj = _run(kneed_model(), -0.01,
-                [0.05, 0.0, -0.1, 0.6, math.pi / 2, -1.0, 0.0, 3.0, -1.0, 0.0], steps=5)
-    assert traj.failure is not None and traj.failure.step == 1
-    assert traj.failure.kind in ("no_liftoff", "fall"), traj.failure
-    if traj.failure.kind == "fall":
-        assert "normal force" in traj.failure.detail
-    # at the impact itself, or as the trailing foot touches down again right after it
-    assert 0 <= traj.failure.time - traj.steps[0].time < 0.05
+def test_trailing_foot_that_does_not_lift_is_no_liftoff():
+    """Compass gait, stance leg turning fast forward and the swing leg as fast backwards:
+    at the heelstrike the new stance leg's reaction drives the trailing foot into the
+    ground. The detail gives the trailing foot's normal speed after the impact, here from
+    the independent kinematics (physics_support) at the recorded post-impact state."""
+    model = compass_model()
+    z = np.array(COMPASS_GUESS)
+    z[4], z[6] = -1.5, 2.0  # stance and swing rates (rad/s)
+    traj, _ = _guard_run(model, COMPASS_SLOPE, z)
+    _assert_stopped(traj, "no_liftoff", 1)
+    assert traj.failure.time == traj.steps[0].time  # at the impact itself
+    i = np.flatnonzero(traj.t == traj.steps[0].time)[-1]
+    q, dq_plus = traj.q[i], traj.dq[i]
+    h = 1e-20  # complex step: exact to rounding
+    lift = float(np.imag(contact_point(model, q + 1j * h * dq_plus, 1)[1]) / h)
+    assert lift < 0
+    assert traj.failure.detail == (f"trailing foot leaves the impact with normal speed "
+                                   f"{lift:.3g} m/s (it would stay on the ground)")
+
+
+def test_kneed_heelstrike_that_needs_a_pulling_stance_foot_is_a_fall():
+    # the kneed fixture's heelstrike is not a clean transfer of support: right after the
+    # impact the new stance foot would need a pulling force (caught at the phase's start)
+    traj, values = _guard_run(kneed_model(), -0.01,
+                              [0.05, 0.0, -0.1, 0.6, math.pi / 2, -1.0, 0.0, 3.0, -1.0, 0.0],
+                              steps=5)
+    _assert_stopped(traj, "fall", 1)
+    assert traj.failure.detail == LIFTS
+    assert traj.failure.time == traj.steps[0].time
+    assert values.pop("foot_lifts") < 0 and all(v > 0 for v in values.values()), values
 
 
 def test_non_finite_initial_state():
