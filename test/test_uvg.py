@@ -14,13 +14,15 @@ from dataclasses import replace
 import design_support
 import numpy as np
 import pytest
+from physics_support import potential_energy, random_stance_state
 
 from uvg_ros.control.uvg import UvgController, UvgLaw
 from uvg_ros.errors import ControllerError, UvgError
 from uvg_ros.gait.passive import find_passive_gait, passive_model
-from uvg_ros.gait.poincare import find_gait
+from uvg_ros.gait.poincare import find_gait, passive_step
 from uvg_ros.gait.torso import TorsoCannotBalance, analyze_torso
 from uvg_ros.gait.walk import report, uvg_limit_cycle, uvg_setup, walk
+from uvg_ros.model.names import MOTOR_NAMES, TORSO
 from uvg_ros.sim.simulator import SimConfig, Simulator
 
 A_STAR = math.radians(-0.6)
@@ -58,6 +60,7 @@ def _A(model, q, stance):
     return np.eye(model.n) - J @ delta @ J.T @ np.linalg.inv(M)
 
 
+@pytest.mark.slow
 def test_law_satisfies_eq7_along_a_walk(setup, uvg_walk):
     law = setup.law
     traj = uvg_walk.trajectory
@@ -71,6 +74,7 @@ def test_law_satisfies_eq7_along_a_walk(setup, uvg_walk):
     assert worst < 1e-10
 
 
+@pytest.mark.slow
 def test_closed_form_equals_general_null_space_solution(setup, uvg_walk):
     law = setup.law
     traj = uvg_walk.trajectory
@@ -81,15 +85,99 @@ def test_closed_form_equals_general_null_space_solution(setup, uvg_walk):
                            atol=1e-9, rtol=0)
 
 
-def test_law_is_zero_on_the_virtual_slope_itself(setup, uvg_walk):
-    # a* = 0: Gamma = 0, so the level-ground law must ask for no torque at all
-    law = UvgLaw(setup.gait.model, 0.0)
-    q = uvg_walk.trajectory.q[10]
-    assert np.abs(law.torques(q, 1)).max() < 1e-12
+# ------------------------------------------------------------ the law, independently
+def _gradient(f, q, h=1e-6):
+    """Central differences of scalar f at q (truncation ~h^2 x third derivative)."""
+    q = np.asarray(q, float)
+    out = np.zeros(len(q))
+    for i in range(len(q)):
+        dq = np.zeros(len(q))
+        dq[i] = h
+        out[i] = (f(q + dq) - f(q - dq)) / (2 * h)
+    return out
 
 
-def test_non_finite_state_is_refused(setup):
-    ctrl = UvgController(setup.law)
+def _stance_states(reference, count=4, seed=3):
+    rng = np.random.default_rng(seed)
+    return [(leg, *random_stance_state(reference, rng, leg))
+            for leg in (1, 2) for _ in range(count // 2)]
+
+
+@pytest.fixture(scope="module")
+def law(design):
+    """The law at a* on the passive reference of the design (no gait needed)."""
+    return UvgLaw(passive_model(design), A_STAR)
+
+
+def test_gamma_is_the_gravity_difference_of_the_design_with_its_torso_at_the_hip(design, law):
+    """Gamma = G0 - G*, each G the gradient of the potential energy, from the active
+    design's parameters by the independent kinematics of physics_support with the torso's
+    COM moved onto the hip (DESIGN.md 4: the reference carries the torso mass there)."""
+    at_hip = replace(design, torso=replace(design.torso, com=0.0))
+    weight = design.total_mass * design.gravity
+    for _, q, _ in _stance_states(law.reference):
+        def potential(x, slope):
+            return potential_energy(at_hip, np.r_[x, 1.2], slope)  # any torso angle
+
+        gamma = (_gradient(lambda x: potential(x, 0.0), q)
+                 - _gradient(lambda x: potential(x, A_STAR), q))
+        # |Gamma| ~ M g sin|a*| ~ 2.5 N; central differences of V ~ 100 J: 1e-6
+        np.testing.assert_allclose(np.asarray(law.gamma(q)).ravel(), gamma, atol=1e-6)
+        # the hip rows carry the whole weight's slope component: -M g sin a*
+        assert gamma[0] == pytest.approx(-weight * math.sin(A_STAR), rel=1e-6)
+
+
+def test_reference_is_the_design_with_its_torso_mass_at_the_hip(design, law):
+    ref = law.reference.params
+    assert not law.reference.has_torso
+    assert ref.hip_mass == design.hip_mass + design.torso.mass
+    assert ref.total_mass == pytest.approx(design.total_mass, rel=1e-15)
+    assert (ref.femur, ref.tibia, ref.gravity) == (design.femur, design.tibia, design.gravity)
+
+
+def test_law_on_level_ground_replicates_the_slope_dynamics(law):
+    """What eq. 7 means: the reference under u0 on level ground has the constrained
+    accelerations it has unactuated on the slope a*, at any state of single stance
+    (the model's KKT dynamics, not the law's algebra). A law built for -a*, or with a
+    term of u0 missing, gives other accelerations."""
+    ref = law.reference
+    zero = np.zeros(ref.n)
+    flipped = UvgLaw(ref, -A_STAR)
+    for leg, q, dq in _stance_states(ref):
+        level = np.asarray(ref.dynamics[leg](q, dq, law.u0(q, leg), 0.0)[0]).ravel()
+        slope = np.asarray(ref.dynamics[leg](q, dq, zero, A_STAR)[0]).ravel()
+        passive = np.asarray(ref.dynamics[leg](q, dq, zero, 0.0)[0]).ravel()
+        # accelerations of order 10 rad/s^2 through one KKT solve each: rounding only
+        np.testing.assert_allclose(level, slope, rtol=0, atol=1e-9)
+        # the case is not trivial: the virtual slope changes the motion by far more
+        assert np.abs(slope - passive).max() > 1e-2
+        wrong = np.asarray(ref.dynamics[leg](q, dq, flipped.u0(q, leg), 0.0)[0]).ravel()
+        assert np.abs(wrong - slope).max() > 1e-2
+        # the hip cannot be pushed: u0 has no hip components
+        assert law.u0(q, leg)[:2].tolist() == [0.0, 0.0]
+
+
+def test_actuation_is_the_virtual_work_of_the_motors(model):
+    """B from the virtual work of each motor's torque on the relative angle it drives:
+    hip motors between torso and femur (the torso gets the reaction, eq. 13), knee motors
+    on the knee angle. Written from the joint definitions, not from the model."""
+    relative = {  # motor -> {coordinate: d(relative angle)/d coordinate}
+        "leg1_hip": {2: 1.0, 6: -1.0}, "leg1_knee": {3: 1.0},
+        "leg2_hip": {4: 1.0, 6: -1.0}, "leg2_knee": {5: 1.0},
+    }
+    expected = np.zeros((model.n, 4))
+    for col, name in enumerate(MOTOR_NAMES):
+        for coordinate, factor in relative[name].items():
+            expected[coordinate, col] = factor
+    assert model.actuation.tolist() == expected.tolist()
+    tau = np.array([1.5, -0.7, 2.5, 0.3])
+    assert (model.actuation @ tau)[6] == -(tau[0] + tau[2])  # the torso's reaction
+    dq = np.random.default_rng(5).normal(size=model.n)
+    np.testing.assert_allclose(model.joint_rates(dq), expected.T @ dq, rtol=0, atol=1e-15)
+
+
+def test_non_finite_state_is_refused(law):
+    ctrl = UvgController(law)
     q = np.zeros(7)
     q[3] = math.nan
     with pytest.raises(ControllerError, match="non-finite"):
@@ -103,23 +191,45 @@ def test_law_refuses_the_active_model(model):
         UvgLaw(model, A_STAR)
 
 
-def test_torso_equilibria_balance_u_c(design, setup):
+@pytest.mark.slow
+def test_torso_equilibria_balance_u_c(design, model, setup):
+    """At both equilibria the torso's gravity torque, the derivative of the design's
+    potential energy in the torso angle (independent kinematics), equals the mean of the
+    reaction the hip motors put on the torso along the passive step (the active model's
+    actuation row applied to the law's torques); the 4th-quadrant one is the minimum
+    of potential less u_c's work (stable), the 1st-quadrant one the maximum."""
     t = analyze_torso(design, setup.law, setup.gait)
-    capacity = design.torso.mass * design.gravity * design.torso.com
-    for theta in (t.theta_stable, t.theta_unstable):
-        assert capacity * math.cos(theta) == pytest.approx(t.u_c_mean, rel=1e-12)
+    traj = passive_step(setup.gait)
+    u_c = np.array([(model.actuation @ setup.law.torques(q, int(st)))[TORSO]
+                    for q, st in zip(traj.q, traj.stance, strict=True)])
+    q = np.r_[traj.q[0][:6], 0.0]
+
+    def potential(theta):
+        q[TORSO] = theta
+        return potential_energy(design, q, 0.0)
+
+    h = 1e-5  # central differences of V ~ 100 J in theta: ~1e-9 N m
+    for theta, curvature in ((t.theta_stable, 1.0), (t.theta_unstable, -1.0)):
+        torque = (potential(theta + h) - potential(theta - h)) / (2 * h)
+        assert torque == pytest.approx(float(np.mean(u_c)), abs=1e-7)
+        second = (potential(theta + h) - 2 * potential(theta) + potential(theta - h)) / h**2
+        assert curvature * second > 0
+    assert t.u_c_mean == pytest.approx(float(np.mean(u_c)), rel=1e-12)
     assert -math.pi / 2 < t.theta_stable < 0 < t.theta_unstable  # 4th and 1st quadrants
     # the paper's observation (Fig. 2b): u_c is nearly constant over the cycle
-    assert (t.u_c_max - t.u_c_min) < 0.1 * abs(t.u_c_mean)
-    assert t.margin == pytest.approx(capacity / max(abs(t.u_c_min), abs(t.u_c_max)))
+    assert (u_c.max() - u_c.min()) < 0.1 * abs(u_c.mean())
+    capacity = design.torso.mass * design.gravity * design.torso.com
+    assert t.margin == pytest.approx(capacity / np.abs(u_c).max(), rel=1e-12)
 
 
+@pytest.mark.slow
 def test_torso_that_cannot_balance_is_refused_with_the_minimum(design, setup):
     weak = replace(design, torso=replace(design.torso, com=0.005))
     with pytest.raises(TorsoCannotBalance, match=r"need torso.mass \* gravity \* torso.com >"):
         analyze_torso(weak, setup.law, setup.gait)
 
 
+@pytest.mark.slow
 def test_hundred_level_steps_at_the_cost_of_the_slope(uvg_walk):
     rep = uvg_walk
     assert rep.status == "ok", rep.detail
@@ -132,6 +242,7 @@ def test_hundred_level_steps_at_the_cost_of_the_slope(uvg_walk):
     assert rep.replication_error_deg < 1.0
 
 
+@pytest.mark.slow
 def test_level_gait_replicates_passive_speed_and_period(uvg_walk, setup):
     gait = setup.gait
     # same trajectory => same step period and speed (torso motion perturbs it slightly)
@@ -139,6 +250,7 @@ def test_level_gait_replicates_passive_speed_and_period(uvg_walk, setup):
     assert uvg_walk.speed_mps == pytest.approx(gait.speed, rel=0.01)
 
 
+@pytest.mark.slow
 def test_without_uvg_the_biped_stops_on_level_ground(model, setup):
     # the control is what sustains the gait: passive on level ground, it runs down
     q0, dq0, stance = setup.initial
@@ -160,6 +272,7 @@ def limit_cycle(model, setup):
     return uvg_limit_cycle(model, setup)
 
 
+@pytest.mark.slow
 def test_closed_loop_keeps_the_passive_stability(limit_cycle, setup):
     gait = setup.gait
     # UVG replicates the passive dynamics: the leg modes of the closed loop are the
@@ -176,6 +289,7 @@ def test_closed_loop_keeps_the_passive_stability(limit_cycle, setup):
 # foot on the ground), so moving one alone would start from an impossible state.
 @pytest.mark.parametrize("offset", [(5, 0.02), (5, -0.02), (7, 0.10)],
                          ids=["stance-rate-up", "stance-rate-down", "swing-rate"])
+@pytest.mark.slow
 def test_converges_to_the_limit_cycle_from_off_cycle_starts(model, setup, limit_cycle, offset):
     """Fig. 4: knee and femoral states at each step's onset approach the limit cycle."""
     z = limit_cycle.z.copy()
@@ -210,6 +324,7 @@ def range_gaits(setup):
     return gaits
 
 
+@pytest.mark.slow
 @pytest.mark.parametrize("a_deg", [-0.4, -0.5, -0.6, -0.7, -0.75])
 def test_uvg_walks_across_the_passive_range(model, range_gaits, a_deg):
     gait = range_gaits[a_deg]
