@@ -191,8 +191,8 @@ def test_foot_lifts_guard_is_the_normal_force(stance):
     assert flying < 0 and abs(lifting) < 1e-10 * weight
     assert flying == pytest.approx(weight - p.total_mass * y_com * rates[2] ** 2, rel=1e-10)
     assert guard.kind == FALL
-    assert "normal force turned negative" in guard.describe(signals_at(model, stance,
-                                                                       states[2]))
+    assert guard.describe(signals_at(model, stance, states[2])) == (
+        "stance foot's normal force turned negative (the foot lifts)")
 
 
 # ---------------------------------------------------------------------- touchdown
