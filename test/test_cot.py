@@ -41,6 +41,9 @@ def test_the_hand_case_tells_absolute_from_net_power(model):
 
 def test_energy_of_fewer_than_two_samples_is_zero():
     assert energy(np.array([0.3]), np.ones((1, 4))).tolist() == [0.0] * 4
+    assert energy(np.zeros(0), np.zeros((0, 4))).tolist() == [0.0] * 4
+    # two samples: one trapezoid, (1 + 3) / 2 W x 0.5 s
+    assert energy([0.0, 0.5], [[1, 0, 0, 0], [3, 0, 0, 0]]).tolist() == [1.0, 0, 0, 0]
 
 
 def test_accumulator_is_eq25(model):
@@ -127,6 +130,18 @@ def test_trajectory_cot_over_a_later_step_only(model):
     open_run = trajectory_cot(model, traj, 0, 0)
     assert open_run["distance_m"] == pytest.approx(-0.1 - traj.q[0, 0], abs=EXACT)
     assert np.isnan(open_run["cot"])
+
+
+@pytest.mark.parametrize("hip_rate", [0.0, -0.5], ids=["in-place", "backwards"])
+def test_trajectory_cot_of_no_progress_is_nan(model, hip_rate):
+    """The case's energy spent while the hip stays put or moves back: no COT."""
+    case = opposite_power_case(model)
+    traj = _trajectory(model, case)
+    traj.q[:, 0] = hip_rate * case.t
+    out = trajectory_cot(model, traj)
+    assert np.isnan(out["cot"])
+    assert out["energy_j"] == pytest.approx(case.energy_j, rel=EXACT)
+    assert out["distance_m"] == pytest.approx(hip_rate * 0.8, abs=EXACT)
 
 
 def test_cot_stream_is_eq25(model):

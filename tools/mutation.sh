@@ -35,10 +35,10 @@ done
 export PYTHONPATH=$root/mutants
 export UVG_ROS_CACHE=${UVG_ROS_CACHE:-$HOME/.cache/uvg_ros}/mutation
 
-for m in "${modules[@]}"; do
-    echo "== $m: mutmut run '${GLOB[$m]}'"
-    nice -n 10 "$mutmut" run --max-children 2 "${GLOB[$m]}"
-done
+globs=()
+for m in "${modules[@]}"; do globs+=("${GLOB[$m]}"); done
+echo "mutmut run ${globs[*]}"
+nice -n 10 "$mutmut" run --max-children 2 "${globs[@]}"
 
 # killed/total per module from mutmut's own verdicts
 "$mutmut" results --all true 2>/dev/null | "$root/.venv/bin/python" -c '

@@ -22,12 +22,9 @@ def motor_power(tau: np.ndarray, omega: np.ndarray) -> np.ndarray:
 
 
 def energy(t: np.ndarray, power: np.ndarray) -> np.ndarray:
-    """Energy per motor (J) by the trapezoid rule over samples t (N,), power (N, 4)."""
-    t = np.asarray(t, float)
-    power = np.asarray(power, float)
-    if len(t) < 2:
-        return np.zeros(power.shape[1] if power.ndim == 2 else 4)
-    return np.trapezoid(power, t, axis=0)
+    """Energy per motor (J) by the trapezoid rule over samples t (N,), power (N, 4); zero
+    for fewer than two samples."""
+    return np.trapezoid(np.asarray(power, float), np.asarray(t, float), axis=0)
 
 
 @dataclass
@@ -83,16 +80,16 @@ def trajectory_cot(model, traj, first_step: int = 0, last_step: int | None = Non
 
     Returns {cot, energy_j, distance_m, duration_s, per_motor_energy_j}.
     """
-    events = [(0.0 if not len(traj.t) else traj.t[0], None)] + [(e.time, e) for e in traj.steps]
+    events = [traj.t[0]] + [e.time for e in traj.steps]
     last_step = len(traj.steps) if last_step is None else last_step
-    t0, t1 = events[first_step][0], events[last_step][0]
+    t0, t1 = events[first_step], events[last_step]
     mask = (traj.t >= t0) & (traj.t <= t1)
     t, q, dq, tau = traj.t[mask], traj.q[mask], traj.dq[mask], traj.tau[mask]
     omega = dq @ model.actuation
     per_motor = energy(t, motor_power(tau, omega))
-    x_start = q[0, 0] if first_step == 0 else traj.steps[first_step - 1].hip_x
-    x_end = traj.steps[last_step - 1].hip_x if last_step > 0 else q[-1, 0]
-    distance = x_end - x_start
+    # The first and last samples are the run's start and the heelstrikes' own states
+    # (the simulator records each event's state at its time).
+    distance = q[-1, 0] - q[0, 0]
     mass, g = model.params.total_mass, model.params.gravity
     total = float(per_motor.sum())
     return {"cot": total / (mass * g * distance) if distance > 0 else float("nan"),
