@@ -6,6 +6,8 @@ online accumulator, a simulated trajectory's record and the monitor's stream."""
 
 from __future__ import annotations
 
+import math
+
 import numpy as np
 import pytest
 from physics_support import compass_model, kneed_model, opposite_power_case
@@ -169,3 +171,71 @@ def test_cot_stream_is_eq25(model):
     assert report["speed"] == pytest.approx(0.5, rel=EXACT)
     assert stream.cumulative_cot == pytest.approx(case.cot, rel=EXACT)
     assert (stream.samples, stream.lost) == (9, 0)
+
+
+# ---------------------------------------------------------------- the stream's order
+def _feed(stream, stamp, stance=1, hip_x=None, tau=(1.0, 0, 0, 0)):
+    """A state with hip rate 0 and leg1-hip rate 1 rad/s under ``tau`` (1 W by
+    default), hip at stamp/1e9 m unless given."""
+    dq = np.zeros(stream.model.n)
+    dq[2] = 1.0
+    x = stamp * 1e-9 if hip_x is None else hip_x
+    return stream.add_state(stamp, dq, x, stance) + stream.add_effort(stamp, tau)
+
+
+S = 100_000_000  # ns: 0.1 s between control instants
+
+
+def test_cot_stream_ignores_resent_and_duplicate_states():
+    stream = CotStream(compass_model())
+    assert _feed(stream, S) == []
+    assert _feed(stream, S) == []          # the same state again, after it was fed
+    dq = np.zeros(6)
+    assert stream.add_state(2 * S, dq, 0.2, 1) == []
+    assert stream.add_state(2 * S, dq, 0.2, 1) == []  # twice while it waits for torques
+    assert stream.add_effort(2 * S, (1.0, 0, 0, 0)) == []
+    assert _feed(stream, 3 * S) == []
+    assert (stream.samples, stream.lost) == (3, 0)
+
+
+def test_cot_stream_waits_at_a_stance_change_for_its_heelstrike():
+    """A state on the other leg means a heelstrike lies before it: that sample waits for
+    the heelstrike, which closes the step at once; the heelstrikes may come out of order
+    and one may carry the same stamp as the first state after it."""
+    stream = CotStream(compass_model())
+    assert _feed(stream, 0) + _feed(stream, S) == []
+    assert _feed(stream, 2 * S, stance=2) == []       # its heelstrike is still on the way
+    assert stream.samples == 2
+    assert stream.add_heelstrike(4 * S + 1, 1, 0.4, 0.2) == []  # the next step's, early
+    assert stream.samples == 2                        # still waiting for the first one
+    (first,) = stream.add_heelstrike(2 * S, 0, 0.2, 0.2)   # at the changed state's stamp
+    assert stream.samples == 3                        # fed right after the step closed
+    # 1 W over 0.1 s from 0 to 0.1 m: step 0 is the samples at 0 and 0.1 s
+    assert (first["step_index"], first["step_energy"]) == (0, pytest.approx(0.1, rel=EXACT))
+    assert first["step_distance"] == pytest.approx(0.2, rel=EXACT)
+    assert _feed(stream, 3 * S, stance=2) + _feed(stream, 4 * S, stance=2) == []
+    (second,) = _feed(stream, 5 * S, stance=1)
+    assert second["step_index"] == 1
+    # 0.1 -> 0.4 s: three trapezoids of 1 W
+    assert second["step_energy"] == pytest.approx(0.3, rel=EXACT)
+
+
+def test_cot_stream_skips_every_lost_state_at_once():
+    stream = CotStream(compass_model())
+    assert _feed(stream, 0) == []
+    dq = np.zeros(6)
+    assert stream.add_state(S, dq, 0.1, 1) + stream.add_state(2 * S, dq, 0.2, 1) == []
+    assert _feed(stream, 3 * S) == []  # torques of 1 and 2 never come
+    assert (stream.samples, stream.lost) == (2, 2)
+
+
+def test_cot_stream_ends_at_the_earliest_announced_end():
+    stream = CotStream(compass_model())
+    assert _feed(stream, 0) + _feed(stream, S) + _feed(stream, 2 * S) == []
+    assert stream.add_heelstrike(2 * S, 0, 0.2, 0.0) == []
+    assert stream.add_heelstrike(3 * S, 1, 0.3, 0.1) == []
+    (report,) = stream.end(2 * S)
+    assert report["step_index"] == 0 and math.isnan(report["speed"])  # a zero period
+    assert _feed(stream, 3 * S) + _feed(stream, 4 * S) == []
+    assert stream.end(4 * S) == []  # a later end announced second does not move it
+    assert [r["step_index"] for r in stream.flush()] == [1]

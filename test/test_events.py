@@ -91,6 +91,10 @@ def test_heelstrike_guard_is_the_swing_foot_height(stance):
     assert guard.describe(s) == (f"swing foot reached the ground "
                                  f"{2 * length * math.sin(ALPHA) * 1000:.1f} mm ahead of "
                                  "the stance foot")
+    # behind the stance foot, or level with it, is not ahead
+    for ahead, side in ((-0.0123, "behind"), (0.0, "behind")):
+        assert guard.describe(s._replace(swing_ahead=ahead)) == (
+            f"swing foot reached the ground {abs(ahead) * 1000:.1f} mm {side} the stance foot")
     # the reverse guard watches the foot come back up through the ground
     reverse = guard.reversed("swing_foot_up")
     assert reverse.value(s) == -guard.value(s)

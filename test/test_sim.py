@@ -18,6 +18,7 @@ from physics_support import (
 )
 
 from uvg_ros.metrics.cot_stream import CotStream
+from uvg_ros.model import relabel
 from uvg_ros.model.names import HIP_X, TORSO, angle_index, leg_joints
 from uvg_ros.sim.events import signals_at
 from uvg_ros.sim.session import SimSession, reference_run
@@ -337,3 +338,31 @@ def test_stance_foot_pulled_at_the_start_is_a_fall_at_once():
     traj = _run(model, COMPASS_SLOPE, z)
     _assert_stopped(traj, "fall", 0)
     assert traj.failure.time < 1e-3
+
+
+# ------------------------------------------------------------------ leg relabelling
+@pytest.mark.parametrize("make", [compass_model, kneed_model], ids=["compass", "kneed"])
+def test_relabelling_is_the_mirror_symmetry_of_the_dynamics(make):
+    """Stance on leg 2 is stance on leg 1 with the legs' names exchanged: the leg-2
+    dynamics at the relabelled state and forces are the relabelled leg-1 dynamics (the
+    torso, if any, and the hip stay in place)."""
+    model, rng = make(), np.random.default_rng(11)
+    n, k = model.n, model.n_angles
+    by_hand = [0, 1, 4, 5, 2, 3, 6][:n]  # x_h, y_h, leg 2's (femur, knee), leg 1's, torso
+    assert (relabel.full(n) @ np.arange(n)).tolist() == by_hand
+    z_hand = [2, 3, 0, 1, 4][:k]
+    assert (relabel.minimal(k) @ np.arange(2 * k)).tolist() == z_hand + [k + i for i in z_hand]
+    assert relabel.motors(np.arange(4)).tolist() == [2, 3, 0, 1]
+    assert relabel.motors(np.arange(8).reshape(2, 4)).tolist() == [[2, 3, 0, 1], [6, 7, 4, 5]]
+    W, Wz = relabel.full(n), relabel.minimal(k)
+    for _ in range(3):
+        z = np.concatenate([rng.uniform(-0.3, 0.3, k), rng.uniform(-1.0, 1.0, k)])
+        if model.has_torso:
+            z[angle_index(TORSO)] = math.pi / 2
+        tau = rng.normal(0.0, 3.0, 4)
+        u = model.actuation @ tau
+        assert np.allclose(model.actuation @ relabel.motors(tau), W @ u, rtol=0, atol=1e-15)
+        leg1 = np.asarray(model.rhs[1](z, u, COMPASS_SLOPE)).ravel()
+        leg2 = np.asarray(model.rhs[2](Wz @ z, W @ u, COMPASS_SLOPE)).ravel()
+        # the same expressions with the legs' symbols exchanged: rounding only
+        np.testing.assert_allclose(leg2, Wz @ leg1, rtol=1e-10, atol=1e-10)

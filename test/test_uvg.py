@@ -23,6 +23,7 @@ from uvg_ros.gait.poincare import find_gait, passive_step
 from uvg_ros.gait.torso import TorsoCannotBalance, analyze_torso
 from uvg_ros.gait.walk import report, uvg_limit_cycle, uvg_setup, walk
 from uvg_ros.model.names import MOTOR_NAMES, TORSO
+from uvg_ros.sim.controller import State
 from uvg_ros.sim.simulator import SimConfig, Simulator
 
 A_STAR = math.radians(-0.6)
@@ -60,29 +61,32 @@ def _A(model, q, stance):
     return np.eye(model.n) - J @ delta @ J.T @ np.linalg.inv(M)
 
 
-@pytest.mark.slow
-def test_law_satisfies_eq7_along_a_walk(setup, uvg_walk):
-    law = setup.law
-    traj = uvg_walk.trajectory
-    worst = 0.0
-    for i in range(0, len(traj.t), 97):
-        q, stance = traj.q[i][:6], int(traj.stance[i])
+def test_law_satisfies_eq7(law):
+    """A (Gamma - u0) = 0 at states of single stance on either leg (the law depends on q
+    and the stance leg only, so random states cover it as well as a walk)."""
+    for leg, q, _ in _stance_states(law.reference, count=6):
         gamma = np.asarray(law.gamma(q)).ravel()
-        residual = _A(law.reference, q, stance) @ (gamma - law.u0(q, stance))
-        worst = max(worst, float(np.abs(residual).max()))
-    # |Gamma| ~ M g sin a* ~ 2.5 N; 1e-10 leaves room for the 6x6 inverses' rounding
-    assert worst < 1e-10
+        residual = _A(law.reference, q, leg) @ (gamma - law.u0(q, leg))
+        # |Gamma| ~ M g sin a* ~ 2.5 N; 1e-10 leaves room for the 6x6 inverses' rounding
+        assert np.abs(residual).max() < 1e-10
 
 
-@pytest.mark.slow
-def test_closed_form_equals_general_null_space_solution(setup, uvg_walk):
-    law = setup.law
-    traj = uvg_walk.trajectory
-    for i in range(0, len(traj.t), 211):
-        q, stance = traj.q[i], int(traj.stance[i])
+def test_closed_form_equals_general_null_space_solution(law):
+    for leg, q, _ in _stance_states(law.reference, count=6):
         # both are solutions of the same 6x6 system; SVD rounding ~1e-12 N m
-        assert np.allclose(law.torques(q, stance), law.general_solution(q, stance),
-                           atol=1e-9, rtol=0)
+        np.testing.assert_allclose(law.torques(q, leg), law.general_solution(q, leg),
+                                   atol=1e-9, rtol=0)
+
+
+def test_controller_is_the_law_held_for_its_period(law, model):
+    ctrl = UvgController(law, period=0.002)
+    assert (ctrl.period, ctrl.name) == (0.002, "uvg")
+    assert UvgController(law).period == 0.001
+    for leg, q, dq in _stance_states(law.reference):
+        q7, dq7 = np.r_[q, -0.3], np.r_[dq, 0.1]  # the active biped's torso is ignored
+        tau = ctrl.torques(State(0.0, q7, dq7, leg))
+        assert tau.tolist() == law.torques(q, leg).tolist()
+        assert tau.shape == (4,)
 
 
 # ------------------------------------------------------------ the law, independently
