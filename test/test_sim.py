@@ -296,6 +296,7 @@ def test_non_finite_initial_state():
     dq[leg_joints(1)[0]] = math.nan
     traj = Simulator(model, COMPASS_SLOPE).run(q, dq, 1, steps=3)
     _assert_stopped(traj, "nonfinite", 0)
+    assert traj.failure.detail == "initial state is not finite"
     assert len(traj.t) == 0
 
 
@@ -308,6 +309,9 @@ def test_non_finite_controller_output():
 
     traj = _run(compass_model(), COMPASS_SLOPE, COMPASS_GUESS, controller=Broken())
     _assert_stopped(traj, "nonfinite", 0)
+    assert traj.failure.detail == (f"controller returned {np.array([0.0, math.inf, 0.0, 0.0])!r}"
+                                   " (need 4 finite torques)")
+    assert traj.failure.time == 0.0
 
 
 def test_stepping_api_stays_stopped_after_a_failure():
@@ -328,6 +332,8 @@ def test_stance_knee_starting_past_the_buckle_limit():
     traj = _run(kneed_model(), -0.01,
                 [0.0, math.radians(20.0), -0.3, 0.3, math.pi / 2, 0, 0, 0, 0, 0])
     _assert_stopped(traj, "knee_buckle", 0)
+    assert traj.failure.detail == "stance knee flexed to 20.0 deg (limit 15 deg)"
+    assert traj.failure.time == 0.0
 
 
 def test_stance_foot_pulled_at_the_start_is_a_fall_at_once():
@@ -337,7 +343,8 @@ def test_stance_foot_pulled_at_the_start_is_a_fall_at_once():
     assert np.asarray(model.grf[1](z, np.zeros(6), COMPASS_SLOPE)).ravel()[1] < 0
     traj = _run(model, COMPASS_SLOPE, z)
     _assert_stopped(traj, "fall", 0)
-    assert traj.failure.time < 1e-3
+    assert traj.failure.detail == LIFTS
+    assert traj.failure.time == 0.0  # caught by the check at the phase's start
 
 
 # ------------------------------------------------------------------ leg relabelling
