@@ -18,6 +18,7 @@ from physics_support import (
 )
 
 from uvg_ros.metrics.cot_stream import CotStream
+from uvg_ros.model import relabel
 from uvg_ros.model.names import HIP_X, TORSO, angle_index, leg_joints
 from uvg_ros.sim.events import signals_at
 from uvg_ros.sim.session import SimSession, reference_run
@@ -295,6 +296,7 @@ def test_non_finite_initial_state():
     dq[leg_joints(1)[0]] = math.nan
     traj = Simulator(model, COMPASS_SLOPE).run(q, dq, 1, steps=3)
     _assert_stopped(traj, "nonfinite", 0)
+    assert traj.failure.detail == "initial state is not finite"
     assert len(traj.t) == 0
 
 
@@ -307,6 +309,9 @@ def test_non_finite_controller_output():
 
     traj = _run(compass_model(), COMPASS_SLOPE, COMPASS_GUESS, controller=Broken())
     _assert_stopped(traj, "nonfinite", 0)
+    assert traj.failure.detail == (f"controller returned {np.array([0.0, math.inf, 0.0, 0.0])!r}"
+                                   " (need 4 finite torques)")
+    assert traj.failure.time == 0.0
 
 
 def test_stepping_api_stays_stopped_after_a_failure():
@@ -327,6 +332,8 @@ def test_stance_knee_starting_past_the_buckle_limit():
     traj = _run(kneed_model(), -0.01,
                 [0.0, math.radians(20.0), -0.3, 0.3, math.pi / 2, 0, 0, 0, 0, 0])
     _assert_stopped(traj, "knee_buckle", 0)
+    assert traj.failure.detail == "stance knee flexed to 20.0 deg (limit 15 deg)"
+    assert traj.failure.time == 0.0
 
 
 def test_stance_foot_pulled_at_the_start_is_a_fall_at_once():
@@ -336,4 +343,33 @@ def test_stance_foot_pulled_at_the_start_is_a_fall_at_once():
     assert np.asarray(model.grf[1](z, np.zeros(6), COMPASS_SLOPE)).ravel()[1] < 0
     traj = _run(model, COMPASS_SLOPE, z)
     _assert_stopped(traj, "fall", 0)
-    assert traj.failure.time < 1e-3
+    assert traj.failure.detail == LIFTS
+    assert traj.failure.time == 0.0  # caught by the check at the phase's start
+
+
+# ------------------------------------------------------------------ leg relabelling
+@pytest.mark.parametrize("make", [compass_model, kneed_model], ids=["compass", "kneed"])
+def test_relabelling_is_the_mirror_symmetry_of_the_dynamics(make):
+    """Stance on leg 2 is stance on leg 1 with the legs' names exchanged: the leg-2
+    dynamics at the relabelled state and forces are the relabelled leg-1 dynamics (the
+    torso, if any, and the hip stay in place)."""
+    model, rng = make(), np.random.default_rng(11)
+    n, k = model.n, model.n_angles
+    by_hand = [0, 1, 4, 5, 2, 3, 6][:n]  # x_h, y_h, leg 2's (femur, knee), leg 1's, torso
+    assert (relabel.full(n) @ np.arange(n)).tolist() == by_hand
+    z_hand = [2, 3, 0, 1, 4][:k]
+    assert (relabel.minimal(k) @ np.arange(2 * k)).tolist() == z_hand + [k + i for i in z_hand]
+    assert relabel.motors(np.arange(4)).tolist() == [2, 3, 0, 1]
+    assert relabel.motors(np.arange(8).reshape(2, 4)).tolist() == [[2, 3, 0, 1], [6, 7, 4, 5]]
+    W, Wz = relabel.full(n), relabel.minimal(k)
+    for _ in range(3):
+        z = np.concatenate([rng.uniform(-0.3, 0.3, k), rng.uniform(-1.0, 1.0, k)])
+        if model.has_torso:
+            z[angle_index(TORSO)] = math.pi / 2
+        tau = rng.normal(0.0, 3.0, 4)
+        u = model.actuation @ tau
+        assert np.allclose(model.actuation @ relabel.motors(tau), W @ u, rtol=0, atol=1e-15)
+        leg1 = np.asarray(model.rhs[1](z, u, COMPASS_SLOPE)).ravel()
+        leg2 = np.asarray(model.rhs[2](Wz @ z, W @ u, COMPASS_SLOPE)).ravel()
+        # the same expressions with the legs' symbols exchanged: rounding only
+        np.testing.assert_allclose(leg2, Wz @ leg1, rtol=1e-10, atol=1e-10)
