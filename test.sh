@@ -2,7 +2,9 @@
 # The one test command: lint, type check of the core, then the pytest suite in the ROS 2
 # environment.
 #   ./test.sh                       everything
-#   ./test.sh -m "not slow"         the fast subset (skips the tests marked slow)
+#   ./test.sh -m "not slow"         the fast subset: skips the tests marked slow (each over
+#                                   ~15 s: long walks, 10-step graph runs, TOPT from a UVG
+#                                   walk, gait searches of the kneed design from scratch)
 #   ./test.sh test/test_x.py -k y   extra arguments go to pytest as they are
 # Needs ./setup.sh first. Every step always runs; exits non-zero if any fails.
 set -euo pipefail

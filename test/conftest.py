@@ -1,4 +1,5 @@
-"""Shared fixtures: a private DDS domain for the session and for each test that asks."""
+"""Shared fixtures: a private DDS domain for the session and for each test that asks;
+an empty gait seed cache of its own for each test that asks."""
 
 from __future__ import annotations
 
@@ -6,6 +7,7 @@ import os
 
 import pytest
 
+from uvg_ros.gait.passive import SEED_FILE_ENV
 from uvg_ros.ros import rosenv
 
 
@@ -23,3 +25,12 @@ def domain_id():
     domain = rosenv.free_domain_id()
     yield domain
     rosenv.release_domain_id(domain)
+
+
+@pytest.fixture
+def empty_seed_cache(tmp_path, monkeypatch):
+    """An empty seed cache of this test's own (subprocesses inherit it): a gait search
+    here starts from the heuristics, whatever other tests found before."""
+    path = tmp_path / "gait_seeds.json"
+    monkeypatch.setenv(SEED_FILE_ENV, str(path))
+    return path

@@ -1,14 +1,20 @@
 """Passive gaits: the compass gait of the literature, the fixed point's invariance and
-stability, the energy balance of a periodic gait, and the kneed design's gait."""
+stability, the energy balance of a periodic gait, and the kneed design's gait.
+
+Gait searches run with an empty seed cache of their own (``empty_seed_cache``) and the
+tests of the search with the seeds disabled: seeds may shorten a search, never decide
+whether it succeeds."""
 
 from __future__ import annotations
 
+import json
 import math
 
 import numpy as np
 import pytest
 from physics_support import BIPED_YAML, COMPASS_GUESS, COMPASS_SLOPE, compass_model
 
+from uvg_ros.gait import passive
 from uvg_ros.gait.passive import find_passive_gait, passive_model
 from uvg_ros.gait.poincare import find_gait, settle, step_map
 from uvg_ros.model import params as params_mod
@@ -76,15 +82,48 @@ def test_perturbed_walker_settles_back(compass_gait):
     assert end < 0.05 * start
 
 
-def test_heuristic_finds_the_compass_gait_without_a_guess(compass_gait):
-    gait = find_passive_gait(compass_model(), COMPASS_SLOPE)
+def test_heuristics_find_the_compass_gait_with_the_seeds_disabled(compass_gait,
+                                                                   empty_seed_cache,
+                                                                   monkeypatch):
+    """Neither the literature seed nor a seed cache: the staged heelstrikes and Newton
+    alone find the literature's gait (the one Newton finds from COMPASS_GUESS)."""
+    model = compass_model()
+    seed = next(passive.seed_states(model, COMPASS_SLOPE))  # the literature's, scaled
+    starts = []
+
+    def recording_find_gait(model, slope, z_guess, *args, **kwargs):
+        starts.append(np.array(z_guess, float))
+        return find_gait(model, slope, z_guess, *args, **kwargs)
+
+    monkeypatch.setattr(passive, "find_gait", recording_find_gait)
+    gait = find_passive_gait(model, COMPASS_SLOPE, seeds=False)
+    # both are Newton fixed points at 1e-10 of the same map: 1e-7 has margin
     np.testing.assert_allclose(gait.z, compass_gait.z, atol=1e-7)
+    # Newton started from heuristic states only, never from the seed itself
+    assert starts and not any(np.allclose(z, seed, rtol=0, atol=1e-12) for z in starts)
+    assert not empty_seed_cache.exists()  # with the seeds off nothing is stored either
+
+
+def test_a_stored_seed_is_re_verified_not_returned(compass_gait, empty_seed_cache):
+    """The first search stores its gait as a seed; a seed that is no fixed point (the
+    gait's rates times five: the stance foot lifts at once) makes Newton fail and the
+    search runs again to the same gait."""
+    model = compass_model()
+    first = find_passive_gait(model, COMPASS_SLOPE)
+    seeds = json.loads(empty_seed_cache.read_text())
+    assert list(seeds.values()) == [first.z.tolist()]
+    n = model.n_angles
+    wrong = np.concatenate([first.z[:n], 5 * first.z[n:]]).tolist()
+    empty_seed_cache.write_text(json.dumps({key: wrong for key in seeds}))
+    again = find_passive_gait(model, COMPASS_SLOPE)
+    np.testing.assert_allclose(again.z, compass_gait.z, atol=1e-7)
+    assert json.loads(empty_seed_cache.read_text()) == {key: again.z.tolist() for key in seeds}
 
 
 @pytest.mark.slow
-def test_biped_passive_reference_walks_stably_at_minus_0_6_deg():
+def test_biped_passive_reference_walks_stably_at_minus_0_6_deg(empty_seed_cache):
     model = passive_model(params_mod.load(BIPED_YAML))
-    gait = find_passive_gait(model, math.radians(-0.6))
+    gait = find_passive_gait(model, math.radians(-0.6), seeds=False)
     assert np.max(np.abs(gait.eigenvalues)) < 1.0
     out = step_map(model, gait.slope, gait.z)
     assert out.failure is None

@@ -27,10 +27,10 @@ from uvg_ros.control import nmpc
 from uvg_ros.control.sqp import GaussNewtonSqp
 from uvg_ros.errors import UvgError
 from uvg_ros.gait.nmpc_walk import TrackingErrors, tracking_errors, walk_nmpc
+from uvg_ros.io.jsonsafe import plain
 from uvg_ros.model import relabel
 from uvg_ros.model.equations import BipedModel
 from uvg_ros.model.fingerprint import ModelMismatch
-from uvg_ros.model.names import MOTOR_NAMES
 from uvg_ros.optim.verify import initial_full_state
 from uvg_ros.ros import node_params, rosenv
 from uvg_ros.ros.bag import BagReader
@@ -195,16 +195,39 @@ def _walk_cli(steps):
                           stdin=subprocess.DEVNULL)
 
 
-def test_walk_command_with_nmpc_reports_like_uvg():
+def _same_figures(got, expected, where="report"):
+    """``got`` (parsed JSON) equals ``expected`` (plain data): strings, counters and
+    structure exactly, floats to rel 1e-9 (the same computation in another process;
+    room for rounding only). Wall-clock solve times are not figures of the walk."""
+    if isinstance(expected, dict):
+        expected = {k: v for k, v in expected.items() if not k.startswith("solve_time")}
+        got = {k: v for k, v in got.items() if not k.startswith("solve_time")}
+        assert sorted(got) == sorted(expected), where
+        for key in expected:
+            _same_figures(got[key], expected[key], f"{where}.{key}")
+    elif isinstance(expected, list):
+        assert len(got) == len(expected), where
+        for i, (g, e) in enumerate(zip(got, expected, strict=True)):
+            _same_figures(g, e, f"{where}[{i}]")
+    elif isinstance(expected, float):
+        assert got == pytest.approx(expected, rel=1e-9, abs=1e-12), where
+    else:
+        assert got == expected, where
+
+
+def test_walk_command_with_nmpc_reports_the_library_walk(model, reference, problem):
     done = _walk_cli(2)
     assert done.returncode == 0, done.stderr[-2000:]
     out = json.loads(done.stdout.strip().splitlines()[-1])
-    for key in ("status", "steps_completed", "speed_mps", "step_period_s", "cot",
-                "torso_deg", "max_torque_nm", "nmpc", "tracking"):
-        assert key in out
     assert out["status"] == "ok" and out["steps_completed"] == 2
     assert out["nmpc"]["fallbacks"] == 0
-    assert tuple(out["max_torque_nm"]) == MOTOR_NAMES
+    # The command walks what walk_nmpc walks here: same design, trajectory, settings
+    # and start (the trajectory's first node).
+    library = _library_walk(model, reference, problem, 2)
+    library.extra["reference"]["file"] = str(TRAJECTORY)
+    expected = {"controller": "nmpc", "a_star_deg": -0.6, **plain(library.summary()),
+                "warnings": []}
+    _same_figures(out, expected)
 
 
 def _library_walk(model, reference, problem, steps):
@@ -287,3 +310,11 @@ def test_graph_run_walks_ten_steps_and_the_bag_analyses(tmp_path, domain_id, mod
                            "--json"], capture_output=True, text=True, timeout=300,
                           stdin=subprocess.DEVNULL)
     assert done.returncode == 0, done.stderr[-2000:]
+    report = json.loads(done.stdout)
+    assert report["missing_topics"] == [] and report["unavailable"] == []
+    assert (report["status"], report["steps"], len(report["per_step"])) == ("done", 10, 10)
+    # analyze recomputes the COT from the recorded messages with the monitor's own
+    # stream code: with every message recorded, the monitor's figure exactly
+    assert report["cot"] == report["monitor_cot"] == graph["cot"]
+    assert report["monitor_max_abs_diff"] == 0.0
+    assert report["speed_mps"] == pytest.approx(graph["speed_mps"], rel=1e-9)

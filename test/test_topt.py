@@ -139,18 +139,36 @@ def test_cli_failed_solve_exits_nonzero_and_writes_nothing(tmp_path):
     assert not out.exists()
 
 
-def test_cli_small_solve_writes_and_reports(tmp_path):
+def test_cli_small_solve_writes_and_reports(tmp_path, model, design, small):
     out = tmp_path / "t.json"
     done = _cli("--speed", "0.3", "--guess", str(TRAJECTORY), "--passes", "10", "--json",
                 "-o", str(out))
     assert done.returncode == 0, done.stderr[-2000:]
     report = json.loads(done.stdout.strip().splitlines()[-1])
-    for key in ("status", "speed_mps", "step_period_s", "cost", "max_constraint_violation",
-                "cot_open_loop", "solve_time_s", "open_loop", "periodicity_residual"):
-        assert key in report
-    assert report["status"] == "Solve_Succeeded" and len(report["solve_time_s"]) == 1
-    assert report["output"] == str(out) and out.exists()
-    assert report["open_loop"]["max_angle_error_deg"] is not None
+    # The command solves what the `small` fixture solves (same settings, guess and IPOPT
+    # options) in another process; IPOPT is deterministic, so its figures are the
+    # fixture's to rounding (rel 1e-9 leaves room for a different summation order).
+    expected = small.summary()
+    assert report["status"] == "Solve_Succeeded" and report["N"] == 10
+    for key in ("speed_mps", "step_period_s", "cost", "cot_open_loop"):
+        assert report[key] == pytest.approx(expected[key], rel=1e-9), key
+    for key in ("max_constraint_violation", "max_collocation_defect"):
+        # residuals near 0: absolute, at the solver's own scale
+        assert report[key] == pytest.approx(expected[key], abs=1e-12), key
+    assert [(p["N"], p["status"], p["iterations"]) for p in report["passes"]] == [
+        (p.N, p.status, p.iterations) for p in small.passes]
+    assert report["periodicity_residual"] == pytest.approx(
+        periodicity_residual(model, small), abs=1e-12)
+    check = dataclasses.asdict(open_loop_check(model, small))
+    assert report["open_loop"]["status"] == check["status"]
+    assert report["open_loop"]["max_angle_error_deg"] == pytest.approx(
+        check["max_angle_error_deg"], rel=1e-9)
+    assert report["guess"] == f"trajectory file {TRAJECTORY}"
+    assert report["design"] == design.name and report["params"] == str(DESIGN)
+    assert report["output"] == str(out)
+    written = trajectory_file.load(out, design)
+    np.testing.assert_allclose(written.z, small.z, rtol=0, atol=1e-9)
+    np.testing.assert_allclose(written.u, small.u, rtol=0, atol=1e-9)
 
 
 @pytest.mark.parametrize("args, words", [

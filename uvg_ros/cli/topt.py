@@ -93,6 +93,9 @@ def run(args) -> int:
     2 bad input."""
     if not (math.isfinite(args.speed) and args.speed > 0):
         raise UvgError(f"--speed must be a positive number of m/s (got {args.speed})")
+    if not (math.isfinite(args.guess_a_star) and args.guess_a_star < 0):
+        raise UvgError(f"--guess-a-star must be negative, a downhill virtual slope in deg "
+                       f"(got {args.guess_a_star:g})")
     if args.max_iter < 1:
         raise UvgError(f"--max-iter must be >= 1 (got {args.max_iter})")
     settings = ToptSettings(speed=args.speed, passes=_passes(args.passes),

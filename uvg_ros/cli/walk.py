@@ -1,16 +1,18 @@
 """``uvg-ros torso`` and ``uvg-ros walk``: the UVG torso design and level-ground walks.
 
 The torso design and UVG walks start from the passive reference gait at ``--a-star``
-(found, or re-verified from the seed cache, by Newton); a slope without a stable
+(found, or re-verified from the seed cache, by Newton); a* >= 0 or a slope without a
 passive gait is refused with the reason, since UVG can only replicate a gait that
-exists. An NMPC walk (``--controller nmpc``) starts on its TOPT ``--trajectory``. Both
-controllers walk through ``gait.walk.walk``; the model is built once here.
+exists; an unstable passive gait gives a warning line (``_gait_at``). An NMPC walk
+(``--controller nmpc``) starts on its TOPT ``--trajectory``. Both controllers walk
+through ``gait.walk.walk``; the model is built once here.
 """
 
 from __future__ import annotations
 
 import json
 import math
+import sys
 from pathlib import Path
 
 import numpy as np
@@ -33,20 +35,36 @@ from uvg_ros.report.plots import torso_equilibrium, walk_plots
 CONTROLLERS = ("uvg", "nmpc")
 
 
-def _gait_at(reference, a_star_deg):
-    """The stable passive gait of the passive reference model at ``a_star_deg``."""
-    if not math.isfinite(a_star_deg) or a_star_deg >= 0:
-        raise UvgError(f"--a-star must be a negative (downhill) slope in deg (got {a_star_deg})")
+def _gait_at(params_file, reference, a_star_deg):
+    """The passive gait of the passive reference model at ``a_star_deg`` and the warning
+    lines to show with it.
+
+    a* >= 0 is an error: on a level or uphill slope gravity does no net work on a passive
+    walker, so there is no gait for UVG to replicate. No gait at a* is an error for the
+    same reason. An unstable gait is only a warning: UVG replicates it as it is (the
+    walk starts on it and leaves it as perturbations grow; its torso design is defined),
+    which is worth studying but not what a user normally wants."""
+    if not math.isfinite(a_star_deg):
+        raise UvgError(f"--a-star must be a finite number of deg (got {a_star_deg})")
+    if a_star_deg >= 0:
+        raise UvgError(f"--a-star must be negative, a downhill virtual slope (got "
+                       f"{a_star_deg:g} deg): on a level or uphill slope there is no "
+                       "passive gait for UVG to replicate")
+    scan_hint = f"`uvg-ros passive --params {params_file} --scan` reports the range"
     try:
         gait = find_passive_gait(reference, math.radians(a_star_deg))
     except GaitNotFound as err:
         raise UvgError(f"a* = {a_star_deg:g} deg is outside this design's passive range: "
-                       f"{err}; try `uvg-ros passive --scan` for the range") from None
+                       f"{err}; {scan_hint}") from None
+    warnings = []
     if not gait.stable:
-        raise UvgError(f"a* = {a_star_deg:g} deg is outside this design's stable passive "
-                       f"range (max |eigenvalue| {max(abs(gait.eigenvalues)):.3f} >= 1); "
-                       "`uvg-ros passive --scan` reports the range")
-    return gait
+        warnings.append(
+            f"a* = {a_star_deg:g} deg is outside this design's stable passive range: the "
+            f"passive gait there has max |eigenvalue| {max(abs(gait.eigenvalues)):.3f} >= 1, "
+            f"so the UVG gait that replicates it is unstable too; {scan_hint}")
+    for line in warnings:
+        print(f"uvg-ros: warning: {line}", file=sys.stderr, flush=True)
+    return gait, warnings
 
 
 # ------------------------------------------------------------------------------- torso
@@ -60,9 +78,9 @@ def torso_arguments(parser):
 
 def torso(args) -> int:
     params = params_mod.load(args.params)
-    gait = _gait_at(passive_model(params), args.a_star)
+    gait, warnings = _gait_at(args.params, passive_model(params), args.a_star)
     analysis = analyze_torso(params, UvgLaw(gait.model, gait.slope), gait)
-    out = {"a_star_deg": args.a_star, **analysis.summary()}
+    out = {"a_star_deg": args.a_star, **analysis.summary(), "warnings": warnings}
     if args.plot:
         torso_equilibrium(params, analysis, args.plot)
         out["plot"] = args.plot
@@ -120,7 +138,7 @@ def walk_command(args) -> int:
         raise UvgError(f"{args.params}: the active biped needs a torso (eqs. 10-13)")
     active = BipedModel(params)
     initial = _read_initial(args.initial, active.n) if args.initial else None
-    torso = None
+    torso, warnings = None, []
     if args.controller == "nmpc":
         if not args.trajectory:
             raise UvgError("--controller nmpc needs --trajectory PATH (a file from "
@@ -131,11 +149,13 @@ def walk_command(args) -> int:
     else:
         if args.trajectory:
             raise UvgError("--trajectory goes with --controller nmpc")
-        setup = uvg_setup(active, _gait_at(passive_model(params), args.a_star))
+        gait, warnings = _gait_at(args.params, passive_model(params), args.a_star)
+        setup = uvg_setup(active, gait)
         traj = walk(active, setup.controller(), initial or setup.initial, args.steps)
         rep = report(active, traj, setup.gait.slope, setup.gait)
         torso = setup.torso
-    out = {"controller": args.controller, "a_star_deg": args.a_star, **rep.summary()}
+    out = {"controller": args.controller, "a_star_deg": args.a_star, **rep.summary(),
+           "warnings": warnings}
     if args.plot:
         out["plots"] = walk_plots(active, rep, torso, args.plot)
     if args.json:

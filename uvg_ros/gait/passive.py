@@ -4,9 +4,15 @@
 heuristic Poincare-section states (just after heelstrike, leg 1 in stance) by staging a
 heelstrike: straight legs about +-alpha with the swing foot on the ground, stance rate
 -v/L, swing rate a fraction of it, then the model's own impact and relabelling, so
-every candidate is a consistent post-impact state (the compass gait first tries its
-known gait, scaled to the slope). Each candidate settles for a few passive steps
+every candidate is a consistent post-impact state. The speed v is either taken from a
+grid or chosen so that the impact loses what the slope gives over the step
+(``energy_balanced_speed``). Each candidate settles for a few passive steps
 (``gait.settle``); Newton (``gait.find_gait``) starts from the ones that survive.
+
+Seeds (``seeds=True``, the default) only shorten the search and never replace it:
+gaits found before (a per-design cache, ``seed_file``) and, for the compass gait, the
+literature's fixed point. Newton re-verifies every seed; with ``seeds=False`` the
+search runs from the heuristics alone (the tests check it still finds the gaits).
 ``scan`` continues a gait found at one slope to its neighbours in both directions and
 reports the stable range. Slopes are in rad here (``a < 0`` is downhill, see
 ``params.py``); the command line speaks degrees.
@@ -19,6 +25,7 @@ import json
 import math
 import os
 from dataclasses import dataclass, field, replace
+from pathlib import Path
 
 import numpy as np
 from scipy.optimize import brentq
@@ -28,10 +35,16 @@ from uvg_ros.model.codegen import cache_dir
 from uvg_ros.model.equations import BipedModel
 from uvg_ros.model.params import BipedParams, KneeParams, to_dict
 
-#: Near the compass gait's fixed point at 3 deg in section coordinates [th1f, th1k,
-#: th2f, th2k, rates...]: half inter-leg angle 0.27 rad (Goswami et al. 1996).
-_COMPASS_Z = np.array([0.2713, 0.0, -0.2713, 0.0, -1.093, 0.0, -0.376, 0.0])
-_COMPASS_SLOPE = 0.0525  # rad
+#: A SEED, not an answer: near the compass gait's fixed point at 3 deg in section
+#: coordinates [th1f, th1k, th2f, th2k, rates...], half inter-leg angle 0.27 rad
+#: (Goswami et al. 1996). Tried first when seeds are on; the heuristics find the same
+#: gait without it (test_gait.py).
+COMPASS_SEED = np.array([0.2713, 0.0, -0.2713, 0.0, -1.093, 0.0, -0.376, 0.0])
+COMPASS_SEED_SLOPE = 0.0525  # rad
+
+#: Environment variable naming the seed cache file (default: gait_seeds.json in the
+#: cache directory, see ``uvg_ros.model.codegen.cache_dir``).
+SEED_FILE_ENV = "UVG_ROS_GAIT_SEEDS"
 
 #: Heuristic grid, tried in this order (middle values first: most gaits live there):
 #: half inter-leg angles at heelstrike (rad), walking speeds (m/s), and the swing
@@ -59,6 +72,16 @@ def section_from_heelstrike(model: BipedModel, alpha: float, speed: float,
     rotating forward at speed/L, swing leg (leg 2) turned until its foot touches the
     ground ahead, rotating at swing_ratio times the stance rate; then the impact
     (``model.heelstrike``) and the leg relabelling W. None if no such touchdown."""
+    staged = _staged_heelstrike(model, alpha, speed, swing_ratio)
+    if staged is None:
+        return None
+    q, dq = staged
+    dq_plus, _ = model.heelstrike(q, dq, 2)
+    return model.reduced_from_state(model.W @ q, model.W @ dq_plus)
+
+
+def _staged_heelstrike(model, alpha, speed, swing_ratio):
+    """The full pre-impact state (q, dq) of ``section_from_heelstrike``, or None."""
     n = model.n_angles
     z = np.zeros(2 * n)
     z[0] = -alpha
@@ -77,8 +100,7 @@ def section_from_heelstrike(model: BipedModel, alpha: float, speed: float,
     q, dq = model.state_from_reduced(z, 1)
     if float(model.events[1](q)[1]) <= 0:  # the touchdown must be ahead
         return None
-    dq_plus, _ = model.heelstrike(q, dq, 2)
-    return model.reduced_from_state(model.W @ q, model.W @ dq_plus)
+    return q, dq
 
 
 def rigid_twin(params: BipedParams) -> BipedParams:
@@ -87,26 +109,78 @@ def rigid_twin(params: BipedParams) -> BipedParams:
     return replace(params, knee=KneeParams("rigid"), scuff_check=False)
 
 
-def candidate_states(model: BipedModel, slope: float):
-    """Heuristic section states (2 n_angles,), most plausible first (a generator)."""
-    if is_compass_like(model):
-        # Step angle and rates grow with slope^(1/3) (Garcia et al. 1998's scaling).
-        yield _COMPASS_Z * (max(abs(slope), 1e-4) / _COMPASS_SLOPE) ** (1 / 3)
-    if not model.rigid_knees:
-        # A kneed walker released from its rigid-knee twin's gait usually settles onto
-        # its own gait (the swing knee then flexes and locks again before heelstrike).
-        try:
-            twin = find_passive_gait(BipedModel(rigid_twin(model.params)), slope)
-        except GaitNotFound:
-            pass
-        else:
-            yield twin.z
+def energy_balanced_speed(model: BipedModel, alpha: float, swing_ratio: float,
+                          slope: float) -> float | None:
+    """The speed (m/s) at which the staged heelstrike of ``section_from_heelstrike``
+    loses the energy a periodic gait gains over one step, m g sin|a| d (d: the feet's
+    distance along the ground). The impact is linear in the velocities, so its
+    kinetic-energy loss is the loss at 1 m/s times v^2. None without a touchdown or
+    without loss."""
+    staged = _staged_heelstrike(model, alpha, 1.0, swing_ratio)
+    if staged is None:
+        return None
+    q, dq = staged
+    dq_plus, _ = model.heelstrike(q, dq, 2)
+    M = model.mass_matrix(q)
+    loss_at_unit_speed = 0.5 * (dq @ M @ dq - dq_plus @ M @ dq_plus)
+    distance = float(model.events[1](q)[1])
+    p = model.params
+    gain = p.total_mass * p.gravity * math.sin(abs(slope)) * distance
+    if loss_at_unit_speed <= 0 or gain <= 0:
+        return None
+    return math.sqrt(gain / loss_at_unit_speed)
+
+
+def _balanced_states(model, slope):
+    for alpha in ALPHAS:
+        for ratio in SWING_RATIOS:
+            speed = energy_balanced_speed(model, alpha, ratio, slope)
+            z = None if speed is None else section_from_heelstrike(model, alpha, speed, ratio)
+            if z is not None:
+                yield z
+
+
+def _grid_states(model):
     for alpha in ALPHAS:
         for speed in SPEEDS:
             for ratio in SWING_RATIOS:
                 z = section_from_heelstrike(model, alpha, speed, ratio)
                 if z is not None:
                     yield z
+
+
+def seed_states(model: BipedModel, slope: float):
+    """Newton starts that are seeds, not heuristics (a generator): the gait stored for
+    this design and slope, then for a compass-like model the literature's gait."""
+    stored = _seed_cache_get(model, slope)
+    if stored is not None:
+        yield stored
+    if is_compass_like(model):
+        # Step angle and rates grow with slope^(1/3) (Garcia et al. 1998's scaling).
+        yield COMPASS_SEED * (max(abs(slope), 1e-4) / COMPASS_SEED_SLOPE) ** (1 / 3)
+
+
+def candidate_states(model: BipedModel, slope: float, seeds: bool = True):
+    """Heuristic section states (2 n_angles,), most plausible first (a generator).
+    ``seeds`` is passed on to the search for a kneed model's rigid twin."""
+    compass = is_compass_like(model)
+    if not model.rigid_knees:
+        # A kneed walker released from its rigid-knee twin's gait usually settles onto
+        # its own gait (the swing knee then flexes and locks again before heelstrike).
+        try:
+            twin = find_passive_gait(BipedModel(rigid_twin(model.params)), slope,
+                                     seeds=seeds)
+        except GaitNotFound:
+            pass
+        else:
+            yield twin.z
+    # The compass gait's basin is too narrow for the speed grid (none of its speeds
+    # settles at 3 deg): energy-balanced speeds first there, after the grid elsewhere.
+    if compass:
+        yield from _balanced_states(model, slope)
+    yield from _grid_states(model)
+    if not compass:
+        yield from _balanced_states(model, slope)
 
 
 @dataclass
@@ -118,10 +192,10 @@ class Settled:
     change: float  # max |step-to-step change| of the section state over the last step
 
 
-def settled_states(model: BipedModel, slope: float, steps: int = 4):
+def settled_states(model: BipedModel, slope: float, steps: int = 4, seeds: bool = True):
     """Candidates that walk ``steps`` passive steps on ``slope`` (rad), in the order of
     ``candidate_states`` (a generator: stop reading when you have enough)."""
-    for z0 in candidate_states(model, slope):
+    for z0 in candidate_states(model, slope, seeds):
         try:
             z, changes = settle(model, slope, z0, steps=steps)
         except GaitNotFound:
@@ -130,21 +204,27 @@ def settled_states(model: BipedModel, slope: float, steps: int = 4):
 
 
 def find_passive_gait(model: BipedModel, slope: float, guess=None,
-                      attempts: int = 3) -> Gait:
+                      attempts: int = 3, seeds: bool = True) -> Gait:
     """Fixed point of the passive step map on ``slope`` (rad).
 
     With ``guess`` (a section state) Newton starts there; otherwise from each settled
-    heuristic state in turn, up to ``attempts`` of them. Raises GaitNotFound."""
+    heuristic state in turn, up to ``attempts`` of them. ``seeds`` (see the module's
+    docstring) lets the seed cache and the compass seed go first, and stores the gait
+    found as a seed. Raises GaitNotFound."""
     if guess is not None:
         return find_gait(model, slope, np.asarray(guess, float))
-    seed = _seed_cache_get(model, slope)
-    if seed is not None:  # a fixed point found before: Newton re-verifies it
+    # Newton starts from a seed directly (settling first would walk away from an
+    # unstable gait) and re-verifies it; a seed that fails leaves the search to it.
+    for seed in seed_states(model, slope) if seeds else ():
         try:
-            return find_gait(model, slope, seed)
+            gait = find_gait(model, slope, seed)
         except GaitNotFound:
-            pass
-    gait = _search(model, slope, attempts)
-    _seed_cache_put(model, slope, gait.z)
+            continue
+        _seed_cache_put(model, slope, gait.z)
+        return gait
+    gait = _search(model, slope, attempts, seeds)
+    if seeds:
+        _seed_cache_put(model, slope, gait.z)
     return gait
 
 
@@ -154,22 +234,24 @@ def _seed_key(model: BipedModel, slope: float) -> str:
     return hashlib.sha256(text.encode()).hexdigest()[:24]
 
 
-def _seed_file():
-    return cache_dir() / "gait_seeds.json"
+def seed_file() -> Path:
+    """The seed cache: ``$UVG_ROS_GAIT_SEEDS``, else gait_seeds.json in the cache
+    directory (tests point it at a private file)."""
+    return Path(os.environ.get(SEED_FILE_ENV) or cache_dir() / "gait_seeds.json")
 
 
 def _seed_cache_get(model, slope):
     """A fixed point found earlier for this design and slope (only a seed for Newton,
     never a result: the gait is always recomputed from it)."""
     try:
-        seeds = json.loads(_seed_file().read_text())
+        seeds = json.loads(seed_file().read_text())
         return np.array(seeds[_seed_key(model, slope)], dtype=float)
     except (OSError, ValueError, KeyError, TypeError):
         return None
 
 
 def _seed_cache_put(model, slope, z):
-    path = _seed_file()
+    path = seed_file()
     try:
         path.parent.mkdir(parents=True, exist_ok=True)
         try:
@@ -184,9 +266,9 @@ def _seed_cache_put(model, slope, z):
         pass  # a cache is an optimisation only
 
 
-def _search(model, slope, attempts):
+def _search(model, slope, attempts, seeds=True):
     reasons = []
-    for settled in settled_states(model, slope):
+    for settled in settled_states(model, slope, seeds=seeds):
         try:
             return find_gait(model, slope, settled.z)
         except GaitNotFound as err:

@@ -1,0 +1,153 @@
+"""`uvg-ros walk`, `torso` and `topt` on a virtual slope a* they cannot use, and every
+command on a biped file with a NaN, a decreasing range or a bad fit order: one exact
+line on stderr, the exit code, never a traceback.
+
+a* >= 0 is an error (no passive gait exists on a level or uphill slope, so UVG has
+nothing to replicate); an a* whose passive gait is unstable is a warning and the command
+goes on. The unstable case uses a compass gait with a torso (its passive reference is
+the literature's compass gait, unstable beyond about -4.2 deg: max |eigenvalue| 1.107
+at -4.5 deg), whose gait is found in seconds, where the kneed design needs minutes.
+"""
+
+from __future__ import annotations
+
+import json
+import subprocess
+import sys
+
+import pytest
+import yaml
+from physics_support import BIPED_YAML, COMPASS_YAML
+
+from uvg_ros.cli.main import main
+
+UVG_COMMANDS = [["walk", "--steps", "1"], ["torso"]]
+
+
+def _run(capsys, *argv):
+    code = main([str(a) for a in argv])
+    out, err = capsys.readouterr()
+    return code, out, err
+
+
+def _subprocess(*argv):
+    return subprocess.run([sys.executable, "-m", "uvg_ros.cli", *map(str, argv)],
+                          capture_output=True, text=True, timeout=300,
+                          stdin=subprocess.DEVNULL)
+
+
+@pytest.fixture
+def compass_with_torso(tmp_path):
+    """The compass gait with half its hip mass moved into a torso: its passive reference
+    (torso mass back at the hip) is the literature's compass gait."""
+    data = yaml.safe_load(COMPASS_YAML.read_text())
+    data["hip_mass"] = 5.0
+    # m g r = 14.7 N m balances the hip motors' u_c (about 11 N m at -4.5 deg)
+    data["torso"] = {"mass": 5.0, "com": 0.3, "inertia": 0.5, "length": 0.6}
+    path = tmp_path / "compass_torso.yaml"
+    path.write_text(yaml.safe_dump(data))
+    return path
+
+
+# ----------------------------------------------------------------------- a* >= 0
+@pytest.mark.parametrize("command", UVG_COMMANDS, ids=lambda c: c[0])
+@pytest.mark.parametrize("a_star", ["0", "0.5"])
+def test_a_level_or_uphill_virtual_slope_is_refused(capsys, command, a_star):
+    code, out, err = _run(capsys, command[0], "--params", BIPED_YAML, *command[1:],
+                          "--a-star", a_star)
+    assert code == 2 and out == ""
+    assert err == (f"uvg-ros: error: --a-star must be negative, a downhill virtual slope "
+                   f"(got {float(a_star):g} deg): on a level or uphill slope there is no "
+                   "passive gait for UVG to replicate\n")
+
+
+@pytest.mark.parametrize("command", UVG_COMMANDS, ids=lambda c: c[0])
+def test_a_virtual_slope_that_is_no_number_is_refused(capsys, command):
+    code, out, err = _run(capsys, command[0], "--params", BIPED_YAML, *command[1:],
+                          "--a-star", "nan")
+    assert (code, out) == (2, "")
+    assert err == "uvg-ros: error: --a-star must be a finite number of deg (got nan)\n"
+
+
+def test_an_uphill_slope_for_the_topt_guess_is_refused(tmp_path):
+    done = _subprocess("topt", "--params", BIPED_YAML, "--speed", "0.3", "--guess-a-star",
+                       "0.2", "-o", tmp_path / "t.json")
+    assert (done.returncode, done.stdout) == (2, "")
+    assert done.stderr == ("uvg-ros: error: --guess-a-star must be negative, a downhill "
+                           "virtual slope in deg (got 0.2)\n")
+    assert not (tmp_path / "t.json").exists()
+
+
+def test_the_uphill_error_from_a_subprocess_is_one_line():
+    done = _subprocess("walk", "--params", BIPED_YAML, "--a-star", "1")
+    assert (done.returncode, done.stdout) == (2, "")
+    assert done.stderr.startswith("uvg-ros: error: --a-star must be negative")
+    assert done.stderr.count("\n") == 1 and "Traceback" not in done.stderr
+
+
+# ------------------------------------------------------- outside the stable range
+def _warning(path, a_star_deg, eigenvalue):
+    return (f"uvg-ros: warning: a* = {a_star_deg:g} deg is outside this design's stable "
+            f"passive range: the passive gait there has max |eigenvalue| {eigenvalue} >= 1, "
+            "so the UVG gait that replicates it is unstable too; `uvg-ros passive --params "
+            f"{path} --scan` reports the range")
+
+
+@pytest.mark.parametrize("command", UVG_COMMANDS, ids=lambda c: c[0])
+def test_an_unstable_passive_gait_is_a_warning_line(capsys, empty_seed_cache,
+                                                     compass_with_torso, command):
+    code, out, err = _run(capsys, command[0], "--params", compass_with_torso, *command[1:],
+                          "--a-star", "-4.5", "--json")
+    line = _warning(compass_with_torso, -4.5, "1.107")
+    assert err == line + "\n"
+    report = json.loads(out)
+    assert report["warnings"] == [line.removeprefix("uvg-ros: warning: ")]
+    # the command goes on: the torso design, or one step replicating the unstable gait
+    assert code == 0
+    assert report.get("status", "ok") == "ok"
+
+
+def test_a_stable_passive_gait_gives_no_warning(capsys, empty_seed_cache, compass_with_torso):
+    code, out, err = _run(capsys, "torso", "--params", compass_with_torso, "--a-star", "-3",
+                          "--json")
+    assert (code, err) == (0, "")
+    assert json.loads(out)["warnings"] == []
+
+
+# ------------------------------------------------------- bad values in biped.yaml
+def _biped_with(tmp_path, section, key, literal):
+    """config/biped.yaml with ``section.key`` written as the YAML text ``literal``."""
+    data = yaml.safe_load(BIPED_YAML.read_text())
+    data[section][key] = "LITERAL"
+    path = tmp_path / "bad.yaml"
+    path.write_text(yaml.safe_dump(data).replace("LITERAL", literal))
+    return path
+
+
+BAD_VALUES = [
+    ("torso", "mass", ".nan", "torso.mass must be finite (got nan)"),
+    ("knee", "range_deg", "[120.0, -15.0]",
+     "knee.range_deg must be increasing (got [120.0, -15.0])"),
+    ("foot", "fit_order", "0", "foot.fit_order must be an integer from 1 to 6 (got 0)"),
+    ("foot", "fit_order", "2.5", "foot.fit_order must be an integer from 1 to 6 (got 2.5)"),
+]
+
+
+@pytest.mark.parametrize("section, key, literal, message", BAD_VALUES,
+                         ids=["nan", "decreasing_range", "fit_order_0", "fit_order_2.5"])
+@pytest.mark.parametrize("command", [["walk"], ["torso", "--a-star", "-0.6"],
+                                     ["passive", "--slope", "-0.6"]], ids=lambda c: c[0])
+def test_a_bad_biped_file_is_one_line_naming_the_key(capsys, tmp_path, section, key,
+                                                     literal, message, command):
+    path = _biped_with(tmp_path, section, key, literal)
+    code, out, err = _run(capsys, command[0], "--params", path, *command[1:])
+    assert (code, out) == (2, "")
+    assert err == f"uvg-ros: error: {path}: {message}\n"
+
+
+def test_a_bad_biped_file_from_a_subprocess_is_one_line(tmp_path):
+    path = _biped_with(tmp_path, "foot", "fit_order", "7")
+    done = _subprocess("topt", "--params", path, "--speed", "0.3", "-o", tmp_path / "t.json")
+    assert (done.returncode, done.stdout) == (2, "")
+    assert done.stderr == (f"uvg-ros: error: {path}: foot.fit_order must be an integer "
+                           "from 1 to 6 (got 7)\n")
