@@ -22,6 +22,8 @@ setup(
     name=PACKAGE,
     version="0.1.0",
     packages=find_packages(exclude=["test", "benchmarks"]),
+    # The compiled simulator's C driver, compiled at run time with the generated model.
+    package_data={f"{PACKAGE}.sim": ["hybrid_dop853.c"]},
     data_files=[
         ("share/ament_index/resource_index/packages", [f"resource/{PACKAGE}"]),
         (f"share/{PACKAGE}", ["package.xml"]),

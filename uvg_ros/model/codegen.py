@@ -30,20 +30,43 @@ def cache_dir() -> Path:
     return Path(base)
 
 
+def compiler() -> str | None:
+    """The C compiler code generation uses ($CC, else cc or gcc), or None (no compiler, or
+    $UVG_ROS_NO_CODEGEN set)."""
+    if os.environ.get("UVG_ROS_NO_CODEGEN"):
+        return None
+    return shutil.which(os.environ.get("CC", "cc")) or shutil.which("gcc")
+
+
 def compile_functions(functions: dict, label: str) -> dict:
     """Return {key: callable} with the same signatures, compiled when possible."""
+    lib, compiled = compile_library(functions, label)
+    return compiled if lib is not None else dict(functions)
+
+
+def compile_library(functions: dict, label: str, extra_source: str = "",
+                    flags: tuple[str, ...] = ("-O1",)):
+    """Generate C for ``functions`` (and append ``extra_source``, hand-written C that
+    calls them), compile it with ``flags`` into one shared library in the cache, and
+    return (the ctypes library, {key: CompiledFunction}); (None, {}) without a compiler
+    or when compilation fails (a note on stderr says so once). The cache name hashes
+    the CasADi version, every function, the extra source and the flags, so a change to
+    any of them compiles anew."""
     global _warned
-    compiler = shutil.which(os.environ.get("CC", "cc")) or shutil.which("gcc")
-    if compiler is None or os.environ.get("UVG_ROS_NO_CODEGEN"):
-        if not _warned and compiler is None:
+    cc = compiler()
+    if cc is None:
+        if not _warned and not os.environ.get("UVG_ROS_NO_CODEGEN"):
             print("uvg_ros: no C compiler found; using interpreted CasADi functions",
                   file=sys.stderr)
             _warned = True
-        return dict(functions)
+        return None, {}
     digest = hashlib.sha256(ca.CasadiMeta.version().encode())
     for key in sorted(functions, key=str):
         digest.update(str(key).encode())
         digest.update(functions[key].serialize().encode())
+    if extra_source or flags != ("-O1",):  # (keeps the names of earlier caches)
+        digest.update(extra_source.encode())
+        digest.update(" ".join(flags).encode())
     name = f"{label}_{digest.hexdigest()[:16]}"
     directory = cache_dir()
     library = directory / f"{name}.so"
@@ -54,18 +77,22 @@ def compile_functions(functions: dict, label: str) -> dict:
             for fn in functions.values():
                 generator.add(fn)
             generator.generate(tmp + os.sep)
+            source = Path(tmp) / f"{name}.c"
+            if extra_source:
+                with source.open("a") as out:
+                    out.write("\n" + extra_source)
             built = Path(tmp) / f"{name}.so"
             try:
-                subprocess.run([compiler, "-O1", "-shared", "-fPIC", "-o", str(built),
-                                str(Path(tmp) / f"{name}.c"), "-lm"],
+                subprocess.run([cc, *flags, "-shared", "-fPIC", "-o", str(built),
+                                str(source), "-lm"],
                                check=True, capture_output=True, text=True)
             except subprocess.CalledProcessError as err:  # keep working, just slower
                 print(f"uvg_ros: code generation failed ({err.stderr.strip()[:200]}); "
                       "using interpreted CasADi functions", file=sys.stderr)
-                return dict(functions)
+                return None, {}
             os.replace(built, library)  # atomic: concurrent builders do not clash
     lib = ctypes.CDLL(str(library))
-    return {key: CompiledFunction(lib, fn) for key, fn in functions.items()}
+    return lib, {key: CompiledFunction(lib, fn) for key, fn in functions.items()}
 
 
 class CompiledFunction:

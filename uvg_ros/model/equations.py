@@ -73,23 +73,7 @@ class BipedModel:
         p, n = self.params, self.n
         q, dq = ca.SX.sym("q", n), ca.SX.sym("dq", n)
         u, a, x0 = ca.SX.sym("u", n), ca.SX.sym("a"), ca.SX.sym("X0")
-        hip = (q[HIP_X], q[HIP_Y])
-        bodies = [(p.hip_mass, 0.0, hip, None)]  # (mass, inertia, position, angle)
-        self._knee_sym, self._tibia_angle = {}, {}
-        for leg in (1, 2):
-            f, k = leg_joints(leg)
-            th_f, th_k = q[f], q[k]
-            th_t = th_f - th_k
-            femur_com = _add(hip, _rot(th_f, (0.0, -p.femur.com)))
-            knee = _add(hip, _rot(th_f, self.knee.tibia_origin(th_k, ca)))
-            tibia_com = _add(knee, _rot(th_t, (0.0, -p.tibia.com)))
-            bodies.append((p.femur.mass, p.femur.inertia, femur_com, th_f))
-            bodies.append((p.tibia.mass, p.tibia.inertia, tibia_com, th_t))
-            self._knee_sym[leg], self._tibia_angle[leg] = knee, th_t
-        if self.has_torso:
-            th_c = q[TORSO]
-            torso_com = _add(hip, (p.torso.com * ca.cos(th_c), p.torso.com * ca.sin(th_c)))
-            bodies.append((p.torso.mass, p.torso.inertia, torso_com, th_c))
+        bodies, self._knee_sym, self._tibia_angle = self._bodies(q)
 
         kinetic, potential = 0, 0
         g = p.gravity
@@ -109,12 +93,7 @@ class BipedModel:
         for leg in (1, 2):
             k = leg_joints(leg)[1]
             depth = ca.fmax(0, engage - q[k])
-            # Hunt-Crossley: damping grows with depth, so the torque is continuous at
-            # contact and smooth while engaged; the cap pushes, never pulls.
-            torque = ca.fmax(0, depth * (cap.stiffness - cap.damping * dq[k]))
-            # An optional knee spring pulls the knee back towards the cap (conservative).
-            torque -= cap.spring * (q[k] - engage)
-            C[k] -= torque
+            C[k] -= self._kneecap_torque(q[k], dq[k])
             cap_energy += 0.5 * cap.stiffness * depth ** 2 + 0.5 * cap.spring * (q[k] - engage) ** 2
         G = ca.gradient(potential, q)
 
@@ -184,6 +163,96 @@ class BipedModel:
             self.foot_point[leg] = ca.Function(f"foot_point{leg}", [q], [point])
             self.swing_foot_jacobian[other_leg(leg)] = ca.Function(
                 f"swing_foot_jacobian{other_leg(leg)}", [q], [ca.jacobian(point, q)])
+
+    def _kneecap_torque(self, theta_k, dtheta_k):
+        """Torque (N m, flexion positive) of a knee's kneecap and spring at flexion
+        ``theta_k`` (rad) and rate ``dtheta_k`` (rad/s); symbolic."""
+        cap = self.params.kneecap
+        engage = math.radians(cap.engage_deg)
+        depth = ca.fmax(0, engage - theta_k)
+        # Hunt-Crossley: damping grows with depth, so the torque is continuous at
+        # contact and smooth while engaged; the cap pushes, never pulls.
+        torque = ca.fmax(0, depth * (cap.stiffness - cap.damping * dtheta_k))
+        # An optional knee spring pulls the knee back towards the cap (conservative).
+        return torque - cap.spring * (theta_k - engage)
+
+    @cached_property
+    def rhs_projected(self) -> dict:
+        """Per stance leg, ``(z, u, a) -> (dz, lam)``: the single-stance dynamics of
+        ``rhs`` and the contact force ``grf[:2]`` (N, [tangential, normal]) derived the
+        short way, for the compiled simulator.
+
+        The hip follows from the rolling constraint, so the body positions p_i(theta)
+        are functions of the free joint angles alone; projecting Newton-Euler onto them
+        (Kane's form) gives ``M_r thdd = T^T u + tau_cap - sum_i m_i J_i^T (Jdot_i thd
+        + g_i)`` with ``M_r = sum_i m_i J_i^T J_i + I_i Jw_i^T Jw_i`` (free x free, SPD),
+        and the contact force is the bodies' momentum rate minus gravity, the hip rows
+        of the KKT system (J's hip rows are the identity). Rigid knees are not free and
+        keep zero acceleration, as their constraint rows impose. The expressions are
+        about a third of the KKT solve's; a test checks both agree to rounding.
+        """
+        na, n = self.n_angles, self.n
+        z, u, a = ca.SX.sym("z", 2 * na), ca.SX.sym("u", n), ca.SX.sym("a")
+        theta, dtheta = z[:na], z[na:]
+        free = [i for i in range(na) if not (self.rigid_knees and i + JOINTS.start in KNEES)]
+        th_free, dth_free = theta[free], dtheta[free]
+        gravity = self.params.gravity * ca.vertcat(ca.sin(a), ca.cos(a))
+        out = {}
+        for leg in (1, 2):
+            q = ca.vertcat(self._hip_from_stance(theta, leg), theta)
+            bodies, _, _ = self._bodies(q)
+            # Generalised forces on the angles: T^T u (T = dq/dtheta) and the kneecaps.
+            force = ca.mtimes(ca.jacobian(q, theta).T, u)
+            for k in KNEES:
+                force[angle_index(k)] += self._kneecap_torque(q[k], dtheta[angle_index(k)])
+            mass_r = ca.SX.zeros(len(free), len(free))
+            rhs = force[free]
+            linear = []
+            for mass, inertia, pos, angle in bodies:
+                if angle is not None and inertia:
+                    jw = ca.jacobian(angle, th_free)
+                    mass_r += inertia * ca.mtimes(jw.T, jw)
+                if not mass:
+                    continue
+                jac = ca.jacobian(ca.vertcat(*pos), th_free)
+                bias = ca.jtimes(ca.mtimes(jac, dth_free), th_free, dth_free)
+                mass_r += mass * ca.mtimes(jac.T, jac)
+                rhs -= mass * ca.mtimes(jac.T, bias + gravity)
+                linear.append((mass, jac, bias))
+            acc_free = ca.solve(mass_r, rhs)
+            acc = ca.SX.zeros(na)
+            for i, j in enumerate(free):
+                acc[j] = acc_free[i]
+            lam = -u[:2]
+            for mass, jac, bias in linear:
+                lam += mass * (ca.mtimes(jac, acc_free) + bias + gravity)
+            out[leg] = ca.Function(f"rhs_projected{leg}", [z, u, a],
+                                   [ca.vertcat(dtheta, acc), lam], ["z", "u", "a"],
+                                   ["dz", "lam"], {"cse": True})
+        return out
+
+    def _bodies(self, q):
+        """The rigid bodies at configuration ``q`` (symbolic): a list of (mass, inertia,
+        com position (x, y), angle or None), and each leg's knee point and tibia angle."""
+        p = self.params
+        hip = (q[HIP_X], q[HIP_Y])
+        bodies = [(p.hip_mass, 0.0, hip, None)]  # (mass, inertia, position, angle)
+        knees, tibia_angles = {}, {}
+        for leg in (1, 2):
+            f, k = leg_joints(leg)
+            th_f, th_k = q[f], q[k]
+            th_t = th_f - th_k
+            femur_com = _add(hip, _rot(th_f, (0.0, -p.femur.com)))
+            knee = _add(hip, _rot(th_f, self.knee.tibia_origin(th_k, ca)))
+            tibia_com = _add(knee, _rot(th_t, (0.0, -p.tibia.com)))
+            bodies.append((p.femur.mass, p.femur.inertia, femur_com, th_f))
+            bodies.append((p.tibia.mass, p.tibia.inertia, tibia_com, th_t))
+            knees[leg], tibia_angles[leg] = knee, th_t
+        if self.has_torso:
+            th_c = q[TORSO]
+            torso_com = _add(hip, (p.torso.com * ca.cos(th_c), p.torso.com * ca.sin(th_c)))
+            bodies.append((p.torso.mass, p.torso.inertia, torso_com, th_c))
+        return bodies, knees, tibia_angles
 
     def _foot_contact(self, q, leg, clamp):
         """World contact point of leg's foot for the ground normal (beta, point)."""

@@ -19,6 +19,15 @@ adaptive Dormand-Prince, locating every event as a root of one of the named guar
 A failure ends the run: it is reported with step, time and detail, never skipped.
 The controller is a ``uvg_ros.sim.controller.Controller``; its output is held
 (zero-order hold) over each control period.
+
+Two integrators give the same runs (``SimConfig.integrator``): ``"compiled"`` (the
+default) integrates each phase in generated C (``uvg_ros.sim.compiled``: SciPy's DOP853
+with guard location and recording inside one C call, a compiled controller law
+evaluated there too); ``"scipy"`` is the reference, SciPy's ``solve_ivp`` with the
+guards as Python events. The compiled path needs a C compiler and handles held
+torques and compiled laws; a controller evaluated continuously in Python (period 0, no
+compiled law), a ``method`` other than DOP853, or a machine without a compiler use the
+reference path.
 """
 
 from __future__ import annotations
@@ -33,6 +42,7 @@ from scipy.integrate import solve_ivp
 from uvg_ros.errors import ControllerError
 from uvg_ros.model.equations import BipedModel
 from uvg_ros.model.names import HIP_X, other_leg
+from uvg_ros.sim import compiled
 from uvg_ros.sim.controller import Controller, State
 from uvg_ros.sim.events import (
     FAILURES,
@@ -48,8 +58,11 @@ from uvg_ros.sim.events import (
     touchdown,
 )
 
-__all__ = ["FAILURES", "Failure", "FinalState", "SimConfig", "Simulator", "StepEvent",
-           "Trajectory"]
+__all__ = ["FAILURES", "INTEGRATORS", "Failure", "FinalState", "SimConfig", "Simulator",
+           "StepEvent", "Trajectory"]
+
+#: SimConfig.integrator values.
+INTEGRATORS = ("compiled", "scipy")
 
 
 @dataclass(frozen=True)
@@ -67,6 +80,13 @@ class SimConfig:
     # Explicit Dormand-Prince 8(5,3): with the compiled right-hand side it beats the
     # implicit methods even while a knee rests on its stiff cap (benchmarked).
     method: str = "DOP853"
+    # "compiled": phases integrated in generated C (DOP853); "scipy": the reference.
+    integrator: str = "compiled"
+
+    def __post_init__(self):
+        if self.integrator not in INTEGRATORS:
+            raise ValueError(f"SimConfig.integrator must be one of {INTEGRATORS} "
+                             f"(got {self.integrator!r})")
 
 
 @dataclass
@@ -158,6 +178,7 @@ class Simulator:
         #: The failure guards, in the order they are checked at the start of a phase.
         self.guards: tuple[Guard, ...] = tuple(failures)
         self.failure: Failure | None = None
+        self._stance_integrator: compiled.StanceIntegrator | None | bool = None
 
     # -------------------------------------------------------------------- stepping API
     def reset(self, q0, dq0, stance: int, t0: float = 0.0, x0: float | None = None):
@@ -195,7 +216,7 @@ class Simulator:
             return done
         t_end = self.t + duration
         source = torques
-        if not callable(torques):
+        if not callable(torques) and not isinstance(torques, _LawHold):
             source = np.zeros(4) if torques is None else np.asarray(torques, float)
             if source.shape != (4,) or not np.all(np.isfinite(source)):
                 self.failure = Failure(NONFINITE, len(self.steps), self.t,
@@ -228,10 +249,16 @@ class Simulator:
         self.reset(q0, dq0, stance, t0, x0)
         ctrl = self.controller
         limit = self.config.max_step_time
+        law = None
+        if ctrl is not None and self.compiled_integrator() is not None:
+            law = compiled.compiled_law(ctrl)
+        hold = _LawHold(law, ctrl.period, self.t) if law is not None else None
         while self.failure is None and len(self.steps) < steps:
             remaining = steps - len(self.steps)
             if ctrl is None:
                 self.advance(limit * remaining, None, max_steps=remaining)
+            elif hold is not None:  # the law runs in C, updated every period there
+                self.advance(limit * remaining, hold, max_steps=remaining)
             elif ctrl.period <= 0:
                 self.advance(limit * remaining, self._checked_torques, max_steps=remaining)
             else:
@@ -242,6 +269,18 @@ class Simulator:
                     break
                 self.advance(ctrl.period, tau, max_steps=remaining)
         return self.trajectory()
+
+    def compiled_integrator(self) -> compiled.StanceIntegrator | None:
+        """The C integrator this simulator uses, or None when it uses the reference
+        path (``integrator="scipy"``, a method other than DOP853, or no C compiler)."""
+        if self._stance_integrator is None:
+            cfg = self.config
+            lib = None
+            if cfg.integrator == "compiled" and cfg.method == "DOP853":
+                lib = compiled.library(self.model)
+            self._stance_integrator = False if lib is None else compiled.StanceIntegrator(
+                self.model, self.slope, cfg.rtol, cfg.atol, cfg.max_solver_step, lib)
+        return self._stance_integrator or None
 
     # -------------------------------------------------------------------- internals
     def _checked_torques(self, state):
@@ -290,6 +329,11 @@ class Simulator:
         phase ends in a heelstrike (state left just before the impact); raises _Stop on
         a failure.
         """
+        integrator = self.compiled_integrator()
+        if integrator is not None and not callable(torques):
+            return self._integrate_compiled(integrator, t_end, torques)
+        if isinstance(torques, _LawHold):  # (only made when the C integrator exists)
+            raise RuntimeError("a compiled law needs the compiled integrator")
         m, cfg, a = self.model, self.config, self.slope
         stance, x0 = self.stance, self.x0
         fast = m.fast
@@ -351,7 +395,8 @@ class Simulator:
         hit = [i for i, te in enumerate(sol.t_events) if len(te)]
         t_stop = min(sol.t_events[i][0] for i in hit) if hit else stop_at
         if self.record:
-            self._rec.add_segment(sol, self.t, float(t_stop), stance, x0, tau_of, self)
+            self._rec.add_segment(sol, self.t, float(t_stop), stance, x0, tau_of, self,
+                                  self._record_dt())
         if not hit:
             self.t, self.z = stop_at, sol.y[:, -1]
             if not np.all(np.isfinite(self.z)):
@@ -364,9 +409,15 @@ class Simulator:
         i = min(hit, key=lambda j: sol.t_events[j][0])
         te, ze = float(sol.t_events[i][0]), sol.y_events[i][0]
         self.t, self.z = te, ze
-        crossed = signals(te, ze)
-        if watched[i].kind is not None:
-            raise _Stop(watched[i].kind, watched[i].describe(crossed), te)
+        return self._crossed(watched[i], signals(te, ze))
+
+    def _crossed(self, guard: Guard, crossed: Signals) -> bool:
+        """What the crossing of ``guard`` at the current state means: True for a
+        heelstrike, False for a pass through the ground; raises _Stop on a failure."""
+        te = self.t
+        if guard.kind is not None:
+            raise _Stop(guard.kind, guard.describe(crossed), te)
+        m = self.model
         outcome, detail = touchdown(crossed, te - self.step_start, below=self._below,
                                     leg_length=m.params.leg_length,
                                     scuff_check=m.params.scuff_check)
@@ -376,6 +427,66 @@ class Simulator:
         if outcome == HEELSTRIKE:
             return True
         raise _Stop(outcome, detail, te)
+
+    def _record_dt(self) -> float:
+        """s between recorded samples: ``record_dt``, or the control period if shorter."""
+        dt = self.config.record_dt
+        ctrl = self.controller
+        if ctrl is not None and ctrl.period > 0:
+            dt = min(dt, ctrl.period)
+        return dt
+
+    def _integrate_compiled(self, integrator: compiled.StanceIntegrator, t_end,
+                            torques) -> bool:
+        """``_integrate`` in one C call: held ``torques`` (4,) or a ``_LawHold``."""
+        cfg = self.config
+        watched = (self._resurface if self._below else self._touchdown, *self.guards)
+        t_limit = self.step_start + cfg.max_step_time
+        if isinstance(torques, _LawHold):
+            law, period, t_update, held = (torques.law, torques.period, torques.t_update,
+                                           torques.tau)
+        else:
+            law, period, t_update, held = None, 0.0, 0.0, torques
+        z = np.array(self.z, dtype=float)
+        out, t, tau, t_update, samples = integrator.integrate(
+            z, self.stance, self.x0, self.t, t_end, t_limit, watched, held,
+            self._record_dt() if self.record else 0.0, law, period, t_update)
+        if isinstance(torques, _LawHold):
+            torques.tau, torques.t_update = tau, t_update
+        if len(samples):
+            self._rec.add_block(samples, self.stance)
+        self.t, self.z = t, z
+        code = out.code
+        if code == compiled.REACHED:
+            if self.t >= t_limit - 1e-12:
+                raise _Stop(FALL, f"no heelstrike within {cfg.max_step_time:g} s of the "
+                            f"step's start (step {len(self.steps) + 1})", self.t)
+            return False
+        if code == compiled.GUARD:
+            return self._crossed(watched[out.guard], out.signals)
+        if code == compiled.START_VIOLATION:
+            guard = watched[out.guard]
+            raise _Stop(guard.kind, guard.describe(out.signals), self.t)
+        if code == compiled.NONFINITE_RHS:
+            raise _Stop(NONFINITE, f"non-finite acceleration at t={out.t_fail:.4f} s",
+                        out.t_fail)
+        if code == compiled.NONFINITE_STATE:
+            raise _Stop(NONFINITE, f"state became non-finite at t={self.t:.4f} s", self.t)
+        if code == compiled.NONFINITE_TORQUE:
+            raise _Stop(NONFINITE, f"controller returned {tau!r} (need 4 finite torques)",
+                        out.t_fail)
+        raise _Stop(NONFINITE, "integrator failed: Required step size is less than "
+                    "spacing between numbers.", self.t)
+
+
+class _LawHold:
+    """A compiled controller law ({stance: compiled q -> tau}) run in C with zero-order
+    hold ``period`` (s; 0 continuously): the torques held now and the next update time
+    (s), carried from one C call to the next."""
+
+    def __init__(self, law: dict, period: float, t_update: float):
+        self.law, self.period, self.t_update = law, float(period), float(t_update)
+        self.tau = np.zeros(4)
 
 
 class _Watch:
@@ -392,49 +503,50 @@ class _Watch:
 
 
 class _Recorder:
-    """Collects samples on a regular grid of each integrated segment."""
+    """Collects samples in chunks: a regular grid of each integrated segment (the
+    reference path's samples, or the compiled path's buffer) and the event samples."""
 
     def __init__(self, model: BipedModel):
         self.model = model
-        self.t: list[np.ndarray] = []
-        self.q: list[np.ndarray] = []
-        self.dq: list[np.ndarray] = []
-        self.tau: list[np.ndarray] = []
-        self.lam: list[np.ndarray] = []
-        self.stance: list[np.ndarray] = []
+        self.chunks: list[tuple] = []  # (t (k,), q (k, n), dq, tau (k, 4), lam (k, 2), stance)
 
-    def add_segment(self, sol, t0, t1, stance, x0, torques, sim):
-        """Samples [t0, t1) of one integrated segment every ``record_dt``."""
+    def add_segment(self, sol, t0, t1, stance, x0, torques, sim, dt):
+        """Samples [t0, t1) of one integrated segment every ``dt`` s (SciPy's dense
+        output ``sol``)."""
         m = self.model
-        dt = sim.config.record_dt
-        ctrl = sim.controller
-        if ctrl is not None and ctrl.period > 0:
-            dt = min(dt, ctrl.period)
         count = max(1, int(math.ceil((t1 - t0) / dt - 1e-9)))
-        for tt in np.linspace(t0, t1, count, endpoint=False):
+        times = np.linspace(t0, t1, count, endpoint=False)
+        q, dq, tau, lam = [], [], [], []
+        for tt in times:
             z = sol.sol(tt)
-            q, dq = m.state_from_reduced(z, stance, x0)
-            tau = np.array(torques(tt, z), dtype=float)
-            self.t.append(tt)
-            self.q.append(q)
-            self.dq.append(dq)
-            self.tau.append(tau)
-            lam = np.asarray(m.grf[stance](z, m.actuation @ tau, sim.slope)).ravel()
-            self.lam.append(lam[:2])  # the rolling contact's [tangential, normal] (N)
-            self.stance.append(stance)
+            qi, dqi = m.state_from_reduced(z, stance, x0)
+            taui = np.array(torques(tt, z), dtype=float)
+            q.append(qi)
+            dq.append(dqi)
+            tau.append(taui)
+            lm = np.asarray(m.grf[stance](z, m.actuation @ taui, sim.slope)).ravel()
+            lam.append(lm[:2])  # the rolling contact's [tangential, normal] (N)
+        self.chunks.append((times, np.array(q), np.array(dq), np.array(tau), np.array(lam),
+                            np.full(count, stance)))
+
+    def add_block(self, rows: np.ndarray, stance: int):
+        """Samples from the compiled path: rows [t, q (n), dq (n), tau (4), lam (2)]."""
+        n = self.model.n
+        rows = np.array(rows)
+        self.chunks.append((rows[:, 0], rows[:, 1:1 + n], rows[:, 1 + n:1 + 2 * n],
+                            rows[:, 1 + 2 * n:5 + 2 * n], rows[:, 5 + 2 * n:7 + 2 * n],
+                            np.full(len(rows), stance)))
 
     def add_event_sample(self, t, q, dq, stance):
-        self.t.append(t)
-        self.q.append(q)
-        self.dq.append(dq)
-        self.tau.append(self.tau[-1] if self.tau else np.zeros(4))
-        self.lam.append(np.full(2, np.nan))
-        self.stance.append(stance)
+        tau = self.chunks[-1][3][-1] if self.chunks else np.zeros(4)
+        self.chunks.append((np.array([t]), np.array([q]), np.array([dq]), np.array([tau]),
+                            np.full((1, 2), np.nan), np.array([stance])))
 
     def finish(self) -> Trajectory:
         n = self.model.n
-        if not self.t:
+        if not self.chunks:
             return Trajectory(np.zeros(0), np.zeros((0, n)), np.zeros((0, n)), np.zeros((0, 4)),
                               np.zeros((0, 2)), np.zeros(0, int))
-        return Trajectory(np.array(self.t), np.array(self.q), np.array(self.dq),
-                          np.array(self.tau), np.array(self.lam), np.array(self.stance))
+        t, q, dq, tau, lam, stance = (np.concatenate(parts)
+                                     for parts in zip(*self.chunks, strict=True))
+        return Trajectory(t, q, dq, tau, lam, stance.astype(int))
