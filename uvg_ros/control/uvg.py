@@ -97,3 +97,16 @@ class UvgController(Controller):
 
     def torques(self, state: State) -> np.ndarray:
         return self.law.torques(state.q, state.stance)
+
+
+class CompiledUvgController(UvgController):
+    """``UvgController`` that also offers its law as generated C (``compiled_law``:
+    stance -> compiled function of q's first six coordinates -> the four torques), so
+    the compiled simulator evaluates it inside its C call, held over ``period`` (s; 0:
+    continuously), with the same numbers as ``torques``. Without a C compiler the
+    functions are interpreted and the simulator calls ``torques`` as for any other
+    controller."""
+
+    @property
+    def compiled_law(self) -> dict:
+        return self.law._fast

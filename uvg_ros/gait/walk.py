@@ -13,7 +13,7 @@ from dataclasses import dataclass, replace
 
 import numpy as np
 
-from uvg_ros.control.uvg import UvgController, UvgLaw
+from uvg_ros.control.uvg import CompiledUvgController, UvgController, UvgLaw
 from uvg_ros.errors import UvgError
 from uvg_ros.gait.poincare import MAP_CONFIG, Gait, find_gait, passive_step
 from uvg_ros.gait.torso import TorsoAnalysis, analyze_torso
@@ -71,8 +71,9 @@ class UvgSetup:
     initial: tuple
 
     def controller(self, period: float = 0.001) -> UvgController:
-        """The law as a controller with zero-order hold ``period`` (s)."""
-        return UvgController(self.law, period)
+        """The law as a controller with zero-order hold ``period`` (s); the simulator
+        evaluates it in its compiled code."""
+        return CompiledUvgController(self.law, period)
 
 
 def uvg_setup(active: BipedModel, gait: Gait) -> UvgSetup:

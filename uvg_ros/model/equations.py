@@ -308,6 +308,21 @@ class BipedModel:
         return compile_functions(functions, "biped")
 
     @cached_property
+    def fast_kinematics(self) -> dict:
+        """Compiled versions of what each impact needs, keyed (name, leg; 0 for both):
+        M, J, kinetic (q, dq -> J), s, foot_point, swing_foot_jacobian."""
+        q, dq = ca.SX.sym("q", self.n), ca.SX.sym("dq", self.n)
+        functions = {("M", 0): self.M,
+                     ("kinetic", 0): ca.Function("kinetic", [q, dq],
+                                                 [self.energy(q, dq, 0.0)[0]])}
+        for leg in (1, 2):
+            functions[("J", leg)] = self.J[leg]
+            functions[("s", leg)] = self.s[leg]
+            functions[("foot_point", leg)] = self.foot_point[leg]
+            functions[("swing_foot_jacobian", leg)] = self.swing_foot_jacobian[leg]
+        return compile_functions(functions, "kinematics")
+
+    @cached_property
     def actuation(self) -> np.ndarray:
         """B (n x 4): motor torques (N m, ``MOTOR_NAMES`` order) -> generalised forces.
         Hip motors react on the torso when there is one (eq. 13)."""
@@ -376,17 +391,21 @@ class BipedModel:
         return float(t) + float(v) + float(cap)
 
     def mass_matrix(self, q) -> np.ndarray:
-        return np.asarray(self.M(q))
+        return np.asarray(self.fast_kinematics[("M", 0)](q))
 
     def jacobian(self, q, leg) -> np.ndarray:
-        return np.asarray(self.J[leg](q))
+        return np.asarray(self.fast_kinematics[("J", leg)](q))
+
+    def kinetic_energy(self, q, dq) -> float:
+        """Kinetic energy (J) at full state (q, dq)."""
+        return float(np.ravel(np.asarray(self.fast_kinematics[("kinetic", 0)](q, dq)))[0])
 
     def gravity(self, q, a) -> np.ndarray:
         return np.asarray(self.G(q, a)).ravel()
 
     def contact_x0(self, q, leg) -> float:
         """X0 that makes leg's rolling constraint hold at configuration q."""
-        return float(self.s[leg](q, 0.0)[0])
+        return float(np.ravel(np.asarray(self.fast_kinematics[("s", leg)](q, 0.0)))[0])
 
     def joint_names(self) -> list[str]:
         """Names of the n full coordinates (``names.COORDINATES``)."""

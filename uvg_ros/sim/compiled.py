@@ -40,7 +40,7 @@ import numpy as np
 
 from uvg_ros.model.codegen import CompiledFunction, compile_library
 from uvg_ros.model.equations import BipedModel
-from uvg_ros.model.names import HIP_X
+from uvg_ros.model.names import HIP_X, KNEES, angle_index
 from uvg_ros.sim.events import Guard, Signals, stance_signals
 
 #: Outcomes of one call (the C enum).
@@ -94,7 +94,10 @@ class _Problem(ctypes.Structure):
                 ("atol", ctypes.c_double), ("max_step", ctypes.c_double),
                 ("n_guards", ctypes.c_int), ("n_checked", ctypes.c_int),
                 ("guard_signal", ctypes.c_void_p), ("guard_sign", ctypes.c_void_p),
-                ("guard_limit", ctypes.c_void_p)]
+                ("guard_limit", ctypes.c_void_p),
+                ("n_kinks", ctypes.c_int), ("kink_angle", ctypes.c_int * 2),
+                ("kink_rate", ctypes.c_int * 2), ("engage", ctypes.c_double),
+                ("stiffness", ctypes.c_double), ("damping", ctypes.c_double)]
 
 
 class _Run(ctypes.Structure):
@@ -102,7 +105,8 @@ class _Run(ctypes.Structure):
                 ("t_limit", ctypes.c_double), ("x0", ctypes.c_double),
                 ("z", ctypes.c_void_p), ("tau", ctypes.c_void_p),
                 ("period", ctypes.c_double), ("t_update", ctypes.c_double),
-                ("record_dt", ctypes.c_double), ("samples", ctypes.c_void_p),
+                ("h_next", ctypes.c_double), ("record_dt", ctypes.c_double),
+                ("samples", ctypes.c_void_p),
                 ("capacity", ctypes.c_int), ("count", ctypes.c_int),
                 ("guard", ctypes.c_int), ("t_fail", ctypes.c_double),
                 ("signals", ctypes.c_double * len(SIGNALS)),
@@ -210,9 +214,19 @@ class StanceIntegrator:
                 self._actuation.ctypes.data, nz, n, HIP_X, float(slope), float(rtol),
                 float(atol), float(max_step), 0, 0, self._signal.ctypes.data,
                 self._sign.ctypes.data, self._limit.ctypes.data)
+            if not model.rigid_knees:
+                cap, na = model.params.kneecap, model.n_angles
+                problem = self._problems[leg]
+                problem.n_kinks = len(KNEES)
+                for i, k in enumerate(KNEES):
+                    problem.kink_angle[i] = angle_index(k)
+                    problem.kink_rate[i] = na + angle_index(k)
+                problem.engage = math.radians(cap.engage_deg)
+                problem.stiffness, problem.damping = cap.stiffness, cap.damping
         self._run = _Run()
         self._run.z, self._run.tau = self._z.ctypes.data, self._tau.ctypes.data
         self._watched: tuple | None = None
+        self._t_stop, self._stance, self._h_next = math.nan, 0, 0.0
         self.evaluations = self.steps = 0
 
     def _set_guards(self, watched: tuple[Guard, ...]):
@@ -243,6 +257,9 @@ class StanceIntegrator:
         self._tau[:] = tau
         run.t, run.t_end, run.t_limit, run.x0 = t, t_end, t_limit, x0
         run.period, run.t_update = period, t_update
+        # A call that continues the last one where it stopped (a new control period)
+        # keeps its step size; after an event the next phase chooses afresh.
+        run.h_next = self._h_next if (t == self._t_stop and stance == self._stance) else 0.0
         run.record_dt = record_dt
         run.count = 0
         if record_dt > 0:
@@ -260,6 +277,8 @@ class StanceIntegrator:
         self.evaluations += run.evaluations
         self.steps += run.steps
         z[:] = self._z
+        self._t_stop, self._stance = run.t, stance
+        self._h_next = run.h_next if code == REACHED else 0.0
         outcome = Outcome(code, run.guard, Signals(*run.signals), run.t_fail)
         if record_dt > 0 and run.count >= run.capacity:
             raise RuntimeError("compiled simulator: sample buffer too small")

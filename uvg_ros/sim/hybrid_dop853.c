@@ -46,6 +46,11 @@ typedef struct {
                                  at the start of a phase (the failure guards) */
     const int *guard_signal;
     const double *guard_sign, *guard_limit;
+    /* Kneecap kinks: where the cap torque max(0, depth (k - c rate)) switches, its
+       derivative jumps; a rejected step that crossed one is retried to end there. */
+    int n_kinks;
+    int kink_angle[2], kink_rate[2];  /* z indices of each knee's angle and rate */
+    double engage, stiffness, damping;  /* rad, N m/rad, N m s/rad^2 */
 } problem;
 
 /* One call: state in and out, stop times, torques, recording buffer, result. */
@@ -55,6 +60,8 @@ typedef struct {
     double *tau;        /* 4, in/out: the held torques */
     double period;      /* law: > 0 zero-order hold, 0 continuous; ignored without law */
     double t_update;    /* law: next update time, in/out */
+    double h_next;      /* in/out: step size to start with (<= 0: SciPy's initial-step
+                           choice); out: the controller's proposal at the end */
     double record_dt;   /* <= 0: no recording */
     double *samples;    /* capacity x NSAMPLE(nq) */
     int capacity, count;
@@ -151,6 +158,28 @@ static double rms(const double *x, const double *scale, int n) {
         s += v * v;
     }
     return sqrt(s / n);
+}
+
+/* The cap's switching functions of knee i at y: engage - angle and k - c rate. */
+static void kink_signals(const problem *p, int i, const double *y, double *s) {
+    s[0] = p->engage - y[p->kink_angle[i]];
+    s[1] = p->stiffness - p->damping * y[p->kink_rate[i]];
+}
+
+/* Fraction of the step from y to y_new at which the first cap torque switch lies
+   (linear in its switching function), or 1 when none switches. */
+static double kink_fraction(const problem *p, const double *y, const double *y_new) {
+    double frac = 1.0;
+    for (int i = 0; i < p->n_kinks; ++i) {
+        double a[2], b[2];
+        kink_signals(p, i, y, a);
+        kink_signals(p, i, y_new, b);
+        int on_a = a[0] > 0 && a[1] > 0, on_b = b[0] > 0 && b[1] > 0;
+        if (on_a == on_b) continue;
+        for (int j = 0; j < 2; ++j)
+            if ((a[j] > 0) != (b[j] > 0)) frac = fmin(frac, a[j] / (a[j] - b[j]));
+    }
+    return frac;
 }
 
 /* SciPy's select_initial_step (order = the error estimator's, 7). */
@@ -311,9 +340,13 @@ static int phase(const problem *p, run *r, double t_bound) {
         if (g[i] < 0) { r->guard = i; return START_VIOLATION; }
     grid gr = {t, r->record_dt, 0, r->count};
     record_between(p, r, &gr, NULL, t, y, nextafter(t, INFINITY), u);  /* the sample at t */
-    double h_abs;
-    if (!initial_step(p, r, t, y, f, t_bound, u, &h_abs)) return discard(r, &gr, NONFINITE_RHS);
+    double h_abs = r->h_next;
+    /* A phase that continues the last one (torques changed, state smooth) starts with
+       its step size; any other starts as solve_ivp does. */
+    if (h_abs <= 0 && !initial_step(p, r, t, y, f, t_bound, u, &h_abs))
+        return discard(r, &gr, NONFINITE_RHS);
     const double err_exp = -1.0 / (DOP_ERROR_ORDER + 1);
+    double h_unclipped = 0;  /* the last step's size before it was cut to t_bound */
     while (t < t_bound) {
         double min_step = 10 * fabs(nextafter(t, INFINITY) - t);
         if (h_abs > p->max_step) h_abs = p->max_step;
@@ -322,7 +355,7 @@ static int phase(const problem *p, run *r, double t_bound) {
         double t_new, h, y_new[NZ_MAX], f_new[NZ_MAX], sig_new[NSIG];
         for (;;) {
             if (h_abs < min_step) { r->t_fail = t; return discard(r, &gr, STEP_TOO_SMALL); }
-            h = h_abs;
+            h = h_unclipped = h_abs;
             t_new = t + h;
             if (t_new > t_bound) t_new = t_bound;
             h = t_new - t;
@@ -371,6 +404,12 @@ static int phase(const problem *p, run *r, double t_bound) {
                 break;
             }
             h_abs *= fmax(MIN_FACTOR, SAFETY * pow(error_norm, err_exp));
+            if (p->n_kinks) {  /* a cap switch inside: end the retried step at it */
+                double frac = kink_fraction(p, y, y_new);
+                /* (at most 0.9 of the step: a switch estimated at its very end must
+                   still shorten it, else the retry repeats the rejected step) */
+                if (frac > 0 && frac < 1) h_abs = fmin(frac, 0.9) * fabs(h);
+            }
             rejected = 1;
         }
         r->steps++;
@@ -425,6 +464,7 @@ static int phase(const problem *p, run *r, double t_bound) {
             r->t = t_event;
             memcpy(r->z, ze, sizeof(double) * n);
             r->guard = fired;
+            r->h_next = 0;
             return GUARD;
         }
         record_between(p, r, &gr, need_dense ? &d : NULL, t, y, t_new, u);
@@ -435,6 +475,8 @@ static int phase(const problem *p, run *r, double t_bound) {
         memcpy(r->signals, sig_new, sizeof sig_new);
     }
     close_segment(p, r, &gr, t);
+    /* (a last step cut short to end the phase says little about the next one's) */
+    r->h_next = fmax(h_abs, fmin(h_unclipped, p->max_step));
     r->t = t;
     memcpy(r->z, y, sizeof(double) * n);
     if (!finite_all(y, n)) { r->t_fail = t; return NONFINITE_STATE; }

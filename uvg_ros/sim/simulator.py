@@ -298,7 +298,7 @@ class Simulator:
         q, dq = m.state_from_reduced(self.z, self.stance, self.x0)
         new = other_leg(self.stance)
         dq_plus = m.heelstrike(q, dq, new, self.config.lock_kneecaps)[0]
-        loss = float(m.energy(q, dq, 0.0)[0]) - float(m.energy(q, dq_plus, 0.0)[0])
+        loss = m.kinetic_energy(q, dq) - m.kinetic_energy(q, dq_plus)
         self.x0 = m.contact_x0(q, new)
         # step length: from the last heelstrike's footprint to this one's
         new_contact = self._contact_x(q, new)
@@ -310,7 +310,7 @@ class Simulator:
             self._rec.add_event_sample(self.t, q, dq_plus, new)
         self.stance, self.z, self.step_start = new, m.reduced_from_state(q, dq_plus), self.t
         self._below = False
-        jac = np.asarray(m.swing_foot_jacobian[new](q))
+        jac = np.asarray(m.fast_kinematics[("swing_foot_jacobian", new)](q))
         lift = float((jac @ dq_plus)[1])
         if lift <= 0:
             self.failure = Failure(NO_LIFTOFF, len(self.steps), self.t,
@@ -320,7 +320,7 @@ class Simulator:
 
     def _contact_x(self, q, leg) -> float:
         """Ground x (m) of leg's foot contact point at configuration q."""
-        return float(np.asarray(self.model.foot_point[leg](q)).ravel()[0])
+        return float(np.ravel(np.asarray(self.model.fast_kinematics[("foot_point", leg)](q)))[0])
 
     def _integrate(self, t_end, torques) -> bool:
         """Integrate the current stance phase to ``t_end`` or its first event.
