@@ -1,0 +1,252 @@
+"""The compiled simulator against the SciPy reference: the same dynamics, the same
+steps, fixed points, eigenvalues and failures, the same law in C as in Python, and a
+recording on the requested grid."""
+
+from __future__ import annotations
+
+import math
+from dataclasses import replace
+
+import casadi as ca
+import numpy as np
+import pytest
+from physics_support import (
+    BIPED_YAML,
+    COMPASS_GUESS,
+    COMPASS_SLOPE,
+    compass_model,
+    kneed_model,
+)
+
+from uvg_ros.control.uvg import CompiledUvgController, UvgController, UvgLaw
+from uvg_ros.gait.passive import find_passive_gait, passive_model
+from uvg_ros.gait.poincare import MAP_CONFIG, find_gait, map_jacobian, step_map
+from uvg_ros.model import params as params_mod
+from uvg_ros.model.codegen import compile_library
+from uvg_ros.model.equations import BipedModel
+from uvg_ros.model.names import leg_joints
+from uvg_ros.sim import compiled
+from uvg_ros.sim.simulator import SimConfig, Simulator
+
+SCIPY = SimConfig(integrator="scipy")
+COMPILED = SimConfig(integrator="compiled")
+
+
+def _run(model, slope, z, steps, config, controller=None):
+    q, dq = model.state_from_reduced(np.asarray(z, float), 1)
+    sim = Simulator(model, slope, controller, config)
+    if config.integrator == "compiled":
+        assert sim.compiled_integrator() is not None, "no compiled integrator here"
+    return sim.run(q, dq, 1, steps=steps)
+
+
+@pytest.fixture(scope="module")
+def biped_gait():
+    model = passive_model(params_mod.load(BIPED_YAML))
+    return find_passive_gait(model, math.radians(-0.6))
+
+
+@pytest.fixture(scope="module")
+def compass_gait():
+    return find_passive_gait(compass_model(), COMPASS_SLOPE)
+
+
+# ------------------------------------------------------------------ the dynamics
+@pytest.mark.parametrize("which", ["compass", "kneed", "biped_active"])
+def test_projected_dynamics_equal_the_kkt_solve(which):
+    model = {"compass": compass_model, "kneed": kneed_model,
+             "biped_active": lambda: BipedModel(params_mod.load(BIPED_YAML))}[which]()
+    rng = np.random.default_rng(3)
+    na = model.n_angles
+    for _ in range(10):
+        z = rng.normal(0.0, 0.4, 2 * na)
+        if model.rigid_knees:  # their constraint holds the knees straight
+            z[[1, 3, na + 1, na + 3]] = 0.0
+        else:  # one knee pressed into its cap, so the cap's torque is in the sums
+            z[1] = -abs(z[1]) * 0.01
+        u = np.zeros(model.n)
+        u[2:] = rng.normal(0.0, 2.0, model.n - 2)
+        for leg in (1, 2):
+            dz, lam = (np.asarray(v).ravel() for v in model.rhs_projected[leg](z, u, -0.02))
+            ref_dz = np.asarray(model.rhs[leg](z, u, -0.02)).ravel()
+            ref_lam = np.asarray(model.grf[leg](z, u, -0.02)).ravel()[:2]
+            # two derivations of the same equations: equal to rounding (1e-9 relative)
+            assert np.max(np.abs(dz - ref_dz)) < 1e-9 * (1 + np.max(np.abs(ref_dz)))
+            assert np.max(np.abs(lam - ref_lam)) < 1e-9 * (1 + np.max(np.abs(ref_lam)))
+
+
+# ------------------------------------------------------------------ walking
+def _assert_runs_agree(a, b):
+    assert a.failure is None and b.failure is None, (a.failure, b.failure)
+    assert a.steps_completed == b.steps_completed == 10
+    # both integrate to rtol 1e-9 from the same state of a stable gait
+    assert np.max(np.abs(a.final.q - b.final.q)) < 1e-6
+    assert np.max(np.abs(a.final.dq - b.final.dq)) < 1e-6
+    times = np.array([[x.time, y.time] for x, y in zip(a.steps, b.steps, strict=True)])
+    assert np.max(np.abs(times[:, 0] - times[:, 1])) < 1e-7
+    # the same recording grid: one sample per record_dt of each segment, same count
+    assert len(a.t) == len(b.t)
+
+
+def test_ten_compass_steps_agree(compass_gait):
+    gait = compass_gait
+    _assert_runs_agree(_run(gait.model, gait.slope, gait.z, 10, COMPILED),
+                       _run(gait.model, gait.slope, gait.z, 10, SCIPY))
+
+
+@pytest.mark.slow
+def test_ten_biped_steps_agree(biped_gait):
+    gait = biped_gait
+    _assert_runs_agree(_run(gait.model, gait.slope, gait.z, 10, COMPILED),
+                       _run(gait.model, gait.slope, gait.z, 10, SCIPY))
+
+
+def _assert_gaits_agree(model, slope, z_guess):
+    fast = find_gait(model, slope, z_guess, config=replace(MAP_CONFIG, integrator="compiled"))
+    # The reference step map at the compiled fixed point: its Jacobian, and the Newton
+    # correction to the reference's own fixed point (its distance, to first order).
+    config = replace(MAP_CONFIG, integrator="scipy")
+    out = step_map(model, slope, fast.z, config=config)
+    jac = map_jacobian(model, slope, fast.z, config=config, base=out.z_next)
+    mask = model.section_mask
+    correction = np.linalg.solve(jac - np.eye(len(jac)), -(out.z_next - fast.z)[mask])
+    assert np.max(np.abs(correction)) < 1e-6
+    eig = np.sort_complex(fast.eigenvalues), np.sort_complex(np.linalg.eigvals(jac))
+    assert np.max(np.abs(eig[0] - eig[1])) < 1e-6
+    assert fast.step_period == pytest.approx(out.step_period, abs=1e-7)
+
+
+def test_compass_fixed_point_and_eigenvalues_agree():
+    _assert_gaits_agree(compass_model(), COMPASS_SLOPE, COMPASS_GUESS)
+
+
+@pytest.mark.slow
+def test_biped_fixed_point_and_eigenvalues_agree(biped_gait):
+    _assert_gaits_agree(biped_gait.model, biped_gait.slope, biped_gait.z)
+
+
+# ------------------------------------------------------------------ failures
+#: The failure scenarios of test_sim.py: (model, slope, section state, steps, kind).
+FAILING = {
+    "falls_backwards": (compass_model, COMPASS_SLOPE, [0.3, 0, -0.3, 0, 0.8, 0, 0, 0], 3,
+                        "fall"),
+    "topples_forward": (compass_model, COMPASS_SLOPE, [0.1, 0, -0.1, 0, -3.5, 0, -3.5, 0], 3,
+                        "fall"),
+    "knee_buckles": (kneed_model, -0.01,
+                     [0.0, math.radians(10.0), -0.3, 0.3, math.pi / 2, 0, 0, 0, 0, 0], 3,
+                     "knee_buckle"),
+    "scuffs": (kneed_model, -0.01, [0.0, 0.0, -0.2, 0.05, math.pi / 2, -0.3, 0, 1.0, 0.0, 0],
+               3, "scuff"),
+    "trailing_foot": (kneed_model, -0.01,
+                      [0.05, 0.0, -0.1, 0.6, math.pi / 2, -1.0, 0.0, 3.0, -1.0, 0.0], 5, None),
+    "starts_buckled": (kneed_model, -0.01,
+                       [0.0, math.radians(20.0), -0.3, 0.3, math.pi / 2, 0, 0, 0, 0, 0], 3,
+                       "knee_buckle"),
+    "nonfinite_start": (compass_model, COMPASS_SLOPE, [0.27, 0, -0.27, 0, math.nan, 0, 0, 0],
+                        3, "nonfinite"),
+}
+
+
+@pytest.mark.parametrize("scenario", sorted(FAILING))
+def test_failures_are_the_reference_failures(scenario):
+    make, slope, z, steps, kind = FAILING[scenario]
+    model = make()
+    a, b = (_run(model, slope, z, steps, cfg) for cfg in (COMPILED, SCIPY))
+    assert a.failure is not None and b.failure is not None
+    assert (a.failure.kind, a.failure.step) == (b.failure.kind, b.failure.step)
+    if kind is not None:  # (the trailing-foot case is whichever the reference says)
+        assert a.failure.kind == kind
+    # a located crossing: the same time to the event location's accuracy
+    assert a.failure.time == pytest.approx(b.failure.time, abs=1e-7)
+    assert a.failure.detail.split(" ")[:3] == b.failure.detail.split(" ")[:3]
+
+
+def test_nonfinite_controller_output_is_reported_as_the_reference_does():
+    class Broken:
+        period = 0.02
+
+        def torques(self, state):
+            return np.array([0.0, math.inf, 0.0, 0.0])
+
+    model = compass_model()
+    a, b = (_run(model, COMPASS_SLOPE, COMPASS_GUESS, 3, cfg, Broken())
+            for cfg in (COMPILED, SCIPY))
+    assert (a.failure.kind, a.failure.step, a.failure.time) == (
+        b.failure.kind, b.failure.step, b.failure.time) == ("nonfinite", 0, 0.0)
+
+
+# ------------------------------------------------------------------ controllers in C
+def _compass_uvg(period, compiled_law):
+    """UVG on the compass gait: level ground replicating its 3 deg gait."""
+    law = UvgLaw(compass_model(), COMPASS_SLOPE)
+    return (CompiledUvgController if compiled_law else UvgController)(law, period)
+
+
+def test_compiled_law_is_the_python_law_held_each_period(compass_gait):
+    model, z = compass_gait.model, compass_gait.z
+    in_c = Simulator(model, 0.0, _compass_uvg(0.01, True), COMPILED)
+    assert compiled.compiled_law(in_c.controller) is not None
+    q, dq = model.state_from_reduced(z, 1)
+    a = in_c.run(q, dq, 1, steps=3)
+    b = Simulator(model, 0.0, _compass_uvg(0.01, False), COMPILED).run(q, dq, 1, steps=3)
+    assert a.failure is None and b.failure is None and a.steps_completed == 3
+    # the same calls of the same compiled law at the same times: equal to rounding
+    for x, y in zip(a.steps, b.steps, strict=True):
+        assert x.time == pytest.approx(y.time, abs=1e-9)
+    assert np.max(np.abs(a.final.q - b.final.q)) < 1e-9
+    assert np.array_equal(a.t, b.t) and np.max(np.abs(a.tau - b.tau)) < 1e-9
+
+
+def test_continuous_compiled_law_agrees_with_the_reference(compass_gait):
+    model, z = compass_gait.model, compass_gait.z
+    q, dq = model.state_from_reduced(z, 1)
+    a = Simulator(model, 0.0, _compass_uvg(0.0, True), COMPILED).run(q, dq, 1, steps=2)
+    # a Python controller with period 0 runs on the reference path
+    python_law = Simulator(model, 0.0, _compass_uvg(0.0, False), COMPILED)
+    b = python_law.run(q, dq, 1, steps=2)
+    assert a.failure is None and b.failure is None and a.steps_completed == 2
+    # UVG on level ground replicates the slope gait: the steps end where it does
+    for x, y in zip(a.steps, b.steps, strict=True):
+        assert x.time == pytest.approx(y.time, abs=1e-7)
+    assert np.max(np.abs(a.final.q - b.final.q)) < 1e-6
+
+
+# ------------------------------------------------------------------ recording
+def test_samples_are_on_the_requested_grid_with_their_forces(compass_gait):
+    model = compass_gait.model
+    dt = 0.004
+    traj = _run(model, compass_gait.slope, compass_gait.z, 2,
+                replace(COMPILED, record_dt=dt))
+    first = traj.t < traj.steps[0].time
+    gaps = np.diff(traj.t[first])
+    # dt apart, except where a segment restarts: the swing foot's dip through the
+    # ground at mid-stance (down, then up again) is two events of the compass gait
+    off_grid = ~np.isclose(gaps, dt, rtol=0, atol=1e-12)
+    assert np.sum(off_grid) == 2 and np.all(gaps[off_grid] < dt)
+    i = len(traj.t[first]) // 2
+    z = model.reduced_from_state(traj.q[i], traj.dq[i])
+    lam = np.asarray(model.grf[1](z, model.actuation @ traj.tau[i], compass_gait.slope))
+    assert traj.lam[i] == pytest.approx(lam.ravel()[:2], rel=1e-9)
+    stance_knee = leg_joints(1)[1]
+    assert np.all(traj.q[first][:, stance_knee] == 0.0)  # rigid knees stay straight
+
+
+# ------------------------------------------------------------------ build
+def test_the_library_name_hashes_the_driver_source(tmp_path, monkeypatch):
+    monkeypatch.setenv("UVG_ROS_CACHE", str(tmp_path))
+    x = ca.SX.sym("x")
+    functions = {"twice": ca.Function("twice", [x], [2 * x])}
+    lib_a, fa = compile_library(functions, "probe", "int probe_a(void) { return 1; }",
+                                ("-O2",))
+    lib_b, fb = compile_library(functions, "probe", "int probe_b(void) { return 2; }",
+                                ("-O2",))
+    assert lib_a is not None and lib_b is not None
+    assert len(list(tmp_path.glob("probe_*.so"))) == 2
+    assert lib_b.probe_b() == 2 and float(fb["twice"](3.0)[0]) == 6.0
+    source = compiled.driver_source()
+    assert "DOP_E5" in source and "uvg_advance" in source
+
+
+def test_unknown_integrator_is_refused():
+    with pytest.raises(ValueError, match="integrator"):
+        SimConfig(integrator="euler")
