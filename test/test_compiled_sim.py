@@ -19,6 +19,7 @@ from physics_support import (
 )
 
 from uvg_ros.control.uvg import CompiledUvgController, UvgController, UvgLaw
+from uvg_ros.gait import walk as walk_mod
 from uvg_ros.gait.passive import find_passive_gait, passive_model
 from uvg_ros.gait.poincare import MAP_CONFIG, find_gait, map_jacobian, step_map
 from uvg_ros.model import params as params_mod
@@ -101,7 +102,7 @@ def test_ten_biped_steps_agree(biped_gait):
                        _run(gait.model, gait.slope, gait.z, 10, SCIPY))
 
 
-def _assert_gaits_agree(model, slope, z_guess):
+def _assert_gaits_agree(model, slope, z_guess, eigenvalue_tol=1e-6):
     fast = find_gait(model, slope, z_guess, config=replace(MAP_CONFIG, integrator="compiled"))
     # The reference step map at the compiled fixed point: its Jacobian, and the Newton
     # correction to the reference's own fixed point (its distance, to first order).
@@ -112,7 +113,7 @@ def _assert_gaits_agree(model, slope, z_guess):
     correction = np.linalg.solve(jac - np.eye(len(jac)), -(out.z_next - fast.z)[mask])
     assert np.max(np.abs(correction)) < 1e-6
     eig = np.sort_complex(fast.eigenvalues), np.sort_complex(np.linalg.eigvals(jac))
-    assert np.max(np.abs(eig[0] - eig[1])) < 1e-6
+    assert np.max(np.abs(eig[0] - eig[1])) < eigenvalue_tol
     assert fast.step_period == pytest.approx(out.step_period, abs=1e-7)
 
 
@@ -122,7 +123,11 @@ def test_compass_fixed_point_and_eigenvalues_agree():
 
 @pytest.mark.slow
 def test_biped_fixed_point_and_eigenvalues_agree(biped_gait):
-    _assert_gaits_agree(biped_gait.model, biped_gait.slope, biped_gait.z)
+    # The reference's step map is off by up to ~3e-11 where a knee strikes its stiff cap
+    # (the compiled map at rtol 1e-11 and 1e-13 agree to 3e-13 there); divided by the
+    # finite difference's 1e-6 that moves its Jacobian's eigenvalues by ~2.4e-6.
+    _assert_gaits_agree(biped_gait.model, biped_gait.slope, biped_gait.z,
+                        eigenvalue_tol=5e-6)
 
 
 # ------------------------------------------------------------------ failures
@@ -250,3 +255,25 @@ def test_the_library_name_hashes_the_driver_source(tmp_path, monkeypatch):
 def test_unknown_integrator_is_refused():
     with pytest.raises(ValueError, match="integrator"):
         SimConfig(integrator="euler")
+
+
+# ------------------------------------------------------------------ startup
+def test_a_solved_gait_is_read_back_from_the_design_cache(tmp_path, monkeypatch):
+    monkeypatch.setenv("UVG_ROS_CACHE", str(tmp_path))
+    model = compass_model()
+    solved = walk_mod.verified_passive_gait(model, COMPASS_SLOPE)
+
+    def must_not_solve(*args, **kwargs):
+        raise AssertionError("the cached gait was solved again")
+
+    monkeypatch.setattr(walk_mod, "find_passive_gait", must_not_solve)
+    cached = walk_mod.verified_passive_gait(model, COMPASS_SLOPE)
+    assert np.array_equal(cached.z, solved.z) and cached.model is model
+    assert np.array_equal(cached.eigenvalues, solved.eigenvalues)
+    assert cached.step_period == solved.step_period and cached.stable == solved.stable
+    # another design (or slope) is another entry: it would be solved
+    heavier = BipedModel(replace(model.params, hip_mass=model.params.hip_mass + 1.0))
+    with pytest.raises(AssertionError, match="solved again"):
+        walk_mod.verified_passive_gait(heavier, COMPASS_SLOPE)
+    with pytest.raises(AssertionError, match="solved again"):
+        walk_mod.verified_passive_gait(model, COMPASS_SLOPE * 1.01)

@@ -5,21 +5,29 @@
 how closely the gait replicates a passive one. ``uvg_setup`` builds what a UVG walk at
 ``a*`` needs once: the law on the passive reference biped, the torso design and the
 start, the passive fixed point with the torso at rest at its stable equilibrium.
+``verified_passive_gait`` keeps solved passive gaits in the design cache, keyed by the
+design's fingerprint, so a warm start does not solve the fixed point again.
 """
 
 from __future__ import annotations
 
-from dataclasses import dataclass, replace
+import hashlib
+import json
+import os
+from dataclasses import asdict, dataclass, replace
 
 import numpy as np
 
 from uvg_ros.control.uvg import CompiledUvgController, UvgController, UvgLaw
 from uvg_ros.errors import UvgError
+from uvg_ros.gait.passive import find_passive_gait
 from uvg_ros.gait.poincare import MAP_CONFIG, Gait, find_gait, passive_step
 from uvg_ros.gait.torso import TorsoAnalysis, analyze_torso
 from uvg_ros.metrics.walk_report import SETTLE_STEPS, WalkReport, walk_metrics
 from uvg_ros.model import relabel
+from uvg_ros.model.codegen import cache_dir
 from uvg_ros.model.equations import BipedModel
+from uvg_ros.model.fingerprint import fingerprint_sha256, model_fingerprint
 from uvg_ros.model.names import leg_joints
 from uvg_ros.sim.controller import Controller
 from uvg_ros.sim.simulator import SimConfig, Simulator, Trajectory
@@ -118,3 +126,47 @@ def replication_error_deg(traj: Trajectory, gait: Gait, samples: int = 50) -> fl
     pm = passive.t < passive.steps[0].time
     slope_gait = legs(passive.t[pm], passive.q[pm], 1, passive.t[0], passive.steps[0].time)
     return float(np.degrees(np.max(np.abs(walked - slope_gait))))
+
+
+# ------------------------------------------------------------------ the gait cache
+#: Bumped when what a cached gait means changes (map settings, integrator, fields).
+GAIT_CACHE_VERSION = 1
+
+
+def verified_passive_gait(reference: BipedModel, slope: float) -> Gait:
+    """The passive gait of ``reference`` (``gait.passive.passive_model``) on ``slope``
+    (rad): read from the design cache when this design (its fingerprint), slope and
+    step-map settings were solved and verified before, else ``find_passive_gait`` (its
+    Newton converged: the fixed point maps to itself) and stored. A warm start reads
+    one small JSON file instead of re-solving the fixed point."""
+    path = cache_dir() / "gaits" / f"{_gait_key(reference, slope)}.json"
+    try:
+        data = json.loads(path.read_text())
+        eigenvalues = np.array(data["eigenvalues_re"]) + 1j * np.array(data["eigenvalues_im"])
+        return Gait(data["slope"], np.array(data["z"], float), data["step_length"],
+                    data["step_period"], data["speed"], eigenvalues, data["residual"],
+                    data["iterations"], data["energy_loss"], model=reference)
+    except (OSError, ValueError, KeyError, TypeError):
+        pass
+    gait = find_passive_gait(reference, slope)
+    record = {"slope": gait.slope, "z": [float(v) for v in gait.z],
+              "step_length": gait.step_length, "step_period": gait.step_period,
+              "speed": gait.speed, "residual": gait.residual, "iterations": gait.iterations,
+              "energy_loss": gait.energy_loss,
+              "eigenvalues_re": [float(e.real) for e in np.asarray(gait.eigenvalues)],
+              "eigenvalues_im": [float(e.imag) for e in np.asarray(gait.eigenvalues)]}
+    try:
+        path.parent.mkdir(parents=True, exist_ok=True)
+        tmp = path.with_suffix(f".{os.getpid()}.tmp")
+        tmp.write_text(json.dumps(record))
+        os.replace(tmp, path)  # atomic: concurrent writers do not clash
+    except OSError:
+        pass  # a cache is an optimisation only
+    return gait
+
+
+def _gait_key(reference: BipedModel, slope: float) -> str:
+    text = json.dumps({"design": fingerprint_sha256(model_fingerprint(reference.params)),
+                       "slope": round(float(slope), 12), "map": asdict(MAP_CONFIG),
+                       "version": GAIT_CACHE_VERSION}, sort_keys=True)
+    return hashlib.sha256(text.encode()).hexdigest()[:24]

@@ -178,6 +178,7 @@ class Simulator:
         #: The failure guards, in the order they are checked at the start of a phase.
         self.guards: tuple[Guard, ...] = tuple(failures)
         self.failure: Failure | None = None
+        #: The C integrator once looked for (False: none, the reference path is used).
         self._stance_integrator: compiled.StanceIntegrator | None | bool = None
 
     # -------------------------------------------------------------------- stepping API
@@ -249,10 +250,10 @@ class Simulator:
         self.reset(q0, dq0, stance, t0, x0)
         ctrl = self.controller
         limit = self.config.max_step_time
-        law = None
+        hold = None
         if ctrl is not None and self.compiled_integrator() is not None:
             law = compiled.compiled_law(ctrl)
-        hold = _LawHold(law, ctrl.period, self.t) if law is not None else None
+            hold = _LawHold(law, ctrl.period, self.t) if law is not None else None
         while self.failure is None and len(self.steps) < steps:
             remaining = steps - len(self.steps)
             if ctrl is None:
@@ -280,7 +281,8 @@ class Simulator:
                 lib = compiled.library(self.model)
             self._stance_integrator = False if lib is None else compiled.StanceIntegrator(
                 self.model, self.slope, cfg.rtol, cfg.atol, cfg.max_solver_step, lib)
-        return self._stance_integrator or None
+        found = self._stance_integrator
+        return found if isinstance(found, compiled.StanceIntegrator) else None
 
     # -------------------------------------------------------------------- internals
     def _checked_torques(self, state):
