@@ -110,7 +110,8 @@ class _Run(ctypes.Structure):
                 ("capacity", ctypes.c_int), ("count", ctypes.c_int),
                 ("guard", ctypes.c_int), ("t_fail", ctypes.c_double),
                 ("signals", ctypes.c_double * len(SIGNALS)),
-                ("evaluations", ctypes.c_long), ("steps", ctypes.c_long)]
+                ("evaluations", ctypes.c_long), ("steps", ctypes.c_long),
+                ("rejected", ctypes.c_long)]
 
 
 def _cfun(fn: CompiledFunction) -> _CFun:
@@ -227,7 +228,8 @@ class StanceIntegrator:
         self._run.z, self._run.tau = self._z.ctypes.data, self._tau.ctypes.data
         self._watched: tuple | None = None
         self._t_stop, self._stance, self._h_next = math.nan, 0, 0.0
-        self.evaluations = self.steps = 0
+        #: Statistics: right-hand-side evaluations, accepted and rejected steps.
+        self.evaluations = self.steps = self.rejected = 0
 
     def _set_guards(self, watched: tuple[Guard, ...]):
         if watched is self._watched:
@@ -272,10 +274,11 @@ class StanceIntegrator:
             run.samples, run.capacity = self._samples.ctypes.data, len(self._samples)
         else:
             run.samples, run.capacity = None, 0
-        run.evaluations = run.steps = 0
+        run.evaluations = run.steps = run.rejected = 0
         code = self.lib.advance(ctypes.byref(problem), ctypes.byref(run))
         self.evaluations += run.evaluations
         self.steps += run.steps
+        self.rejected += run.rejected
         z[:] = self._z
         self._t_stop, self._stance = run.t, stance
         self._h_next = run.h_next if code == REACHED else 0.0

@@ -68,7 +68,7 @@ typedef struct {
     int guard;          /* out: guard index (GUARD, START_VIOLATION) */
     double t_fail;      /* out: time of a non-finite value */
     double signals[NSIG];  /* out: at the returned state */
-    long evaluations, steps;  /* out: statistics, accumulated */
+    long evaluations, steps, rejected;  /* out: statistics, accumulated */
 } run;
 
 static const double SAFETY = 0.9, MIN_FACTOR = 0.2, MAX_FACTOR = 10.0;
@@ -404,6 +404,7 @@ static int phase(const problem *p, run *r, double t_bound) {
                 break;
             }
             h_abs *= fmax(MIN_FACTOR, SAFETY * pow(error_norm, err_exp));
+            r->rejected++;
             if (p->n_kinks) {  /* a cap switch inside: end the retried step at it */
                 double frac = kink_fraction(p, y, y_new);
                 /* (at most 0.9 of the step: a switch estimated at its very end must

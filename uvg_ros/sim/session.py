@@ -91,6 +91,10 @@ class SimSession:
 
     def __post_init__(self):
         self.sim = Simulator(self.model, self.slope, None, self.config, record=False)
+        # Build (or load) the generated code now, not inside the first control period
+        # or at the first heelstrike.
+        self.sim.compiled_integrator()
+        self.model.fast_kinematics  # noqa: B018 (a cached property: built here)
         self.sim.reset(np.asarray(self.q0, float), np.asarray(self.dq0, float), self.stance)
         self.limits = np.asarray(self.limits, float)
         self.held = np.zeros(4)      # torques held over the last period (N m)
