@@ -166,6 +166,15 @@ def test_failures_are_the_reference_failures(scenario):
     assert a.failure.detail.split(" ")[:3] == b.failure.detail.split(" ")[:3]
 
 
+def test_no_heelstrike_in_time_is_the_reference_fall():
+    model, z = compass_model(), COMPASS_GUESS
+    a, b = (_run(model, COMPASS_SLOPE, z, 3, replace(cfg, max_step_time=0.1))
+            for cfg in (COMPILED, SCIPY))
+    assert (a.failure.kind, a.failure.step, a.failure.detail) == (
+        b.failure.kind, b.failure.step, b.failure.detail)
+    assert a.failure.kind == "fall" and a.failure.time == b.failure.time == 0.1
+
+
 def test_nonfinite_controller_output_is_reported_as_the_reference_does():
     class Broken:
         period = 0.02
