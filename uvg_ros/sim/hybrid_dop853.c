@@ -160,24 +160,43 @@ static double rms(const double *x, const double *scale, int n) {
     return sqrt(s / n);
 }
 
-/* The cap's switching functions of knee i at y: engage - angle and k - c rate. */
-static void kink_signals(const problem *p, int i, const double *y, double *s) {
+/* The cap's switching functions of knee i at y, and their rates given f = dy/dt:
+   engage - angle (rate: -angle rate) and k - c rate (rate: -c acceleration). */
+static void kink_signals(const problem *p, int i, const double *y, const double *f,
+                         double *s, double *ds) {
     s[0] = p->engage - y[p->kink_angle[i]];
     s[1] = p->stiffness - p->damping * y[p->kink_rate[i]];
+    ds[0] = -f[p->kink_angle[i]];
+    ds[1] = -p->damping * f[p->kink_rate[i]];
 }
 
-/* Fraction of the step from y to y_new at which the first cap torque switch lies
-   (linear in its switching function), or 1 when none switches. */
-static double kink_fraction(const problem *p, const double *y, const double *y_new) {
+/* Root in (0, 1) of the cubic Hermite through (0, a, h da) and (1, b, h db), a and b of
+   opposite signs (bisection on the cubic: cheap, no evaluations of the model). */
+static double hermite_root(double a, double b, double da, double db) {
+    double lo = 0, hi = 1;
+    for (int it = 0; it < 40; ++it) {
+        double x = 0.5 * (lo + hi), x2 = x * x, x3 = x2 * x;
+        double v = (2 * x3 - 3 * x2 + 1) * a + (x3 - 2 * x2 + x) * da
+                   + (-2 * x3 + 3 * x2) * b + (x3 - x2) * db;
+        if ((v > 0) == (a > 0)) lo = x; else hi = x;
+    }
+    return 0.5 * (lo + hi);
+}
+
+/* Fraction of the step of size h from (y, f) to (y_new, f_new) at which the first cap
+   torque switch lies, or 1 when none switches. */
+static double kink_fraction(const problem *p, double h, const double *y, const double *f,
+                            const double *y_new, const double *f_new) {
     double frac = 1.0;
     for (int i = 0; i < p->n_kinks; ++i) {
-        double a[2], b[2];
-        kink_signals(p, i, y, a);
-        kink_signals(p, i, y_new, b);
+        double a[2], b[2], da[2], db[2];
+        kink_signals(p, i, y, f, a, da);
+        kink_signals(p, i, y_new, f_new, b, db);
         int on_a = a[0] > 0 && a[1] > 0, on_b = b[0] > 0 && b[1] > 0;
         if (on_a == on_b) continue;
         for (int j = 0; j < 2; ++j)
-            if ((a[j] > 0) != (b[j] > 0)) frac = fmin(frac, a[j] / (a[j] - b[j]));
+            if ((a[j] > 0) != (b[j] > 0))
+                frac = fmin(frac, hermite_root(a[j], b[j], h * da[j], h * db[j]));
     }
     return frac;
 }
@@ -406,10 +425,10 @@ static int phase(const problem *p, run *r, double t_bound) {
             h_abs *= fmax(MIN_FACTOR, SAFETY * pow(error_norm, err_exp));
             r->rejected++;
             if (p->n_kinks) {  /* a cap switch inside: end the retried step at it */
-                double frac = kink_fraction(p, y, y_new);
-                /* (at most 0.9 of the step: a switch estimated at its very end must
+                double frac = kink_fraction(p, h, y, f, y_new, f_new);
+                /* (at most 0.99 of the step: a switch estimated at its very end must
                    still shorten it, else the retry repeats the rejected step) */
-                if (frac > 0 && frac < 1) h_abs = fmin(frac, 0.9) * fabs(h);
+                if (frac > 0 && frac < 1) h_abs = fmin(frac, 0.99) * fabs(h);
             }
             rejected = 1;
         }
