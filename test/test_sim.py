@@ -19,7 +19,7 @@ from physics_support import (
 
 from uvg_ros.metrics.cot_stream import CotStream
 from uvg_ros.model import relabel
-from uvg_ros.model.names import HIP_X, TORSO, angle_index, leg_joints
+from uvg_ros.model.names import HIP_X, KNEES, TORSO, angle_index, leg_joints
 from uvg_ros.sim.events import signals_at
 from uvg_ros.sim.session import SimSession, reference_run
 from uvg_ros.sim.simulator import FAILURES, SimConfig, Simulator
@@ -373,3 +373,19 @@ def test_relabelling_is_the_mirror_symmetry_of_the_dynamics(make):
         leg2 = np.asarray(model.rhs[2](Wz @ z, W @ u, COMPASS_SLOPE)).ravel()
         # the same expressions with the legs' symbols exchanged: rounding only
         np.testing.assert_allclose(leg2, Wz @ leg1, rtol=1e-10, atol=1e-10)
+
+
+def test_impact_locks_the_kneecaps_by_default():
+    """Both knees straight on their caps (kneed fixture) and extending into them at the
+    heelstrike: by default the caps are rigid stops in the impact, which keeps both knees
+    from flexing backwards; without the lock the impact turns them past the cap."""
+    model = kneed_model()
+    z = np.array([0.25, 0.0, -0.25, 0.0, math.pi / 2, 0.548, -0.921, -1.836, -1.934, 1.253])
+    q, dq = model.state_from_reduced(z, 1)
+    default, _ = model.heelstrike(q, dq, 2)
+    locked, _ = model.heelstrike(q, dq, 2, lock_kneecaps=True)
+    free, _ = model.heelstrike(q, dq, 2, lock_kneecaps=False)
+    assert default.tolist() == locked.tolist()
+    knees = list(KNEES)
+    assert np.abs(locked[knees]).max() < 1e-12  # held on the caps
+    assert np.abs(free[knees]).max() > 1.0       # rad/s: the unlocked impact moves them

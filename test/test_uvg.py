@@ -76,6 +76,9 @@ def test_closed_form_equals_general_null_space_solution(law):
         # both are solutions of the same 6x6 system; SVD rounding ~1e-12 N m
         np.testing.assert_allclose(law.torques(q, leg), law.general_solution(q, leg),
                                    atol=1e-9, rtol=0)
+        # full coordinates of the active biped: its torso angle is not the law's
+        q7 = np.r_[q, 0.4]
+        assert law.general_solution(q7, leg).tolist() == law.general_solution(q, leg).tolist()
 
 
 def test_controller_is_the_law_held_for_its_period(law, model):
