@@ -97,6 +97,8 @@ def test_heelstrike_guard_is_the_swing_foot_height(stance):
             f"swing foot reached the ground {abs(ahead) * 1000:.1f} mm {side} the stance foot")
     # the reverse guard watches the foot come back up through the ground
     reverse = guard.reversed("swing_foot_up")
+    assert (reverse.name, reverse.signal, reverse.limit, reverse.kind) == (
+        "swing_foot_up", guard.signal, guard.limit, None)
     assert reverse.value(s) == -guard.value(s)
     assert float(reverse.value(signals_at(model, stance, states[2]))) > 0
 
@@ -236,10 +238,27 @@ def test_touchdown_passes_through_without_the_scuff_check():
     assert touchdown(behind, late, below=False, **kw) == (PASS, "")
     assert touchdown(ahead, late, below=True, **kw) == (PASS, "")  # coming back up
     assert touchdown(ahead, late, below=False, **kw) == (HEELSTRIKE, "")
-    # the minimum step, on either side of it
-    for factor, outcome in ((0.9, PASS), (1.1, HEELSTRIKE)):
-        near = ahead._replace(swing_ahead=factor * MIN_STEP_FRACTION * length)
-        assert touchdown(near, late, below=False, **kw)[0] == outcome
+    # the minimum step, on either side of it and on it, for two leg lengths
+    for leg in (length, 0.8):
+        kw["leg_length"] = leg
+        for factor, outcome in ((0.9, PASS), (1.0, PASS), (1.1, HEELSTRIKE)):
+            near = ahead._replace(swing_ahead=factor * MIN_STEP_FRACTION * leg)
+            assert touchdown(near, late, below=False, **kw)[0] == outcome
+
+
+def test_touchdown_level_with_the_stance_foot_or_at_the_retouch_time_is_a_scuff():
+    """Boundaries with the scuff check: a swing foot exactly level with the stance foot
+    is not ahead, and a touchdown exactly RETOUCH_TIME after the impact is late enough
+    to be the swing's."""
+    model = compass_model()
+    kw = {"below": False, "leg_length": model.params.leg_length, "scuff_check": True}
+    behind = _touch(model, 1, -1)
+    level = behind._replace(swing_ahead=0.0)
+    assert touchdown(level, 2 * RETOUCH_TIME, **kw) == (
+        SCUFF, "swing foot hit the ground 0.0 mm behind the stance foot")
+    step = -behind.swing_ahead * 1000
+    assert touchdown(behind, RETOUCH_TIME, **kw) == (
+        SCUFF, f"swing foot hit the ground {step:.1f} mm behind the stance foot")
 
 
 # ---------------------------------------------------------------------- the set

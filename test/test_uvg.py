@@ -9,6 +9,7 @@ passive one at a COT close to sin|a*|.
 from __future__ import annotations
 
 import math
+import re
 from dataclasses import replace
 
 import design_support
@@ -194,7 +195,9 @@ def test_non_finite_state_is_refused(law):
 def test_law_refuses_the_active_model(model):
     # the law replicates the passive reference (torso mass at the hip): built on the
     # active model its Gamma would carry the torso's gravity
-    with pytest.raises(UvgError, match="passive reference"):
+    expected = ("UVG: the law is computed on the passive reference biped (torso mass at the "
+                "hip), not on the active one: pass gait.passive.passive_model(params)")
+    with pytest.raises(UvgError, match=f"^{re.escape(expected)}$"):
         UvgLaw(model, A_STAR)
 
 

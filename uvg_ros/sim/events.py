@@ -162,5 +162,5 @@ def touchdown(s: Signals, since_impact: float, *, below: bool, leg_length: float
     if since_impact < RETOUCH_TIME:
         return NO_LIFTOFF, ("trailing foot touched the ground again "
                             f"{since_impact:.3f} s after the impact")
-    return SCUFF, (f"swing foot hit the ground {-s.swing_ahead * 1000:.1f} mm "
+    return SCUFF, (f"swing foot hit the ground {abs(s.swing_ahead) * 1000:.1f} mm "
                    "behind the stance foot")
