@@ -40,18 +40,31 @@ for m in "${modules[@]}"; do globs+=("${GLOB[$m]}"); done
 echo "mutmut run ${globs[*]}"
 nice -n 10 "$mutmut" run --max-children 2 "${globs[@]}"
 
-# killed/total per module from mutmut's own verdicts
-"$mutmut" results --all true 2>/dev/null | "$root/.venv/bin/python" -c '
-import fnmatch, sys
-globs = dict(arg.split("=", 1) for arg in sys.argv[1:])
-counts = {m: [0, 0] for m in globs}
-for line in sys.stdin:
-    name, _, status = line.strip().rpartition(": ")
-    for m, pattern in globs.items():
-        if fnmatch.fnmatchcase(name, pattern):
-            counts[m][1] += 1
-            counts[m][0] += status in ("killed", "timeout")
-for m, (killed, total) in counts.items():
-    if total:
-        print(f"{m:12s} {killed:4d}/{total:<4d} killed ({100 * killed / total:.1f} %)")
-' $(for m in "${modules[@]}"; do printf '%s=%s ' "$m" "${GLOB[$m]}"; done)
+# killed/total per module from mutmut's own verdicts (a timeout is a hung mutant: killed;
+# "not checked" ones were not run yet)
+verdicts=$(mktemp)
+trap 'rm -f "$verdicts"' EXIT
+"$mutmut" results --all true > "$verdicts" 2>/dev/null
+patterns=()
+for m in "${modules[@]}"; do patterns+=("$m=${GLOB[$m]}"); done
+"$root/.venv/bin/python" - "$verdicts" "${patterns[@]}" <<'PY'
+import fnmatch
+import sys
+
+globs = dict(arg.split("=", 1) for arg in sys.argv[2:])
+counts = {m: {"killed": 0, "run": 0, "pending": 0} for m in globs}
+with open(sys.argv[1], encoding="utf-8") as verdicts:
+    for line in verdicts:
+        name, _, status = line.strip().rpartition(": ")
+        for m, pattern in globs.items():
+            if fnmatch.fnmatchcase(name, pattern):
+                if status == "not checked":
+                    counts[m]["pending"] += 1
+                    continue
+                counts[m]["run"] += 1
+                counts[m]["killed"] += status in ("killed", "timeout")
+for m, c in counts.items():
+    share = 100 * c["killed"] / c["run"] if c["run"] else float("nan")
+    print(f"{m:11s} {c['killed']:4d}/{c['run']:<4d} killed ({share:.1f} %)"
+          + (f", {c['pending']} not run" if c["pending"] else ""))
+PY
