@@ -9,6 +9,7 @@ passive one at a COT close to sin|a*|.
 from __future__ import annotations
 
 import math
+import re
 from dataclasses import replace
 
 import design_support
@@ -76,6 +77,9 @@ def test_closed_form_equals_general_null_space_solution(law):
         # both are solutions of the same 6x6 system; SVD rounding ~1e-12 N m
         np.testing.assert_allclose(law.torques(q, leg), law.general_solution(q, leg),
                                    atol=1e-9, rtol=0)
+        # full coordinates of the active biped: its torso angle is not the law's
+        q7 = np.r_[q, 0.4]
+        assert law.general_solution(q7, leg).tolist() == law.general_solution(q, leg).tolist()
 
 
 def test_controller_is_the_law_held_for_its_period(law, model):
@@ -191,7 +195,9 @@ def test_non_finite_state_is_refused(law):
 def test_law_refuses_the_active_model(model):
     # the law replicates the passive reference (torso mass at the hip): built on the
     # active model its Gamma would carry the torso's gravity
-    with pytest.raises(UvgError, match="passive reference"):
+    expected = ("UVG: the law is computed on the passive reference biped (torso mass at the "
+                "hip), not on the active one: pass gait.passive.passive_model(params)")
+    with pytest.raises(UvgError, match=f"^{re.escape(expected)}$"):
         UvgLaw(model, A_STAR)
 
 
