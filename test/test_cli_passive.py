@@ -14,6 +14,7 @@ import yaml
 from physics_support import COMPASS_YAML, ROOT
 
 from uvg_ros.cli.main import main
+from uvg_ros.gait.passive import SEED_FILE_ENV
 
 COMPASS = str(COMPASS_YAML)
 REQUIRED = {"found", "slope_deg", "step_length_m", "step_period_s", "speed_mps",
@@ -36,10 +37,13 @@ def _one_error_line(err):
 @pytest.fixture(scope="module")
 def compass_json(tmp_path_factory):
     """(parsed output, path of the output saved as a guess file) of one --json run."""
-    path = tmp_path_factory.mktemp("cli") / "gait.json"
+    directory = tmp_path_factory.mktemp("cli")
+    path = directory / "gait.json"
+    # a search without a guess: from an empty seed cache of its own, not the machine's
+    env = {**_env(), SEED_FILE_ENV: str(directory / "gait_seeds.json")}
     proc = subprocess.run([sys.executable, "-m", "uvg_ros.cli", "passive", "--params", COMPASS,
                            "--slope", "-3", "--json"], capture_output=True, text=True,
-                          env=_env(), timeout=120)
+                          env=env, timeout=120)
     assert proc.returncode == 0, proc.stderr
     path.write_text(proc.stdout)
     return json.loads(proc.stdout), path

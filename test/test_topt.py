@@ -181,12 +181,19 @@ def test_cli_bad_input_is_one_line(tmp_path, args, words):
     assert done.returncode == 2 and words in done.stderr and "Traceback" not in done.stderr
 
 
-def test_open_loop_replay_drifts_but_starts_on_the_plan(model, reference):
+def test_open_loop_replay_leaves_the_plan_and_the_stance_knee_buckles(model, reference):
     check = open_loop_check(model, reference)
-    # The same torques open loop leave the plan (that is why NMPC exists), but not at
-    # once: the first node's state is the simulator's initial state exactly.
-    assert check.max_angle_error_deg is not None and check.max_angle_error_deg > 0
-    assert check.status in ("ok", "fall", "scuff", "knee_buckle", "no_liftoff")
+    # The same torques open loop leave the plan (that is why NMPC exists): the committed
+    # step's stance knee buckles a third of the way through it, before any heelstrike.
+    assert (check.status, check.detail) == (
+        "knee_buckle", "stance knee flexed to 15.0 deg (limit 15 deg)")
+    assert check.heelstrike_s is None
+    # 0.177 s to 1 ms: the event is located far finer; 1 ms allows a change of solver
+    # tolerances, not another failure
+    assert check.end_s == pytest.approx(0.177, abs=1e-3)
+    # the worst angle error is the knee's own departure at the buckle (to 0.01 deg, the
+    # same event location margin)
+    assert check.max_angle_error_deg == pytest.approx(7.87, abs=0.01)
 
 
 @pytest.mark.slow
