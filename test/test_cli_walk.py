@@ -93,7 +93,10 @@ def _warning(path, a_star_deg, eigenvalue):
             f"{path} --scan` reports the range")
 
 
-@pytest.mark.parametrize("command", UVG_COMMANDS, ids=lambda c: c[0])
+# the walk variant takes twice the torso's time (a step of the simulator on top): slow
+@pytest.mark.parametrize("command", [
+    pytest.param(UVG_COMMANDS[0], marks=pytest.mark.slow, id="walk"),
+    pytest.param(UVG_COMMANDS[1], id="torso")])
 def test_an_unstable_passive_gait_is_a_warning_line(capsys, empty_seed_cache,
                                                      compass_with_torso, command):
     code, out, err = _run(capsys, command[0], "--params", compass_with_torso, *command[1:],

@@ -215,6 +215,7 @@ def _same_figures(got, expected, where="report"):
         assert got == expected, where
 
 
+@pytest.mark.slow
 def test_walk_command_with_nmpc_reports_the_library_walk(model, reference, problem):
     done = _walk_cli(2)
     assert done.returncode == 0, done.stderr[-2000:]
@@ -296,6 +297,7 @@ def _check_graph_equals_library(graph, bag, library, steps):
     assert all(math.isfinite(d.message.tracking_error) for d in diagnostics)
 
 
+@pytest.mark.slow
 def test_graph_run_equals_library_walk(tmp_path, domain_id, model, reference, problem):
     graph, bag = _run_graph(tmp_path, domain_id, 2)
     _check_graph_equals_library(graph, bag, _library_walk(model, reference, problem, 2), 2)

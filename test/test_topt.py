@@ -197,7 +197,8 @@ def test_open_loop_replay_leaves_the_plan_and_the_stance_knee_buckles(model, ref
 
 
 @pytest.mark.slow
-def test_two_passes_from_a_uvg_walk_converge(model, design):
+def test_two_passes_from_a_uvg_walk_converge(model, design, empty_seed_cache):
+    # the UVG walk's passive gait is searched from scratch (empty_seed_cache)
     guess, walked = uvg_seed(model, math.radians(DEFAULT_GUESS_A_STAR_DEG))
     assert walked["status"] == "ok"
     sol = solve_topt(model, ToptSettings(speed=0.3), guess)
