@@ -4,9 +4,9 @@ line on stderr, the exit code, never a traceback.
 
 a* >= 0 is an error (no passive gait exists on a level or uphill slope, so UVG has
 nothing to replicate); an a* whose passive gait is unstable is a warning and the command
-goes on. The unstable case uses a compass gait with a torso (its passive reference is
-the literature's compass gait, unstable beyond about -4.2 deg: max |eigenvalue| 1.107
-at -4.5 deg), whose gait is found in seconds, where the kneed design needs minutes.
+goes on. The unstable case uses a compass gait with a torso: its passive reference is
+the literature's compass gait (max |eigenvalue| 0.903 at -4.3 deg, 1.107 at -4.5 deg),
+whose gait is found in seconds, where the kneed design needs minutes.
 """
 
 from __future__ import annotations
