@@ -4,9 +4,9 @@ line on stderr, the exit code, never a traceback.
 
 a* >= 0 is an error (no passive gait exists on a level or uphill slope, so UVG has
 nothing to replicate); an a* whose passive gait is unstable is a warning and the command
-goes on. The unstable case uses a compass gait with a torso (its passive reference is
-the literature's compass gait, unstable beyond about -4.2 deg: max |eigenvalue| 1.107
-at -4.5 deg), whose gait is found in seconds, where the kneed design needs minutes.
+goes on. The unstable case uses a compass gait with a torso: its passive reference is
+the literature's compass gait (max |eigenvalue| 0.903 at -4.3 deg, 1.107 at -4.5 deg),
+whose gait is found in seconds, where the kneed design needs minutes.
 """
 
 from __future__ import annotations
@@ -93,7 +93,10 @@ def _warning(path, a_star_deg, eigenvalue):
             f"{path} --scan` reports the range")
 
 
-@pytest.mark.parametrize("command", UVG_COMMANDS, ids=lambda c: c[0])
+# the walk variant takes twice the torso's time (a step of the simulator on top): slow
+@pytest.mark.parametrize("command", [
+    pytest.param(UVG_COMMANDS[0], marks=pytest.mark.slow, id="walk"),
+    pytest.param(UVG_COMMANDS[1], id="torso")])
 def test_an_unstable_passive_gait_is_a_warning_line(capsys, empty_seed_cache,
                                                      compass_with_torso, command):
     code, out, err = _run(capsys, command[0], "--params", compass_with_torso, *command[1:],
