@@ -30,6 +30,7 @@ from uvg_ros.model import params
 from uvg_ros.model.equations import BipedModel
 from uvg_ros.model.names import MOTOR_NAMES
 from uvg_ros.ros import rosenv
+from uvg_ros.ros.bag import BagReader
 from uvg_ros.ros.node_params import CONTROLLER_WAIT_FOR
 from uvg_ros.ros.nodes import common
 from uvg_ros.ros.nodes.controller_node import ControllerNode
@@ -80,6 +81,42 @@ def write_params(path: Path, biped: Path, q0, dq0, stance, bag: Path, stand_in=T
         del data[StandInController.NAME]
     path.write_text(yaml.safe_dump(data))
     return path
+
+
+def counters(detail: str) -> dict:
+    """The simulator's counters from a SimStatus detail ('...; states=N applied=N ...')."""
+    return {k: int(v) for k, v in (kv.split("=") for kv in detail.split("; ")[-1].split())}
+
+
+def check_recorded_counts(bag: Path, commands: bool = True):
+    """The bag holds every message the simulator's final /sim_status says it sent: each
+    state (first sends and re-sends), clock tick, applied torque and gait event (one per
+    heelstrike, and the run's end unless interrupted). With ``commands`` (lockstep),
+    every command the simulator saw too: applied, duplicate or rejected, all those not
+    answering the final state (which the run ended before hearing). A recorder that
+    drops a message fails here, on whichever topic it was. Returns (info, final)."""
+    reader = BagReader(bag)
+    final, states, answers = None, [], []
+    for m in reader.messages(["/sim_status", "/joint_states", "/effort_command"]):
+        stamp = (m.message.header.stamp.sec, m.message.header.stamp.nanosec)
+        if m.topic == "/sim_status":
+            final = m.message
+        elif m.topic == "/joint_states":
+            states.append(stamp)
+        else:
+            answers.append(stamp)
+    info, c = reader.info, counters(final.detail)
+    assert not info.truncated, info.problem
+    got = {t: info.counts.get(t, 0) for t in ("/joint_states", "/clock", "/applied_effort",
+                                               "/gait_events")}
+    assert got == {"/joint_states": c["states"] + c["resends"], "/clock": c["states"],
+                   "/applied_effort": c["applied"],
+                   "/gait_events": final.steps_completed + (final.status != "interrupted")
+                   }, (got, final.detail)
+    if commands:
+        seen = sum(1 for stamp in answers if stamp != states[-1])
+        assert seen == c["applied"] + c["duplicates"] + final.rejected_commands, final.detail
+    return info, final
 
 
 class Graph:

@@ -8,13 +8,17 @@ import subprocess
 import sys
 from pathlib import Path
 
+from graph_support import check_recorded_counts
+
 from uvg_ros.ros import rosenv
 
 
 def run_stack(params_file, steps: int, bag, domain_id: int, timeout: float = 900) -> dict:
     """``uvg-ros run`` of ``params_file`` for ``steps`` steps recording ``bag``, with
     ROS_DOMAIN_ID=``domain_id`` exported (the run takes a domain of its own all the
-    same); asserts it succeeded without problems and returns its JSON summary."""
+    same); asserts it succeeded without problems, that the bag holds every message the
+    simulator counted (``graph_support.check_recorded_counts``), and returns its JSON
+    summary."""
     env = rosenv.ros_environment()
     env["ROS_DOMAIN_ID"] = str(domain_id)
     cmd = [str(Path(sys.executable).with_name("uvg-ros")), "run", "--params",
@@ -26,4 +30,8 @@ def run_stack(params_file, steps: int, bag, domain_id: int, timeout: float = 900
     assert done.returncode == 0, done.stderr[-2000:]
     summary = json.loads(done.stdout.strip().splitlines()[-1])
     assert summary["problems"] == [] and summary["domain_id"] != domain_id, summary
+    info, final = check_recorded_counts(bag)
+    assert final.status == "done" and final.steps_completed == summary["steps"]
+    assert info.counts["/cot_report"] == summary["steps"]
     return summary
+

@@ -18,7 +18,14 @@ import sys
 from pathlib import Path
 
 import pytest
-from graph_support import COMPASS, STEPS, Graph, compass_scenario, write_params
+from graph_support import (
+    COMPASS,
+    STEPS,
+    Graph,
+    check_recorded_counts,
+    compass_scenario,
+    write_params,
+)
 
 from uvg_ros.cli.main import main
 from uvg_ros.io.jsonsafe import plain
@@ -49,6 +56,7 @@ def _record(tmp: Path, domain: int) -> Path:
     finally:
         g.close()
     assert g.procs["recorder"].returncode == 0, g.log("recorder")
+    check_recorded_counts(bag)  # every message sent is in it: the tests' ground truth
     return bag
 
 

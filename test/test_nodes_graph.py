@@ -40,8 +40,10 @@ from graph_support import (
     PERIOD,
     STEPS,
     Graph,
+    check_recorded_counts,
     compass_scenario,
     compass_uvg,
+    counters,
     write_params,
 )
 from sensor_msgs.msg import JointState
@@ -78,8 +80,29 @@ def read_bag(path: Path) -> dict:
     return out
 
 
-def counters(detail: str) -> dict:
-    return {k: int(v) for k, v in (kv.split("=") for kv in detail.split("; ")[-1].split())}
+def eq25_from_bag(model, bag: Path, hip_x0: float) -> tuple[float, float]:
+    """Eq. 25 COT of a recorded run, from the bag alone and written out here: the
+    trapezoid over the control instants of sum_i |tau_i omega_i| (and, to show the
+    difference matters, of sum_i tau_i omega_i), over M g times the hip's advance to the
+    last heelstrike. The compass gait has no torso: each motor turns its own joint
+    coordinate, so omega_i is that joint's velocity, read by name."""
+    states, torques, strikes = {}, {}, []
+    for m in BagReader(bag).messages(["/joint_states", "/applied_effort", "/gait_events"]):
+        msg = m.message
+        stamp = msg.header.stamp.sec + 1e-9 * msg.header.stamp.nanosec
+        if m.topic == "/joint_states":
+            velocity = dict(zip(msg.name, msg.velocity, strict=True))
+            states[stamp] = np.array([velocity[n] for n in MOTOR_NAMES])
+        elif m.topic == "/applied_effort":
+            effort = dict(zip(msg.name, msg.effort, strict=True))
+            torques[stamp] = np.array([effort[n] for n in MOTOR_NAMES])
+        elif msg.event == "heelstrike":
+            strikes.append(msg.hip_x)
+    t = sorted(torques)
+    power = np.array([torques[s] * states[s] for s in t])
+    weight = model.params.total_mass * model.params.gravity * (strikes[-1] - hip_x0)
+    return (float(np.trapezoid(np.abs(power).sum(axis=1), t)) / weight,
+            float(np.trapezoid(power.sum(axis=1), t)) / weight)
 
 
 # --------------------------------------------------------------------------- tests
@@ -187,15 +210,14 @@ def test_lockstep_run_equals_library_and_bag_reads_back(graph, tmp_path):
                                                    rel=0.01)
     # UVG at a* replicates the slope: COT near sin|a*| (paper §IV.B), within 5 %.
     assert monitor.cumulative_cot == pytest.approx(math.sin(math.radians(3.0)), rel=0.05)
+    # Eq. 25 written out on the recorded messages, without the library's COT code.
+    absolute, net = eq25_from_bag(model, bag, q0[0])
+    assert monitor.cumulative_cot == pytest.approx(absolute, rel=1e-12)  # summation order
+    assert abs(net - absolute) > 0.01 * absolute  # the motors brake too: |P| is not P
 
-    # Message counts: what the simulator says it sent is what the bag holds.
-    info, c = got["info"], counters(final.detail)
-    assert not info.truncated
-    assert info.counts["/joint_states"] == c["states"] + c["resends"]
-    assert info.counts["/applied_effort"] == c["applied"]
-    assert info.counts["/clock"] == c["states"]
+    # Message counts: what the simulator says it sent (and heard) is what the bag holds.
+    info, _ = check_recorded_counts(bag)
     assert info.counts["/cot_report"] == STEPS
-    assert info.counts["/effort_command"] >= c["applied"]
     meta = info.channels["/joint_states"][1]
     assert meta["topic_type_hash"].startswith("RIHS01_")
     assert "reliability: reliable" in meta["offered_qos_profiles"]
@@ -242,6 +264,7 @@ def test_killing_the_controller_ends_the_run_with_controller_timeout(graph, tmp_
     assert graph.stop("recorder") == 0
     got = read_bag(bag)
     assert got["status"][-1].status == "controller_timeout"
+    check_recorded_counts(bag)
     assert got["events"][-1].event == "timeout"
     assert "controller_timeout" in graph.log("biped_sim")
 
@@ -268,6 +291,7 @@ def test_bad_commands_are_rejected_and_big_ones_clamped(graph, tmp_path):
     assert c["clamped"] == c["applied"]
     assert max(abs(x) for effort in applied for x in effort) == 0.5
     assert "rejected effort command" in graph.log("biped_sim")
+    check_recorded_counts(bag)
 
 
 def test_realtime_mode_paces_the_run_by_the_wall_clock(graph, tmp_path):
@@ -275,21 +299,41 @@ def test_realtime_mode_paces_the_run_by_the_wall_clock(graph, tmp_path):
     bag = tmp_path / "rt.mcap"
     params = write_params(tmp_path / "rt.yaml", COMPASS, q0, dq0, stance, bag, steps=2,
                           mode="realtime", wait_for_subscribers=["/joint_states=2",
+                                                                 "/applied_effort=1",
                                                                  "/sim_status=1"])
     graph.node("recorder", params)
     graph.start("controller", [str(REPO / "test" / "graph_support.py")], params)
     graph.node("biped_sim", params)
     graph.wait_for_log("biped_sim", "starting the run")
     started = time.monotonic()
-    graph.wait("biped_sim")
+    assert graph.wait("biped_sim") == 0, graph.log("biped_sim")
     wall = time.monotonic() - started
-    assert graph.stop("recorder") == 0
+    assert graph.stop("controller") == 0 and graph.stop("recorder") == 0
+    reader = BagReader(bag)
+    answers, applied = {}, []
+    for m in reader.messages(["/effort_command", "/applied_effort"]):
+        stamp = (m.message.header.stamp.sec, m.message.header.stamp.nanosec)
+        if m.topic == "/effort_command":
+            answers[stamp] = list(m.message.effort)
+        else:
+            applied.append((stamp, list(m.message.effort)))
     final = read_bag(bag)["status"][-1]
-    # Held commands may cost the (unstable) gait its second step; either way the run
-    # ends with a status, and simulated time did not run ahead of the wall clock.
-    assert final.status in ("done", "fall", "scuff", "knee_buckle", "no_liftoff")
-    assert final.sim_time <= wall + 0.1
-    assert final.sim_time > 0.5 and final.missed_deadlines >= 0
+    c = counters(final.detail)
+    # A command held a period late changes the torques by O(period) of their rate; the
+    # gait's instability (|eig| 4.3 per step) cannot turn that into a failure in 2 steps.
+    assert (final.status, final.steps_completed) == ("done", 2)
+    # Every tick holds one command for one period, the last one until the heelstrike
+    # that ends the run: the simulated time is the ticks'.
+    assert c["applied"] == len(applied) and c["clamped"] == 0
+    assert (len(applied) - 1) * PERIOD < final.sim_time <= len(applied) * PERIOD
+    # A missed deadline is a tick that held something else than the controller's answer
+    # to the state it stepped from (an older answer, or the last torques again).
+    missed = sum(1 for stamp, effort in applied if answers.get(stamp) != effort)
+    assert final.missed_deadlines == missed
+    # Paced by the wall clock: the simulated time did not run ahead of it.
+    assert final.sim_time <= wall
+    # Realtime overwrites a pending command with a newer one uncounted: states only.
+    check_recorded_counts(bag, commands=False)
 
 
 def run_cli(args, env, timeout=BOUND, **kw):
@@ -333,6 +377,7 @@ def test_uvg_run_with_the_product_controller_equals_library(tmp_path, domain_id)
     assert summary["exit_codes"]["uvg_controller"] == 0
     got = read_bag(bag)
     assert got["events"][-1].event == "knee_buckle"
+    check_recorded_counts(bag)
 
 
 def test_sigint_to_uvg_ros_run_leaves_a_readable_bag(tmp_path, domain_id):
@@ -355,11 +400,11 @@ def test_sigint_to_uvg_ros_run_leaves_a_readable_bag(tmp_path, domain_id):
     out, err = proc.communicate(timeout=BOUND)
     assert proc.returncode == 130, err
     summary = json.loads(out)
-    assert summary["status"] == "interrupted"
-    got = read_bag(bag)
-    assert not got["info"].truncated
-    assert got["info"].counts["/joint_states"] > 0
-    assert got["status"][-1].status == "interrupted"
+    assert summary["status"] == "interrupted" and summary["problems"] == []
+    # Stopped mid-run, the bag still holds every message the simulator says it sent.
+    _, final = check_recorded_counts(bag)
+    assert final.status == "interrupted" and counters(final.detail)["states"] > 0
+    assert summary["joint_states_lost"] == 0
 
 
 # --------------------------------------------------------------------------- bad input

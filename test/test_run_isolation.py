@@ -16,6 +16,7 @@ import time
 from pathlib import Path
 
 import rclpy
+from graph_support import check_recorded_counts
 from rclpy.executors import SingleThreadedExecutor
 from rclpy.signals import SignalHandlerOptions
 from uvg_ros_msgs.msg import EffortCommand
@@ -93,10 +94,12 @@ def test_two_runs_on_one_exported_domain_each_get_their_own(tmp_path, domain_id)
         code, out, err = finish(proc)
         assert code == 0, err[-2000:]
         summaries.append(json.loads(out))
-    for s in summaries:
+    for i, s in enumerate(summaries):
         assert s["status"] == "done" and s["steps"] == 3 and s["problems"] == []
         assert s["rejected_commands"] == 0 and s["joint_states_lost"] == 0
         assert s["joint_states_published"] == s["recorded"]["/joint_states"] > 0
+        # Nothing of the other run in this one's bag, nothing of its own missing.
+        check_recorded_counts(tmp_path / f"run{i}.mcap")
     domains = {s["domain_id"] for s in summaries}
     assert len(domains) == 2 and domain_id not in domains
 
