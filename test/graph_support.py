@@ -169,8 +169,9 @@ class StandInController(ControllerNode):
     """The scenario's UVG as a node, without parameters or diagnostics.
 
     With UVG_TEST_BAD_COMMANDS=1 in the environment it first sends, for every state,
-    a command with the wrong names and one with a NaN, and scales the good one by 100
-    (beyond any sensible torque limit): the simulator's rejections and limits at work."""
+    a command with the wrong names, one with a NaN and one with three efforts for four
+    names, and scales the good one by 100 (beyond any sensible torque limit): the
+    simulator's rejections and limits at work."""
 
     NAME, LABEL = "test_controller", "test_uvg"
     PARAMS = (CONTROLLER_WAIT_FOR,)
@@ -183,7 +184,8 @@ class StandInController(ControllerNode):
     def reply(self, msg, tau):
         if self.bad:
             for names, efforts in ((["a", "b", "c", "d"], [0.0] * 4),
-                                   (list(MOTOR_NAMES), [math.nan] * 4)):
+                                   (list(MOTOR_NAMES), [math.nan] * 4),
+                                   (list(MOTOR_NAMES), [0.0] * 3)):
                 wrong = EffortCommand(name=names, effort=efforts, controller="bad")
                 wrong.header.stamp = msg.header.stamp
                 self.pub_command.publish(wrong)

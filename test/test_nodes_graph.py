@@ -287,7 +287,7 @@ def test_bad_commands_are_rejected_and_big_ones_clamped(graph, tmp_path):
     final = read_bag(bag)["status"][-1]
     c = counters(final.detail)
     assert final.status == "done" and c["applied"] == len(applied) == 25
-    assert final.rejected_commands == 2 * c["applied"]
+    assert final.rejected_commands == 3 * c["applied"]
     assert c["clamped"] == c["applied"]
     assert max(abs(x) for effort in applied for x in effort) == 0.5
     assert "rejected effort command" in graph.log("biped_sim")

@@ -6,6 +6,10 @@ simulator held from each state on) and ``/gait_events`` (heelstrikes), and publi
 ``/cot_report`` for every completed step (latched: the last report waits for late
 subscribers). The offline analysis of a bag runs the same stream on the same messages,
 so both give the same figures.
+
+A malformed input (a joint state ``controller_node.read_checked`` refuses, an applied
+effort ``sim.session.check_command`` refuses) is ignored, counted (``rejected``) and
+logged: a step whose torques never come stays open rather than report a NaN COT.
 """
 
 from __future__ import annotations
@@ -19,11 +23,12 @@ from uvg_ros.errors import UvgError
 from uvg_ros.metrics.cot_stream import CotStream
 from uvg_ros.model import params as biped_params
 from uvg_ros.model.equations import BipedModel
-from uvg_ros.model.names import MOTOR_NAMES
 from uvg_ros.ros import topics
 from uvg_ros.ros.node_params import COT_MONITOR
 from uvg_ros.ros.nodes import common
 from uvg_ros.ros.nodes.common import EXIT_OK, StateReader, declare, from_time, qos, to_time
+from uvg_ros.ros.nodes.controller_node import read_checked
+from uvg_ros.sim.session import CommandRejected, check_command
 
 #: The monitor must see every state and torque of a run (1 kHz); a deep reader queue
 #: rides out a slow moment of this Python process instead of dropping samples.
@@ -42,6 +47,7 @@ class CotMonitor(Node):
         self.read_state = StateReader(self.model)
         self.finished = False
         self.exit_code = EXIT_OK
+        self.rejected = 0  # malformed inputs ignored
         self.pub = self.create_publisher(CotReport, topics.COT_REPORT.name,
                                          qos(topics.COT_REPORT))
         self.create_subscription(JointState, topics.JOINT_STATES.name, self.on_joint_state,
@@ -55,20 +61,21 @@ class CotMonitor(Node):
 
     def on_joint_state(self, msg: JointState):
         try:
-            state = self.read_state(msg)
+            state = read_checked(self.read_state, msg)
         except UvgError as err:
+            self.rejected += 1
             self.get_logger().error(f"ignoring a joint state: {err}", throttle_duration_sec=1.0)
             return
         self.publish(self.stream.add_state(from_time(msg.header.stamp), state.dq, state.q[0],
                                            state.stance))
 
     def on_applied_effort(self, msg: EffortCommand):
-        by_name = dict(zip(msg.name, msg.effort, strict=False))
         try:
-            tau = [by_name[n] for n in MOTOR_NAMES]
-        except KeyError:
-            self.get_logger().error(f"applied effort names {list(msg.name)} are not "
-                                    f"{list(MOTOR_NAMES)}", throttle_duration_sec=1.0)
+            tau = check_command(msg.name, msg.effort)
+        except CommandRejected as err:
+            self.rejected += 1
+            self.get_logger().error(f"ignoring an applied effort: {err}",
+                                    throttle_duration_sec=1.0)
             return
         self.publish(self.stream.add_effort(from_time(msg.header.stamp), tau))
 
@@ -102,6 +109,9 @@ class CotMonitor(Node):
     def close(self, reason: str, spin=None):
         # A run whose last inputs never came (a lost message): report what there is.
         self.publish(self.stream.flush())
+        if self.rejected:
+            self.get_logger().warning(f"stopping ({reason}): ignored {self.rejected} "
+                                      "malformed messages")
         self.pub.wait_for_all_acked(Duration(seconds=1.0))
 
 

@@ -1,0 +1,201 @@
+"""Nodes fed malformed input: a joint state with wrong names, wrong array lengths or a
+non-finite value, an applied torque with wrong names or a NaN; and the simulator left
+without a controller (startup_timeout).
+
+The controller node (the graph tests' stand-in: ``ControllerNode`` around the library's
+UVG law for the compass gait) and the COT monitor run in this process with their
+publishers replaced by lists, so every message they would send is seen; each malformed
+input must leave no message (never a non-finite torque or COT), be counted, and be
+logged with the reason. The simulator runs as a real process.
+"""
+
+from __future__ import annotations
+
+import math
+
+import numpy as np
+import pytest
+import rclpy
+from graph_support import COMPASS, PERIOD, Graph, StandInController, compass_scenario, write_params
+from sensor_msgs.msg import JointState
+from uvg_ros_msgs.msg import EffortCommand, GaitEvent
+
+from uvg_ros.model.names import MOTOR_NAMES, coordinate_names
+from uvg_ros.ros.nodes.cot_monitor import CotMonitor
+
+
+@pytest.fixture
+def ros(domain_id):
+    rclpy.init(domain_id=domain_id, args=["--ros-args", "-p", f"biped_file:={COMPASS}"])
+    yield
+    rclpy.try_shutdown()
+
+
+class Sent(list):
+    """Stands in for a publisher: keeps what is published."""
+
+    def publish(self, msg):
+        self.append(msg)
+
+
+class Log:
+    """Stands in for a node's logger: keeps the error lines."""
+
+    def __init__(self):
+        self.errors: list[str] = []
+
+    def error(self, text, **_):
+        self.errors.append(text)
+
+    def info(self, text, **_):
+        pass
+
+    warning = info
+
+
+def state_message(sec: int, **change) -> JointState:
+    """The compass scenario's initial state as biped_sim sends it, stamped ``sec``;
+    ``change`` replaces fields (name, position, velocity)."""
+    model, q0, dq0, stance = compass_scenario()
+    msg = JointState(name=[*coordinate_names(model.n), "stance_leg"],
+                     position=[*map(float, q0), float(stance)],
+                     velocity=[*map(float, dq0), 0.0])
+    for key, value in change.items():
+        setattr(msg, key, value)
+    msg.header.stamp.sec = sec
+    return msg
+
+
+def good_names():
+    return list(state_message(0).name)
+
+
+BAD_STATES = [
+    ("a name wrong", dict(name=good_names()[:-2] + ["leg2_ankle", "stance_leg"]),
+     "joint state lacks ['leg2_knee']"),
+    ("positions short", dict(position=[0.0] * 6),
+     "joint state has 7 names but 6 positions and 7 velocities"),
+    ("velocities long", dict(velocity=[0.0] * 8),
+     "joint state has 7 names but 7 positions and 8 velocities"),
+    ("NaN angle", dict(position=[0.0, 1.0, math.nan, 0.0, -0.2, 0.0, 1.0]),
+     "joint state holds non-finite values: leg1_hip position nan"),
+    ("infinite rate", dict(velocity=[0.0, 0.0, 0.0, 0.0, math.inf, 0.0, 0.0]),
+     "joint state holds non-finite values: leg2_hip velocity inf"),
+    ("NaN stance", dict(position=[0.0, 1.0, 0.2, 0.0, -0.2, 0.0, math.nan]),
+     "joint state holds non-finite values: stance_leg position nan"),
+]
+
+
+@pytest.mark.parametrize("case, change, reason", BAD_STATES, ids=[c[0] for c in BAD_STATES])
+def test_the_controller_node_answers_no_malformed_state(ros, case, change, reason):
+    node = StandInController()
+    try:
+        node.pub_command, log = Sent(), Log()
+        node.get_logger = lambda: log
+        node.on_joint_state(state_message(1))  # a good state first: names cached
+        node.on_joint_state(state_message(2, **change))
+        node.on_joint_state(state_message(3))  # and the node still answers the next one
+        assert [m.header.stamp.sec for m in node.pub_command] == [1, 3]
+        assert all(np.all(np.isfinite(m.effort)) for m in node.pub_command)
+        assert (node.answered, node.failures) == (2, 1)
+        assert log.errors == [f"no command for this state: {reason}"]
+    finally:
+        node.destroy_node()
+
+
+@pytest.mark.parametrize("case, change, reason", BAD_STATES, ids=[c[0] for c in BAD_STATES])
+def test_the_cot_monitor_ignores_a_malformed_state(ros, case, change, reason):
+    node = CotMonitor()
+    try:
+        node.pub, log = Sent(), Log()
+        node.get_logger = lambda: log
+        node.on_joint_state(state_message(1, **change))
+        assert node.stream.samples == 0 and node.stream._states == []
+        assert node.rejected == 1 and log.errors == [f"ignoring a joint state: {reason}"]
+    finally:
+        node.destroy_node()
+
+
+BAD_TORQUES = [
+    ("wrong names", ["a", "b", "c", "d"], [0.0] * 4,
+     "joint names ['a', 'b', 'c', 'd'] are not ['leg1_hip', 'leg1_knee', 'leg2_hip', "
+     "'leg2_knee']"),
+    ("too few", list(MOTOR_NAMES)[:3], [0.0] * 3, "need 4 names and efforts (got 3 names, "
+     "3 efforts)"),
+    ("NaN", list(MOTOR_NAMES), [0.0, math.nan, 0.0, 0.0],
+     "non-finite effort in [0.0, nan, 0.0, 0.0]"),
+]
+
+
+@pytest.mark.parametrize("case, names, efforts, reason", BAD_TORQUES,
+                         ids=[c[0] for c in BAD_TORQUES])
+def test_the_cot_monitor_publishes_no_cot_of_a_malformed_torque(ros, case, names, efforts,
+                                                                 reason):
+    """Two samples a period apart, a heelstrike and the run's end close a step: the first sample's
+    torques are malformed, so that sample is left out (counted lost, as a torque that
+    never came) and the step's report is finite."""
+    node = CotMonitor()
+    try:
+        node.pub, log = Sent(), Log()
+        node.get_logger = lambda: log
+        first, second = state_message(0), state_message(0)
+        second.header.stamp.nanosec = int(PERIOD * 1e9)
+        node.on_joint_state(first)
+        node.on_applied_effort(_effort(first, names, efforts))
+        node.on_joint_state(second)
+        node.on_applied_effort(_effort(second, list(MOTOR_NAMES), [1.0] * 4))
+        strike = GaitEvent(event=GaitEvent.EVENT_HEELSTRIKE, step_index=0, hip_x=0.3,
+                           step_period=PERIOD)
+        strike.header.stamp = second.header.stamp
+        node.on_gait_event(strike)
+        done = GaitEvent(event=GaitEvent.EVENT_DONE)  # the run ends there: the step closes
+        done.header.stamp = second.header.stamp
+        node.on_gait_event(done)
+        assert [r.step_index for r in node.pub] == [0]
+        assert all(math.isfinite(x) for x in (node.pub[0].cumulative_cot,
+                                               node.pub[0].cumulative_energy))
+        assert (node.stream.samples, node.stream.lost, node.rejected) == (1, 1, 1)
+        assert log.errors == [f"ignoring an applied effort: {reason}"]
+    finally:
+        node.destroy_node()
+
+
+def _effort(state: JointState, names, efforts) -> EffortCommand:
+    msg = EffortCommand(name=names, effort=efforts, controller="applied")
+    msg.header.stamp = state.header.stamp
+    return msg
+
+
+# ------------------------------------------------------------- no controller at all
+def test_the_simulator_alone_ends_in_controller_timeout(tmp_path, domain_id):
+    model, q0, dq0, stance = compass_scenario()
+    params = write_params(tmp_path / "alone.yaml", COMPASS, q0, dq0, stance,
+                          tmp_path / "unused.mcap", startup_timeout=1.0, resend_period=0.2)
+    graph = Graph(tmp_path, domain_id)
+    try:
+        graph.node("biped_sim", params)
+        assert graph.wait("biped_sim") == 2
+    finally:
+        graph.close()
+    log = graph.log("biped_sim")
+    assert ("run ended: controller_timeout (no effort command within startup_timeout 1 s)"
+            in log), log
+    # It re-sent its first state while it waited (>= 4 re-sends in 1 s at 0.2 s).
+    assert "states=1 applied=0" in log
+
+
+def test_the_simulator_without_its_subscribers_ends_in_controller_timeout(tmp_path,
+                                                                           domain_id):
+    model, q0, dq0, stance = compass_scenario()
+    params = write_params(tmp_path / "alone.yaml", COMPASS, q0, dq0, stance,
+                          tmp_path / "unused.mcap", startup_timeout=1.0,
+                          wait_for_subscribers=["/joint_states=1"])
+    graph = Graph(tmp_path, domain_id)
+    try:
+        graph.node("biped_sim", params)
+        assert graph.wait("biped_sim") == 2
+    finally:
+        graph.close()
+    log = graph.log("biped_sim")
+    assert "run ended: controller_timeout (subscribers not there within 1 s)" in log, log
+    assert "starting the run" not in log and "states=0 applied=0" in log
