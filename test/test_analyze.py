@@ -31,7 +31,7 @@ from uvg_ros.cli.main import main
 from uvg_ros.io.jsonsafe import plain
 from uvg_ros.ros import analyze as analyze_mod
 from uvg_ros.ros import rosenv
-from uvg_ros.ros.bag import BagReader, BagWriter
+from uvg_ros.ros.bag import BIPED_METADATA, BagReader, BagWriter, recover
 
 REPO = Path(__file__).resolve().parents[1]
 JS, AE, GE, CR, SS = ("/joint_states", "/applied_effort", "/gait_events", "/cot_report",
@@ -87,6 +87,28 @@ def without(bag: Path, topic: str, out: Path, *, keep_count: bool = False) -> Pa
     writer.close()
     assert topic not in BagReader(out).info.counts
     return out
+
+
+def killed_copy(bag: Path, out: Path, flushed: int) -> list:
+    """A copy of ``bag`` as a recorder killed mid-run leaves it: its first ``flushed``
+    messages written and flushed (a complete chunk), the rest written into the open
+    chunk, then the process gone (file closed without the writer's finish: no summary,
+    no footer, the open chunk never reached the file). Returns the flushed messages."""
+    reader = BagReader(bag)
+    writer = BagWriter(out, chunk_size=1 << 30)  # chunks end only at the flush
+    writer.add_metadata(BIPED_METADATA, reader.info.metadata[BIPED_METADATA])
+    kept = []
+    for i, m in enumerate(reader.messages(decode=False)):
+        if not writer.has_topic(m.topic):
+            kind, meta = reader.info.channels[m.topic]
+            writer.add_topic(m.topic, kind, hash_string=meta.get("topic_type_hash", ""))
+        writer.write(m.topic, m.data, m.log_time, m.publish_time, m.sequence)
+        if i < flushed:
+            kept.append(m)
+        if i + 1 == flushed:
+            writer.flush()
+    writer._file.close()  # killed: no finish
+    return kept
 
 
 def _cli(capsys, *argv):
@@ -219,3 +241,97 @@ def test_plots_of_a_bag_without_torques_are_the_phase_portrait_only(full_bag, tm
     written = analyze_mod.plot(analyze_mod.analyze(bag), tmp_path / "plots")
     assert [p.name for p in written] == ["phase.png"]
     assert sorted(p.name for p in (tmp_path / "plots").iterdir()) == ["phase.png"]
+
+
+# ------------------------------------------------------------- damaged recordings
+def test_a_killed_recorders_bag_is_analysed_up_to_its_last_flush(capsys, full_bag,
+                                                                  tmp_path):
+    total = sum(BagReader(full_bag).info.counts.values())
+    bag = tmp_path / "killed.mcap"
+    kept = killed_copy(full_bag, bag, total // 2)
+    counts = {}
+    for m in kept:
+        counts[m.topic] = counts.get(m.topic, 0) + 1
+    strikes = sum(1 for m in BagReader(bag).messages([GE]) if m.message.event == "heelstrike")
+    # Half the run: its first step, a periodic status, no end (event, final status).
+    assert 0 < strikes < STEPS and set(counts) >= {JS, AE, GE, CR, SS}
+
+    code, out, err = _cli(capsys, bag, "--json")
+    r = json.loads(out)
+    assert (code, err) == (0, "")
+    assert (r["truncated"], r["problem"]) == (True, "no footer (the writer did not finish)")
+    assert r["messages"] == counts and r["missing_topics"] == []
+    assert (r["steps"], r["status"], r["end_event"]) == (strikes, "running", None)
+    assert r["cot"] > 0 and len(r["per_step"]) == strikes
+    code, out, _ = _cli(capsys, bag)
+    assert code == 0 and ("  TRUNCATED: analysed up to the last complete message (no "
+                          "footer (the writer did not finish))") in out.splitlines()
+
+    # Recovered: a complete file with exactly the flushed messages, read by rosbags too.
+    result = recover(bag, tmp_path / "fixed.mcap")
+    fixed = BagReader(tmp_path / "fixed.mcap").info
+    assert not fixed.truncated and fixed.counts == counts == result["counts"]
+    assert fixed.metadata["uvg_ros_recovered"] == {
+        "source": str(bag), "problem": "no footer (the writer did not finish)"}
+    from rosbags.highlevel import AnyReader
+
+    with AnyReader([tmp_path / "fixed.mcap"]) as reader:
+        # (rosbags orders by time, the recorder's file by arrival)
+        assert sorted(bytes(raw) for _, _, raw in reader.messages()) == sorted(
+            m.data for m in kept)
+    again = analyze_mod.analyze(tmp_path / "fixed.mcap")
+    assert again["steps"] == strikes and again["cot"] == r["cot"]
+
+
+def test_bag_recover_prints_one_line_and_refuses_to_overwrite(full_bag, tmp_path):
+    bag = tmp_path / "killed.mcap"
+    kept = killed_copy(full_bag, bag, 100)
+    states = sum(1 for m in kept if m.topic == JS)
+
+    def bag_cli(*argv):
+        # ``uvg-ros bag`` is wired in cli/main.py to the same add_arguments/run pair.
+        return subprocess.run([sys.executable, "-m", "uvg_ros.ros.bag", *map(str, argv)],
+                              capture_output=True, text=True, timeout=120,
+                              stdin=subprocess.DEVNULL)
+
+    done = bag_cli("recover", bag)
+    out = tmp_path / "killed.recovered.mcap"
+    assert (done.returncode, done.stderr) == (0, "")
+    assert done.stdout == (f"{out}: recovered 100 messages ({states} on /joint_states) of "
+                           f"{bag}; it ended in no footer (the writer did not finish)\n")
+    done = bag_cli("recover", bag)
+    assert (done.returncode, done.stdout) == (2, "")
+    assert done.stderr == f"uvg-ros: error: {out}: exists already; give another --output\n"
+    done = bag_cli("recover", tmp_path / "none.mcap", "--output", tmp_path / "x.mcap")
+    assert (done.returncode, done.stderr) == (
+        2, f"uvg-ros: error: {tmp_path / 'none.mcap'}: no such file\n")
+    assert not (tmp_path / "x.mcap").exists()
+
+
+def test_a_bag_without_the_biped_design_says_how_to_give_it(capsys, full_bag, tmp_path):
+    reader = BagReader(full_bag)
+    bag = tmp_path / "no_design.mcap"
+    writer = BagWriter(bag)
+    for name, meta in reader.info.metadata.items():
+        if name != BIPED_METADATA:
+            writer.add_metadata(name, meta)
+    for m in reader.messages(decode=False):
+        if not writer.has_topic(m.topic):
+            kind, meta = reader.info.channels[m.topic]
+            writer.add_topic(m.topic, kind, hash_string=meta.get("topic_type_hash", ""))
+        writer.write(m.topic, m.data, m.log_time, m.publish_time, m.sequence)
+    writer.close()
+    code, out, err = _cli(capsys, bag)
+    assert (code, out) == (2, "")
+    assert err == (f"uvg-ros: error: {bag}: the bag holds no biped design (metadata "
+                   "uvg_ros_biped); give it with --biped FILE\n")
+    code, out, err = _cli(capsys, bag, "--json", "--biped", COMPASS)
+    assert (code, err) == (0, "")
+    assert json.loads(out)["cot"] == analyze_mod.analyze(full_bag)["cot"]
+
+
+def test_a_file_that_is_not_mcap_gets_one_line(capsys, tmp_path):
+    text = tmp_path / "notes.mcap"
+    text.write_text("not a recording\n")
+    code, out, err = _cli(capsys, text)
+    assert (code, out, err) == (2, "", f"uvg-ros: error: {text}: not an MCAP file\n")

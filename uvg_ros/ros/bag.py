@@ -16,6 +16,14 @@ section or, for a file without one, by a scan of its own. A file cut short by a 
 is read up to its last complete record and says so (``info.truncated``); a missing
 file, a file that is not MCAP and an MCAP file of another profile raise ``BagError``
 with one line.
+
+Crash safety: ``BagWriter.flush`` closes the chunk in progress and writes it out, and
+the recorder flushes every second, so a recorder killed without warning (SIGKILL,
+power loss) leaves a file whose every complete chunk holds everything received up to
+its last flush, at most ~1 s and ``chunk_size`` (256 KiB uncompressed) of messages
+before the kill being lost. Such a file has no summary and no footer; ``recover``
+(``uvg-ros bag recover PATH``, like ``mcap recover``) rewrites it into a complete file
+that any MCAP reader (mcap, rosbags, Foxglove) opens.
 """
 
 from __future__ import annotations
@@ -24,13 +32,14 @@ import json
 import os
 import re
 import struct
+import sys
 from collections.abc import Iterator
 from dataclasses import dataclass, field
 from functools import cached_property
 from pathlib import Path
 
 from mcap import records
-from mcap.exceptions import McapError
+from mcap.exceptions import EndOfFile, McapError
 from mcap.reader import make_reader
 from mcap.stream_reader import StreamReader
 from mcap.writer import CompressionType, Writer
@@ -45,6 +54,8 @@ _PRIMITIVES = {"bool", "byte", "char", "float32", "float64", "int8", "uint8", "i
                "uint16", "int32", "uint32", "int64", "uint64", "string", "wstring"}
 #: Metadata record holding the biped design of a run (JSON of params.to_dict).
 BIPED_METADATA = "uvg_ros_biped"
+#: How a file that ends before its footer ended (``BagInfo.problem``).
+NO_FOOTER = "no footer (the writer did not finish)"
 #: rmw's "infinite" duration, as rosbag2 writes it.
 INFINITE_NS = 9223372036854775807
 
@@ -206,6 +217,9 @@ class BagWriter:
         self._writer.add_metadata(name, {str(k): str(v) for k, v in data.items()})
 
     def flush(self):
+        """Close the chunk in progress and write everything out: what was written so far
+        survives a crash of this process (see the module docstring)."""
+        self._writer.flush()
         self._file.flush()
 
     def close(self):
@@ -318,12 +332,14 @@ class BagReader:
                     elif isinstance(record, records.Footer):
                         finished = True
                     yield record
+            except EndOfFile:
+                end["problem"] = NO_FOOTER  # cut at or inside a record: the same for a reader
             except _READ_ERRORS as err:
                 end["problem"] = f"{type(err).__name__}: {err}"
         if not header:
             raise BagError(f"{self.path}: no MCAP header record")
         if not finished and not end["problem"]:
-            end["problem"] = "no footer (the writer did not finish)"
+            end["problem"] = NO_FOOTER
 
     def _scan_info(self) -> BagInfo:
         schemas, channels, metadata, counts, names = {}, {}, {}, {}, {}
@@ -371,3 +387,113 @@ class BagReader:
 def _check_profile(path: Path, profile: str):
     if profile != "ros2":
         raise BagError(f"{path}: MCAP profile {profile!r}, not a ROS 2 recording ('ros2')")
+
+
+# --------------------------------------------------------------------------- recovery
+
+#: Metadata record a recovered file gets: where it came from and how that file ended.
+RECOVERED_METADATA = "uvg_ros_recovered"
+
+
+def default_recovered_path(path: Path) -> Path:
+    return path.with_name(f"{path.stem}.recovered{path.suffix or '.mcap'}")
+
+
+def recover(path, output=None) -> dict:
+    """Rewrite the recording ``path`` (typically one a killed recorder left without
+    summary and footer) into a complete MCAP file ``output`` (default
+    ``<stem>.recovered.mcap`` beside it) holding every record up to its last complete
+    one: schemas, channels, messages, metadata. Returns {output, source, messages,
+    counts {topic: n}, problem (how the source ended, '' if complete)}."""
+    source = Path(path)
+    if source.is_dir():
+        raise BagError(f"{source}: is a directory, not an MCAP file")
+    reader = BagReader(source)
+    out = Path(output) if output is not None else default_recovered_path(source)
+    if out.exists():
+        raise BagError(f"{out}: exists already; give another --output")
+    try:
+        file = open(out, "wb")  # noqa: SIM115 (closed below)
+    except OSError as err:
+        raise BagError(f"{out}: cannot write ({err.strerror})") from None
+    schemas: dict[int, int] = {}
+    channels: dict[int, tuple[int, str]] = {}
+    counts: dict[str, int] = {}
+    end: dict = {}
+    writer = Writer(file, compression=CompressionType.ZSTD)
+    try:
+        for record in reader._records(end):
+            if isinstance(record, records.Header):
+                writer.start(profile=record.profile, library=record.library)
+            elif isinstance(record, records.Schema) and record.id not in schemas:
+                schemas[record.id] = writer.register_schema(record.name, record.encoding,
+                                                            record.data)
+            elif isinstance(record, records.Channel) and record.id not in channels:
+                channels[record.id] = (writer.register_channel(
+                    record.topic, record.message_encoding, schemas.get(record.schema_id, 0),
+                    dict(record.metadata)), record.topic)
+                counts.setdefault(record.topic, 0)
+            elif isinstance(record, records.Message) and record.channel_id in channels:
+                channel, topic = channels[record.channel_id]
+                writer.add_message(channel, record.log_time, record.data,
+                                   record.publish_time, record.sequence)
+                counts[topic] += 1
+            elif isinstance(record, records.Metadata):
+                writer.add_metadata(record.name, dict(record.metadata))
+        writer.add_metadata(RECOVERED_METADATA, {"source": str(source),
+                                                 "problem": end.get("problem", "")})
+        writer.finish()
+    except BaseException:
+        file.close()
+        out.unlink(missing_ok=True)
+        raise
+    file.close()
+    return {"output": str(out), "source": str(source), "messages": sum(counts.values()),
+            "counts": counts, "problem": end.get("problem", "")}
+
+
+def recover_summary(result: dict) -> str:
+    """The one line ``uvg-ros bag recover`` prints."""
+    how = f"it ended in {result['problem']}" if result["problem"] else "it was complete"
+    return (f"{result['output']}: recovered {result['messages']} messages "
+            f"({result['counts'].get('/joint_states', 0)} on /joint_states) of "
+            f"{result['source']}; {how}")
+
+
+# --------------------------------------------------------------------------- command line
+
+
+def add_arguments(parser):
+    """``uvg-ros bag``'s subcommands (the CLI registers this with ``run``)."""
+    sub = parser.add_subparsers(dest="bag_command", metavar="ACTION", required=True)
+    p = sub.add_parser("recover", help="make a readable MCAP file of a killed recorder's "
+                       "output (every complete chunk)",
+                       description="Rewrite an MCAP file without summary or footer (a "
+                       "recorder killed mid-run) into a complete one.")
+    p.add_argument("bag", metavar="PATH.mcap", help="the unfinished recording")
+    p.add_argument("--output", metavar="FILE",
+                   help="file to write (default: <stem>.recovered.mcap beside PATH)")
+
+
+def run(args) -> int:
+    """``uvg-ros bag recover``: 0 and one summary line on stdout; BagError otherwise."""
+    print(recover_summary(recover(args.bag, args.output)))
+    return 0
+
+
+def main(argv=None) -> int:
+    """``python -m uvg_ros.ros.bag ACTION ...``: the same as ``uvg-ros bag``."""
+    import argparse
+
+    parser = argparse.ArgumentParser(prog="uvg-ros bag", description="MCAP recordings")
+    add_arguments(parser)
+    args = parser.parse_args(argv)
+    try:
+        return run(args)
+    except UvgError as err:
+        print(f"uvg-ros: error: {err}", file=sys.stderr)
+        return 2
+
+
+if __name__ == "__main__":
+    sys.exit(main())
