@@ -79,7 +79,7 @@ def test_sigkill_of_uvg_ros_run_leaves_no_node_and_a_readable_bag(tmp_path, doma
         assert children(proc.pid) == set(nodes.values())
         started = {name: start_time(pid) for name, pid in nodes.items()}
         assert None not in started.values(), started
-        # Some of the run recorded: the recorder flushes every second, so the file grows.
+        # Some of the run recorded: the recorder flushes every 0.25 s, so the file grows.
         size = bag.stat().st_size
         wait_for(lambda: bag.stat().st_size > size, "recorded message", proc)
         proc.send_signal(signal.SIGKILL)

@@ -18,12 +18,13 @@ file, a file that is not MCAP and an MCAP file of another profile raise ``BagErr
 with one line.
 
 Crash safety: ``BagWriter.flush`` closes the chunk in progress and writes it out, and
-the recorder flushes every second, so a recorder killed without warning (SIGKILL,
-power loss) leaves a file whose every complete chunk holds everything received up to
-its last flush, at most ~1 s and ``chunk_size`` (256 KiB uncompressed) of messages
-before the kill being lost. Such a file has no summary and no footer; ``recover``
-(``uvg-ros bag recover PATH``, like ``mcap recover``) rewrites it into a complete file
-that any MCAP reader (mcap, rosbags, Foxglove) opens.
+the recorder flushes every 0.25 s (``nodes.recorder.FLUSH_S``; a chunk also ends when
+it reaches ``chunk_size``, 256 KiB uncompressed), so a recorder killed without warning
+(SIGKILL, power loss) leaves a file whose complete chunks hold everything it received
+up to its last flush: at most the last 0.25 s before the kill is lost. Such a file has
+no summary and no footer; ``recover`` (``uvg-ros bag recover PATH``, like ``mcap
+recover``) rewrites it into a complete file that any MCAP reader (mcap, rosbags,
+Foxglove) opens.
 """
 
 from __future__ import annotations

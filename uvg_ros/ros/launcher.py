@@ -291,7 +291,7 @@ class Launch:
                 if node != "biped_sim" and proc.poll() is not None and \
                         node != CONTROLLERS[self.run_file.controller]:
                     self.early_exit = node
-                    return f"{node} exited early (code {proc.returncode})" + \
+                    return f"{node} exited early ({exit_text(proc.returncode)})" + \
                         self._reason(node)
             now = time.monotonic()
             if now - checked >= GRAPH_CHECK_S:
@@ -327,13 +327,15 @@ class Launch:
             status = "interrupted"
         elif outcome:
             status = "error" if status in (None, "running", "interrupted") else status
-        elif status is None:
+        elif status in (None, "running"):  # it died before it could say how the run ended
             status = "error"
-            outcome = f"biped_sim ended (code {codes.get('biped_sim')}) without a final " \
-                "status" + self._reason("biped_sim")
+            outcome = f"biped_sim ended ({exit_text(codes.get('biped_sim'))}) without a " \
+                "final status" + self._reason("biped_sim")
             self.early_exit = "biped_sim"
         counts = _recorded_counts(self.bag)
-        published = _published_states(st.detail if st is not None else "")
+        # Only a final status counts what was sent in all (a periodic one is a snapshot).
+        final = st is not None and st.status != "running"
+        published = _published_states(st.detail) if final else None
         recorded = counts.get(topics.JOINT_STATES.name) if counts else None
         r = self.report
         lost = published - recorded if published is not None and recorded is not None else None
@@ -381,7 +383,7 @@ class Launch:
                                     f"{GRACE_S.get(node, DEFAULT_GRACE_S):g} s of SIGINT "
                                     "(killed)")
                 continue
-            problems.append(f"{node} exited with code {code}" + self._reason(node))
+            problems.append(f"{node} exited with {exit_text(code)}" + self._reason(node))
         problems += self.foreign
         foreign = _detail_count(st.detail if st is not None else "", "foreign_rejected")
         if foreign:
@@ -395,6 +397,16 @@ class Launch:
         elif recorded is None and not problems and status != "interrupted":
             problems.append(f"no complete recording in {self.bag}")
         return problems
+
+
+def exit_text(code: int | None) -> str:
+    """A process's exit status in words: 'code 1', 'killed by SIGKILL'."""
+    if code is not None and code < 0:
+        try:
+            return f"killed by {signal.Signals(-code).name}"
+        except ValueError:
+            pass
+    return f"code {code}"
 
 
 def last_error_line(log: Path) -> str:

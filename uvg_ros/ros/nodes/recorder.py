@@ -7,6 +7,11 @@ publishers' QoS (from the graph) and the type hash (``uvg_ros.ros.bag``). On SIG
 SIGTERM it takes what is still queued, then writes the summary and closes the file;
 the counts of received messages per topic go to the log and into the file's metadata
 record ``uvg_ros_recorder``.
+
+Crash safety: every ``FLUSH_S`` the open chunk is closed and written out
+(``BagWriter.flush``), so a recorder killed without warning loses at most the last
+``FLUSH_S`` of messages (and a chunk fills at ``chunk_size`` bytes in between); its file
+lacks only the summary and footer, which ``uvg-ros bag recover`` writes.
 """
 
 from __future__ import annotations
@@ -30,6 +35,8 @@ from uvg_ros.ros.nodes.common import EXIT_OK, declare, qos
 from uvg_ros.ros.topics import Topic
 
 NAME = "recorder"
+#: Interval of the flush that closes the open chunk, wall s: what a SIGKILL can lose.
+FLUSH_S = 0.25
 
 
 def parse_topic(entry: str) -> Topic:
@@ -100,7 +107,7 @@ class Recorder(Node):
         for t in self.topics:
             self.create_subscription(classes[t.name], t.name, self._callback(t),
                                      qos(t, v["qos_depth"]), raw=True)
-        self.create_timer(1.0, self.writer.flush)
+        self.create_timer(FLUSH_S, self.writer.flush)
         self.get_logger().info(f"recording {len(self.topics)} topics to {self.path}")
 
     def _callback(self, topic: Topic):
