@@ -24,8 +24,9 @@ from uvg_ros.ros.bag import BagReader
 
 REPO = Path(__file__).resolve().parents[1]
 #: Bound on start-up and on the nodes' end after the kill (the recorder takes <= 5 s
-#: to drain its queue, then writes the summary), s.
-BOUND = 60.0
+#: to drain its queue, then writes the summary), s. Start-up (biped_sim's gait search
+#: and model build) took over 60 s on this 2-core machine under a load of 5-9.
+BOUND = 300.0
 
 
 def start_time(pid: int) -> int | None:
