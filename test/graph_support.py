@@ -30,6 +30,7 @@ from uvg_ros.model import params
 from uvg_ros.model.equations import BipedModel
 from uvg_ros.model.names import MOTOR_NAMES
 from uvg_ros.ros import rosenv
+from uvg_ros.ros.bag import BagReader
 from uvg_ros.ros.node_params import CONTROLLER_WAIT_FOR
 from uvg_ros.ros.nodes import common
 from uvg_ros.ros.nodes.controller_node import ControllerNode
@@ -82,6 +83,42 @@ def write_params(path: Path, biped: Path, q0, dq0, stance, bag: Path, stand_in=T
     return path
 
 
+def counters(detail: str) -> dict:
+    """The simulator's counters from a SimStatus detail ('...; states=N applied=N ...')."""
+    return {k: int(v) for k, v in (kv.split("=") for kv in detail.split("; ")[-1].split())}
+
+
+def check_recorded_counts(bag: Path, commands: bool = True):
+    """The bag holds every message the simulator's final /sim_status says it sent: each
+    state (first sends and re-sends), clock tick, applied torque and gait event (one per
+    heelstrike, and the run's end unless interrupted). With ``commands`` (lockstep),
+    every command the simulator saw too: applied, duplicate or rejected, all those not
+    answering the final state (which the run ended before hearing). A recorder that
+    drops a message fails here, on whichever topic it was. Returns (info, final)."""
+    reader = BagReader(bag)
+    final, states, answers = None, [], []
+    for m in reader.messages(["/sim_status", "/joint_states", "/effort_command"]):
+        stamp = (m.message.header.stamp.sec, m.message.header.stamp.nanosec)
+        if m.topic == "/sim_status":
+            final = m.message
+        elif m.topic == "/joint_states":
+            states.append(stamp)
+        else:
+            answers.append(stamp)
+    info, c = reader.info, counters(final.detail)
+    assert not info.truncated, info.problem
+    got = {t: info.counts.get(t, 0) for t in ("/joint_states", "/clock", "/applied_effort",
+                                               "/gait_events")}
+    assert got == {"/joint_states": c["states"] + c["resends"], "/clock": c["states"],
+                   "/applied_effort": c["applied"],
+                   "/gait_events": final.steps_completed + (final.status != "interrupted")
+                   }, (got, final.detail)
+    if commands:
+        seen = sum(1 for stamp in answers if stamp != states[-1])
+        assert seen == c["applied"] + c["duplicates"] + final.rejected_commands, final.detail
+    return info, final
+
+
 class Graph:
     """Node processes of one test, stopped (SIGINT, then SIGKILL) at the end."""
 
@@ -132,8 +169,9 @@ class StandInController(ControllerNode):
     """The scenario's UVG as a node, without parameters or diagnostics.
 
     With UVG_TEST_BAD_COMMANDS=1 in the environment it first sends, for every state,
-    a command with the wrong names and one with a NaN, and scales the good one by 100
-    (beyond any sensible torque limit): the simulator's rejections and limits at work."""
+    a command with the wrong names, one with a NaN and one with three efforts for four
+    names, and scales the good one by 100 (beyond any sensible torque limit): the
+    simulator's rejections and limits at work."""
 
     NAME, LABEL = "test_controller", "test_uvg"
     PARAMS = (CONTROLLER_WAIT_FOR,)
@@ -146,7 +184,8 @@ class StandInController(ControllerNode):
     def reply(self, msg, tau):
         if self.bad:
             for names, efforts in ((["a", "b", "c", "d"], [0.0] * 4),
-                                   (list(MOTOR_NAMES), [math.nan] * 4)):
+                                   (list(MOTOR_NAMES), [math.nan] * 4),
+                                   (list(MOTOR_NAMES), [0.0] * 3)):
                 wrong = EffortCommand(name=names, effort=efforts, controller="bad")
                 wrong.header.stamp = msg.header.stamp
                 self.pub_command.publish(wrong)

@@ -24,8 +24,9 @@ from uvg_ros.ros.bag import BagReader
 
 REPO = Path(__file__).resolve().parents[1]
 #: Bound on start-up and on the nodes' end after the kill (the recorder takes <= 5 s
-#: to drain its queue, then writes the summary), s.
-BOUND = 60.0
+#: to drain its queue, then writes the summary), s. Start-up (biped_sim's gait search
+#: and model build) took over 60 s on this 2-core machine under a load of 5-9.
+BOUND = 300.0
 
 
 def start_time(pid: int) -> int | None:
@@ -79,7 +80,7 @@ def test_sigkill_of_uvg_ros_run_leaves_no_node_and_a_readable_bag(tmp_path, doma
         assert children(proc.pid) == set(nodes.values())
         started = {name: start_time(pid) for name, pid in nodes.items()}
         assert None not in started.values(), started
-        # Some of the run recorded: the recorder flushes every second, so the file grows.
+        # Some of the run recorded: the recorder flushes every 0.25 s, so the file grows.
         size = bag.stat().st_size
         wait_for(lambda: bag.stat().st_size > size, "recorded message", proc)
         proc.send_signal(signal.SIGKILL)
