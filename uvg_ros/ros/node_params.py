@@ -43,6 +43,8 @@ except ImportError:  # no ROS 2 here: files are looked up in the working directo
     PackageNotFoundError, get_package_share_directory = LookupError, None
 
 KINDS = ("bool", "int", "double", "string", "double_array", "string_array")
+#: biped_sim's modes (``uvg-ros run --mode``).
+MODES = ("lockstep", "realtime")
 
 
 @dataclass(frozen=True)
@@ -117,6 +119,13 @@ class Param:
 
 # --------------------------------------------------------------------------- tables
 
+#: Executors a node can spin on (``nodes.common.make_executor``).
+EXECUTORS = ("events", "single_threaded")
+DEFAULT_EXECUTOR = "events"
+EXECUTOR = Param("executor", "string", DEFAULT_EXECUTOR,
+                 "rclpy executor of the node's process: events (EventsExecutor, dispatch in "
+                 "C++) or single_threaded (SingleThreadedExecutor)", choices=EXECUTORS)
+
 BIPED_FILE = Param("biped_file", "string", "biped.yaml",
                    "biped design YAML (uvg_ros.model.params); a relative path is looked up in "
                    "the working directory, then in the uvg_ros share config/ directory")
@@ -127,11 +136,16 @@ A_STAR = Param("a_star_deg", "double", -0.7,
 BIPED_SIM = (
     BIPED_FILE,
     A_STAR,
+    EXECUTOR,
     Param("slope_deg", "double", 0.0, "ground slope the biped walks on (deg; downhill < 0)",
           range=(-10.0, 10.0)),
     Param("mode", "string", "lockstep",
           "lockstep: step only when the command for the current state arrives; realtime: "
-          "advance with wall time, holding the last command", choices=("lockstep", "realtime")),
+          "advance one control period per tick of the wall clock, holding the newest "
+          "command", choices=MODES),
+    Param("integrator", "string", "auto", "simulator integrator: compiled (one generated C "
+          "call per control period), scipy (the reference DOP853 loop), auto (compiled "
+          "when this uvg_ros has it)", choices=("auto", "compiled", "scipy")),
     Param("control_period", "double", 0.001, "control period: zero-order hold of each "
           "command (s)", range=(1e-4, 0.1)),
     Param("steps", "int", 10, "heelstrikes to simulate; 0 = until a failure or max_time",
@@ -172,6 +186,7 @@ CONTROLLER_WAIT_FOR = Param(
 UVG_CONTROLLER = (
     BIPED_FILE,
     A_STAR,
+    EXECUTOR,
     CONTROLLER_WAIT_FOR,
     Param("diagnostics_every", "int", 1, "publish ControllerDiagnostics every N updates; "
           "0 = never", range=(0, 1_000_000)),
@@ -210,6 +225,7 @@ def _kind(name: str, default) -> str:
 #: NMPC tracking a TOPT trajectory: the node's files, then NmpcSettings' fields.
 NMPC_CONTROLLER = (
     BIPED_FILE,
+    EXECUTOR,
     Param("trajectory_file", "string", "topt_v0.30.json",
           "TOPT trajectory file (uvg-ros topt) to track; must have been solved for the "
           "biped_file's parameters. Relative paths as biped_file"),
@@ -219,9 +235,10 @@ NMPC_CONTROLLER = (
           "0 = never", range=(0, 1_000_000)),
 )
 
-COT_MONITOR = (BIPED_FILE,)
+COT_MONITOR = (BIPED_FILE, EXECUTOR)
 
 RECORDER = (
+    EXECUTOR,
     Param("biped_file", "string", "", "biped design to store in the recording (metadata "
           "uvg_ros_biped) so it can be analysed offline; empty: none"),
     Param("bag_path", "string", "", "MCAP file to write; empty: bags/run-<time>.mcap in "
@@ -247,7 +264,11 @@ NODES = {"biped_sim": BIPED_SIM, "uvg_controller": UVG_CONTROLLER,
 #: Keys every node accepts (rclpy declares them itself) and keys of the run, not a node.
 BUILTIN_KEYS = {"use_sim_time"}
 RUN_KEYS = {"controller": Param("controller", "string", "uvg",
-                                "controller of the run: starts node <controller>_controller")}
+                                "controller of the run: starts node <controller>_controller"),
+            "compose": Param("compose", "bool", False,
+                             "biped_sim and the controller as nodes on one executor in one "
+                             "process (nodes.control_loop); false: a process each, as "
+                             "deployed")}
 
 
 def spec(node: str) -> dict[str, Param]:
@@ -265,6 +286,7 @@ class RunFile:
     path: Path
     controller: str
     values: dict  # node -> {name: value}
+    compose: bool = False  # biped_sim and the controller in one process
 
     @property
     def nodes(self) -> list[str]:
@@ -317,10 +339,12 @@ def _section_node(section: str) -> str | None:
     return section.split("/")[-1]
 
 
-def check_run_file(path, overrides: dict | None = None) -> RunFile:
+def check_run_file(path, overrides: dict | None = None,
+                   compose: bool | None = None) -> RunFile:
     """Check a parameter file for ``uvg-ros run``: known sections and keys, types and
     ranges, a known and available controller. ``overrides``: {node: {name: value}}
-    applied on top (command-line options). Raises ParameterError (one line)."""
+    applied on top (command-line options); ``compose`` (not None) replaces the file's
+    ``compose``. Raises ParameterError (one line)."""
     path = Path(path).resolve()
     sections = read_params_file(path)
     shared: dict = {}
@@ -350,7 +374,9 @@ def check_run_file(path, overrides: dict | None = None) -> RunFile:
     if controller not in CONTROLLERS:
         raise ParameterError(f"{path}: /**: parameter 'controller': unknown controller "
                              f"{controller!r} (known: {', '.join(CONTROLLERS)})")
-    run = RunFile(path, controller, {})
+    if compose is None:
+        compose = RUN_KEYS["compose"].check(shared.get("compose", False), f"{path}: /**: ")
+    run = RunFile(path, controller, {}, compose)
     for node in run.nodes:
         known = spec(node)
         given = {k: v for k, v in shared.items() if k in known}

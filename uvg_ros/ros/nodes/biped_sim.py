@@ -14,9 +14,34 @@ Modes (parameter ``mode``):
   ``resend_period`` (a message right after discovery can be lost); if no valid reply
   comes within ``startup_timeout`` (first) or ``command_timeout`` (later), the run ends
   with status ``controller_timeout``.
-* ``realtime``: after the first reply, a wall-clock timer advances one control period
-  per tick, holding the newest valid command; a state left unanswered by the next tick
-  is a missed deadline, a tick that starts late an overrun.
+* ``realtime``: after the first reply, a steady-clock timer ticks every control period
+  (``common.TickSchedule``: ticks at ``T0 + k P``, no drift). Tick ``k`` publishes the
+  state of simulated time ``t0 + k P``. The command answering it, on arrival, is
+  applied at once: the next state is integrated while the period runs and published
+  at the next tick. **Deadline**: the command answering a state must have arrived
+  when the next tick runs; otherwise the period holds the newest valid command that
+  did arrive (an older state's) and the state counts as a *missed deadline*. (A state
+  leaves at its tick plus that tick's lateness, so for ticks on time this is "a reply
+  later than one period after the state was sent"; ``late_replies`` counts exactly
+  that, from each reply's latency, sent to received, on this node's steady clock.)
+  A scheduled tick that never ran (the process was busy past the next one: the
+  simulated time falls behind the wall clock by a period) is an *overrun*; a tick's
+  *jitter* is how late it ran. The final SimStatus detail carries ``deadlines=``
+  (states that had one), ``late_replies=``, ``jitter_p50_us=``/``jitter_p99_us=`` and
+  ``reply_p50_us=``/``reply_p99_us=``. /clock is not published in realtime (the wall
+  clock is the run's clock), and /biped_markers at ``marker_period`` as in lockstep.
+
+The hot path is one message each way per period: /joint_states out, the command
+back. The other messages of a period (/applied_effort, /gait_events, /clock,
+markers) go out after the state, off the path the controller waits on. Where the
+node's time goes per period (simulation step, building and publishing messages,
+taking commands) is logged when the run ends (``time per period``).
+
+Start-up: the initial state (UVG's start on the passive fixed point at ``a_star_deg``,
+``uvg_ros.gait.walk.uvg_setup``) is computed once per design, a* and library code and
+kept in the design cache (``start_states.json`` next to the generated C), so a
+warm start publishes its first state as soon as the other nodes listen. A first run
+logs what it is doing (code generation, the gait search) as it goes.
 
 Commands with the wrong length, wrong joint names, non-finite values, or a stamp that
 answers no current state are rejected: counted, logged, never applied. Answers to a
@@ -32,8 +57,13 @@ failure mode or a controller timeout, 1 on a parameter error.
 
 from __future__ import annotations
 
+import hashlib
+import json
 import math
+import os
 import time
+from dataclasses import fields
+from pathlib import Path
 
 import numpy as np
 from geometry_msgs.msg import Point
@@ -44,17 +74,29 @@ from sensor_msgs.msg import JointState
 from uvg_ros_msgs.msg import EffortCommand, GaitEvent, SimStatus
 from visualization_msgs.msg import Marker, MarkerArray
 
+import uvg_ros
 from uvg_ros.errors import ParameterError
 from uvg_ros.gait.passive import find_passive_gait, passive_model
 from uvg_ros.gait.walk import uvg_setup
 from uvg_ros.model import params as biped_params
+from uvg_ros.model.codegen import cache_dir
 from uvg_ros.model.equations import BipedModel
+from uvg_ros.model.fingerprint import model_fingerprint
 from uvg_ros.model.names import MOTOR_NAMES, coordinate_names
 from uvg_ros.model.stick import stick_points
 from uvg_ros.ros import topics
 from uvg_ros.ros.node_params import BIPED_SIM, CONTROLLERS
 from uvg_ros.ros.nodes import common
-from uvg_ros.ros.nodes.common import EXIT_OK, EXIT_RUN_FAILED, declare, from_time, qos, to_time
+from uvg_ros.ros.nodes.common import (
+    EXIT_OK,
+    EXIT_RUN_FAILED,
+    Samples,
+    TickSchedule,
+    declare,
+    from_time,
+    qos,
+    to_time,
+)
 from uvg_ros.sim.session import (
     CONTROLLER_TIMEOUT,
     DONE,
@@ -64,14 +106,16 @@ from uvg_ros.sim.session import (
     check_command,
     stamp_ns,
 )
+from uvg_ros.sim.simulator import SimConfig
 
 NAME = "biped_sim"
 #: The node name the graph gives an endpoint before its node's name is known.
 UNKNOWN_NODE = "_NODE_NAME_UNKNOWN_"
 
 
-def initial_state(values: dict, params, model: BipedModel):
-    """(q0, dq0, stance) from the parameters, else UVG's start (uvg_ros.gait.walk.uvg_setup)."""
+def initial_state(values: dict, params, model: BipedModel, log=print):
+    """(q0, dq0, stance) from the parameters, else UVG's start (uvg_ros.gait.walk.uvg_setup)
+    from the start cache or, on a miss, computed (``log`` says so) and cached."""
     q, dq = values["initial_q"], values["initial_dq"]
     if q:
         if len(q) != model.n or len(dq) != model.n:
@@ -81,22 +125,124 @@ def initial_state(values: dict, params, model: BipedModel):
         return np.array(q), np.array(dq), values["initial_stance"]
     if dq:
         raise ParameterError(f"{NAME}: parameter 'initial_dq' is set but 'initial_q' is not")
+    key = start_key(params, values["a_star_deg"])
+    cached = start_cache_get(key, model.n)
+    if cached is not None:
+        return cached
+    log(f"no cached start for {params.name} at a* = {values['a_star_deg']:g} deg: finding "
+        "the passive gait (Newton on the step map; a first run also generates and "
+        "compiles its C code), once per design")
+    started = time.monotonic()
     gait = find_passive_gait(passive_model(params), math.radians(values["a_star_deg"]))
     q0, dq0, stance = uvg_setup(model, gait).initial
-    return np.asarray(q0, float), np.asarray(dq0, float), int(stance)
+    start = np.asarray(q0, float), np.asarray(dq0, float), int(stance)
+    start_cache_put(key, start)
+    log(f"passive gait found in {time.monotonic() - started:.1f} s; start cached in "
+        f"{start_file()}")
+    return start
+
+
+#: The library code the start depends on: its hash is part of the cache key, so a
+#: changed model, simulator, gait search or controller never reuses an old start.
+_START_CODE = ("model", "sim", "gait", "control")
+
+
+def start_key(params, a_star_deg: float) -> str:
+    """Cache key of UVG's start: the design's fingerprint, a* and the library code."""
+    digest = hashlib.sha256(json.dumps({"params": model_fingerprint(params),
+                                        "a_star_deg": round(float(a_star_deg), 12)},
+                                       sort_keys=True).encode())
+    root = Path(uvg_ros.__file__).parent
+    for package in _START_CODE:
+        for source in sorted((root / package).glob("*.py")):
+            digest.update(source.name.encode())
+            digest.update(source.read_bytes())
+    return digest.hexdigest()[:32]
+
+
+def start_file() -> Path:
+    return cache_dir() / "start_states.json"
+
+
+def start_cache_get(key: str, n: int):
+    """The cached (q0, dq0, stance) for ``key``, None if absent or malformed."""
+    try:
+        entry = json.loads(start_file().read_text())[key]
+        q0, dq0 = np.array(entry["q0"], float), np.array(entry["dq0"], float)
+        stance = int(entry["stance"])
+    except (OSError, ValueError, KeyError, TypeError):
+        return None
+    if q0.shape != (n,) or dq0.shape != (n,) or stance not in (1, 2) or \
+            not (np.all(np.isfinite(q0)) and np.all(np.isfinite(dq0))):
+        return None
+    return q0, dq0, stance
+
+
+def start_cache_put(key: str, start):
+    path = start_file()
+    q0, dq0, stance = start
+    try:
+        path.parent.mkdir(parents=True, exist_ok=True)
+        try:
+            entries = json.loads(path.read_text())
+        except (OSError, ValueError):
+            entries = {}
+        entries[key] = {"q0": [float(x) for x in q0], "dq0": [float(x) for x in dq0],
+                        "stance": int(stance)}
+        tmp = path.with_suffix(f".{os.getpid()}.tmp")
+        tmp.write_text(json.dumps(entries))
+        os.replace(tmp, path)  # atomic: concurrent first runs do not clash
+    except OSError:
+        pass  # a cache is an optimisation only
+
+
+def sim_config(integrator: str) -> SimConfig | None:
+    """The simulator settings for parameter ``integrator``: ``auto`` is the compiled
+    integrator when the library has one (``SimConfig.integrator``), else scipy's."""
+    has = "integrator" in {f.name for f in fields(SimConfig)}
+    if integrator == "auto":
+        return SimConfig(integrator="compiled") if has else None  # type: ignore[call-arg]
+    if not has:
+        if integrator == "scipy":
+            return None
+        raise ParameterError(f"{NAME}: parameter 'integrator': {integrator!r} is not "
+                             "available in this uvg_ros (scipy only)")
+    return SimConfig(integrator=integrator)  # type: ignore[call-arg]
+
+
+class Spent:
+    """Wall time (s) per part of the node's work, for the end-of-run breakdown."""
+
+    def __init__(self):
+        self.total: dict[str, float] = {}
+
+    def add(self, part: str, since: float) -> float:
+        now = time.perf_counter()
+        self.total[part] = self.total.get(part, 0.0) + now - since
+        return now
+
+    def line(self, periods: int) -> str:
+        periods = max(periods, 1)
+        return ", ".join(f"{part} {1e6 * t / periods:.0f}" for part, t in self.total.items())
 
 
 class BipedSim(Node):
+    NAME = NAME
+
     def __init__(self):
         super().__init__(NAME)
         v = self.values = declare(self, BIPED_SIM)
         biped_file = common.data_file(NAME, v["biped_file"], "biped_file")
         self.params = biped_params.load(biped_file)
+        log = self.get_logger().info
+        log(f"building the model of {self.params.name} (a first run generates and compiles "
+            "its C code)")
         self.model = BipedModel(self.params)
-        q0, dq0, stance = initial_state(v, self.params, self.model)
+        q0, dq0, stance = initial_state(v, self.params, self.model, log)
         self.session = SimSession(self.model, math.radians(v["slope_deg"]),
                                   v["control_period"], q0, dq0, stance, steps=v["steps"],
-                                  max_time=v["max_time"], limits=np.array(v["torque_limits"]))
+                                  max_time=v["max_time"], limits=np.array(v["torque_limits"]),
+                                  config=sim_config(v["integrator"]))
         self.names = [*coordinate_names(self.model.n), topics.STANCE_NAME]
         self.lockstep = v["mode"] == "lockstep"
         self.finished = False
@@ -114,8 +260,13 @@ class BipedSim(Node):
         self.held_stamp = -1
         self.foreign_rejected = 0
         self.publisher_kinds: dict[bytes, bool] = {}  # command publisher GID -> a controller?
-        self.next_tick = 0.0
         self.last_marker_t = -math.inf
+        # realtime
+        self.schedule = TickSchedule(v["control_period"])
+        self.next_msg: JointState | None = None  # the next state, integrated, due at the tick
+        self.deadlines = 0                # states that had a deadline
+        self.reply_latency = Samples()    # s, state sent -> its command received
+        self.spent = Spent()
 
         self.pub_state = self.create_publisher(JointState, topics.JOINT_STATES.name,
                                                qos(topics.JOINT_STATES))
@@ -146,25 +297,37 @@ class BipedSim(Node):
             self.pub_markers, self.pub_applied))
 
     # ------------------------------------------------------------------ publishing
-    def publish_state(self, resend: bool = False):
-        if not resend:
-            state = self.session.state
-            stamp = stamp_ns(state.t)
-            msg = JointState()
-            msg.header.stamp = to_time(stamp)
-            msg.name = self.names
-            msg.position = [float(x) for x in state.q] + [float(state.stance)]
-            msg.velocity = [float(x) for x in state.dq] + [0.0]
-            msg.effort = [float(x) for x in self.session.generalised_effort()] + [0.0]
-            self.state_msg, self.awaiting = msg, stamp
-            self.sent_wall = time.monotonic()
-            self.session.counters.states_published += 1
-            self.pub_clock.publish(Clock(clock=msg.header.stamp))
-            self.maybe_publish_markers(state)
-        else:
+    def state_message(self) -> JointState:
+        """The session's current state as a JointState (stamp: its simulated time)."""
+        state = self.session.state
+        msg = JointState()
+        msg.header.stamp = to_time(stamp_ns(state.t))
+        msg.name = self.names
+        msg.position = [*state.q.tolist(), float(state.stance)]
+        msg.velocity = [*state.dq.tolist(), 0.0]
+        msg.effort = [*self.session.generalised_effort().tolist(), 0.0]
+        return msg
+
+    def publish_state(self, resend: bool = False, msg: JointState | None = None):
+        """Send the current state (``msg`` if it was built already), then what else a new
+        state brings (/clock in lockstep, markers), off the controller's path."""
+        if resend:
             self.session.counters.resends += 1
-        self.last_send = time.monotonic()
-        self.pub_state.publish(self.state_msg)
+            self.last_send = time.monotonic()
+            self.pub_state.publish(self.state_msg)
+            return
+        began = time.perf_counter()
+        msg = self.state_message() if msg is None else msg
+        began = self.spent.add("state_msg", began)
+        self.state_msg, self.awaiting = msg, from_time(msg.header.stamp)
+        self.pub_state.publish(msg)
+        self.sent_wall = self.last_send = time.monotonic()
+        began = self.spent.add("publish_state", began)
+        self.session.counters.states_published += 1
+        if self.lockstep:
+            self.pub_clock.publish(Clock(clock=msg.header.stamp))
+        self.maybe_publish_markers(self.session.state)
+        self.spent.add("clock_markers", began)
 
     def maybe_publish_markers(self, state):
         period = self.values["marker_period"]
@@ -208,14 +371,29 @@ class BipedSim(Node):
 
     def publish_status(self):
         s = self.session
+        s.counters.overruns = self.schedule.overruns
         msg = SimStatus(status=s.status, steps_completed=s.steps_completed,
                         sim_time=float(s.state.t - s.t0),
                         rejected_commands=s.counters.rejected,
                         missed_deadlines=s.counters.missed_deadlines,
                         detail=(s.detail + "; " if s.detail else "") + s.counters.detail()
-                        + f" foreign_rejected={self.foreign_rejected}")
+                        + f" foreign_rejected={self.foreign_rejected}"
+                        + self.realtime_detail())
         msg.header.stamp = to_time(stamp_ns(s.state.t))
         self.pub_status.publish(msg)
+
+    def realtime_detail(self) -> str:
+        """The realtime figures of the status detail ("" in lockstep)."""
+        if self.lockstep:
+            return ""
+        period = self.values["control_period"]
+        jitter, reply = self.schedule.lateness, self.reply_latency
+        return (f" deadlines={self.deadlines} "
+                f"late_replies={reply.count_above(period)} "
+                f"jitter_p50_us={jitter.percentile_us(50)} "
+                f"jitter_p99_us={jitter.percentile_us(99)} "
+                f"reply_p50_us={reply.percentile_us(50)} "
+                f"reply_p99_us={reply.percentile_us(99)}")
 
     # ------------------------------------------------------------------ the run
     def start(self):
@@ -224,21 +402,30 @@ class BipedSim(Node):
         self.publish_state()
 
     def step(self, tau: np.ndarray, stamp: int):
-        """Hold ``tau`` (checked) from the state at ``stamp`` for one period."""
+        """Hold ``tau`` (checked) from the state at ``stamp`` for one period; lockstep:
+        publish the new state at once, realtime: keep it for the next tick."""
         s = self.session
         tau = s.clamp(tau)
-        applied = EffortCommand(state_seq=s.counters.states_published - 1,
-                                name=list(MOTOR_NAMES),
-                                effort=[float(x) for x in tau], controller="applied")
+        stance, seq = s.state.stance, s.counters.states_published - 1
+        began = time.perf_counter()
+        events = s.apply(tau)
+        began = self.spent.add("simulation", began)
+        if self.lockstep:
+            self.publish_state()
+        else:
+            self.next_msg = self.state_message()
+            began = self.spent.add("state_msg", began)
+        applied = EffortCommand(state_seq=seq,
+                                name=list(MOTOR_NAMES), effort=tau.tolist(),
+                                controller="applied")
         applied.header.stamp = to_time(stamp)
         self.pub_applied.publish(applied)
-        stance = s.state.stance
-        for ev in s.apply(tau):
+        for ev in events:
             self.publish_event(GaitEvent.EVENT_HEELSTRIKE, ev.step - 1, stance, ev.time,
                                ev.hip_x, ev.step_length, ev.step_period, ev.energy_loss)
             stance = ev.new_stance
-        self.publish_state()
-        if s.finished:
+        self.spent.add("applied_events", began)
+        if s.finished and self.lockstep:
             self.end()
 
     def end(self, status: str | None = None, detail: str = ""):
@@ -259,7 +446,10 @@ class BipedSim(Node):
         self.exit_code = EXIT_OK if s.status in (DONE, INTERRUPTED) else EXIT_RUN_FAILED
         log = self.get_logger().info if self.exit_code == EXIT_OK else self.get_logger().error
         log(f"run ended: {s.status} ({s.detail}); {s.counters.detail()} "
-            f"rejected={s.counters.rejected} missed_deadlines={s.counters.missed_deadlines}")
+            f"rejected={s.counters.rejected} missed_deadlines={s.counters.missed_deadlines}"
+            + self.realtime_detail())
+        self.get_logger().info("time per period (us): "
+                               + self.spent.line(s.counters.commands_applied))
         self.finished = True
 
     def reject(self, reason: str, info: dict):
@@ -289,6 +479,7 @@ class BipedSim(Node):
     def on_effort_command(self, msg: EffortCommand, info: dict):
         if self.phase != "running":
             return
+        began = time.perf_counter()
         stamp = from_time(msg.header.stamp)
         if stamp in self.answered:
             self.session.counters.duplicates += 1
@@ -303,39 +494,42 @@ class BipedSim(Node):
         except CommandRejected as err:
             self.reject(str(err), info)
             return
-        self.last_valid_wall = time.monotonic()
+        now = self.last_valid_wall = time.monotonic()
         self.answered = (self.answered + [stamp])[-16:]
-        if not self.first_reply:
-            self.first_reply = True
-            if not self.lockstep:
-                self.next_tick = time.monotonic() + self.values["control_period"]
-                self.tick_timer = self.create_timer(self.values["control_period"],
-                                                    self.on_tick)
+        self.spent.add("take_command", began)
         if self.lockstep:
+            self.first_reply = True
             self.step(tau, stamp)
-        else:
+            return
+        if stamp == self.awaiting and self.first_reply:  # the first one waited for discovery
+            self.reply_latency.add(now - self.sent_wall)
+        if not self.first_reply:  # the first command starts the clock
+            self.first_reply = True
+            self.schedule.start()
+            self.tick_timer = common.steady_timer(self, self.values["control_period"],
+                                                  self.on_tick)
+        self.held_stamp = stamp
+        if stamp == self.awaiting and self.next_msg is None:
+            self.step(tau, stamp)  # integrated now, published at the next tick
+        else:  # an older state's: the newest command, held if the next one is late
             self.pending = (stamp, tau)
-            if self.held_stamp < 0:  # the first command starts the clock
-                self.held_stamp = stamp
 
     def on_tick(self):
-        """Realtime: one control period with the newest valid command."""
+        """Realtime: publish the state due now (see the module docstring)."""
         if self.phase != "running":
             return
-        now = time.monotonic()
-        period = self.values["control_period"]
-        if now > self.next_tick + period:
-            self.session.counters.overruns += 1
-            self.next_tick = now
-        self.next_tick += period
-        if self.pending is None or self.pending[0] != self.awaiting:
+        self.schedule.tick()
+        self.deadlines += 1
+        if self.next_msg is None:  # its command did not come in time
             self.session.counters.missed_deadlines += 1
-        if self.pending is not None:
-            self.held_stamp, tau = self.pending
-            self.pending = None
-        else:
-            tau = self.session.held
-        self.step(tau, self.awaiting)
+            tau = self.pending[1] if self.pending is not None else self.session.held
+            self.step(tau, self.awaiting)
+        self.pending = None
+        msg, self.next_msg = self.next_msg, None
+        self.publish_state(msg=msg)
+        if self.session.finished:
+            self.deadlines -= 1  # the last state needs no command
+            self.end()
 
     def on_watchdog(self):
         now = time.monotonic()

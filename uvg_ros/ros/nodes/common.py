@@ -12,6 +12,17 @@ Started by ``uvg-ros run`` (``LAUNCHER_PID`` in the environment), a node asks th
 for SIGTERM when the launcher ends (``prctl(PR_SET_PDEATHSIG)``, Linux), so it stops,
 cleanly, even when the launcher is killed with SIGKILL and can stop nobody itself.
 
+Executor: rclpy's EventsExecutor by default (parameter ``executor``, see
+``node_params.EXECUTOR``): its waiting and dispatch are C++, where the
+SingleThreadedExecutor rebuilds a wait set in Python for every callback; the latter
+stays selectable for comparison (``benchmarks/bench_graph.py``). ``run`` can host several
+nodes on one executor in one process (the composed control loop,
+``nodes.control_loop``).
+
+Realtime pacing (:class:`TickSchedule`): ticks on the steady clock at ``T0 + k P``, so
+they do not drift; a tick's lateness is its jitter, a period with no tick of its own
+(the process was busy for longer than a period) an overrun.
+
 Errors a user can fix (``UvgError``: a bad parameter, a missing file) print one line,
 ``<node>: <message>``, and exit with status 1; anything else is a bug and keeps its
 traceback.
@@ -23,6 +34,7 @@ import ctypes
 import os
 import signal
 import sys
+import time
 from pathlib import Path
 
 import numpy as np
@@ -34,6 +46,7 @@ from rcl_interfaces.msg import (
     ParameterDescriptor,
     ParameterType,
 )
+from rclpy.clock import Clock, ClockType
 from rclpy.exceptions import (
     InvalidParameterTypeException,
     InvalidParameterValueException,
@@ -44,11 +57,19 @@ from rclpy.impl.implementation_singleton import rclpy_implementation as _rclpy
 from rclpy.parameter import Parameter
 from rclpy.qos import DurabilityPolicy, HistoryPolicy, QoSProfile, ReliabilityPolicy
 from rclpy.signals import SignalHandlerOptions
+from rclpy.subscription import Subscription
 
 from uvg_ros.errors import ParameterError, UvgError
 from uvg_ros.model.names import coordinate_names
 from uvg_ros.ros import rosenv, topics
-from uvg_ros.ros.node_params import NODES, Param, read_params_file, resolve_data_file, spec
+from uvg_ros.ros.node_params import (
+    DEFAULT_EXECUTOR,
+    NODES,
+    Param,
+    read_params_file,
+    resolve_data_file,
+    spec,
+)
 from uvg_ros.ros.run_description import LAUNCHER_PID
 from uvg_ros.ros.topics import Topic
 from uvg_ros.sim.controller import State
@@ -211,6 +232,100 @@ class StateReader:
         return State(t, q, dq, stance)
 
 
+# --------------------------------------------------------------------------- realtime
+
+
+def steady_timer(node, period: float, callback):
+    """A timer of ``node`` on the steady clock (time.monotonic's), not the system clock a
+    node's timers use by default: a clock step would shift every tick."""
+    return node.create_timer(period, callback, clock=Clock(clock_type=ClockType.STEADY_TIME))
+
+
+class TickSchedule:
+    """Ticks at ``T0 + k period`` on the steady clock (``time.monotonic``), ``T0`` when
+    :meth:`start` is called (right before the timer is created).
+
+    ``tick()`` when a tick runs: the index of the scheduled time it serves (the latest
+    one not after now, never the same twice), its lateness (s, the jitter) kept in
+    ``lateness``; scheduled times with no tick of their own (rcl's timer skips the
+    periods it missed) count as ``overruns``."""
+
+    def __init__(self, period: float):
+        self.period = period
+        self.t0 = 0.0
+        self.index = 0
+        self.overruns = 0
+        self.lateness = Samples()
+
+    def start(self, now: float | None = None):
+        self.t0 = time.monotonic() if now is None else now
+        self.index = 0
+
+    def tick(self, now: float | None = None) -> int:
+        now = time.monotonic() if now is None else now
+        due = int((now - self.t0) / self.period)
+        index = max(self.index + 1, due)
+        self.overruns += index - self.index - 1
+        self.index = index
+        self.lateness.add(now - (self.t0 + index * self.period))
+        return index
+
+
+class Samples:
+    """Durations (s) kept as they come; percentiles at the end (a run is <= 1e6)."""
+
+    def __init__(self):
+        self.values: list[float] = []
+
+    def add(self, value: float):
+        self.values.append(value)
+
+    def __len__(self) -> int:
+        return len(self.values)
+
+    def percentile_us(self, q: float) -> int:
+        """The ``q`` percentile in whole microseconds, -1 without samples."""
+        if not self.values:
+            return -1
+        return int(round(1e6 * float(np.percentile(self.values, q))))
+
+    def count_above(self, limit: float) -> int:
+        return int(np.count_nonzero(np.asarray(self.values) > limit))
+
+
+def info_callbacks_as_pairs(node):
+    """Let ``node``'s subscriptions with message info run on rclpy 9.1's EventsExecutor.
+
+    That executor calls such a callback with one argument, the (message, info) pair
+    ``take_message`` returns, where the other executors pass two (rclpy's later
+    releases fixed it); the callback is wrapped to take the pair. Call it for
+    subscriptions that exist when the node is added to the executor (every node here
+    creates those in its constructor)."""
+    for sub in node.subscriptions:
+        if sub._callback_type is not Subscription.CallbackType.WithMessageInfo or \
+                getattr(sub._callback, "takes_pair", False):
+            continue
+        callback = sub._callback
+
+        def on_pair(pair, info=None, _callback=callback):
+            return _callback(*pair) if info is None else _callback(pair, info)
+
+        on_pair.takes_pair = True  # type: ignore[attr-defined]
+        sub._callback = on_pair  # the setter would re-derive the callback type
+
+
+def make_executor(kind: str = DEFAULT_EXECUTOR, context=None):
+    """An rclpy executor: ``events`` (EventsExecutor, rclpy.experimental) or
+    ``single_threaded``."""
+    if kind == "events":
+        from rclpy.experimental.events_executor import EventsExecutor
+
+        return EventsExecutor(context=context)
+    if kind == "single_threaded":
+        return SingleThreadedExecutor(context=context)
+    raise ParameterError(f"unknown executor {kind!r} (events or single_threaded)")
+
+
 # --------------------------------------------------------------------------- running
 
 
@@ -243,14 +358,19 @@ class _Stop:
 def run(node_class, node_name: str, args=None) -> int:
     """Create ``node_class()`` and spin it until it is ``finished`` or a signal stops it.
 
-    A node provides ``finished`` (bool), ``exit_code`` and ``close(reason, spin)``,
-    called once with the context still alive (``spin(timeout_s)`` runs callbacks, e.g.
-    to take queued messages). Returns the exit status."""
+    ``node_class`` may be a sequence of classes: their nodes share one executor in this
+    process (the first one's ``executor`` parameter picks it) and the process ends when
+    the first is finished. A node provides ``finished`` (bool), ``exit_code`` and
+    ``close(reason, spin)``, called once with the context still alive (``spin(timeout_s)``
+    runs callbacks, e.g. to take queued messages), the first node's first. Returns the
+    exit status (the first non-zero of the nodes', in order)."""
+    classes = list(node_class) if isinstance(node_class, (list, tuple)) else [node_class]
     rosenv.prepare_current_process()  # the ament index needs AMENT_PREFIX_PATH
     argv = list(sys.argv if args is None else args)
     stop = _Stop()
     try:
-        check_params_files(node_name, argv)
+        for cls in classes:
+            check_params_files(getattr(cls, "NAME", node_name) or node_name, argv)
     except UvgError as err:
         print(f"{node_name}: {err}", file=sys.stderr)
         return EXIT_ERROR
@@ -260,7 +380,7 @@ def run(node_class, node_name: str, args=None) -> int:
         stop.signal_name = signal.Signals(signum).name
 
     previous = {s: signal.signal(s, on_signal) for s in (signal.SIGINT, signal.SIGTERM)}
-    node = None
+    nodes: list = []
     try:
         if not die_with_launcher():  # after the handlers: its SIGTERM is a clean stop
             print(f"{node_name}: uvg-ros run ended before this node started",
@@ -273,28 +393,35 @@ def run(node_class, node_name: str, args=None) -> int:
             print(f"{node_name}: cannot start: {first}", file=sys.stderr)
             return EXIT_ERROR
         try:
-            node = node_class()
+            for cls in classes:
+                nodes.append(cls())
         except UvgError as err:
             message = str(err)
-            if not message.startswith(f"{node_name}:"):
-                message = f"{node_name}: {message}"
+            name = getattr(cls, "NAME", node_name) or node_name
+            if not message.startswith(f"{name}:"):
+                message = f"{name}: {message}"
             print(message, file=sys.stderr)
             return EXIT_ERROR
-        executor = SingleThreadedExecutor()
-        executor.add_node(node)
+        main = nodes[0]
+        executor = make_executor(getattr(main, "values", {}).get("executor", DEFAULT_EXECUTOR))
+        for node in nodes:
+            if not isinstance(executor, SingleThreadedExecutor):
+                info_callbacks_as_pairs(node)
+            executor.add_node(node)
         reason = "finished"
         try:
-            while not node.finished:
+            while not main.finished:
                 if stop.requested:
                     reason = stop.signal_name
                     break
                 executor.spin_once(timeout_sec=0.05)
         except ExternalShutdownException:
             reason = "context shut down"
-        node.close(reason, lambda timeout: executor.spin_once(timeout_sec=timeout))
-        return node.exit_code
+        for node in nodes:
+            node.close(reason, lambda timeout: executor.spin_once(timeout_sec=timeout))
+        return next((n.exit_code for n in nodes if n.exit_code), EXIT_OK)
     finally:
-        if node is not None:
+        for node in reversed(nodes):
             try:
                 node.destroy_node()
             except Exception:  # noqa: BLE001 (the context may already be gone)
@@ -302,4 +429,3 @@ def run(node_class, node_name: str, args=None) -> int:
         rclpy.try_shutdown()
         for s, handler in previous.items():
             signal.signal(s, handler)
-
