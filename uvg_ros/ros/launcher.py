@@ -37,6 +37,7 @@
 
 from __future__ import annotations
 
+import argparse
 import json
 import math
 import os
@@ -53,7 +54,7 @@ from uvg_ros.model import params as biped_params
 from uvg_ros.optim.trajectory_file import load as load_trajectory
 from uvg_ros.ros import rosenv, topics
 from uvg_ros.ros.bag import BagError, BagReader
-from uvg_ros.ros.node_params import CONTROLLERS
+from uvg_ros.ros.node_params import CONTROLLERS, MODES
 from uvg_ros.ros.run_description import (
     LAUNCHER_PID,
     LIVE_HOST,
@@ -99,6 +100,14 @@ def add_arguments(parser):
                         metavar="PORT",
                         help="serve a live view (Foxglove WebSocket) on 127.0.0.1:PORT "
                              f"(default port {LIVE_PORT}); off without --live")
+    parser.add_argument("--mode", choices=MODES, default=None,
+                        help="biped_sim's mode: lockstep (wait for each command) or realtime "
+                             "(one control period per tick of the wall clock); default: the "
+                             "file's biped_sim.mode")
+    parser.add_argument("--compose", action=argparse.BooleanOptionalAction, default=None,
+                        help="biped_sim and the controller as nodes of one process "
+                             "(--no-compose: a process each, as deployed); default: the "
+                             "file's compose")
     parser.add_argument("--json", action="store_true", help="print one JSON object")
 
 
@@ -170,7 +179,9 @@ def describe(args, domain_id: int | None = None) -> RunDescription:
         raise UvgError(f"--live: port must be in 1..65535 (got {live})")
     params_path = Path(args.params) if args.params is not None else default_params_file()
     description = describe_run(params_path, steps=args.steps, bag=args.bag, live_port=live,
-                               launcher_listens=True, domain_id=domain_id)
+                               launcher_listens=True, domain_id=domain_id,
+                               mode=getattr(args, "mode", None),
+                               compose=getattr(args, "compose", None))
     design = biped_params.load(description.biped_file)  # one line here, not one per node
     if description.run_file.controller == "nmpc":
         # NMPC's trajectory must load and be solved for this design.
@@ -350,6 +361,9 @@ class Launch:
             "cot": float(r.cumulative_cot) if r is not None else math.nan,
             "rejected_commands": int(st.rejected_commands) if st is not None else 0,
             "missed_deadlines": int(st.missed_deadlines) if st is not None else 0,
+            **_realtime_figures(self.run_file.values["biped_sim"]["mode"],
+                                st.detail if st is not None else ""),
+            "layout": "composed" if self.description.composed else "separate",
             "bag": str(self.bag) if self.bag.is_file() else None,
             "logs": str(self.logs),
             "recorded": counts,
@@ -418,6 +432,25 @@ def _detail_count(detail: str, key: str) -> int | None:
     return int(found.group(1)) if found else None
 
 
+def _realtime_figures(mode: str, detail: str) -> dict:
+    """The mode and biped_sim's realtime counts (see nodes.biped_sim) from its SimStatus
+    detail: states with a deadline, overruns, replies later than a period, tick jitter
+    and reply latency p50/p99 (s); None where the run has none (lockstep, no ticks)."""
+    def seconds(key):
+        us = _detail_count(detail, key)
+        return None if us is None else us * 1e-6
+
+    realtime = mode == "realtime"
+    return {"mode": mode,
+            "deadlines": _detail_count(detail, "deadlines") if realtime else 0,
+            "overruns": (_detail_count(detail, "overruns") or 0) if realtime else 0,
+            "late_replies": _detail_count(detail, "late_replies") if realtime else 0,
+            "tick_jitter_p50_s": seconds("jitter_p50_us"),
+            "tick_jitter_p99_s": seconds("jitter_p99_us"),
+            "reply_latency_p50_s": seconds("reply_p50_us"),
+            "reply_latency_p99_s": seconds("reply_p99_us")}
+
+
 def _speed(report, periods: dict) -> float:
     """Hip advance over the reported steps / their duration (m/s)."""
     if report is None:
@@ -454,6 +487,13 @@ def _print_summary(s: dict):
     print(f"  speed {num(s['speed_mps'], '.4f')} m/s, COT {num(s['cot'], '.5f')}")
     print(f"  commands rejected {s['rejected_commands']}, missed deadlines "
           f"{s['missed_deadlines']}")
+    if s["mode"] == "realtime":
+        def us(x):
+            return "n/a" if x is None else f"{1e6 * x:.0f} us"
+        print(f"  realtime ({s['layout']}): {s['missed_deadlines']} of {s['deadlines']} "
+              f"deadlines missed, {s['overruns']} overruns, tick jitter p50 "
+              f"{us(s['tick_jitter_p50_s'])} p99 {us(s['tick_jitter_p99_s'])}, reply p50 "
+              f"{us(s['reply_latency_p50_s'])} p99 {us(s['reply_latency_p99_s'])}")
     if s["bag"]:
         lost = s["joint_states_lost"]
         print(f"  bag {s['bag']} (joint states: {num(s['joint_states_published'], 'd')} "

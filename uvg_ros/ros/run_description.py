@@ -11,6 +11,11 @@ biped_sim starts last and waits until every other node subscribes to its topics
 (``wait_for_subscribers``): the counts come from :data:`SUBSCRIBES`, so a recorder
 told to record fewer topics, the launcher's own listener and the live view are all
 counted, and the first state reaches everyone.
+
+Layout: a process per node by default (as deployed). Composed (``compose: true`` in
+the file's ``/**``, or ``uvg-ros run --compose``), biped_sim's process is
+``nodes.control_loop``, which hosts the controller node too (:attr:`NodeLaunch.hosted`):
+the nodes keep their names and parameters, so the waits and checks are the same.
 """
 
 from __future__ import annotations
@@ -23,7 +28,13 @@ from pathlib import Path
 
 from uvg_ros.errors import ParameterError
 from uvg_ros.ros import topics
-from uvg_ros.ros.node_params import CONTROLLERS, RunFile, check_run_file, resolve_data_file
+from uvg_ros.ros.node_params import (
+    CONTROLLERS,
+    MODES,
+    RunFile,
+    check_run_file,
+    resolve_data_file,
+)
 
 #: Node name of the live view (``uvg-ros run --live``), see ``uvg_ros.ros.nodes.live_view``.
 LIVE_VIEW = "live_view"
@@ -36,6 +47,8 @@ LAUNCHER_PID = "UVG_ROS_LAUNCHER_PID"
 LISTENER = "uvg_ros_run"
 #: The node whose exit ends the run.
 ENDS_RUN = "biped_sim"
+#: The executable of the composed control loop (biped_sim + the controller).
+CONTROL_LOOP = "control_loop"
 #: biped_sim's topics, in the order of its ``wait_for_subscribers`` entries.
 SIM_TOPICS = tuple(t.name for t in (topics.JOINT_STATES, topics.APPLIED_EFFORT,
                                     topics.GAIT_EVENTS, topics.SIM_STATUS, topics.CLOCK,
@@ -57,28 +70,36 @@ SUBSCRIBES = {
 
 @dataclass(frozen=True)
 class NodeLaunch:
-    """One node of the run. ``overrides`` ({parameter: str, int, float, bool or list of
-    str}) win over ``params_file``'s sections; ``env`` is set on top of the caller's."""
+    """One node of the run (one process). ``overrides`` ({parameter: str, int, float, bool
+    or list of str}) win over ``params_file``'s sections; ``env`` is set on top of the
+    caller's; ``arguments`` come before ``--ros-args``; ``hosted``: further nodes in the
+    same process (the composed control loop), each with its own overrides."""
 
     name: str
     executable: str      # console script (ros2 run uvg_ros <executable>), a module of nodes/
     params_file: Path
     overrides: dict = field(default_factory=dict)
     env: dict = field(default_factory=dict)
+    arguments: tuple[str, ...] = ()
+    hosted: tuple[NodeLaunch, ...] = ()
 
     @property
     def module(self) -> str:
         return f"uvg_ros.ros.nodes.{self.executable}"
 
     def argv(self, python: str = sys.executable) -> list[str]:
-        """The node's command line: ``python -m <module> --ros-args --params-file F -p ...``.
+        """The node's command line: ``python -m <module> [arguments] --ros-args ...``."""
+        return [python, "-m", self.module, *self.arguments, *self.ros_arguments()]
 
-        ``-p node:name:=value`` addresses the node, so it wins over the file's sections
-        (a bare ``-p name:=value`` counts as ``/**`` and loses to them). Values are
-        written as JSON, which rcl reads as YAML of the same type."""
-        cmd = [python, "-m", self.module, "--ros-args", "--params-file", str(self.params_file)]
-        for name, value in self.overrides.items():
-            cmd += ["-p", f"{self.name}:{name}:={json.dumps(value)}"]
+    def ros_arguments(self) -> list[str]:
+        """``--ros-args --params-file F -p node:name:=value ...`` for this node and the
+        nodes it hosts. ``-p node:name:=value`` addresses the node, so it wins over the
+        file's sections (a bare ``-p name:=value`` counts as ``/**`` and loses to them).
+        Values are written as JSON, which rcl reads as YAML of the same type."""
+        cmd = ["--ros-args", "--params-file", str(self.params_file)]
+        for node in (self, *self.hosted):
+            for name, value in node.overrides.items():
+                cmd += ["-p", f"{node.name}:{name}:={json.dumps(value)}"]
         return cmd
 
 
@@ -98,7 +119,16 @@ class RunDescription:
             for n in self.nodes))
 
     def node(self, name: str) -> NodeLaunch:
-        return next(n for n in self.nodes if n.name == name)
+        """The node ``name``, whether it has a process of its own or is hosted."""
+        return next(n for n in self.all_nodes if n.name == name)
+
+    @property
+    def all_nodes(self) -> list[NodeLaunch]:
+        return [m for n in self.nodes for m in (n, *n.hosted)]
+
+    @property
+    def composed(self) -> bool:
+        return any(n.hosted for n in self.nodes)
 
     @property
     def names(self) -> list[str]:
@@ -118,19 +148,25 @@ def default_params_file() -> Path:
 
 def describe_run(params, *, steps: int | None = None, bag=None, live_port: int | None = None,
                  launcher_listens: bool = False, domain_id: int | None = None,
-                 now: datetime | None = None) -> RunDescription:
+                 now: datetime | None = None, mode: str | None = None,
+                 compose: bool | None = None) -> RunDescription:
     """The run of parameter file ``params`` (ParameterError if it is wrong).
 
-    ``steps`` and ``bag`` replace the file's biped_sim.steps and recorder.bag_path
-    (default bag: ``bags/<file stem>-<now>.mcap``); ``live_port`` adds the live view
-    serving on 127.0.0.1:<port>; ``launcher_listens``: ``uvg-ros run``'s listener is
-    one more subscriber biped_sim waits for; ``domain_id`` sets ROS_DOMAIN_ID."""
+    ``steps``, ``mode`` and ``bag`` replace the file's biped_sim.steps, biped_sim.mode
+    and recorder.bag_path (default bag: ``bags/<file stem>-<now>.mcap``); ``compose``
+    (not None) the file's ``compose``; ``live_port`` adds the live view serving on
+    127.0.0.1:<port>; ``launcher_listens``: ``uvg-ros run``'s listener is one more
+    subscriber biped_sim waits for; ``domain_id`` sets ROS_DOMAIN_ID."""
     overrides: dict = {"biped_sim": {}, "recorder": {}}
     if steps is not None:
         overrides["biped_sim"]["steps"] = steps
+    if mode is not None:
+        if mode not in MODES:
+            raise ParameterError(f"mode {mode!r} is not one of {', '.join(MODES)}")
+        overrides["biped_sim"]["mode"] = mode
     if bag:
         overrides["recorder"]["bag_path"] = str(bag)
-    run_file = check_run_file(params, overrides)
+    run_file = check_run_file(params, overrides, compose)
     biped_file = _data_file(run_file, "biped_sim", "biped_file", "")
     bag_path = run_file.values["recorder"]["bag_path"] or \
         f"bags/{run_file.path.stem}-{(now or datetime.now()):%Y%m%d-%H%M%S}.mcap"
@@ -155,6 +191,7 @@ def describe_run(params, *, steps: int | None = None, bag=None, live_port: int |
             sets["biped_file"] = str(biped_file)
         if name == ENDS_RUN:
             sets.update(steps=run_file.values[name]["steps"],
+                        mode=run_file.values[name]["mode"],
                         wait_for_subscribers=wait_for(SIM_TOPICS, listeners))
         elif name == "recorder":
             sets["bag_path"] = str(bag_path)
@@ -167,6 +204,13 @@ def describe_run(params, *, steps: int | None = None, bag=None, live_port: int |
             sets["wait_for_subscribers"] = wait_for(
                 CONTROLLER_TOPICS, [n for n in names if n != name])
         nodes.append(NodeLaunch(name, name, run_file.path, sets, dict(env)))
+    if run_file.compose:
+        controller = next(n for n in nodes if n.name in CONTROLLERS.values())
+        sim = next(n for n in nodes if n.name == ENDS_RUN)
+        loop = replace(sim, executable=CONTROL_LOOP,
+                       arguments=("--controller", run_file.controller),
+                       hosted=(replace(controller, env={}),))
+        nodes = [loop if n is sim else n for n in nodes if n is not controller]
     return RunDescription(run_file, biped_file, bag_path, tuple(nodes))
 
 
