@@ -1,19 +1,31 @@
-"""Throughput of the lockstep graph against a bare ROS 2 ping-pong, on this machine.
+"""The ROS graph against a bare ping-pong of the same messages, in the same run.
 
-    .venv/bin/python benchmarks/bench_graph.py [--round-trips N] [--params FILE]
+    .venv/bin/python benchmarks/bench_graph.py [--rates 1000 500 250] [--steps 10]
+        [--layouts separate composed] [--params config/uvg.yaml] [--ticks 3000]
+        [--round-trips 2000] [--executor events|single_threaded] [--skip-lockstep]
 
-1. Ping-pong: this process publishes a sensor_msgs/JointState shaped like the
-   simulator's (8 entries) and waits for an EffortCommand from an echo process before
-   sending the next; round trips per wall second. That is the ceiling for any lockstep
-   graph over Fast DDS with rclpy.
-2. Lockstep run at 1 kHz control: the real nodes (biped_sim, cot_monitor, recorder and
-   a controller) in separate processes; control steps per wall second, measured from
-   the recorder's receive times of the first and last /joint_states. Without
-   ``--params``: the compass-gait scenario of the graph tests (4 steps, ~2300 control
-   periods; test/graph_support.py's stand-in UVG controller). With ``--params``: that
-   parameter file through ``uvg-ros run`` (product controller).
-3. The ratio of the two, and the recorder's lost messages (published per the
-   simulator's counters minus recorded) for /joint_states, /applied_effort, /clock.
+For each layout (``separate``: simulator and controller in a process each, as deployed;
+``composed``: both on one executor in one process) and control rate:
+
+1. Bare ping-pong: a pinger publishes a sensor_msgs/JointState shaped like the
+   simulator's (the design's coordinates + stance) on the realtime tick schedule the
+   simulator uses (``nodes.common.TickSchedule``, a steady-clock timer), an echo node
+   answers each with an EffortCommand like the controller's; the same deadline rule
+   as biped_sim (the reply to a ping must be in when the next tick runs), the same
+   QoS and executor, in the same process layout. Nothing else runs: that is the floor
+   of Python nodes over Fast DDS on this machine at that moment.
+2. The stack: ``uvg-ros run --mode realtime`` of the parameter file at that rate for
+   ``--steps`` steps (simulator, controller, COT monitor, recorder), its missed
+   deadlines, overruns and tick jitter from the run's JSON, and where biped_sim's time
+   went per period (its log's ``time per period`` line: simulation step, building and
+   publishing the state, taking commands, the other messages).
+3. The stack's misses against the ping-pong's: the issue's bound is
+   ``stack <= 1.5 x ping-pong + 0.2 percentage points``.
+
+Then lockstep: the bare ping-pong as fast as it goes (two processes, next ping on each
+reply) against ``uvg-ros run --mode lockstep`` at the first rate (control steps per
+wall second from the recorder's receive times of the first and last /joint_states),
+their ratio (goal >= 0.5), and the COT of lockstep and realtime at the last rate.
 
 Not a test: numbers depend on the machine and its load. Prints one JSON line last.
 """
@@ -22,177 +34,357 @@ from __future__ import annotations
 
 import argparse
 import json
+import os
 import subprocess
 import sys
 import tempfile
 import time
 from pathlib import Path
 
+import yaml
+
 from uvg_ros.ros import rosenv
 
 REPO = Path(__file__).resolve().parents[1]
-sys.path.insert(0, str(REPO / "test"))  # the graph tests' scenario and stand-in controller
-
-ECHO = r"""
-import sys, rclpy
-from rclpy.node import Node
-from sensor_msgs.msg import JointState
-from uvg_ros_msgs.msg import EffortCommand
-from uvg_ros.model.names import MOTOR_NAMES
-from uvg_ros.ros.nodes.common import qos
-from uvg_ros.ros import topics
-rclpy.init()
-node = Node("bench_echo")
-pub = node.create_publisher(EffortCommand, "/bench_pong", qos(topics.EFFORT_COMMAND))
-def on_ping(msg):
-    reply = EffortCommand(name=list(MOTOR_NAMES), effort=[0.0] * 4)
-    reply.header.stamp = msg.header.stamp
-    pub.publish(reply)
-node.create_subscription(JointState, "/bench_ping", on_ping, qos(topics.JOINT_STATES))
-try:
-    rclpy.spin(node)
-except (KeyboardInterrupt, rclpy.executors.ExternalShutdownException):
-    pass
-"""
+PING, PONG = "/bench_ping", "/bench_pong"
 
 
-def ping_pong(env: dict, round_trips: int) -> float:
-    """Round trips per second between this process and an echo process."""
-    import rclpy
+# --------------------------------------------------------------------------- ping-pong
+def _ping_node(context, period: float, ticks: int, names: list[str], lockstep: bool):
+    """The pinger: a node whose ``result()`` is the run's figures once ``done``."""
     from rclpy.node import Node
     from sensor_msgs.msg import JointState
     from uvg_ros_msgs.msg import EffortCommand
 
     from uvg_ros.ros import topics
+    from uvg_ros.ros.nodes.common import Samples, TickSchedule, qos, steady_timer
+
+    class Pinger(Node):
+        def __init__(self):
+            super().__init__("bench_ping", context=context)
+            self.pub = self.create_publisher(JointState, PING, qos(topics.JOINT_STATES))
+            self.create_subscription(EffortCommand, PONG, self.on_pong,
+                                     qos(topics.EFFORT_COMMAND))
+            n = len(names)
+            self.msg = JointState(name=names, position=[0.1] * n, velocity=[0.2] * n,
+                                  effort=[0.3] * n)
+            self.schedule = TickSchedule(period)
+            self.latency = Samples()
+            self.seq, self.answered, self.missed, self.sent = 0, -1, 0, 0.0
+            self.started = self.finished_at = 0.0
+            self.done = False
+            self.warm = self.create_timer(0.05, self.discover)
+
+        def discover(self):  # until the echo answers: discovery, then warm-up
+            if self.answered >= 0:
+                self.destroy_timer(self.warm)
+                self.seq = self.answered = 0
+                self.started = time.monotonic()
+                if lockstep:
+                    self.ping()
+                else:
+                    self.schedule.start()
+                    self.timer = steady_timer(self, period, self.on_tick)
+                    self.on_tick_first()
+            else:
+                self.ping()
+
+        def ping(self):
+            self.seq += 1
+            self.msg.header.stamp.sec = self.seq
+            self.pub.publish(self.msg)
+            self.sent = time.monotonic()
+
+        def on_tick_first(self):
+            self.ping()
+
+        def on_tick(self):
+            self.schedule.tick()
+            if self.answered != self.seq:
+                self.missed += 1
+            if self.seq >= ticks:
+                self.finish()
+                return
+            self.ping()
+
+        def on_pong(self, msg):
+            now = time.monotonic()
+            seq = msg.header.stamp.sec
+            if seq == self.seq and self.answered != seq:
+                if self.started:
+                    self.latency.add(now - self.sent)
+                self.answered = seq
+                if lockstep and self.started:
+                    if self.seq >= ticks:
+                        self.finish()
+                    else:
+                        self.ping()
+
+        def finish(self):
+            if not self.done:
+                self.done, self.finished_at = True, time.monotonic()
+
+        def result(self) -> dict:
+            wall = self.finished_at - self.started
+            out = {"ticks": self.seq, "wall_s": wall,
+                   "reply_p50_us": self.latency.percentile_us(50),
+                   "reply_p99_us": self.latency.percentile_us(99)}
+            if lockstep:
+                out["round_trips_per_s"] = self.seq / wall
+            else:
+                out.update(missed=self.missed, missed_fraction=self.missed / self.seq,
+                           late_replies=self.latency.count_above(period),
+                           overruns=self.schedule.overruns,
+                           jitter_p50_us=self.schedule.lateness.percentile_us(50),
+                           jitter_p99_us=self.schedule.lateness.percentile_us(99))
+            return out
+
+    return Pinger()
+
+
+def _echo_node(context):
+    from rclpy.node import Node
+    from sensor_msgs.msg import JointState
+    from uvg_ros_msgs.msg import EffortCommand
+
+    from uvg_ros.model.names import MOTOR_NAMES
+    from uvg_ros.ros import topics
     from uvg_ros.ros.nodes.common import qos
 
-    echo = subprocess.Popen([sys.executable, "-c", ECHO], env=env, stdin=subprocess.DEVNULL)
-    context = rclpy.Context()
-    rclpy.init(context=context, domain_id=int(env["ROS_DOMAIN_ID"]))
+    class Echo(Node):
+        def __init__(self):
+            super().__init__("bench_echo", context=context)
+            self.pub = self.create_publisher(EffortCommand, PONG, qos(topics.EFFORT_COMMAND))
+            self.create_subscription(JointState, PING, self.on_ping, qos(topics.JOINT_STATES))
+
+        def on_ping(self, msg):
+            reply = EffortCommand(name=list(MOTOR_NAMES), effort=[0.0] * 4, controller="echo")
+            reply.header.stamp = msg.header.stamp
+            self.pub.publish(reply)
+
+    return Echo()
+
+
+def role_main(args) -> int:
+    """One process of the ping-pong: ``ping``, ``echo`` or ``both`` (composed)."""
+    import rclpy
+
+    from uvg_ros.ros.nodes.common import make_executor
+
+    rclpy.init()
+    nodes = []
+    if args.role in ("ping", "both"):
+        nodes.append(_ping_node(None, args.period, args.ticks, args.names.split(","),
+                                args.lockstep))
+    if args.role in ("echo", "both"):
+        nodes.append(_echo_node(None))
+    executor = make_executor(args.executor)
+    for node in nodes:
+        executor.add_node(node)
+    pinger = nodes[0] if args.role != "echo" else None
+    end = time.monotonic() + 600
     try:
-        node = Node("bench_ping", context=context)
-        got = []
-        node.create_subscription(EffortCommand, "/bench_pong", lambda m: got.append(m),
-                                 qos(topics.EFFORT_COMMAND))
-        pub = node.create_publisher(JointState, "/bench_ping", qos(topics.JOINT_STATES))
-        from rclpy.executors import SingleThreadedExecutor
+        while time.monotonic() < end and not (pinger and pinger.done):
+            executor.spin_once(timeout_sec=0.05)
+    except KeyboardInterrupt:
+        pass
+    if pinger is not None:
+        print(json.dumps(pinger.result()), flush=True)
+    rclpy.try_shutdown()
+    return 0
 
-        ex = SingleThreadedExecutor(context=context)
-        ex.add_node(node)
-        msg = JointState(name=[f"j{i}" for i in range(8)], position=[0.1] * 8,
-                         velocity=[0.2] * 8, effort=[0.3] * 8)
 
-        def one(k):
-            msg.header.stamp.sec = k
-            got.clear()
-            pub.publish(msg)
-            end = time.monotonic() + 0.5
-            while not got and time.monotonic() < end:
-                ex.spin_once(timeout_sec=0.01)
-            return bool(got)
-
-        warm_end = time.monotonic() + 30
-        while not one(0):  # discovery, then a few warm-up round trips
-            if time.monotonic() > warm_end:
-                raise RuntimeError("no echo within 30 s")
-        for k in range(50):
-            one(k)
-        start = time.perf_counter()
-        for k in range(round_trips):
-            one(k)
-        return round_trips / (time.perf_counter() - start)
+def ping_pong(env: dict, layout: str, period: float, ticks: int, names: list[str],
+              executor: str, lockstep: bool = False) -> dict:
+    """Run the bare ping-pong in ``layout`` and return the pinger's figures."""
+    base = [sys.executable, __file__, "--period", str(period), "--ticks", str(ticks),
+            "--names", ",".join(names), "--executor", executor] + \
+        (["--lockstep"] if lockstep else [])
+    echo = None
+    if layout == "separate":
+        echo = subprocess.Popen(base + ["--role", "echo"], env=env, stdin=subprocess.DEVNULL,
+                                stdout=subprocess.DEVNULL)
+    try:
+        done = subprocess.run(base + ["--role", "ping" if echo else "both"], env=env,
+                              capture_output=True, text=True, stdin=subprocess.DEVNULL,
+                              timeout=900)
     finally:
-        rclpy.try_shutdown(context=context)
-        echo.terminate()
-        echo.wait(10)
+        if echo is not None:
+            echo.send_signal(2)
+            try:
+                echo.wait(10)
+            except subprocess.TimeoutExpired:
+                echo.kill()
+    if done.returncode != 0 or not done.stdout.strip():
+        raise RuntimeError(f"ping-pong failed: {done.stderr.strip()[-500:]}")
+    return json.loads(done.stdout.strip().splitlines()[-1])
+
+
+# --------------------------------------------------------------------------- the stack
+def run_params(base: Path, tmp: Path, rate: float, executor: str) -> Path:
+    """``base`` with biped_sim's control period 1/``rate`` and the executor set."""
+    data = yaml.safe_load(base.read_text())
+    data["biped_sim"]["ros__parameters"]["control_period"] = 1.0 / rate
+    data["/**"]["ros__parameters"]["executor"] = executor
+    for key in ("biped_file", "trajectory_file"):
+        for section in data.values():
+            value = (section.get("ros__parameters") or {}).get(key)
+            if isinstance(value, str) and not Path(value).is_absolute():
+                section["ros__parameters"][key] = str((base.parent / value).resolve())
+    path = tmp / f"{base.stem}-{rate:g}hz.yaml"
+    path.write_text(yaml.safe_dump(data))
+    return path
+
+
+def stack(env: dict, params: Path, tmp: Path, mode: str, layout: str, steps: int) -> dict:
+    """``uvg-ros run --json`` of ``params``; its summary plus biped_sim's time split."""
+    bag = tmp / f"{params.stem}-{mode}-{layout}.mcap"
+    cmd = [sys.executable, "-m", "uvg_ros.cli", "run", "--params", str(params), "--steps",
+           str(steps), "--mode", mode, "--compose" if layout == "composed" else "--no-compose",
+           "--bag", str(bag), "--json"]
+    done = subprocess.run(cmd, env=env, capture_output=True, text=True,
+                          stdin=subprocess.DEVNULL, timeout=1800)
+    try:
+        summary = json.loads(done.stdout.strip().splitlines()[-1])
+    except (IndexError, ValueError):
+        raise RuntimeError(f"uvg-ros run failed: {done.stderr.strip()[-800:]}") from None
+    log = bag.with_suffix(".logs") / "biped_sim.log"
+    split = ""
+    for line in log.read_text(errors="replace").splitlines():
+        if "time per period (us): " in line:
+            split = line.split("time per period (us): ")[1]
+    summary["time_per_period_us"] = split
+    if bag.is_file() and summary["status"] in ("done", "failed"):
+        summary.update(bag_throughput(bag))
+    return summary
 
 
 def bag_throughput(bag: Path) -> dict:
-    """Control steps per second and lost messages, from the recording alone."""
+    """Control steps per wall second, from the recorder's receive times."""
     from uvg_ros.ros.bag import BagReader
 
-    reader = BagReader(bag)
-    times = [m.log_time for m in reader.messages(["/joint_states"], decode=False)]
-    final = [m.message for m in reader.messages(["/sim_status"])][-1]
-    c = {k: int(v) for k, v in (kv.split("=") for kv in final.detail.split("; ")[-1].split())}
-    counts = reader.info.counts
-    return {"control_steps": c["applied"],
-            "steps_per_s": (len(times) - 1) / ((times[-1] - times[0]) * 1e-9),
-            "status": final.status,
-            "lost": {"/joint_states": c["states"] + c["resends"] - counts["/joint_states"],
-                     "/applied_effort": c["applied"] - counts["/applied_effort"],
-                     "/clock": c["states"] - counts["/clock"]}}
+    times = [m.log_time for m in BagReader(bag).messages(["/joint_states"], decode=False)]
+    return {"steps_per_s": (len(times) - 1) / ((times[-1] - times[0]) * 1e-9)}
 
 
-def lockstep_stand_in(env: dict, tmp: Path) -> dict:
-    from graph_support import COMPASS, Graph, compass_scenario, write_params
+def state_names(params: Path) -> list[str]:
+    """The names of the simulator's JointState for the file's design."""
+    from uvg_ros.model import params as biped_params
+    from uvg_ros.model.equations import BipedModel
+    from uvg_ros.model.names import coordinate_names
+    from uvg_ros.ros import topics
+    from uvg_ros.ros.run_description import describe_run
 
-    _, q0, dq0, stance = compass_scenario()
-    bag = tmp / "bench.mcap"
-    params = write_params(tmp / "bench.yaml", COMPASS, q0, dq0, stance, bag,
-                          control_period=0.001, steps=4, startup_timeout=60.0,
-                          command_timeout=2.0,
-                          wait_for_subscribers=["/joint_states=3", "/applied_effort=2",
-                                                "/gait_events=2", "/sim_status=1", "/clock=1",
-                                                "/biped_markers=1"])
-    g = Graph(tmp, int(env["ROS_DOMAIN_ID"]))
-    for name in ("recorder", "cot_monitor"):
-        g.node(name, params)
-    g.start("controller", [str(REPO / "test" / "graph_support.py")], params)
-    g.node("biped_sim", params)
-    g.wait("biped_sim", 600)
-    for name in ("controller", "cot_monitor", "recorder"):  # the recorder last: it drains
-        g.stop(name)
-    return bag_throughput(bag)
+    model = BipedModel(biped_params.load(describe_run(params).biped_file))
+    return [*coordinate_names(model.n), topics.STANCE_NAME]
 
 
-def lockstep_launcher(env: dict, tmp: Path, params: Path) -> dict:
-    bag = tmp / "bench.mcap"
-    done = subprocess.run([sys.executable, "-m", "uvg_ros.cli", "run", "--params",
-                           str(params), "--bag", str(bag), "--json"], env=env,
-                          capture_output=True, text=True, stdin=subprocess.DEVNULL)
-    if not bag.is_file():
-        raise RuntimeError(f"uvg-ros run wrote no bag: {done.stderr.strip()}")
-    return bag_throughput(bag)
-
-
-def library_rate() -> float:
-    """Control steps per second of the same scenario without ROS (sim.session.reference_run)."""
-    from graph_support import compass_scenario, compass_uvg
-
-    from uvg_ros.metrics.cot_stream import CotStream
-    from uvg_ros.sim.session import SimSession, reference_run
-
-    model, q0, dq0, stance = compass_scenario()
-    session = SimSession(model, 0.0, 0.001, q0, dq0, stance, steps=4)
-    start = time.perf_counter()
-    reference_run(session, compass_uvg(model, 0.001), CotStream(model))
-    return session.counters.commands_applied / (time.perf_counter() - start)
+def pct(x: float) -> str:
+    return f"{100 * x:.2f} %"
 
 
 def main(argv=None) -> int:
     parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
+    parser.add_argument("--rates", type=float, nargs="+", default=[1000.0, 500.0, 250.0])
+    parser.add_argument("--steps", type=int, default=10)
+    parser.add_argument("--layouts", nargs="+", default=["separate", "composed"],
+                        choices=["separate", "composed"])
+    parser.add_argument("--params", type=Path, default=REPO / "config" / "uvg.yaml")
+    parser.add_argument("--ticks", type=int, default=3000, help="ping-pong ticks per case")
     parser.add_argument("--round-trips", type=int, default=2000)
-    parser.add_argument("--params", type=Path, help="run this file via uvg-ros run")
+    parser.add_argument("--executor", default="events", choices=["events", "single_threaded"])
+    parser.add_argument("--skip-lockstep", action="store_true")
+    parser.add_argument("--skip-realtime", action="store_true")
+    # one process of the ping-pong (internal)
+    parser.add_argument("--role", choices=["ping", "echo", "both"], help=argparse.SUPPRESS)
+    parser.add_argument("--period", type=float, help=argparse.SUPPRESS)
+    parser.add_argument("--names", help=argparse.SUPPRESS)
+    parser.add_argument("--lockstep", action="store_true", help=argparse.SUPPRESS)
     args = parser.parse_args(argv)
+    if args.role:
+        return role_main(args)
+
+    rosenv.prepare_current_process()
     domain = rosenv.free_domain_id()
     env = rosenv.ros_environment(domain_id=domain)
-    rosenv.prepare_current_process()
-    with tempfile.TemporaryDirectory() as tmp:
-        rate = ping_pong(env, args.round_trips)
-        print(f"ping-pong: {rate:.0f} round trips/s (JointState out, EffortCommand back)")
-        run = (lockstep_launcher(env, Path(tmp), args.params) if args.params
-               else lockstep_stand_in(env, Path(tmp)))
-    library = library_rate() if not args.params else None
-    if library:
-        print(f"library alone, same scenario in one process: {library:.0f} control steps/s")
-    ratio = run["steps_per_s"] / rate
-    print(f"lockstep at 1 kHz control: {run['steps_per_s']:.0f} control steps/s "
-          f"({run['control_steps']} steps, status {run['status']}), "
-          f"{ratio:.2f} of the ping-pong rate; {run['steps_per_s'] / 1000:.2f}x real time")
-    print(f"recorder lost messages: {run['lost']}")
-    print(json.dumps({"ping_pong_per_s": rate, **run, "ratio": ratio,
-                      "library_steps_per_s": library}))
+    env["PYTHONPATH"] = os.pathsep.join([str(REPO), env.get("PYTHONPATH", "")])
+    names = state_names(args.params)
+    results: dict = {"realtime": [], "executor": args.executor}
+    with tempfile.TemporaryDirectory() as tmp_name:
+        tmp = Path(tmp_name)
+        if not args.skip_realtime:
+            for layout in args.layouts:
+                for rate in args.rates:
+                    period = 1.0 / rate
+                    bare = ping_pong(env, layout, period, args.ticks, names, args.executor)
+                    run = stack(env, run_params(args.params, tmp, rate, args.executor), tmp,
+                                "realtime", layout, args.steps)
+                    due = max(run.get("deadlines") or 0, 1)
+                    frac = run["missed_deadlines"] / due
+                    bound = 1.5 * bare["missed_fraction"] + 0.002
+                    row = {"layout": layout, "rate_hz": rate, "ping_pong": bare,
+                           "stack": {k: run.get(k) for k in (
+                               "status", "detail", "steps", "cot", "missed_deadlines",
+                               "deadlines", "overruns", "late_replies",
+                               "tick_jitter_p50_s", "tick_jitter_p99_s",
+                               "reply_latency_p50_s", "reply_latency_p99_s",
+                               "wall_time_s", "sim_time_s", "time_per_period_us")},
+                           "stack_missed_fraction": frac, "bound": bound,
+                           "within_bound": frac <= bound}
+                    results["realtime"].append(row)
+                    print(f"{layout} {rate:g} Hz: ping-pong missed {bare['missed']} of "
+                          f"{bare['ticks']} ({pct(bare['missed_fraction'])}), reply p50 "
+                          f"{bare['reply_p50_us']} us p99 {bare['reply_p99_us']} us, jitter "
+                          f"p50 {bare['jitter_p50_us']} us p99 {bare['jitter_p99_us']} us, "
+                          f"{bare['overruns']} overruns", flush=True)
+                    jit = run.get("tick_jitter_p50_s"), run.get("tick_jitter_p99_s")
+                    rep = run.get("reply_latency_p50_s"), run.get("reply_latency_p99_s")
+
+                    def us(x):
+                        return "n/a" if x is None else f"{1e6 * x:.0f} us"
+                    print(f"  stack: {run['status']} ({run.get('detail')}), "
+                          f"{run['steps']} steps, missed {run['missed_deadlines']} of "
+                          f"{run.get('deadlines')} ({pct(frac)}; bound {pct(bound)}: "
+                          f"{'within' if frac <= bound else 'OVER'}), {run.get('overruns')} "
+                          f"overruns, jitter p50 {us(jit[0])} p99 {us(jit[1])}, reply p50 "
+                          f"{us(rep[0])} p99 {us(rep[1])}, COT {run['cot']:.5f}, "
+                          f"{run['sim_time_s']:.2f} s simulated in {run['wall_time_s']:.1f} s "
+                          "wall", flush=True)
+                    print(f"  biped_sim time per period (us): {run['time_per_period_us']}",
+                          flush=True)
+        if not args.skip_lockstep:
+            rate = args.rates[0]
+            bare = ping_pong(env, "separate", 0.0, args.round_trips, names, args.executor,
+                             lockstep=True)
+            run = stack(env, run_params(args.params, tmp, rate, args.executor), tmp,
+                        "lockstep", "separate", args.steps)
+            ratio = run.get("steps_per_s", 0.0) / bare["round_trips_per_s"]
+            results["lockstep"] = {"rate_hz": rate, "ping_pong_per_s":
+                                   bare["round_trips_per_s"], "ping_pong": bare,
+                                   "status": run["status"], "cot": run["cot"],
+                                   "steps_per_s": run.get("steps_per_s"), "ratio": ratio,
+                                   "wall_time_s": run["wall_time_s"],
+                                   "sim_time_s": run["sim_time_s"],
+                                   "time_per_period_us": run["time_per_period_us"]}
+            print(f"lockstep {rate:g} Hz (separate): ping-pong {bare['round_trips_per_s']:.0f} "
+                  f"round trips/s (p50 {bare['reply_p50_us']} us); stack "
+                  f"{run.get('steps_per_s', 0):.0f} control steps/s, ratio {ratio:.2f} "
+                  f"(goal >= 0.5); {run['status']}, {run['sim_time_s']:.2f} s simulated in "
+                  f"{run['wall_time_s']:.1f} s wall", flush=True)
+            print(f"  biped_sim time per period (us): {run['time_per_period_us']}", flush=True)
+            slow = args.rates[-1]
+            realtime = [r for r in results["realtime"] if r["rate_hz"] == slow]
+            if realtime:
+                locked = run if slow == rate else stack(
+                    env, run_params(args.params, tmp, slow, args.executor), tmp, "lockstep",
+                    "separate", args.steps)
+                for r in realtime:
+                    diff = r["stack"]["cot"] / locked["cot"] - 1.0
+                    r["cot_vs_lockstep"] = diff
+                    print(f"COT at {slow:g} Hz: lockstep {locked['cot']:.5f}, realtime "
+                          f"{r['layout']} {r['stack']['cot']:.5f} ({100 * diff:+.3f} %)")
+    rosenv.release_domain_id(domain)
+    print(json.dumps(results))
     return 0
 
 
