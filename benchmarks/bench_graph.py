@@ -70,6 +70,7 @@ def _ping_node(context, period: float, ticks: int, names: list[str], lockstep: b
                                   effort=[0.3] * n)
             self.schedule = TickSchedule(period)
             self.latency = Samples()
+            self.publish_time = Samples()
             self.seq, self.answered, self.missed, self.sent = 0, -1, 0, 0.0
             self.started = self.finished_at = 0.0
             self.done = False
@@ -92,7 +93,9 @@ def _ping_node(context, period: float, ticks: int, names: list[str], lockstep: b
         def ping(self):
             self.seq += 1
             self.msg.header.stamp.sec = self.seq
+            began = time.perf_counter()
             self.pub.publish(self.msg)
+            self.publish_time.add(time.perf_counter() - began)
             self.sent = time.monotonic()
 
         def on_tick_first(self):
@@ -127,6 +130,8 @@ def _ping_node(context, period: float, ticks: int, names: list[str], lockstep: b
         def result(self) -> dict:
             wall = self.finished_at - self.started
             out = {"ticks": self.seq, "wall_s": wall,
+                   "publish_p50_us": self.publish_time.percentile_us(50),
+                   "publish_p99_us": self.publish_time.percentile_us(99),
                    "reply_p50_us": self.latency.percentile_us(50),
                    "reply_p99_us": self.latency.percentile_us(99)}
             if lockstep:

@@ -14,8 +14,9 @@
 
 biped_sim:
   ros__parameters:
-    mode: lockstep
+    mode: lockstep          # or realtime (uvg-ros run --mode realtime)
     control_period: 0.001   # s: states at 1 kHz; the NMPC solves every Ts and holds
+    clock_period: 0.01      # s simulated between /clock messages (lockstep; 100 Hz)
     slope_deg: 0.0
     steps: 10
     torque_limits: [50.0, 50.0, 50.0, 50.0]

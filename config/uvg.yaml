@@ -16,10 +16,15 @@
     # Virtual slope a* of the passive gait UVG replicates on level ground (deg,
     # downhill < 0); also picks the initial state (the passive gait at a*).
     a_star_deg: -0.6
+    # Process layout: false = biped_sim and the controller in a process each, as
+    # deployed; true = both nodes on one executor in one process (uvg-ros run --compose).
+    compose: false
+    # rclpy executor of every node: events (EventsExecutor) or single_threaded.
+    executor: events
 
 biped_sim:
   ros__parameters:
-    mode: lockstep          # or realtime
+    mode: lockstep          # or realtime (uvg-ros run --mode realtime)
     control_period: 0.001   # s: 1 kHz zero-order hold
     slope_deg: 0.0          # level ground
     steps: 10               # heelstrikes, then the run is done (0: until a failure)
@@ -29,11 +34,13 @@ biped_sim:
     startup_timeout: 60.0   # s wall for discovery and the first command
     resend_period: 0.1      # s wall between re-sends of the first state
     marker_period: 0.02     # s simulated between stick-figure markers (50 Hz)
+    clock_period: 0.01      # s simulated between /clock messages (lockstep; 100 Hz)
     status_period: 0.5      # s wall between SimStatus messages
 
 uvg_controller:
   ros__parameters:
-    diagnostics_every: 1    # ControllerDiagnostics for every update
+    diagnostics_every: 10   # ControllerDiagnostics every 10th update (closed form: the
+                            # solve time is all they say; one per period costs a message)
 
 cot_monitor:
   ros__parameters: {}

@@ -364,6 +364,7 @@ class Launch:
             **_realtime_figures(self.run_file.values["biped_sim"]["mode"],
                                 st.detail if st is not None else ""),
             "layout": "composed" if self.description.composed else "separate",
+            "startup_s": _startup(st.detail if st is not None else ""),
             "bag": str(self.bag) if self.bag.is_file() else None,
             "logs": str(self.logs),
             "recorded": counts,
@@ -430,6 +431,12 @@ def _detail_count(detail: str, key: str) -> int | None:
     """``key=N`` of a SimStatus detail, None if absent."""
     found = re.search(rf"\b{key}=(\d+)", detail)
     return int(found.group(1)) if found else None
+
+
+def _startup(detail: str) -> float | None:
+    """Seconds from biped_sim's process start to its first state (None if unknown)."""
+    ms = _detail_count(detail, "startup_ms")
+    return None if ms is None else ms * 1e-3
 
 
 def _realtime_figures(mode: str, detail: str) -> dict:

@@ -172,6 +172,9 @@ BIPED_SIM = (
           "'/joint_states=3'; empty: start at once"),
     Param("marker_period", "double", 0.02, "simulated time (s) between stick-figure "
           "markers; 0 = none", range=(0.0, 60.0)),
+    Param("clock_period", "double", 0.0, "lockstep: simulated time (s) between /clock "
+          "messages; 0 = with every state (realtime publishes none: the wall clock is the "
+          "run's clock)", range=(0.0, 60.0)),
     Param("status_period", "double", 0.5, "wall time (s) between SimStatus messages",
           range=(0.01, 3600.0)),
 )

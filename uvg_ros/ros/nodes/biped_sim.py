@@ -260,7 +260,8 @@ class BipedSim(Node):
         self.held_stamp = -1
         self.foreign_rejected = 0
         self.publisher_kinds: dict[bytes, bool] = {}  # command publisher GID -> a controller?
-        self.last_marker_t = -math.inf
+        self.last_marker_t = self.last_clock_t = -math.inf
+        self.startup_s = math.nan         # process start -> first state sent
         # realtime
         self.schedule = TickSchedule(v["control_period"])
         self.next_msg: JointState | None = None  # the next state, integrated, due at the tick
@@ -324,7 +325,9 @@ class BipedSim(Node):
         self.sent_wall = self.last_send = time.monotonic()
         began = self.spent.add("publish_state", began)
         self.session.counters.states_published += 1
-        if self.lockstep:
+        if self.lockstep and self.session.state.t - self.last_clock_t >= \
+                self.values["clock_period"] - 1e-9:
+            self.last_clock_t = self.session.state.t
             self.pub_clock.publish(Clock(clock=msg.header.stamp))
         self.maybe_publish_markers(self.session.state)
         self.spent.add("clock_markers", began)
@@ -378,6 +381,8 @@ class BipedSim(Node):
                         missed_deadlines=s.counters.missed_deadlines,
                         detail=(s.detail + "; " if s.detail else "") + s.counters.detail()
                         + f" foreign_rejected={self.foreign_rejected}"
+                        + (f" startup_ms={round(1e3 * self.startup_s)}"
+                           if math.isfinite(self.startup_s) else "")
                         + self.realtime_detail())
         msg.header.stamp = to_time(stamp_ns(s.state.t))
         self.pub_status.publish(msg)
@@ -398,7 +403,9 @@ class BipedSim(Node):
     # ------------------------------------------------------------------ the run
     def start(self):
         self.phase = "running"
-        self.get_logger().info("starting the run")
+        self.startup_s = common.process_age()
+        self.get_logger().info(f"starting the run: first state {self.startup_s:.2f} s after "
+                               "this process started")
         self.publish_state()
 
     def step(self, tau: np.ndarray, stamp: int):

@@ -314,6 +314,16 @@ def info_callbacks_as_pairs(node):
         sub._callback = on_pair  # the setter would re-derive the callback type
 
 
+def process_age() -> float:
+    """Seconds since this process started (Linux: /proc), nan where unknown."""
+    try:
+        ticks = int(Path("/proc/self/stat").read_text().rsplit(")", 1)[1].split()[19])
+        uptime = float(Path("/proc/uptime").read_text().split()[0])
+        return uptime - ticks / os.sysconf("SC_CLK_TCK")
+    except (OSError, ValueError, IndexError):
+        return float("nan")
+
+
 def make_executor(kind: str = DEFAULT_EXECUTOR, context=None):
     """An rclpy executor: ``events`` (EventsExecutor, rclpy.experimental) or
     ``single_threaded``."""
