@@ -526,7 +526,7 @@ class BipedSim(Node):
         if self.phase != "running":
             return
         self.schedule.tick()
-        self.deadlines += 1
+        self.deadlines += 1  # the previous state's: the last state has none
         if self.next_msg is None:  # its command did not come in time
             self.session.counters.missed_deadlines += 1
             tau = self.pending[1] if self.pending is not None else self.session.held
@@ -535,7 +535,6 @@ class BipedSim(Node):
         msg, self.next_msg = self.next_msg, None
         self.publish_state(msg=msg)
         if self.session.finished:
-            self.deadlines -= 1  # the last state needs no command
             self.end()
 
     def on_watchdog(self):

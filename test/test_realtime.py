@@ -1,0 +1,163 @@
+"""Realtime mode, the composed control loop and the run's choice of them, without timed
+assertions: how a run is described (--mode, --compose), the tick schedule's arithmetic,
+the start cache, and whole runs of config/uvg.yaml at 250 Hz in both layouts and
+modes (test_realtime_runs).
+"""
+
+from __future__ import annotations
+
+import json
+import os
+import subprocess
+import sys
+from pathlib import Path
+
+import numpy as np
+import pytest
+import yaml
+
+from uvg_ros.ros import rosenv
+from uvg_ros.ros.bag import BagReader
+from uvg_ros.ros.nodes import biped_sim
+from uvg_ros.ros.nodes.common import TickSchedule
+from uvg_ros.ros.run_description import CONTROL_LOOP, describe_run
+
+REPO = Path(__file__).resolve().parents[1]
+UVG = REPO / "config" / "uvg.yaml"
+
+
+def write_file(tmp: Path, name: str, **shared) -> Path:
+    """config/uvg.yaml at 250 Hz with ``shared`` set in /**, biped_file absolute."""
+    data = yaml.safe_load(UVG.read_text())
+    data["/**"]["ros__parameters"].update(biped_file=str(REPO / "config" / "biped.yaml"),
+                                          **shared)
+    data["biped_sim"]["ros__parameters"]["control_period"] = 0.004
+    path = tmp / name
+    path.write_text(yaml.safe_dump(data))
+    return path
+
+
+# --------------------------------------------------------------------------- description
+def test_mode_option_overrides_the_file(tmp_path):
+    realtime_file = write_file(tmp_path, "rt.yaml")
+    data = yaml.safe_load(realtime_file.read_text())
+    data["biped_sim"]["ros__parameters"]["mode"] = "realtime"
+    realtime_file.write_text(yaml.safe_dump(data))
+
+    def mode(run):
+        sim = run.node("biped_sim")
+        assert f"biped_sim:mode:={json.dumps(sim.overrides['mode'])}" in sim.argv()
+        return sim.overrides["mode"]
+
+    assert mode(describe_run(UVG)) == "lockstep"
+    assert mode(describe_run(UVG, mode="realtime")) == "realtime"
+    assert mode(describe_run(realtime_file)) == "realtime"
+    assert mode(describe_run(realtime_file, mode="lockstep")) == "lockstep"
+
+
+def test_compose_puts_the_controller_in_biped_sims_process(tmp_path):
+    separate = describe_run(UVG)
+    composed = describe_run(UVG, compose=True)
+    assert separate.names == ["recorder", "cot_monitor", "uvg_controller", "biped_sim"]
+    assert not separate.composed
+    assert composed.names == ["recorder", "cot_monitor", "biped_sim"] and composed.composed
+    loop = composed.nodes[-1]
+    assert loop.executable == CONTROL_LOOP and [n.name for n in loop.hosted] == \
+        ["uvg_controller"]
+    argv = loop.argv()
+    assert argv[argv.index("--controller") + 1] == "uvg"
+    assert argv.index("--controller") < argv.index("--ros-args")
+    # each node keeps the parameters it has in its own process
+    controller = separate.node("uvg_controller")
+    assert composed.node("uvg_controller").overrides == controller.overrides
+    for name, value in controller.overrides.items():
+        assert f"uvg_controller:{name}:={json.dumps(value)}" in argv
+    assert composed.node("biped_sim").overrides == separate.node("biped_sim").overrides
+    # the file's compose, and the option over it
+    in_file = write_file(tmp_path, "composed.yaml", compose=True)
+    assert describe_run(in_file).composed
+    assert not describe_run(in_file, compose=False).composed
+
+
+# --------------------------------------------------------------------------- pieces
+def test_tick_schedule_counts_skipped_periods_and_lateness():
+    schedule = TickSchedule(0.01)
+    schedule.start(now=100.0)
+    assert schedule.tick(now=100.0102) == 1             # 0.2 ms late
+    assert schedule.tick(now=100.0201) == 2
+    assert schedule.tick(now=100.0503) == 5             # ticks 3 and 4 never ran
+    assert schedule.tick(now=100.0599) == 6             # a hair early: still the next
+    assert schedule.overruns == 2
+    assert np.allclose(schedule.lateness.values, [2e-4, 1e-4, 3e-4, -1e-4], atol=1e-9)
+    assert schedule.lateness.percentile_us(50) == 150
+
+
+def test_start_state_comes_from_the_cache(tmp_path, monkeypatch):
+    """A cached start (per design, a* and library code) is used without a gait search;
+    another a* misses; a malformed entry is ignored."""
+    from uvg_ros.model import params
+    from uvg_ros.model.equations import BipedModel
+
+    monkeypatch.setenv("UVG_ROS_CACHE", str(tmp_path))
+    design = params.load(REPO / "config" / "biped.yaml")
+    model = BipedModel(design)
+    key = biped_sim.start_key(design, -0.6)
+    assert key != biped_sim.start_key(design, -0.7)
+    start = (np.arange(model.n) * 0.01, np.arange(model.n) * -0.02, 2)
+    biped_sim.start_cache_put(key, start)
+    values = {"initial_q": [], "initial_dq": [], "a_star_deg": -0.6}
+    q0, dq0, stance = biped_sim.initial_state(values, design, model,
+                                              log=pytest.fail)  # no search, no message
+    assert np.array_equal(q0, start[0]) and np.array_equal(dq0, start[1]) and stance == 2
+    assert biped_sim.start_cache_get(biped_sim.start_key(design, -0.7), model.n) is None
+    assert biped_sim.start_cache_get(key, model.n + 1) is None
+
+
+# --------------------------------------------------------------------------- runs
+def uvg_ros_run(params: Path, bag: Path, domain_id: int, *options) -> dict:
+    env = rosenv.ros_environment()
+    env["ROS_DOMAIN_ID"] = str(domain_id)
+    env["PYTHONPATH"] = os.pathsep.join([str(REPO), env.get("PYTHONPATH", "")])
+    done = subprocess.run([sys.executable, "-m", "uvg_ros.cli", "run", "--params",
+                           str(params), "--steps", "3", "--bag", str(bag), "--json",
+                           *options], env=env, capture_output=True, text=True,
+                          timeout=900, stdin=subprocess.DEVNULL)
+    summary = json.loads(done.stdout.strip().splitlines()[-1])
+    assert done.returncode == 0 and summary["problems"] == [], (summary, done.stderr)
+    return summary
+
+
+def test_realtime_runs(tmp_path, domain_id):
+    """config/uvg.yaml at 250 Hz, 3 steps: lockstep in a process each, lockstep composed,
+    realtime composed. Composition changes no number of a lockstep run; the realtime run
+    walks the same steps, and holding a late command for one more period changes COT
+    by far less than the issue's 1 % (the bound asked of realtime at 250 Hz)."""
+    params = write_file(tmp_path, "uvg250.yaml")
+    lockstep = uvg_ros_run(params, tmp_path / "lockstep.mcap", domain_id)
+    composed = uvg_ros_run(params, tmp_path / "composed.mcap", domain_id, "--compose")
+    realtime = uvg_ros_run(params, tmp_path / "realtime.mcap", domain_id, "--compose",
+                           "--mode", "realtime")
+
+    assert (lockstep["mode"], lockstep["layout"]) == ("lockstep", "separate")
+    assert (composed["mode"], composed["layout"]) == ("lockstep", "composed")
+    assert (realtime["mode"], realtime["layout"]) == ("realtime", "composed")
+    assert set(composed["exit_codes"]) == {"biped_sim", "cot_monitor", "recorder"}
+    for key in ("steps", "sim_time_s", "speed_mps", "cot", "joint_states_published"):
+        assert composed[key] == lockstep[key], key  # the same numbers, bit for bit
+    assert lockstep["missed_deadlines"] == lockstep["deadlines"] == lockstep["overruns"] == 0
+    assert lockstep["tick_jitter_p50_s"] is None and lockstep["reply_latency_p50_s"] is None
+    assert 0.0 < lockstep["startup_s"] < lockstep["wall_time_s"]
+
+    assert realtime["status"] == "done" and realtime["steps"] == 3
+    assert realtime["cot"] == pytest.approx(lockstep["cot"], rel=0.01)
+    # every state but the last had a deadline: one per applied command
+    applied = BagReader(tmp_path / "realtime.mcap").info.counts["/applied_effort"]
+    assert realtime["deadlines"] == applied
+    assert 0 <= realtime["missed_deadlines"] <= realtime["deadlines"]
+    assert 0 <= realtime["late_replies"] <= realtime["deadlines"]
+    assert realtime["overruns"] >= 0
+    for name in ("tick_jitter", "reply_latency"):
+        p50, p99 = realtime[f"{name}_p50_s"], realtime[f"{name}_p99_s"]
+        assert 0.0 <= p50 <= p99 < realtime["wall_time_s"], name
+    # one control period per applied command (the last one ends at the heelstrike)
+    assert (applied - 1) * 0.004 < realtime["sim_time_s"] <= applied * 0.004 + 1e-9
