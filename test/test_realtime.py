@@ -142,8 +142,11 @@ def test_realtime_runs(tmp_path, domain_id):
     assert (composed["mode"], composed["layout"]) == ("lockstep", "composed")
     assert (realtime["mode"], realtime["layout"]) == ("realtime", "composed")
     assert set(composed["exit_codes"]) == {"biped_sim", "cot_monitor", "recorder"}
-    for key in ("steps", "sim_time_s", "speed_mps", "cot", "joint_states_published"):
+    for key in ("steps", "sim_time_s", "speed_mps", "cot"):
         assert composed[key] == lockstep[key], key  # the same numbers, bit for bit
+    counts = {name: BagReader(tmp_path / f"{name}.mcap").info.counts
+              for name in ("lockstep", "composed", "realtime")}
+    assert counts["composed"]["/applied_effort"] == counts["lockstep"]["/applied_effort"]
     assert lockstep["missed_deadlines"] == lockstep["deadlines"] == lockstep["overruns"] == 0
     assert lockstep["tick_jitter_p50_s"] is None and lockstep["reply_latency_p50_s"] is None
     assert 0.0 < lockstep["startup_s"] < lockstep["wall_time_s"]
@@ -151,7 +154,7 @@ def test_realtime_runs(tmp_path, domain_id):
     assert realtime["status"] == "done" and realtime["steps"] == 3
     assert realtime["cot"] == pytest.approx(lockstep["cot"], rel=0.01)
     # every state but the last had a deadline: one per applied command
-    applied = BagReader(tmp_path / "realtime.mcap").info.counts["/applied_effort"]
+    applied = counts["realtime"]["/applied_effort"]
     assert realtime["deadlines"] == applied
     assert 0 <= realtime["missed_deadlines"] <= realtime["deadlines"]
     assert 0 <= realtime["late_replies"] <= realtime["deadlines"]
