@@ -57,14 +57,20 @@ def _ping_node(context, period: float, ticks: int, names: list[str], lockstep: b
     from uvg_ros_msgs.msg import EffortCommand
 
     from uvg_ros.ros import topics
-    from uvg_ros.ros.nodes.common import Samples, TickSchedule, qos, steady_timer
+    from uvg_ros.ros.nodes.common import (
+        Samples,
+        TickSchedule,
+        qos,
+        steady_timer,
+        take_queued,
+    )
 
     class Pinger(Node):
         def __init__(self):
             super().__init__("bench_ping", context=context)
             self.pub = self.create_publisher(JointState, PING, qos(topics.JOINT_STATES))
-            self.create_subscription(EffortCommand, PONG, self.on_pong,
-                                     qos(topics.EFFORT_COMMAND))
+            self.sub = self.create_subscription(EffortCommand, PONG, self.on_pong,
+                                                qos(topics.EFFORT_COMMAND))
             n = len(names)
             self.msg = JointState(name=names, position=[0.1] * n, velocity=[0.2] * n,
                                   effort=[0.3] * n)
@@ -101,8 +107,10 @@ def _ping_node(context, period: float, ticks: int, names: list[str], lockstep: b
         def on_tick_first(self):
             self.ping()
 
-        def on_tick(self):
+        def on_tick(self):  # biped_sim's on_tick without the simulation
             self.schedule.tick()
+            if self.answered != self.seq:
+                take_queued(self.sub, lambda msg, _info: self.on_pong(msg))
             if self.answered != self.seq:
                 self.missed += 1
             if self.seq >= ticks:

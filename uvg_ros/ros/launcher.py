@@ -124,7 +124,11 @@ def run(args) -> int:
         if description.live_port is not None and not args.json:
             print(f"live view: ws://{LIVE_HOST}:{description.live_port} (Foxglove: Open "
                   "connection -> Foxglove WebSocket)", flush=True)
-        summary = Launch(description, domain, args.timeout).execute()
+        launch = Launch(description, domain, args.timeout)
+        if not args.json:  # what biped_sim does before the run starts (code generation)
+            launch.progress = lambda line: print(f"biped_sim: {line}", file=sys.stderr,
+                                                 flush=True)
+        summary = launch.execute()
     finally:
         if domain is not None:
             rosenv.release_domain_id(domain)
@@ -210,6 +214,8 @@ class Launch:
         controller = CONTROLLERS[self.run_file.controller]
         self.publishers = {t.name: controller if t.publisher == "controller" else t.publisher
                            for t in topics.ALL}
+        self.progress = None          # callable(line) for biped_sim's start-up log lines
+        self._progress_at = 0         # bytes of its log shown so far
 
     # ------------------------------------------------------------------ processes
     def start(self, node: NodeLaunch, env: dict):
@@ -307,9 +313,30 @@ class Launch:
             now = time.monotonic()
             if now - checked >= GRAPH_CHECK_S:
                 self._check_graph(listener)
+                self._show_progress()
                 checked = now
             if now - started > self.timeout:
                 return f"the run took longer than --timeout {self.timeout:g} s"
+
+    def _show_progress(self):
+        """biped_sim's INFO lines up to "starting the run", through ``progress``."""
+        if self.progress is None:
+            return
+        try:
+            with open(self.logs / "biped_sim.log", "rb") as log:
+                log.seek(self._progress_at)
+                text = log.read().decode(errors="replace")
+        except OSError:
+            return
+        complete = text[:text.rfind("\n") + 1]
+        self._progress_at += len(complete.encode())
+        for line in complete.splitlines():
+            match = _LOG_PREFIX.match(line)
+            if match and match["level"] == "INFO":
+                self.progress(line[match.end():])
+                if "starting the run" in line:
+                    self.progress = None
+                    return
 
     def _check_graph(self, listener, final: bool = False):
         for line in listener.foreign_publishers(self.publishers, final):

@@ -76,8 +76,6 @@ from visualization_msgs.msg import Marker, MarkerArray
 
 import uvg_ros
 from uvg_ros.errors import ParameterError
-from uvg_ros.gait.passive import find_passive_gait, passive_model
-from uvg_ros.gait.walk import uvg_setup
 from uvg_ros.model import params as biped_params
 from uvg_ros.model.codegen import cache_dir
 from uvg_ros.model.equations import BipedModel
@@ -132,6 +130,9 @@ def initial_state(values: dict, params, model: BipedModel, log=print):
     log(f"no cached start for {params.name} at a* = {values['a_star_deg']:g} deg: finding "
         "the passive gait (Newton on the step map; a first run also generates and "
         "compiles its C code), once per design")
+    from uvg_ros.gait.passive import find_passive_gait, passive_model  # scipy.optimize:
+    from uvg_ros.gait.walk import uvg_setup  # imported only when there is a search to do
+
     started = time.monotonic()
     gait = find_passive_gait(passive_model(params), math.radians(values["a_star_deg"]))
     q0, dq0, stance = uvg_setup(model, gait).initial
@@ -280,8 +281,9 @@ class BipedSim(Node):
                                                  qos(topics.MARKERS))
         self.pub_applied = self.create_publisher(EffortCommand, topics.APPLIED_EFFORT.name,
                                                  qos(topics.APPLIED_EFFORT))
-        self.create_subscription(EffortCommand, topics.EFFORT_COMMAND.name,
-                                 self.on_effort_command, qos(topics.EFFORT_COMMAND))
+        self.sub_command = self.create_subscription(
+            EffortCommand, topics.EFFORT_COMMAND.name, self.on_effort_command,
+            qos(topics.EFFORT_COMMAND))
         self.watchdog = self.create_timer(min(0.05, v["resend_period"]), self.on_watchdog)
         self.status_timer = self.create_timer(v["status_period"], self.publish_status)
         self.tick_timer = None
@@ -527,6 +529,8 @@ class BipedSim(Node):
             return
         self.schedule.tick()
         self.deadlines += 1  # the previous state's: the last state has none
+        if self.next_msg is None:
+            common.take_queued(self.sub_command, self.on_effort_command)
         if self.next_msg is None:  # its command did not come in time
             self.session.counters.missed_deadlines += 1
             tau = self.pending[1] if self.pending is not None else self.session.held

@@ -271,6 +271,24 @@ class TickSchedule:
         return index
 
 
+def take_queued(subscription, callback) -> int:
+    """Take the messages waiting in ``subscription``'s reader and pass each to
+    ``callback(msg, info)`` now, ahead of the executor; returns how many.
+
+    For a tick that runs while the command it checks for is already here: executors
+    dispatch a due timer before a waiting message, so the tick would see no command
+    and count a miss for a reply that did arrive in time. The executor later finds the
+    reader empty and skips it."""
+    taken = 0
+    with subscription.handle:
+        while True:
+            pair = subscription.handle.take_message(subscription.msg_type, subscription.raw)
+            if pair is None:
+                return taken
+            callback(*pair)
+            taken += 1
+
+
 class Samples:
     """Durations (s) kept as they come; percentiles at the end (a run is <= 1e6)."""
 
