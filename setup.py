@@ -16,6 +16,7 @@ NODES = [
     "nmpc_controller",
     "cot_monitor",
     "recorder",
+    "control_loop",  # biped_sim + the controller in one process (uvg-ros run --compose)
 ]
 
 setup(

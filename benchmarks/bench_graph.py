@@ -181,6 +181,7 @@ def _echo_node(context):
 def role_main(args) -> int:
     """One process of the ping-pong: ``ping``, ``echo`` or ``both`` (composed)."""
     import rclpy
+    from rclpy.executors import ExternalShutdownException
 
     from uvg_ros.ros.nodes.common import make_executor
 
@@ -199,8 +200,8 @@ def role_main(args) -> int:
     try:
         while time.monotonic() < end and not (pinger and pinger.done):
             executor.spin_once(timeout_sec=0.05)
-    except KeyboardInterrupt:
-        pass
+    except (KeyboardInterrupt, ExternalShutdownException):
+        pass  # the echo's end: SIGINT from the bench
     if pinger is not None:
         print(json.dumps(pinger.result()), flush=True)
     rclpy.try_shutdown()

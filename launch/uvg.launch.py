@@ -30,12 +30,21 @@ def nodes(context):
     run = describe_run(given["params"] or default_params_file(),
                        steps=int(given["steps"]) if given["steps"] else None,
                        bag=given["bag"] or None)
-    return [Node(package="uvg_ros", executable=node.executable, name=node.name,
-                 parameters=[str(node.params_file), node.overrides],
-                 additional_env=node.env, output="screen",
-                 on_exit=Shutdown(reason=f"{ENDS_RUN} ended the run")
-                 if node.name == ENDS_RUN else None)
-            for node in run.nodes]
+    return [_node(node) for node in run.nodes]
+
+
+def _node(node):
+    """A launch_ros Node of a described node; a process hosting several (the composed
+    control loop) gets its parameters per node name, and no name remapping, which
+    would rename every node in it."""
+    ends = Shutdown(reason=f"{ENDS_RUN} ended the run") if node.name == ENDS_RUN else None
+    if node.hosted:
+        return Node(package="uvg_ros", executable=node.executable,
+                    arguments=list(node.arguments), ros_arguments=node.ros_arguments()[1:],
+                    additional_env=node.env, output="screen", on_exit=ends)
+    return Node(package="uvg_ros", executable=node.executable, name=node.name,
+                parameters=[str(node.params_file), node.overrides],
+                additional_env=node.env, output="screen", on_exit=ends)
 
 
 def generate_launch_description():
