@@ -338,7 +338,8 @@ def main(argv=None) -> int:
                     bound = 1.5 * bare["missed_fraction"] + 0.002
                     row = {"layout": layout, "rate_hz": rate, "ping_pong": bare,
                            "stack": {k: run.get(k) for k in (
-                               "status", "detail", "steps", "cot", "missed_deadlines",
+                               "status", "problems", "detail", "steps", "cot",
+                               "missed_deadlines",
                                "deadlines", "overruns", "late_replies",
                                "tick_jitter_p50_s", "tick_jitter_p99_s",
                                "reply_latency_p50_s", "reply_latency_p99_s",
@@ -366,6 +367,8 @@ def main(argv=None) -> int:
                           "wall", flush=True)
                     print(f"  biped_sim time per period (us): {run['time_per_period_us']}",
                           flush=True)
+                    for problem in run.get("problems") or []:
+                        print(f"  problem: {problem}", flush=True)
         if not args.skip_lockstep:
             rate = args.rates[0]
             bare = ping_pong(env, "separate", 0.0, args.round_trips, names, args.executor,
