@@ -37,14 +37,13 @@ def _node(node):
     """A launch_ros Node of a described node; a process hosting several (the composed
     control loop) gets its parameters per node name, and no name remapping, which
     would rename every node in it."""
-    ends = Shutdown(reason=f"{ENDS_RUN} ended the run") if node.name == ENDS_RUN else None
-    if node.hosted:
-        return Node(package="uvg_ros", executable=node.executable,
-                    arguments=list(node.arguments), ros_arguments=node.ros_arguments()[1:],
-                    additional_env=node.env, output="screen", on_exit=ends)
-    return Node(package="uvg_ros", executable=node.executable, name=node.name,
-                parameters=[str(node.params_file), node.overrides],
-                additional_env=node.env, output="screen", on_exit=ends)
+    own = dict(arguments=list(node.arguments), ros_arguments=node.ros_arguments()[1:]) \
+        if node.hosted else dict(name=node.name,
+                                 parameters=[str(node.params_file), node.overrides])
+    return Node(package="uvg_ros", executable=node.executable, additional_env=node.env,
+                output="screen", **own,
+                on_exit=Shutdown(reason=f"{ENDS_RUN} ended the run")
+                if node.name == ENDS_RUN else None)
 
 
 def generate_launch_description():
