@@ -16,6 +16,10 @@ def pytest_configure(config):
     if "ROS_DOMAIN_ID" not in os.environ:
         os.environ["ROS_DOMAIN_ID"] = str(rosenv.free_domain_id())  # held until exit
     os.environ.setdefault("ROS_AUTOMATIC_DISCOVERY_RANGE", "LOCALHOST")
+    # Progress lines start after 2 s of work, so whether a command's stderr holds them
+    # depends on the machine's load: quiet for every test (and the processes it starts);
+    # test_progress*.py turn it back on where they check it.
+    os.environ.setdefault("UVG_ROS_QUIET", "1")
     rosenv.prepare_current_process()
 
 

@@ -291,3 +291,24 @@ def test_a_solved_gait_is_read_back_from_the_design_cache(tmp_path, monkeypatch)
         walk_mod.verified_passive_gait(heavier, COMPASS_SLOPE)
     with pytest.raises(AssertionError, match="solved again"):
         walk_mod.verified_passive_gait(model, COMPASS_SLOPE * 1.01)
+
+
+@pytest.mark.parametrize(("period", "in_c"), [(None, False), (0.01, True), (0.01, False)])
+def test_reporting_each_step_leaves_the_walk_unchanged(compass_gait, period, in_c):
+    """``run(on_step=...)`` (progress) stops each call at a heelstrike: the same steps,
+    samples and final state, bit for bit, for passive, law-in-C and held walks."""
+    model, z = compass_gait.model, compass_gait.z
+    q, dq = model.state_from_reduced(z, 1)
+    slope = COMPASS_SLOPE if period is None else 0.0
+
+    def sim():
+        ctrl = None if period is None else _compass_uvg(period, in_c)
+        return Simulator(model, slope, ctrl, COMPILED)
+
+    seen = []
+    plain = sim().run(q, dq, 1, steps=4)
+    reported = sim().run(q, dq, 1, steps=4, on_step=seen.append)
+    assert [e.step for e in seen] == [1, 2, 3, 4]
+    assert seen == reported.steps == plain.steps
+    assert np.array_equal(plain.t, reported.t) and np.array_equal(plain.q, reported.q)
+    assert np.array_equal(plain.final.q, reported.final.q)

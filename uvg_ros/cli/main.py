@@ -25,6 +25,7 @@ from pathlib import Path
 
 import numpy as np
 
+from uvg_ros import progress
 from uvg_ros.cli import topt as topt_cli
 from uvg_ros.cli import walk as walk_cli
 from uvg_ros.errors import UvgError
@@ -216,6 +217,8 @@ def build_parser() -> argparse.ArgumentParser:
     for name, command in COMMANDS.items():
         p = sub.add_parser(name, help=command.help, description=command.help)
         command.add_arguments(p)
+        p.add_argument("--quiet", action="store_true",
+                       help="no progress lines on stderr (errors and warnings still)")
         p.set_defaults(_run=command.run)
     return parser
 
@@ -223,6 +226,9 @@ def build_parser() -> argparse.ArgumentParser:
 def main(argv=None) -> int:
     """Console-script entry point; returns the exit code."""
     args = build_parser().parse_args(argv)
+    if args.quiet:
+        progress.configure(quiet=True)
+        os.environ["UVG_ROS_QUIET"] = "1"  # and the nodes `run` starts
     try:
         code = args._run(args)
         sys.stdout.flush()  # here, not at exit, so that a closed pipe is caught below

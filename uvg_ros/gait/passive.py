@@ -30,6 +30,7 @@ from pathlib import Path
 import numpy as np
 from scipy.optimize import brentq
 
+from uvg_ros import progress
 from uvg_ros.gait.poincare import Gait, GaitNotFound, find_gait, scan_slopes, settle
 from uvg_ros.model.codegen import cache_dir
 from uvg_ros.model.equations import BipedModel
@@ -342,30 +343,38 @@ def scan(model: BipedModel, slopes, guess=None, start=None, misses: int = 2,
         return Scan()
     centre = start if start is not None else 0.5 * (slopes[0] + slopes[-1])
     order = sorted(range(len(slopes)), key=lambda i: abs(slopes[i] - centre))
-    points = {}
+    points: dict[int, ScanPoint] = {}
     first, start_z = None, None
-    for i in order[:start_attempts]:
-        try:
-            gait = find_passive_gait(model, slopes[i], guess)
-        except GaitNotFound as err:
-            points[i] = ScanPoint(slopes[i], None, str(err))
-            continue
-        points[i], first, start_z = ScanPoint(slopes[i], gait), i, gait.z
-        break
-    if first is not None:
-        for direction in (range(first + 1, len(slopes)), range(first - 1, -1, -1)):
-            z, missed = start_z, 0
-            for i in direction:
-                if missed >= misses:
-                    points.setdefault(i, ScanPoint(slopes[i], None,
-                                                   "not tried: continuation lost the gait"))
-                    continue
-                (slope, gait, reason), = scan_slopes(model, [slopes[i]], z)
-                points[i] = ScanPoint(slope, gait, reason)
-                if gait is None:
-                    missed += 1
-                else:
-                    z, missed = gait.z, 0
+    with progress.bar("passive scan", total=len(slopes), unit="slopes") as shown:
+
+        def found(i: int, point: ScanPoint):
+            points[i] = point
+            state = "gait" if point.gait is not None else "no gait"
+            shown.update(len(points), f"{math.degrees(point.slope):.3f} deg: {state}")
+
+        for i in order[:start_attempts]:
+            try:
+                gait = find_passive_gait(model, slopes[i], guess)
+            except GaitNotFound as err:
+                found(i, ScanPoint(slopes[i], None, str(err)))
+                continue
+            found(i, ScanPoint(slopes[i], gait))
+            first, start_z = i, gait.z
+            break
+        if first is not None:
+            for direction in (range(first + 1, len(slopes)), range(first - 1, -1, -1)):
+                z, missed = start_z, 0
+                for i in direction:
+                    if missed >= misses:
+                        points.setdefault(i, ScanPoint(slopes[i], None,
+                                                       "not tried: continuation lost the gait"))
+                        continue
+                    (slope, gait, reason), = scan_slopes(model, [slopes[i]], z)
+                    found(i, ScanPoint(slope, gait, reason))
+                    if gait is None:
+                        missed += 1
+                    else:
+                        z, missed = gait.z, 0
     result = Scan([points.get(i, ScanPoint(s, None, "not tried"))
                    for i, s in enumerate(slopes)],
                   slopes[first] if first is not None else None)

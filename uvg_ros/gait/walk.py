@@ -18,6 +18,7 @@ from dataclasses import asdict, dataclass, replace
 
 import numpy as np
 
+from uvg_ros import progress
 from uvg_ros.control.uvg import CompiledUvgController, UvgController, UvgLaw
 from uvg_ros.errors import UvgError
 from uvg_ros.gait.passive import find_passive_gait
@@ -43,8 +44,10 @@ def walk(model: BipedModel, controller: Controller | None, initial: tuple, steps
     if steps < 1:
         raise UvgError(f"steps must be >= 1 (got {steps})")
     q0, dq0, stance = initial
-    return Simulator(model, slope, controller, config or SimConfig()).run(q0, dq0, stance,
-                                                                          steps)
+    sim = Simulator(model, slope, controller, config or SimConfig())
+    with progress.bar("walk", total=steps, unit="steps") as shown:
+        return sim.run(q0, dq0, stance, steps,
+                       on_step=lambda e: shown.advance(detail=f"{e.time:.2f} s simulated"))
 
 
 def report(model: BipedModel, traj: Trajectory, a_star: float | None = None,

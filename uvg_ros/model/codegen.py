@@ -22,6 +22,8 @@ from pathlib import Path
 import casadi as ca
 import numpy as np
 
+from uvg_ros import progress
+
 _warned = False
 
 
@@ -72,7 +74,9 @@ def compile_library(functions: dict, label: str, extra_source: str = "",
     library = directory / f"{name}.so"
     if not library.exists():
         directory.mkdir(parents=True, exist_ok=True)
-        with tempfile.TemporaryDirectory(dir=directory) as tmp:
+        with progress.activity(f"generating C code for {name} (once; cached in "
+                               f"{directory})"), \
+                tempfile.TemporaryDirectory(dir=directory) as tmp:
             generator = ca.CodeGenerator(f"{name}.c", {"with_header": False})
             for fn in functions.values():
                 generator.add(fn)

@@ -13,6 +13,7 @@ import time
 
 import numpy as np
 
+from uvg_ros import progress
 from uvg_ros.model.equations import BipedModel
 from uvg_ros.model.fingerprint import model_fingerprint
 from uvg_ros.optim.problem import build
@@ -73,14 +74,18 @@ def solve_topt(model: BipedModel, settings: ToptSettings, guess: Guess,
         raise ToptError("TOPT needs at least one pass (settings.passes is empty)")
     history: list[PassResult] = []
     first = guess.source
-    for N in settings.passes:
-        result = solve_pass(model, settings, N, guess, verbose)
-        history += result.passes
-        result.passes = list(history)
-        result.guess = first
-        if on_pass is not None:
-            on_pass(result)
-        if not result.success:
-            break
-        guess = result.as_guess()
+    with progress.bar("TOPT", total=len(settings.passes), unit="passes") as shown:
+        for N in settings.passes:
+            shown.update(detail=f"IPOPT on N={N}")
+            result = solve_pass(model, settings, N, guess, verbose)
+            history += result.passes
+            result.passes = list(history)
+            result.guess = first
+            shown.advance(detail=f"N={N}: {result.passes[-1].status}, "
+                                 f"{result.passes[-1].iterations} iterations")
+            if on_pass is not None:
+                on_pass(result)
+            if not result.success:
+                break
+            guess = result.as_guess()
     return result

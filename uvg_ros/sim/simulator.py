@@ -245,8 +245,9 @@ class Simulator:
 
     # -------------------------------------------------------------------- batch API
     def run(self, q0, dq0, stance: int, steps: int, t0: float = 0.0,
-            x0: float | None = None) -> Trajectory:
-        """Simulate up to ``steps`` heelstrikes with this simulator's controller."""
+            x0: float | None = None, on_step=None) -> Trajectory:
+        """Simulate up to ``steps`` heelstrikes with this simulator's controller;
+        ``on_step(event)`` after each (progress): the same trajectory, one step per call."""
         self.reset(q0, dq0, stance, t0, x0)
         ctrl = self.controller
         limit = self.config.max_step_time
@@ -254,14 +255,21 @@ class Simulator:
         if ctrl is not None and self.compiled_integrator() is not None:
             law = compiled.compiled_law(ctrl)
             hold = _LawHold(law, ctrl.period, self.t) if law is not None else None
+        reported = 0
         while self.failure is None and len(self.steps) < steps:
             remaining = steps - len(self.steps)
+            if on_step is not None:
+                for event in self.steps[reported:]:
+                    on_step(event)
+                reported = len(self.steps)
+            # A call that runs to the next heelstrikes stops after one when reporting.
+            through = 1 if on_step is not None else remaining
             if ctrl is None:
-                self.advance(limit * remaining, None, max_steps=remaining)
+                self.advance(limit * through, None, max_steps=through)
             elif hold is not None:  # the law runs in C, updated every period there
-                self.advance(limit * remaining, hold, max_steps=remaining)
+                self.advance(limit * through, hold, max_steps=through)
             elif ctrl.period <= 0:
-                self.advance(limit * remaining, self._checked_torques, max_steps=remaining)
+                self.advance(limit * through, self._checked_torques, max_steps=through)
             else:
                 try:
                     tau = self._checked_torques(self.state)
@@ -269,6 +277,9 @@ class Simulator:
                     self.failure = Failure(stop.kind, len(self.steps), stop.t, stop.detail)
                     break
                 self.advance(ctrl.period, tau, max_steps=remaining)
+        if on_step is not None:
+            for event in self.steps[reported:]:
+                on_step(event)
         return self.trajectory()
 
     def compiled_integrator(self) -> compiled.StanceIntegrator | None:
