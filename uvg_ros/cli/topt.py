@@ -14,8 +14,8 @@ from dataclasses import asdict
 from pathlib import Path
 
 from uvg_ros.errors import UvgError
-from uvg_ros.gait.passive import find_passive_gait, passive_model
-from uvg_ros.gait.walk import report, uvg_setup, walk
+from uvg_ros.gait.passive import passive_model
+from uvg_ros.gait.walk import report, uvg_setup, verified_passive_gait, walk
 from uvg_ros.io.jsonsafe import plain
 from uvg_ros.model import params as params_mod
 from uvg_ros.model.equations import BipedModel
@@ -34,7 +34,7 @@ DEFAULT_GUESS_A_STAR_DEG = -0.40
 def _uvg_walk(model: BipedModel, a_star: float, steps: int):
     """The UVG walk at ``a_star`` (rad) on level ground from the start of its passive
     gait: its walk report (COT after one settling step)."""
-    setup = uvg_setup(model, find_passive_gait(passive_model(model.params), a_star))
+    setup = uvg_setup(model, verified_passive_gait(passive_model(model.params), a_star))
     traj = walk(model, setup.controller(), setup.initial, steps)
     return report(model, traj, a_star, setup.gait, settle_steps=1)
 

@@ -21,10 +21,10 @@ from uvg_ros.control.nmpc import NmpcController
 from uvg_ros.control.uvg import UvgLaw
 from uvg_ros.errors import UvgError
 from uvg_ros.gait.nmpc_walk import walk_nmpc
-from uvg_ros.gait.passive import find_passive_gait, passive_model
+from uvg_ros.gait.passive import passive_model
 from uvg_ros.gait.poincare import GaitNotFound
 from uvg_ros.gait.torso import analyze_torso
-from uvg_ros.gait.walk import report, uvg_setup, walk
+from uvg_ros.gait.walk import report, uvg_setup, verified_passive_gait, walk
 from uvg_ros.io.jsonsafe import plain
 from uvg_ros.model import params as params_mod
 from uvg_ros.model.equations import BipedModel
@@ -52,7 +52,7 @@ def _gait_at(params_file, reference, a_star_deg):
                        "passive gait for UVG to replicate")
     scan_hint = f"`uvg-ros passive --params {params_file} --scan` reports the range"
     try:
-        gait = find_passive_gait(reference, math.radians(a_star_deg))
+        gait = verified_passive_gait(reference, math.radians(a_star_deg))
     except GaitNotFound as err:
         raise UvgError(f"a* = {a_star_deg:g} deg is outside this design's passive range: "
                        f"{err}; {scan_hint}") from None
