@@ -289,8 +289,7 @@ def test_bag_recover_prints_one_line_and_refuses_to_overwrite(full_bag, tmp_path
     states = sum(1 for m in kept if m.topic == JS)
 
     def bag_cli(*argv):
-        # ``uvg-ros bag`` is wired in cli/main.py to the same add_arguments/run pair.
-        return subprocess.run([sys.executable, "-m", "uvg_ros.ros.bag", *map(str, argv)],
+        return subprocess.run([sys.executable, "-m", "uvg_ros.cli", "bag", *map(str, argv)],
                               capture_output=True, text=True, timeout=120,
                               stdin=subprocess.DEVNULL)
 

@@ -33,7 +33,7 @@ from uvg_ros.gait.passive import find_passive_gait, passive_model, scan
 from uvg_ros.gait.poincare import GaitNotFound
 from uvg_ros.io.jsonsafe import plain
 from uvg_ros.model import params as params_mod
-from uvg_ros.ros import analyze, launcher
+from uvg_ros.ros import analyze, bag, launcher
 
 
 @dataclass(frozen=True)
@@ -204,6 +204,8 @@ COMMANDS: dict[str, Command] = {
     "analyze": Command("analyse a recorded run (MCAP) offline: speed, COT, torques, plots "
                        f"(exit {analyze.PARTIAL} if a topic is missing)",
                        analyze.add_arguments, analyze.run),
+    "bag": Command("recordings: recover the MCAP file of a killed recorder (every complete "
+                   "chunk)", bag.add_arguments, bag.run),
     "topt": Command("trajectory optimisation of one periodic step at a given speed (TOPT)",
                     topt_cli.add_arguments, topt_cli.run),
 }
