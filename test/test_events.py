@@ -134,6 +134,9 @@ def test_stance_knee_guard_at_the_buckle_limit(stance):
     states = [_z(model, stance, (0.0, k), (0.0, other)) for k in flexions]
     straighter, at, past = _values(model, guard, stance, states)
     assert straighter > 0 and abs(at) < ZERO and past < 0
+    # the value is the margin in rad, 1 deg on each side
+    assert (straighter, past) == pytest.approx((math.radians(1.0), -math.radians(1.0)),
+                                               rel=1e-9)
     assert guard.kind == KNEE_BUCKLE
     assert guard.describe(signals_at(model, stance, states[2])) == (
         f"stance knee flexed to {CONFIG.buckle_deg + 1:.1f} deg "
@@ -150,6 +153,7 @@ def test_swing_knee_guard_at_the_knee_range(stance):
     states = [_z(model, stance, (0.0, 0.0), (0.0, k)) for k in flexions]
     inside, at, past = _values(model, guard, stance, states)
     assert inside > 0 and abs(at) < ZERO and past < 0
+    assert (inside, past) == pytest.approx((math.radians(1.0), -math.radians(1.0)), rel=1e-9)
     assert guard.kind == KNEE_BUCKLE
     assert guard.describe(signals_at(model, stance, states[2])) == (
         f"swing knee flexed past the knee's range ({top:.0f} deg)")
@@ -170,6 +174,7 @@ def test_contour_guards_at_the_ends_of_the_sole(stance, edge):
     states = [_z(model, stance, (-math.pi / 2 - beta, 0.0), (0.0, 0.0)) for beta in betas]
     on_sole, at, off = _values(model, guard, stance, states)
     assert on_sole > 0 and abs(at) < ZERO and off < 0
+    assert (on_sole, off) == pytest.approx((math.radians(1.0), -math.radians(1.0)), rel=1e-9)
     assert guard.kind == FALL
     part = "heel" if edge == "off_heel" else "toe"
     assert guard.describe(signals_at(model, stance, states[2])) == (
@@ -194,6 +199,9 @@ def test_foot_lifts_guard_is_the_normal_force(stance):
     standing, lifting, flying = _values(model, guard, stance, states)
     # the KKT solve's rounding on forces of order M g = 196 N
     assert standing == pytest.approx(weight, rel=1e-12)
+    # level ground unless told otherwise
+    assert float(signals_at(model, stance, states[0]).normal_force) == pytest.approx(
+        weight, rel=1e-12)
     assert flying < 0 and abs(lifting) < 1e-10 * weight
     assert flying == pytest.approx(weight - p.total_mass * y_com * rates[2] ** 2, rel=1e-10)
     assert guard.kind == FALL
