@@ -24,7 +24,6 @@ import math
 from dataclasses import dataclass
 
 import numpy as np
-from scipy.optimize import least_squares
 
 from uvg_ros.errors import ParameterError
 
@@ -156,6 +155,8 @@ def fit_points(points: np.ndarray, order: int = 2) -> Foot:
         return np.concatenate([x - pts[:, 0], y - pts[:, 1]])
 
     z0 = np.concatenate([[radius, cx, cy], np.zeros(2 * (order - 1)), beta0])
+    from scipy.optimize import least_squares  # here: ~1.7 s of a node's start-up
+
     sol = least_squares(residual, z0, xtol=1e-15, ftol=1e-15, gtol=1e-15, max_nfev=2000)
     foot, betas = unpack(sol.x)
     error = float(np.abs(sol.fun).max())
