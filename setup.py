@@ -43,6 +43,7 @@ setup(
         "mcap-ros2-support",
         "numpy",
         "pyyaml",
+        "rich",
         "scipy",
     ],
     zip_safe=True,

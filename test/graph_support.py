@@ -90,7 +90,7 @@ def counters(detail: str) -> dict:
 
 def check_recorded_counts(bag: Path, commands: bool = True):
     """The bag holds every message the simulator's final /sim_status says it sent: each
-    state (first sends and re-sends), clock tick, applied torque and gait event (one per
+    state (first sends and re-sends), /clock message, applied torque and gait event (one per
     heelstrike, and the run's end unless interrupted). With ``commands`` (lockstep),
     every command the simulator saw too: applied, duplicate or rejected, all those not
     answering the final state (which the run ended before hearing). A recorder that
@@ -109,7 +109,7 @@ def check_recorded_counts(bag: Path, commands: bool = True):
     assert not info.truncated, info.problem
     got = {t: info.counts.get(t, 0) for t in ("/joint_states", "/clock", "/applied_effort",
                                                "/gait_events")}
-    assert got == {"/joint_states": c["states"] + c["resends"], "/clock": c["states"],
+    assert got == {"/joint_states": c["states"] + c["resends"], "/clock": c["clocks"],
                    "/applied_effort": c["applied"],
                    "/gait_events": final.steps_completed + (final.status != "interrupted")
                    }, (got, final.detail)

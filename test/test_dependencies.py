@@ -38,6 +38,7 @@ THIRD_PARTY = {
     "mcap": ("mcap-ros2-support", "mcap"),
     "mcap_ros2": ("mcap-ros2-support", "mcap-ros2-support"),
     "numpy": ("python3-numpy", "numpy"),
+    "rich": ("python3-rich", "rich"),
     "scipy": ("python3-scipy", "scipy"),
     "yaml": ("python3-yaml", "pyyaml"),
 }

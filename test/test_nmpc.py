@@ -172,7 +172,8 @@ def test_node_parameter_defaults_equal_the_library_settings():
             expected = list(value) if isinstance(value, tuple) else value
             assert table[field.name] == expected, field.name
     assert set(table) - {f.name for f in dataclasses.fields(defaults)} == {
-        "biped_file", "trajectory_file", "diagnostics_every"}
+        "biped_file", "trajectory_file", "diagnostics_every", "wait_for_subscribers",
+        "executor"}
 
 
 def test_nmpc_run_file_starts_on_the_trajectory(model, reference):

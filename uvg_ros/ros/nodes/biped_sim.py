@@ -262,6 +262,7 @@ class BipedSim(Node):
         self.foreign_rejected = 0
         self.publisher_kinds: dict[bytes, bool] = {}  # command publisher GID -> a controller?
         self.last_marker_t = self.last_clock_t = -math.inf
+        self.clocks_published = 0  # /clock is thinned to clock_period (none in realtime)
         self.startup_s = math.nan         # process start -> first state sent
         # realtime
         self.schedule = TickSchedule(v["control_period"])
@@ -331,6 +332,7 @@ class BipedSim(Node):
                 self.values["clock_period"] - 1e-9:
             self.last_clock_t = self.session.state.t
             self.pub_clock.publish(Clock(clock=msg.header.stamp))
+            self.clocks_published += 1
         self.maybe_publish_markers(self.session.state)
         self.spent.add("clock_markers", began)
 
@@ -383,6 +385,7 @@ class BipedSim(Node):
                         missed_deadlines=s.counters.missed_deadlines,
                         detail=(s.detail + "; " if s.detail else "") + s.counters.detail()
                         + f" foreign_rejected={self.foreign_rejected}"
+                        + f" clocks={self.clocks_published}"
                         + (f" startup_ms={round(1e3 * self.startup_s)}"
                            if math.isfinite(self.startup_s) else "")
                         + self.realtime_detail())
