@@ -6,6 +6,7 @@
 #                                   ~15 s: long walks, 10-step graph runs, TOPT from a UVG
 #                                   walk, gait searches of the kneed design from scratch)
 #   ./test.sh test/test_x.py -k y   extra arguments go to pytest as they are
+#   UVG_ROS_TEST_WORKERS=0 ./test.sh  in one process (default: 2 xdist workers)
 # Needs ./setup.sh first. Every step always runs; exits non-zero if any fails.
 set -euo pipefail
 
@@ -26,9 +27,16 @@ types=0
 # DDS get a ROS_DOMAIN_ID of their own (test/conftest.py).
 eval "$(.venv/bin/python -m uvg_ros.ros.rosenv)"
 
+# Both cores: test files are spread over UVG_ROS_TEST_WORKERS pytest-xdist workers (default
+# 2; 0 runs them in this process), a file's tests on one worker (module fixtures shared).
+# Every worker and every DDS test has a domain of its own (test/conftest.py).
+workers=${UVG_ROS_TEST_WORKERS:-2}
+parallel=()
+((workers > 0)) && parallel=(-n "$workers" --dist loadfile)
+
 echo "== pytest"
 tests=0
-.venv/bin/python -m pytest -q "$@" || tests=$?
+.venv/bin/python -m pytest -q "${parallel[@]}" "$@" || tests=$?
 
 if ((lint || types || tests)); then
   echo "test.sh: FAILED (ruff exit $lint, mypy exit $types, pytest exit $tests)" >&2

@@ -13,7 +13,8 @@ from uvg_ros.ros import rosenv
 
 def pytest_configure(config):
     """Keep in-process rclpy (and children that inherit os.environ) off everyone's domain."""
-    if "ROS_DOMAIN_ID" not in os.environ:
+    # An xdist worker inherits its controller's domain: each worker takes one of its own.
+    if "ROS_DOMAIN_ID" not in os.environ or os.environ.get("PYTEST_XDIST_WORKER"):
         os.environ["ROS_DOMAIN_ID"] = str(rosenv.free_domain_id())  # held until exit
     os.environ.setdefault("ROS_AUTOMATIC_DISCOVERY_RANGE", "LOCALHOST")
     # Progress lines start after 2 s of work, so whether a command's stderr holds them
