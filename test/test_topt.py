@@ -139,18 +139,36 @@ def test_cli_failed_solve_exits_nonzero_and_writes_nothing(tmp_path):
     assert not out.exists()
 
 
-def test_cli_small_solve_writes_and_reports(tmp_path):
+def test_cli_small_solve_writes_and_reports(tmp_path, model, design, small):
     out = tmp_path / "t.json"
     done = _cli("--speed", "0.3", "--guess", str(TRAJECTORY), "--passes", "10", "--json",
                 "-o", str(out))
     assert done.returncode == 0, done.stderr[-2000:]
     report = json.loads(done.stdout.strip().splitlines()[-1])
-    for key in ("status", "speed_mps", "step_period_s", "cost", "max_constraint_violation",
-                "cot_open_loop", "solve_time_s", "open_loop", "periodicity_residual"):
-        assert key in report
-    assert report["status"] == "Solve_Succeeded" and len(report["solve_time_s"]) == 1
-    assert report["output"] == str(out) and out.exists()
-    assert report["open_loop"]["max_angle_error_deg"] is not None
+    # The command solves what the `small` fixture solves (same settings, guess and IPOPT
+    # options) in another process; IPOPT is deterministic, so its figures are the
+    # fixture's to rounding (rel 1e-9 leaves room for a different summation order).
+    expected = small.summary()
+    assert report["status"] == "Solve_Succeeded" and report["N"] == 10
+    for key in ("speed_mps", "step_period_s", "cost", "cot_open_loop"):
+        assert report[key] == pytest.approx(expected[key], rel=1e-9), key
+    for key in ("max_constraint_violation", "max_collocation_defect"):
+        # residuals near 0: absolute, at the solver's own scale
+        assert report[key] == pytest.approx(expected[key], abs=1e-12), key
+    assert [(p["N"], p["status"], p["iterations"]) for p in report["passes"]] == [
+        (p.N, p.status, p.iterations) for p in small.passes]
+    assert report["periodicity_residual"] == pytest.approx(
+        periodicity_residual(model, small), abs=1e-12)
+    check = dataclasses.asdict(open_loop_check(model, small))
+    assert report["open_loop"]["status"] == check["status"]
+    assert report["open_loop"]["max_angle_error_deg"] == pytest.approx(
+        check["max_angle_error_deg"], rel=1e-9)
+    assert report["guess"] == f"trajectory file {TRAJECTORY}"
+    assert report["design"] == design.name and report["params"] == str(DESIGN)
+    assert report["output"] == str(out)
+    written = trajectory_file.load(out, design)
+    np.testing.assert_allclose(written.z, small.z, rtol=0, atol=1e-9)
+    np.testing.assert_allclose(written.u, small.u, rtol=0, atol=1e-9)
 
 
 @pytest.mark.parametrize("args, words", [
@@ -163,16 +181,24 @@ def test_cli_bad_input_is_one_line(tmp_path, args, words):
     assert done.returncode == 2 and words in done.stderr and "Traceback" not in done.stderr
 
 
-def test_open_loop_replay_drifts_but_starts_on_the_plan(model, reference):
+def test_open_loop_replay_leaves_the_plan_and_the_stance_knee_buckles(model, reference):
     check = open_loop_check(model, reference)
-    # The same torques open loop leave the plan (that is why NMPC exists), but not at
-    # once: the first node's state is the simulator's initial state exactly.
-    assert check.max_angle_error_deg is not None and check.max_angle_error_deg > 0
-    assert check.status in ("ok", "fall", "scuff", "knee_buckle", "no_liftoff")
+    # The same torques open loop leave the plan (that is why NMPC exists): the committed
+    # step's stance knee buckles a third of the way through it, before any heelstrike.
+    assert (check.status, check.detail) == (
+        "knee_buckle", "stance knee flexed to 15.0 deg (limit 15 deg)")
+    assert check.heelstrike_s is None
+    # 0.177 s to 1 ms: the event is located far finer; 1 ms allows a change of solver
+    # tolerances, not another failure
+    assert check.end_s == pytest.approx(0.177, abs=1e-3)
+    # the worst angle error is the knee's own departure at the buckle (to 0.01 deg, the
+    # same event location margin)
+    assert check.max_angle_error_deg == pytest.approx(7.87, abs=0.01)
 
 
 @pytest.mark.slow
-def test_two_passes_from_a_uvg_walk_converge(model, design):
+def test_two_passes_from_a_uvg_walk_converge(model, design, empty_seed_cache):
+    # the UVG walk's passive gait is searched from scratch (empty_seed_cache)
     guess, walked = uvg_seed(model, math.radians(DEFAULT_GUESS_A_STAR_DEG))
     assert walked["status"] == "ok"
     sol = solve_topt(model, ToptSettings(speed=0.3), guess)

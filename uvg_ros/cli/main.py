@@ -25,6 +25,7 @@ from pathlib import Path
 
 import numpy as np
 
+from uvg_ros import progress
 from uvg_ros.cli import topt as topt_cli
 from uvg_ros.cli import walk as walk_cli
 from uvg_ros.errors import UvgError
@@ -32,7 +33,7 @@ from uvg_ros.gait.passive import find_passive_gait, passive_model, scan
 from uvg_ros.gait.poincare import GaitNotFound
 from uvg_ros.io.jsonsafe import plain
 from uvg_ros.model import params as params_mod
-from uvg_ros.ros import analyze, launcher
+from uvg_ros.ros import analyze, bag, launcher
 
 
 @dataclass(frozen=True)
@@ -203,6 +204,8 @@ COMMANDS: dict[str, Command] = {
     "analyze": Command("analyse a recorded run (MCAP) offline: speed, COT, torques, plots "
                        f"(exit {analyze.PARTIAL} if a topic is missing)",
                        analyze.add_arguments, analyze.run),
+    "bag": Command("recordings: recover the MCAP file of a killed recorder (every complete "
+                   "chunk)", bag.add_arguments, bag.run),
     "topt": Command("trajectory optimisation of one periodic step at a given speed (TOPT)",
                     topt_cli.add_arguments, topt_cli.run),
 }
@@ -216,6 +219,8 @@ def build_parser() -> argparse.ArgumentParser:
     for name, command in COMMANDS.items():
         p = sub.add_parser(name, help=command.help, description=command.help)
         command.add_arguments(p)
+        p.add_argument("--quiet", action="store_true",
+                       help="no progress lines on stderr (errors and warnings still)")
         p.set_defaults(_run=command.run)
     return parser
 
@@ -223,6 +228,9 @@ def build_parser() -> argparse.ArgumentParser:
 def main(argv=None) -> int:
     """Console-script entry point; returns the exit code."""
     args = build_parser().parse_args(argv)
+    if args.quiet:
+        progress.configure(quiet=True)
+        os.environ["UVG_ROS_QUIET"] = "1"  # and the nodes `run` starts
     try:
         code = args._run(args)
         sys.stdout.flush()  # here, not at exit, so that a closed pipe is caught below

@@ -37,6 +37,7 @@
 
 from __future__ import annotations
 
+import argparse
 import json
 import math
 import os
@@ -53,7 +54,7 @@ from uvg_ros.model import params as biped_params
 from uvg_ros.optim.trajectory_file import load as load_trajectory
 from uvg_ros.ros import rosenv, topics
 from uvg_ros.ros.bag import BagError, BagReader
-from uvg_ros.ros.node_params import CONTROLLERS
+from uvg_ros.ros.node_params import CONTROLLERS, MODES
 from uvg_ros.ros.run_description import (
     LAUNCHER_PID,
     LIVE_HOST,
@@ -99,6 +100,14 @@ def add_arguments(parser):
                         metavar="PORT",
                         help="serve a live view (Foxglove WebSocket) on 127.0.0.1:PORT "
                              f"(default port {LIVE_PORT}); off without --live")
+    parser.add_argument("--mode", choices=MODES, default=None,
+                        help="biped_sim's mode: lockstep (wait for each command) or realtime "
+                             "(one control period per tick of the wall clock); default: the "
+                             "file's biped_sim.mode")
+    parser.add_argument("--compose", action=argparse.BooleanOptionalAction, default=None,
+                        help="biped_sim and the controller as nodes of one process "
+                             "(--no-compose: a process each, as deployed); default: the "
+                             "file's compose")
     parser.add_argument("--json", action="store_true", help="print one JSON object")
 
 
@@ -115,7 +124,11 @@ def run(args) -> int:
         if description.live_port is not None and not args.json:
             print(f"live view: ws://{LIVE_HOST}:{description.live_port} (Foxglove: Open "
                   "connection -> Foxglove WebSocket)", flush=True)
-        summary = Launch(description, domain, args.timeout).execute()
+        launch = Launch(description, domain, args.timeout)
+        if not args.json:  # what biped_sim does before the run starts (code generation)
+            launch.progress = lambda line: print(f"biped_sim: {line}", file=sys.stderr,
+                                                 flush=True)
+        summary = launch.execute()
     finally:
         if domain is not None:
             rosenv.release_domain_id(domain)
@@ -170,7 +183,9 @@ def describe(args, domain_id: int | None = None) -> RunDescription:
         raise UvgError(f"--live: port must be in 1..65535 (got {live})")
     params_path = Path(args.params) if args.params is not None else default_params_file()
     description = describe_run(params_path, steps=args.steps, bag=args.bag, live_port=live,
-                               launcher_listens=True, domain_id=domain_id)
+                               launcher_listens=True, domain_id=domain_id,
+                               mode=getattr(args, "mode", None),
+                               compose=getattr(args, "compose", None))
     design = biped_params.load(description.biped_file)  # one line here, not one per node
     if description.run_file.controller == "nmpc":
         # NMPC's trajectory must load and be solved for this design.
@@ -199,6 +214,8 @@ class Launch:
         controller = CONTROLLERS[self.run_file.controller]
         self.publishers = {t.name: controller if t.publisher == "controller" else t.publisher
                            for t in topics.ALL}
+        self.progress = None          # callable(line) for biped_sim's start-up log lines
+        self._progress_at = 0         # bytes of its log shown so far
 
     # ------------------------------------------------------------------ processes
     def start(self, node: NodeLaunch, env: dict):
@@ -291,14 +308,35 @@ class Launch:
                 if node != "biped_sim" and proc.poll() is not None and \
                         node != CONTROLLERS[self.run_file.controller]:
                     self.early_exit = node
-                    return f"{node} exited early (code {proc.returncode})" + \
+                    return f"{node} exited early ({exit_text(proc.returncode)})" + \
                         self._reason(node)
             now = time.monotonic()
             if now - checked >= GRAPH_CHECK_S:
                 self._check_graph(listener)
+                self._show_progress()
                 checked = now
             if now - started > self.timeout:
                 return f"the run took longer than --timeout {self.timeout:g} s"
+
+    def _show_progress(self):
+        """biped_sim's INFO lines up to "starting the run", through ``progress``."""
+        if self.progress is None:
+            return
+        try:
+            with open(self.logs / "biped_sim.log", "rb") as log:
+                log.seek(self._progress_at)
+                text = log.read().decode(errors="replace")
+        except OSError:
+            return
+        complete = text[:text.rfind("\n") + 1]
+        self._progress_at += len(complete.encode())
+        for line in complete.splitlines():
+            match = _LOG_PREFIX.match(line)
+            if match and match["level"] == "INFO":
+                self.progress(line[match.end():])
+                if "starting the run" in line:
+                    self.progress = None
+                    return
 
     def _check_graph(self, listener, final: bool = False):
         for line in listener.foreign_publishers(self.publishers, final):
@@ -327,13 +365,15 @@ class Launch:
             status = "interrupted"
         elif outcome:
             status = "error" if status in (None, "running", "interrupted") else status
-        elif status is None:
+        elif status in (None, "running"):  # it died before it could say how the run ended
             status = "error"
-            outcome = f"biped_sim ended (code {codes.get('biped_sim')}) without a final " \
-                "status" + self._reason("biped_sim")
+            outcome = f"biped_sim ended ({exit_text(codes.get('biped_sim'))}) without a " \
+                "final status" + self._reason("biped_sim")
             self.early_exit = "biped_sim"
         counts = _recorded_counts(self.bag)
-        published = _published_states(st.detail if st is not None else "")
+        # Only a final status counts what was sent in all (a periodic one is a snapshot).
+        final = st is not None and st.status != "running"
+        published = _published_states(st.detail) if final else None
         recorded = counts.get(topics.JOINT_STATES.name) if counts else None
         r = self.report
         lost = published - recorded if published is not None and recorded is not None else None
@@ -350,6 +390,10 @@ class Launch:
             "cot": float(r.cumulative_cot) if r is not None else math.nan,
             "rejected_commands": int(st.rejected_commands) if st is not None else 0,
             "missed_deadlines": int(st.missed_deadlines) if st is not None else 0,
+            **_realtime_figures(self.run_file.values["biped_sim"]["mode"],
+                                st.detail if st is not None else ""),
+            "layout": "composed" if self.description.composed else "separate",
+            "startup_s": _startup(st.detail if st is not None else ""),
             "bag": str(self.bag) if self.bag.is_file() else None,
             "logs": str(self.logs),
             "recorded": counts,
@@ -381,7 +425,7 @@ class Launch:
                                     f"{GRACE_S.get(node, DEFAULT_GRACE_S):g} s of SIGINT "
                                     "(killed)")
                 continue
-            problems.append(f"{node} exited with code {code}" + self._reason(node))
+            problems.append(f"{node} exited with {exit_text(code)}" + self._reason(node))
         problems += self.foreign
         foreign = _detail_count(st.detail if st is not None else "", "foreign_rejected")
         if foreign:
@@ -395,6 +439,16 @@ class Launch:
         elif recorded is None and not problems and status != "interrupted":
             problems.append(f"no complete recording in {self.bag}")
         return problems
+
+
+def exit_text(code: int | None) -> str:
+    """A process's exit status in words: 'code 1', 'killed by SIGKILL'."""
+    if code is not None and code < 0:
+        try:
+            return f"killed by {signal.Signals(-code).name}"
+        except ValueError:
+            pass
+    return f"code {code}"
 
 
 def last_error_line(log: Path) -> str:
@@ -416,6 +470,31 @@ def _detail_count(detail: str, key: str) -> int | None:
     """``key=N`` of a SimStatus detail, None if absent."""
     found = re.search(rf"\b{key}=(\d+)", detail)
     return int(found.group(1)) if found else None
+
+
+def _startup(detail: str) -> float | None:
+    """Seconds from biped_sim's process start to its first state (None if unknown)."""
+    ms = _detail_count(detail, "startup_ms")
+    return None if ms is None else ms * 1e-3
+
+
+def _realtime_figures(mode: str, detail: str) -> dict:
+    """The mode and biped_sim's realtime counts (see nodes.biped_sim) from its SimStatus
+    detail: states with a deadline, overruns, replies later than a period, tick jitter
+    and reply latency p50/p99 (s); None where the run has none (lockstep, no ticks)."""
+    def seconds(key):
+        us = _detail_count(detail, key)
+        return None if us is None else us * 1e-6
+
+    realtime = mode == "realtime"
+    return {"mode": mode,
+            "deadlines": _detail_count(detail, "deadlines") if realtime else 0,
+            "overruns": (_detail_count(detail, "overruns") or 0) if realtime else 0,
+            "late_replies": _detail_count(detail, "late_replies") if realtime else 0,
+            "tick_jitter_p50_s": seconds("jitter_p50_us"),
+            "tick_jitter_p99_s": seconds("jitter_p99_us"),
+            "reply_latency_p50_s": seconds("reply_p50_us"),
+            "reply_latency_p99_s": seconds("reply_p99_us")}
 
 
 def _speed(report, periods: dict) -> float:
@@ -454,6 +533,13 @@ def _print_summary(s: dict):
     print(f"  speed {num(s['speed_mps'], '.4f')} m/s, COT {num(s['cot'], '.5f')}")
     print(f"  commands rejected {s['rejected_commands']}, missed deadlines "
           f"{s['missed_deadlines']}")
+    if s["mode"] == "realtime":
+        def us(x):
+            return "n/a" if x is None else f"{1e6 * x:.0f} us"
+        print(f"  realtime ({s['layout']}): {s['missed_deadlines']} of {s['deadlines']} "
+              f"deadlines missed, {s['overruns']} overruns, tick jitter p50 "
+              f"{us(s['tick_jitter_p50_s'])} p99 {us(s['tick_jitter_p99_s'])}, reply p50 "
+              f"{us(s['reply_latency_p50_s'])} p99 {us(s['reply_latency_p99_s'])}")
     if s["bag"]:
         lost = s["joint_states_lost"]
         print(f"  bag {s['bag']} (joint states: {num(s['joint_states_published'], 'd')} "
