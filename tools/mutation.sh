@@ -1,11 +1,13 @@
 #!/usr/bin/env bash
 # Mutation testing (mutmut 3, configured in pyproject.toml [tool.mutmut]) of the core's
 # critical modules: eq. 25's COT (library and stream), the UVG law, the impact map
-# (BipedModel.heelstrike), the leg relabelling and the hybrid guards. On demand, not in
+# (BipedModel.heelstrike), the leg relabelling, the hybrid guards and the recorder's
+# write path (BagWriter, Recorder.on_message, qos_dict). On demand, not in
 # CI: a full run takes a while on two cores; run one module at a time if it is too slow.
 #
 #   tools/mutation.sh                 # every module
 #   tools/mutation.sh cot events      # some of: cot cot_stream uvg impact relabel events
+#                                     #   recorder
 #
 # Prints killed/total per module; survivors are listed by `mutmut results`, shown with
 # `mutmut show NAME`. The equivalent ones are explained in tools/MUTATION.md.
@@ -22,8 +24,10 @@ declare -A GLOB=(
     [impact]='uvg_ros.model.equations.xǁBipedModelǁheelstrike__mutmut_*'
     [relabel]='uvg_ros.model.relabel.*'
     [events]='uvg_ros.sim.events.*'
+    # the recorder's write path (several globs, space-separated)
+    [recorder]='uvg_ros.ros.bag.xǁBagWriterǁ* uvg_ros.ros.nodes.recorder.xǁRecorderǁon_message__mutmut_* uvg_ros.ros.nodes.recorder.x_qos_dict__mutmut_* uvg_ros.ros.nodes.recorder.x__ns__mutmut_*'
 )
-ORDER=(cot cot_stream uvg impact relabel events)
+ORDER=(cot cot_stream uvg impact relabel events recorder)
 modules=("$@")
 [ ${#modules[@]} -gt 0 ] || modules=("${ORDER[@]}")
 for m in "${modules[@]}"; do
@@ -36,7 +40,7 @@ export PYTHONPATH=$root/mutants
 export UVG_ROS_CACHE=${UVG_ROS_CACHE:-$HOME/.cache/uvg_ros}/mutation
 
 globs=()
-for m in "${modules[@]}"; do globs+=("${GLOB[$m]}"); done
+for m in "${modules[@]}"; do read -ra more <<< "${GLOB[$m]}"; globs+=("${more[@]}"); done
 echo "mutmut run ${globs[*]}"
 nice -n 10 "$mutmut" run --max-children 2 "${globs[@]}"
 
@@ -51,13 +55,13 @@ for m in "${modules[@]}"; do patterns+=("$m=${GLOB[$m]}"); done
 import fnmatch
 import sys
 
-globs = dict(arg.split("=", 1) for arg in sys.argv[2:])
+globs = {m: pattern.split() for m, _, pattern in (arg.partition("=") for arg in sys.argv[2:])}
 counts = {m: {"killed": 0, "run": 0, "pending": 0} for m in globs}
 with open(sys.argv[1], encoding="utf-8") as verdicts:
     for line in verdicts:
         name, _, status = line.strip().rpartition(": ")
-        for m, pattern in globs.items():
-            if fnmatch.fnmatchcase(name, pattern):
+        for m, patterns in globs.items():
+            if any(fnmatch.fnmatchcase(name, pattern) for pattern in patterns):
                 if status == "not checked":
                     counts[m]["pending"] += 1
                     continue

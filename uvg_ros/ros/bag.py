@@ -208,6 +208,8 @@ class BagWriter:
 
     def write(self, topic: str, data: bytes, log_time: int, publish_time: int | None = None,
               sequence: int = 0):
+        if self.closed:  # else the message would vanish while counted as written
+            raise BagError(f"{self.path}: closed; cannot write a message on {topic}")
         self._writer.add_message(self._channels[topic], log_time=int(log_time), data=data,
                                  publish_time=int(log_time if publish_time is None
                                                   else publish_time),

@@ -1,0 +1,310 @@
+"""The recorder's write path without DDS: BagWriter (header, schemas, channels, messages,
+metadata, compression, chunking, flush, close) and the recorder node's message callback
+fed by hand, each read back with the project's reader, mcap's stream reader and rosbags."""
+
+from __future__ import annotations
+
+import time
+from types import SimpleNamespace
+
+import pytest
+import yaml
+from mcap import records
+from mcap.stream_reader import StreamReader
+
+from uvg_ros.ros.bag import (
+    INFINITE_NS,
+    BagError,
+    BagReader,
+    BagWriter,
+    message_definition,
+    qos_yaml,
+    type_hash,
+)
+
+STATUS = "uvg_ros_msgs/msg/SimStatus"
+STRING = "std_msgs/msg/String"
+
+
+def _status(i: int) -> bytes:
+    from rclpy.serialization import serialize_message
+    from uvg_ros_msgs.msg import SimStatus
+
+    return serialize_message(SimStatus(status="running", steps_completed=i))
+
+
+def _string(text: str) -> bytes:
+    from rclpy.serialization import serialize_message
+    from std_msgs.msg import String
+
+    return serialize_message(String(data=text))
+
+
+def _records(path, kind) -> list:
+    with open(path, "rb") as f:
+        chunks = kind is records.Chunk  # else chunks are read as the records they hold
+        return [r for r in StreamReader(f, emit_chunks=chunks).records if isinstance(r, kind)]
+
+
+def test_messages_come_back_as_written(tmp_path):
+    path = tmp_path / "new" / "deeper" / "run.mcap"  # parents are created
+    writer = BagWriter(str(path), compression="none")
+    assert writer.path == path and writer.counts == {} and writer.closed is False
+    assert not writer.has_topic("/sim_status")
+    channel = writer.add_topic("/sim_status", STATUS)
+    assert writer.has_topic("/sim_status") and writer.counts == {"/sim_status": 0}
+    writer.write("/sim_status", _status(1), 1000.0)  # a float time is made an int
+    writer.write("/sim_status", _status(2), 2000, 1500, sequence=7)
+    writer.write("/sim_status", _status(3), 3000, sequence=(1 << 32) + 5)
+    writer.write("/sim_status", _status(4), 4000, sequence=-1)
+    assert writer.counts == {"/sim_status": 4}
+    writer.close()
+    assert writer.closed is True and writer._file.closed
+    got = list(BagReader(path).messages())
+    assert [(m.topic, m.type, m.log_time, m.publish_time, m.sequence,
+             m.message.steps_completed) for m in got] == [
+        ("/sim_status", STATUS, 1000, 1000, 0, 1), ("/sim_status", STATUS, 2000, 1500, 7, 2),
+        ("/sim_status", STATUS, 3000, 3000, 5, 3),
+        ("/sim_status", STATUS, 4000, 4000, 0xFFFFFFFF, 4)]
+    assert [m.data for m in got] == [_status(i) for i in (1, 2, 3, 4)]
+    (message,) = _records(path, records.Message)[:1]
+    assert message.channel_id == channel
+    info = BagReader(path).info
+    assert (info.profile, info.library) == ("ros2", "uvg_ros recorder")
+    assert info.counts == {"/sim_status": 4} and not info.truncated
+
+
+def test_rosbags_reads_the_file(tmp_path):
+    from rosbags.highlevel import AnyReader
+
+    path = tmp_path / "run.mcap"
+    writer = BagWriter(path, library="test library")
+    writer.add_topic("/chatter", STRING, [{"depth": 3}])
+    for i in range(3):
+        writer.write("/chatter", _string(f"m{i}"), 10 + i)
+    writer.close()
+    with AnyReader([path]) as reader:
+        (connection,) = reader.connections
+        assert (connection.topic, connection.msgtype, connection.msgcount) == (
+            "/chatter", STRING, 3)
+        got = [(t, reader.deserialize(raw, c.msgtype).data)
+               for c, t, raw in reader.messages()]
+    assert got == [(10, "m0"), (11, "m1"), (12, "m2")]
+    assert BagReader(path).info.library == "test library"
+
+
+def test_an_existing_file_is_overwritten(tmp_path):
+    path = tmp_path / "run.mcap"
+    path.write_bytes(b"old contents " * 1000)
+    writer = BagWriter(path)  # the folder exists already
+    writer.close()
+    assert path.read_bytes()[:8] == b"\x89MCAP0\r\n"
+    assert b"old contents" not in path.read_bytes()
+
+
+def test_an_unwritable_path_is_one_error(tmp_path):
+    (tmp_path / "file").write_text("")
+    with pytest.raises(BagError) as err:
+        BagWriter(tmp_path / "file" / "run.mcap")
+    assert str(err.value) == f"{tmp_path / 'file' / 'run.mcap'}: cannot write (File exists)"
+    (tmp_path / "dir.mcap").mkdir()
+    with pytest.raises(BagError) as err:
+        BagWriter(tmp_path / "dir.mcap")
+    assert str(err.value) == f"{tmp_path / 'dir.mcap'}: cannot write (Is a directory)"
+
+
+def test_one_schema_per_type_and_one_channel_per_topic(tmp_path):
+    path = tmp_path / "run.mcap"
+    writer = BagWriter(path, compression="none")
+    a = writer.add_topic("/a", STATUS, [{"depth": 7, "durability": "transient_local"}])
+    b = writer.add_topic("/b", STATUS, None, hash_string="RIHS01_given")
+    c = writer.add_topic("/c", STRING, hash_string="")
+    writer.write("/a", _status(0), 1)
+    writer.write("/a", _status(1), 2)
+    assert writer.add_topic("/a", STRING, [{"depth": 1}]) == a  # known topic: unchanged
+    writer.write("/a", _status(2), 3)
+    assert writer.counts == {"/a": 3, "/b": 0, "/c": 0}
+    writer.close()
+    schemas = _records(path, records.Schema)
+    assert sorted((s.name, s.encoding, s.data) for s in {s.id: s for s in schemas}.values()) \
+        == [(STRING, "ros2msg", message_definition(STRING).encode()),
+            (STATUS, "ros2msg", message_definition(STATUS).encode())]
+    channels = {ch.topic: ch for ch in _records(path, records.Channel)}
+    assert sorted(channels) == ["/a", "/b", "/c"]
+    assert (channels["/a"].id, channels["/b"].id, channels["/c"].id) == (a, b, c)
+    assert len({a, b, c}) == 3
+    assert channels["/a"].schema_id == channels["/b"].schema_id != channels["/c"].schema_id
+    assert {ch.message_encoding for ch in channels.values()} == {"cdr"}
+    assert dict(channels["/a"].metadata) == {
+        "offered_qos_profiles": qos_yaml([{"depth": 7, "durability": "transient_local"}]),
+        "topic_type_hash": type_hash(STATUS)}
+    assert type_hash(STATUS).startswith("RIHS01_")
+    assert dict(channels["/b"].metadata) == {"offered_qos_profiles": "",
+                                             "topic_type_hash": "RIHS01_given"}
+    assert dict(channels["/c"].metadata) == {"offered_qos_profiles": "",
+                                             "topic_type_hash": ""}
+    assert BagReader(path).info.counts == {"/a": 3, "/b": 0, "/c": 0}
+
+
+def test_metadata_values_are_written_as_text(tmp_path):
+    path = tmp_path / "run.mcap"
+    writer = BagWriter(path)
+    writer.add_metadata("run", {"steps": 3, 4: 0.5, "name": "x"})
+    writer.close()
+    assert BagReader(path).info.metadata == {"run": {"steps": "3", "4": "0.5", "name": "x"}}
+    (record,) = _records(path, records.Metadata)
+    assert record.name == "run"
+
+
+@pytest.mark.parametrize(("compression", "stored"),
+                         [("none", ""), ("lz4", "lz4"), ("zstd", "zstd"), (None, "zstd")])
+def test_chunks_are_compressed_as_asked(tmp_path, compression, stored):
+    path = tmp_path / "run.mcap"
+    writer = BagWriter(path) if compression is None else BagWriter(path, compression)
+    writer.add_topic("/chatter", STRING)
+    writer.write("/chatter", _string("x" * 1000), 1)
+    writer.close()
+    (chunk,) = _records(path, records.Chunk)
+    assert chunk.compression == stored
+    assert [m.message.data for m in BagReader(path).messages()] == ["x" * 1000]
+
+
+def test_an_unknown_compression_is_refused(tmp_path):
+    with pytest.raises(KeyError):
+        BagWriter(tmp_path / "run.mcap", compression="gzip")
+
+
+def _chunks_after(path, size: int, **kwargs) -> int:
+    """Chunks in a file of one message of ``size`` data bytes and then a small one."""
+    writer = BagWriter(path, compression="none", **kwargs)
+    writer.add_topic("/raw", STRING, hash_string="")
+    writer.write("/raw", b"\0" * size, 1)
+    writer.write("/raw", b"\0", 2)
+    writer.close()
+    return len(_records(path, records.Chunk))
+
+
+def test_the_default_chunk_is_256_kib(tmp_path):
+    """A chunk ends once its records exceed chunk_size bytes: find the first message
+    size that ends it with chunk_size 262144 given, then the default must agree."""
+    low, high = 0, 300_000  # one chunk at low, two at high
+    while high - low > 1:
+        mid = (low + high) // 2
+        if _chunks_after(tmp_path / f"{mid}.mcap", mid, chunk_size=262144) == 2:
+            high = mid
+        else:
+            low = mid
+    assert 260_000 < high < 262144
+    assert _chunks_after(tmp_path / "default_low.mcap", low) == 1
+    assert _chunks_after(tmp_path / "default_high.mcap", high) == 2
+
+
+def test_a_file_cut_after_a_flush_keeps_every_flushed_message(tmp_path):
+    path = tmp_path / "run.mcap"
+    writer = BagWriter(path, chunk_size=1 << 30)  # chunks end only at a flush
+    writer.add_topic("/sim_status", STATUS)
+    writer.add_metadata("run", {"k": "v"})
+    for i in range(5):
+        writer.write("/sim_status", _status(i), 100 + i)
+    writer.flush()
+    flushed = path.read_bytes()  # what a SIGKILL now would leave
+    for i in range(5, 8):
+        writer.write("/sim_status", _status(i), 100 + i)
+    assert path.read_bytes() == flushed  # the open chunk is still in memory
+    writer.close()
+    cut = tmp_path / "cut.mcap"
+    cut.write_bytes(flushed)
+    part = BagReader(cut)
+    assert [m.message.steps_completed for m in part.messages()] == [0, 1, 2, 3, 4]
+    assert part.info.truncated and part.info.counts == {"/sim_status": 5}
+    assert part.info.metadata == {"run": {"k": "v"}}
+    assert [m.message.steps_completed for m in BagReader(path).messages()] == list(range(8))
+
+
+def test_closing_twice_changes_nothing_and_writing_after_close_is_refused(tmp_path):
+    path = tmp_path / "run.mcap"
+    writer = BagWriter(path)
+    writer.add_topic("/sim_status", STATUS)
+    writer.write("/sim_status", _status(0), 1)
+    writer.close()
+    whole = path.read_bytes()
+    writer.close()
+    assert path.read_bytes() == whole and writer.closed is True
+    with pytest.raises(BagError) as err:
+        writer.write("/sim_status", _status(1), 2)
+    assert str(err.value) == f"{path}: closed; cannot write a message on /sim_status"
+    assert writer.counts == {"/sim_status": 1}
+
+
+# ------------------------------------------------------------------ recorder's callback
+
+
+class _Publishers:
+    """What the recorder asks of its node in on_message: the publishers' QoS."""
+
+    def __init__(self, profiles):
+        self.profiles = profiles
+        self.asked = []
+
+    def __call__(self, topic):
+        self.asked.append(topic)
+        return [SimpleNamespace(qos_profile=p) for p in self.profiles]
+
+
+def test_the_recorder_callback_writes_what_arrives(tmp_path):
+    from rclpy.duration import Duration
+    from rclpy.qos import DurabilityPolicy, QoSProfile
+
+    from uvg_ros.ros import topics
+    from uvg_ros.ros.nodes.recorder import Recorder, qos_dict
+
+    profile = QoSProfile(depth=7, durability=DurabilityPolicy.TRANSIENT_LOCAL,
+                         deadline=Duration(seconds=2, nanoseconds=5))
+    path = tmp_path / "run.mcap"
+    topic = topics.BY_NAME["/sim_status"]
+    node = SimpleNamespace(writer=BagWriter(path), received={topic.name: 0},
+                           get_publishers_info_by_topic=_Publishers([profile]))
+    Recorder.on_message(node, topic, _status(1), {
+        "received_timestamp": 5000, "source_timestamp": 4000,
+        "publication_sequence_number": 9})
+    before = time.time_ns()
+    Recorder.on_message(node, topic, _status(2), {"received_timestamp": 0,
+                                                  "source_timestamp": 0})
+    after = time.time_ns()
+    assert node.get_publishers_info_by_topic.asked == ["/sim_status"]  # once per topic
+    assert node.received == {"/sim_status": 2} and node.writer.counts == {"/sim_status": 2}
+    node.writer.close()
+    got = list(BagReader(path).messages())
+    assert [(m.log_time, m.publish_time, m.sequence, m.message.steps_completed)
+            for m in got[:1]] == [(5000, 4000, 9, 1)]
+    assert before <= got[1].log_time <= after
+    assert (got[1].publish_time, got[1].sequence) == (got[1].log_time, 0)
+    kind, meta = BagReader(path).info.channels["/sim_status"]
+    assert kind == topic.type == STATUS
+    assert meta["topic_type_hash"] == type_hash(STATUS)
+    assert meta["offered_qos_profiles"] == qos_yaml([qos_dict(profile)])
+    (offered,) = yaml.safe_load(meta["offered_qos_profiles"])
+    assert offered == {
+        "history": "keep_last", "depth": 7, "reliability": "reliable",
+        "durability": "transient_local", "deadline": {"sec": 2, "nsec": 5},
+        "lifespan": {"sec": INFINITE_NS // 10**9, "nsec": INFINITE_NS % 10**9},
+        "liveliness": "system_default",
+        "liveliness_lease_duration": {"sec": INFINITE_NS // 10**9,
+                                      "nsec": INFINITE_NS % 10**9},
+        "avoid_ros_namespace_conventions": False}
+
+
+def test_qos_durations_zero_and_beyond_infinite_are_infinite():
+    from rclpy.duration import Duration
+    from rclpy.qos import QoSProfile
+
+    from uvg_ros.ros.nodes.recorder import qos_dict
+
+    d = qos_dict(QoSProfile(depth=1, lifespan=Duration(nanoseconds=1),
+                            deadline=Duration(nanoseconds=INFINITE_NS),
+                            liveliness_lease_duration=Duration(nanoseconds=INFINITE_NS - 1),
+                            avoid_ros_namespace_conventions=True))
+    assert (d["lifespan"], d["deadline"], d["liveliness_lease_duration"]) == (
+        1, INFINITE_NS, INFINITE_NS - 1)
+    assert d["avoid_ros_namespace_conventions"] is True
+    assert qos_dict(QoSProfile(depth=1))["deadline"] == INFINITE_NS
