@@ -253,12 +253,15 @@ class _Publishers:
 
 def test_the_recorder_callback_writes_what_arrives(tmp_path):
     from rclpy.duration import Duration
-    from rclpy.qos import DurabilityPolicy, QoSProfile
+    from rclpy.qos import DurabilityPolicy, HistoryPolicy, QoSProfile, ReliabilityPolicy
 
     from uvg_ros.ros import topics
     from uvg_ros.ros.nodes.recorder import Recorder, qos_dict
 
-    profile = QoSProfile(depth=7, durability=DurabilityPolicy.TRANSIENT_LOCAL,
+    # none of the settings qos_yaml would assume for a missing key
+    profile = QoSProfile(depth=7, history=HistoryPolicy.KEEP_ALL,
+                         reliability=ReliabilityPolicy.BEST_EFFORT,
+                         durability=DurabilityPolicy.TRANSIENT_LOCAL,
                          deadline=Duration(seconds=2, nanoseconds=5))
     path = tmp_path / "run.mcap"
     topic = topics.BY_NAME["/sim_status"]
@@ -285,7 +288,7 @@ def test_the_recorder_callback_writes_what_arrives(tmp_path):
     assert meta["offered_qos_profiles"] == qos_yaml([qos_dict(profile)])
     (offered,) = yaml.safe_load(meta["offered_qos_profiles"])
     assert offered == {
-        "history": "keep_last", "depth": 7, "reliability": "reliable",
+        "history": "keep_all", "depth": 7, "reliability": "best_effort",
         "durability": "transient_local", "deadline": {"sec": 2, "nsec": 5},
         "lifespan": {"sec": INFINITE_NS // 10**9, "nsec": INFINITE_NS % 10**9},
         "liveliness": "system_default",
