@@ -47,6 +47,7 @@ TEST_ONLY = {
     "catkin_pkg": "python3-catkin-pkg",
     "pytest": "python3-pytest",
     "rosbags": "python3-rosbags-pip",
+    "std_msgs": "std_msgs",  # test_bag_writer.py writes real String messages
 }
 INTERFACE_TYPE = re.compile(r"([a-z][a-z0-9_]*)/(?:msg|srv|action)/[A-Z][A-Za-z0-9]*")
 

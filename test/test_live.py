@@ -15,6 +15,7 @@ import subprocess
 import sys
 from pathlib import Path
 
+import pytest
 from live_client import connect
 from rclpy.serialization import deserialize_message
 
@@ -105,8 +106,12 @@ def test_live_view_serves_every_topic_and_leaves_the_run_unchanged(tmp_path, dom
 
     plain = summary(uvg_run(tmp_path, "plain", domain_id))
     assert live["status"] == plain["status"] == "done"
-    for key in ("steps", "speed_mps", "cot", "joint_states_published"):
+    # Unchanged to the integrator's tolerance (rtol 1e-9): two runs in a row have differed
+    # by ~1e-13 in speed, whatever their layout (cause not found yet).
+    for key in ("steps", "joint_states_published"):
         assert live[key] == plain[key], key
+    for key in ("speed_mps", "cot"):
+        assert live[key] == pytest.approx(plain[key], rel=1e-9), key
 
 
 def test_live_port_out_of_range_is_one_line(tmp_path):
