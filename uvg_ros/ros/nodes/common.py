@@ -31,6 +31,7 @@ traceback.
 from __future__ import annotations
 
 import ctypes
+import math
 import os
 import signal
 import sys
@@ -205,7 +206,9 @@ def from_time(stamp) -> int:
 
 
 class StateReader:
-    """JointState -> library State, for the coordinates of ``model``."""
+    """JointState -> library State, for the coordinates of ``model``. Every message is
+    checked (array lengths, finite values), not only the first of a name list, so a
+    short array or a NaN stance flag is a UvgError, not a crash or a NaN torque."""
 
     def __init__(self, model):
         self.names = list(coordinate_names(model.n))
@@ -214,16 +217,21 @@ class StateReader:
 
     def __call__(self, msg) -> State:
         key = tuple(msg.name)
+        pos, vel = np.asarray(msg.position, float), np.asarray(msg.velocity, float)
+        if len(pos) != len(key) or len(vel) != len(key):
+            raise UvgError(f"joint state has {len(key)} names but {len(pos)} positions and "
+                           f"{len(vel)} velocities")
+        bad = [f"{n} {kind} {x}" for kind, values in (("position", pos), ("velocity", vel))
+               for n, x in zip(key, values.tolist(), strict=True) if not math.isfinite(x)]
+        if bad:
+            raise UvgError(f"joint state holds non-finite values: {', '.join(bad)}")
         if key != self._key:
             missing = [n for n in self.names + [topics.STANCE_NAME] if n not in key]
             if missing:
                 raise UvgError(f"joint state lacks {missing}")
-            if len(msg.position) != len(key) or len(msg.velocity) != len(key):
-                raise UvgError("joint state position/velocity lengths differ from name")
             self._index = tuple(key.index(n) for n in self.names)
             self._stance = key.index(topics.STANCE_NAME)
             self._key = key
-        pos, vel = np.asarray(msg.position), np.asarray(msg.velocity)
         q, dq = pos[list(self._index)], vel[list(self._index)]
         stance = int(round(pos[self._stance]))
         if stance not in (1, 2):

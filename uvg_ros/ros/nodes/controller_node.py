@@ -15,7 +15,6 @@ update reports (``diagnostics``).
 
 from __future__ import annotations
 
-import math
 import time
 
 import numpy as np
@@ -31,21 +30,6 @@ from uvg_ros.ros import topics
 from uvg_ros.ros.nodes import common
 from uvg_ros.ros.nodes.common import EXIT_OK, StateReader, declare, qos
 from uvg_ros.sim.controller import Controller, State
-
-
-def read_checked(read_state: StateReader, msg: JointState) -> State:
-    """``read_state(msg)`` after the checks it leaves out (it checks the array lengths
-    only when the names change): every message's lengths, and finite values, so that
-    a NaN stance flag or angle is a rejected state, not a crash or a NaN torque."""
-    names, pos, vel = list(msg.name), list(msg.position), list(msg.velocity)
-    if len(pos) != len(names) or len(vel) != len(names):
-        raise UvgError(f"joint state has {len(names)} names but {len(pos)} positions and "
-                       f"{len(vel)} velocities")
-    bad = [f"{n} {kind} {x}" for kind, values in (("position", pos), ("velocity", vel))
-           for n, x in zip(names, values, strict=True) if not math.isfinite(x)]
-    if bad:
-        raise UvgError(f"joint state holds non-finite values: {', '.join(bad)}")
-    return read_state(msg)
 
 
 class ControllerNode(Node):
@@ -116,7 +100,7 @@ class ControllerNode(Node):
             return
         start = time.perf_counter()
         try:
-            tau = self.torques(read_checked(self.read_state, msg))
+            tau = self.torques(self.read_state(msg))
         except UvgError as err:
             self.failures += 1
             self.get_logger().error(f"no command for this state: {err}",

@@ -7,7 +7,7 @@ simulator held from each state on) and ``/gait_events`` (heelstrikes), and publi
 subscribers). The offline analysis of a bag runs the same stream on the same messages,
 so both give the same figures.
 
-A malformed input (a joint state ``controller_node.read_checked`` refuses, an applied
+A malformed input (a joint state ``common.StateReader`` refuses, an applied
 effort ``sim.session.check_command`` refuses) is ignored, counted (``rejected``) and
 logged: a step whose torques never come stays open rather than report a NaN COT.
 """
@@ -27,7 +27,6 @@ from uvg_ros.ros import topics
 from uvg_ros.ros.node_params import COT_MONITOR
 from uvg_ros.ros.nodes import common
 from uvg_ros.ros.nodes.common import EXIT_OK, StateReader, declare, from_time, qos, to_time
-from uvg_ros.ros.nodes.controller_node import read_checked
 from uvg_ros.sim.session import CommandRejected, check_command
 
 #: The monitor must see every state and torque of a run (1 kHz); a deep reader queue
@@ -61,7 +60,7 @@ class CotMonitor(Node):
 
     def on_joint_state(self, msg: JointState):
         try:
-            state = read_checked(self.read_state, msg)
+            state = self.read_state(msg)
         except UvgError as err:
             self.rejected += 1
             self.get_logger().error(f"ignoring a joint state: {err}", throttle_duration_sec=1.0)
