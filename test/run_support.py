@@ -35,3 +35,14 @@ def run_stack(params_file, steps: int, bag, domain_id: int, timeout: float = 900
     assert info.counts["/cot_report"] == summary["steps"]
     return summary
 
+
+def finish(proc: subprocess.Popen, timeout: float) -> tuple[int, str, str]:
+    """(exit code, stdout, stderr) of ``proc`` once it ends; killed (and still read) if
+    it outlives ``timeout`` s, so a hung run fails its test instead of hanging it."""
+    try:
+        out, err = proc.communicate(timeout=timeout)
+    finally:
+        if proc.poll() is None:
+            proc.kill()
+            proc.communicate()
+    return proc.returncode, out, err

@@ -73,6 +73,14 @@ def _values(model, guard, stance, states, slope=0.0):
     return [float(guard.value(signals_at(model, stance, z, slope=slope))) for z in states]
 
 
+def _crossing(model, guard, stance, states):
+    """The guard's values at three states (before, on, past its surface), asserted
+    positive, zero and negative: the crossing is where the guard says it is."""
+    before, on, past = _values(model, guard, stance, states)
+    assert before > 0 and abs(on) < ZERO and past < 0
+    return before, on, past
+
+
 # ---------------------------------------------------------------------- heelstrike
 @pytest.mark.parametrize("stance", STANCES)
 def test_heelstrike_guard_is_the_swing_foot_height(stance):
@@ -84,8 +92,7 @@ def test_heelstrike_guard_is_the_swing_foot_height(stance):
     assert guard.kind is None and guard.direction == -1 and guard.terminal
     phis = (1.1 * ALPHA, ALPHA, 0.9 * ALPHA)
     states = [_z(model, stance, (-ALPHA, 0.0), (phi, 0.0)) for phi in phis]
-    above, on, below = _values(model, guard, stance, states)
-    assert above > 0 and abs(on) < ZERO and below < 0
+    above, _, below = _crossing(model, guard, stance, states)
     assert above == pytest.approx(length * (math.cos(ALPHA) - math.cos(phis[0])), rel=1e-12)
     s = signals_at(model, stance, states[1])
     assert guard.describe(s) == (f"swing foot reached the ground "
@@ -113,8 +120,7 @@ def test_hip_low_guard_at_the_fall_height(stance):
     theta = math.acos(CONFIG.fall_height)
     thetas = (0.9 * theta, theta, 1.1 * theta)
     states = [_z(model, stance, (th, 0.0), (0.0, 0.0)) for th in thetas]
-    high, level, low = _values(model, guard, stance, states)
-    assert high > 0 and abs(level) < ZERO and low < 0
+    high, _, low = _crossing(model, guard, stance, states)
     assert low == pytest.approx(length * (math.cos(thetas[2]) - CONFIG.fall_height), rel=1e-12)
     assert guard.kind == FALL
     assert guard.describe(signals_at(model, stance, states[2])) == (
@@ -132,8 +138,7 @@ def test_stance_knee_guard_at_the_buckle_limit(stance):
     limit, other = math.radians(CONFIG.buckle_deg), math.radians(2 * CONFIG.buckle_deg)
     flexions = (limit - math.radians(1.0), limit, limit + math.radians(1.0))
     states = [_z(model, stance, (0.0, k), (0.0, other)) for k in flexions]
-    straighter, at, past = _values(model, guard, stance, states)
-    assert straighter > 0 and abs(at) < ZERO and past < 0
+    straighter, _, past = _crossing(model, guard, stance, states)
     # the value is the margin in rad, 1 deg on each side
     assert (straighter, past) == pytest.approx((math.radians(1.0), -math.radians(1.0)),
                                                rel=1e-9)
@@ -151,8 +156,7 @@ def test_swing_knee_guard_at_the_knee_range(stance):
     top = model.params.knee.range_deg[1]
     flexions = [math.radians(top + d) for d in (-1.0, 0.0, 1.0)]
     states = [_z(model, stance, (0.0, 0.0), (0.0, k)) for k in flexions]
-    inside, at, past = _values(model, guard, stance, states)
-    assert inside > 0 and abs(at) < ZERO and past < 0
+    inside, _, past = _crossing(model, guard, stance, states)
     assert (inside, past) == pytest.approx((math.radians(1.0), -math.radians(1.0)), rel=1e-9)
     assert guard.kind == KNEE_BUCKLE
     assert guard.describe(signals_at(model, stance, states[2])) == (
@@ -172,8 +176,7 @@ def test_contour_guards_at_the_ends_of_the_sole(stance, edge):
     end, inward = (lo, 1.0) if edge == "off_heel" else (hi, -1.0)
     betas = [end + inward * math.radians(1.0), end, end - inward * math.radians(1.0)]
     states = [_z(model, stance, (-math.pi / 2 - beta, 0.0), (0.0, 0.0)) for beta in betas]
-    on_sole, at, off = _values(model, guard, stance, states)
-    assert on_sole > 0 and abs(at) < ZERO and off < 0
+    on_sole, _, off = _crossing(model, guard, stance, states)
     assert (on_sole, off) == pytest.approx((math.radians(1.0), -math.radians(1.0)), rel=1e-9)
     assert guard.kind == FALL
     part = "heel" if edge == "off_heel" else "toe"

@@ -167,17 +167,22 @@ def _effort(state: JointState, names, efforts) -> EffortCommand:
 
 
 # ------------------------------------------------------------- no controller at all
-def test_the_simulator_alone_ends_in_controller_timeout(tmp_path, domain_id):
-    model, q0, dq0, stance = compass_scenario()
-    params = write_params(tmp_path / "alone.yaml", COMPASS, q0, dq0, stance,
-                          tmp_path / "unused.mcap", startup_timeout=1.0, resend_period=0.2)
+def _simulator_alone(tmp_path, domain_id, **params) -> str:
+    """The log of biped_sim run with no other node; asserts it exited with code 2."""
+    _, q0, dq0, stance = compass_scenario()
+    params_file = write_params(tmp_path / "alone.yaml", COMPASS, q0, dq0, stance,
+                               tmp_path / "unused.mcap", startup_timeout=1.0, **params)
     graph = Graph(tmp_path, domain_id)
     try:
-        graph.node("biped_sim", params)
+        graph.node("biped_sim", params_file)
         assert graph.wait("biped_sim") == 2
     finally:
         graph.close()
-    log = graph.log("biped_sim")
+    return graph.log("biped_sim")
+
+
+def test_the_simulator_alone_ends_in_controller_timeout(tmp_path, domain_id):
+    log = _simulator_alone(tmp_path, domain_id, resend_period=0.2)
     assert ("run ended: controller_timeout (no effort command within startup_timeout 1 s)"
             in log), log
     # It re-sent its first state while it waited (>= 4 re-sends in 1 s at 0.2 s).
@@ -186,16 +191,6 @@ def test_the_simulator_alone_ends_in_controller_timeout(tmp_path, domain_id):
 
 def test_the_simulator_without_its_subscribers_ends_in_controller_timeout(tmp_path,
                                                                            domain_id):
-    model, q0, dq0, stance = compass_scenario()
-    params = write_params(tmp_path / "alone.yaml", COMPASS, q0, dq0, stance,
-                          tmp_path / "unused.mcap", startup_timeout=1.0,
-                          wait_for_subscribers=["/joint_states=1"])
-    graph = Graph(tmp_path, domain_id)
-    try:
-        graph.node("biped_sim", params)
-        assert graph.wait("biped_sim") == 2
-    finally:
-        graph.close()
-    log = graph.log("biped_sim")
+    log = _simulator_alone(tmp_path, domain_id, wait_for_subscribers=["/joint_states=1"])
     assert "run ended: controller_timeout (subscribers not there within 1 s)" in log, log
     assert "starting the run" not in log and "states=0 applied=0" in log

@@ -20,6 +20,7 @@ import time
 from pathlib import Path
 
 import pytest
+import run_support
 
 from uvg_ros.ros import rosenv
 from uvg_ros.ros.bag import BagReader
@@ -41,14 +42,9 @@ def start_run(tmp_path: Path, domain: int, *extra: str) -> tuple[subprocess.Pope
 
 
 def finish(proc: subprocess.Popen) -> tuple[int, dict, list[str]]:
-    try:
-        out, err = proc.communicate(timeout=BOUND)
-    finally:
-        if proc.poll() is None:
-            proc.kill()
-            proc.communicate()
+    code, out, err = run_support.finish(proc, BOUND)
     assert "Traceback" not in err, err
-    return proc.returncode, json.loads(out), [ln for ln in err.splitlines() if ln.strip()]
+    return code, json.loads(out), [ln for ln in err.splitlines() if ln.strip()]
 
 
 def wait_until_running(proc: subprocess.Popen, bag: Path) -> dict:

@@ -16,6 +16,7 @@ import time
 from pathlib import Path
 
 import rclpy
+import run_support
 from graph_support import check_recorded_counts
 from rclpy.executors import SingleThreadedExecutor
 from rclpy.signals import SignalHandlerOptions
@@ -41,13 +42,7 @@ def uvg_ros_run(*args: str, exported_domain: int) -> subprocess.Popen:
 
 
 def finish(proc: subprocess.Popen, timeout: float = BOUND) -> tuple[int, str, str]:
-    try:
-        out, err = proc.communicate(timeout=timeout)
-    finally:
-        if proc.poll() is None:
-            proc.kill()
-            proc.communicate()
-    return proc.returncode, out, err
+    return run_support.finish(proc, timeout)
 
 
 def stderr_line(err: str) -> str:

@@ -32,7 +32,7 @@ from scipy.optimize import brentq
 
 from uvg_ros import progress
 from uvg_ros.gait.poincare import Gait, GaitNotFound, find_gait, scan_slopes, settle
-from uvg_ros.model.codegen import cache_dir
+from uvg_ros.model.codegen import cache_dir, store_json_entry
 from uvg_ros.model.equations import BipedModel
 from uvg_ros.model.params import BipedParams, KneeParams, to_dict
 
@@ -252,19 +252,7 @@ def _seed_cache_get(model, slope):
 
 
 def _seed_cache_put(model, slope, z):
-    path = seed_file()
-    try:
-        path.parent.mkdir(parents=True, exist_ok=True)
-        try:
-            seeds = json.loads(path.read_text())
-        except (OSError, ValueError):
-            seeds = {}
-        seeds[_seed_key(model, slope)] = [float(v) for v in z]
-        tmp = path.with_suffix(f".{os.getpid()}.tmp")
-        tmp.write_text(json.dumps(seeds))
-        os.replace(tmp, path)
-    except OSError:
-        pass  # a cache is an optimisation only
+    store_json_entry(seed_file(), _seed_key(model, slope), [float(v) for v in z])
 
 
 def _search(model, slope, attempts, seeds=True):

@@ -13,7 +13,6 @@ from __future__ import annotations
 
 import hashlib
 import json
-import os
 from dataclasses import asdict, dataclass, replace
 
 import numpy as np
@@ -26,7 +25,7 @@ from uvg_ros.gait.poincare import MAP_CONFIG, Gait, find_gait, passive_step
 from uvg_ros.gait.torso import TorsoAnalysis, analyze_torso
 from uvg_ros.metrics.walk_report import SETTLE_STEPS, WalkReport, walk_metrics
 from uvg_ros.model import relabel
-from uvg_ros.model.codegen import cache_dir
+from uvg_ros.model.codegen import cache_dir, write_json_atomic
 from uvg_ros.model.equations import BipedModel
 from uvg_ros.model.fingerprint import fingerprint_sha256, model_fingerprint
 from uvg_ros.model.names import leg_joints
@@ -158,13 +157,7 @@ def verified_passive_gait(reference: BipedModel, slope: float) -> Gait:
               "energy_loss": gait.energy_loss,
               "eigenvalues_re": [float(e.real) for e in np.asarray(gait.eigenvalues)],
               "eigenvalues_im": [float(e.imag) for e in np.asarray(gait.eigenvalues)]}
-    try:
-        path.parent.mkdir(parents=True, exist_ok=True)
-        tmp = path.with_suffix(f".{os.getpid()}.tmp")
-        tmp.write_text(json.dumps(record))
-        os.replace(tmp, path)  # atomic: concurrent writers do not clash
-    except OSError:
-        pass  # a cache is an optimisation only
+    write_json_atomic(path, record)
     return gait
 
 

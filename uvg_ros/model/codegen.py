@@ -12,6 +12,7 @@ from __future__ import annotations
 
 import ctypes
 import hashlib
+import json
 import os
 import shutil
 import subprocess
@@ -30,6 +31,32 @@ _warned = False
 def cache_dir() -> Path:
     base = os.environ.get("UVG_ROS_CACHE") or os.path.join(Path.home(), ".cache", "uvg_ros")
     return Path(base)
+
+
+def write_json_atomic(path: Path, value) -> None:
+    """Write ``value`` as JSON to ``path`` through a rename, so that concurrent writers
+    and readers never see half a file. A cache is an optimisation only: an OSError
+    (read-only or full disk) is swallowed."""
+    try:
+        path.parent.mkdir(parents=True, exist_ok=True)
+        tmp = path.with_suffix(f".{os.getpid()}.tmp")
+        tmp.write_text(json.dumps(value))
+        os.replace(tmp, path)
+    except OSError:
+        pass
+
+
+def store_json_entry(path: Path, key: str, value) -> None:
+    """Set ``key`` in the JSON object kept in ``path`` (a missing or unreadable file
+    starts empty), written atomically."""
+    try:
+        entries = json.loads(path.read_text())
+    except (OSError, ValueError):
+        entries = {}
+    if not isinstance(entries, dict):
+        entries = {}
+    entries[key] = value
+    write_json_atomic(path, entries)
 
 
 def compiler() -> str | None:

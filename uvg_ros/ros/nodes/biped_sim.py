@@ -60,7 +60,6 @@ from __future__ import annotations
 import hashlib
 import json
 import math
-import os
 import time
 from dataclasses import fields
 from pathlib import Path
@@ -77,7 +76,7 @@ from visualization_msgs.msg import Marker, MarkerArray
 import uvg_ros
 from uvg_ros.errors import ParameterError
 from uvg_ros.model import params as biped_params
-from uvg_ros.model.codegen import cache_dir
+from uvg_ros.model.codegen import cache_dir, store_json_entry
 from uvg_ros.model.equations import BipedModel
 from uvg_ros.model.fingerprint import model_fingerprint
 from uvg_ros.model.names import MOTOR_NAMES, coordinate_names
@@ -180,21 +179,10 @@ def start_cache_get(key: str, n: int):
 
 
 def start_cache_put(key: str, start):
-    path = start_file()
     q0, dq0, stance = start
-    try:
-        path.parent.mkdir(parents=True, exist_ok=True)
-        try:
-            entries = json.loads(path.read_text())
-        except (OSError, ValueError):
-            entries = {}
-        entries[key] = {"q0": [float(x) for x in q0], "dq0": [float(x) for x in dq0],
-                        "stance": int(stance)}
-        tmp = path.with_suffix(f".{os.getpid()}.tmp")
-        tmp.write_text(json.dumps(entries))
-        os.replace(tmp, path)  # atomic: concurrent first runs do not clash
-    except OSError:
-        pass  # a cache is an optimisation only
+    store_json_entry(start_file(), key, {"q0": [float(x) for x in q0],
+                                         "dq0": [float(x) for x in dq0],
+                                         "stance": int(stance)})
 
 
 def sim_config(integrator: str) -> SimConfig | None:
