@@ -29,6 +29,8 @@
   <exec_depend>python3-yaml</exec_depend>
   <exec_depend>python3-matplotlib</exec_depend>
   <exec_depend>python3-rich</exec_depend>
+  <!-- sweeps and the design search on Dask (dask.distributed); Debian's package name -->
+  <exec_depend>python3-distributed</exec_depend>
   <!-- CasADi is not packaged for the ROS platforms in a usable form (Ubuntu's
        python3-casadi is built against NumPy 1); casadi-pip is rosdep's key for PyPI's. -->
   <exec_depend>casadi-pip</exec_depend>

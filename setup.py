@@ -37,6 +37,7 @@ setup(
     # (rclpy, the message packages) are package.xml's: on a ROS install they are not pip's.
     install_requires=[
         "casadi",
+        "distributed",
         "foxglove-sdk",
         "matplotlib",
         "mcap",

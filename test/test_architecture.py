@@ -22,10 +22,12 @@ REPO = Path(__file__).resolve().parents[1]
 PACKAGE = REPO / "uvg_ros"
 
 #: Subpackages in layering order: each may import itself and those before it.
-LAYERS = ("model", "sim", "metrics", "io", "optim", "control", "gait", "report", "ros", "cli")
+LAYERS = ("model", "sim", "metrics", "io", "optim", "control", "gait", "benchmark", "report",
+          "ros", "cli")
 CORE = LAYERS[: LAYERS.index("ros")]
 #: Modules every layer may import.
-SHARED = {"uvg_ros", "uvg_ros.errors", "uvg_ros.settings", "uvg_ros.progress"}
+SHARED = {"uvg_ros", "uvg_ros.errors", "uvg_ros.settings", "uvg_ros.progress",
+          "uvg_ros.parallel"}
 #: Top-level modules that are ROS itself (the PyPI wheels' packages and our messages).
 ROS_ROOTS = ("rclpy", "rosidl", "rcl_interfaces", "rmw", "uvg_ros_msgs", "std_msgs",
              "sensor_msgs", "geometry_msgs", "visualization_msgs", "rosgraph_msgs",
@@ -113,7 +115,7 @@ def violations(layer: str, module: str, names: set[str]) -> list[str]:
         root = name.split(".")[0]
         if layer in CORE and root in ROS_ROOTS:
             wrong.append(f"{module} imports ROS: {name}")
-        if root != "uvg_ros" or name in SHARED:
+        if root != "uvg_ros" or name in SHARED or ".".join(name.split(".")[:2]) in SHARED:
             continue
         target = layer_of(name)
         if target is None and name.split(".")[1] not in {"errors", "settings"}:

@@ -31,6 +31,9 @@ FIRST_PARTY = {"uvg_ros"}
 # keys are those of rosdistro's rosdep/python.yaml.
 THIRD_PARTY = {
     "casadi": ("casadi-pip", "casadi"),
+    # Dask's cluster layer (it requires dask itself); the key is Debian's package name
+    # (rosdistro's python.yaml has none).
+    "distributed": ("python3-distributed", "distributed"),
     # foxglove-sdk has no rosdep key; package.xml says how to resolve this one.
     "foxglove": ("python3-foxglove-sdk-pip", "foxglove-sdk"),
     "matplotlib": ("python3-matplotlib", "matplotlib"),

@@ -50,8 +50,8 @@ def test_plain_lines_start_after_the_quiet_start_then_every_interval(stream, mon
         clock.now += 5.0
         p.advance(2)                                   # 8.5 s: second line
     assert stream.getvalue().splitlines() == [
-        "walk: 2/10 steps (20 %), 2.5 s, step 2",
-        "walk: 5/10 steps (50 %), 8.5 s, step 2",
+        "walk: 2/10 steps (20 %), 2.5 s, eta 10 s, step 2",
+        "walk: 5/10 steps (50 %), 8.5 s, eta 8 s, step 2",
         "walk: done, 5/10 steps (50 %), 8.5 s, step 2",
     ]
 

@@ -1,7 +1,7 @@
 """uvg_ros: Underactuated Virtual Gravity control of a planar kneed biped.
 
 Subpackages, each importing only itself and those above it in this list (plus the
-shared ``errors``, ``settings`` and ``progress``)::
+shared ``errors``, ``settings``, ``progress`` and ``parallel``)::
 
     model     parameters, foot, four-bar knee, equations of motion, generated C, names
       |
@@ -17,7 +17,9 @@ shared ``errors``, ``settings`` and ``progress``)::
       |
     gait      Poincare map, passive gaits, torso design, level-ground walks
       |
-    report    figures in the paper's style
+    benchmark Algorithm 1: UVG and TOPT+NMPC across speeds (points, sweep on Dask)
+      |
+    report    figures in the paper's style, the benchmark's figures and RESULTS.md
     ------------------------------------------ the core above never imports ROS
     ros       topic map, node parameters, ROS environment, bags, launcher, nodes/
       |

@@ -41,6 +41,18 @@ def configure(quiet: bool | None = None, stream: IO[str] | None = None):
     _settings.update(quiet=quiet, stream=stream)
 
 
+@contextmanager
+def silenced():
+    """No progress from the block (work run on behalf of a caller that reports it, e.g.
+    one point of a sweep); the earlier setting is restored after it."""
+    before = _settings["quiet"]
+    _settings["quiet"] = True
+    try:
+        yield
+    finally:
+        _settings["quiet"] = before
+
+
 def quiet() -> bool:
     if _settings["quiet"] is not None:
         return bool(_settings["quiet"])
@@ -82,6 +94,14 @@ class Progress:
         else:
             self.tick()
 
+    def log(self, message: str):
+        """One line of its own (e.g. a finished item), above the live line on a
+        terminal; silent when quiet."""
+        if self._live is not None:
+            self._live.console.print(message, markup=False, highlight=False)
+        else:
+            print(message, file=_stream(), flush=True)
+
     def tick(self):
         """Write a plain line if one is due (the ticker thread calls this too, so a
         single long call still reports)."""
@@ -99,7 +119,10 @@ class Progress:
                      f"({100 * self.done / self.total:.0f} %)"
         else:
             amount = f"{_num(self.done)}{_unit(self.unit)}" if self.done else ""
-        parts = [p for p in (("done" if final else ""), amount, f"{elapsed:.1f} s",
+        eta = ""
+        if self.total and 0 < self.done < self.total and not final:
+            eta = f"eta {elapsed / self.done * (self.total - self.done):.0f} s"
+        parts = [p for p in (("done" if final else ""), amount, f"{elapsed:.1f} s", eta,
                              self.detail) if p]
         return f"{self.label}: " + ", ".join(parts)
 
@@ -121,13 +144,17 @@ class Progress:
             SpinnerColumn,
             TextColumn,
             TimeElapsedColumn,
+            TimeRemainingColumn,
         )
         from rich.progress import Progress as RichProgress
 
         columns: list[Any] = [SpinnerColumn(), TextColumn("{task.description}")]
         if self.total:
             columns += [BarColumn(), MofNCompleteColumn()]
-        columns += [TimeElapsedColumn(), TextColumn("{task.fields[detail]}")]
+        columns += [TimeElapsedColumn()]
+        if self.total:
+            columns += [TextColumn("eta"), TimeRemainingColumn()]
+        columns += [TextColumn("{task.fields[detail]}")]
         live = RichProgress(*columns, console=Console(file=_stream()), transient=True)
         live.start()
         self._task = live.add_task(self.label, total=self.total, detail="")
@@ -154,6 +181,9 @@ class _Silent(Progress):
     def update(self, done=None, detail=None):
         if done is not None:
             self.done = done
+
+    def log(self, message):
+        pass
 
     def _open(self, terminal):
         pass

@@ -26,6 +26,7 @@ from pathlib import Path
 import numpy as np
 
 from uvg_ros import progress
+from uvg_ros.cli import benchmark as benchmark_cli
 from uvg_ros.cli import topt as topt_cli
 from uvg_ros.cli import walk as walk_cli
 from uvg_ros.errors import UvgError
@@ -208,6 +209,12 @@ COMMANDS: dict[str, Command] = {
                    "chunk)", bag.add_arguments, bag.run),
     "topt": Command("trajectory optimisation of one periodic step at a given speed (TOPT)",
                     topt_cli.add_arguments, topt_cli.run),
+    "benchmark": Command("Algorithm 1: UVG against TOPT+NMPC across speeds (results, CSV, "
+                         "figures; parallel on Dask, resumable)",
+                         benchmark_cli.add_arguments, benchmark_cli.run),
+    "report": Command("write docs/RESULTS.md (the paper's numbers next to ours) from a "
+                      "benchmark's results", benchmark_cli.add_report_arguments,
+                      benchmark_cli.run_report),
 }
 
 

@@ -14,7 +14,7 @@ import numpy as np  # noqa: E402
 from uvg_ros.model.names import TORSO, leg_joints  # noqa: E402
 
 
-def _save(fig, path) -> str:
+def save_figure(fig, path) -> str:
     """Lay out, write as PNG and release ``fig``; returns the path written."""
     fig.tight_layout()
     fig.savefig(path, dpi=110)
@@ -38,7 +38,7 @@ def torso_equilibrium(params, analysis, path):
     ax.set_ylabel("torque (N m)")
     ax.legend()
     ax.grid(True, alpha=0.3)
-    return _save(fig, path)
+    return save_figure(fig, path)
 
 
 def femoral_torques(analysis, path):
@@ -56,7 +56,7 @@ def femoral_torques(analysis, path):
     b.legend()
     for ax in (a, b):
         ax.grid(True, alpha=0.3)
-    return _save(fig, path)
+    return save_figure(fig, path)
 
 
 def phase_portraits(model, traj, path, label="UVG", reference=None):
@@ -75,7 +75,7 @@ def phase_portraits(model, traj, path, label="UVG", reference=None):
         ax.set_ylabel(f"rate of {name} (deg/s)")
         ax.grid(True, alpha=0.3)
     np.atleast_1d(axes)[0].legend()
-    return _save(fig, path)
+    return save_figure(fig, path)
 
 
 def walk_plots(active, rep, torso, directory):

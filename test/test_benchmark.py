@@ -1,0 +1,259 @@
+"""``uvg-ros benchmark`` (Algorithm 1) and ``uvg-ros report``: the grids, the TOPT
+seeding order, a tiny sweep end to end (serial, then on 2 Dask workers: the same rows),
+resume, a failing point, the figures and the report.
+
+The tiny sweep: config/biped.yaml, the scan window -0.5 .. -0.6 deg (its stable range
+is wider, so the window's ends are the range), a* every 0.1 deg (2 gaits), 2 evenly
+spaced speeds besides the 2 UVG speeds, walks of 0 + 2 steps, one TOPT pass of N = 15
+(at N = 10 NMPC does not keep the stance knee on any of these references).
+"""
+
+from __future__ import annotations
+
+import json
+import math
+import shutil
+from dataclasses import replace
+from pathlib import Path
+
+import pytest
+
+from uvg_ros.benchmark import points as points_mod
+from uvg_ros.benchmark.settings import BenchmarkSettings
+from uvg_ros.benchmark.sweep import (
+    PointStore,
+    _next_wave,
+    a_star_grid,
+    lean,
+    run_benchmark,
+    speed_grid,
+)
+from uvg_ros.cli import main as cli
+from uvg_ros.model import params as params_mod
+from uvg_ros.model.equations import BipedModel
+from uvg_ros.optim.solution import ToptError
+from uvg_ros.parallel import evaluation_client
+from uvg_ros.report.results_md import markdown, uvg_wins
+
+ROOT = Path(__file__).resolve().parents[1]
+BIPED = ROOT / "config" / "biped.yaml"
+TINY = BenchmarkSettings(scan_from_deg=-0.5, scan_to_deg=-0.6, a_star_step_deg=0.1,
+                         speeds=2, steps=2, settle_steps=0, topt_passes=(15,))
+#: Row entries that are wall-clock measurements, not results.
+TIMINGS = ("solve_s", "update_us", "update_ms", "update_p99_ms")
+
+
+# ------------------------------------------------------------------------ grids
+def test_the_a_star_grid_spans_the_stable_range_with_both_ends():
+    assert a_star_grid((-0.75, -0.35), 0.05) == pytest.approx(
+        [-0.35 - 0.05 * k for k in range(9)])
+    # a step that does not divide the range still ends on the steep end
+    assert a_star_grid((-0.6, -0.5), 0.03) == pytest.approx([-0.5, -0.53, -0.56, -0.59,
+                                                             -0.6])
+
+
+def test_the_speed_grid_is_the_margin_band_plus_every_uvg_speed():
+    settings = BenchmarkSettings(speeds=5, speed_margin=1.2, uvg_speed_tolerance=0.01)
+    uvg = [0.40, 0.45, 0.50]
+    grid = speed_grid(uvg, settings)
+    assert grid[0] == pytest.approx(0.40 / 1.2) and grid[-1] == pytest.approx(0.50 * 1.2)
+    assert set(uvg) <= set(grid) and grid == sorted(grid)
+    # linspace(1/3, 0.6, 5) = 0.333, 0.400, 0.467, 0.533, 0.600: 0.400 is the UVG speed
+    # (not twice), the other four are kept
+    assert grid == pytest.approx([0.4 / 1.2, 0.4, 0.45, 0.4 / 1.2 + 0.5 * (0.6 - 0.4 / 1.2),
+                                  0.5, 0.4 / 1.2 + 0.75 * (0.6 - 0.4 / 1.2), 0.6])
+    # a grid speed within the tolerance of a UVG speed is that UVG speed
+    assert speed_grid([0.5], BenchmarkSettings(speeds=3, speed_margin=1.0)) == [0.5]
+
+
+def test_the_next_wave_continues_from_the_nearest_solution_on_each_side():
+    """Line 12: unsolved speeds next to attempted ones take the nearest solved step on
+    that side; a failed neighbour without a solution is skipped over."""
+    speeds = [0.1, 0.2, 0.3, 0.4, 0.5]
+
+    def solved(v):
+        return {"status": "ok", "solution": {"t": [0, 1], "z": [[0] * 10] * 2,
+                                             "u": [[0] * 4] * 2, "step_period_s": 1.0,
+                                             "speed_mps": v}}
+
+    rows = {0.3: solved(0.3), 0.4: {"status": "topt_failed"}}
+    wave = {task["speed"]: task["seed"]["source"] for task in _next_wave(speeds, rows)}
+    assert wave == {0.2: "TOPT at 0.3000 m/s", 0.5: "TOPT at 0.3000 m/s"}
+    assert _next_wave(speeds, {v: {"status": "topt_failed"} for v in speeds[1:]}) == []
+
+
+# ------------------------------------------------------------------ tiny sweep
+@pytest.fixture(scope="module")
+def model():
+    return BipedModel(params_mod.load(BIPED))
+
+
+@pytest.fixture(scope="module")
+def serial(model, tmp_path_factory):
+    out = tmp_path_factory.mktemp("bench_serial")
+    return out, run_benchmark(model, TINY, out)
+
+
+def _comparable(row: dict, prefix: str = "") -> dict:
+    """The row's results (timings dropped), nested entries flattened for approx."""
+    flat = {}
+    for key, value in lean(row).items():
+        if key in TIMINGS:
+            continue
+        if isinstance(value, dict):
+            flat.update(_comparable(value, f"{prefix}{key}."))
+        else:
+            flat[prefix + key] = value
+    return flat
+
+
+@pytest.mark.slow
+def test_the_tiny_sweep_runs_algorithm_1(serial):
+    _, results = serial
+    uvg = results["uvg"]
+    assert [r["a_star_deg"] for r in uvg] == [-0.5, -0.6]
+    assert all(r["status"] == "ok" for r in uvg), uvg
+    # steeper virtual slope, faster walk; COT near sin|a*| (eq. 25 vs its theory)
+    assert uvg[0]["speed_mps"] < uvg[1]["speed_mps"]
+    for r in uvg:
+        assert r["cot"] == pytest.approx(math.sin(math.radians(-r["a_star_deg"])), rel=0.1)
+        assert r["cot_net"] <= r["cot"]
+    speeds = [r["speed_mps"] for r in results["topt_nmpc"]]
+    assert len(speeds) == 4 and speeds == sorted(speeds)
+    uvg_speeds = {r["speed_mps"] for r in uvg}
+    assert uvg_speeds <= set(speeds)
+    assert speeds[0] == pytest.approx(min(uvg_speeds) / 1.2)
+    for r in results["topt_nmpc"]:
+        # UVG-seeded where UVG walks (line 10), continued from TOPT elsewhere (line 12)
+        expected = "UVG" if r["speed_mps"] in uvg_speeds else "TOPT at"
+        assert r["seed"].startswith(expected), r
+        if r["status"] == "ok":
+            assert r["fallbacks"] == 0 and r["cot_nmpc"] > 0 and r["cot_topt"] > 0
+    assert sum(r["status"] == "ok" for r in results["topt_nmpc"]) >= 2
+    assert results["design"]["name"] == "uvg_biped"
+    assert results["scan"]["stable_range_deg"] == pytest.approx([-0.6, -0.5])
+
+
+@pytest.mark.slow
+def test_two_dask_workers_give_the_serial_results(model, serial, tmp_path):
+    _, expected = serial
+    with evaluation_client(workers=2) as client:
+        assert client is not None and len(client.scheduler_info()["workers"]) == 2
+        got = run_benchmark(model, TINY, tmp_path, client)
+    for method in ("uvg", "topt_nmpc"):
+        assert len(got[method]) == len(expected[method])
+        for a, b in zip(got[method], expected[method], strict=True):
+            a, b = _comparable(a), _comparable(b)
+            assert a.keys() == b.keys()
+            numbers = [k for k, v in b.items() if isinstance(v, float)]
+            # other processes, the same compiled code and solver: equal to rounding
+            assert [a[k] for k in numbers] == pytest.approx([b[k] for k in numbers],
+                                                            rel=1e-9, nan_ok=True)
+            assert {k: a[k] for k in a if k not in numbers} == \
+                {k: b[k] for k in b if k not in numbers}
+
+
+@pytest.mark.slow
+def test_resume_reuses_every_finished_point(model, serial, tmp_path, monkeypatch):
+    out, expected = serial
+    files = sorted((out / "points").iterdir())
+    assert len(files) == len(expected["uvg"]) + len(expected["topt_nmpc"])
+
+    def must_not_run(*args):
+        raise AssertionError("a finished point ran again")
+
+    monkeypatch.setattr("uvg_ros.benchmark.sweep.uvg_point", must_not_run)
+    monkeypatch.setattr("uvg_ros.benchmark.sweep.topt_nmpc_point", must_not_run)
+    again = run_benchmark(model, TINY, out, resume=True)
+    for method in ("uvg", "topt_nmpc"):
+        assert [lean(r) for r in again[method]] == [lean(r) for r in expected[method]]
+    # other settings are other points: nothing reused, so the sweep would run
+    with pytest.raises(AssertionError, match="ran again"):
+        run_benchmark(model, replace(TINY, steps=3), out, resume=True)
+
+
+@pytest.mark.slow
+def test_a_failing_point_is_a_row_and_the_sweep_goes_on(model, serial, tmp_path,
+                                                        monkeypatch):
+    """The serial sweep again with one TOPT point's file removed and its solve made to
+    fail: that point becomes a row with the reason; the sweep finishes and reports it."""
+    out, expected = serial
+    shutil.copytree(out, tmp_path / "out")
+    victim = next(r for r in expected["topt_nmpc"] if r["seed"].startswith("UVG"))
+    store = PointStore(tmp_path / "out", expected["design"]["fingerprint_sha256"], TINY)
+    store.path("topt_nmpc", {"speed": victim["speed_mps"], "seed": victim["seed"]}).unlink()
+
+    def solve(*args, **kw):
+        raise ToptError("IPOPT stopped (test)")
+
+    monkeypatch.setattr(points_mod, "solve_topt", solve)
+    results = run_benchmark(model, TINY, tmp_path / "out", resume=True)
+    rows = {r["speed_mps"]: r for r in results["topt_nmpc"]}
+    failed = rows[victim["speed_mps"]]
+    assert failed["status"] == "topt_error" and "IPOPT stopped (test)" in failed["detail"]
+    assert [lean(r) for r in results["uvg"]] == [lean(r) for r in expected["uvg"]]
+    assert len(rows) == len(expected["topt_nmpc"])
+    assert "`topt_error` IPOPT stopped (test)" in markdown(results)
+
+
+def test_a_uvg_point_without_a_gait_says_so(model):
+    row = points_mod.uvg_point(-5.0, points_mod.params_data(model), TINY.to_dict())
+    assert row["status"] == "no_gait" and row["detail"], row
+
+
+# ------------------------------------------------------------- command and report
+@pytest.mark.slow
+def test_the_command_writes_results_figures_and_the_report(serial, tmp_path, capsys):
+    out, _ = serial
+    args = ["benchmark", "--params", str(BIPED), "--out", str(out), "--scan-from", "-0.5",
+            "--scan-to", "-0.6", "--a-star-step", "0.1", "--speeds", "2", "--steps", "2",
+            "--settle-steps", "0", "--passes", "15", "--workers", "1", "--resume",
+            "--json", "--quiet"]
+    assert cli.main(args) == 0
+    printed = json.loads(capsys.readouterr().out)
+    on_disk = json.loads((out / "results.json").read_text())
+    assert printed["uvg"] == on_disk["uvg"] and "trace" not in on_disk["uvg"][0]
+    csv_lines = (out / "results.csv").read_text().splitlines()
+    assert csv_lines[0].startswith("method,status,a_star_deg,speed_mps")
+    assert len(csv_lines) == 1 + len(on_disk["uvg"]) + len(on_disk["topt_nmpc"])
+    figures = {p.name for p in (out / "figures").iterdir()}
+    assert {"fig8_torso.png", "fig9_torques.png", "fig10_cot.png", "update_cost.png"} <= \
+        figures
+    assert any((out / "trajectories").iterdir())
+    report = tmp_path / "docs" / "RESULTS.md"
+    assert cli.main(["report", str(out), "-o", str(report), "--quiet"]) == 0
+    text = report.read_text()
+    assert "| UVG walks at | 0.23 .. 0.42 m/s |" in text
+    for name in figures:
+        if name in text:
+            assert (report.parent / "figures" / name).is_file()
+    assert "fig10_cot.png" in text
+
+
+def test_uvg_wins_only_where_its_cot_is_below_the_interpolated_nmpc_cot():
+    results = {"uvg": [{"status": "ok", "speed_mps": 0.3, "cot": 0.02},
+                       {"status": "ok", "speed_mps": 0.5, "cot": 0.05},
+                       {"status": "ok", "speed_mps": 0.9, "cot": 0.01}],
+               "topt_nmpc": [{"status": "ok", "speed_mps": 0.2, "cot_nmpc": 0.03},
+                             {"status": "ok", "speed_mps": 0.6, "cot_nmpc": 0.03}]}
+    # 0.3: 0.02 < 0.03 wins; 0.5: 0.05 loses; 0.9: outside the tracked speeds
+    assert uvg_wins(results) == [0.3]
+
+
+@pytest.mark.parametrize("argv, message", [
+    (["--a-star-step", "0"], "--a-star-step must be a positive number of deg"),
+    (["--speeds", "1"], "--speeds must be >= 2"),
+    (["--passes", "10,x"], "--passes must be integers"),
+    (["--workers", "0"], "--workers must be >= 1"),
+])
+def test_bad_benchmark_input_is_one_line_and_exit_2(argv, message, tmp_path, capsys):
+    code = cli.main(["benchmark", "--params", str(BIPED), "--out", str(tmp_path / "o"),
+                     *argv])
+    err = capsys.readouterr().err.strip().splitlines()
+    assert code == 2 and len(err) == 1 and message in err[0], err
+
+
+def test_report_of_a_directory_without_results_is_one_line(tmp_path, capsys):
+    assert cli.main(["report", str(tmp_path)]) == 2
+    err = capsys.readouterr().err.strip().splitlines()
+    assert len(err) == 1 and "not a benchmark output" in err[0]

@@ -1,0 +1,223 @@
+"""One point of the sweep, run by a worker: plain data in, one plain-data row out.
+
+``uvg_point`` walks UVG at a* on level ground (Algorithm 1 lines 2-5); ``topt_nmpc_point``
+solves TOPT at a speed from a given seed and tracks the result with NMPC (lines 14-18).
+Both measure the same window (``settings.settle_steps`` discarded, then
+``settings.steps`` whole steps) with ``window_metrics``, so their figures compare. A
+point that cannot be done (no gait, a failed solve, a fall) is a row whose ``status``
+names the failure and why; it never raises for that.
+"""
+
+from __future__ import annotations
+
+import math
+import time
+from dataclasses import replace
+
+import numpy as np
+
+from uvg_ros import progress
+from uvg_ros.benchmark.settings import BenchmarkSettings
+from uvg_ros.control.nmpc import NmpcController
+from uvg_ros.errors import UvgError
+from uvg_ros.gait.nmpc_walk import walk_nmpc
+from uvg_ros.gait.passive import passive_model
+from uvg_ros.gait.poincare import GaitNotFound
+from uvg_ros.gait.walk import uvg_setup, verified_passive_gait, walk
+from uvg_ros.metrics.cot import motor_power
+from uvg_ros.model import params as params_mod
+from uvg_ros.model.equations import BipedModel
+from uvg_ros.model.fingerprint import fingerprint_sha256, model_fingerprint
+from uvg_ros.model.names import MOTOR_NAMES, TORSO, leg_joints
+from uvg_ros.optim.guess import guess_from_trajectory
+from uvg_ros.optim.solution import Guess, ToptSettings, status_words
+from uvg_ros.optim.solve import solve_topt
+from uvg_ros.optim.trajectory_file import to_json
+from uvg_ros.sim.controller import State
+from uvg_ros.sim.simulator import Trajectory
+
+#: Models built in this worker process, by design fingerprint (building one costs ~2 s).
+_MODELS: dict[str, BipedModel] = {}
+
+#: States timed per UVG point for its cost per update.
+TIMED_UPDATES = 500
+
+
+def model_for(params_data: dict) -> BipedModel:
+    """The BipedModel of plain parameter data, built once per worker process."""
+    key = fingerprint_sha256(params_data)
+    if key not in _MODELS:
+        _MODELS[key] = BipedModel(params_mod.from_dict(params_data, "design"))
+    return _MODELS[key]
+
+
+def params_data(model: BipedModel) -> dict:
+    """What a worker needs to rebuild ``model``."""
+    return model_fingerprint(model.params)
+
+
+def _stats(values: np.ndarray) -> dict:
+    return {"mean": float(np.mean(values)), "min": float(np.min(values)),
+            "max": float(np.max(values))}
+
+
+def window_metrics(model: BipedModel, traj: Trajectory, settings: BenchmarkSettings) -> dict:
+    """The figures of steps settle .. settle + steps of ``traj`` (a level-ground walk
+    starting at a heelstrike): speed, step period, COT (eq. 25, absolute power), net-work
+    COT (signed power), torso angle and each motor's torque {mean, min, max}, and the
+    last two steps (one gait cycle) resampled for the figures. {"status": kind, ...}
+    when the walk ended before the window did."""
+    first, last = settings.settle_steps, settings.settle_steps + settings.steps
+    if traj.failure is not None or len(traj.steps) < last:
+        failure = traj.failure
+        why = f"{failure.kind}: {failure.detail}" if failure else "too few steps"
+        return {"status": failure.kind if failure else "short",
+                "detail": f"{why} after {len(traj.steps)} of {last} steps"}
+    events = [float(traj.t[0])] + [e.time for e in traj.steps]
+    t0, t1 = events[first], events[last]
+    mask = (traj.t >= t0) & (traj.t <= t1)
+    t, q, dq, tau = traj.t[mask], traj.q[mask], traj.dq[mask], traj.tau[mask]
+    omega = dq @ model.actuation
+    signed = tau * omega
+    absolute = np.trapezoid(motor_power(tau, omega).sum(axis=1), t)
+    net = np.trapezoid(signed.sum(axis=1), t)
+    distance = float(q[-1, 0] - q[0, 0])
+    weight = model.params.total_mass * model.params.gravity
+    out = {"status": "ok", "detail": "", "speed_mps": distance / (t1 - t0),
+           "step_period_s": (t1 - t0) / settings.steps,
+           "cot": absolute / (weight * distance), "cot_net": net / (weight * distance),
+           "torque_Nm": {name: _stats(tau[:, i]) for i, name in enumerate(MOTOR_NAMES)}}
+    out["torso_deg"] = _stats(np.degrees(q[:, TORSO])) if model.has_torso else None
+    out["trace"] = _trace(events[last - 2], t1, traj, model, settings.trace_samples)
+    return out
+
+
+def _trace(t0: float, t1: float, traj: Trajectory, model: BipedModel, samples: int) -> dict:
+    """One gait cycle [t0, t1] (two steps) on a uniform grid: leg 1's femur and knee
+    angles and the torso (deg) with their rates (deg/s), for the phase planes (Fig. 6),
+    and each motor's signed power (W) over the cycle (Fig. 7)."""
+    mask = (traj.t >= t0) & (traj.t <= t1)
+    t = traj.t[mask]
+    # the heelstrike's two samples (before, after) share a time: keep the later one
+    keep = np.append(np.diff(t) > 0, True)
+    t, q, dq, tau = t[keep], traj.q[mask][keep], traj.dq[mask][keep], traj.tau[mask][keep]
+    grid = np.linspace(t0, t1, samples)
+    columns = {"femur": leg_joints(1)[0], "knee": leg_joints(1)[1]}
+    if model.has_torso:
+        columns["torso"] = TORSO
+    trace: dict = {"t_s": (grid - t0).tolist()}
+    for name, col in columns.items():
+        trace[f"{name}_deg"] = np.degrees(np.interp(grid, t, q[:, col])).tolist()
+        trace[f"{name}_rate_deg_s"] = np.degrees(np.interp(grid, t, dq[:, col])).tolist()
+    power = tau * (dq @ model.actuation)
+    trace["power_W"] = {name: np.interp(grid, t, power[:, i]).tolist()
+                        for i, name in enumerate(MOTOR_NAMES)}
+    return trace
+
+
+def _update_time_s(controller, traj: Trajectory, first: int) -> float:
+    """Median wall time (s) of one ``controller.torques(state)`` over states of the
+    window, as the controller node calls it."""
+    start = int(np.searchsorted(traj.t, traj.steps[first - 1].time)) if first else 0
+    rows = np.linspace(start, len(traj.t) - 1, min(TIMED_UPDATES, len(traj.t) - start))
+    times = []
+    for i in rows.astype(int):
+        state = State(float(traj.t[i]), traj.q[i], traj.dq[i], int(traj.stance[i]))
+        began = time.perf_counter()
+        controller.torques(state)
+        times.append(time.perf_counter() - began)
+    return float(np.median(times))
+
+
+# ------------------------------------------------------------------- UVG (lines 1-6)
+def uvg_point(a_star_deg: float, params: dict, settings_data: dict) -> dict:
+    """UVG at a* = ``a_star_deg`` on level ground: the row of results.json's ``uvg``
+    list (with its ``trace`` and the step TOPT may be seeded with, ``seed``)."""
+    with progress.silenced():
+        return _uvg_point(a_star_deg, params, settings_data)
+
+
+def _uvg_point(a_star_deg: float, params: dict, settings_data: dict) -> dict:
+    settings = BenchmarkSettings.from_dict(settings_data)
+    active = model_for(params)
+    a_star = math.radians(a_star_deg)
+    row: dict = {"a_star_deg": a_star_deg, "cot_theory": math.sin(abs(a_star))}
+    try:
+        gait = verified_passive_gait(passive_model(active.params), a_star)
+        setup = uvg_setup(active, gait)
+    except (GaitNotFound, UvgError) as err:
+        return {**row, "status": "no_gait", "detail": str(err)}
+    controller = setup.controller(settings.control_period_s)
+    traj = walk(active, controller, setup.initial, settings.settle_steps + settings.steps)
+    row.update(window_metrics(active, traj, settings))
+    if row["status"] == "ok":
+        row["update_us"] = 1e6 * _update_time_s(controller, traj, settings.settle_steps)
+        last = guess_from_trajectory(active, traj)
+        row["seed"] = {"times": last.times.tolist(), "states": last.states.tolist(),
+                       "controls": last.controls.tolist(), "period": last.period,
+                       "source": f"UVG a*={a_star_deg:g} deg, {row['speed_mps']:.3f} m/s"}
+    return row
+
+
+# ------------------------------------------------------------ TOPT+NMPC (lines 7-19)
+def guess_from_data(data: dict) -> Guess:
+    return Guess(np.asarray(data["times"], float), np.asarray(data["states"], float),
+                 np.asarray(data["controls"], float), float(data["period"]),
+                 str(data.get("source", "")))
+
+
+def guess_data(times, states, controls, period, source) -> dict:
+    return {"times": np.asarray(times).tolist(), "states": np.asarray(states).tolist(),
+            "controls": np.asarray(controls).tolist(), "period": float(period),
+            "source": source}
+
+
+def topt_nmpc_point(task: dict, params: dict, settings_data: dict) -> dict:
+    """TOPT at ``task["speed"]`` seeded with ``task["seed"]`` (guess data: UVG's step or
+    the neighbouring TOPT solution), then NMPC tracking it: the row of results.json's
+    ``topt_nmpc`` list, with the solution's trajectory file content as ``solution``
+    (to seed the next speed and to keep) when the solve succeeded."""
+    with progress.silenced():
+        return _topt_nmpc_point(task, params, settings_data)
+
+
+def _topt_nmpc_point(task: dict, params: dict, settings_data: dict) -> dict:
+    settings = BenchmarkSettings.from_dict(settings_data)
+    model = model_for(params)
+    speed = float(task["speed"])
+    guess = guess_from_data(task["seed"])
+    row: dict = {"speed_mps": speed, "seed": guess.source, "cost_uvg": None}
+    began = time.perf_counter()
+    try:
+        sol = solve_topt(model, ToptSettings(speed=speed, passes=settings.topt_passes),
+                         guess)
+    except UvgError as err:
+        return {**row, "status": "topt_error", "detail": str(err),
+                "solve_s": time.perf_counter() - began}
+    row["solve_s"] = time.perf_counter() - began
+    row.update({"cost": sol.cost, "step_period_s": sol.period,
+                "cot_topt": sol.cot_open_loop})
+    if not sol.success:
+        return {**row, "status": "topt_failed",
+                "detail": f"IPOPT {status_words(sol.status)} in pass N={sol.N}"}
+    row["solution"] = to_json(sol)
+    controller = NmpcController(model, sol)
+    rep = walk_nmpc(model, controller, settings.settle_steps + settings.steps)
+    assert rep.trajectory is not None  # walk_nmpc's report keeps its trajectory
+    metrics = window_metrics(model, rep.trajectory, settings)
+    nmpc = controller.summary()
+    # the speed and period asked of TOPT stay the row's; NMPC's walked ones beside them
+    walked = {"speed_nmpc_mps": metrics.pop("speed_mps", None),
+              "step_period_nmpc_s": metrics.pop("step_period_s", None),
+              "cot_nmpc": metrics.pop("cot", None), "cot_net_nmpc": metrics.pop("cot_net", None)}
+    row.update(metrics)
+    row.update(walked)
+    row.update({"step_period_s": sol.period, "update_ms": 1e3 * nmpc["solve_time_median_s"],
+                "update_p99_ms": 1e3 * nmpc["solve_time_p99_s"],
+                "fallbacks": nmpc["fallbacks"]})
+    return row
+
+
+def with_settings(settings: BenchmarkSettings, **changes) -> dict:
+    """Settings data for a worker (plain dict), optionally changed."""
+    return replace(settings, **changes).to_dict()

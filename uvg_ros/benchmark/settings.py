@@ -1,0 +1,62 @@
+"""What a benchmark sweep runs: grids, the COT window, TOPT and NMPC settings."""
+
+from __future__ import annotations
+
+import math
+from dataclasses import asdict, dataclass
+
+from uvg_ros.errors import UvgError
+
+
+@dataclass(frozen=True)
+class BenchmarkSettings:
+    """Angles in deg (as on the command line), speeds m/s.
+
+    The a* grid covers the stable passive range that the scan of
+    [scan_from_deg, scan_to_deg] finds (lines 1-6); the speed grid covers
+    [min V* / speed_margin, max V* x speed_margin] with ``speeds`` points plus every
+    UVG speed (line 8). Every walk, UVG or NMPC, discards ``settle_steps`` steps and
+    measures the next ``steps`` (the paper's 10 consecutive steps)."""
+
+    a_star_step_deg: float = 0.05
+    scan_from_deg: float = -0.3
+    scan_to_deg: float = -0.9
+    scan_step_deg: float = 0.05
+    speeds: int = 12
+    speed_margin: float = 1.2
+    steps: int = 10
+    settle_steps: int = 5
+    #: A speed counts as walked by UVG (line 9) within this relative distance.
+    uvg_speed_tolerance: float = 0.01
+    topt_passes: tuple = (15, 40)
+    control_period_s: float = 0.001
+    #: One-step traces kept per point for Figs. 6-7 (samples per step).
+    trace_samples: int = 200
+
+    def check(self) -> BenchmarkSettings:
+        """Self, or UvgError naming the first unusable setting."""
+        if not (math.isfinite(self.a_star_step_deg) and self.a_star_step_deg > 0):
+            raise UvgError(f"--a-star-step must be a positive number of deg "
+                           f"(got {self.a_star_step_deg})")
+        if self.speeds < 2:
+            raise UvgError(f"--speeds must be >= 2 (got {self.speeds})")
+        if self.steps < 1 or self.settle_steps < 0:
+            raise UvgError(f"--steps must be >= 1 and --settle-steps >= 0 "
+                           f"(got {self.steps}, {self.settle_steps})")
+        if not self.topt_passes or min(self.topt_passes) < 2:
+            raise UvgError(f"every TOPT pass needs N >= 2 (got {self.topt_passes})")
+        if not (self.scan_from_deg < 0 and self.scan_to_deg < 0):
+            raise UvgError("the scan window must be downhill (negative deg)")
+        return self
+
+    def to_dict(self) -> dict:
+        out = asdict(self)
+        out["topt_passes"] = list(self.topt_passes)
+        return out
+
+    @classmethod
+    def from_dict(cls, data: dict) -> BenchmarkSettings:
+        known = {k: v for k, v in data.items() if k in cls.__dataclass_fields__}
+        if "topt_passes" in known:
+            known["topt_passes"] = tuple(known["topt_passes"])
+        return cls(**known)

@@ -1,0 +1,253 @@
+"""Algorithm 1: the a* grid, the UVG walks, the speed grid, TOPT+NMPC at each speed.
+
+``run_benchmark`` does, in order:
+
+1. the passive scan of the settings' window; its stable range, gridded at
+   ``a_star_step_deg``, is the set A* (lines 1-6 walk UVG at each, in parallel);
+2. the speed grid over [min V*/1.2, max V* x 1.2] (line 8): ``speeds`` evenly spaced
+   speeds plus every UVG speed (a grid speed closer than ``uvg_speed_tolerance`` to a
+   UVG speed is that UVG speed);
+3. TOPT at each UVG speed seeded with UVG's step (line 10), in parallel;
+4. the other speeds in waves outward from solved ones, each seeded with the nearest
+   successful TOPT solution on its side (line 12: continuation across speeds), each
+   wave in parallel. NMPC tracks every solved step (line 16).
+
+Each finished point is written at once to ``DIR/points/`` under a key of the design's
+fingerprint, the settings and the point, so ``resume`` skips it on the next run; a point
+that fails is a row with its reason and the sweep goes on.
+"""
+
+from __future__ import annotations
+
+import hashlib
+import json
+import math
+import platform
+import time
+from collections.abc import Callable
+from importlib import metadata
+from pathlib import Path
+
+import numpy as np
+
+from uvg_ros import progress
+from uvg_ros.benchmark.points import params_data, topt_nmpc_point, uvg_point
+from uvg_ros.benchmark.settings import BenchmarkSettings
+from uvg_ros.errors import UvgError
+from uvg_ros.gait.passive import passive_model, scan
+from uvg_ros.model.codegen import write_json_atomic
+from uvg_ros.model.equations import BipedModel
+from uvg_ros.model.fingerprint import fingerprint_sha256
+from uvg_ros.parallel import map_tasks
+
+#: Bumped when what a cached point means changes.
+POINT_VERSION = 1
+#: Keys of a point row that are kept in its point file only (large).
+HEAVY_KEYS = ("trace", "seed", "solution")
+
+
+def a_star_grid(stable_range_deg: tuple[float, float], step_deg: float) -> list[float]:
+    """a* (deg) from the shallow end of the stable range to the steep end every
+    ``step_deg``, both ends included (rounded to 1e-6 deg)."""
+    lo, hi = sorted(stable_range_deg)
+    count = int(math.floor((hi - lo) / step_deg + 1e-9)) + 1
+    grid = [round(hi - k * step_deg, 6) for k in range(count)]
+    if lo < grid[-1] - 1e-9:
+        grid.append(round(lo, 6))
+    return grid
+
+
+def speed_grid(uvg_speeds: list[float], settings: BenchmarkSettings) -> list[float]:
+    """Line 8's speeds (m/s, ascending): ``settings.speeds`` spaced evenly over
+    [min/margin, max*margin] of ``uvg_speeds``, those within the tolerance of a UVG
+    speed replaced by it, and every UVG speed."""
+    if not uvg_speeds:
+        return []
+    lo, hi = min(uvg_speeds) / settings.speed_margin, max(uvg_speeds) * settings.speed_margin
+    grid = list(uvg_speeds)
+    for v in np.linspace(lo, hi, settings.speeds):
+        if all(abs(v - u) > settings.uvg_speed_tolerance * u for u in uvg_speeds):
+            grid.append(float(v))
+    return sorted(grid)
+
+
+class PointStore:
+    """One JSON file per finished point under ``DIR/points``."""
+
+    def __init__(self, out_dir: Path, design_sha: str, settings: BenchmarkSettings):
+        self.dir = out_dir / "points"
+        self.base = {"design": design_sha, "settings": settings.to_dict(),
+                     "version": POINT_VERSION}
+
+    def path(self, kind: str, point: dict) -> Path:
+        text = json.dumps({**self.base, "kind": kind, "point": point}, sort_keys=True)
+        digest = hashlib.sha256(text.encode()).hexdigest()[:16]
+        return self.dir / f"{kind}_{digest}.json"
+
+    def get(self, kind: str, point: dict) -> dict | None:
+        try:
+            return json.loads(self.path(kind, point).read_text())
+        except (OSError, ValueError):
+            return None
+
+    def put(self, kind: str, point: dict, row: dict):
+        write_json_atomic(self.path(kind, point), row)
+
+
+def _versions() -> dict:
+    """Versions of what the figures depend on (installed distributions)."""
+    out = {"python": platform.python_version()}
+    for name in ("uvg_ros", "numpy", "scipy", "casadi", "distributed"):
+        try:
+            out[name] = metadata.version(name)
+        except metadata.PackageNotFoundError:
+            out[name] = "not installed"
+    return out
+
+
+def run_benchmark(model: BipedModel, settings: BenchmarkSettings, out_dir: Path,
+                  client=None, resume: bool = False,
+                  log: Callable[[str], None] | None = None) -> dict:
+    """Algorithm 1 for ``model`` (the active biped); the results (results.json's
+    content). ``client``: a Dask client (None: serial here); ``resume``: reuse the point
+    files of an earlier run with the same design and settings."""
+    settings.check()
+    began = time.perf_counter()
+    out_dir.mkdir(parents=True, exist_ok=True)
+    data = params_data(model)
+    design_sha = fingerprint_sha256(data)
+    store = PointStore(out_dir, design_sha, settings)
+    say = log or (lambda line: None)
+    shared = (data, settings.to_dict())
+
+    # lines 1-6: A* from the passive scan, UVG at each a*
+    window = np.arange(settings.scan_from_deg, settings.scan_to_deg - 1e-9,
+                       -settings.scan_step_deg)
+    found = scan(passive_model(model.params), np.radians(window))
+    stable = found.stable_range()
+    if stable is None:
+        raise UvgError(f"the design has no stable passive gait in the scan window "
+                       f"{settings.scan_from_deg:g} .. {settings.scan_to_deg:g} deg")
+    stable_deg = (math.degrees(stable[0]), math.degrees(stable[1]))
+    grid = a_star_grid(stable_deg, settings.a_star_step_deg)
+    say(f"benchmark: stable passive range {stable_deg[0]:.3f} .. {stable_deg[1]:.3f} deg; "
+        f"{len(grid)} a* values")
+    uvg_rows = _run_points("UVG", "uvg", grid, uvg_point, store, resume, shared, client,
+                           say, lambda a: {"a_star_deg": a})
+
+    # lines 7-8: the speed grid
+    walked = {r["speed_mps"]: r for r in uvg_rows if r["status"] == "ok"}
+    speeds = speed_grid(sorted(walked), settings)
+    say(f"benchmark: {len(speeds)} speeds from {speeds[0]:.3f} to {speeds[-1]:.3f} m/s"
+        if speeds else "benchmark: no UVG gait walked: no speeds for TOPT+NMPC")
+
+    # lines 9-19: UVG-seeded speeds first, then waves outward from solved speeds
+    rows: dict[float, dict] = {}
+    first = [{"speed": v, "seed": walked[v]["seed"]} for v in speeds if v in walked]
+    _topt_wave(first, rows, store, resume, shared, client, say)
+    while True:
+        wave = _next_wave(speeds, rows)
+        if not wave:
+            break
+        _topt_wave(wave, rows, store, resume, shared, client, say)
+    for v in speeds:
+        rows.setdefault(v, {"speed_mps": v, "status": "no_seed",
+                            "detail": "no solved TOPT step to continue from"})
+    topt_rows = [rows[v] for v in speeds]
+    results = {"format": "uvg_ros.benchmark", "version": 1,
+               "design": {"name": model.params.name, "fingerprint_sha256": design_sha},
+               "settings": settings.to_dict(),
+               "scan": {"window_deg": [settings.scan_from_deg, settings.scan_to_deg],
+                        "step_deg": settings.scan_step_deg,
+                        "stable_range_deg": list(stable_deg)},
+               "uvg": uvg_rows, "topt_nmpc": topt_rows,
+               "wall_time_s": time.perf_counter() - began, "versions": _versions()}
+    return results
+
+
+def _run_points(label, kind, points, function, store, resume, shared, client, say,
+                describe) -> list[dict]:
+    """Rows of ``function`` at each point (cached ones reused with ``resume``)."""
+    rows: list[dict | None] = [None] * len(points)
+    todo = []
+    for i, p in enumerate(points):
+        cached = store.get(kind, describe(p)) if resume else None
+        if cached is not None:
+            rows[i] = cached
+            say(f"{label} {_name(kind, p)}: {cached['status']} (from an earlier run)")
+        else:
+            todo.append(i)
+    with progress.bar(f"benchmark {label}", total=len(points), unit="points") as shown:
+        shown.update(len(points) - len(todo))
+        failed = 0
+        for j, row in map_tasks(function, [points[i] for i in todo], client, *shared):
+            i = todo[j]
+            rows[i] = row
+            store.put(kind, describe(points[i]), row)
+            failed += row["status"] != "ok"
+            line = f"{label} {_name(kind, points[i])}: {_outcome(row)}"
+            shown.log(line)
+            shown.advance(detail=f"{failed} failed; last {line}")
+    return [r for r in rows if r is not None]
+
+
+def _topt_wave(tasks, rows, store, resume, shared, client, say):
+    if not tasks:
+        return
+    keyed = {t["speed"]: t for t in tasks}
+    done = _run_points("TOPT+NMPC", "topt_nmpc", list(keyed), _topt_task, store, resume,
+                       (keyed, *shared), client, say,
+                       lambda v: {"speed": v, "seed": keyed[v]["seed"]["source"]})
+    for row in done:
+        rows[row["speed_mps"]] = row
+
+
+def _topt_task(speed, tasks, params, settings_data):
+    return topt_nmpc_point(tasks[speed], params, settings_data)
+
+
+def _next_wave(speeds: list[float], rows: dict) -> list[dict]:
+    """Unattempted speeds next to attempted ones, each seeded with the nearest
+    successful solution on the attempted side."""
+    wave = []
+    for i, v in enumerate(speeds):
+        if v in rows:
+            continue
+        for step in (-1, 1):
+            j = i + step
+            if not (0 <= j < len(speeds)) or speeds[j] not in rows:
+                continue
+            while 0 <= j < len(speeds) and speeds[j] in rows:
+                row = rows[speeds[j]]
+                if "solution" in row:  # solved, whether or not NMPC then walked it
+                    wave.append({"speed": v, "seed": _solution_seed(row["solution"])})
+                    break
+                j += step
+            else:
+                continue
+            break
+    return wave
+
+
+def _solution_seed(sol: dict) -> dict:
+    return {"times": sol["t"], "states": np.asarray(sol["z"]).T.tolist(),
+            "controls": np.asarray(sol["u"]).T.tolist(), "period": sol["step_period_s"],
+            "source": f"TOPT at {sol['speed_mps']:.4f} m/s"}
+
+
+def _name(kind, point) -> str:
+    return f"a*={point:g} deg" if kind == "uvg" else f"v={point:.4f} m/s"
+
+
+def _outcome(row: dict) -> str:
+    if row["status"] != "ok":
+        return f"{row['status']} ({row.get('detail', '')})"
+    if "cot_nmpc" in row:
+        return (f"ok, NMPC walked {row['speed_nmpc_mps']:.3f} m/s, COT TOPT "
+                f"{row['cot_topt']:.4f}, NMPC {row['cot_nmpc']:.4f}")
+    return f"ok, {row['speed_mps']:.3f} m/s, COT {row['cot']:.4f}"
+
+
+def lean(row: dict) -> dict:
+    """A row without its heavy parts (kept in the point files)."""
+    return {k: v for k, v in row.items() if k not in HEAVY_KEYS}

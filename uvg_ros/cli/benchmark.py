@@ -1,0 +1,215 @@
+"""``uvg-ros benchmark`` (Algorithm 1) and ``uvg-ros report`` (docs/RESULTS.md from it).
+
+``benchmark`` writes into ``--out DIR``: results.json (every point's row, failures
+included, without the heavy parts), results.csv (the same rows flattened),
+traces.json (one gait cycle per point, for Figs. 6-7), trajectories/ (each solved TOPT
+step as a trajectory file) and figures/ (Figs. 6-10 and the cost per update);
+points/ keeps each finished point for ``--resume``.
+"""
+
+from __future__ import annotations
+
+import json
+import math
+import sys
+from pathlib import Path
+
+from uvg_ros import progress
+from uvg_ros.benchmark.settings import BenchmarkSettings
+from uvg_ros.benchmark.sweep import lean, run_benchmark
+from uvg_ros.errors import UvgError
+from uvg_ros.io.jsonsafe import plain
+from uvg_ros.model import params as params_mod
+from uvg_ros.model.codegen import write_json_atomic
+from uvg_ros.model.equations import BipedModel
+from uvg_ros.optim.trajectory_file import FORMAT
+from uvg_ros.parallel import evaluation_client
+
+DEFAULTS = BenchmarkSettings()
+
+
+def add_arguments(parser):
+    parser.add_argument("--params", required=True, metavar="FILE",
+                        help="biped parameter file (YAML) of the active biped")
+    parser.add_argument("--out", required=True, metavar="DIR",
+                        help="output directory (created; results.json, figures/, ...)")
+    parser.add_argument("--a-star-step", type=float, default=DEFAULTS.a_star_step_deg,
+                        metavar="DEG", help="a* grid over the stable passive range (deg, "
+                        f"default {DEFAULTS.a_star_step_deg:g})")
+    parser.add_argument("--scan-from", type=float, default=DEFAULTS.scan_from_deg,
+                        metavar="DEG", help="window the passive scan searches for the "
+                        f"stable range (deg, default {DEFAULTS.scan_from_deg:g})")
+    parser.add_argument("--scan-to", type=float, default=DEFAULTS.scan_to_deg,
+                        metavar="DEG", help=f"(default {DEFAULTS.scan_to_deg:g})")
+    parser.add_argument("--speeds", type=int, default=DEFAULTS.speeds, metavar="N",
+                        help="evenly spaced TOPT+NMPC speeds besides the UVG speeds "
+                        f"(default {DEFAULTS.speeds})")
+    parser.add_argument("--steps", type=int, default=DEFAULTS.steps, metavar="N",
+                        help=f"steps measured per walk (default {DEFAULTS.steps})")
+    parser.add_argument("--settle-steps", type=int, default=DEFAULTS.settle_steps,
+                        metavar="N", help="steps discarded before them (default "
+                        f"{DEFAULTS.settle_steps})")
+    parser.add_argument("--passes", default=",".join(map(str, DEFAULTS.topt_passes)),
+                        metavar="N1,N2", help="TOPT collocation intervals per pass")
+    where = parser.add_mutually_exclusive_group()
+    where.add_argument("--workers", type=int, metavar="K",
+                       help="local Dask workers (default: one per core; 1: serial)")
+    where.add_argument("--scheduler", metavar="ADDRESS",
+                       help="an existing Dask cluster's scheduler (e.g. tcp://host:8786)")
+    parser.add_argument("--resume", action="store_true",
+                        help="reuse the points an earlier run of the same design and "
+                             "settings left in DIR/points")
+    parser.add_argument("--no-figures", action="store_true", help="skip the figures")
+    parser.add_argument("--json", action="store_true",
+                        help="print results.json's content on stdout")
+
+
+def _passes(text: str) -> tuple:
+    try:
+        passes = tuple(int(p) for p in text.split(","))
+    except ValueError:
+        raise UvgError(f"--passes must be integers separated by commas (got {text!r})") \
+            from None
+    return passes
+
+
+def run(args) -> int:
+    settings = BenchmarkSettings(
+        a_star_step_deg=args.a_star_step, scan_from_deg=args.scan_from,
+        scan_to_deg=args.scan_to, speeds=args.speeds, steps=args.steps,
+        settle_steps=args.settle_steps, topt_passes=_passes(args.passes)).check()
+    model = BipedModel(params_mod.load(args.params))
+    out = Path(args.out)
+    if out.exists() and not out.is_dir():
+        raise UvgError(f"--out {out}: exists and is not a directory")
+    def log(line: str):
+        if not progress.quiet():
+            print(line, file=sys.stderr, flush=True)
+
+    with evaluation_client(args.workers, args.scheduler) as client:
+        results = run_benchmark(model, settings, out, client, args.resume, log)
+    results["params"] = str(args.params)
+    written = write_results(results, out)
+    if not args.no_figures:
+        from uvg_ros.report.benchmark_figures import write_figures
+
+        written["figures"] = [str(p) for p in write_figures(results, _traces(results), out)]
+    if args.json:
+        print(json.dumps(plain(_lean_results(results)), allow_nan=False))
+    else:
+        _print_summary(results, written)
+    return 0
+
+
+def _lean_results(results: dict) -> dict:
+    return {**results, "uvg": [lean(r) for r in results["uvg"]],
+            "topt_nmpc": [lean(r) for r in results["topt_nmpc"]]}
+
+
+def _traces(results: dict) -> dict:
+    return {"uvg": {f"{r['a_star_deg']:g}": r["trace"] for r in results["uvg"]
+                    if "trace" in r},
+            "topt_nmpc": {f"{r['speed_mps']:.4f}": r["trace"]
+                          for r in results["topt_nmpc"] if "trace" in r}}
+
+
+def write_results(results: dict, out: Path) -> dict:
+    """results.json, results.csv, traces.json and trajectories/ under ``out``."""
+    paths = {"results": out / "results.json", "csv": out / "results.csv",
+             "traces": out / "traces.json"}
+    write_json_atomic(paths["results"], plain(_lean_results(results)))
+    write_json_atomic(paths["traces"], plain(_traces(results)))
+    paths["csv"].write_text(csv_text(results))
+    trajectories = out / "trajectories"
+    trajectories.mkdir(exist_ok=True)
+    for row in results["topt_nmpc"]:
+        sol = row.get("solution")
+        if sol is not None and sol.get("format") == FORMAT:
+            write_json_atomic(trajectories / f"topt_v{row['speed_mps']:.4f}.json", sol)
+    return {k: str(v) for k, v in paths.items()}
+
+
+#: CSV columns: (header, row key path) for both methods' rows.
+CSV_COLUMNS = [
+    ("method", None), ("status", ("status",)), ("a_star_deg", ("a_star_deg",)),
+    ("speed_mps", ("speed_mps",)), ("speed_nmpc_mps", ("speed_nmpc_mps",)),
+    ("step_period_s", ("step_period_s",)), ("cot", ("cot",)), ("cot_net", ("cot_net",)),
+    ("cot_theory", ("cot_theory",)), ("cot_topt", ("cot_topt",)),
+    ("cot_nmpc", ("cot_nmpc",)), ("cot_net_nmpc", ("cot_net_nmpc",)),
+    ("cost", ("cost",)), ("cost_uvg", ("cost_uvg",)), ("solve_s", ("solve_s",)),
+    ("update_us", ("update_us",)), ("update_ms", ("update_ms",)),
+    ("fallbacks", ("fallbacks",)),
+    *[(f"torso_deg_{s}", ("torso_deg", s)) for s in ("mean", "min", "max")],
+    *[(f"torque_{m}_{s}_Nm", ("torque_Nm", m, s))
+      for m in ("leg1_hip", "leg1_knee", "leg2_hip", "leg2_knee")
+      for s in ("mean", "min", "max")],
+    ("detail", ("detail",)),
+]
+
+
+def csv_text(results: dict) -> str:
+    import csv
+    import io
+
+    buffer = io.StringIO()
+    writer = csv.writer(buffer, lineterminator="\n")
+    writer.writerow([name for name, _ in CSV_COLUMNS])
+    for method in ("uvg", "topt_nmpc"):
+        for row in results[method]:
+            cells = []
+            for _, path in CSV_COLUMNS:
+                if path is None:
+                    cells.append(method)
+                    continue
+                value = row
+                for key in path:
+                    value = value.get(key) if isinstance(value, dict) else None
+                if isinstance(value, float) and not math.isfinite(value):
+                    value = None
+                cells.append("" if value is None else value)
+            writer.writerow(cells)
+    return buffer.getvalue()
+
+
+def _print_summary(results: dict, written: dict):
+    uvg = [r for r in results["uvg"] if r["status"] == "ok"]
+    nmpc = [r for r in results["topt_nmpc"] if r["status"] == "ok"]
+    lo, hi = results["scan"]["stable_range_deg"]
+    print(f"stable passive range     {lo:.3f} .. {hi:.3f} deg")
+    print(f"UVG                      {len(uvg)} of {len(results['uvg'])} a* walked"
+          + (f", {min(r['speed_mps'] for r in uvg):.3f} .. "
+             f"{max(r['speed_mps'] for r in uvg):.3f} m/s" if uvg else ""))
+    print(f"TOPT+NMPC                {len(nmpc)} of {len(results['topt_nmpc'])} speeds "
+          "tracked")
+    print(f"wall time                {results['wall_time_s']:.0f} s")
+    for key, path in written.items():
+        if key != "figures":
+            print(f"{key:<25}{path}")
+    for path in written.get("figures", []):
+        print(f"{'figure':<25}{path}")
+
+
+# ------------------------------------------------------------------------ report
+def add_report_arguments(parser):
+    parser.add_argument("results", metavar="DIR",
+                        help="a benchmark's output directory (with results.json)")
+    parser.add_argument("-o", "--output", default="docs/RESULTS.md", metavar="PATH",
+                        help="the report (Markdown; default docs/RESULTS.md); its "
+                             "figures are copied to a figures/ folder beside it")
+
+
+def run_report(args) -> int:
+    from uvg_ros.report.results_md import write_report
+
+    source = Path(args.results)
+    try:
+        results = json.loads((source / "results.json").read_text())
+        traces = json.loads((source / "traces.json").read_text())
+    except FileNotFoundError as err:
+        raise UvgError(f"{args.results}: not a benchmark output ({err.filename} is "
+                       "missing)") from None
+    except ValueError as err:
+        raise UvgError(f"{args.results}: results.json is not JSON ({err})") from None
+    path = write_report(results, traces, Path(args.output))
+    print(f"written {path}", file=sys.stderr)
+    return 0

@@ -1,0 +1,181 @@
+"""The benchmark's figures in the paper's style (PNG), from results.json and traces.json.
+
+Fig. 8 torso angle and Fig. 9 joint torques (mean and range against speed), Fig. 10 COT
+against speed (UVG, sin|a*|, TOPT open loop, TOPT+NMPC), at the common speed Fig. 6
+(phase planes of femur, knee, torso) and Fig. 7 (motor power over a step), and the cost
+of one controller update against speed. Colours as the paper's: UVG blue, TOPT+NMPC
+purple.
+"""
+
+from __future__ import annotations
+
+from pathlib import Path
+
+import matplotlib
+
+matplotlib.use("Agg")
+import matplotlib.pyplot as plt  # noqa: E402
+import numpy as np  # noqa: E402
+
+from uvg_ros.model.names import MOTOR_NAMES  # noqa: E402
+from uvg_ros.report.plots import save_figure  # noqa: E402
+
+UVG_COLOUR, NMPC_COLOUR, TOPT_COLOUR = "tab:blue", "tab:purple", "tab:orange"
+
+
+def ok_rows(results: dict, method: str) -> list[dict]:
+    rows = [r for r in results[method] if r["status"] == "ok"]
+    key = "speed_mps"
+    return sorted(rows, key=lambda r: r[key])
+
+
+def common_speed(results: dict, target: float = 0.30) -> tuple[dict, dict] | None:
+    """(UVG row, TOPT+NMPC row) at the UVG speed nearest ``target`` m/s (the paper's
+    0.30) that both walked; None when they share no speed."""
+    nmpc = {round(r["speed_mps"], 9): r for r in ok_rows(results, "topt_nmpc")}
+    pairs = [(u, nmpc[round(u["speed_mps"], 9)]) for u in ok_rows(results, "uvg")
+             if round(u["speed_mps"], 9) in nmpc]
+    if not pairs:
+        return None
+    return min(pairs, key=lambda p: abs(p[0]["speed_mps"] - target))
+
+
+def _band(ax, rows, key, colour, label, speed_key="speed_mps"):
+    """Mean as a line with markers, [min, max] as error bars."""
+    rows = [r for r in rows if r.get(key)]
+    if not rows:
+        return
+    v = np.array([r[speed_key] for r in rows])
+    mean = np.array([r[key]["mean"] for r in rows])
+    lo = mean - np.array([r[key]["min"] for r in rows])
+    hi = np.array([r[key]["max"] for r in rows]) - mean
+    ax.errorbar(v, mean, yerr=[lo, hi], fmt="o-", color=colour, capsize=3, label=label)
+
+
+def fig8_torso(results: dict, path: Path) -> str:
+    fig, ax = plt.subplots(figsize=(6, 4))
+    _band(ax, ok_rows(results, "uvg"), "torso_deg", UVG_COLOUR, "UVG")
+    _band(ax, ok_rows(results, "topt_nmpc"), "torso_deg", NMPC_COLOUR, "TOPT+NMPC")
+    ax.set_xlabel("walking speed (m/s)")
+    ax.set_ylabel(r"torso angle $\theta_c$ (deg)")
+    ax.set_title("Fig. 8: torso angle, mean and range")
+    ax.legend()
+    ax.grid(True, alpha=0.3)
+    return save_figure(fig, path)
+
+
+def fig9_torques(results: dict, path: Path) -> str:
+    fig, axes = plt.subplots(2, 2, figsize=(9, 6), sharex=True)
+    for ax, motor in zip(axes.flat, MOTOR_NAMES, strict=True):
+        for method, colour, label in (("uvg", UVG_COLOUR, "UVG"),
+                                      ("topt_nmpc", NMPC_COLOUR, "TOPT+NMPC")):
+            rows = [{**r, "_t": r["torque_Nm"][motor]} for r in ok_rows(results, method)]
+            _band(ax, rows, "_t", colour, label)
+        ax.set_title(motor)
+        ax.set_ylabel("torque (N m)")
+        ax.grid(True, alpha=0.3)
+    for ax in axes[1]:
+        ax.set_xlabel("walking speed (m/s)")
+    axes[0, 0].legend()
+    fig.suptitle("Fig. 9: joint torques, mean and range")
+    return save_figure(fig, path)
+
+
+def fig10_cot(results: dict, path: Path) -> str:
+    fig, ax = plt.subplots(figsize=(6.5, 4.5))
+    uvg, nmpc = ok_rows(results, "uvg"), ok_rows(results, "topt_nmpc")
+    solved = sorted([r for r in results["topt_nmpc"] if r.get("cot_topt") is not None],
+                    key=lambda r: r["speed_mps"])
+    if uvg:
+        v = [r["speed_mps"] for r in uvg]
+        ax.plot(v, [r["cot"] for r in uvg], "o-", color=UVG_COLOUR, label="UVG")
+        ax.plot(v, [r["cot_theory"] for r in uvg], "--", color=UVG_COLOUR,
+                label=r"UVG theory $\sin|a_*|$")
+    if solved:
+        ax.plot([r["speed_mps"] for r in solved], [r["cot_topt"] for r in solved], "s--",
+                color=TOPT_COLOUR, label="TOPT (open loop)")
+    if nmpc:
+        ax.plot([r["speed_mps"] for r in nmpc], [r["cot_nmpc"] for r in nmpc], "s-",
+                color=NMPC_COLOUR, label="TOPT+NMPC")
+    ax.set_xlabel("walking speed (m/s)")
+    ax.set_ylabel("cost of transport (eq. 25)")
+    ax.set_yscale("log")
+    ax.set_title("Fig. 10: cost of transport")
+    ax.legend()
+    ax.grid(True, which="both", alpha=0.3)
+    return save_figure(fig, path)
+
+
+def fig6_phase_planes(uvg_trace: dict, nmpc_trace: dict, speed: float, path: Path) -> str:
+    names = [n for n in ("femur", "knee", "torso") if f"{n}_deg" in uvg_trace]
+    fig, axes = plt.subplots(1, len(names), figsize=(4 * len(names), 3.8))
+    for ax, name in zip(np.atleast_1d(axes), names, strict=True):
+        for trace, colour, style, label in ((uvg_trace, UVG_COLOUR, "-", "UVG"),
+                                            (nmpc_trace, NMPC_COLOUR, "--", "TOPT+NMPC")):
+            ax.plot(trace[f"{name}_deg"], trace[f"{name}_rate_deg_s"], style, color=colour,
+                    label=label)
+        ax.set_xlabel(f"{name} angle (deg)")
+        ax.set_ylabel(f"{name} rate (deg/s)")
+        ax.grid(True, alpha=0.3)
+    np.atleast_1d(axes)[0].legend()
+    fig.suptitle(f"Fig. 6: phase planes (leg 1, one gait cycle) at {speed:.3f} m/s")
+    return save_figure(fig, path)
+
+
+def fig7_power(uvg_trace: dict, nmpc_trace: dict, speed: float, path: Path) -> str:
+    fig, axes = plt.subplots(2, 2, figsize=(9, 6), sharex=True)
+    for ax, motor in zip(axes.flat, MOTOR_NAMES, strict=True):
+        for trace, colour, label in ((uvg_trace, UVG_COLOUR, "UVG"),
+                                     (nmpc_trace, NMPC_COLOUR, "TOPT+NMPC")):
+            t = np.asarray(trace["t_s"])
+            p = np.asarray(trace["power_W"][motor])
+            ax.plot(t, p, color=colour, label=label)
+            ax.fill_between(t, 0, np.abs(p), color=colour, alpha=0.2)
+        ax.set_title(motor)
+        ax.set_ylabel("power (W)")
+        ax.grid(True, alpha=0.3)
+    for ax in axes[1]:
+        ax.set_xlabel("time in the gait cycle (s)")
+    axes[0, 0].legend()
+    fig.suptitle(f"Fig. 7: motor power over one gait cycle at {speed:.3f} m/s "
+                 "(shaded: |power|)")
+    return save_figure(fig, path)
+
+
+def update_cost(results: dict, path: Path) -> str:
+    fig, ax = plt.subplots(figsize=(6, 4))
+    uvg, nmpc = ok_rows(results, "uvg"), ok_rows(results, "topt_nmpc")
+    if uvg:
+        ax.plot([r["speed_mps"] for r in uvg], [r["update_us"] for r in uvg], "o-",
+                color=UVG_COLOUR, label="UVG (closed form)")
+    if nmpc:
+        ax.plot([r["speed_mps"] for r in nmpc], [1e3 * r["update_ms"] for r in nmpc], "s-",
+                color=NMPC_COLOUR, label="NMPC (median solve)")
+    ax.set_yscale("log")
+    ax.set_xlabel("walking speed (m/s)")
+    ax.set_ylabel("time per update (us)")
+    ax.set_title("Cost of one controller update")
+    ax.legend()
+    ax.grid(True, which="both", alpha=0.3)
+    return save_figure(fig, path)
+
+
+def write_figures(results: dict, traces: dict, out: Path) -> list[Path]:
+    """Every figure under ``out/figures``; Figs. 6-7 only when both methods walked a
+    common speed."""
+    folder = out / "figures"
+    folder.mkdir(parents=True, exist_ok=True)
+    written = [fig8_torso(results, folder / "fig8_torso.png"),
+               fig9_torques(results, folder / "fig9_torques.png"),
+               fig10_cot(results, folder / "fig10_cot.png"),
+               update_cost(results, folder / "update_cost.png")]
+    pair = common_speed(results)
+    if pair is not None:
+        uvg, nmpc = pair
+        ut = traces["uvg"].get(f"{uvg['a_star_deg']:g}")
+        nt = traces["topt_nmpc"].get(f"{nmpc['speed_mps']:.4f}")
+        if ut and nt:
+            written.append(fig6_phase_planes(ut, nt, uvg["speed_mps"],
+                                             folder / "fig6_phase_planes.png"))
+            written.append(fig7_power(ut, nt, uvg["speed_mps"], folder / "fig7_power.png"))
+    return [Path(p) for p in written]
