@@ -197,7 +197,8 @@ def test_a_failing_point_is_a_row_and_the_sweep_goes_on(model, serial, tmp_path,
 
 
 def test_a_uvg_point_without_a_gait_says_so(model):
-    row = points_mod.uvg_point(-5.0, points_mod.params_data(model), TINY.to_dict())
+    row = points_mod.uvg_point({"a_star_deg": -5.0, "guess": None}, points_mod.params_data(model),
+                               TINY.to_dict())
     assert row["status"] == "no_gait" and row["detail"], row
 
 

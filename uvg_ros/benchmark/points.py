@@ -21,7 +21,7 @@ from uvg_ros.benchmark.settings import BenchmarkSettings
 from uvg_ros.control.nmpc import NmpcController
 from uvg_ros.errors import UvgError
 from uvg_ros.gait.nmpc_walk import walk_nmpc
-from uvg_ros.gait.passive import passive_model
+from uvg_ros.gait.passive import find_passive_gait, passive_model
 from uvg_ros.gait.poincare import GaitNotFound
 from uvg_ros.gait.walk import uvg_setup, verified_passive_gait, walk
 from uvg_ros.metrics.cot import motor_power
@@ -130,20 +130,24 @@ def _update_time_s(controller, traj: Trajectory, first: int) -> float:
 
 
 # ------------------------------------------------------------------- UVG (lines 1-6)
-def uvg_point(a_star_deg: float, params: dict, settings_data: dict) -> dict:
-    """UVG at a* = ``a_star_deg`` on level ground: the row of results.json's ``uvg``
-    list (with its ``trace`` and the step TOPT may be seeded with, ``seed``)."""
+def uvg_point(task: dict, params: dict, settings_data: dict) -> dict:
+    """UVG at a* = ``task["a_star_deg"]`` on level ground, its passive reference gait
+    found by Newton from ``task["guess"]`` (the scan's nearest fixed point; None: the
+    design cache or the heuristic search): the row of results.json's ``uvg`` list (with
+    its ``trace`` and the step TOPT may be seeded with, ``seed``)."""
     with progress.silenced():
-        return _uvg_point(a_star_deg, params, settings_data)
+        return _uvg_point(task["a_star_deg"], task.get("guess"), params, settings_data)
 
 
-def _uvg_point(a_star_deg: float, params: dict, settings_data: dict) -> dict:
+def _uvg_point(a_star_deg: float, guess, params: dict, settings_data: dict) -> dict:
     settings = BenchmarkSettings.from_dict(settings_data)
     active = model_for(params)
     a_star = math.radians(a_star_deg)
     row: dict = {"a_star_deg": a_star_deg, "cot_theory": math.sin(abs(a_star))}
+    reference = passive_model(active.params)
     try:
-        gait = verified_passive_gait(passive_model(active.params), a_star)
+        gait = (find_passive_gait(reference, a_star, guess) if guess is not None
+                else verified_passive_gait(reference, a_star))
         setup = uvg_setup(active, gait)
     except (GaitNotFound, UvgError) as err:
         return {**row, "status": "no_gait", "detail": str(err)}
@@ -215,6 +219,12 @@ def _topt_nmpc_point(task: dict, params: dict, settings_data: dict) -> dict:
     row.update({"step_period_s": sol.period, "update_ms": 1e3 * nmpc["solve_time_median_s"],
                 "update_p99_ms": 1e3 * nmpc["solve_time_p99_s"],
                 "fallbacks": nmpc["fallbacks"]})
+    walked_speed = walked["speed_nmpc_mps"]
+    if row["status"] == "ok" and abs(walked_speed - speed) > \
+            settings.nmpc_speed_tolerance * speed:
+        row["status"] = "off_speed"
+        row["detail"] = (f"NMPC walked {walked_speed:.3f} m/s, "
+                         f"{100 * (walked_speed / speed - 1):+.0f} % from its reference")
     return row
 
 

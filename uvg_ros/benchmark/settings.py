@@ -28,6 +28,9 @@ class BenchmarkSettings:
     settle_steps: int = 5
     #: A speed counts as walked by UVG (line 9) within this relative distance.
     uvg_speed_tolerance: float = 0.01
+    #: NMPC tracked its reference when its walked speed is within this relative
+    #: distance of the reference's (else the point is "off_speed").
+    nmpc_speed_tolerance: float = 0.05
     topt_passes: tuple = (15, 40)
     control_period_s: float = 0.001
     #: One-step traces kept per point for Figs. 6-7 (samples per step).

@@ -132,8 +132,14 @@ def run_benchmark(model: BipedModel, settings: BenchmarkSettings, out_dir: Path,
     grid = a_star_grid(stable_deg, settings.a_star_step_deg)
     say(f"benchmark: stable passive range {stable_deg[0]:.3f} .. {stable_deg[1]:.3f} deg; "
         f"{len(grid)} a* values")
-    uvg_rows = _run_points("UVG", "uvg", grid, uvg_point, store, resume, shared, client,
-                           say, lambda a: {"a_star_deg": a})
+    # each walk's passive gait from the scan's nearest fixed point (a worker has no
+    # seed of its own near an end of the range)
+    gaits = [p for p in found.points if p.gait is not None]
+    tasks = [{"a_star_deg": a,
+              "guess": min(gaits, key=lambda p: abs(p.slope - math.radians(a))).gait.z
+              .tolist()} for a in grid]
+    uvg_rows = _run_points("UVG", "uvg", tasks, uvg_point, store, resume, shared, client,
+                            say, lambda t: {"a_star_deg": t["a_star_deg"]})
 
     # lines 7-8: the speed grid
     walked = {r["speed_mps"]: r for r in uvg_rows if r["status"] == "ok"}
@@ -236,7 +242,7 @@ def _solution_seed(sol: dict) -> dict:
 
 
 def _name(kind, point) -> str:
-    return f"a*={point:g} deg" if kind == "uvg" else f"v={point:.4f} m/s"
+    return f"a*={point['a_star_deg']:g} deg" if kind == "uvg" else f"v={point:.4f} m/s"
 
 
 def _outcome(row: dict) -> str:
