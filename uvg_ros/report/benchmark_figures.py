@@ -54,8 +54,8 @@ def _band(ax, rows, key, colour, label, speed_key="speed_mps"):
 
 def fig8_torso(results: dict, path: Path) -> str:
     fig, ax = plt.subplots(figsize=(6, 4))
-    _band(ax, ok_rows(results, "uvg"), "torso_deg", UVG_COLOUR, "UVG")
     _band(ax, ok_rows(results, "topt_nmpc"), "torso_deg", NMPC_COLOUR, "TOPT+NMPC")
+    _band(ax, ok_rows(results, "uvg"), "torso_deg", UVG_COLOUR, "UVG")  # on top
     ax.set_xlabel("walking speed (m/s)")
     ax.set_ylabel(r"torso angle $\theta_c$ (deg)")
     ax.set_title("Fig. 8: torso angle, mean and range")
@@ -67,8 +67,8 @@ def fig8_torso(results: dict, path: Path) -> str:
 def fig9_torques(results: dict, path: Path) -> str:
     fig, axes = plt.subplots(2, 2, figsize=(9, 6), sharex=True)
     for ax, motor in zip(axes.flat, MOTOR_NAMES, strict=True):
-        for method, colour, label in (("uvg", UVG_COLOUR, "UVG"),
-                                      ("topt_nmpc", NMPC_COLOUR, "TOPT+NMPC")):
+        for method, colour, label in (("topt_nmpc", NMPC_COLOUR, "TOPT+NMPC"),
+                                      ("uvg", UVG_COLOUR, "UVG")):  # UVG drawn on top
             rows = [{**r, "_t": r["torque_Nm"][motor]} for r in ok_rows(results, method)]
             _band(ax, rows, "_t", colour, label)
         ax.set_title(motor)
