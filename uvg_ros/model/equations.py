@@ -54,8 +54,12 @@ def _rot(theta, p):
 class BipedModel:
     """Symbolic-once, numeric-fast model of one biped design."""
 
-    #: A knee this close to its cap (deg) at heelstrike closes on it within the impact.
-    LOCK_TOLERANCE_DEG = 2.0
+    #: A knee within this angle (deg) of its cap at heelstrike is on the cap: it acts as a
+    #: rigid stop in the impact (``heelstrike``). 0.1 deg is the cap's own scale (a
+    #: stance knee rests ~0.1 deg into it); a knee farther off is not touching it. The
+    #: same rule serves the simulator and TOPT (``optim.problem.cst_impact_locks``).
+    #: Was 2.0: that locked knees that were still flexed and extending (issue 11).
+    LOCK_TOLERANCE_DEG = 0.1
 
     def __init__(self, params: BipedParams):
         self.params = params
@@ -351,10 +355,11 @@ class BipedModel:
     def heelstrike(self, q, dq_minus, new_leg, lock_kneecaps=True):
         """Plastic impact (eq. 18) of ``new_leg``'s foot; returns (dq_plus, impulse).
 
-        With ``lock_kneecaps`` a knee on (or within LOCK_TOLERANCE_DEG of) its kneecap
-        acts as a rigid stop during the impact when the impulse presses it into the cap
-        (a stiff cap's contact is shorter than the impact); a stop that would pull is
-        released (tried in turn).
+        With ``lock_kneecaps`` a knee on its kneecap (flexion at most LOCK_TOLERANCE_DEG
+        above the cap's engage angle, hyperextended ones included) acts as a rigid stop
+        during the impact when the impulse presses it into the cap (a stiff cap's
+        contact is shorter than the impact); a stop that would pull is released (tried
+        in turn). A knee farther from its cap is free in the impact.
         """
         M = self.mass_matrix(q)
         J = self.jacobian(q, new_leg)
