@@ -20,8 +20,8 @@ from uvg_ros.io.jsonsafe import plain
 from uvg_ros.model import params as params_mod
 from uvg_ros.model.equations import BipedModel
 from uvg_ros.optim.guess import guess_from_trajectory
+from uvg_ros.optim.multistart import solve_best
 from uvg_ros.optim.solution import Guess, ToptError, ToptSettings, status_words
-from uvg_ros.optim.solve import solve_topt
 from uvg_ros.optim.trajectory_file import load, save
 from uvg_ros.optim.verify import open_loop_check, periodicity_residual
 
@@ -55,8 +55,13 @@ def add_arguments(parser):
     """``uvg-ros topt``: options."""
     parser.add_argument("--params", required=True, metavar="FILE",
                         help="biped parameter file (YAML) of the active biped")
-    parser.add_argument("--speed", type=float, required=True, metavar="V",
-                        help="walking speed (m/s), eq. 20")
+    parser.add_argument("--speed", type=float, metavar="V",
+                        help="walking speed (m/s), eq. 20 (default with --uvg-a-star: "
+                             "the speed of UVG's step there)")
+    parser.add_argument("--uvg-a-star", type=float, metavar="DEG",
+                        help="UVG's step at this a* (deg) seeds TOPT and is the "
+                             "optimality self-check's reference (its J is cost_uvg); "
+                             "TOPT solves at that step's speed")
     parser.add_argument("-o", "--output", required=True, metavar="PATH",
                         help="trajectory file to write (JSON; written only on success)")
     guess = parser.add_mutually_exclusive_group()
@@ -69,6 +74,14 @@ def add_arguments(parser):
                             f"{DEFAULT_GUESS_A_STAR_DEG:g})")
     parser.add_argument("--passes", default="15,40", metavar="N1,N2,..",
                         help="collocation intervals per pass (default 15,40)")
+    parser.add_argument("--periods", default="", metavar="T1,T2,..",
+                        help="multi-start: also solve the first pass with T fixed at "
+                             "each of these (s) and start a free solve from the best "
+                             "(J and COT against T in the output's starts)")
+    parser.add_argument("--period-bounds", default=None, metavar="LO,HI",
+                        help="bounds c on the step period T (s, default "
+                             f"{ToptSettings.period_bounds[0]:g},"
+                             f"{ToptSettings.period_bounds[1]:g})")
     parser.add_argument("--max-iter", type=int, default=ToptSettings.max_iter, metavar="K",
                         help=f"IPOPT iterations per pass (default {ToptSettings.max_iter})")
     parser.add_argument("--no-check", action="store_true",
@@ -88,31 +101,75 @@ def _passes(text: str) -> tuple:
     return passes
 
 
+def _floats(text: str, option: str) -> tuple:
+    try:
+        values = tuple(float(p) for p in text.split(",") if p.strip())
+    except ValueError:
+        raise UvgError(f"{option} must be numbers separated by commas (got {text!r})") \
+            from None
+    if not all(math.isfinite(v) and v > 0 for v in values):
+        raise UvgError(f"{option}: every value must be a positive number of s (got {text!r})")
+    return values
+
+
+def step_speed(model: BipedModel, guess: Guess) -> float:
+    """Mean hip speed (m/s) of a sampled step (leg 1 in stance)."""
+    x0 = float(model.reconstruct[1](guess.states[:, 0])[0][0])
+    x1 = float(model.reconstruct[1](guess.states[:, -1])[0][0])
+    return (x1 - x0) / guess.period
+
+
 def run(args) -> int:
-    """``uvg-ros topt``: 0 solved and written, 1 the solve failed (nothing written),
-    2 bad input."""
-    if not (math.isfinite(args.speed) and args.speed > 0):
+    """``uvg-ros topt``: 0 solved, checked and written, 1 the solve failed or is not
+    optimal (nothing written), 2 bad input."""
+    if args.speed is None and args.uvg_a_star is None:
+        raise UvgError("give --speed V, or --uvg-a-star DEG to solve at UVG's speed there")
+    if args.speed is not None and not (math.isfinite(args.speed) and args.speed > 0):
         raise UvgError(f"--speed must be a positive number of m/s (got {args.speed})")
+    if args.uvg_a_star is not None and not (math.isfinite(args.uvg_a_star)
+                                            and args.uvg_a_star < 0):
+        raise UvgError(f"--uvg-a-star must be negative, a downhill virtual slope in deg "
+                       f"(got {args.uvg_a_star:g})")
     if not (math.isfinite(args.guess_a_star) and args.guess_a_star < 0):
         raise UvgError(f"--guess-a-star must be negative, a downhill virtual slope in deg "
                        f"(got {args.guess_a_star:g})")
     if args.max_iter < 1:
         raise UvgError(f"--max-iter must be >= 1 (got {args.max_iter})")
-    settings = ToptSettings(speed=args.speed, passes=_passes(args.passes),
-                            max_iter=args.max_iter)
+    passes, periods = _passes(args.passes), _floats(args.periods, "--periods")
+    bounds = ToptSettings.period_bounds
+    if args.period_bounds is not None:
+        bounds = _floats(args.period_bounds, "--period-bounds")
+        if len(bounds) != 2 or bounds[0] > bounds[1]:
+            raise UvgError(f"--period-bounds must be LO,HI with LO <= HI (got "
+                           f"{args.period_bounds!r})")
     params = params_mod.load(args.params)
     model = BipedModel(params)
     output = Path(args.output)
     if not output.parent.is_dir():
         raise UvgError(f"{output}: directory {output.parent} does not exist")
+    seeds, uvg = [], None
+    speed = args.speed
+    if args.uvg_a_star is not None:
+        uvg = uvg_seed(model, math.radians(args.uvg_a_star))[0]
+        uvg_speed = step_speed(model, uvg)
+        speed = uvg_speed if speed is None else speed
+        if abs(speed - uvg_speed) > 1e-6:
+            raise UvgError(f"--speed {speed:g} is not the speed of UVG's step at a* = "
+                           f"{args.uvg_a_star:g} deg ({uvg_speed:.6f} m/s); omit --speed")
     if args.guess:
         guess = load(args.guess, params).as_guess()
         guess.source = f"trajectory file {args.guess}"
-    else:
-        guess = uvg_seed(model, math.radians(args.guess_a_star))[0]
+        seeds.append(guess)
+    elif uvg is None:
+        seeds.append(uvg_seed(model, math.radians(args.guess_a_star))[0])
+    settings = ToptSettings(speed=speed, passes=passes, max_iter=args.max_iter,
+                            period_bounds=tuple(bounds))
+    sources = "; ".join(g.source for g in seeds + ([uvg] if uvg else []))
     if not args.json:
-        print(f"TOPT at {args.speed:g} m/s for {params.name}, passes "
-              f"{', '.join(map(str, settings.passes))}; guess: {guess.source}", flush=True)
+        print(f"TOPT at {speed:.6g} m/s for {params.name}, passes "
+              f"{', '.join(map(str, settings.passes))}; starts: {sources}"
+              + (f"; T fixed at {', '.join(map(str, periods))} s" if periods else ""),
+              flush=True)
 
     def progress(sol):
         if not args.json:
@@ -120,12 +177,13 @@ def run(args) -> int:
             print(f"  pass N={p.N}: {p.status}, {p.iterations} iterations, "
                   f"{p.solve_time_s:.1f} s, cost {p.cost:.5g}", flush=True)
 
-    sol = solve_topt(model, settings, guess, verbose=args.verbose, on_pass=progress)
-    out = {**sol.summary(), "guess": guess.source, "params": str(args.params),
+    sol = solve_best(model, settings, seeds, uvg, periods, verbose=args.verbose,
+                     on_pass=progress)
+    out = {**sol.summary(), "guess": sol.guess, "params": str(args.params),
            "design": params.name}
     if not sol.success:
         out["output"] = None
-        message = (f"TOPT failed in pass N={sol.N}: IPOPT {status_words(sol.status)}; "
+        message = (f"TOPT failed in pass N={sol.N}: {status_words(sol.status)}; "
                    f"no trajectory written to {output}")
         if args.json:
             print(json.dumps(plain(out), allow_nan=False))
@@ -134,6 +192,9 @@ def run(args) -> int:
     out["periodicity_residual"] = periodicity_residual(model, sol)
     if not args.no_check:
         out["open_loop"] = asdict(open_loop_check(model, sol))
+        out["open_loop"]["note"] = ("expected: an open-loop replay drifts off a solved "
+                                    "step (the stance is unstable without feedback; "
+                                    "NMPC tracks it)")
     save(sol, output)
     out["output"] = str(output)
     if args.json:
@@ -153,7 +214,21 @@ def _print_result(o: dict):
     print(f"max_collocation_defect    {o['max_collocation_defect']:.2e}")
     print(f"periodicity_residual      {o['periodicity_residual']:.2e}  (through the "
           "simulator's impact)")
-    print(f"cot_open_loop             {o['cot_open_loop']:.4f}")
+    print(f"cot_open_loop             {o['cot_open_loop']:.4f}  (eq. 25, absolute power)")
+    print(f"cot_net_open_loop         {o['cot_net_open_loop']:.4f}  (net motor work)")
+    cu = o["cost_uvg"]
+    print(f"cost_uvg                  {cu:.6g}  (UVG's step in this objective, feasible "
+          f"{o['uvg_check']['feasible']})" if cu is not None else
+          "cost_uvg                  none (no UVG step given: --uvg-a-star)")
+    a = o["energy_audit"]
+    print(f"energy audit              net motor work {a['motor_work_net']:.4f} J = impact "
+          f"{a['impact_loss']:.4f} + caps {a['kneecap_dissipation']:.4f} + dE "
+          f"{a['energy_change']:.1e}; residual {o['energy_audit_residual']:.2%} of "
+          f"{a['motor_work_abs']:.4f} J absolute")
+    for st in o["starts"]:
+        print(f"  start {st['start']}: {st['status']}, J {st['cost']:.5g}, T "
+              f"{st['step_period_s']:.4f} s, COT {st['cot_open_loop']:.4f} / net "
+              f"{st['cot_net_open_loop']:.4f}")
     print(f"solve_time_s              {times}  (per pass)")
     ol = o.get("open_loop")
     if ol:
@@ -162,4 +237,5 @@ def _print_result(o: dict):
         err = ol["max_angle_error_deg"]
         print(f"open loop, one step       {end} (planned {ol['planned_heelstrike_s']:.4f} s); "
               f"max angle error {err:.2f} deg" if err is not None else "")
+        print(f"                          {ol['note']}")
     print(f"written                   {o['output']}")

@@ -16,11 +16,36 @@ import numpy as np
 
 from uvg_ros.model import relabel
 from uvg_ros.model.equations import BipedModel
-from uvg_ros.model.names import JOINTS
+from uvg_ros.model.names import JOINTS, KNEES
 
 #: Components of ``BipedModel.events[leg](q)`` used by the constraints: swing foot height
 #: (m), swing foot ahead of the stance foot (m), stance normal angle beta (rad).
 SWING_HEIGHT, SWING_AHEAD, BETA = 0, 1, 4
+
+
+def cap_matrix(model: BipedModel) -> np.ndarray:
+    """E (n x 2): rigid-cap reaction torques (KNEES order) -> generalised forces."""
+    E = np.zeros((model.n, len(KNEES)))
+    for col, k in enumerate(KNEES):
+        E[k, col] = 1.0
+    return E
+
+
+def partial_lock_impact(model: BipedModel, knees: tuple) -> ca.Function:
+    """(q, dq_minus) -> (dq_plus, impulse): the heelstrike of leg 2 (eq. 18) with the
+    given knees locked as rigid stops (impulse: the two foot rows, then one per knee),
+    the system ``model.heelstrike`` solves for that set of locks."""
+    n = model.n
+    q, dq = ca.SX.sym("q", n), ca.SX.sym("dq", n)
+    M, J = model.M(q), model.J[2](q)
+    locks = ca.SX.zeros(n, len(knees))
+    for col, k in enumerate(knees):
+        locks[k, col] = 1
+    A = ca.horzcat(J, locks)
+    m = A.shape[1]
+    kkt = ca.blockcat([[M, -A], [A.T, ca.SX.zeros(m, m)]])
+    sol = ca.solve(kkt, ca.vertcat(ca.mtimes(M, dq), ca.SX.zeros(m)))
+    return ca.Function("impact_partial", [q, dq], [sol[:n], sol[n:]])
 
 
 class StepTranscription:
@@ -34,18 +59,26 @@ class StepTranscription:
     """
 
     def __init__(self, model: BipedModel, slope: float, N: int, opti: ca.Opti,
-                 actuated: bool, lock_knees_at_impact: bool):
+                 actuated: bool, lock_knees_at_impact: bool, rigid_caps: bool = False,
+                 release_trailing: bool = False):
         self.model, self.N, self.opti = model, N, opti
         na = model.n_angles
         self.Z = opti.variable(2 * na, N + 1)
         self.T = opti.variable()
         self.U = opti.variable(4, N + 1) if actuated else None
+        # Rigid kneecaps: the caps' reaction torques (N m, flexion positive, one row per
+        # knee of KNEES) are decision variables; the problem makes them a contact.
+        self.L = opti.variable(len(KNEES), N + 1) if rigid_caps else None
         B = ca.DM(model.actuation)
         h = self.T / N
         self.h = h
-        zero_u = ca.DM.zeros(model.n)
-        U = self.U
-        self.u = [B @ U[:, k] if U is not None else zero_u for k in range(N + 1)]
+        U, L = self.U, self.L
+        self.u = []
+        for k in range(N + 1):
+            force = B @ U[:, k] if U is not None else ca.DM.zeros(model.n)
+            if L is not None:
+                force = force + ca.DM(cap_matrix(model)) @ L[:, k]
+            self.u.append(force)
         f = [model.rhs[1](self.Z[:, k], self.u[k], slope) for k in range(N + 1)]
         for k in range(N):
             opti.subject_to(self.Z[:, k + 1] - self.Z[:, k] - h / 2 * (f[k] + f[k + 1]) == 0)
@@ -58,6 +91,13 @@ class StepTranscription:
             self.events.append(model.events[1](q))
         impact = model.impact_locked[2] if lock_knees_at_impact else model.impact[2]
         dq_plus, self.impulse = impact(self.q[N], self.dq[N])
+        # The impact with both knees locked gives the lock impulses the simulator tests
+        # first (model.heelstrike); with release_trailing the trailing (stance) knee's
+        # lock would pull, so it is released: the impact locks the landing knee only.
+        self.release_trailing = bool(lock_knees_at_impact and release_trailing)
+        if self.release_trailing:
+            dq_plus, self.impulse_released = partial_lock_impact(model, (KNEES[1],))(
+                self.q[N], self.dq[N])
         z_plus = ca.vertcat(self.q[N][2:], dq_plus[2:])
         self.z_plus = ca.DM(relabel.minimal(na)) @ z_plus
         opti.subject_to(self.Z[:, 0] == self.z_plus)
@@ -92,8 +132,8 @@ class StepTranscription:
         jac = self.model.swing_foot_jacobian[1](self.q[0])
         return (jac @ self.dq[0])[1]
 
-    def initial_guess(self, times, states, controls=None, period=None):
-        """Seed Z (and U, T) by linear interpolation of a sampled trajectory."""
+    def initial_guess(self, times, states, controls=None, period=None, caps=None):
+        """Seed Z (and U, L, T) by linear interpolation of a sampled trajectory."""
         times = np.asarray(times, float)
         period = float(period if period is not None else times[-1] - times[0])
         grid = times[0] + np.linspace(0.0, period, self.N + 1)
@@ -105,3 +145,7 @@ class StepTranscription:
             controls = np.asarray(controls, float)
             self.opti.set_initial(self.U, np.vstack([np.interp(grid, times, row)
                                                      for row in controls]))
+        if caps is not None and self.L is not None:
+            caps = np.asarray(caps, float)
+            self.opti.set_initial(self.L, np.vstack([np.interp(grid, times, row)
+                                                     for row in caps]))

@@ -10,7 +10,7 @@ the heelstrike map and the leg swap, eqs. 17-19)::
                                                       their reaction, not an input)
     subject to (x_h(T) - x_h(0)) / T = v             eq. 20, speed        cst_speed
                y_swing(t_k) >= c sin(pi k / N)       eq. 21, 0 < k < N    cst_clearance
-               th_1k, th_2k >= 0                     eqs. 22-23           cst_knees
+               knee_min <= th_1k, th_2k <= knee_max  eqs. 22-23 relaxed   cst_knees
                y_swing(T) = 0, swing foot ahead      heelstrike at T      cst_heelstrike
                trailing foot lifts off                                    cst_liftoff
                stance normal force > 0, stance foot on its contour        cst_stance_foot
@@ -26,9 +26,10 @@ from __future__ import annotations
 import math
 
 import casadi as ca
+import numpy as np
 
 from uvg_ros.model.equations import BipedModel
-from uvg_ros.model.names import KNEES, TORSO, leg_joints
+from uvg_ros.model.names import JOINTS, KNEES, TORSO, leg_joints
 from uvg_ros.optim.collocation import StepTranscription
 from uvg_ros.optim.solution import ToptError, ToptSettings
 
@@ -54,10 +55,46 @@ def cst_clearance(opti, st, s: ToptSettings):
         opti.subject_to(st.swing_height(k) >= s.clearance * math.sin(math.pi * k / st.N))
 
 
+def knee_lower_bound(model: BipedModel, s: ToptSettings) -> float:
+    """Lowest knee flexion (rad) TOPT allows: the cap's engage angle for rigid caps
+    (eqs. 22-23), ``s.knee_min`` (some hyperextension) for the compliant one."""
+    if s.kneecap == "rigid":
+        return math.radians(model.params.kneecap.engage_deg) + s.rigid_cap_offset
+    return s.knee_min
+
+
 def cst_knees(opti, st, s: ToptSettings):
-    """Eqs. 22-23: both knees off their caps, flexed at most ``s.knee_max`` (rad)."""
+    """Eqs. 22-23: both knees at or above ``knee_lower_bound`` and flexed at most
+    ``s.knee_max`` (rad)."""
+    lo = knee_lower_bound(st.model, s)
     for knee in KNEES:
-        opti.subject_to(opti.bounded(0.0, st.angle(knee), s.knee_max))
+        opti.subject_to(opti.bounded(lo, st.angle(knee), s.knee_max))
+
+
+def cst_kneecaps(opti, st, s: ToptSettings):
+    """Rigid kneecaps as a scheduled contact (``st.locks``, (2, N+1) bool, KNEES order,
+    from the seed; both knees on their caps at T): at a node where a knee is on its
+    cap the cap torque pushes (>= 0) and holds it (no knee acceleration; at the first
+    node of each stretch on the cap also angle = cap and rate = 0, unless that is node
+    0, which the impact fixes); elsewhere the cap torque is zero. The knee thus
+    reaches its cap at zero rate: no knee strike inside the step. Nothing for
+    compliant caps (their torque is in the model's C)."""
+    if st.L is None:
+        return
+    engage = knee_lower_bound(st.model, s)
+    na = st.model.n_angles
+    for col, knee in enumerate(KNEES):
+        mask = st.locks[col]
+        for k in range(st.N + 1):
+            lam = st.L[col, k]
+            if not mask[k]:
+                opti.subject_to(lam == 0)
+                continue
+            opti.subject_to(lam >= 0)
+            opti.subject_to(st.f[k][na + knee - JOINTS.start] == 0)
+            if k > 0 and not mask[k - 1]:
+                opti.subject_to(st.angle(knee)[k] == engage)
+                opti.subject_to(st.rate(knee)[k] == 0)
 
 
 def cst_heelstrike(opti, st, s: ToptSettings):
@@ -81,15 +118,25 @@ def cst_stance_foot(opti, st, s: ToptSettings):
 
 
 def cst_impact_locks(opti, st, s: ToptSettings):
-    """The simulator locks a knee in the impact when it is within the lock window and
-    the lock pushes (model.heelstrike); make the planned impact the one it applies."""
+    """The simulator locks a knee in the impact when it is on its cap (within
+    ``model.LOCK_TOLERANCE_DEG``) and the lock pushes, releasing locks that would pull
+    (``model.heelstrike``); make the planned impact the one it applies. Both knees
+    end within the window; with ``st.release_trailing`` the trailing knee's lock
+    pulls (impulse <= 0) and the landing knee's pushes, with both and alone; else
+    both locks push."""
     if not s.lock_knees_at_impact:
         return
     model = st.model
     window = math.radians(model.params.kneecap.engage_deg + model.LOCK_TOLERANCE_DEG)
     for knee in KNEES:
         opti.subject_to(st.q[st.N][knee] <= window - s.lock_margin)
-    opti.subject_to(st.impulse[2:] >= 0)
+    trailing, landing = st.impulse[2], st.impulse[3]
+    if st.release_trailing:
+        opti.subject_to(trailing <= 0)
+        opti.subject_to(landing >= 0)
+        opti.subject_to(st.impulse_released[2] >= 0)
+    else:
+        opti.subject_to(st.impulse[2:] >= 0)
     if s.lock_rate is not None:
         # A knee reaching its cap fast exactly at T strikes the cap a little before a
         # heelstrike that comes a little late; slow knees at T avoid that.
@@ -109,19 +156,41 @@ def cst_bounds(opti, st, s: ToptSettings):
 
 
 #: The constraints of problem 16, in the order they enter the NLP.
-CONSTRAINTS = (cst_speed, cst_clearance, cst_knees, cst_heelstrike, cst_liftoff,
+CONSTRAINTS = (cst_speed, cst_clearance, cst_knees, cst_kneecaps, cst_heelstrike,
+               cst_liftoff,
                cst_stance_foot, cst_impact_locks, cst_bounds)
 
 
-def build(model: BipedModel, settings: ToptSettings, N: int):
-    """(opti, transcription, cost) of problem (16) with N intervals."""
+def build(model: BipedModel, settings: ToptSettings, N: int, locks=None):
+    """(opti, transcription, cost) of problem (16) with N intervals; ``locks`` (2, N+1)
+    bool: where each knee is on its rigid cap (``cst_kneecaps``; default both knees
+    on their caps at every node but the swing knee's interior ones)."""
     if model.params.torso is None or model.rigid_knees:
         raise ToptError("TOPT needs the active kneed biped (a torso and kneed legs)")
+    if settings.kneecap not in ("rigid", "compliant"):
+        raise ToptError(f"kneecap must be 'rigid' or 'compliant' (got {settings.kneecap!r})")
     opti = ca.Opti()
+    if locks is None:
+        locks = np.ones((len(KNEES), N + 1), bool)
+        locks[1, 1:N] = False
+    locks = np.asarray(locks, bool)
+    # Node 0's swing knee is the trailing knee of the impact: off its cap when the
+    # impact released it.
     st = StepTranscription(model, settings.slope, N, opti, actuated=True,
-                           lock_knees_at_impact=settings.lock_knees_at_impact)
+                           lock_knees_at_impact=settings.lock_knees_at_impact,
+                           rigid_caps=settings.kneecap == "rigid",
+                           release_trailing=not locks[1, 0])
+    if locks.shape != (len(KNEES), N + 1) or not locks[:, N].all():
+        raise ToptError("the cap schedule must be (2, N+1) with both knees on their caps "
+                        "at T")
+    st.locks = locks
     J = cost(st)
     opti.minimize(J)
+    # rows of opti.g per constraint group: the transcription's own (dynamics,
+    # periodicity) first, then one group per cst_* function
+    st.groups = {"dynamics": (0, opti.ng)}
     for constraint in CONSTRAINTS:
+        start = opti.ng
         constraint(opti, st, settings)
+        st.groups[constraint.__name__.removeprefix("cst_")] = (start, opti.ng)
     return opti, st, J

@@ -33,6 +33,11 @@ IPOPT_WORDS = {
     "Not_Enough_Degrees_Of_Freedom": "not enough degrees of freedom",
     "Invalid_Problem_Definition": "invalid problem definition",
     "Invalid_Number_Detected": "a NaN or inf appeared in a function evaluation",
+    # Ours, not IPOPT's: the optimality self-check against UVG's step (solve.py).
+    "Not_Optimal_Vs_UVG": "IPOPT converged, but UVG's step at this speed is feasible "
+                          "and cheaper: not the optimum",
+    "Energy_Audit_Failed": "IPOPT converged, but the step's energy balance does not "
+                           "close (the mesh does not resolve the dynamics)",
 }
 
 
@@ -55,7 +60,17 @@ class ToptSettings:
     torque_limit: float = 50.0         # N m, |tau_i|
     rate_limit: float = 12.0           # rad/s, |joint and torso rates|
     femur_limit: float = 1.2           # rad, |th_jf|
-    knee_max: float = 1.5              # rad, th_jk <= (>= 0 is eqs. 22-23)
+    # Kneecaps: "rigid" (default), a contact scheduled from the seed: th_jk >= the
+    # cap's angle (eqs. 22-23), on the cap a reaction torque >= 0 holds the knee
+    # (problem.cst_kneecaps); "compliant", the model's own Hunt-Crossley cap in C with
+    # th_jk >= knee_min (the mesh does not resolve its stiffness: the energy audit
+    # fails, docs/topt_nmpc.md).
+    kneecap: str = "rigid"
+    # rad: the rigid cap sits this far above the compliant cap's engage angle, so the
+    # model's compliant cap (whose torque has a kink at contact) is never touched
+    rigid_cap_offset: float = math.radians(0.01)
+    knee_min: float = -math.radians(1.0)  # rad, th_jk >= (compliant caps only)
+    knee_max: float = 1.5              # rad, th_jk <=
     torso_limit: float = 1.6           # rad, |th_c|
     period_bounds: tuple = (0.3, 2.0)  # s, T
     clearance: float = 0.01            # m, peak of the swing clearance floor
@@ -64,10 +79,12 @@ class ToptSettings:
     min_liftoff_speed: float = 0.01    # m/s, trailing foot's normal speed after impact
     contour_margin: float = 0.02       # rad, stance contact inside the foot's contour
     lock_knees_at_impact: bool = True  # knees locked in the impact (see lock_margin)
-    lock_margin: float = 0.005         # rad, knees this far inside the lock window at T
+    lock_margin: float = math.radians(0.02)  # rad, knees this far inside the lock
+    #                                    window (model.LOCK_TOLERANCE_DEG) at T
     lock_rate: float | None = None     # rad/s: |knee rates| at T bound (None: free)
     tol: float = 1e-8                  # IPOPT tol
     max_iter: int = 3000
+    optimality_tol: float = 0.02       # J <= (1 + this) J_UVG when UVG's step is feasible
 
     def to_dict(self) -> dict:
         out = asdict(self)
@@ -85,6 +102,8 @@ class Guess:
     controls: np.ndarray
     period: float
     source: str = ""
+    caps: np.ndarray | None = None     # (2, K) rigid-cap torques (N m), KNEES order
+    locks: np.ndarray | None = None    # (2, K) bool: knee on its rigid cap
 
 
 @dataclass
@@ -119,10 +138,22 @@ class ToptSolution:
     cot_open_loop: float = math.nan
     speed: float = math.nan
     guess: str = ""        # where the first pass's initial guess came from
+    cap: np.ndarray | None = None   # (2, N+1) rigid-cap torques N m (None: compliant)
+    locks: np.ndarray | None = None  # (2, N+1) bool: the cap schedule (rigid caps)
+    cot_net_open_loop: float = math.nan
+    energy_audit: dict = field(default_factory=dict)
+    cost_uvg: float | None = None   # J of UVG's step at this speed on this grid
+    uvg_check: dict = field(default_factory=dict)
+    starts: list = field(default_factory=list)   # multi-start record
 
     @property
     def success(self) -> bool:
         return self.status == "Solve_Succeeded"
+
+    @property
+    def caps(self) -> np.ndarray:
+        """(2, N+1) cap torques (zeros for compliant caps, whose torque is in C)."""
+        return self.cap if self.cap is not None else np.zeros((2, len(self.t)))
 
     @property
     def N(self) -> int:
@@ -144,14 +175,26 @@ class ToptSolution:
         u = self.u[:, k] + (self.u[:, k + 1] - self.u[:, k]) * s / h
         return z, u
 
+    def cap_at(self, tau) -> np.ndarray:
+        """Rigid-cap torques (2,) N m at ``tau`` s (linear, like u)."""
+        caps = self.caps
+        return np.array([np.interp(min(max(float(tau), 0.0), self.period), self.t, row)
+                         for row in caps])
+
     def as_guess(self) -> Guess:
-        return Guess(self.t, self.z, self.u, self.period, f"TOPT N={self.N}")
+        return Guess(self.t, self.z, self.u, self.period, f"TOPT N={self.N}", self.cap,
+                     self.locks)
 
     def summary(self) -> dict:
         return {"status": self.status, "speed_mps": self.speed,
                 "step_period_s": self.period, "cost": self.cost,
                 "max_constraint_violation": self.max_violation,
                 "max_collocation_defect": self.max_defect,
-                "cot_open_loop": self.cot_open_loop, "N": self.N,
+                "cot_open_loop": self.cot_open_loop,
+                "cot_net_open_loop": self.cot_net_open_loop,
+                "cost_uvg": self.cost_uvg,
+                "energy_audit_residual": self.energy_audit.get("residual_rel"),
+                "energy_audit": self.energy_audit, "uvg_check": self.uvg_check,
+                "starts": self.starts, "N": self.N,
                 "solve_time_s": [p.solve_time_s for p in self.passes],
                 "passes": [asdict(p) for p in self.passes]}

@@ -9,24 +9,35 @@ defect recomputed from the grid and the step's open-loop COT.
 
 from __future__ import annotations
 
+import math
 import time
+from dataclasses import asdict
 
 import numpy as np
 
 from uvg_ros import progress
 from uvg_ros.model.equations import BipedModel
 from uvg_ros.model.fingerprint import model_fingerprint
+from uvg_ros.model.names import JOINTS, KNEES
 from uvg_ros.optim.problem import build
 from uvg_ros.optim.solution import Guess, PassResult, ToptError, ToptSettings, ToptSolution
-from uvg_ros.optim.verify import collocation_defect, node_rates, open_loop_cot
+from uvg_ros.optim.verify import (
+    collocation_defect,
+    compliant_cap_torques,
+    energy_audit,
+    node_rates,
+    open_loop_cot,
+)
 
 
 def solve_pass(model: BipedModel, settings: ToptSettings, N: int, guess: Guess,
                verbose: bool = False) -> ToptSolution:
     """One collocation pass with N intervals from ``guess``; never raises on a failed
     solve (see ``status``/``success``)."""
-    opti, st, cost = build(model, settings, N)
-    st.initial_guess(guess.times, guess.states, guess.controls, guess.period)
+    locks = cap_schedule(model, guess, N) if settings.kneecap == "rigid" else None
+    opti, st, cost = build(model, settings, N, locks)
+    st.initial_guess(guess.times, guess.states, guess.controls, guess.period,
+                     _guess_caps(model, settings, guess))
     opti.solver("ipopt", {"print_time": False},
                 {"tol": settings.tol, "max_iter": settings.max_iter,
                  "print_level": 5 if verbose else 0, "sb": "yes"})
@@ -42,26 +53,66 @@ def solve_pass(model: BipedModel, settings: ToptSettings, N: int, guess: Guess,
     values = sol.value
     T = float(values(st.T))
     z, u = np.atleast_2d(values(st.Z)), np.atleast_2d(values(st.U))
+    cap = np.atleast_2d(values(st.L)) if st.L is not None else None
     g, lbg, ubg = (np.atleast_1d(values(x)) for x in (opti.g, opti.lbg, opti.ubg))
     violation = float(np.max(np.concatenate([[0.0], lbg - g, g - ubg])))
-    result = _solution(model, settings, T, z, u, float(values(cost)), status, violation)
+    result = _solution(model, settings, T, z, u, float(values(cost)), status, violation,
+                       cap)
+    result.locks = locks
     result.passes = [PassResult(N, status, int(stats.get("iter_count", -1)), wall,
                                 result.cost)]
     return result
 
 
-def _solution(model, settings, T, z, u, cost, status, violation) -> ToptSolution:
-    """The solution on the grid z (10, N+1), u (4, N+1) over [0, T], with dz from the
-    model's rhs and the figures that need the model."""
-    dz = node_rates(model, z, u, settings.slope)
+def cap_schedule(model: BipedModel, guess: Guess, N: int) -> np.ndarray:
+    """(2, N+1) bool: where each knee is on its rigid cap on an N-interval grid, from
+    the guess: its own schedule (nearest node in time) or, for a simulated step, where
+    its knee is within the impact's lock tolerance of the cap (the simulator's own
+    rule for "on the cap"). Both knees are on their caps at T."""
+    frac = np.linspace(0.0, 1.0, N + 1)
+    times = np.asarray(guess.times, float)
+    pick = np.clip(np.searchsorted(times, frac * guess.period), 0, len(times) - 1)
+    if guess.locks is not None:
+        locks = np.asarray(guess.locks, bool)[:, pick]
+    else:
+        lock = math.radians(model.params.kneecap.engage_deg + model.LOCK_TOLERANCE_DEG)
+        rows = [k - JOINTS.start for k in KNEES]
+        locks = np.asarray(guess.states, float)[rows][:, pick] <= lock
+        # the trailing knee at t = 0 is on its cap only if the impact locked it (rate 0)
+        rate = abs(float(np.asarray(guess.states, float)[model.n_angles + rows[1], 0]))
+        locks[1, 0] = locks[1, 0] and rate < 1e-6
+    locks[:, N] = True
+    return locks
+
+
+def _guess_caps(model, settings, guess):
+    """Cap torques to seed a rigid-cap pass: the guess's own, else (a simulated step
+    with the compliant cap) that cap's torque, evaluated on the guess's states."""
+    if settings.kneecap != "rigid":
+        return None
+    if guess.caps is not None:
+        return guess.caps
+    return compliant_cap_torques(model, guess.states)
+
+
+def _solution(model, settings, T, z, u, cost, status, violation, cap=None) -> ToptSolution:
+    """The solution on the grid z (10, N+1), u (4, N+1) (and rigid-cap torques cap
+    (2, N+1)) over [0, T], with dz from the model's rhs and the figures that need the
+    model: defect, speed, COT (eq. 25 and net work), the energy audit."""
+    dz = node_rates(model, z, u, settings.slope, cap)
     t = np.linspace(0.0, T, z.shape[1])
     sol = ToptSolution(model_fingerprint(model.params), settings, t, z, dz, u, cost,
-                       status, violation, 0.0)
+                       status, violation, 0.0, cap=cap)
     sol.max_defect = collocation_defect(model, sol)
     q0 = model.reconstruct[1](z[:, 0])[0]
     qT = model.reconstruct[1](z[:, -1])[0]
     sol.speed = float(qT[0] - q0[0]) / T
     sol.cot_open_loop = open_loop_cot(model, sol)
+    audit = energy_audit(model, sol)
+    sol.energy_audit = asdict(audit)
+    p = model.params
+    sol.cot_net_open_loop = audit.motor_work_net / (p.total_mass * p.gravity
+                                                     * float(qT[0] - q0[0]))
     return sol
 
 

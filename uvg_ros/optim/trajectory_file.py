@@ -3,12 +3,20 @@ by the NMPC controller, its node and the launcher.
 
 Format (``FORMAT``, ``VERSION``)::
 
-    format "uvg_ros.topt_trajectory", version 2
+    format "uvg_ros.topt_trajectory", version 3
     params          the biped parameters (params.to_dict) the step was solved for
     params_sha256   hash of that mapping (canonical JSON), for display
     status          IPOPT return status of the last pass (only Solve_Succeeded written)
     speed_mps, step_period_s, cost (N^2 m^2 s), max_constraint_violation,
-    max_collocation_defect, cot_open_loop, slope_rad, N, stance_leg (1), guess
+    max_collocation_defect, cot_open_loop, cot_net_open_loop (net motor work over
+    M g distance), slope_rad, N, stance_leg (1), guess
+    cost_uvg        J of UVG's step at this speed on this grid (null: no UVG step)
+    uvg_check       that evaluation: cost, per-group violations, feasible
+    energy_audit    EnergyAudit fields (J): motor_work_net, motor_work_abs,
+                    impact_loss, kneecap_dissipation, energy_change, residual,
+                    residual_rel; energy_audit_residual = residual_rel
+    starts          the multi-start record [{start, status, N, cost, step_period_s,
+                    cot_open_loop, cot_net_open_loop, energy_audit_residual}]
     settings        every ToptSettings field
     passes          [{N, status, iterations, solve_time_s, cost}]
     state_names     STATE_NAMES: the joint coordinates of uvg_ros.model.names, then
@@ -18,8 +26,11 @@ Format (``FORMAT``, ``VERSION``)::
     z  (N+1, 10) minimal state in state_names order (rad, rad/s)
     dz (N+1, 10) its time derivative (model.rhs at the nodes)
     u  (N+1, 4)  motor torques in input_names order (N m)
+    cap (N+1, 2) rigid-cap torques (N m, leg1_knee, leg2_knee), or null (compliant)
+    cap_locks (N+1, 2) the cap schedule (knee on its cap), or null
 
-Version 1 named the states th1f..dth_c and the inputs hip1..knee2; it is refused.
+Version 1 named the states th1f..dth_c and the inputs hip1..knee2; version 2 had
+knees >= 0 with the compliant cap never engaged; both are refused.
 """
 
 from __future__ import annotations
@@ -43,7 +54,7 @@ from uvg_ros.optim.solution import (
 )
 
 FORMAT = "uvg_ros.topt_trajectory"
-VERSION = 2
+VERSION = 3
 
 _JOINT_NAMES: tuple[str, ...] = tuple(COORDINATES[JOINTS])
 #: Names of the rows of z: the joint coordinates, then their rates.
@@ -60,12 +71,18 @@ def to_json(sol: ToptSolution) -> dict:
         "status": sol.status, "speed_mps": sol.speed, "step_period_s": sol.period,
         "cost": sol.cost, "max_constraint_violation": sol.max_violation,
         "max_collocation_defect": sol.max_defect, "cot_open_loop": sol.cot_open_loop,
+        "cot_net_open_loop": sol.cot_net_open_loop, "cost_uvg": sol.cost_uvg,
+        "uvg_check": sol.uvg_check, "energy_audit": sol.energy_audit,
+        "energy_audit_residual": sol.energy_audit.get("residual_rel"),
+        "starts": sol.starts,
         "slope_rad": sol.settings.slope, "N": sol.N, "stance_leg": 1, "guess": sol.guess,
         "settings": sol.settings.to_dict(),
         "passes": [asdict(p) for p in sol.passes],
         "state_names": list(STATE_NAMES), "input_names": list(INPUT_NAMES),
         "t": sol.t.tolist(), "z": sol.z.T.tolist(), "dz": sol.dz.T.tolist(),
         "u": sol.u.T.tolist(),
+        "cap": sol.cap.T.tolist() if sol.cap is not None else None,
+        "cap_locks": sol.locks.T.tolist() if sol.locks is not None else None,
     }
 
 
@@ -122,16 +139,25 @@ def load(path, params: BipedParams | None = None) -> ToptSolution:
                            [PassResult(**p) for p in data["passes"]],
                            float(data["cot_open_loop"]), float(data["speed_mps"]),
                            str(data.get("guess", "")))
+        if data.get("cap") is not None:
+            sol.cap = np.asarray(data["cap"], float).T
+            sol.locks = np.asarray(data["cap_locks"], bool).T
+        sol.cot_net_open_loop = float(data["cot_net_open_loop"])
+        sol.cost_uvg = None if data["cost_uvg"] is None else float(data["cost_uvg"])
+        sol.uvg_check, sol.energy_audit = dict(data["uvg_check"]), dict(data["energy_audit"])
+        sol.starts = list(data["starts"])
     except ToptError:
         raise
     except (KeyError, TypeError, ValueError) as err:
         raise ToptError(f"{path}: malformed trajectory file ({type(err).__name__}: "
                         f"{err})") from None
     shapes_ok = (t.shape == (N + 1,) and z.shape == (10, N + 1) and dz.shape == (10, N + 1)
-                 and u.shape == (4, N + 1) and N >= 1)
+                 and u.shape == (4, N + 1) and N >= 1
+                 and (sol.cap is None or (sol.cap.shape == (2, N + 1)
+                                          and sol.locks.shape == (2, N + 1))))
     if not shapes_ok:
         raise ToptError(f"{path}: trajectory arrays do not match N = {N}")
-    if not all(np.all(np.isfinite(a)) for a in (t, z, dz, u)):
+    if not all(np.all(np.isfinite(a)) for a in (t, z, dz, u, sol.caps)):
         raise ToptError(f"{path}: trajectory holds non-finite values")
     if params is not None:
         try:

@@ -16,24 +16,39 @@ import numpy as np
 from uvg_ros.metrics.cot import energy, motor_power
 from uvg_ros.model import relabel
 from uvg_ros.model.equations import BipedModel
-from uvg_ros.model.names import JOINTS
+from uvg_ros.model.names import JOINTS, KNEES
+from uvg_ros.optim.collocation import cap_matrix
 from uvg_ros.optim.solution import ToptSolution
 from uvg_ros.sim.controller import State
 from uvg_ros.sim.simulator import SimConfig, Simulator
 
 
-def node_rates(model: BipedModel, z: np.ndarray, u: np.ndarray, slope: float) -> np.ndarray:
+def node_rates(model: BipedModel, z: np.ndarray, u: np.ndarray, slope: float,
+               cap: np.ndarray | None = None) -> np.ndarray:
     """dz/dt (10, K) from the model's rhs (leg 1 in stance) at states z (10, K) under
-    motor torques u (4, K) N m, on a slope (rad)."""
-    B = model.actuation
-    return np.column_stack([np.asarray(model.rhs[1](z[:, k], B @ u[:, k], slope)).ravel()
+    motor torques u (4, K) N m (and rigid-cap torques cap (2, K) N m), on a slope (rad)."""
+    B, E = model.actuation, cap_matrix(model)
+    cap = np.zeros((2, z.shape[1])) if cap is None else cap
+    return np.column_stack([np.asarray(model.rhs[1](z[:, k], B @ u[:, k] + E @ cap[:, k],
+                                                    slope)).ravel()
                             for k in range(z.shape[1])])
+
+
+def compliant_cap_torques(model: BipedModel, z: np.ndarray) -> np.ndarray:
+    """(2, K) torques (N m, KNEES order) of the model's compliant caps at states z
+    (10, K), leg 1 in stance: a simulated step's cap load, to seed rigid caps."""
+    out = np.zeros((len(KNEES), z.shape[1]))
+    for k in range(z.shape[1]):
+        q, dq = (np.asarray(v).ravel() for v in model.reconstruct[1](z[:, k]))
+        for col, knee in enumerate(KNEES):
+            out[col, k] = max(0.0, float(model._kneecap_torque(q[knee], dq[knee])))
+    return out
 
 
 def collocation_defect(model: BipedModel, sol: ToptSolution) -> float:
     """max |z_{k+1} - z_k - h/2 (f_k + f_{k+1})| over the step, recomputed from the
     stored grid with the model's rhs (rad or rad/s)."""
-    f = node_rates(model, sol.z, sol.u, sol.settings.slope)
+    f = node_rates(model, sol.z, sol.u, sol.settings.slope, sol.cap)
     h = sol.period / sol.N
     defect = sol.z[:, 1:] - sol.z[:, :-1] - h / 2 * (f[:, 1:] + f[:, :-1])
     return float(np.max(np.abs(defect)))
@@ -48,21 +63,89 @@ def periodicity_residual(model: BipedModel, sol: ToptSolution) -> float:
     return float(np.max(np.abs(sol.z[:, 0] - z_plus)))
 
 
-def open_loop_cot(model: BipedModel, sol: ToptSolution, per_interval: int = 20) -> float:
+#: Samples per collocation interval of the interpolant for the step's integrals (COT,
+#: energy audit): the quadratic interpolant's power is a quartic, 20 samples make the
+#: trapezoid of it exact to ~1e-4 of a step's work.
+PER_INTERVAL = 20
+
+
+def _dense(model: BipedModel, sol: ToptSolution, per_interval: int):
+    """(times, q, dq, tau) on ``per_interval`` samples per interval of the interpolant."""
+    times = np.linspace(0.0, sol.period, sol.N * per_interval + 1)
+    q, dq = np.zeros((len(times), model.n)), np.zeros((len(times), model.n))
+    tau = np.zeros((len(times), 4))
+    for i, t in enumerate(times):
+        z, tau[i] = sol.interp(t)
+        q[i], dq[i] = (np.asarray(v).ravel() for v in model.reconstruct[1](z))
+    return times, q, dq, tau
+
+
+def open_loop_cot(model: BipedModel, sol: ToptSolution,
+                  per_interval: int = PER_INTERVAL) -> float:
     """Eq. 25 on the TOPT step itself, from its interpolant (``per_interval`` samples
     per collocation interval)."""
-    times = np.linspace(0.0, sol.period, sol.N * per_interval + 1)
-    tau, omega = np.zeros((len(times), 4)), np.zeros((len(times), 4))
-    x = []
-    for i, t in enumerate(times):
-        z, u = sol.interp(t)
-        q, dq = (np.asarray(v).ravel() for v in model.reconstruct[1](z))
-        tau[i], omega[i] = u, model.joint_rates(dq)
-        x.append(q[0])
+    times, q, dq, tau = _dense(model, sol, per_interval)
+    omega = np.array([model.joint_rates(v) for v in dq])
     work = float(energy(times, motor_power(tau, omega)).sum())
     p = model.params
-    distance = x[-1] - x[0]
+    distance = q[-1, 0] - q[0, 0]
     return work / (p.total_mass * p.gravity * distance) if distance > 0 else math.nan
+
+
+def kneecap_dissipation_rate(model: BipedModel, q, dq) -> float:
+    """Power (W, >= 0) the kneecaps' damping takes out of the biped at (q, dq): minus
+    the power of the cap torque's non-conservative part (the cap torque of the model's
+    C term less its elastic part, the gradient of ``energy``'s kneecap term)."""
+    cap = model.params.kneecap
+    engage = math.radians(cap.engage_deg)
+    rate = 0.0
+    for k in KNEES:
+        total = float(model._kneecap_torque(q[k], dq[k]))
+        elastic = cap.stiffness * max(0.0, engage - q[k]) - cap.spring * (q[k] - engage)
+        rate -= (total - elastic) * dq[k]
+    return rate
+
+
+@dataclass(frozen=True)
+class EnergyAudit:
+    """Energy balance of one step (J): the motors' net work must equal the heelstrike's
+    loss, plus the kneecaps' damping dissipation, plus the change of total energy
+    (kinetic, gravity, cap spring) from the step's start to just after its heelstrike
+    (the potential energy change; 0 on level ground, for a periodic step). ``residual``
+    = net work minus those three; ``residual_rel`` = |residual| / ``motor_work_abs``."""
+
+    motor_work_net: float
+    motor_work_abs: float
+    impact_loss: float
+    kneecap_dissipation: float
+    energy_change: float
+    residual: float
+    residual_rel: float
+
+
+def energy_audit(model: BipedModel, sol: ToptSolution,
+                 per_interval: int = PER_INTERVAL) -> EnergyAudit:
+    """The energy audit of a solution, from its interpolant (motor work, cap damping)
+    and the model's energy at its ends through the simulator's impact."""
+    times, q, dq, tau = _dense(model, sol, per_interval)
+    power = np.array([tau[i] @ model.joint_rates(dq[i]) for i in range(len(times))])
+    # the compliant caps' damping (in C) and the rigid caps' work (minus their power)
+    dissipation = np.array([kneecap_dissipation_rate(model, q[i], dq[i])
+                            - sol.cap_at(t) @ dq[i][list(KNEES)]
+                            for i, t in enumerate(times)])
+    net, absolute = np.trapezoid(power, times), np.trapezoid(np.abs(power), times)
+    damping = np.trapezoid(dissipation, times)
+    slope = sol.settings.slope
+    q0, dq0 = (np.asarray(v).ravel() for v in model.reconstruct[1](sol.z[:, 0]))
+    qT, dqT = (np.asarray(v).ravel() for v in model.reconstruct[1](sol.z[:, -1]))
+    dq_plus = model.heelstrike(qT, dqT, 2, lock_kneecaps=sol.settings.lock_knees_at_impact)[0]
+    before = model.total_energy(qT, dqT, slope)
+    after = model.total_energy(qT, dq_plus, slope)
+    change = after - model.total_energy(q0, dq0, slope)
+    residual = float(net - (before - after) - damping - change)
+    return EnergyAudit(float(net), float(absolute), float(before - after), float(damping),
+                       float(change), residual,
+                       abs(residual) / float(absolute) if absolute > 0 else math.inf)
 
 
 class PlaybackController:

@@ -1,0 +1,150 @@
+"""Multi-start TOPT with an optimality self-check against UVG's step (issue 11).
+
+``solve_best`` runs the passes of ``solve.solve_topt`` from every seed (UVG's step at
+the speed where UVG walks there, Algorithm 1 line 10; a neighbouring TOPT solution),
+scans a few fixed step periods T on the first pass (J and COT against T; the best of
+them seeds one more free-T solve), keeps the cheapest successful solution and then
+checks it:
+
+* energy audit: |net motor work - (impact loss + cap dissipation + energy change)|
+  <= ``AUDIT_TOLERANCE`` of the absolute motor work, else ``Energy_Audit_Failed``;
+* optimality: UVG's step evaluated in this problem's objective and constraints
+  (``evaluate_step``); if it is feasible, J_TOPT <= (1 + ``optimality_tol``) J_UVG,
+  else one more solve from UVG's step and, failing that, ``Not_Optimal_Vs_UVG``.
+"""
+
+from __future__ import annotations
+
+import dataclasses
+import math
+
+import numpy as np
+
+from uvg_ros.model.equations import BipedModel
+from uvg_ros.model.names import JOINTS, KNEES
+from uvg_ros.optim.problem import build, knee_lower_bound
+from uvg_ros.optim.solution import Guess, ToptSettings, ToptSolution
+from uvg_ros.optim.solve import _guess_caps, cap_schedule, solve_topt
+
+#: Largest |energy audit residual| / absolute motor work accepted (issue 11).
+AUDIT_TOLERANCE = 0.01
+
+#: Constraint groups (``problem.build``'s ``st.groups``) a simulated step is judged
+#: on. "dynamics" (collocation defects, periodicity) and "kneecaps" (the rigid cap's
+#: holding conditions) are the transcription of the model, which a simulated step of
+#: the model (with its compliant cap) meets in continuous time, not on the grid.
+JUDGED = ("speed", "clearance", "knees", "heelstrike", "liftoff", "stance_foot",
+          "impact_locks", "bounds")
+
+#: Feasibility tolerance (m, rad, m/s, N) of a simulated step in TOPT's constraints:
+#: its samples are 1 ms apart, so its last one is up to 1 ms before the heelstrike
+#: (swing foot ~1e-3 m above the ground at ~1 m/s).
+FEASIBILITY_TOL = 2e-3
+
+
+def evaluate_step(model: BipedModel, settings: ToptSettings, step: Guess, N: int) -> dict:
+    """A sampled step (e.g. UVG's) on TOPT's N-interval grid: its cost J (TOPT's own
+    objective) and the largest violation of each constraint group; ``feasible`` if the
+    judged groups (``JUDGED``) are within ``FEASIBILITY_TOL``. Its knees, which rest a
+    fraction of a degree into the compliant cap, are put on the rigid cap (clipped to
+    ``knee_lower_bound``)."""
+    states = np.array(step.states, float)
+    lo = knee_lower_bound(model, settings)
+    for k in KNEES:
+        states[k - JOINTS.start] = np.maximum(states[k - JOINTS.start], lo)
+    step = dataclasses.replace(step, states=states)
+    locks = cap_schedule(model, step, N) if settings.kneecap == "rigid" else None
+    opti, st, J = build(model, settings, N, locks)
+    st.initial_guess(step.times, step.states, step.controls, step.period,
+                     _guess_caps(model, settings, step))
+    at = opti.initial()
+    g = np.atleast_1d(opti.value(opti.g, at)).ravel()
+    lbg = np.atleast_1d(opti.value(opti.lbg, at)).ravel()
+    ubg = np.atleast_1d(opti.value(opti.ubg, at)).ravel()
+    excess = np.maximum(0.0, np.maximum(lbg - g, g - ubg))
+    groups = {name: float(excess[a:b].max()) if b > a else 0.0
+              for name, (a, b) in st.groups.items()}
+    judged = max(groups[name] for name in JUDGED)
+    return {"cost": float(opti.value(J, at)), "N": N, "violations": groups,
+            "max_judged_violation": judged, "feasible": bool(judged <= FEASIBILITY_TOL),
+            "period_s": float(step.period)}
+
+
+def time_scaled(guess: Guess, period: float) -> Guess:
+    """The guess stretched in time to ``period`` s (states' rates scaled to match)."""
+    scale = period / guess.period
+    states = np.array(guess.states, float)
+    na = states.shape[0] // 2
+    states[na:] /= scale
+    return Guess(np.asarray(guess.times) * scale, states, np.asarray(guess.controls),
+                 period, f"{guess.source} stretched to T={period:g} s", guess.caps,
+                 guess.locks)
+
+
+def _record(label: str, sol: ToptSolution) -> dict:
+    return {"start": label, "status": sol.status, "N": sol.N, "cost": sol.cost,
+            "step_period_s": sol.period, "cot_open_loop": sol.cot_open_loop,
+            "cot_net_open_loop": sol.cot_net_open_loop,
+            "energy_audit_residual": sol.energy_audit.get("residual_rel")}
+
+
+def solve_best(model: BipedModel, settings: ToptSettings, seeds: list[Guess],
+               uvg: Guess | None = None, periods=(), verbose=False,
+               on_pass=None) -> ToptSolution:
+    """The cheapest successful solution from all starts, checked (module docstring).
+    ``seeds``: guesses for full solves; ``uvg``: UVG's step at this speed (or None,
+    where UVG does not walk at it), also a seed; ``periods``: step periods (s) scanned
+    with T fixed on the first pass. ``starts`` on the result records every start."""
+    seeds = list(seeds) + ([uvg] if uvg is not None else [])
+    if not seeds:
+        raise ValueError("solve_best needs at least one seed")
+    starts, candidates = [], []
+    for seed in seeds:
+        sol = solve_topt(model, settings, seed, verbose, on_pass)
+        starts.append(_record(seed.source, sol))
+        candidates.append(sol)
+    if periods:
+        first = dataclasses.replace(settings, passes=settings.passes[:1])
+        base = min((c for c in candidates if c.success), key=lambda c: c.cost,
+                   default=None)
+        base_guess = base.as_guess() if base is not None else seeds[0]
+        scanned = []
+        for T in periods:
+            fixed = dataclasses.replace(first, period_bounds=(float(T), float(T)))
+            sol = solve_topt(model, fixed, time_scaled(base_guess, float(T)), verbose)
+            starts.append(_record(f"T fixed at {T:g} s", sol))
+            if sol.success:
+                scanned.append(sol)
+        if scanned:
+            seed = min(scanned, key=lambda c: c.cost).as_guess()
+            seed.source = f"best fixed-T solution (T={seed.period:g} s)"
+            sol = solve_topt(model, settings, seed, verbose, on_pass)
+            starts.append(_record(seed.source, sol))
+            candidates.append(sol)
+    ok = [c for c in candidates if c.success]
+    best = min(ok, key=lambda c: c.cost) if ok else candidates[-1]
+    if uvg is not None:
+        check = evaluate_step(model, settings, uvg, best.N)
+        best.cost_uvg = check["cost"]
+        check["optimality_tol"] = settings.optimality_tol
+        check["retried_from_uvg"] = False
+        if (best.success and check["feasible"]
+                and best.cost > (1 + settings.optimality_tol) * check["cost"]):
+            # the UVG seed already ran free above; once more with T held at UVG's own
+            # period on the first pass, then free, before calling the result not optimal
+            held = dataclasses.replace(settings, passes=settings.passes[:1],
+                                       period_bounds=(uvg.period, uvg.period))
+            seed = solve_topt(model, held, uvg, verbose).as_guess()
+            retry = solve_topt(model, settings, seed, verbose, on_pass)
+            starts.append(_record(f"retry: {uvg.source}", retry))
+            check["retried_from_uvg"] = True
+            if retry.success and retry.cost < best.cost:
+                retry.cost_uvg = best.cost_uvg
+                best = retry
+            if best.cost > (1 + settings.optimality_tol) * check["cost"]:
+                best.status = "Not_Optimal_Vs_UVG"
+        best.uvg_check = check
+    if best.success and not best.energy_audit.get("residual_rel", math.inf) <= AUDIT_TOLERANCE:
+        best.status = "Energy_Audit_Failed"
+    best.starts = starts
+    return best
