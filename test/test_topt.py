@@ -63,7 +63,8 @@ def test_committed_trajectory_is_a_converged_two_pass_solution(model, reference)
     assert all(p.status == "Solve_Succeeded" for p in reference.passes)
     assert collocation_defect(model, reference) < 1e-8
     assert reference.speed == pytest.approx(0.3, abs=1e-8)
-    # eqs. 22-23 and the clearance floor at the nodes
+    # eqs. 22-23 (the rigid cap, 0.01 deg above the compliant cap's contact) and the
+    # clearance floor at the nodes
     assert reference.z[1].min() >= -1e-8 and reference.z[3].min() >= -1e-8
     heights = [float(np.asarray(model.events_z[1](reference.z[:, k])).ravel()[0])
                for k in range(1, reference.N)]
@@ -181,19 +182,26 @@ def test_cli_bad_input_is_one_line(tmp_path, args, words):
     assert done.returncode == 2 and words in done.stderr and "Traceback" not in done.stderr
 
 
-def test_open_loop_replay_leaves_the_plan_and_the_stance_knee_buckles(model, reference):
+def test_open_loop_replay_drifts_but_completes_the_step(model, reference):
     check = open_loop_check(model, reference)
-    # The same torques open loop leave the plan (that is why NMPC exists): the committed
-    # step's stance knee buckles a third of the way through it, before any heelstrike.
-    assert (check.status, check.detail) == (
-        "knee_buckle", "stance knee flexed to 15.0 deg (limit 15 deg)")
-    assert check.heelstrike_s is None
-    # 0.177 s to 1 ms: the event is located far finer; 1 ms allows a change of solver
-    # tolerances, not another failure
-    assert check.end_s == pytest.approx(0.177, abs=1e-3)
-    # the worst angle error is the knee's own departure at the buckle (to 0.01 deg, the
-    # same event location margin)
-    assert check.max_angle_error_deg == pytest.approx(7.87, abs=0.01)
+    # Issue 11's formulation: the stance knee rests on its cap (rigid in TOPT, the
+    # compliant cap ~0.1 deg deep in the simulator), so the same torques open loop
+    # complete the step (the old knees >= 0 step buckled its bent stance knee at 0.18 s).
+    # They still drift off the plan, which is why NMPC exists.
+    assert (check.status, check.detail) == ("ok", "")
+    # heelstrike 1.7 ms before the plan; 1 ms margin allows a change of solver
+    # tolerances, not another outcome
+    assert check.heelstrike_s == pytest.approx(0.8168, abs=1e-3)
+    # the worst angle error (2.38 deg) to 0.05 deg, for the same reason
+    assert check.max_angle_error_deg == pytest.approx(2.38, abs=0.05)
+
+
+def test_committed_trajectory_rests_the_stance_knee_on_its_cap(model, reference):
+    # the cap carries the stance knee all step (issue 11, cause 1): its torque is > 1 N m
+    # at every node and the knee motor is not holding it
+    assert (reference.cap[0] > 1.0).all()
+    assert reference.locks[0].all() and reference.locks[1, -1]
+    assert reference.energy_audit["residual_rel"] <= 0.01
 
 
 @pytest.mark.slow

@@ -1,0 +1,104 @@
+"""Issue 11, an honest TOPT baseline: at the speed of UVG's step at a* = -0.6 deg the
+optimum is no worse than that step in TOPT's own objective (J_TOPT <= 1.02 J_UVG), the
+energy audit of every solution closes to 1 % of the absolute motor work, and the
+command reports both J values, the audit and both COTs.
+
+Small N (10) to fit two shared cores; the N = 40 figure is in docs/topt_nmpc.md.
+"""
+
+from __future__ import annotations
+
+import json
+import math
+import subprocess
+import sys
+
+import design_support
+import numpy as np
+import pytest
+from design_support import DESIGN
+
+from uvg_ros.cli.topt import step_speed, uvg_seed
+from uvg_ros.optim import trajectory_file
+from uvg_ros.optim.multistart import AUDIT_TOLERANCE, evaluate_step
+from uvg_ros.optim.solution import ToptSettings
+from uvg_ros.optim.verify import energy_audit, periodicity_residual
+
+design, model = design_support.design, design_support.model
+
+A_STAR_DEG = -0.6
+
+
+@pytest.fixture(scope="module")
+def uvg_step(model):
+    return uvg_seed(model, math.radians(A_STAR_DEG))[0]
+
+
+@pytest.fixture(scope="module")
+def solved(tmp_path_factory):
+    """`uvg-ros topt --uvg-a-star -0.6 --passes 10 --json`: (report, written file)."""
+    out = tmp_path_factory.mktemp("topt") / "t.json"
+    cmd = [sys.executable, "-m", "uvg_ros.cli", "topt", "--params", str(DESIGN),
+           "--uvg-a-star", str(A_STAR_DEG), "--passes", "10", "--json", "-o", str(out)]
+    done = subprocess.run(cmd, capture_output=True, text=True, timeout=900,
+                          stdin=subprocess.DEVNULL)
+    assert done.returncode == 0, done.stderr[-2000:]
+    return json.loads(done.stdout.strip().splitlines()[-1]), out
+
+
+def test_optimum_at_uvg_speed_is_no_worse_than_uvg_step(solved, model, uvg_step):
+    report, _ = solved
+    assert report["status"] == "Solve_Succeeded"
+    assert report["speed_mps"] == pytest.approx(step_speed(model, uvg_step), abs=1e-8)
+    assert report["cost_uvg"] is not None
+    # Acceptance of issue 11 (2 %: the rate the self-check allows, optimality_tol).
+    assert report["cost"] <= 1.02 * report["cost_uvg"]
+
+
+def test_json_reports_the_figures_of_issue_11(solved):
+    report, _ = solved
+    for key in ("status", "speed_mps", "step_period_s", "cost", "cost_uvg",
+                "energy_audit_residual", "cot_open_loop", "cot_net_open_loop"):
+        assert key in report, key
+    assert 0 < report["cot_net_open_loop"] <= report["cot_open_loop"]
+    assert report["starts"] and report["starts"][0]["status"] == "Solve_Succeeded"
+    assert "expected" in report["open_loop"]["note"]
+
+
+def test_energy_audit_closes_and_the_file_carries_it(solved, model, design):
+    report, path = solved
+    sol = trajectory_file.load(path, design)
+    audit = energy_audit(model, sol)
+    # the audit recomputed from the written file is the one reported
+    assert audit.residual_rel == pytest.approx(report["energy_audit_residual"], rel=1e-9)
+    assert audit.residual_rel <= AUDIT_TOLERANCE
+    # the cap carries load: rigid-cap torque on the stance knee for most of the step
+    assert sol.cap is not None and (sol.cap[0] > 1.0).mean() > 0.5
+    # level periodic step: no energy change from start to after the heelstrike
+    assert abs(audit.energy_change) < 1e-6 * audit.motor_work_abs
+    # the planned impact is the simulator's (impact rule, one for both)
+    assert periodicity_residual(model, sol) < 1e-8
+    assert sol.cost_uvg == report["cost_uvg"]
+
+
+def test_audit_sees_energy_from_nowhere(solved, model, design):
+    """Motor torques that no longer drive the planned motion (here: halved) break the
+    balance: the audit must say so."""
+    _, path = solved
+    sol = trajectory_file.load(path, design)
+    sol.u = 0.5 * sol.u
+    assert energy_audit(model, sol).residual_rel > 10 * AUDIT_TOLERANCE
+
+
+def test_uvg_step_in_topts_problem(model, uvg_step):
+    """UVG's own step, evaluated in TOPT's objective, costs what its torques cost (the
+    trapezoid on 10 intervals vs the simulator's 1 ms samples, 5 %), and without the
+    clearance floor it meets TOPT's constraints."""
+    speed = step_speed(model, uvg_step)
+    dense = float(np.trapezoid((uvg_step.controls ** 2).sum(0), uvg_step.times))
+    free = evaluate_step(model, ToptSettings(speed=speed, clearance=0.0), uvg_step, 10)
+    assert free["cost"] == pytest.approx(dense, rel=0.05)
+    assert free["feasible"], free["violations"]
+    floor = evaluate_step(model, ToptSettings(speed=speed), uvg_step, 10)
+    # the default 1 cm clearance floor is more than UVG's swing foot keeps
+    assert floor["violations"]["clearance"] > 1e-3 and not floor["feasible"]
