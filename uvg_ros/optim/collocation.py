@@ -62,6 +62,10 @@ class StepTranscription:
                  actuated: bool, lock_knees_at_impact: bool, rigid_caps: bool = False,
                  release_trailing: bool = False):
         self.model, self.N, self.opti = model, N, opti
+        #: (2, N+1) bool cap schedule and the rows of opti.g per constraint group, set
+        #: by problem.build
+        self.locks: np.ndarray = np.zeros((len(KNEES), N + 1), bool)
+        self.groups: dict[str, tuple[int, int]] = {}
         na = model.n_angles
         self.Z = opti.variable(2 * na, N + 1)
         self.T = opti.variable()

@@ -154,6 +154,7 @@ def load(path, params: BipedParams | None = None) -> ToptSolution:
     shapes_ok = (t.shape == (N + 1,) and z.shape == (10, N + 1) and dz.shape == (10, N + 1)
                  and u.shape == (4, N + 1) and N >= 1
                  and (sol.cap is None or (sol.cap.shape == (2, N + 1)
+                                          and sol.locks is not None
                                           and sol.locks.shape == (2, N + 1))))
     if not shapes_ok:
         raise ToptError(f"{path}: trajectory arrays do not match N = {N}")
