@@ -38,16 +38,24 @@ nmpc_controller:
     substeps: 5             # RK4 steps per Ts in f_d
     # Q (diagonal): q_angle / q_rate times q_state per state [th1f, th1k, th2f, th2k,
     # th_c, then rates] (stance leg = 1), times q_stage per prediction stage; R on the
-    # deviation from the TOPT torque. Tuned on the closed-loop step map (docs/topt_nmpc.md).
+    # deviation from the TOPT torque (docs/topt_nmpc.md has the tuning).
     q_angle: 1000.0
     q_rate: 0.3
     q_state: [0.2, 4.0, 1.0, 0.5, 1.0, 0.2, 4.0, 1.0, 0.5, 1.0]
     q_stage: [1.0, 1.0, 3.0]
-    r: 0.005
+    r: 0.05                 # one set of weights for every reference in 0.2-0.45 m/s
     r_stage: [1.0, 1.0, 1.0]
     q_height: 100000.0      # 1/m^2: swing-foot height error
     torque_limit: 50.0      # N m
     clearance_penalty: 10000.0
+    # eq. 24's h2, h3 (knees) and bounds c on the predicted states, soft (exact L1,
+    # bound_penalty); the slack taken is reported (max_constraint_slack)
+    knee_min: -0.017453292519943295   # rad: -1 deg, the compliant cap's stance depth is ~0.1
+    knee_max: 1.5
+    femur_limit: 1.2
+    torso_limit: 1.6
+    rate_limit: 12.0
+    bound_penalty: 10000.0
     clearance_active: 0.005
     max_iterations: 4
     step_tolerance: 0.001

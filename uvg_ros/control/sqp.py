@@ -1,12 +1,13 @@
 """Gauss-Newton SQP for bound-constrained least squares with soft lower bounds.
 
-    min_x  |r(x)|^2 + rho * sum_j max(0, lo_j - g_j(x))   s.t.  lower <= x <= upper
+    min_x  |r(x)|^2 + sum_j rho_j max(0, lo_j - g_j(x))   s.t.  lower <= x <= upper
 
-(an exact L1 penalty on ``g >= lo``; ``lo_j = -inf`` leaves g_j free). Each iteration
+(an exact L1 penalty on ``g >= lo``, rho a scalar or one weight per bound; ``lo_j =
+-inf`` leaves g_j free). Each iteration
 solves, with a casadi conic plugin, the QP of the Gauss-Newton model in the step d
 and slacks s (one per soft bound)::
 
-    min_{d, s}  |r + J d|^2 + rho * sum_j s_j
+    min_{d, s}  |r + J d|^2 + sum_j rho_j s_j
     s.t.  g + J_g d + s >= lo,  s >= 0,  lower - x <= d <= upper - x,
 
 then backtracks (halving, down to 0.1) on the merit function. Knows nothing of the
@@ -64,16 +65,18 @@ class GaussNewtonSqp:
                            dict(QP_OPTIONS.get(qp_solver, {}), error_on_fail=False))
 
     def solve(self, x, linearise: Linearise, evaluate: Evaluate, lower, upper, lo,
-              rho: float, max_iterations: int, step_tolerance: float) -> SqpResult:
+              rho, max_iterations: int, step_tolerance: float) -> SqpResult:
         """From ``x``: up to ``max_iterations`` iterations, converged when the step's max
         |entry| is below ``step_tolerance`` or no descent is found."""
         n, m = self.n, self.m
         lo = np.asarray(lo, float)
         active = np.isfinite(lo)
+        weights = np.broadcast_to(np.asarray(rho, float), lo.shape)
 
         def merit(r, g):
-            viol = np.maximum(0.0, lo[active] - g[active]).sum() if active.any() else 0.0
-            return float(r @ r) + rho * float(viol)
+            viol = (weights[active] * np.maximum(0.0, lo[active] - g[active])).sum() \
+                if active.any() else 0.0
+            return float(r @ r) + float(viol)
 
         r, J, g, Jg = linearise(x)
         phi = merit(r, g)
@@ -84,7 +87,7 @@ class GaussNewtonSqp:
             H = np.zeros((n + m, n + m))
             H[:n, :n] = 2 * J.T @ J + REGULARISATION * np.eye(n)
             H[n:, n:] = REGULARISATION * np.eye(m)
-            grad = np.concatenate([2 * J.T @ r, np.where(active, rho, 0.0)])
+            grad = np.concatenate([2 * J.T @ r, np.where(active, weights, 0.0)])
             A = np.hstack([Jg, np.eye(m)])
             lba = np.where(active, lo - g, -np.inf)
             lbx = np.concatenate([lower - x, np.zeros(m)])

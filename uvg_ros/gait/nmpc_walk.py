@@ -4,7 +4,12 @@ run tracked the reference.
 ``walk_nmpc`` runs an ``NmpcController`` with ``gait.walk.walk`` on the reference's
 slope and reports like any walk (COT over all whole steps: the run starts on the
 reference, there is no transient to discard), with extras: the NMPC summary, the
-tracking errors and the reference's own figures.
+tracking errors, the reference's own figures and ``cot_window``.
+
+``cot_window`` is the one COT window for every controller (paper §IV: 10 consecutive
+steps): steps ``SETTLE_STEPS`` + 1 .. ``SETTLE_STEPS`` + 10 of a run (the same settling
+rule as the UVG walk's report), eq. 25 (absolute motor power) and the net-work COT
+side by side.
 """
 
 from __future__ import annotations
@@ -16,7 +21,8 @@ import numpy as np
 
 from uvg_ros.control.nmpc import NmpcController
 from uvg_ros.gait.walk import report, walk
-from uvg_ros.metrics.walk_report import WalkReport
+from uvg_ros.metrics.cot import trajectory_cot
+from uvg_ros.metrics.walk_report import SETTLE_STEPS, WalkReport
 from uvg_ros.model import relabel
 from uvg_ros.model.equations import BipedModel
 from uvg_ros.model.names import JOINTS
@@ -68,6 +74,30 @@ def tracking_errors(model: BipedModel, ref: ToptSolution, traj: Trajectory) -> T
     return TrackingErrors(max(per_step), worst_rate, math.sqrt(sq / count), per_step)
 
 
+#: Steps in the COT window (paper §IV: "the COT for 10 consecutive steps").
+COT_WINDOW_STEPS = 10
+
+
+def cot_window(model: BipedModel, traj: Trajectory, settle: int = SETTLE_STEPS,
+               count: int = COT_WINDOW_STEPS) -> dict | None:
+    """COT over whole steps ``settle`` .. ``settle + count`` of ``traj`` (None if the
+    run has fewer): eq. 25 ("cot", absolute power), net motor work over M g distance
+    ("cot_net"), distance m, duration s, mean speed m/s and the window's step range."""
+    if len(traj.steps) < settle + count:
+        return None
+    out = trajectory_cot(model, traj, settle, settle + count)
+    t0, t1 = traj.t[0] if settle == 0 else traj.steps[settle - 1].time, \
+        traj.steps[settle + count - 1].time
+    mask = (traj.t >= t0) & (traj.t <= t1)
+    power = np.sum(traj.tau[mask] * (traj.dq[mask] @ model.actuation), axis=1)
+    net = float(np.trapezoid(power, traj.t[mask]))
+    mg = model.params.total_mass * model.params.gravity
+    return {"cot": out["cot"], "cot_net": net / (mg * out["distance_m"]),
+            "distance_m": out["distance_m"], "duration_s": out["duration_s"],
+            "speed_mps": out["distance_m"] / out["duration_s"],
+            "first_step": settle + 1, "last_step": settle + count}
+
+
 def walk_nmpc(model: BipedModel, controller: NmpcController, steps: int, initial=None,
               config: SimConfig | None = None, reference_file: str = "") -> WalkReport:
     """``steps`` steps of ``model`` under ``controller`` on its reference's slope, from
@@ -82,5 +112,7 @@ def walk_nmpc(model: BipedModel, controller: NmpcController, steps: int, initial
                  "tracking": tracking_errors(model, ref, traj).summary(),
                  "reference": {"file": str(reference_file), "speed_mps": ref.speed,
                                "step_period_s": ref.period, "cost": ref.cost,
-                               "cot_open_loop": ref.cot_open_loop, "N": ref.N}}
+                               "cot_open_loop": ref.cot_open_loop,
+                               "cot_net_open_loop": ref.cot_net_open_loop, "N": ref.N},
+                 "cot_window": cot_window(model, traj)}
     return rep

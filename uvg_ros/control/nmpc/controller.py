@@ -47,6 +47,9 @@ class NmpcUpdate:
     angle_error_deg: float = math.nan
     rate_error_deg_s: float = math.nan
     fallback: bool = False
+    #: slack the soft constraints took at the solution: {clearance (m), knees (rad),
+    #: bounds (rad, rad/s)}, the largest violation of each (0: all respected)
+    slack: dict | None = None
 
 
 @dataclass
@@ -79,7 +82,8 @@ class NmpcController(Controller):
         self.settings = s = (settings or NmpcSettings()).check()
         self.period = s.call_period
         self.problem = problem or NmpcProblem(model, s, reference.settings.slope)
-        self.sqp = GaussNewtonSqp(self.problem.nu, self.problem.p, s.qp_solver)
+        self.sqp = GaussNewtonSqp(self.problem.nu, self.problem.ng, s.qp_solver)
+        self._lower, self._upper = self._state_bounds(model, s)
         self.W = relabel.minimal(model.n_angles)
         nx, na = self.problem.nx, model.n_angles
         qdiag = np.concatenate([np.full(na, s.q_angle), np.full(na, s.q_rate)])
@@ -97,8 +101,23 @@ class NmpcController(Controller):
                            "monotonically over the step")
         self.reset()
 
+    @staticmethod
+    def _state_bounds(model, s):
+        """Bounds c on the predicted minimal state (10,): h2, h3 on the knees, the
+        femur, torso and rate limits (rad, rad/s)."""
+        na = model.n_angles
+        upper = np.concatenate([np.full(na, math.inf), np.full(na, s.rate_limit)])
+        for i, name in enumerate(("femur", "knee", "femur", "knee", "torso")):
+            upper[i] = {"femur": s.femur_limit, "knee": s.knee_max,
+                        "torso": s.torso_limit}[name]
+        lower = -upper.copy()
+        lower[[1, 3]] = s.knee_min
+        return lower, upper
+
     def reset(self):
         """Forget the run: counters, warm start, step timing."""
+        self.max_slack = {"clearance": 0.0, "knees": 0.0, "bounds": 0.0}
+        self.updates_with_slack = 0
         self.updates = 0            # solves attempted
         self.fallbacks = 0
         self.statuses: Counter = Counter()
@@ -145,6 +164,8 @@ class NmpcController(Controller):
                 "solve_time_max_s": float(np.max(times)),
                 "sample_time_s": self.settings.sample_time,
                 "max_tracking_error_deg": float(max(self.errors_deg, default=math.nan)),
+                "max_constraint_slack": dict(self.max_slack),
+                "updates_with_slack": self.updates_with_slack,
                 "settings": {k: list(v) if isinstance(v, tuple) else v
                              for k, v in asdict(self.settings).items()}}
 
@@ -191,9 +212,9 @@ class NmpcController(Controller):
             U = U + dev
         lim = s.torque_limit
         U = np.clip(U, -lim, lim)
-        status, iterations, cost = "", 0, math.nan
+        status, iterations, cost, slack = "", 0, math.nan, None
         try:
-            U, status, iterations, cost = self._gauss_newton(z, U, stages)
+            U, status, iterations, cost, slack = self._gauss_newton(z, U, stages)
         except (RuntimeError, FloatingPointError) as err:
             status = f"fallback:{type(err).__name__}"
         self.updates += 1
@@ -207,6 +228,10 @@ class NmpcController(Controller):
         else:
             tau = U[:4]
             self._dev = U - uref[:4 * m]
+            taken = slack or {}
+            for key, value in taken.items():
+                self.max_slack[key] = max(self.max_slack[key], value)
+            self.updates_with_slack += max(taken.values(), default=0.0) > 0
         self.statuses[status.split(":")[0]] += 1
         if swap:
             tau = relabel.motors(tau)
@@ -214,7 +239,7 @@ class NmpcController(Controller):
         elapsed = time.perf_counter() - start
         self.solve_times.append(elapsed)
         return NmpcUpdate(tau, True, status, elapsed, iterations, cost, ang_err, rate_err,
-                          fallback)
+                          fallback, slack)
 
     def _phase_of(self, t, z) -> float:
         """Reference time (s) the state stands at: time since the heelstrike, or where
@@ -229,13 +254,15 @@ class NmpcController(Controller):
         s, prob = self.settings, self.problem
         args = (st.xref, st.uref, st.wx, st.wu)
 
+        p, nx = prob.p, prob.nx
+
         def residual(r, g):
-            return np.concatenate([np.atleast_1d(r), st.wh * (np.atleast_1d(g) - st.href)])
+            return np.concatenate([np.atleast_1d(r), st.wh * (np.atleast_1d(g)[:p] - st.href)])
 
         def linearise(U):
             r, Jr, g, Jg = prob.eval(z, U, *args)
             g, Jg = np.atleast_1d(g), np.atleast_2d(Jg)
-            return residual(r, g), np.vstack([Jr, st.wh[:, None] * Jg]), g, Jg
+            return residual(r, g), np.vstack([Jr, st.wh[:, None] * Jg[:p]]), g, Jg
 
         def evaluate(U):
             r, g = prob.merit(z, U, *args)
@@ -243,7 +270,18 @@ class NmpcController(Controller):
             return residual(r, g), g
 
         lim = np.full(prob.nu, s.torque_limit)
-        out = self.sqp.solve(U, linearise, evaluate, -lim, lim, st.hmin,
-                             s.clearance_penalty, s.max_iterations, s.step_tolerance)
+        lo = np.concatenate([st.hmin, np.tile(self._lower, p), np.tile(-self._upper, p)])
+        rho = np.concatenate([np.full(p, s.clearance_penalty),
+                              np.full(2 * nx * p, s.bound_penalty)])
+        out = self.sqp.solve(U, linearise, evaluate, -lim, lim, lo, rho,
+                             s.max_iterations, s.step_tolerance)
         status = f"fallback:{out.status}" if out.failed else out.status
-        return out.x, status, out.iterations, out.merit
+        slack = None
+        if not out.failed:
+            g = np.atleast_1d(evaluate(out.x)[1])
+            excess = np.where(np.isfinite(lo), np.maximum(0.0, lo - g), 0.0)
+            states = excess[p:].reshape(2, p, nx)
+            knees = states[:, :, [1, 3]]
+            slack = {"clearance": float(excess[:p].max()), "knees": float(knees.max()),
+                     "bounds": float(states.max())}
+        return out.x, status, out.iterations, out.merit, slack

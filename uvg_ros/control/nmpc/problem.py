@@ -8,7 +8,10 @@ stage references and square-root weights of the prediction horizon p::
                                eq. 15 with the rolling constraint built into z)
     u_i = U_min(i, m-1)
     r = [wx_i * (x_{i+1} - xref_i)]_i ++ [wu_i * (u_i - uref_i)]_i
-    g = [swing foot height after stage i (m)]_i
+    g = [swing foot height after stage i (m)]_i ++ [x_{i+1}]_i ++ [-x_{i+1}]_i
+
+The last two blocks carry eq. 24's path constraints h2, h3 (knee angles) and the
+bounds c on the predicted states (lower bounds on x, upper bounds as -x >= -ub).
 """
 
 from __future__ import annotations
@@ -49,7 +52,7 @@ class NmpcProblem:
         def f(x, u):
             return rhs(x, B @ u, slope)
 
-        x, res_x, res_u, heights = x0, [], [], []
+        x, res_x, res_u, heights, states = x0, [], [], [], []
         for i in range(p):
             u = U[4 * min(i, m - 1):4 * min(i, m - 1) + 4]
             res_u.append(wu[4 * i:4 * i + 4] * (u - uref[4 * i:4 * i + 4]))
@@ -57,13 +60,16 @@ class NmpcProblem:
                 x = rk4_step(f, x, u, h)
             res_x.append(wx[nx * i:nx * (i + 1)] * (x - xref[nx * i:nx * (i + 1)]))
             heights.append(model.events_z[1](x)[0])
+            states.append(x)
         r = ca.vertcat(*res_x, *res_u)
-        g = ca.vertcat(*heights)
+        g = ca.vertcat(*heights, *states, *[-x for x in states])
         names = ["x0", "U", "xref", "uref", "wx", "wu"]
         predict = ca.Function("nmpc_predict", [x0, U, xref, uref, wx, wu], [r, g], names,
                               ["r", "g"])
         nu = 4 * m
         self.nu = nu
+        #: entries of g: p heights, then p predicted states, then their negatives
+        self.ng = p * (1 + 2 * nx)
         # The Jacobians come from forward differences of one batched call (nu + 1
         # rollouts): exact AD of the unrolled RK4 generates ~5 MB of C that takes minutes
         # to compile, and is slower to evaluate (4 ms against ~1 ms here).

@@ -30,7 +30,7 @@ class NmpcSettings:
     substeps: int = setting(5, "RK4 steps per Ts in the prediction model", range=(1, 100))
     q_angle: float = setting(1000.0, "state weight Q on angles (1/rad^2)", range=(0.0, 1e9))
     q_rate: float = setting(0.3, "state weight Q on rates (s^2/rad^2)", range=(0.0, 1e9))
-    r: float = setting(0.005, "input weight R on the deviation from the reference torque "
+    r: float = setting(0.05, "input weight R on the deviation from the reference torque "
                        "(1/(N m)^2)", range=(0.0, 1e9))
     # The stance femur (whose rotation about the foot no motor drives) is weighed
     # lightly, the stance knee heavily (docs/topt_nmpc.md has the tuning).
@@ -48,6 +48,21 @@ class NmpcSettings:
                               range=(0.0, 1e12))
     clearance_penalty: float = setting(1e4, "L1 penalty on swing-foot clearance violation "
                                        "(1/m)", range=(0.0, 1e12))
+    # Eq. 24's h2, h3 and bounds c on the predicted states, as in TOPT's settings
+    # (``ToptSettings``) except the knees: the simulator's compliant cap carries the
+    # stance knee ~0.1 deg into hyperextension, so the NMPC bound is -1 deg, not 0.
+    knee_min: float = setting(-0.017453292519943295, "h2, h3: lower bound on the "
+                              "predicted knee angles (rad)", range=(-1.0, 1.0))
+    knee_max: float = setting(1.5, "upper bound on the predicted knee angles (rad)",
+                              range=(0.0, 3.2))
+    femur_limit: float = setting(1.2, "bound c on |predicted femur angles| (rad)",
+                                 range=(0.0, 3.2))
+    torso_limit: float = setting(1.6, "bound c on |predicted torso angle| (rad)",
+                                 range=(0.0, 3.2))
+    rate_limit: float = setting(12.0, "bound c on |predicted joint rates| (rad/s)",
+                                range=(0.0, 1e3))
+    bound_penalty: float = setting(1e4, "L1 penalty on violations of h2, h3 and the "
+                                   "bounds c (1/rad, s/rad)", range=(0.0, 1e12))
     clearance_active: float = setting(0.005, "clearance constraint applies where the "
                                       "reference foot is higher than this (m)",
                                       range=(0.0, 1.0))
