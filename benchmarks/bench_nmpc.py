@@ -10,6 +10,10 @@
    as a ratio of medians.
 3. TOPT at the trajectory's speed from the default UVG guess (both passes), as
    ``uvg-ros topt`` runs it: wall time per pass (skip with ``--no-topt``).
+
+With ``--cot-window A_STAR_DEG`` instead: the one COT window of every controller
+(``gait.nmpc_walk.cot_window``: steps 6-15 of a 15-step run) for TOPT open loop (its
+own step), TOPT+NMPC and UVG at that a*, eq. 25 and net-work COT side by side.
 """
 
 from __future__ import annotations
@@ -21,10 +25,12 @@ from pathlib import Path
 
 import numpy as np
 
-from uvg_ros.cli.topt import DEFAULT_GUESS_A_STAR_DEG, uvg_seed
+from uvg_ros.cli.topt import DEFAULT_GUESS_A_STAR_DEG, _uvg_walk, uvg_seed
 from uvg_ros.control import nmpc
 from uvg_ros.control.uvg import UvgController, UvgLaw
+from uvg_ros.gait.nmpc_walk import COT_WINDOW_STEPS, cot_window, walk_nmpc
 from uvg_ros.gait.passive import passive_model
+from uvg_ros.metrics.walk_report import SETTLE_STEPS
 from uvg_ros.model import params as params_mod
 from uvg_ros.model.equations import BipedModel
 from uvg_ros.optim import trajectory_file
@@ -62,10 +68,14 @@ def main():
     parser.add_argument("--trajectory", default=str(REPO / "config" / "topt_v0.30.json"))
     parser.add_argument("--steps", type=int, default=10)
     parser.add_argument("--no-topt", action="store_true")
+    parser.add_argument("--cot-window", type=float, metavar="A_STAR_DEG")
     args = parser.parse_args()
     design = params_mod.load(args.params)
     model = BipedModel(design)
     ref = trajectory_file.load(args.trajectory, design)
+    if args.cot_window is not None:
+        cot_table(model, ref, args.cot_window)
+        return
 
     ctrl = _Recording(model, ref)
     q0, dq0, stance = initial_full_state(model, ref)
@@ -108,6 +118,29 @@ def main():
                        for p in sol.passes)
     print(f"TOPT at {ref.speed:.2f} m/s: guess (UVG walk, 3 steps) {guess_s:.1f} s; "
           f"{passes}; cost {sol.cost:.4f}")
+
+
+def cot_table(model, ref, a_star_deg):
+    """The COT window (eq. 25 and net work) of TOPT open loop, TOPT+NMPC and UVG."""
+    steps = SETTLE_STEPS + COT_WINDOW_STEPS
+    print("| controller | speed (m/s) | COT eq. 25 | COT net work |")
+    print("| --- | --- | --- | --- |")
+    print(f"| TOPT open loop (its step) | {ref.speed:.3f} | {ref.cot_open_loop:.4f} | "
+          f"{ref.cot_net_open_loop:.4f} |")
+    rep = walk_nmpc(model, nmpc.NmpcController(model, ref), steps)
+    win = rep.extra["cot_window"]
+    if win is None:
+        print(f"| TOPT+NMPC | {rep.status} after {rep.steps_completed} steps | | |")
+    else:
+        print(f"| TOPT+NMPC, steps {win['first_step']}-{win['last_step']} | "
+              f"{win['speed_mps']:.3f} | {win['cot']:.4f} | {win['cot_net']:.4f} |")
+    walked = _uvg_walk(model, math.radians(a_star_deg), steps)
+    win = cot_window(model, walked.trajectory)
+    if win is None:
+        print(f"| UVG a*={a_star_deg:g} deg | {walked.status} | | |")
+    else:
+        print(f"| UVG a*={a_star_deg:g} deg, steps {win['first_step']}-{win['last_step']} | "
+              f"{win['speed_mps']:.3f} | {win['cot']:.4f} | {win['cot_net']:.4f} |")
 
 
 if __name__ == "__main__":

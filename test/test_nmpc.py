@@ -288,9 +288,16 @@ def _check_graph_equals_library(graph, bag, library, steps):
     assert graph["controller"] == "nmpc"
     assert library.status == "ok" and library.steps_completed == steps
     # Same model, initial state, 1 kHz hold and NMPC sampling in both; the node sees
-    # time as integer ns stamps, the library as float sums (~1e-12 s apart).
-    assert graph["speed_mps"] == pytest.approx(library.speed_mps, rel=1e-6)
-    assert graph["cot"] == pytest.approx(library.cot, rel=5e-3)  # see test_run_uvg.py
+    # time as integer ns stamps, the library as float sums (~1e-12 s apart). Since the
+    # reference rests the stance knee on its cap (issue 11) the closed loop amplifies
+    # rounding: in the library alone, 1e-12 rad/s on one initial rate moves the 2-step
+    # speed by 7e-5 (relative), 1e-10 by 3e-4 and changes which SQP updates stop at
+    # max_iterations (the convergence test and line search are discrete). Measured
+    # graph vs library: 3e-4 over 2 and over 10 steps; 2e-3 allows that, not a
+    # different gait.
+    assert graph["speed_mps"] == pytest.approx(library.speed_mps, rel=2e-3)
+    # see test_run_uvg.py; and the sensitivity above: measured 5.8e-3 over 2 steps
+    assert graph["cot"] == pytest.approx(library.cot, rel=1.5e-2)
     reader = BagReader(bag)
     diagnostics = [m for m in reader.messages() if m.topic == "/controller_diagnostics"]
     assert diagnostics and all(d.message.controller == "nmpc" for d in diagnostics)
