@@ -22,8 +22,8 @@ biped_sim:
     torque_limits: [50.0, 50.0, 50.0, 50.0]
     command_timeout: 5.0    # s wall
     # The trajectory's state at t = 0 (just after a heelstrike, leg 1 in stance).
-    initial_q: [-0.43974240281032356, 0.899666716168906, 0.007833436020229453, -9.994429006992751e-09, -0.1368095827611374, 0.029906595026143203, -1.0099747151927791]
-    initial_dq: [0.3704851071779634, 0.018568362955358894, -0.41180261592383677, -3.268273686975809e-16, -0.8502025570753334, -1.173558694442571e-16, 0.14559054777182287]
+    initial_q: [-0.5000638608760266, 0.8951745919061963, 0.07511878387520568, 0.00017453292519943296, -0.19793264659263593, 0.00017453292519960058, -1.4251187128091716]
+    initial_dq: [0.44011573151743943, 0.04357726792009309, -0.49165351150131636, 2.047844881433312e-16, -0.3751501609283922, 0.22297004807607582, -0.002105623710029806]
     initial_stance: 1
 
 nmpc_controller:
@@ -38,16 +38,24 @@ nmpc_controller:
     substeps: 5             # RK4 steps per Ts in f_d
     # Q (diagonal): q_angle / q_rate times q_state per state [th1f, th1k, th2f, th2k,
     # th_c, then rates] (stance leg = 1), times q_stage per prediction stage; R on the
-    # deviation from the TOPT torque. Tuned on the closed-loop step map (docs/topt_nmpc.md).
+    # deviation from the TOPT torque (docs/topt_nmpc.md has the tuning).
     q_angle: 1000.0
     q_rate: 0.3
     q_state: [0.2, 4.0, 1.0, 0.5, 1.0, 0.2, 4.0, 1.0, 0.5, 1.0]
     q_stage: [1.0, 1.0, 3.0]
-    r: 0.005
+    r: 0.05                 # one set of weights for every reference in 0.2-0.45 m/s
     r_stage: [1.0, 1.0, 1.0]
     q_height: 100000.0      # 1/m^2: swing-foot height error
     torque_limit: 50.0      # N m
     clearance_penalty: 10000.0
+    # eq. 24's h2, h3 (knees) and bounds c on the predicted states, soft (exact L1,
+    # bound_penalty); the slack taken is reported (max_constraint_slack)
+    knee_min: -0.017453292519943295   # rad: -1 deg, the compliant cap's stance depth is ~0.1
+    knee_max: 1.5
+    femur_limit: 1.2
+    torso_limit: 1.6
+    rate_limit: 12.0
+    bound_penalty: 10000.0
     clearance_active: 0.005
     max_iterations: 4
     step_tolerance: 0.001
