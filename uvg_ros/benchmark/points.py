@@ -29,9 +29,9 @@ from uvg_ros.model import params as params_mod
 from uvg_ros.model.equations import BipedModel
 from uvg_ros.model.fingerprint import fingerprint_sha256, model_fingerprint
 from uvg_ros.model.names import MOTOR_NAMES, TORSO, leg_joints
-from uvg_ros.optim.guess import guess_from_trajectory
+from uvg_ros.optim.guess import guess_from_trajectory, step_speed
+from uvg_ros.optim.multistart import solve_best
 from uvg_ros.optim.solution import Guess, ToptSettings, status_words
-from uvg_ros.optim.solve import solve_topt
 from uvg_ros.optim.trajectory_file import to_json
 from uvg_ros.sim.controller import State
 from uvg_ros.sim.simulator import Trajectory
@@ -157,17 +157,23 @@ def _uvg_point(a_star_deg: float, guess, params: dict, settings_data: dict) -> d
     if row["status"] == "ok":
         row["update_us"] = 1e6 * _update_time_s(controller, traj, settings.settle_steps)
         last = guess_from_trajectory(active, traj)
-        row["seed"] = {"times": last.times.tolist(), "states": last.states.tolist(),
-                       "controls": last.controls.tolist(), "period": last.period,
-                       "source": f"UVG a*={a_star_deg:g} deg, {row['speed_mps']:.3f} m/s"}
+        # TOPT at this step's own speed (eq. 20), so UVG's step is feasible in it
+        row["seed_speed_mps"] = step_speed(active, last)
+        row["seed_step"] = guess_data(last.times, last.states, last.controls, last.period,
+                                      f"UVG a*={a_star_deg:g} deg, "
+                                      f"{row['seed_speed_mps']:.4f} m/s")
+        row["seed_step"]["kind"] = "uvg"
     return row
 
 
 # ------------------------------------------------------------ TOPT+NMPC (lines 7-19)
 def guess_from_data(data: dict) -> Guess:
+    caps, locks = data.get("caps"), data.get("locks")
     return Guess(np.asarray(data["times"], float), np.asarray(data["states"], float),
                  np.asarray(data["controls"], float), float(data["period"]),
-                 str(data.get("source", "")))
+                 str(data.get("source", "")),
+                 np.asarray(caps, float) if caps is not None else None,
+                 np.asarray(locks, bool) if locks is not None else None)
 
 
 def guess_data(times, states, controls, period, source) -> dict:
@@ -177,10 +183,11 @@ def guess_data(times, states, controls, period, source) -> dict:
 
 
 def topt_nmpc_point(task: dict, params: dict, settings_data: dict) -> dict:
-    """TOPT at ``task["speed"]`` seeded with ``task["seed"]`` (guess data: UVG's step or
-    the neighbouring TOPT solution), then NMPC tracking it: the row of results.json's
-    ``topt_nmpc`` list, with the solution's trajectory file content as ``solution``
-    (to seed the next speed and to keep) when the solve succeeded."""
+    """TOPT at ``task["speed"]`` from the starts ``task["seeds"]`` (guess data: UVG's
+    step at this speed, or the nearest TOPT solutions on either side), then NMPC
+    tracking the best: the row of results.json's ``topt_nmpc`` list, with the
+    solution's trajectory file content as ``solution`` (to seed the next speeds and to
+    keep) when the solve succeeded."""
     with progress.silenced():
         return _topt_nmpc_point(task, params, settings_data)
 
@@ -189,21 +196,28 @@ def _topt_nmpc_point(task: dict, params: dict, settings_data: dict) -> dict:
     settings = BenchmarkSettings.from_dict(settings_data)
     model = model_for(params)
     speed = float(task["speed"])
-    guess = guess_from_data(task["seed"])
-    row: dict = {"speed_mps": speed, "seed": guess.source, "cost_uvg": None}
+    guesses = [guess_from_data(seed) for seed in task["seeds"]]
+    uvg = next((g for g, seed in zip(guesses, task["seeds"], strict=True)
+                if seed.get("kind") == "uvg"), None)
+    others = [g for g in guesses if g is not uvg]
+    row: dict = {"speed_mps": speed, "seed": "; ".join(g.source for g in guesses)}
     began = time.perf_counter()
     try:
-        sol = solve_topt(model, ToptSettings(speed=speed, passes=settings.topt_passes),
-                         guess)
+        # UVG's step is a start and the optimality check's reference (line 10);
+        # neighbouring solutions are starts only (line 12); the cheapest is kept
+        sol = solve_best(model, ToptSettings(speed=speed, passes=settings.topt_passes),
+                         others, uvg)
     except UvgError as err:
         return {**row, "status": "topt_error", "detail": str(err),
                 "solve_s": time.perf_counter() - began}
     row["solve_s"] = time.perf_counter() - began
-    row.update({"cost": sol.cost, "step_period_s": sol.period,
-                "cot_topt": sol.cot_open_loop})
+    row.update({"cost": sol.cost, "cost_uvg": sol.cost_uvg, "step_period_s": sol.period,
+                "cot_topt": sol.cot_open_loop, "cot_net_topt": sol.cot_net_open_loop,
+                "energy_audit_residual": sol.energy_audit.get("residual_rel"),
+                "topt_status": sol.status, "starts": len(sol.starts)})
     if not sol.success:
         return {**row, "status": "topt_failed",
-                "detail": f"IPOPT {status_words(sol.status)} in pass N={sol.N}"}
+                "detail": f"{status_words(sol.status)} (N={sol.N})"}
     row["solution"] = to_json(sol)
     controller = NmpcController(model, sol)
     rep = walk_nmpc(model, controller, settings.settle_steps + settings.steps)

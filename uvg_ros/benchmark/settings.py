@@ -41,6 +41,8 @@ class BenchmarkSettings:
         if not (math.isfinite(self.a_star_step_deg) and self.a_star_step_deg > 0):
             raise UvgError(f"--a-star-step must be a positive number of deg "
                            f"(got {self.a_star_step_deg})")
+        if not (math.isfinite(self.speed_margin) and self.speed_margin >= 1):
+            raise UvgError(f"--speed-margin must be >= 1 (got {self.speed_margin})")
         if self.speeds < 2:
             raise UvgError(f"--speeds must be >= 2 (got {self.speeds})")
         if self.steps < 1 or self.settle_steps < 0:

@@ -43,7 +43,7 @@ from uvg_ros.parallel import map_tasks
 #: Bumped when what a cached point means changes.
 POINT_VERSION = 1
 #: Keys of a point row that are kept in its point file only (large).
-HEAVY_KEYS = ("trace", "seed", "solution")
+HEAVY_KEYS = ("trace", "seed_step", "solution")
 
 
 def a_star_grid(stable_range_deg: tuple[float, float], step_deg: float) -> list[float]:
@@ -142,14 +142,16 @@ def run_benchmark(model: BipedModel, settings: BenchmarkSettings, out_dir: Path,
                             say, lambda t: {"a_star_deg": t["a_star_deg"]})
 
     # lines 7-8: the speed grid
-    walked = {r["speed_mps"]: r for r in uvg_rows if r["status"] == "ok"}
+    # a UVG speed is that of the last step, the step TOPT is seeded with (equal to the
+    # window's mean speed to the limit cycle's convergence)
+    walked = {r["seed_speed_mps"]: r for r in uvg_rows if r["status"] == "ok"}
     speeds = speed_grid(sorted(walked), settings)
     say(f"benchmark: {len(speeds)} speeds from {speeds[0]:.3f} to {speeds[-1]:.3f} m/s"
         if speeds else "benchmark: no UVG gait walked: no speeds for TOPT+NMPC")
 
     # lines 9-19: UVG-seeded speeds first, then waves outward from solved speeds
     rows: dict[float, dict] = {}
-    first = [{"speed": v, "seed": walked[v]["seed"]} for v in speeds if v in walked]
+    first = [{"speed": v, "seeds": [walked[v]["seed_step"]]} for v in speeds if v in walked]
     _topt_wave(first, rows, store, resume, shared, client, say)
     while True:
         wave = _next_wave(speeds, rows)
@@ -203,7 +205,8 @@ def _topt_wave(tasks, rows, store, resume, shared, client, say):
     keyed = {t["speed"]: t for t in tasks}
     done = _run_points("TOPT+NMPC", "topt_nmpc", list(keyed), _topt_task, store, resume,
                        (keyed, *shared), client, say,
-                       lambda v: {"speed": v, "seed": keyed[v]["seed"]["source"]})
+                       lambda v: {"speed": v,
+                                  "seeds": [g["source"] for g in keyed[v]["seeds"]]})
     for row in done:
         rows[row["speed_mps"]] = row
 
@@ -213,32 +216,37 @@ def _topt_task(speed, tasks, params, settings_data):
 
 
 def _next_wave(speeds: list[float], rows: dict) -> list[dict]:
-    """Unattempted speeds next to attempted ones, each seeded with the nearest
-    successful solution on the attempted side."""
+    """Unattempted speeds next to attempted ones, each started from the nearest
+    successful solution on each side that has one (one or two starts; a failed
+    neighbour without a solution is passed over)."""
     wave = []
     for i, v in enumerate(speeds):
         if v in rows:
             continue
-        for step in (-1, 1):
-            j = i + step
-            if not (0 <= j < len(speeds)) or speeds[j] not in rows:
-                continue
+        adjacent = [j for j in (i - 1, i + 1) if 0 <= j < len(speeds) and speeds[j] in rows]
+        seeds = []
+        for j in adjacent:
+            step = j - i
             while 0 <= j < len(speeds) and speeds[j] in rows:
-                row = rows[speeds[j]]
-                if "solution" in row:  # solved, whether or not NMPC then walked it
-                    wave.append({"speed": v, "seed": _solution_seed(row["solution"])})
+                if "solution" in rows[speeds[j]]:  # solved, whether or not NMPC walked it
+                    seeds.append(_solution_seed(rows[speeds[j]]["solution"]))
                     break
                 j += step
-            else:
-                continue
-            break
+        if seeds:
+            wave.append({"speed": v, "seeds": seeds})
     return wave
 
 
 def _solution_seed(sol: dict) -> dict:
-    return {"times": sol["t"], "states": np.asarray(sol["z"]).T.tolist(),
+    """A neighbouring solution (trajectory-file content) as guess data, its rigid-cap
+    torques and schedule included."""
+    seed = {"times": sol["t"], "states": np.asarray(sol["z"]).T.tolist(),
             "controls": np.asarray(sol["u"]).T.tolist(), "period": sol["step_period_s"],
-            "source": f"TOPT at {sol['speed_mps']:.4f} m/s"}
+            "source": f"TOPT at {sol['speed_mps']:.4f} m/s", "kind": "topt"}
+    if sol.get("cap") is not None:
+        seed["caps"] = np.asarray(sol["cap"]).T.tolist()
+        seed["locks"] = np.asarray(sol["cap_locks"]).T.tolist()
+    return seed
 
 
 def _name(kind, point) -> str:

@@ -44,6 +44,9 @@ def add_arguments(parser):
     parser.add_argument("--speeds", type=int, default=DEFAULTS.speeds, metavar="N",
                         help="evenly spaced TOPT+NMPC speeds besides the UVG speeds "
                         f"(default {DEFAULTS.speeds})")
+    parser.add_argument("--speed-margin", type=float, default=DEFAULTS.speed_margin,
+                        metavar="F", help="speeds over [min V*/F, max V* x F] (default "
+                        f"{DEFAULTS.speed_margin:g}, Algorithm 1 line 8)")
     parser.add_argument("--steps", type=int, default=DEFAULTS.steps, metavar="N",
                         help=f"steps measured per walk (default {DEFAULTS.steps})")
     parser.add_argument("--settle-steps", type=int, default=DEFAULTS.settle_steps,
@@ -76,7 +79,8 @@ def _passes(text: str) -> tuple:
 def run(args) -> int:
     settings = BenchmarkSettings(
         a_star_step_deg=args.a_star_step, scan_from_deg=args.scan_from,
-        scan_to_deg=args.scan_to, speeds=args.speeds, steps=args.steps,
+        scan_to_deg=args.scan_to, speeds=args.speeds, speed_margin=args.speed_margin,
+        steps=args.steps,
         settle_steps=args.settle_steps, topt_passes=_passes(args.passes)).check()
     model = BipedModel(params_mod.load(args.params))
     out = Path(args.out)

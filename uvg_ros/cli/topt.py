@@ -19,7 +19,7 @@ from uvg_ros.gait.walk import report, uvg_setup, verified_passive_gait, walk
 from uvg_ros.io.jsonsafe import plain
 from uvg_ros.model import params as params_mod
 from uvg_ros.model.equations import BipedModel
-from uvg_ros.optim.guess import guess_from_trajectory
+from uvg_ros.optim.guess import guess_from_trajectory, step_speed
 from uvg_ros.optim.multistart import solve_best
 from uvg_ros.optim.solution import Guess, ToptError, ToptSettings, status_words
 from uvg_ros.optim.trajectory_file import load, save
@@ -110,13 +110,6 @@ def _floats(text: str, option: str) -> tuple:
     if not all(math.isfinite(v) and v > 0 for v in values):
         raise UvgError(f"{option}: every value must be a positive number of s (got {text!r})")
     return values
-
-
-def step_speed(model: BipedModel, guess: Guess) -> float:
-    """Mean hip speed (m/s) of a sampled step (leg 1 in stance)."""
-    x0 = float(model.reconstruct[1](guess.states[:, 0])[0][0])
-    x1 = float(model.reconstruct[1](guess.states[:, -1])[0][0])
-    return (x1 - x0) / guess.period
 
 
 def run(args) -> int:

@@ -155,6 +155,12 @@ def find_gait(model: BipedModel, slope: float, z_guess, controller: Controller |
                 break
             step *= 0.5
         else:
+            if residual < tol:
+                # a guess that already is the fixed point: no step can improve on the
+                # rounding floor, and none is needed
+                return Gait(slope, z, out.step_length, out.step_period,
+                            out.hip_advance / out.step_period, np.linalg.eigvals(jac),
+                            residual, iteration - 1, out.energy_loss, model=model)
             raise GaitNotFound(f"Newton stalled at residual {residual:.2e} "
                                f"after {iteration} iterations")
         z, out, residual = z + step, trial, trial_res

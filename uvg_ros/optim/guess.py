@@ -38,3 +38,11 @@ def guess_from_trajectory(model: BipedModel, traj: Trajectory, step: int | None 
         z = relabel.minimal(model.n_angles) @ z
         u = relabel.motors(u.T).T
     return Guess(traj.t[idx] - t0, z, u, t1 - t0, f"simulated step {step + 1}")
+
+
+def step_speed(model: BipedModel, guess: Guess) -> float:
+    """Mean hip speed (m/s) of a sampled step (leg 1 in stance): the speed that TOPT's
+    eq. 20 must be given for this step to be feasible."""
+    x0 = float(model.reconstruct[1](guess.states[:, 0])[0][0])
+    x1 = float(model.reconstruct[1](guess.states[:, -1])[0][0])
+    return (x1 - x0) / guess.period

@@ -91,7 +91,8 @@ def markdown(results: dict, figures: set[str] | None = None) -> str:
              " do not edit by hand (run both again).", "", "## What was run", ""]
     cmd = (f"uvg-ros benchmark --params {results.get('params', '<design.yaml>')} --out DIR "
            f"--a-star-step {s['a_star_step_deg']:g} --scan-from {s['scan_from_deg']:g} "
-           f"--scan-to {s['scan_to_deg']:g} --speeds {s['speeds']} --steps {s['steps']} "
+           f"--scan-to {s['scan_to_deg']:g} --speeds {s['speeds']} "
+           f"--speed-margin {s['speed_margin']:g} --steps {s['steps']} "
            f"--settle-steps {s['settle_steps']} "
            f"--passes {','.join(map(str, s['topt_passes']))}")
     versions = ", ".join(f"{k} {v}" for k, v in results["versions"].items())
