@@ -7,8 +7,8 @@
 For each layout (``separate``: simulator and controller in a process each, as deployed;
 ``composed``: both on one executor in one process) and control rate:
 
-1. Bare ping-pong: a pinger publishes a sensor_msgs/JointState shaped like the
-   simulator's (the design's coordinates + stance) on the realtime tick schedule the
+1. Bare ping-pong: a pinger publishes a uvg_ros_msgs/BipedState shaped like the
+   simulator's (the design's coordinates, a stance leg) on the realtime tick schedule the
    simulator uses (``nodes.common.TickSchedule``, a steady-clock timer), an echo node
    answers each with an EffortCommand like the controller's; the same deadline rule
    as biped_sim (the reply to a ping must be in when the next tick runs), the same
@@ -24,7 +24,7 @@ For each layout (``separate``: simulator and controller in a process each, as de
 
 Then lockstep: the bare ping-pong as fast as it goes (two processes, next ping on each
 reply) against ``uvg-ros run --mode lockstep`` at the first rate (control steps per
-wall second from the recorder's receive times of the first and last /joint_states),
+wall second from the recorder's receive times of the first and last /biped_state),
 their ratio (goal >= 0.5), and the COT of lockstep and realtime at the last rate.
 
 Not a test: numbers depend on the machine and its load. Prints one JSON line last.
@@ -53,8 +53,7 @@ PING, PONG = "/bench_ping", "/bench_pong"
 def _ping_node(context, period: float, ticks: int, names: list[str], lockstep: bool):
     """The pinger: a node whose ``result()`` is the run's figures once ``done``."""
     from rclpy.node import Node
-    from sensor_msgs.msg import JointState
-    from uvg_ros_msgs.msg import EffortCommand
+    from uvg_ros_msgs.msg import BipedState, EffortCommand
 
     from uvg_ros.ros import topics
     from uvg_ros.ros.nodes.common import (
@@ -68,12 +67,12 @@ def _ping_node(context, period: float, ticks: int, names: list[str], lockstep: b
     class Pinger(Node):
         def __init__(self):
             super().__init__("bench_ping", context=context)
-            self.pub = self.create_publisher(JointState, PING, qos(topics.JOINT_STATES))
+            self.pub = self.create_publisher(BipedState, PING, qos(topics.BIPED_STATE))
             self.sub = self.create_subscription(EffortCommand, PONG, self.on_pong,
                                                 qos(topics.EFFORT_COMMAND))
             n = len(names)
-            self.msg = JointState(name=names, position=[0.1] * n, velocity=[0.2] * n,
-                                  effort=[0.3] * n)
+            self.msg = BipedState(name=names, position=[0.1] * n, velocity=[0.2] * n,
+                                  stance_leg=1)
             self.schedule = TickSchedule(period)
             self.latency = Samples()
             self.publish_time = Samples()
@@ -157,8 +156,7 @@ def _ping_node(context, period: float, ticks: int, names: list[str], lockstep: b
 
 def _echo_node(context):
     from rclpy.node import Node
-    from sensor_msgs.msg import JointState
-    from uvg_ros_msgs.msg import EffortCommand
+    from uvg_ros_msgs.msg import BipedState, EffortCommand
 
     from uvg_ros.model.names import MOTOR_NAMES
     from uvg_ros.ros import topics
@@ -168,7 +166,7 @@ def _echo_node(context):
         def __init__(self):
             super().__init__("bench_echo", context=context)
             self.pub = self.create_publisher(EffortCommand, PONG, qos(topics.EFFORT_COMMAND))
-            self.create_subscription(JointState, PING, self.on_ping, qos(topics.JOINT_STATES))
+            self.create_subscription(BipedState, PING, self.on_ping, qos(topics.BIPED_STATE))
 
         def on_ping(self, msg):
             reply = EffortCommand(name=list(MOTOR_NAMES), effort=[0.0] * 4, controller="echo")
@@ -277,20 +275,19 @@ def bag_throughput(bag: Path) -> dict:
     """Control steps per wall second, from the recorder's receive times."""
     from uvg_ros.ros.bag import BagReader
 
-    times = [m.log_time for m in BagReader(bag).messages(["/joint_states"], decode=False)]
+    times = [m.log_time for m in BagReader(bag).messages(["/biped_state"], decode=False)]
     return {"steps_per_s": (len(times) - 1) / ((times[-1] - times[0]) * 1e-9)}
 
 
 def state_names(params: Path) -> list[str]:
-    """The names of the simulator's JointState for the file's design."""
+    """The names of the simulator's BipedState for the file's design."""
     from uvg_ros.model import params as biped_params
     from uvg_ros.model.equations import BipedModel
     from uvg_ros.model.names import coordinate_names
-    from uvg_ros.ros import topics
     from uvg_ros.ros.run_description import describe_run
 
     model = BipedModel(biped_params.load(describe_run(params).biped_file))
-    return [*coordinate_names(model.n), topics.STANCE_NAME]
+    return list(coordinate_names(model.n))
 
 
 def pct(x: float) -> str:

@@ -35,6 +35,8 @@ biped_sim:
     resend_period: 0.1      # s wall between re-sends of the first state
     marker_period: 0.02     # s simulated between stick-figure markers (50 Hz)
     clock_period: 0.01      # s simulated between /clock messages (lockstep; 100 Hz)
+    views_period: 0.01      # s simulated between /joint_states, /base_pose, /base_twist
+                            # (100 Hz; 0: every state; /biped_state comes with every state)
     status_period: 0.5      # s wall between SimStatus messages
 
 uvg_controller:
@@ -47,5 +49,8 @@ cot_monitor:
 
 recorder:
   ros__parameters:
-    bag_path: ""            # empty: bags/<this file>-<time>.mcap (uvg-ros run --bag PATH)
+    bag_path: ""            # empty: the bag directory bags/<this file>-<time> (uvg-ros run
+                            # --bag PATH; a PATH ending in .mcap: one MCAP file)
     compression: zstd
+    split_duration: 5.0     # s: a bag directory's split files span 5 s each; a killed
+                            # recorder loses at most the open one (bag recover saves it)

@@ -14,6 +14,7 @@ rosidl_generate_interfaces(${PROJECT_NAME}
   "msg/CotReport.msg"
   "msg/ControllerDiagnostics.msg"
   "msg/SimStatus.msg"
+  "msg/BipedState.msg"
   DEPENDENCIES std_msgs
 )
 

@@ -46,6 +46,8 @@ PERIOD = 0.004
 STEPS = 3
 #: Bound on any one process or run, s.
 BOUND = 60.0
+#: biped_sim's standard views of the state, each recorded (wait_for_subscribers entries).
+VIEWS = ["/joint_states=1", "/base_pose=1", "/base_twist=1"]
 
 
 def compass_scenario():
@@ -90,26 +92,29 @@ def counters(detail: str) -> dict:
 
 def check_recorded_counts(bag: Path, commands: bool = True):
     """The bag holds every message the simulator's final /sim_status says it sent: each
-    state (first sends and re-sends), /clock message, applied torque and gait event (one per
+    /biped_state (first sends and re-sends), standard view (/joint_states, /base_pose,
+    /base_twist: one each per view), /clock message, applied torque and gait event (one per
     heelstrike, and the run's end unless interrupted). With ``commands`` (lockstep),
     every command the simulator saw too: applied, duplicate or rejected, all those not
     answering the final state (which the run ended before hearing). A recorder that
     drops a message fails here, on whichever topic it was. Returns (info, final)."""
     reader = BagReader(bag)
     final, states, answers = None, [], []
-    for m in reader.messages(["/sim_status", "/joint_states", "/effort_command"]):
+    for m in reader.messages(["/sim_status", "/biped_state", "/effort_command"]):
         stamp = (m.message.header.stamp.sec, m.message.header.stamp.nanosec)
         if m.topic == "/sim_status":
             final = m.message
-        elif m.topic == "/joint_states":
+        elif m.topic == "/biped_state":
             states.append(stamp)
         else:
             answers.append(stamp)
     info, c = reader.info, counters(final.detail)
     assert not info.truncated, info.problem
-    got = {t: info.counts.get(t, 0) for t in ("/joint_states", "/clock", "/applied_effort",
+    got = {t: info.counts.get(t, 0) for t in ("/biped_state", "/joint_states", "/base_pose",
+                                               "/base_twist", "/clock", "/applied_effort",
                                                "/gait_events")}
-    assert got == {"/joint_states": c["states"] + c["resends"], "/clock": c["clocks"],
+    assert got == {"/biped_state": c["states"] + c["resends"], "/joint_states": c["views"],
+                   "/base_pose": c["views"], "/base_twist": c["views"], "/clock": c["clocks"],
                    "/applied_effort": c["applied"],
                    "/gait_events": final.steps_completed + (final.status != "interrupted")
                    }, (got, final.detail)
@@ -117,6 +122,52 @@ def check_recorded_counts(bag: Path, commands: bool = True):
         seen = sum(1 for stamp in answers if stamp != states[-1])
         assert seen == c["applied"] + c["duplicates"] + final.rejected_commands, final.detail
     return info, final
+
+
+def check_views(model, bag: Path, views_period: float) -> int:
+    """The standard views in the bag mirror the /biped_state of their stamp: on the
+    compass gait (no torso) each motor joint of /joint_states is the coordinate of its
+    name, its effort the torque /applied_effort held from the state before (zeros at the
+    first), the hip is /base_pose's position and /base_twist's linear velocity, the
+    frames are set; one view every ``views_period`` of sim time. Returns the views."""
+    states, applied = {}, {}
+    views: dict[str, list] = {"/joint_states": [], "/base_pose": [], "/base_twist": []}
+    for m in BagReader(bag).messages(["/biped_state", "/applied_effort", *views]):
+        stamp = m.message.header.stamp.sec * 10**9 + m.message.header.stamp.nanosec
+        if m.topic == "/biped_state":
+            states[stamp] = m.message
+        elif m.topic == "/applied_effort":
+            applied[stamp] = list(m.message.effort)
+        else:
+            views[m.topic].append((stamp, m.message))
+    order = sorted(states)
+    held = {after: applied[before] for before, after in zip(order, order[1:], strict=False)
+            if before in applied}
+    held[order[0]] = [0.0] * 4
+    assert model.n == 6 and list(states[order[0]].name)[2:] == list(MOTOR_NAMES)
+    for stamp, js in views["/joint_states"]:
+        q = dict(zip(states[stamp].name, states[stamp].position, strict=True))
+        dq = dict(zip(states[stamp].name, states[stamp].velocity, strict=True))
+        assert list(js.name) == list(MOTOR_NAMES) and js.header.frame_id == "hip"
+        assert list(js.position) == [q[n] for n in MOTOR_NAMES]
+        assert list(js.velocity) == [dq[n] for n in MOTOR_NAMES]
+        assert list(js.effort) == held[stamp]
+    for stamp, pose in views["/base_pose"]:
+        s = states[stamp]
+        assert pose.header.frame_id == "odom" and states[stamp].header.frame_id == "odom"
+        p, o = pose.pose.position, pose.pose.orientation
+        assert (p.x, p.y, p.z) == (s.position[0], 0.0, s.position[1])
+        assert (o.x, o.y, o.z, o.w) == (0.0, 0.0, 0.0, 1.0)
+    for stamp, twist in views["/base_twist"]:
+        s, v = states[stamp], twist.twist.linear
+        assert twist.header.frame_id == "hip"
+        assert (v.x, v.y, v.z) == (s.velocity[0], 0.0, s.velocity[1])
+    stamps = [[s for s, _ in views[t]] for t in views]
+    assert stamps[0] == stamps[1] == stamps[2] and stamps[0][0] == order[0]
+    gaps = np.diff(stamps[0]) * 1e-9
+    assert len(gaps) and gaps.min() >= views_period - 1e-9
+    assert gaps.max() < views_period + PERIOD + 1e-9  # the first state at or after each
+    return len(stamps[0])
 
 
 class Graph:

@@ -21,6 +21,7 @@ import pytest
 from graph_support import (
     COMPASS,
     STEPS,
+    VIEWS,
     Graph,
     check_recorded_counts,
     compass_scenario,
@@ -34,8 +35,9 @@ from uvg_ros.ros import rosenv
 from uvg_ros.ros.bag import BIPED_METADATA, BagReader, BagWriter, recover
 
 REPO = Path(__file__).resolve().parents[1]
-JS, AE, GE, CR, SS = ("/joint_states", "/applied_effort", "/gait_events", "/cot_report",
+BS, AE, GE, CR, SS = ("/biped_state", "/applied_effort", "/gait_events", "/cot_report",
                       "/sim_status")
+JS = "/joint_states"
 
 
 def _record(tmp: Path, domain: int) -> Path:
@@ -43,7 +45,7 @@ def _record(tmp: Path, domain: int) -> Path:
     _, q0, dq0, stance = compass_scenario()
     bag = tmp / "full.mcap"
     params = write_params(tmp / "run.yaml", COMPASS, q0, dq0, stance, bag,
-                          wait_for_subscribers=["/joint_states=3", "/applied_effort=2",
+                          wait_for_subscribers=["/biped_state=3", *VIEWS, "/applied_effort=2",
                                                 "/gait_events=2", "/sim_status=1",
                                                 "/clock=1"])
     g = Graph(tmp, domain)
@@ -166,7 +168,7 @@ def test_no_gait_events_makes_steps_unavailable(capsys, full_bag, tmp_path):
     assert code == 3 and "steps unavailable" in out and "0 steps" not in out
 
 
-@pytest.mark.parametrize("topic", [JS, AE, GE, CR, SS])
+@pytest.mark.parametrize("topic", [BS, AE, GE, CR, SS])
 def test_a_missing_topic_nulls_exactly_its_figures(capsys, full_bag, tmp_path, topic):
     full = analyze_mod.analyze(full_bag)
     bag = without(full_bag, topic, tmp_path / "partial.mcap")
@@ -231,7 +233,8 @@ def test_head_of_the_json_output(full_bag):
 def test_a_directory_gets_its_own_message(capsys, tmp_path):
     code, out, err = _cli(capsys, tmp_path)
     assert (code, out) == (2, "")
-    assert err == f"uvg-ros: error: {tmp_path}: is a directory, not an MCAP file\n"
+    assert err == (f"uvg-ros: error: {tmp_path}: not a bag directory (no metadata.yaml, no "
+                   ".mcap file)\n")
     code, _, err = _cli(capsys, tmp_path / "none.mcap")
     assert code == 2 and err == f"uvg-ros: error: {tmp_path / 'none.mcap'}: no such file\n"
 
@@ -243,18 +246,45 @@ def test_plots_of_a_bag_without_torques_are_the_phase_portrait_only(full_bag, tm
     assert sorted(p.name for p in (tmp_path / "plots").iterdir()) == ["phase.png"]
 
 
+def test_a_bag_directory_is_analysed_as_its_single_file(capsys, full_bag, tmp_path):
+    """The same messages in a bag directory (split every 0.5 s of receive time) give
+    the same figures as the one file."""
+    from uvg_ros.ros.bag import BagDirWriter
+
+    reader, out = BagReader(full_bag), tmp_path / "as_dir"
+    writer = BagDirWriter(out, split_duration=0.5)
+    for name, meta in reader.info.metadata.items():
+        writer.add_metadata(name, meta)
+    for m in reader.messages(decode=False):
+        if not writer.has_topic(m.topic):
+            kind, meta = reader.info.channels[m.topic]
+            writer.add_topic(m.topic, kind, hash_string=meta.get("topic_type_hash", ""))
+        writer.write(m.topic, m.data, m.log_time, m.publish_time, m.sequence)
+    writer.close()
+    assert len(list(out.glob("*.mcap"))) > 1
+    single, split = (plain(analyze_mod.analyze(p), skip_private=True) for p in (full_bag, out))
+    assert {k: v for k, v in split.items() if k != "bag"} == {
+        k: v for k, v in single.items() if k != "bag"}
+    code, _, err = _cli(capsys, out)
+    assert (code, err) == (0, "")
+
+
 # ------------------------------------------------------------- damaged recordings
 def test_a_killed_recorders_bag_is_analysed_up_to_its_last_flush(capsys, full_bag,
                                                                   tmp_path):
     total = sum(BagReader(full_bag).info.counts.values())
+    # Half the messages, or up to the first COT report if that came later (the
+    # recorder's arrival order varies from run to run).
+    first_report = next(i for i, m in enumerate(BagReader(full_bag).messages(decode=False))
+                        if m.topic == CR)
     bag = tmp_path / "killed.mcap"
-    kept = killed_copy(full_bag, bag, total // 2)
+    kept = killed_copy(full_bag, bag, max(total // 2, first_report + 1))
     counts = {}
     for m in kept:
         counts[m.topic] = counts.get(m.topic, 0) + 1
     strikes = sum(1 for m in BagReader(bag).messages([GE]) if m.message.event == "heelstrike")
     # Half the run: its first step, a periodic status, no end (event, final status).
-    assert 0 < strikes < STEPS and set(counts) >= {JS, AE, GE, CR, SS}
+    assert 0 < strikes < STEPS and set(counts) >= {BS, JS, AE, GE, CR, SS}
 
     code, out, err = _cli(capsys, bag, "--json")
     r = json.loads(out)

@@ -53,10 +53,13 @@ def test_messages_come_back_as_written(tmp_path):
     assert not writer.has_topic("/sim_status")
     channel = writer.add_topic("/sim_status", STATUS)
     assert writer.has_topic("/sim_status") and writer.counts == {"/sim_status": 0}
-    writer.write("/sim_status", _status(1), 1000.0)  # a float time is made an int
-    writer.write("/sim_status", _status(2), 2000, 1500, sequence=7)
-    writer.write("/sim_status", _status(3), 3000, sequence=(1 << 32) + 5)
-    writer.write("/sim_status", _status(4), 4000, sequence=-1)
+    # The bytes written, kept: CDR's alignment padding is not zeroed by the serialiser,
+    # so two serialisations of one message may differ there.
+    data = [_status(i) for i in (1, 2, 3, 4)]
+    writer.write("/sim_status", data[0], 1000.0)  # a float time is made an int
+    writer.write("/sim_status", data[1], 2000, 1500, sequence=7)
+    writer.write("/sim_status", data[2], 3000, sequence=(1 << 32) + 5)
+    writer.write("/sim_status", data[3], 4000, sequence=-1)
     assert writer.counts == {"/sim_status": 4}
     writer.close()
     assert writer.closed is True and writer._file.closed
@@ -66,7 +69,7 @@ def test_messages_come_back_as_written(tmp_path):
         ("/sim_status", STATUS, 1000, 1000, 0, 1), ("/sim_status", STATUS, 2000, 1500, 7, 2),
         ("/sim_status", STATUS, 3000, 3000, 5, 3),
         ("/sim_status", STATUS, 4000, 4000, 0xFFFFFFFF, 4)]
-    assert [m.data for m in got] == [_status(i) for i in (1, 2, 3, 4)]
+    assert [m.data for m in got] == data
     (message,) = _records(path, records.Message)[:1]
     assert message.channel_id == channel
     info = BagReader(path).info
@@ -311,3 +314,97 @@ def test_qos_durations_zero_and_beyond_infinite_are_infinite():
         1, INFINITE_NS, INFINITE_NS - 1)
     assert d["avoid_ros_namespace_conventions"] is True
     assert qos_dict(QoSProfile(depth=1))["deadline"] == INFINITE_NS
+
+
+# --------------------------------------------------------------------------- bag directories
+def _bag_dir(path, n: int, killed: bool = False, **kw):
+    """A bag directory of ``n`` String messages 0.1 s apart (log time), split every
+    second; ``killed``: flushed, then the process gone (no close)."""
+    from uvg_ros.ros.bag import BagDirWriter
+
+    writer = BagDirWriter(path, split_duration=kw.pop("split_duration", 1.0), **kw)
+    writer.add_topic("/chatter", STRING, [{"depth": 10}])
+    writer.add_metadata("run", {"design": "x"})
+    for i in range(n):
+        writer.write("/chatter", _string(f"m{i}"), 100 * 10**9 + i * 10**8)
+    if killed:
+        writer.flush()
+        writer._split._file.close()
+    else:
+        writer.close()
+    return writer
+
+
+def _rosbags_texts(path) -> list[str]:
+    from rosbags.highlevel import AnyReader
+
+    with AnyReader([path]) as reader:
+        return [reader.deserialize(raw, conn.msgtype).data for conn, _, raw in reader.messages()]
+
+
+def test_a_bag_directory_splits_by_duration_and_rosbag2_readers_open_it(tmp_path):
+    path = tmp_path / "run"
+    _bag_dir(path, 25)
+    # 25 messages over 2.4 s, a split per second of log time: 10 + 10 + 5.
+    files = sorted(p.name for p in path.glob("*.mcap"))
+    assert files == ["run_0.mcap", "run_1.mcap", "run_2.mcap"]
+    index = yaml.safe_load((path / "metadata.yaml").read_text())["rosbag2_bagfile_information"]
+    assert index["relative_file_paths"] == files and index["storage_identifier"] == "mcap"
+    assert [f["message_count"] for f in index["files"]] == [10, 10, 5]
+    assert index["message_count"] == 25 and index["version"] == 9
+    assert index["duration"]["nanoseconds"] == 24 * 10**8
+    topic = index["topics_with_message_count"][0]
+    assert topic["message_count"] == 25 and topic["topic_metadata"]["type"] == STRING
+    assert topic["topic_metadata"]["offered_qos_profiles"][0]["depth"] == 10
+    # rosbags' rosbag2 reader and ours read it all, in order.
+    assert _rosbags_texts(path) == [f"m{i}" for i in range(25)]
+    reader = BagReader(path)
+    assert not reader.info.truncated and reader.info.counts == {"/chatter": 25}
+    assert reader.info.metadata["run"] == {"design": "x"}
+    assert [m.message.data for m in reader.messages()] == [f"m{i}" for i in range(25)]
+
+
+def test_a_bag_directory_splits_by_size(tmp_path):
+    path = tmp_path / "sized"
+    size = len(_string("m0"))
+    _bag_dir(path, 7, split_duration=0.0, split_size=3 * size)
+    index = yaml.safe_load((path / "metadata.yaml").read_text())["rosbag2_bagfile_information"]
+    assert [f["message_count"] for f in index["files"]] == [3, 3, 1]
+
+
+def test_a_killed_writer_loses_at_most_its_open_split_and_recover_saves_that(tmp_path):
+    path = tmp_path / "killed"
+    _bag_dir(path, 25, killed=True)
+    # The index lists the two finished splits; the open one has no footer.
+    assert _rosbags_texts(path) == [f"m{i}" for i in range(20)]
+    info = BagReader(path).info
+    assert info.truncated and info.counts == {"/chatter": 25}  # ours reads its chunks
+    assert info.problem == "killed_2.mcap: no footer (the writer did not finish)"
+    from uvg_ros.ros.bag import recover, recover_summary
+
+    result = recover(path)
+    assert recover_summary(result) == (
+        f"{path}: recovered 25 messages (0 on /joint_states) of {path}; killed_2.mcap "
+        "ended in no footer (the writer did not finish)")
+    assert _rosbags_texts(path) == [f"m{i}" for i in range(25)]
+    assert not BagReader(path).info.truncated
+    assert (path / "killed_2.mcap.unfinished").is_file()  # the original, kept
+    with pytest.raises(BagError, match="recovered in place"):
+        recover(path, tmp_path / "elsewhere.mcap")
+
+
+def test_a_bag_directory_is_not_written_over_and_a_stray_directory_is_no_bag(tmp_path):
+    from uvg_ros.ros.bag import BagDirWriter
+
+    path = tmp_path / "once"
+    _bag_dir(path, 3)
+    with pytest.raises(BagError) as err:
+        BagDirWriter(path)
+    assert str(err.value) == f"{path}: holds a bag already; give another directory"
+    with pytest.raises(BagError) as err:
+        BagReader(tmp_path / "empty_dir_of_nothing").info  # noqa: B018
+    (tmp_path / "plain").mkdir()
+    with pytest.raises(BagError) as err:
+        BagReader(tmp_path / "plain")
+    assert str(err.value) == (f"{tmp_path / 'plain'}: not a bag directory (no metadata.yaml, "
+                              "no .mcap file)")

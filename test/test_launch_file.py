@@ -125,8 +125,10 @@ def test_the_launch_file_starts_the_launchers_nodes(launch_file, config, tmp_pat
         counts_ours = dict(e.split("=") for e in wait_ours)
         assert counts_ours == {t: str(int(n) + (t in SUBSCRIBES[LISTENER]))
                                for t, n in counts_launch.items()}
-        # Without the listener: controller, cot_monitor, recorder on /joint_states.
-        assert counts_launch["/joint_states"] == "3" and counts_launch["/sim_status"] == "1"
+        # Without the listener: controller, cot_monitor, recorder on /biped_state; the
+        # recorder alone on the standard views.
+        assert counts_launch["/biped_state"] == "3" and counts_launch["/sim_status"] == "1"
+        assert counts_launch["/joint_states"] == counts_launch["/base_pose"] == "1"
 
 
 def test_the_launch_file_defaults_to_config_uvg_yaml(launch_file, tmp_path):
@@ -150,7 +152,7 @@ def test_the_description_and_the_launcher_import_without_rclpy():
                                                     ("nmpc.yaml", "nmpc_controller")])
 def test_the_controller_waits_for_whoever_hears_its_commands(config, controller, tmp_path):
     """biped_sim and the recorder must hear the first command: the controller subscribes
-    to /joint_states only when both listen, so biped_sim's own wait covers that."""
+    to /biped_state only when both listen, so biped_sim's own wait covers that."""
     run = describe_run(REPO / "config" / config, bag=tmp_path / "b.mcap")
     node = {n.name: n for n in run.nodes}[controller]
     recorded = {e.partition(":")[0] for e in run.run_file.values["recorder"]["topics"]}

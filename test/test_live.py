@@ -19,6 +19,7 @@ import pytest
 from live_client import connect
 from rclpy.serialization import deserialize_message
 
+from uvg_ros.model.names import MOTOR_NAMES
 from uvg_ros.ros import rosenv, topics
 from uvg_ros.ros.live import FORWARDED, layout_json
 from uvg_ros.ros.nodes.recorder import message_class
@@ -93,7 +94,11 @@ def test_live_view_serves_every_topic_and_leaves_the_run_unchanged(tmp_path, dom
         assert got.get(t.name), f"no message on {t.name}: {sorted(got)}"
     states = [deserialize_message(data, message_class(topics.JOINT_STATES.type))
               for _, data in got[topics.JOINT_STATES.name]]
-    assert all(list(s.name)[-1] == topics.STANCE_NAME for s in states)
+    assert all(list(s.name) == [*MOTOR_NAMES, "torso"] for s in states)
+    poses = [deserialize_message(data, message_class(topics.BASE_POSE.type))
+             for _, data in got[topics.BASE_POSE.name]]
+    assert all(p.header.frame_id == topics.FIXED_FRAME and p.pose.position.z > 0
+               for p in poses)
     figure = deserialize_message(got[topics.MARKERS.name][-1][1],
                                  message_class(topics.MARKERS.type))
     assert {m.ns for m in figure.markers} == {"biped", "ground"}

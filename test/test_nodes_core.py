@@ -297,3 +297,29 @@ def test_node_parameters_are_the_described_settings_fields():
         assert nmpc[f.name].default == (list(default) if isinstance(default, tuple)
                                         else default)
         assert nmpc[f.name].range == f.metadata["range"], f.name
+
+
+def test_joint_states_hold_the_motor_joints_and_the_torso():
+    """/joint_states of a state: each motor's own relative angle and rate (hip: femur
+    minus torso, as eq. 13's reaction on the torso says; knee: its flexion), the motor
+    torques as efforts, then the torso's angle with effort 0; effort x velocity is each
+    motor's power. B written out here, not taken from the model."""
+    from uvg_ros.ros import topics
+
+    B = np.zeros((7, 4))
+    B[2, 0] = B[3, 1] = B[4, 2] = B[5, 3] = 1.0
+    B[6, 0] = B[6, 2] = -1.0
+    q = np.array([0.4, 0.9, 0.3, 0.1, -0.2, 0.05, 1.4])
+    dq = np.array([0.5, -0.1, 1.0, 2.0, -1.5, 0.5, 0.25])
+    tau = [1.0, -2.0, 3.0, -4.0]
+    assert topics.joint_names(7) == [*MOTOR_NAMES, "torso"]
+    position, velocity, effort = topics.joint_view(B, q, dq, tau)
+    assert position == pytest.approx([0.3 - 1.4, 0.1, -0.2 - 1.4, 0.05, 1.4], abs=1e-15)
+    assert velocity == pytest.approx([1.0 - 0.25, 2.0, -1.5 - 0.25, 0.5, 0.25], abs=1e-15)
+    assert effort == [*tau, 0.0]
+    # The power the motors put in: tau . omega with omega = B^T dq (the COT's).
+    assert np.dot(effort, velocity) == pytest.approx(np.dot(tau, B.T @ dq), rel=1e-15)
+    # The passive biped (no torso): the femur angles as they are, no torso joint.
+    assert topics.joint_names(6) == list(MOTOR_NAMES)
+    position, velocity, effort = topics.joint_view(B[:6], q[:6], dq[:6], tau)
+    assert (position, effort) == (q[2:6].tolist(), tau)

@@ -39,14 +39,16 @@ from graph_support import (
     COMPASS,
     PERIOD,
     STEPS,
+    VIEWS,
     Graph,
     check_recorded_counts,
+    check_views,
     compass_scenario,
     compass_uvg,
     counters,
     write_params,
 )
-from sensor_msgs.msg import JointState
+from uvg_ros_msgs.msg import BipedState
 
 from uvg_ros.model.names import MOTOR_NAMES, coordinate_names
 from uvg_ros.ros import rosenv
@@ -55,7 +57,7 @@ from uvg_ros.ros.nodes.controller_node import ControllerNode
 
 REPO = Path(__file__).resolve().parents[1]
 KNEED = REPO / "test" / "data" / "kneed_test.yaml"
-WAIT = ["/joint_states=3", "/applied_effort=2", "/gait_events=2", "/sim_status=1",
+WAIT = ["/biped_state=3", *VIEWS, "/applied_effort=2", "/gait_events=2", "/sim_status=1",
         "/clock=1", "/biped_markers=1"]
 
 
@@ -87,10 +89,10 @@ def eq25_from_bag(model, bag: Path, hip_x0: float) -> tuple[float, float]:
     last heelstrike. The compass gait has no torso: each motor turns its own joint
     coordinate, so omega_i is that joint's velocity, read by name."""
     states, torques, strikes = {}, {}, []
-    for m in BagReader(bag).messages(["/joint_states", "/applied_effort", "/gait_events"]):
+    for m in BagReader(bag).messages(["/biped_state", "/applied_effort", "/gait_events"]):
         msg = m.message
         stamp = msg.header.stamp.sec + 1e-9 * msg.header.stamp.nanosec
-        if m.topic == "/joint_states":
+        if m.topic == "/biped_state":
             velocity = dict(zip(msg.name, msg.velocity, strict=True))
             states[stamp] = np.array([velocity[n] for n in MOTOR_NAMES])
         elif m.topic == "/applied_effort":
@@ -132,10 +134,10 @@ class _RampNode(ControllerNode):
                 "solver_status": "ok" if error is None else str(error)}
 
 
-def joint_state(model, sec: int, names=None) -> JointState:
-    names = list(coordinate_names(model.n)) + ["stance_leg"] if names is None else names
-    msg = JointState(name=names, position=[0.1] * (len(names) - 1) + [1.0],
-                     velocity=[0.0] * len(names))
+def biped_state(model, sec: int, names=None) -> BipedState:
+    names = list(coordinate_names(model.n)) if names is None else names
+    msg = BipedState(name=names, position=[0.1] * len(names), velocity=[0.0] * len(names),
+                     stance_leg=1)
     msg.header.stamp.sec = sec
     return msg
 
@@ -150,11 +152,11 @@ def test_a_controller_node_echoes_stamps_answers_resends_and_counts_failures(dom
         node.pub_diag = SimpleNamespace(publish=diags.append)
         node.diagnostics_every = 2
         model = node.model
-        node.on_joint_state(joint_state(model, 1))
-        node.on_joint_state(joint_state(model, 1))  # re-sent: the same answer, no new call
-        node.on_joint_state(joint_state(model, 2))
-        node.on_joint_state(joint_state(model, 4, ["hip_x"]))  # names missing
-        node.on_joint_state(joint_state(model, 3))  # non-finite torques
+        node.on_state(biped_state(model, 1))
+        node.on_state(biped_state(model, 1))  # re-sent: the same answer, no new call
+        node.on_state(biped_state(model, 2))
+        node.on_state(biped_state(model, 4, ["hip_x"]))  # names missing
+        node.on_state(biped_state(model, 3))  # non-finite torques
         assert [(m.header.stamp.sec, m.state_seq, m.effort[0]) for m in sent] == [
             (1, 0, 1.0), (1, 0, 1.0), (2, 1, 2.0)]
         assert sent[0] is sent[1] and node.controller.asked == [1.0, 2.0, 3.0]
@@ -218,7 +220,9 @@ def test_lockstep_run_equals_library_and_bag_reads_back(graph, tmp_path):
     # Message counts: what the simulator says it sent (and heard) is what the bag holds.
     info, _ = check_recorded_counts(bag)
     assert info.counts["/cot_report"] == STEPS
-    meta = info.channels["/joint_states"][1]
+    # The standard views (/joint_states, /base_pose, /base_twist) mirror the states.
+    assert check_views(model, bag, 0.01) == info.counts["/joint_states"] > 10
+    meta = info.channels["/biped_state"][1]
     assert meta["topic_type_hash"].startswith("RIHS01_")
     assert "reliability: reliable" in meta["offered_qos_profiles"]
 
@@ -250,7 +254,7 @@ def test_killing_the_controller_ends_the_run_with_controller_timeout(graph, tmp_
     bag = tmp_path / "kill.mcap"
     params = write_params(tmp_path / "kill.yaml", COMPASS, q0, dq0, stance, bag, steps=0,
                           control_period=0.002, command_timeout=1.0,
-                          wait_for_subscribers=["/joint_states=2", "/sim_status=1"])
+                          wait_for_subscribers=["/biped_state=2", *VIEWS, "/sim_status=1"])
     graph.node("recorder", params)
     graph.start("controller", [str(REPO / "test" / "graph_support.py")], params)
     graph.node("biped_sim", params)
@@ -274,7 +278,7 @@ def test_bad_commands_are_rejected_and_big_ones_clamped(graph, tmp_path):
     bag = tmp_path / "bad.mcap"
     params = write_params(tmp_path / "bad.yaml", COMPASS, q0, dq0, stance, bag, steps=0,
                           max_time=0.1, torque_limits=[0.5, 0.5, 0.5, 0.5],
-                          wait_for_subscribers=["/joint_states=2", "/applied_effort=1",
+                          wait_for_subscribers=["/biped_state=2", *VIEWS, "/applied_effort=1",
                                                 "/sim_status=1"])
     graph.env["UVG_TEST_BAD_COMMANDS"] = "1"
     graph.node("recorder", params)
@@ -298,7 +302,7 @@ def test_realtime_mode_paces_the_run_by_the_wall_clock(graph, tmp_path):
     model, q0, dq0, stance = compass_scenario()
     bag = tmp_path / "rt.mcap"
     params = write_params(tmp_path / "rt.yaml", COMPASS, q0, dq0, stance, bag, steps=1,
-                          mode="realtime", wait_for_subscribers=["/joint_states=2",
+                          mode="realtime", wait_for_subscribers=["/biped_state=2", *VIEWS,
                                                                  "/applied_effort=1",
                                                                  "/sim_status=1"])
     graph.node("recorder", params)

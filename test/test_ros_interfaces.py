@@ -14,6 +14,7 @@ import textwrap
 
 from rclpy.serialization import deserialize_message, serialize_message
 from uvg_ros_msgs.msg import (
+    BipedState,
     ControllerDiagnostics,
     CotReport,
     EffortCommand,
@@ -59,6 +60,8 @@ def test_every_message_round_trips_through_cdr():
                               update_count=40),
         SimStatus(status=SimStatus.STATUS_CONTROLLER_TIMEOUT, steps_completed=4, sim_time=3.5,
                   rejected_commands=2, missed_deadlines=1, detail="no command for 0.1 s"),
+        BipedState(seq=2**40, stance_leg=BipedState.LEG_2, name=["hip_x", "hip_y", "torso"],
+                   position=[0.5, 0.9, 0.1], velocity=[0.3, -0.1, 2.0]),
     ]
     for msg in samples:
         msg.header.stamp.sec = 12
@@ -70,6 +73,7 @@ def test_every_message_round_trips_through_cdr():
 
 def test_message_constants_name_the_documented_values():
     assert (GaitEvent.LEG_1, GaitEvent.LEG_2) == (1, 2)
+    assert (BipedState.LEG_1, BipedState.LEG_2) == (1, 2)
     events = {v for k, v in vars(GaitEvent).items() if k.startswith("EVENT_")}
     assert events == {"heelstrike", "fall", "scuff", "knee_buckle", "no_liftoff",
                       "nonfinite", "timeout", "done"}

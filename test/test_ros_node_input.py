@@ -1,6 +1,6 @@
-"""Nodes fed malformed input: a joint state with wrong names, wrong array lengths or a
-non-finite value, an applied torque with wrong names or a NaN; and the simulator left
-without a controller (startup_timeout).
+"""Nodes fed malformed input: a biped state with wrong names, wrong array lengths, a
+non-finite value or no stance leg, an applied torque with wrong names or a NaN; and the
+simulator left without a controller (startup_timeout).
 
 The controller node (the graph tests' stand-in: ``ControllerNode`` around the library's
 UVG law for the compass gait) and the COT monitor run in this process with their
@@ -17,8 +17,7 @@ import numpy as np
 import pytest
 import rclpy
 from graph_support import COMPASS, PERIOD, Graph, StandInController, compass_scenario, write_params
-from sensor_msgs.msg import JointState
-from uvg_ros_msgs.msg import EffortCommand, GaitEvent
+from uvg_ros_msgs.msg import BipedState, EffortCommand, GaitEvent
 
 from uvg_ros.model.names import MOTOR_NAMES, coordinate_names
 from uvg_ros.ros.nodes.cot_monitor import CotMonitor
@@ -53,13 +52,12 @@ class Log:
     warning = info
 
 
-def state_message(sec: int, **change) -> JointState:
+def state_message(sec: int, **change) -> BipedState:
     """The compass scenario's initial state as biped_sim sends it, stamped ``sec``;
-    ``change`` replaces fields (name, position, velocity)."""
+    ``change`` replaces fields (name, position, velocity, stance_leg)."""
     model, q0, dq0, stance = compass_scenario()
-    msg = JointState(name=[*coordinate_names(model.n), "stance_leg"],
-                     position=[*map(float, q0), float(stance)],
-                     velocity=[*map(float, dq0), 0.0])
+    msg = BipedState(name=list(coordinate_names(model.n)), position=[*map(float, q0)],
+                     velocity=[*map(float, dq0)], stance_leg=stance)
     for key, value in change.items():
         setattr(msg, key, value)
     msg.header.stamp.sec = sec
@@ -71,18 +69,18 @@ def good_names():
 
 
 BAD_STATES = [
-    ("a name wrong", dict(name=good_names()[:-2] + ["leg2_ankle", "stance_leg"]),
-     "joint state lacks ['leg2_knee']"),
-    ("positions short", dict(position=[0.0] * 6),
-     "joint state has 7 names but 6 positions and 7 velocities"),
-    ("velocities long", dict(velocity=[0.0] * 8),
-     "joint state has 7 names but 7 positions and 8 velocities"),
-    ("NaN angle", dict(position=[0.0, 1.0, math.nan, 0.0, -0.2, 0.0, 1.0]),
-     "joint state holds non-finite values: leg1_hip position nan"),
-    ("infinite rate", dict(velocity=[0.0, 0.0, 0.0, 0.0, math.inf, 0.0, 0.0]),
-     "joint state holds non-finite values: leg2_hip velocity inf"),
-    ("NaN stance", dict(position=[0.0, 1.0, 0.2, 0.0, -0.2, 0.0, math.nan]),
-     "joint state holds non-finite values: stance_leg position nan"),
+    ("a name wrong", dict(name=good_names()[:-1] + ["leg2_ankle"]),
+     "biped state lacks ['leg2_knee']"),
+    ("positions short", dict(position=[0.0] * 5),
+     "biped state has 6 names but 5 positions and 6 velocities"),
+    ("velocities long", dict(velocity=[0.0] * 7),
+     "biped state has 6 names but 6 positions and 7 velocities"),
+    ("NaN angle", dict(position=[0.0, 1.0, math.nan, 0.0, -0.2, 0.0]),
+     "biped state holds non-finite values: leg1_hip position nan"),
+    ("infinite rate", dict(velocity=[0.0, 0.0, 0.0, 0.0, math.inf, 0.0]),
+     "biped state holds non-finite values: leg2_hip velocity inf"),
+    ("no stance leg", dict(stance_leg=0), "stance_leg 0 is not 1 or 2"),
+    ("stance leg 3", dict(stance_leg=3), "stance_leg 3 is not 1 or 2"),
 ]
 
 
@@ -92,9 +90,9 @@ def test_the_controller_node_answers_no_malformed_state(ros, case, change, reaso
     try:
         node.pub_command, log = Sent(), Log()
         node.get_logger = lambda: log
-        node.on_joint_state(state_message(1))  # a good state first: names cached
-        node.on_joint_state(state_message(2, **change))
-        node.on_joint_state(state_message(3))  # and the node still answers the next one
+        node.on_state(state_message(1))  # a good state first: names cached
+        node.on_state(state_message(2, **change))
+        node.on_state(state_message(3))  # and the node still answers the next one
         assert [m.header.stamp.sec for m in node.pub_command] == [1, 3]
         assert all(np.all(np.isfinite(m.effort)) for m in node.pub_command)
         assert (node.answered, node.failures) == (2, 1)
@@ -109,9 +107,9 @@ def test_the_cot_monitor_ignores_a_malformed_state(ros, case, change, reason):
     try:
         node.pub, log = Sent(), Log()
         node.get_logger = lambda: log
-        node.on_joint_state(state_message(1, **change))
+        node.on_state(state_message(1, **change))
         assert node.stream.samples == 0 and node.stream._states == []
-        assert node.rejected == 1 and log.errors == [f"ignoring a joint state: {reason}"]
+        assert node.rejected == 1 and log.errors == [f"ignoring a biped state: {reason}"]
     finally:
         node.destroy_node()
 
@@ -140,9 +138,9 @@ def test_the_cot_monitor_publishes_no_cot_of_a_malformed_torque(ros, case, names
         node.get_logger = lambda: log
         first, second = state_message(0), state_message(0)
         second.header.stamp.nanosec = int(PERIOD * 1e9)
-        node.on_joint_state(first)
+        node.on_state(first)
         node.on_applied_effort(_effort(first, names, efforts))
-        node.on_joint_state(second)
+        node.on_state(second)
         node.on_applied_effort(_effort(second, list(MOTOR_NAMES), [1.0] * 4))
         strike = GaitEvent(event=GaitEvent.EVENT_HEELSTRIKE, step_index=0, hip_x=0.3,
                            step_period=PERIOD)
@@ -160,7 +158,7 @@ def test_the_cot_monitor_publishes_no_cot_of_a_malformed_torque(ros, case, names
         node.destroy_node()
 
 
-def _effort(state: JointState, names, efforts) -> EffortCommand:
+def _effort(state: BipedState, names, efforts) -> EffortCommand:
     msg = EffortCommand(name=names, effort=efforts, controller="applied")
     msg.header.stamp = state.header.stamp
     return msg
@@ -191,6 +189,6 @@ def test_the_simulator_alone_ends_in_controller_timeout(tmp_path, domain_id):
 
 def test_the_simulator_without_its_subscribers_ends_in_controller_timeout(tmp_path,
                                                                            domain_id):
-    log = _simulator_alone(tmp_path, domain_id, wait_for_subscribers=["/joint_states=1"])
+    log = _simulator_alone(tmp_path, domain_id, wait_for_subscribers=["/biped_state=1"])
     assert "run ended: controller_timeout (subscribers not there within 1 s)" in log, log
     assert "starting the run" not in log and "states=0 applied=0" in log

@@ -21,6 +21,7 @@ from pathlib import Path
 
 import pytest
 import run_support
+import yaml
 
 from uvg_ros.ros import rosenv
 from uvg_ros.ros.bag import BagReader
@@ -31,9 +32,26 @@ UVG = REPO / "config" / "uvg.yaml"
 BOUND = 300.0
 
 
-def start_run(tmp_path: Path, domain: int, *extra: str) -> tuple[subprocess.Popen, Path]:
-    bag = tmp_path / "run.mcap"
-    proc = subprocess.Popen([sys.executable, "-m", "uvg_ros.cli", "run", "--params", str(UVG),
+def split_params(tmp_path: Path, split_duration: float) -> Path:
+    """config/uvg.yaml with the recorder's split_duration set (biped_file absolute)."""
+    data = yaml.safe_load(UVG.read_text())
+    data["/**"]["ros__parameters"]["biped_file"] = str(UVG.parent / "biped.yaml")
+    data["recorder"]["ros__parameters"]["split_duration"] = split_duration
+    path = tmp_path / "split.yaml"
+    path.write_text(yaml.safe_dump(data))
+    return path
+
+
+def _size(bag: Path) -> int:
+    """Bytes of the recording so far: the file, or a bag directory's .mcap files."""
+    files = sorted(bag.glob("*.mcap")) if bag.is_dir() else [bag] if bag.exists() else []
+    return sum(f.stat().st_size for f in files)
+
+
+def start_run(tmp_path: Path, domain: int, *extra: str, bag_name: str = "run.mcap",
+              params: Path = UVG) -> tuple[subprocess.Popen, Path]:
+    bag = tmp_path / bag_name
+    proc = subprocess.Popen([sys.executable, "-m", "uvg_ros.cli", "run", "--params", str(params),
                              "--steps", "20", "--bag", str(bag), "--json", *extra],
                             env=rosenv.ros_environment(domain_id=domain),
                             stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True,
@@ -56,8 +74,8 @@ def wait_until_running(proc: subprocess.Popen, bag: Path) -> dict:
                and "starting the run" in sim_log.read_text()):
         assert proc.poll() is None and time.monotonic() < end, proc.communicate()
         time.sleep(0.05)
-    size = bag.stat().st_size
-    while bag.stat().st_size == size:  # the recorder closes a chunk every 0.25 s
+    size = _size(bag)
+    while _size(bag) == size:  # the recorder closes a chunk every 0.25 s
         assert proc.poll() is None and time.monotonic() < end, proc.communicate()
         time.sleep(0.05)
     time.sleep(3.0)  # a few seconds of the run in the file
@@ -77,16 +95,59 @@ def test_a_node_killed_under_the_run_fails_it_with_one_line(tmp_path, domain_id,
         check_recovered_recording(tmp_path, bag)
 
 
+def test_a_killed_recorders_bag_directory_opens_in_rosbags_and_recovers(tmp_path, domain_id):
+    """A bag directory split every 0.25 s: after the SIGKILL, rosbags' rosbag2 reader
+    opens it as it is (every finished split: metadata.yaml lists only those), and after
+    ``uvg-ros bag recover DIR`` (in place) also the open split's flushed chunks; both
+    hold >= 80 % of the joint states and biped states the simulator published."""
+    proc, bag = start_run(tmp_path, domain_id, bag_name="run",
+                          params=split_params(tmp_path, 0.25))
+    os.kill(wait_until_running(proc, bag)["recorder"], signal.SIGKILL)
+    code, summary, _ = finish(proc)
+    assert (code, summary["problems"]) == (1, ["recorder exited early (killed by SIGKILL)"])
+    published = published_counts(bag)
+    before = rosbags_counts(bag, published)
+    assert BagReader(bag).info.truncated
+    done = subprocess.run([sys.executable, "-m", "uvg_ros.cli", "bag", "recover", str(bag)],
+                          capture_output=True, text=True, timeout=120,
+                          stdin=subprocess.DEVNULL)
+    assert done.returncode == 0 and done.stderr == "", done.stderr
+    assert done.stdout.startswith(f"{bag}: recovered ") and "run_" in done.stdout
+    after = rosbags_counts(bag, published)
+    assert not BagReader(bag).info.truncated
+    for topic, sent in published.items():
+        assert after[topic] >= before[topic] >= 0.8 * sent, (topic, before, after, published)
+
+
+def published_counts(bag: Path) -> dict:
+    """What biped_sim published, from its log's final counts: /biped_state (first sends
+    and re-sends) and /joint_states (its views)."""
+    sim_log = (bag.with_suffix(".logs") / "biped_sim.log").read_text()
+    counts = re.search(r"run ended: interrupted .*; states=(\d+) .*resends=(\d+) .*"
+                       r"views=(\d+)", sim_log)
+    return {"/biped_state": int(counts[1]) + int(counts[2]), "/joint_states": int(counts[3])}
+
+
+def rosbags_counts(path: Path, topics) -> dict:
+    """Messages per topic of ``topics`` that rosbags reads and decodes from ``path``."""
+    from rosbags.highlevel import AnyReader
+
+    with AnyReader([path]) as reader:
+        return {topic: sum(1 for conn, _, raw in reader.messages()
+                           if conn.topic == topic
+                           and reader.deserialize(raw, conn.msgtype) is not None)
+                for topic in topics}
+
+
 def check_recovered_recording(tmp_path: Path, bag: Path):
     """The killed recorder's file lacks its footer; ``uvg-ros bag recover`` rewrites it
     with every complete chunk, and rosbags reads that. The recorder closes a chunk every
     0.25 s, so what is lost is at most that, what DDS still held, and what the simulator
     sent before the launcher stopped it: at least 80 % of the states the simulator
-    published (its log's final counts) are read (issue 14's goal)."""
+    published (its log's final counts) are read (issue 14's goal), on /joint_states and
+    on /biped_state alike."""
     assert BagReader(bag).info.truncated
-    sim_log = (bag.with_suffix(".logs") / "biped_sim.log").read_text()
-    counts = re.search(r"run ended: interrupted .*; states=(\d+) .*resends=(\d+)", sim_log)
-    published = int(counts[1]) + int(counts[2])
+    published = published_counts(bag)
     out = tmp_path / "recovered.mcap"
     done = subprocess.run([sys.executable, "-m", "uvg_ros.ros.bag", "recover", str(bag),
                            "--output", str(out)], capture_output=True, text=True,
@@ -97,13 +158,10 @@ def check_recovered_recording(tmp_path: Path, bag: Path):
     states = recovered.counts["/joint_states"]
     assert done.stdout.startswith(f"{out}: recovered {sum(recovered.counts.values())} "
                                   f"messages ({states} on /joint_states) of {bag}")
-    from rosbags.highlevel import AnyReader
-
-    with AnyReader([out]) as reader:
-        readable = sum(1 for conn, _, raw in reader.messages()
-                       if conn.topic == "/joint_states"
-                       and reader.deserialize(raw, conn.msgtype) is not None)
-    assert readable == states >= 0.8 * published, (readable, published)
+    readable = rosbags_counts(out, published)
+    assert readable["/joint_states"] == states
+    for topic, sent in published.items():
+        assert readable[topic] >= 0.8 * sent, (topic, readable, published)
 
 
 def test_a_killed_simulator_fails_the_run_with_one_line(tmp_path, domain_id):

@@ -168,7 +168,7 @@ def test_a_foreign_publisher_on_effort_command_fails_the_run(tmp_path, domain_id
 
 
 def test_a_recorder_start_failure_says_why_in_one_line(tmp_path, domain_id):
-    bag_dir = tmp_path / "bags"
+    bag_dir = tmp_path / "bags.mcap"  # a single file's name (see --bag), but a directory
     bag_dir.mkdir()
     code, out, err = finish(uvg_ros_run("--params", str(UVG), "--steps", "1", "--bag",
                                         str(bag_dir), exported_domain=domain_id), 120)

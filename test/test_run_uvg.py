@@ -47,5 +47,6 @@ def test_run_matches_library_walk(tmp_path, domain_id):
     for _ in reader.messages(decode=False):
         pass
     counts = reader.info.counts
-    assert counts["/joint_states"] == graph["joint_states_published"]
+    assert counts["/joint_states"] == graph["joint_states_published"] > 0
+    assert counts["/biped_state"] == graph["biped_states_published"] > counts["/joint_states"]
     assert counts["/gait_events"] == STEPS + 1

@@ -3,9 +3,9 @@
 ``analyze(path)`` reads the bag with ``uvg_ros.ros.bag.BagReader`` and recomputes, from
 the recorded messages alone:
 
-* steps and speed, from ``/gait_events`` and the first ``/joint_states``;
+* steps and speed, from ``/gait_events`` and the first ``/biped_state``;
 * eq. 25 COT per step and in total, by running ``CotStream`` (the COT monitor's own
-  code) on ``/joint_states``, ``/applied_effort`` and the heelstrikes, and the largest
+  code) on ``/biped_state``, ``/applied_effort`` and the heelstrikes, and the largest
   difference to the monitor's recorded ``/cot_report`` figures;
 * the torso's angle range and each motor's torque range;
 * the final ``/sim_status`` and the recorder's counts.
@@ -47,23 +47,23 @@ PARTIAL = 3
 #: Metadata record of the recorder's counts; key ``received <topic>`` per recorded topic.
 RECORDER_METADATA = "uvg_ros_recorder"
 
-_JS, _AE, _GE = topics.JOINT_STATES.name, topics.APPLIED_EFFORT.name, topics.GAIT_EVENTS.name
+_BS, _AE, _GE = topics.BIPED_STATE.name, topics.APPLIED_EFFORT.name, topics.GAIT_EVENTS.name
 _CR, _SS = topics.COT_REPORT.name, topics.SIM_STATUS.name
 #: The topics the analysis reads, and what each figure is computed from.
-TOPICS = (_JS, _AE, _GE, _CR, _SS)
+TOPICS = (_BS, _AE, _GE, _CR, _SS)
 NEEDS = {
     "status": (_SS,), "status_detail": (_SS,),
     "steps": (_GE,), "end_event": (_GE,),
-    "sim_time_s": (_JS,),
-    "speed_mps": (_JS, _GE),
+    "sim_time_s": (_BS,),
+    "speed_mps": (_BS, _GE),
     # COT needs the state (power, hip x), the torques and the heelstrikes that close steps.
-    "cot": (_JS, _AE, _GE), "energy_j": (_JS, _AE, _GE), "distance_m": (_JS, _AE, _GE),
-    "per_step": (_JS, _AE, _GE),
+    "cot": (_BS, _AE, _GE), "energy_j": (_BS, _AE, _GE), "distance_m": (_BS, _AE, _GE),
+    "per_step": (_BS, _AE, _GE),
     "monitor_cot": (_CR,),
-    "monitor_max_abs_diff": (_CR, _JS, _AE, _GE),
+    "monitor_max_abs_diff": (_CR, _BS, _AE, _GE),
     # Torques are taken at the recorded states (the power plot pairs them with rates).
-    "torque_range_nm": (_AE, _JS),
-    "torso_range_deg": (_JS,),
+    "torque_range_nm": (_AE, _BS),
+    "torso_range_deg": (_BS,),
 }
 
 
@@ -91,17 +91,15 @@ def analyze(path, biped=None) -> dict:
     """Figures of one recorded run (see module docstring); raises BagError/UvgError.
     ``missing_topics`` lists what the bag lacks, ``unavailable`` the figures (None)
     that needed it."""
-    if Path(path).is_dir():
-        raise BagError(f"{path}: is a directory, not an MCAP file")
-    reader = BagReader(path)
+    reader = BagReader(path)  # a file or a bag directory
     states, efforts, events, reports, status = [], {}, [], [], None
     for m in reader.messages():
         if m.topic not in TOPICS:
             continue
         msg = m.message
-        if m.topic == _JS:
+        if m.topic == _BS:
             states.append((_ns(msg.header.stamp), list(msg.name), np.array(msg.position),
-                           np.array(msg.velocity)))
+                           np.array(msg.velocity), int(msg.stance_leg)))
         elif m.topic == _AE:
             by_name = dict(zip(msg.name, msg.effort, strict=False))
             efforts[_ns(msg.header.stamp)] = np.array([by_name.get(n, math.nan)
@@ -120,12 +118,15 @@ def analyze(path, biped=None) -> dict:
 
     # One row per distinct state, in stamp order (re-sent states share a stamp).
     seen, rows = set(), []
-    for stamp, msg_names, pos, vel in sorted(states, key=lambda s: s[0]):
+    for stamp, msg_names, pos, vel, stance in sorted(states, key=lambda s: s[0]):
         if stamp in seen:
             continue
         seen.add(stamp)
-        index = [msg_names.index(n) for n in names]
-        stance = int(round(pos[msg_names.index(topics.STANCE_NAME)]))
+        try:
+            index = [msg_names.index(n) for n in names]
+        except ValueError:
+            raise BagError(f"{reader.path}: {_BS} names {msg_names}, not the coordinates "
+                           f"{names} of {design.name}") from None
         rows.append((stamp, pos[index], vel[index], stance))
     t = np.array([r[0] for r in rows]) * 1e-9
     q = np.array([r[1] for r in rows]).reshape(-1, model.n)
@@ -240,7 +241,8 @@ def plot(result: dict, directory) -> list[Path]:
 
 
 def add_arguments(parser):
-    parser.add_argument("bag", metavar="PATH.mcap", help="recording of a run")
+    parser.add_argument("bag", metavar="PATH", help="recording of a run: an .mcap file or "
+                        "a bag directory")
     parser.add_argument("--json", action="store_true", help="print one JSON object")
     parser.add_argument("--plot", metavar="DIR", help="write phase, torque and power plots")
     parser.add_argument("--biped", metavar="FILE",

@@ -1,5 +1,10 @@
 """MCAP recordings the way rosbag2 writes them, and a reader for them (no rclpy here).
 
+Two layouts, as ``ros2 bag record`` has them: a *bag directory* (:class:`BagDirWriter`:
+``metadata.yaml`` and split files ``<name>_0.mcap``, ``<name>_1.mcap``, ..., split by
+duration or size; rosbags' and rosbag2's readers open the directory) and one MCAP file
+(:class:`BagWriter`, a path ending in ``.mcap``). :class:`BagReader` reads both.
+
 Writing (``BagWriter``): profile ``ros2``; one schema per type, encoding ``ros2msg``,
 whose text is the type's ``.msg`` file followed by each dependency as rosbag2's local
 message-definition source lays it out (a line of 80 ``=``, ``MSG: pkg/Type``, the
@@ -24,7 +29,11 @@ it reaches ``chunk_size``, 256 KiB uncompressed), so a recorder killed without w
 up to its last flush: at most the last 0.25 s before the kill is lost. Such a file has
 no summary and no footer; ``recover`` (``uvg-ros bag recover PATH``, like ``mcap
 recover``) rewrites it into a complete file that any MCAP reader (mcap, rosbags,
-Foxglove) opens.
+Foxglove) opens. In a bag directory every split but the open one is complete and
+listed in ``metadata.yaml`` (rewritten atomically after each split), so rosbag2
+readers open it as it is, losing at most the open split (``split_duration``, 5 s by
+default); ``recover DIR`` rewrites that split in place, as ``ros2 bag reindex`` does,
+and lists it, which leaves again at most the last 0.25 s lost.
 """
 
 from __future__ import annotations
@@ -39,6 +48,7 @@ from dataclasses import dataclass, field
 from functools import cached_property
 from pathlib import Path
 
+import yaml
 from mcap import records
 from mcap.exceptions import EndOfFile, McapError
 from mcap.reader import make_reader
@@ -59,6 +69,12 @@ BIPED_METADATA = "uvg_ros_biped"
 NO_FOOTER = "no footer (the writer did not finish)"
 #: rmw's "infinite" duration, as rosbag2 writes it.
 INFINITE_NS = 9223372036854775807
+#: The first bytes of every MCAP file.
+MAGIC = b"\x89MCAP0\r\n"
+#: A bag directory's index, as rosbag2 names it.
+METADATA_FILE = "metadata.yaml"
+#: rosbag2's metadata version written (Kilted's).
+METADATA_VERSION = 9
 
 
 class BagError(UvgError):
@@ -232,6 +248,177 @@ class BagWriter:
             self.closed = True
 
 
+class BagDirWriter:
+    """A bag directory as rosbag2 writes it: ``metadata.yaml`` and MCAP split files
+    ``<name>_0.mcap``, ``<name>_1.mcap``, ... (each a complete :class:`BagWriter` file
+    with its own schemas and channels). A split ends when its messages span
+    ``split_duration`` s of ``log_time`` or hold ``split_size`` bytes of message data
+    (0: no limit), as ``ros2 bag record --max-bag-duration/--max-bag-size`` do. The index
+    is rewritten (atomically) at the start, after each split and at ``close``; it lists
+    the finished splits only, so a crash leaves a directory rosbag2 readers open with
+    every finished split, and the open one is left for ``uvg-ros bag recover``. Same
+    interface as :class:`BagWriter`; ``add_metadata`` goes into the open split."""
+
+    def __init__(self, path, compression: str = "zstd", chunk_size: int = 262144,
+                 split_duration: float = 5.0, split_size: int = 0,
+                 library: str = "uvg_ros recorder"):
+        self.path = Path(path)
+        if self.path.exists() and not self.path.is_dir():
+            raise BagError(f"{self.path}: exists and is not a directory")
+        if self.path.is_dir() and ((self.path / METADATA_FILE).exists()
+                                   or any(self.path.glob("*.mcap"))):
+            raise BagError(f"{self.path}: holds a bag already; give another directory")
+        try:
+            self.path.mkdir(parents=True, exist_ok=True)
+        except OSError as err:
+            raise BagError(f"{self.path}: cannot write ({err.strerror})") from None
+        self.compression, self.chunk_size, self.library = compression, chunk_size, library
+        self.split_ns = int(split_duration * 1e9)
+        self.split_size = int(split_size)
+        self._topics: dict[str, tuple] = {}   # topic -> (type, offered QoS, hash)
+        self.counts: dict[str, int] = {}
+        self.files: list[dict] = []           # finished splits, as the index lists them
+        self.closed = False
+        self._write_index()
+        self._open_split()
+
+    # ------------------------------------------------------------------ splits
+    def _open_split(self):
+        self._split_path = self.path / f"{self.path.name}_{len(self.files)}.mcap"
+        self._split = BagWriter(self._split_path, self.compression, self.chunk_size,
+                                self.library)
+        for topic, (kind, qos, hash_string) in self._topics.items():
+            self._split.add_topic(topic, kind, qos, hash_string)
+        self._first = self._last = None  # log times in this split, ns
+        self._bytes = self._messages = 0
+
+    def _close_split(self):
+        self._split.close()
+        if self._messages or not self.files:
+            self.files.append({"path": self._split_path.name,
+                               "starting_time": {"nanoseconds_since_epoch": self._first or 0},
+                               "duration": {"nanoseconds": (self._last or 0) -
+                                            (self._first or 0)},
+                               "message_count": self._messages})
+        else:
+            self._split_path.unlink()  # an empty last split: nothing to list
+        self._write_index()
+
+    def _write_index(self):
+        write_index(self.path, self.files, {t: (kind, [_qos_v9(q) for q in qos], h)
+                                            for t, (kind, qos, h) in self._topics.items()},
+                    self._listed_counts(), self.library)
+
+    def _listed_counts(self) -> dict:
+        """Messages per topic in the finished splits."""
+        listed = dict(self.counts)
+        if not self.closed and hasattr(self, "_split"):
+            for topic, n in self._split.counts.items():
+                listed[topic] -= n
+        return listed
+
+    # ------------------------------------------------------------------ BagWriter's API
+    def add_topic(self, topic: str, type_name: str, offered_qos: list[dict] | None = None,
+                  hash_string: str | None = None) -> int:
+        if topic not in self._topics:
+            hash_string = type_hash(type_name) if hash_string is None else hash_string
+            self._topics[topic] = (type_name, list(offered_qos or []), hash_string)
+            self.counts[topic] = 0
+        kind, qos, hash_string = self._topics[topic]
+        return self._split.add_topic(topic, kind, qos, hash_string)
+
+    def has_topic(self, topic: str) -> bool:
+        return topic in self._topics
+
+    def write(self, topic: str, data: bytes, log_time: int, publish_time: int | None = None,
+              sequence: int = 0):
+        if self.closed:
+            raise BagError(f"{self.path}: closed; cannot write a message on {topic}")
+        if self._messages and (
+                (self.split_ns and log_time - self._first >= self.split_ns)
+                or (self.split_size and self._bytes >= self.split_size)):
+            self._close_split()
+            self._open_split()
+        self._split.write(topic, data, log_time, publish_time, sequence)
+        self.counts[topic] += 1
+        self._messages += 1
+        self._bytes += len(data)
+        self._first = log_time if self._first is None else min(self._first, log_time)
+        self._last = log_time if self._last is None else max(self._last, log_time)
+
+    def add_metadata(self, name: str, data: dict):
+        self._split.add_metadata(name, data)
+
+    def flush(self):
+        self._split.flush()
+
+    def close(self):
+        if not self.closed:
+            self.closed = True
+            self._close_split()
+
+
+def write_index(directory: Path, files: list[dict], topics: dict, counts: dict,
+                writer: str):
+    """A bag directory's metadata.yaml (rosbag2's version 9) listing ``files`` (entries
+    {path, starting_time, duration, message_count}) and ``topics`` {name: (type, offered
+    QoS as version 9 lists it, type hash)} with ``counts``; written to a temporary file
+    and renamed over the old one, so a reader never sees half of it."""
+    used = [f for f in files if f["message_count"]]
+    starts = [f["starting_time"]["nanoseconds_since_epoch"] for f in used]
+    ends = [f["starting_time"]["nanoseconds_since_epoch"] + f["duration"]["nanoseconds"]
+            for f in used]
+    info = {
+        "version": METADATA_VERSION, "storage_identifier": "mcap",
+        "duration": {"nanoseconds": max(ends) - min(starts) if starts else 0},
+        "starting_time": {"nanoseconds_since_epoch": min(starts) if starts else 0},
+        "message_count": sum(counts.get(t, 0) for t in topics),
+        "topics_with_message_count": [
+            {"topic_metadata": {"name": topic, "type": kind, "serialization_format": "cdr",
+                                "offered_qos_profiles": qos,
+                                "type_description_hash": hash_string},
+             "message_count": counts.get(topic, 0)}
+            for topic, (kind, qos, hash_string) in topics.items()],
+        "compression_format": "", "compression_mode": "",
+        "relative_file_paths": [f["path"] for f in files],
+        "files": files,
+        "custom_data": {"writer": writer},
+        "ros_distro": "kilted",
+    }
+    text = yaml.safe_dump({"rosbag2_bagfile_information": info}, sort_keys=False)
+    tmp = Path(directory) / f".{METADATA_FILE}.tmp"
+    tmp.write_text(text)
+    os.replace(tmp, Path(directory) / METADATA_FILE)
+
+
+def _qos_v9(profile: dict) -> dict:
+    """A plain QoS dict (``qos_yaml``'s input) as rosbag2's metadata version 9 lists it."""
+    def duration(ns):
+        ns = INFINITE_NS if ns is None or ns >= INFINITE_NS or ns < 0 else int(ns)
+        return {"sec": ns // 1_000_000_000, "nsec": ns % 1_000_000_000}
+
+    return {"history": profile.get("history", "keep_last"),
+            "depth": int(profile.get("depth", 0)),
+            "reliability": profile.get("reliability", "reliable"),
+            "durability": profile.get("durability", "volatile"),
+            "deadline": duration(profile.get("deadline")),
+            "lifespan": duration(profile.get("lifespan")),
+            "liveliness": profile.get("liveliness", "automatic"),
+            "liveliness_lease_duration": duration(profile.get("liveliness_lease_duration")),
+            "avoid_ros_namespace_conventions":
+                bool(profile.get("avoid_ros_namespace_conventions"))}
+
+
+def open_writer(path, compression: str = "zstd", chunk_size: int = 262144,
+                split_duration: float = 5.0, split_size: int = 0):
+    """The writer for ``path``: one MCAP file when it ends in ``.mcap``
+    (:class:`BagWriter`), else a bag directory (:class:`BagDirWriter`)."""
+    path = Path(path)
+    if path.suffix == ".mcap":
+        return BagWriter(path, compression, chunk_size)
+    return BagDirWriter(path, compression, chunk_size, split_duration, split_size)
+
+
 # --------------------------------------------------------------------------- reading
 
 
@@ -270,8 +457,8 @@ class BagInfo:
 _READ_ERRORS = (McapError, ValueError, EOFError, OSError, struct.error)
 
 
-class BagReader:
-    """One recording: ``messages()`` in file order, ``info`` its statistics."""
+class McapFile:
+    """One MCAP file: ``messages()`` in file order, ``info`` its statistics."""
 
     def __init__(self, path):
         self.path = Path(path)
@@ -279,7 +466,7 @@ class BagReader:
             raise BagError(f"{self.path}: no such file")
         with open(self.path, "rb") as f:
             head = f.read(8)
-        if head != b"\x89MCAP0\r\n":
+        if head != MAGIC:
             raise BagError(f"{self.path}: not an MCAP file")
 
     @cached_property
@@ -387,6 +574,92 @@ class BagReader:
         return BagInfo(header.profile, header.library, channels, metadata, counts)
 
 
+class BagReader:
+    """A recording: one MCAP file, or a bag directory as rosbag2 writes it
+    (``metadata.yaml`` and its split files, :class:`BagDirWriter`). ``messages()`` in
+    order (split by split, each in file order), ``info`` the statistics of all of it.
+
+    A directory's splits are those ``metadata.yaml`` lists, then any ``.mcap`` file in it
+    that the index does not list yet (the split open when a recorder was killed), in
+    split order; such a split is read up to its last complete chunk, and ``info`` says
+    the recording is truncated."""
+
+    def __init__(self, path):
+        self.path = Path(path)
+        self.unlisted: list[Path] = []  # a directory's splits its index does not list
+        if self.path.is_dir():
+            self.files = [McapFile(f) for f in bag_files(self.path)]
+            listed = (read_metadata(self.path) or {}).get("relative_file_paths", [])
+            self.unlisted = [f.path for f in self.files if f.path.name not in listed]
+        else:
+            self.files = [McapFile(self.path)]
+
+    @cached_property
+    def info(self) -> BagInfo:
+        if len(self.files) == 1 and not self.path.is_dir():
+            return self.files[0].info
+        infos = [f.info for f in self.files]
+        channels, metadata, counts = {}, {}, {}
+        for i in infos:
+            for topic, channel in i.channels.items():
+                channels.setdefault(topic, channel)
+            metadata.update(i.metadata)
+            for topic, n in i.counts.items():
+                counts[topic] = counts.get(topic, 0) + n
+        problems = [f"{f.path.name}: {i.problem}" if i.problem else
+                    f"{f.path.name}: not in {METADATA_FILE} (the writer did not finish)"
+                    for f, i in zip(self.files, infos, strict=True)
+                    if i.problem or f.path in self.unlisted]
+        return BagInfo(infos[0].profile, infos[0].library, channels, metadata, counts,
+                       bool(problems), "; ".join(problems))
+
+    def messages(self, topics=None, decode: bool = True) -> Iterator[BagMessage]:
+        for f in self.files:
+            yield from f.messages(topics, decode)
+
+
+def _split_index(path: Path) -> tuple:
+    """Sort key of a split file ``<name>_<N>.mcap``: N, then the name."""
+    stem, _, index = path.stem.rpartition("_")
+    return (int(index), stem) if index.isdigit() else (-1, path.stem)
+
+
+def read_metadata(directory: Path) -> dict | None:
+    """The ``rosbag2_bagfile_information`` of a bag directory's metadata.yaml; None when
+    there is none; BagError when it is not rosbag2's."""
+    index = Path(directory) / METADATA_FILE
+    if not index.is_file():
+        return None
+    try:
+        data = yaml.safe_load(index.read_text())
+        info = data["rosbag2_bagfile_information"]
+        info["relative_file_paths"] = list(info.get("relative_file_paths") or [])
+    except (OSError, yaml.YAMLError, KeyError, TypeError) as err:
+        raise BagError(f"{index}: not a rosbag2 metadata file ({type(err).__name__})") \
+            from None
+    return info
+
+
+def bag_files(directory: Path) -> list[Path]:
+    """The MCAP files of bag directory ``directory`` in order: those its metadata.yaml
+    lists, then the .mcap files it does not list (see :class:`BagReader`)."""
+    directory = Path(directory)
+    info = read_metadata(directory)
+    listed = [directory / Path(p).name for p in (info or {}).get("relative_file_paths", [])]
+    missing = [p.name for p in listed if not p.is_file()]
+    if missing:
+        raise BagError(f"{directory}: {METADATA_FILE} lists files that are not there: "
+                       f"{', '.join(missing)}")
+    others = sorted((p for p in directory.glob("*.mcap") if p not in listed), key=_split_index)
+    if info is None and not others:
+        raise BagError(f"{directory}: not a bag directory (no {METADATA_FILE}, no .mcap "
+                       "file)")
+    files = listed + others
+    if not files:
+        raise BagError(f"{directory}: the bag holds no file yet")
+    return files
+
+
 def _check_profile(path: Path, profile: str):
     if profile != "ros2":
         raise BagError(f"{path}: MCAP profile {profile!r}, not a ROS 2 recording ('ros2')")
@@ -410,8 +683,11 @@ def recover(path, output=None) -> dict:
     counts {topic: n}, problem (how the source ended, '' if complete)}."""
     source = Path(path)
     if source.is_dir():
-        raise BagError(f"{source}: is a directory, not an MCAP file")
-    reader = BagReader(source)
+        if output is not None:
+            raise BagError(f"{source}: a bag directory is recovered in place (as ros2 bag "
+                           "reindex does); --output is for single files")
+        return recover_directory(source)
+    reader = McapFile(source)
     out = Path(output) if output is not None else default_recovered_path(source)
     if out.exists():
         raise BagError(f"{out}: exists already; give another --output")
@@ -455,9 +731,55 @@ def recover(path, output=None) -> dict:
             "counts": counts, "problem": end.get("problem", "")}
 
 
+#: What a recovered split's unfinished original is renamed to (no longer a ``.mcap``).
+UNFINISHED_SUFFIX = ".unfinished"
+
+
+def recover_directory(directory: Path) -> dict:
+    """Recover bag directory ``directory`` in place: each split without its footer (the
+    one open when the recorder died) is rewritten by :func:`recover` into a complete
+    file under its own name (the original kept as ``<name>.mcap.unfinished``), and
+    metadata.yaml is rewritten to list every split. Returns what :func:`recover` does,
+    for the whole directory."""
+    files = bag_files(directory)
+    listed = (read_metadata(directory) or {}).get("relative_file_paths", [])
+    problems, counts = [], {}
+    entries, topics = [], {}
+    for path in files:
+        problem = McapFile(path).info.problem
+        if not problem and path.name not in listed:
+            problems.append(f"{path.name} was complete but not in {METADATA_FILE}")
+        if problem:
+            problems.append(f"{path.name} ended in {problem}")
+            work = path.with_name(path.name + ".recovering")
+            work.unlink(missing_ok=True)
+            recover(path, work)
+            os.replace(path, path.with_name(path.name + UNFINISHED_SUFFIX))
+            os.replace(work, path)
+        split = McapFile(path)
+        times = [m.log_time for m in split.messages(decode=False)]
+        for topic, (kind, meta) in split.info.channels.items():
+            qos = yaml.safe_load(meta.get("offered_qos_profiles") or "[]") or []
+            topics.setdefault(topic, (kind, qos, meta.get("topic_type_hash", "")))
+        for topic, n in split.info.counts.items():
+            counts[topic] = counts.get(topic, 0) + n
+        entries.append({"path": path.name,
+                        "starting_time": {"nanoseconds_since_epoch": min(times, default=0)},
+                        "duration": {"nanoseconds": max(times, default=0) -
+                                     min(times, default=0)},
+                        "message_count": len(times)})
+    write_index(directory, entries, topics, counts, "uvg_ros bag recover")
+    return {"output": str(directory), "source": str(directory),
+            "messages": sum(counts.values()), "counts": counts, "problem": "; ".join(problems),
+            "directory": True}
+
+
 def recover_summary(result: dict) -> str:
     """The one line ``uvg-ros bag recover`` prints."""
-    how = f"it ended in {result['problem']}" if result["problem"] else "it was complete"
+    if result.get("directory"):
+        how = result["problem"] if result["problem"] else "every split was complete"
+    else:
+        how = f"it ended in {result['problem']}" if result["problem"] else "it was complete"
     return (f"{result['output']}: recovered {result['messages']} messages "
             f"({result['counts'].get('/joint_states', 0)} on /joint_states) of "
             f"{result['source']}; {how}")
@@ -469,13 +791,16 @@ def recover_summary(result: dict) -> str:
 def add_arguments(parser):
     """``uvg-ros bag``'s subcommands (the CLI registers this with ``run``)."""
     sub = parser.add_subparsers(dest="bag_command", metavar="ACTION", required=True)
-    p = sub.add_parser("recover", help="make a readable MCAP file of a killed recorder's "
+    p = sub.add_parser("recover", help="make a readable recording of a killed recorder's "
                        "output (every complete chunk)",
                        description="Rewrite an MCAP file without summary or footer (a "
-                       "recorder killed mid-run) into a complete one.")
-    p.add_argument("bag", metavar="PATH.mcap", help="the unfinished recording")
+                       "recorder killed mid-run) into a complete one; in a bag directory, "
+                       "each such split, in place, and its metadata.yaml.")
+    p.add_argument("bag", metavar="PATH", help="the unfinished recording: an .mcap file or "
+                   "a bag directory")
     p.add_argument("--output", metavar="FILE",
-                   help="file to write (default: <stem>.recovered.mcap beside PATH)")
+                   help="file to write (default: <stem>.recovered.mcap beside PATH; single "
+                   "files only)")
 
 
 def run(args) -> int:

@@ -46,8 +46,10 @@ import signal
 import subprocess
 import sys
 import time
+from contextlib import ExitStack
 from pathlib import Path
 
+from uvg_ros import progress
 from uvg_ros.errors import UvgError
 from uvg_ros.io.jsonsafe import plain
 from uvg_ros.model import params as biped_params
@@ -90,7 +92,9 @@ def add_arguments(parser):
     parser.add_argument("--steps", type=int, metavar="N", default=None,
                         help="heelstrikes to simulate (default: the file's biped_sim.steps)")
     parser.add_argument("--bag", metavar="PATH",
-                        help="MCAP file to write (default: bags/<params>-<time>.mcap)")
+                        help="where to record: a bag directory (rosbag2's layout: "
+                             "metadata.yaml and split .mcap files), one MCAP file if PATH "
+                             "ends in .mcap (default: the directory bags/<params>-<time>)")
     parser.add_argument("--timeout", type=float, metavar="S", default=600.0,
                         help="wall-clock limit of the whole run (default 600 s)")
     parser.add_argument("--domain", type=int, metavar="N", default=None,
@@ -125,7 +129,7 @@ def run(args) -> int:
             print(f"live view: ws://{LIVE_HOST}:{description.live_port} (Foxglove: Open "
                   "connection -> Foxglove WebSocket)", flush=True)
         launch = Launch(description, domain, args.timeout)
-        if not args.json:  # what biped_sim does before the run starts (code generation)
+        if not args.json and not progress.quiet():  # biped_sim's start-up (code generation)
             launch.progress = lambda line: print(f"biped_sim: {line}", file=sys.stderr,
                                                  flush=True)
         summary = launch.execute()
@@ -216,6 +220,9 @@ class Launch:
                            for t in topics.ALL}
         self.progress = None          # callable(line) for biped_sim's start-up log lines
         self._progress_at = 0         # bytes of its log shown so far
+        self.run_started = False      # biped_sim logged "starting the run"
+        self.walk: progress.Progress | None = None  # the walk's progress, once it runs
+        self._walk_stack = ExitStack()
 
     # ------------------------------------------------------------------ processes
     def start(self, node: NodeLaunch, env: dict):
@@ -271,7 +278,10 @@ class Launch:
                 for node in self.description.nodes:
                     self.start(node, env)
                 self.record_pids()
-                outcome = self._wait(listener, started)
+                try:
+                    outcome = self._wait(listener, started)
+                finally:
+                    self._end_walk()
                 self._check_graph(listener, final=True)
                 sim_code = self.stop("biped_sim")
                 listener.spin_until(self._final_status, 2.0)
@@ -315,12 +325,39 @@ class Launch:
                 self._check_graph(listener)
                 self._show_progress()
                 checked = now
+            self.report_walk()
             if now - started > self.timeout:
                 return f"the run took longer than --timeout {self.timeout:g} s"
 
+    def report_walk(self):
+        """The walk's progress (``uvg_ros.progress``: a live line on a terminal, plain
+        lines otherwise, nothing when quiet): steps done of those requested, from the
+        heelstrikes on /gait_events and the periodic /sim_status, once biped_sim has
+        started the run (its start-up lines come first)."""
+        st = self.status
+        if not (self.run_started or self.heelstrikes):
+            return
+        if self.walk is None:
+            steps = self.run_file.values["biped_sim"]["steps"]
+            self.walk = self._walk_stack.enter_context(
+                progress.bar("uvg-ros run", total=steps or None, unit="steps"))
+        done = max(self.heelstrikes, int(st.steps_completed) if st is not None else 0)
+        detail = f"{float(st.sim_time):.2f} s simulated" if st is not None else ""
+        if st is not None and st.status != "running":
+            detail += f", {st.status}"
+        self.walk.update(done, detail)
+
+    def _end_walk(self):
+        """Close the walk's progress (its final line, if it showed any)."""
+        if self.walk is not None:
+            self.report_walk()
+        self._walk_stack.close()
+        self.walk = None
+
     def _show_progress(self):
-        """biped_sim's INFO lines up to "starting the run", through ``progress``."""
-        if self.progress is None:
+        """biped_sim's INFO lines up to "starting the run", through ``progress``; notes
+        when the run has started (``run_started``)."""
+        if self.run_started:
             return
         try:
             with open(self.logs / "biped_sim.log", "rb") as log:
@@ -333,9 +370,10 @@ class Launch:
         for line in complete.splitlines():
             match = _LOG_PREFIX.match(line)
             if match and match["level"] == "INFO":
-                self.progress(line[match.end():])
+                if self.progress is not None:
+                    self.progress(line[match.end():])
                 if "starting the run" in line:
-                    self.progress = None
+                    self.run_started = True
                     return
 
     def _check_graph(self, listener, final: bool = False):
@@ -373,11 +411,13 @@ class Launch:
         counts = _recorded_counts(self.bag)
         # Only a final status counts what was sent in all (a periodic one is a snapshot).
         final = st is not None and st.status != "running"
-        published = _published_states(st.detail) if final else None
+        published = _detail_count(st.detail, "views") if final else None
         recorded = counts.get(topics.JOINT_STATES.name) if counts else None
+        states = {"published": _published_states(st.detail) if final else None,
+                  "recorded": counts.get(topics.BIPED_STATE.name) if counts else None}
         r = self.report
         lost = published - recorded if published is not None and recorded is not None else None
-        problems = self._problems(outcome, status, codes, st, recorded, published)
+        problems = self._problems(outcome, status, codes, st, recorded, published, states)
         if status == "done" and problems:
             status = "failed"
         return {
@@ -394,11 +434,12 @@ class Launch:
                                 st.detail if st is not None else ""),
             "layout": "composed" if self.description.composed else "separate",
             "startup_s": _startup(st.detail if st is not None else ""),
-            "bag": str(self.bag) if self.bag.is_file() else None,
+            "bag": str(self.bag) if self.bag.exists() else None,
             "logs": str(self.logs),
             "recorded": counts,
             "joint_states_published": published,
             "joint_states_lost": lost,
+            "biped_states_published": states["published"],
             "exit_codes": codes,
             "controller": self.run_file.controller,
             "params": str(self.run_file.path),
@@ -406,7 +447,8 @@ class Launch:
             "wall_time_s": wall,
         }
 
-    def _problems(self, outcome, status, codes, st, recorded, published) -> list[str]:
+    def _problems(self, outcome, status, codes, st, recorded, published,
+                  states) -> list[str]:
         """Why the run is not to be trusted (or not done), one line each."""
         problems = [outcome] if outcome and not self.stop_signal else []
         for node, code in codes.items():
@@ -431,12 +473,15 @@ class Launch:
         if foreign:
             problems.append(f"biped_sim rejected {foreign} effort command(s) from publishers "
                             "that are not the run's controller")
-        if recorded is not None and published is not None and recorded != published:
-            problems.append(f"joint states lost: {recorded} recorded of {published} published"
-                            if recorded < published else
-                            f"more joint states recorded ({recorded}) than biped_sim "
-                            f"published ({published}): another publisher")
-        elif recorded is None and not problems and status != "interrupted":
+        for what, got, sent in (("joint states", recorded, published),
+                                ("biped states", states["recorded"], states["published"])):
+            if got is None or sent is None or got == sent:
+                continue
+            problems.append(f"{what} lost: {got} recorded of {sent} published"
+                            if got < sent else
+                            f"more {what} recorded ({got}) than biped_sim published "
+                            f"({sent}): another publisher")
+        if recorded is None and not problems and status != "interrupted":
             problems.append(f"no complete recording in {self.bag}")
         return problems
 
@@ -506,14 +551,15 @@ def _speed(report, periods: dict) -> float:
 
 
 def _published_states(detail: str) -> int | None:
-    """States sent by biped_sim (first sends + re-sends), from its SimStatus detail."""
+    """/biped_state messages sent by biped_sim (first sends + re-sends), from its
+    SimStatus detail."""
     states = _detail_count(detail, "states")
     return None if states is None else states + (_detail_count(detail, "resends") or 0)
 
 
 def _recorded_counts(bag: Path) -> dict | None:
     """Messages per topic in the bag (None if there is no complete, readable file)."""
-    if not bag.is_file():
+    if not bag.exists():
         return None
     try:
         info = BagReader(bag).info

@@ -5,9 +5,10 @@ one channel per forwarded topic, each as the recording holds it: the topic's nam
 schema ``ros2msg`` (the type's ``.msg`` text with its dependencies,
 ``uvg_ros.ros.bag.message_definition``) and CDR messages forwarded byte for byte. So
 one layout (:func:`layout`, checked in as ``config/foxglove/uvg_live.json``) serves a
-live run and its bag alike: the stick figure (``/biped_markers``, 3D panel), joint
-angles (``/joint_states`` positions), motor torques (``/applied_effort``), COT
-(``/cot_report``) and the run's status (``/sim_status``).
+live run and its bag alike: the stick figure (``/biped_markers``) and the floating base
+(``/base_pose``) in the 3D panel, joint angles and motor torques (``/joint_states``
+positions and efforts: the motor joints and the torso), COT (``/cot_report``) and the
+run's status (``/sim_status``).
 
     python -m uvg_ros.ros.live > config/foxglove/uvg_live.json   # rewrite the layout
 """
@@ -26,11 +27,11 @@ from uvg_ros.ros.bag import message_definition
 from uvg_ros.ros.run_description import LIVE_HOST
 
 #: What the live view forwards, in layout order.
-FORWARDED = (topics.MARKERS, topics.JOINT_STATES, topics.APPLIED_EFFORT, topics.COT_REPORT,
+FORWARDED = (topics.MARKERS, topics.JOINT_STATES, topics.BASE_POSE, topics.COT_REPORT,
              topics.SIM_STATUS)
-#: Joint angles plotted: the motor coordinates, by index into /joint_states.position
-#: (the coordinates come first, in model order: topics.py's convention).
-JOINT_INDEX = {name: COORDINATES.index(name) for name in MOTOR_NAMES}
+#: Joints plotted, by index into /joint_states (topics.joint_names: the motor joints,
+#: then the torso of the active biped).
+JOINT_INDEX = {name: i for i, name in enumerate(topics.joint_names(len(COORDINATES)))}
 
 
 class LiveServer:
@@ -69,14 +70,15 @@ def layout() -> fl.Layout:
     """Stick figure left; joint angles, torques and COT right; status below the figure."""
     angles = [fl.PlotSeries(value=f"{topics.JOINT_STATES.name}.position[{i}]", label=name)
               for name, i in JOINT_INDEX.items()]
-    torques = [fl.PlotSeries(value=f"{topics.APPLIED_EFFORT.name}.effort[{i}]", label=name)
+    torques = [fl.PlotSeries(value=f"{topics.JOINT_STATES.name}.effort[{i}]", label=name)
                for i, name in enumerate(MOTOR_NAMES)]
     cot = [fl.PlotSeries(value=f"{topics.COT_REPORT.name}.cumulative_cot",
                          label="cumulative COT"),
            fl.PlotSeries(value=f"{topics.COT_REPORT.name}.step_cot", label="step COT")]
     figure = fl.ThreeDeePanel(title="biped", config=fl.ThreeDeeConfig(
-        fixed_frame=topics.GROUND_FRAME, follow_mode="follow-none",
-        topics={topics.MARKERS.name: fl.BaseRendererRosMarkerTopicSettings(visible=True)}))
+        fixed_frame=topics.FIXED_FRAME, follow_mode="follow-none",
+        topics={topics.MARKERS.name: fl.BaseRendererRosMarkerTopicSettings(visible=True),
+                topics.BASE_POSE.name: fl.BaseRendererPoseTopicSettings(visible=True)}))
     status = fl.RawMessagesPanel(title="status", config=fl.RawMessagesConfig(
         topic_path=topics.SIM_STATUS.name))
 

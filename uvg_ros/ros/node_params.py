@@ -169,20 +169,24 @@ BIPED_SIM = (
           "state until the first command arrives", range=(0.01, 60.0)),
     Param("wait_for_subscribers", "string_array", [], "before the first state, wait until "
           "each listed topic has that many subscribers: entries '/topic=N', e.g. "
-          "'/joint_states=3'; empty: start at once"),
+          "'/biped_state=3'; empty: start at once"),
     Param("marker_period", "double", 0.02, "simulated time (s) between stick-figure "
           "markers; 0 = none", range=(0.0, 60.0)),
     Param("clock_period", "double", 0.0, "lockstep: simulated time (s) between /clock "
           "messages; 0 = with every state (realtime publishes none: the wall clock is the "
           "run's clock)", range=(0.0, 60.0)),
+    Param("views_period", "double", 0.01, "simulated time (s) between the standard views "
+          "of the state (/joint_states, /base_pose, /base_twist); 0 = with every state "
+          "(/biped_state, the controllers' message, always comes with every state)",
+          range=(0.0, 60.0)),
     Param("status_period", "double", 0.5, "wall time (s) between SimStatus messages",
           range=(0.01, 3600.0)),
 )
 
-#: A controller subscribes to /joint_states only once its own publishers have these
+#: A controller subscribes to /biped_state only once its own publishers have these
 #: subscribers, so whoever records its commands hears the first one (uvg-ros run sets it).
 CONTROLLER_WAIT_FOR = Param(
-    "wait_for_subscribers", "string_array", [], "before subscribing to /joint_states, "
+    "wait_for_subscribers", "string_array", [], "before subscribing to /biped_state, "
     "wait until each listed topic of this node has that many subscribers: entries "
     "'/topic=N', e.g. '/effort_command=2'; empty: subscribe at once")
 
@@ -244,14 +248,21 @@ RECORDER = (
     EXECUTOR,
     Param("biped_file", "string", "", "biped design to store in the recording (metadata "
           "uvg_ros_biped) so it can be analysed offline; empty: none"),
-    Param("bag_path", "string", "", "MCAP file to write; empty: bags/run-<time>.mcap in "
-          "the working directory"),
+    Param("bag_path", "string", "", "where to record: a bag directory (metadata.yaml and "
+          "split .mcap files, as rosbag2 writes it), or one MCAP file when the name ends in "
+          ".mcap; empty: the directory bags/run-<time> in the working directory"),
     Param("topics", "string_array", [t.name for t in topics.ALL],
           "topics to record: '/name' (a topic of the stack) or '/name:pkg/msg/Type'"),
     Param("compression", "string", "zstd", "chunk compression",
           choices=("none", "lz4", "zstd")),
-    Param("chunk_size", "int", 262144, "MCAP chunk size (bytes); a crash loses at most "
-          "the last chunk", range=(1024, 1 << 30)),
+    Param("chunk_size", "int", 262144, "MCAP chunk size (bytes, uncompressed); a chunk "
+          "also ends at every flush (0.25 s)", range=(1024, 1 << 30)),
+    Param("split_duration", "double", 5.0, "bag directory: a split file ends when its "
+          "messages span this many seconds of receive time (0: no limit); a killed "
+          "recorder loses at most the open split (uvg-ros bag recover saves its flushed "
+          "chunks)", range=(0.0, 86400.0)),
+    Param("split_size", "int", 0, "bag directory: a split file also ends at this many "
+          "bytes of message data (0: no limit)", range=(0, 1 << 40)),
     Param("qos_depth", "int", 1000, "keep-last depth of each recording subscription",
           range=(1, 1_000_000)),
 )

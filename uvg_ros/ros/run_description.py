@@ -50,7 +50,8 @@ ENDS_RUN = "biped_sim"
 #: The executable of the composed control loop (biped_sim + the controller).
 CONTROL_LOOP = "control_loop"
 #: biped_sim's topics, in the order of its ``wait_for_subscribers`` entries.
-SIM_TOPICS = tuple(t.name for t in (topics.JOINT_STATES, topics.APPLIED_EFFORT,
+SIM_TOPICS = tuple(t.name for t in (topics.BIPED_STATE, topics.JOINT_STATES,
+                                    topics.BASE_POSE, topics.BASE_TWIST, topics.APPLIED_EFFORT,
                                     topics.GAIT_EVENTS, topics.SIM_STATUS, topics.CLOCK,
                                     topics.MARKERS))
 #: A controller's topics, in the order of its ``wait_for_subscribers`` entries.
@@ -58,12 +59,12 @@ CONTROLLER_TOPICS = (topics.EFFORT_COMMAND.name, topics.DIAGNOSTICS.name)
 #: Topics each node subscribes to (the recorder's come from its ``topics`` parameter).
 SUBSCRIBES = {
     ENDS_RUN: (topics.EFFORT_COMMAND.name,),
-    "uvg_controller": (topics.JOINT_STATES.name,),
-    "nmpc_controller": (topics.JOINT_STATES.name,),
-    "cot_monitor": (topics.JOINT_STATES.name, topics.APPLIED_EFFORT.name,
+    "uvg_controller": (topics.BIPED_STATE.name,),
+    "nmpc_controller": (topics.BIPED_STATE.name,),
+    "cot_monitor": (topics.BIPED_STATE.name, topics.APPLIED_EFFORT.name,
                     topics.GAIT_EVENTS.name),
     LISTENER: (topics.SIM_STATUS.name, topics.COT_REPORT.name, topics.GAIT_EVENTS.name),
-    LIVE_VIEW: (topics.JOINT_STATES.name, topics.APPLIED_EFFORT.name, topics.MARKERS.name,
+    LIVE_VIEW: (topics.MARKERS.name, topics.JOINT_STATES.name, topics.BASE_POSE.name,
                 topics.COT_REPORT.name, topics.SIM_STATUS.name),
 }
 
@@ -153,7 +154,7 @@ def describe_run(params, *, steps: int | None = None, bag=None, live_port: int |
     """The run of parameter file ``params`` (ParameterError if it is wrong).
 
     ``steps``, ``mode`` and ``bag`` replace the file's biped_sim.steps, biped_sim.mode
-    and recorder.bag_path (default bag: ``bags/<file stem>-<now>.mcap``); ``compose``
+    and recorder.bag_path (default bag: the directory ``bags/<file stem>-<now>``); ``compose``
     (not None) the file's ``compose``; ``live_port`` adds the live view serving on
     127.0.0.1:<port>; ``launcher_listens``: ``uvg-ros run``'s listener is one more
     subscriber biped_sim waits for; ``domain_id`` sets ROS_DOMAIN_ID."""
@@ -169,7 +170,7 @@ def describe_run(params, *, steps: int | None = None, bag=None, live_port: int |
     run_file = check_run_file(params, overrides, compose)
     biped_file = _data_file(run_file, "biped_sim", "biped_file", "")
     bag_path = run_file.values["recorder"]["bag_path"] or \
-        f"bags/{run_file.path.stem}-{(now or datetime.now()):%Y%m%d-%H%M%S}.mcap"
+        f"bags/{run_file.path.stem}-{(now or datetime.now()):%Y%m%d-%H%M%S}"
     bag_path = Path(bag_path).expanduser().resolve()
 
     names = list(run_file.nodes)

@@ -7,17 +7,30 @@ QoS in plain words: every topic is *reliable*, history *keep last* with the dept
 given; ``latched`` topics are *transient local* (a late subscriber gets the last
 message), all others *volatile*.
 
-Joint-state convention on ``/joint_states`` (``sensor_msgs/JointState``):
+The state of the biped travels twice, once for the control loop and once as standard
+messages for tools (the reasons: ``docs/ros_graph.md``, "State messages"):
 
-* ``name``: the model's generalised coordinates, ``uvg_ros.model.names.coordinate_names``
-  (``hip_x, hip_y, leg1_hip, leg1_knee, leg2_hip, leg2_knee[, torso]``), then the
-  discrete entry ``stance_leg`` (position 1.0 or 2.0, velocity and effort 0), so a state
-  is complete in one message (a controller needs the stance leg with q and dq);
-* ``position`` q (m, rad), ``velocity`` dq (m/s, rad/s);
-* ``effort``: the generalised forces ``B tau`` (N, N m) of the motor torques held over
-  the control period that *ended* at this state (zeros for the first state);
-* ``header.stamp``: simulation time of the state (ns), unique per state: it is the
-  key a controller echoes in ``EffortCommand.header.stamp``.
+* ``/biped_state`` (``uvg_ros_msgs/BipedState``), the control loop's: the full hybrid
+  state in one message, so a controller answers one message per period. ``name`` the
+  model's generalised coordinates, ``uvg_ros.model.names.coordinate_names``
+  (``hip_x, hip_y, leg1_hip, leg1_knee, leg2_hip, leg2_knee[, torso]``), ``position`` q
+  (m, rad), ``velocity`` dq, ``stance_leg`` 1 or 2, ``seq`` the state's index.
+  ``header.stamp``: simulation time of the state (ns), unique per state: the key a
+  controller echoes in ``EffortCommand.header.stamp``.
+* ``/joint_states`` (``sensor_msgs/JointState``), as a robot reports its joints: the four
+  motor joints (``uvg_ros.model.names.MOTOR_NAMES``) and, on the active biped, the
+  ``torso`` (:func:`joint_view`). A motor joint's position and velocity are the relative
+  angle the motor turns (``BipedModel.joint_rates``: hip = femur minus torso, knee =
+  knee flexion), its ``effort`` the motor torque held over the control period that
+  *ended* at this state (zeros for the first state), so effort x velocity is the
+  motor's power. ``torso`` is the torso's angle from the horizontal, the joint from the
+  base frame (which keeps the fixed frame's orientation) to the torso; effort 0 (no
+  motor acts on it alone). ``header.frame_id``: :data:`BASE_FRAME`.
+* ``/base_pose`` (``geometry_msgs/PoseStamped``, frame :data:`FIXED_FRAME`) and
+  ``/base_twist`` (``geometry_msgs/TwistStamped``, frame :data:`BASE_FRAME`, whose
+  axes are the fixed frame's): the floating base, the hip point, at (hip_x, 0, hip_y)
+  with identity orientation (nav_msgs/Odometry, which would carry both, is not
+  installed). All three carry the same stamp as the ``/biped_state`` they mirror.
 
 Motor names in ``EffortCommand.name``: ``uvg_ros.model.names.MOTOR_NAMES``, the
 coordinates the four motors drive (``BipedModel.actuation`` column order).
@@ -28,11 +41,18 @@ from __future__ import annotations
 
 from dataclasses import dataclass
 
-#: The discrete entry appended to the coordinates in every JointState.
-STANCE_NAME = "stance_leg"
-#: Frame of all geometry the simulator publishes: x along the ground in the walking
-#: direction, z along the ground normal (the model's y), y out of the walking plane.
-GROUND_FRAME = "ground"
+import numpy as np
+
+from uvg_ros.model.names import MOTOR_NAMES, TORSO
+
+#: The fixed frame of all geometry the simulator publishes (REP 105's world-fixed
+#: ``odom``): x along the ground in the walking direction, z along the ground normal (the
+#: model's y), y out of the walking plane.
+FIXED_FRAME = "odom"
+#: The floating base's frame: at the hip point, with the fixed frame's axes.
+BASE_FRAME = "hip"
+#: The joint of /joint_states besides the motors' (active biped only).
+TORSO_JOINT = "torso"
 
 
 @dataclass(frozen=True)
@@ -54,10 +74,19 @@ class Topic:
         return self.type.split("/")[-1]
 
 
+#: How often the standard views of the state come (biped_sim's views_period).
+VIEWS_RATE = "every views_period s of sim time (100 Hz), after its /biped_state"
+BIPED_STATE = Topic("/biped_state", "uvg_ros_msgs/msg/BipedState", "biped_sim",
+                    "controller, cot_monitor", "one per control period (lockstep: per "
+                    "reply); the first re-sent until answered")
 JOINT_STATES = Topic("/joint_states", "sensor_msgs/msg/JointState", "biped_sim",
-                     "controller, cot_monitor", "one per control period (lockstep: per reply)")
+                     "live_view, Foxglove / RViz", VIEWS_RATE)
+BASE_POSE = Topic("/base_pose", "geometry_msgs/msg/PoseStamped", "biped_sim",
+                  "live_view, Foxglove / RViz", VIEWS_RATE)
+BASE_TWIST = Topic("/base_twist", "geometry_msgs/msg/TwistStamped", "biped_sim",
+                   "Foxglove / RViz", VIEWS_RATE)
 EFFORT_COMMAND = Topic("/effort_command", "uvg_ros_msgs/msg/EffortCommand", "controller",
-                       "biped_sim", "one per joint state received")
+                       "biped_sim", "one per biped state received")
 APPLIED_EFFORT = Topic("/applied_effort", "uvg_ros_msgs/msg/EffortCommand", "biped_sim",
                        "cot_monitor", "one per control period: the torques actually held "
                        "(after limits), stamped with the state they start from")
@@ -75,8 +104,8 @@ COT_REPORT = Topic("/cot_report", "uvg_ros_msgs/msg/CotReport", "cot_monitor", "
 DIAGNOSTICS = Topic("/controller_diagnostics", "uvg_ros_msgs/msg/ControllerDiagnostics",
                     "controller", "-", "one per controller update")
 
-ALL = (JOINT_STATES, EFFORT_COMMAND, APPLIED_EFFORT, CLOCK, GAIT_EVENTS, SIM_STATUS, MARKERS,
-       COT_REPORT, DIAGNOSTICS)
+ALL = (BIPED_STATE, JOINT_STATES, BASE_POSE, BASE_TWIST, EFFORT_COMMAND, APPLIED_EFFORT, CLOCK,
+       GAIT_EVENTS, SIM_STATUS, MARKERS, COT_REPORT, DIAGNOSTICS)
 BY_NAME = {t.name: t for t in ALL}
 
 
@@ -89,3 +118,24 @@ def markdown_table() -> str:
         rows.append(f"| `{t.name}` | `{t.type}` | {t.publisher} | {t.subscribers}, recorder "
                     f"| {qos} | {t.rate} |")
     return "\n".join(rows)
+
+
+def joint_names(n: int) -> list[str]:
+    """/joint_states names for a model of ``n`` coordinates: the motors, then the torso
+    (on the active biped, n = 7)."""
+    return [*MOTOR_NAMES, *([TORSO_JOINT] if n > TORSO else [])]
+
+
+def joint_view(actuation, q, dq, tau) -> tuple[list[float], list[float], list[float]]:
+    """(position, velocity, effort) of /joint_states (:func:`joint_names` order) for the
+    state (q, dq) and the motor torques ``tau`` held up to it; ``actuation`` is the
+    model's B (n x 4), whose transpose maps q and dq to the motor joints."""
+    B = np.asarray(actuation, float)
+    q, dq = np.asarray(q, float), np.asarray(dq, float)
+    position, velocity = (B.T @ q).tolist(), (B.T @ dq).tolist()
+    effort = [float(x) for x in tau]
+    if len(q) > TORSO:
+        position.append(float(q[TORSO]))
+        velocity.append(float(dq[TORSO]))
+        effort.append(0.0)
+    return position, velocity, effort

@@ -1,10 +1,12 @@
 """biped_sim: the hybrid simulator as a ROS 2 node (``uvg_ros.sim.session.SimSession``).
 
-Publishes the state on ``/joint_states`` (see ``uvg_ros.ros.topics`` for the convention),
-sim time on ``/clock``, ``/gait_events`` (each heelstrike and the run's end),
-``/applied_effort`` (the torques held from each state on, after limits),
-``/sim_status`` (periodic, and latched at the end) and ``/biped_markers``; applies
-``/effort_command`` (zero-order hold for one control period).
+Publishes the state on ``/biped_state`` (the control loop's full state) and, right after
+it, as standard messages on ``/joint_states``, ``/base_pose`` and ``/base_twist`` (see
+``uvg_ros.ros.topics`` for the convention), sim time on ``/clock``, ``/gait_events``
+(each heelstrike and the run's end), ``/applied_effort`` (the torques held from each
+state on, after limits), ``/sim_status`` (periodic, and latched at the end) and
+``/biped_markers``; applies ``/effort_command`` (zero-order hold for one control
+period).
 
 Modes (parameter ``mode``):
 
@@ -31,9 +33,14 @@ Modes (parameter ``mode``):
   ``reply_p50_us=``/``reply_p99_us=``. /clock is not published in realtime (the wall
   clock is the run's clock), and /biped_markers at ``marker_period`` as in lockstep.
 
-The hot path is one message each way per period: /joint_states out, the command
-back. The other messages of a period (/applied_effort, /gait_events, /clock,
-markers) go out after the state, off the path the controller waits on. Where the
+The hot path is one message each way per period: /biped_state out, the command
+back. The other messages of a period (the standard views /joint_states, /base_pose and
+/base_twist, /applied_effort, /gait_events, /clock, markers) go out after the state,
+off the path the controller waits on; a re-sent state is /biped_state alone. The views
+come every ``views_period`` s of sim time (default 0.01 s, 100 Hz, as a ros2_control
+joint_state_broadcaster typically runs): three more messages with every 1 kHz state
+would cost the lockstep loop about a third of its rate on a 2-core machine (measured:
+docs/ros_graph.md, "State messages"). Where the
 node's time goes per period (simulation step, building and publishing messages,
 taking commands) is logged when the run ends (``time per period``).
 
@@ -65,12 +72,12 @@ from dataclasses import fields
 from pathlib import Path
 
 import numpy as np
-from geometry_msgs.msg import Point
+from geometry_msgs.msg import Point, PoseStamped, TwistStamped
 from rclpy.duration import Duration
 from rclpy.node import Node
 from rosgraph_msgs.msg import Clock
 from sensor_msgs.msg import JointState
-from uvg_ros_msgs.msg import EffortCommand, GaitEvent, SimStatus
+from uvg_ros_msgs.msg import BipedState, EffortCommand, GaitEvent, SimStatus
 from visualization_msgs.msg import Marker, MarkerArray
 
 import uvg_ros
@@ -232,14 +239,15 @@ class BipedSim(Node):
                                   v["control_period"], q0, dq0, stance, steps=v["steps"],
                                   max_time=v["max_time"], limits=np.array(v["torque_limits"]),
                                   config=sim_config(v["integrator"]))
-        self.names = [*coordinate_names(self.model.n), topics.STANCE_NAME]
+        self.names = list(coordinate_names(self.model.n))
+        self.joint_names = topics.joint_names(self.model.n)
         self.lockstep = v["mode"] == "lockstep"
         self.finished = False
         self.exit_code = EXIT_OK
         self.phase = "discovery"          # -> running -> ended
         self.started_wall = time.monotonic()
         self.awaiting: int | None = None  # stamp (ns) of the state waiting for its command
-        self.state_msg: JointState | None = None
+        self.state_msg: BipedState | None = None
         self.sent_wall = 0.0              # when the awaited state was first sent
         self.last_send = 0.0
         self.first_reply = False
@@ -249,18 +257,25 @@ class BipedSim(Node):
         self.held_stamp = -1
         self.foreign_rejected = 0
         self.publisher_kinds: dict[bytes, bool] = {}  # command publisher GID -> a controller?
-        self.last_marker_t = self.last_clock_t = -math.inf
+        self.last_marker_t = self.last_clock_t = self.last_views_t = -math.inf
         self.clocks_published = 0  # /clock is thinned to clock_period (none in realtime)
         self.startup_s = math.nan         # process start -> first state sent
         # realtime
         self.schedule = TickSchedule(v["control_period"])
-        self.next_msg: JointState | None = None  # the next state, integrated, due at the tick
+        self.next_msg: BipedState | None = None  # the next state, integrated, due at the tick
         self.deadlines = 0                # states that had a deadline
         self.reply_latency = Samples()    # s, state sent -> its command received
         self.spent = Spent()
 
-        self.pub_state = self.create_publisher(JointState, topics.JOINT_STATES.name,
-                                               qos(topics.JOINT_STATES))
+        self.pub_state = self.create_publisher(BipedState, topics.BIPED_STATE.name,
+                                               qos(topics.BIPED_STATE))
+        self.pub_joints = self.create_publisher(JointState, topics.JOINT_STATES.name,
+                                                qos(topics.JOINT_STATES))
+        self.pub_pose = self.create_publisher(PoseStamped, topics.BASE_POSE.name,
+                                              qos(topics.BASE_POSE))
+        self.pub_twist = self.create_publisher(TwistStamped, topics.BASE_TWIST.name,
+                                               qos(topics.BASE_TWIST))
+        self.views_published = 0  # states sent as /joint_states, /base_pose, /base_twist
         self.pub_clock = self.create_publisher(Clock, topics.CLOCK.name, qos(topics.CLOCK))
         self.pub_events = self.create_publisher(GaitEvent, topics.GAIT_EVENTS.name,
                                                 qos(topics.GAIT_EVENTS))
@@ -285,24 +300,45 @@ class BipedSim(Node):
 
     def parse_wait_for(self, entries) -> list:
         return common.parse_wait_for(NAME, entries, (
-            self.pub_state, self.pub_clock, self.pub_events, self.pub_status,
-            self.pub_markers, self.pub_applied))
+            self.pub_state, self.pub_joints, self.pub_pose, self.pub_twist, self.pub_clock,
+            self.pub_events, self.pub_status, self.pub_markers, self.pub_applied))
 
     # ------------------------------------------------------------------ publishing
-    def state_message(self) -> JointState:
-        """The session's current state as a JointState (stamp: its simulated time)."""
+    def state_message(self) -> BipedState:
+        """The session's current state as a BipedState (stamp: its simulated time)."""
         state = self.session.state
-        msg = JointState()
+        msg = BipedState(seq=self.session.counters.states_published, stance_leg=int(state.stance),
+                         name=self.names, position=state.q.tolist(),
+                         velocity=state.dq.tolist())
         msg.header.stamp = to_time(stamp_ns(state.t))
-        msg.name = self.names
-        msg.position = [*state.q.tolist(), float(state.stance)]
-        msg.velocity = [*state.dq.tolist(), 0.0]
-        msg.effort = [*self.session.generalised_effort().tolist(), 0.0]
+        msg.header.frame_id = topics.FIXED_FRAME
         return msg
 
-    def publish_state(self, resend: bool = False, msg: JointState | None = None):
+    def publish_views(self, msg: BipedState):
+        """The state ``msg`` as standard messages for tools: /joint_states (motor joints
+        and torso, motor torques held up to it), /base_pose, /base_twist (the hip)."""
+        state = self.session.state
+        joints = JointState(name=self.joint_names)
+        joints.position, joints.velocity, joints.effort = topics.joint_view(
+            self.model.actuation, state.q, state.dq, self.session.held)
+        joints.header.stamp, joints.header.frame_id = msg.header.stamp, topics.BASE_FRAME
+        self.pub_joints.publish(joints)
+        x, y = float(state.q[0]), float(state.q[1])
+        pose = PoseStamped()
+        pose.header.stamp, pose.header.frame_id = msg.header.stamp, topics.FIXED_FRAME
+        pose.pose.position.x, pose.pose.position.z = x, y
+        pose.pose.orientation.w = 1.0
+        self.pub_pose.publish(pose)
+        twist = TwistStamped()
+        twist.header.stamp, twist.header.frame_id = msg.header.stamp, topics.BASE_FRAME
+        twist.twist.linear.x, twist.twist.linear.z = float(state.dq[0]), float(state.dq[1])
+        self.pub_twist.publish(twist)
+        self.views_published += 1
+
+    def publish_state(self, resend: bool = False, msg: BipedState | None = None):
         """Send the current state (``msg`` if it was built already), then what else a new
-        state brings (/clock in lockstep, markers), off the controller's path."""
+        state brings (its standard views, /clock in lockstep, markers), off the
+        controller's path."""
         if resend:
             self.session.counters.resends += 1
             self.last_send = time.monotonic()
@@ -316,6 +352,10 @@ class BipedSim(Node):
         self.sent_wall = self.last_send = time.monotonic()
         began = self.spent.add("publish_state", began)
         self.session.counters.states_published += 1
+        if self.session.state.t - self.last_views_t >= self.values["views_period"] - 1e-9:
+            self.last_views_t = self.session.state.t
+            self.publish_views(msg)
+            began = self.spent.add("views", began)
         if self.lockstep and self.session.state.t - self.last_clock_t >= \
                 self.values["clock_period"] - 1e-9:
             self.last_clock_t = self.session.state.t
@@ -334,7 +374,7 @@ class BipedSim(Node):
         colours = {"leg1": (0.2, 0.4, 1.0), "leg2": (1.0, 0.4, 0.2), "torso": (0.2, 0.8, 0.3)}
         for i, (part, pts) in enumerate(stick_points(self.model, state.q).items()):
             m = Marker()
-            m.header.frame_id, m.header.stamp = topics.GROUND_FRAME, stamp
+            m.header.frame_id, m.header.stamp = topics.FIXED_FRAME, stamp
             m.ns, m.id, m.type, m.action = "biped", i, Marker.LINE_STRIP, Marker.ADD
             m.pose.orientation.w = 1.0
             m.scale.x = 0.02
@@ -343,7 +383,7 @@ class BipedSim(Node):
             m.points = [Point(x=float(x), y=0.0, z=float(y)) for x, y in pts]
             array.markers.append(m)
         ground = Marker()
-        ground.header.frame_id, ground.header.stamp = topics.GROUND_FRAME, stamp
+        ground.header.frame_id, ground.header.stamp = topics.FIXED_FRAME, stamp
         ground.ns, ground.id, ground.type = "ground", 0, Marker.LINE_STRIP
         ground.pose.orientation.w = 1.0
         ground.scale.x = 0.01
@@ -361,7 +401,7 @@ class BipedSim(Node):
                         step_period=float(step_period), impact_energy_loss=float(loss),
                         detail=detail)
         msg.header.stamp = to_time(stamp_ns(t))
-        msg.header.frame_id = topics.GROUND_FRAME
+        msg.header.frame_id = topics.FIXED_FRAME
         self.pub_events.publish(msg)
 
     def publish_status(self):
@@ -374,6 +414,7 @@ class BipedSim(Node):
                         detail=(s.detail + "; " if s.detail else "") + s.counters.detail()
                         + f" foreign_rejected={self.foreign_rejected}"
                         + f" clocks={self.clocks_published}"
+                        + f" views={self.views_published}"
                         + (f" startup_ms={round(1e3 * self.startup_s)}"
                            if math.isfinite(self.startup_s) else "")
                         + self.realtime_detail())
@@ -446,7 +487,8 @@ class BipedSim(Node):
         self.exit_code = EXIT_OK if s.status in (DONE, INTERRUPTED) else EXIT_RUN_FAILED
         log = self.get_logger().info if self.exit_code == EXIT_OK else self.get_logger().error
         log(f"run ended: {s.status} ({s.detail}); {s.counters.detail()} "
-            f"rejected={s.counters.rejected} missed_deadlines={s.counters.missed_deadlines}"
+            f"views={self.views_published} rejected={s.counters.rejected} "
+            f"missed_deadlines={s.counters.missed_deadlines}"
             + self.realtime_detail())
         self.get_logger().info("time per period (us): "
                                + self.spent.line(s.counters.commands_applied))

@@ -62,7 +62,7 @@ from rclpy.subscription import Subscription
 
 from uvg_ros.errors import ParameterError, UvgError
 from uvg_ros.model.names import coordinate_names
-from uvg_ros.ros import rosenv, topics
+from uvg_ros.ros import rosenv
 from uvg_ros.ros.node_params import (
     DEFAULT_EXECUTOR,
     NODES,
@@ -206,38 +206,36 @@ def from_time(stamp) -> int:
 
 
 class StateReader:
-    """JointState -> library State, for the coordinates of ``model``. Every message is
-    checked (array lengths, finite values), not only the first of a name list, so a
-    short array or a NaN stance flag is a UvgError, not a crash or a NaN torque."""
+    """BipedState (``/biped_state``) -> library State, for the coordinates of ``model``.
+    Every message is checked (array lengths, finite values, the stance leg), not only
+    the first of a name list, so a short array, a NaN or a stance leg of 0 is a UvgError,
+    not a crash or a NaN torque."""
 
     def __init__(self, model):
         self.names = list(coordinate_names(model.n))
-        self._index: tuple | None = None
+        self._index: list | None = None
         self._key: tuple | None = None
 
     def __call__(self, msg) -> State:
         key = tuple(msg.name)
         pos, vel = np.asarray(msg.position, float), np.asarray(msg.velocity, float)
         if len(pos) != len(key) or len(vel) != len(key):
-            raise UvgError(f"joint state has {len(key)} names but {len(pos)} positions and "
+            raise UvgError(f"biped state has {len(key)} names but {len(pos)} positions and "
                            f"{len(vel)} velocities")
         bad = [f"{n} {kind} {x}" for kind, values in (("position", pos), ("velocity", vel))
                for n, x in zip(key, values.tolist(), strict=True) if not math.isfinite(x)]
         if bad:
-            raise UvgError(f"joint state holds non-finite values: {', '.join(bad)}")
+            raise UvgError(f"biped state holds non-finite values: {', '.join(bad)}")
         if key != self._key:
-            missing = [n for n in self.names + [topics.STANCE_NAME] if n not in key]
+            missing = [n for n in self.names if n not in key]
             if missing:
-                raise UvgError(f"joint state lacks {missing}")
-            self._index = tuple(key.index(n) for n in self.names)
-            self._stance = key.index(topics.STANCE_NAME)
+                raise UvgError(f"biped state lacks {missing}")
+            self._index = [key.index(n) for n in self.names]
             self._key = key
-        q, dq = pos[list(self._index)], vel[list(self._index)]
-        stance = int(round(pos[self._stance]))
-        if stance not in (1, 2):
-            raise UvgError(f"stance_leg {pos[self._stance]!r} is not 1 or 2")
+        if msg.stance_leg not in (1, 2):
+            raise UvgError(f"stance_leg {msg.stance_leg} is not 1 or 2")
         t = msg.header.stamp.sec + 1e-9 * msg.header.stamp.nanosec
-        return State(t, q, dq, stance)
+        return State(t, pos[self._index], vel[self._index], int(msg.stance_leg))
 
 
 # --------------------------------------------------------------------------- realtime

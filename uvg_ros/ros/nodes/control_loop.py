@@ -4,7 +4,7 @@ ROS 2's composition pattern for the control loop: the simulator (``nodes.biped_s
 and the run's controller (``--controller uvg|nmpc``: ``nodes.uvg_controller`` or
 ``nodes.nmpc_controller``) are the same node classes as in their own processes, with
 their own names, parameters and topics, added to one executor
-(``common.run``); /joint_states and /effort_command then pass within one DDS
+(``common.run``); /biped_state and /effort_command then pass within one DDS
 participant instead of between processes. The COT monitor and the recorder stay in
 their own processes and see the same topics. The process ends when biped_sim ends the
 run; its exit status is biped_sim's (or the controller's, if that one failed).

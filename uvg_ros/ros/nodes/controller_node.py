@@ -1,16 +1,16 @@
 """ControllerNode: any library controller (``uvg_ros.sim.controller.Controller``) as a
 ROS 2 node; the UVG and NMPC nodes and the graph tests' stand-in subclass it.
 
-What every controller node does the same way lives here: answer each
-``/joint_states`` message with an ``/effort_command`` whose ``header.stamp`` echoes the
-state's stamp and whose ``state_seq`` counts the distinct states answered (0-based);
-answer a re-sent state (same stamp) with the same command again; give a state it
-cannot act on (names missing, arrays of another length than the names, non-finite
-values or torques, a ``UvgError`` of the controller) no answer, count it and log it;
-publish ``/controller_diagnostics`` every ``diagnostics_every``-th update. A subclass
-says which parameters it declares (``PARAMS``), builds the model and the library
-controller from their values (``build``) and, if it reports diagnostics, what one
-update reports (``diagnostics``).
+What every controller node does the same way lives here: answer each ``/biped_state``
+message (the full hybrid state: floating base, joints, stance leg) with an
+``/effort_command`` whose ``header.stamp`` echoes the state's stamp and whose
+``state_seq`` counts the distinct states answered (0-based); answer a re-sent state
+(same stamp) with the same command again; give a state it cannot act on (names missing,
+arrays of another length than the names, non-finite values or torques, a ``UvgError`` of
+the controller) no answer, count it and log it; publish ``/controller_diagnostics``
+every ``diagnostics_every``-th update. A subclass says which parameters it declares
+(``PARAMS``), builds the model and the library controller from their values (``build``)
+and, if it reports diagnostics, what one update reports (``diagnostics``).
 """
 
 from __future__ import annotations
@@ -19,8 +19,7 @@ import time
 
 import numpy as np
 from rclpy.node import Node
-from sensor_msgs.msg import JointState
-from uvg_ros_msgs.msg import ControllerDiagnostics, EffortCommand
+from uvg_ros_msgs.msg import BipedState, ControllerDiagnostics, EffortCommand
 
 from uvg_ros.errors import UvgError
 from uvg_ros.model import params as biped_params
@@ -58,7 +57,7 @@ class ControllerNode(Node):
         self.pub_diag = self.create_publisher(ControllerDiagnostics, topics.DIAGNOSTICS.name,
                                               qos(topics.DIAGNOSTICS))
         # Subscribing to the states last, once the command's listeners are matched,
-        # makes the simulator's own wait for /joint_states subscribers wait for them too.
+        # makes the simulator's own wait for /biped_state subscribers wait for them too.
         self.wait_for = common.parse_wait_for(
             self.NAME, self.values.get("wait_for_subscribers", []),
             (self.pub_command, self.pub_diag))
@@ -70,8 +69,8 @@ class ControllerNode(Node):
             return
         self.destroy_timer(self.wait_timer)
         self.wait_timer = None
-        self.create_subscription(JointState, topics.JOINT_STATES.name, self.on_joint_state,
-                                 qos(topics.JOINT_STATES))
+        self.create_subscription(BipedState, topics.BIPED_STATE.name, self.on_state,
+                                 qos(topics.BIPED_STATE))
 
     # ------------------------------------------------------------------ subclass hooks
     def build(self, values: dict) -> tuple[BipedModel, Controller]:
@@ -93,7 +92,7 @@ class ControllerNode(Node):
         return ""
 
     # ------------------------------------------------------------------ callbacks
-    def on_joint_state(self, msg: JointState):
+    def on_state(self, msg: BipedState):
         stamp = (msg.header.stamp.sec, msg.header.stamp.nanosec)
         if self.last is not None and self.last[0] == stamp:
             self.pub_command.publish(self.last[1])  # a re-sent state: same answer
@@ -117,7 +116,7 @@ class ControllerNode(Node):
             raise UvgError(f"{self.LABEL} returned {tau!r}")
         return tau
 
-    def reply(self, msg: JointState, tau: np.ndarray):
+    def reply(self, msg: BipedState, tau: np.ndarray):
         """Send ``tau`` as the answer to the state ``msg``, and keep it for a re-send."""
         reply = EffortCommand(state_seq=self.answered, name=list(MOTOR_NAMES),
                               effort=[float(x) for x in tau], controller=self.LABEL)
@@ -126,7 +125,7 @@ class ControllerNode(Node):
         self.answered += 1
         self.last = ((msg.header.stamp.sec, msg.header.stamp.nanosec), reply)
 
-    def publish_diagnostics(self, msg: JointState, fields: dict | None):
+    def publish_diagnostics(self, msg: BipedState, fields: dict | None):
         if fields is None:
             return
         self.updates += 1

@@ -1,13 +1,13 @@
 """cot_monitor: eq. 25 cost of transport online, per step and cumulative.
 
 Feeds ``uvg_ros.metrics.cot_stream.CotStream`` (the library's ``CotAccumulator`` underneath)
-with ``/joint_states`` (rates and hip position), ``/applied_effort`` (the torques the
+with ``/biped_state`` (rates, hip position, stance leg), ``/applied_effort`` (the torques the
 simulator held from each state on) and ``/gait_events`` (heelstrikes), and publishes a
 ``/cot_report`` for every completed step (latched: the last report waits for late
 subscribers). The offline analysis of a bag runs the same stream on the same messages,
 so both give the same figures.
 
-A malformed input (a joint state ``common.StateReader`` refuses, an applied
+A malformed input (a state ``common.StateReader`` refuses, an applied
 effort ``sim.session.check_command`` refuses) is ignored, counted (``rejected``) and
 logged: a step whose torques never come stays open rather than report a NaN COT.
 """
@@ -16,8 +16,7 @@ from __future__ import annotations
 
 from rclpy.duration import Duration
 from rclpy.node import Node
-from sensor_msgs.msg import JointState
-from uvg_ros_msgs.msg import CotReport, EffortCommand, GaitEvent, SimStatus
+from uvg_ros_msgs.msg import BipedState, CotReport, EffortCommand, GaitEvent, SimStatus
 
 from uvg_ros.errors import UvgError
 from uvg_ros.metrics.cot_stream import CotStream
@@ -49,8 +48,8 @@ class CotMonitor(Node):
         self.rejected = 0  # malformed inputs ignored
         self.pub = self.create_publisher(CotReport, topics.COT_REPORT.name,
                                          qos(topics.COT_REPORT))
-        self.create_subscription(JointState, topics.JOINT_STATES.name, self.on_joint_state,
-                                 qos(topics.JOINT_STATES, MONITOR_DEPTH))
+        self.create_subscription(BipedState, topics.BIPED_STATE.name, self.on_state,
+                                 qos(topics.BIPED_STATE, MONITOR_DEPTH))
         self.create_subscription(EffortCommand, topics.APPLIED_EFFORT.name,
                                  self.on_applied_effort, qos(topics.APPLIED_EFFORT, MONITOR_DEPTH))
         self.create_subscription(GaitEvent, topics.GAIT_EVENTS.name, self.on_gait_event,
@@ -58,12 +57,12 @@ class CotMonitor(Node):
         self.create_subscription(SimStatus, topics.SIM_STATUS.name, self.on_sim_status,
                                  qos(topics.SIM_STATUS))
 
-    def on_joint_state(self, msg: JointState):
+    def on_state(self, msg: BipedState):
         try:
             state = self.read_state(msg)
         except UvgError as err:
             self.rejected += 1
-            self.get_logger().error(f"ignoring a joint state: {err}", throttle_duration_sec=1.0)
+            self.get_logger().error(f"ignoring a biped state: {err}", throttle_duration_sec=1.0)
             return
         self.publish(self.stream.add_state(from_time(msg.header.stamp), state.dq, state.q[0],
                                            state.stance))

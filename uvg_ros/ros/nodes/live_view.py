@@ -1,6 +1,6 @@
 """live_view: the run, live, in Foxglove (``uvg-ros run --live [PORT]``).
 
-Forwards ``/biped_markers``, ``/joint_states``, ``/applied_effort``, ``/cot_report`` and
+Forwards ``/biped_markers``, ``/joint_states``, ``/base_pose``, ``/cot_report`` and
 ``/sim_status`` to a Foxglove WebSocket server on 127.0.0.1:``port``
 (``uvg_ros.ros.live``), at most ``rate_hz`` times a second, newest message first.
 

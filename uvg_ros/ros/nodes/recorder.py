@@ -1,4 +1,6 @@
-"""recorder: every message of the run into one MCAP file, as rosbag2 writes it.
+"""recorder: every message of the run into a bag, as rosbag2 writes it: a bag directory
+(metadata.yaml and .mcap splits of ``split_duration`` s or ``split_size`` bytes), or one
+MCAP file when ``bag_path`` ends in ``.mcap`` (``uvg_ros.ros.bag.open_writer``).
 
 Subscribes *raw* (the CDR bytes are written as received, never re-serialised) to each
 topic of ``topics``, reliable, keep last ``qos_depth``, transient local where the topic
@@ -11,7 +13,8 @@ record ``uvg_ros_recorder``.
 Crash safety: every ``FLUSH_S`` the open chunk is closed and written out
 (``BagWriter.flush``), so a recorder killed without warning loses at most the last
 ``FLUSH_S`` of messages (and a chunk fills at ``chunk_size`` bytes in between); its file
-lacks only the summary and footer, which ``uvg-ros bag recover`` writes.
+(or, in a bag directory, its open split) lacks only the summary and footer, which
+``uvg-ros bag recover`` writes; the directory's other splits are complete and indexed.
 """
 
 from __future__ import annotations
@@ -28,7 +31,7 @@ from rclpy.qos import QoSProfile
 from uvg_ros.errors import ParameterError
 from uvg_ros.model import params as biped_params
 from uvg_ros.ros import topics
-from uvg_ros.ros.bag import BIPED_METADATA, INFINITE_NS, BagError, BagWriter
+from uvg_ros.ros.bag import BIPED_METADATA, INFINITE_NS, BagError, open_writer
 from uvg_ros.ros.node_params import RECORDER
 from uvg_ros.ros.nodes import common
 from uvg_ros.ros.nodes.common import EXIT_OK, declare, qos
@@ -86,12 +89,13 @@ class Recorder(Node):
     def __init__(self):
         super().__init__(NAME)
         v = self.values = declare(self, RECORDER)
-        path = v["bag_path"] or f"bags/run-{datetime.now():%Y%m%d-%H%M%S}.mcap"
+        path = v["bag_path"] or f"bags/run-{datetime.now():%Y%m%d-%H%M%S}"
         self.path = Path(path).expanduser().resolve()
         self.topics = [parse_topic(entry) for entry in v["topics"]]
         classes = {t.name: message_class(t.type) for t in self.topics}
         try:
-            self.writer = BagWriter(self.path, v["compression"], v["chunk_size"])
+            self.writer = open_writer(self.path, v["compression"], v["chunk_size"],
+                                      v["split_duration"], v["split_size"])
         except BagError as err:
             raise ParameterError(f"{NAME}: parameter 'bag_path': {err}") from None
         if v["biped_file"]:
