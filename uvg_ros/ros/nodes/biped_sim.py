@@ -39,8 +39,8 @@ back. The other messages of a period (the standard views /joint_states, /base_po
 off the path the controller waits on; a re-sent state is /biped_state alone. The views
 come every ``views_period`` s of sim time (default 0.01 s, 100 Hz, as a ros2_control
 joint_state_broadcaster typically runs): three more messages with every 1 kHz state
-would cost the lockstep loop about a third of its rate on a 2-core machine (measured:
-docs/ros_graph.md, "State messages"). Where the
+would cost the lockstep loop 15-25 % of its rate on a 2-core machine (measured:
+docs/ros_graph.md, "Throughput of the state messages"). Where the
 node's time goes per period (simulation step, building and publishing messages,
 taking commands) is logged when the run ends (``time per period``).
 
