@@ -408,3 +408,23 @@ def test_a_bag_directory_is_not_written_over_and_a_stray_directory_is_no_bag(tmp
         BagReader(tmp_path / "plain")
     assert str(err.value) == (f"{tmp_path / 'plain'}: not a bag directory (no metadata.yaml, "
                               "no .mcap file)")
+
+
+def test_a_split_killed_before_its_first_byte_is_an_empty_truncated_split(tmp_path):
+    """Killed right after a split opened: its file is empty (nothing flushed yet). The
+    readers skip it and call the bag truncated; recover sets it aside."""
+    path = tmp_path / "early"
+    writer = _bag_dir(path, 21, killed=True)  # the third split holds one message
+    open_split = writer._split_path
+    open_split.write_bytes(b"")  # as if killed before its header reached the disk
+    assert _rosbags_texts(path) == [f"m{i}" for i in range(20)]
+    info = BagReader(path).info
+    assert info.truncated and info.counts == {"/chatter": 20}
+    assert info.problem == "early_2.mcap: empty (the writer did not finish)"
+    from uvg_ros.ros.bag import recover, recover_summary
+
+    assert recover_summary(recover(path)) == (
+        f"{path}: recovered 20 messages (0 on /joint_states) of {path}; early_2.mcap was "
+        "empty")
+    assert not BagReader(path).info.truncated and not open_split.exists()
+    assert _rosbags_texts(path) == [f"m{i}" for i in range(20)]

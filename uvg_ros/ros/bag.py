@@ -196,6 +196,7 @@ class BagWriter:
                 "zstd": CompressionType.ZSTD}[compression]
         self._writer = Writer(self._file, chunk_size=chunk_size, compression=kind)
         self._writer.start(profile="ros2", library=library)
+        self._file.flush()  # the header on disk at once: a file a reader can place
         self._schemas: dict[str, int] = {}
         self._channels: dict[str, int] = {}
         self.counts: dict[str, int] = {}
@@ -587,9 +588,12 @@ class BagReader:
     def __init__(self, path):
         self.path = Path(path)
         self.unlisted: list[Path] = []  # a directory's splits its index does not list
+        self.empty: list[Path] = []     # unlisted splits killed before their first byte
         if self.path.is_dir():
-            self.files = [McapFile(f) for f in bag_files(self.path)]
             listed = (read_metadata(self.path) or {}).get("relative_file_paths", [])
+            paths = bag_files(self.path)
+            self.empty = [f for f in paths if f.name not in listed and unstarted(f)]
+            self.files = [McapFile(f) for f in paths if f not in self.empty]
             self.unlisted = [f.path for f in self.files if f.path.name not in listed]
         else:
             self.files = [McapFile(self.path)]
@@ -598,6 +602,9 @@ class BagReader:
     def info(self) -> BagInfo:
         if len(self.files) == 1 and not self.path.is_dir():
             return self.files[0].info
+        if not self.files:
+            return BagInfo(truncated=True, problem="; ".join(
+                f"{f.name}: empty (the writer did not finish)" for f in self.empty))
         infos = [f.info for f in self.files]
         channels, metadata, counts = {}, {}, {}
         for i in infos:
@@ -610,12 +617,21 @@ class BagReader:
                     f"{f.path.name}: not in {METADATA_FILE} (the writer did not finish)"
                     for f, i in zip(self.files, infos, strict=True)
                     if i.problem or f.path in self.unlisted]
+        problems += [f"{f.name}: empty (the writer did not finish)" for f in self.empty]
         return BagInfo(infos[0].profile, infos[0].library, channels, metadata, counts,
                        bool(problems), "; ".join(problems))
 
     def messages(self, topics=None, decode: bool = True) -> Iterator[BagMessage]:
         for f in self.files:
             yield from f.messages(topics, decode)
+
+
+def unstarted(path: Path) -> bool:
+    """Whether ``path`` holds no more than the start of an MCAP file's magic (a split
+    opened by a writer killed before its first bytes reached the disk)."""
+    with open(path, "rb") as f:
+        head = f.read(len(MAGIC))
+    return MAGIC.startswith(head) and len(head) < len(MAGIC)
 
 
 def _split_index(path: Path) -> tuple:
@@ -746,6 +762,10 @@ def recover_directory(directory: Path) -> dict:
     problems, counts = [], {}
     entries, topics = [], {}
     for path in files:
+        if path.name not in listed and unstarted(path):
+            problems.append(f"{path.name} was empty")
+            os.replace(path, path.with_name(path.name + UNFINISHED_SUFFIX))
+            continue
         problem = McapFile(path).info.problem
         if not problem and path.name not in listed:
             problems.append(f"{path.name} was complete but not in {METADATA_FILE}")
