@@ -156,7 +156,8 @@ from uvg_ros.ros import rosenv
 rosenv.prepare_current_process()
 import rclpy
 from ament_index_python.packages import get_package_share_directory
-from uvg_ros_msgs.msg import ControllerDiagnostics, CotReport, EffortCommand, GaitEvent, SimStatus
+from uvg_ros_msgs.msg import (BipedState, ControllerDiagnostics, CotReport, EffortCommand,
+                              GaitEvent, SimStatus)
 
 for pkg in ("uvg_ros", "uvg_ros_msgs"):
     get_package_share_directory(pkg)
