@@ -118,9 +118,30 @@ def test_scan_json_reports_the_stable_range(capsys, compass_json):
     assert [round(g["slope_deg"], 6) for g in data["gaits"]] == [-3.0, -3.3]
     assert all(g["found"] and g["stable"] for g in data["gaits"])
     assert data["stable_range_deg"] == pytest.approx([-3.3, -3.0])
+    # both ends are the window's: the compass gait is stable on the whole of it
+    assert [(e["side"], e["kind"]) for e in data["edges"]] == [("lower", "window_end"),
+                                                              ("upper", "window_end")]
     # continuation follows one branch: the step grows with the slope
     lengths = [g["step_length_m"] for g in data["gaits"]]
     assert lengths[0] < lengths[1]
+
+
+def test_scan_json_reports_how_each_end_loses_stability(capsys, compass_json):
+    """-4.2 .. -4.6 deg: the compass gait's period doubling (~ -4.39 deg) lies inside;
+    the lower end is located to 0.01 deg and named."""
+    _, path = compass_json
+    code, out, _ = _run(capsys, "passive", "--params", COMPASS, "--scan", "--from", "-4.2",
+                        "--to", "-4.6", "--step", "0.2", "--guess", str(path), "--json")
+    assert code == 0
+    data = json.loads(out)
+    lower, upper = data["edges"]
+    assert upper["kind"] == "window_end" and upper["stable_slope_deg"] == pytest.approx(-4.2)
+    assert lower["kind"] == "period_doubling"
+    assert data["stable_range_deg"][0] == pytest.approx(lower["stable_slope_deg"])
+    assert 0 < lower["stable_slope_deg"] - lower["lost_slope_deg"] <= data["resolution_deg"]
+    assert lower["critical_eigenvalue"]["re"] < -1.0
+    # the refinement's gaits are reported with the grid's
+    assert len(data["branch"]) > len(data["gaits"])
 
 
 def test_scan_human_table(capsys, compass_json):

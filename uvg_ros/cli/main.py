@@ -29,7 +29,7 @@ from uvg_ros import progress
 from uvg_ros.cli import topt as topt_cli
 from uvg_ros.cli import walk as walk_cli
 from uvg_ros.errors import UvgError
-from uvg_ros.gait.passive import find_passive_gait, passive_model, scan
+from uvg_ros.gait.passive import EDGE_RESOLUTION_DEG, find_passive_gait, passive_model, scan
 from uvg_ros.gait.poincare import GaitNotFound
 from uvg_ros.io.jsonsafe import plain
 from uvg_ros.model import params as params_mod
@@ -136,6 +136,7 @@ def _passive(args) -> int:
     rows = [p.summary() for p in result.points]
     window = result.stable_range()
     stable = None if window is None else sorted(math.degrees(s) for s in window)
+    edges = [e.summary() for e in result.edges]
     if not result.found:
         reasons = [r["reason"] for r in rows if r.get("reason")]
         reason = "no passive gait found on any slope tried" + (
@@ -143,13 +144,15 @@ def _passive(args) -> int:
         if not args.json:
             raise GaitNotFound(reason)
         _print_json({"found": False, "reason": reason, "stable_range_deg": None,
-                     "gaits": rows, **about})
+                     "edges": [], "gaits": rows, **about})
         return 1
     if args.json:
-        _print_json({"found": True, "stable_range_deg": stable,
-                     "start_slope_deg": math.degrees(result.start), "gaits": rows, **about})
+        _print_json({"found": True, "stable_range_deg": stable, "edges": edges,
+                     "resolution_deg": EDGE_RESOLUTION_DEG,
+                     "start_slope_deg": math.degrees(result.start), "gaits": rows,
+                     "branch": [p.summary() for p in result.branch], **about})
     else:
-        _print_scan(rows, stable, about)
+        _print_scan(rows, stable, edges, about)
     return 0
 
 
@@ -174,7 +177,7 @@ def _print_gait(s, about):
           f"residual {s['fixed_point_residual']:.1e})")
 
 
-def _print_scan(rows, stable, about):
+def _print_scan(rows, stable, edges, about):
     print(f"passive gaits of {_describe(about)}")
     print(f"  {'slope deg':>9}  {'length m':>8}  {'period s':>8}  {'speed m/s':>9}  "
           f"{'max|eig|':>8}  stable")
@@ -188,7 +191,10 @@ def _print_scan(rows, stable, about):
     if stable is None:
         print("stable range: none (no stable gait on the slopes tried)")
     else:
-        print(f"stable range: {stable[0]:.3f} .. {stable[1]:.3f} deg")
+        print(f"stable range: {stable[0]:.3f} .. {stable[1]:.3f} deg "
+              f"(ends located to {EDGE_RESOLUTION_DEG:g} deg)")
+        for e in edges:
+            print(f"  {e['side']} end {e['stable_slope_deg']:.3f} deg: {e['detail']}")
 
 
 # ------------------------------------------------------------------------------ table

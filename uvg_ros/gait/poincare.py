@@ -26,7 +26,14 @@ MAP_CONFIG = SimConfig(rtol=1e-11, atol=1e-12)
 
 
 class GaitNotFound(UvgError):
-    """Newton's method did not converge to a gait (message says why)."""
+    """Newton's method did not converge to a gait (message says why). ``failure`` is the
+    simulator's failure kind (``sim.events.FAILURES``: fall, scuff, ...) when the step
+    map failed there or, for a Newton that stalled, where its last trial step failed;
+    None when the map walked and Newton simply did not converge."""
+
+    def __init__(self, message: str, failure: str | None = None):
+        super().__init__(message)
+        self.failure = failure
 
 
 @dataclass
@@ -109,8 +116,14 @@ def passive_step(gait: Gait) -> Trajectory:
 def _map_or_raise(model, slope, z, controller, config):
     out = step_map(model, slope, z, controller, config)
     if out.z_next is None or out.failure:
-        raise GaitNotFound(f"the step map fails from this state ({out.failure})")
+        raise GaitNotFound(f"the step map fails from this state ({out.failure})",
+                           _kind(out.failure))
     return out
+
+
+def _kind(failure: str | None) -> str | None:
+    """The failure kind of a StepOutcome's ``failure`` text ('kind: detail')."""
+    return failure.split(":", 1)[0] if failure else None
 
 
 def map_jacobian(model, slope, z, controller=None, config=MAP_CONFIG, eps=1e-6,
@@ -145,18 +158,21 @@ def find_gait(model: BipedModel, slope: float, z_guess, controller: Controller |
         step = np.zeros(len(z))
         step[mask] = np.linalg.lstsq(jac - eye, -(out.z_next - z)[mask], rcond=None)[0]
         # Damped Newton: halve the step until the residual decreases.
+        trial_failure = None
         for _ in range(8):
             try:
                 trial = _map_or_raise(model, slope, z + step, controller, config)
                 trial_res = float(np.max(np.abs(trial.z_next - (z + step))))
-            except GaitNotFound:
-                trial_res = math.inf
+            except GaitNotFound as err:
+                trial_res, trial_failure = math.inf, err.failure
             if trial_res < residual:
                 break
             step *= 0.5
         else:
+            where = f"; the map fails at its trial steps ({trial_failure})" \
+                if trial_failure else ""
             raise GaitNotFound(f"Newton stalled at residual {residual:.2e} "
-                               f"after {iteration} iterations")
+                               f"after {iteration} iterations{where}", trial_failure)
         z, out, residual = z + step, trial, trial_res
         if residual < tol:
             jac = map_jacobian(model, slope, z, controller, config, base=out.z_next)
@@ -175,7 +191,8 @@ def settle(model, slope, z, steps=30, controller=None, config: SimConfig | None 
     for _ in range(steps):
         out = step_map(model, slope, z, controller, config)
         if out.z_next is None or out.failure:
-            raise GaitNotFound(f"the walker failed while settling ({out.failure})")
+            raise GaitNotFound(f"the walker failed while settling ({out.failure})",
+                               _kind(out.failure))
         changes.append(float(np.max(np.abs(out.z_next - z))))
         z = out.z_next
     return z, changes
