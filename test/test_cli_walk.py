@@ -154,3 +154,35 @@ def test_a_bad_biped_file_from_a_subprocess_is_one_line(tmp_path):
     assert (done.returncode, done.stdout) == (2, "")
     assert done.stderr == (f"uvg-ros: error: {path}: foot.fit_order must be an integer "
                            "from 1 to 6 (got 7)\n")
+
+
+# ------------------------------------------------------------ closed-loop eigenvalues
+def test_torso_json_reports_the_closed_loop_eigenvalues(capsys, empty_seed_cache,
+                                                        compass_with_torso):
+    code, out, _ = _run(capsys, "torso", "--params", compass_with_torso, "--a-star", "-3",
+                        "--json")
+    assert code == 0
+    report = json.loads(out)
+    moduli = report["closed_loop_eigenvalues_abs"]
+    # the active compass's section: femur angles and the torso, with their rates
+    assert len(moduli) == 6 and moduli == sorted(moduli, reverse=True)
+    assert report["closed_loop_failure"] is None
+    # this torso (COM 0.3 m from the hip) couples strongly with the legs: the closed
+    # loop is unstable although the passive gait is stable (|eig| 0.58)
+    assert moduli[0] > 1.2
+    assert report["closed_loop_step_period_s"] > 0
+
+
+@pytest.mark.slow
+def test_the_biped_closed_loop_keeps_the_passive_modes_and_a_torso_pair(capsys):
+    """UVG replicates the passive gait: the closed loop's leg modes are the passive
+    gait's (|eig| 0.576 at -0.6 deg), plus the torso's weakly damped pair (docs/design.md:
+    0.9989)."""
+    code, out, _ = _run(capsys, "torso", "--params", BIPED_YAML, "--a-star", "-0.6", "--json")
+    assert code == 0
+    moduli = json.loads(out)["closed_loop_eigenvalues_abs"]
+    # the two eigenvalues of the torso pair are conjugates: equal moduli to rounding
+    assert moduli[0] == pytest.approx(moduli[1], abs=1e-9)
+    # finite differences at eps 1e-6 on maps integrated at rtol 1e-10: 1e-3 has margin
+    assert moduli[0] == pytest.approx(0.9989, abs=1e-3)
+    assert moduli[2] == pytest.approx(0.576, abs=1e-3)

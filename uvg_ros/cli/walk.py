@@ -17,14 +17,13 @@ from pathlib import Path
 
 import numpy as np
 
+from uvg_ros import progress
 from uvg_ros.control.nmpc import NmpcController
-from uvg_ros.control.uvg import UvgLaw
 from uvg_ros.errors import UvgError
 from uvg_ros.gait.nmpc_walk import walk_nmpc
 from uvg_ros.gait.passive import passive_model
 from uvg_ros.gait.poincare import GaitNotFound
-from uvg_ros.gait.torso import analyze_torso
-from uvg_ros.gait.walk import report, uvg_setup, verified_passive_gait, walk
+from uvg_ros.gait.walk import report, uvg_limit_cycle, uvg_setup, verified_passive_gait, walk
 from uvg_ros.io.jsonsafe import plain
 from uvg_ros.model import params as params_mod
 from uvg_ros.model.equations import BipedModel
@@ -79,8 +78,14 @@ def torso_arguments(parser):
 def torso(args) -> int:
     params = params_mod.load(args.params)
     gait, warnings = _gait_at(args.params, passive_model(params), args.a_star)
-    analysis = analyze_torso(params, UvgLaw(gait.model, gait.slope), gait)
-    out = {"a_star_deg": args.a_star, **analysis.summary(), "warnings": warnings}
+    if params.torso is None:
+        raise UvgError("the design has no torso (add a torso: mass, com, inertia, length)")
+    active = BipedModel(params)
+    setup = uvg_setup(active, gait)
+    analysis = setup.torso
+    assert analysis is not None  # the design has a torso
+    closed = closed_loop(active, setup)
+    out = {"a_star_deg": args.a_star, **analysis.summary(), **closed, "warnings": warnings}
     if args.plot:
         torso_equilibrium(params, analysis, args.plot)
         out["plot"] = args.plot
@@ -94,7 +99,30 @@ def torso(args) -> int:
           f"{analysis.margin:.2f} x max |u_c|)")
     print(f"  equilibria: {math.degrees(analysis.theta_stable):+.2f} deg (stable), "
           f"{math.degrees(analysis.theta_unstable):+.2f} deg (unstable)")
+    if closed["closed_loop_eigenvalues_abs"] is None:
+        print(f"  closed loop: {closed['closed_loop_failure']}")
+    else:
+        eig = " ".join(f"{e:.4f}" for e in closed["closed_loop_eigenvalues_abs"][:4])
+        print(f"  closed-loop |eigenvalues| {eig} ... (UVG on level ground, torso "
+              "included)")
     return 0
+
+
+def closed_loop(active: BipedModel, setup) -> dict:
+    """The UVG closed loop's period-one gait on level ground from ``setup``'s start
+    (``gait.walk.uvg_limit_cycle``: Newton on the controlled step map, torso included)
+    as JSON fields: its eigenvalue moduli (largest first), speed and period; when Newton
+    fails, null eigenvalues and the reason."""
+    try:
+        with progress.activity("UVG closed-loop limit cycle"):
+            cycle = uvg_limit_cycle(active, setup)
+    except GaitNotFound as err:
+        return {"closed_loop_eigenvalues_abs": None, "closed_loop_failure": str(err)}
+    return {"closed_loop_eigenvalues_abs": sorted((float(abs(e)) for e in cycle.eigenvalues),
+                                                  reverse=True),
+            "closed_loop_speed_mps": cycle.speed,
+            "closed_loop_step_period_s": cycle.step_period,
+            "closed_loop_failure": None}
 
 
 # -------------------------------------------------------------------------------- walk
