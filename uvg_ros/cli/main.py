@@ -197,6 +197,106 @@ def _print_scan(rows, stable, edges, about):
             print(f"  {e['side']} end {e['stable_slope_deg']:.3f} deg: {e['detail']}")
 
 
+# ------------------------------------------------------------------------------ design
+def _design_arguments(parser):
+    parser.add_argument("--params", required=True, metavar="START.yaml",
+                        help="the start design (parameter file)")
+    parser.add_argument("--space", required=True, metavar="SPACE.yaml",
+                        help="named parameters with bounds, goals, evaluation and search "
+                             "settings (see config/design_space.yaml)")
+    parser.add_argument("-o", "--output", required=True, metavar="NEW.yaml",
+                        help="where the best design goes (written as the search goes)")
+    where = parser.add_mutually_exclusive_group()
+    where.add_argument("--workers", type=int, metavar="K",
+                       help="Dask LocalCluster worker processes on 127.0.0.1 (default 2; "
+                            "1: in this process, no Dask)")
+    where.add_argument("--scheduler", metavar="ADDRESS",
+                       help="an existing Dask scheduler (e.g. tcp://host:8786)")
+    parser.add_argument("--resume", action="store_true",
+                        help="reuse the candidates evaluated before (NEW.evals.jsonl)")
+    parser.add_argument("--time-limit", dest="time_limit", type=float, metavar="MIN",
+                        help="stop evaluating new candidates after MIN minutes")
+    parser.add_argument("--maxiter", type=int, metavar="N", help="override search.maxiter")
+    parser.add_argument("--popsize", type=int, metavar="N", help="override search.popsize")
+    parser.add_argument("--no-verify", dest="verify", action="store_false",
+                        help="skip re-verifying the best design from scratch")
+    parser.add_argument("--json", action="store_true", help="print one JSON object")
+
+
+def _design(args) -> int:
+    from dataclasses import replace
+
+    from uvg_ros.gait import design_search as ds
+
+    if args.workers is not None and args.workers < 1:
+        raise UvgError(f"--workers must be >= 1 (got {args.workers})")
+    for name, least in (("maxiter", 0), ("popsize", 1)):
+        value = getattr(args, name)
+        if value is not None and value < least:
+            raise UvgError(f"--{name} must be >= {least} (got {value})")
+    if args.time_limit is not None and not (math.isfinite(args.time_limit)
+                                            and args.time_limit > 0):
+        raise UvgError(f"--time-limit must be a positive number of minutes "
+                       f"(got {args.time_limit})")
+    start = params_mod.load(args.params)
+    space = ds.load_space(args.space, start)
+    settings = replace(space.search, **{k: getattr(args, k) for k in ("maxiter", "popsize")
+                                        if getattr(args, k) is not None})
+    space = replace(space, search=settings)
+    output = Path(args.output)
+    if output.resolve() == Path(args.params).resolve():
+        raise UvgError("-o must not be the start design's file")
+    limit = None if args.time_limit is None else 60.0 * args.time_limit
+    workers = 2 if args.workers is None and not args.scheduler else args.workers
+    if workers == 1:
+        result = ds.search(args.params, space, output, resume=args.resume,
+                           time_limit_s=limit)
+    else:
+        with ds.dask_client(workers, args.scheduler) as client:
+            result = ds.search(args.params, space, output, ds.DaskMap(client),
+                               resume=args.resume, time_limit_s=limit)
+    if result.best_x is None:
+        raise UvgError("the design search evaluated no candidate")
+    best = ds.apply(start, space.names, result.best_x)
+    out = {"output": str(output), "evaluations": result.evaluations,
+           "replayed_from_cache": result.replayed, "wall_s": result.wall_s,
+           "stopped_by_time_limit": result.stopped, "best_parameters": result.named,
+           "best_score": result.best_score, "best_search_result": result.best_result}
+    if args.verify:
+        verified = ds.verify(best, space.goals, space.evaluation)
+        out["verified"] = verified
+        header = ds._header(args.params, space, {"score": result.best_score,
+                                                 "x": result.best_x,
+                                                 "result": result.best_result}, "final")
+        window = verified.get("range_deg")
+        header += ("\nRe-verified from scratch (no seeds, scan ends to 0.01 deg): stable "
+                   + (f"{window[0]:.3f} .. {window[1]:.3f} deg" if window else "none")
+                   + f", speed {verified.get('speed_mps', math.nan):.4f} m/s, period "
+                   f"{verified.get('step_period_s', math.nan):.4f} s, closed-loop max|eig| "
+                   f"{verified.get('closed_loop_eig_max', math.nan):.4f}, goals "
+                   f"{'met' if verified['goals_met'] else 'not all met'}")
+        ds.write_design(output, best, header)
+    if args.json:
+        _print_json(out)
+        return 0
+    print(f"design search: {result.evaluations} candidates evaluated "
+          f"({result.replayed} from the cache) in {result.wall_s:.0f} s"
+          + (" (stopped by the time limit)" if result.stopped else ""))
+    print("  best: " + ", ".join(f"{k} = {v:.5g}" for k, v in result.named.items()))
+    print(f"  score {result.best_score:.4f}; written to {output}")
+    if args.verify:
+        v = out["verified"]
+        window = v.get("range_deg")
+        print("  re-verified: stable range "
+              + (f"{window[0]:.3f} .. {window[1]:.3f} deg" if window else "none")
+              + f", speed {v.get('speed_mps', math.nan):.4f} m/s, period "
+              f"{v.get('step_period_s', math.nan):.4f} s, closed-loop max|eig| "
+              f"{v.get('closed_loop_eig_max', math.nan):.4f}; goals "
+              + ("met" if v["goals_met"] else "missed: " + ", ".join(
+                  k for k, m in v["goal_misses"].items() if m > 0)))
+    return 0
+
+
 # ------------------------------------------------------------------------------ table
 COMMANDS: dict[str, Command] = {
     "passive": Command("passive gaits: fixed point, stability, slope scan",
@@ -212,6 +312,8 @@ COMMANDS: dict[str, Command] = {
                        analyze.add_arguments, analyze.run),
     "bag": Command("recordings: recover the MCAP file of a killed recorder (every complete "
                    "chunk)", bag.add_arguments, bag.run),
+    "design": Command("design search: maximise the stable passive range under goals "
+                      "(differential evolution on Dask)", _design_arguments, _design),
     "topt": Command("trajectory optimisation of one periodic step at a given speed (TOPT)",
                     topt_cli.add_arguments, topt_cli.run),
 }

@@ -390,7 +390,8 @@ _KIND_TEXT = {PERIOD_DOUBLING: "an eigenvalue through -1 (period doubling)",
 
 def scan(model: BipedModel, slopes, guess=None, start=None,
          start_attempts: int | None = None, resolution_deg: float = EDGE_RESOLUTION_DEG,
-         max_step_deg: float = MAX_STEP_DEG, seeds: bool = True) -> Scan:
+         max_step_deg: float = MAX_STEP_DEG, seeds: bool = True,
+         follow_unstable: bool = True) -> Scan:
     """Passive gaits over ``slopes`` (rad, ordered) and the stable range among them.
 
     1. A first gait: at the grid slope nearest ``start`` (else over the whole window,
@@ -403,7 +404,9 @@ def scan(model: BipedModel, slopes, guess=None, start=None,
        last two gaits (a long step can land Newton on another branch: the compass
        gait's continuation from -1 to -2 deg in one step does); when Newton fails the
        step is halved, down to ``resolution_deg``, before the gait is declared lost
-       (with the simulator's failure kind).
+       (with the simulator's failure kind). ``follow_unstable=False`` stops each
+       direction at its first unstable gait (enough to bracket the stable range
+       around a stable start: a design search's shortcut).
     3. Each end of the stable run (the widest one, if the stability comes and goes)
        is located to ``resolution_deg`` by halving the interval
        between the last stable gait and the first unstable one, and classified
@@ -437,7 +440,7 @@ def scan(model: BipedModel, slopes, guess=None, start=None,
             tried.pop(i0, None)
             for direction in (slopes[i0 + 1:], slopes[:i0][::-1]):
                 _continue(model, slopes[i0], gait0, direction, resolution,
-                          math.radians(max_step_deg), record)
+                          math.radians(max_step_deg), record, follow_unstable)
             for i in list(tried):
                 if slopes[i] in found_at:
                     del tried[i]
@@ -489,7 +492,8 @@ def _first_gait(model, slopes, order, guess, attempts, seeds, tried, note):
     return None
 
 
-def _continue(model, slope, gait, targets, resolution, max_step, record):
+def _continue(model, slope, gait, targets, resolution, max_step, record,
+              follow_unstable=True):
     """Follow the gait at ``slope`` through ``targets`` (slopes, outward) in steps of at
     most ``max_step``, each Newton from the secant predictor of the last two gaits,
     halving the step on a failure; stops at the first slope within ``resolution`` of
@@ -511,6 +515,8 @@ def _continue(model, slope, gait, targets, resolution, max_step, record):
                     h /= 2
                     continue
                 record(ScanPoint(trial, gait))
+                if not (follow_unstable or gait.stable):
+                    return
                 previous, slope, z = (slope, z), trial, gait.z
                 break
 
