@@ -205,3 +205,25 @@ def test_without_resume_the_cache_starts_again(serial, tmp_path, capsys):
     report = json.loads(out)
     assert code == 0 and report["replayed_from_cache"] == 0 and report["evaluations"] == 5
     assert math.isfinite(report["best_score"])
+
+
+def test_a_scaled_design_walks_the_same_gait_in_dimensionless_form(empty_seed_cache):
+    """Lengths x 0.5 with the masses kept: the same angles and eigenvalues, the period
+    and the speed x sqrt(0.5) (dimensional analysis of the passive dynamics)."""
+    from physics_support import COMPASS_GUESS, COMPASS_SLOPE
+
+    from uvg_ros.gait.passive import passive_model
+    from uvg_ros.gait.poincare import find_gait
+
+    start = params_mod.load(COMPASS_YAML)
+    small = ds.scaled(start, 0.5)
+    assert small.femur.length == 0.25 and small.femur.mass == start.femur.mass
+    a = find_gait(passive_model(start), COMPASS_SLOPE, COMPASS_GUESS)
+    b = find_gait(passive_model(small), COMPASS_SLOPE,
+                  ds.scaled_state(COMPASS_GUESS, 4, 0.5))
+    # two Newton fixed points at 1e-9 of maps integrated at rtol 1e-11
+    np.testing.assert_allclose(b.z, ds.scaled_state(a.z, 4, 0.5), atol=1e-7)
+    assert b.step_period == pytest.approx(a.step_period * math.sqrt(0.5), rel=1e-7)
+    assert b.speed == pytest.approx(a.speed * math.sqrt(0.5), rel=1e-7)
+    np.testing.assert_allclose(np.sort(np.abs(b.eigenvalues)),
+                               np.sort(np.abs(a.eigenvalues)), atol=1e-5)

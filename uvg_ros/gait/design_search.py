@@ -77,7 +77,7 @@ from uvg_ros.model.fingerprint import fingerprint_sha256, model_fingerprint
 
 #: Bumped when what a cached evaluation means changes.
 CACHE_VERSION = 1
-DERIVED = ("foot.radius", "foot.offset")
+DERIVED = ("foot.radius", "foot.offset", "scale")
 #: Scores of designs that fail before a range can be measured (above any real score).
 NO_GAIT_SCORE, BAD_PARAMS_SCORE = 100.0, 200.0
 UNSTABLE_BASE = 20.0
@@ -196,7 +196,10 @@ def load_space(path, start: params_mod.BipedParams) -> Space:
                 and all(_is_number(b) and math.isfinite(b) for b in bounds)
                 and bounds[0] < bounds[1]):
             raise UvgError(f"{path}: parameters.{name} must be [low, high] with low < high")
-        if name in DERIVED:
+        if name == "scale":
+            if bounds[0] <= 0:
+                raise UvgError(f"{path}: parameters.scale must be > 0")
+        elif name in DERIVED:
             if start.foot.type == "point":
                 raise UvgError(f"{path}: {name} needs an arc or points foot (the start "
                                "design has a point foot)")
@@ -277,9 +280,12 @@ class FootArc:
 def apply(start: params_mod.BipedParams, names, x, name_suffix="candidate") -> \
         params_mod.BipedParams:
     """The start design with the named parameters set to ``x`` (validated: raises
-    ParameterError for a value the parameter file would refuse)."""
-    data = copy.deepcopy(params_mod.to_dict(start))
+    ParameterError for a value the parameter file would refuse); ``scale`` first
+    (``scaled``), the others set on the scaled design."""
     values = dict(zip(names, (float(v) for v in x), strict=True))
+    if "scale" in values:
+        start = scaled(start, values.pop("scale"))
+    data = copy.deepcopy(params_mod.to_dict(start))
     for name, value in values.items():
         if name not in DERIVED:
             _set(data, name, value)
@@ -299,13 +305,54 @@ def vector_of(start: params_mod.BipedParams, names) -> list:
     arc = FootArc.of(start) if any(n in DERIVED for n in names) else None
     out = []
     for name in names:
-        if name == "foot.radius":
+        if name == "scale":
+            out.append(1.0)
+        elif name == "foot.radius":
             out.append(arc.radius)  # type: ignore[union-attr]
         elif name == "foot.offset":
             out.append(arc.offset)  # type: ignore[union-attr]
         else:
             out.append(float(_get(data, name)))
     return out
+
+
+def scaled(params: params_mod.BipedParams, s: float) -> params_mod.BipedParams:
+    """The design scaled geometrically by ``s`` with its masses kept: lengths x s,
+    inertias x s^2, kneecap stiffness and spring x s and damping x s^1.5 (torques scale
+    with m g L, time with sqrt(s)). Its passive gaits are the original's in
+    dimensionless form: the same angles, slopes and eigenvalues, periods x sqrt(s),
+    speeds x sqrt(s) (``test_design_search.py`` checks it on the compass gait)."""
+    d = copy.deepcopy(params_mod.to_dict(params))
+
+    def pts(points):
+        return [[s * float(a) for a in p] for p in points]
+
+    for key in ("femur", "tibia", "torso"):
+        if key in d:
+            d[key].update(com=s * d[key]["com"], length=s * d[key]["length"],
+                          inertia=s * s * d[key]["inertia"])
+    knee = d["knee"]
+    for key in ("femur_points", "tibia_points"):
+        if key in knee:
+            knee[key] = pts(knee[key])
+    cap = d["kneecap"]
+    cap.update(stiffness=s * cap["stiffness"], spring=s * cap["spring"],
+               damping=s ** 1.5 * cap["damping"])
+    foot = d["foot"]
+    if foot["type"] == "points":
+        foot["points"] = pts(foot["points"])
+    elif foot["type"] == "arc":
+        foot.update(center=[s * v for v in foot["center"]], radius=s * foot["radius"])
+    else:
+        foot["position"] = [s * v for v in foot["position"]]
+    return params_mod.from_dict(d, f"the design scaled by {s:g}")
+
+
+def scaled_state(z, n_angles: int, s: float) -> list:
+    """A section state of the design mapped onto the design scaled by ``s``: the same
+    angles, rates / sqrt(s)."""
+    z = np.asarray(z, float)
+    return [*z[:n_angles], *(z[n_angles:] / math.sqrt(s))]
 
 
 # ------------------------------------------------------------------- one candidate
@@ -325,6 +372,17 @@ def _scratch_cache():
         else:
             os.environ["UVG_ROS_CACHE"] = old
         shutil.rmtree(scratch, ignore_errors=True)
+
+
+@contextmanager
+def _quiet():
+    """No progress lines from inside a candidate (workers would interleave them)."""
+    before = dict(progress._settings)
+    progress.configure(quiet=True, stream=before["stream"])
+    try:
+        yield
+    finally:
+        progress.configure(**before)
 
 
 def search_grid(evaluation: Evaluation, a_star_deg: float) -> list:
@@ -461,9 +519,13 @@ class Objective:
             params = apply(start, self.names, x)
         except UvgError as err:
             return {"failure": f"parameters: {err}", "seconds": time.monotonic() - t0}
-        with _scratch_cache():
+        guess = self.guess
+        if guess is not None and "scale" in self.names:
+            guess = scaled_state(guess, len(guess) // 2,
+                                 float(x[list(self.names).index("scale")]))
+        with _scratch_cache(), _quiet():
             try:
-                out = measure(params, self.goals, self.evaluation, self.guess)
+                out = measure(params, self.goals, self.evaluation, guess)
             except (UvgError, np.linalg.LinAlgError, ValueError, FloatingPointError) as err:
                 out = {"failure": f"error: {type(err).__name__}: {err}"}
         out["seconds"] = time.monotonic() - t0
@@ -683,7 +745,10 @@ def search(start_path, space: Space, output, run_all=None, resume: bool = False,
                                  + (" [cached]" if replayed else ""))
 
         mapper = CandidateMap(objective, cache, run_all or run_serial, on_result, deadline)
-        x0 = np.clip(vector_of(start, space.names), space.lower, space.upper)
+        # inside the bounds by a hair: scipy rescales x0 and refuses 1 + 2e-16
+        lo, hi = np.array(space.lower), np.array(space.upper)
+        margin = 1e-9 * (hi - lo)
+        x0 = np.clip(vector_of(start, space.names), lo + margin, hi - margin)
         stopped = False
         try:
             differential_evolution(objective, space.bounds, popsize=s.popsize,
