@@ -28,12 +28,18 @@ goals:
   closed_loop_eig_max: 0.95
   torque_max_nm: 5.0
   range_min_deg: 0.6
+  # Not in the reported run (added after it; recommended): keep a* 0.1 deg inside the
+  # range. The run's best had a* 0.06 deg from the end where its gait vanishes and
+  # scuffed after 3 UVG steps.
+  # a_star_margin_deg: 0.1
 evaluation:
   scan_from_deg: -0.1
   scan_to_deg: -2.0
   scan_step_deg: 0.1
   resolution_deg: 0.02
   closed_loop: true
+  # Not in the reported run (recommended): a UVG walk that must complete.
+  # walk_steps: 10
 search:
   popsize: 3
   maxiter: 20

@@ -227,3 +227,31 @@ def test_a_scaled_design_walks_the_same_gait_in_dimensionless_form(empty_seed_ca
     assert b.speed == pytest.approx(a.speed * math.sqrt(0.5), rel=1e-7)
     np.testing.assert_allclose(np.sort(np.abs(b.eigenvalues)),
                                np.sort(np.abs(a.eigenvalues)), atol=1e-5)
+
+
+def test_a_failed_walk_and_a_star_near_an_end_cost_tolerances():
+    goals = ds.Goals(a_star_deg=-0.6, speed_mps=None, step_period_s=None,
+                     closed_loop_eig_max=None, torque_max_nm=None, a_star_margin_deg=0.1)
+    walking = {"failure": None, "speed_mps": 0.3, "passive_eig_max": 0.5,
+               "range_deg": [-1.5, -0.3], "walk_failure": None}
+    near = {**walking, "range_deg": [-1.5, -0.55]}   # 0.05 deg short of the margin
+    scuffs = {**walking, "walk_failure": "scuff", "walk_steps_completed": 3}
+    assert ds.goal_misses(walking, goals) == {"range": 0.0, "margin": 0.0}
+    assert ds.goal_misses(near, goals)["margin"] == pytest.approx(1.0)
+    assert ds.score(near, goals) == pytest.approx(-0.95 + 1.0)
+    assert ds.goal_misses(scuffs, goals)["walk"] == pytest.approx(2.5)
+    assert ds.score(scuffs, goals) > ds.score(walking, goals)
+
+
+def test_a_candidate_can_be_asked_to_walk(empty_seed_cache):
+    """``walk_steps``: the UVG walk on level ground from the passive start; the compass
+    gait at -3 deg (stable, no torso) walks its 3 steps."""
+    start = params_mod.load(COMPASS_YAML)
+    goals = ds.Goals(a_star_deg=-3.0, speed_mps=None, step_period_s=None,
+                     closed_loop_eig_max=None, torque_max_nm=None)
+    evaluation = ds.Evaluation(scan_from_deg=-3.0, scan_to_deg=-3.0, closed_loop=False,
+                               walk_steps=3)
+    result = ds.Objective(params_mod.to_dict(start), ("hip_mass",), goals,
+                          evaluation).evaluate([10.0])
+    assert result["walk_failure"] is None and result["walk_steps_completed"] == 3
+    assert "walk" not in ds.goal_misses(result, goals)

@@ -69,7 +69,7 @@ from uvg_ros.errors import UvgError
 from uvg_ros.gait.passive import find_passive_gait, passive_model, scan
 from uvg_ros.gait.poincare import Gait, GaitNotFound, find_gait, passive_step
 from uvg_ros.gait.torso import TorsoCannotBalance
-from uvg_ros.gait.walk import uvg_limit_cycle, uvg_setup
+from uvg_ros.gait.walk import uvg_limit_cycle, uvg_setup, walk
 from uvg_ros.model import params as params_mod
 from uvg_ros.model.codegen import cache_dir
 from uvg_ros.model.equations import BipedModel
@@ -97,6 +97,9 @@ class Goals:
     closed_loop_eig_max: float | None = 0.95
     torque_max_nm: float | None = 5.0
     range_min_deg: float = 0.6
+    #: deg: a* at least this far inside the stable range (a gait near an end where it
+    #: vanishes is fragile: the UVG walk's start transient can scuff)
+    a_star_margin_deg: float = 0.0
 
 
 @dataclass(frozen=True)
@@ -109,6 +112,9 @@ class Evaluation:
     scan_step_deg: float = 0.1
     resolution_deg: float = 0.02
     closed_loop: bool = True
+    #: a UVG walk of this many steps on level ground from the passive start (torso at
+    #: rest at its equilibrium) must complete; 0: no walk
+    walk_steps: int = 0
 
 
 @dataclass(frozen=True)
@@ -160,7 +166,7 @@ def _section(data, key, cls, path):
         elif not _is_number(value) or not math.isfinite(float(value)):
             raise UvgError(f"{path}: {key}.{name} must be a finite number (got {value!r})")
         elif isinstance(default, int):
-            least = 0 if name in ("maxiter", "seed") else 1
+            least = 0 if name in ("maxiter", "seed", "walk_steps") else 1
             if float(value) != int(value) or int(value) < least:
                 raise UvgError(f"{path}: {key}.{name} must be an integer >= {least}")
             value = int(value)
@@ -425,16 +431,21 @@ def measure(params: params_mod.BipedParams, goals: Goals, evaluation: Evaluation
     tau = np.array([law.torques(q, int(st)) for q, st in zip(traj.q, traj.stance,
                                                                strict=True)])
     out["torque_max_nm"] = float(np.max(np.abs(tau)))
-    if evaluation.closed_loop:
+    if evaluation.closed_loop or evaluation.walk_steps:
         active = BipedModel(params)
         try:
             setup = uvg_setup(active, gait)
         except TorsoCannotBalance as err:
             out["failure"] = f"torso: {err}"
             return out
-        assert setup.torso is not None
-        out["torso_theta_deg"] = math.degrees(setup.torso.theta_stable)
-        out["u_c_mean_nm"] = setup.torso.u_c_mean
+        if setup.torso is not None:
+            out["torso_theta_deg"] = math.degrees(setup.torso.theta_stable)
+            out["u_c_mean_nm"] = setup.torso.u_c_mean
+    if evaluation.walk_steps:
+        traj = walk(active, setup.controller(), setup.initial, evaluation.walk_steps)
+        out["walk_steps_completed"] = traj.steps_completed
+        out["walk_failure"] = traj.failure.kind if traj.failure else None
+    if evaluation.closed_loop:
         try:
             cycle = uvg_limit_cycle(active, setup)
             moduli = sorted((float(abs(e)) for e in cycle.eigenvalues), reverse=True)
@@ -488,9 +499,17 @@ def goal_misses(result: dict, goals: Goals) -> dict:
         misses["closed_loop"] = 10.0
     if goals.torque_max_nm is not None and "torque_max_nm" in result:
         misses["torque"] = max(0.0, result["torque_max_nm"] / goals.torque_max_nm - 1) / 0.1
+    if result.get("walk_failure"):
+        # ten tolerances for a walk that fails at once, fewer the later it fails
+        done = result.get("walk_steps_completed", 0)
+        misses["walk"] = 10.0 / (1 + done)
     window = result.get("range_deg")
     if window:
         misses["range"] = max(0.0, goals.range_min_deg - (window[1] - window[0])) / 0.1
+        if goals.a_star_margin_deg > 0:
+            inside = min(goals.a_star_deg - window[0], window[1] - goals.a_star_deg)
+            # one tolerance per 0.05 deg short of the margin
+            misses["margin"] = max(0.0, goals.a_star_margin_deg - inside) / 0.05
     return misses
 
 
