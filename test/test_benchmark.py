@@ -46,12 +46,11 @@ TIMINGS = ("solve_s", "update_us", "update_ms", "update_p99_ms")
 
 
 # ------------------------------------------------------------------------ grids
-def test_the_a_star_grid_spans_the_stable_range_with_both_ends():
-    assert a_star_grid((-0.75, -0.35), 0.05) == pytest.approx(
+def test_the_a_star_grid_is_the_step_multiples_inside_the_stable_range():
+    assert a_star_grid((-0.75, -0.319), 0.05) == pytest.approx(
         [-0.35 - 0.05 * k for k in range(9)])
-    # a step that does not divide the range still ends on the steep end
-    assert a_star_grid((-0.6, -0.5), 0.03) == pytest.approx([-0.5, -0.53, -0.56, -0.59,
-                                                             -0.6])
+    assert a_star_grid((-0.6, -0.5), 0.03) == pytest.approx([-0.51, -0.54, -0.57, -0.6])
+    assert a_star_grid((-0.6, -0.5), 0.1) == pytest.approx([-0.5, -0.6])
 
 
 def test_the_speed_grid_is_the_margin_band_plus_every_uvg_speed():

@@ -19,8 +19,8 @@ class BenchmarkSettings:
     measures the next ``steps`` (the paper's 10 consecutive steps)."""
 
     a_star_step_deg: float = 0.05
-    scan_from_deg: float = -0.3
-    scan_to_deg: float = -0.9
+    scan_from_deg: float = -0.1
+    scan_to_deg: float = -1.5
     scan_step_deg: float = 0.05
     speeds: int = 12
     speed_margin: float = 1.2

@@ -47,14 +47,11 @@ HEAVY_KEYS = ("trace", "seed_step", "solution")
 
 
 def a_star_grid(stable_range_deg: tuple[float, float], step_deg: float) -> list[float]:
-    """a* (deg) from the shallow end of the stable range to the steep end every
-    ``step_deg``, both ends included (rounded to 1e-6 deg)."""
+    """a* (deg): the multiples of ``step_deg`` inside the stable range, shallow first
+    (the range's ends themselves are where the gait loses stability or vanishes)."""
     lo, hi = sorted(stable_range_deg)
-    count = int(math.floor((hi - lo) / step_deg + 1e-9)) + 1
-    grid = [round(hi - k * step_deg, 6) for k in range(count)]
-    if lo < grid[-1] - 1e-9:
-        grid.append(round(lo, 6))
-    return grid
+    first, last = math.ceil(lo / step_deg - 1e-9), math.floor(hi / step_deg + 1e-9)
+    return [round(k * step_deg, 6) for k in range(last, first - 1, -1)]
 
 
 def speed_grid(uvg_speeds: list[float], settings: BenchmarkSettings) -> list[float]:
