@@ -118,12 +118,15 @@ class _BrokenProblem:
 
     def __init__(self, real):
         self.p, self.m, self.nx, self.nu = real.p, real.m, real.nx, real.nu
-        self.ng = real.ng
+        self.ng, self.n_soft = real.ng, real.n_soft
 
     def eval(self, *args):
         n = self.nx * self.p + 4 * self.p
         return (np.full(n, np.nan), np.full((n, self.nu), np.nan), np.full(self.ng, np.nan),
                 np.full((self.ng, self.nu), np.nan))
+
+    def merit(self, *args):
+        return np.full(self.nx * self.p + 4 * self.p, np.nan), np.full(self.ng, np.nan)
 
 
 def test_failed_solve_falls_back_to_the_feedforward_and_is_counted(model, reference, problem):

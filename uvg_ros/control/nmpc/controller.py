@@ -75,6 +75,11 @@ class NmpcController(Controller):
 
     name = "nmpc"
 
+    #: (rad, rad/s): a state bound this far from the warm start's prediction is left out
+    #: of an update's QPs (a few SQP steps of <= 4 iterations move the predicted angles
+    #: by a few 0.01 rad; the result is checked against every bound).
+    BOUND_WINDOW = (0.1, 2.0)
+
     def __init__(self, model: BipedModel, reference: ToptSolution,
                  settings: NmpcSettings | None = None, problem: NmpcProblem | None = None):
         check_model(reference.params, model.params, "the NMPC reference trajectory")
@@ -82,8 +87,12 @@ class NmpcController(Controller):
         self.settings = s = (settings or NmpcSettings()).check()
         self.period = s.call_period
         self.problem = problem or NmpcProblem(model, s, reference.settings.slope)
-        self.sqp = GaussNewtonSqp(self.problem.nu, self.problem.ng, s.qp_solver)
+        self.sqp = GaussNewtonSqp(self.problem.nu, self.problem.n_soft, s.qp_solver,
+                                  hard=self.problem.ng - self.problem.n_soft)
         self._lower, self._upper = self._state_bounds(model, s)
+        na = model.n_angles
+        self._window = np.concatenate([np.full(na, self.BOUND_WINDOW[0]),
+                                       np.full(na, self.BOUND_WINDOW[1])])
         self.W = relabel.minimal(model.n_angles)
         nx, na = self.problem.nx, model.n_angles
         qdiag = np.concatenate([np.full(na, s.q_angle), np.full(na, s.q_rate)])
@@ -111,7 +120,7 @@ class NmpcController(Controller):
             upper[i] = {"femur": s.femur_limit, "knee": s.knee_max,
                         "torso": s.torso_limit}[name]
         lower = -upper.copy()
-        lower[[1, 3]] = s.knee_min
+        lower[[1, 3]] = -math.inf   # h2, h3: soft rows of their own
         return lower, upper
 
     def reset(self):
@@ -254,7 +263,7 @@ class NmpcController(Controller):
         s, prob = self.settings, self.problem
         args = (st.xref, st.uref, st.wx, st.wu)
 
-        p, nx = prob.p, prob.nx
+        p = prob.p
 
         def residual(r, g):
             return np.concatenate([np.atleast_1d(r), st.wh * (np.atleast_1d(g)[:p] - st.href)])
@@ -270,18 +279,24 @@ class NmpcController(Controller):
             return residual(r, g), g
 
         lim = np.full(prob.nu, s.torque_limit)
-        lo = np.concatenate([st.hmin, np.tile(self._lower, p), np.tile(-self._upper, p)])
+        lo = np.concatenate([st.hmin, np.full(2 * p, s.knee_min), np.tile(self._lower, p),
+                             np.tile(-self._upper, p)])
         rho = np.concatenate([np.full(p, s.clearance_penalty),
-                              np.full(2 * nx * p, s.bound_penalty)])
-        out = self.sqp.solve(U, linearise, evaluate, -lim, lim, lo, rho,
+                              np.full(2 * p, s.bound_penalty)])
+        # A hard bound far from the predicted state at the warm start (more than
+        # BOUND_WINDOW) is left out of this update's QPs; every bound is checked on
+        # the result (below).
+        g0 = np.atleast_1d(evaluate(U)[1])
+        window = np.concatenate([np.full(3 * p, np.inf), np.tile(self._window, 2 * p)])
+        lo_qp = np.where(g0 - lo < window, lo, -np.inf)
+        out = self.sqp.solve(U, linearise, evaluate, -lim, lim, lo_qp, rho,
                              s.max_iterations, s.step_tolerance)
         status = f"fallback:{out.status}" if out.failed else out.status
         slack = None
         if not out.failed:
             g = np.atleast_1d(evaluate(out.x)[1])
             excess = np.where(np.isfinite(lo), np.maximum(0.0, lo - g), 0.0)
-            states = excess[p:].reshape(2, p, nx)
-            knees = states[:, :, [1, 3]]
-            slack = {"clearance": float(excess[:p].max()), "knees": float(knees.max()),
-                     "bounds": float(states.max())}
+            slack = {"clearance": float(excess[:p].max()),
+                     "knees": float(excess[p:3 * p].max()),
+                     "bounds": float(excess[3 * p:].max())}
         return out.x, status, out.iterations, out.merit, slack

@@ -8,10 +8,12 @@ stage references and square-root weights of the prediction horizon p::
                                eq. 15 with the rolling constraint built into z)
     u_i = U_min(i, m-1)
     r = [wx_i * (x_{i+1} - xref_i)]_i ++ [wu_i * (u_i - uref_i)]_i
-    g = [swing foot height after stage i (m)]_i ++ [x_{i+1}]_i ++ [-x_{i+1}]_i
+    g = [swing foot height after stage i (m)]_i ++ [knee angles after stage i]_i
+        ++ [x_{i+1}]_i ++ [-x_{i+1}]_i
 
-The last two blocks carry eq. 24's path constraints h2, h3 (knee angles) and the
-bounds c on the predicted states (lower bounds on x, upper bounds as -x >= -ub).
+Eq. 24's path constraints: h1 (clearance, the heights) and h2, h3 (the knees), soft;
+the bounds c on the predicted states (lower bounds on x, upper ones as -x >= -ub),
+hard (``control.sqp``).
 """
 
 from __future__ import annotations
@@ -22,6 +24,7 @@ import numpy as np
 from uvg_ros.control.nmpc.settings import NmpcSettings
 from uvg_ros.model.codegen import compile_functions
 from uvg_ros.model.equations import BipedModel
+from uvg_ros.model.names import JOINTS, KNEES
 
 
 def rk4_step(f, x, u, h):
@@ -62,14 +65,17 @@ class NmpcProblem:
             heights.append(model.events_z[1](x)[0])
             states.append(x)
         r = ca.vertcat(*res_x, *res_u)
-        g = ca.vertcat(*heights, *states, *[-x for x in states])
+        knees = [x[[k - JOINTS.start for k in KNEES]] for x in states]
+        g = ca.vertcat(*heights, *knees, *states, *[-x for x in states])
         names = ["x0", "U", "xref", "uref", "wx", "wu"]
         predict = ca.Function("nmpc_predict", [x0, U, xref, uref, wx, wu], [r, g], names,
                               ["r", "g"])
         nu = 4 * m
         self.nu = nu
-        #: entries of g: p heights, then p predicted states, then their negatives
-        self.ng = p * (1 + 2 * nx)
+        #: entries of g: p heights and 2 p knee angles (soft, ``n_soft``), then p
+        #: predicted states and their negatives (hard)
+        self.n_soft = 3 * p
+        self.ng = self.n_soft + 2 * p * nx
         # The Jacobians come from forward differences of one batched call (nu + 1
         # rollouts): exact AD of the unrolled RK4 generates ~5 MB of C that takes minutes
         # to compile, and is slower to evaluate (4 ms against ~1 ms here).

@@ -61,8 +61,9 @@ class NmpcSettings:
                                  range=(0.0, 3.2))
     rate_limit: float = setting(12.0, "bound c on |predicted joint rates| (rad/s)",
                                 range=(0.0, 1e3))
-    bound_penalty: float = setting(1e4, "L1 penalty on violations of h2, h3 and the "
-                                   "bounds c (1/rad, s/rad)", range=(0.0, 1e12))
+    bound_penalty: float = setting(1e4, "L1 penalty on violations of h2, h3, the knee "
+                                   "bounds (1/rad); the bounds c on the other states "
+                                   "are hard", range=(0.0, 1e12))
     clearance_active: float = setting(0.005, "clearance constraint applies where the "
                                       "reference foot is higher than this (m)",
                                       range=(0.0, 1.0))
