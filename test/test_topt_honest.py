@@ -102,3 +102,21 @@ def test_uvg_step_in_topts_problem(model, uvg_step):
     floor = evaluate_step(model, ToptSettings(speed=speed), uvg_step, 10)
     # the default 1 cm clearance floor is more than UVG's swing foot keeps
     assert floor["violations"]["clearance"] > 1e-3 and not floor["feasible"]
+
+
+@pytest.mark.slow
+def test_self_check_reports_not_optimal_when_uvg_is_feasible_and_cheaper(model, uvg_step):
+    """Without the clearance floor UVG's step is feasible (above); demanding J_TOPT <=
+    0.1 J_UVG, which no solve meets, must end in Not_Optimal_Vs_UVG after the retry
+    from UVG's step, and such a solution is never written."""
+    from uvg_ros.optim.multistart import solve_best
+    from uvg_ros.optim.solution import ToptError
+
+    settings = ToptSettings(speed=step_speed(model, uvg_step), passes=(8,),
+                            clearance=0.0, optimality_tol=-0.9)
+    sol = solve_best(model, settings, [], uvg_step)
+    assert sol.uvg_check["feasible"] and sol.uvg_check["retried_from_uvg"]
+    assert sol.status == "Not_Optimal_Vs_UVG" and not sol.success
+    assert [s["start"] for s in sol.starts][-1].startswith("retry: UVG")
+    with pytest.raises(ToptError, match="UVG's step at this speed is feasible"):
+        trajectory_file.save(sol, "/nonexistent/never.json")
