@@ -120,3 +120,18 @@ def test_self_check_reports_not_optimal_when_uvg_is_feasible_and_cheaper(model, 
     assert [s["start"] for s in sol.starts][-1].startswith("retry: UVG")
     with pytest.raises(ToptError, match="UVG's step at this speed is feasible"):
         trajectory_file.save(sol, "/nonexistent/never.json")
+
+
+@pytest.mark.slow
+def test_where_uvg_step_is_feasible_the_optimum_beats_it(model, uvg_step):
+    """The self-check with teeth: without the clearance floor UVG's step is feasible in
+    TOPT's problem, and the optimum found is at most 1.02 J_UVG (it is ~0.4)."""
+    from uvg_ros.optim.multistart import solve_best
+
+    settings = ToptSettings(speed=step_speed(model, uvg_step), passes=(10,),
+                            clearance=0.0)
+    sol = solve_best(model, settings, [], uvg_step)
+    assert sol.uvg_check["feasible"]
+    assert sol.success, sol.status
+    assert sol.cost <= 1.02 * sol.cost_uvg
+    assert sol.energy_audit["residual_rel"] <= AUDIT_TOLERANCE

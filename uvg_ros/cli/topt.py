@@ -78,6 +78,10 @@ def add_arguments(parser):
                         help="multi-start: also solve the first pass with T fixed at "
                              "each of these (s) and start a free solve from the best "
                              "(J and COT against T in the output's starts)")
+    parser.add_argument("--clearance", type=float, default=ToptSettings.clearance,
+                        metavar="M", help="peak of the swing clearance floor, eq. 21 (m, "
+                        f"default {ToptSettings.clearance:g}; UVG's step at a* = -0.6 deg "
+                        "dips up to 6.3 mm below that floor, 0 admits it)")
     parser.add_argument("--period-bounds", default=None, metavar="LO,HI",
                         help="bounds c on the step period T (s, default "
                              f"{ToptSettings.period_bounds[0]:g},"
@@ -162,8 +166,10 @@ def run(args) -> int:
         seeds.append(guess)
     elif uvg is None:
         seeds.append(uvg_seed(model, math.radians(args.guess_a_star))[0])
+    if not (math.isfinite(args.clearance) and args.clearance >= 0):
+        raise UvgError(f"--clearance must be >= 0 m (got {args.clearance:g})")
     settings = ToptSettings(speed=speed, passes=passes, max_iter=args.max_iter,
-                            period_bounds=tuple(bounds))
+                            period_bounds=tuple(bounds), clearance=args.clearance)
     sources = "; ".join(g.source for g in seeds + ([uvg] if uvg else []))
     if not args.json:
         print(f"TOPT at {speed:.6g} m/s for {params.name}, passes "
