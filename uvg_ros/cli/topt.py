@@ -51,6 +51,48 @@ def uvg_seed(model: BipedModel, a_star: float, steps: int = 3) -> tuple[Guess, d
     return guess, report.summary()
 
 
+#: The a* range (deg) searched for UVG's step at a requested speed: config/biped.yaml's
+#: stable passive range (README: -0.40 .. -0.75 deg; the passive search from scratch
+#: finds no gait at -0.70 or -0.75, so the search stops at -0.65).
+UVG_A_STAR_RANGE_DEG = (-0.40, -0.65)
+
+
+def uvg_step_at_speed(model: BipedModel, speed: float, tol: float = 1e-7,
+                      a_range=UVG_A_STAR_RANGE_DEG, max_walks: int = 12):
+    """(a* deg, Guess) of UVG's step whose speed is ``speed`` (m/s, to ``tol``): a
+    secant search on a* (UVG's speed rises with |a*|) between the ends of ``a_range``
+    (deg); None where UVG does not walk at that speed (outside the speeds of the range's
+    ends, or a walk fails)."""
+
+    def at(a_deg):
+        try:
+            guess = uvg_seed(model, math.radians(a_deg))[0]
+        except UvgError:   # no passive gait there, or the walk failed
+            return None
+        return guess, step_speed(model, guess) - speed
+
+    lo = at(a_range[0])
+    if lo is None or lo[1] > tol:
+        return None
+    hi = at(a_range[1])
+    if hi is None or hi[1] < -tol:
+        return None
+    points = [(a_range[0], *lo), (a_range[1], *hi)]
+    for _ in range(max_walks):
+        (a0, _, f0), (a1, _, f1) = points[-2], points[-1]
+        best = min(points, key=lambda p: abs(p[2]))
+        if abs(best[2]) <= tol:
+            return best[0], best[1]
+        a = a1 - f1 * (a1 - a0) / (f1 - f0) if f1 != f0 else 0.5 * (a0 + a1)
+        a = min(max(a, a_range[1]), a_range[0])
+        found = at(a)
+        if found is None:
+            return None
+        points.append((a, *found))
+    best = min(points, key=lambda p: abs(p[2]))
+    return (best[0], best[1]) if abs(best[2]) <= tol else None
+
+
 def add_arguments(parser):
     """``uvg-ros topt``: options."""
     parser.add_argument("--params", required=True, metavar="FILE",
@@ -88,6 +130,11 @@ def add_arguments(parser):
                              f"{ToptSettings.period_bounds[1]:g})")
     parser.add_argument("--max-iter", type=int, default=ToptSettings.max_iter, metavar="K",
                         help=f"IPOPT iterations per pass (default {ToptSettings.max_iter})")
+    parser.add_argument("--no-uvg-check", action="store_true",
+                        help="with --speed: do not look for UVG's step at that speed (a "
+                             "secant search on a* in "
+                             f"{UVG_A_STAR_RANGE_DEG[0]:g}..{UVG_A_STAR_RANGE_DEG[1]:g} deg, "
+                             "a few 4 s walks) for the self-check and as a seed")
     parser.add_argument("--no-check", action="store_true",
                         help="skip the open-loop re-simulation of the result")
     parser.add_argument("--verbose", action="store_true", help="print IPOPT's iterations")
@@ -160,6 +207,10 @@ def run(args) -> int:
         if abs(speed - uvg_speed) > 1e-6:
             raise UvgError(f"--speed {speed:g} is not the speed of UVG's step at a* = "
                            f"{args.uvg_a_star:g} deg ({uvg_speed:.6f} m/s); omit --speed")
+    if uvg is None and not args.no_uvg_check:
+        found = uvg_step_at_speed(model, speed)
+        if found is not None:
+            uvg = found[1]
     if args.guess:
         guess = load(args.guess, params).as_guess()
         guess.source = f"trajectory file {args.guess}"
