@@ -102,3 +102,53 @@ def test_uvg_step_in_topts_problem(model, uvg_step):
     floor = evaluate_step(model, ToptSettings(speed=speed), uvg_step, 10)
     # the default 1 cm clearance floor is more than UVG's swing foot keeps
     assert floor["violations"]["clearance"] > 1e-3 and not floor["feasible"]
+
+
+@pytest.mark.slow
+def test_self_check_reports_not_optimal_when_uvg_is_feasible_and_cheaper(model, uvg_step):
+    """Without the clearance floor UVG's step is feasible (above); demanding J_TOPT <=
+    0.1 J_UVG, which no solve meets, must end in Not_Optimal_Vs_UVG after the retry
+    from UVG's step, and such a solution is never written."""
+    from uvg_ros.optim.multistart import solve_best
+    from uvg_ros.optim.solution import ToptError
+
+    settings = ToptSettings(speed=step_speed(model, uvg_step), passes=(8,),
+                            clearance=0.0, optimality_tol=-0.9)
+    sol = solve_best(model, settings, [], uvg_step)
+    assert sol.uvg_check["feasible"] and sol.uvg_check["retried_from_uvg"]
+    assert sol.status == "Not_Optimal_Vs_UVG" and not sol.success
+    assert [s["start"] for s in sol.starts][-1].startswith("retry: UVG")
+    with pytest.raises(ToptError, match="UVG's step at this speed is feasible"):
+        trajectory_file.save(sol, "/nonexistent/never.json")
+
+
+@pytest.mark.slow
+def test_where_uvg_step_is_feasible_the_optimum_beats_it(model, uvg_step):
+    """The self-check with teeth: without the clearance floor UVG's step is feasible in
+    TOPT's problem, and the optimum found is at most 1.02 J_UVG (it is ~0.4)."""
+    from uvg_ros.optim.multistart import solve_best
+
+    settings = ToptSettings(speed=step_speed(model, uvg_step), passes=(10,),
+                            clearance=0.0)
+    sol = solve_best(model, settings, [], uvg_step)
+    assert sol.uvg_check["feasible"]
+    assert sol.success, sol.status
+    assert sol.cost <= 1.02 * sol.cost_uvg
+    assert sol.energy_audit["residual_rel"] <= AUDIT_TOLERANCE
+
+
+@pytest.mark.slow
+def test_uvg_step_is_found_by_speed(model, uvg_step):
+    """`uvg-ros topt --speed V` finds UVG's step at V: the secant search on a* returns a
+    step at that speed (to its 1e-7 m/s tolerance) with a* near -0.6 deg, and none at
+    0.3 m/s, below UVG's slowest gait. The 3-step walk's last-step speed is not
+    monotone in a* at 1e-3 deg (measured: -0.599, -0.600, -0.601 deg give 0.50846,
+    0.50801, 0.50851 m/s), so several a* share a speed: -0.5981 deg was found; 0.02 deg
+    allows that jitter, not another gait."""
+    from uvg_ros.cli.topt import uvg_step_at_speed
+
+    speed = step_speed(model, uvg_step)
+    a_star, step = uvg_step_at_speed(model, speed)
+    assert step_speed(model, step) == pytest.approx(speed, abs=1e-7)
+    assert a_star == pytest.approx(A_STAR_DEG, abs=0.02)
+    assert uvg_step_at_speed(model, 0.3) is None
