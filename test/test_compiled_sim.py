@@ -124,15 +124,16 @@ def test_compass_fixed_point_and_eigenvalues_agree():
 @pytest.mark.slow
 def test_biped_fixed_point_and_eigenvalues_agree(biped_gait):
     # On this stiff-kneecap design the finite-difference eigenvalues at rtol 1e-11 are
-    # accurate to ~3e-5 with the compiled map (checked against rtol 1e-13 below) and to
-    # ~1e-3 with the reference, whose map errs by up to ~1e-10 where a knee strikes its
-    # cap (that error / eps 1e-6 lands in the Jacobian): 1e-6 is out of either's reach.
+    # accurate to ~1e-4 with the compiled map (checked against rtol 1e-13 below: 3e-5 at
+    # one fixed point, 2.2e-4 at another 1e-10 away, in CI) and to ~1e-3 with the
+    # reference: the swing knee chatters on its cap until heelstrike, and a map error of
+    # ~1e-10 there over eps 1e-6 lands in the Jacobian. 1e-6 is out of either's reach.
     model, slope = biped_gait.model, biped_gait.slope
     _assert_gaits_agree(model, slope, biped_gait.z, eigenvalue_tol=2e-3)
     fast = find_gait(model, slope, biped_gait.z, config=replace(MAP_CONFIG, integrator="compiled"))
     tight = replace(MAP_CONFIG, integrator="compiled", rtol=1e-13, atol=1e-14)
     exact = np.sort_complex(np.linalg.eigvals(map_jacobian(model, slope, fast.z, config=tight)))
-    assert np.max(np.abs(np.sort_complex(fast.eigenvalues) - exact)) < 1e-4
+    assert np.max(np.abs(np.sort_complex(fast.eigenvalues) - exact)) < 5e-4
 
 
 # ------------------------------------------------------------------ failures

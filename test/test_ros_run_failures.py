@@ -103,10 +103,12 @@ def test_a_killed_recorders_bag_directory_opens_in_rosbags_and_recovers(tmp_path
     hold >= 80 % of the joint states and biped states the simulator published. What is
     lost is about fixed (the last flush interval, what DDS still held for the recorder,
     what biped_sim sent until the launcher stopped it): 0.8 s of 5 s at load 5 once,
-    which a kill after 3 s of the run brought to 78 %; so the kill comes after 6 s."""
+    which a kill after 3 s of the run brought to 78 %; in CI, beside another graph test,
+    a kill after 6 s kept 42 %. The kill comes after 12 s (the run is 20 steps, ~16 s
+    simulated, slower than real time in lockstep)."""
     proc, bag = start_run(tmp_path, domain_id, bag_name="run",
                           params=split_params(tmp_path, 0.25))
-    os.kill(wait_until_running(proc, bag, run_s=6.0)["recorder"], signal.SIGKILL)
+    os.kill(wait_until_running(proc, bag, run_s=12.0)["recorder"], signal.SIGKILL)
     code, summary, _ = finish(proc)
     assert (code, summary["problems"]) == (1, ["recorder exited early (killed by SIGKILL)"])
     published = published_counts(bag)

@@ -62,7 +62,7 @@ class Topic:
     publisher: str     # node that publishes it
     subscribers: str   # nodes that subscribe (besides the recorder)
     rate: str          # how often, in words
-    depth: int = 100   # keep-last history depth
+    depth: int = 1000  # keep-last depth: a reader starved ~1 s at 1 kHz (CI load) loses none
     latched: bool = False  # transient local
 
     @property
