@@ -34,9 +34,18 @@ workers=${UVG_ROS_TEST_WORKERS:-2}
 parallel=()
 ((workers > 0)) && parallel=(-n "$workers" --dist loadfile)
 
+# Tests marked solo measure what a loaded machine changes (a killed recorder's loss, realtime
+# deadlines, the live view beside the control loop): they run after the others, one at a
+# time, so a neighbouring test's load does not decide them. Given arguments, one run as asked.
 echo "== pytest"
 tests=0
-.venv/bin/python -m pytest -q "${parallel[@]}" "$@" || tests=$?
+if (($#)); then
+  .venv/bin/python -m pytest -q "${parallel[@]}" "$@" || tests=$?
+else
+  .venv/bin/python -m pytest -q "${parallel[@]}" -m "not solo" || tests=$?
+  echo "== pytest (solo: load-sensitive, one at a time)"
+  .venv/bin/python -m pytest -q -m solo || tests=$((tests ? tests : $?))
+fi
 
 if ((lint || types || tests)); then
   echo "test.sh: FAILED (ruff exit $lint, mypy exit $types, pytest exit $tests)" >&2

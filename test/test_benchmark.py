@@ -177,14 +177,15 @@ def test_two_dask_workers_give_the_serial_results(model, serial, frozen_seeds, t
     assert [r["speed_mps"] for r in got["topt_nmpc"]] == \
         [r["speed_mps"] for r in expected["topt_nmpc"]]
     for a, b in zip(got["topt_nmpc"], expected["topt_nmpc"], strict=True):
-        assert (a["status"], a["seed"]) == (b["status"], b["seed"])
+        assert a["seed"] == b["seed"]
         if b["seed"].startswith("UVG"):
+            assert a["status"] == b["status"]
             # IPOPT from the same UVG step in another process: equal to 1e-12 or so
             assert a["cost"] == pytest.approx(b["cost"], rel=1e-9)
             assert a["cost_uvg"] == pytest.approx(b["cost_uvg"], rel=1e-9)
         # A continued speed starts from its neighbours' solutions; seeds 1e-13 apart can
-        # end in different local optima (seen: J 1.81 vs 2.21), so only its status is
-        # compared (docs/RESULTS.md reports each point's starts).
+        # end in different local optima (seen: J 1.81 vs 2.21) or IPOPT statuses (seen:
+        # Solve_Succeeded vs Solved_To_Acceptable_Level), so only its starts are compared.
 
 
 def _same_row(a: dict, b: dict, rel: float) -> bool:

@@ -72,6 +72,7 @@ def test_the_layout_file_is_the_generated_one_and_names_forwarded_topics():
     assert named == {t.name for t in FORWARDED}
 
 
+@pytest.mark.solo  # a loaded neighbour decides the outcome: ./test.sh runs it alone
 def test_live_view_serves_every_topic_and_leaves_the_run_unchanged(tmp_path, domain_id):
     port = free_port()
     proc = uvg_run(tmp_path, "live", domain_id, "--live", str(port))

@@ -127,6 +127,7 @@ def uvg_ros_run(params: Path, bag: Path, domain_id: int, *options) -> dict:
     return summary
 
 
+@pytest.mark.solo  # a loaded neighbour decides the outcome: ./test.sh runs it alone
 def test_realtime_runs(tmp_path, domain_id):
     """config/uvg.yaml at 250 Hz, 3 steps: lockstep in a process each, lockstep composed,
     realtime composed. Composition changes no number of a lockstep run; the realtime run

@@ -83,6 +83,7 @@ def wait_until_running(proc: subprocess.Popen, bag: Path, run_s: float = 3.0) ->
     return json.loads((logs / "pids.json").read_text())["nodes"]
 
 
+@pytest.mark.solo  # a loaded neighbour decides the outcome: ./test.sh runs it alone
 @pytest.mark.parametrize("node", ["recorder", "cot_monitor"])
 def test_a_node_killed_under_the_run_fails_it_with_one_line(tmp_path, domain_id, node):
     proc, bag = start_run(tmp_path, domain_id)
@@ -96,6 +97,7 @@ def test_a_node_killed_under_the_run_fails_it_with_one_line(tmp_path, domain_id,
         check_recovered_recording(tmp_path, bag)
 
 
+@pytest.mark.solo  # a loaded neighbour decides the outcome: ./test.sh runs it alone
 def test_a_killed_recorders_bag_directory_opens_in_rosbags_and_recovers(tmp_path, domain_id):
     """A bag directory split every 0.25 s: after the SIGKILL, rosbags' rosbag2 reader
     opens it as it is (every finished split: metadata.yaml lists only those), and after

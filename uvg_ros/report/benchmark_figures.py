@@ -33,8 +33,11 @@ def common_speed(results: dict, target: float = 0.30) -> tuple[dict, dict] | Non
     """(UVG row, TOPT+NMPC row) at the UVG speed nearest ``target`` m/s (the paper's
     0.30) that both walked; None when they share no speed."""
     nmpc = {round(r["speed_mps"], 9): r for r in ok_rows(results, "topt_nmpc")}
-    pairs = [(u, nmpc[round(u["speed_mps"], 9)]) for u in ok_rows(results, "uvg")
-             if round(u["speed_mps"], 9) in nmpc]
+
+    def asked(u):  # the speed TOPT was given for UVG's point: its seed step's
+        return round(u.get("seed_speed_mps", u["speed_mps"]), 9)
+
+    pairs = [(u, nmpc[asked(u)]) for u in ok_rows(results, "uvg") if asked(u) in nmpc]
     if not pairs:
         return None
     return min(pairs, key=lambda p: abs(p[0]["speed_mps"] - target))
@@ -84,7 +87,10 @@ def fig9_torques(results: dict, path: Path) -> str:
 def fig10_cot(results: dict, path: Path) -> str:
     fig, ax = plt.subplots(figsize=(6.5, 4.5))
     uvg, nmpc = ok_rows(results, "uvg"), ok_rows(results, "topt_nmpc")
-    solved = sorted([r for r in results["topt_nmpc"] if r.get("cot_topt") is not None],
+    # TOPT's own COT wherever it solved (also where NMPC then failed); not for a solve
+    # that stopped short of optimal
+    solved = sorted([r for r in results["topt_nmpc"] if r.get("cot_topt") is not None
+                     and r.get("topt_status", "Solve_Succeeded") == "Solve_Succeeded"],
                     key=lambda r: r["speed_mps"])
     if uvg:
         v = [r["speed_mps"] for r in uvg]

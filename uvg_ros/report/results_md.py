@@ -10,6 +10,7 @@ from typing import Any
 
 import numpy as np
 
+from uvg_ros.benchmark.settings import BenchmarkSettings
 from uvg_ros.report.benchmark_figures import common_speed, ok_rows, write_figures
 
 #: The paper's figures (uvg_paper.txt), quoted with where they are stated.
@@ -70,11 +71,14 @@ def comparison(results: dict) -> dict:
     if pair is not None:
         u, n = pair
         out["common"] = {"speed": u["speed_mps"], "cot_uvg": u["cot"],
-                         "cot_nmpc": n["cot_nmpc"], "advantage": 1 - u["cot"] / n["cot_nmpc"]}
+                         "cot_nmpc": n["cot_nmpc"], "advantage": 1 - u["cot"] / n["cot_nmpc"],
+                         "cot_net_uvg": u.get("cot_net"), "cot_net_nmpc": n.get("cot_net_nmpc")}
     ratios = [r["cot"] / r["cot_theory"] for r in uvg if r.get("cot_theory")]
     out["uvg_theory_ratio"] = ratios
     out["nmpc_topt_ratio"] = [r["cot_nmpc"] / r["cot_topt"] for r in nmpc
                               if r.get("cot_topt")]
+    out["j_ratio"] = [r["cost"] / r["cost_uvg"] for r in results["topt_nmpc"]
+                      if r.get("cost_uvg") and r.get("cost") is not None]
     out["uvg_update_us"] = [r["update_us"] for r in uvg if r.get("update_us") is not None]
     out["nmpc_update_ms"] = [r["update_ms"] for r in nmpc if r.get("update_ms") is not None]
     return out
@@ -96,6 +100,9 @@ def markdown(results: dict, figures: set[str] | None = None) -> str:
            f"--settle-steps {s['settle_steps']} "
            f"--passes {','.join(map(str, s['topt_passes']))}")
     versions = ", ".join(f"{k} {v}" for k, v in results["versions"].items())
+    defaults = BenchmarkSettings().to_dict()
+    changed = [f"{k} {s[k]} (default {defaults[k]})" for k in defaults
+               if k in s and s[k] != defaults[k]]
     lines += [f"- Design `{results['design']['name']}` (fingerprint "
               f"`{results['design']['fingerprint_sha256'][:12]}`): `{cmd}`",
               f"- Stable passive range found by the scan of "
@@ -103,7 +110,9 @@ def markdown(results: dict, figures: set[str] | None = None) -> str:
               f"{lo:.3f} .. {hi:.3f} deg; {n_uvg} values of a*, {n_topt} speeds.",
               f"- Every walk discards {s['settle_steps']} steps and measures the next "
               f"{s['steps']} (COT eq. 25, absolute motor power; net-work COT beside it).",
-              f"- Wall time {results['wall_time_s']:.0f} s; {versions}.", "",
+              f"- Wall time {results['wall_time_s']:.0f} s; {versions}.",
+              ("- **Not the default sweep**: " + "; ".join(changed) + "."
+               if changed else "- The default sweep."), "",
               "## The paper's numbers next to ours", "",
               "| | paper | ours |", "| --- | --- | --- |"]
     p = PAPER
@@ -121,6 +130,9 @@ def markdown(results: dict, figures: set[str] | None = None) -> str:
                      f"{_f(common['speed'])} m/s |")
         lines.append(f"| UVG's saving there | {100 * p['uvg_advantage']:.0f} % | "
                      f"{100 * common['advantage']:.0f} % |")
+        lines.append(f"| net-work COT there (signed power) | not reported | UVG "
+                     f"{_f(common['cot_net_uvg'], 4)}, TOPT+NMPC "
+                     f"{_f(common['cot_net_nmpc'], 4)} |")
     else:
         lines.append("| COT at a common speed (eq. 26) | UVG 0.017, TOPT+NMPC 0.025 | no "
                      "speed walked by both |")
@@ -129,6 +141,8 @@ def markdown(results: dict, figures: set[str] | None = None) -> str:
                  f"({len(c['uvg_wins'])} of {len(c['uvg_speeds'])} UVG speeds) |")
     lines.append(f"| UVG COT / sin\\|a*\\| | close to 1 for most of V* | "
                  f"{_span(c['uvg_theory_ratio'])} |")
+    lines.append(f"| TOPT's J / J of UVG's step (TOPT's objective, at UVG speeds) | "
+                 f"not reported | {_span(c['j_ratio'], 2)} |")
     lines.append(f"| TOPT+NMPC COT / TOPT open-loop COT | above 1, growing | "
                  f"{_span(c['nmpc_topt_ratio'], 2)} |")
     if c["uvg_update_us"] and c["nmpc_update_ms"]:
@@ -193,6 +207,17 @@ def _differences(c: dict, results: dict) -> list[str]:
                    "its whole range. The failures are listed below with their reasons.")
     if c["uvg_speeds"] and c["nmpc_speeds"] and not c["uvg_wins"]:
         out.append("- UVG's COT is nowhere below TOPT+NMPC's here.")
+    common = c.get("common")
+    if common and common["cot_net_nmpc"] is not None and common["cot_net_uvg"] is not None \
+            and common["cot_net_nmpc"] < common["cot_net_uvg"]:
+        out.append("- In net motor work (signed power) TOPT+NMPC spends less than UVG at the "
+                   "common speed: most of its eq. 25 cost is positive and negative work "
+                   "cancelling.")
+    if c["j_ratio"] and max(c["j_ratio"]) < 1:
+        out.append("- In TOPT's own objective (J, the integral of the squared torques) the "
+                   "optimum beats UVG's step at every UVG speed (ratios above); UVG's "
+                   "advantage is in eq. 25's absolute motor work, which J does not "
+                   "measure.")
     if not out:
         out.append("- No qualitative difference from the paper's findings in the rows "
                    "above.")

@@ -131,10 +131,12 @@ class Recorder(Node):
         self.received[topic.name] += 1
 
     def close(self, reason: str, spin=None):
-        # Take what is still queued: spin until a round brings nothing new (<= 5 s).
+        # Take what is still queued: spin until 1 s of rounds brings nothing new (<= 15 s,
+        # within the launcher's 20 s grace). 0.15 s of quiet lost the tail of a run whose
+        # recorder a loaded machine had left behind.
         if spin is not None:
-            deadline, quiet = time.monotonic() + 5.0, 0
-            while quiet < 3 and time.monotonic() < deadline:
+            deadline, quiet = time.monotonic() + 15.0, 0
+            while quiet < 20 and time.monotonic() < deadline:
                 before = sum(self.received.values())
                 spin(0.05)
                 quiet = quiet + 1 if sum(self.received.values()) == before else 0
