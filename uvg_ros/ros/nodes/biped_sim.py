@@ -607,9 +607,23 @@ class BipedSim(Node):
     def close(self, reason: str, spin=None):
         if self.phase != "ended":
             self.end(INTERRUPTED, f"stopped by {reason}")
-        # Reliable data go out at once; acknowledgements wait for a heartbeat (seconds
-        # in Fast DDS), so give the last messages a bounded moment rather than an ack.
-        self.pub_status.wait_for_all_acked(Duration(seconds=0.5))
+        # Reliable data go out at once, but a sample a reader has not acknowledged dies
+        # with this process: the last joint-state views went missing from recordings in
+        # CI (7 of 246) when biped_sim exited right after sending them. Wait for the
+        # acknowledgements, within a bounded moment (they come with a heartbeat, can take
+        # seconds in Fast DDS), the status first.
+        deadline = time.monotonic() + ACK_WAIT_S
+        for pub in (self.pub_status, self.pub_joints, self.pub_pose, self.pub_twist,
+                    self.pub_state, self.pub_events, self.pub_applied, self.pub_markers,
+                    self.pub_clock):
+            left = deadline - time.monotonic()
+            if left <= 0:
+                break
+            pub.wait_for_all_acked(Duration(nanoseconds=int(left * 1e9)))
+
+
+#: How long biped_sim waits at its end for readers to acknowledge its last messages (s).
+ACK_WAIT_S = 3.0
 
 
 def main(args=None) -> int:
