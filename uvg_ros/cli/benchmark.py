@@ -17,6 +17,7 @@ from pathlib import Path
 from uvg_ros import progress
 from uvg_ros.benchmark.settings import BenchmarkSettings
 from uvg_ros.benchmark.sweep import lean, run_benchmark
+from uvg_ros.cli.topt import parse_passes
 from uvg_ros.errors import UvgError
 from uvg_ros.io.jsonsafe import plain
 from uvg_ros.model import params as params_mod
@@ -67,21 +68,12 @@ def add_arguments(parser):
                         help="print results.json's content on stdout")
 
 
-def _passes(text: str) -> tuple:
-    try:
-        passes = tuple(int(p) for p in text.split(","))
-    except ValueError:
-        raise UvgError(f"--passes must be integers separated by commas (got {text!r})") \
-            from None
-    return passes
-
-
 def run(args) -> int:
     settings = BenchmarkSettings(
         a_star_step_deg=args.a_star_step, scan_from_deg=args.scan_from,
         scan_to_deg=args.scan_to, speeds=args.speeds, speed_margin=args.speed_margin,
         steps=args.steps,
-        settle_steps=args.settle_steps, topt_passes=_passes(args.passes)).check()
+        settle_steps=args.settle_steps, topt_passes=parse_passes(args.passes)).check()
     model = BipedModel(params_mod.load(args.params))
     out = Path(args.out)
     if out.exists() and not out.is_dir():

@@ -34,6 +34,7 @@ from uvg_ros.gait.passive import EDGE_RESOLUTION_DEG, find_passive_gait, passive
 from uvg_ros.gait.poincare import GaitNotFound
 from uvg_ros.io.jsonsafe import plain
 from uvg_ros.model import params as params_mod
+from uvg_ros.parallel import evaluation_client
 from uvg_ros.ros import analyze, bag, launcher
 
 
@@ -253,7 +254,7 @@ def _design(args) -> int:
         result = ds.search(args.params, space, output, resume=args.resume,
                            time_limit_s=limit)
     else:
-        with ds.dask_client(workers, args.scheduler) as client:
+        with evaluation_client(workers, args.scheduler) as client:
             result = ds.search(args.params, space, output, ds.DaskMap(client),
                                resume=args.resume, time_limit_s=limit)
     if result.best_x is None:

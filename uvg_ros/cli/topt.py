@@ -141,7 +141,8 @@ def add_arguments(parser):
     parser.add_argument("--json", action="store_true", help="print one JSON object")
 
 
-def _passes(text: str) -> tuple:
+def parse_passes(text: str) -> tuple:
+    """``--passes N1,N2,..``: collocation intervals per pass (each >= 2)."""
     try:
         passes = tuple(int(p) for p in text.split(","))
     except ValueError:
@@ -179,7 +180,7 @@ def run(args) -> int:
                        f"(got {args.guess_a_star:g})")
     if args.max_iter < 1:
         raise UvgError(f"--max-iter must be >= 1 (got {args.max_iter})")
-    passes, periods = _passes(args.passes), _floats(args.periods, "--periods")
+    passes, periods = parse_passes(args.passes), _floats(args.periods, "--periods")
     bounds = ToptSettings.period_bounds
     if args.period_bounds is not None:
         bounds = _floats(args.period_bounds, "--period-bounds")

@@ -672,32 +672,6 @@ class DaskMap:
             self.client.cancel([f for f in futures if not f.done()])
 
 
-@contextmanager
-def dask_client(workers: int | None, scheduler: str | None):
-    """A Dask client: on ``scheduler`` (an address), else on a LocalCluster of
-    ``workers`` single-threaded worker processes on 127.0.0.1."""
-    from distributed import Client, LocalCluster
-
-    if scheduler:
-        try:
-            client = Client(scheduler, timeout=20)
-        except (OSError, TimeoutError) as err:
-            raise UvgError(f"cannot reach the Dask scheduler {scheduler}: {err}") from None
-        try:
-            yield client
-        finally:
-            client.close()
-        return
-    cluster = LocalCluster(n_workers=workers, threads_per_worker=1, processes=True,
-                           host="127.0.0.1", dashboard_address=None)
-    client = Client(cluster)
-    try:
-        yield client
-    finally:
-        client.close()
-        cluster.close()
-
-
 @dataclass
 class SearchResult:
     best_x: list
