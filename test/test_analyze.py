@@ -71,6 +71,26 @@ def full_bag(tmp_path_factory):
         rosenv.release_domain_id(domain)
 
 
+def copy_message(reader: BagReader, writer, m) -> None:
+    """Write ``m`` (read undecoded from ``reader``) into ``writer``, declaring its topic
+    with the same type and hash the first time."""
+    if not writer.has_topic(m.topic):
+        kind, meta = reader.info.channels[m.topic]
+        writer.add_topic(m.topic, kind, hash_string=meta.get("topic_type_hash", ""))
+    writer.write(m.topic, m.data, m.log_time, m.publish_time, m.sequence)
+
+
+def copy_bag(reader: BagReader, writer, skip_metadata: str = "") -> None:
+    """Every metadata record but ``skip_metadata`` and every message of ``reader``
+    into ``writer``, which is closed."""
+    for name, meta in reader.info.metadata.items():
+        if name != skip_metadata:
+            writer.add_metadata(name, meta)
+    for m in reader.messages(decode=False):
+        copy_message(reader, writer, m)
+    writer.close()
+
+
 def without(bag: Path, topic: str, out: Path, *, keep_count: bool = False) -> Path:
     """A copy of ``bag`` without the messages of ``topic``; the recorder's counts keep
     its entry only with ``keep_count`` (recorded, but nothing arrived)."""
@@ -80,12 +100,8 @@ def without(bag: Path, topic: str, out: Path, *, keep_count: bool = False) -> Pa
         writer.add_metadata(name, {k: v for k, v in meta.items()
                                    if keep_count or k != f"received {topic}"})
     for m in reader.messages(decode=False):
-        if m.topic == topic:
-            continue
-        if not writer.has_topic(m.topic):
-            kind, meta = reader.info.channels[m.topic]
-            writer.add_topic(m.topic, kind, hash_string=meta.get("topic_type_hash", ""))
-        writer.write(m.topic, m.data, m.log_time, m.publish_time, m.sequence)
+        if m.topic != topic:
+            copy_message(reader, writer, m)
     writer.close()
     assert topic not in BagReader(out).info.counts
     return out
@@ -101,10 +117,7 @@ def killed_copy(bag: Path, out: Path, flushed: int) -> list:
     writer.add_metadata(BIPED_METADATA, reader.info.metadata[BIPED_METADATA])
     kept = []
     for i, m in enumerate(reader.messages(decode=False)):
-        if not writer.has_topic(m.topic):
-            kind, meta = reader.info.channels[m.topic]
-            writer.add_topic(m.topic, kind, hash_string=meta.get("topic_type_hash", ""))
-        writer.write(m.topic, m.data, m.log_time, m.publish_time, m.sequence)
+        copy_message(reader, writer, m)
         if i < flushed:
             kept.append(m)
         if i + 1 == flushed:
@@ -252,15 +265,7 @@ def test_a_bag_directory_is_analysed_as_its_single_file(capsys, full_bag, tmp_pa
     from uvg_ros.ros.bag import BagDirWriter
 
     reader, out = BagReader(full_bag), tmp_path / "as_dir"
-    writer = BagDirWriter(out, split_duration=0.5)
-    for name, meta in reader.info.metadata.items():
-        writer.add_metadata(name, meta)
-    for m in reader.messages(decode=False):
-        if not writer.has_topic(m.topic):
-            kind, meta = reader.info.channels[m.topic]
-            writer.add_topic(m.topic, kind, hash_string=meta.get("topic_type_hash", ""))
-        writer.write(m.topic, m.data, m.log_time, m.publish_time, m.sequence)
-    writer.close()
+    copy_bag(reader, BagDirWriter(out, split_duration=0.5))
     assert len(list(out.glob("*.mcap"))) > 1
     single, split = (plain(analyze_mod.analyze(p), skip_private=True) for p in (full_bag, out))
     assert {k: v for k, v in split.items() if k != "bag"} == {
@@ -340,16 +345,7 @@ def test_bag_recover_prints_one_line_and_refuses_to_overwrite(full_bag, tmp_path
 def test_a_bag_without_the_biped_design_says_how_to_give_it(capsys, full_bag, tmp_path):
     reader = BagReader(full_bag)
     bag = tmp_path / "no_design.mcap"
-    writer = BagWriter(bag)
-    for name, meta in reader.info.metadata.items():
-        if name != BIPED_METADATA:
-            writer.add_metadata(name, meta)
-    for m in reader.messages(decode=False):
-        if not writer.has_topic(m.topic):
-            kind, meta = reader.info.channels[m.topic]
-            writer.add_topic(m.topic, kind, hash_string=meta.get("topic_type_hash", ""))
-        writer.write(m.topic, m.data, m.log_time, m.publish_time, m.sequence)
-    writer.close()
+    copy_bag(reader, BagWriter(bag), skip_metadata=BIPED_METADATA)
     code, out, err = _cli(capsys, bag)
     assert (code, out) == (2, "")
     assert err == (f"uvg-ros: error: {bag}: the bag holds no biped design (metadata "

@@ -81,6 +81,13 @@ def _crossing(model, guard, stance, states):
     return before, on, past
 
 
+def _assert_failure(model, guard, stance, state, kind, text):
+    """``guard`` raises the failure ``kind`` and describes ``state`` (past it) as
+    ``text``."""
+    assert guard.kind == kind
+    assert guard.describe(signals_at(model, stance, state)) == text
+
+
 # ---------------------------------------------------------------------- heelstrike
 @pytest.mark.parametrize("stance", STANCES)
 def test_heelstrike_guard_is_the_swing_foot_height(stance):
@@ -122,10 +129,9 @@ def test_hip_low_guard_at_the_fall_height(stance):
     states = [_z(model, stance, (th, 0.0), (0.0, 0.0)) for th in thetas]
     high, _, low = _crossing(model, guard, stance, states)
     assert low == pytest.approx(length * (math.cos(thetas[2]) - CONFIG.fall_height), rel=1e-12)
-    assert guard.kind == FALL
-    assert guard.describe(signals_at(model, stance, states[2])) == (
-        f"hip height {length * math.cos(thetas[2]):.3f} m below "
-        f"{CONFIG.fall_height * length:.3f} m")
+    _assert_failure(model, guard, stance, states[2], FALL,
+                    f"hip height {length * math.cos(thetas[2]):.3f} m below "
+                    f"{CONFIG.fall_height * length:.3f} m")
 
 
 # ---------------------------------------------------------------------- knees
@@ -142,10 +148,9 @@ def test_stance_knee_guard_at_the_buckle_limit(stance):
     # the value is the margin in rad, 1 deg on each side
     assert (straighter, past) == pytest.approx((math.radians(1.0), -math.radians(1.0)),
                                                rel=1e-9)
-    assert guard.kind == KNEE_BUCKLE
-    assert guard.describe(signals_at(model, stance, states[2])) == (
-        f"stance knee flexed to {CONFIG.buckle_deg + 1:.1f} deg "
-        f"(limit {CONFIG.buckle_deg:g} deg)")
+    _assert_failure(model, guard, stance, states[2], KNEE_BUCKLE,
+                    f"stance knee flexed to {CONFIG.buckle_deg + 1:.1f} deg "
+                    f"(limit {CONFIG.buckle_deg:g} deg)")
 
 
 @pytest.mark.parametrize("stance", STANCES)
@@ -158,9 +163,8 @@ def test_swing_knee_guard_at_the_knee_range(stance):
     states = [_z(model, stance, (0.0, 0.0), (0.0, k)) for k in flexions]
     inside, _, past = _crossing(model, guard, stance, states)
     assert (inside, past) == pytest.approx((math.radians(1.0), -math.radians(1.0)), rel=1e-9)
-    assert guard.kind == KNEE_BUCKLE
-    assert guard.describe(signals_at(model, stance, states[2])) == (
-        f"swing knee flexed past the knee's range ({top:.0f} deg)")
+    _assert_failure(model, guard, stance, states[2], KNEE_BUCKLE,
+                    f"swing knee flexed past the knee's range ({top:.0f} deg)")
 
 
 # ---------------------------------------------------------------------- foot contour
@@ -178,10 +182,9 @@ def test_contour_guards_at_the_ends_of_the_sole(stance, edge):
     states = [_z(model, stance, (-math.pi / 2 - beta, 0.0), (0.0, 0.0)) for beta in betas]
     on_sole, _, off = _crossing(model, guard, stance, states)
     assert (on_sole, off) == pytest.approx((math.radians(1.0), -math.radians(1.0)), rel=1e-9)
-    assert guard.kind == FALL
     part = "heel" if edge == "off_heel" else "toe"
-    assert guard.describe(signals_at(model, stance, states[2])) == (
-        f"stance foot rolled off its {part}")
+    _assert_failure(model, guard, stance, states[2], FALL,
+                    f"stance foot rolled off its {part}")
 
 
 # ---------------------------------------------------------------------- foot lifts
@@ -207,9 +210,8 @@ def test_foot_lifts_guard_is_the_normal_force(stance):
         weight, rel=1e-12)
     assert flying < 0 and abs(lifting) < 1e-10 * weight
     assert flying == pytest.approx(weight - p.total_mass * y_com * rates[2] ** 2, rel=1e-10)
-    assert guard.kind == FALL
-    assert guard.describe(signals_at(model, stance, states[2])) == (
-        "stance foot's normal force turned negative (the foot lifts)")
+    _assert_failure(model, guard, stance, states[2], FALL,
+                    "stance foot's normal force turned negative (the foot lifts)")
 
 
 # ---------------------------------------------------------------------- touchdown

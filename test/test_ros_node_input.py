@@ -12,6 +12,7 @@ logged with the reason. The simulator runs as a real process.
 from __future__ import annotations
 
 import math
+from contextlib import contextmanager
 
 import numpy as np
 import pytest
@@ -52,6 +53,19 @@ class Log:
     warning = info
 
 
+@contextmanager
+def captured(node, publisher: str):
+    """``node`` with its publisher attribute ``publisher`` and its logger replaced by a
+    ``Sent`` and a ``Log`` (yielded); the node is destroyed at the end."""
+    sent, log = Sent(), Log()
+    setattr(node, publisher, sent)
+    node.get_logger = lambda: log
+    try:
+        yield sent, log
+    finally:
+        node.destroy_node()
+
+
 def state_message(sec: int, **change) -> BipedState:
     """The compass scenario's initial state as biped_sim sends it, stamped ``sec``;
     ``change`` replaces fields (name, position, velocity, stance_leg)."""
@@ -87,31 +101,23 @@ BAD_STATES = [
 @pytest.mark.parametrize("case, change, reason", BAD_STATES, ids=[c[0] for c in BAD_STATES])
 def test_the_controller_node_answers_no_malformed_state(ros, case, change, reason):
     node = StandInController()
-    try:
-        node.pub_command, log = Sent(), Log()
-        node.get_logger = lambda: log
+    with captured(node, "pub_command") as (sent, log):
         node.on_state(state_message(1))  # a good state first: names cached
         node.on_state(state_message(2, **change))
         node.on_state(state_message(3))  # and the node still answers the next one
-        assert [m.header.stamp.sec for m in node.pub_command] == [1, 3]
+        assert [m.header.stamp.sec for m in sent] == [1, 3]
         assert all(np.all(np.isfinite(m.effort)) for m in node.pub_command)
         assert (node.answered, node.failures) == (2, 1)
         assert log.errors == [f"no command for this state: {reason}"]
-    finally:
-        node.destroy_node()
 
 
 @pytest.mark.parametrize("case, change, reason", BAD_STATES, ids=[c[0] for c in BAD_STATES])
 def test_the_cot_monitor_ignores_a_malformed_state(ros, case, change, reason):
     node = CotMonitor()
-    try:
-        node.pub, log = Sent(), Log()
-        node.get_logger = lambda: log
+    with captured(node, "pub") as (sent, log):
         node.on_state(state_message(1, **change))
         assert node.stream.samples == 0 and node.stream._states == []
         assert node.rejected == 1 and log.errors == [f"ignoring a biped state: {reason}"]
-    finally:
-        node.destroy_node()
 
 
 BAD_TORQUES = [
@@ -133,9 +139,7 @@ def test_the_cot_monitor_publishes_no_cot_of_a_malformed_torque(ros, case, names
     torques are malformed, so that sample is left out (counted lost, as a torque that
     never came) and the step's report is finite."""
     node = CotMonitor()
-    try:
-        node.pub, log = Sent(), Log()
-        node.get_logger = lambda: log
+    with captured(node, "pub") as (sent, log):
         first, second = state_message(0), state_message(0)
         second.header.stamp.nanosec = int(PERIOD * 1e9)
         node.on_state(first)
@@ -149,13 +153,11 @@ def test_the_cot_monitor_publishes_no_cot_of_a_malformed_torque(ros, case, names
         done = GaitEvent(event=GaitEvent.EVENT_DONE)  # the run ends there: the step closes
         done.header.stamp = second.header.stamp
         node.on_gait_event(done)
-        assert [r.step_index for r in node.pub] == [0]
-        assert all(math.isfinite(x) for x in (node.pub[0].cumulative_cot,
-                                               node.pub[0].cumulative_energy))
+        assert [r.step_index for r in sent] == [0]
+        assert all(math.isfinite(x) for x in (sent[0].cumulative_cot,
+                                               sent[0].cumulative_energy))
         assert (node.stream.samples, node.stream.lost, node.rejected) == (1, 1, 1)
         assert log.errors == [f"ignoring an applied effort: {reason}"]
-    finally:
-        node.destroy_node()
 
 
 def _effort(state: BipedState, names, efforts) -> EffortCommand:

@@ -29,6 +29,7 @@ from uvg_ros import progress
 from uvg_ros.cli import benchmark as benchmark_cli
 from uvg_ros.cli import topt as topt_cli
 from uvg_ros.cli import walk as walk_cli
+from uvg_ros.cli.arguments import add_params
 from uvg_ros.errors import UvgError
 from uvg_ros.gait.passive import EDGE_RESOLUTION_DEG, find_passive_gait, passive_model, scan
 from uvg_ros.gait.poincare import GaitNotFound
@@ -49,8 +50,7 @@ class Command:
 
 # ----------------------------------------------------------------------------- passive
 def _passive_arguments(parser):
-    parser.add_argument("--params", required=True, metavar="FILE",
-                        help="biped parameter file (YAML); a torso is carried at the hip")
+    add_params(parser, "biped parameter file (YAML); a torso is carried at the hip")
     what = parser.add_mutually_exclusive_group(required=True)
     what.add_argument("--slope", type=float, metavar="DEG",
                       help="find the passive gait on this slope (deg, negative downhill)")
@@ -201,8 +201,7 @@ def _print_scan(rows, stable, edges, about):
 
 # ------------------------------------------------------------------------------ design
 def _design_arguments(parser):
-    parser.add_argument("--params", required=True, metavar="START.yaml",
-                        help="the start design (parameter file)")
+    add_params(parser, "the start design (parameter file)", metavar="START.yaml")
     parser.add_argument("--space", required=True, metavar="SPACE.yaml",
                         help="named parameters with bounds, goals, evaluation and search "
                              "settings (see config/design_space.yaml)")

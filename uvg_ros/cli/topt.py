@@ -13,6 +13,7 @@ import sys
 from dataclasses import asdict
 from pathlib import Path
 
+from uvg_ros.cli.arguments import add_params
 from uvg_ros.errors import UvgError
 from uvg_ros.gait.passive import passive_model
 from uvg_ros.gait.walk import report, uvg_setup, verified_passive_gait, walk
@@ -95,8 +96,7 @@ def uvg_step_at_speed(model: BipedModel, speed: float, tol: float = 1e-7,
 
 def add_arguments(parser):
     """``uvg-ros topt``: options."""
-    parser.add_argument("--params", required=True, metavar="FILE",
-                        help="biped parameter file (YAML) of the active biped")
+    add_params(parser)
     parser.add_argument("--speed", type=float, metavar="V",
                         help="walking speed (m/s), eq. 20 (default with --uvg-a-star: "
                              "the speed of UVG's step there)")

@@ -55,33 +55,51 @@ def _band(ax, rows, key, colour, label, speed_key="speed_mps"):
     ax.errorbar(v, mean, yerr=[lo, hi], fmt="o-", color=colour, capsize=3, label=label)
 
 
+def _finish_against_speed(fig, ax, ylabel: str, title: str, path: Path,
+                          log: bool = False) -> str:
+    """Labels, legend and grid of a figure against walking speed; saves it."""
+    if log:
+        ax.set_yscale("log")
+    ax.set_xlabel("walking speed (m/s)")
+    ax.set_ylabel(ylabel)
+    ax.set_title(title)
+    ax.legend()
+    ax.grid(True, which="both" if log else "major", alpha=0.3)
+    return save_figure(fig, path)
+
+
 def fig8_torso(results: dict, path: Path) -> str:
     fig, ax = plt.subplots(figsize=(6, 4))
     _band(ax, ok_rows(results, "topt_nmpc"), "torso_deg", NMPC_COLOUR, "TOPT+NMPC")
     _band(ax, ok_rows(results, "uvg"), "torso_deg", UVG_COLOUR, "UVG")  # on top
-    ax.set_xlabel("walking speed (m/s)")
-    ax.set_ylabel(r"torso angle $\theta_c$ (deg)")
-    ax.set_title("Fig. 8: torso angle, mean and range")
-    ax.legend()
-    ax.grid(True, alpha=0.3)
+    return _finish_against_speed(fig, ax, r"torso angle $\theta_c$ (deg)",
+                                 "Fig. 8: torso angle, mean and range", path)
+
+
+def _per_motor(draw, ylabel: str, xlabel: str, title: str, path: Path) -> str:
+    """A 2 x 2 grid with one panel per motor (MOTOR_NAMES order): ``draw(ax, motor)``
+    fills each; the legend goes in the first."""
+    fig, axes = plt.subplots(2, 2, figsize=(9, 6), sharex=True)
+    for ax, motor in zip(axes.flat, MOTOR_NAMES, strict=True):
+        draw(ax, motor)
+        ax.set_title(motor)
+        ax.set_ylabel(ylabel)
+        ax.grid(True, alpha=0.3)
+    for ax in axes[1]:
+        ax.set_xlabel(xlabel)
+    axes[0, 0].legend()
+    fig.suptitle(title)
     return save_figure(fig, path)
 
 
 def fig9_torques(results: dict, path: Path) -> str:
-    fig, axes = plt.subplots(2, 2, figsize=(9, 6), sharex=True)
-    for ax, motor in zip(axes.flat, MOTOR_NAMES, strict=True):
+    def draw(ax, motor):
         for method, colour, label in (("topt_nmpc", NMPC_COLOUR, "TOPT+NMPC"),
                                       ("uvg", UVG_COLOUR, "UVG")):  # UVG drawn on top
             rows = [{**r, "_t": r["torque_Nm"][motor]} for r in ok_rows(results, method)]
             _band(ax, rows, "_t", colour, label)
-        ax.set_title(motor)
-        ax.set_ylabel("torque (N m)")
-        ax.grid(True, alpha=0.3)
-    for ax in axes[1]:
-        ax.set_xlabel("walking speed (m/s)")
-    axes[0, 0].legend()
-    fig.suptitle("Fig. 9: joint torques, mean and range")
-    return save_figure(fig, path)
+    return _per_motor(draw, "torque (N m)", "walking speed (m/s)",
+                      "Fig. 9: joint torques, mean and range", path)
 
 
 def fig10_cot(results: dict, path: Path) -> str:
@@ -103,13 +121,8 @@ def fig10_cot(results: dict, path: Path) -> str:
     if nmpc:
         ax.plot([r["speed_mps"] for r in nmpc], [r["cot_nmpc"] for r in nmpc], "s-",
                 color=NMPC_COLOUR, label="TOPT+NMPC")
-    ax.set_xlabel("walking speed (m/s)")
-    ax.set_ylabel("cost of transport (eq. 25)")
-    ax.set_yscale("log")
-    ax.set_title("Fig. 10: cost of transport")
-    ax.legend()
-    ax.grid(True, which="both", alpha=0.3)
-    return save_figure(fig, path)
+    return _finish_against_speed(fig, ax, "cost of transport (eq. 25)",
+                                 "Fig. 10: cost of transport", path, log=True)
 
 
 def fig6_phase_planes(uvg_trace: dict, nmpc_trace: dict, speed: float, path: Path) -> str:
@@ -129,23 +142,16 @@ def fig6_phase_planes(uvg_trace: dict, nmpc_trace: dict, speed: float, path: Pat
 
 
 def fig7_power(uvg_trace: dict, nmpc_trace: dict, speed: float, path: Path) -> str:
-    fig, axes = plt.subplots(2, 2, figsize=(9, 6), sharex=True)
-    for ax, motor in zip(axes.flat, MOTOR_NAMES, strict=True):
+    def draw(ax, motor):
         for trace, colour, label in ((uvg_trace, UVG_COLOUR, "UVG"),
                                      (nmpc_trace, NMPC_COLOUR, "TOPT+NMPC")):
             t = np.asarray(trace["t_s"])
             p = np.asarray(trace["power_W"][motor])
             ax.plot(t, p, color=colour, label=label)
             ax.fill_between(t, 0, np.abs(p), color=colour, alpha=0.2)
-        ax.set_title(motor)
-        ax.set_ylabel("power (W)")
-        ax.grid(True, alpha=0.3)
-    for ax in axes[1]:
-        ax.set_xlabel("time in the gait cycle (s)")
-    axes[0, 0].legend()
-    fig.suptitle(f"Fig. 7: motor power over one gait cycle at {speed:.3f} m/s "
-                 "(shaded: |power|)")
-    return save_figure(fig, path)
+    return _per_motor(draw, "power (W)", "time in the gait cycle (s)",
+                      f"Fig. 7: motor power over one gait cycle at {speed:.3f} m/s "
+                      "(shaded: |power|)", path)
 
 
 def update_cost(results: dict, path: Path) -> str:
@@ -157,13 +163,8 @@ def update_cost(results: dict, path: Path) -> str:
     if nmpc:
         ax.plot([r["speed_mps"] for r in nmpc], [1e3 * r["update_ms"] for r in nmpc], "s-",
                 color=NMPC_COLOUR, label="NMPC (median solve)")
-    ax.set_yscale("log")
-    ax.set_xlabel("walking speed (m/s)")
-    ax.set_ylabel("time per update (us)")
-    ax.set_title("Cost of one controller update")
-    ax.legend()
-    ax.grid(True, which="both", alpha=0.3)
-    return save_figure(fig, path)
+    return _finish_against_speed(fig, ax, "time per update (us)",
+                                 "Cost of one controller update", path, log=True)
 
 
 def write_figures(results: dict, traces: dict, out: Path) -> list[Path]:

@@ -54,14 +54,14 @@ def check_command(names, efforts, expected=MOTOR_NAMES) -> np.ndarray:
 class Counters:
     """What the simulator counts over a run (SimStatus and logs)."""
 
-    states_published: int = 0
-    commands_applied: int = 0
-    rejected: int = 0
-    duplicates: int = 0
-    clamped: int = 0
-    missed_deadlines: int = 0
-    resends: int = 0
-    overruns: int = 0
+    states_published: int = 0    # biped states sent to the controller
+    commands_applied: int = 0    # commands that set the held torques
+    rejected: int = 0            # commands refused (names, lengths, non-finite)
+    duplicates: int = 0          # second answers to a re-sent state (dropped)
+    clamped: int = 0             # commands cut to the torque limit
+    missed_deadlines: int = 0    # realtime: ticks reached before their command (torque held)
+    resends: int = 0             # states sent again when no answer came in time
+    overruns: int = 0            # realtime: control periods skipped (a tick came late)
 
     def detail(self) -> str:
         return (f"states={self.states_published} applied={self.commands_applied} "

@@ -98,6 +98,7 @@ from uvg_ros.ros.nodes.common import (
     TickSchedule,
     declare,
     from_time,
+    publisher,
     qos,
     to_time,
 )
@@ -267,24 +268,17 @@ class BipedSim(Node):
         self.reply_latency = Samples()    # s, state sent -> its command received
         self.spent = Spent()
 
-        self.pub_state = self.create_publisher(BipedState, topics.BIPED_STATE.name,
-                                               qos(topics.BIPED_STATE))
-        self.pub_joints = self.create_publisher(JointState, topics.JOINT_STATES.name,
-                                                qos(topics.JOINT_STATES))
-        self.pub_pose = self.create_publisher(PoseStamped, topics.BASE_POSE.name,
-                                              qos(topics.BASE_POSE))
-        self.pub_twist = self.create_publisher(TwistStamped, topics.BASE_TWIST.name,
-                                               qos(topics.BASE_TWIST))
+        self.pub_state = publisher(self, BipedState, topics.BIPED_STATE)
+        # views of the state for standard tools, every views_period
+        self.pub_joints = publisher(self, JointState, topics.JOINT_STATES)
+        self.pub_pose = publisher(self, PoseStamped, topics.BASE_POSE)
+        self.pub_twist = publisher(self, TwistStamped, topics.BASE_TWIST)
         self.views_published = 0  # states sent as /joint_states, /base_pose, /base_twist
-        self.pub_clock = self.create_publisher(Clock, topics.CLOCK.name, qos(topics.CLOCK))
-        self.pub_events = self.create_publisher(GaitEvent, topics.GAIT_EVENTS.name,
-                                                qos(topics.GAIT_EVENTS))
-        self.pub_status = self.create_publisher(SimStatus, topics.SIM_STATUS.name,
-                                                qos(topics.SIM_STATUS))
-        self.pub_markers = self.create_publisher(MarkerArray, topics.MARKERS.name,
-                                                 qos(topics.MARKERS))
-        self.pub_applied = self.create_publisher(EffortCommand, topics.APPLIED_EFFORT.name,
-                                                 qos(topics.APPLIED_EFFORT))
+        self.pub_clock = publisher(self, Clock, topics.CLOCK)
+        self.pub_events = publisher(self, GaitEvent, topics.GAIT_EVENTS)
+        self.pub_status = publisher(self, SimStatus, topics.SIM_STATUS)
+        self.pub_markers = publisher(self, MarkerArray, topics.MARKERS)
+        self.pub_applied = publisher(self, EffortCommand, topics.APPLIED_EFFORT)
         self.sub_command = self.create_subscription(
             EffortCommand, topics.EFFORT_COMMAND.name, self.on_effort_command,
             qos(topics.EFFORT_COMMAND))

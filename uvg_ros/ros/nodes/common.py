@@ -97,6 +97,11 @@ def qos(topic: Topic, depth: int | None = None) -> QoSProfile:
                       else DurabilityPolicy.VOLATILE)
 
 
+def publisher(node, msg_type, topic: Topic):
+    """``node``'s publisher of ``msg_type`` on ``topic`` with the topic map's QoS."""
+    return node.create_publisher(msg_type, topic.name, qos(topic))
+
+
 # --------------------------------------------------------------------------- parameters
 
 
