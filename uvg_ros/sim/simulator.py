@@ -196,14 +196,22 @@ class Simulator:
         self.steps: list[StepEvent] = []
         self.failure = None
         self._rec = _Recorder(m)
+        self._state_key: tuple | None = None
+        self._state: State | None = None
         self._below = False
         if not (np.all(np.isfinite(self.z)) and math.isfinite(self.x0)):
             self.failure = Failure(NONFINITE, 0, self.t, "initial state is not finite")
 
     @property
     def state(self) -> State:
-        q, dq = self.model.state_from_reduced(self.z, self.stance, self.x0)
-        return State(self.t, q, dq, self.stance)
+        """The full state now. Cached until t, z, the stance or x0 change: a node reads
+        it several times per control period. Its arrays are read-only for that reason."""
+        key = (self.t, self.stance, self.x0, self.z.tobytes())
+        if self._state_key != key:
+            q, dq = self.model.state_from_reduced(self.z, self.stance, self.x0)
+            q.flags.writeable = dq.flags.writeable = False
+            self._state_key, self._state = key, State(self.t, q, dq, self.stance)
+        return self._state
 
     def advance(self, duration: float, torques=None, max_steps: int | None = None) -> list:
         """Integrate ``duration`` seconds holding motor ``torques`` (4,) (or calling a
