@@ -24,7 +24,9 @@ setup(
     version="0.1.0",
     packages=find_packages(exclude=["test", "benchmarks"]),
     # The compiled simulator's C driver, compiled at run time with the generated model.
-    package_data={f"{PACKAGE}.sim": ["hybrid_dop853.c"]},
+    # Fast DDS defaults for runs (rosenv.ros_environment).
+    package_data={f"{PACKAGE}.sim": ["hybrid_dop853.c"],
+                  f"{PACKAGE}.ros": ["fastdds_profile.xml"]},
     data_files=[
         ("share/ament_index/resource_index/packages", [f"resource/{PACKAGE}"]),
         (f"share/{PACKAGE}", ["package.xml"]),

@@ -11,6 +11,7 @@ import os
 import subprocess
 import sys
 import textwrap
+import xml.etree.ElementTree as ET
 
 from rclpy.serialization import deserialize_message, serialize_message
 from uvg_ros_msgs.msg import (
@@ -97,6 +98,25 @@ def test_ros_environment_adds_defaults_and_keeps_what_is_set(domain_id):
     assert env["AMENT_PREFIX_PATH"] == "/opt/ros/x"
     assert env["ROS_AUTOMATIC_DISCOVERY_RANGE"] == "SUBNET"
     assert "ROS_DOMAIN_ID" not in env
+
+
+def test_ros_environment_gives_runs_a_fast_heartbeat_unless_told_otherwise():
+    """Our Fast DDS profile: reliable writers' heartbeat every 0.1 s (Fast DDS's default
+    3 s made every run's end wait ~3 s for acknowledgements); a caller's own profile
+    file, under either of Fast DDS's names, wins."""
+    env = rosenv.ros_environment({"PATH": "/bin"})
+    assert env["FASTDDS_DEFAULT_PROFILES_FILE"] == str(rosenv.FASTDDS_PROFILE)
+    ns = {"dds": "http://www.eprosima.com"}
+    writer = ET.parse(rosenv.FASTDDS_PROFILE).getroot().find(
+        "dds:profiles/dds:data_writer", ns)
+    assert writer.get("is_default_profile") == "true"
+    period = writer.find("dds:times/dds:heartbeat_period", ns)
+    assert (period.findtext("dds:sec", namespaces=ns),
+            period.findtext("dds:nanosec", namespaces=ns)) == ("0", "100000000")
+    for name in ("FASTDDS_DEFAULT_PROFILES_FILE", "FASTRTPS_DEFAULT_PROFILES_FILE"):
+        env = rosenv.ros_environment({name: "/mine.xml"})
+        assert env[name] == "/mine.xml"
+        assert env.get("FASTDDS_DEFAULT_PROFILES_FILE", "/mine.xml") == "/mine.xml"
 
 
 def test_free_domain_ids_differ_until_released():

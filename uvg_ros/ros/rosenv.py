@@ -16,6 +16,9 @@ ship no RPATH. What they need at run time:
   when unset. On a sourced ROS 2 install it is already set and left alone.
 - ``ROS_AUTOMATIC_DISCOVERY_RANGE=LOCALHOST`` (subprocesses only, default): a run of
   several nodes on this machine stays on loopback unless the caller says otherwise.
+- ``FASTDDS_DEFAULT_PROFILES_FILE``: ``fastdds_profile.xml`` beside this module
+  (reliable writers' heartbeat every 100 ms instead of 3 s: acknowledgements and
+  repairs come that much sooner) unless the caller names a profile file of their own.
 - ``ROS_DOMAIN_ID``: given explicitly (see :func:`free_domain_id`, held through a
   machine-wide lock file per ID) so that parallel runs and tests do not hear each other.
 
@@ -38,6 +41,16 @@ from pathlib import Path
 DOMAIN_ID_RANGE = range(1, 102)
 
 _held_domain_locks: dict[int, int] = {}
+
+#: Fast DDS defaults for every process of a run (see the module docstring).
+FASTDDS_PROFILE = Path(__file__).with_name("fastdds_profile.xml")
+_PROFILE_VARIABLES = ("FASTDDS_DEFAULT_PROFILES_FILE", "FASTRTPS_DEFAULT_PROFILES_FILE")
+
+
+def _set_profile(env) -> None:
+    """Our Fast DDS profile file, unless ``env`` names one already."""
+    if not any(env.get(k) for k in _PROFILE_VARIABLES):
+        env["FASTDDS_DEFAULT_PROFILES_FILE"] = str(FASTDDS_PROFILE)
 
 
 def ros_prefix() -> Path | None:
@@ -77,6 +90,7 @@ def ros_environment(
             env["AMENT_PREFIX_PATH"] = str(prefix)
         env["LD_LIBRARY_PATH"] = _prepend_path(env.get("LD_LIBRARY_PATH"), _library_dirs(prefix))
     env.setdefault("ROS_AUTOMATIC_DISCOVERY_RANGE", "LOCALHOST")
+    _set_profile(env)
     if domain_id is not None:
         env["ROS_DOMAIN_ID"] = str(int(domain_id))
     return env
@@ -85,12 +99,14 @@ def ros_environment(
 def prepare_current_process() -> None:
     """Set in ``os.environ`` what can still take effect here; call before importing rclpy.
 
-    Only ``AMENT_PREFIX_PATH`` (when unset). The library path is the bootstrapper's
-    job (see the module docstring); discovery range and domain are left to the user.
+    ``AMENT_PREFIX_PATH`` and the Fast DDS profile file (each when unset). The library
+    path is the bootstrapper's job (see the module docstring); discovery range and
+    domain are left to the user.
     """
     prefix = ros_prefix()
     if prefix is not None and not os.environ.get("AMENT_PREFIX_PATH"):
         os.environ["AMENT_PREFIX_PATH"] = str(prefix)
+    _set_profile(os.environ)
 
 
 def _lock_dir() -> Path:
@@ -142,7 +158,8 @@ def release_domain_id(domain: int) -> None:
 
 
 #: What :func:`ros_environment` may add or change (``ROS_DOMAIN_ID`` only on request).
-MANAGED_VARIABLES = ("AMENT_PREFIX_PATH", "LD_LIBRARY_PATH", "ROS_AUTOMATIC_DISCOVERY_RANGE")
+MANAGED_VARIABLES = ("AMENT_PREFIX_PATH", "LD_LIBRARY_PATH", "ROS_AUTOMATIC_DISCOVERY_RANGE",
+                     "FASTDDS_DEFAULT_PROFILES_FILE")
 
 
 def main() -> None:
