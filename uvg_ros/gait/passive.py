@@ -28,7 +28,6 @@ from dataclasses import dataclass, field, replace
 from pathlib import Path
 
 import numpy as np
-from scipy.optimize import brentq
 
 from uvg_ros import progress
 from uvg_ros.gait.poincare import Gait, GaitNotFound, find_gait, settle
@@ -88,6 +87,10 @@ def _staged_heelstrike(model, alpha, speed, swing_ratio):
     z[0] = -alpha
     z[n] = -speed / model.params.leg_length
     z[n + 2] = swing_ratio * z[n]
+
+    # scipy.optimize here, not at the top: 0.45 s of the controller nodes' start-up,
+    # which import this module for passive_model only.
+    from scipy.optimize import brentq
 
     def swing_height(th2f):
         z[2] = th2f

@@ -37,7 +37,6 @@ from dataclasses import dataclass, field
 from typing import NamedTuple
 
 import numpy as np
-from scipy.integrate import solve_ivp
 
 from uvg_ros.errors import ControllerError
 from uvg_ros.model.equations import BipedModel
@@ -407,6 +406,10 @@ class Simulator:
                 raise _Stop(guard.kind, guard.describe(now), self.t)
         t_limit = self.step_start + cfg.max_step_time
         stop_at = min(t_end, t_limit)
+        # Here, not at the top: scipy.integrate costs 0.65 s of every node's start-up and
+        # the compiled integrator (the default) never needs it.
+        from scipy.integrate import solve_ivp
+
         extra = {"jac": jacobian} if cfg.method in ("LSODA", "Radau", "BDF") else {}
         sol = solve_ivp(f, (self.t, stop_at), self.z, method=cfg.method, rtol=cfg.rtol,
                         atol=cfg.atol, events=[_Watch(g, signals) for g in watched],
