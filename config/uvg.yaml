@@ -43,6 +43,12 @@ uvg_controller:
   ros__parameters:
     diagnostics_every: 10   # ControllerDiagnostics every 10th update (closed form: the
                             # solve time is all they say; one per period costs a message)
+    # Torso damping (UvgSettings.torso_damping, N m s/rad): each hip motor adds
+    # torso_damping/2 * dth_c, so the torso receives -torso_damping * dth_c (eq. 13's
+    # reaction). 0 = the paper's law. 1.0 takes the UVG closed loop's torso pair at
+    # a* = -0.6 deg from 0.993 to 0.82 per step on config/biped.yaml at +1.1 % COT
+    # (`uvg-ros torso --params config/biped.yaml --a-star -0.6 --json`).
+    torso_damping: 1.0
 
 cot_monitor:
   ros__parameters: {}

@@ -178,11 +178,35 @@ def test_the_biped_closed_loop_keeps_the_passive_modes_and_a_torso_pair(capsys):
     """UVG replicates the passive gait: the closed loop's leg modes are the passive
     gait's (|eig| 0.576 at -0.6 deg), plus the torso's weakly damped pair (docs/design.md:
     0.9989)."""
-    code, out, _ = _run(capsys, "torso", "--params", BIPED_YAML, "--a-star", "-0.6", "--json")
+    code, out, _ = _run(capsys, "torso", "--params", BIPED_YAML, "--a-star", "-0.6", "--json",
+                        "--torso-damping", "0")
     assert code == 0
-    moduli = json.loads(out)["closed_loop_eigenvalues_abs"]
+    report = json.loads(out)
+    assert (report["torso_damping"], report["uvg_settings_from"]) == (0.0, "--torso-damping")
+    moduli = report["closed_loop_eigenvalues_abs"]
     # the two eigenvalues of the torso pair are conjugates: equal moduli to rounding
     assert moduli[0] == pytest.approx(moduli[1], abs=1e-9)
     # finite differences at eps 1e-6 on maps integrated at rtol 1e-10: 1e-3 has margin
     assert moduli[0] == pytest.approx(0.9989, abs=1e-3)
     assert moduli[2] == pytest.approx(0.576, abs=1e-3)
+
+
+@pytest.mark.slow
+def test_the_biped_torso_reads_the_damping_of_the_run_file_beside_it(capsys):
+    """Without --torso-damping the UVG settings are config/uvg.yaml's (beside
+    config/biped.yaml): the torso term puts the whole closed loop inside 0.95."""
+    code, out, _ = _run(capsys, "torso", "--params", BIPED_YAML, "--a-star", "-0.6", "--json")
+    assert code == 0
+    report = json.loads(out)
+    assert report["torso_damping"] > 0
+    assert report["uvg_settings_from"].endswith("config/uvg.yaml")
+    assert report["closed_loop_eigenvalues_abs"][0] <= 0.95
+
+
+@pytest.mark.parametrize("gain", ["-0.5", "nan"])
+def test_a_bad_torso_damping_is_refused(capsys, gain):
+    code, _, err = _run(capsys, "torso", "--params", BIPED_YAML, "--a-star", "-0.6",
+                        "--torso-damping", gain)
+    assert code != 0
+    assert "--torso-damping must be a finite number >= 0" in err
+    assert len(err.strip().splitlines()) == 1

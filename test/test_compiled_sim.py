@@ -6,6 +6,7 @@ from __future__ import annotations
 
 import math
 from dataclasses import replace
+from pathlib import Path
 
 import casadi as ca
 import numpy as np
@@ -18,7 +19,7 @@ from physics_support import (
     kneed_model,
 )
 
-from uvg_ros.control.uvg import CompiledUvgController, UvgController, UvgLaw
+from uvg_ros.control.uvg import CompiledUvgController, UvgController, UvgLaw, UvgSettings
 from uvg_ros.gait import walk as walk_mod
 from uvg_ros.gait.passive import find_passive_gait, passive_model
 from uvg_ros.gait.poincare import MAP_CONFIG, find_gait, map_jacobian, step_map
@@ -215,6 +216,33 @@ def test_compiled_law_is_the_python_law_held_each_period(compass_gait):
         assert x.time == pytest.approx(y.time, abs=1e-9)
     assert np.max(np.abs(a.final.q - b.final.q)) < 1e-9
     assert np.array_equal(a.t, b.t) and np.max(np.abs(a.tau - b.tau)) < 1e-9
+
+
+def test_compiled_law_with_torso_damping_reads_the_torso_rate_in_c():
+    """The torso-damping term needs dq: the C driver passes (q, dq) to the law, so the
+    active biped's walk with the law in C equals the one with the law in Python."""
+    design = params_mod.load(Path(__file__).resolve().parents[1] / "config" / "biped.yaml")
+    active = BipedModel(design)
+    gait = walk_mod.verified_passive_gait(passive_model(design), math.radians(-0.6))
+    runs = []
+    for compiled_law in (True, False):
+        setup = walk_mod.uvg_setup(active, gait, UvgSettings(torso_damping=2.0))
+        ctrl = (CompiledUvgController if compiled_law else UvgController)(setup.law, 0.001)
+        sim = Simulator(active, 0.0, ctrl, COMPILED)
+        assert (compiled.compiled_law(ctrl, active.n) is not None) == compiled_law
+        q, dq, stance = setup.initial
+        dq = dq.copy()
+        dq[6] = 0.3  # a torso swinging, so the term acts
+        runs.append(sim.run(q, dq, stance, steps=1))
+    a, b = runs
+    assert a.failure is None and b.failure is None and a.steps_completed == 1
+    assert a.steps[0].time == pytest.approx(b.steps[0].time, abs=1e-9)
+    assert np.max(np.abs(a.final.dq - b.final.dq)) < 1e-8
+    # the term acted: the hip torques differ from the undamped law's by c/2 dth_c
+    undamped = UvgLaw(passive_model(design), math.radians(-0.6))
+    assert abs(a.tau[0, 0] - undamped.torques(a.q[0], 1)[0]) == pytest.approx(a.dq[0, 6], rel=1e-9)
+    # a law for a model with a torso is not offered to a simulation of one without
+    assert compiled.compiled_law(CompiledUvgController(setup.law), 6) is None
 
 
 def test_continuous_compiled_law_agrees_with_the_reference(compass_gait):

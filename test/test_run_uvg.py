@@ -6,7 +6,8 @@ same 1 kHz zero-order hold, so the step count must be equal and the speed equal 
 1e-9 relative (the graph carries float64 through CDR; the only difference is where
 the run's end is measured). COT: the graph integrates motor power at control instants,
 the library also at impact instants; that differs by at most one control period of
-power per step (1 ms / 0.82 s = 0.12 %), so 0.5 % is allowed.
+power per step (1 ms / 0.65 s = 0.15 %), so 0.5 % is allowed. The library walk takes
+the UVG settings (the torso damping) from the same file as the run.
 """
 
 from __future__ import annotations
@@ -17,11 +18,13 @@ from pathlib import Path
 import pytest
 from run_support import run_stack
 
+from uvg_ros.control.uvg import uvg_settings_from
 from uvg_ros.gait.passive import find_passive_gait, passive_model
 from uvg_ros.gait.walk import report, uvg_setup, walk
 from uvg_ros.model import params as params_mod
 from uvg_ros.model.equations import BipedModel
 from uvg_ros.ros.bag import BagReader
+from uvg_ros.ros.node_params import check_run_file
 
 REPO = Path(__file__).resolve().parents[1]
 STEPS = 3
@@ -35,7 +38,10 @@ def test_run_matches_library_walk(tmp_path, domain_id):
     design = params_mod.load(REPO / "config" / "biped.yaml")
     active = BipedModel(design)
     gait = find_passive_gait(passive_model(design), math.radians(-0.6))
-    setup = uvg_setup(active, gait)
+    settings = uvg_settings_from(check_run_file(REPO / "config" / "uvg.yaml")
+                                 .values["uvg_controller"])
+    assert settings.torso_damping > 0  # the run exercises the torso term
+    setup = uvg_setup(active, gait, settings)
     library = report(active, walk(active, setup.controller(), setup.initial, STEPS),
                      gait.slope, gait, settle_steps=0)
     assert library.status == "ok" and library.steps_completed == STEPS

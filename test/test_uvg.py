@@ -17,17 +17,21 @@ import numpy as np
 import pytest
 from physics_support import potential_energy, random_stance_state
 
-from uvg_ros.control.uvg import UvgController, UvgLaw
+from uvg_ros.control.uvg import UvgController, UvgLaw, UvgSettings, uvg_settings_from
 from uvg_ros.errors import ControllerError, UvgError
 from uvg_ros.gait.passive import find_passive_gait, passive_model
 from uvg_ros.gait.poincare import find_gait, passive_step
 from uvg_ros.gait.torso import TorsoCannotBalance, analyze_torso
 from uvg_ros.gait.walk import report, uvg_limit_cycle, uvg_setup, walk
 from uvg_ros.model.names import MOTOR_NAMES, TORSO
+from uvg_ros.ros.node_params import check_run_file
 from uvg_ros.sim.controller import State
 from uvg_ros.sim.simulator import SimConfig, Simulator
 
 A_STAR = math.radians(-0.6)
+#: The torso damping gain of the UVG runs (config/uvg.yaml's uvg_controller section).
+RUN_SETTINGS = uvg_settings_from(check_run_file(design_support.REPO / "config" / "uvg.yaml")
+                                 .values["uvg_controller"])
 
 
 # the active biped (config/biped.yaml) and its model
@@ -344,3 +348,79 @@ def test_uvg_walks_across_the_passive_range(model, range_gaits, a_deg):
     # 20 steps are enough for the COT bound here (the 100-step run above checks it long)
     assert rep.cot == pytest.approx(math.sin(abs(gait.slope)), rel=0.15)
     assert rep.torso_deg["max"] < 0.0
+
+
+# ------------------------------------------------------------------ torso damping
+def test_torso_damping_at_zero_is_the_papers_law_exactly(law):
+    """Gain 0 (the default) adds nothing: the controller's torques, the generated C the
+    simulator calls with (q, dq) and the interpreted CasADi law are the same numbers."""
+    zero = UvgLaw(law.reference, A_STAR, UvgSettings(torso_damping=0.0))
+    for leg, q, dq in _stance_states(law.reference):
+        q7, dq7 = np.r_[q, -1.2], np.r_[dq, 0.7]
+        old = np.asarray(law._uvg[leg](q)).ravel()  # eq. 9 as CasADi evaluates it
+        assert zero.torques(q7, leg, dq7).tolist() == old.tolist()
+        assert UvgController(zero).torques(State(0.0, q7, dq7, leg)).tolist() == old.tolist()
+        assert np.asarray(zero._fast[leg](q, dq)).ravel().tolist() == law.torques(q, leg).tolist()
+
+
+def test_torso_damping_puts_minus_c_times_the_torso_rate_on_the_torso(law, model):
+    """With gain c the hip motors add c/2 dth_c each and nothing else changes: the torso
+    receives -c dth_c through the actuation's reaction row (eq. 13), a damping torque
+    (it opposes the rate); the knees and the femurs' difference are untouched."""
+    c = 0.8
+    damped = UvgLaw(law.reference, A_STAR, UvgSettings(torso_damping=c))
+    for leg, q, dq in _stance_states(law.reference):
+        for rate in (0.35, -1.1):
+            q7, dq7 = np.r_[q, -1.2], np.r_[dq, rate]
+            tau = UvgController(damped).torques(State(0.0, q7, dq7, leg))
+            extra = tau - law.torques(q, leg)
+            np.testing.assert_allclose(extra, [c / 2 * rate, 0, c / 2 * rate, 0],
+                                       rtol=1e-12, atol=1e-12)
+            on_torso = (model.actuation @ extra)[TORSO]
+            assert on_torso == pytest.approx(-c * rate, rel=1e-12)
+            assert on_torso * rate < 0  # removes the torso's energy
+            # the C law the simulator runs is the same expression
+            np.testing.assert_allclose(np.asarray(damped._fast[leg](q7, dq7)).ravel(), tau,
+                                       rtol=0, atol=1e-14)
+
+
+def test_torso_damping_is_finite_or_refused(law):
+    damped = UvgLaw(law.reference, A_STAR, UvgSettings(torso_damping=100.0))
+    rng = np.random.default_rng(11)
+    for leg, q, dq in _stance_states(law.reference, count=8):
+        # rates far beyond any gait's (1e3 rad/s) still give finite torques
+        q7, dq7 = np.r_[q, rng.uniform(-3, 3)], np.r_[dq, rng.uniform(-1e3, 1e3)]
+        assert np.all(np.isfinite(damped.torques(q7, leg, dq7)))
+    for bad in (math.nan, math.inf):
+        with pytest.raises(ControllerError, match="non-finite"):
+            damped.torques(np.r_[q, 0.1], 1, np.r_[dq, bad])
+    with pytest.raises(ControllerError, match="needs the active biped's q and dq"):
+        damped.torques(q, 1, dq)  # the reference has no torso rate
+    for gain in (-0.1, math.nan, math.inf):
+        with pytest.raises(UvgError, match="torso_damping must be finite and >= 0"):
+            UvgSettings(torso_damping=gain)
+
+
+def test_run_file_sets_a_torso_damping():
+    # config/uvg.yaml's gain is the one the slow closed-loop test below checks
+    assert RUN_SETTINGS.torso_damping > 0
+
+
+@pytest.mark.slow
+def test_torso_damping_brings_every_closed_loop_eigenvalue_inside_095(model, setup,
+                                                                       limit_cycle):
+    """The issue's goal at a* = -0.6 deg: |eig| <= 0.95 for the whole UVG closed loop,
+    torso pair included, with config/uvg.yaml's gain. Without the term the torso pair
+    sits near 1 (only the impacts damp it); with the sign flipped (the term pumping the
+    torso) it would be above 1."""
+    plain_max = max(abs(limit_cycle.eigenvalues))
+    assert plain_max > 0.95  # the undamped torso pair: the term is what is tested
+    damped = uvg_setup(model, setup.gait, RUN_SETTINGS)
+    cycle = uvg_limit_cycle(model, damped)
+    moduli = sorted(np.abs(cycle.eigenvalues), reverse=True)
+    assert moduli[0] <= 0.95, moduli[:4]
+    # the legs' modes stay the passive gait's (the term acts on the torso's rate only;
+    # finite differences through the 1 kHz hold: 1e-2)
+    passive = max(abs(setup.gait.eigenvalues))
+    assert any(abs(e - passive) < 1e-2 for e in moduli)
+    assert cycle.speed == pytest.approx(setup.gait.speed, rel=0.01)

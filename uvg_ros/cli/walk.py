@@ -19,6 +19,7 @@ import numpy as np
 
 from uvg_ros import progress
 from uvg_ros.control.nmpc import NmpcController
+from uvg_ros.control.uvg import UvgSettings, uvg_settings_from
 from uvg_ros.errors import UvgError
 from uvg_ros.gait.nmpc_walk import walk_nmpc
 from uvg_ros.gait.passive import passive_model
@@ -30,6 +31,7 @@ from uvg_ros.model.equations import BipedModel
 from uvg_ros.model.names import MOTOR_NAMES
 from uvg_ros.optim import trajectory_file
 from uvg_ros.report.plots import torso_equilibrium, walk_plots
+from uvg_ros.ros import node_params
 
 CONTROLLERS = ("uvg", "nmpc")
 
@@ -67,32 +69,65 @@ def _gait_at(params_file, reference, a_star_deg):
 
 
 # ------------------------------------------------------------------------------- torso
+def uvg_settings_arguments(parser):
+    parser.add_argument("--torso-damping", dest="torso_damping", type=float, metavar="NMS",
+                        help="UVG torso damping gain (N m s/rad; 0: the paper's law); "
+                        "default: the uvg_controller's torso_damping in --uvg-params")
+    parser.add_argument("--uvg-params", dest="uvg_params", metavar="FILE",
+                        help="parameter file of `uvg-ros run` to take the UVG settings "
+                        "from (default: uvg.yaml beside --params; none: the paper's law)")
+
+
+def uvg_settings(args) -> tuple[UvgSettings, str | None]:
+    """The UVG settings of a CLI command and where they came from: --torso-damping,
+    else the ``uvg_controller`` values of --uvg-params (or of the uvg.yaml beside
+    --params), else the defaults (the paper's law)."""
+    if args.uvg_params:
+        path: Path | None = node_params.resolve_data_file(args.uvg_params)
+    else:  # the run file of the design's directory (config/uvg.yaml for config/biped.yaml)
+        beside = Path(args.params).parent / "uvg.yaml"
+        path = beside if beside.is_file() else None
+    values = node_params.check_run_file(path).values.get("uvg_controller", {}) \
+        if path is not None else {}
+    if args.torso_damping is not None:
+        if not math.isfinite(args.torso_damping) or args.torso_damping < 0:
+            raise UvgError(f"--torso-damping must be a finite number >= 0 (got "
+                           f"{args.torso_damping:g} N m s/rad)")
+        return UvgSettings(torso_damping=args.torso_damping), "--torso-damping"
+    return uvg_settings_from(values), None if path is None else str(path)
+
+
 def torso_arguments(parser):
     parser.add_argument("--params", required=True, metavar="FILE", help="biped YAML")
     parser.add_argument("--a-star", dest="a_star", type=float, required=True, metavar="DEG",
                         help="virtual slope a* (deg, negative), inside the passive range")
     parser.add_argument("--json", action="store_true", help="print one JSON object")
     parser.add_argument("--plot", metavar="PNG", help="write Fig. 3a (u_c and w_c vs th_c)")
+    uvg_settings_arguments(parser)
 
 
 def torso(args) -> int:
     params = params_mod.load(args.params)
+    settings, source = uvg_settings(args)
     gait, warnings = _gait_at(args.params, passive_model(params), args.a_star)
     if params.torso is None:
         raise UvgError("the design has no torso (add a torso: mass, com, inertia, length)")
     active = BipedModel(params)
-    setup = uvg_setup(active, gait)
+    setup = uvg_setup(active, gait, settings)
     analysis = setup.torso
     assert analysis is not None  # the design has a torso
     closed = closed_loop(active, setup)
-    out = {"a_star_deg": args.a_star, **analysis.summary(), **closed, "warnings": warnings}
+    out = {"a_star_deg": args.a_star, "torso_damping": settings.torso_damping,
+           "uvg_settings_from": source, **analysis.summary(), **closed,
+           "warnings": warnings}
     if args.plot:
         torso_equilibrium(params, analysis, args.plot)
         out["plot"] = args.plot
     if args.json:
         print(json.dumps(plain(out), allow_nan=False))
         return 0
-    print(f"torso of {params.name} at a* = {args.a_star:g} deg")
+    print(f"torso of {params.name} at a* = {args.a_star:g} deg (torso damping "
+          f"{settings.torso_damping:g} N m s/rad, from {source or 'the defaults'})")
     print(f"  u_c = -(u1f + u2f): mean {analysis.u_c_mean:.4f}, min {analysis.u_c_min:.4f}, "
           f"max {analysis.u_c_max:.4f} N m")
     print(f"  m_c g r_c = {analysis.gravity_torque_max:.4f} N m (margin "
@@ -140,6 +175,7 @@ def walk_arguments(parser):
                              "and stance; default: the passive fixed point")
     parser.add_argument("--json", action="store_true", help="print one JSON object")
     parser.add_argument("--plot", metavar="DIR", help="write Figs. 2, 3a and 6-style PNGs")
+    uvg_settings_arguments(parser)
 
 
 def _read_initial(path, n):
@@ -177,8 +213,9 @@ def walk_command(args) -> int:
     else:
         if args.trajectory:
             raise UvgError("--trajectory goes with --controller nmpc")
+        settings, _ = uvg_settings(args)
         gait, warnings = _gait_at(args.params, passive_model(params), args.a_star)
-        setup = uvg_setup(active, gait)
+        setup = uvg_setup(active, gait, settings)
         traj = walk(active, setup.controller(), initial or setup.initial, args.steps)
         rep = report(active, traj, setup.gait.slope, setup.gait)
         torso = setup.torso

@@ -66,7 +66,10 @@ def femoral_reaction(law: UvgLaw, gait: Gait):
         raise UvgError(f"the UVG law is for a* = {law.a_star:g} rad but the gait is on "
                        f"{gait.slope:g} rad")
     traj = passive_step(gait)
-    tau = np.array([law.torques(q, int(st)) for q, st in zip(traj.q, traj.stance, strict=True)])
+    # The paper's law alone: the torso damping term (if any) has zero mean on the
+    # periodic gait and needs the active torso's rate, which the reference lacks.
+    tau = np.array([law.uvg_torques(q, int(st))
+                    for q, st in zip(traj.q, traj.stance, strict=True)])
     femoral = tau[:, HIP_MOTORS]
     return traj.t - traj.t[0], -(femoral[:, 0] + femoral[:, 1]), femoral
 

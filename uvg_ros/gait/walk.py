@@ -18,7 +18,7 @@ from dataclasses import asdict, dataclass, replace
 import numpy as np
 
 from uvg_ros import progress
-from uvg_ros.control.uvg import CompiledUvgController, UvgController, UvgLaw
+from uvg_ros.control.uvg import CompiledUvgController, UvgController, UvgLaw, UvgSettings
 from uvg_ros.errors import UvgError
 from uvg_ros.gait.passive import find_passive_gait
 from uvg_ros.gait.poincare import MAP_CONFIG, Gait, find_gait, passive_step
@@ -86,11 +86,13 @@ class UvgSetup:
         return CompiledUvgController(self.law, period)
 
 
-def uvg_setup(active: BipedModel, gait: Gait) -> UvgSetup:
+def uvg_setup(active: BipedModel, gait: Gait,
+              settings: UvgSettings | None = None) -> UvgSetup:
     """UVG for ``active`` at a* = ``gait.slope`` (``gait``: the passive gait of
-    ``gait.passive.passive_model(active.params)``); the start puts the torso at rest
-    at its stable equilibrium. Raises TorsoCannotBalance for a torso too weak."""
-    law = UvgLaw(gait.model, gait.slope)
+    ``gait.passive.passive_model(active.params)``) with ``settings`` (default: the
+    paper's law, no torso damping); the start puts the torso at rest at its stable
+    equilibrium. Raises TorsoCannotBalance for a torso too weak."""
+    law = UvgLaw(gait.model, gait.slope, settings)
     torso = analyze_torso(active.params, law, gait) if active.has_torso else None
     start = initial_state(gait, torso.theta_stable if torso is not None else None)
     return UvgSetup(gait, law, torso, start)

@@ -32,6 +32,7 @@ from pathlib import Path
 import yaml
 
 from uvg_ros.control.nmpc import NmpcSettings
+from uvg_ros.control.uvg import UvgSettings
 from uvg_ros.errors import ParameterError
 from uvg_ros.model.names import MOTOR_NAMES
 from uvg_ros.ros import topics
@@ -190,14 +191,6 @@ CONTROLLER_WAIT_FOR = Param(
     "wait until each listed topic of this node has that many subscribers: entries "
     "'/topic=N', e.g. '/effort_command=2'; empty: subscribe at once")
 
-UVG_CONTROLLER = (
-    BIPED_FILE,
-    A_STAR,
-    EXECUTOR,
-    CONTROLLER_WAIT_FOR,
-    Param("diagnostics_every", "int", 1, "publish ControllerDiagnostics every N updates; "
-          "0 = never", range=(0, 1_000_000)),
-)
 
 def settings_params(cls) -> tuple[Param, ...]:
     """One Param per described field of the settings dataclass ``cls``
@@ -227,6 +220,18 @@ def _kind(name: str, default) -> str:
     if isinstance(default, list) and default and all(isinstance(v, str) for v in default):
         return "string_array"
     raise TypeError(f"setting {name!r}: no ROS 2 parameter type for default {default!r}")
+
+
+#: The UVG node: its files, a*, then UvgSettings' fields (the torso damping).
+UVG_CONTROLLER = (
+    BIPED_FILE,
+    A_STAR,
+    EXECUTOR,
+    CONTROLLER_WAIT_FOR,
+    Param("diagnostics_every", "int", 1, "publish ControllerDiagnostics every N updates; "
+          "0 = never", range=(0, 1_000_000)),
+    *settings_params(UvgSettings),
+)
 
 
 #: NMPC tracking a TOPT trajectory: the node's files, then NmpcSettings' fields.

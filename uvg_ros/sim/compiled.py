@@ -10,7 +10,7 @@ with SciPy's Brent iteration on the dense output (xtol = rtol = 4 eps). It calls
 CasADi-generated C for the model: the right-hand side, the guard signals with the
 contact force, and the full-state reconstruction. The recording grid is filled from the
 dense output in C, and a controller that offers a compiled law (``compiled_law``:
-stance -> compiled CasADi function of q's leading coordinates -> four torques) is
+stance -> compiled CasADi function of (q, dq)'s leading coordinates -> four torques) is
 evaluated in C too, held over its period or continuously. Python keeps what happens
 once a step: classifying a touchdown, the impact and the leg switch.
 
@@ -164,12 +164,17 @@ def library(model: BipedModel) -> _Library | None:
     return lib if lib.lib is not None else None
 
 
-def compiled_law(controller) -> dict | None:
-    """A controller's compiled law ({stance: CompiledFunction q -> tau (4,)}), if it
-    offers one whose functions are generated C; else None."""
+def compiled_law(controller, n: int | None = None) -> dict | None:
+    """A controller's compiled law ({stance: CompiledFunction (q, dq) -> tau (4,)}), if
+    it offers one whose functions are generated C of two inputs (the leading coordinates
+    of q and dq: at most ``n``, the simulated model's, when given); else None."""
     law = getattr(controller, "compiled_law", None)
     if not law or not all(isinstance(law.get(leg), CompiledFunction) for leg in (1, 2)):
         return None
+    for leg in (1, 2):
+        inputs = law[leg]._inputs
+        if len(inputs) != 2 or (n is not None and any(len(b) > n for b in inputs)):
+            return None
     return law
 
 

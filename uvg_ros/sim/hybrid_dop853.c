@@ -38,7 +38,7 @@ typedef struct {
     cfun rhs;          /* (z, u, a) -> dz */
     cfun flow;         /* (z, u, a) -> dz, signals (NSIG), lam (2) */
     cfun reconstruct;  /* (z) -> q, dq (X0 = 0) */
-    cfun law;          /* (q) -> tau (4), fn NULL without a compiled controller */
+    cfun law;          /* (q, dq) -> tau (4), fn NULL without a compiled controller */
     const double *actuation;  /* nq x 4, row-major: u = B tau */
     int nz, nq, hip_x;
     double slope, rtol, atol, max_step;
@@ -94,7 +94,7 @@ static void full_state(const problem *p, const run *r, const double *z, double *
 static void torques_at(const problem *p, const run *r, const double *z, double *tau) {
     double q[NQ_MAX], dq[NQ_MAX];
     full_state(p, r, z, q, dq);
-    const double *arg[1] = {q};
+    const double *arg[2] = {q, dq};
     double *res[1] = {tau};
     call(&p->law, arg, res);
 }

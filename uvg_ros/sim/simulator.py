@@ -253,7 +253,7 @@ class Simulator:
         limit = self.config.max_step_time
         hold = None
         if ctrl is not None and self.compiled_integrator() is not None:
-            law = compiled.compiled_law(ctrl)
+            law = compiled.compiled_law(ctrl, self.model.n)
             hold = _LawHold(law, ctrl.period, self.t) if law is not None else None
         reported = 0
         while self.failure is None and len(self.steps) < steps:
@@ -493,7 +493,7 @@ class Simulator:
 
 
 class _LawHold:
-    """A compiled controller law ({stance: compiled q -> tau}) run in C with zero-order
+    """A compiled controller law ({stance: compiled (q, dq) -> tau}) run in C with zero-order
     hold ``period`` (s; 0 continuously): the torques held now and the next update time
     (s), carried from one C call to the next."""
 

@@ -2,7 +2,8 @@
 
 A ``ControllerNode`` (stamp echo, re-sends, failures; see
 ``uvg_ros.ros.nodes.controller_node``) around the library's UVG controller for the
-design in ``biped_file`` and the virtual slope ``a_star_deg``. Every update (one per
+design in ``biped_file``, the virtual slope ``a_star_deg`` and the ``UvgSettings``
+fields (``torso_damping``). Every update (one per
 distinct state) reports diagnostics: the solve time and ``closed_form``, or the reason
 a state got no command.
 """
@@ -11,7 +12,7 @@ from __future__ import annotations
 
 import math
 
-from uvg_ros.control.uvg import UvgController, UvgLaw
+from uvg_ros.control.uvg import UvgController, UvgLaw, uvg_settings_from
 from uvg_ros.gait.passive import passive_model
 from uvg_ros.model.equations import BipedModel
 from uvg_ros.ros.node_params import UVG_CONTROLLER
@@ -24,9 +25,12 @@ class UvgControllerNode(ControllerNode):
 
     def build(self, values):
         model = BipedModel(self.load_biped(values))
+        settings = uvg_settings_from(values)
         self.get_logger().info(f"UVG at a* = {values['a_star_deg']:g} deg for "
-                               f"{model.params.name}")
-        law = UvgLaw(passive_model(model.params), math.radians(values["a_star_deg"]))
+                               f"{model.params.name} (torso damping "
+                               f"{settings.torso_damping:g} N m s/rad)")
+        law = UvgLaw(passive_model(model.params), math.radians(values["a_star_deg"]),
+                     settings)
         return model, UvgController(law)
 
     def diagnostics(self, error, solve_time):
