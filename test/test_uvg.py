@@ -313,8 +313,8 @@ def test_converges_to_the_limit_cycle_from_off_cycle_starts(model, setup, limit_
     traj = Simulator(model, 0.0, setup.controller()).run(q0, dq0, 1, 30)
     assert traj.failure is None, traj.failure
     # Fig. 4's states: the knee and femoral angles at each step's onset (rad). The leg
-    # modes decay at the passive rate (|eig| 0.49); what remains is the torso's slow
-    # mode (|eig| 0.993 under the paper's law), which the perturbation excites.
+    # modes decay at the passive rate (|eig| 0.58); what remains is the torso's slow
+    # mode (|eig| 0.999), which the perturbation excites: ~1e-3 in the rates.
     angles = np.r_[0:4]
     distance = np.array([float(np.abs(_section(model, traj, e) - limit_cycle.z)[angles].max())
                          for e in traj.steps])
