@@ -23,6 +23,8 @@ from uvg_ros.gait.passive import find_passive_gait, passive_model
 from uvg_ros.gait.poincare import find_gait, passive_step
 from uvg_ros.gait.torso import TorsoCannotBalance, analyze_torso
 from uvg_ros.gait.walk import report, uvg_limit_cycle, uvg_setup, walk
+from uvg_ros.model import params as params_mod
+from uvg_ros.model.equations import BipedModel
 from uvg_ros.model.names import MOTOR_NAMES, TORSO
 from uvg_ros.ros.node_params import check_run_file
 from uvg_ros.sim.controller import State
@@ -424,3 +426,14 @@ def test_torso_damping_brings_every_closed_loop_eigenvalue_inside_095(model, set
     passive = max(abs(setup.gait.eigenvalues))
     assert any(abs(e - passive) < 1e-2 for e in moduli)
     assert cycle.speed == pytest.approx(setup.gait.speed, rel=0.01)
+
+
+@pytest.mark.slow
+def test_torso_damping_puts_the_candidate_design_inside_095():
+    """The same goal on config/biped_candidate.yaml (issue 12's searched design, whose
+    torso pair is 0.9933 under the paper's law): 0.8175 with config/uvg.yaml's gain."""
+    candidate = params_mod.load(design_support.REPO / "config" / "biped_candidate.yaml")
+    active = BipedModel(candidate)
+    gait = find_passive_gait(passive_model(candidate), A_STAR)
+    cycle = uvg_limit_cycle(active, uvg_setup(active, gait, RUN_SETTINGS))
+    assert max(abs(cycle.eigenvalues)) <= 0.95
