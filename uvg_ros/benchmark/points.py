@@ -173,7 +173,8 @@ def guess_from_data(data: dict) -> Guess:
                  np.asarray(data["controls"], float), float(data["period"]),
                  str(data.get("source", "")),
                  np.asarray(caps, float) if caps is not None else None,
-                 np.asarray(locks, bool) if locks is not None else None)
+                 np.asarray(locks, bool) if locks is not None else None,
+                 data.get("grid"))
 
 
 def guess_data(times, states, controls, period, source) -> dict:

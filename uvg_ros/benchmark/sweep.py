@@ -41,7 +41,7 @@ from uvg_ros.model.fingerprint import fingerprint_sha256
 from uvg_ros.parallel import map_tasks
 
 #: Bumped when what a cached point means changes.
-POINT_VERSION = 1
+POINT_VERSION = 2
 #: Keys of a point row that are kept in its point file only (large).
 HEAVY_KEYS = ("trace", "seed_step", "solution")
 
@@ -239,7 +239,8 @@ def _solution_seed(sol: dict) -> dict:
     torques and schedule included."""
     seed = {"times": sol["t"], "states": np.asarray(sol["z"]).T.tolist(),
             "controls": np.asarray(sol["u"]).T.tolist(), "period": sol["step_period_s"],
-            "source": f"TOPT at {sol['speed_mps']:.4f} m/s", "kind": "topt"}
+            "source": f"TOPT at {sol['speed_mps']:.4f} m/s", "kind": "topt",
+            "grid": len(sol["t"]) - 1}
     if sol.get("cap") is not None:
         seed["caps"] = np.asarray(sol["cap"]).T.tolist()
         seed["locks"] = np.asarray(sol["cap_locks"]).T.tolist()

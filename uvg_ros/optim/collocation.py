@@ -66,6 +66,10 @@ class StepTranscription:
         #: by problem.build
         self.locks: np.ndarray = np.zeros((len(KNEES), N + 1), bool)
         self.groups: dict[str, tuple[int, int]] = {}
+        #: NLP parameters for the speed (m/s) and the step period's bounds (s), set by
+        #: problem.build's constraints (problem.set_values changes them)
+        self.speed_value: ca.MX | None = None
+        self.period_value: ca.MX | None = None
         na = model.n_angles
         self.Z = opti.variable(2 * na, N + 1)
         self.T = opti.variable()

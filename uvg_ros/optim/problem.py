@@ -43,8 +43,11 @@ def cost(st: StepTranscription):
 
 
 def cst_speed(opti, st, s: ToptSettings):
-    """Eq. 20: the hip's mean speed over the step is ``s.speed`` (m/s)."""
-    opti.subject_to(st.speed == s.speed)
+    """Eq. 20: the hip's mean speed over the step is ``s.speed`` (m/s), a parameter of
+    the NLP (``st.speed_value``) so that one built problem serves every speed."""
+    st.speed_value = opti.parameter()
+    opti.set_value(st.speed_value, s.speed)
+    opti.subject_to(st.speed == st.speed_value)
 
 
 def cst_clearance(opti, st, s: ToptSettings):
@@ -152,7 +155,11 @@ def cst_bounds(opti, st, s: ToptSettings):
         femur = leg_joints(leg)[0]
         opti.subject_to(opti.bounded(-s.femur_limit, st.angle(femur), s.femur_limit))
     opti.subject_to(opti.bounded(-s.torso_limit, st.angle(TORSO), s.torso_limit))
-    opti.subject_to(opti.bounded(s.period_bounds[0], st.T, s.period_bounds[1]))
+    # T's bounds are parameters (``st.period_value``) like the speed: a fixed-T solve and
+    # a free one share the built problem
+    st.period_value = opti.parameter(2)
+    opti.set_value(st.period_value, list(s.period_bounds))
+    opti.subject_to(opti.bounded(st.period_value[0], st.T, st.period_value[1]))
 
 
 #: The constraints of problem 16, in the order they enter the NLP.
@@ -194,3 +201,10 @@ def build(model: BipedModel, settings: ToptSettings, N: int, locks=None):
         constraint(opti, st, settings)
         st.groups[constraint.__name__.removeprefix("cst_")] = (start, opti.ng)
     return opti, st, J
+
+
+def set_values(opti, st, settings: ToptSettings):
+    """Put ``settings``' speed and step-period bounds into a problem ``build`` made for
+    settings that differ from them in those two only."""
+    opti.set_value(st.speed_value, settings.speed)
+    opti.set_value(st.period_value, list(settings.period_bounds))

@@ -104,6 +104,9 @@ class Guess:
     source: str = ""
     caps: np.ndarray | None = None     # (2, K) rigid-cap torques (N m), KNEES order
     locks: np.ndarray | None = None    # (2, K) bool: knee on its rigid cap
+    #: intervals of the grid it was solved on (a TOPT solution), None for a simulated
+    #: step: ``solve.solve_topt`` runs only the passes at least this fine from it
+    grid: int | None = None
 
 
 @dataclass
@@ -183,7 +186,7 @@ class ToptSolution:
 
     def as_guess(self) -> Guess:
         return Guess(self.t, self.z, self.u, self.period, f"TOPT N={self.N}", self.cap,
-                     self.locks)
+                     self.locks, self.N)
 
     def summary(self) -> dict:
         return {"status": self.status, "speed_mps": self.speed,

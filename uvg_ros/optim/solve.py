@@ -9,6 +9,7 @@ defect recomputed from the grid and the step's open-loop COT.
 
 from __future__ import annotations
 
+import dataclasses
 import math
 import time
 from dataclasses import asdict
@@ -17,9 +18,9 @@ import numpy as np
 
 from uvg_ros import progress
 from uvg_ros.model.equations import BipedModel
-from uvg_ros.model.fingerprint import model_fingerprint
+from uvg_ros.model.fingerprint import fingerprint_sha256, model_fingerprint
 from uvg_ros.model.names import JOINTS, KNEES
-from uvg_ros.optim.problem import build
+from uvg_ros.optim.problem import build, set_values
 from uvg_ros.optim.solution import Guess, PassResult, ToptError, ToptSettings, ToptSolution
 from uvg_ros.optim.verify import (
     collocation_defect,
@@ -29,18 +30,70 @@ from uvg_ros.optim.verify import (
     open_loop_cot,
 )
 
+#: IPOPT's barrier parameter update. "adaptive" (Nocedal, Waechter, Wright 2009) instead
+#: of IPOPT's default "monotone": the same optimum to the printed digits (J = 1.907843 at
+#: N = 15 and 1.973240 at N = 40 from UVG's step at 0.5056 m/s, both ways) in 99 and 70
+#: iterations instead of 523 and 409. The convergence test (``tol``) is unchanged.
+MU_STRATEGY = "adaptive"
+
+#: Problems built in this process, by what fixes their structure (``_problem_key``):
+#: (opti with its IPOPT instance, transcription, cost). Building one is cheap; IPOPT's
+#: first solve of it is not (deriving the NLP's Hessian, and expanding it for small N),
+#: so a later solve with the same grid and cap schedule (the next speed of a
+#: continuation, a fixed-T scan) reuses it with new parameter values and initial guess.
+_PROBLEMS: dict[tuple, tuple] = {}
+#: Most problems kept (each holds its expanded NLP, a few MB).
+MAX_PROBLEMS = 8
+
+
+def _problem_key(model: BipedModel, settings: ToptSettings, N: int, locks) -> tuple:
+    rest = dataclasses.replace(settings, speed=0.0, period_bounds=(0.0, 0.0), passes=())
+    return (fingerprint_sha256(model_fingerprint(model.params)), repr(rest), N,
+            None if locks is None else np.asarray(locks, bool).tobytes())
+
+
+#: Grids up to this many intervals are expanded to one SX graph (``expand``): evaluated
+#: ~2x faster than the MX graph of calls to the model's functions (53 against 120 ms
+#: per iteration at N = 15, where a solve from UVG's step takes ~100 iterations), but
+#: its construction grows fast with N (~22 s at N = 40, where a pass seeded by the
+#: N = 15 solution or a neighbour's takes 10-20 iterations of ~0.35 s: 27.4 s expanded
+#: against 7.6 s not, the same J to 1e-12). The same functions either way.
+EXPAND_MAX_N = 20
+
+
+def _with_ipopt(model, settings, N, locks, print_level):
+    opti, st, cost = build(model, settings, N, locks)
+    opti.solver("ipopt", {"print_time": False, "expand": N <= EXPAND_MAX_N},
+                {"tol": settings.tol, "max_iter": settings.max_iter,
+                 "mu_strategy": MU_STRATEGY, "print_level": print_level, "sb": "yes"})
+    return opti, st, cost
+
+
+def problem_for(model: BipedModel, settings: ToptSettings, N: int, locks=None,
+                verbose: bool = False):
+    """(opti, transcription, cost) of problem 16 for these settings, N and cap schedule,
+    IPOPT attached, its speed and period bounds those of ``settings``: built once per
+    process and structure (``verbose``: a one-off that prints IPOPT's iterations)."""
+    if verbose:
+        return _with_ipopt(model, settings, N, locks, 5)
+    key = _problem_key(model, settings, N, locks)
+    if key not in _PROBLEMS:
+        while len(_PROBLEMS) >= MAX_PROBLEMS:
+            _PROBLEMS.pop(next(iter(_PROBLEMS)))
+        _PROBLEMS[key] = _with_ipopt(model, settings, N, locks, 0)
+    opti, st, cost = _PROBLEMS[key]
+    set_values(opti, st, settings)
+    return opti, st, cost
+
 
 def solve_pass(model: BipedModel, settings: ToptSettings, N: int, guess: Guess,
                verbose: bool = False) -> ToptSolution:
     """One collocation pass with N intervals from ``guess``; never raises on a failed
     solve (see ``status``/``success``)."""
     locks = cap_schedule(model, guess, N) if settings.kneecap == "rigid" else None
-    opti, st, cost = build(model, settings, N, locks)
+    opti, st, cost = problem_for(model, settings, N, locks, verbose)
     st.initial_guess(guess.times, guess.states, guess.controls, guess.period,
                      _guess_caps(model, settings, guess))
-    opti.solver("ipopt", {"print_time": False},
-                {"tol": settings.tol, "max_iter": settings.max_iter,
-                 "print_level": 5 if verbose else 0, "sb": "yes"})
     start = time.perf_counter()
     try:
         sol = opti.solve()
@@ -73,7 +126,13 @@ def cap_schedule(model: BipedModel, guess: Guess, N: int) -> np.ndarray:
     times = np.asarray(guess.times, float)
     pick = np.clip(np.searchsorted(times, frac * guess.period), 0, len(times) - 1)
     if guess.locks is not None:
-        locks = np.asarray(guess.locks, bool)[:, pick]
+        # nearest node: on the guess's own grid (a continuation at the same N) each node
+        # keeps its state (the next sample up moved the schedule by a node wherever
+        # k T / N rounded above the guess's own node time)
+        below = np.clip(pick - 1, 0, len(times) - 1)
+        nearer = np.abs(times[below] - frac * guess.period) <= \
+            np.abs(times[pick] - frac * guess.period)
+        locks = np.asarray(guess.locks, bool)[:, np.where(nearer, below, pick)]
     else:
         lock = math.radians(model.params.kneecap.engage_deg + model.LOCK_TOLERANCE_DEG)
         rows = [k - JOINTS.start for k in KNEES]
@@ -118,15 +177,21 @@ def _solution(model, settings, T, z, u, cost, status, violation, cap=None) -> To
 
 def solve_topt(model: BipedModel, settings: ToptSettings, guess: Guess,
                verbose: bool = False, on_pass=None) -> ToptSolution:
-    """All passes of ``settings.passes``, each seeded by the previous one. Stops at the
-    first pass that does not succeed and returns it (``success`` False); ``passes``
-    lists every pass run. ``on_pass(solution)`` is called after each pass."""
+    """All passes of ``settings.passes``, each seeded by the previous one; from a TOPT
+    solution (``guess.grid`` set) only the passes at least as fine as its grid (the
+    last one if none is): a coarser pass would only blur a converged step (Algorithm 1
+    line 12's continuation: the neighbouring speed's N = 40 step seeds N = 40). Stops
+    at the first pass that does not succeed and returns it (``success`` False);
+    ``passes`` lists every pass run. ``on_pass(solution)`` is called after each pass."""
     if not settings.passes:
         raise ToptError("TOPT needs at least one pass (settings.passes is empty)")
+    passes = list(settings.passes)
+    if guess.grid is not None:
+        passes = [N for N in passes if N >= guess.grid] or passes[-1:]
     history: list[PassResult] = []
     first = guess.source
-    with progress.bar("TOPT", total=len(settings.passes), unit="passes") as shown:
-        for N in settings.passes:
+    with progress.bar("TOPT", total=len(passes), unit="passes") as shown:
+        for N in passes:
             shown.update(detail=f"IPOPT on N={N}")
             result = solve_pass(model, settings, N, guess, verbose)
             history += result.passes

@@ -21,6 +21,10 @@ first step has no ``/cot_report``). The figures a missing topic feeds (``NEEDS``
 ``None`` and listed in ``unavailable``, never a 0; the command warns on stderr, one
 line per missing topic, and exits ``PARTIAL`` (3) unless ``--allow-partial``.
 
+``--window SETTLE,STEPS`` adds ``window``: the COT over steps SETTLE+1 .. SETTLE+STEPS
+(total motor energy over M g times total distance of those steps, the window
+``gait.nmpc_walk.cot_window`` takes of a library walk).
+
 ``--plot DIR`` writes Figs. 5-7-style figures: ``phase.png`` (joint angle vs rate),
 ``torques.png`` (motor torques vs time), ``power.png`` (motor power |tau omega|).
 """
@@ -34,6 +38,7 @@ from pathlib import Path
 
 import numpy as np
 
+from uvg_ros.errors import UvgError
 from uvg_ros.io.jsonsafe import plain
 from uvg_ros.metrics.cot_stream import CotStream
 from uvg_ros.model import params as biped_params
@@ -87,10 +92,36 @@ def _design(reader: BagReader, biped):
     return biped_params.from_dict(json.loads(meta["params_json"]), f"{reader.path} metadata")
 
 
-def analyze(path, biped=None) -> dict:
+def step_window(per_step: list[dict], weight: float, settle: int, steps: int) -> dict | None:
+    """COT, energy (J), distance (m) and the step range of steps ``settle`` + 1 ..
+    ``settle + steps`` of ``per_step`` (``analyze``'s, in heelstrike order), M g =
+    ``weight`` N; None if the run closed fewer steps."""
+    chosen = per_step[settle:settle + steps]
+    if settle < 0 or steps < 1 or len(chosen) < steps:
+        return None
+    energy = sum(st["energy_j"] for st in chosen)
+    distance = sum(st["distance_m"] for st in chosen)
+    return {"cot": energy / (weight * distance), "energy_j": energy, "distance_m": distance,
+            "first_step": settle + 1, "last_step": settle + steps}
+
+
+def parse_window(text: str) -> tuple[int, int]:
+    """``SETTLE,STEPS`` (integers, SETTLE >= 0, STEPS >= 1), else UvgError."""
+    try:
+        settle, steps = (int(x) for x in text.split(","))
+    except ValueError:
+        raise UvgError(f"--window {text}: expected SETTLE,STEPS (two integers, e.g. "
+                       "5,10)") from None
+    if settle < 0 or steps < 1:
+        raise UvgError(f"--window {text}: SETTLE must be >= 0 and STEPS >= 1")
+    return settle, steps
+
+
+def analyze(path, biped=None, window: tuple[int, int] | None = None) -> dict:
     """Figures of one recorded run (see module docstring); raises BagError/UvgError.
     ``missing_topics`` lists what the bag lacks, ``unavailable`` the figures (None)
-    that needed it."""
+    that needed it. ``window`` (settle, steps): also ``window``, that window's COT
+    (``step_window``; None if the run closed fewer steps)."""
     reader = BagReader(path)  # a file or a bag directory
     states, efforts, events, reports, status = [], {}, [], [], None
     for m in reader.messages():
@@ -187,6 +218,10 @@ def analyze(path, biped=None) -> dict:
         result[figure] = None
     result["missing_topics"] = missing
     result["unavailable"] = unavailable
+    if window is not None:
+        weight = model.params.total_mass * model.params.gravity
+        result["window"] = (None if "per_step" in unavailable
+                            else step_window(steps, weight, *window))
     row_of = {r[0]: i for i, r in enumerate(rows)}
     omega = np.array([model.joint_rates(dq[row_of[st]]) for st in stamps]).reshape(-1, 4)
     result["_series"] = {"t": t, "q": q, "dq": dq, "names": names,
@@ -250,6 +285,9 @@ def add_arguments(parser):
     parser.add_argument("--allow-partial", action="store_true",
                         help=f"exit 0 even when a topic is missing (its figures are "
                              f"'unavailable'; without this flag the exit code is {PARTIAL})")
+    parser.add_argument("--window", metavar="SETTLE,STEPS",
+                        help="also the COT of steps SETTLE+1 .. SETTLE+STEPS (e.g. 5,10: "
+                             "the benchmark's window)")
 
 
 def warning(result: dict, topic: str) -> str:
@@ -263,7 +301,8 @@ def warning(result: dict, topic: str) -> str:
 def run(args) -> int:
     """``uvg-ros analyze``: 0 when the bag was read (even if truncated); ``PARTIAL`` when
     a topic is missing, unless ``--allow-partial``."""
-    result = analyze(args.bag, args.biped)
+    window = parse_window(args.window) if args.window else None
+    result = analyze(args.bag, args.biped, window)
     for topic in result["missing_topics"]:
         print(warning(result, topic), file=sys.stderr)
     code = PARTIAL if result["missing_topics"] and not args.allow_partial else 0
@@ -287,6 +326,11 @@ def run(args) -> int:
           f"(monitor {show('monitor_cot', '.5f')}), energy {show('energy_j', '.3f', ' J')} "
           f"over {show('distance_m', '.3f', ' m')}")
     fmt = lambda x, spec: "n/a" if x is None else format(x, spec)  # noqa: E731
+    if window is not None:
+        w = r["window"]
+        print(f"  steps {window[0] + 1}..{sum(window)}: " + (
+            "the run closed fewer steps" if w is None else
+            f"COT {w['cot']:.5f}, {w['energy_j']:.3f} J over {w['distance_m']:.3f} m"))
     for st in r["per_step"] or []:
         print(f"  step {st['step_index']:3d}: COT {fmt(st['cot'], '.5f')}, "
               f"{st['distance_m']:.4f} m, {fmt(st['speed_mps'], '.4f')} m/s")
