@@ -23,6 +23,7 @@ from uvg_ros.benchmark.settings import BenchmarkSettings
 from uvg_ros.benchmark.sweep import (
     PointStore,
     _next_wave,
+    _retry_wave,
     a_star_grid,
     lean,
     run_benchmark,
@@ -83,6 +84,29 @@ def test_the_next_wave_continues_from_the_nearest_solution_on_each_side():
     assert wave == {0.2: ["TOPT at 0.3000 m/s"],
                     0.5: ["TOPT at 0.3000 m/s", "TOPT at 0.6000 m/s"]}
     assert _next_wave(speeds, {v: {"status": "topt_failed"} for v in speeds[1:]}) == []
+
+
+def test_a_failed_uvg_speed_is_retried_once_from_its_neighbours():
+    """A UVG speed whose solve from UVG's step failed starts again from the nearest
+    solutions on each side, UVG's step kept as the optimality check's reference; a
+    retried one is not retried again, a failed speed UVG does not walk is not."""
+    speeds = [0.1, 0.2, 0.3, 0.4]
+
+    def solved(v):
+        return {"status": "ok", "solution": {"t": [0, 1], "z": [[0] * 10] * 2,
+                                             "u": [[0] * 4] * 2, "step_period_s": 1.0,
+                                             "speed_mps": v}}
+
+    walked = {0.2: {"seed_step": {"source": "UVG 0.2", "kind": "uvg"}},
+              0.4: {"seed_step": {"source": "UVG 0.4", "kind": "uvg"}}}
+    rows = {0.1: solved(0.1), 0.2: {"status": "topt_failed", "detail": "why"},
+            0.3: {"status": "topt_failed"}, 0.4: solved(0.4)}
+    wave = _retry_wave(speeds, rows, walked)
+    assert [(t["speed"], [s["source"] for s in t["seeds"]], t["check"]["source"],
+             t["retry_of"]) for t in wave] == [
+        (0.2, ["TOPT at 0.1000 m/s", "TOPT at 0.4000 m/s"], "UVG 0.2", "topt_failed: why")]
+    rows[0.2] = {"status": "topt_failed", "retry_of": "topt_failed: why"}
+    assert _retry_wave(speeds, rows, walked) == []
 
 
 # ------------------------------------------------------------------ tiny sweep

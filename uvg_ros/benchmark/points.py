@@ -202,12 +202,18 @@ def _topt_nmpc_point(task: dict, params: dict, settings_data: dict) -> dict:
                 if seed.get("kind") == "uvg"), None)
     others = [g for g in guesses if g is not uvg]
     row: dict = {"speed_mps": speed, "seed": "; ".join(g.source for g in guesses)}
+    # a retry (sweep._retry_wave): neighbouring solutions are the starts, UVG's step
+    # (task["check"]) the optimality check's reference only
+    check = task.get("check")
+    if check is not None:
+        uvg = guess_from_data(check)
+        row["retry_of"] = task.get("retry_of", "")
     began = time.perf_counter()
     try:
         # UVG's step is a start and the optimality check's reference (line 10);
         # neighbouring solutions are starts only (line 12); the cheapest is kept
         sol = solve_best(model, ToptSettings(speed=speed, passes=settings.topt_passes),
-                         others, uvg)
+                         others, uvg, solve_from_uvg=check is None)
     except UvgError as err:
         return {**row, "status": "topt_error", "detail": str(err),
                 "solve_s": time.perf_counter() - began}

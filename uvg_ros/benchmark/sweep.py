@@ -10,7 +10,9 @@
 3. TOPT at each UVG speed seeded with UVG's step (line 10), in parallel;
 4. the other speeds in waves outward from solved ones, each seeded with the nearest
    successful TOPT solution on its side (line 12: continuation across speeds), each
-   wave in parallel. NMPC tracks every solved step (line 16).
+   wave in parallel. NMPC tracks every solved step (line 16);
+5. once more, from the nearest solutions on each side, each UVG speed whose solve from
+   UVG's step failed (UVG's step stays the optimality check's reference).
 
 Each finished point is written at once to ``DIR/points/`` under a key of the design's
 fingerprint, the settings and the point, so ``resume`` skips it on the next run; a point
@@ -151,7 +153,7 @@ def run_benchmark(model: BipedModel, settings: BenchmarkSettings, out_dir: Path,
     first = [{"speed": v, "seeds": [walked[v]["seed_step"]]} for v in speeds if v in walked]
     _topt_wave(first, rows, store, resume, shared, client, say)
     while True:
-        wave = _next_wave(speeds, rows)
+        wave = _next_wave(speeds, rows) or _retry_wave(speeds, rows, walked)
         if not wave:
             break
         _topt_wave(wave, rows, store, resume, shared, client, say)
@@ -220,17 +222,40 @@ def _next_wave(speeds: list[float], rows: dict) -> list[dict]:
     for i, v in enumerate(speeds):
         if v in rows:
             continue
-        adjacent = [j for j in (i - 1, i + 1) if 0 <= j < len(speeds) and speeds[j] in rows]
-        seeds = []
-        for j in adjacent:
-            step = j - i
-            while 0 <= j < len(speeds) and speeds[j] in rows:
-                if "solution" in rows[speeds[j]]:  # solved, whether or not NMPC walked it
-                    seeds.append(_solution_seed(rows[speeds[j]]["solution"]))
-                    break
-                j += step
+        seeds = _neighbour_seeds(speeds, i, rows)
         if seeds:
             wave.append({"speed": v, "seeds": seeds})
+    return wave
+
+
+def _neighbour_seeds(speeds: list[float], i: int, rows: dict) -> list[dict]:
+    """The nearest solution on each side of ``speeds[i]`` among attempted speeds next
+    to it (a failed neighbour without a solution is passed over)."""
+    seeds = []
+    for j in (i - 1, i + 1):
+        step = j - i
+        while 0 <= j < len(speeds) and speeds[j] in rows:
+            if "solution" in rows[speeds[j]]:  # solved, whether or not NMPC walked it
+                seeds.append(_solution_seed(rows[speeds[j]]["solution"]))
+                break
+            j += step
+    return seeds
+
+
+def _retry_wave(speeds: list[float], rows: dict, walked: dict) -> list[dict]:
+    """UVG speeds whose TOPT from UVG's step failed (no solution) and was not retried,
+    each from the nearest solutions on each side; UVG's step goes along as the
+    optimality check's reference (``check``)."""
+    wave = []
+    for i, v in enumerate(speeds):
+        row = rows.get(v)
+        if (v not in walked or row is None or "solution" in row or "retry_of" in row
+                or not row["status"].startswith("topt_")):
+            continue
+        seeds = _neighbour_seeds(speeds, i, rows)
+        if seeds:
+            wave.append({"speed": v, "seeds": seeds, "check": walked[v]["seed_step"],
+                         "retry_of": f"{row['status']}: {row.get('detail', '')}"})
     return wave
 
 

@@ -90,12 +90,14 @@ def _record(label: str, sol: ToptSolution) -> dict:
 
 def solve_best(model: BipedModel, settings: ToptSettings, seeds: list[Guess],
                uvg: Guess | None = None, periods=(), verbose=False,
-               on_pass=None) -> ToptSolution:
+               on_pass=None, solve_from_uvg: bool = True) -> ToptSolution:
     """The cheapest successful solution from all starts, checked (module docstring).
     ``seeds``: guesses for full solves; ``uvg``: UVG's step at this speed (or None,
     where UVG does not walk at it), also a seed; ``periods``: step periods (s) scanned
-    with T fixed on the first pass. ``starts`` on the result records every start."""
-    seeds = list(seeds) + ([uvg] if uvg is not None else [])
+    with T fixed on the first pass; ``solve_from_uvg`` False: UVG's step is the
+    optimality check's reference only, not a start (a retry from neighbouring solutions
+    after a solve from it failed). ``starts`` on the result records every start."""
+    seeds = list(seeds) + ([uvg] if uvg is not None and solve_from_uvg else [])
     if not seeds:
         raise ValueError("solve_best needs at least one seed")
     starts, candidates = [], []
