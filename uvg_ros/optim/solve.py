@@ -34,7 +34,17 @@ from uvg_ros.optim.verify import (
 #: of IPOPT's default "monotone": the same optimum to the printed digits (J = 1.907843 at
 #: N = 15 and 1.973240 at N = 40 from UVG's step at 0.5056 m/s, both ways) in 99 and 70
 #: iterations instead of 523 and 409. The convergence test (``tol``) is unchanged.
+#: Adaptive is not better everywhere: it stops at an acceptable level (test_topt.py's
+#: N = 10 solve at 0.3 m/s) or runs out of iterations (0.3 m/s from UVG's step at
+#: -0.40 deg: 3000 iterations, 113 s) where monotone solves. So a pass that does not
+#: succeed adaptive within ``ADAPTIVE_MAX_ITER`` is solved again from the same guess
+#: with IPOPT's "monotone" and the full ``max_iter`` (``solve_pass``): never a worse
+#: outcome than monotone alone, at the cost of the abandoned attempt.
 MU_STRATEGY = "adaptive"
+FALLBACK_MU_STRATEGY = "monotone"
+#: Iterations allowed to the adaptive attempt (the most a successful one took in the
+#: default sweep: 606, at N = 15).
+ADAPTIVE_MAX_ITER = 1000
 
 #: Problems built in this process, by what fixes their structure (``_problem_key``):
 #: (opti with its IPOPT instance, transcription, cost). Building one is cheap; IPOPT's
@@ -46,10 +56,11 @@ _PROBLEMS: dict[tuple, tuple] = {}
 MAX_PROBLEMS = 8
 
 
-def _problem_key(model: BipedModel, settings: ToptSettings, N: int, locks) -> tuple:
+def _problem_key(model: BipedModel, settings: ToptSettings, N: int, locks,
+                 mu: str) -> tuple:
     rest = dataclasses.replace(settings, speed=0.0, period_bounds=(0.0, 0.0), passes=())
     return (fingerprint_sha256(model_fingerprint(model.params)), repr(rest), N,
-            None if locks is None else np.asarray(locks, bool).tobytes())
+            None if locks is None else np.asarray(locks, bool).tobytes(), mu)
 
 
 #: Grids up to this many intervals are expanded to one SX graph (``expand``): evaluated
@@ -61,26 +72,30 @@ def _problem_key(model: BipedModel, settings: ToptSettings, N: int, locks) -> tu
 EXPAND_MAX_N = 20
 
 
-def _with_ipopt(model, settings, N, locks, print_level):
+def _with_ipopt(model, settings, N, locks, print_level, mu=MU_STRATEGY):
     opti, st, cost = build(model, settings, N, locks)
+    max_iter = settings.max_iter
+    if mu == MU_STRATEGY:
+        max_iter = min(max_iter, ADAPTIVE_MAX_ITER)
     opti.solver("ipopt", {"print_time": False, "expand": N <= EXPAND_MAX_N},
-                {"tol": settings.tol, "max_iter": settings.max_iter,
-                 "mu_strategy": MU_STRATEGY, "print_level": print_level, "sb": "yes"})
+                {"tol": settings.tol, "max_iter": max_iter,
+                 "mu_strategy": mu, "print_level": print_level, "sb": "yes"})
     return opti, st, cost
 
 
 def problem_for(model: BipedModel, settings: ToptSettings, N: int, locks=None,
-                verbose: bool = False):
+                verbose: bool = False, mu: str = MU_STRATEGY):
     """(opti, transcription, cost) of problem 16 for these settings, N and cap schedule,
-    IPOPT attached, its speed and period bounds those of ``settings``: built once per
-    process and structure (``verbose``: a one-off that prints IPOPT's iterations)."""
+    IPOPT attached (barrier update ``mu``), its speed and period bounds those of
+    ``settings``: built once per process and structure (``verbose``: a one-off that
+    prints IPOPT's iterations)."""
     if verbose:
-        return _with_ipopt(model, settings, N, locks, 5)
-    key = _problem_key(model, settings, N, locks)
+        return _with_ipopt(model, settings, N, locks, 5, mu)
+    key = _problem_key(model, settings, N, locks, mu)
     if key not in _PROBLEMS:
         while len(_PROBLEMS) >= MAX_PROBLEMS:
             _PROBLEMS.pop(next(iter(_PROBLEMS)))
-        _PROBLEMS[key] = _with_ipopt(model, settings, N, locks, 0)
+        _PROBLEMS[key] = _with_ipopt(model, settings, N, locks, 0, mu)
     opti, st, cost = _PROBLEMS[key]
     set_values(opti, st, settings)
     return opti, st, cost
@@ -88,10 +103,23 @@ def problem_for(model: BipedModel, settings: ToptSettings, N: int, locks=None,
 
 def solve_pass(model: BipedModel, settings: ToptSettings, N: int, guess: Guess,
                verbose: bool = False) -> ToptSolution:
-    """One collocation pass with N intervals from ``guess``; never raises on a failed
-    solve (see ``status``/``success``)."""
+    """One collocation pass with N intervals from ``guess``: IPOPT's adaptive barrier
+    update, and if that does not succeed the monotone one from the same guess
+    (``MU_STRATEGY``); the pass's record counts the iterations and time of both. Never
+    raises on a failed solve (see ``status``/``success``)."""
+    result = _solve_once(model, settings, N, guess, verbose, MU_STRATEGY)
+    if not result.success:
+        first = result.passes[0]
+        result = _solve_once(model, settings, N, guess, verbose, FALLBACK_MU_STRATEGY)
+        last = result.passes[0]
+        result.passes = [PassResult(N, last.status, first.iterations + last.iterations,
+                                    first.solve_time_s + last.solve_time_s, last.cost)]
+    return result
+
+
+def _solve_once(model, settings, N, guess, verbose, mu) -> ToptSolution:
     locks = cap_schedule(model, guess, N) if settings.kneecap == "rigid" else None
-    opti, st, cost = problem_for(model, settings, N, locks, verbose)
+    opti, st, cost = problem_for(model, settings, N, locks, verbose, mu)
     st.initial_guess(guess.times, guess.states, guess.controls, guess.period,
                      _guess_caps(model, settings, guess))
     start = time.perf_counter()
