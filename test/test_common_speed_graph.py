@@ -110,8 +110,11 @@ def test_common_speed_pair_through_the_graph_matches_the_library(pair, tmp_path,
           f"UVG COT graph {uvg['cot']:.6f} library {pair['uvg']['cot']:.6f} "
           f"({uvg['cot'] / pair['uvg']['cot'] - 1:+.2e}); NMPC graph {nmpc['cot']:.6f} "
           f"library {pair['nmpc']['cot']:.6f} ({nmpc['cot'] / pair['nmpc']['cot'] - 1:+.2e})")
-    assert (uvg["first_step"], uvg["last_step"]) == (pair["uvg"]["first_step"],
-                                                     pair["uvg"]["last_step"])
+    # the same steps: a window one step early moved UVG's COT by -2.9 % but NMPC's by
+    # +6.5e-4 only (its steps cost nearly the same), so the range itself is checked
+    for graph, library in ((uvg, pair["uvg"]), (nmpc, pair["nmpc"])):
+        assert (graph["first_step"], graph["last_step"]) == (library["first_step"],
+                                                             library["last_step"])
     assert uvg["cot"] == pytest.approx(pair["uvg"]["cot"], rel=COT_TOL)
     assert nmpc["cot"] == pytest.approx(pair["nmpc"]["cot"], rel=COT_TOL)
 
