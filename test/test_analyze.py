@@ -278,12 +278,13 @@ def test_a_bag_directory_is_analysed_as_its_single_file(capsys, full_bag, tmp_pa
 def test_a_killed_recorders_bag_is_analysed_up_to_its_last_flush(capsys, full_bag,
                                                                   tmp_path):
     total = sum(BagReader(full_bag).info.counts.values())
-    # Half the messages, or up to the first COT report if that came later (the
-    # recorder's arrival order varies from run to run).
-    first_report = next(i for i, m in enumerate(BagReader(full_bag).messages(decode=False))
-                        if m.topic == CR)
+    # Half the messages, or up to the first COT report or the first periodic status if
+    # that came later (the recorder's arrival order varies from run to run, and a fast
+    # run of ~1 s wall sees its first 0.5 s status late in it).
+    topics = [m.topic for m in BagReader(full_bag).messages(decode=False)]
+    first_report, first_status = topics.index(CR), topics.index(SS)
     bag = tmp_path / "killed.mcap"
-    kept = killed_copy(full_bag, bag, max(total // 2, first_report + 1))
+    kept = killed_copy(full_bag, bag, max(total // 2, first_report + 1, first_status + 1))
     counts = {}
     for m in kept:
         counts[m.topic] = counts.get(m.topic, 0) + 1

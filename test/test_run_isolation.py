@@ -177,3 +177,31 @@ def test_a_recorder_start_failure_says_why_in_one_line(tmp_path, domain_id):
         "uvg-ros run: recorder exited early (code 1): recorder: parameter 'bag_path': "
         f"{bag_dir}: cannot write (Is a directory)")
     assert out.startswith("run: error (recorder exited early (code 1): recorder: "), out
+
+
+def test_unnamed_endpoints_count_as_foreign_only_at_the_end_and_not_for_our_own():
+    """The graph names an endpoint's node after the endpoint appears, and a stopping
+    node's name can leave before its endpoints: an unnamed publisher is left for later;
+    at the final check it is foreign unless it may be the run's own node (whose named
+    endpoint is then missing)."""
+    from types import SimpleNamespace
+
+    from uvg_ros.ros.nodes.run_listener import UNKNOWN_NAME, foreign_lines
+
+    def ep(name, ns="/"):
+        return SimpleNamespace(node_name=name, node_namespace=ns)
+
+    expected = {"/cot_report": "cot_monitor"}
+    unnamed = "_NODE_NAMESPACE_UNKNOWN_"
+    lone_unnamed = {"/cot_report": [ep(UNKNOWN_NAME, unnamed)]}
+    beside_ours = {"/cot_report": [ep("cot_monitor"), ep(UNKNOWN_NAME, unnamed)]}
+    foreign = (f"foreign publisher on /cot_report: {unnamed}/{UNKNOWN_NAME} "
+               "(only /cot_monitor may publish it)")
+    assert foreign_lines(lone_unnamed, expected, final=False) == []
+    assert foreign_lines(lone_unnamed, expected, final=True) == []
+    assert foreign_lines(beside_ours, expected, final=False) == []
+    assert foreign_lines(beside_ours, expected, final=True) == [foreign]
+    two = {"/cot_report": [ep("cot_monitor"), ep("cot_monitor"), ep("intruder")]}
+    assert foreign_lines(two, expected, final=False) == [
+        "foreign publisher on /cot_report: /intruder, a second /cot_monitor "
+        "(only /cot_monitor may publish it)"]

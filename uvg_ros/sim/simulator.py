@@ -206,7 +206,7 @@ class Simulator:
         """The full state now. Cached until t, z, the stance or x0 change: a node reads
         it several times per control period. Its arrays are read-only for that reason."""
         key = (self.t, self.stance, self.x0, self.z.tobytes())
-        if self._state_key != key:
+        if self._state is None or self._state_key != key:
             q, dq = self.model.state_from_reduced(self.z, self.stance, self.x0)
             q.flags.writeable = dq.flags.writeable = False
             self._state_key, self._state = key, State(self.t, q, dq, self.stance)

@@ -51,6 +51,35 @@ def domain_nodes(domain: int, wait_s: float) -> list[str]:
         rclpy.try_shutdown(context=context)
 
 
+def foreign_lines(endpoints: dict, expected: dict[str, str], final: bool) -> list[str]:
+    """``endpoints``: {topic: its publishers' endpoint infos (``node_name``,
+    ``node_namespace``)}; ``expected``: {topic: the run's node publishing it}. One line
+    per topic with publishers other than that one node; a second endpoint under its
+    name counts as foreign too.
+
+    An endpoint whose node is not named (yet, or any more: a stopping node's name can
+    leave the graph before its endpoints) is left for a later call; the ``final`` call
+    counts it, except one that may be the run's own node when that node's named
+    endpoint is missing."""
+    found = []
+    for topic, own in expected.items():
+        infos = endpoints[topic]
+        names = [f"{i.node_namespace.rstrip('/')}/{i.node_name}" for i in infos
+                 if i.node_name != UNKNOWN_NAME]
+        ours = [n for n in names if n == f"/{own}"]
+        others = sorted(n for n in names if n != f"/{own}")
+        if final:
+            unnamed = [f"{i.node_namespace.rstrip('/')}/{i.node_name}" for i in infos
+                       if i.node_name == UNKNOWN_NAME]
+            others += unnamed[0 if ours else 1:]
+        if len(ours) > 1:
+            others.append(f"a second /{own}")
+        if others:
+            found.append(f"foreign publisher on {topic}: {', '.join(others)} "
+                         f"(only /{own} may publish it)")
+    return found
+
+
 class RunListener(Node):
     """Fills ``run.status`` (last SimStatus), ``run.report`` (last CotReport),
     ``run.heelstrikes`` (count) and ``run.step_periods`` ({step index: period s})."""
@@ -83,22 +112,9 @@ class RunListener(Node):
 
     def foreign_publishers(self, expected: dict[str, str], final: bool = False) -> list[str]:
         """Publishers on the topics of ``expected`` ({topic: the run's node publishing
-        it}) other than that one node, one line each; a second endpoint under the run
-        node's name counts as foreign too. An endpoint whose node is not named yet (its
-        name arrives after the endpoint) is left for a later call, unless ``final``."""
-        found = []
-        for topic, own in expected.items():
-            names = [f"{i.node_namespace.rstrip('/')}/{i.node_name}"
-                     for i in self.get_publishers_info_by_topic(topic)
-                     if final or i.node_name != UNKNOWN_NAME]
-            ours = [n for n in names if n == f"/{own}"]
-            others = sorted(n for n in names if n != f"/{own}")
-            if len(ours) > 1:
-                others.append(f"a second /{own}")
-            if others:
-                found.append(f"foreign publisher on {topic}: {', '.join(others)} "
-                             f"(only /{own} may publish it)")
-        return found
+        it}) other than that one node, one line each (``foreign_lines``)."""
+        return foreign_lines({topic: self.get_publishers_info_by_topic(topic)
+                              for topic in expected}, expected, final)
 
     def spin_once(self, timeout: float):
         self.spinner.spin_once(timeout_sec=timeout)
