@@ -186,16 +186,17 @@ def test_unnamed_endpoints_count_as_foreign_only_at_the_end_and_not_for_our_own(
     endpoint is then missing)."""
     from types import SimpleNamespace
 
-    from uvg_ros.ros.nodes.run_listener import UNKNOWN_NAME, foreign_lines
+    from uvg_ros.ros.nodes.common import UNKNOWN_NODE_NAME
+    from uvg_ros.ros.nodes.run_listener import foreign_lines
 
     def ep(name, ns="/"):
         return SimpleNamespace(node_name=name, node_namespace=ns)
 
     expected = {"/cot_report": "cot_monitor"}
     unnamed = "_NODE_NAMESPACE_UNKNOWN_"
-    lone_unnamed = {"/cot_report": [ep(UNKNOWN_NAME, unnamed)]}
-    beside_ours = {"/cot_report": [ep("cot_monitor"), ep(UNKNOWN_NAME, unnamed)]}
-    foreign = (f"foreign publisher on /cot_report: {unnamed}/{UNKNOWN_NAME} "
+    lone_unnamed = {"/cot_report": [ep(UNKNOWN_NODE_NAME, unnamed)]}
+    beside_ours = {"/cot_report": [ep("cot_monitor"), ep(UNKNOWN_NODE_NAME, unnamed)]}
+    foreign = (f"foreign publisher on /cot_report: {unnamed}/{UNKNOWN_NODE_NAME} "
                "(only /cot_monitor may publish it)")
     assert foreign_lines(lone_unnamed, expected, final=False) == []
     assert foreign_lines(lone_unnamed, expected, final=True) == []

@@ -94,6 +94,7 @@ from uvg_ros.ros.nodes import common
 from uvg_ros.ros.nodes.common import (
     EXIT_OK,
     EXIT_RUN_FAILED,
+    UNKNOWN_NODE_NAME,
     Samples,
     TickSchedule,
     declare,
@@ -114,8 +115,6 @@ from uvg_ros.sim.session import (
 from uvg_ros.sim.simulator import SimConfig
 
 NAME = "biped_sim"
-#: The node name the graph gives an endpoint before its node's name is known.
-UNKNOWN_NODE = "_NODE_NAME_UNKNOWN_"
 
 
 def initial_state(values: dict, params, model: BipedModel, log=print):
@@ -504,7 +503,7 @@ class BipedSim(Node):
         gid = bytes(gid)
         if gid not in self.publisher_kinds:
             for e in self.get_publishers_info_by_topic(topics.EFFORT_COMMAND.name):
-                if e.node_name != UNKNOWN_NODE:  # the name arrives after the endpoint
+                if e.node_name != UNKNOWN_NODE_NAME:  # the name arrives after the endpoint
                     self.publisher_kinds[bytes(e.endpoint_gid)] = (
                         e.node_name in CONTROLLERS.values() and e.node_namespace == "/")
         # Not (yet) named on the graph: given the benefit of the doubt; the launcher's
@@ -604,8 +603,9 @@ class BipedSim(Node):
         # Reliable data go out at once, but a sample a reader has not acknowledged dies
         # with this process: the last joint-state views went missing from recordings in
         # CI (7 of 246) when biped_sim exited right after sending them. Wait for the
-        # acknowledgements, within a bounded moment (they come with a heartbeat, can take
-        # seconds in Fast DDS), the status first.
+        # acknowledgements, within a bounded moment, the status first: readers answer a
+        # writer's heartbeat (every 0.1 s with rosenv's Fast DDS profile, every 3 s by
+        # Fast DDS's default, which a node started without that profile still has).
         deadline = time.monotonic() + ACK_WAIT_S
         for pub in (self.pub_status, self.pub_joints, self.pub_pose, self.pub_twist,
                     self.pub_state, self.pub_events, self.pub_applied, self.pub_markers,

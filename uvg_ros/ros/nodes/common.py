@@ -75,6 +75,9 @@ from uvg_ros.ros.run_description import LAUNCHER_PID
 from uvg_ros.ros.topics import Topic
 from uvg_ros.sim.controller import State
 
+#: The node name the ROS graph gives an endpoint whose node's name it does not know (yet,
+#: or any more).
+UNKNOWN_NODE_NAME = "_NODE_NAME_UNKNOWN_"
 #: Exit statuses of the nodes.
 EXIT_OK, EXIT_ERROR, EXIT_RUN_FAILED = 0, 1, 2
 _PR_SET_PDEATHSIG = 1  # <linux/prctl.h>

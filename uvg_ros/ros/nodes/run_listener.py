@@ -20,11 +20,9 @@ from rclpy.signals import SignalHandlerOptions
 from uvg_ros_msgs.msg import CotReport, GaitEvent, SimStatus
 
 from uvg_ros.ros import topics
-from uvg_ros.ros.nodes.common import qos
+from uvg_ros.ros.nodes.common import UNKNOWN_NODE_NAME, qos
 
 NAME = "uvg_ros_run"
-#: The node name the graph gives an endpoint before its node's name is known.
-UNKNOWN_NAME = "_NODE_NAME_UNKNOWN_"
 #: Node name of the probe of :func:`domain_nodes`.
 PROBE = "uvg_ros_domain_probe"
 
@@ -63,14 +61,13 @@ def foreign_lines(endpoints: dict, expected: dict[str, str], final: bool) -> lis
     endpoint is missing."""
     found = []
     for topic, own in expected.items():
-        infos = endpoints[topic]
-        names = [f"{i.node_namespace.rstrip('/')}/{i.node_name}" for i in infos
-                 if i.node_name != UNKNOWN_NAME]
-        ours = [n for n in names if n == f"/{own}"]
-        others = sorted(n for n in names if n != f"/{own}")
+        named, unnamed = [], []
+        for i in endpoints[topic]:
+            (unnamed if i.node_name == UNKNOWN_NODE_NAME else named).append(
+                f"{i.node_namespace.rstrip('/')}/{i.node_name}")
+        ours = [n for n in named if n == f"/{own}"]
+        others = sorted(n for n in named if n != f"/{own}")
         if final:
-            unnamed = [f"{i.node_namespace.rstrip('/')}/{i.node_name}" for i in infos
-                       if i.node_name == UNKNOWN_NAME]
             others += unnamed[0 if ours else 1:]
         if len(ours) > 1:
             others.append(f"a second /{own}")
