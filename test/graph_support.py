@@ -99,47 +99,60 @@ def check_recorded_counts(bag: Path, commands: bool = True):
     answering the final state (which the run ended before hearing). A recorder that
     drops a message fails here, on whichever topic it was. Returns (info, final)."""
     reader = BagReader(bag)
-    final, states, answers = None, [], []
+    final, states, answers, held = None, [], [], 0
     for m in reader.messages(["/sim_status", "/biped_state", "/effort_command"]):
         stamp = (m.message.header.stamp.sec, m.message.header.stamp.nanosec)
         if m.topic == "/sim_status":
             final = m.message
         elif m.topic == "/biped_state":
             states.append(stamp)
+            held += len(m.message.effort) > 0
         else:
             answers.append(stamp)
     info, c = reader.info, counters(final.detail)
     assert not info.truncated, info.problem
     got = {t: info.counts.get(t, 0) for t in ("/biped_state", "/joint_states", "/base_pose",
-                                               "/base_twist", "/clock", "/applied_effort",
-                                               "/gait_events")}
+                                               "/base_twist", "/clock", "/gait_events")}
     assert got == {"/biped_state": c["states"] + c["resends"], "/joint_states": c["views"],
                    "/base_pose": c["views"], "/base_twist": c["views"], "/clock": c["clocks"],
-                   "/applied_effort": c["applied"],
                    "/gait_events": final.steps_completed + (final.status != "interrupted")
                    }, (got, final.detail)
+    # Every period held torques that the state ending it carries (the first has none).
+    assert held == c["applied"], (held, final.detail)
     if commands:
         seen = sum(1 for stamp in answers if stamp != states[-1])
         assert seen == c["applied"] + c["duplicates"] + final.rejected_commands, final.detail
     return info, final
 
 
+def held_torques(bag: Path) -> dict:
+    """{stamp (ns) of a state: the torques (MOTOR_NAMES order) held from it on}, from the
+    ``effort`` each /biped_state carries for the period that led to it."""
+    out = {}
+    for m in BagReader(bag).messages(["/biped_state"]):
+        msg = m.message
+        if len(msg.effort):
+            effort = dict(zip(msg.effort_name, msg.effort, strict=True))
+            out[msg.effort_stamp.sec * 10**9 + msg.effort_stamp.nanosec] = [
+                effort[n] for n in MOTOR_NAMES]
+    return out
+
+
 def check_views(model, bag: Path, views_period: float) -> int:
     """The standard views in the bag mirror the /biped_state of their stamp: on the
     compass gait (no torso) each motor joint of /joint_states is the coordinate of its
-    name, its effort the torque /applied_effort held from the state before (zeros at the
+    name, its effort the torque held from the state before (zeros at the
     first), the hip is /base_pose's position and /base_twist's linear velocity, the
     frames are set; one view every ``views_period`` of sim time. Returns the views."""
-    states, applied = {}, {}
+    states = {}
     views: dict[str, list] = {"/joint_states": [], "/base_pose": [], "/base_twist": []}
-    for m in BagReader(bag).messages(["/biped_state", "/applied_effort", *views]):
+    for m in BagReader(bag).messages(["/biped_state", *views]):
         stamp = m.message.header.stamp.sec * 10**9 + m.message.header.stamp.nanosec
         if m.topic == "/biped_state":
             states[stamp] = m.message
-        elif m.topic == "/applied_effort":
-            applied[stamp] = list(m.message.effort)
         else:
             views[m.topic].append((stamp, m.message))
+    applied = held_torques(bag)
     order = sorted(states)
     held = {after: applied[before] for before, after in zip(order, order[1:], strict=False)
             if before in applied}

@@ -45,9 +45,8 @@ def _record(tmp: Path, domain: int) -> Path:
     _, q0, dq0, stance = compass_scenario()
     bag = tmp / "full.mcap"
     params = write_params(tmp / "run.yaml", COMPASS, q0, dq0, stance, bag,
-                          wait_for_subscribers=["/biped_state=3", *VIEWS, "/applied_effort=2",
-                                                "/gait_events=2", "/sim_status=1",
-                                                "/clock=1"])
+                          wait_for_subscribers=["/biped_state=3", *VIEWS, "/gait_events=2",
+                                                "/sim_status=1", "/clock=1"])
     g = Graph(tmp, domain)
     try:
         for name in ("recorder", "cot_monitor"):
@@ -146,9 +145,68 @@ def test_the_full_recording_has_every_figure(capsys, full_bag):
     assert r["energy_j"] > 0 and r["distance_m"] > 0 and len(r["per_step"]) == STEPS
 
 
+# ------------------------------------------------------------------ older recordings
+HELD_FIELDS = ("effort_name", "effort", "effort_stamp")
+
+
+def legacy_copy(bag: Path, out: Path, applied: bool = True) -> Path:
+    """``bag`` as the recorder wrote it before /biped_state carried the torques held: its
+    states in the older BipedState schema (no ``effort*`` fields), the torques held from
+    each state on as /applied_effort (an EffortCommand stamped with that state; none
+    with ``applied`` False, a recording that lacks the topic)."""
+    from mcap_ros2._dynamic import serialize_dynamic
+    from rclpy.serialization import serialize_message
+    from uvg_ros_msgs.msg import EffortCommand
+
+    from uvg_ros.ros.bag import message_definition
+
+    kind = "uvg_ros_msgs/msg/BipedState"
+    lines = message_definition(kind).split("\n")
+    legacy = "\n".join(line for line in lines
+                        if line.split("#")[0].split()[1:2] not in ([f] for f in HELD_FIELDS))
+    assert legacy.count("\n") == message_definition(kind).count("\n") - 3
+    encode = serialize_dynamic(kind, legacy)["uvg_ros_msgs/BipedState"]
+    reader, writer = BagReader(bag), BagWriter(out)
+    for name, meta in reader.info.metadata.items():
+        writer.add_metadata(name, meta)
+    # The older schema under the same type name (a test reaches into the writer for it).
+    writer._schemas[kind] = writer._writer.register_schema(name=kind, encoding="ros2msg",
+                                                           data=legacy.encode())
+    for m in reader.messages():
+        if m.topic != BS:
+            copy_message(reader, writer, m)
+            continue
+        msg = m.message
+        writer.add_topic(BS, kind)
+        fields = {f: getattr(msg, f) for f in ("header", "seq", "stance_leg", "name",
+                                                "position", "velocity")}
+        writer.write(BS, encode(fields), m.log_time, m.publish_time, m.sequence)
+        if applied and len(msg.effort):
+            held = EffortCommand(name=list(msg.effort_name), effort=list(msg.effort),
+                                 controller="applied")
+            held.header.stamp.sec = msg.effort_stamp.sec
+            held.header.stamp.nanosec = msg.effort_stamp.nanosec
+            writer.add_topic(AE, "uvg_ros_msgs/msg/EffortCommand")
+            writer.write(AE, serialize_message(held), m.log_time, m.publish_time)
+    writer.close()
+    return out
+
+
+def test_an_older_recording_with_applied_effort_gives_the_same_figures(full_bag, tmp_path):
+    legacy = legacy_copy(full_bag, tmp_path / "legacy.mcap")
+    first = next(BagReader(legacy).messages([BS])).message
+    assert not any(hasattr(first, f) for f in HELD_FIELDS)  # the older schema, decoded
+    new, old = analyze_mod.analyze(full_bag), analyze_mod.analyze(legacy)
+    assert old["missing_topics"] == [] and old["messages"][AE] > 0
+    for figure in ("cot", "energy_j", "distance_m", "per_step", "torque_range_nm",
+                   "monitor_max_abs_diff", "steps", "speed_mps"):
+        assert old[figure] == new[figure], figure
+
+
 # ------------------------------------------------------------------ missing topics
-def test_no_applied_effort_makes_cot_and_energy_unavailable(capsys, full_bag, tmp_path):
-    bag = without(full_bag, AE, tmp_path / "no_effort.mcap")
+def test_no_applied_effort_in_an_older_recording_makes_cot_unavailable(capsys, full_bag,
+                                                                         tmp_path):
+    bag = legacy_copy(full_bag, tmp_path / "no_effort.mcap", applied=False)
     code, out, err = _cli(capsys, bag, "--json")
     assert code == analyze_mod.PARTIAL == 3
     assert err == (f"uvg-ros: warning: {bag}: no /applied_effort messages; unavailable: "
@@ -181,7 +239,7 @@ def test_no_gait_events_makes_steps_unavailable(capsys, full_bag, tmp_path):
     assert code == 3 and "steps unavailable" in out and "0 steps" not in out
 
 
-@pytest.mark.parametrize("topic", [BS, AE, GE, CR, SS])
+@pytest.mark.parametrize("topic", [BS, GE, CR, SS])
 def test_a_missing_topic_nulls_exactly_its_figures(capsys, full_bag, tmp_path, topic):
     full = analyze_mod.analyze(full_bag)
     bag = without(full_bag, topic, tmp_path / "partial.mcap")
@@ -253,7 +311,7 @@ def test_a_directory_gets_its_own_message(capsys, tmp_path):
 
 
 def test_plots_of_a_bag_without_torques_are_the_phase_portrait_only(full_bag, tmp_path):
-    bag = without(full_bag, AE, tmp_path / "no_effort.mcap")
+    bag = legacy_copy(full_bag, tmp_path / "no_effort.mcap", applied=False)
     written = analyze_mod.plot(analyze_mod.analyze(bag), tmp_path / "plots")
     assert [p.name for p in written] == ["phase.png"]
     assert sorted(p.name for p in (tmp_path / "plots").iterdir()) == ["phase.png"]
@@ -290,7 +348,7 @@ def test_a_killed_recorders_bag_is_analysed_up_to_its_last_flush(capsys, full_ba
         counts[m.topic] = counts.get(m.topic, 0) + 1
     strikes = sum(1 for m in BagReader(bag).messages([GE]) if m.message.event == "heelstrike")
     # Half the run: its first step, a periodic status, no end (event, final status).
-    assert 0 < strikes < STEPS and set(counts) >= {BS, JS, AE, GE, CR, SS}
+    assert 0 < strikes < STEPS and set(counts) >= {BS, JS, GE, CR, SS}
 
     code, out, err = _cli(capsys, bag, "--json")
     r = json.loads(out)

@@ -46,6 +46,7 @@ from graph_support import (
     compass_scenario,
     compass_uvg,
     counters,
+    held_torques,
     write_params,
 )
 from uvg_ros_msgs.msg import BipedState
@@ -57,8 +58,8 @@ from uvg_ros.ros.nodes.controller_node import ControllerNode
 
 REPO = Path(__file__).resolve().parents[1]
 KNEED = REPO / "test" / "data" / "kneed_test.yaml"
-WAIT = ["/biped_state=3", *VIEWS, "/applied_effort=2", "/gait_events=2", "/sim_status=1",
-        "/clock=1", "/biped_markers=1"]
+WAIT = ["/biped_state=3", *VIEWS, "/gait_events=2", "/sim_status=1", "/clock=1",
+        "/biped_markers=1"]
 
 
 @pytest.fixture
@@ -88,20 +89,19 @@ def eq25_from_bag(model, bag: Path, hip_x0: float) -> tuple[float, float]:
     difference matters, of sum_i tau_i omega_i), over M g times the hip's advance to the
     last heelstrike. The compass gait has no torso: each motor turns its own joint
     coordinate, so omega_i is that joint's velocity, read by name."""
-    states, torques, strikes = {}, {}, []
-    for m in BagReader(bag).messages(["/biped_state", "/applied_effort", "/gait_events"]):
+    states, strikes = {}, []
+    torques = {stamp: np.array(tau) for stamp, tau in held_torques(bag).items()}  # ns keys
+    for m in BagReader(bag).messages(["/biped_state", "/gait_events"]):
         msg = m.message
-        stamp = msg.header.stamp.sec + 1e-9 * msg.header.stamp.nanosec
+        stamp = msg.header.stamp.sec * 10**9 + msg.header.stamp.nanosec
         if m.topic == "/biped_state":
             velocity = dict(zip(msg.name, msg.velocity, strict=True))
             states[stamp] = np.array([velocity[n] for n in MOTOR_NAMES])
-        elif m.topic == "/applied_effort":
-            effort = dict(zip(msg.name, msg.effort, strict=True))
-            torques[stamp] = np.array([effort[n] for n in MOTOR_NAMES])
         elif msg.event == "heelstrike":
             strikes.append(msg.hip_x)
-    t = sorted(torques)
-    power = np.array([torques[s] * states[s] for s in t])
+    stamps = sorted(torques)
+    power = np.array([torques[s] * states[s] for s in stamps])
+    t = np.array(stamps) * 1e-9
     weight = model.params.total_mass * model.params.gravity * (strikes[-1] - hip_x0)
     return (float(np.trapezoid(np.abs(power).sum(axis=1), t)) / weight,
             float(np.trapezoid(power.sum(axis=1), t)) / weight)
@@ -278,16 +278,14 @@ def test_bad_commands_are_rejected_and_big_ones_clamped(graph, tmp_path):
     bag = tmp_path / "bad.mcap"
     params = write_params(tmp_path / "bad.yaml", COMPASS, q0, dq0, stance, bag, steps=0,
                           max_time=0.1, torque_limits=[0.5, 0.5, 0.5, 0.5],
-                          wait_for_subscribers=["/biped_state=2", *VIEWS, "/applied_effort=1",
-                                                "/sim_status=1"])
+                          wait_for_subscribers=["/biped_state=2", *VIEWS, "/sim_status=1"])
     graph.env["UVG_TEST_BAD_COMMANDS"] = "1"
     graph.node("recorder", params)
     graph.start("controller", [str(REPO / "test" / "graph_support.py")], params)
     graph.node("biped_sim", params)
     assert graph.wait("biped_sim") == 0, graph.log("biped_sim")
     assert graph.stop("recorder") == 0
-    reader = BagReader(bag)
-    applied = [m.message.effort for m in reader.messages(["/applied_effort"])]
+    applied = list(held_torques(bag).values())
     final = read_bag(bag)["status"][-1]
     c = counters(final.detail)
     assert final.status == "done" and c["applied"] == len(applied) == 25
@@ -303,7 +301,6 @@ def test_realtime_mode_paces_the_run_by_the_wall_clock(graph, tmp_path):
     bag = tmp_path / "rt.mcap"
     params = write_params(tmp_path / "rt.yaml", COMPASS, q0, dq0, stance, bag, steps=1,
                           mode="realtime", wait_for_subscribers=["/biped_state=2", *VIEWS,
-                                                                 "/applied_effort=1",
                                                                  "/sim_status=1"])
     graph.node("recorder", params)
     graph.start("controller", [str(REPO / "test" / "graph_support.py")], params)
@@ -314,13 +311,11 @@ def test_realtime_mode_paces_the_run_by_the_wall_clock(graph, tmp_path):
     wall = time.monotonic() - started
     assert graph.stop("controller") == 0 and graph.stop("recorder") == 0
     reader = BagReader(bag)
-    answers, applied = {}, []
-    for m in reader.messages(["/effort_command", "/applied_effort"]):
-        stamp = (m.message.header.stamp.sec, m.message.header.stamp.nanosec)
-        if m.topic == "/effort_command":
-            answers[stamp] = list(m.message.effort)
-        else:
-            applied.append((stamp, list(m.message.effort)))
+    answers = {}
+    for m in reader.messages(["/effort_command"]):
+        stamp = m.message.header.stamp.sec * 10**9 + m.message.header.stamp.nanosec
+        answers[stamp] = list(m.message.effort)
+    applied = list(held_torques(bag).items())
     final = read_bag(bag)["status"][-1]
     c = counters(final.detail)
     # On this loaded machine nearly every tick holds a command several periods old (356

@@ -15,9 +15,9 @@ from pathlib import Path
 import numpy as np
 import pytest
 import yaml
+from graph_support import held_torques
 
 from uvg_ros.ros import rosenv
-from uvg_ros.ros.bag import BagReader
 from uvg_ros.ros.nodes import biped_sim
 from uvg_ros.ros.nodes.common import TickSchedule
 from uvg_ros.ros.run_description import CONTROL_LOOP, describe_run
@@ -148,9 +148,9 @@ def test_realtime_runs(tmp_path, domain_id):
     assert composed["steps"] == lockstep["steps"]
     for key in ("sim_time_s", "speed_mps", "cot"):
         assert composed[key] == pytest.approx(lockstep[key], rel=1e-9), key
-    counts = {name: BagReader(tmp_path / f"{name}.mcap").info.counts
-              for name in ("lockstep", "composed", "realtime")}
-    assert counts["composed"]["/applied_effort"] == counts["lockstep"]["/applied_effort"]
+    held = {name: len(held_torques(tmp_path / f"{name}.mcap"))
+            for name in ("lockstep", "composed", "realtime")}
+    assert held["composed"] == held["lockstep"] > 0
     assert lockstep["missed_deadlines"] == lockstep["deadlines"] == lockstep["overruns"] == 0
     assert lockstep["tick_jitter_p50_s"] is None and lockstep["reply_latency_p50_s"] is None
     assert 0.0 < lockstep["startup_s"] < lockstep["wall_time_s"]
@@ -158,7 +158,7 @@ def test_realtime_runs(tmp_path, domain_id):
     assert realtime["status"] == "done" and realtime["steps"] == 3
     assert realtime["cot"] == pytest.approx(lockstep["cot"], rel=0.01)
     # every state but the last had a deadline: one per applied command
-    applied = counts["realtime"]["/applied_effort"]
+    applied = held["realtime"]
     assert realtime["deadlines"] == applied
     assert 0 <= realtime["missed_deadlines"] <= realtime["deadlines"]
     assert 0 <= realtime["late_replies"] <= realtime["deadlines"]

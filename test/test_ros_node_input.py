@@ -18,7 +18,7 @@ import numpy as np
 import pytest
 import rclpy
 from graph_support import COMPASS, PERIOD, Graph, StandInController, compass_scenario, write_params
-from uvg_ros_msgs.msg import BipedState, EffortCommand, GaitEvent
+from uvg_ros_msgs.msg import BipedState, GaitEvent
 
 from uvg_ros.model.names import MOTOR_NAMES, coordinate_names
 from uvg_ros.ros.nodes.cot_monitor import CotMonitor
@@ -140,12 +140,16 @@ def test_the_cot_monitor_publishes_no_cot_of_a_malformed_torque(ros, case, names
     never came) and the step's report is finite."""
     node = CotMonitor()
     with captured(node, "pub") as (sent, log):
-        first, second = state_message(0), state_message(0)
+        first, second, third = state_message(0), state_message(0), state_message(0)
         second.header.stamp.nanosec = int(PERIOD * 1e9)
-        node.on_state(first)
-        node.on_applied_effort(_effort(first, names, efforts))
-        node.on_state(second)
-        node.on_applied_effort(_effort(second, list(MOTOR_NAMES), [1.0] * 4))
+        third.header.stamp.nanosec = int(2 * PERIOD * 1e9)
+        # each state carries the torques held from the one before
+        second.effort_name, second.effort = names, efforts
+        second.effort_stamp = first.header.stamp
+        third.effort_name, third.effort = list(MOTOR_NAMES), [1.0] * 4
+        third.effort_stamp = second.header.stamp
+        for msg in (first, second, third):
+            node.on_state(msg)
         strike = GaitEvent(event=GaitEvent.EVENT_HEELSTRIKE, step_index=0, hip_x=0.3,
                            step_period=PERIOD)
         strike.header.stamp = second.header.stamp
@@ -157,13 +161,7 @@ def test_the_cot_monitor_publishes_no_cot_of_a_malformed_torque(ros, case, names
         assert all(math.isfinite(x) for x in (sent[0].cumulative_cot,
                                                sent[0].cumulative_energy))
         assert (node.stream.samples, node.stream.lost, node.rejected) == (1, 1, 1)
-        assert log.errors == [f"ignoring an applied effort: {reason}"]
-
-
-def _effort(state: BipedState, names, efforts) -> EffortCommand:
-    msg = EffortCommand(name=names, effort=efforts, controller="applied")
-    msg.header.stamp = state.header.stamp
-    return msg
+        assert log.errors == [f"ignoring the torques of a biped state: {reason}"]
 
 
 # ------------------------------------------------------------- no controller at all

@@ -15,3 +15,10 @@ uint8 stance_leg        # leg in stance: LEG_1 or LEG_2
 string[] name           # the generalised coordinates, in order: hip_x, hip_y, leg1_hip, leg1_knee, leg2_hip, leg2_knee[, torso] (uvg_ros.model.names.COORDINATES)
 float64[] position      # q per name: the hip's position in the fixed frame (m; x along the ground in the walking direction, y along its normal), absolute femur angles, knee flexions and the torso angle (rad)
 float64[] velocity      # dq per name, m/s and rad/s
+# The motor torques actually held over the period that ended at this state (after
+# torque limits): held from the state stamped `effort_stamp` (the one before) up to this
+# one, zero-order hold. The COT monitor and the recorder take them from here, so a
+# control period costs one message out. Empty on the run's first state (nothing held yet).
+string[] effort_name    # the motor joints, in the order of uvg_ros.model.names.MOTOR_NAMES
+float64[] effort        # N m per effort_name
+builtin_interfaces/Time effort_stamp  # stamp of the state the torques were held from

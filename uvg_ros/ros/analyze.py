@@ -5,7 +5,8 @@ the recorded messages alone:
 
 * steps and speed, from ``/gait_events`` and the first ``/biped_state``;
 * eq. 25 COT per step and in total, by running ``CotStream`` (the COT monitor's own
-  code) on ``/biped_state``, ``/applied_effort`` and the heelstrikes, and the largest
+  code) on ``/biped_state`` (states and the torques held, its ``effort``; in recordings
+  older than that field, ``/applied_effort``) and the heelstrikes, and the largest
   difference to the monitor's recorded ``/cot_report`` figures;
 * the torso's angle range and each motor's torque range;
 * the final ``/sim_status`` and the recorder's counts.
@@ -52,7 +53,7 @@ PARTIAL = 3
 #: Metadata record of the recorder's counts; key ``received <topic>`` per recorded topic.
 RECORDER_METADATA = "uvg_ros_recorder"
 
-_BS, _AE, _GE = topics.BIPED_STATE.name, topics.APPLIED_EFFORT.name, topics.GAIT_EVENTS.name
+_BS, _AE, _GE = topics.BIPED_STATE.name, topics.LEGACY_APPLIED_EFFORT, topics.GAIT_EVENTS.name
 _CR, _SS = topics.COT_REPORT.name, topics.SIM_STATUS.name
 #: The topics the analysis reads, and what each figure is computed from.
 TOPICS = (_BS, _AE, _GE, _CR, _SS)
@@ -72,14 +73,23 @@ NEEDS = {
 }
 
 
-def missing_topics(info) -> list[str]:
-    """The topics of ``TOPICS`` the recording lacks (see the module docstring)."""
+def missing_topics(info, torques_in_states: bool = True) -> list[str]:
+    """The topics of ``TOPICS`` the recording lacks (see the module docstring). The torques'
+    topic /applied_effort counts only for a recording whose states do not carry them
+    (``torques_in_states`` False: made before BipedState had ``effort``)."""
     recorded = info.metadata.get(RECORDER_METADATA, {})
-    return [t for t in TOPICS if not info.counts.get(t) and f"received {t}" not in recorded]
+    needed = [t for t in TOPICS if t != _AE or not torques_in_states]
+    return [t for t in needed if not info.counts.get(t) and f"received {t}" not in recorded]
 
 
 def _ns(stamp) -> int:
     return int(stamp.sec) * 1_000_000_000 + int(stamp.nanosec)
+
+
+def _by_motor(names, efforts) -> np.ndarray:
+    """Torques in MOTOR_NAMES order from a message's name/effort lists (NaN if absent)."""
+    by_name = dict(zip(names, efforts, strict=False))
+    return np.array([by_name.get(n, math.nan) for n in MOTOR_NAMES])
 
 
 def _design(reader: BagReader, biped):
@@ -124,6 +134,7 @@ def analyze(path, biped=None, window: tuple[int, int] | None = None) -> dict:
     (``step_window``; None if the run closed fewer steps)."""
     reader = BagReader(path)  # a file or a bag directory
     states, efforts, events, reports, status = [], {}, [], [], None
+    torques_in_states = True
     for m in reader.messages():
         if m.topic not in TOPICS:
             continue
@@ -131,10 +142,11 @@ def analyze(path, biped=None, window: tuple[int, int] | None = None) -> dict:
         if m.topic == _BS:
             states.append((_ns(msg.header.stamp), list(msg.name), np.array(msg.position),
                            np.array(msg.velocity), int(msg.stance_leg)))
+            torques_in_states = hasattr(msg, "effort")  # the bag's own message schema
+            if torques_in_states and len(msg.effort):  # held from the state before
+                efforts[_ns(msg.effort_stamp)] = _by_motor(msg.effort_name, msg.effort)
         elif m.topic == _AE:
-            by_name = dict(zip(msg.name, msg.effort, strict=False))
-            efforts[_ns(msg.header.stamp)] = np.array([by_name.get(n, math.nan)
-                                                       for n in MOTOR_NAMES])
+            efforts[_ns(msg.header.stamp)] = _by_motor(msg.name, msg.effort)
         elif m.topic == _GE:
             events.append(msg)
         elif m.topic == _CR:
@@ -145,7 +157,7 @@ def analyze(path, biped=None, window: tuple[int, int] | None = None) -> dict:
     design = _design(reader, biped)
     model = BipedModel(design)
     names = list(coordinate_names(model.n))
-    missing = missing_topics(info)
+    missing = missing_topics(info, torques_in_states)
 
     # One row per distinct state, in stamp order (re-sent states share a stamp).
     seen, rows = set(), []

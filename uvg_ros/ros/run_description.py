@@ -51,9 +51,8 @@ ENDS_RUN = "biped_sim"
 CONTROL_LOOP = "control_loop"
 #: biped_sim's topics, in the order of its ``wait_for_subscribers`` entries.
 SIM_TOPICS = tuple(t.name for t in (topics.BIPED_STATE, topics.JOINT_STATES,
-                                    topics.BASE_POSE, topics.BASE_TWIST, topics.APPLIED_EFFORT,
-                                    topics.GAIT_EVENTS, topics.SIM_STATUS, topics.CLOCK,
-                                    topics.MARKERS))
+                                    topics.BASE_POSE, topics.BASE_TWIST, topics.GAIT_EVENTS,
+                                    topics.SIM_STATUS, topics.CLOCK, topics.MARKERS))
 #: A controller's topics, in the order of its ``wait_for_subscribers`` entries.
 CONTROLLER_TOPICS = (topics.EFFORT_COMMAND.name, topics.DIAGNOSTICS.name)
 #: Topics each node subscribes to (the recorder's come from its ``topics`` parameter).
@@ -61,8 +60,7 @@ SUBSCRIBES = {
     ENDS_RUN: (topics.EFFORT_COMMAND.name,),
     "uvg_controller": (topics.BIPED_STATE.name,),
     "nmpc_controller": (topics.BIPED_STATE.name,),
-    "cot_monitor": (topics.BIPED_STATE.name, topics.APPLIED_EFFORT.name,
-                    topics.GAIT_EVENTS.name),
+    "cot_monitor": (topics.BIPED_STATE.name, topics.GAIT_EVENTS.name),
     LISTENER: (topics.SIM_STATUS.name, topics.COT_REPORT.name, topics.GAIT_EVENTS.name),
     LIVE_VIEW: (topics.MARKERS.name, topics.JOINT_STATES.name, topics.BASE_POSE.name,
                 topics.COT_REPORT.name, topics.SIM_STATUS.name),

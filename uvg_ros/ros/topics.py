@@ -78,7 +78,8 @@ class Topic:
 VIEWS_RATE = "every views_period s of sim time (100 Hz), after its /biped_state"
 BIPED_STATE = Topic("/biped_state", "uvg_ros_msgs/msg/BipedState", "biped_sim",
                     "controller, cot_monitor", "one per control period (lockstep: per "
-                    "reply); the first re-sent until answered")
+                    "reply), with the torques held since the state before (after limits); the "
+                    "first re-sent until answered")
 JOINT_STATES = Topic("/joint_states", "sensor_msgs/msg/JointState", "biped_sim",
                      "live_view, Foxglove / RViz", VIEWS_RATE)
 BASE_POSE = Topic("/base_pose", "geometry_msgs/msg/PoseStamped", "biped_sim",
@@ -87,9 +88,9 @@ BASE_TWIST = Topic("/base_twist", "geometry_msgs/msg/TwistStamped", "biped_sim",
                    "Foxglove / RViz", VIEWS_RATE)
 EFFORT_COMMAND = Topic("/effort_command", "uvg_ros_msgs/msg/EffortCommand", "controller",
                        "biped_sim", "one per biped state received")
-APPLIED_EFFORT = Topic("/applied_effort", "uvg_ros_msgs/msg/EffortCommand", "biped_sim",
-                       "cot_monitor", "one per control period: the torques actually held "
-                       "(after limits), stamped with the state they start from")
+#: Recordings made before the torques held rode in /biped_state (its ``effort``) carry them
+#: here, one message per control period; ``uvg-ros analyze`` still reads them.
+LEGACY_APPLIED_EFFORT = "/applied_effort"
 CLOCK = Topic("/clock", "rosgraph_msgs/msg/Clock", "biped_sim", "nodes with use_sim_time",
               "one per control period")
 GAIT_EVENTS = Topic("/gait_events", "uvg_ros_msgs/msg/GaitEvent", "biped_sim",
@@ -104,8 +105,8 @@ COT_REPORT = Topic("/cot_report", "uvg_ros_msgs/msg/CotReport", "cot_monitor", "
 DIAGNOSTICS = Topic("/controller_diagnostics", "uvg_ros_msgs/msg/ControllerDiagnostics",
                     "controller", "-", "one per controller update")
 
-ALL = (BIPED_STATE, JOINT_STATES, BASE_POSE, BASE_TWIST, EFFORT_COMMAND, APPLIED_EFFORT, CLOCK,
-       GAIT_EVENTS, SIM_STATUS, MARKERS, COT_REPORT, DIAGNOSTICS)
+ALL = (BIPED_STATE, JOINT_STATES, BASE_POSE, BASE_TWIST, EFFORT_COMMAND, CLOCK, GAIT_EVENTS,
+       SIM_STATUS, MARKERS, COT_REPORT, DIAGNOSTICS)
 BY_NAME = {t.name: t for t in ALL}
 
 

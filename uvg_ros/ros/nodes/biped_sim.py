@@ -1,10 +1,10 @@
 """biped_sim: the hybrid simulator as a ROS 2 node (``uvg_ros.sim.session.SimSession``).
 
-Publishes the state on ``/biped_state`` (the control loop's full state) and, right after
+Publishes the state on ``/biped_state`` (the control loop's full state, with the torques
+held over the period that led to it, after limits) and, right after
 it, as standard messages on ``/joint_states``, ``/base_pose`` and ``/base_twist`` (see
 ``uvg_ros.ros.topics`` for the convention), sim time on ``/clock``, ``/gait_events``
-(each heelstrike and the run's end), ``/applied_effort`` (the torques held from each
-state on, after limits), ``/sim_status`` (periodic, and latched at the end) and
+(each heelstrike and the run's end), ``/sim_status`` (periodic, and latched at the end) and
 ``/biped_markers``; applies ``/effort_command`` (zero-order hold for one control
 period).
 
@@ -34,8 +34,11 @@ Modes (parameter ``mode``):
   clock is the run's clock), and /biped_markers at ``marker_period`` as in lockstep.
 
 The hot path is one message each way per period: /biped_state out, the command
-back. The other messages of a period (the standard views /joint_states, /base_pose and
-/base_twist, /applied_effort, /gait_events, /clock, markers) go out after the state,
+back. The torques actually held ride in /biped_state (``effort``: from the previous state
+to this one) rather than in a message of their own, which cost the simulator, the COT
+monitor and the recorder one message each per period. The other messages of a period
+(the standard views /joint_states, /base_pose and /base_twist, /gait_events, /clock,
+markers) go out after the state,
 off the path the controller waits on; a re-sent state is /biped_state alone. The views
 come every ``views_period`` s of sim time (default 0.01 s, 100 Hz, as a ros2_control
 joint_state_broadcaster typically runs): three more messages with every 1 kHz state
@@ -255,6 +258,7 @@ class BipedSim(Node):
         self.answered: list[int] = []     # recent stamps already answered
         self.pending: tuple | None = None  # realtime: (stamp, tau) newest valid command
         self.held_stamp = -1
+        self.held: tuple | None = None    # (stamp ns, tau): torques held from that state on
         self.foreign_rejected = 0
         self.publisher_kinds: dict[bytes, bool] = {}  # command publisher GID -> a controller?
         self.last_marker_t = self.last_clock_t = self.last_views_t = -math.inf
@@ -277,7 +281,6 @@ class BipedSim(Node):
         self.pub_events = publisher(self, GaitEvent, topics.GAIT_EVENTS)
         self.pub_status = publisher(self, SimStatus, topics.SIM_STATUS)
         self.pub_markers = publisher(self, MarkerArray, topics.MARKERS)
-        self.pub_applied = publisher(self, EffortCommand, topics.APPLIED_EFFORT)
         self.sub_command = self.create_subscription(
             EffortCommand, topics.EFFORT_COMMAND.name, self.on_effort_command,
             qos(topics.EFFORT_COMMAND))
@@ -294,17 +297,22 @@ class BipedSim(Node):
     def parse_wait_for(self, entries) -> list:
         return common.parse_wait_for(NAME, entries, (
             self.pub_state, self.pub_joints, self.pub_pose, self.pub_twist, self.pub_clock,
-            self.pub_events, self.pub_status, self.pub_markers, self.pub_applied))
+            self.pub_events, self.pub_status, self.pub_markers))
 
     # ------------------------------------------------------------------ publishing
     def state_message(self) -> BipedState:
-        """The session's current state as a BipedState (stamp: its simulated time)."""
+        """The session's current state as a BipedState (stamp: its simulated time), with
+        the torques held since the state before (none before the first period)."""
         state = self.session.state
         msg = BipedState(seq=self.session.counters.states_published, stance_leg=int(state.stance),
                          name=self.names, position=state.q.tolist(),
                          velocity=state.dq.tolist())
         msg.header.stamp = to_time(stamp_ns(state.t))
         msg.header.frame_id = topics.FIXED_FRAME
+        if self.held is not None:
+            msg.effort_name = MOTOR_NAMES
+            msg.effort = self.held[1].tolist()
+            msg.effort_stamp = to_time(self.held[0])
         return msg
 
     def publish_views(self, msg: BipedState):
@@ -440,25 +448,22 @@ class BipedSim(Node):
         publish the new state at once, realtime: keep it for the next tick."""
         s = self.session
         tau = s.clamp(tau)
-        stance, seq = s.state.stance, s.counters.states_published - 1
+        stance = s.state.stance
         began = time.perf_counter()
         events = s.apply(tau)
+        self.held = (stamp, tau)  # the next state carries them
         began = self.spent.add("simulation", began)
         if self.lockstep:
-            self.publish_state()
+            self.publish_state()  # accounts its own parts
+            began = time.perf_counter()
         else:
             self.next_msg = self.state_message()
             began = self.spent.add("state_msg", began)
-        applied = EffortCommand(state_seq=seq,
-                                name=list(MOTOR_NAMES), effort=tau.tolist(),
-                                controller="applied")
-        applied.header.stamp = to_time(stamp)
-        self.pub_applied.publish(applied)
         for ev in events:
             self.publish_event(GaitEvent.EVENT_HEELSTRIKE, ev.step - 1, stance, ev.time,
                                ev.hip_x, ev.step_length, ev.step_period, ev.energy_loss)
             stance = ev.new_stance
-        self.spent.add("applied_events", began)
+        self.spent.add("events", began)
         if s.finished and self.lockstep:
             self.end()
 
@@ -608,7 +613,7 @@ class BipedSim(Node):
         # Fast DDS's default, which a node started without that profile still has).
         deadline = time.monotonic() + ACK_WAIT_S
         for pub in (self.pub_status, self.pub_joints, self.pub_pose, self.pub_twist,
-                    self.pub_state, self.pub_events, self.pub_applied, self.pub_markers,
+                    self.pub_state, self.pub_events, self.pub_markers,
                     self.pub_clock):
             left = deadline - time.monotonic()
             if left <= 0:

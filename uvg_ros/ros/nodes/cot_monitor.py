@@ -1,22 +1,22 @@
 """cot_monitor: eq. 25 cost of transport online, per step and cumulative.
 
 Feeds ``uvg_ros.metrics.cot_stream.CotStream`` (the library's ``CotAccumulator`` underneath)
-with ``/biped_state`` (rates, hip position, stance leg), ``/applied_effort`` (the torques the
-simulator held from each state on) and ``/gait_events`` (heelstrikes), and publishes a
+with ``/biped_state`` (rates, hip position, stance leg, and the torques the simulator held
+over the period that led to the state) and ``/gait_events`` (heelstrikes), and publishes a
 ``/cot_report`` for every completed step (latched: the last report waits for late
 subscribers). The offline analysis of a bag runs the same stream on the same messages,
 so both give the same figures.
 
-A malformed input (a state ``common.StateReader`` refuses, an applied
-effort ``sim.session.check_command`` refuses) is ignored, counted (``rejected``) and
-logged: a step whose torques never come stays open rather than report a NaN COT.
+A malformed input (a state ``common.StateReader`` refuses, held torques
+``sim.session.check_command`` refuses) is ignored, counted (``rejected``) and logged: a
+step whose torques never come stays open rather than report a NaN COT.
 """
 
 from __future__ import annotations
 
 from rclpy.duration import Duration
 from rclpy.node import Node
-from uvg_ros_msgs.msg import BipedState, CotReport, EffortCommand, GaitEvent, SimStatus
+from uvg_ros_msgs.msg import BipedState, CotReport, GaitEvent, SimStatus
 
 from uvg_ros.errors import UvgError
 from uvg_ros.metrics.cot_stream import CotStream
@@ -50,8 +50,6 @@ class CotMonitor(Node):
                                          qos(topics.COT_REPORT))
         self.create_subscription(BipedState, topics.BIPED_STATE.name, self.on_state,
                                  qos(topics.BIPED_STATE, MONITOR_DEPTH))
-        self.create_subscription(EffortCommand, topics.APPLIED_EFFORT.name,
-                                 self.on_applied_effort, qos(topics.APPLIED_EFFORT, MONITOR_DEPTH))
         self.create_subscription(GaitEvent, topics.GAIT_EVENTS.name, self.on_gait_event,
                                  qos(topics.GAIT_EVENTS, MONITOR_DEPTH))
         self.create_subscription(SimStatus, topics.SIM_STATUS.name, self.on_sim_status,
@@ -64,18 +62,17 @@ class CotMonitor(Node):
             self.rejected += 1
             self.get_logger().error(f"ignoring a biped state: {err}", throttle_duration_sec=1.0)
             return
+        if len(msg.effort_name) or len(msg.effort):  # held from the state before this one
+            try:
+                tau = check_command(msg.effort_name, msg.effort)
+            except CommandRejected as err:  # the state itself is still good
+                self.rejected += 1
+                self.get_logger().error(f"ignoring the torques of a biped state: {err}",
+                                        throttle_duration_sec=1.0)
+            else:
+                self.publish(self.stream.add_effort(from_time(msg.effort_stamp), tau))
         self.publish(self.stream.add_state(from_time(msg.header.stamp), state.dq, state.q[0],
                                            state.stance))
-
-    def on_applied_effort(self, msg: EffortCommand):
-        try:
-            tau = check_command(msg.name, msg.effort)
-        except CommandRejected as err:
-            self.rejected += 1
-            self.get_logger().error(f"ignoring an applied effort: {err}",
-                                    throttle_duration_sec=1.0)
-            return
-        self.publish(self.stream.add_effort(from_time(msg.header.stamp), tau))
 
     def on_gait_event(self, msg: GaitEvent):
         if msg.event == GaitEvent.EVENT_HEELSTRIKE:
