@@ -41,7 +41,8 @@ def _node(node):
         if node.hosted else dict(name=node.name,
                                  parameters=[str(node.params_file), node.overrides])
     return Node(package="uvg_ros", executable=node.executable, additional_env=node.env,
-                output="screen", **own,
+                output="screen", prefix=f"nice -n {node.nice}" if node.nice else None,
+                **own,
                 on_exit=Shutdown(reason=f"{ENDS_RUN} ended the run")
                 if node.name == ENDS_RUN else None)
 

@@ -10,6 +10,7 @@ subscriber biped_sim waits for, on the topics it listens to.
 from __future__ import annotations
 
 import ast
+import os
 import subprocess
 import sys
 import types
@@ -76,7 +77,8 @@ def as_launched(node) -> dict:
     """A described node in the launch file's terms."""
     return {"package": "uvg_ros", "executable": node.executable, "name": node.name,
             "parameters": [str(node.params_file), node.overrides],
-            "additional_env": node.env}
+            "additional_env": node.env,
+            "prefix": f"nice -n {node.nice}" if node.nice else None}
 
 
 def test_the_launch_file_parses_and_takes_its_nodes_from_the_description_only():
@@ -159,3 +161,35 @@ def test_the_controller_waits_for_whoever_hears_its_commands(config, controller,
     assert "/effort_command" in recorded and "/controller_diagnostics" in recorded
     assert node.overrides["wait_for_subscribers"] == ["/effort_command=2",
                                                       "/controller_diagnostics=1"]
+
+
+@pytest.mark.parametrize("compose", [False, True])
+def test_the_bookkeeping_runs_below_the_control_loop(tmp_path, compose):
+    """The COT monitor and the recorder start niced (BOOKKEEPING_NICE), the simulator and
+    the controller (or the composed loop) at the caller's priority: the launcher's
+    processes really get it (each probe prints its own niceness)."""
+    from dataclasses import fields
+
+    from uvg_ros.ros.run_description import BOOKKEEPING_NICE, NodeLaunch
+
+    run = describe_run(REPO / "config" / "uvg.yaml", bag=tmp_path / "b.mcap", compose=compose)
+    loop = {"biped_sim": 0} if compose else {"uvg_controller": 0, "biped_sim": 0}
+    assert BOOKKEEPING_NICE > 0
+    assert {n.name: n.nice for n in run.nodes} == {
+        "cot_monitor": BOOKKEEPING_NICE, "recorder": BOOKKEEPING_NICE, **loop}
+
+    class Probe(NodeLaunch):
+        def argv(self, python=sys.executable):
+            return [python, "-c", "import os; print(os.nice(0))"]
+
+    start = launcher.Launch(run, domain=0, timeout=10.0)
+    start.logs.mkdir(parents=True)
+    base = os.nice(0)
+    for node in run.nodes:
+        start.start(Probe(**{f.name: getattr(node, f.name) for f in fields(node)}), {})
+    niceness = {}
+    for name, proc in start.procs.items():
+        assert proc.wait(timeout=60) == 0
+        niceness[name] = int((start.logs / f"{name}.log").read_text())
+    assert niceness == {name: min(19, base + nice) for name, nice in
+                        {n.name: n.nice for n in run.nodes}.items()}

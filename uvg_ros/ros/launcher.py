@@ -233,7 +233,8 @@ class Launch:
         self.procs[node.name] = subprocess.Popen(
             node.argv(), env={**env, **node.env, LAUNCHER_PID: str(os.getpid())},
             stdout=log, stderr=subprocess.STDOUT, stdin=subprocess.DEVNULL,
-            start_new_session=True)
+            start_new_session=True,
+            preexec_fn=(lambda: os.nice(node.nice)) if node.nice else None)
         log.close()
 
     def record_pids(self):

@@ -53,6 +53,13 @@ CONTROL_LOOP = "control_loop"
 SIM_TOPICS = tuple(t.name for t in (topics.BIPED_STATE, topics.JOINT_STATES,
                                     topics.BASE_POSE, topics.BASE_TWIST, topics.GAIT_EVENTS,
                                     topics.SIM_STATUS, topics.CLOCK, topics.MARKERS))
+#: Niceness of the nodes off the control loop (COT monitor, recorder, live view). They
+#: take every state too, and on a 2-core machine at 1 kHz the four processes want more
+#: than the cores have at times; the kernel then runs the simulator and the controller
+#: first, and the bookkeeping catches up from its deep queues (as a robot's logging runs
+#: below its control loop's priority).
+BOOKKEEPING_NICE = 10
+OFF_THE_LOOP = ("cot_monitor", "recorder", LIVE_VIEW)
 #: A controller's topics, in the order of its ``wait_for_subscribers`` entries.
 CONTROLLER_TOPICS = (topics.EFFORT_COMMAND.name, topics.DIAGNOSTICS.name)
 #: Topics each node subscribes to (the recorder's come from its ``topics`` parameter).
@@ -81,6 +88,7 @@ class NodeLaunch:
     env: dict = field(default_factory=dict)
     arguments: tuple[str, ...] = ()
     hosted: tuple[NodeLaunch, ...] = ()
+    nice: int = 0        # CPU niceness of the process (BOOKKEEPING_NICE: off the loop)
 
     @property
     def module(self) -> str:
@@ -202,7 +210,8 @@ def describe_run(params, *, steps: int | None = None, bag=None, live_port: int |
         if name in CONTROLLERS.values():
             sets["wait_for_subscribers"] = wait_for(
                 CONTROLLER_TOPICS, [n for n in names if n != name])
-        nodes.append(NodeLaunch(name, name, run_file.path, sets, dict(env)))
+        nodes.append(NodeLaunch(name, name, run_file.path, sets, dict(env),
+                                nice=BOOKKEEPING_NICE if name in OFF_THE_LOOP else 0))
     if run_file.compose:
         controller = next(n for n in nodes if n.name in CONTROLLERS.values())
         sim = next(n for n in nodes if n.name == ENDS_RUN)
