@@ -12,6 +12,7 @@ logged with the reason. The simulator runs as a real process.
 from __future__ import annotations
 
 import math
+import time
 from contextlib import contextmanager
 
 import numpy as np
@@ -109,6 +110,36 @@ def test_the_controller_node_answers_no_malformed_state(ros, case, change, reaso
         assert all(np.all(np.isfinite(m.effort)) for m in node.pub_command)
         assert (node.answered, node.failures) == (2, 1)
         assert log.errors == [f"no command for this state: {reason}"]
+
+
+def test_a_controller_that_fell_behind_answers_the_newest_state_only(ros):
+    """Five states arrive while the controller is busy (not spinning): it answers the
+    newest and none of the ones the simulator has left behind (whose torques the
+    simulator would hold)."""
+    from rclpy.duration import Duration
+    from rclpy.executors import SingleThreadedExecutor
+
+    from uvg_ros.ros import topics
+    from uvg_ros.ros.nodes.common import publisher
+
+    node, sim = StandInController(), rclpy.create_node("stand_in_sim")
+    with captured(node, "pub_command") as (sent, _):
+        states = publisher(sim, BipedState, topics.BIPED_STATE)
+        executor = SingleThreadedExecutor()
+        executor.add_node(node)
+        deadline = time.monotonic() + 10.0
+        while states.get_subscription_count() < 1 and time.monotonic() < deadline:
+            time.sleep(0.01)  # discovery
+        for sec in range(1, 6):
+            states.publish(state_message(sec))
+        states.wait_for_all_acked(Duration(seconds=5.0))
+        while not sent and time.monotonic() < deadline:
+            executor.spin_once(timeout_sec=0.1)
+        for _ in range(5):
+            executor.spin_once(timeout_sec=0.05)  # would take any older state still queued
+        assert [m.header.stamp.sec for m in sent] == [5]
+        executor.shutdown()
+    sim.destroy_node()
 
 
 @pytest.mark.parametrize("case, change, reason", BAD_STATES, ids=[c[0] for c in BAD_STATES])

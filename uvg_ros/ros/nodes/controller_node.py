@@ -30,6 +30,9 @@ from uvg_ros.ros.nodes import common
 from uvg_ros.ros.nodes.common import EXIT_OK, StateReader, declare, qos
 from uvg_ros.sim.controller import Controller, State
 
+#: The controller's /biped_state queue: the newest state only.
+STATE_DEPTH = 1
+
 
 class ControllerNode(Node):
     """``NAME``: node name; ``LABEL``: the ``controller`` field of its messages;
@@ -69,8 +72,12 @@ class ControllerNode(Node):
             return
         self.destroy_timer(self.wait_timer)
         self.wait_timer = None
+        # Keep only the newest state: a controller that fell behind (a busy core) must
+        # answer the state the simulator is at, not a backlog. With a deep queue it
+        # answered states up to 260 periods old in a 1 kHz realtime run, whose torques
+        # the simulator then held, and the biped fell. Lockstep has one state in flight.
         self.create_subscription(BipedState, topics.BIPED_STATE.name, self.on_state,
-                                 qos(topics.BIPED_STATE))
+                                 qos(topics.BIPED_STATE, depth=STATE_DEPTH))
 
     # ------------------------------------------------------------------ subclass hooks
     def build(self, values: dict) -> tuple[BipedModel, Controller]:
