@@ -1,7 +1,7 @@
 """UVG across the passive range (Algorithm 1, lines 1-6): one level-ground walk per a*.
 
     .venv/bin/python benchmarks/uvg_sweep.py [--params config/biped.yaml]
-        [--uvg-params config/uvg.yaml] [--a-star -0.4 -0.5 -0.6 -0.7 -0.75]
+        [--uvg-params config/uvg.yaml] [--a-star -0.4 -0.6 -1.0 -1.5 -2.0 -2.5 -3.0]
         [--steps 20] [--markdown docs/uvg_sweep.md]
 
 Prints a table of a*, speed, step period, COT (eq. 25, whole steps after the first
@@ -35,7 +35,7 @@ def main():
     parser.add_argument("--params", default=str(config / "biped.yaml"))
     parser.add_argument("--uvg-params", default=str(config / "uvg.yaml"))
     parser.add_argument("--a-star", nargs="+", type=float,
-                        default=[-0.6, -0.5, -0.4, -0.7, -0.75])
+                        default=[-0.6, -1.0, -0.4, -1.5, -2.0, -2.5, -3.0])
     parser.add_argument("--steps", type=int, default=20)
     parser.add_argument("--markdown", help="also write the table to this file")
     args = parser.parse_args()

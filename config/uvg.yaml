@@ -46,8 +46,8 @@ uvg_controller:
     # Torso damping (UvgSettings.torso_damping, N m s/rad): each hip motor adds
     # torso_damping/2 * dth_c, so the torso receives -torso_damping * dth_c (eq. 13's
     # reaction). 0 = the paper's law. 1.0 takes the UVG closed loop's torso pair at
-    # a* = -0.6 deg from 0.9989 to 0.8202 per step on config/biped.yaml and from 0.9933
-    # to 0.8175 on config/biped_candidate.yaml (+1.1 % of sin|a*| in COT there)
+    # a* = -0.6 deg from 0.9933 to 0.8175 per step on config/biped.yaml (+1.1 % of
+    # sin|a*| in COT) and from 0.9989 to 0.8202 on config/biped_v1.yaml
     # (`uvg-ros torso --params FILE --a-star -0.6 --json [--torso-damping 0]`).
     torso_damping: 1.0
 

@@ -175,9 +175,9 @@ def test_torso_json_reports_the_closed_loop_eigenvalues(capsys, empty_seed_cache
 
 @pytest.mark.slow
 def test_the_biped_closed_loop_keeps_the_passive_modes_and_a_torso_pair(capsys):
-    """UVG replicates the passive gait: the closed loop's leg modes are the passive
-    gait's (|eig| 0.576 at -0.6 deg), plus the torso's weakly damped pair (docs/design.md:
-    0.9989)."""
+    """UVG (the paper's law, no torso damping) replicates the passive gait: the closed
+    loop's leg modes are the passive gait's (|eig| 0.489 at -0.6 deg), plus the torso's
+    weakly damped pair (docs/design.md: 0.9933)."""
     code, out, _ = _run(capsys, "torso", "--params", BIPED_YAML, "--a-star", "-0.6", "--json",
                         "--torso-damping", "0")
     assert code == 0
@@ -187,8 +187,8 @@ def test_the_biped_closed_loop_keeps_the_passive_modes_and_a_torso_pair(capsys):
     # the two eigenvalues of the torso pair are conjugates: equal moduli to rounding
     assert moduli[0] == pytest.approx(moduli[1], abs=1e-9)
     # finite differences at eps 1e-6 on maps integrated at rtol 1e-10: 1e-3 has margin
-    assert moduli[0] == pytest.approx(0.9989, abs=1e-3)
-    assert moduli[2] == pytest.approx(0.576, abs=1e-3)
+    assert moduli[0] == pytest.approx(0.9933, abs=1e-3)
+    assert moduli[2] == pytest.approx(0.4883, abs=1e-3)
 
 
 @pytest.mark.slow

@@ -11,7 +11,7 @@ import math
 import numpy as np
 import pytest
 import yaml
-from physics_support import BIPED_YAML, COMPASS_YAML, ROOT
+from physics_support import COMPASS_YAML, ROOT
 
 from uvg_ros.cli.main import main
 from uvg_ros.errors import UvgError
@@ -19,6 +19,8 @@ from uvg_ros.gait import design_search as ds
 from uvg_ros.model import params as params_mod
 
 SPACE = ROOT / "test" / "data" / "design_space_compass.yaml"
+#: The first (hand-tuned) design, whose foot is a known arc.
+BIPED_V1_YAML = ROOT / "config" / "biped_v1.yaml"
 
 
 def _run(capsys, *argv):
@@ -29,9 +31,10 @@ def _run(capsys, *argv):
 
 # ---------------------------------------------------------------- candidate designs
 def test_the_foot_arc_of_the_biped_rebuilds_its_points():
-    """The biped's foot is an arc of radius 0.25 m centred 40 mm ahead of the tibia axis
-    (config/biped.yaml): the fitted arc rebuilds its points to the file's 6 decimals."""
-    start = params_mod.load(BIPED_YAML)
+    """The first design's foot is an arc of radius 0.25 m centred 40 mm ahead of the tibia
+    axis (config/biped_v1.yaml): the fitted arc rebuilds its points to the file's 6
+    decimals."""
+    start = params_mod.load(BIPED_V1_YAML)
     arc = ds.FootArc.of(start)
     assert arc.radius == pytest.approx(0.25, abs=1e-6)
     assert arc.offset == pytest.approx(0.04, abs=1e-6)
@@ -40,7 +43,7 @@ def test_the_foot_arc_of_the_biped_rebuilds_its_points():
 
 
 def test_a_new_radius_and_a_shorter_tibia_move_the_foot_with_it():
-    start = params_mod.load(BIPED_YAML)
+    start = params_mod.load(BIPED_V1_YAML)
     new = ds.apply(start, ["foot.radius", "tibia.length"], [0.15, 0.35])
     points = np.array(new.foot.points)
     arc = ds.FootArc.of(start)  # offset 0.04, lowest point at the tibia's end (to 1e-7)

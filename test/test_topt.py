@@ -33,14 +33,16 @@ design, model, reference = (design_support.design, design_support.model,
 
 @pytest.fixture(scope="module")
 def small(model, reference):
-    """A one-pass N=10 solve at 0.3 m/s seeded by the committed trajectory."""
-    settings = ToptSettings(speed=0.3, passes=(10,))
+    """A one-pass N=20 solve at 0.3 m/s seeded by the committed trajectory (on
+    config/biped.yaml's 0.61 s step N=10 and 15 do not close the energy audit: 1.5 % at
+    15; 20 gives 0.56 %)."""
+    settings = ToptSettings(speed=0.3, passes=(20,))
     return solve_topt(model, settings, reference.as_guess())
 
 
 def test_small_solve_converges_with_collocation_residuals_below_tolerance(model, small):
     assert small.success, status_words(small.status)
-    assert small.N == 10 and small.passes[0].iterations > 0
+    assert small.N == 20 and small.passes[0].iterations > 0
     # Recomputed from the stored grid with the model's rhs, independently of IPOPT.
     # IPOPT's tol (1e-8) bounds the scaled KKT error; the defects are equalities with
     # O(1) scaling, so they must be below it.
@@ -142,15 +144,16 @@ def test_cli_failed_solve_exits_nonzero_and_writes_nothing(tmp_path):
 
 def test_cli_small_solve_writes_and_reports(tmp_path, model, design, small):
     out = tmp_path / "t.json"
-    done = _cli("--speed", "0.3", "--guess", str(TRAJECTORY), "--passes", "10", "--json",
-                "-o", str(out))
+    done = _cli("--speed", "0.3", "--guess", str(TRAJECTORY), "--passes", "20", "--json",
+                "--no-uvg-check", "-o", str(out))
     assert done.returncode == 0, done.stderr[-2000:]
     report = json.loads(done.stdout.strip().splitlines()[-1])
     # The command solves what the `small` fixture solves (same settings, guess and IPOPT
-    # options) in another process; IPOPT is deterministic, so its figures are the
+    # options; no UVG self-check, which at 0.3 m/s on this design finds UVG's step and
+    # may retry from it) in another process; IPOPT is deterministic, so its figures are the
     # fixture's to rounding (rel 1e-9 leaves room for a different summation order).
     expected = small.summary()
-    assert report["status"] == "Solve_Succeeded" and report["N"] == 10
+    assert report["status"] == "Solve_Succeeded" and report["N"] == 20
     for key in ("speed_mps", "step_period_s", "cost", "cot_open_loop"):
         assert report[key] == pytest.approx(expected[key], rel=1e-9), key
     for key in ("max_constraint_violation", "max_collocation_defect"):
@@ -189,11 +192,11 @@ def test_open_loop_replay_drifts_but_completes_the_step(model, reference):
     # complete the step (the old knees >= 0 step buckled its bent stance knee at 0.18 s).
     # They still drift off the plan, which is why NMPC exists.
     assert (check.status, check.detail) == ("ok", "")
-    # heelstrike 1.7 ms before the plan; 1 ms margin allows a change of solver
-    # tolerances, not another outcome
-    assert check.heelstrike_s == pytest.approx(0.8168, abs=1e-3)
-    # the worst angle error (2.38 deg) to 0.05 deg, for the same reason
-    assert check.max_angle_error_deg == pytest.approx(2.38, abs=0.05)
+    # heelstrike 0.8 ms before the plan (0.6136 s); 1 ms margin allows a change of
+    # solver tolerances, not another outcome
+    assert check.heelstrike_s == pytest.approx(0.6127, abs=1e-3)
+    # the worst angle error (3.93 deg) to 0.05 deg, for the same reason
+    assert check.max_angle_error_deg == pytest.approx(3.93, abs=0.05)
 
 
 def test_committed_trajectory_rests_the_stance_knee_on_its_cap(model, reference):

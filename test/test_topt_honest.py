@@ -141,14 +141,14 @@ def test_where_uvg_step_is_feasible_the_optimum_beats_it(model, uvg_step):
 def test_uvg_step_is_found_by_speed(model, uvg_step):
     """`uvg-ros topt --speed V` finds UVG's step at V: the secant search on a* returns a
     step at that speed (to its 1e-7 m/s tolerance) with a* near -0.6 deg, and none at
-    0.3 m/s, below UVG's slowest gait. The 3-step walk's last-step speed is not
-    monotone in a* at 1e-3 deg (measured: -0.599, -0.600, -0.601 deg give 0.50846,
-    0.50801, 0.50851 m/s), so several a* share a speed: -0.5981 deg was found; 0.02 deg
-    allows that jitter, not another gait."""
+    0.2 m/s, below UVG's slowest gait in the searched range (0.245 m/s at -0.40 deg).
+    The 3-step walk's last-step speed is not monotone in a* at 1e-3 deg (on the first
+    design: -0.599, -0.600, -0.601 deg gave 0.50846, 0.50801, 0.50851 m/s), so several
+    a* share a speed; 0.02 deg allows that jitter, not another gait."""
     from uvg_ros.cli.topt import uvg_step_at_speed
 
     speed = step_speed(model, uvg_step)
     a_star, step = uvg_step_at_speed(model, speed)
     assert step_speed(model, step) == pytest.approx(speed, abs=1e-7)
     assert a_star == pytest.approx(A_STAR_DEG, abs=0.02)
-    assert uvg_step_at_speed(model, 0.3) is None
+    assert uvg_step_at_speed(model, 0.2) is None

@@ -315,8 +315,8 @@ def test_converges_to_the_limit_cycle_from_off_cycle_starts(model, setup, limit_
     traj = Simulator(model, 0.0, setup.controller()).run(q0, dq0, 1, 30)
     assert traj.failure is None, traj.failure
     # Fig. 4's states: the knee and femoral angles at each step's onset (rad). The leg
-    # modes decay at the passive rate (|eig| 0.58); what remains is the torso's slow
-    # mode (|eig| 0.999), which the perturbation excites: ~1e-3 in the rates.
+    # modes decay at the passive rate (|eig| 0.49); what remains is the torso's slow
+    # mode (|eig| 0.993 under the paper's law), which the perturbation excites.
     angles = np.r_[0:4]
     distance = np.array([float(np.abs(_section(model, traj, e) - limit_cycle.z)[angles].max())
                          for e in traj.steps])
@@ -429,10 +429,10 @@ def test_torso_damping_brings_every_closed_loop_eigenvalue_inside_095(model, set
 
 
 @pytest.mark.slow
-def test_torso_damping_puts_the_candidate_design_inside_095():
-    """The same goal on config/biped_candidate.yaml (issue 12's searched design, whose
-    torso pair is 0.9933 under the paper's law): 0.8175 with config/uvg.yaml's gain."""
-    candidate = params_mod.load(design_support.REPO / "config" / "biped_candidate.yaml")
+def test_torso_damping_puts_the_first_design_inside_095():
+    """The same goal on config/biped_v1.yaml (the first, hand-tuned design, whose torso
+    pair is 0.9989 under the paper's law): 0.8202 with config/uvg.yaml's gain."""
+    candidate = params_mod.load(design_support.REPO / "config" / "biped_v1.yaml")
     active = BipedModel(candidate)
     gait = find_passive_gait(passive_model(candidate), A_STAR)
     cycle = uvg_limit_cycle(active, uvg_setup(active, gait, RUN_SETTINGS))

@@ -26,9 +26,10 @@ from uvg_ros.optim.solution import Guess, ToptError, ToptSettings, status_words
 from uvg_ros.optim.trajectory_file import load, save
 from uvg_ros.optim.verify import open_loop_check, periodicity_residual
 
-#: Virtual slope (deg) of the UVG walk that seeds TOPT by default: the shallow end of
-#: config/biped.yaml's passive range, its slowest UVG gait (0.41 m/s, docs/uvg_sweep.md),
-#: the nearest UVG speed to the paper's v = 0.3 m/s (Algorithm 1, lines 9-13).
+#: Virtual slope (deg) of the UVG walk that seeds TOPT by default: near the shallow end
+#: of the passive range (config/biped.yaml: stable from -0.362 deg, 0.245 m/s at -0.40;
+#: config/biped_v1.yaml: from -0.319 deg, 0.41 m/s), a slow UVG gait near the paper's
+#: v = 0.3 m/s (Algorithm 1, lines 9-13).
 DEFAULT_GUESS_A_STAR_DEG = -0.40
 
 
@@ -52,9 +53,10 @@ def uvg_seed(model: BipedModel, a_star: float, steps: int = 3) -> tuple[Guess, d
     return guess, report.summary()
 
 
-#: The a* range (deg) searched for UVG's step at a requested speed: config/biped.yaml's
-#: stable passive range (README: -0.40 .. -0.75 deg; the passive search from scratch
-#: finds no gait at -0.70 or -0.75, so the search stops at -0.65).
+#: The a* range (deg) searched for UVG's step at a requested speed: inside the stable
+#: passive range of both designs (config/biped.yaml: 0.245 .. 0.323 m/s, the paper's
+#: 0.30 inside; config/biped_v1.yaml, -0.319 .. -0.750 deg, whose passive search from
+#: scratch finds no gait at -0.70 or -0.75: 0.41 .. 0.52 m/s).
 UVG_A_STAR_RANGE_DEG = (-0.40, -0.65)
 
 
