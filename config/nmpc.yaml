@@ -32,9 +32,9 @@ nmpc_controller:
     # (uvg_ros.control.nmpc), at their defaults; `ros2 param describe` gives each.
     # Relative paths: this file's directory, the working directory, then share config/.
     trajectory_file: topt_v0.30.json
-    horizon: 3              # p
-    control_horizon: 2      # m
-    sample_time: 0.025      # s, Ts
+    horizon: 4              # p (52 ms at Ts)
+    control_horizon: 3      # m
+    sample_time: 0.013      # s, Ts (a multiple of the 1 ms control period)
     substeps: 5             # RK4 steps per Ts in f_d
     # Q (diagonal): q_angle / q_rate times q_state per state [th1f, th1k, th2f, th2k,
     # th_c, then rates] (stance leg = 1), times q_stage per prediction stage; R on the
@@ -42,9 +42,9 @@ nmpc_controller:
     q_angle: 1000.0
     q_rate: 0.3
     q_state: [0.2, 4.0, 1.0, 0.5, 1.0, 0.2, 4.0, 1.0, 0.5, 1.0]
-    q_stage: [1.0, 1.0, 3.0]
+    q_stage: [1.0, 1.0, 1.0, 3.0]
     r: 0.05                 # one set of weights for every reference in 0.2-0.45 m/s
-    r_stage: [1.0, 1.0, 1.0]
+    r_stage: [1.0, 1.0, 1.0, 1.0]
     q_height: 100000.0      # 1/m^2: swing-foot height error
     torque_limit: 50.0      # N m
     clearance_penalty: 10000.0
@@ -54,7 +54,7 @@ nmpc_controller:
     knee_max: 1.5
     femur_limit: 1.2
     torso_limit: 1.6
-    rate_limit: 12.0
+    rate_limit: 13.0        # rad/s: TOPT's 12 is active on the swing knee; 1 rad/s margin
     bound_penalty: 10000.0
     clearance_active: 0.005
     max_iterations: 4

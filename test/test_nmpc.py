@@ -55,7 +55,7 @@ def test_perfect_model_reproduces_the_reference_over_a_step(model, reference, pr
     assert traj.steps[0].step_period == pytest.approx(reference.period, abs=2e-3)
     errors = tracking_errors(model, reference, traj)
     assert errors.per_step_max_angle_error_deg[0] < 0.5
-    assert ctrl.fallbacks == 0 and ctrl.updates >= reference.period / 0.025
+    assert ctrl.fallbacks == 0 and ctrl.updates >= reference.period / ctrl.settings.sample_time
     # the torques stay near the feedforward: the reference is nearly consistent
     assert np.max(np.abs(traj.tau)) < 1.5 * np.max(np.abs(reference.u))
 
@@ -106,9 +106,10 @@ def test_reference_re_indexed_at_heelstrike_with_legs_relabelled(model, referenc
 def test_torques_are_held_between_samples(model, reference, problem):
     ctrl = nmpc.NmpcController(model, reference, problem=problem)
     q, dq = model.state_from_reduced(reference.z[:, 0], 1)
+    ts = ctrl.settings.sample_time
     first = ctrl.update(State(0.0, q, dq, 1))
-    held = ctrl.update(State(0.010, q, dq, 1))
-    again = ctrl.update(State(0.025, q, dq, 1))
+    held = ctrl.update(State(0.8 * ts, q, dq, 1))
+    again = ctrl.update(State(ts, q, dq, 1))
     assert first.solved and not held.solved and again.solved
     assert np.array_equal(held.tau, first.tau) and ctrl.updates == 2
 
@@ -157,7 +158,7 @@ def test_reference_for_other_model_parameters_is_refused(design, reference):
 
 
 @pytest.mark.parametrize("change, words", [
-    ({"control_horizon": 4}, "control_horizon"),
+    ({"control_horizon": 5}, "control_horizon"),   # above the horizon p = 4
     ({"q_stage": (1.0, 1.0)}, "q_stage"),
     ({"phase": "space"}, "phase"),
     ({"r": -1.0}, ">= 0"),

@@ -22,10 +22,10 @@ class NmpcSettings:
     """Eq. 24 settings. Weights: angles per rad^2, rates per (rad/s)^2, torques per
     (N m)^2; ``clearance_penalty`` per m of clearance violation."""
 
-    horizon: int = setting(3, "prediction horizon p (samples)", range=(1, 50))
-    control_horizon: int = setting(2, "control horizon m (samples, <= horizon)",
+    horizon: int = setting(4, "prediction horizon p (samples)", range=(1, 50))
+    control_horizon: int = setting(3, "control horizon m (samples, <= horizon)",
                                    range=(1, 50))
-    sample_time: float = setting(0.025, "NMPC sampling time Ts (s); torques are held in "
+    sample_time: float = setting(0.013, "NMPC sampling time Ts (s); torques are held in "
                                  "between", range=(1e-3, 1.0))
     substeps: int = setting(5, "RK4 steps per Ts in the prediction model", range=(1, 100))
     q_angle: float = setting(1000.0, "state weight Q on angles (1/rad^2)", range=(0.0, 1e9))
@@ -38,9 +38,9 @@ class NmpcSettings:
                              "per-state multipliers of Q [th1f, th1k, th2f, th2k, th_c, "
                              "then rates], stance leg = leg 1", range=(0.0, 1e9),
                              lengths=(10,))
-    q_stage: tuple = setting((1.0, 1.0, 3.0), "Q_i multiplier per prediction stage "
+    q_stage: tuple = setting((1.0, 1.0, 1.0, 3.0), "Q_i multiplier per prediction stage "
                              "(horizon entries)", range=(0.0, 1e9))
-    r_stage: tuple = setting((1.0, 1.0, 1.0), "R_i multiplier per prediction stage "
+    r_stage: tuple = setting((1.0, 1.0, 1.0, 1.0), "R_i multiplier per prediction stage "
                              "(horizon entries)", range=(0.0, 1e9))
     torque_limit: float = setting(50.0, "bound on each motor torque in the NMPC (N m)",
                                   range=(0.0, 1e6))
@@ -59,7 +59,7 @@ class NmpcSettings:
                                  range=(0.0, 3.2))
     torso_limit: float = setting(1.6, "bound c on |predicted torso angle| (rad)",
                                  range=(0.0, 3.2))
-    rate_limit: float = setting(12.0, "bound c on |predicted joint rates| (rad/s)",
+    rate_limit: float = setting(13.0, "bound c on |predicted joint rates| (rad/s)",
                                 range=(0.0, 1e3))
     bound_penalty: float = setting(1e4, "L1 penalty on violations of h2, h3, the knee "
                                    "bounds (1/rad); the bounds c on the other states "
