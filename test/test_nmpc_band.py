@@ -2,7 +2,7 @@
 references at 0.2, 0.3 and 0.45 m/s tracked for 10 steps each with no fallback, and
 the path constraints h1 (clearance), h2, h3 (knees) and the bounds c respected
 (no slack taken). The 0.2 and 0.45 m/s references are `uvg-ros topt --speed V --guess
-config/topt_v0.30.json` outputs kept in test/data (N = 40, 1-2 min each to solve).
+config/topt_v0.30.json` outputs kept in test/data (N = 40, ~12 s each to solve).
 """
 
 from __future__ import annotations
@@ -53,6 +53,7 @@ def test_nmpc_tracks_the_band_with_one_set_of_weights(design, model, problem, sp
     assert knees.min() >= s.knee_min
     assert np.abs(rep.trajectory.dq[:, 2:]).max() <= s.rate_limit
     # tracked: within 7 % of the reference speed (the closed loop settles a little
-    # slow: 0.188, 0.293, 0.445 m/s measured) and within 2 deg of its angles
+    # slow: 0.196, 0.298, 0.448 m/s measured) and within 2 deg of its angles (0.57, 0.54,
+    # 1.48 deg measured)
     assert rep.speed_mps == pytest.approx(speed, rel=0.07)
     assert rep.extra["tracking"]["max_angle_error_deg"] < 2.0
