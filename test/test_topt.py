@@ -192,11 +192,11 @@ def test_open_loop_replay_drifts_but_completes_the_step(model, reference):
     # complete the step (the old knees >= 0 step buckled its bent stance knee at 0.18 s).
     # They still drift off the plan, which is why NMPC exists.
     assert (check.status, check.detail) == ("ok", "")
-    # heelstrike 0.8 ms before the plan (0.6136 s); 1 ms margin allows a change of
+    # heelstrike 0.7 ms before the plan (0.6093 s); 1 ms margin allows a change of
     # solver tolerances, not another outcome
-    assert check.heelstrike_s == pytest.approx(0.6127, abs=1e-3)
-    # the worst angle error (3.93 deg) to 0.05 deg, for the same reason
-    assert check.max_angle_error_deg == pytest.approx(3.93, abs=0.05)
+    assert check.heelstrike_s == pytest.approx(0.6086, abs=1e-3)
+    # the worst angle error (3.22 deg) to 0.05 deg, for the same reason
+    assert check.max_angle_error_deg == pytest.approx(3.22, abs=0.05)
 
 
 def test_committed_trajectory_rests_the_stance_knee_on_its_cap(model, reference):
