@@ -3,7 +3,8 @@ optimum is no worse than that step in TOPT's own objective (J_TOPT <= 1.02 J_UVG
 energy audit of every solution closes to 1 % of the absolute motor work, and the
 command reports both J values, the audit and both COTs.
 
-Small N (10) to fit two shared cores; the N = 40 figure is in docs/topt_nmpc.md.
+Small N (20: on config/biped.yaml's 0.65 s step N = 10 misses the energy audit) to fit
+two shared cores; the N = 40 figures are in docs/topt_nmpc.md.
 """
 
 from __future__ import annotations
@@ -36,10 +37,10 @@ def uvg_step(model):
 
 @pytest.fixture(scope="module")
 def solved(tmp_path_factory):
-    """`uvg-ros topt --uvg-a-star -0.6 --passes 10 --json`: (report, written file)."""
+    """`uvg-ros topt --uvg-a-star -0.6 --passes 20 --json`: (report, written file)."""
     out = tmp_path_factory.mktemp("topt") / "t.json"
     cmd = [sys.executable, "-m", "uvg_ros.cli", "topt", "--params", str(DESIGN),
-           "--uvg-a-star", str(A_STAR_DEG), "--passes", "10", "--json", "-o", str(out)]
+           "--uvg-a-star", str(A_STAR_DEG), "--passes", "20", "--json", "-o", str(out)]
     done = subprocess.run(cmd, capture_output=True, text=True, timeout=900,
                           stdin=subprocess.DEVNULL)
     assert done.returncode == 0, done.stderr[-2000:]
@@ -128,7 +129,7 @@ def test_where_uvg_step_is_feasible_the_optimum_beats_it(model, uvg_step):
     TOPT's problem, and the optimum found is at most 1.02 J_UVG (it is ~0.4)."""
     from uvg_ros.optim.multistart import solve_best
 
-    settings = ToptSettings(speed=step_speed(model, uvg_step), passes=(10,),
+    settings = ToptSettings(speed=step_speed(model, uvg_step), passes=(20,),
                             clearance=0.0)
     sol = solve_best(model, settings, [], uvg_step)
     assert sol.uvg_check["feasible"]
@@ -152,3 +153,13 @@ def test_uvg_step_is_found_by_speed(model, uvg_step):
     assert step_speed(model, step) == pytest.approx(speed, abs=1e-7)
     assert a_star == pytest.approx(A_STAR_DEG, abs=0.02)
     assert uvg_step_at_speed(model, 0.2) is None
+
+
+def test_committed_step_is_no_worse_than_uvg_step_at_its_speed(design):
+    """config/topt_v0.30.json (the 1 cm clearance floor, which UVG's step at 0.301 m/s
+    misses by 9 mm, so the self-check does not apply to it) still costs no more than
+    that step: a TOPT that lands in a worse local optimum (the first solve on this
+    design: J 1.697 vs 1.599) fails here. Same 2 % as the self-check."""
+    ref = trajectory_file.load(design_support.TRAJECTORY, design)
+    assert ref.cost_uvg is not None
+    assert ref.cost <= 1.02 * ref.cost_uvg
