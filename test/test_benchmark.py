@@ -5,7 +5,8 @@ resume, a failing point, the figures and the report.
 The tiny sweep: config/biped.yaml, the scan window -0.5 .. -0.6 deg (its stable range
 is wider, so the window's ends are the range), a* every 0.1 deg (2 gaits), speeds over
 [min V*, max V*] (margin 1: the 2 UVG speeds and the one between them, continued from a
-neighbour), walks of 0 + 2 steps, one TOPT pass of N = 10.
+neighbour), walks of 0 + 2 steps, one TOPT pass of N = 20 (N = 10 misses the energy
+audit on config/biped.yaml's 0.6 s steps).
 """
 
 from __future__ import annotations
@@ -41,7 +42,7 @@ ROOT = Path(__file__).resolve().parents[1]
 BIPED = ROOT / "config" / "biped.yaml"
 TINY = BenchmarkSettings(scan_from_deg=-0.5, scan_to_deg=-0.6, a_star_step_deg=0.1,
                          speeds=3, speed_margin=1.0, steps=2, settle_steps=0,
-                         topt_passes=(10,))
+                         topt_passes=(20,))
 #: Row entries that are wall-clock measurements, not results.
 TIMINGS = ("solve_s", "update_us", "update_ms", "update_p99_ms")
 
@@ -169,12 +170,17 @@ def test_the_tiny_sweep_runs_algorithm_1(serial):
     assert uvg_speeds <= set(speeds)
     for r in uvg:
         # the tiny walks are 2 steps from the start, not yet on their limit cycle: the
-        # last step and the 2-step mean differ by ~0.1 %
-        assert r["seed_speed_mps"] == pytest.approx(r["speed_mps"], rel=3e-3)
+        # last step and the 2-step mean differ by ~0.1 % on the first design, 0.85 % on
+        # config/biped.yaml (0.2824 vs 0.2801 m/s at -0.5 deg; its torso pair, 0.99
+        # without torso damping, settles slowly)
+        assert r["seed_speed_mps"] == pytest.approx(r["speed_mps"], rel=1.5e-2)
     assert speeds[0] == min(uvg_speeds) and speeds[-1] == max(uvg_speeds)
     for r in results["topt_nmpc"]:
         # UVG-seeded where UVG walks (line 10), continued from TOPT elsewhere (line 12)
-        expected = "UVG" if r["speed_mps"] in uvg_speeds else "TOPT at"
+        # and where the solve from UVG's step failed (a retry, ``retry_of``: on
+        # config/biped.yaml at N = 20 the -0.6 deg step stops at an acceptable level)
+        expected = ("UVG" if r["speed_mps"] in uvg_speeds and "retry_of" not in r
+                    else "TOPT at")
         assert r["seed"].startswith(expected), r
         if r["status"] == "ok":
             assert r["fallbacks"] == 0 and r["cot_nmpc"] > 0 and r["cot_topt"] > 0
@@ -278,7 +284,7 @@ def test_the_command_writes_results_figures_and_the_report(serial, tmp_path, cap
     out, _ = serial
     args = ["benchmark", "--params", str(BIPED), "--out", str(out), "--scan-from", "-0.5",
             "--scan-to", "-0.6", "--a-star-step", "0.1", "--speeds", "3", "--steps", "2",
-            "--settle-steps", "0", "--passes", "10", "--speed-margin", "1", "--workers", "1",
+            "--settle-steps", "0", "--passes", "20", "--speed-margin", "1", "--workers", "1",
             "--resume", "--json", "--quiet"]
     assert cli.main(args) == 0
     printed = json.loads(capsys.readouterr().out)
