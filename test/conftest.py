@@ -5,10 +5,17 @@ from __future__ import annotations
 
 import os
 
-import pytest
+# One BLAS thread, as in the Dask workers (distributed's nanny sets these), before numpy
+# loads: the tests compare serial sweeps with Dask ones, and with two threads numpy's
+# Newton in the scan differs in the last bits, which IPOPT on config/biped.yaml turns
+# into another optimum (seen: J 1.6322797618 vs 1.6322797501, or a retry in one only).
+for _threads in ("OPENBLAS_NUM_THREADS", "OMP_NUM_THREADS", "MKL_NUM_THREADS"):
+    os.environ.setdefault(_threads, "1")
 
-from uvg_ros.gait.passive import SEED_FILE_ENV
-from uvg_ros.ros import rosenv
+import pytest  # noqa: E402
+
+from uvg_ros.gait.passive import SEED_FILE_ENV  # noqa: E402
+from uvg_ros.ros import rosenv  # noqa: E402
 
 
 def pytest_configure(config):

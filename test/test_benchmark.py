@@ -22,8 +22,10 @@ import pytest
 from uvg_ros.benchmark import points as points_mod
 from uvg_ros.benchmark.settings import BenchmarkSettings
 from uvg_ros.benchmark.sweep import (
-    PointStore,
+    _keep_better,
     _next_wave,
+    _note_starts,
+    _polish_wave,
     _retry_wave,
     a_star_grid,
     lean,
@@ -75,9 +77,9 @@ def test_the_next_wave_continues_from_the_nearest_solution_on_each_side():
     speeds = [0.1, 0.2, 0.3, 0.4, 0.5, 0.6]
 
     def solved(v):
-        return {"status": "ok", "solution": {"t": [0, 1], "z": [[0] * 10] * 2,
-                                             "u": [[0] * 4] * 2, "step_period_s": 1.0,
-                                             "speed_mps": v}}
+        return {"status": "ok", "speed_mps": v, "cost": 1.0,
+                "solution": {"t": [0, 1], "z": [[0] * 10] * 2, "u": [[0] * 4] * 2,
+                             "step_period_s": 1.0, "speed_mps": v}}
 
     rows = {0.3: solved(0.3), 0.4: {"status": "topt_failed"}, 0.6: solved(0.6)}
     wave = {task["speed"]: [seed["source"] for seed in task["seeds"]]
@@ -94,9 +96,9 @@ def test_a_failed_uvg_speed_is_retried_once_from_its_neighbours():
     speeds = [0.1, 0.2, 0.3, 0.4]
 
     def solved(v):
-        return {"status": "ok", "solution": {"t": [0, 1], "z": [[0] * 10] * 2,
-                                             "u": [[0] * 4] * 2, "step_period_s": 1.0,
-                                             "speed_mps": v}}
+        return {"status": "ok", "speed_mps": v, "cost": 1.0,
+                "solution": {"t": [0, 1], "z": [[0] * 10] * 2, "u": [[0] * 4] * 2,
+                             "step_period_s": 1.0, "speed_mps": v}}
 
     walked = {0.2: {"seed_step": {"source": "UVG 0.2", "kind": "uvg"}},
               0.4: {"seed_step": {"source": "UVG 0.4", "kind": "uvg"}}}
@@ -108,6 +110,39 @@ def test_a_failed_uvg_speed_is_retried_once_from_its_neighbours():
         (0.2, ["TOPT at 0.1000 m/s", "TOPT at 0.4000 m/s"], "UVG 0.2", "topt_failed: why")]
     rows[0.2] = {"status": "topt_failed", "retry_of": "topt_failed: why"}
     assert _retry_wave(speeds, rows, walked) == []
+
+
+def test_every_solved_speed_starts_again_from_its_neighbours_optima_until_none_improves():
+    """Multi-start from neighbouring optima: a speed starts from each neighbour's
+    solution once per J that neighbour has; a lower J that NMPC walked replaces the row
+    (and makes the neighbours start from it in turn); a failed or worse re-solve does
+    not."""
+    speeds = [0.1, 0.2, 0.3]
+
+    def solved(v, cost, seed="TOPT at x"):
+        return {"status": "ok", "speed_mps": v, "cost": cost, "seed": seed,
+                "solution": {"t": [0, 1], "z": [[0] * 10] * 2, "u": [[0] * 4] * 2,
+                             "step_period_s": 1.0, "speed_mps": v}}
+
+    rows = {0.1: solved(0.1, 1.0), 0.2: solved(0.2, 5.0, "UVG 0.2"), 0.3: solved(0.3, 1.0)}
+    walked = {0.2: {"seed_step": {"source": "UVG 0.2", "kind": "uvg"}}}
+    tried = {0.1: {(0.2, 5.0)}, 0.2: set(), 0.3: {(0.2, 5.0)}}  # 0.1, 0.3 continued from 0.2
+    wave = _polish_wave(speeds, rows, walked, tried)
+    assert [(t["speed"], [s["source"] for s in t["seeds"]], t["from_costs"],
+             t["check"]["source"], t["polish_of"]) for t in wave] == [
+        (0.2, ["TOPT at 0.1000 m/s", "TOPT at 0.3000 m/s"], [1.0, 1.0], "UVG 0.2",
+         "UVG 0.2 (J 5)")]
+    _note_starts(wave, tried)
+    assert _polish_wave(speeds, rows, walked, tried) == []  # nothing new to start from
+
+    assert _keep_better(rows, {0.2: {**solved(0.2, 6.0), "status": "ok"}}) == []
+    assert _keep_better(rows, {0.2: {**solved(0.2, 2.0), "status": "off_speed"}}) == []
+    assert rows[0.2]["cost"] == 5.0
+    assert _keep_better(rows, {0.2: solved(0.2, 2.0)}) == [0.2]
+    assert (rows[0.2]["cost"], rows[0.2]["improved_from"]) == (2.0, 5.0)
+    # the neighbours now start from the better optimum at 0.2
+    assert [(t["speed"], t["from"]) for t in _polish_wave(speeds, rows, walked, tried)] == [
+        (0.1, [(0.2, 2.0)]), (0.3, [(0.2, 2.0)])]
 
 
 # ------------------------------------------------------------------ tiny sweep
@@ -179,8 +214,9 @@ def test_the_tiny_sweep_runs_algorithm_1(serial):
         # UVG-seeded where UVG walks (line 10), continued from TOPT elsewhere (line 12)
         # and where the solve from UVG's step failed (a retry, ``retry_of``: on
         # config/biped.yaml at N = 20 the -0.6 deg step stops at an acceptable level)
+        # or where a start from a neighbour's optimum did better (``improved_from``)
         expected = ("UVG" if r["speed_mps"] in uvg_speeds and "retry_of" not in r
-                    else "TOPT at")
+                    and "improved_from" not in r else "TOPT at")
         assert r["seed"].startswith(expected), r
         if r["status"] == "ok":
             assert r["fallbacks"] == 0 and r["cot_nmpc"] > 0 and r["cot_topt"] > 0
@@ -210,8 +246,12 @@ def test_two_dask_workers_give_the_serial_results(model, serial, frozen_seeds, t
         assert a["seed"] == b["seed"]
         if b["seed"].startswith("UVG"):
             assert a["status"] == b["status"]
-            # IPOPT from the same UVG step in another process: equal to 1e-12 or so
-            assert a["cost"] == pytest.approx(b["cost"], rel=1e-9)
+            # IPOPT from the same UVG step in another process. The steps agree to ~1e-12,
+            # not to the bit (the scan's Newton ran elsewhere), and IPOPT stops anywhere
+            # within its tolerance (tol 1e-8 on the scaled KKT error): on config/biped.yaml
+            # the two optima came out 7e-9 apart in J. Another local optimum is >1 % off
+            # (seen: 1.81 vs 2.21), so 1e-6 still tells the two apart.
+            assert a["cost"] == pytest.approx(b["cost"], rel=1e-6)
             assert a["cost_uvg"] == pytest.approx(b["cost_uvg"], rel=1e-9)
         # A continued speed starts from its neighbours' solutions; seeds 1e-13 apart can
         # end in different local optima (seen: J 1.81 vs 2.21) or IPOPT statuses (seen:
@@ -232,7 +272,8 @@ def _same_row(a: dict, b: dict, rel: float) -> bool:
 def test_resume_reuses_every_finished_point(model, serial, tmp_path, monkeypatch):
     out, expected = serial
     files = sorted((out / "points").iterdir())
-    assert len(files) == len(expected["uvg"]) + len(expected["topt_nmpc"])
+    # a point file per row, and one per retry or re-solve a row did not keep
+    assert len(files) >= len(expected["uvg"]) + len(expected["topt_nmpc"])
 
     def must_not_run(*args):
         raise AssertionError("a finished point ran again")
@@ -254,10 +295,14 @@ def test_a_failing_point_is_a_row_and_the_sweep_goes_on(model, serial, tmp_path,
     fail: that point becomes a row with the reason; the sweep finishes and reports it."""
     out, expected = serial
     shutil.copytree(out, tmp_path / "out")
-    victim = next(r for r in expected["topt_nmpc"] if r["seed"].startswith("UVG"))
-    store = PointStore(tmp_path / "out", expected["design"]["fingerprint_sha256"], TINY)
-    store.path("topt_nmpc", {"speed": victim["speed_mps"],
-                             "seeds": victim["seed"].split("; ")}).unlink()
+    # every point at one UVG speed: its solve from UVG's step, a retry, re-solves
+    cached = {p: json.loads(p.read_text())
+              for p in (tmp_path / "out" / "points").glob("topt_nmpc_*.json")}
+    victim = min((row for row in cached.values() if row["seed"].startswith("UVG")),
+                 key=lambda row: row["speed_mps"])
+    for path, row in cached.items():
+        if row["speed_mps"] == victim["speed_mps"]:
+            path.unlink()
 
     def solve(*args, **kw):
         raise ToptError("IPOPT stopped (test)")

@@ -202,12 +202,14 @@ def _topt_nmpc_point(task: dict, params: dict, settings_data: dict) -> dict:
                 if seed.get("kind") == "uvg"), None)
     others = [g for g in guesses if g is not uvg]
     row: dict = {"speed_mps": speed, "seed": "; ".join(g.source for g in guesses)}
-    # a retry (sweep._retry_wave): neighbouring solutions are the starts, UVG's step
-    # (task["check"]) the optimality check's reference only
+    # a retry or a polish (sweep._retry_wave, sweep._polish_wave): neighbouring solutions
+    # are the starts, UVG's step (task["check"]) the optimality check's reference only
     check = task.get("check")
     if check is not None:
         uvg = guess_from_data(check)
-        row["retry_of"] = task.get("retry_of", "")
+    for key in ("retry_of", "polish_of"):  # why the sweep ran this point again
+        if key in task:
+            row[key] = task[key]
     began = time.perf_counter()
     try:
         # UVG's step is a start and the optimality check's reference (line 10);

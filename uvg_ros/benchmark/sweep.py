@@ -12,7 +12,13 @@
    successful TOPT solution on its side (line 12: continuation across speeds), each
    wave in parallel. NMPC tracks every solved step (line 16);
 5. once more, from the nearest solutions on each side, each UVG speed whose solve from
-   UVG's step failed (UVG's step stays the optimality check's reference).
+   UVG's step failed (UVG's step stays the optimality check's reference);
+6. multi-start from neighbouring optima (``_polish_wave``): every solved speed again from
+   the nearest solutions on each side it has not started from yet, the lower J kept,
+   until no speed improves (TOPT's objective has many local optima: on config/biped.yaml
+   the solve from UVG's step at 0.265 m/s stopped at J 1.19 while its neighbour at 0.268
+   m/s, continued from a solution above, reached 0.65). A kept re-solve says so
+   (``polish_of``: the start it replaced, ``improved_from``: that J).
 
 Each finished point is written at once to ``DIR/points/`` under a key of the design's
 fingerprint, the settings and the point, so ``resume`` skips it on the next run; a point
@@ -150,13 +156,21 @@ def run_benchmark(model: BipedModel, settings: BenchmarkSettings, out_dir: Path,
 
     # lines 9-19: UVG-seeded speeds first, then waves outward from solved speeds
     rows: dict[float, dict] = {}
+    tried: dict[float, set] = {v: set() for v in speeds}  # neighbour starts, per speed
     first = [{"speed": v, "seeds": [walked[v]["seed_step"]]} for v in speeds if v in walked]
-    _topt_wave(first, rows, store, resume, shared, client, say)
+    rows.update(_topt_wave(first, store, resume, shared, client, say))
     while True:
         wave = _next_wave(speeds, rows) or _retry_wave(speeds, rows, walked)
         if not wave:
             break
-        _topt_wave(wave, rows, store, resume, shared, client, say)
+        _note_starts(wave, tried)
+        rows.update(_topt_wave(wave, store, resume, shared, client, say))
+    # line 12's continuation, both ways, until TOPT's optima stop improving
+    while wave := _polish_wave(speeds, rows, walked, tried):
+        _note_starts(wave, tried)
+        better = _keep_better(rows, _topt_wave(wave, store, resume, shared, client, say))
+        say(f"benchmark: multi-start from neighbouring optima: {len(better)} of "
+            f"{len(wave)} speeds improved")
     for v in speeds:
         rows.setdefault(v, {"speed_mps": v, "status": "no_seed",
                             "detail": "no solved TOPT step to continue from"})
@@ -198,16 +212,21 @@ def _run_points(label, kind, points, function, store, resume, shared, client, sa
     return [r for r in rows if r is not None]
 
 
-def _topt_wave(tasks, rows, store, resume, shared, client, say):
+def _topt_wave(tasks, store, resume, shared, client, say) -> dict[float, dict]:
+    """The rows of one wave of TOPT+NMPC points, by speed."""
     if not tasks:
-        return
+        return {}
     keyed = {t["speed"]: t for t in tasks}
+
+    def describe(v):
+        # a polish starts from neighbours' current optima: their J is part of the point
+        task = keyed[v]
+        return {"speed": v, "seeds": [g["source"] for g in task["seeds"]],
+                **({"from_costs": task["from_costs"]} if "from_costs" in task else {})}
+
     done = _run_points("TOPT+NMPC", "topt_nmpc", list(keyed), _topt_task, store, resume,
-                       (keyed, *shared), client, say,
-                       lambda v: {"speed": v,
-                                  "seeds": [g["source"] for g in keyed[v]["seeds"]]})
-    for row in done:
-        rows[row["speed_mps"]] = row
+                       (keyed, *shared), client, say, describe)
+    return {row["speed_mps"]: row for row in done}
 
 
 def _topt_task(speed, tasks, params, settings_data):
@@ -224,22 +243,74 @@ def _next_wave(speeds: list[float], rows: dict) -> list[dict]:
             continue
         seeds = _neighbour_seeds(speeds, i, rows)
         if seeds:
-            wave.append({"speed": v, "seeds": seeds})
+            wave.append({"speed": v, "seeds": seeds,
+                         "from": [_start_key(r) for r in _neighbours(speeds, i, rows)]})
     return wave
 
 
 def _neighbour_seeds(speeds: list[float], i: int, rows: dict) -> list[dict]:
     """The nearest solution on each side of ``speeds[i]`` among attempted speeds next
     to it (a failed neighbour without a solution is passed over)."""
-    seeds = []
+    return [_solution_seed(row["solution"]) for row in _neighbours(speeds, i, rows)]
+
+
+def _neighbours(speeds: list[float], i: int, rows: dict) -> list[dict]:
+    """The rows of ``_neighbour_seeds``' solutions."""
+    found = []
     for j in (i - 1, i + 1):
         step = j - i
         while 0 <= j < len(speeds) and speeds[j] in rows:
             if "solution" in rows[speeds[j]]:  # solved, whether or not NMPC walked it
-                seeds.append(_solution_seed(rows[speeds[j]]["solution"]))
+                found.append(rows[speeds[j]])
                 break
             j += step
-    return seeds
+    return found
+
+
+def _start_key(row: dict) -> tuple:
+    """A neighbour's solution as a start: its speed and J (a better optimum there is
+    another start)."""
+    return (row["speed_mps"], row["cost"])
+
+
+def _note_starts(wave: list[dict], tried: dict) -> None:
+    for task in wave:
+        tried[task["speed"]] |= set(map(tuple, task["from"]))
+
+
+def _polish_wave(speeds: list[float], rows: dict, walked: dict, tried: dict) -> list[dict]:
+    """Every solved speed once more from the nearest solutions on each side that it has
+    not started from (with their current J): multi-start from neighbouring optima. UVG's
+    step, where UVG walks this speed, goes along as the optimality check's reference."""
+    wave = []
+    for i, v in enumerate(speeds):
+        row = rows.get(v)
+        if row is None or "solution" not in row:
+            continue
+        new = [r for r in _neighbours(speeds, i, rows) if _start_key(r) not in tried[v]]
+        if not new:
+            continue
+        task = {"speed": v, "seeds": [_solution_seed(r["solution"]) for r in new],
+                "from": [_start_key(r) for r in new],
+                "from_costs": [r["cost"] for r in new],
+                "polish_of": f"{row['seed']} (J {row['cost']:.6g})"}
+        if v in walked:
+            task["check"] = walked[v]["seed_step"]
+        wave.append(task)
+    return wave
+
+
+def _keep_better(rows: dict, done: dict) -> list[float]:
+    """Each re-solve that NMPC walked and whose J is lower than the row's replaces it;
+    the speeds that improved."""
+    better = []
+    for v, new in done.items():
+        old = rows[v]
+        if new["status"] == "ok" and (old["status"] != "ok"
+                                      or new["cost"] < old["cost"] * (1 - 1e-6)):
+            rows[v] = {**new, "improved_from": old["cost"]}
+            better.append(v)
+    return better
 
 
 def _retry_wave(speeds: list[float], rows: dict, walked: dict) -> list[dict]:
@@ -255,6 +326,7 @@ def _retry_wave(speeds: list[float], rows: dict, walked: dict) -> list[dict]:
         seeds = _neighbour_seeds(speeds, i, rows)
         if seeds:
             wave.append({"speed": v, "seeds": seeds, "check": walked[v]["seed_step"],
+                         "from": [_start_key(r) for r in _neighbours(speeds, i, rows)],
                          "retry_of": f"{row['status']}: {row.get('detail', '')}"})
     return wave
 
