@@ -6,6 +6,7 @@ project(uvg_ros_msgs)
 
 find_package(ament_cmake REQUIRED)
 find_package(rosidl_default_generators REQUIRED)
+find_package(builtin_interfaces REQUIRED)
 find_package(std_msgs REQUIRED)
 
 rosidl_generate_interfaces(${PROJECT_NAME}
@@ -15,7 +16,7 @@ rosidl_generate_interfaces(${PROJECT_NAME}
   "msg/ControllerDiagnostics.msg"
   "msg/SimStatus.msg"
   "msg/BipedState.msg"
-  DEPENDENCIES std_msgs
+  DEPENDENCIES builtin_interfaces std_msgs
 )
 
 # The PyPI ROS 2 wheels were built on a manylinux host, and the imported targets

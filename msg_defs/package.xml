@@ -10,9 +10,10 @@
   <buildtool_depend>ament_cmake</buildtool_depend>
   <buildtool_depend>rosidl_default_generators</buildtool_depend>
 
-  <!-- The packages whose types the .msg files use: only std_msgs (Header); its own
-       dependency builtin_interfaces (Time) comes with it. test/test_dependencies.py
+  <!-- The packages whose types the .msg files use: std_msgs (Header) and
+       builtin_interfaces (Time: BipedState.effort_stamp). test/test_dependencies.py
        checks this list against the .msg files. -->
+  <depend>builtin_interfaces</depend>
   <depend>std_msgs</depend>
 
   <exec_depend>rosidl_default_runtime</exec_depend>

@@ -222,8 +222,13 @@ def test_the_tiny_sweep_runs_algorithm_1(serial):
             assert r["fallbacks"] == 0 and r["cot_nmpc"] > 0 and r["cot_topt"] > 0
             assert abs(r["energy_audit_residual"]) <= 0.01  # issue 11's audit
         if r["seed"].startswith("UVG") and r["status"] == "ok":
-            # the optimality self-check: no worse than UVG's own step in J
-            assert r["cost"] <= 1.02 * r["cost_uvg"]
+            # the optimality self-check: no worse than UVG's own step in J where that
+            # step is feasible in TOPT's problem (else the row would be
+            # Not_Optimal_Vs_UVG). On config/biped.yaml UVG's steps miss the 1 cm
+            # clearance floor, and a fresh-cache CI run landed at J 1.907 > 1.797.
+            check = r["solution"]["uvg_check"]
+            assert r["cost_uvg"] == check["cost"]
+            assert not check["feasible"] or r["cost"] <= 1.02 * r["cost_uvg"]
     assert sum(r["status"] == "ok" for r in results["topt_nmpc"]) >= 2
     assert results["design"]["name"] == "uvg_biped"
     assert results["scan"]["stable_range_deg"] == pytest.approx([-0.6, -0.5])

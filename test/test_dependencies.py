@@ -195,7 +195,8 @@ def test_interface_package_declares_the_rosidl_dependencies():
             field_type = line.partition("#")[0].split()[:1]
             if field_type and "/" in field_type[0]:
                 used.add(field_type[0].split("/")[0])
-    assert used == {"std_msgs"}, used  # std_msgs/Header
+    # std_msgs/Header; builtin_interfaces/Time (BipedState.effort_stamp)
+    assert used == {"std_msgs", "builtin_interfaces"}, used
     # <depend> is build + build_export + exec; rosidl_default_runtime is exec only.
     assert names(msgs.build_depends) == names(msgs.build_export_depends) == used
     assert names(msgs.exec_depends) == used | {"rosidl_default_runtime"}
