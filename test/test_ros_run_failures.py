@@ -2,9 +2,9 @@
 the simulator) and when the run outlasts ``--timeout``: exit status 1 and the one
 problem line that says what happened, on stderr and in the JSON summary.
 
-Each case is one run of config/uvg.yaml for 20 steps (~15 s of lockstep round trips on
-this machine's 2 cores), so the kill, a few seconds after the run starts, comes well
-within it. The recorder's case also recovers its unfinished recording
+Each case is one run of config/uvg.yaml for 20 steps (~13 s simulated, ~10 s of lockstep
+round trips on this machine's 2 cores; the killed recorder's directory case 40), so the
+kill, a few seconds after the run starts, comes well within it. The recorder's case also recovers its unfinished recording
 (``uvg-ros bag recover``).
 """
 
@@ -49,10 +49,10 @@ def _size(bag: Path) -> int:
 
 
 def start_run(tmp_path: Path, domain: int, *extra: str, bag_name: str = "run.mcap",
-              params: Path = UVG) -> tuple[subprocess.Popen, Path]:
+              params: Path = UVG, steps: int = 20) -> tuple[subprocess.Popen, Path]:
     bag = tmp_path / bag_name
     proc = subprocess.Popen([sys.executable, "-m", "uvg_ros.cli", "run", "--params", str(params),
-                             "--steps", "20", "--bag", str(bag), "--json", *extra],
+                             "--steps", str(steps), "--bag", str(bag), "--json", *extra],
                             env=rosenv.ros_environment(domain_id=domain),
                             stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True,
                             stdin=subprocess.DEVNULL)
@@ -106,10 +106,11 @@ def test_a_killed_recorders_bag_directory_opens_in_rosbags_and_recovers(tmp_path
     lost is about fixed (the last flush interval, what DDS still held for the recorder,
     what biped_sim sent until the launcher stopped it): 0.8 s of 5 s at load 5 once,
     which a kill after 3 s of the run brought to 78 %; in CI, beside another graph test,
-    a kill after 6 s kept 42 %. The kill comes after 12 s (the run is 20 steps, ~16 s
-    simulated, slower than real time in lockstep)."""
+    a kill after 6 s kept 42 %. The kill comes after 12 s of the run, which is 40 steps
+    (~26 s simulated on config/biped.yaml, ~20 s of lockstep at ~1300 steps/s): with 20
+    steps a quiet CI machine finished the run before the kill."""
     proc, bag = start_run(tmp_path, domain_id, bag_name="run",
-                          params=split_params(tmp_path, 0.25))
+                          params=split_params(tmp_path, 0.25), steps=40)
     os.kill(wait_until_running(proc, bag, run_s=12.0)["recorder"], signal.SIGKILL)
     code, summary, _ = finish(proc)
     assert (code, summary["problems"]) == (1, ["recorder exited early (killed by SIGKILL)"])
