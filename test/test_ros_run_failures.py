@@ -4,8 +4,8 @@ problem line that says what happened, on stderr and in the JSON summary.
 
 Each case is one run of config/uvg.yaml for 20 steps (~13 s simulated, ~10 s of lockstep
 round trips on this machine's 2 cores; the killed recorder's directory case 40), so the
-kill, a few seconds after the run starts, comes well within it. The recorder's case also recovers its unfinished recording
-(``uvg-ros bag recover``).
+kill, a few seconds after the run starts, comes well within it. The recorder's case
+also recovers its unfinished recording (``uvg-ros bag recover``).
 """
 
 from __future__ import annotations
