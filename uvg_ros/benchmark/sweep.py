@@ -241,21 +241,15 @@ def _next_wave(speeds: list[float], rows: dict) -> list[dict]:
     for i, v in enumerate(speeds):
         if v in rows:
             continue
-        seeds = _neighbour_seeds(speeds, i, rows)
-        if seeds:
-            wave.append({"speed": v, "seeds": seeds,
-                         "from": [_start_key(r) for r in _neighbours(speeds, i, rows)]})
+        near = _neighbours(speeds, i, rows)
+        if near:
+            wave.append(_start_from(v, near))
     return wave
 
 
-def _neighbour_seeds(speeds: list[float], i: int, rows: dict) -> list[dict]:
-    """The nearest solution on each side of ``speeds[i]`` among attempted speeds next
-    to it (a failed neighbour without a solution is passed over)."""
-    return [_solution_seed(row["solution"]) for row in _neighbours(speeds, i, rows)]
-
-
 def _neighbours(speeds: list[float], i: int, rows: dict) -> list[dict]:
-    """The rows of ``_neighbour_seeds``' solutions."""
+    """The rows of the nearest solution on each side of ``speeds[i]`` among attempted
+    speeds next to it (a failed neighbour without a solution is passed over)."""
     found = []
     for j in (i - 1, i + 1):
         step = j - i
@@ -265,6 +259,13 @@ def _neighbours(speeds: list[float], i: int, rows: dict) -> list[dict]:
                 break
             j += step
     return found
+
+
+def _start_from(speed: float, near: list[dict], **extra) -> dict:
+    """A TOPT+NMPC task at ``speed`` started from the solutions of the rows ``near``
+    (``from``: their start keys), with ``extra`` entries."""
+    return {"speed": speed, "seeds": [_solution_seed(r["solution"]) for r in near],
+            "from": [_start_key(r) for r in near], **extra}
 
 
 def _start_key(row: dict) -> tuple:
@@ -290,10 +291,8 @@ def _polish_wave(speeds: list[float], rows: dict, walked: dict, tried: dict) -> 
         new = [r for r in _neighbours(speeds, i, rows) if _start_key(r) not in tried[v]]
         if not new:
             continue
-        task = {"speed": v, "seeds": [_solution_seed(r["solution"]) for r in new],
-                "from": [_start_key(r) for r in new],
-                "from_costs": [r["cost"] for r in new],
-                "polish_of": f"{row['seed']} (J {row['cost']:.6g})"}
+        task = _start_from(v, new, from_costs=[r["cost"] for r in new],
+                           polish_of=f"{row['seed']} (J {row['cost']:.6g})")
         if v in walked:
             task["check"] = walked[v]["seed_step"]
         wave.append(task)
@@ -323,11 +322,10 @@ def _retry_wave(speeds: list[float], rows: dict, walked: dict) -> list[dict]:
         if (v not in walked or row is None or "solution" in row or "retry_of" in row
                 or not row["status"].startswith("topt_")):
             continue
-        seeds = _neighbour_seeds(speeds, i, rows)
-        if seeds:
-            wave.append({"speed": v, "seeds": seeds, "check": walked[v]["seed_step"],
-                         "from": [_start_key(r) for r in _neighbours(speeds, i, rows)],
-                         "retry_of": f"{row['status']}: {row.get('detail', '')}"})
+        near = _neighbours(speeds, i, rows)
+        if near:
+            wave.append(_start_from(v, near, check=walked[v]["seed_step"],
+                                    retry_of=f"{row['status']}: {row.get('detail', '')}"))
     return wave
 
 
