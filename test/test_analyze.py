@@ -46,7 +46,10 @@ def _record(tmp: Path, domain: int) -> Path:
     bag = tmp / "full.mcap"
     params = write_params(tmp / "run.yaml", COMPASS, q0, dq0, stance, bag,
                           wait_for_subscribers=["/biped_state=3", *VIEWS, "/gait_events=2",
-                                                "/sim_status=1", "/clock=1"])
+                                                "/sim_status=1", "/clock=1"],
+                          # the 3-step compass run takes well under 0.5 s of wall time
+                          # now: periodic statuses every 0.1 s so the cuts below find one
+                          status_period=0.1)
     g = Graph(tmp, domain)
     try:
         for name in ("recorder", "cot_monitor"):
@@ -318,12 +321,12 @@ def test_plots_of_a_bag_without_torques_are_the_phase_portrait_only(full_bag, tm
 
 
 def test_a_bag_directory_is_analysed_as_its_single_file(capsys, full_bag, tmp_path):
-    """The same messages in a bag directory (split every 0.5 s of receive time) give
+    """The same messages in a bag directory (split every 0.1 s of receive time) give
     the same figures as the one file."""
     from uvg_ros.ros.bag import BagDirWriter
 
     reader, out = BagReader(full_bag), tmp_path / "as_dir"
-    copy_bag(reader, BagDirWriter(out, split_duration=0.5))
+    copy_bag(reader, BagDirWriter(out, split_duration=0.1))
     assert len(list(out.glob("*.mcap"))) > 1
     single, split = (plain(analyze_mod.analyze(p), skip_private=True) for p in (full_bag, out))
     assert {k: v for k, v in split.items() if k != "bag"} == {
