@@ -212,12 +212,13 @@ def test_the_tiny_sweep_runs_algorithm_1(serial):
     assert speeds[0] == min(uvg_speeds) and speeds[-1] == max(uvg_speeds)
     for r in results["topt_nmpc"]:
         # UVG-seeded where UVG walks (line 10), continued from TOPT elsewhere (line 12)
-        # and where the solve from UVG's step failed (a retry, ``retry_of``: on
-        # config/biped.yaml at N = 20 the -0.6 deg step stops at an acceptable level)
-        # or where a start from a neighbour's optimum did better (``improved_from``)
+        # and where the solve from UVG's step failed (a retry, ``retry_of``: before
+        # solve.RESTART_MU_STRATEGY, 2 of 4 runs here) or where a start from a
+        # neighbour's optimum did better (``improved_from``). A row without a seed is a
+        # speed with no solved neighbour (status no_seed).
         expected = ("UVG" if r["speed_mps"] in uvg_speeds and "retry_of" not in r
                     and "improved_from" not in r else "TOPT at")
-        assert r["seed"].startswith(expected), r
+        assert r.get("seed", r["status"]).startswith(expected), r
         if r["status"] == "ok":
             assert r["fallbacks"] == 0 and r["cot_nmpc"] > 0 and r["cot_topt"] > 0
             assert abs(r["energy_audit_residual"]) <= 0.01  # issue 11's audit
@@ -248,8 +249,8 @@ def test_two_dask_workers_give_the_serial_results(model, serial, frozen_seeds, t
     assert [r["speed_mps"] for r in got["topt_nmpc"]] == \
         [r["speed_mps"] for r in expected["topt_nmpc"]]
     for a, b in zip(got["topt_nmpc"], expected["topt_nmpc"], strict=True):
-        assert a["seed"] == b["seed"]
-        if b["seed"].startswith("UVG"):
+        assert a.get("seed") == b.get("seed"), (a["status"], b["status"])
+        if b.get("seed", "").startswith("UVG"):
             assert a["status"] == b["status"]
             # IPOPT from the same UVG step in another process. The steps agree to ~1e-12,
             # not to the bit (the scan's Newton ran elsewhere), and IPOPT stops anywhere

@@ -217,3 +217,45 @@ def test_two_passes_from_a_uvg_walk_converge(model, design, empty_seed_cache):
     assert all(p.status == "Solve_Succeeded" for p in sol.passes)
     assert collocation_defect(model, sol) < 1e-8
     assert periodicity_residual(model, sol) < 1e-8
+
+
+def test_a_pass_whose_two_attempts_fail_restarts_from_the_one_nearest_feasibility(
+        model, monkeypatch):
+    """solve_pass's ladder: adaptive, monotone from the same guess, then a monotone
+    warm restart from the failed attempt with the smaller constraint violation; the
+    record counts every attempt. IPOPT is replaced by scripted outcomes here: which
+    start a real solve fails from depends on the guess's last bits."""
+    from uvg_ros.optim import solve as solve_mod
+    from uvg_ros.optim.solution import Guess, PassResult, ToptSolution
+
+    settings = ToptSettings(speed=0.3, passes=(4,))
+    t = np.linspace(0.0, 0.6, 5)
+
+    def outcome(status, violation, mark):
+        z = np.full((10, 5), mark)
+        sol = ToptSolution({}, settings, t, z, z, np.zeros((4, 5)), 1.0, status,
+                           violation, 0.0)
+        sol.passes = [PassResult(4, status, 10, 0.5, 1.0)]
+        return sol
+
+    script = [outcome("Restoration_Failed", 1e-3, 1.0),
+              outcome("Solved_To_Acceptable_Level", 1e-7, 2.0),
+              outcome("Solve_Succeeded", 1e-12, 3.0)]
+    calls = []
+
+    def scripted(model_, settings_, N, guess, verbose, mu):
+        calls.append((mu, float(np.asarray(guess.states)[0, 0])))
+        return script[len(calls) - 1]
+
+    monkeypatch.setattr(solve_mod, "_solve_once", scripted)
+    guess = Guess(t, np.zeros((10, 5)), np.zeros((4, 5)), 0.6, "UVG step")
+    result = solve_mod.solve_pass(model, settings, 4, guess)
+    # the restart starts from the acceptable iterate (violation 1e-7), not the first
+    assert calls == [("adaptive", 0.0), ("monotone", 0.0), ("monotone", 2.0)]
+    assert result.success and result.passes[0].iterations == 30
+    assert result.passes[0].solve_time_s == pytest.approx(1.5)
+    # a success needs no further attempt
+    calls.clear()
+    script[:] = [outcome("Solve_Succeeded", 0.0, 5.0)]
+    assert solve_mod.solve_pass(model, settings, 4, guess).passes[0].iterations == 10
+    assert calls == [("adaptive", 0.0)]

@@ -48,8 +48,9 @@ from uvg_ros.model.equations import BipedModel
 from uvg_ros.model.fingerprint import fingerprint_sha256
 from uvg_ros.parallel import map_tasks
 
-#: Bumped when what a cached point means changes.
-POINT_VERSION = 2
+#: Bumped when what a cached point means changes (3: TOPT's warm restart,
+#: ``optim.solve.RESTART_MU_STRATEGY``).
+POINT_VERSION = 3
 #: Keys of a point row that are kept in its point file only (large).
 HEAVY_KEYS = ("trace", "seed_step", "solution")
 

@@ -42,6 +42,14 @@ from uvg_ros.optim.verify import (
 #: outcome than monotone alone, at the cost of the abandoned attempt.
 MU_STRATEGY = "adaptive"
 FALLBACK_MU_STRATEGY = "monotone"
+#: When both fail: IPOPT once more, monotone, from the failed attempt's last iterate
+#: nearest feasibility, with a fresh barrier parameter and filter. Its two attempts
+#: often stop close to a point it then solves (acceptable level, failed restoration):
+#: the tiny sweep's solves from UVG's steps on config/biped.yaml at N = 20 failed in 2
+#: of 4 runs before (a CI run: both), which the last bits of the UVG step decide
+#: (which seeds the scan's Newton started from); with the restart they solved in 10 of
+#: 10 (J 1.1329 and 1.4258).
+RESTART_MU_STRATEGY = "monotone"
 #: Iterations allowed to the adaptive attempt (the most a successful one took in the
 #: default sweep: 606, at N = 15).
 ADAPTIVE_MAX_ITER = 1000
@@ -104,16 +112,28 @@ def problem_for(model: BipedModel, settings: ToptSettings, N: int, locks=None,
 def solve_pass(model: BipedModel, settings: ToptSettings, N: int, guess: Guess,
                verbose: bool = False) -> ToptSolution:
     """One collocation pass with N intervals from ``guess``: IPOPT's adaptive barrier
-    update, and if that does not succeed the monotone one from the same guess
-    (``MU_STRATEGY``); the pass's record counts the iterations and time of both. Never
-    raises on a failed solve (see ``status``/``success``)."""
-    result = _solve_once(model, settings, N, guess, verbose, MU_STRATEGY)
-    if not result.success:
-        first = result.passes[0]
-        result = _solve_once(model, settings, N, guess, verbose, FALLBACK_MU_STRATEGY)
-        last = result.passes[0]
-        result.passes = [PassResult(N, last.status, first.iterations + last.iterations,
-                                    first.solve_time_s + last.solve_time_s, last.cost)]
+    update; if that does not succeed the monotone one from the same guess
+    (``MU_STRATEGY``); if neither does, a monotone warm restart from the failed attempt
+    nearest feasibility (``RESTART_MU_STRATEGY``). The pass's record counts the
+    iterations and time of every attempt. Never raises on a failed solve (see
+    ``status``/``success``)."""
+    attempts = [_solve_once(model, settings, N, guess, verbose, MU_STRATEGY)]
+    if not attempts[-1].success:
+        attempts.append(_solve_once(model, settings, N, guess, verbose,
+                                    FALLBACK_MU_STRATEGY))
+    if not attempts[-1].success:
+        # the warm restart (RESTART_MU_STRATEGY); an iterate with a NaN is no start
+        near = min(attempts, key=lambda a: a.max_violation
+                   if np.isfinite(a.max_violation) else math.inf)
+        if np.isfinite(near.max_violation) and np.all(np.isfinite(near.z)):
+            restart = near.as_guess()
+            restart.source = guess.source
+            attempts.append(_solve_once(model, settings, N, restart, verbose,
+                                        RESTART_MU_STRATEGY))
+    result = attempts[-1]
+    last = result.passes[0]
+    result.passes = [PassResult(N, last.status, sum(a.passes[0].iterations for a in attempts),
+                                sum(a.passes[0].solve_time_s for a in attempts), last.cost)]
     return result
 
 
