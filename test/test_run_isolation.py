@@ -1,8 +1,9 @@
 """`uvg-ros run` is isolated whatever the environment, and its exit status is the truth.
 
 Each run takes a DDS domain of its own (an exported ROS_DOMAIN_ID is not used), held by
-a machine-wide lock file; ``--domain N`` is refused when another process holds N's lock
-or a discovery probe finds a node on it. During a run only the run's own nodes may
+a machine-wide lock file; a domain with a DDS participant's ports bound is skipped, and
+``--domain N`` is refused when another process holds N's lock or a discovery probe finds
+a node on it. During a run only the run's own nodes may
 publish on its topics; a foreign publisher, a command biped_sim rejected from one, a
 lost message or a node that exits non-zero fails the run with a line saying why.
 """
@@ -10,6 +11,7 @@ lost message or a node that exits non-zero fails the run with a line saying why.
 from __future__ import annotations
 
 import json
+import socket
 import subprocess
 import sys
 import time
@@ -109,6 +111,56 @@ def test_domain_held_by_another_process_is_refused(tmp_path, domain_id):
         f"uvg-ros: error: --domain {domain_id}: in use by another uvg-ros run or test on "
         f"this machine (lock {rosenv.domain_lock_file(domain_id)})")
     assert not (tmp_path / "x.logs").exists()  # nothing started
+
+
+def test_the_socket_tables_show_a_domains_participants_at_once():
+    """rosenv.domain_ports_in_use reads the kernel's UDP tables: a node's two unicast
+    ports in its domain's RTPS range while it lives, none after; a socket bound in
+    another domain's range does not count."""
+    domain = rosenv.free_domain_id()
+    try:
+        base = rosenv.RTPS_PORT_BASE + rosenv.RTPS_DOMAIN_GAIN * domain
+        assert rosenv.domain_ports_in_use(domain) == []
+        squatter = Squatter(domain, "squatter")
+        try:
+            ports = rosenv.domain_ports_in_use(domain)
+            assert ports and len(ports) >= 2 and all(base <= p < base + 250 for p in ports)
+        finally:
+            squatter.close()
+        assert rosenv.domain_ports_in_use(domain) == []
+        with socket.socket(socket.AF_INET, socket.SOCK_DGRAM) as sock:
+            sock.bind(("127.0.0.1", base + 250 + 60))  # the next domain's range
+            assert rosenv.domain_ports_in_use(domain) == []
+            assert base + 250 + 60 in rosenv.domain_ports_in_use(domain + 1)
+    finally:
+        rosenv.release_domain_id(domain)
+
+
+def test_a_free_domain_with_a_participant_in_it_is_skipped(monkeypatch):
+    """claim_domain skips an unlocked domain whose RTPS ports are bound (a DDS
+    participant that holds no lock file) and takes the next one, without a probe."""
+    from uvg_ros.ros import launcher
+
+    first, second = rosenv.free_domain_id(), rosenv.free_domain_id()
+    rosenv.release_domain_id(first)
+    rosenv.release_domain_id(second)
+    offered = iter([first, second])
+
+    def free(exclude=()):
+        domain = next(offered)
+        assert domain not in exclude and rosenv.claim_domain_id(domain)
+        return domain
+
+    monkeypatch.setattr(rosenv, "free_domain_id", free)
+    base = rosenv.RTPS_PORT_BASE + rosenv.RTPS_DOMAIN_GAIN * first
+    with socket.socket(socket.AF_INET, socket.SOCK_DGRAM) as sock:
+        sock.bind(("127.0.0.1", base + 10 + 2 * 60))  # a participant's unicast port
+        try:
+            assert launcher.claim_domain(None) == second
+            assert rosenv.claim_domain_id(first)  # given back when skipped
+        finally:
+            rosenv.release_domain_id(first)
+            rosenv.release_domain_id(second)
 
 
 def test_domain_with_a_node_on_it_is_refused(tmp_path):

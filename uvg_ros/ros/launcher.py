@@ -4,9 +4,12 @@
    ``ROS_DOMAIN_ID`` is not used): a free one (``rosenv.free_domain_id``), or the
    ``--domain N`` asked for, refused when in use (:func:`claim_domain`). A domain is in
    use when another process holds its machine-wide lock file (``rosenv``: every
-   ``uvg-ros run`` and the tests hold theirs for as long as they use it) or when a short
-   DDS discovery probe (``nodes.run_listener.domain_nodes``, ``PROBE_S``) finds any node
-   in it; a free domain with nodes in it is skipped the same way. Refusing rather than
+   ``uvg-ros run`` and the tests hold theirs for as long as they use it) or when a DDS
+   participant on this machine is in it: a free domain with UDP ports of its RTPS range
+   bound (``rosenv.domain_ports_in_use``, instant) is skipped; ``--domain N`` with ports
+   bound is refused when a DDS discovery probe (``nodes.run_listener.domain_nodes``,
+   ``PROBE_S``) names ROS nodes in it. Where the kernel's socket tables cannot be read,
+   the probe decides alone. Refusing rather than
    tagging every message with a run id: the run's topics carry standard messages
    (``sensor_msgs/JointState``, ``rosgraph_msgs/Clock``) with no field for one, and
    every node, the bag and Foxglove would have to filter; a domain of its own isolates
@@ -74,9 +77,11 @@ EXIT_DONE, EXIT_RUN_FAILED, EXIT_INTERRUPTED = 0, 1, 130
 PIDS_FILE = "pids.json"
 GRACE_S = {"biped_sim": 10.0, "recorder": 20.0}
 DEFAULT_GRACE_S = 8.0
-#: Discovery probe of a domain before it is used, s: a node already there may answer
+#: Discovery probe of a domain with ports bound, s: a node already there may answer
 #: the probe's first announcements or only with its periodic one, every 3 s in Fast DDS
 #: (measured here: found after 0.2-3.1 s). The probe returns at the first node it finds.
+#: On the usual path (a free domain, no ports bound) no probe runs: it cost every run
+#: these 4 s.
 PROBE_S = 4.0
 #: Interval of the listener's publisher check during the run (wall), s.
 GRAPH_CHECK_S = 0.5
@@ -159,7 +164,8 @@ def claim_domain(asked: int | None) -> int:
         if not rosenv.claim_domain_id(asked):
             raise UvgError(f"--domain {asked}: in use by another uvg-ros run or test on "
                            f"this machine (lock {rosenv.domain_lock_file(asked)})")
-        nodes = domain_nodes(asked, PROBE_S)
+        nodes = domain_nodes(asked, PROBE_S) if rosenv.domain_ports_in_use(asked) != [] \
+            else []
         if nodes:
             rosenv.release_domain_id(asked)
             raise UvgError(f"--domain {asked}: in use, ROS nodes found on it: "
@@ -171,7 +177,8 @@ def claim_domain(asked: int | None) -> int:
             domain = rosenv.free_domain_id(exclude=skipped)
         except RuntimeError as err:
             raise UvgError(str(err)) from None
-        if not domain_nodes(domain, PROBE_S):
+        ports = rosenv.domain_ports_in_use(domain)
+        if ports == [] or (ports is None and not domain_nodes(domain, PROBE_S)):
             return domain
         rosenv.release_domain_id(domain)
         skipped.append(domain)

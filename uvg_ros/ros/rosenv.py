@@ -150,6 +150,37 @@ def free_domain_id(exclude=()) -> int:
     raise RuntimeError(f"no free ROS_DOMAIN_ID in {DOMAIN_ID_RANGE}")
 
 
+#: The RTPS port mapping (DDS-RTPS spec 9.6.1.1, every vendor's default): a
+#: participant in domain d binds UDP ports from PB + DG * d, the discovery multicast
+#: port first, then two unicast ports per participant from +10 on (measured here: one
+#: rclpy node in domain 57 with LOCALHOST discovery bound 21660 and 21661).
+RTPS_PORT_BASE, RTPS_DOMAIN_GAIN = 7400, 250
+_UDP_TABLES = ("/proc/net/udp", "/proc/net/udp6")
+
+
+def domain_ports_in_use(domain: int) -> list[int] | None:
+    """UDP ports of ``domain``'s RTPS range that a process on this machine has bound
+    (any DDS participant in that domain, whatever its discovery range), from the
+    kernel's socket tables: instant, where a DDS discovery probe waits seconds for an
+    answer. None where the tables cannot be read (not Linux)."""
+    low = RTPS_PORT_BASE + RTPS_DOMAIN_GAIN * int(domain)
+    found: set[int] = set()
+    read = False
+    for table in _UDP_TABLES:
+        try:
+            lines = Path(table).read_text().splitlines()[1:]
+        except OSError:
+            continue
+        read = True
+        for line in lines:
+            fields = line.split()
+            if len(fields) > 1 and ":" in fields[1]:
+                port = int(fields[1].rsplit(":", 1)[1], 16)
+                if low <= port < low + RTPS_DOMAIN_GAIN:
+                    found.add(port)
+    return sorted(found) if read else None
+
+
 def release_domain_id(domain: int) -> None:
     """Give back an ID from :func:`free_domain_id` (no-op if this process does not hold it)."""
     fd = _held_domain_locks.pop(domain, None)
