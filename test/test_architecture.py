@@ -144,3 +144,24 @@ def test_the_layer_check_catches_hidden_imports():
     assert len(violations("model", "uvg_ros.model.x", names)) == 3
     assert [w for w in violations("metrics", "uvg_ros.metrics.x", names) if "ROS" in w]
     assert violations("ros", "uvg_ros.ros.x", names) == []
+
+
+def test_a_command_imports_only_its_own_module():
+    """``uvg-ros run`` and ``--help`` do not load the plotting, the optimiser's solver
+    or Dask (~0.8 s of imports per command before ``cli.main`` went lazy)."""
+    code = ("import sys\nfrom uvg_ros.cli.main import build_parser\n"
+            "build_parser(['run', '--help'][:{n}])\n"
+            "print(' '.join(sorted(m for m in ('matplotlib', 'distributed', "
+            "'uvg_ros.optim.solve', 'uvg_ros.ros.launcher', 'uvg_ros.cli.walk') "
+            "if m in sys.modules)))")
+    loaded = {n: subprocess.run([sys.executable, "-c", code.replace("{n}", str(n))],
+                                capture_output=True, text=True, check=True).stdout.split()
+              for n in (0, 1)}
+    assert loaded == {0: [], 1: ["uvg_ros.ros.launcher"]}
+
+
+def test_the_analyze_exit_code_in_the_help_is_analyzes_own():
+    from uvg_ros.cli.main import ANALYZE_PARTIAL
+    from uvg_ros.ros.analyze import PARTIAL
+
+    assert ANALYZE_PARTIAL == PARTIAL
