@@ -42,7 +42,8 @@ tests=0
 if (($#)); then
   .venv/bin/python -m pytest -q "${parallel[@]}" "$@" || tests=$?
 else
-  .venv/bin/python -m pytest -q "${parallel[@]}" -m "not solo" || tests=$?
+  # --durations: the slowest tests in the log, where the suite's time goes
+  .venv/bin/python -m pytest -q "${parallel[@]}" -m "not solo" --durations=15 || tests=$?
   echo "== pytest (solo: load-sensitive, one at a time)"
   .venv/bin/python -m pytest -q -m solo || tests=$((tests ? tests : $?))
 fi

@@ -25,7 +25,10 @@ For each layout (``separate``: simulator and controller in a process each, as de
 Then lockstep: the bare ping-pong as fast as it goes (two processes, next ping on each
 reply) against ``uvg-ros run --mode lockstep`` at the first rate (control steps per
 wall second from the recorder's receive times of the first and last /biped_state),
-their ratio (goal >= 0.5), and the COT of lockstep and realtime at the last rate.
+their ratio (goal >= 0.5), the same ping-pong with two passive readers niced like the
+COT monitor and the recorder (one takes pings and pongs, one pings: what the stack's
+layout costs the loop before any of its work), and the COT of lockstep and realtime at
+the last rate.
 
 Not a test: numbers depend on the machine and its load. Prints one JSON line last.
 """
@@ -50,7 +53,8 @@ PING, PONG = "/bench_ping", "/bench_pong"
 
 
 # --------------------------------------------------------------------------- ping-pong
-def _ping_node(context, period: float, ticks: int, names: list[str], lockstep: bool):
+def _ping_node(context, period: float, ticks: int, names: list[str], lockstep: bool,
+               expect: int = 1):
     """The pinger: a node whose ``result()`` is the run's figures once ``done``."""
     from rclpy.node import Node
     from uvg_ros_msgs.msg import BipedState, EffortCommand
@@ -81,8 +85,8 @@ def _ping_node(context, period: float, ticks: int, names: list[str], lockstep: b
             self.done = False
             self.warm = self.create_timer(0.05, self.discover)
 
-        def discover(self):  # until the echo answers: discovery, then warm-up
-            if self.answered >= 0:
+        def discover(self):  # until the echo answers and every reader listens
+            if self.answered >= 0 and self.pub.get_subscription_count() >= expect:
                 self.destroy_timer(self.warm)
                 self.seq = self.answered = 0
                 self.started = time.monotonic()
@@ -176,8 +180,35 @@ def _echo_node(context):
     return Echo()
 
 
+def _listener_node(context, topics_heard: str):
+    """A passive reader of the ping-pong like the stack's bookkeeping: ``both`` takes the
+    pings and the pongs (as the recorder takes states and commands), ``ping`` the pings
+    only (as the COT monitor takes the states)."""
+    from rclpy.node import Node
+    from uvg_ros_msgs.msg import BipedState, EffortCommand
+
+    from uvg_ros.ros import topics
+    from uvg_ros.ros.nodes.common import qos
+
+    class Listener(Node):
+        def __init__(self):
+            super().__init__(f"bench_listener_{topics_heard}", context=context)
+            self.heard = 0
+            self.create_subscription(BipedState, PING, self.on_message,
+                                     qos(topics.BIPED_STATE))
+            if topics_heard == "both":
+                self.create_subscription(EffortCommand, PONG, self.on_message,
+                                         qos(topics.EFFORT_COMMAND))
+
+        def on_message(self, msg):
+            self.heard += 1
+
+    return Listener()
+
+
 def role_main(args) -> int:
-    """One process of the ping-pong: ``ping``, ``echo`` or ``both`` (composed)."""
+    """One process of the ping-pong: ``ping``, ``echo``, ``both`` (composed) or a
+    ``listen-both`` / ``listen-ping`` reader."""
     import rclpy
     from rclpy.executors import ExternalShutdownException
 
@@ -187,13 +218,15 @@ def role_main(args) -> int:
     nodes = []
     if args.role in ("ping", "both"):
         nodes.append(_ping_node(None, args.period, args.ticks, args.names.split(","),
-                                args.lockstep))
+                                args.lockstep, args.expect))
     if args.role in ("echo", "both"):
         nodes.append(_echo_node(None))
+    if args.role.startswith("listen-"):
+        nodes.append(_listener_node(None, args.role.removeprefix("listen-")))
     executor = make_executor(args.executor)
     for node in nodes:
         executor.add_node(node)
-    pinger = nodes[0] if args.role != "echo" else None
+    pinger = nodes[0] if args.role in ("ping", "both") else None
     end = time.monotonic() + 600
     try:
         while time.monotonic() < end and not (pinger and pinger.done):
@@ -207,12 +240,22 @@ def role_main(args) -> int:
 
 
 def ping_pong(env: dict, layout: str, period: float, ticks: int, names: list[str],
-              executor: str, lockstep: bool = False) -> dict:
-    """Run the bare ping-pong in ``layout`` and return the pinger's figures."""
+              executor: str, lockstep: bool = False, listeners: bool = False) -> dict:
+    """Run the bare ping-pong in ``layout`` and return the pinger's figures;
+    ``listeners``: with two passive readers in processes of their own, niced like the
+    stack's bookkeeping (run_description.BOOKKEEPING_NICE): the recorder's and the COT
+    monitor's share of the layout, without their work."""
+    from uvg_ros.ros.run_description import BOOKKEEPING_NICE
+
     base = [sys.executable, __file__, "--period", str(period), "--ticks", str(ticks),
-            "--names", ",".join(names), "--executor", executor] + \
-        (["--lockstep"] if lockstep else [])
+            "--names", ",".join(names), "--executor", executor,
+            "--expect", str(3 if listeners else 1)] + (["--lockstep"] if lockstep else [])
     echo = None
+    # (stderr too: a reader still starting when the pinger is done is stopped mid-import)
+    readers = [subprocess.Popen(base + ["--role", role], env=env, stdin=subprocess.DEVNULL,
+                                stdout=subprocess.DEVNULL, stderr=subprocess.DEVNULL,
+                                preexec_fn=lambda: os.nice(BOOKKEEPING_NICE))
+               for role in (("listen-both", "listen-ping") if listeners else ())]
     if layout == "separate":
         echo = subprocess.Popen(base + ["--role", "echo"], env=env, stdin=subprocess.DEVNULL,
                                 stdout=subprocess.DEVNULL)
@@ -221,12 +264,12 @@ def ping_pong(env: dict, layout: str, period: float, ticks: int, names: list[str
                               capture_output=True, text=True, stdin=subprocess.DEVNULL,
                               timeout=900)
     finally:
-        if echo is not None:
-            echo.send_signal(2)
+        for proc in ([echo] if echo is not None else []) + readers:
+            proc.send_signal(2)
             try:
-                echo.wait(10)
+                proc.wait(10)
             except subprocess.TimeoutExpired:
-                echo.kill()
+                proc.kill()
     if done.returncode != 0 or not done.stdout.strip():
         raise RuntimeError(f"ping-pong failed: {done.stderr.strip()[-500:]}")
     return json.loads(done.stdout.strip().splitlines()[-1])
@@ -307,10 +350,12 @@ def main(argv=None) -> int:
     parser.add_argument("--skip-lockstep", action="store_true")
     parser.add_argument("--skip-realtime", action="store_true")
     # one process of the ping-pong (internal)
-    parser.add_argument("--role", choices=["ping", "echo", "both"], help=argparse.SUPPRESS)
+    parser.add_argument("--role", choices=["ping", "echo", "both", "listen-both", "listen-ping"],
+                        help=argparse.SUPPRESS)
     parser.add_argument("--period", type=float, help=argparse.SUPPRESS)
     parser.add_argument("--names", help=argparse.SUPPRESS)
     parser.add_argument("--lockstep", action="store_true", help=argparse.SUPPRESS)
+    parser.add_argument("--expect", type=int, default=1, help=argparse.SUPPRESS)
     args = parser.parse_args(argv)
     if args.role:
         return role_main(args)
@@ -372,9 +417,15 @@ def main(argv=None) -> int:
                              lockstep=True)
             run = stack(env, run_params(args.params, tmp, rate, args.executor), tmp,
                         "lockstep", "separate", args.steps)
+            heard = ping_pong(env, "separate", 0.0, args.round_trips, names, args.executor,
+                              lockstep=True, listeners=True)
             ratio = run.get("steps_per_s", 0.0) / bare["round_trips_per_s"]
+            ratio_heard = run.get("steps_per_s", 0.0) / heard["round_trips_per_s"]
             results["lockstep"] = {"rate_hz": rate, "ping_pong_per_s":
                                    bare["round_trips_per_s"], "ping_pong": bare,
+                                   "ping_pong_with_listeners_per_s":
+                                   heard["round_trips_per_s"],
+                                   "ratio_to_listened_ping_pong": ratio_heard,
                                    "status": run["status"], "cot": run["cot"],
                                    "steps_per_s": run.get("steps_per_s"), "ratio": ratio,
                                    "wall_time_s": run["wall_time_s"],
@@ -385,6 +436,9 @@ def main(argv=None) -> int:
                   f"{run.get('steps_per_s', 0):.0f} control steps/s, ratio {ratio:.2f} "
                   f"(goal >= 0.5); {run['status']}, {run['sim_time_s']:.2f} s simulated in "
                   f"{run['wall_time_s']:.1f} s wall", flush=True)
+            print(f"  ping-pong with the stack's two passive readers: "
+                  f"{heard['round_trips_per_s']:.0f} round trips/s (p50 "
+                  f"{heard['reply_p50_us']} us); stack / that {ratio_heard:.2f}", flush=True)
             print(f"  biped_sim time per period (us): {run['time_per_period_us']}", flush=True)
             slow = args.rates[-1]
             realtime = [r for r in results["realtime"] if r["rate_hz"] == slow]
