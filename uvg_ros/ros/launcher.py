@@ -28,7 +28,7 @@
    ``/sim_status`` and ``/cot_report`` from a node of its own (``nodes.run_listener``),
    and the graph every ``GRAPH_CHECK_S``: only the run's own node may publish on each
    of its topics. A node that dies early, a signal, or ``--timeout`` stops the run.
-5. Stop the rest in order with SIGINT (controller, monitor, live view, then the recorder,
+5. Stop the rest with SIGINT (controller, monitor and live view together, then the recorder,
    which finalises the bag), SIGKILL only after a grace period.
 6. Print the summary (status, steps, speed, COT, bag, messages recorded vs published,
    domain) and ``problems``, one line each (also on stderr): a node that exited non-zero
@@ -251,21 +251,28 @@ class Launch:
                   "nodes": {name: proc.pid for name, proc in self.procs.items()}}
         (self.logs / PIDS_FILE).write_text(json.dumps(record, indent=1) + "\n")
 
-    def stop(self, node: str):
-        """SIGINT, then SIGKILL after the node's grace period; returns its exit code."""
-        proc = self.procs.get(node)
-        if proc is None:
-            return None
-        if proc.poll() is None:
-            proc.send_signal(signal.SIGINT)
-            self.signalled.add(node)
+    def stop(self, *nodes: str) -> dict:
+        """SIGINT to each of ``nodes`` at once, then SIGKILL to any still running after
+        its grace period; their exit codes (None: not started). Stopped together, a
+        run's controller and monitor take the longest one's time to stop, not the sum
+        (each ~0.5 s)."""
+        waiting = []
+        for node in nodes:
+            proc = self.procs.get(node)
+            if proc is not None and proc.poll() is None:
+                proc.send_signal(signal.SIGINT)
+                self.signalled.add(node)
+                waiting.append((node, proc, time.monotonic()
+                                + GRACE_S.get(node, DEFAULT_GRACE_S)))
+        for node, proc, deadline in waiting:
             try:
-                proc.wait(GRACE_S.get(node, DEFAULT_GRACE_S))
+                proc.wait(max(0.0, deadline - time.monotonic()))
             except subprocess.TimeoutExpired:
                 proc.kill()
                 proc.wait()
                 self.killed.add(node)
-        return proc.returncode
+        return {node: self.procs[node].returncode if node in self.procs else None
+                for node in nodes}
 
     # ------------------------------------------------------------------ the run
     def execute(self) -> dict:
@@ -291,19 +298,16 @@ class Launch:
                 finally:
                     self._end_walk()
                 self._check_graph(listener, final=True)
-                sim_code = self.stop("biped_sim")
+                sim_code = self.stop("biped_sim")["biped_sim"]
                 listener.spin_until(self._final_status, 2.0)
                 if self._expect_report() and not self.stop_signal:
                     listener.spin_until(self._report_complete, 3.0)
-                codes = {"biped_sim": sim_code}
-                for node in names:
-                    if node not in ("biped_sim", "recorder"):
-                        codes[node] = self.stop(node)
+                codes = {"biped_sim": sim_code,
+                         **self.stop(*(n for n in names if n not in ("biped_sim", "recorder")))}
                 listener.spin_until(lambda: False, 0.2)
-                codes["recorder"] = self.stop("recorder")
+                codes.update(self.stop("recorder"))
             finally:
-                for node in list(self.procs):
-                    self.stop(node)
+                self.stop(*self.procs)
                 listener.close()
         finally:
             for s, h in previous.items():
