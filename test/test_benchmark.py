@@ -1,6 +1,6 @@
 """``uvg-ros benchmark`` (Algorithm 1) and ``uvg-ros report``: the grids, the TOPT
-seeding order, a tiny sweep end to end (serial, then on 2 Dask workers: the same rows),
-resume, a failing point, the figures and the report.
+seeding order, a tiny sweep end to end, a one-point sweep serial and on 2 Dask workers
+(the same rows), resume, a failing point, the figures and the report.
 
 The tiny sweep: config/biped.yaml, the scan window -0.5 .. -0.6 deg (its stable range
 is wider, so the window's ends are the range), a* every 0.1 deg (2 gaits), speeds over
@@ -161,6 +161,7 @@ def frozen_seeds(tmp_path_factory) -> str:
 
 
 def _seeds_from(frozen: str, folder: Path, monkeypatch):
+    folder.mkdir(parents=True, exist_ok=True)
     copy = folder / "gait_seeds.json"
     copy.write_text(frozen)
     monkeypatch.setenv(SEED_FILE_ENV, str(copy))
@@ -235,33 +236,39 @@ def test_the_tiny_sweep_runs_algorithm_1(serial):
     assert results["scan"]["stable_range_deg"] == pytest.approx([-0.6, -0.5])
 
 
+#: One a* (the scan window's single slope) and its UVG speed alone: the Dask comparison's
+#: sweep. The tiny sweep twice over, serial and on Dask, was the suite's longest test
+#: (255 s of CI's 720 s); the waves' order is the same code either way, Dask only moves
+#: where a point runs.
+ONE_POINT = replace(TINY, scan_from_deg=-0.6, scan_to_deg=-0.6, speeds=2)
+
+
 @pytest.mark.slow
-def test_two_dask_workers_give_the_serial_results(model, serial, frozen_seeds, tmp_path,
+def test_two_dask_workers_give_the_serial_results(model, frozen_seeds, tmp_path,
                                                   monkeypatch):
-    _, expected = serial
-    _seeds_from(frozen_seeds, tmp_path, monkeypatch)
+    _seeds_from(frozen_seeds, tmp_path / "serial_seeds", monkeypatch)
+    expected = run_benchmark(model, ONE_POINT, tmp_path / "serial")
+    _seeds_from(frozen_seeds, tmp_path / "dask_seeds", monkeypatch)
     with evaluation_client(workers=2) as client:
         assert client is not None and len(client.scheduler_info()["workers"]) == 2
-        got = run_benchmark(model, TINY, tmp_path, client)
+        got = run_benchmark(model, ONE_POINT, tmp_path / "dask", client)
+    assert [r["a_star_deg"] for r in expected["uvg"]] == [-0.6]
     assert len(got["uvg"]) == len(expected["uvg"])
     for a, b in zip(got["uvg"], expected["uvg"], strict=True):
         assert _same_row(a, b, rel=1e-9)  # other processes, the same code and inputs
     assert [r["speed_mps"] for r in got["topt_nmpc"]] == \
-        [r["speed_mps"] for r in expected["topt_nmpc"]]
+        [r["speed_mps"] for r in expected["topt_nmpc"]] == [expected["uvg"][0]["seed_speed_mps"]]
     for a, b in zip(got["topt_nmpc"], expected["topt_nmpc"], strict=True):
-        assert a.get("seed") == b.get("seed"), (a["status"], b["status"])
-        if b.get("seed", "").startswith("UVG"):
-            assert a["status"] == b["status"]
-            # IPOPT from the same UVG step in another process. The steps agree to ~1e-12,
-            # not to the bit (the scan's Newton ran elsewhere), and IPOPT stops anywhere
-            # within its tolerance (tol 1e-8 on the scaled KKT error): on config/biped.yaml
-            # the two optima came out 7e-9 apart in J. Another local optimum is >1 % off
-            # (seen: 1.81 vs 2.21), so 1e-6 still tells the two apart.
-            assert a["cost"] == pytest.approx(b["cost"], rel=1e-6)
-            assert a["cost_uvg"] == pytest.approx(b["cost_uvg"], rel=1e-9)
-        # A continued speed starts from its neighbours' solutions; seeds 1e-13 apart can
-        # end in different local optima (seen: J 1.81 vs 2.21) or IPOPT statuses (seen:
-        # Solve_Succeeded vs Solved_To_Acceptable_Level), so only its starts are compared.
+        assert a.get("seed") == b.get("seed") and b["seed"].startswith("UVG")
+        assert a["status"] == b["status"] == "ok"
+        # IPOPT from the same UVG step in another process. The steps agree to ~1e-12,
+        # not to the bit (the scan's Newton ran elsewhere), and IPOPT stops anywhere
+        # within its tolerance (tol 1e-8 on the scaled KKT error): on config/biped.yaml
+        # the two optima came out 7e-9 apart in J. Another local optimum is >1 % off
+        # (seen: 1.81 vs 2.21), so 1e-6 still tells the two apart.
+        assert a["cost"] == pytest.approx(b["cost"], rel=1e-6)
+        assert a["cost_uvg"] == pytest.approx(b["cost_uvg"], rel=1e-9)
+        assert a["cot_nmpc"] == pytest.approx(b["cot_nmpc"], rel=1e-6)
 
 
 def _same_row(a: dict, b: dict, rel: float) -> bool:
