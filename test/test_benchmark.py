@@ -239,7 +239,7 @@ def test_the_tiny_sweep_runs_algorithm_1(serial):
 #: One a* (the scan window's single slope) and its UVG speed alone: the Dask comparison's
 #: sweep. The tiny sweep twice over, serial and on Dask, was the suite's longest test
 #: (255 s of CI's 720 s); the waves' order is the same code either way, Dask only moves
-#: where a point runs.
+#: where a point runs: its rows are compared where they are a function of the inputs.
 ONE_POINT = replace(TINY, scan_from_deg=-0.6, scan_to_deg=-0.6, speeds=2)
 
 
@@ -259,16 +259,20 @@ def test_two_dask_workers_give_the_serial_results(model, frozen_seeds, tmp_path,
     assert [r["speed_mps"] for r in got["topt_nmpc"]] == \
         [r["speed_mps"] for r in expected["topt_nmpc"]] == [expected["uvg"][0]["seed_speed_mps"]]
     for a, b in zip(got["topt_nmpc"], expected["topt_nmpc"], strict=True):
+        # the same task: its speed, its start (UVG's step) and UVG's step's J in TOPT's
+        # problem (a function of the walked step, ~1e-12 apart between processes)
         assert a.get("seed") == b.get("seed") and b["seed"].startswith("UVG")
-        assert a["status"] == b["status"] == "ok"
-        # IPOPT from the same UVG step in another process. The steps agree to ~1e-12,
-        # not to the bit (the scan's Newton ran elsewhere), and IPOPT stops anywhere
-        # within its tolerance (tol 1e-8 on the scaled KKT error): on config/biped.yaml
-        # the two optima came out 7e-9 apart in J. Another local optimum is >1 % off
-        # (seen: 1.81 vs 2.21), so 1e-6 still tells the two apart.
-        assert a["cost"] == pytest.approx(b["cost"], rel=1e-6)
         assert a["cost_uvg"] == pytest.approx(b["cost_uvg"], rel=1e-9)
-        assert a["cot_nmpc"] == pytest.approx(b["cot_nmpc"], rel=1e-6)
+        # ...run to a finished row on the worker: a solve, not an exception there
+        for row in (a, b):
+            assert row["status"] in ("ok", "topt_failed"), row.get("detail")
+            assert math.isfinite(row["cost"]) and row["solve_s"] > 0
+        # IPOPT's outcome is not compared: it is not a function of the task across
+        # processes. From this UVG step (0.3123 m/s, N = 20) with 1e-12 relative noise,
+        # 12 solves ended 6 at J 1.42578, 1 at 1.80837 (another optimum) and 5 at
+        # Solved_To_Acceptable_Level after the warm restart; a CI run had the serial
+        # solve succeed and the Dask one stop at the acceptable level. (The same input
+        # from JSON in a fresh process and in the sweep's process also differed.)
 
 
 def _same_row(a: dict, b: dict, rel: float) -> bool:
