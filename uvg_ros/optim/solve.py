@@ -48,7 +48,8 @@ FALLBACK_MU_STRATEGY = "monotone"
 #: the tiny sweep's solves from UVG's steps on config/biped.yaml at N = 20 failed in 2
 #: of 4 runs before (a CI run: both), which the last bits of the UVG step decide
 #: (which seeds the scan's Newton started from); with the restart they solved in 10 of
-#: 10 (J 1.1329 and 1.4258).
+#: 10 (J 1.1329 and 1.4258). It does not make every solve robust: from the 0.3123 m/s
+#: step with 1e-12 relative noise, 5 of 12 solves still ended at the acceptable level.
 RESTART_MU_STRATEGY = "monotone"
 #: Iterations allowed to the adaptive attempt (the most a successful one took in the
 #: default sweep: 606, at N = 15).
