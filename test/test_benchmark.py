@@ -6,7 +6,7 @@ The tiny sweep: config/biped.yaml, the scan window -0.5 .. -0.6 deg (its stable 
 is wider, so the window's ends are the range), a* every 0.1 deg (2 gaits), speeds over
 [min V*, max V*] (margin 1: the 2 UVG speeds and the one between them, continued from a
 neighbour), walks of 0 + 2 steps, one TOPT pass of N = 20 (N = 10 misses the energy
-audit on config/biped.yaml's 0.6 s steps).
+audit on config/biped.yaml's 0.6 s steps), IPOPT held to 600 iterations per attempt.
 """
 
 from __future__ import annotations
@@ -44,7 +44,7 @@ ROOT = Path(__file__).resolve().parents[1]
 BIPED = ROOT / "config" / "biped.yaml"
 TINY = BenchmarkSettings(scan_from_deg=-0.5, scan_to_deg=-0.6, a_star_step_deg=0.1,
                          speeds=3, speed_margin=1.0, steps=2, settle_steps=0,
-                         topt_passes=(20,))
+                         topt_passes=(20,), topt_max_iter=600)
 #: Row entries that are wall-clock measurements, not results.
 TIMINGS = ("solve_s", "update_us", "update_ms", "update_p99_ms")
 
@@ -240,7 +240,11 @@ def test_the_tiny_sweep_runs_algorithm_1(serial):
 #: sweep. The tiny sweep twice over, serial and on Dask, was the suite's longest test
 #: (255 s of CI's 720 s); the waves' order is the same code either way, Dask only moves
 #: where a point runs: its rows are compared where they are a function of the inputs.
-ONE_POINT = replace(TINY, scan_from_deg=-0.6, scan_to_deg=-0.6, speeds=2)
+#: IPOPT's outcome is not (below), so it gets 50 iterations per attempt: from this step
+#: a solve took 24 (J 1.5845) or 436 (J 1.4258) iterations, or ran out of 1000 + 3000 +
+#: 3000 in ~200 s, serial and on Dask alike (a run of this test took 422 s); now the
+#: TOPT task still runs to a finished row on the worker, in seconds either way.
+ONE_POINT = replace(TINY, scan_from_deg=-0.6, scan_to_deg=-0.6, speeds=2, topt_max_iter=50)
 
 
 @pytest.mark.slow
@@ -301,8 +305,9 @@ def test_resume_reuses_every_finished_point(model, serial, tmp_path, monkeypatch
     for method in ("uvg", "topt_nmpc"):
         assert [lean(r) for r in again[method]] == [lean(r) for r in expected[method]]
     # other settings are other points: nothing reused, so the sweep would run
-    with pytest.raises(AssertionError, match="ran again"):
-        run_benchmark(model, replace(TINY, steps=3), out, resume=True)
+    for other in (replace(TINY, steps=3), replace(TINY, topt_max_iter=601)):
+        with pytest.raises(AssertionError, match="ran again"):
+            run_benchmark(model, other, out, resume=True)
 
 
 @pytest.mark.slow
@@ -321,11 +326,16 @@ def test_a_failing_point_is_a_row_and_the_sweep_goes_on(model, serial, tmp_path,
         if row["speed_mps"] == victim["speed_mps"]:
             path.unlink()
 
-    def solve(*args, **kw):
+    asked = []
+
+    def solve(model, settings, *args, **kw):
+        asked.append(settings)
         raise ToptError("IPOPT stopped (test)")
 
     monkeypatch.setattr(points_mod, "solve_best", solve)
     results = run_benchmark(model, TINY, tmp_path / "out", resume=True)
+    # TOPT is asked with the sweep's passes and iteration bound
+    assert asked and {(s.passes, s.max_iter) for s in asked} == {((20,), 600)}
     rows = {r["speed_mps"]: r for r in results["topt_nmpc"]}
     failed = rows[victim["speed_mps"]]
     assert failed["status"] == "topt_error" and "IPOPT stopped (test)" in failed["detail"]
@@ -346,8 +356,8 @@ def test_the_command_writes_results_figures_and_the_report(serial, tmp_path, cap
     out, _ = serial
     args = ["benchmark", "--params", str(BIPED), "--out", str(out), "--scan-from", "-0.5",
             "--scan-to", "-0.6", "--a-star-step", "0.1", "--speeds", "3", "--steps", "2",
-            "--settle-steps", "0", "--passes", "20", "--speed-margin", "1", "--workers", "1",
-            "--resume", "--json", "--quiet"]
+            "--settle-steps", "0", "--passes", "20", "--topt-max-iter", "600", "--speed-margin",
+            "1", "--workers", "1", "--resume", "--json", "--quiet"]
     assert cli.main(args) == 0
     printed = json.loads(capsys.readouterr().out)
     on_disk = json.loads((out / "results.json").read_text())
@@ -363,6 +373,8 @@ def test_the_command_writes_results_figures_and_the_report(serial, tmp_path, cap
     assert cli.main(["report", str(out), "-o", str(report), "--quiet"]) == 0
     text = report.read_text()
     assert "| UVG walks at | 0.23 .. 0.42 m/s |" in text
+    # the command in the report is the one run, the iteration bound with it
+    assert "--passes 20 --topt-max-iter 600`" in text and "topt_max_iter 600 (default" in text
     for name in figures:
         if name in text:
             assert (report.parent / "figures" / name).is_file()
@@ -384,6 +396,7 @@ def test_uvg_wins_only_where_its_cot_is_below_the_interpolated_nmpc_cot():
     (["--speeds", "1"], "--speeds must be >= 2"),
     (["--passes", "10,x"], "--passes must be integers"),
     (["--workers", "0"], "--workers must be >= 1"),
+    (["--topt-max-iter", "0"], "--topt-max-iter must be >= 1"),
 ])
 def test_bad_benchmark_input_is_one_line_and_exit_2(argv, message, tmp_path, capsys):
     code = cli.main(["benchmark", "--params", str(BIPED), "--out", str(tmp_path / "o"),

@@ -214,8 +214,9 @@ def _topt_nmpc_point(task: dict, params: dict, settings_data: dict) -> dict:
     try:
         # UVG's step is a start and the optimality check's reference (line 10);
         # neighbouring solutions are starts only (line 12); the cheapest is kept
-        sol = solve_best(model, ToptSettings(speed=speed, passes=settings.topt_passes),
-                         others, uvg, solve_from_uvg=check is None)
+        topt = ToptSettings(speed=speed, passes=settings.topt_passes,
+                            max_iter=settings.topt_max_iter)
+        sol = solve_best(model, topt, others, uvg, solve_from_uvg=check is None)
     except UvgError as err:
         return {**row, "status": "topt_error", "detail": str(err),
                 "solve_s": time.perf_counter() - began}

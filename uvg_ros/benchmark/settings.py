@@ -6,6 +6,7 @@ import math
 from dataclasses import asdict, dataclass
 
 from uvg_ros.errors import UvgError
+from uvg_ros.optim.solution import ToptSettings
 
 
 @dataclass(frozen=True)
@@ -32,6 +33,11 @@ class BenchmarkSettings:
     #: distance of the reference's (else the point is "off_speed").
     nmpc_speed_tolerance: float = 0.05
     topt_passes: tuple = (15, 40)
+    #: IPOPT iterations per attempt of each TOPT pass (``ToptSettings.max_iter``; the
+    #: adaptive attempt is held to ``optim.solve.ADAPTIVE_MAX_ITER`` below it). A bound
+    #: changes no solve whose attempts all end within it; it shortens the ones that run
+    #: out of iterations (a sweep's polish from a far optimum: up to 7000 iterations).
+    topt_max_iter: int = ToptSettings.max_iter
     control_period_s: float = 0.001
     #: One-step traces kept per point for Figs. 6-7 (samples per step).
     trace_samples: int = 200
@@ -50,6 +56,8 @@ class BenchmarkSettings:
                            f"(got {self.steps}, {self.settle_steps})")
         if not self.topt_passes or min(self.topt_passes) < 2:
             raise UvgError(f"every TOPT pass needs N >= 2 (got {self.topt_passes})")
+        if self.topt_max_iter < 1:
+            raise UvgError(f"--topt-max-iter must be >= 1 (got {self.topt_max_iter})")
         if not (self.scan_from_deg < 0 and self.scan_to_deg < 0):
             raise UvgError("the scan window must be downhill (negative deg)")
         return self

@@ -55,6 +55,9 @@ def add_arguments(parser):
                         f"{DEFAULTS.settle_steps})")
     parser.add_argument("--passes", default=",".join(map(str, DEFAULTS.topt_passes)),
                         metavar="N1,N2", help="TOPT collocation intervals per pass")
+    parser.add_argument("--topt-max-iter", type=int, default=DEFAULTS.topt_max_iter,
+                        metavar="K", help="IPOPT iterations per TOPT pass attempt "
+                        f"(default {DEFAULTS.topt_max_iter})")
     where = parser.add_mutually_exclusive_group()
     where.add_argument("--workers", type=int, metavar="K",
                        help="local Dask workers (default: one per core; 1: serial)")
@@ -73,7 +76,8 @@ def run(args) -> int:
         a_star_step_deg=args.a_star_step, scan_from_deg=args.scan_from,
         scan_to_deg=args.scan_to, speeds=args.speeds, speed_margin=args.speed_margin,
         steps=args.steps,
-        settle_steps=args.settle_steps, topt_passes=parse_passes(args.passes)).check()
+        settle_steps=args.settle_steps, topt_passes=parse_passes(args.passes),
+        topt_max_iter=args.topt_max_iter).check()
     model = BipedModel(params_mod.load(args.params))
     out = Path(args.out)
     if out.exists() and not out.is_dir():

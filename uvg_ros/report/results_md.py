@@ -99,6 +99,8 @@ def markdown(results: dict, figures: set[str] | None = None) -> str:
            f"--speed-margin {s['speed_margin']:g} --steps {s['steps']} "
            f"--settle-steps {s['settle_steps']} "
            f"--passes {','.join(map(str, s['topt_passes']))}")
+    if s.get("topt_max_iter", BenchmarkSettings.topt_max_iter) != BenchmarkSettings.topt_max_iter:
+        cmd += f" --topt-max-iter {s['topt_max_iter']}"
     versions = ", ".join(f"{k} {v}" for k, v in results["versions"].items())
     defaults = BenchmarkSettings().to_dict()
     changed = [f"{k} {s[k]} (default {defaults[k]})" for k in defaults
