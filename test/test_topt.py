@@ -134,7 +134,9 @@ def _cli(*args, timeout=600):
 
 def test_cli_failed_solve_exits_nonzero_and_writes_nothing(tmp_path):
     out = tmp_path / "t.json"
-    done = _cli("--speed", "0.3", "--guess", str(TRAJECTORY), "--passes", "8",
+    # the smallest grid, stopped after 2 iterations (the command's 3 attempts: ~2 s at
+    # N = 2, ~6 s at N = 8); UVG's step at 0.3 m/s is searched as usual
+    done = _cli("--speed", "0.3", "--guess", str(TRAJECTORY), "--passes", "2",
                 "--max-iter", "2", "-o", str(out))
     assert done.returncode == 1
     assert "Maximum_Iterations_Exceeded (maximum number of iterations exceeded)" in done.stderr
