@@ -11,6 +11,7 @@ audit on config/biped.yaml's 0.6 s steps), IPOPT held to 600 iterations per atte
 
 from __future__ import annotations
 
+import hashlib
 import json
 import math
 import shutil
@@ -22,6 +23,9 @@ import pytest
 from uvg_ros.benchmark import points as points_mod
 from uvg_ros.benchmark.settings import BenchmarkSettings
 from uvg_ros.benchmark.sweep import (
+    POINT_VERSION,
+    UNKEYED_TOPT_MAX_ITER,
+    PointStore,
     _keep_better,
     _next_wave,
     _note_starts,
@@ -342,6 +346,26 @@ def test_a_failing_point_is_a_row_and_the_sweep_goes_on(model, serial, tmp_path,
     assert [lean(r) for r in results["uvg"]] == [lean(r) for r in expected["uvg"]]
     assert len(rows) == len(expected["topt_nmpc"])
     assert "`topt_error` IPOPT stopped (test)" in markdown(results)
+
+
+def test_a_point_key_has_the_iteration_bound_unless_it_is_the_one_before_the_setting(
+        tmp_path):
+    """Points written before ``topt_max_iter`` existed (IPOPT at 3000 iterations, their
+    key without it) are found by the default sweep's resume, not by another bound's."""
+    def key(settings, drop=False):
+        data = settings.to_dict()
+        if drop:
+            del data["topt_max_iter"]
+        text = json.dumps({"design": "d", "settings": data, "version": POINT_VERSION,
+                           "kind": "uvg", "point": {"a_star_deg": -0.5}}, sort_keys=True)
+        return f"uvg_{hashlib.sha256(text.encode()).hexdigest()[:16]}.json"
+
+    def path(settings):
+        return PointStore(tmp_path, "d", settings).path("uvg", {"a_star_deg": -0.5}).name
+
+    assert BenchmarkSettings().topt_max_iter == UNKEYED_TOPT_MAX_ITER
+    assert path(BenchmarkSettings()) == key(BenchmarkSettings(), drop=True)
+    assert path(TINY) == key(TINY) != key(TINY, drop=True)
 
 
 def test_a_uvg_point_without_a_gait_says_so(model):

@@ -77,13 +77,20 @@ def speed_grid(uvg_speeds: list[float], settings: BenchmarkSettings) -> list[flo
     return sorted(grid)
 
 
+#: IPOPT's iteration bound of every point written before ``topt_max_iter`` was a setting:
+#: a point key leaves it out at this value, so those points are still found by resume.
+UNKEYED_TOPT_MAX_ITER = 3000
+
+
 class PointStore:
     """One JSON file per finished point under ``DIR/points``."""
 
     def __init__(self, out_dir: Path, design_sha: str, settings: BenchmarkSettings):
         self.dir = out_dir / "points"
-        self.base = {"design": design_sha, "settings": settings.to_dict(),
-                     "version": POINT_VERSION}
+        keyed = settings.to_dict()
+        if keyed["topt_max_iter"] == UNKEYED_TOPT_MAX_ITER:
+            del keyed["topt_max_iter"]
+        self.base = {"design": design_sha, "settings": keyed, "version": POINT_VERSION}
 
     def path(self, kind: str, point: dict) -> Path:
         text = json.dumps({**self.base, "kind": kind, "point": point}, sort_keys=True)
