@@ -24,11 +24,12 @@ For each layout (``separate``: simulator and controller in a process each, as de
 
 Then lockstep: the bare ping-pong as fast as it goes (two processes, next ping on each
 reply) against ``uvg-ros run --mode lockstep`` at the first rate (control steps per
-wall second from the recorder's receive times of the first and last /biped_state),
+wall second from the recorder's receive times of the first and last /biped_state_batch),
 their ratio (goal >= 0.5), the same ping-pong with two passive readers niced like the
-COT monitor and the recorder (one takes pings and pongs, one pings: what the stack's
-layout costs the loop before any of its work), and the COT of lockstep and realtime at
-the last rate.
+COT monitor and the recorder (the pinger also sends its pings in batches of 10 as
+biped_sim sends /biped_state_batch; one reader takes the batches and the pongs, one the
+batches: what the stack's layout costs the loop before any of its work), and the COT
+of lockstep and realtime at the last rate.
 
 Not a test: numbers depend on the machine and its load. Prints one JSON line last.
 """
@@ -49,15 +50,19 @@ import yaml
 from uvg_ros.ros import rosenv
 
 REPO = Path(__file__).resolve().parents[1]
-PING, PONG = "/bench_ping", "/bench_pong"
+PING, PONG, BATCH = "/bench_ping", "/bench_pong", "/bench_batch"
+#: Pings per batch of the passive readers' topic (config/uvg.yaml's state_batch default).
+READER_BATCH = 10
 
 
 # --------------------------------------------------------------------------- ping-pong
 def _ping_node(context, period: float, ticks: int, names: list[str], lockstep: bool,
-               expect: int = 1):
-    """The pinger: a node whose ``result()`` is the run's figures once ``done``."""
+               readers: int = 0):
+    """The pinger: a node whose ``result()`` is the run's figures once ``done``. With
+    ``readers``, it also sends every ping once more in batches of READER_BATCH on BATCH
+    (as biped_sim sends /biped_state_batch) and waits for that many readers of them."""
     from rclpy.node import Node
-    from uvg_ros_msgs.msg import BipedState, EffortCommand
+    from uvg_ros_msgs.msg import BipedState, BipedStateBatch, EffortCommand
 
     from uvg_ros.ros import topics
     from uvg_ros.ros.nodes.common import (
@@ -72,11 +77,14 @@ def _ping_node(context, period: float, ticks: int, names: list[str], lockstep: b
         def __init__(self):
             super().__init__("bench_ping", context=context)
             self.pub = self.create_publisher(BipedState, PING, qos(topics.BIPED_STATE))
+            self.pub_batch = self.create_publisher(BipedStateBatch, BATCH,
+                                                   qos(topics.BIPED_STATE_BATCH))
             self.sub = self.create_subscription(EffortCommand, PONG, self.on_pong,
                                                 qos(topics.EFFORT_COMMAND))
             n = len(names)
             self.msg = BipedState(name=names, position=[0.1] * n, velocity=[0.2] * n,
                                   stance_leg=1)
+            self.batch: list = []
             self.schedule = TickSchedule(period)
             self.latency = Samples()
             self.publish_time = Samples()
@@ -86,7 +94,7 @@ def _ping_node(context, period: float, ticks: int, names: list[str], lockstep: b
             self.warm = self.create_timer(0.05, self.discover)
 
         def discover(self):  # until the echo answers and every reader listens
-            if self.answered >= 0 and self.pub.get_subscription_count() >= expect:
+            if self.answered >= 0 and self.pub_batch.get_subscription_count() >= readers:
                 self.destroy_timer(self.warm)
                 self.seq = self.answered = 0
                 self.started = time.monotonic()
@@ -101,11 +109,20 @@ def _ping_node(context, period: float, ticks: int, names: list[str], lockstep: b
 
         def ping(self):
             self.seq += 1
+            if readers:  # a message per ping, as biped_sim builds one per state
+                n = len(names)
+                self.msg = BipedState(name=names, position=[0.1] * n, velocity=[0.2] * n,
+                                      stance_leg=1)
             self.msg.header.stamp.sec = self.seq
             began = time.perf_counter()
             self.pub.publish(self.msg)
             self.publish_time.add(time.perf_counter() - began)
             self.sent = time.monotonic()
+            if readers and self.started:
+                self.batch.append(self.msg)
+                if len(self.batch) >= READER_BATCH:
+                    self.pub_batch.publish(BipedStateBatch(states=self.batch))
+                    self.batch = []
 
         def on_tick_first(self):
             self.ping()
@@ -182,10 +199,10 @@ def _echo_node(context):
 
 def _listener_node(context, topics_heard: str):
     """A passive reader of the ping-pong like the stack's bookkeeping: ``both`` takes the
-    pings and the pongs (as the recorder takes states and commands), ``ping`` the pings
-    only (as the COT monitor takes the states)."""
+    pings' batches and the pongs (as the recorder takes /biped_state_batch and the
+    commands), ``ping`` the batches only (as the COT monitor takes the states)."""
     from rclpy.node import Node
-    from uvg_ros_msgs.msg import BipedState, EffortCommand
+    from uvg_ros_msgs.msg import BipedStateBatch, EffortCommand
 
     from uvg_ros.ros import topics
     from uvg_ros.ros.nodes.common import qos
@@ -194,8 +211,8 @@ def _listener_node(context, topics_heard: str):
         def __init__(self):
             super().__init__(f"bench_listener_{topics_heard}", context=context)
             self.heard = 0
-            self.create_subscription(BipedState, PING, self.on_message,
-                                     qos(topics.BIPED_STATE))
+            self.create_subscription(BipedStateBatch, BATCH, self.on_message,
+                                     qos(topics.BIPED_STATE_BATCH))
             if topics_heard == "both":
                 self.create_subscription(EffortCommand, PONG, self.on_message,
                                          qos(topics.EFFORT_COMMAND))
@@ -218,7 +235,7 @@ def role_main(args) -> int:
     nodes = []
     if args.role in ("ping", "both"):
         nodes.append(_ping_node(None, args.period, args.ticks, args.names.split(","),
-                                args.lockstep, args.expect))
+                                args.lockstep, args.readers))
     if args.role in ("echo", "both"):
         nodes.append(_echo_node(None))
     if args.role.startswith("listen-"):
@@ -249,7 +266,7 @@ def ping_pong(env: dict, layout: str, period: float, ticks: int, names: list[str
 
     base = [sys.executable, __file__, "--period", str(period), "--ticks", str(ticks),
             "--names", ",".join(names), "--executor", executor,
-            "--expect", str(3 if listeners else 1)] + (["--lockstep"] if lockstep else [])
+            "--readers", str(2 if listeners else 0)] + (["--lockstep"] if lockstep else [])
     echo = None
     # (stderr too: a reader still starting when the pinger is done is stopped mid-import)
     readers = [subprocess.Popen(base + ["--role", role], env=env, stdin=subprocess.DEVNULL,
@@ -318,8 +335,11 @@ def bag_throughput(bag: Path) -> dict:
     """Control steps per wall second, from the recorder's receive times."""
     from uvg_ros.ros.bag import BagReader
 
-    times = [m.log_time for m in BagReader(bag).messages(["/biped_state"], decode=False)]
-    return {"steps_per_s": (len(times) - 1) / ((times[-1] - times[0]) * 1e-9)}
+    batches = [(m.log_time, len(m.message.states))
+               for m in BagReader(bag).messages(["/biped_state_batch"])]
+    # the states after the first batch, over the time from its receipt to the last's
+    states = sum(n for _, n in batches[1:])
+    return {"steps_per_s": states / ((batches[-1][0] - batches[0][0]) * 1e-9)}
 
 
 def state_names(params: Path) -> list[str]:
@@ -355,7 +375,7 @@ def main(argv=None) -> int:
     parser.add_argument("--period", type=float, help=argparse.SUPPRESS)
     parser.add_argument("--names", help=argparse.SUPPRESS)
     parser.add_argument("--lockstep", action="store_true", help=argparse.SUPPRESS)
-    parser.add_argument("--expect", type=int, default=1, help=argparse.SUPPRESS)
+    parser.add_argument("--readers", type=int, default=0, help=argparse.SUPPRESS)
     args = parser.parse_args(argv)
     if args.role:
         return role_main(args)

@@ -37,6 +37,8 @@ biped_sim:
     clock_period: 0.01      # s simulated between /clock messages (lockstep; 100 Hz)
     views_period: 0.01      # s simulated between /joint_states, /base_pose, /base_twist
                             # (100 Hz; 0: every state; /biped_state comes with every state)
+    state_batch: 10         # states per /biped_state_batch (the COT monitor's and the
+                            # recorder's copy of every state; 1: a message per state)
     status_period: 0.5      # s wall between SimStatus messages
 
 uvg_controller:

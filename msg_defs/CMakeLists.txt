@@ -16,6 +16,7 @@ rosidl_generate_interfaces(${PROJECT_NAME}
   "msg/ControllerDiagnostics.msg"
   "msg/SimStatus.msg"
   "msg/BipedState.msg"
+  "msg/BipedStateBatch.msg"
   DEPENDENCIES builtin_interfaces std_msgs
 )
 

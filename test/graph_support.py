@@ -90,30 +90,53 @@ def counters(detail: str) -> dict:
     return {k: int(v) for k, v in (kv.split("=") for kv in detail.split("; ")[-1].split())}
 
 
+def recorded_states(bag: Path) -> list:
+    """The states of a recording, in bag order: each BipedState of /biped_state_batch (and
+    of /biped_state, where the recorder was asked for it too)."""
+    out = []
+    for m in BagReader(bag).messages(["/biped_state_batch", "/biped_state"]):
+        out.extend(m.message.states if m.topic == "/biped_state_batch" else [m.message])
+    return out
+
+
 def check_recorded_counts(bag: Path, commands: bool = True):
     """The bag holds every message the simulator's final /sim_status says it sent: each
-    /biped_state (first sends and re-sends), standard view (/joint_states, /base_pose,
+    state once in /biped_state_batch (in order, seq without a gap, every batch of
+    ``state_batch`` states but the last), each /biped_state (first sends and re-sends)
+    where it was recorded too, standard view (/joint_states, /base_pose,
     /base_twist: one each per view), /clock message, applied torque and gait event (one per
     heelstrike, and the run's end unless interrupted). With ``commands`` (lockstep),
     every command the simulator saw too: applied, duplicate or rejected, all those not
     answering the final state (which the run ended before hearing). A recorder that
     drops a message fails here, on whichever topic it was. Returns (info, final)."""
     reader = BagReader(bag)
-    final, states, answers, held = None, [], [], 0
-    for m in reader.messages(["/sim_status", "/biped_state", "/effort_command"]):
+    final, states, answers, held, seqs, sizes = None, [], [], 0, [], []
+    for m in reader.messages(["/sim_status", "/biped_state_batch", "/effort_command"]):
         stamp = (m.message.header.stamp.sec, m.message.header.stamp.nanosec)
         if m.topic == "/sim_status":
             final = m.message
-        elif m.topic == "/biped_state":
-            states.append(stamp)
-            held += len(m.message.effort) > 0
+        elif m.topic == "/biped_state_batch":
+            sizes.append(len(m.message.states))
+            assert m.message.states[0].seq == m.message.first_seq
+            assert stamp == (m.message.states[-1].header.stamp.sec,
+                             m.message.states[-1].header.stamp.nanosec)
+            for state in m.message.states:
+                states.append((state.header.stamp.sec, state.header.stamp.nanosec))
+                seqs.append(state.seq)
+                held += len(state.effort) > 0
         else:
             answers.append(stamp)
     info, c = reader.info, counters(final.detail)
     assert not info.truncated, info.problem
-    got = {t: info.counts.get(t, 0) for t in ("/biped_state", "/joint_states", "/base_pose",
+    assert seqs == list(range(len(seqs))) and states == sorted(set(states))
+    assert len(sizes) == c["batches"] and all(n == sizes[0] for n in sizes[:-1]), sizes
+    assert sizes[-1] <= sizes[0]
+    if "/biped_state" in info.counts:
+        assert info.counts["/biped_state"] == c["states"] + c["resends"], final.detail
+    got = {t: info.counts.get(t, 0) for t in ("/joint_states", "/base_pose",
                                                "/base_twist", "/clock", "/gait_events")}
-    assert got == {"/biped_state": c["states"] + c["resends"], "/joint_states": c["views"],
+    assert len(states) == c["states"], (len(states), final.detail)
+    assert got == {"/joint_states": c["views"],
                    "/base_pose": c["views"], "/base_twist": c["views"], "/clock": c["clocks"],
                    "/gait_events": final.steps_completed + (final.status != "interrupted")
                    }, (got, final.detail)
@@ -127,10 +150,9 @@ def check_recorded_counts(bag: Path, commands: bool = True):
 
 def held_torques(bag: Path) -> dict:
     """{stamp (ns) of a state: the torques (MOTOR_NAMES order) held from it on}, from the
-    ``effort`` each /biped_state carries for the period that led to it."""
+    ``effort`` each recorded state carries for the period that led to it."""
     out = {}
-    for m in BagReader(bag).messages(["/biped_state"]):
-        msg = m.message
+    for msg in recorded_states(bag):
         if len(msg.effort):
             effort = dict(zip(msg.effort_name, msg.effort, strict=True))
             out[msg.effort_stamp.sec * 10**9 + msg.effort_stamp.nanosec] = [
@@ -146,12 +168,11 @@ def check_views(model, bag: Path, views_period: float) -> int:
     frames are set; one view every ``views_period`` of sim time. Returns the views."""
     states = {}
     views: dict[str, list] = {"/joint_states": [], "/base_pose": [], "/base_twist": []}
-    for m in BagReader(bag).messages(["/biped_state", *views]):
+    for msg in recorded_states(bag):
+        states[msg.header.stamp.sec * 10**9 + msg.header.stamp.nanosec] = msg
+    for m in BagReader(bag).messages(list(views)):
         stamp = m.message.header.stamp.sec * 10**9 + m.message.header.stamp.nanosec
-        if m.topic == "/biped_state":
-            states[stamp] = m.message
-        else:
-            views[m.topic].append((stamp, m.message))
+        views[m.topic].append((stamp, m.message))
     applied = held_torques(bag)
     order = sorted(states)
     held = {after: applied[before] for before, after in zip(order, order[1:], strict=False)

@@ -37,6 +37,7 @@ from uvg_ros.ros.bag import BIPED_METADATA, BagReader, BagWriter, recover
 REPO = Path(__file__).resolve().parents[1]
 BS, AE, GE, CR, SS = ("/biped_state", "/applied_effort", "/gait_events", "/cot_report",
                       "/sim_status")
+BB = "/biped_state_batch"
 JS = "/joint_states"
 
 
@@ -45,8 +46,9 @@ def _record(tmp: Path, domain: int) -> Path:
     _, q0, dq0, stance = compass_scenario()
     bag = tmp / "full.mcap"
     params = write_params(tmp / "run.yaml", COMPASS, q0, dq0, stance, bag,
-                          wait_for_subscribers=["/biped_state=3", *VIEWS, "/gait_events=2",
-                                                "/sim_status=1", "/clock=1"],
+                          wait_for_subscribers=["/biped_state=1", "/biped_state_batch=2",
+                                                *VIEWS, "/gait_events=2", "/sim_status=1",
+                                                "/clock=1"],
                           # the 3-step compass run takes well under 0.5 s of wall time
                           # now: periodic statuses every 0.1 s so the cuts below find one
                           status_period=0.1)
@@ -152,11 +154,39 @@ def test_the_full_recording_has_every_figure(capsys, full_bag):
 HELD_FIELDS = ("effort_name", "effort", "effort_stamp")
 
 
+def per_state_copy(bag: Path, out: Path, keep_batches: bool = False) -> Path:
+    """``bag`` as the recorder wrote it before the states came in batches: each state of
+    /biped_state_batch as a /biped_state message of its own (the batches too with
+    ``keep_batches``: a recorder asked for both)."""
+    from mcap_ros2._dynamic import serialize_dynamic
+
+    from uvg_ros.ros.bag import message_definition
+
+    kind = "uvg_ros_msgs/msg/BipedState"
+    encode = serialize_dynamic(kind, message_definition(kind))["uvg_ros_msgs/BipedState"]
+    fields = ("header", "seq", "stance_leg", "name", "position", "velocity", "effort_name",
+              "effort", "effort_stamp")
+    reader, writer = BagReader(bag), BagWriter(out)
+    for name, meta in reader.info.metadata.items():
+        writer.add_metadata(name, meta)
+    for m in reader.messages():
+        if m.topic != BB or keep_batches:
+            copy_message(reader, writer, m)
+        if m.topic == BB:
+            writer.add_topic(BS, kind)
+            for state in m.message.states:
+                writer.write(BS, encode({f: getattr(state, f) for f in fields}), m.log_time,
+                             m.publish_time)
+    writer.close()
+    return out
+
+
 def legacy_copy(bag: Path, out: Path, applied: bool = True) -> Path:
-    """``bag`` as the recorder wrote it before /biped_state carried the torques held: its
-    states in the older BipedState schema (no ``effort*`` fields), the torques held from
-    each state on as /applied_effort (an EffortCommand stamped with that state; none
-    with ``applied`` False, a recording that lacks the topic)."""
+    """``bag`` as the recorder wrote it before /biped_state carried the torques held (and
+    before the batches): its states as /biped_state messages in the older BipedState
+    schema (no ``effort*`` fields), the torques held from each state on as
+    /applied_effort (an EffortCommand stamped with that state; none with ``applied``
+    False, a recording that lacks the topic)."""
     from mcap_ros2._dynamic import serialize_dynamic
     from rclpy.serialization import serialize_message
     from uvg_ros_msgs.msg import EffortCommand
@@ -176,21 +206,21 @@ def legacy_copy(bag: Path, out: Path, applied: bool = True) -> Path:
     writer._schemas[kind] = writer._writer.register_schema(name=kind, encoding="ros2msg",
                                                            data=legacy.encode())
     for m in reader.messages():
-        if m.topic != BS:
+        if m.topic != BB:
             copy_message(reader, writer, m)
             continue
-        msg = m.message
-        writer.add_topic(BS, kind)
-        fields = {f: getattr(msg, f) for f in ("header", "seq", "stance_leg", "name",
-                                                "position", "velocity")}
-        writer.write(BS, encode(fields), m.log_time, m.publish_time, m.sequence)
-        if applied and len(msg.effort):
-            held = EffortCommand(name=list(msg.effort_name), effort=list(msg.effort),
-                                 controller="applied")
-            held.header.stamp.sec = msg.effort_stamp.sec
-            held.header.stamp.nanosec = msg.effort_stamp.nanosec
-            writer.add_topic(AE, "uvg_ros_msgs/msg/EffortCommand")
-            writer.write(AE, serialize_message(held), m.log_time, m.publish_time)
+        for msg in m.message.states:
+            writer.add_topic(BS, kind)
+            fields = {f: getattr(msg, f) for f in ("header", "seq", "stance_leg", "name",
+                                                    "position", "velocity")}
+            writer.write(BS, encode(fields), m.log_time, m.publish_time)
+            if applied and len(msg.effort):
+                held = EffortCommand(name=list(msg.effort_name), effort=list(msg.effort),
+                                     controller="applied")
+                held.header.stamp.sec = msg.effort_stamp.sec
+                held.header.stamp.nanosec = msg.effort_stamp.nanosec
+                writer.add_topic(AE, "uvg_ros_msgs/msg/EffortCommand")
+                writer.write(AE, serialize_message(held), m.log_time, m.publish_time)
     writer.close()
     return out
 
@@ -203,6 +233,26 @@ def test_an_older_recording_with_applied_effort_gives_the_same_figures(full_bag,
     assert old["missing_topics"] == [] and old["messages"][AE] > 0
     for figure in ("cot", "energy_j", "distance_m", "per_step", "torque_range_nm",
                    "monitor_max_abs_diff", "steps", "speed_mps"):
+        assert old[figure] == new[figure], figure
+
+
+ALL_FIGURES = ("cot", "energy_j", "distance_m", "per_step", "torque_range_nm",
+               "monitor_max_abs_diff", "steps", "speed_mps", "sim_time_s", "end_event")
+
+
+@pytest.mark.parametrize("keep_batches", [False, True])
+def test_states_one_per_message_give_the_same_figures_as_batches(full_bag, tmp_path,
+                                                                  keep_batches):
+    """A recording of /biped_state (before the batches, or a recorder asked for it) gives
+    the figures of the batches; with both, each state counts once (its stamp)."""
+    bag = per_state_copy(full_bag, tmp_path / "per_state.mcap", keep_batches)
+    info = BagReader(bag).info
+    assert info.counts[BS] == sum(len(m.message.states)
+                                  for m in BagReader(full_bag).messages([BB]))
+    assert (BB in info.counts) == keep_batches
+    new, old = analyze_mod.analyze(full_bag), analyze_mod.analyze(bag)
+    assert old["missing_topics"] == [] and new["missing_topics"] == []
+    for figure in ALL_FIGURES:
         assert old[figure] == new[figure], figure
 
 
@@ -242,7 +292,7 @@ def test_no_gait_events_makes_steps_unavailable(capsys, full_bag, tmp_path):
     assert code == 3 and "steps unavailable" in out and "0 steps" not in out
 
 
-@pytest.mark.parametrize("topic", [BS, GE, CR, SS])
+@pytest.mark.parametrize("topic", [BB, GE, CR, SS])
 def test_a_missing_topic_nulls_exactly_its_figures(capsys, full_bag, tmp_path, topic):
     full = analyze_mod.analyze(full_bag)
     bag = without(full_bag, topic, tmp_path / "partial.mcap")
@@ -251,8 +301,9 @@ def test_a_missing_topic_nulls_exactly_its_figures(capsys, full_bag, tmp_path, t
     assert err.count("\n") == 1 and err.startswith(f"uvg-ros: warning: {bag}: no {topic} ")
     r = json.loads(out)
     # The compass gait has no torso: its torso range is None in any bag, not unavailable.
+    key = BS if topic == BB else topic  # NEEDS names the states /biped_state
     expected = [f for f, needs in analyze_mod.NEEDS.items()
-                if topic in needs and f != "torso_range_deg"]
+                if key in needs and f != "torso_range_deg"]
     assert r["unavailable"] == expected and expected
     for figure in analyze_mod.NEEDS:
         if figure in expected:
@@ -351,7 +402,7 @@ def test_a_killed_recorders_bag_is_analysed_up_to_its_last_flush(capsys, full_ba
         counts[m.topic] = counts.get(m.topic, 0) + 1
     strikes = sum(1 for m in BagReader(bag).messages([GE]) if m.message.event == "heelstrike")
     # Half the run: its first step, a periodic status, no end (event, final status).
-    assert 0 < strikes < STEPS and set(counts) >= {BS, JS, GE, CR, SS}
+    assert 0 < strikes < STEPS and set(counts) >= {BB, JS, GE, CR, SS}
 
     code, out, err = _cli(capsys, bag, "--json")
     r = json.loads(out)

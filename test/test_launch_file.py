@@ -127,9 +127,10 @@ def test_the_launch_file_starts_the_launchers_nodes(launch_file, config, tmp_pat
         counts_ours = dict(e.split("=") for e in wait_ours)
         assert counts_ours == {t: str(int(n) + (t in SUBSCRIBES[LISTENER]))
                                for t, n in counts_launch.items()}
-        # Without the listener: controller, cot_monitor, recorder on /biped_state; the
-        # recorder alone on the standard views.
-        assert counts_launch["/biped_state"] == "3" and counts_launch["/sim_status"] == "1"
+        # Without the listener: the controller alone on /biped_state, cot_monitor and the
+        # recorder on its batches; the recorder alone on the standard views.
+        assert counts_launch["/biped_state"] == "1" and counts_launch["/sim_status"] == "1"
+        assert counts_launch["/biped_state_batch"] == "2"
         assert counts_launch["/joint_states"] == counts_launch["/base_pose"] == "1"
 
 

@@ -47,6 +47,7 @@ from graph_support import (
     compass_uvg,
     counters,
     held_torques,
+    recorded_states,
     write_params,
 )
 from uvg_ros_msgs.msg import BipedState
@@ -58,8 +59,8 @@ from uvg_ros.ros.nodes.controller_node import ControllerNode
 
 REPO = Path(__file__).resolve().parents[1]
 KNEED = REPO / "test" / "data" / "kneed_test.yaml"
-WAIT = ["/biped_state=3", *VIEWS, "/gait_events=2", "/sim_status=1", "/clock=1",
-        "/biped_markers=1"]
+WAIT = ["/biped_state=1", "/biped_state_batch=2", *VIEWS, "/gait_events=2", "/sim_status=1",
+        "/clock=1", "/biped_markers=1"]
 
 
 @pytest.fixture
@@ -91,14 +92,13 @@ def eq25_from_bag(model, bag: Path, hip_x0: float) -> tuple[float, float]:
     coordinate, so omega_i is that joint's velocity, read by name."""
     states, strikes = {}, []
     torques = {stamp: np.array(tau) for stamp, tau in held_torques(bag).items()}  # ns keys
-    for m in BagReader(bag).messages(["/biped_state", "/gait_events"]):
-        msg = m.message
-        stamp = msg.header.stamp.sec * 10**9 + msg.header.stamp.nanosec
-        if m.topic == "/biped_state":
-            velocity = dict(zip(msg.name, msg.velocity, strict=True))
-            states[stamp] = np.array([velocity[n] for n in MOTOR_NAMES])
-        elif msg.event == "heelstrike":
-            strikes.append(msg.hip_x)
+    for msg in recorded_states(bag):
+        velocity = dict(zip(msg.name, msg.velocity, strict=True))
+        states[msg.header.stamp.sec * 10**9 + msg.header.stamp.nanosec] = np.array(
+            [velocity[n] for n in MOTOR_NAMES])
+    for m in BagReader(bag).messages(["/gait_events"]):
+        if m.message.event == "heelstrike":
+            strikes.append(m.message.hip_x)
     stamps = sorted(torques)
     power = np.array([torques[s] * states[s] for s in stamps])
     t = np.array(stamps) * 1e-9
@@ -222,7 +222,7 @@ def test_lockstep_run_equals_library_and_bag_reads_back(graph, tmp_path):
     assert info.counts["/cot_report"] == STEPS
     # The standard views (/joint_states, /base_pose, /base_twist) mirror the states.
     assert check_views(model, bag, 0.01) == info.counts["/joint_states"] > 10
-    meta = info.channels["/biped_state"][1]
+    meta = info.channels["/biped_state_batch"][1]
     assert meta["topic_type_hash"].startswith("RIHS01_")
     assert "reliability: reliable" in meta["offered_qos_profiles"]
 
@@ -254,7 +254,8 @@ def test_killing_the_controller_ends_the_run_with_controller_timeout(graph, tmp_
     bag = tmp_path / "kill.mcap"
     params = write_params(tmp_path / "kill.yaml", COMPASS, q0, dq0, stance, bag, steps=0,
                           control_period=0.002, command_timeout=1.0,
-                          wait_for_subscribers=["/biped_state=2", *VIEWS, "/sim_status=1"])
+                          wait_for_subscribers=["/biped_state=1", "/biped_state_batch=1",
+                                                *VIEWS, "/sim_status=1"])
     graph.node("recorder", params)
     graph.start("controller", [str(REPO / "test" / "graph_support.py")], params)
     graph.node("biped_sim", params)
@@ -278,7 +279,8 @@ def test_bad_commands_are_rejected_and_big_ones_clamped(graph, tmp_path):
     bag = tmp_path / "bad.mcap"
     params = write_params(tmp_path / "bad.yaml", COMPASS, q0, dq0, stance, bag, steps=0,
                           max_time=0.1, torque_limits=[0.5, 0.5, 0.5, 0.5],
-                          wait_for_subscribers=["/biped_state=2", *VIEWS, "/sim_status=1"])
+                          wait_for_subscribers=["/biped_state=1", "/biped_state_batch=1",
+                                                *VIEWS, "/sim_status=1"])
     graph.env["UVG_TEST_BAD_COMMANDS"] = "1"
     graph.node("recorder", params)
     graph.start("controller", [str(REPO / "test" / "graph_support.py")], params)
@@ -300,8 +302,9 @@ def test_realtime_mode_paces_the_run_by_the_wall_clock(graph, tmp_path):
     model, q0, dq0, stance = compass_scenario()
     bag = tmp_path / "rt.mcap"
     params = write_params(tmp_path / "rt.yaml", COMPASS, q0, dq0, stance, bag, steps=1,
-                          mode="realtime", wait_for_subscribers=["/biped_state=2", *VIEWS,
-                                                                 "/sim_status=1"])
+                          mode="realtime", wait_for_subscribers=[
+                              "/biped_state=1", "/biped_state_batch=1", *VIEWS,
+                              "/sim_status=1"])
     graph.node("recorder", params)
     graph.start("controller", [str(REPO / "test" / "graph_support.py")], params)
     graph.node("biped_sim", params)

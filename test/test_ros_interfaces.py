@@ -16,6 +16,7 @@ import xml.etree.ElementTree as ET
 from rclpy.serialization import deserialize_message, serialize_message
 from uvg_ros_msgs.msg import (
     BipedState,
+    BipedStateBatch,
     ControllerDiagnostics,
     CotReport,
     EffortCommand,
@@ -63,6 +64,10 @@ def test_every_message_round_trips_through_cdr():
                   rejected_commands=2, missed_deadlines=1, detail="no command for 0.1 s"),
         BipedState(seq=2**40, stance_leg=BipedState.LEG_2, name=["hip_x", "hip_y", "torso"],
                    position=[0.5, 0.9, 0.1], velocity=[0.3, -0.1, 2.0]),
+        BipedStateBatch(first_seq=5, states=[
+            BipedState(seq=5 + i, stance_leg=BipedState.LEG_1, name=["hip_x"],
+                       position=[0.1 * i], velocity=[0.3], effort_name=["leg1_hip"],
+                       effort=[1.5 - i]) for i in range(3)]),
     ]
     for msg in samples:
         msg.header.stamp.sec = 12

@@ -129,12 +129,12 @@ def test_a_killed_recorders_bag_directory_opens_in_rosbags_and_recovers(tmp_path
 
 
 def published_counts(bag: Path) -> dict:
-    """What biped_sim published, from its log's final counts: /biped_state (first sends
-    and re-sends) and /joint_states (its views)."""
+    """What biped_sim published, from its log's final counts: /biped_state_batch (every
+    state once, in batches) and /joint_states (its views)."""
     sim_log = (bag.with_suffix(".logs") / "biped_sim.log").read_text()
-    counts = re.search(r"run ended: interrupted .*; states=(\d+) .*resends=(\d+) .*"
-                       r"views=(\d+)", sim_log)
-    return {"/biped_state": int(counts[1]) + int(counts[2]), "/joint_states": int(counts[3])}
+    counts = re.search(r"run ended: interrupted .*; states=\d+ .*views=(\d+) batches=(\d+)",
+                       sim_log)
+    return {"/biped_state_batch": int(counts[2]), "/joint_states": int(counts[1])}
 
 
 def rosbags_counts(path: Path, topics) -> dict:
@@ -154,7 +154,7 @@ def check_recovered_recording(tmp_path: Path, bag: Path):
     0.25 s, so what is lost is at most that, what DDS still held, and what the simulator
     sent before the launcher stopped it: at least 80 % of the states the simulator
     published (its log's final counts) are read (issue 14's goal), on /joint_states and
-    on /biped_state alike."""
+    on /biped_state_batch alike."""
     assert BagReader(bag).info.truncated
     published = published_counts(bag)
     out = tmp_path / "recovered.mcap"

@@ -54,5 +54,13 @@ def test_run_matches_library_walk(tmp_path, domain_id):
         pass
     counts = reader.info.counts
     assert counts["/joint_states"] == graph["joint_states_published"] > 0
-    assert counts["/biped_state"] == graph["biped_states_published"] > counts["/joint_states"]
+    # each state once in /biped_state_batch (first sends: the published count adds
+    # re-sends), in batches of config/uvg.yaml's state_batch (the default, 10), the last
+    # one shorter
+    states = sum(len(m.message.states) for m in reader.messages(["/biped_state_batch"]))
+    final = list(reader.messages(["/sim_status"]))[-1].message
+    assert f"; states={states} " in final.detail and states > counts["/joint_states"]
+    assert states <= graph["biped_states_published"]
+    assert counts["/biped_state_batch"] == graph["state_batches_published"] == -(-states // 10)
+    assert "/biped_state" not in counts  # the controller's alone: its batches are recorded
     assert counts["/gait_events"] == STEPS + 1

@@ -3,13 +3,17 @@
 ``analyze(path)`` reads the bag with ``uvg_ros.ros.bag.BagReader`` and recomputes, from
 the recorded messages alone:
 
-* steps and speed, from ``/gait_events`` and the first ``/biped_state``;
+* steps and speed, from ``/gait_events`` and the first state;
 * eq. 25 COT per step and in total, by running ``CotStream`` (the COT monitor's own
-  code) on ``/biped_state`` (states and the torques held, its ``effort``; in recordings
-  older than that field, ``/applied_effort``) and the heelstrikes, and the largest
+  code) on the states (and the torques held, their ``effort``; in recordings older than
+  that field, ``/applied_effort``) and the heelstrikes, and the largest
   difference to the monitor's recorded ``/cot_report`` figures;
 * the torso's angle range and each motor's torque range;
 * the final ``/sim_status`` and the recorder's counts.
+
+The states come from ``/biped_state_batch`` (what the recorder records by default) and
+from ``/biped_state`` (recordings made before the batches, or that asked for it): a
+state in both counts once (its stamp is its key).
 
 The biped design comes from the bag's ``uvg_ros_biped`` metadata (written by the
 recorder) or from ``biped=``. A bag cut short by a crash is analysed up to its last
@@ -54,9 +58,10 @@ PARTIAL = 3
 RECORDER_METADATA = "uvg_ros_recorder"
 
 _BS, _AE, _GE = topics.BIPED_STATE.name, topics.LEGACY_APPLIED_EFFORT, topics.GAIT_EVENTS.name
-_CR, _SS = topics.COT_REPORT.name, topics.SIM_STATUS.name
-#: The topics the analysis reads, and what each figure is computed from.
-TOPICS = (_BS, _AE, _GE, _CR, _SS)
+_CR, _SS, _BB = topics.COT_REPORT.name, topics.SIM_STATUS.name, topics.BIPED_STATE_BATCH.name
+#: The topics the analysis reads, and what each figure is computed from (_BS: the states,
+#: from /biped_state or /biped_state_batch).
+TOPICS = (_BS, _BB, _AE, _GE, _CR, _SS)
 NEEDS = {
     "status": (_SS,), "status_detail": (_SS,),
     "steps": (_GE,), "end_event": (_GE,),
@@ -78,8 +83,17 @@ def missing_topics(info, torques_in_states: bool = True) -> list[str]:
     topic /applied_effort counts only for a recording whose states do not carry them
     (``torques_in_states`` False: made before BipedState had ``effort``)."""
     recorded = info.metadata.get(RECORDER_METADATA, {})
-    needed = [t for t in TOPICS if t != _AE or not torques_in_states]
-    return [t for t in needed if not info.counts.get(t) and f"received {t}" not in recorded]
+
+    def present(topic):
+        return bool(info.counts.get(topic)) or f"received {topic}" in recorded
+
+    needed = [t for t in TOPICS if t != _BB and (t != _AE or not torques_in_states)]
+    missing = [t for t in needed if not present(t)]
+    if _BS in missing:  # the states: in batches, or named by the topic the stack records
+        missing[missing.index(_BS)] = _BB
+        if present(_BB):
+            missing.remove(_BB)
+    return missing
 
 
 def _ns(stamp) -> int:
@@ -139,12 +153,15 @@ def analyze(path, biped=None, window: tuple[int, int] | None = None) -> dict:
         if m.topic not in TOPICS:
             continue
         msg = m.message
-        if m.topic == _BS:
-            states.append((_ns(msg.header.stamp), list(msg.name), np.array(msg.position),
-                           np.array(msg.velocity), int(msg.stance_leg)))
-            torques_in_states = hasattr(msg, "effort")  # the bag's own message schema
-            if torques_in_states and len(msg.effort):  # held from the state before
-                efforts[_ns(msg.effort_stamp)] = _by_motor(msg.effort_name, msg.effort)
+        if m.topic in (_BS, _BB):
+            for state in msg.states if m.topic == _BB else (msg,):
+                states.append((_ns(state.header.stamp), list(state.name),
+                               np.array(state.position), np.array(state.velocity),
+                               int(state.stance_leg)))
+                torques_in_states = hasattr(state, "effort")  # the bag's own message schema
+                if torques_in_states and len(state.effort):  # held from the state before
+                    efforts[_ns(state.effort_stamp)] = _by_motor(state.effort_name,
+                                                                 state.effort)
         elif m.topic == _AE:
             efforts[_ns(msg.header.stamp)] = _by_motor(msg.name, msg.effort)
         elif m.topic == _GE:
@@ -224,7 +241,8 @@ def analyze(path, biped=None, window: tuple[int, int] | None = None) -> dict:
                             if model.has_torso and len(q) else None),
         "messages": dict(info.counts),
     }
-    unavailable = [f for f, needs in NEEDS.items() if set(needs) & set(missing)
+    lacking = {_BS if t == _BB else t for t in missing}  # NEEDS names the states _BS
+    unavailable = [f for f, needs in NEEDS.items() if set(needs) & lacking
                    and (f != "torso_range_deg" or model.has_torso)]
     for figure in unavailable:
         result[figure] = None

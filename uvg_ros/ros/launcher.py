@@ -426,7 +426,10 @@ class Launch:
         published = _detail_count(st.detail, "views") if final else None
         recorded = counts.get(topics.JOINT_STATES.name) if counts else None
         states = {"published": _published_states(st.detail) if final else None,
-                  "recorded": counts.get(topics.BIPED_STATE.name) if counts else None}
+                  "recorded": counts.get(topics.BIPED_STATE.name) if counts else None,
+                  "batches": _detail_count(st.detail, "batches") if final else None,
+                  "batches_recorded": (counts.get(topics.BIPED_STATE_BATCH.name)
+                                       if counts else None)}
         r = self.report
         lost = published - recorded if published is not None and recorded is not None else None
         problems = self._problems(outcome, status, codes, st, recorded, published, states)
@@ -452,6 +455,7 @@ class Launch:
             "joint_states_published": published,
             "joint_states_lost": lost,
             "biped_states_published": states["published"],
+            "state_batches_published": states["batches"],
             "exit_codes": codes,
             "controller": self.run_file.controller,
             "params": str(self.run_file.path),
@@ -486,7 +490,9 @@ class Launch:
             problems.append(f"biped_sim rejected {foreign} effort command(s) from publishers "
                             "that are not the run's controller")
         for what, got, sent in (("joint states", recorded, published),
-                                ("biped states", states["recorded"], states["published"])):
+                                ("biped states", states["recorded"], states["published"]),
+                                ("state batches", states["batches_recorded"],
+                                 states["batches"])):
             if got is None or sent is None or got == sent:
                 continue
             problems.append(f"{what} lost: {got} recorded of {sent} published"

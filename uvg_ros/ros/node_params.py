@@ -180,6 +180,9 @@ BIPED_SIM = (
           "of the state (/joint_states, /base_pose, /base_twist); 0 = with every state "
           "(/biped_state, the controllers' message, always comes with every state)",
           range=(0.0, 60.0)),
+    Param("state_batch", "int", 10, "states per /biped_state_batch message (the "
+          "bookkeeping's copy of every state: COT monitor, recorder); 1 = one message per "
+          "state; the last batch of a run may be shorter", range=(1, 10_000)),
     Param("status_period", "double", 0.5, "wall time (s) between SimStatus messages",
           range=(0.01, 3600.0)),
 )
@@ -256,7 +259,7 @@ RECORDER = (
     Param("bag_path", "string", "", "where to record: a bag directory (metadata.yaml and "
           "split .mcap files, as rosbag2 writes it), or one MCAP file when the name ends in "
           ".mcap; empty: the directory bags/run-<time> in the working directory"),
-    Param("topics", "string_array", [t.name for t in topics.ALL],
+    Param("topics", "string_array", [t.name for t in topics.ALL if t.recorded],
           "topics to record: '/name' (a topic of the stack) or '/name:pkg/msg/Type'"),
     Param("compression", "string", "zstd", "chunk compression",
           choices=("none", "lz4", "zstd")),

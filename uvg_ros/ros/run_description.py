@@ -50,9 +50,10 @@ ENDS_RUN = "biped_sim"
 #: The executable of the composed control loop (biped_sim + the controller).
 CONTROL_LOOP = "control_loop"
 #: biped_sim's topics, in the order of its ``wait_for_subscribers`` entries.
-SIM_TOPICS = tuple(t.name for t in (topics.BIPED_STATE, topics.JOINT_STATES,
-                                    topics.BASE_POSE, topics.BASE_TWIST, topics.GAIT_EVENTS,
-                                    topics.SIM_STATUS, topics.CLOCK, topics.MARKERS))
+SIM_TOPICS = tuple(t.name for t in (topics.BIPED_STATE, topics.BIPED_STATE_BATCH,
+                                    topics.JOINT_STATES, topics.BASE_POSE, topics.BASE_TWIST,
+                                    topics.GAIT_EVENTS, topics.SIM_STATUS, topics.CLOCK,
+                                    topics.MARKERS))
 #: Niceness of the nodes off the control loop (COT monitor, recorder, live view). They
 #: take every state too, and on a 2-core machine at 1 kHz the four processes want more
 #: than the cores have at times; the kernel then runs the simulator and the controller
@@ -67,7 +68,7 @@ SUBSCRIBES = {
     ENDS_RUN: (topics.EFFORT_COMMAND.name,),
     "uvg_controller": (topics.BIPED_STATE.name,),
     "nmpc_controller": (topics.BIPED_STATE.name,),
-    "cot_monitor": (topics.BIPED_STATE.name, topics.GAIT_EVENTS.name),
+    "cot_monitor": (topics.BIPED_STATE_BATCH.name, topics.GAIT_EVENTS.name),
     LISTENER: (topics.SIM_STATUS.name, topics.COT_REPORT.name, topics.GAIT_EVENTS.name),
     LIVE_VIEW: (topics.MARKERS.name, topics.JOINT_STATES.name, topics.BASE_POSE.name,
                 topics.COT_REPORT.name, topics.SIM_STATUS.name),

@@ -16,7 +16,12 @@ messages for tools (the reasons: ``docs/ros_graph.md``, "State messages"):
   (``hip_x, hip_y, leg1_hip, leg1_knee, leg2_hip, leg2_knee[, torso]``), ``position`` q
   (m, rad), ``velocity`` dq, ``stance_leg`` 1 or 2, ``seq`` the state's index.
   ``header.stamp``: simulation time of the state (ns), unique per state: the key a
-  controller echoes in ``EffortCommand.header.stamp``.
+  controller echoes in ``EffortCommand.header.stamp``. The controller alone reads it.
+* ``/biped_state_batch`` (``uvg_ros_msgs/BipedStateBatch``), the bookkeeping's: every
+  state of ``/biped_state`` once, in batches of ``state_batch`` states (and the rest at
+  the run's end), for the COT monitor, the recorder and tools. One message per batch
+  costs the simulator and each reader a tenth of one per state; recorded instead of
+  ``/biped_state``, it keeps every state at the control rate.
 * ``/joint_states`` (``sensor_msgs/JointState``), as a robot reports its joints: the four
   motor joints (``uvg_ros.model.names.MOTOR_NAMES``) and, on the active biped, the
   ``torso`` (:func:`joint_view`). A motor joint's position and velocity are the relative
@@ -64,6 +69,7 @@ class Topic:
     rate: str          # how often, in words
     depth: int = 1000  # keep-last depth: a reader starved ~1 s at 1 kHz (CI load) loses none
     latched: bool = False  # transient local
+    recorded: bool = True  # the recorder's default topics (/biped_state: its batches are)
 
     @property
     def package(self) -> str:
@@ -77,9 +83,13 @@ class Topic:
 #: How often the standard views of the state come (biped_sim's views_period).
 VIEWS_RATE = "every views_period s of sim time (100 Hz), after its /biped_state"
 BIPED_STATE = Topic("/biped_state", "uvg_ros_msgs/msg/BipedState", "biped_sim",
-                    "controller, cot_monitor", "one per control period (lockstep: per "
-                    "reply), with the torques held since the state before (after limits); the "
-                    "first re-sent until answered")
+                    "controller", "one per control period (lockstep: per reply), with the "
+                    "torques held since the state before (after limits); the first re-sent "
+                    "until answered", recorded=False)
+BIPED_STATE_BATCH = Topic("/biped_state_batch", "uvg_ros_msgs/msg/BipedStateBatch",
+                          "biped_sim", "cot_monitor",
+                          "every state_batch states (10: 100 Hz at 1 kHz) and at the run's "
+                          "end: each /biped_state once, in order")
 JOINT_STATES = Topic("/joint_states", "sensor_msgs/msg/JointState", "biped_sim",
                      "live_view, Foxglove / RViz", VIEWS_RATE)
 BASE_POSE = Topic("/base_pose", "geometry_msgs/msg/PoseStamped", "biped_sim",
@@ -105,8 +115,8 @@ COT_REPORT = Topic("/cot_report", "uvg_ros_msgs/msg/CotReport", "cot_monitor", "
 DIAGNOSTICS = Topic("/controller_diagnostics", "uvg_ros_msgs/msg/ControllerDiagnostics",
                     "controller", "-", "one per controller update")
 
-ALL = (BIPED_STATE, JOINT_STATES, BASE_POSE, BASE_TWIST, EFFORT_COMMAND, CLOCK, GAIT_EVENTS,
-       SIM_STATUS, MARKERS, COT_REPORT, DIAGNOSTICS)
+ALL = (BIPED_STATE, BIPED_STATE_BATCH, JOINT_STATES, BASE_POSE, BASE_TWIST, EFFORT_COMMAND,
+       CLOCK, GAIT_EVENTS, SIM_STATUS, MARKERS, COT_REPORT, DIAGNOSTICS)
 BY_NAME = {t.name: t for t in ALL}
 
 
@@ -116,7 +126,8 @@ def markdown_table() -> str:
             "| --- | --- | --- | --- | --- | --- |"]
     for t in ALL:
         qos = f"reliable, keep last {t.depth}" + (", transient local" if t.latched else "")
-        rows.append(f"| `{t.name}` | `{t.type}` | {t.publisher} | {t.subscribers}, recorder "
+        readers = f"{t.subscribers}, recorder" if t.recorded else t.subscribers
+        rows.append(f"| `{t.name}` | `{t.type}` | {t.publisher} | {readers} "
                     f"| {qos} | {t.rate} |")
     return "\n".join(rows)
 

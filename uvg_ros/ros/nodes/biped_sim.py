@@ -33,10 +33,14 @@ Modes (parameter ``mode``):
   ``reply_p50_us=``/``reply_p99_us=``. /clock is not published in realtime (the wall
   clock is the run's clock), and /biped_markers at ``marker_period`` as in lockstep.
 
-The hot path is one message each way per period: /biped_state out, the command
-back. The torques actually held ride in /biped_state (``effort``: from the previous state
-to this one) rather than in a message of their own, which cost the simulator, the COT
-monitor and the recorder one message each per period. The other messages of a period
+The hot path is one message each way per period: /biped_state out, to the controller
+alone, the command back. The torques actually held ride in /biped_state (``effort``: from
+the previous state to this one) rather than in a message of their own, which cost the
+simulator, the COT monitor and the recorder one message each per period. The COT
+monitor and the recorder take every state from ``/biped_state_batch`` instead: the
+states of ``state_batch`` periods in one message (and the rest at the run's end, before
+its end event), since each reader of a message costs the publisher and the reader a DDS
+send and take (docs/ros_graph.md, "Batched states"). The other messages of a period
 (the standard views /joint_states, /base_pose and /base_twist, /gait_events, /clock,
 markers) go out after the state,
 off the path the controller waits on; a re-sent state is /biped_state alone. The views
@@ -80,7 +84,7 @@ from rclpy.duration import Duration
 from rclpy.node import Node
 from rosgraph_msgs.msg import Clock
 from sensor_msgs.msg import JointState
-from uvg_ros_msgs.msg import BipedState, EffortCommand, GaitEvent, SimStatus
+from uvg_ros_msgs.msg import BipedState, BipedStateBatch, EffortCommand, GaitEvent, SimStatus
 from visualization_msgs.msg import Marker, MarkerArray
 
 import uvg_ros
@@ -272,6 +276,10 @@ class BipedSim(Node):
         self.spent = Spent()
 
         self.pub_state = publisher(self, BipedState, topics.BIPED_STATE)
+        # every state once more, in batches, for the bookkeeping (COT monitor, recorder)
+        self.pub_batch = publisher(self, BipedStateBatch, topics.BIPED_STATE_BATCH)
+        self.batch: list[BipedState] = []  # states sent since the last batch
+        self.batches_published = 0
         # views of the state for standard tools, every views_period
         self.pub_joints = publisher(self, JointState, topics.JOINT_STATES)
         self.pub_pose = publisher(self, PoseStamped, topics.BASE_POSE)
@@ -296,8 +304,8 @@ class BipedSim(Node):
 
     def parse_wait_for(self, entries) -> list:
         return common.parse_wait_for(NAME, entries, (
-            self.pub_state, self.pub_joints, self.pub_pose, self.pub_twist, self.pub_clock,
-            self.pub_events, self.pub_status, self.pub_markers))
+            self.pub_state, self.pub_batch, self.pub_joints, self.pub_pose, self.pub_twist,
+            self.pub_clock, self.pub_events, self.pub_status, self.pub_markers))
 
     # ------------------------------------------------------------------ publishing
     def state_message(self) -> BipedState:
@@ -353,6 +361,10 @@ class BipedSim(Node):
         self.sent_wall = self.last_send = time.monotonic()
         began = self.spent.add("publish_state", began)
         self.session.counters.states_published += 1
+        self.batch.append(msg)
+        if len(self.batch) >= self.values["state_batch"]:
+            self.publish_batch()
+            began = self.spent.add("batch", began)
         if self.session.state.t - self.last_views_t >= self.values["views_period"] - 1e-9:
             self.last_views_t = self.session.state.t
             self.publish_views(msg)
@@ -364,6 +376,17 @@ class BipedSim(Node):
             self.clocks_published += 1
         self.maybe_publish_markers(self.session.state)
         self.spent.add("clock_markers", began)
+
+    def publish_batch(self):
+        """The states sent since the last batch, as one /biped_state_batch (none: no
+        message)."""
+        if not self.batch:
+            return
+        msg = BipedStateBatch(first_seq=self.batch[0].seq, states=self.batch)
+        msg.header = self.batch[-1].header
+        self.pub_batch.publish(msg)
+        self.batch = []
+        self.batches_published += 1
 
     def maybe_publish_markers(self, state):
         period = self.values["marker_period"]
@@ -416,6 +439,7 @@ class BipedSim(Node):
                         + f" foreign_rejected={self.foreign_rejected}"
                         + f" clocks={self.clocks_published}"
                         + f" views={self.views_published}"
+                        + f" batches={self.batches_published}"
                         + (f" startup_ms={round(1e3 * self.startup_s)}"
                            if math.isfinite(self.startup_s) else "")
                         + self.realtime_detail())
@@ -475,6 +499,7 @@ class BipedSim(Node):
         if status is not None:
             s.end(status, detail)
         self.phase = "ended"
+        self.publish_batch()  # the last states, before the end event that closes the COT
         state = s.state
         kind = {DONE: GaitEvent.EVENT_DONE, CONTROLLER_TIMEOUT: GaitEvent.EVENT_TIMEOUT}.get(
             s.status, s.status)
@@ -485,7 +510,8 @@ class BipedSim(Node):
         self.exit_code = EXIT_OK if s.status in (DONE, INTERRUPTED) else EXIT_RUN_FAILED
         log = self.get_logger().info if self.exit_code == EXIT_OK else self.get_logger().error
         log(f"run ended: {s.status} ({s.detail}); {s.counters.detail()} "
-            f"views={self.views_published} rejected={s.counters.rejected} "
+            f"views={self.views_published} batches={self.batches_published} "
+            f"rejected={s.counters.rejected} "
             f"missed_deadlines={s.counters.missed_deadlines}"
             + self.realtime_detail())
         self.get_logger().info("time per period (us): "
@@ -612,8 +638,8 @@ class BipedSim(Node):
         # writer's heartbeat (every 0.1 s with rosenv's Fast DDS profile, every 3 s by
         # Fast DDS's default, which a node started without that profile still has).
         deadline = time.monotonic() + ACK_WAIT_S
-        for pub in (self.pub_status, self.pub_joints, self.pub_pose, self.pub_twist,
-                    self.pub_state, self.pub_events, self.pub_markers,
+        for pub in (self.pub_status, self.pub_batch, self.pub_joints, self.pub_pose,
+                    self.pub_twist, self.pub_state, self.pub_events, self.pub_markers,
                     self.pub_clock):
             left = deadline - time.monotonic()
             if left <= 0:

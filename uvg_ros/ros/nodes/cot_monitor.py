@@ -1,8 +1,9 @@
 """cot_monitor: eq. 25 cost of transport online, per step and cumulative.
 
 Feeds ``uvg_ros.metrics.cot_stream.CotStream`` (the library's ``CotAccumulator`` underneath)
-with ``/biped_state`` (rates, hip position, stance leg, and the torques the simulator held
-over the period that led to the state) and ``/gait_events`` (heelstrikes), and publishes a
+with every state of ``/biped_state_batch`` (rates, hip position, stance leg, and the torques
+the simulator held over the period that led to the state; the batches of ``/biped_state``
+spare the control loop a reader) and ``/gait_events`` (heelstrikes), and publishes a
 ``/cot_report`` for every completed step (latched: the last report waits for late
 subscribers). The offline analysis of a bag runs the same stream on the same messages,
 so both give the same figures.
@@ -16,7 +17,7 @@ from __future__ import annotations
 
 from rclpy.duration import Duration
 from rclpy.node import Node
-from uvg_ros_msgs.msg import BipedState, CotReport, GaitEvent, SimStatus
+from uvg_ros_msgs.msg import BipedState, BipedStateBatch, CotReport, GaitEvent, SimStatus
 
 from uvg_ros.errors import UvgError
 from uvg_ros.metrics.cot_stream import CotStream
@@ -28,8 +29,9 @@ from uvg_ros.ros.nodes import common
 from uvg_ros.ros.nodes.common import EXIT_OK, StateReader, declare, from_time, qos, to_time
 from uvg_ros.sim.session import CommandRejected, check_command
 
-#: The monitor must see every state and torque of a run (1 kHz); a deep reader queue
-#: rides out a slow moment of this Python process instead of dropping samples.
+#: The monitor must see every state and torque of a run; a deep reader queue rides out a
+#: slow moment of this Python process instead of dropping samples (10000 batches: 1000 s
+#: of a 1 kHz run in batches of 10).
 MONITOR_DEPTH = 10000
 
 NAME = "cot_monitor"
@@ -48,12 +50,16 @@ class CotMonitor(Node):
         self.rejected = 0  # malformed inputs ignored
         self.pub = self.create_publisher(CotReport, topics.COT_REPORT.name,
                                          qos(topics.COT_REPORT))
-        self.create_subscription(BipedState, topics.BIPED_STATE.name, self.on_state,
-                                 qos(topics.BIPED_STATE, MONITOR_DEPTH))
+        self.create_subscription(BipedStateBatch, topics.BIPED_STATE_BATCH.name,
+                                 self.on_batch, qos(topics.BIPED_STATE_BATCH, MONITOR_DEPTH))
         self.create_subscription(GaitEvent, topics.GAIT_EVENTS.name, self.on_gait_event,
                                  qos(topics.GAIT_EVENTS, MONITOR_DEPTH))
         self.create_subscription(SimStatus, topics.SIM_STATUS.name, self.on_sim_status,
                                  qos(topics.SIM_STATUS))
+
+    def on_batch(self, msg: BipedStateBatch):
+        for state in msg.states:
+            self.on_state(state)
 
     def on_state(self, msg: BipedState):
         try:
