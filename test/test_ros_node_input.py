@@ -22,6 +22,7 @@ from graph_support import COMPASS, PERIOD, Graph, StandInController, compass_sce
 from uvg_ros_msgs.msg import BipedState, GaitEvent
 
 from uvg_ros.model.names import MOTOR_NAMES, coordinate_names
+from uvg_ros.ros.nodes import recorder
 from uvg_ros.ros.nodes.cot_monitor import CotMonitor
 
 
@@ -223,3 +224,41 @@ def test_the_simulator_without_its_subscribers_ends_in_controller_timeout(tmp_pa
     log = _simulator_alone(tmp_path, domain_id, wait_for_subscribers=["/biped_state=1"])
     assert "run ended: controller_timeout (subscribers not there within 1 s)" in log, log
     assert "starting the run" not in log and "states=0 applied=0" in log
+
+
+# ------------------------------------------------------------------ the recorder's stop
+class FakeClock:
+    """A wall clock that a spin of ``t`` s advances by ``t`` (no real waiting)."""
+
+    def __init__(self):
+        self.now = 0.0
+
+    def __call__(self):
+        return self.now
+
+
+@pytest.mark.parametrize(("alive", "quiet"), [(1, recorder.QUIET_S), (0, recorder.QUIET_ALONE_S)])
+def test_the_recorder_takes_its_queue_until_a_quiet_spell(alive, quiet):
+    """Messages keep coming for 0.5 s after the stop; then it waits QUIET_S while a
+    publisher is left, QUIET_ALONE_S once none is (they are gone: all they sent is here)."""
+    clock, received = FakeClock(), [0]
+
+    def spin(timeout):
+        clock.now += timeout
+        if clock.now <= 0.5 + 1e-9:
+            received[0] += 3
+
+    took = recorder.drain(spin, lambda: received[0], lambda: alive, clock)
+    assert received[0] == 30  # every message of the first 0.5 s taken
+    assert took == pytest.approx(0.5 + quiet, abs=0.051)  # to the spin's 0.05 s
+
+
+def test_the_recorder_stops_taking_after_drain_max_s():
+    clock = FakeClock()
+
+    def spin(timeout):  # a publisher that never stops
+        clock.now += timeout
+
+    count = iter(range(10**6))
+    took = recorder.drain(spin, lambda: next(count), lambda: 1, clock)
+    assert took == pytest.approx(recorder.DRAIN_MAX_S, abs=0.051)

@@ -304,7 +304,8 @@ class Launch:
                     listener.spin_until(self._report_complete, 3.0)
                 codes = {"biped_sim": sim_code,
                          **self.stop(*(n for n in names if n not in ("biped_sim", "recorder")))}
-                listener.spin_until(lambda: False, 0.2)
+                # the recorder last: it takes what is queued until a quiet spell, short
+                # once the publishers are gone (recorder.drain)
                 codes.update(self.stop("recorder"))
             finally:
                 self.stop(*self.procs)

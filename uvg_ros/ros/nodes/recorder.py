@@ -40,6 +40,28 @@ from uvg_ros.ros.topics import Topic
 NAME = "recorder"
 #: Interval of the flush that closes the open chunk, wall s: what a SIGKILL can lose.
 FLUSH_S = 0.25
+#: At a stop, the recorder takes what is still queued until this long (wall s) brings
+#: nothing new: 1 s while a publisher of its topics is still there (0.15 s lost the tail
+#: of a run whose recorder a loaded machine had left behind), QUIET_ALONE_S once none is
+#: (what they sent is then all in this process: nothing more can come), DRAIN_MAX_S in
+#: all (within the launcher's 20 s grace).
+QUIET_S, QUIET_ALONE_S, DRAIN_MAX_S = 1.0, 0.2, 15.0
+
+
+def drain(spin, received, publishers_left, clock=time.monotonic) -> float:
+    """Call ``spin(0.05)`` until nothing new came (``received()``: the count so far) for
+    QUIET_S, or QUIET_ALONE_S while ``publishers_left()`` is 0, or for DRAIN_MAX_S in
+    all; the wall time it took."""
+    start = clock()
+    quiet_since, count = start, received()
+    while clock() - start < DRAIN_MAX_S:
+        spin(0.05)
+        now = clock()
+        if received() != count:
+            quiet_since, count = now, received()
+        elif now - quiet_since >= (QUIET_S if publishers_left() else QUIET_ALONE_S):
+            break
+    return clock() - start
 
 
 def parse_topic(entry: str) -> Topic:
@@ -130,16 +152,13 @@ class Recorder(Node):
                           info.get("publication_sequence_number") or 0)
         self.received[topic.name] += 1
 
+    def publishers_left(self) -> int:
+        """Publishers on the graph of the topics recorded (this node publishes none)."""
+        return sum(self.count_publishers(t.name) for t in self.topics)
+
     def close(self, reason: str, spin=None):
-        # Take what is still queued: spin until 1 s of rounds brings nothing new (<= 15 s,
-        # within the launcher's 20 s grace). 0.15 s of quiet lost the tail of a run whose
-        # recorder a loaded machine had left behind.
-        if spin is not None:
-            deadline, quiet = time.monotonic() + 15.0, 0
-            while quiet < 20 and time.monotonic() < deadline:
-                before = sum(self.received.values())
-                spin(0.05)
-                quiet = quiet + 1 if sum(self.received.values()) == before else 0
+        if spin is not None:  # take what is still queued (``drain``)
+            drain(spin, lambda: sum(self.received.values()), self.publishers_left)
         counts = {name: n for name, n in self.received.items()}
         self.writer.add_metadata("uvg_ros_recorder", {
             **{f"received {name}": n for name, n in counts.items()},
