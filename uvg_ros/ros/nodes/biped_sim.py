@@ -637,10 +637,13 @@ class BipedSim(Node):
         # acknowledgements, within a bounded moment, the status first: readers answer a
         # writer's heartbeat (every 0.1 s with rosenv's Fast DDS profile, every 3 s by
         # Fast DDS's default, which a node started without that profile still has).
+        # Not /biped_state: its one reader is the controller, which needs no state after
+        # the run's end, and a killed controller would hold this wait to ACK_WAIT_S
+        # (its reader lives on in the graph until its lease expires); the recorder and
+        # the monitor have every state in /biped_state_batch.
         deadline = time.monotonic() + ACK_WAIT_S
         for pub in (self.pub_status, self.pub_batch, self.pub_joints, self.pub_pose,
-                    self.pub_twist, self.pub_state, self.pub_events, self.pub_markers,
-                    self.pub_clock):
+                    self.pub_twist, self.pub_events, self.pub_markers, self.pub_clock):
             left = deadline - time.monotonic()
             if left <= 0:
                 break
