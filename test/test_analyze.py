@@ -301,9 +301,8 @@ def test_a_missing_topic_nulls_exactly_its_figures(capsys, full_bag, tmp_path, t
     assert err.count("\n") == 1 and err.startswith(f"uvg-ros: warning: {bag}: no {topic} ")
     r = json.loads(out)
     # The compass gait has no torso: its torso range is None in any bag, not unavailable.
-    key = BS if topic == BB else topic  # NEEDS names the states /biped_state
     expected = [f for f, needs in analyze_mod.NEEDS.items()
-                if key in needs and f != "torso_range_deg"]
+                if topic in needs and f != "torso_range_deg"]
     assert r["unavailable"] == expected and expected
     for figure in analyze_mod.NEEDS:
         if figure in expected:

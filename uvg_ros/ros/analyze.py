@@ -59,22 +59,22 @@ RECORDER_METADATA = "uvg_ros_recorder"
 
 _BS, _AE, _GE = topics.BIPED_STATE.name, topics.LEGACY_APPLIED_EFFORT, topics.GAIT_EVENTS.name
 _CR, _SS, _BB = topics.COT_REPORT.name, topics.SIM_STATUS.name, topics.BIPED_STATE_BATCH.name
-#: The topics the analysis reads, and what each figure is computed from (_BS: the states,
-#: from /biped_state or /biped_state_batch).
+#: The topics the analysis reads, and what each figure is computed from (_BB: the states,
+#: from /biped_state_batch or, in older recordings, /biped_state).
 TOPICS = (_BS, _BB, _AE, _GE, _CR, _SS)
 NEEDS = {
     "status": (_SS,), "status_detail": (_SS,),
     "steps": (_GE,), "end_event": (_GE,),
-    "sim_time_s": (_BS,),
-    "speed_mps": (_BS, _GE),
+    "sim_time_s": (_BB,),
+    "speed_mps": (_BB, _GE),
     # COT needs the state (power, hip x), the torques and the heelstrikes that close steps.
-    "cot": (_BS, _AE, _GE), "energy_j": (_BS, _AE, _GE), "distance_m": (_BS, _AE, _GE),
-    "per_step": (_BS, _AE, _GE),
+    "cot": (_BB, _AE, _GE), "energy_j": (_BB, _AE, _GE), "distance_m": (_BB, _AE, _GE),
+    "per_step": (_BB, _AE, _GE),
     "monitor_cot": (_CR,),
-    "monitor_max_abs_diff": (_CR, _BS, _AE, _GE),
+    "monitor_max_abs_diff": (_CR, _BB, _AE, _GE),
     # Torques are taken at the recorded states (the power plot pairs them with rates).
-    "torque_range_nm": (_AE, _BS),
-    "torso_range_deg": (_BS,),
+    "torque_range_nm": (_AE, _BB),
+    "torso_range_deg": (_BB,),
 }
 
 
@@ -87,13 +87,10 @@ def missing_topics(info, torques_in_states: bool = True) -> list[str]:
     def present(topic):
         return bool(info.counts.get(topic)) or f"received {topic}" in recorded
 
-    needed = [t for t in TOPICS if t != _BB and (t != _AE or not torques_in_states)]
-    missing = [t for t in needed if not present(t)]
-    if _BS in missing:  # the states: in batches, or named by the topic the stack records
-        missing[missing.index(_BS)] = _BB
-        if present(_BB):
-            missing.remove(_BB)
-    return missing
+    # The states: in either topic; named, when neither has them, by the one the stack records.
+    missing = [] if present(_BS) or present(_BB) else [_BB]
+    others = [t for t in TOPICS if t not in (_BS, _BB) and (t != _AE or not torques_in_states)]
+    return missing + [t for t in others if not present(t)]
 
 
 def _ns(stamp) -> int:
@@ -241,8 +238,7 @@ def analyze(path, biped=None, window: tuple[int, int] | None = None) -> dict:
                             if model.has_torso and len(q) else None),
         "messages": dict(info.counts),
     }
-    lacking = {_BS if t == _BB else t for t in missing}  # NEEDS names the states _BS
-    unavailable = [f for f, needs in NEEDS.items() if set(needs) & lacking
+    unavailable = [f for f, needs in NEEDS.items() if set(needs) & set(missing)
                    and (f != "torso_range_deg" or model.has_torso)]
     for figure in unavailable:
         result[figure] = None
