@@ -12,8 +12,10 @@ For each layout (``separate``: simulator and controller in a process each, as de
    simulator uses (``nodes.common.TickSchedule``, a steady-clock timer), an echo node
    answers each with an EffortCommand like the controller's; the same deadline rule
    as biped_sim (the reply to a ping must be in when the next tick runs), the same
-   QoS and executor, in the same process layout. Nothing else runs: that is the floor
-   of Python nodes over Fast DDS on this machine at that moment.
+   QoS, executor and scheduling (SCHED_FIFO at the file's biped_sim
+   ``realtime_priority``, as the stack's loop gets it), in the same process layout.
+   Nothing else runs: that is the floor of Python nodes over Fast DDS on this machine
+   at that moment.
 2. The stack: ``uvg-ros run --mode realtime`` of the parameter file at that rate for
    ``--steps`` steps (simulator, controller, COT monitor, recorder), its missed
    deadlines, overruns and tick jitter from the run's JSON, and where biped_sim's time
@@ -229,7 +231,7 @@ def role_main(args) -> int:
     import rclpy
     from rclpy.executors import ExternalShutdownException
 
-    from uvg_ros.ros.nodes.common import make_executor
+    from uvg_ros.ros.nodes.common import apply_realtime_priority, make_executor
 
     rclpy.init()
     nodes = []
@@ -240,6 +242,8 @@ def role_main(args) -> int:
         nodes.append(_echo_node(None))
     if args.role.startswith("listen-"):
         nodes.append(_listener_node(None, args.role.removeprefix("listen-")))
+    if args.role in ("ping", "echo", "both"):  # the loop's processes, as the stack's
+        apply_realtime_priority(args.priority, lambda line: print(line, file=sys.stderr))
     executor = make_executor(args.executor)
     for node in nodes:
         executor.add_node(node)
@@ -257,15 +261,17 @@ def role_main(args) -> int:
 
 
 def ping_pong(env: dict, layout: str, period: float, ticks: int, names: list[str],
-              executor: str, lockstep: bool = False, listeners: bool = False) -> dict:
+              executor: str, lockstep: bool = False, listeners: bool = False,
+              priority: int = 0) -> dict:
     """Run the bare ping-pong in ``layout`` and return the pinger's figures;
     ``listeners``: with two passive readers in processes of their own, niced like the
     stack's bookkeeping (run_description.BOOKKEEPING_NICE): the recorder's and the COT
-    monitor's share of the layout, without their work."""
+    monitor's share of the layout, without their work; ``priority``: the pinger and
+    the echo under SCHED_FIFO at it, as the stack's loop (its realtime_priority)."""
     from uvg_ros.ros.run_description import BOOKKEEPING_NICE
 
     base = [sys.executable, __file__, "--period", str(period), "--ticks", str(ticks),
-            "--names", ",".join(names), "--executor", executor,
+            "--names", ",".join(names), "--executor", executor, "--priority", str(priority),
             "--readers", str(2 if listeners else 0)] + (["--lockstep"] if lockstep else [])
     echo = None
     # (stderr too: a reader still starting when the pinger is done is stopped mid-import)
@@ -353,6 +359,13 @@ def state_names(params: Path) -> list[str]:
     return list(coordinate_names(model.n))
 
 
+def realtime_priority(params: Path) -> int:
+    """biped_sim's realtime_priority in the file (its SCHED_FIFO priority in realtime)."""
+    from uvg_ros.ros.run_description import describe_run
+
+    return int(describe_run(params).run_file.values["biped_sim"]["realtime_priority"])
+
+
 def pct(x: float) -> str:
     return f"{100 * x:.2f} %"
 
@@ -376,6 +389,7 @@ def main(argv=None) -> int:
     parser.add_argument("--names", help=argparse.SUPPRESS)
     parser.add_argument("--lockstep", action="store_true", help=argparse.SUPPRESS)
     parser.add_argument("--readers", type=int, default=0, help=argparse.SUPPRESS)
+    parser.add_argument("--priority", type=int, default=0, help=argparse.SUPPRESS)
     args = parser.parse_args(argv)
     if args.role:
         return role_main(args)
@@ -385,14 +399,19 @@ def main(argv=None) -> int:
     env = rosenv.ros_environment(domain_id=domain)
     env["PYTHONPATH"] = os.pathsep.join([str(REPO), env.get("PYTHONPATH", "")])
     names = state_names(args.params)
-    results: dict = {"realtime": [], "executor": args.executor}
+    priority = realtime_priority(args.params)
+    results: dict = {"realtime": [], "executor": args.executor, "realtime_priority": priority}
+    print(f"realtime cases: simulator and controller (and the ping-pong's pinger and echo) "
+          f"at SCHED_FIFO priority {priority} (the file's realtime_priority; 0: none)",
+          flush=True)
     with tempfile.TemporaryDirectory() as tmp_name:
         tmp = Path(tmp_name)
         if not args.skip_realtime:
             for layout in args.layouts:
                 for rate in args.rates:
                     period = 1.0 / rate
-                    bare = ping_pong(env, layout, period, args.ticks, names, args.executor)
+                    bare = ping_pong(env, layout, period, args.ticks, names, args.executor,
+                                     priority=priority)
                     run = stack(env, run_params(args.params, tmp, rate, args.executor), tmp,
                                 "realtime", layout, args.steps)
                     due = max(run.get("deadlines") or 0, 1)
@@ -401,7 +420,7 @@ def main(argv=None) -> int:
                     row = {"layout": layout, "rate_hz": rate, "ping_pong": bare,
                            "stack": {k: run.get(k) for k in (
                                "status", "problems", "detail", "steps", "cot",
-                               "missed_deadlines",
+                               "missed_deadlines", "realtime_priority", "node_priorities",
                                "deadlines", "overruns", "late_replies",
                                "tick_jitter_p50_s", "tick_jitter_p99_s",
                                "reply_latency_p50_s", "reply_latency_p99_s",

@@ -15,6 +15,8 @@
 biped_sim:
   ros__parameters:
     mode: lockstep          # or realtime (uvg-ros run --mode realtime)
+    realtime_priority: 50   # SCHED_FIFO priority in realtime mode (0: normal scheduler;
+                            # a warning if the system refuses it)
     control_period: 0.001   # s: states at 1 kHz; the NMPC solves every Ts and holds
     clock_period: 0.01      # s simulated between /clock messages (lockstep; 100 Hz)
     slope_deg: 0.0
@@ -28,6 +30,7 @@ biped_sim:
 
 nmpc_controller:
   ros__parameters:
+    realtime_priority: 50   # SCHED_FIFO priority, as biped_sim's (uvg-ros run: 0 in lockstep)
     # Besides the two files and diagnostics_every, the fields of NmpcSettings
     # (uvg_ros.control.nmpc), at their defaults; `ros2 param describe` gives each.
     # Relative paths: this file's directory, the working directory, then share config/.

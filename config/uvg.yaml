@@ -25,6 +25,8 @@
 biped_sim:
   ros__parameters:
     mode: lockstep          # or realtime (uvg-ros run --mode realtime)
+    realtime_priority: 50   # SCHED_FIFO priority in realtime mode (0: normal scheduler;
+                            # a warning if the system refuses it)
     control_period: 0.001   # s: 1 kHz zero-order hold
     slope_deg: 0.0          # level ground
     steps: 10               # heelstrikes, then the run is done (0: until a failure)
@@ -43,6 +45,7 @@ biped_sim:
 
 uvg_controller:
   ros__parameters:
+    realtime_priority: 50   # SCHED_FIFO priority, as biped_sim's (uvg-ros run: 0 in lockstep)
     diagnostics_every: 10   # ControllerDiagnostics every 10th update (closed form: the
                             # solve time is all they say; one per period costs a message)
     # Torso damping (UvgSettings.torso_damping, N m s/rad): each hip motor adds

@@ -19,7 +19,7 @@ from graph_support import held_torques
 
 from uvg_ros.ros import rosenv
 from uvg_ros.ros.nodes import biped_sim
-from uvg_ros.ros.nodes.common import TickSchedule
+from uvg_ros.ros.nodes.common import TickSchedule, apply_realtime_priority
 from uvg_ros.ros.run_description import CONTROL_LOOP, describe_run
 
 REPO = Path(__file__).resolve().parents[1]
@@ -79,7 +79,48 @@ def test_compose_puts_the_controller_in_biped_sims_process(tmp_path):
     assert not describe_run(in_file, compose=False).composed
 
 
+def test_the_controller_gets_its_realtime_priority_in_realtime_mode_only():
+    """config/uvg.yaml asks SCHED_FIFO 50 of biped_sim and the controller; in lockstep the
+    run sets the controller's to 0 (biped_sim ignores its own there)."""
+    def priority(run):
+        controller = run.node("uvg_controller")
+        argv = controller.argv()
+        value = controller.overrides.get("realtime_priority")
+        if value is not None:
+            assert f"uvg_controller:realtime_priority:={value}" in argv
+        return value
+
+    assert priority(describe_run(UVG)) == 0                    # the file's mode: lockstep
+    assert priority(describe_run(UVG, mode="realtime")) is None  # the file's 50 stays
+    assert priority(describe_run(UVG, mode="lockstep", compose=True)) == 0
+    values = describe_run(UVG, mode="realtime").run_file.values
+    assert values["uvg_controller"]["realtime_priority"] == 50
+    assert values["biped_sim"]["realtime_priority"] == 50
+
+
 # --------------------------------------------------------------------------- pieces
+def test_realtime_priority_goes_to_every_thread_or_warns_once():
+    calls, warnings = [], []
+
+    def setter(tid, policy, param):
+        if tid == 13:
+            raise ProcessLookupError(3, "No such process")  # ended since the listing
+        calls.append((tid, policy, param.sched_priority))
+
+    assert not apply_realtime_priority(0, warnings.append, [11], setter)
+    assert calls == [] and warnings == []
+    assert apply_realtime_priority(50, warnings.append, [11, 13, 12], setter)
+    assert calls == [(11, os.SCHED_FIFO, 50), (12, os.SCHED_FIFO, 50)] and warnings == []
+
+    def refuse(tid, policy, param):
+        raise PermissionError(1, "Operation not permitted")
+
+    assert not apply_realtime_priority(50, warnings.append, [11, 12], refuse)
+    assert warnings == ["realtime_priority 50 not applied (Operation not permitted): "
+                        "running at the normal scheduler; SCHED_FIFO needs CAP_SYS_NICE "
+                        "or an rtprio limit (limits.conf)"]
+
+
 def test_tick_schedule_counts_skipped_periods_and_lateness():
     schedule = TickSchedule(0.01)
     schedule.start(now=100.0)
@@ -114,6 +155,14 @@ def test_start_state_comes_from_the_cache(tmp_path, monkeypatch):
 
 
 # --------------------------------------------------------------------------- runs
+def fifo_allowed() -> bool:
+    """Whether a process here may put itself under SCHED_FIFO (root, CAP_SYS_NICE or an
+    rtprio limit)."""
+    return subprocess.run([sys.executable, "-c", "import os; os.sched_setscheduler("
+                           "0, os.SCHED_FIFO, os.sched_param(1))"],
+                          capture_output=True).returncode == 0
+
+
 def uvg_ros_run(params: Path, bag: Path, domain_id: int, *options) -> dict:
     env = rosenv.ros_environment()
     env["ROS_DOMAIN_ID"] = str(domain_id)
@@ -154,6 +203,13 @@ def test_realtime_runs(tmp_path, domain_id):
     assert lockstep["missed_deadlines"] == lockstep["deadlines"] == lockstep["overruns"] == 0
     assert lockstep["tick_jitter_p50_s"] is None and lockstep["reply_latency_p50_s"] is None
     assert 0.0 < lockstep["startup_s"] < lockstep["wall_time_s"]
+
+    # SCHED_FIFO 50 (config/uvg.yaml) for the loop in realtime only, where it is allowed
+    assert lockstep["realtime_priority"] == composed["realtime_priority"] == 0
+    assert lockstep["node_priorities"] == {"recorder": 0, "cot_monitor": 0,
+                                           "uvg_controller": 0}
+    assert realtime["realtime_priority"] == (50 if fifo_allowed() else 0)
+    assert realtime["node_priorities"] == {"recorder": 0, "cot_monitor": 0}
 
     assert realtime["status"] == "done" and realtime["steps"] == 3
     assert realtime["cot"] == pytest.approx(lockstep["cot"], rel=0.01)

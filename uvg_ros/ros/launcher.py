@@ -228,6 +228,7 @@ class Launch:
         self.progress = None          # callable(line) for biped_sim's start-up log lines
         self._progress_at = 0         # bytes of its log shown so far
         self.run_started = False      # biped_sim logged "starting the run"
+        self.priorities: dict = {}    # node: SCHED_FIFO priority at the run's end
         self.walk: progress.Progress | None = None  # the walk's progress, once it runs
         self._walk_stack = ExitStack()
 
@@ -299,6 +300,8 @@ class Launch:
                     self._end_walk()
                 self._check_graph(listener, final=True)
                 sim_code = self.stop("biped_sim")["biped_sim"]
+                self.priorities = {n: fifo_priority(proc.pid) for n, proc in self.procs.items()
+                                   if n != "biped_sim" and proc.poll() is None}
                 listener.spin_until(self._final_status, 2.0)
                 if self._expect_report() and not self.stop_signal:
                     listener.spin_until(self._report_complete, 3.0)
@@ -449,6 +452,8 @@ class Launch:
             **_realtime_figures(self.run_file.values["biped_sim"]["mode"],
                                 st.detail if st is not None else ""),
             "layout": "composed" if self.description.composed else "separate",
+            # the other processes' SCHED_FIFO priorities, read at the run's end (0: none)
+            "node_priorities": self.priorities,
             "startup_s": _startup(st.detail if st is not None else ""),
             "bag": str(self.bag) if self.bag.exists() else None,
             "logs": str(self.logs),
@@ -558,7 +563,20 @@ def _realtime_figures(mode: str, detail: str) -> dict:
             "tick_jitter_p50_s": seconds("jitter_p50_us"),
             "tick_jitter_p99_s": seconds("jitter_p99_us"),
             "reply_latency_p50_s": seconds("reply_p50_us"),
-            "reply_latency_p99_s": seconds("reply_p99_us")}
+            "reply_latency_p99_s": seconds("reply_p99_us"),
+            # SCHED_FIFO priority biped_sim's process got (0: the normal scheduler)
+            "realtime_priority": _detail_count(detail, "priority") or 0}
+
+
+def fifo_priority(pid: int) -> int | None:
+    """The SCHED_FIFO priority of process ``pid``'s main thread (0: another policy;
+    None: the process is gone or this system cannot tell)."""
+    try:
+        if os.sched_getscheduler(pid) != os.SCHED_FIFO:
+            return 0
+        return os.sched_getparam(pid).sched_priority
+    except (OSError, AttributeError):
+        return None
 
 
 def _speed(report, periods: dict) -> float:

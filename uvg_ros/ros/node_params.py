@@ -127,6 +127,15 @@ EXECUTOR = Param("executor", "string", DEFAULT_EXECUTOR,
                  "rclpy executor of the node's process: events (EventsExecutor, dispatch in "
                  "C++) or single_threaded (SingleThreadedExecutor)", choices=EXECUTORS)
 
+#: SCHED_FIFO for the control loop's processes (``nodes.common.apply_realtime_priority``).
+REALTIME_PRIORITY = Param(
+    "realtime_priority", "int", 0, "SCHED_FIFO priority (1-99) of every thread of this "
+    "node's process (Linux; it needs CAP_SYS_NICE or an rtprio limit, else a warning and "
+    "the normal scheduler); 0 = the normal scheduler. biped_sim applies it in realtime "
+    "mode only, and uvg-ros run sets the controller's to 0 in lockstep (no deadline "
+    "there, and a loop busy above everything else would starve the recorder of a small "
+    "machine)", range=(0, 99))
+
 BIPED_FILE = Param("biped_file", "string", "biped.yaml",
                    "biped design YAML (uvg_ros.model.params); a relative path is looked up in "
                    "the working directory, then in the uvg_ros share config/ directory")
@@ -138,6 +147,7 @@ BIPED_SIM = (
     BIPED_FILE,
     A_STAR,
     EXECUTOR,
+    REALTIME_PRIORITY,
     Param("slope_deg", "double", 0.0, "ground slope the biped walks on (deg; downhill < 0)",
           range=(-10.0, 10.0)),
     Param("mode", "string", "lockstep",
@@ -230,6 +240,7 @@ UVG_CONTROLLER = (
     BIPED_FILE,
     A_STAR,
     EXECUTOR,
+    REALTIME_PRIORITY,
     CONTROLLER_WAIT_FOR,
     Param("diagnostics_every", "int", 1, "publish ControllerDiagnostics every N updates; "
           "0 = never", range=(0, 1_000_000)),
@@ -241,6 +252,7 @@ UVG_CONTROLLER = (
 NMPC_CONTROLLER = (
     BIPED_FILE,
     EXECUTOR,
+    REALTIME_PRIORITY,
     Param("trajectory_file", "string", "topt_v0.30.json",
           "TOPT trajectory file (uvg-ros topt) to track; must have been solved for the "
           "biped_file's parameters. Relative paths as biped_file"),

@@ -16,6 +16,9 @@ Layout: a process per node by default (as deployed). Composed (``compose: true``
 the file's ``/**``, or ``uvg-ros run --compose``), biped_sim's process is
 ``nodes.control_loop``, which hosts the controller node too (:attr:`NodeLaunch.hosted`):
 the nodes keep their names and parameters, so the waits and checks are the same.
+
+``realtime_priority`` (SCHED_FIFO for the control loop) takes effect in realtime mode
+only: biped_sim ignores it in lockstep, and the run sets the controller's to 0 there.
 """
 
 from __future__ import annotations
@@ -211,6 +214,8 @@ def describe_run(params, *, steps: int | None = None, bag=None, live_port: int |
         if name in CONTROLLERS.values():
             sets["wait_for_subscribers"] = wait_for(
                 CONTROLLER_TOPICS, [n for n in names if n != name])
+            if run_file.values[ENDS_RUN]["mode"] == "lockstep":
+                sets["realtime_priority"] = 0  # as biped_sim's: realtime mode only
         nodes.append(NodeLaunch(name, name, run_file.path, sets, dict(env),
                                 nice=BOOKKEEPING_NICE if name in OFF_THE_LOOP else 0))
     if run_file.compose:

@@ -32,6 +32,8 @@ Modes (parameter ``mode``):
   (states that had one), ``late_replies=``, ``jitter_p50_us=``/``jitter_p99_us=`` and
   ``reply_p50_us=``/``reply_p99_us=``. /clock is not published in realtime (the wall
   clock is the run's clock), and /biped_markers at ``marker_period`` as in lockstep.
+  ``realtime_priority`` (> 0) puts the process under SCHED_FIFO (``common.run``), in
+  this mode only; the status detail's ``priority=`` says what took (0: none).
 
 The hot path is one message each way per period: /biped_state out, to the controller
 alone, the command back. The torques actually held ride in /biped_state (``effort``: from
@@ -249,6 +251,9 @@ class BipedSim(Node):
         self.names = list(coordinate_names(self.model.n))
         self.joint_names = topics.joint_names(self.model.n)
         self.lockstep = v["mode"] == "lockstep"
+        # read by common.run, which applies it to the process and sets ``applied_priority``
+        self.realtime_priority = 0 if self.lockstep else v["realtime_priority"]
+        self.applied_priority = 0
         self.finished = False
         self.exit_code = EXIT_OK
         self.phase = "discovery"          # -> running -> ended
@@ -440,6 +445,7 @@ class BipedSim(Node):
                         + f" clocks={self.clocks_published}"
                         + f" views={self.views_published}"
                         + f" batches={self.batches_published}"
+                        + f" priority={self.applied_priority}"
                         + (f" startup_ms={round(1e3 * self.startup_s)}"
                            if math.isfinite(self.startup_s) else "")
                         + self.realtime_detail())

@@ -249,6 +249,42 @@ class StateReader:
 # --------------------------------------------------------------------------- realtime
 
 
+def apply_realtime_priority(priority: int, warn, tasks=None, set_scheduler=None) -> bool:
+    """Put every thread of this process under SCHED_FIFO at ``priority`` (1-99; 0: leave
+    the normal scheduler); whether it took. The threads are DDS's receive and event
+    threads as well as Python's (threads started later inherit it from theirs). At 1 kHz
+    on two shared cores, the loop's processes otherwise wait behind the bookkeeping and
+    whatever else runs: measured, 8-10 % of the deadlines missed at the normal scheduler
+    and 0.6-1.6 % at FIFO 50 (docs/ros_graph.md, "Scheduling"). A refusal (no
+    CAP_SYS_NICE, no rtprio limit) or a system without SCHED_FIFO is one ``warn(line)``
+    and the normal scheduler: the run goes on. ``tasks`` (thread ids, default
+    /proc/self/task) and ``set_scheduler`` (default os.sched_setscheduler) for tests."""
+    if priority <= 0:
+        return False
+    setter = set_scheduler or getattr(os, "sched_setscheduler", None)
+    policy = getattr(os, "SCHED_FIFO", None)
+    if setter is None or policy is None:
+        warn(f"realtime_priority {priority} not applied: this system has no SCHED_FIFO; "
+             "running at the normal scheduler")
+        return False
+    if tasks is None:
+        tasks = [int(t) for t in os.listdir("/proc/self/task")]
+    try:
+        for tid in tasks:
+            try:
+                setter(tid, policy, os.sched_param(priority))
+            except ProcessLookupError:  # a thread that ended since the listing
+                continue
+    except OSError as err:
+        warn(f"realtime_priority {priority} not applied ({err.strerror}): running at the "
+             "normal scheduler; SCHED_FIFO needs CAP_SYS_NICE or an rtprio limit "
+             "(limits.conf)")
+        return False
+    return True
+
+
+
+
 def steady_timer(node, period: float, callback):
     """A timer of ``node`` on the steady clock (time.monotonic's), not the system clock a
     node's timers use by default: a clock step would shift every tick."""
@@ -445,6 +481,12 @@ def run(node_class, node_name: str, args=None) -> int:
             print(message, file=sys.stderr)
             return EXIT_ERROR
         main = nodes[0]
+        # after the nodes: their DDS participant's threads exist by now
+        priority = max(getattr(n, "realtime_priority", 0) for n in nodes)
+        if apply_realtime_priority(priority, main.get_logger().warning):
+            main.get_logger().info(f"SCHED_FIFO priority {priority} for this process")
+            for node in nodes:
+                node.applied_priority = priority
         executor = make_executor(getattr(main, "values", {}).get("executor", DEFAULT_EXECUTOR))
         for node in nodes:
             if not isinstance(executor, SingleThreadedExecutor):
