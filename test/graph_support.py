@@ -204,6 +204,34 @@ def check_views(model, bag: Path, views_period: float) -> int:
     return len(stamps[0])
 
 
+def check_markers(model, bag: Path, marker_period: float) -> int:
+    """Each /biped_markers message draws the recorded state of its stamp: a line strip
+    per part through ``stick_points`` of that state (x, 0, y), the ground 4 m long
+    around the hip, one message every ``marker_period`` of sim time. Returns the count."""
+    from uvg_ros.model.stick import stick_points
+
+    states = {msg.header.stamp.sec * 10**9 + msg.header.stamp.nanosec: msg
+              for msg in recorded_states(bag)}
+    stamps = []
+    for m in BagReader(bag).messages(["/biped_markers"]):
+        *links, ground = m.message.markers
+        stamp = ground.header.stamp.sec * 10**9 + ground.header.stamp.nanosec
+        q = np.array(states[stamp].position)
+        parts = stick_points(model, q)
+        assert [(k.ns, k.id) for k in links] == [("biped", i) for i in range(len(parts))]
+        for link, pts in zip(links, parts.values(), strict=True):
+            assert link.header.stamp == ground.header.stamp
+            got = [(p.x, p.y, p.z) for p in link.points]
+            assert got == [(x, 0.0, y) for x, y in pts.tolist()]
+        assert (ground.ns, [(p.x, p.z) for p in ground.points]) == \
+            ("ground", [(q[0] - 2.0, 0.0), (q[0] + 2.0, 0.0)])
+        stamps.append(stamp)
+    gaps = np.diff(stamps) * 1e-9
+    assert len(gaps) and gaps.min() >= marker_period - 1e-9
+    assert gaps.max() < marker_period + PERIOD + 1e-9
+    return len(stamps)
+
+
 class Graph:
     """Node processes of one test, stopped (SIGINT, then SIGKILL) at the end."""
 

@@ -41,6 +41,7 @@ from graph_support import (
     STEPS,
     VIEWS,
     Graph,
+    check_markers,
     check_recorded_counts,
     check_views,
     compass_scenario,
@@ -222,6 +223,8 @@ def test_lockstep_run_equals_library_and_bag_reads_back(graph, tmp_path):
     assert info.counts["/cot_report"] == STEPS
     # The standard views (/joint_states, /base_pose, /base_twist) mirror the states.
     assert check_views(model, bag, 0.01) == info.counts["/joint_states"] > 10
+    # The stick figure of /biped_markers draws the recorded state of its stamp.
+    assert check_markers(model, bag, 0.02) == info.counts["/biped_markers"] > 5
     meta = info.channels["/biped_state_batch"][1]
     assert meta["topic_type_hash"].startswith("RIHS01_")
     assert "reliability: reliable" in meta["offered_qos_profiles"]

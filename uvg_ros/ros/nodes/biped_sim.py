@@ -215,6 +215,37 @@ def sim_config(integrator: str) -> SimConfig | None:
     return SimConfig(integrator=integrator)  # type: ignore[call-arg]
 
 
+#: Line colours (r, g, b) of the stick figure's parts.
+PART_COLOURS = {"leg1": (0.2, 0.4, 1.0), "leg2": (1.0, 0.4, 0.2), "torso": (0.2, 0.8, 0.3)}
+
+
+def marker_array(parts: list[str], points: dict[str, int]) -> MarkerArray:
+    """/biped_markers' message: a line strip per part (``points[part]`` points, as
+    ``stick_points`` gives them) and the ground, 4 m long; stamps and point coordinates
+    are filled in at each publish (``BipedSim.maybe_publish_markers``)."""
+    array = MarkerArray()
+    for i, part in enumerate(parts):
+        m = Marker()
+        m.header.frame_id = topics.FIXED_FRAME
+        m.ns, m.id, m.type, m.action = "biped", i, Marker.LINE_STRIP, Marker.ADD
+        m.pose.orientation.w = 1.0
+        m.scale.x = 0.02
+        m.color.r, m.color.g, m.color.b = PART_COLOURS[part]
+        m.color.a = 1.0
+        m.points = [Point() for _ in range(points[part])]
+        array.markers.append(m)
+    ground = Marker()
+    ground.header.frame_id = topics.FIXED_FRAME
+    ground.ns, ground.id, ground.type = "ground", 0, Marker.LINE_STRIP
+    ground.pose.orientation.w = 1.0
+    ground.scale.x = 0.01
+    ground.color.r = ground.color.g = ground.color.b = 0.5
+    ground.color.a = 1.0
+    ground.points = [Point(), Point()]
+    array.markers.append(ground)
+    return array
+
+
 class Spent:
     """Wall time (s) per part of the node's work, for the end-of-run breakdown."""
 
@@ -271,6 +302,7 @@ class BipedSim(Node):
         self.foreign_rejected = 0
         self.publisher_kinds: dict[bytes, bool] = {}  # command publisher GID -> a controller?
         self.last_marker_t = self.last_clock_t = self.last_views_t = -math.inf
+        self.markers: MarkerArray | None = None  # built at the first, then updated
         self.clocks_published = 0  # /clock is thinned to clock_period (none in realtime)
         self.startup_s = math.nan         # process start -> first state sent
         # realtime
@@ -398,30 +430,21 @@ class BipedSim(Node):
         if period <= 0 or state.t - self.last_marker_t < period - 1e-9:
             return
         self.last_marker_t = state.t
+        parts = stick_points(self.model, state.q)
+        if self.markers is None:
+            self.markers = marker_array(list(parts), {k: len(v) for k, v in parts.items()})
+        # Updated in place: building the five Markers anew made a marker tick ~1 ms long
+        # in 1 kHz runs, and those ticks held up most of the deadlines still missed.
         stamp = to_time(stamp_ns(state.t))
-        array = MarkerArray()
-        colours = {"leg1": (0.2, 0.4, 1.0), "leg2": (1.0, 0.4, 0.2), "torso": (0.2, 0.8, 0.3)}
-        for i, (part, pts) in enumerate(stick_points(self.model, state.q).items()):
-            m = Marker()
-            m.header.frame_id, m.header.stamp = topics.FIXED_FRAME, stamp
-            m.ns, m.id, m.type, m.action = "biped", i, Marker.LINE_STRIP, Marker.ADD
-            m.pose.orientation.w = 1.0
-            m.scale.x = 0.02
-            m.color.r, m.color.g, m.color.b = colours[part]
-            m.color.a = 1.0
-            m.points = [Point(x=float(x), y=0.0, z=float(y)) for x, y in pts]
-            array.markers.append(m)
-        ground = Marker()
-        ground.header.frame_id, ground.header.stamp = topics.FIXED_FRAME, stamp
-        ground.ns, ground.id, ground.type = "ground", 0, Marker.LINE_STRIP
-        ground.pose.orientation.w = 1.0
-        ground.scale.x = 0.01
-        ground.color.r = ground.color.g = ground.color.b = 0.5
-        ground.color.a = 1.0
+        *links, ground = self.markers.markers
+        for marker, pts in zip(links, parts.values(), strict=True):
+            marker.header.stamp = stamp
+            for point, (x, y) in zip(marker.points, pts.tolist(), strict=True):
+                point.x, point.z = x, y
+        ground.header.stamp = stamp
         x = float(state.q[0])
-        ground.points = [Point(x=x - 2.0), Point(x=x + 2.0)]
-        array.markers.append(ground)
-        self.pub_markers.publish(array)
+        ground.points[0].x, ground.points[1].x = x - 2.0, x + 2.0
+        self.pub_markers.publish(self.markers)
 
     def publish_event(self, kind: str, step_index: int, stance: int, t: float, hip_x: float,
                       step_length=0.0, step_period=0.0, loss=0.0, detail=""):
