@@ -182,7 +182,8 @@ BIPED_SIM = (
           "each listed topic has that many subscribers: entries '/topic=N', e.g. "
           "'/biped_state=3'; empty: start at once"),
     Param("marker_period", "double", 0.02, "simulated time (s) between stick-figure "
-          "markers; 0 = none", range=(0.0, 60.0)),
+          "markers (one falling on a state with views waits a period); 0 = none",
+          range=(0.0, 60.0)),
     Param("clock_period", "double", 0.0, "lockstep: simulated time (s) between /clock "
           "messages; 0 = with every state (realtime publishes none: the wall clock is the "
           "run's clock)", range=(0.0, 60.0)),

@@ -49,7 +49,9 @@ off the path the controller waits on; a re-sent state is /biped_state alone. The
 come every ``views_period`` s of sim time (default 0.01 s, 100 Hz, as a ros2_control
 joint_state_broadcaster typically runs): three more messages with every 1 kHz state
 would cost the lockstep loop 15-25 % of its rate on a 2-core machine (measured:
-docs/ros_graph.md, "Throughput of the state messages"). Where the
+docs/ros_graph.md, "Throughput of the state messages"). Markers come every
+``marker_period`` s, a period later when they fall on a state with views, so that no
+tick carries both (those ticks held up most of the 1 kHz deadlines still missed). Where the
 node's time goes per period (simulation step, building and publishing messages,
 taking commands) is logged when the run ends (``time per period``).
 
@@ -402,7 +404,8 @@ class BipedSim(Node):
         if len(self.batch) >= self.values["state_batch"]:
             self.publish_batch()
             began = self.spent.add("batch", began)
-        if self.session.state.t - self.last_views_t >= self.values["views_period"] - 1e-9:
+        views = self.session.state.t - self.last_views_t >= self.values["views_period"] - 1e-9
+        if views:
             self.last_views_t = self.session.state.t
             self.publish_views(msg)
             began = self.spent.add("views", began)
@@ -411,7 +414,8 @@ class BipedSim(Node):
             self.last_clock_t = self.session.state.t
             self.pub_clock.publish(Clock(clock=msg.header.stamp))
             self.clocks_published += 1
-        self.maybe_publish_markers(self.session.state)
+        if not views:  # a marker due with the views waits a period: one heavy tick less
+            self.maybe_publish_markers(self.session.state)
         self.spent.add("clock_markers", began)
 
     def publish_batch(self):
