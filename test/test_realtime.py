@@ -224,3 +224,22 @@ def test_realtime_runs(tmp_path, domain_id):
         assert 0.0 <= p50 <= p99 < realtime["wall_time_s"], name
     # one control period per applied command (the last one ends at the heelstrike)
     assert (applied - 1) * 0.004 < realtime["sim_time_s"] <= applied * 0.004 + 1e-9
+
+
+@pytest.mark.parametrize(("priority", "line"), [
+    (50, "  scheduling: SCHED_FIFO 50"),
+    (0, "  scheduling: normal (no realtime_priority, or refused: the logs say)")])
+def test_the_summary_of_a_realtime_run_says_how_it_was_scheduled(capsys, priority, line):
+    from uvg_ros.ros import launcher
+
+    summary = {"status": "done", "detail": "3 steps", "steps": 3, "sim_time_s": 1.0,
+               "wall_time_s": 2.0, "controller": "uvg", "domain_id": 5, "speed_mps": 0.3,
+               "cot": 0.011, "rejected_commands": 0, "missed_deadlines": 1, "bag": None,
+               "logs": "/tmp/x.logs", "layout": "separate",
+               **launcher._realtime_figures("realtime", f"deadlines=9 priority={priority}")}
+    launcher._print_summary(summary)
+    printed = capsys.readouterr().out.splitlines()
+    assert summary["realtime_priority"] == priority
+    assert printed[printed.index(line) - 1].startswith("  realtime (separate): 1 of 9 ")
+    launcher._print_summary({**summary, **launcher._realtime_figures("lockstep", "")})
+    assert "scheduling" not in capsys.readouterr().out

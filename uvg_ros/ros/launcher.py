@@ -623,6 +623,9 @@ def _print_summary(s: dict):
               f"deadlines missed, {s['overruns']} overruns, tick jitter p50 "
               f"{us(s['tick_jitter_p50_s'])} p99 {us(s['tick_jitter_p99_s'])}, reply p50 "
               f"{us(s['reply_latency_p50_s'])} p99 {us(s['reply_latency_p99_s'])}")
+        priority = s["realtime_priority"]
+        print("  scheduling: " + (f"SCHED_FIFO {priority}" if priority else
+                                  "normal (no realtime_priority, or refused: the logs say)"))
     if s["bag"]:
         lost = s["joint_states_lost"]
         print(f"  bag {s['bag']} (joint states: {num(s['joint_states_published'], 'd')} "
