@@ -19,6 +19,11 @@ stays selectable for comparison (``benchmarks/bench_graph.py``). ``run`` can hos
 nodes on one executor in one process (the composed control loop,
 ``nodes.control_loop``).
 
+Scheduling: a node may ask for SCHED_FIFO (``realtime_priority``; biped_sim in realtime
+mode, the controllers): ``run`` applies the highest asked of its nodes to every thread of
+the process once they are built (:func:`apply_realtime_priority`), or logs one warning
+where the system refuses it.
+
 Realtime pacing (:class:`TickSchedule`): ticks on the steady clock at ``T0 + k P``, so
 they do not drift; a tick's lateness is its jitter, a period with no tick of its own
 (the process was busy for longer than a period) an overrun.
