@@ -490,8 +490,9 @@ def run(node_class, node_name: str, args=None) -> int:
         priority = max(getattr(n, "realtime_priority", 0) for n in nodes)
         if apply_realtime_priority(priority, main.get_logger().warning):
             main.get_logger().info(f"SCHED_FIFO priority {priority} for this process")
-            for node in nodes:
-                node.applied_priority = priority
+            for node in nodes:  # for the nodes that report it (biped_sim's status)
+                if hasattr(node, "applied_priority"):
+                    node.applied_priority = priority
         executor = make_executor(getattr(main, "values", {}).get("executor", DEFAULT_EXECUTOR))
         for node in nodes:
             if not isinstance(executor, SingleThreadedExecutor):

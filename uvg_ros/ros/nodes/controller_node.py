@@ -50,7 +50,6 @@ class ControllerNode(Node):
         self.read_state = StateReader(self.model)
         self.diagnostics_every = self.values.get("diagnostics_every", 0)
         self.realtime_priority = self.values.get("realtime_priority", 0)  # for common.run
-        self.applied_priority = 0
         self.finished = False
         self.exit_code = EXIT_OK
         self.updates = 0     # updates that reported diagnostics
