@@ -26,7 +26,7 @@ from uvg_ros.gait.poincare import MAP_CONFIG, find_gait, map_jacobian, step_map
 from uvg_ros.model import params as params_mod
 from uvg_ros.model.codegen import compile_library
 from uvg_ros.model.equations import BipedModel
-from uvg_ros.model.names import leg_joints
+from uvg_ros.model.names import KNEES, angle_index, leg_joints
 from uvg_ros.sim import compiled
 from uvg_ros.sim.simulator import SimConfig, Simulator
 
@@ -101,6 +101,28 @@ def test_ten_biped_steps_agree(biped_gait):
     gait = biped_gait
     _assert_runs_agree(_run(gait.model, gait.slope, gait.z, 10, COMPILED),
                        _run(gait.model, gait.slope, gait.z, 10, SCIPY))
+
+
+def test_a_phase_that_starts_on_a_kneecap_switch_goes_on(biped_gait):
+    """A step may end exactly on a cap switch (the swing knee at its engagement angle,
+    extending into the cap): the next step's switch then lies at its very start. The
+    retry after the rejection must not shrink the step to that zero distance, which at
+    t = 1000 s (step floor 10 ulp = 1.1e-12 s) failed the run as "step size less than
+    spacing between numbers"; it takes a small step instead and walks on."""
+    gait = biped_gait
+    model = gait.model
+    sim = Simulator(model, gait.slope, config=COMPILED)
+    traj = sim.run(*model.state_from_reduced(gait.z, 1), 1, steps=1)
+    strike = int(np.argmax(traj.q[:, KNEES[1]]))  # swing knee flexed most: going back
+    q, dq = traj.q[strike], traj.dq[strike]
+    z = model.reduced_from_state(q, dq)
+    knee = angle_index(KNEES[1])
+    assert z[knee] > 0 and z[knee + len(z) // 2] < 0  # flexed, extending
+    z[knee] = math.radians(model.params.kneecap.engage_deg)  # exactly on the switch
+    sim.reset(*model.state_from_reduced(z, 1), 1, t0=1000.0)
+    sim.advance(0.05, np.zeros(4))
+    assert sim.failure is None, sim.failure
+    assert sim.t == pytest.approx(1000.05, abs=1e-9)
 
 
 def _assert_gaits_agree(model, slope, z_guess, eigenvalue_tol=1e-6):

@@ -160,6 +160,10 @@ static double rms(const double *x, const double *scale, int n) {
     return sqrt(s / n);
 }
 
+/* A cap switch estimated nearer a rejected step's start than this fraction of it is
+   left to the step-size control (see the retry in phase()). */
+#define KINK_MIN_FRACTION 1e-6
+
 /* The cap's switching functions of knee i at y, and their rates given f = dy/dt:
    engage - angle (rate: -angle rate) and k - c rate (rate: -c acceleration). */
 static void kink_signals(const problem *p, int i, const double *y, const double *f,
@@ -427,8 +431,10 @@ static int phase(const problem *p, run *r, double t_bound) {
             if (p->n_kinks) {  /* a cap switch inside: end the retried step at it */
                 double frac = kink_fraction(p, h, y, f, y_new, f_new);
                 /* (at most 0.99 of the step: a switch estimated at its very end must
-                   still shorten it, else the retry repeats the rejected step) */
-                if (frac > 0 && frac < 1) h_abs = fmin(frac, 0.99) * fabs(h);
+                   still shorten it, else the retry repeats the rejected step; and not
+                   one at its very start, where the last step ended on it: a retry to
+                   that zero distance would fall below the step floor) */
+                if (frac > KINK_MIN_FRACTION && frac < 1) h_abs = fmin(frac, 0.99) * fabs(h);
             }
             rejected = 1;
         }
