@@ -107,8 +107,9 @@ def test_ros_environment_adds_defaults_and_keeps_what_is_set(domain_id):
 
 def test_ros_environment_gives_runs_a_fast_heartbeat_unless_told_otherwise():
     """Our Fast DDS profile: reliable writers' heartbeat every 0.1 s (Fast DDS's default
-    3 s made every run's end wait ~3 s for acknowledgements); a caller's own profile
-    file, under either of Fast DDS's names, wins."""
+    3 s made every run's end wait ~3 s for acknowledgements) and participants'
+    announcements every 0.5 s; a caller's own profile file, under either of Fast DDS's
+    names, wins."""
     env = rosenv.ros_environment({"PATH": "/bin"})
     assert env["FASTDDS_DEFAULT_PROFILES_FILE"] == str(rosenv.FASTDDS_PROFILE)
     ns = {"dds": "http://www.eprosima.com"}
@@ -118,6 +119,15 @@ def test_ros_environment_gives_runs_a_fast_heartbeat_unless_told_otherwise():
     period = writer.find("dds:times/dds:heartbeat_period", ns)
     assert (period.findtext("dds:sec", namespaces=ns),
             period.findtext("dds:nanosec", namespaces=ns)) == ("0", "100000000")
+    # ...and participants announce every 0.5 s (Fast DDS's 3 s left a reader of the
+    # launcher's unmatched until then in half of all runs: the first state ~1 s late)
+    participant = ET.parse(rosenv.FASTDDS_PROFILE).getroot().find(
+        "dds:profiles/dds:participant", ns)
+    assert participant.get("is_default_profile") == "true"
+    announce = participant.find("dds:rtps/dds:builtin/dds:discovery_config/"
+                                "dds:leaseAnnouncement", ns)
+    assert (announce.findtext("dds:sec", namespaces=ns),
+            announce.findtext("dds:nanosec", namespaces=ns)) == ("0", "500000000")
     for name in ("FASTDDS_DEFAULT_PROFILES_FILE", "FASTRTPS_DEFAULT_PROFILES_FILE"):
         env = rosenv.ros_environment({name: "/mine.xml"})
         assert env[name] == "/mine.xml"

@@ -9,9 +9,28 @@
   3 s, and a reader that missed a sample under load waited as long for the repair.
   100 ms costs a few small loopback packets per writer per period.
   ROS QoS (history, depth, reliability, durability) still comes from the nodes.
+
+  Participants announce themselves every 0.5 s, not Fast DDS's 3 s. The launcher's
+  listener comes up before the nodes, and in half or more of all runs one of its readers
+  (/gait_events) matched the simulator only at its next periodic announcement, so the
+  first state waited ~1 s (benchmarks/bench_startup.py: 0.65-1.50 s against 0.05 s). It
+  costs each participant two small loopback packets a second; the lease (20 s) is
+  unchanged.
 -->
 <dds xmlns="http://www.eprosima.com">
   <profiles>
+    <participant profile_name="uvg_ros_participant" is_default_profile="true">
+      <rtps>
+        <builtin>
+          <discovery_config>
+            <leaseAnnouncement>
+              <sec>0</sec>
+              <nanosec>500000000</nanosec>
+            </leaseAnnouncement>
+          </discovery_config>
+        </builtin>
+      </rtps>
+    </participant>
     <data_writer profile_name="uvg_ros_writer" is_default_profile="true">
       <times>
         <heartbeat_period>

@@ -1,0 +1,121 @@
+"""Start-up of the ROS graph: process start to the simulator's first state (not a test).
+
+    .venv/bin/python benchmarks/bench_startup.py [--runs 8] [--params config/uvg.yaml]
+
+Runs ``uvg-ros run --steps 1 --json`` ``--runs`` times with the stack's Fast DDS profile
+(``uvg_ros/ros/fastdds_profile.xml``) and, alternating with them, as many times with
+the same profile minus its participant section, so with Fast DDS's default
+announcement period of 3 s. It prints each run's ``startup_s`` (biped_sim's process
+start to its first state, which waits until every subscriber of its topics has
+matched) and wall time, then the medians and maxima of both.
+
+Why the announcement period: a participant that comes up after another has sent its
+initial announcements can miss one of that participant's endpoints until the next
+periodic announcement. Here the launcher's own listener came up first, so in about
+half of all runs its /gait_events reader matched only at that announcement. The
+first state then came at 3.6 s after process start instead of 2.5 s.
+
+Not a test: the figures depend on the machine and its load.
+"""
+
+from __future__ import annotations
+
+import argparse
+import json
+import os
+import re
+import statistics
+import subprocess
+import sys
+import tempfile
+import time
+import xml.etree.ElementTree as ET
+from pathlib import Path
+
+from uvg_ros.ros import rosenv
+
+REPO = Path(__file__).resolve().parents[1]
+NS = "http://www.eprosima.com"
+
+
+def default_announcements_profile(folder: Path) -> Path:
+    """The stack's profile without its participant section (Fast DDS's defaults)."""
+    ET.register_namespace("", NS)
+    tree = ET.parse(rosenv.FASTDDS_PROFILE)
+    profiles = tree.getroot().find(f"{{{NS}}}profiles")
+    for participant in profiles.findall(f"{{{NS}}}participant"):
+        profiles.remove(participant)
+    out = folder / "fastdds_default_announcements.xml"
+    tree.write(out)
+    return out
+
+
+def one_run(params: Path, folder: Path, profile: Path, index: int) -> dict:
+    env = dict(os.environ, FASTDDS_DEFAULT_PROFILES_FILE=str(profile))
+    env.pop("FASTRTPS_DEFAULT_PROFILES_FILE", None)
+    bag = folder / f"run-{profile.stem}-{index}.mcap"
+    start = time.monotonic()
+    done = subprocess.run([sys.executable, "-m", "uvg_ros.cli", "run", "--params",
+                           str(params), "--steps", "1", "--bag", str(bag), "--json",
+                           "--quiet"], env=env, capture_output=True, text=True,
+                          stdin=subprocess.DEVNULL, timeout=300)
+    wall = time.monotonic() - start
+    try:
+        summary = json.loads(done.stdout.strip().splitlines()[-1])
+    except (IndexError, ValueError):
+        raise RuntimeError(f"uvg-ros run failed: {done.stderr.strip()[-800:]}") from None
+    return {"startup_s": summary.get("startup_s"), "wall_s": wall,
+            "discovery_s": discovery_wait(bag.with_suffix(".logs") / "biped_sim.log"),
+            "status": summary["status"]}
+
+
+def discovery_wait(log: Path) -> float:
+    """s from biped_sim's node built (its '<mode> at <rate> Hz, slope ...' line) to its
+    first state (the 'starting the run' line): the wait for its subscribers."""
+    stamps: dict[str, float] = {}
+    for line in log.read_text().splitlines():
+        match = re.match(r"\[\w+\] \[(\d+\.\d+)\] \[biped_sim\]: (.*)", line)
+        if not match:
+            continue
+        stamp, text = float(match.group(1)), match.group(2)
+        if " Hz, slope " in text:
+            stamps.setdefault("built", stamp)
+        elif text.startswith("starting the run"):
+            stamps.setdefault("first", stamp)
+    return stamps["first"] - stamps["built"]
+
+
+def main(argv=None) -> int:
+    parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
+    parser.add_argument("--runs", type=int, default=8, help="runs per profile")
+    parser.add_argument("--params", type=Path, default=REPO / "config" / "uvg.yaml")
+    args = parser.parse_args(argv)
+    print(f"load average {os.getloadavg()[0]:.1f} on {os.cpu_count()} cores")
+    results: dict[str, list[dict]] = {"stack": [], "fast_dds_default": []}
+    with tempfile.TemporaryDirectory() as tmp:
+        folder = Path(tmp)
+        profiles = {"stack": rosenv.FASTDDS_PROFILE,
+                    "fast_dds_default": default_announcements_profile(folder)}
+        for i in range(args.runs):
+            for name, profile in profiles.items():
+                r = one_run(args.params, folder, profile, i)
+                results[name].append(r)
+                print(f"run {i + 1}/{args.runs} {name:<17} first state "
+                      f"{r['startup_s']:.2f} s (waiting for subscribers "
+                      f"{r['discovery_s']:.2f} s), wall {r['wall_s']:.1f} s ({r['status']})",
+                      flush=True)
+    for name, runs in results.items():
+        startups = [r["startup_s"] for r in runs]
+        walls = [r["wall_s"] for r in runs]
+        waits = [r["discovery_s"] for r in runs]
+        print(f"{name:<17} first state median {statistics.median(startups):.2f} s, max "
+              f"{max(startups):.2f} s, over 3 s in {sum(s > 3.0 for s in startups)} of "
+              f"{len(runs)}; waiting for subscribers median {statistics.median(waits):.2f} "
+              f"s, over 0.5 s in {sum(w > 0.5 for w in waits)}; wall median "
+              f"{statistics.median(walls):.1f} s")
+    print(json.dumps(results))
+    return 0
+
+
+if __name__ == "__main__":
+    sys.exit(main())
