@@ -27,7 +27,8 @@ For each layout (``separate``: simulator and controller in a process each, as de
 Then lockstep: the bare ping-pong as fast as it goes (two processes, next ping on each
 reply) against ``uvg-ros run --mode lockstep`` at the first rate (control steps per
 wall second from the recorder's receive times of the first and last /biped_state_batch),
-their ratio (goal >= 0.5), the same ping-pong with two passive readers niced like the
+their ratio (goal >= 0.5), the composed layout's lockstep run against the same
+ping-pong (when ``--layouts`` has it), the same ping-pong with two passive readers niced like the
 COT monitor and the recorder (the pinger also sends its pings in batches of 10 as
 biped_sim sends /biped_state_batch; one reader takes the batches and the pongs, one the
 batches: what the stack's layout costs the loop before any of its work), and the COT
@@ -479,6 +480,19 @@ def main(argv=None) -> int:
                   f"{heard['round_trips_per_s']:.0f} round trips/s (p50 "
                   f"{heard['reply_p50_us']} us); stack / that {ratio_heard:.2f}", flush=True)
             print(f"  biped_sim time per period (us): {run['time_per_period_us']}", flush=True)
+            if "composed" in args.layouts:
+                # what composition buys in lockstep, against the same two-process floor
+                one = stack(env, run_params(args.params, tmp, rate, args.executor), tmp,
+                            "lockstep", "composed", args.steps)
+                results["lockstep"]["composed"] = {
+                    "status": one["status"], "steps_per_s": one.get("steps_per_s"),
+                    "ratio": one.get("steps_per_s", 0.0) / bare["round_trips_per_s"],
+                    "wall_time_s": one["wall_time_s"], "sim_time_s": one["sim_time_s"]}
+                print(f"lockstep {rate:g} Hz (composed): stack "
+                      f"{one.get('steps_per_s', 0):.0f} control steps/s, ratio "
+                      f"{results['lockstep']['composed']['ratio']:.2f} to the two-process "
+                      f"ping-pong; {one['status']}, {one['sim_time_s']:.2f} s simulated in "
+                      f"{one['wall_time_s']:.1f} s wall", flush=True)
             slow = args.rates[-1]
             realtime = [r for r in results["realtime"] if r["rate_hz"] == slow]
             if realtime:
