@@ -3,6 +3,7 @@
     .venv/bin/python benchmarks/bench_graph.py [--rates 1000 500 250] [--steps 10]
         [--layouts separate composed] [--params config/uvg.yaml] [--ticks 3000]
         [--round-trips 2000] [--executor events|single_threaded] [--skip-lockstep]
+        [--skip-realtime] [--repeats N]
 
 For each layout (``separate``: simulator and controller in a process each, as deployed;
 ``composed``: both on one executor in one process) and control rate:
@@ -42,6 +43,7 @@ from __future__ import annotations
 import argparse
 import json
 import os
+import statistics
 import subprocess
 import sys
 import tempfile
@@ -315,6 +317,20 @@ def run_params(base: Path, tmp: Path, rate: float, executor: str) -> Path:
     return path
 
 
+def print_repeats(rows: list[dict]):
+    """Per layout and rate, the pairs' missed fractions and bounds: medians, ranges and
+    how many pairs were within their bound."""
+    for key in dict.fromkeys((r["layout"], r["rate_hz"]) for r in rows):
+        pairs = [r for r in rows if (r["layout"], r["rate_hz"]) == key]
+        missed = sorted(r["stack_missed_fraction"] for r in pairs)
+        bounds = sorted(r["bound"] for r in pairs)
+        within = sum(r["within_bound"] for r in pairs)
+        print(f"{key[0]} {key[1]:g} Hz over {len(pairs)} pairs: stack missed median "
+              f"{pct(statistics.median(missed))} ({pct(missed[0])}-{pct(missed[-1])}), "
+              f"bound median {pct(statistics.median(bounds))}; within in {within} of "
+              f"{len(pairs)}", flush=True)
+
+
 def stack(env: dict, params: Path, tmp: Path, mode: str, layout: str, steps: int) -> dict:
     """``uvg-ros run --json`` of ``params``; its summary plus biped_sim's time split."""
     bag = tmp / f"{params.stem}-{mode}-{layout}.mcap"
@@ -383,6 +399,10 @@ def main(argv=None) -> int:
     parser.add_argument("--executor", default="events", choices=["events", "single_threaded"])
     parser.add_argument("--skip-lockstep", action="store_true")
     parser.add_argument("--skip-realtime", action="store_true")
+    parser.add_argument("--repeats", type=int, default=1,
+                        help="realtime pairs (ping-pong, then the stack) per layout and rate; "
+                             "with more than one, a summary of them (the machine's speed "
+                             "drifts over minutes: one pair can mislead either way)")
     # one process of the ping-pong (internal)
     parser.add_argument("--role", choices=["ping", "echo", "both", "listen-both", "listen-ping"],
                         help=argparse.SUPPRESS)
@@ -409,7 +429,7 @@ def main(argv=None) -> int:
         tmp = Path(tmp_name)
         if not args.skip_realtime:
             for layout in args.layouts:
-                for rate in args.rates:
+                for rate, repeat in ((r, k) for r in args.rates for k in range(args.repeats)):
                     period = 1.0 / rate
                     bare = ping_pong(env, layout, period, args.ticks, names, args.executor,
                                      priority=priority)
@@ -418,7 +438,8 @@ def main(argv=None) -> int:
                     due = max(run.get("deadlines") or 0, 1)
                     frac = run["missed_deadlines"] / due
                     bound = 1.5 * bare["missed_fraction"] + 0.002
-                    row = {"layout": layout, "rate_hz": rate, "ping_pong": bare,
+                    row = {"layout": layout, "rate_hz": rate, "repeat": repeat,
+                           "ping_pong": bare,
                            "stack": {k: run.get(k) for k in (
                                "status", "problems", "detail", "steps", "cot",
                                "missed_deadlines", "realtime_priority", "node_priorities",
@@ -451,6 +472,8 @@ def main(argv=None) -> int:
                           flush=True)
                     for problem in run.get("problems") or []:
                         print(f"  problem: {problem}", flush=True)
+        if args.repeats > 1:
+            print_repeats(results["realtime"])
         if not args.skip_lockstep:
             rate = args.rates[0]
             bare = ping_pong(env, "separate", 0.0, args.round_trips, names, args.executor,
