@@ -11,9 +11,9 @@ matched) and wall time, then the medians and maxima of both.
 
 Why the announcement period: a participant that comes up after another has sent its
 initial announcements can miss one of that participant's endpoints until the next
-periodic announcement. Here the launcher's own listener came up first, so in about
-half of all runs its /gait_events reader matched only at that announcement. The
-first state then came at 3.6 s after process start instead of 2.5 s.
+periodic announcement. Here the launcher's own listener came up first, and in half or
+more of all runs its /gait_events reader matched only at that announcement: the first
+state then came ~1 s late (3.6 s after process start instead of 2.5 s).
 
 Not a test: the figures depend on the machine and its load.
 """
