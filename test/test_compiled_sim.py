@@ -5,6 +5,7 @@ recording on the requested grid."""
 from __future__ import annotations
 
 import math
+import time
 from dataclasses import replace
 from pathlib import Path
 
@@ -315,6 +316,46 @@ def test_the_library_name_hashes_the_driver_source(tmp_path, monkeypatch):
     assert lib_b.probe_b() == 2 and float(fb["twice"](3.0)[0]) == 6.0
     source = compiled.driver_source()
     assert "DOP_E5" in source and "uvg_advance" in source
+
+
+def test_builders_of_one_library_at_once_compile_it_once(tmp_path, monkeypatch):
+    """Two builders asking for the same library at the same moment (node processes
+    started together, Dask workers, parallel tests): the first compiles, the second
+    waits for the lock and loads that library. Threads stand in for processes: flock
+    locks belong to each open file, so two opens in one process exclude each other."""
+    import subprocess
+    import threading
+
+    from uvg_ros.model import codegen
+
+    monkeypatch.setenv("UVG_ROS_CACHE", str(tmp_path))
+    x = ca.SX.sym("x")
+    functions = {"thrice": ca.Function("thrice", [x], [3 * x])}
+    compiles = []
+    run = subprocess.run
+
+    def slow_compiler(cmd, **kwargs):
+        compiles.append(cmd)
+        time.sleep(0.5)  # both builders are past the cache check before either is done
+        return run(cmd, **kwargs)
+
+    monkeypatch.setattr(codegen.subprocess, "run", slow_compiler)
+    both_started = threading.Barrier(2)
+    results = []
+
+    def build():
+        both_started.wait()
+        results.append(compile_library(functions, "lockprobe"))
+
+    threads = [threading.Thread(target=build) for _ in range(2)]
+    for thread in threads:
+        thread.start()
+    for thread in threads:
+        thread.join(timeout=60)
+    assert len(results) == 2 and all(lib is not None for lib, _ in results)
+    assert [float(fns["thrice"](2.0)[0]) for _, fns in results] == [6.0, 6.0]
+    assert len(compiles) == 1
+    assert len(list(tmp_path.glob("lockprobe_*.so"))) == 1
 
 
 def test_unknown_integrator_is_refused():

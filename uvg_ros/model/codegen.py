@@ -10,7 +10,9 @@ functions' to rounding. Without a C compiler the interpreted functions are used
 
 from __future__ import annotations
 
+import contextlib
 import ctypes
+import fcntl
 import hashlib
 import json
 import os
@@ -101,29 +103,66 @@ def compile_library(functions: dict, label: str, extra_source: str = "",
     library = directory / f"{name}.so"
     if not library.exists():
         directory.mkdir(parents=True, exist_ok=True)
-        with progress.activity(f"generating C code for {name} (once; cached in "
-                               f"{directory})"), \
-                tempfile.TemporaryDirectory(dir=directory) as tmp:
-            generator = ca.CodeGenerator(f"{name}.c", {"with_header": False})
-            for fn in functions.values():
-                generator.add(fn)
-            generator.generate(tmp + os.sep)
-            source = Path(tmp) / f"{name}.c"
-            if extra_source:
-                with source.open("a") as out:
-                    out.write("\n" + extra_source)
-            built = Path(tmp) / f"{name}.so"
-            try:
-                subprocess.run([cc, *flags, "-shared", "-fPIC", "-o", str(built),
-                                str(source), "-lm"],
-                               check=True, capture_output=True, text=True)
-            except subprocess.CalledProcessError as err:  # keep working, just slower
-                print(f"uvg_ros: code generation failed ({err.stderr.strip()[:200]}); "
-                      "using interpreted CasADi functions", file=sys.stderr)
+        with _build_lock(directory / f"{name}.lock", name):
+            # (another process may have built it while this one waited for the lock)
+            if not library.exists() and not _build(cc, flags, name, functions,
+                                                   extra_source, directory, library):
                 return None, {}
-            os.replace(built, library)  # atomic: concurrent builders do not clash
     lib = ctypes.CDLL(str(library))
     return lib, {key: CompiledFunction(lib, fn) for key, fn in functions.items()}
+
+
+@contextlib.contextmanager
+def _build_lock(path: Path, name: str):
+    """Hold an exclusive lock on ``path`` while the block runs: one builder per library.
+    Processes that ask for the same library at once (nodes starting together on a cold
+    cache, Dask workers, parallel tests) each compiled it before: in a cold-cache run of
+    the suite, 3 builds (8 s) overlapped another process's build of the same library.
+    A process that has to wait says so. Where the cache cannot hold a lock file, the
+    block runs unlocked, as before."""
+    try:
+        handle = open(path, "a")
+    except OSError:
+        yield
+        return
+    with handle:
+        try:
+            fcntl.flock(handle, fcntl.LOCK_EX | fcntl.LOCK_NB)
+        except BlockingIOError:
+            with progress.activity(f"waiting for another process building {name}"):
+                fcntl.flock(handle, fcntl.LOCK_EX)
+        try:
+            yield
+        finally:
+            fcntl.flock(handle, fcntl.LOCK_UN)
+
+
+def _build(cc: str, flags, name: str, functions: dict, extra_source: str,
+           directory: Path, library: Path) -> bool:
+    """Generate and compile the library into ``library``; False (and a note) when the
+    compiler fails."""
+    with progress.activity(f"generating C code for {name} (once; cached in "
+                           f"{directory})"), \
+            tempfile.TemporaryDirectory(dir=directory) as tmp:
+        generator = ca.CodeGenerator(f"{name}.c", {"with_header": False})
+        for fn in functions.values():
+            generator.add(fn)
+        generator.generate(tmp + os.sep)
+        source = Path(tmp) / f"{name}.c"
+        if extra_source:
+            with source.open("a") as out:
+                out.write("\n" + extra_source)
+        built = Path(tmp) / f"{name}.so"
+        try:
+            subprocess.run([cc, *flags, "-shared", "-fPIC", "-o", str(built),
+                            str(source), "-lm"],
+                           check=True, capture_output=True, text=True)
+        except subprocess.CalledProcessError as err:  # keep working, just slower
+            print(f"uvg_ros: code generation failed ({err.stderr.strip()[:200]}); "
+                  "using interpreted CasADi functions", file=sys.stderr)
+            return False
+        os.replace(built, library)  # atomic: a reader never sees half a library
+    return True
 
 
 class CompiledFunction:
