@@ -29,11 +29,11 @@ Then lockstep: the bare ping-pong as fast as it goes (two processes, next ping o
 reply) against ``uvg-ros run --mode lockstep`` at the first rate (control steps per
 wall second from the recorder's receive times of the first and last /biped_state_batch),
 their ratio (goal >= 0.5), the composed layout's lockstep run against the same
-ping-pong (when ``--layouts`` has it), the same ping-pong with two passive readers niced like the
-COT monitor and the recorder (the pinger also sends its pings in batches of 10 as
-biped_sim sends /biped_state_batch; one reader takes the batches and the pongs, one the
-batches: what the stack's layout costs the loop before any of its work), and the COT
-of lockstep and realtime at the last rate.
+ping-pong (when ``--layouts`` has it), the same ping-pong with two passive readers
+niced like the COT monitor and the recorder (the pinger also sends its pings in
+batches of 10 as biped_sim sends /biped_state_batch; one reader takes the batches and
+the pongs, one the batches: what the stack's layout costs the loop before any of its
+work), and the COT of lockstep and realtime at the last rate.
 
 Not a test: numbers depend on the machine and its load. Prints one JSON line last.
 """

@@ -159,6 +159,8 @@ def step_sizes_and_limits(model, gait, t_strike: float):
         return sol
 
     q, dq = model.state_from_reduced(gait.z, 1)
+    # (the reference path imports solve_ivp from scipy.integrate at each phase, so it
+    # finds this recording one there)
     scipy.integrate.solve_ivp = recording
     try:
         Simulator(model, gait.slope, config=SimConfig(integrator="scipy")).run(q, dq, 1, 1)
@@ -202,7 +204,7 @@ def print_phases(model, gait, compiled_rate: float, stability: bool):
     for part, sim_s, steps, rejected, evaluations in parts:
         print(f"{part:<26} {sim_s:7.3f} {steps:6d} {rejected:9d} {evaluations:12d} "
               f"{evaluations / total:6.0%} {evaluations / sim_s:10.0f}")
-    (_, t_free, *_, e_free), (_, t_cap, *_, e_cap) = parts
+    (_, t_free, *_, e_free), (_, t_cap, *_) = parts
     at_free_rate = e_free / t_free * (t_free + t_cap)
     print(f"  at the free swing's rate the whole step would take {at_free_rate:.0f} "
           f"evaluations, {total / at_free_rate:.2f}x fewer: about "

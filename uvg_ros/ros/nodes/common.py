@@ -259,10 +259,10 @@ def apply_realtime_priority(priority: int, warn, tasks=None, set_scheduler=None)
     the normal scheduler); whether it took. The threads are DDS's receive and event
     threads as well as Python's (threads started later inherit it from theirs). At 1 kHz
     on two shared cores, the loop's processes otherwise wait behind the bookkeeping and
-    whatever else runs: measured, 8-10 % of the deadlines missed at the normal scheduler
-    and 0.6-1.6 % at FIFO 50 (docs/ros_graph.md, "Scheduling"). A refusal (no
-    CAP_SYS_NICE, no rtprio limit) or a system without SCHED_FIFO is one ``warn(line)``
-    and the normal scheduler: the run goes on. ``tasks`` (thread ids, default
+    whatever else runs: measured, 8.3-13.5 % of the deadlines missed at the normal
+    scheduler and 0.67-2.82 % at FIFO 50 (docs/ros_graph.md, "Realtime scheduling").
+    A refusal (no CAP_SYS_NICE, no rtprio limit) or a system without SCHED_FIFO is one
+    ``warn(line)`` and the normal scheduler: the run goes on. ``tasks`` (thread ids, default
     /proc/self/task) and ``set_scheduler`` (default os.sched_setscheduler) for tests."""
     if priority <= 0:
         return False
@@ -286,8 +286,6 @@ def apply_realtime_priority(priority: int, warn, tasks=None, set_scheduler=None)
              "(limits.conf)")
         return False
     return True
-
-
 
 
 def steady_timer(node, period: float, callback):
