@@ -414,6 +414,8 @@ def main(argv=None) -> int:
     args = parser.parse_args(argv)
     if args.role:
         return role_main(args)
+    if args.repeats < 1:
+        parser.error(f"--repeats must be >= 1 (got {args.repeats})")
 
     rosenv.prepare_current_process()
     domain = rosenv.free_domain_id()

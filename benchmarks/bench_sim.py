@@ -232,6 +232,9 @@ def main(argv=None):
     parser.add_argument("--stability", action="store_true",
                         help="also the step sizes against DOP853's stability limit (slower)")
     args = parser.parse_args(argv)
+    for name in ("repeats", "scipy_repeats"):
+        if getattr(args, name) < 1:
+            parser.error(f"--{name.replace('_', '-')} must be >= 1 (got {getattr(args, name)})")
 
     print(f"load average {os.getloadavg()[0]:.1f} on {os.cpu_count()} cores")
     header = (f"{'design':<22} {'slope':>6} {'integrator':>10} {'x real time':>12} "

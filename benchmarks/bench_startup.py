@@ -90,6 +90,8 @@ def main(argv=None) -> int:
     parser.add_argument("--runs", type=int, default=8, help="runs per profile")
     parser.add_argument("--params", type=Path, default=REPO / "config" / "uvg.yaml")
     args = parser.parse_args(argv)
+    if args.runs < 1:
+        parser.error(f"--runs must be >= 1 (got {args.runs})")
     print(f"load average {os.getloadavg()[0]:.1f} on {os.cpu_count()} cores")
     results: dict[str, list[dict]] = {"stack": [], "fast_dds_default": []}
     with tempfile.TemporaryDirectory() as tmp:
