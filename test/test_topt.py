@@ -209,6 +209,38 @@ def test_committed_trajectory_rests_the_stance_knee_on_its_cap(model, reference)
     assert reference.energy_audit["residual_rel"] <= 0.01
 
 
+def test_a_simulated_knee_that_bounces_off_its_cap_is_scheduled_on_it(model):
+    """The rigid cap's knee strike is plastic: from a simulated step (compliant cap), a
+    swing knee that lands on its cap, bounces off it and lands again is on its cap from
+    the first landing to T. A stance knee that leaves its cap before any landing keeps
+    that stretch off the cap (it flexes), and is held from its return on."""
+    from uvg_ros.model.names import JOINTS, KNEES
+    from uvg_ros.optim.solution import Guess
+    from uvg_ros.optim.solve import cap_schedule
+
+    N, period = 20, 0.6
+    t = np.linspace(0.0, period, 601)
+    states = np.zeros((2 * model.n_angles, t.size))
+    stance, swing = (k - JOINTS.start for k in KNEES)
+    on = math.radians(model.params.kneecap.engage_deg)
+    off = on + math.radians(2.0)   # 20x the lock tolerance (0.1 deg) above the cap
+
+    def node(k):
+        return k * period / N
+
+    # stance knee: on, flexes off from node 3 to node 6, back on, bounces off at node 9
+    states[stance] = np.where((t > node(2.5)) & (t < node(6.5)), off, on)
+    states[stance, (t > node(8.5)) & (t < node(9.5))] = off
+    # swing knee: off until its strike at node 11, bounces off at node 12, on from 13
+    states[swing] = np.where(t < node(10.5), off, on)
+    states[swing, (t > node(11.5)) & (t < node(12.5))] = off
+    states[model.n_angles + swing] = 1.0   # extending at t = 0: not locked by the impact
+    locks = cap_schedule(model, Guess(t, states, np.zeros((4, t.size)), period, "sim"), N)
+    nodes = np.arange(N + 1)
+    assert locks[0].tolist() == ((nodes < 3) | (nodes > 6)).tolist()
+    assert locks[1].tolist() == (nodes >= 11).tolist()
+
+
 @pytest.mark.slow
 def test_two_passes_from_a_uvg_walk_converge(model, design, empty_seed_cache):
     # the UVG walk's passive gait is searched from scratch (empty_seed_cache)

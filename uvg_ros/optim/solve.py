@@ -50,6 +50,8 @@ FALLBACK_MU_STRATEGY = "monotone"
 #: (which seeds the scan's Newton started from); with the restart they solved in 10 of
 #: 10 (J 1.1329 and 1.4258). It does not make every solve robust: from the 0.3123 m/s
 #: step with 1e-12 relative noise, 5 of 12 solves still ended at the acceptable level.
+#: Most of that fragility was the cap schedule copying the knee's bounce off its cap
+#: (``knee_strikes_hold``); the restart stays for what is left.
 RESTART_MU_STRATEGY = "monotone"
 #: Iterations allowed to the adaptive attempt (the most a successful one took in the
 #: default sweep: 606, at N = 15).
@@ -170,7 +172,8 @@ def cap_schedule(model: BipedModel, guess: Guess, N: int) -> np.ndarray:
     """(2, N+1) bool: where each knee is on its rigid cap on an N-interval grid, from
     the guess: its own schedule (nearest node in time) or, for a simulated step, where
     its knee is within the impact's lock tolerance of the cap (the simulator's own
-    rule for "on the cap"). Both knees are on their caps at T."""
+    rule for "on the cap"), a knee that lands on its cap staying there
+    (``knee_strikes_hold``). Both knees are on their caps at T."""
     frac = np.linspace(0.0, 1.0, N + 1)
     times = np.asarray(guess.times, float)
     pick = np.clip(np.searchsorted(times, frac * guess.period), 0, len(times) - 1)
@@ -189,8 +192,27 @@ def cap_schedule(model: BipedModel, guess: Guess, N: int) -> np.ndarray:
         # the trailing knee at t = 0 is on its cap only if the impact locked it (rate 0)
         rate = abs(float(np.asarray(guess.states, float)[model.n_angles + rows[1], 0]))
         locks[1, 0] = locks[1, 0] and rate < 1e-6
+        locks = knee_strikes_hold(locks)
     locks[:, N] = True
     return locks
+
+
+def knee_strikes_hold(locks: np.ndarray) -> np.ndarray:
+    """The schedule with each knee held on its cap from the first node where it lands
+    there (off, then on) to the step's end: a rigid cap's knee strike is plastic. A
+    simulated step's compliant cap lets the swing knee bounce off after its strike, and
+    a schedule copying the bounce (on, off, on at nodes 11-13 of 20) made IPOPT fail or
+    scatter over local optima (docs/topt_nmpc.md, "A knee strike holds"). A knee that
+    leaves its cap before its first landing (a stance knee that flexes) keeps that
+    stretch."""
+    held = np.array(locks, bool)
+    for row in held:
+        off = np.flatnonzero(~row)
+        if off.size:
+            landed = np.flatnonzero(row[off[0]:])
+            if landed.size:
+                row[off[0] + landed[0]:] = True
+    return held
 
 
 def _guess_caps(model, settings, guess):
