@@ -1,5 +1,6 @@
 """``uvg-ros run`` when a node dies under it (SIGKILL of the recorder, the COT monitor or
-the simulator) and when the run outlasts ``--timeout``: exit status 1 and the one
+the simulator; the controller before the run starts) and when the run outlasts
+``--timeout``: exit status 1 and the one
 problem line that says what happened, on stderr and in the JSON summary.
 
 Each case is one run of config/uvg.yaml for 20 steps (~13 s simulated, ~10 s of lockstep
@@ -183,6 +184,28 @@ def test_a_killed_simulator_fails_the_run_with_one_line(tmp_path, domain_id):
     # The rest of the graph stopped cleanly and the recording is complete.
     assert {n: c for n, c in summary["exit_codes"].items() if n != "biped_sim"} == {
         "recorder": 0, "cot_monitor": 0, "uvg_controller": 0}
+    assert not BagReader(bag).info.truncated
+
+
+def test_a_controller_lost_before_the_run_starts_fails_it_with_one_line(tmp_path, domain_id):
+    """Killed while the nodes start (as soon as pids.json is written, long before
+    biped_sim can start the run, which waits for the controller's subscription): the run
+    ends on the controller's exit, not on biped_sim's 60 s start-up timeout
+    ("controller_timeout (subscribers not there within 60 s)", 67 s of wall time)."""
+    proc, bag = start_run(tmp_path, domain_id)
+    pids = bag.with_suffix(".logs") / "pids.json"
+    end = time.monotonic() + BOUND
+    while not pids.is_file():
+        assert proc.poll() is None and time.monotonic() < end, proc.communicate()
+        time.sleep(0.01)
+    os.kill(json.loads(pids.read_text())["nodes"]["uvg_controller"], signal.SIGKILL)
+    code, summary, err = finish(proc)
+    problem = "uvg_controller exited early (killed by SIGKILL)"
+    assert (code, summary["status"], summary["problems"]) == (1, "error", [problem])
+    assert err == [f"uvg-ros run: {problem}"]
+    # biped_sim may still be importing when the launcher stops it (a KeyboardInterrupt,
+    # not a problem of the run's); the recorder closes an empty, complete recording
+    assert summary["exit_codes"]["recorder"] == 0
     assert not BagReader(bag).info.truncated
 
 

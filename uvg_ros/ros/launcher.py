@@ -331,11 +331,15 @@ class Launch:
             if sim.poll() is not None:
                 return ""
             for node, proc in self.procs.items():
-                if node != "biped_sim" and proc.poll() is not None and \
-                        node != CONTROLLERS[self.run_file.controller]:
-                    self.early_exit = node
-                    return f"{node} exited early ({exit_text(proc.returncode)})" + \
-                        self._reason(node)
+                if node == "biped_sim" or proc.poll() is None or \
+                        (node == CONTROLLERS[self.run_file.controller]
+                         and self._has_run_started()):
+                    # a controller lost under the run is biped_sim's to end (its
+                    # controller_timeout, in the recording), as on the robot
+                    continue
+                self.early_exit = node
+                return f"{node} exited early ({exit_text(proc.returncode)})" + \
+                    self._reason(node)
             now = time.monotonic()
             if now - checked >= GRAPH_CHECK_S:
                 self._check_graph(listener)
@@ -391,6 +395,20 @@ class Launch:
                 if "starting the run" in line:
                     self.run_started = True
                     return
+
+    def _interrupted_starting(self, node: str, code: int) -> bool:
+        """Whether ``node`` ended on this launcher's SIGINT before it could handle one:
+        killed by it, or (SIGINT while the interpreter itself starts up, in ``site``) a
+        KeyboardInterrupt traceback and code 1."""
+        return node in self.signalled and (
+            code == -signal.SIGINT or (code == 1 and last_error_line(
+                self.logs / f"{node}.log") == "KeyboardInterrupt"))
+
+    def _has_run_started(self) -> bool:
+        """Whether biped_sim has started the run, its log read up to now. Before then
+        nothing waits on a lost controller but biped_sim's start-up timeout (60 s)."""
+        self._show_progress()
+        return self.run_started
 
     def _check_graph(self, listener, final: bool = False):
         for line in listener.foreign_publishers(self.publishers, final):
@@ -479,8 +497,8 @@ class Launch:
             if node == "biped_sim" and code == EXIT_RUN_FAILED and status not in (
                     "done", "interrupted", "error"):
                 continue  # the failure or timeout the status reports
-            if problems and node in self.signalled and code == -signal.SIGINT:
-                continue  # still importing when the failed run was stopped: no reason
+            if problems and self._interrupted_starting(node, code):
+                continue  # still starting when the failed run was stopped: no reason
             if node in self.killed:
                 # Still starting when a run that already failed was stopped: a
                 # consequence of the reason above, not a reason of its own.
