@@ -76,7 +76,9 @@ def test_committed_trajectory_is_a_converged_two_pass_solution(model, reference)
 def test_interpolant_matches_the_nodes_and_is_continuous(reference):
     for k in (0, 7, reference.N):
         z, u = reference.interp(reference.t[k])
-        assert np.allclose(z, reference.z[:, k], atol=1e-12)
+        # at T, the last interval's trapezoid integral: z[N] up to its collocation
+        # defect (the file's: 3e-12)
+        assert np.allclose(z, reference.z[:, k], rtol=0, atol=max(1e-12, reference.max_defect))
         assert np.allclose(u, reference.u[:, k], atol=1e-12)
     t = 0.5 * (reference.t[3] + reference.t[4])
     left, right = reference.interp(t - 1e-9)[0], reference.interp(t + 1e-9)[0]
@@ -194,11 +196,11 @@ def test_open_loop_replay_drifts_but_completes_the_step(model, reference):
     # complete the step (the old knees >= 0 step buckled its bent stance knee at 0.18 s).
     # They still drift off the plan, which is why NMPC exists.
     assert (check.status, check.detail) == ("ok", "")
-    # heelstrike 0.7 ms before the plan (0.6093 s); 1 ms margin allows a change of
+    # heelstrike 0.15 ms before the plan (0.5701 s); 1 ms margin allows a change of
     # solver tolerances, not another outcome
-    assert check.heelstrike_s == pytest.approx(0.6086, abs=1e-3)
-    # the worst angle error (3.22 deg) to 0.05 deg, for the same reason
-    assert check.max_angle_error_deg == pytest.approx(3.22, abs=0.05)
+    assert check.heelstrike_s == pytest.approx(0.5699, abs=1e-3)
+    # the worst angle error (1.07 deg) to 0.05 deg, for the same reason
+    assert check.max_angle_error_deg == pytest.approx(1.07, abs=0.05)
 
 
 def test_committed_trajectory_rests_the_stance_knee_on_its_cap(model, reference):
@@ -209,11 +211,12 @@ def test_committed_trajectory_rests_the_stance_knee_on_its_cap(model, reference)
     assert reference.energy_audit["residual_rel"] <= 0.01
 
 
-def test_a_simulated_knee_that_bounces_off_its_cap_is_scheduled_on_it(model):
-    """The rigid cap's knee strike is plastic: from a simulated step (compliant cap), a
-    swing knee that lands on its cap, bounces off it and lands again is on its cap from
-    the first landing to T. A stance knee that leaves its cap before any landing keeps
-    that stretch off the cap (it flexes), and is held from its return on."""
+def test_a_simulated_knee_that_bounces_on_its_cap_is_scheduled_as_one_contact(model):
+    """A simulated step's knee that lands on its cap, bounces off and lands again (the
+    compliant cap) is scheduled as one clean contact: by default free until its last
+    landing, with ``knee_landing`` "first" held from its first; "copied" keeps the
+    bounce. A stance knee that leaves its cap before any landing keeps that stretch off
+    the cap (it flexes)."""
     from uvg_ros.model.names import JOINTS, KNEES
     from uvg_ros.optim.solution import Guess
     from uvg_ros.optim.solve import cap_schedule
@@ -235,10 +238,59 @@ def test_a_simulated_knee_that_bounces_off_its_cap_is_scheduled_on_it(model):
     states[swing] = np.where(t < node(10.5), off, on)
     states[swing, (t > node(11.5)) & (t < node(12.5))] = off
     states[model.n_angles + swing] = 1.0   # extending at t = 0: not locked by the impact
-    locks = cap_schedule(model, Guess(t, states, np.zeros((4, t.size)), period, "sim"), N)
+    step = Guess(t, states, np.zeros((4, t.size)), period, "sim")
     nodes = np.arange(N + 1)
-    assert locks[0].tolist() == ((nodes < 3) | (nodes > 6)).tolist()
-    assert locks[1].tolist() == (nodes >= 11).tolist()
+    freed = cap_schedule(model, step, N)
+    assert freed[0].tolist() == ((nodes < 3) | (nodes > 9)).tolist()
+    assert freed[1].tolist() == (nodes >= 13).tolist()
+    held = cap_schedule(model, dataclasses.replace(step, knee_landing="first"), N)
+    assert held[0].tolist() == ((nodes < 3) | (nodes > 6)).tolist()
+    assert held[1].tolist() == (nodes >= 11).tolist()
+    copied = cap_schedule(model, dataclasses.replace(step, knee_landing="copied"), N)
+    assert copied[0].tolist() == ((nodes < 3) | ((nodes > 6) & (nodes != 9))).tolist()
+    assert copied[1].tolist() == ((nodes >= 11) & (nodes != 12)).tolist()
+
+
+def test_a_bouncing_knee_is_solved_every_way_and_the_cheapest_kept(model, monkeypatch):
+    """solve_best starts from each reading of a simulated step whose knee bounces on its
+    cap on the first pass's grid (freed until its last landing, held from its first,
+    copied) and keeps the cheapest; a step without a bounce is one start. Solves are
+    scripted: which reading is cheapest is the real solver's to find."""
+    from uvg_ros.model.names import JOINTS, KNEES
+    from uvg_ros.optim import multistart
+    from uvg_ros.optim.solution import Guess, PassResult, ToptSolution
+
+    settings = ToptSettings(speed=0.3, passes=(20,))
+    t = np.linspace(0.0, 0.6, 601)
+    states = np.zeros((2 * model.n_angles, t.size))
+    swing = KNEES[1] - JOINTS.start
+    on = math.radians(model.params.kneecap.engage_deg)
+    states[swing] = np.where(t < 0.33, on + 0.05, on)         # strike at node 11
+    states[model.n_angles + swing] = 1.0
+    calm = Guess(t, states.copy(), np.zeros((4, t.size)), 0.6, "UVG calm")
+    states[swing, (t > 0.345) & (t < 0.375)] = on + 0.05      # a bounce at node 12
+    bouncing = Guess(t, states, np.zeros((4, t.size)), 0.6, "UVG bouncing")
+    costs = {"last": 2.0, "first": 3.0, "copied": 1.0}
+    started = []
+
+    def scripted(model_, settings_, guess, verbose=False, on_pass=None):
+        started.append((guess.source, guess.knee_landing))
+        sol = ToptSolution({}, settings_, t[:2], np.zeros((10, 2)), np.zeros((10, 2)),
+                           np.zeros((4, 2)), costs[guess.knee_landing], "Solve_Succeeded",
+                           0.0, 0.0)
+        sol.passes = [PassResult(20, sol.status, 10, 0.1, sol.cost)]
+        sol.energy_audit = {"residual_rel": 0.0}
+        return sol
+
+    monkeypatch.setattr(multistart, "solve_topt", scripted)
+    best = multistart.solve_best(model, settings, [bouncing])
+    assert started == [("UVG bouncing", "last"),
+                       ("UVG bouncing, knees held from their first landing", "first"),
+                       ("UVG bouncing, knee bounces as simulated", "copied")]
+    assert best.cost == 1.0 and len(best.starts) == 3
+    started.clear()
+    assert multistart.solve_best(model, settings, [calm]).cost == 2.0
+    assert started == [("UVG calm", "last")]
 
 
 @pytest.mark.slow

@@ -49,8 +49,8 @@ from uvg_ros.model.fingerprint import fingerprint_sha256
 from uvg_ros.parallel import map_tasks
 
 #: Bumped when what a cached point means changes (3: TOPT's warm restart,
-#: ``optim.solve.RESTART_MU_STRATEGY``; 4: a knee strike holds in the cap schedule
-#: from a simulated step, ``optim.solve.knee_strikes_hold``).
+#: ``optim.solve.RESTART_MU_STRATEGY``; 4: a simulated step's knee bounces read as
+#: one contact in its cap schedule, every reading tried, ``optim.solve.cap_schedule``).
 POINT_VERSION = 4
 #: Keys of a point row that are kept in its point file only (large).
 HEAVY_KEYS = ("trace", "seed_step", "solution")

@@ -81,6 +81,32 @@ def time_scaled(guess: Guess, period: float) -> Guess:
                  guess.locks)
 
 
+#: The other readings of a simulated step's knee bounces (``solve.cap_schedule``), as
+#: the labels of their starts.
+OTHER_READINGS = {"first": "knees held from their first landing",
+                  "copied": "knee bounces as simulated"}
+
+
+def _other_readings(model: BipedModel, settings: ToptSettings, seed: Guess) -> list[Guess]:
+    """A simulated step whose knee bounces on its cap on the first pass's grid, once
+    more per other reading of the bounce whose schedule differs (the seed itself frees
+    the knee until its last landing); none for a TOPT solution (its own schedule). Which
+    reading is cheapest differs (docs/topt_nmpc.md, "Knee bounces")."""
+    if settings.kneecap != "rigid" or seed.locks is not None or seed.knee_landing != "last":
+        return []
+    N = settings.passes[0]
+    schedules = [cap_schedule(model, seed, N)]
+    others = []
+    for reading, label in OTHER_READINGS.items():
+        other = dataclasses.replace(seed, knee_landing=reading,
+                                    source=f"{seed.source}, {label}")
+        schedule = cap_schedule(model, other, N)
+        if not any(np.array_equal(schedule, s) for s in schedules):
+            schedules.append(schedule)
+            others.append(other)
+    return others
+
+
 def _record(label: str, sol: ToptSolution) -> dict:
     return {"start": label, "status": sol.status, "N": sol.N, "cost": sol.cost,
             "step_period_s": sol.period, "cot_open_loop": sol.cot_open_loop,
@@ -98,6 +124,7 @@ def solve_best(model: BipedModel, settings: ToptSettings, seeds: list[Guess],
     optimality check's reference only, not a start (a retry from neighbouring solutions
     after a solve from it failed). ``starts`` on the result records every start."""
     seeds = list(seeds) + ([uvg] if uvg is not None and solve_from_uvg else [])
+    seeds += [other for seed in seeds for other in _other_readings(model, settings, seed)]
     if not seeds:
         raise ValueError("solve_best needs at least one seed")
     starts, candidates = [], []

@@ -107,6 +107,9 @@ class Guess:
     #: intervals of the grid it was solved on (a TOPT solution), None for a simulated
     #: step: ``solve.solve_topt`` runs only the passes at least this fine from it
     grid: int | None = None
+    #: a simulated step's cap schedule (``solve.cap_schedule``): each knee free until
+    #: its "last" landing on its cap, held from its "first", or its bounces "copied"
+    knee_landing: str = "last"
 
 
 @dataclass

@@ -50,8 +50,8 @@ FALLBACK_MU_STRATEGY = "monotone"
 #: (which seeds the scan's Newton started from); with the restart they solved in 10 of
 #: 10 (J 1.1329 and 1.4258). It does not make every solve robust: from the 0.3123 m/s
 #: step with 1e-12 relative noise, 5 of 12 solves still ended at the acceptable level.
-#: Most of that fragility was the cap schedule copying the knee's bounce off its cap
-#: (``knee_strikes_hold``); the restart stays for what is left.
+#: Most of that fragility was the cap schedule copying the knee's bounce on its cap
+#: (``cap_schedule`` now reads it three ways); the restart stays for what is left.
 RESTART_MU_STRATEGY = "monotone"
 #: Iterations allowed to the adaptive attempt (the most a successful one took in the
 #: default sweep: 606, at N = 15).
@@ -172,8 +172,10 @@ def cap_schedule(model: BipedModel, guess: Guess, N: int) -> np.ndarray:
     """(2, N+1) bool: where each knee is on its rigid cap on an N-interval grid, from
     the guess: its own schedule (nearest node in time) or, for a simulated step, where
     its knee is within the impact's lock tolerance of the cap (the simulator's own
-    rule for "on the cap"), a knee that lands on its cap staying there
-    (``knee_strikes_hold``). Both knees are on their caps at T."""
+    rule for "on the cap"), read by ``guess.knee_landing``: its bounces on the cap as
+    one clean contact ("last": ``free_until_last_landing``; "first":
+    ``held_from_first_landing``) or as simulated ("copied"). Both knees are on their
+    caps at T."""
     frac = np.linspace(0.0, 1.0, N + 1)
     times = np.asarray(guess.times, float)
     pick = np.clip(np.searchsorted(times, frac * guess.period), 0, len(times) - 1)
@@ -192,19 +194,43 @@ def cap_schedule(model: BipedModel, guess: Guess, N: int) -> np.ndarray:
         # the trailing knee at t = 0 is on its cap only if the impact locked it (rate 0)
         rate = abs(float(np.asarray(guess.states, float)[model.n_angles + rows[1], 0]))
         locks[1, 0] = locks[1, 0] and rate < 1e-6
-        locks = knee_strikes_hold(locks)
+        if guess.knee_landing == "last":
+            locks = free_until_last_landing(locks)
+        elif guess.knee_landing == "first":
+            locks = held_from_first_landing(locks)
+        elif guess.knee_landing != "copied":
+            raise ValueError(f"knee_landing {guess.knee_landing!r}: not last, first "
+                             "or copied")
     locks[:, N] = True
     return locks
 
 
-def knee_strikes_hold(locks: np.ndarray) -> np.ndarray:
-    """The schedule with each knee held on its cap from the first node where it lands
-    there (off, then on) to the step's end: a rigid cap's knee strike is plastic. A
-    simulated step's compliant cap lets the swing knee bounce off after its strike, and
-    a schedule copying the bounce (on, off, on at nodes 11-13 of 20) made IPOPT fail or
-    scatter over local optima (docs/topt_nmpc.md, "A knee strike holds"). A knee that
-    leaves its cap before its first landing (a stance knee that flexes) keeps that
-    stretch."""
+# Why a simulated step's schedule is read three ways: its compliant cap lets the swing
+# knee bounce after its strike, and a schedule that copies the bounce (on, off, on at
+# nodes 11-13 of 20 in the tiny sweep) asks the knee to leave the rigid cap and come
+# back within an interval. From the tiny sweep's two UVG steps with 1e-12 relative
+# noise, 4 of 16 such solves failed after all three attempts (a CI run had both
+# unperturbed ones fail) and the rest scattered over local optima (J 1.13-1.80 and
+# 1.43-1.99). Each clean reading solved every time to one J per speed. The copy is
+# still sometimes the cheapest (0.3 m/s without the clearance floor: J 0.404 against
+# 0.513 freed), so multistart.solve_best starts from every reading that differs
+# (docs/topt_nmpc.md, "Knee bounces").
+def free_until_last_landing(locks: np.ndarray) -> np.ndarray:
+    """Each knee off its cap from the first node where it leaves it to its last landing
+    (earlier touches dropped). The tiny sweep's steps at N = 20: J 0.825302 and 1.049104
+    (12 of 12), against 1.131573 and 1.424065 held from the first landing."""
+    freed = np.array(locks, bool)
+    for row in freed:
+        off = np.flatnonzero(~row)
+        if off.size:
+            row[off[0]:off[-1] + 1] = False
+    return freed
+
+
+def held_from_first_landing(locks: np.ndarray) -> np.ndarray:
+    """Each knee held on its cap from the first node where it lands there (off, then
+    on) to T, as a plastic strike on a rigid cap would; a knee that leaves its cap
+    before that (a stance knee that flexes) keeps that stretch."""
     held = np.array(locks, bool)
     for row in held:
         off = np.flatnonzero(~row)
