@@ -247,8 +247,12 @@ def test_the_tiny_sweep_runs_algorithm_1(serial):
 #: IPOPT's outcome is not (below), so it gets 50 iterations per attempt: from this step
 #: a solve took 24 (J 1.5845) or 436 (J 1.4258) iterations, or ran out of 1000 + 3000 +
 #: 3000 in ~200 s, serial and on Dask alike (a run of this test took 422 s); now the
-#: TOPT task still runs to a finished row on the worker, in seconds either way.
-ONE_POINT = replace(TINY, scan_from_deg=-0.6, scan_to_deg=-0.6, speeds=2, topt_max_iter=50)
+#: TOPT task still runs to a finished row on the worker, in seconds either way. N = 15:
+#: on that grid this step's knee does not bounce, so it is one start (at N = 20 each of
+#: the three readings of its bounce starts, optim.solve.cap_schedule: 208 s in a CI run
+#: instead of 71).
+ONE_POINT = replace(TINY, scan_from_deg=-0.6, scan_to_deg=-0.6, speeds=2, topt_passes=(15,),
+                    topt_max_iter=50)
 
 
 @pytest.mark.slow
