@@ -1,7 +1,8 @@
 """Multi-start TOPT with an optimality self-check against UVG's step (issue 11).
 
 ``solve_best`` runs the passes of ``solve.solve_topt`` from every seed (UVG's step at
-the speed where UVG walks there, Algorithm 1 line 10; a neighbouring TOPT solution),
+the speed where UVG walks there, Algorithm 1 line 10; a neighbouring TOPT solution;
+a simulated step once per reading of its knee's bounce on the cap, ``_other_readings``),
 scans a few fixed step periods T on the first pass (J and COT against T; the best of
 them seeds one more free-T solve), keeps the cheapest successful solution and then
 checks it:
