@@ -4,7 +4,9 @@ recording on the requested grid."""
 
 from __future__ import annotations
 
+import json
 import math
+import os
 import time
 from dataclasses import replace
 from pathlib import Path
@@ -316,6 +318,36 @@ def test_the_library_name_hashes_the_driver_source(tmp_path, monkeypatch):
     assert lib_b.probe_b() == 2 and float(fb["twice"](3.0)[0]) == 6.0
     source = compiled.driver_source()
     assert "DOP_E5" in source and "uvg_advance" in source
+
+
+def test_the_tableau_is_scipys_whether_read_from_scipy_or_the_cache(tmp_path, monkeypatch):
+    monkeypatch.setenv("UVG_ROS_CACHE", str(tmp_path))
+    scipys = compiled._tableau_from_scipy()
+    assert compiled.tableau_source() == scipys  # cold: read from SciPy and kept
+    (path,) = tmp_path.glob("dop853_tableau_scipy-*.json")
+    assert compiled.tableau_source() == scipys  # warm: the same text, so the same library
+    for damaged in (scipys[:len(scipys) // 2], "/* another */\n" + scipys):
+        path.write_text(json.dumps({"source": damaged}))
+        assert compiled.tableau_source() == scipys
+
+
+def test_a_cached_design_starts_without_scipys_optimiser_or_integrator(tmp_path):
+    """What every node of a run does at its start (load the design; biped_sim also names
+    its compiled driver): with the design cache warm, no SciPy optimiser (the foot's fit)
+    or integrator (DOP853's tableau). Each import took ~0.4-0.6 s of a process's start."""
+    import subprocess
+    import sys
+
+    code = ("import sys; from uvg_ros.model import params; "
+            "from uvg_ros.sim.compiled import tableau_source; "
+            "params.load(sys.argv[1]); tableau_source(); "
+            "print(sorted(m for m in ('scipy.optimize', 'scipy.integrate') "
+            "if m in sys.modules))")
+    env = {**os.environ, "UVG_ROS_CACHE": str(tmp_path)}
+    imported = [subprocess.run([sys.executable, "-c", code, str(BIPED_YAML)], env=env,
+                               capture_output=True, text=True, check=True).stdout.strip()
+                for _ in range(2)]
+    assert imported == ["['scipy.integrate', 'scipy.optimize']", "[]"]
 
 
 def test_builders_of_one_library_at_once_compile_it_once(tmp_path, monkeypatch):

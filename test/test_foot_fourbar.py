@@ -2,6 +2,7 @@
 
 from __future__ import annotations
 
+import json
 import math
 
 import numpy as np
@@ -9,6 +10,7 @@ import pytest
 from physics_support import contact_point, knee_position, kneed_dict, variant
 
 from uvg_ros.errors import ParameterError
+from uvg_ros.model import foot as foot_mod
 from uvg_ros.model import params as params_mod
 from uvg_ros.model.equations import BipedModel
 from uvg_ros.model.foot import Foot, fit_points
@@ -113,6 +115,44 @@ def test_circular_arc_given_as_points_fits_exactly():
     np.testing.assert_allclose([foot.a[0], foot.b[0]], CENTRE, atol=1e-9)
     np.testing.assert_allclose(foot.a[1:] + foot.b[1:], 0.0, atol=1e-9)
     np.testing.assert_allclose(foot.beta_range, (NORMALS[0], NORMALS[-1]), atol=1e-9)
+
+
+def _no_optimiser(*_args, **_kwargs):
+    raise AssertionError("fitted again")
+
+
+def test_a_foot_fit_is_kept_in_the_cache_and_read_back_bit_for_bit(tmp_path, monkeypatch):
+    """Loading a design must not pay for SciPy's optimiser once its foot was fitted; the
+    cached contour is the fitted one to the last bit (the model's fingerprint and the
+    compiled libraries' names hash it)."""
+    import scipy.optimize
+
+    monkeypatch.setenv("UVG_ROS_CACHE", str(tmp_path))
+    fresh = foot_mod._fit_points(ARC_POINTS, 2)
+    assert fit_points(ARC_POINTS, order=2) == fresh
+    assert len(list((tmp_path / "foot_fits").glob("*.json"))) == 1
+    monkeypatch.setattr(scipy.optimize, "least_squares", _no_optimiser)
+    assert fit_points(ARC_POINTS, order=2) == fresh  # read back, not fitted
+    for points, order in ((ARC_POINTS, 3), (ARC_POINTS * 1.01, 2)):  # other fits
+        with pytest.raises(AssertionError, match="fitted again"):
+            fit_points(points, order=order)
+
+
+@pytest.mark.parametrize("record", [
+    "not json",
+    json.dumps({"a0": "wide"}),
+    json.dumps({"a0": 0.2, "a": [0.03], "b": [-0.35, 0.0], "beta_range": [-2.4, -0.7],
+                "fit_error": 0.0}),
+    json.dumps({"a0": float("nan"), "a": [0.03, 0.0], "b": [-0.35, 0.0],
+                "beta_range": [-2.4, -0.7], "fit_error": 0.0}),
+], ids=["not-json", "wrong-type", "lengths-differ", "non-finite"])
+def test_a_damaged_foot_fit_in_the_cache_is_fitted_again(tmp_path, monkeypatch, record):
+    monkeypatch.setenv("UVG_ROS_CACHE", str(tmp_path))
+    fresh = fit_points(ARC_POINTS, order=2)
+    (path,) = (tmp_path / "foot_fits").glob("*.json")
+    path.write_text(record)
+    assert fit_points(ARC_POINTS, order=2) == fresh
+    assert json.loads(path.read_text())["a0"] == fresh.a0  # and the record mended
 
 
 def test_point_set_arc_rolls_like_the_analytic_arc():

@@ -21,7 +21,7 @@ from uvg_ros.cli.topt import parse_passes
 from uvg_ros.errors import UvgError
 from uvg_ros.io.jsonsafe import plain
 from uvg_ros.model import params as params_mod
-from uvg_ros.model.codegen import write_json_atomic
+from uvg_ros.model.cache import write_json_atomic
 from uvg_ros.model.equations import BipedModel
 from uvg_ros.optim.trajectory_file import FORMAT
 from uvg_ros.parallel import evaluation_client

@@ -71,7 +71,7 @@ from uvg_ros.gait.poincare import Gait, GaitNotFound, find_gait, passive_step
 from uvg_ros.gait.torso import TorsoCannotBalance
 from uvg_ros.gait.walk import uvg_limit_cycle, uvg_setup, walk
 from uvg_ros.model import params as params_mod
-from uvg_ros.model.codegen import cache_dir
+from uvg_ros.model.cache import cache_dir
 from uvg_ros.model.equations import BipedModel
 from uvg_ros.model.fingerprint import fingerprint_sha256, model_fingerprint
 

@@ -43,7 +43,7 @@ COMPASS_SEED = np.array([0.2713, 0.0, -0.2713, 0.0, -1.093, 0.0, -0.376, 0.0])
 COMPASS_SEED_SLOPE = 0.0525  # rad
 
 #: Environment variable naming the seed cache file (default: gait_seeds.json in the
-#: cache directory, see ``uvg_ros.model.codegen.cache_dir``).
+#: cache directory, see ``uvg_ros.model.cache.cache_dir``).
 SEED_FILE_ENV = "UVG_ROS_GAIT_SEEDS"
 
 #: Heuristic grid, tried in this order (middle values first: most gaits live there):

@@ -25,7 +25,7 @@ from uvg_ros.gait.poincare import MAP_CONFIG, Gait, find_gait, passive_step
 from uvg_ros.gait.torso import TorsoAnalysis, analyze_torso
 from uvg_ros.metrics.walk_report import SETTLE_STEPS, WalkReport, walk_metrics
 from uvg_ros.model import relabel
-from uvg_ros.model.codegen import cache_dir, write_json_atomic
+from uvg_ros.model.cache import cache_dir, write_json_atomic
 from uvg_ros.model.equations import BipedModel
 from uvg_ros.model.fingerprint import fingerprint_sha256, model_fingerprint
 from uvg_ros.model.names import leg_joints

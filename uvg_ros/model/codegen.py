@@ -26,26 +26,9 @@ import casadi as ca
 import numpy as np
 
 from uvg_ros import progress
+from uvg_ros.model.cache import cache_dir, write_json_atomic
 
 _warned = False
-
-
-def cache_dir() -> Path:
-    base = os.environ.get("UVG_ROS_CACHE") or os.path.join(Path.home(), ".cache", "uvg_ros")
-    return Path(base)
-
-
-def write_json_atomic(path: Path, value) -> None:
-    """Write ``value`` as JSON to ``path`` through a rename, so that concurrent writers
-    and readers never see half a file. A cache is an optimisation only: an OSError
-    (read-only or full disk) is swallowed."""
-    try:
-        path.parent.mkdir(parents=True, exist_ok=True)
-        tmp = path.with_suffix(f".{os.getpid()}.tmp")
-        tmp.write_text(json.dumps(value))
-        os.replace(tmp, path)
-    except OSError:
-        pass
 
 
 def store_json_entry(path: Path, key: str, value) -> None:

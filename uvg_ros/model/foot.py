@@ -20,12 +20,19 @@ so that the smooth contour passes through (or near) every point.
 
 from __future__ import annotations
 
+import hashlib
 import math
 from dataclasses import dataclass
+from importlib import metadata
 
 import numpy as np
 
 from uvg_ros.errors import ParameterError
+from uvg_ros.model.cache import cache_dir, read_json, write_json_atomic
+
+#: Part of a fitted foot's cache key: raise it when ``fit_points`` would give another
+#: contour for the same points.
+FIT_VERSION = 1
 
 
 @dataclass(frozen=True)
@@ -108,7 +115,46 @@ def fit_points(points: np.ndarray, order: int = 2) -> Foot:
     The points are the ground-facing contour; they must be >= 3 distinct, not collinear,
     and every one a vertex of their convex hull. The hull edge facing the knee (outward
     normal most along +y) closes the contour and is not part of it.
+
+    A fit is kept in the design cache, keyed by the points, the order, FIT_VERSION and
+    SciPy's version, and read back bit for bit: loading a design is then a file read,
+    not SciPy's optimiser (importing it alone took ~0.4 s of each of the five processes
+    of ``uvg-ros run``, which start together on two cores).
     """
+    points = np.asarray(points, dtype=float)
+    path = cache_dir() / "foot_fits" / f"{_fit_key(points, order)}.json"
+    foot = _foot_from_record(read_json(path), order)
+    if foot is None:
+        foot = _fit_points(points, order)
+        write_json_atomic(path, {"a0": foot.a0, "a": list(foot.a), "b": list(foot.b),
+                                 "beta_range": list(foot.beta_range),
+                                 "fit_error": foot.fit_error})
+    return foot
+
+
+def _fit_key(points: np.ndarray, order: int) -> str:
+    digest = hashlib.sha256(f"foot fit {FIT_VERSION} order {order} shape {points.shape} "
+                            f"scipy {metadata.version('scipy')}".encode())
+    digest.update(np.ascontiguousarray(points, dtype="<f8").tobytes())
+    return digest.hexdigest()[:24]
+
+
+def _foot_from_record(record, order: int) -> Foot | None:
+    """The Foot a cache record holds, None if it is not one (missing, damaged, other
+    order)."""
+    try:
+        a, b = tuple(float(v) for v in record["a"]), tuple(float(v) for v in record["b"])
+        lo, hi = (float(v) for v in record["beta_range"])
+        foot = Foot(float(record["a0"]), a, b, (lo, hi), float(record["fit_error"]))
+    except (TypeError, KeyError, ValueError):
+        return None
+    if len(a) != len(b) or not 1 <= len(a) <= max(order, 1) or not np.all(
+            np.isfinite([foot.a0, *a, *b, lo, hi, foot.fit_error])):
+        return None
+    return foot
+
+
+def _fit_points(points: np.ndarray, order: int) -> Foot:
     key = "foot.points"
     distinct = np.unique(np.round(points, 12), axis=0)
     if len(distinct) < 3:
@@ -155,7 +201,7 @@ def fit_points(points: np.ndarray, order: int = 2) -> Foot:
         return np.concatenate([x - pts[:, 0], y - pts[:, 1]])
 
     z0 = np.concatenate([[radius, cx, cy], np.zeros(2 * (order - 1)), beta0])
-    from scipy.optimize import least_squares  # here: ~1.7 s of a node's start-up
+    from scipy.optimize import least_squares  # here: ~0.4 s (cached above)
 
     sol = least_squares(residual, z0, xtol=1e-15, ftol=1e-15, gtol=1e-15, max_nfev=2000)
     foot, betas = unpack(sol.x)

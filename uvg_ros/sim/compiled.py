@@ -33,11 +33,12 @@ from __future__ import annotations
 import ctypes
 import math
 import weakref
-from importlib import resources
+from importlib import metadata, resources
 
 import casadi as ca
 import numpy as np
 
+from uvg_ros.model.cache import cache_dir, read_json, write_json_atomic
 from uvg_ros.model.codegen import CompiledFunction, compile_library
 from uvg_ros.model.equations import BipedModel
 from uvg_ros.model.names import HIP_X, KNEES, angle_index
@@ -52,8 +53,25 @@ FLAGS = ("-O2",)
 _NZ_MAX, _NQ_MAX, _NG_MAX = 16, 8, 8
 
 
+TABLEAU_HEADER = "/* SciPy's DOP853 tableau (scipy.integrate._ivp.dop853_coefficients) */\n"
+
+
 def tableau_source() -> str:
-    """C definitions of SciPy's DOP853 coefficients (exact: shortest round-trip reprs)."""
+    """C definitions of SciPy's DOP853 coefficients (exact: shortest round-trip reprs),
+    kept in the design cache per SciPy version: importing scipy.integrate to read them
+    took ~0.6 s of every simulator's start (of biped_sim's ~1.9 s to its first state)."""
+    path = cache_dir() / f"dop853_tableau_scipy-{metadata.version('scipy')}.json"
+    record = read_json(path)
+    source = record.get("source") if isinstance(record, dict) else None
+    if isinstance(source, str) and source.startswith(TABLEAU_HEADER) \
+            and source.endswith("};\n"):
+        return source
+    source = _tableau_from_scipy()
+    write_json_atomic(path, {"source": source})
+    return source
+
+
+def _tableau_from_scipy() -> str:
     from scipy.integrate._ivp import dop853_coefficients as dop
     from scipy.integrate._ivp.rk import DOP853
 
@@ -67,8 +85,8 @@ def tableau_source() -> str:
         rows_n, cols_n = values.shape
         return f"static const double {name}[{rows_n}][{cols_n}] = {{\n    {rows}}};\n"
 
-    return ("/* SciPy's DOP853 tableau (scipy.integrate._ivp.dop853_coefficients) */\n"
-            f"#define DOP_N_STAGES {dop.N_STAGES}\n"
+    return (TABLEAU_HEADER
+            + f"#define DOP_N_STAGES {dop.N_STAGES}\n"
             f"#define DOP_N_STAGES_EXTENDED {dop.N_STAGES_EXTENDED}\n"
             f"#define DOP_INTERPOLATOR_POWER {dop.INTERPOLATOR_POWER}\n"
             f"#define DOP_ERROR_ORDER {DOP853.error_estimator_order}\n"
