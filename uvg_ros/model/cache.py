@@ -36,3 +36,11 @@ def read_json(path: Path):
         return json.loads(path.read_text())
     except (OSError, ValueError):
         return None
+
+
+def scipy_version() -> str:
+    """SciPy's version, part of the keys of what SciPy computed (a foot's fit, DOP853's
+    tableau): the top-level package only, ~0.07 s with NumPy loaded."""
+    import scipy
+
+    return scipy.__version__

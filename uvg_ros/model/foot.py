@@ -23,12 +23,11 @@ from __future__ import annotations
 import hashlib
 import math
 from dataclasses import dataclass
-from importlib import metadata
 
 import numpy as np
 
 from uvg_ros.errors import ParameterError
-from uvg_ros.model.cache import cache_dir, read_json, write_json_atomic
+from uvg_ros.model.cache import cache_dir, read_json, scipy_version, write_json_atomic
 
 #: Part of a fitted foot's cache key: raise it when ``fit_points`` would give another
 #: contour for the same points.
@@ -134,7 +133,7 @@ def fit_points(points: np.ndarray, order: int = 2) -> Foot:
 
 def _fit_key(points: np.ndarray, order: int) -> str:
     digest = hashlib.sha256(f"foot fit {FIT_VERSION} order {order} shape {points.shape} "
-                            f"scipy {metadata.version('scipy')}".encode())
+                            f"scipy {scipy_version()}".encode())
     digest.update(np.ascontiguousarray(points, dtype="<f8").tobytes())
     return digest.hexdigest()[:24]
 

@@ -33,12 +33,12 @@ from __future__ import annotations
 import ctypes
 import math
 import weakref
-from importlib import metadata, resources
+from importlib import resources
 
 import casadi as ca
 import numpy as np
 
-from uvg_ros.model.cache import cache_dir, read_json, write_json_atomic
+from uvg_ros.model.cache import cache_dir, read_json, scipy_version, write_json_atomic
 from uvg_ros.model.codegen import CompiledFunction, compile_library
 from uvg_ros.model.equations import BipedModel
 from uvg_ros.model.names import HIP_X, KNEES, angle_index
@@ -60,7 +60,7 @@ def tableau_source() -> str:
     """C definitions of SciPy's DOP853 coefficients (exact: shortest round-trip reprs),
     kept in the design cache per SciPy version: importing scipy.integrate to read them
     took ~0.6 s of every simulator's start (of biped_sim's ~1.9 s to its first state)."""
-    path = cache_dir() / f"dop853_tableau_scipy-{metadata.version('scipy')}.json"
+    path = cache_dir() / f"dop853_tableau_scipy-{scipy_version()}.json"
     record = read_json(path)
     source = record.get("source") if isinstance(record, dict) else None
     if isinstance(source, str) and source.startswith(TABLEAU_HEADER) \
