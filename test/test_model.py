@@ -14,6 +14,7 @@ from physics_support import (
     compass_model,
     contact_point,
     kinetic_energy,
+    knee_position,
     kneed_model,
     pin_arc_model,
     potential_energy,
@@ -225,6 +226,22 @@ def test_heelstrike_state_has_the_swing_foot_on_the_ground(heelstrike):
     np.testing.assert_allclose(q, q_event, atol=1e-8)
     # the old stance foot is still on the ground and the old constraint holds
     np.testing.assert_allclose(model.jacobian(q, 1).T @ dq_minus, 0.0, atol=1e-10)
+
+
+def test_the_stick_figure_is_the_models_kinematics(heelstrike):
+    """biped_sim's markers and the report's figures draw ``stick_points``: hip, knee and
+    lowest foot point of each leg, here against the independent kinematics at a
+    heelstrike (both feet on the ground: a foot point of the wrong leg or frame shows)."""
+    from uvg_ros.model.stick import stick_points
+
+    model, q, *_ = heelstrike
+    parts = stick_points(model, q)
+    for leg in (1, 2):
+        hip, knee, foot = parts[f"leg{leg}"]
+        np.testing.assert_array_equal(hip, q[HIP])
+        np.testing.assert_allclose(knee, knee_position(model.params, q, leg), atol=1e-12)
+        np.testing.assert_allclose(foot, contact_point(model, q, leg), atol=1e-9)
+        assert abs(foot[1]) < 1e-9  # on the ground
 
 
 def test_impact_map_constraint_energy_and_momentum(heelstrike):

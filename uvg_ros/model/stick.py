@@ -29,7 +29,9 @@ def stick_points(model: BipedModel, q) -> dict[str, np.ndarray]:
     for leg in (1, 2):
         f, k = leg_joints(leg)
         knee = hip + _rot(q[f], model.knee.tibia_origin(q[k], np))
-        foot = np.asarray(model.foot_point[leg](q)).ravel()
+        # generated C where there is a compiler: ~5 us instead of CasADi's 24 (biped_sim
+        # draws the figure inside its 1 kHz loop)
+        foot = np.asarray(model.fast_kinematics[("foot_point", leg)](q)).ravel()
         out[f"leg{leg}"] = np.array([hip, knee, foot])
     if model.params.torso is not None:
         length = model.params.torso.length
