@@ -133,6 +133,37 @@ def test_tick_schedule_counts_skipped_periods_and_lateness():
     assert schedule.lateness.percentile_us(50) == 150
 
 
+def test_the_realtime_percentiles_are_sorted_only_into_the_final_status():
+    """A periodic /sim_status (every 0.5 s) gives the deadlines so far; the late replies
+    and percentiles, which sort every sample of the run, come once, in the final one
+    (sorted every 0.5 s they made the next tick late in 1 kHz runs)."""
+    from types import SimpleNamespace
+
+    from uvg_ros.ros.nodes.common import Samples
+
+    class Unsortable(Samples):
+        def percentile_us(self, q):
+            raise AssertionError("sorted during the run")
+
+        def count_above(self, limit):
+            raise AssertionError("counted during the run")
+
+    sim = SimpleNamespace(lockstep=False, phase="running", deadlines=7,
+                          values={"control_period": 0.001}, reply_latency=Unsortable(),
+                          schedule=SimpleNamespace(lateness=Unsortable()))
+    assert biped_sim.BipedSim.realtime_detail(sim) == " deadlines=7"
+    reply, lateness = Samples(), Samples()
+    for latency in (4e-4, 6e-4, 1.2e-3):
+        reply.add(latency)
+        lateness.add(latency / 4)
+    sim.phase, sim.reply_latency, sim.schedule.lateness = "ended", reply, lateness
+    assert biped_sim.BipedSim.realtime_detail(sim) == (
+        " deadlines=7 late_replies=1 jitter_p50_us=150 jitter_p99_us=297 "
+        "reply_p50_us=600 reply_p99_us=1188")
+    sim.lockstep = True
+    assert biped_sim.BipedSim.realtime_detail(sim) == ""
+
+
 def test_start_state_comes_from_the_cache(tmp_path, monkeypatch):
     """A cached start (per design, a* and library code) is used without a gait search;
     another a* misses; a malformed entry is ignored."""

@@ -480,9 +480,14 @@ class BipedSim(Node):
         self.pub_status.publish(msg)
 
     def realtime_detail(self) -> str:
-        """The realtime figures of the status detail ("" in lockstep)."""
+        """The realtime figures of the status detail ("" in lockstep): the deadlines so
+        far, and once the run has ended the late replies and the percentiles. Those sort
+        every sample of the run (~1 ms at 6000 samples in a 1 kHz run), which made the
+        tick after each periodic status late (misses every 0.5 s in realtime runs)."""
         if self.lockstep:
             return ""
+        if self.phase != "ended":
+            return f" deadlines={self.deadlines}"
         period = self.values["control_period"]
         jitter, reply = self.schedule.lateness, self.reply_latency
         return (f" deadlines={self.deadlines} "
