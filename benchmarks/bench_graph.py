@@ -93,7 +93,8 @@ def _ping_node(context, period: float, ticks: int, names: list[str], lockstep: b
             self.schedule = TickSchedule(period)
             self.latency = Samples()
             self.publish_time = Samples()
-            self.seq, self.answered, self.missed, self.sent = 0, -1, 0, 0.0
+            self.seq, self.answered, self.missed = 0, -1, 0
+            self.sent_at: dict[int, float] = {}  # recent pings' send times, by seq
             self.started = self.finished_at = 0.0
             self.done = False
             self.warm = self.create_timer(0.05, self.discover)
@@ -102,6 +103,7 @@ def _ping_node(context, period: float, ticks: int, names: list[str], lockstep: b
             if self.answered >= 0 and self.pub_batch.get_subscription_count() >= readers:
                 self.destroy_timer(self.warm)
                 self.seq = self.answered = 0
+                self.sent_at.clear()
                 self.started = time.monotonic()
                 if lockstep:
                     self.ping()
@@ -122,7 +124,9 @@ def _ping_node(context, period: float, ticks: int, names: list[str], lockstep: b
             began = time.perf_counter()
             self.pub.publish(self.msg)
             self.publish_time.add(time.perf_counter() - began)
-            self.sent = time.monotonic()
+            self.sent_at[self.seq] = time.monotonic()
+            if len(self.sent_at) > 16:
+                del self.sent_at[next(iter(self.sent_at))]
             if readers and self.started:
                 self.batch.append(self.msg)
                 if len(self.batch) >= READER_BATCH:
@@ -146,9 +150,10 @@ def _ping_node(context, period: float, ticks: int, names: list[str], lockstep: b
         def on_pong(self, msg):
             now = time.monotonic()
             seq = msg.header.stamp.sec
+            sent = self.sent_at.pop(seq, None)
+            if sent is not None and self.started:  # a late pong too, as biped_sim times
+                self.latency.add(now - sent)       # a reply after the next state
             if seq == self.seq and self.answered != seq:
-                if self.started:
-                    self.latency.add(now - self.sent)
                 self.answered = seq
                 if lockstep and self.started:
                     if self.seq >= ticks:

@@ -164,6 +164,35 @@ def test_the_realtime_percentiles_are_sorted_only_into_the_final_status():
     assert biped_sim.BipedSim.realtime_detail(sim) == ""
 
 
+def test_a_reply_that_comes_after_the_next_state_is_timed_too():
+    """The reply latency (and so ``late_replies``, the p50/p99) counts every reply to a
+    state this run sent, the one to an older state too: before, only a reply to the
+    state still awaited was timed, and the replies that missed their deadline by more
+    than a period were left out of the figures (16 late replies for 653 misses)."""
+    import time
+    from types import SimpleNamespace
+
+    from uvg_ros_msgs.msg import EffortCommand
+
+    from uvg_ros.model.names import MOTOR_NAMES
+    from uvg_ros.ros.nodes.common import Samples, to_time
+
+    period_ns = 1_000_000
+    now = time.monotonic()
+    sim = SimpleNamespace(
+        phase="running", lockstep=False, first_reply=True, answered=[], held_stamp=0,
+        awaiting=2 * period_ns, next_msg=None, pending=None, last_valid_wall=0.0,
+        sent_at={period_ns: now - 1.5e-3, 2 * period_ns: now - 0.5e-3},
+        reply_latency=Samples(), spent=biped_sim.Spent(),
+        session=SimpleNamespace(counters=SimpleNamespace(duplicates=0)))
+    late = EffortCommand(name=list(MOTOR_NAMES), effort=[0.5] * 4)
+    late.header.stamp = to_time(period_ns)  # answers the state before the awaited one
+    biped_sim.BipedSim.on_effort_command(sim, late, {})
+    assert sim.pending[0] == period_ns  # held if the awaited state's reply is late
+    assert len(sim.reply_latency) == 1 and sim.reply_latency.values[0] >= 1.5e-3
+    assert list(sim.sent_at) == [2 * period_ns]  # each state is timed once
+
+
 def test_start_state_comes_from_the_cache(tmp_path, monkeypatch):
     """A cached start (per design, a* and library code) is used without a gait search;
     another a* misses; a malformed entry is ignored."""

@@ -25,13 +25,15 @@ Modes (parameter ``mode``):
   did arrive (an older state's) and the state counts as a *missed deadline*. (A state
   leaves at its tick plus that tick's lateness, so for ticks on time this is "a reply
   later than one period after the state was sent"; ``late_replies`` counts exactly
-  that, from each reply's latency, sent to received, on this node's steady clock.)
+  that, from each reply's latency, sent to received, on this node's steady clock, a
+  reply that came after the next state's included.)
   A scheduled tick that never ran (the process was busy past the next one: the
   simulated time falls behind the wall clock by a period) is an *overrun*; a tick's
   *jitter* is how late it ran. The final SimStatus detail carries ``deadlines=``
-  (states that had one), ``late_replies=``, ``jitter_p50_us=``/``jitter_p99_us=`` and
-  ``reply_p50_us=``/``reply_p99_us=``. /clock is not published in realtime (the wall
-  clock is the run's clock), and /biped_markers at ``marker_period`` as in lockstep.
+  (states that had one; the periodic ones this alone), ``late_replies=``,
+  ``jitter_p50_us=``/``jitter_p99_us=`` and ``reply_p50_us=``/``reply_p99_us=``.
+  /clock is not published in realtime (the wall clock is the run's clock), and
+  /biped_markers at ``marker_period`` as in lockstep.
   ``realtime_priority`` (> 0) puts the process under SCHED_FIFO (``common.run``), in
   this mode only; the status detail's ``priority=`` says what took (0: none).
 
@@ -298,6 +300,9 @@ class BipedSim(Node):
         self.first_reply = False
         self.last_valid_wall = 0.0
         self.answered: list[int] = []     # recent stamps already answered
+        # realtime: when recent states were sent (stamp ns -> wall s), so that a reply
+        # that comes after the next state, past its deadline, is timed too
+        self.sent_at: dict[int, float] = {}
         self.pending: tuple | None = None  # realtime: (stamp, tau) newest valid command
         self.held_stamp = -1
         self.held: tuple | None = None    # (stamp ns, tau): torques held from that state on
@@ -398,6 +403,10 @@ class BipedSim(Node):
         self.state_msg, self.awaiting = msg, from_time(msg.header.stamp)
         self.pub_state.publish(msg)
         self.sent_wall = self.last_send = time.monotonic()
+        if not self.lockstep:
+            self.sent_at[self.awaiting] = self.sent_wall
+            if len(self.sent_at) > 16:
+                del self.sent_at[next(iter(self.sent_at))]
         began = self.spent.add("publish_state", began)
         self.session.counters.states_published += 1
         self.batch.append(msg)
@@ -588,6 +597,9 @@ class BipedSim(Node):
         if stamp in self.answered:
             self.session.counters.duplicates += 1
             return
+        sent = self.sent_at.pop(stamp, None)
+        if sent is not None and self.first_reply:  # the first one waited for discovery
+            self.reply_latency.add(time.monotonic() - sent)
         try:
             if self.lockstep and stamp != self.awaiting:
                 raise CommandRejected(f"stamp {stamp} ns answers no current state "
@@ -598,15 +610,13 @@ class BipedSim(Node):
         except CommandRejected as err:
             self.reject(str(err), info)
             return
-        now = self.last_valid_wall = time.monotonic()
+        self.last_valid_wall = time.monotonic()
         self.answered = (self.answered + [stamp])[-16:]
         self.spent.add("take_command", began)
         if self.lockstep:
             self.first_reply = True
             self.step(tau, stamp)
             return
-        if stamp == self.awaiting and self.first_reply:  # the first one waited for discovery
-            self.reply_latency.add(now - self.sent_wall)
         if not self.first_reply:  # the first command starts the clock
             self.first_reply = True
             self.schedule.start()
