@@ -4,6 +4,7 @@ from __future__ import annotations
 
 import json
 import math
+from pathlib import Path
 
 import numpy as np
 import pytest
@@ -136,6 +137,11 @@ def test_a_foot_fit_is_kept_in_the_cache_and_read_back_bit_for_bit(tmp_path, mon
     for points, order in ((ARC_POINTS, 3), (ARC_POINTS * 1.01, 2)):  # other fits
         with pytest.raises(AssertionError, match="fitted again"):
             fit_points(points, order=order)
+    edited = tmp_path / "foot.py"  # the fitting code changed: fitted again
+    edited.write_bytes(Path(foot_mod.__file__).read_bytes() + b"\n# edited\n")
+    monkeypatch.setattr(foot_mod, "__file__", str(edited))
+    with pytest.raises(AssertionError, match="fitted again"):
+        fit_points(ARC_POINTS, order=2)
 
 
 @pytest.mark.parametrize("record", [

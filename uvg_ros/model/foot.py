@@ -23,15 +23,12 @@ from __future__ import annotations
 import hashlib
 import math
 from dataclasses import dataclass
+from pathlib import Path
 
 import numpy as np
 
 from uvg_ros.errors import ParameterError
 from uvg_ros.model.cache import cache_dir, read_json, scipy_version, write_json_atomic
-
-#: Part of a fitted foot's cache key: raise it when ``fit_points`` would give another
-#: contour for the same points.
-FIT_VERSION = 1
 
 
 @dataclass(frozen=True)
@@ -115,10 +112,11 @@ def fit_points(points: np.ndarray, order: int = 2) -> Foot:
     and every one a vertex of their convex hull. The hull edge facing the knee (outward
     normal most along +y) closes the contour and is not part of it.
 
-    A fit is kept in the design cache, keyed by the points, the order, FIT_VERSION and
-    SciPy's version, and read back bit for bit: loading a design is then a file read,
-    not SciPy's optimiser (importing it alone took ~0.4 s of each of the five processes
-    of ``uvg-ros run``, which start together on two cores).
+    A fit is kept in the design cache, keyed by the points, the order, this module's
+    source and NumPy's and SciPy's versions, and read back bit for bit (a changed fit
+    never reuses an old one; any edit here costs one fit per design). Loading a design
+    is then a file read, not SciPy's optimiser: importing it alone took ~0.4 s of each
+    of the five processes of ``uvg-ros run``, which start together on two cores.
     """
     points = np.asarray(points, dtype=float)
     path = cache_dir() / "foot_fits" / f"{_fit_key(points, order)}.json"
@@ -132,8 +130,9 @@ def fit_points(points: np.ndarray, order: int = 2) -> Foot:
 
 
 def _fit_key(points: np.ndarray, order: int) -> str:
-    digest = hashlib.sha256(f"foot fit {FIT_VERSION} order {order} shape {points.shape} "
-                            f"scipy {scipy_version()}".encode())
+    digest = hashlib.sha256(f"foot fit order {order} shape {points.shape} numpy "
+                            f"{np.__version__} scipy {scipy_version()}".encode())
+    digest.update(Path(__file__).read_bytes())
     digest.update(np.ascontiguousarray(points, dtype="<f8").tobytes())
     return digest.hexdigest()[:24]
 
