@@ -31,7 +31,7 @@ import numpy as np
 
 from uvg_ros import progress
 from uvg_ros.gait.poincare import Gait, GaitNotFound, find_gait, settle
-from uvg_ros.model.codegen import cache_dir, store_json_entry
+from uvg_ros.model.cache import cache_dir, store_json_entry
 from uvg_ros.model.equations import BipedModel
 from uvg_ros.model.params import BipedParams, KneeParams, to_dict
 

@@ -30,6 +30,16 @@ def write_json_atomic(path: Path, value) -> None:
         pass
 
 
+def store_json_entry(path: Path, key: str, value) -> None:
+    """Set ``key`` in the JSON object kept in ``path`` (a missing or unreadable file
+    starts empty), written atomically."""
+    entries = read_json(path)
+    if not isinstance(entries, dict):
+        entries = {}
+    entries[key] = value
+    write_json_atomic(path, entries)
+
+
 def read_json(path: Path):
     """The JSON value in ``path``, or None when it is missing or unreadable."""
     try:

@@ -14,7 +14,6 @@ import contextlib
 import ctypes
 import fcntl
 import hashlib
-import json
 import os
 import shutil
 import subprocess
@@ -26,22 +25,9 @@ import casadi as ca
 import numpy as np
 
 from uvg_ros import progress
-from uvg_ros.model.cache import cache_dir, write_json_atomic
+from uvg_ros.model.cache import cache_dir
 
 _warned = False
-
-
-def store_json_entry(path: Path, key: str, value) -> None:
-    """Set ``key`` in the JSON object kept in ``path`` (a missing or unreadable file
-    starts empty), written atomically."""
-    try:
-        entries = json.loads(path.read_text())
-    except (OSError, ValueError):
-        entries = {}
-    if not isinstance(entries, dict):
-        entries = {}
-    entries[key] = value
-    write_json_atomic(path, entries)
 
 
 def compiler() -> str | None:

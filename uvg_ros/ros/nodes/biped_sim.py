@@ -96,7 +96,7 @@ from visualization_msgs.msg import Marker, MarkerArray
 import uvg_ros
 from uvg_ros.errors import ParameterError
 from uvg_ros.model import params as biped_params
-from uvg_ros.model.codegen import cache_dir, store_json_entry
+from uvg_ros.model.cache import cache_dir, store_json_entry
 from uvg_ros.model.equations import BipedModel
 from uvg_ros.model.fingerprint import model_fingerprint
 from uvg_ros.model.names import MOTOR_NAMES, coordinate_names
