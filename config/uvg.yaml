@@ -61,7 +61,7 @@ cot_monitor:
 
 recorder:
   ros__parameters:
-    bag_path: ""            # empty: the bag directory bags/<this file>-<time> (uvg-ros run
+    bag_path: ""            # empty: the bag directory bags/<this file>-<time>-<pid> (uvg-ros run
                             # --bag PATH; a PATH ending in .mcap: one MCAP file)
     compression: zstd
     split_duration: 5.0     # s: a bag directory's split files span 5 s each; a killed

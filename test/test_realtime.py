@@ -55,6 +55,23 @@ def test_mode_option_overrides_the_file(tmp_path):
     assert mode(describe_run(realtime_file, mode="lockstep")) == "lockstep"
 
 
+def test_two_runs_started_in_the_same_second_get_a_bag_each(monkeypatch):
+    """The default bag (and so the log directory beside it) names the launcher's process
+    as well as the second: two runs at once shared both before, and one lost its logs
+    and its recording."""
+    from datetime import datetime
+
+    from uvg_ros.ros import run_description
+
+    now = datetime(2026, 12, 23, 23, 21, 14)
+    bags = []
+    for pid in (4242, 4243):
+        monkeypatch.setattr(run_description.os, "getpid", lambda pid=pid: pid)
+        bags.append(describe_run(UVG, now=now).bag)
+    assert [b.name for b in bags] == ["uvg-20261223-232114-4242", "uvg-20261223-232114-4243"]
+    assert bags[0].parent.name == "bags"
+
+
 def test_compose_puts_the_controller_in_biped_sims_process(tmp_path):
     separate = describe_run(UVG)
     composed = describe_run(UVG, compose=True)

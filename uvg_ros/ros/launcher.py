@@ -99,7 +99,7 @@ def add_arguments(parser):
     parser.add_argument("--bag", metavar="PATH",
                         help="where to record: a bag directory (rosbag2's layout: "
                              "metadata.yaml and split .mcap files), one MCAP file if PATH "
-                             "ends in .mcap (default: the directory bags/<params>-<time>)")
+                             "ends in .mcap (default: the directory bags/<params>-<time>-<pid>)")
     parser.add_argument("--timeout", type=float, metavar="S", default=600.0,
                         help="wall-clock limit of the whole run (default 600 s)")
     parser.add_argument("--domain", type=int, metavar="N", default=None,

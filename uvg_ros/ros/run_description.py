@@ -24,6 +24,7 @@ only: biped_sim ignores it in lockstep, and the run sets the controller's to 0 t
 from __future__ import annotations
 
 import json
+import os
 import sys
 from dataclasses import dataclass, field, replace
 from datetime import datetime
@@ -164,7 +165,7 @@ def describe_run(params, *, steps: int | None = None, bag=None, live_port: int |
     """The run of parameter file ``params`` (ParameterError if it is wrong).
 
     ``steps``, ``mode`` and ``bag`` replace the file's biped_sim.steps, biped_sim.mode
-    and recorder.bag_path (default bag: the directory ``bags/<file stem>-<now>``); ``compose``
+    and recorder.bag_path (default bag: the directory ``bags/<file stem>-<now>-<pid>``); ``compose``
     (not None) the file's ``compose``; ``live_port`` adds the live view serving on
     127.0.0.1:<port>; ``launcher_listens``: ``uvg-ros run``'s listener is one more
     subscriber biped_sim waits for; ``domain_id`` sets ROS_DOMAIN_ID."""
@@ -179,8 +180,11 @@ def describe_run(params, *, steps: int | None = None, bag=None, live_port: int |
         overrides["recorder"]["bag_path"] = str(bag)
     run_file = check_run_file(params, overrides, compose)
     biped_file = _data_file(run_file, "biped_sim", "biped_file", "")
+    # The process id too: two runs started in the same second shared one bag directory
+    # and one log directory (the second's logs overwrote the first's, whose recorder
+    # then refused the other's bag).
     bag_path = run_file.values["recorder"]["bag_path"] or \
-        f"bags/{run_file.path.stem}-{(now or datetime.now()):%Y%m%d-%H%M%S}"
+        f"bags/{run_file.path.stem}-{(now or datetime.now()):%Y%m%d-%H%M%S}-{os.getpid()}"
     bag_path = Path(bag_path).expanduser().resolve()
 
     names = list(run_file.nodes)
