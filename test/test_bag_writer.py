@@ -428,3 +428,34 @@ def test_a_split_killed_before_its_first_byte_is_an_empty_truncated_split(tmp_pa
         "empty")
     assert not BagReader(path).info.truncated and not open_split.exists()
     assert _rosbags_texts(path) == [f"m{i}" for i in range(20)]
+
+
+def test_a_recorder_never_overwrites_a_recording(tmp_path):
+    """open_writer (the recorder's) refuses a path holding a recording, as `ros2 bag
+    record` does, and leaves it as it was; anything else there gets the writer's own
+    error. BagWriter itself still overwrites (the test above): copies rely on it."""
+    from uvg_ros.ros.bag import earlier_recording, open_writer
+
+    single = tmp_path / "run.mcap"
+    single.write_bytes(b"an earlier run")
+    with pytest.raises(BagError) as err:
+        open_writer(single)
+    assert str(err.value) == f"{single}: holds a recording already; give another path"
+    assert single.read_bytes() == b"an earlier run"
+    directory = tmp_path / "once"
+    _bag_dir(directory, 2)
+    before = sorted((p.name, p.stat().st_size) for p in directory.iterdir())
+    with pytest.raises(BagError) as err:
+        open_writer(directory)
+    assert str(err.value) == f"{directory}: holds a bag already; give another path"
+    assert sorted((p.name, p.stat().st_size) for p in directory.iterdir()) == before
+    # An empty directory named like a file, and an empty directory: no recording.
+    (tmp_path / "dir.mcap").mkdir()
+    (tmp_path / "empty").mkdir()
+    assert earlier_recording(tmp_path / "dir.mcap") is None
+    assert earlier_recording(tmp_path / "empty") is None
+    assert earlier_recording(tmp_path / "new.mcap") is None
+    with pytest.raises(BagError, match="cannot write \\(Is a directory\\)"):
+        open_writer(tmp_path / "dir.mcap")
+    open_writer(tmp_path / "empty").close()  # an empty directory becomes the bag
+    assert (tmp_path / "empty" / "metadata.yaml").is_file()

@@ -194,3 +194,49 @@ def test_the_bookkeeping_runs_below_the_control_loop(tmp_path, compose):
         niceness[name] = int((start.logs / f"{name}.log").read_text())
     assert niceness == {name: min(19, base + nice) for name, nice in
                         {n.name: n.nice for n in run.nodes}.items()}
+
+
+def test_a_run_never_writes_over_an_earlier_runs_bag_or_logs(tmp_path, capsys):
+    """`uvg-ros run --bag B` is refused before any node starts when B holds a recording
+    or B.logs a run's logs (the node logs would be reopened and lost, the recording
+    refused by the recorder only after the others had started); the race of two runs
+    given one B at once is settled by claim_logs."""
+    from uvg_ros.cli.main import main
+    from uvg_ros.errors import UvgError
+
+    params = REPO / "config" / "uvg.yaml"
+
+    def refusal(bag):
+        with pytest.raises(UvgError) as err:
+            launcher.describe(Namespace(params=str(params), steps=1, bag=str(bag), live=None))
+        return str(err.value)
+
+    single = tmp_path / "run.mcap"
+    single.write_bytes(b"an earlier run")
+    assert refusal(single) == f"{single}: holds a recording already; give another --bag"
+    (tmp_path / "dir").mkdir()
+    (tmp_path / "dir" / "metadata.yaml").write_text("rosbag2_bagfile_information: {}\n")
+    assert refusal(tmp_path / "dir") == \
+        f"{tmp_path / 'dir'}: holds a bag already; give another --bag"
+    logs = tmp_path / "lost.logs"
+    logs.mkdir()
+    (logs / "biped_sim.log").write_text("an earlier run's log\n")
+    assert refusal(tmp_path / "lost") == \
+        f"{logs}: holds an earlier run's logs; give another --bag"
+    assert (logs / "biped_sim.log").read_text() == "an earlier run's log\n"
+    # On the command line: one line, exit 2, the file as it was.
+    assert main(["run", "--params", str(params), "--bag", str(single)]) == 2
+    out, err = capsys.readouterr()
+    assert out == "" and err == \
+        f"uvg-ros: error: {single}: holds a recording already; give another --bag\n"
+    assert single.read_bytes() == b"an earlier run"
+    # An empty log directory is free; the first claim takes it, a second is refused.
+    fresh = tmp_path / "fresh.logs"
+    fresh.mkdir()
+    launcher.describe(Namespace(params=str(params), steps=1, bag=str(tmp_path / "fresh"),
+                                live=None))
+    launcher.claim_logs(fresh)
+    assert (fresh / launcher.CLAIM_FILE).read_text() == f"{os.getpid()}\n"
+    with pytest.raises(UvgError) as err:
+        launcher.claim_logs(fresh)
+    assert str(err.value) == f"{fresh}: holds another run's logs; give another --bag"

@@ -266,9 +266,8 @@ class BagDirWriter:
         self.path = Path(path)
         if self.path.exists() and not self.path.is_dir():
             raise BagError(f"{self.path}: exists and is not a directory")
-        if self.path.is_dir() and ((self.path / METADATA_FILE).exists()
-                                   or any(self.path.glob("*.mcap"))):
-            raise BagError(f"{self.path}: holds a bag already; give another directory")
+        if self.path.is_dir() and (reason := earlier_recording(self.path)) is not None:
+            raise BagError(f"{reason}; give another directory")
         try:
             self.path.mkdir(parents=True, exist_ok=True)
         except OSError as err:
@@ -410,11 +409,28 @@ def _qos_v9(profile: dict) -> dict:
                 bool(profile.get("avoid_ros_namespace_conventions"))}
 
 
+def earlier_recording(path) -> str | None:
+    """Why a recording to ``path`` would replace an earlier one (None: it would not): an
+    MCAP file there already, or a directory holding a bag. Anything else at ``path`` (an
+    empty directory named ``*.mcap``, a file without the suffix) is left for the writer's
+    own error."""
+    path = Path(path)
+    if path.suffix == ".mcap" and path.is_file():
+        return f"{path}: holds a recording already"
+    if path.is_dir() and ((path / METADATA_FILE).exists() or any(path.glob("*.mcap"))):
+        return f"{path}: holds a bag already"
+    return None
+
+
 def open_writer(path, compression: str = "zstd", chunk_size: int = 262144,
                 split_duration: float = 5.0, split_size: int = 0):
     """The writer for ``path``: one MCAP file when it ends in ``.mcap``
-    (:class:`BagWriter`), else a bag directory (:class:`BagDirWriter`)."""
+    (:class:`BagWriter`), else a bag directory (:class:`BagDirWriter`). Refuses a path
+    that holds a recording already, as ``ros2 bag record`` does: a recorder never
+    overwrites one."""
     path = Path(path)
+    if (reason := earlier_recording(path)) is not None:
+        raise BagError(f"{reason}; give another path")
     if path.suffix == ".mcap":
         return BagWriter(path, compression, chunk_size)
     return BagDirWriter(path, compression, chunk_size, split_duration, split_size)

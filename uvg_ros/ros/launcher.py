@@ -16,7 +16,9 @@
    the run at the DDS level, for all of them at once. Discovery stays on localhost.
 2. Describe the run (``run_description.describe_run``, the same description
    ``launch/uvg.launch.py`` uses: the parameter file checked, the nodes and their
-   parameters) and check the biped design, before starting anything.
+   parameters) and check the biped design, before starting anything. A bag that holds
+   a recording already, or a log directory that holds a run's logs, is refused: a run
+   never overwrites an earlier one (:func:`claim_logs`).
 3. Start recorder, cot_monitor, the controller node, with ``--live`` the live view
    (``nodes.live_view``), and biped_sim (each ``python -m uvg_ros.ros.nodes.<node>
    --ros-args --params-file FILE -p ...``) in their own sessions, logs and
@@ -58,7 +60,7 @@ from uvg_ros.io.jsonsafe import plain
 from uvg_ros.model import params as biped_params
 from uvg_ros.optim.trajectory_file import load as load_trajectory
 from uvg_ros.ros import rosenv, topics
-from uvg_ros.ros.bag import BagError, BagReader
+from uvg_ros.ros.bag import BagError, BagReader, earlier_recording
 from uvg_ros.ros.node_params import CONTROLLERS, MODES
 from uvg_ros.ros.run_description import (
     LAUNCHER_PID,
@@ -75,6 +77,7 @@ from uvg_ros.ros.run_description import (
 EXIT_DONE, EXIT_RUN_FAILED, EXIT_INTERRUPTED = 0, 1, 130
 #: The launcher's record of its processes, in the run's log directory.
 PIDS_FILE = "pids.json"
+CLAIM_FILE = "launcher.pid"  # created first, exclusively: the directory is this run's
 GRACE_S = {"biped_sim": 10.0, "recorder": 20.0}
 DEFAULT_GRACE_S = 8.0
 #: Discovery probe of a domain with ports bound, s: a node already there may answer
@@ -197,12 +200,33 @@ def describe(args, domain_id: int | None = None) -> RunDescription:
                                launcher_listens=True, domain_id=domain_id,
                                mode=getattr(args, "mode", None),
                                compose=getattr(args, "compose", None))
+    # Refused here, before any node starts: the recorder would refuse the bag only after
+    # the other nodes had started, and the node logs of the earlier run would be lost.
+    if (reason := earlier_recording(description.bag)) is not None:
+        raise UvgError(f"{reason}; give another --bag")
+    logs = description.bag.with_suffix(".logs")
+    if logs.is_dir() and any(logs.iterdir()):
+        raise UvgError(f"{logs}: holds an earlier run's logs; give another --bag")
     design = biped_params.load(description.biped_file)  # one line here, not one per node
     if description.run_file.controller == "nmpc":
         # NMPC's trajectory must load and be solved for this design.
         load_trajectory(Path(description.node("nmpc_controller")
                              .overrides["trajectory_file"]), design)
     return description
+
+
+def claim_logs(logs: Path):
+    """Make ``logs`` this run's log directory, or UvgError if another run has it: its
+    ``launcher.pid`` (this process's id) is created exclusively. ``describe`` refuses a
+    directory holding logs; this settles the race of two runs given one ``--bag`` at
+    once, before either starts a node."""
+    logs.mkdir(parents=True, exist_ok=True)
+    try:
+        fd = os.open(logs / CLAIM_FILE, os.O_CREAT | os.O_EXCL | os.O_WRONLY, 0o644)
+    except FileExistsError:
+        raise UvgError(f"{logs}: holds another run's logs; give another --bag") from None
+    with os.fdopen(fd, "w") as claim:
+        claim.write(f"{os.getpid()}\n")
 
 
 class Launch:
@@ -279,7 +303,7 @@ class Launch:
     def execute(self) -> dict:
         domain = self.domain
         env = rosenv.ros_environment(domain_id=domain)
-        self.logs.mkdir(parents=True, exist_ok=True)
+        claim_logs(self.logs)
         self.bag.parent.mkdir(parents=True, exist_ok=True)
         previous = {s: signal.signal(s, self._on_signal) for s in (signal.SIGINT, signal.SIGTERM)}
         started = time.monotonic()
