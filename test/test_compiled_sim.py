@@ -221,6 +221,34 @@ def test_nonfinite_controller_output_is_reported_as_the_reference_does():
         b.failure.kind, b.failure.step, b.failure.time) == ("nonfinite", 0, 0.0)
 
 
+def test_held_torques_period_by_period_keep_the_guard_table_until_the_phase_changes(
+        compass_gait, monkeypatch):
+    """Advanced one 1 kHz period at a time (the graph's simulator), the C driver's guard
+    table is rewritten only when the watched guards change (a new step, the swing foot
+    passing below the ground and back), not every period; and the walk is the one
+    advanced in one call per step."""
+    gait = compass_gait
+    rewrites = []
+    original = compiled.StanceIntegrator._set_guards
+
+    def counted(self, watched):
+        rewrites.append(watched is not self._watched)
+        original(self, watched)
+
+    monkeypatch.setattr(compiled.StanceIntegrator, "_set_guards", counted)
+    q, dq = gait.model.state_from_reduced(np.asarray(gait.z, float), 1)
+    sim = Simulator(gait.model, gait.slope, None, COMPILED, record=False)
+    sim.reset(q, dq, 1)
+    while len(sim.steps) < 3 and sim.failure is None:
+        sim.advance(0.001, np.zeros(4), max_steps=3 - len(sim.steps))
+    assert sim.failure is None and len(rewrites) > 1000  # ~0.7 s steps at 1 kHz
+    # The first phase, then per step at most: a new one, foot below, foot back up.
+    assert 1 <= sum(rewrites) <= 1 + 3 * len(sim.steps)
+    whole = _run(gait.model, gait.slope, gait.z, 3, COMPILED)
+    assert [s.time for s in sim.steps] == pytest.approx([s.time for s in whole.steps],
+                                                        abs=1e-9)
+
+
 # ------------------------------------------------------------------ controllers in C
 def _compass_uvg(period, compiled_law):
     """UVG on the compass gait: level ground replicating its 3 deg gait."""

@@ -176,6 +176,7 @@ class Simulator:
         self._touchdown, self._resurface = touch, touch.reversed("swing_foot_up")
         #: The failure guards, in the order they are checked at the start of a phase.
         self.guards: tuple[Guard, ...] = tuple(failures)
+        self._watch: tuple | None = None  # (first guard, guards, the tuple: see _watched)
         self.failure: Failure | None = None
         #: The C integrator once looked for (False: none, the reference path is used).
         self._stance_integrator: compiled.StanceIntegrator | None | bool = None
@@ -211,6 +212,16 @@ class Simulator:
             q.flags.writeable = dq.flags.writeable = False
             self._state_key, self._state = key, State(self.t, q, dq, self.stance)
         return self._state
+
+    def _watched(self) -> tuple[Guard, ...]:
+        """The guards of the phase: touchdown (its reverse while the swing foot is below
+        the ground), then the failure guards. The same tuple while they stay the same:
+        the C driver rewrites its guard table only for another tuple, and rewriting it
+        every control period was ~17 us of its ~63 us per period (kneed biped, 1 kHz)."""
+        first = self._resurface if self._below else self._touchdown
+        if self._watch is None or self._watch[0] is not first or self._watch[1] is not self.guards:
+            self._watch = (first, self.guards, (first, *self.guards))
+        return self._watch[2]
 
     def advance(self, duration: float, torques=None, max_steps: int | None = None) -> list:
         """Integrate ``duration`` seconds holding motor ``torques`` (4,) (or calling a
@@ -397,7 +408,7 @@ class Simulator:
                 last[key] = stance_signals(events, zz, lam, stance)
             return last[key]
 
-        watched = (self._resurface if self._below else self._touchdown, *self.guards)
+        watched = self._watched()
         # A guard only fires on a crossing, so a limit already passed at the start of
         # the phase (a bad initial state, or right after an impact) is caught here.
         now = signals(self.t, self.z)
@@ -464,7 +475,7 @@ class Simulator:
                             torques) -> bool:
         """``_integrate`` in one C call: held ``torques`` (4,) or a ``_LawHold``."""
         cfg = self.config
-        watched = (self._resurface if self._below else self._touchdown, *self.guards)
+        watched = self._watched()
         t_limit = self.step_start + cfg.max_step_time
         if isinstance(torques, _LawHold):
             law, period, t_update, held = (torques.law, torques.period, torques.t_update,
