@@ -41,6 +41,7 @@ Not a test: numbers depend on the machine and its load. Prints one JSON line las
 from __future__ import annotations
 
 import argparse
+import itertools
 import json
 import os
 import statistics
@@ -336,9 +337,14 @@ def print_repeats(rows: list[dict]):
               f"{len(pairs)}", flush=True)
 
 
+_RUN_NUMBERS = itertools.count()
+
+
 def stack(env: dict, params: Path, tmp: Path, mode: str, layout: str, steps: int) -> dict:
     """``uvg-ros run --json`` of ``params``; its summary plus biped_sim's time split."""
-    bag = tmp / f"{params.stem}-{mode}-{layout}.mcap"
+    # A bag of its own per run: repeats of a case must not reuse one (uvg-ros run
+    # refuses a bag that holds a recording).
+    bag = tmp / f"{params.stem}-{mode}-{layout}-{next(_RUN_NUMBERS)}.mcap"
     cmd = [sys.executable, "-m", "uvg_ros.cli", "run", "--params", str(params), "--steps",
            str(steps), "--mode", mode, "--compose" if layout == "composed" else "--no-compose",
            "--bag", str(bag), "--json"]
