@@ -71,6 +71,7 @@ from uvg_ros.ros.run_description import (
     default_params_file,
     describe_run,
 )
+from uvg_ros.ros.teardown import exit_without_teardown, teardown_within
 
 #: Exit codes: 0 done; 1 the run ended otherwise (failure, timeout, a node died);
 #: 2 bad input (cli.py's convention for UvgError); 130 interrupted.
@@ -151,8 +152,12 @@ def run(args) -> int:
     for problem in summary["problems"]:
         print(f"uvg-ros run: {problem}", file=sys.stderr)
     if summary["status"] == "done" and not summary["problems"]:
-        return EXIT_DONE
-    return EXIT_INTERRUPTED if summary["status"] == "interrupted" else EXIT_RUN_FAILED
+        code = EXIT_DONE
+    else:
+        code = EXIT_INTERRUPTED if summary["status"] == "interrupted" else EXIT_RUN_FAILED
+    if launch.teardown_hung:  # rclpy's exit handlers would hang on it too
+        exit_without_teardown("uvg-ros run", code)
+    return code
 
 
 def claim_domain(asked: int | None) -> int:
@@ -255,6 +260,7 @@ class Launch:
         self.priorities: dict = {}    # node: SCHED_FIFO priority at the run's end
         self.walk: progress.Progress | None = None  # the walk's progress, once it runs
         self._walk_stack = ExitStack()
+        self.teardown_hung = False    # the listener's DDS teardown did not end in time
 
     # ------------------------------------------------------------------ processes
     def start(self, node: NodeLaunch, env: dict):
@@ -336,7 +342,9 @@ class Launch:
                 codes.update(self.stop("recorder"))
             finally:
                 self.stop(*self.procs)
-                listener.close()
+                # A hung teardown (Fast DDS, see uvg_ros.ros.teardown) is left behind:
+                # run() prints the summary, then ends this process without it.
+                self.teardown_hung = not teardown_within(listener.close)
         finally:
             for s, h in previous.items():
                 signal.signal(s, h)

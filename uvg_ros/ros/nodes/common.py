@@ -77,6 +77,7 @@ from uvg_ros.ros.node_params import (
     spec,
 )
 from uvg_ros.ros.run_description import LAUNCHER_PID
+from uvg_ros.ros.teardown import exit_without_teardown, teardown_within
 from uvg_ros.ros.topics import Topic
 from uvg_ros.sim.controller import State
 
@@ -462,6 +463,7 @@ def run(node_class, node_name: str, args=None) -> int:
 
     previous = {s: signal.signal(s, on_signal) for s in (signal.SIGINT, signal.SIGTERM)}
     nodes: list = []
+    code = EXIT_ERROR
     try:
         if not die_with_launcher():  # after the handlers: its SIGTERM is a clean stop
             print(f"{node_name}: uvg-ros run ended before this node started",
@@ -507,13 +509,18 @@ def run(node_class, node_name: str, args=None) -> int:
             reason = "context shut down"
         for node in nodes:
             node.close(reason, lambda timeout: executor.spin_once(timeout_sec=timeout))
-        return next((n.exit_code for n in nodes if n.exit_code), EXIT_OK)
+        code = next((n.exit_code for n in nodes if n.exit_code), EXIT_OK)
+        return code
     finally:
-        for node in reversed(nodes):
-            try:
-                node.destroy_node()
-            except Exception:  # noqa: BLE001 (the context may already be gone)
-                pass
-        rclpy.try_shutdown()
+        def teardown():
+            for node in reversed(nodes):
+                try:
+                    node.destroy_node()
+                except Exception:  # noqa: BLE001 (the context may already be gone)
+                    pass
+            rclpy.try_shutdown()
+
+        if not teardown_within(teardown):  # everything of the run is written by now
+            exit_without_teardown(node_name, code)
         for s, handler in previous.items():
             signal.signal(s, handler)

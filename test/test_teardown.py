@@ -1,0 +1,88 @@
+"""A hung DDS teardown (Fast DDS's deadlock, uvg_ros.ros.teardown) does not hang the
+process: a node ends with its own exit code, and says so, a few seconds after its work
+is done."""
+
+from __future__ import annotations
+
+import subprocess
+import sys
+import textwrap
+import threading
+import time
+
+from uvg_ros.ros import rosenv
+from uvg_ros.ros.teardown import TEARDOWN_S, teardown_within
+
+
+def test_a_teardown_that_ends_is_waited_for_and_one_that_hangs_is_not():
+    ran = []
+    assert teardown_within(lambda: ran.append(1), 5.0) is True and ran == [1]
+    never = threading.Event()
+    began = time.monotonic()
+    assert teardown_within(never.wait, 0.3) is False
+    assert 0.3 <= time.monotonic() - began < 2.0
+    never.set()
+
+
+# A node that is finished at once, with exit code 3, in a process whose rclpy shutdown
+# blocks for good (as the Fast DDS deadlock does).
+HANGS_AT_SHUTDOWN = textwrap.dedent("""
+    import threading, rclpy
+    from rclpy.node import Node
+    from uvg_ros.ros.nodes import common
+
+    class Done(Node):
+        NAME = "done_node"
+        def __init__(self):
+            super().__init__(self.NAME)
+            self.finished, self.exit_code = True, 3
+        def close(self, reason, spin):
+            print("closed:", reason, flush=True)
+
+    rclpy.try_shutdown = lambda *a, **k: threading.Event().wait()
+    raise SystemExit(common.run(Done, Done.NAME, ["done_node"]))
+""")
+
+
+def test_a_node_whose_dds_teardown_hangs_exits_with_its_code(domain_id):
+    began = time.monotonic()
+    done = subprocess.run([sys.executable, "-c", HANGS_AT_SHUTDOWN],
+                          env=rosenv.ros_environment(domain_id=domain_id),
+                          capture_output=True, text=True, timeout=30,
+                          stdin=subprocess.DEVNULL)
+    took = time.monotonic() - began
+    assert done.returncode == 3, done.stderr[-2000:]
+    assert "closed: finished" in done.stdout
+    assert done.stderr.strip().splitlines()[-1] == (
+        f"done_node: DDS teardown did not end within {TEARDOWN_S:g} s (Fast DDS deadlock, "
+        "eProsima/Fast-DDS#6502); exiting without it")
+    assert took >= TEARDOWN_S, took  # it did wait for the teardown first
+
+
+# `uvg-ros run --steps 1` whose listener's teardown blocks for good (where the launcher
+# hung for 9 minutes).
+LISTENER_HANGS = textwrap.dedent("""
+    import sys, threading
+    from uvg_ros.ros.nodes import run_listener
+    from uvg_ros.cli.main import main
+
+    run_listener.RunListener.close = lambda self: threading.Event().wait()
+    raise SystemExit(main(["run", "--steps", "1", "--bag", sys.argv[1], "--json"]))
+""")
+
+
+def test_a_run_whose_listener_teardown_hangs_still_reports_and_exits(tmp_path, domain_id):
+    import json
+
+    bag = tmp_path / "hung.mcap"
+    done = subprocess.run([sys.executable, "-c", LISTENER_HANGS, str(bag)],
+                          env=rosenv.ros_environment(domain_id=domain_id),
+                          capture_output=True, text=True, timeout=120,
+                          stdin=subprocess.DEVNULL)
+    assert done.returncode == 0, done.stderr[-2000:]
+    summary = json.loads(done.stdout.strip().splitlines()[-1])
+    assert summary["status"] == "done" and summary["steps"] == 1
+    assert summary["problems"] == [] and bag.is_file()
+    assert done.stderr.strip().splitlines()[-1] == (
+        f"uvg-ros run: DDS teardown did not end within {TEARDOWN_S:g} s (Fast DDS "
+        "deadlock, eProsima/Fast-DDS#6502); exiting without it")
