@@ -30,8 +30,8 @@
    ``/sim_status`` and ``/cot_report`` from a node of its own (``nodes.run_listener``),
    and the graph every ``GRAPH_CHECK_S``: only the run's own node may publish on each
    of its topics. A node that dies early, a signal, or ``--timeout`` stops the run.
-5. Stop the rest with SIGINT (controller, monitor and live view together, then the recorder,
-   which finalises the bag), SIGKILL only after a grace period.
+5. Stop the rest with SIGINT, all at once (the recorder drains until the others are gone,
+   then finalises the bag), SIGKILL only after a grace period.
 6. Print the summary (status, steps, speed, COT, bag, messages recorded vs published,
    domain) and ``problems``, one line each (also on stderr): a node that exited non-zero
    (with the last error line of its log), a foreign publisher, commands biped_sim
@@ -335,11 +335,13 @@ class Launch:
                 listener.spin_until(self._final_status, 2.0)
                 if self._expect_report() and not self.stop_signal:
                     listener.spin_until(self._report_complete, 3.0)
+                # The recorder with the others: it takes what is queued until a quiet
+                # spell, 1 s while they still publish and 0.2 s once they are gone
+                # (recorder.drain), so it outlives them and records what they send as
+                # they stop (the COT monitor's flush). Stopped after them, it added its
+                # own ~0.45 s to every run's end.
                 codes = {"biped_sim": sim_code,
-                         **self.stop(*(n for n in names if n not in ("biped_sim", "recorder")))}
-                # the recorder last: it takes what is queued until a quiet spell, short
-                # once the publishers are gone (recorder.drain)
-                codes.update(self.stop("recorder"))
+                         **self.stop(*(n for n in names if n != "biped_sim"))}
             finally:
                 self.stop(*self.procs)
                 # A hung teardown (Fast DDS, see uvg_ros.ros.teardown) is left behind:
