@@ -266,7 +266,7 @@ class BagDirWriter:
         self.path = Path(path)
         if self.path.exists() and not self.path.is_dir():
             raise BagError(f"{self.path}: exists and is not a directory")
-        if self.path.is_dir() and (reason := earlier_recording(self.path)) is not None:
+        if (reason := earlier_recording(self.path)) is not None:  # a directory by now
             raise BagError(f"{reason}; give another directory")
         try:
             self.path.mkdir(parents=True, exist_ok=True)

@@ -17,8 +17,8 @@ import os
 import sys
 import threading
 
-#: s a teardown normally takes well under (destroying a node: ~10 ms; rclpy's shutdown:
-#: ~0.1 s), and short beside the launcher's 8 s grace before it kills a node.
+#: s a teardown normally takes well under (the launcher's listener: 4-6 ms, node and
+#: context), and short beside the launcher's 8 s grace before it kills a node.
 TEARDOWN_S = 3.0
 
 

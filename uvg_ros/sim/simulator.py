@@ -217,7 +217,8 @@ class Simulator:
         """The guards of the phase: touchdown (its reverse while the swing foot is below
         the ground), then the failure guards. The same tuple while they stay the same:
         the C driver rewrites its guard table only for another tuple, and rewriting it
-        every control period was ~17 us of its ~63 us per period (kneed biped, 1 kHz)."""
+        every control period took a period of the kneed biped's 1 kHz walk from ~52-56
+        to ~60 us (offline)."""
         first = self._resurface if self._below else self._touchdown
         if self._watch is None or self._watch[0] is not first or self._watch[1] is not self.guards:
             self._watch = (first, self.guards, (first, *self.guards))
