@@ -73,8 +73,11 @@ def test_projected_dynamics_equal_the_kkt_solve(which):
         u[2:] = rng.normal(0.0, 2.0, model.n - 2)
         for leg in (1, 2):
             dz, lam = (np.asarray(v).ravel() for v in model.rhs_projected[leg](z, u, -0.02))
-            ref_dz = np.asarray(model.rhs[leg](z, u, -0.02)).ravel()
-            ref_lam = np.asarray(model.grf[leg](z, u, -0.02)).ravel()[:2]
+            # the reference: the KKT solve in full coordinates at the same state
+            q, dq = model.reconstruct[leg](z)
+            qdd, kkt_lam = (np.asarray(v).ravel() for v in model.dynamics[leg](q, dq, u, -0.02))
+            ref_dz = np.concatenate([z[na:], qdd[2:]])
+            ref_lam = kkt_lam[:2]
             # two derivations of the same equations: equal to rounding (1e-9 relative)
             assert np.max(np.abs(dz - ref_dz)) < 1e-9 * (1 + np.max(np.abs(ref_dz)))
             assert np.max(np.abs(lam - ref_lam)) < 1e-9 * (1 + np.max(np.abs(ref_lam)))

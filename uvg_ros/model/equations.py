@@ -9,10 +9,16 @@
   derivative term ``Jdot_j^T dq``;
 * the explicit constrained dynamics (eqs. 3 and 15, as one KKT solve, which also
   covers massless links held by rigid-knee constraints) and the GRF ``lambda``;
+  this full-coordinate form (``dynamics``) is the reference the tests hold the
+  minimal-coordinate form against;
 * the plastic heelstrike impact (eq. 18) for the new stance leg;
 * minimal single-stance coordinates: the hip position follows from the stance foot's
   rolling constraint in closed form, so the simulator integrates the joint angles only
-  and the constraint holds to rounding error by construction.
+  and the constraint holds to rounding error by construction. Their dynamics ``rhs``
+  and contact force ``grf`` come from projecting Newton-Euler onto the joint angles
+  (``rhs_projected``), which keeps them a third the size of the KKT solve's and
+  halves TOPT's IPOPT iterations (its Hessian is no longer the derivative of a
+  symbolic 9x9 solve).
 
 The same CasADi functions are called with NumPy arrays by the simulator and the UVG
 law and with CasADi symbols by TOPT and NMPC. See ``params.py`` for conventions.
@@ -144,12 +150,16 @@ class BipedModel:
             hip_xy = self._hip_from_stance(theta, leg)
             dhip = ca.jtimes(hip_xy, theta, dtheta)
             q_r, dq_r = ca.vertcat(hip_xy, theta), ca.vertcat(dhip, dtheta)
-            qdd_r, lam_r = self.dynamics[leg](q_r, dq_r, u, a)
             z = ca.vertcat(theta, dtheta)
-            self.rhs[leg] = ca.Function(f"rhs{leg}", [z, u, a], [ca.vertcat(dtheta, qdd_r[JOINTS])],
-                                        ["z", "u", "a"], ["dz"])
+            # The projected form, not the KKT solve in minimal coordinates: the same
+            # dynamics (test_model and test_compiled_sim check them against
+            # ``dynamics``) in a third of the operations, and the one expression the
+            # simulator, the reference integrator, TOPT and NMPC all use.
+            dz_r, lam_r = self.rhs_projected[leg](z, u, a)
+            self.rhs[leg] = ca.Function(f"rhs{leg}", [z, u, a], [dz_r], ["z", "u", "a"],
+                                        ["dz"], {"cse": True})
             self.grf[leg] = ca.Function(f"grf{leg}", [z, u, a], [lam_r], ["z", "u", "a"],
-                                        ["lam"])
+                                        ["lam"], {"cse": True})
             self.reconstruct[leg] = ca.Function(f"reconstruct{leg}", [z], [q_r, dq_r],
                                                 ["z"], ["q", "dq"])
             self.events[leg] = ca.Function(f"events{leg}", [q], [self._event_values(q, leg)])
@@ -182,9 +192,9 @@ class BipedModel:
 
     @cached_property
     def rhs_projected(self) -> dict:
-        """Per stance leg, ``(z, u, a) -> (dz, lam)``: the single-stance dynamics of
-        ``rhs`` and the contact force ``grf[:2]`` (N, [tangential, normal]) derived the
-        short way, for the compiled simulator.
+        """Per stance leg, ``(z, u, a) -> (dz, lam)``: the single-stance dynamics and
+        the contact force (N, [tangential, normal]); ``rhs`` and ``grf`` are its two
+        outputs and the compiled simulator generates C from it.
 
         The hip follows from the rolling constraint, so the body positions p_i(theta)
         are functions of the free joint angles alone; projecting Newton-Euler onto them
@@ -193,7 +203,8 @@ class BipedModel:
         and the contact force is the bodies' momentum rate minus gravity, the hip rows
         of the KKT system (J's hip rows are the identity). Rigid knees are not free and
         keep zero acceleration, as their constraint rows impose. The expressions are
-        about a third of the KKT solve's; a test checks both agree to rounding.
+        about a third of the KKT solve's (``dynamics``); tests check both agree to
+        rounding.
         """
         na, n = self.n_angles, self.n
         z, u, a = ca.SX.sym("z", 2 * na), ca.SX.sym("u", n), ca.SX.sym("a")

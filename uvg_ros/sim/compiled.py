@@ -17,11 +17,12 @@ once a step: classifying a touchdown, the impact and the leg switch.
 Why this and not CasADi's fixed-substep integrators: an explicit RK with error
 control gives the accuracy the reference path has (rtol 1e-9) without a step bound to
 state and tune per design, and DOP853 makes the compiled path the reference path's
-method: the two differ by rounding and by the right-hand side's form (the projected
-equations ``BipedModel.rhs_projected``, about a third of the KKT solve's operations),
-which the tests bound. The driver is one translation unit with the generated
-functions, compiled -O2 (no -ffast-math: IEEE arithmetic as in NumPy); the cache
-name hashes the generated functions, the driver source, the tableau and the flags.
+method: both integrate the same right-hand side (``BipedModel.rhs_projected``, the
+model's ``rhs``), one in generated C and one through CasADi's evaluator, so they differ
+by rounding and by where each locates its events, which the tests bound. The driver
+is one translation unit with the generated functions, compiled -O2 (no -ffast-math:
+IEEE arithmetic as in NumPy); the cache name hashes the generated functions, the
+driver source, the tableau and the flags.
 
 Guards are passed as (signal index, sign, limit) triples of ``events.Guard``, the
 signals built from ``events.stance_signals`` on CasADi symbols, so the C arithmetic is
