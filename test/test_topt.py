@@ -23,6 +23,7 @@ from design_support import DESIGN, TRAJECTORY
 from uvg_ros.cli.topt import DEFAULT_GUESS_A_STAR_DEG, uvg_seed
 from uvg_ros.model.fingerprint import fingerprint_sha256, model_fingerprint
 from uvg_ros.optim import trajectory_file
+from uvg_ros.optim.multistart import shifted_schedules, solve_best
 from uvg_ros.optim.solution import ToptError, ToptSettings, status_words
 from uvg_ros.optim.solve import solve_topt
 from uvg_ros.optim.verify import collocation_defect, open_loop_check, periodicity_residual
@@ -33,11 +34,12 @@ design, model, reference = (design_support.design, design_support.model,
 
 @pytest.fixture(scope="module")
 def small(model, reference):
-    """A one-pass N=20 solve at 0.3 m/s seeded by the committed trajectory (on
-    config/biped.yaml's 0.61 s step N=10 and 15 do not close the energy audit: 1.5 % at
-    15; 20 gives 0.56 %)."""
+    """A one-pass N=20 solve at 0.3 m/s seeded by the committed trajectory, with the
+    cap schedule's local search, as `uvg-ros topt` runs it (on config/biped.yaml's
+    0.61 s step N=10 and 15 do not close the energy audit: 1.5 % at 15; 20 gives
+    0.56 %)."""
     settings = ToptSettings(speed=0.3, passes=(20,))
-    return solve_topt(model, settings, reference.as_guess())
+    return solve_best(model, settings, [reference.as_guess()])
 
 
 def test_small_solve_converges_with_collocation_residuals_below_tolerance(model, small):
@@ -345,3 +347,33 @@ def test_a_pass_whose_two_attempts_fail_restarts_from_the_one_nearest_feasibilit
     script[:] = [outcome("Solve_Succeeded", 0.0, 5.0)]
     assert solve_mod.solve_pass(model, settings, 4, guess).passes[0].iterations == 10
     assert calls == [("adaptive", 0.0)]
+
+
+def test_shifted_schedules_move_one_edge_by_one_node_and_keep_the_ends():
+    locks = np.array([[1, 1, 1, 1, 1, 1, 1],
+                      [0, 1, 0, 0, 1, 1, 1]], bool)
+    moves = {label: other.astype(int).tolist() for _, label, other in shifted_schedules(locks)}
+    # knee 5's landing at node 1 cannot move earlier (node 0 is the impact's), its
+    # release at node 2 and landing at node 4 move both ways; knee 3 has no edge
+    assert moves == {
+        "knee 5 landing at node 1 a node later": [[1] * 7, [0, 0, 0, 0, 1, 1, 1]],
+        "knee 5 release at node 2 a node earlier": [[1] * 7, [0, 0, 0, 0, 1, 1, 1]],
+        "knee 5 release at node 2 a node later": [[1] * 7, [0, 1, 1, 0, 1, 1, 1]],
+        "knee 5 landing at node 4 a node earlier": [[1] * 7, [0, 1, 0, 1, 1, 1, 1]],
+        "knee 5 landing at node 4 a node later": [[1] * 7, [0, 1, 0, 0, 0, 1, 1]],
+    }
+    # a landing at node N-1 cannot move later: node N stays on the cap
+    assert [label for _, label, _ in shifted_schedules(np.array([[1, 1, 1], [0, 0, 1]], bool))
+            ] == ["knee 5 landing at node 2 a node earlier"]
+
+
+def test_the_cap_schedule_search_ends_where_no_one_node_move_pays(model, small, reference):
+    """solve_best's schedule search: the solution is a local optimum of J over the cap
+    schedule (each one-node move of a landing or release, solved on the same grid, is
+    no cheaper), and it is no dearer than the solve on the seed's own schedule."""
+    plain = solve_topt(model, small.settings, reference.as_guess())
+    assert plain.success and small.cost <= plain.cost * (1 + 1e-9)
+    final = dataclasses.replace(small.settings, passes=(small.N,))
+    for _, label, locks in shifted_schedules(small.locks):
+        moved = solve_topt(model, final, dataclasses.replace(small.as_guess(), locks=locks))
+        assert not (moved.success and moved.cost < small.cost * (1 - 1e-6)), label

@@ -82,6 +82,57 @@ def time_scaled(guess: Guess, period: float) -> Guess:
                  guess.locks)
 
 
+def shifted_schedules(locks: np.ndarray) -> list[tuple[tuple, str, np.ndarray]]:
+    """The cap schedules one node from ``locks`` (2, N+1): each knee's every landing
+    (free, then on its cap) and release (on, then free) a node earlier or later, as
+    (move: knee, edge, direction; a label; the schedule). Nodes 0 and N keep their
+    state (the impact decides both)."""
+    locks = np.asarray(locks, bool)
+    last = locks.shape[1] - 1
+    out = []
+    for row, knee in enumerate(KNEES):
+        for j in np.flatnonzero(locks[row, :-1] != locks[row, 1:]):
+            edge = "landing" if locks[row, j + 1] else "release"
+            for moved, node, value in (("earlier", j, locks[row, j + 1]),
+                                       ("later", j + 1, locks[row, j])):
+                if 0 < node < last:
+                    other = locks.copy()
+                    other[row, node] = value
+                    out.append(((knee, edge, moved),
+                                f"knee {knee} {edge} at node {j + 1} a node {moved}", other))
+    return out
+
+
+def _refine_schedule(model: BipedModel, settings: ToptSettings, best: ToptSolution,
+                     starts: list, verbose=False, on_pass=None) -> ToptSolution:
+    """Local search on the rigid caps' schedule, which a solve keeps fixed: the best
+    solution solved again on its own grid with a schedule a node away
+    (``shifted_schedules``), the last move that paid tried first; the first cheaper
+    one is kept and the search goes on from it, until no move lowers J. A landing that
+    falls between the coarse pass's nodes is put on a fine node by rounding, and each
+    node it moves is worth several % of J (docs/topt_nmpc.md, "The cap schedule's
+    local search")."""
+    if settings.kneecap != "rigid" or not best.success or best.locks is None:
+        return best
+    final = dataclasses.replace(settings, passes=(best.N,))
+    paid = None
+    for _ in range(best.N):  # a landing crosses the grid at most once
+        moves = sorted(shifted_schedules(best.locks), key=lambda m: m[0] != paid)
+        for move, label, locks in moves:
+            seed = dataclasses.replace(best.as_guess(), locks=locks,
+                                       source=f"{best.guess}; cap schedule: {label}")
+            sol = solve_topt(model, final, seed, verbose, on_pass)
+            starts.append(_record(seed.source, sol))
+            if sol.success and sol.cost < best.cost * (1 - 1e-6):
+                sol.passes = best.passes + sol.passes
+                sol.guess = best.guess  # where the first pass started; moves in starts
+                best, paid = sol, move
+                break
+        else:
+            break
+    return best
+
+
 #: The other readings of a simulated step's knee bounces (``solve.cap_schedule``), as
 #: the labels of their starts.
 OTHER_READINGS = {"first": "knees held from their first landing",
@@ -153,6 +204,7 @@ def solve_best(model: BipedModel, settings: ToptSettings, seeds: list[Guess],
             candidates.append(sol)
     ok = [c for c in candidates if c.success]
     best = min(ok, key=lambda c: c.cost) if ok else candidates[-1]
+    best = _refine_schedule(model, settings, best, starts, verbose, on_pass)
     if uvg is not None:
         check = evaluate_step(model, settings, uvg, best.N)
         best.cost_uvg = check["cost"]
