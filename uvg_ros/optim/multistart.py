@@ -117,6 +117,8 @@ def _refine_schedule(model: BipedModel, settings: ToptSettings, best: ToptSoluti
     final = dataclasses.replace(settings, passes=(best.N,))
     paid = None
     for _ in range(best.N):  # a landing crosses the grid at most once
+        if best.locks is None:  # every rigid-cap solve has one
+            break
         moves = sorted(shifted_schedules(best.locks), key=lambda m: m[0] != paid)
         for move, label, locks in moves:
             seed = dataclasses.replace(best.as_guess(), locks=locks,
