@@ -3,7 +3,8 @@
 ``solve_best`` runs the passes of ``solve.solve_topt`` from every seed (UVG's step at
 the speed where UVG walks there, Algorithm 1 line 10; a neighbouring TOPT solution;
 a simulated step once per reading of its knee's bounce on the cap, ``_other_readings``),
-scans a few fixed step periods T on the first pass (J and COT against T; the best of
+each pass followed by a local search on the rigid caps' schedule, which a solve keeps
+fixed (``solve_searched``, ``_refine_schedule``), scans a few fixed step periods T on the first pass (J and COT against T; the best of
 them seeds one more free-T solve), keeps the cheapest successful solution and then
 checks it:
 
@@ -135,6 +136,31 @@ def _refine_schedule(model: BipedModel, settings: ToptSettings, best: ToptSoluti
     return best
 
 
+def solve_searched(model: BipedModel, settings: ToptSettings, seed: Guess, starts: list,
+                   verbose=False, on_pass=None) -> ToptSolution:
+    """``solve.solve_topt``'s passes from ``seed`` with the cap schedule's search
+    (``_refine_schedule``) after each: on the coarse pass a move costs a ~1-2 s solve
+    and takes a landing ~3 fine nodes, so the fine pass starts near its best schedule
+    and needs a move or two (from UVG's step at a* = -1.1 deg the fine pass alone made
+    14 moves of ~5-10 s). The moves' records go to ``starts``."""
+    passes = list(settings.passes)
+    if seed.grid is not None:  # as solve_topt: no coarser pass than the seed's grid
+        passes = [N for N in passes if N >= seed.grid] or passes[-1:]
+    guess, history = seed, []
+    for N in passes:
+        one = dataclasses.replace(settings, passes=(N,))
+        result = solve_topt(model, one, guess, verbose, on_pass)
+        if result.success:
+            result = _refine_schedule(model, one, result, starts, verbose, on_pass)
+        history += result.passes
+        if not result.success:
+            break
+        guess = result.as_guess()
+    result.passes = history
+    result.guess = seed.source
+    return result
+
+
 #: The other readings of a simulated step's knee bounces (``solve.cap_schedule``), as
 #: the labels of their starts.
 OTHER_READINGS = {"first": "knees held from their first landing",
@@ -183,8 +209,9 @@ def solve_best(model: BipedModel, settings: ToptSettings, seeds: list[Guess],
         raise ValueError("solve_best needs at least one seed")
     starts, candidates = [], []
     for seed in seeds:
-        sol = solve_topt(model, settings, seed, verbose, on_pass)
-        starts.append(_record(seed.source, sol))
+        moves: list = []
+        sol = solve_searched(model, settings, seed, moves, verbose, on_pass)
+        starts += [_record(seed.source, sol), *moves]
         candidates.append(sol)
     if periods:
         first = dataclasses.replace(settings, passes=settings.passes[:1])
@@ -201,12 +228,12 @@ def solve_best(model: BipedModel, settings: ToptSettings, seeds: list[Guess],
         if scanned:
             seed = min(scanned, key=lambda c: c.cost).as_guess()
             seed.source = f"best fixed-T solution (T={seed.period:g} s)"
-            sol = solve_topt(model, settings, seed, verbose, on_pass)
-            starts.append(_record(seed.source, sol))
+            moves = []
+            sol = solve_searched(model, settings, seed, moves, verbose, on_pass)
+            starts += [_record(seed.source, sol), *moves]
             candidates.append(sol)
     ok = [c for c in candidates if c.success]
     best = min(ok, key=lambda c: c.cost) if ok else candidates[-1]
-    best = _refine_schedule(model, settings, best, starts, verbose, on_pass)
     if uvg is not None:
         check = evaluate_step(model, settings, uvg, best.N)
         best.cost_uvg = check["cost"]
@@ -219,8 +246,9 @@ def solve_best(model: BipedModel, settings: ToptSettings, seeds: list[Guess],
             held = dataclasses.replace(settings, passes=settings.passes[:1],
                                        period_bounds=(uvg.period, uvg.period))
             seed = solve_topt(model, held, uvg, verbose).as_guess()
-            retry = solve_topt(model, settings, seed, verbose, on_pass)
-            starts.append(_record(f"retry: {uvg.source}", retry))
+            moves = []
+            retry = solve_searched(model, settings, seed, moves, verbose, on_pass)
+            starts += [_record(f"retry: {uvg.source}", retry), *moves]
             check["retried_from_uvg"] = True
             if retry.success and retry.cost < best.cost:
                 retry.cost_uvg = best.cost_uvg
