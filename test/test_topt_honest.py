@@ -118,7 +118,10 @@ def test_self_check_reports_not_optimal_when_uvg_is_feasible_and_cheaper(model, 
     sol = solve_best(model, settings, [], uvg_step)
     assert sol.uvg_check["feasible"] and sol.uvg_check["retried_from_uvg"]
     assert sol.status == "Not_Optimal_Vs_UVG" and not sol.success
-    assert [s["start"] for s in sol.starts][-1].startswith("retry: UVG")
+    # the retry's record, then only its own schedule search's moves
+    labels = [s["start"] for s in sol.starts]
+    retry = next(i for i, label in enumerate(labels) if label.startswith("retry: UVG"))
+    assert all("; cap schedule: " in label for label in labels[retry + 1:])
     with pytest.raises(ToptError, match="UVG's step at this speed is feasible"):
         trajectory_file.save(sol, "/nonexistent/never.json")
 
