@@ -4,9 +4,9 @@
 the speed where UVG walks there, Algorithm 1 line 10; a neighbouring TOPT solution;
 a simulated step once per reading of its knee's bounce on the cap, ``_other_readings``),
 each pass followed by a local search on the rigid caps' schedule, which a solve keeps
-fixed (``solve_searched``, ``_refine_schedule``), scans a few fixed step periods T on the first pass (J and COT against T; the best of
-them seeds one more free-T solve), keeps the cheapest successful solution and then
-checks it:
+fixed (``solve_searched``, ``_refine_schedule``), scans a few fixed step periods T on
+the first pass (J and COT against T; the best of them seeds one more free-T solve),
+keeps the cheapest successful solution and then checks it:
 
 * energy audit: |net motor work - (impact loss + cap dissipation + energy change)|
   <= ``AUDIT_TOLERANCE`` of the absolute motor work, else ``Energy_Audit_Failed``;
