@@ -1,6 +1,8 @@
 """A hung DDS teardown (Fast DDS's deadlock, uvg_ros.ros.teardown) does not hang the
 process: a node ends with its own exit code, and says so, a few seconds after its work
-is done."""
+is done; one whose teardown holds the GIL (as rclpy's destroy calls do inside the
+deadlock) is ended by faulthandler with exit code 1; `uvg-ros run` skips its listener's
+teardown."""
 
 from __future__ import annotations
 
@@ -11,7 +13,7 @@ import threading
 import time
 
 from uvg_ros.ros import rosenv
-from uvg_ros.ros.teardown import TEARDOWN_S, teardown_within
+from uvg_ros.ros.teardown import GIL_GRACE_S, TEARDOWN_S, teardown_within
 
 
 def test_a_teardown_that_ends_is_waited_for_and_one_that_hangs_is_not():
@@ -59,19 +61,45 @@ def test_a_node_whose_dds_teardown_hangs_exits_with_its_code(domain_id):
     assert took >= TEARDOWN_S, took  # it did wait for the teardown first
 
 
-# `uvg-ros run --steps 1` whose listener's teardown blocks for good (where the launcher
-# hung for 9 minutes).
+# A node as above whose shutdown blocks in C with the GIL held: ctypes.PyDLL calls keep
+# the GIL, as rclpy's pybind11 destroy calls do when Fast DDS deadlocks under them.
+HOLDS_THE_GIL = HANGS_AT_SHUTDOWN.replace(
+    "rclpy.try_shutdown = lambda *a, **k: threading.Event().wait()",
+    "import ctypes\n"
+    "rclpy.try_shutdown = lambda *a, **k: ctypes.PyDLL(None).sleep(600)")
+
+
+def test_a_teardown_that_holds_the_gil_is_ended_by_faulthandler(domain_id):
+    """No Python thread runs again, the waiting one included: faulthandler's C thread
+    ends the process (exit 1, tracebacks on stderr) GIL_GRACE_S after the time limit."""
+    assert HOLDS_THE_GIL != HANGS_AT_SHUTDOWN
+    began = time.monotonic()
+    done = subprocess.run([sys.executable, "-c", HOLDS_THE_GIL],
+                          env=rosenv.ros_environment(domain_id=domain_id),
+                          capture_output=True, text=True, timeout=30,
+                          stdin=subprocess.DEVNULL)
+    took = time.monotonic() - began
+    assert done.returncode == 1, done.stderr[-2000:]
+    assert "closed: finished" in done.stdout
+    assert f"Timeout (0:00:0{TEARDOWN_S + GIL_GRACE_S:g})!" in done.stderr, done.stderr[-2000:]
+    assert "sleep" not in done.stdout and "DDS teardown did not end" not in done.stderr
+    assert took >= TEARDOWN_S + GIL_GRACE_S, took
+
+
+# `uvg-ros run --steps 1` whose listener's teardown would block for good holding the GIL
+# (where a launcher hung 9 minutes, and a CI run's 15, inside Thread.start).
 LISTENER_HANGS = textwrap.dedent("""
-    import sys, threading
+    import ctypes, sys
     from uvg_ros.ros.nodes import run_listener
     from uvg_ros.cli.main import main
 
-    run_listener.RunListener.close = lambda self: threading.Event().wait()
+    hang = lambda self: ctypes.PyDLL(None).sleep(600)
+    run_listener.RunListener.close = run_listener.RunListener.destroy_node = hang
     raise SystemExit(main(["run", "--steps", "1", "--bag", sys.argv[1], "--json"]))
 """)
 
 
-def test_a_run_whose_listener_teardown_hangs_still_reports_and_exits(tmp_path, domain_id):
+def test_a_run_ends_without_its_listeners_teardown(tmp_path, domain_id):
     import json
 
     bag = tmp_path / "hung.mcap"
@@ -83,6 +111,4 @@ def test_a_run_whose_listener_teardown_hangs_still_reports_and_exits(tmp_path, d
     summary = json.loads(done.stdout.strip().splitlines()[-1])
     assert summary["status"] == "done" and summary["steps"] == 1
     assert summary["problems"] == [] and bag.is_file()
-    assert done.stderr.strip().splitlines()[-1] == (
-        f"uvg-ros run: DDS teardown did not end within {TEARDOWN_S:g} s (Fast DDS "
-        "deadlock, eProsima/Fast-DDS#6502); exiting without it")
+    assert "DDS teardown" not in done.stderr and "Timeout" not in done.stderr

@@ -37,7 +37,9 @@
    (with the last error line of its log), a foreign publisher, commands biped_sim
    rejected from a publisher that is not the run's controller (``foreign_rejected``), a
    lost message (recorded < published). Exit 0 only when the run is done without a
-   problem; a done run with problems has status ``failed``.
+   problem; a done run with problems has status ``failed``. The process then ends
+   without its listener's DDS teardown (``teardown.end_process``): its nodes are gone,
+   and Fast DDS can deadlock there.
 """
 
 from __future__ import annotations
@@ -71,7 +73,7 @@ from uvg_ros.ros.run_description import (
     default_params_file,
     describe_run,
 )
-from uvg_ros.ros.teardown import exit_without_teardown, teardown_within
+from uvg_ros.ros.teardown import end_process
 
 #: Exit codes: 0 done; 1 the run ended otherwise (failure, timeout, a node died);
 #: 2 bad input (cli.py's convention for UvgError); 130 interrupted.
@@ -155,9 +157,11 @@ def run(args) -> int:
         code = EXIT_DONE
     else:
         code = EXIT_INTERRUPTED if summary["status"] == "interrupted" else EXIT_RUN_FAILED
-    if launch.teardown_hung:  # rclpy's exit handlers would hang on it too
-        exit_without_teardown("uvg-ros run", code)
-    return code
+    # Every node is gone and everything is written: the process ends here, without the
+    # listener's DDS teardown, in which Fast DDS can deadlock holding the GIL
+    # (uvg_ros.ros.teardown); rclpy's exit handlers would run into it too.
+    end_process(code)
+    return code  # not reached
 
 
 def claim_domain(asked: int | None) -> int:
@@ -260,7 +264,6 @@ class Launch:
         self.priorities: dict = {}    # node: SCHED_FIFO priority at the run's end
         self.walk: progress.Progress | None = None  # the walk's progress, once it runs
         self._walk_stack = ExitStack()
-        self.teardown_hung = False    # the listener's DDS teardown did not end in time
 
     # ------------------------------------------------------------------ processes
     def start(self, node: NodeLaunch, env: dict):
@@ -344,9 +347,8 @@ class Launch:
                          **self.stop(*(n for n in names if n != "biped_sim"))}
             finally:
                 self.stop(*self.procs)
-                # A hung teardown (Fast DDS, see uvg_ros.ros.teardown) is left behind:
-                # run() prints the summary, then ends this process without it.
-                self.teardown_hung = not teardown_within(listener.close)
+                # The listener is not torn down: run() prints the summary and ends the
+                # process without it (uvg_ros.ros.teardown)
         finally:
             for s, h in previous.items():
                 signal.signal(s, h)

@@ -9,11 +9,21 @@ process's teardown runs beside such removals; a launcher here once hung for 9 mi
 in its listener's ``destroy_node``. Everything a process has to write (the bag, the
 summary, the logs) is written before its teardown, so a teardown that does not end in
 time is abandoned: the process exits without it (``os._exit``, after flushing).
+
+rclpy's destroy calls (pybind11) keep the GIL while Fast DDS blocks them, so once
+deadlocked no Python thread of the process runs again, the one waiting with a timeout
+included (a CI run's launcher sat 15 minutes inside ``Thread.start``). The last resort is
+therefore faulthandler's watchdog, a C thread: ``GIL_GRACE_S`` after the time limit it
+prints every thread's traceback on stderr and ends the process with exit code 1. The
+launcher needs no teardown at all (its nodes are gone when it ends) and skips it
+(``end_process``).
 """
 
 from __future__ import annotations
 
+import faulthandler
 import os
+import signal
 import sys
 import threading
 
@@ -22,8 +32,14 @@ import threading
 TEARDOWN_S = 3.0
 
 
+#: s past ``TEARDOWN_S`` before faulthandler ends a process whose teardown holds the GIL.
+GIL_GRACE_S = 1.0
+
+
 def teardown_within(teardown, seconds: float = TEARDOWN_S) -> bool:
-    """Call ``teardown()`` in a daemon thread; whether it ended within ``seconds``."""
+    """Call ``teardown()`` in a daemon thread; whether it ended within ``seconds``. If it
+    blocks holding the GIL, this never returns: faulthandler ends the process with exit
+    code 1 ``GIL_GRACE_S`` later (module docstring)."""
     done = threading.Event()
 
     def target():
@@ -32,8 +48,12 @@ def teardown_within(teardown, seconds: float = TEARDOWN_S) -> bool:
         finally:
             done.set()
 
-    threading.Thread(target=target, name="dds-teardown", daemon=True).start()
-    return done.wait(seconds)
+    faulthandler.dump_traceback_later(seconds + GIL_GRACE_S, exit=True)
+    try:
+        threading.Thread(target=target, name="dds-teardown", daemon=True).start()
+        return done.wait(seconds)
+    finally:
+        faulthandler.cancel_dump_traceback_later()
 
 
 def exit_without_teardown(who: str, code: int, seconds: float = TEARDOWN_S):
@@ -43,4 +63,19 @@ def exit_without_teardown(who: str, code: int, seconds: float = TEARDOWN_S):
           "eProsima/Fast-DDS#6502); exiting without it", file=sys.stderr)
     sys.stdout.flush()
     sys.stderr.flush()
+    os._exit(code)
+
+
+def end_process(code: int):
+    """End this process with ``code`` now, after flushing stdout and stderr, without
+    rclpy's exit handlers or any DDS teardown (for a process whose work is written and
+    whose DDS peers are gone). A reader that went away makes the code 128 + SIGPIPE."""
+    try:
+        sys.stdout.flush()
+    except BrokenPipeError:
+        code = 128 + signal.SIGPIPE
+    try:
+        sys.stderr.flush()
+    except BrokenPipeError:
+        pass
     os._exit(code)
