@@ -107,11 +107,12 @@ def test_a_killed_recorders_bag_directory_opens_in_rosbags_and_recovers(tmp_path
     lost is about fixed (the last flush interval, what DDS still held for the recorder,
     what biped_sim sent until the launcher stopped it): 0.8 s of 5 s at load 5 once,
     which a kill after 3 s of the run brought to 78 %; in CI, beside another graph test,
-    a kill after 6 s kept 42 %. The kill comes after 12 s of the run, which is 40 steps
-    (~26 s simulated on config/biped.yaml, ~20 s of lockstep at ~1300 steps/s): with 20
-    steps a quiet CI machine finished the run before the kill."""
+    a kill after 6 s kept 42 %. The kill comes after 12 s of the run, of 400 steps the
+    run cannot finish by then: a quiet machine finished 20 steps, and in a CI run of stop
+    29 also 40 (~26 s simulated), before the kill; the kill ends the run, so the steps
+    left cost nothing."""
     proc, bag = start_run(tmp_path, domain_id, bag_name="run",
-                          params=split_params(tmp_path, 0.25), steps=40)
+                          params=split_params(tmp_path, 0.25), steps=400)
     os.kill(wait_until_running(proc, bag, run_s=12.0)["recorder"], signal.SIGKILL)
     code, summary, _ = finish(proc)
     assert (code, summary["problems"]) == (1, ["recorder exited early (killed by SIGKILL)"])
@@ -210,10 +211,11 @@ def test_a_controller_lost_before_the_run_starts_fails_it_with_one_line(tmp_path
 
 
 def test_a_run_longer_than_its_timeout_fails_with_one_line(tmp_path, domain_id):
-    # 20 steps take ~15 s of round trips after a start-up of several seconds: 8 s end it.
-    proc, bag = start_run(tmp_path, domain_id, "--timeout", "8")
+    # 200 steps take over a minute (a whole 20-step run took under 8 s here in stop 29):
+    # 8 s end it.
+    proc, bag = start_run(tmp_path, domain_id, "--timeout", "8", steps=200)
     code, summary, err = finish(proc)
     problem = "the run took longer than --timeout 8 s"
     assert (code, summary["status"], summary["problems"]) == (1, "error", [problem])
-    assert summary["detail"] == problem and summary["steps"] < 20
+    assert summary["detail"] == problem and summary["steps"] < 200
     assert err == [f"uvg-ros run: {problem}"]
