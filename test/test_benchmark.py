@@ -6,7 +6,9 @@ The tiny sweep: config/biped.yaml, the scan window -0.5 .. -0.6 deg (its stable 
 is wider, so the window's ends are the range), a* every 0.1 deg (2 gaits), speeds over
 [min V*, max V*] (margin 1: the 2 UVG speeds and the one between them, continued from a
 neighbour), walks of 0 + 2 steps, one TOPT pass of N = 20 (N = 10 misses the energy
-audit on config/biped.yaml's 0.6 s steps), IPOPT held to 600 iterations per attempt.
+audit on config/biped.yaml's 0.6 s steps), IPOPT held to 600 iterations per attempt,
+without the cap schedule's search (it made the sweep 6x longer, 101 -> 605 s serial;
+test_topt.py and test_topt_honest.py test it in solve_best).
 """
 
 from __future__ import annotations
@@ -48,7 +50,7 @@ ROOT = Path(__file__).resolve().parents[1]
 BIPED = ROOT / "config" / "biped.yaml"
 TINY = BenchmarkSettings(scan_from_deg=-0.5, scan_to_deg=-0.6, a_star_step_deg=0.1,
                          speeds=3, speed_margin=1.0, steps=2, settle_steps=0,
-                         topt_passes=(20,), topt_max_iter=600)
+                         topt_passes=(20,), topt_max_iter=600, topt_schedule_search=False)
 #: Row entries that are wall-clock measurements, not results.
 TIMINGS = ("solve_s", "update_us", "update_ms", "update_p99_ms")
 
@@ -236,6 +238,9 @@ def test_the_tiny_sweep_runs_algorithm_1(serial):
             assert r["cost_uvg"] == check["cost"]
             assert not check["feasible"] or r["cost"] <= 1.02 * r["cost_uvg"]
     assert sum(r["status"] == "ok" for r in results["topt_nmpc"]) >= 2
+    # TINY's settings reach TOPT: each start's cap schedule kept
+    assert {r["solution"]["settings"]["schedule_search"] for r in results["topt_nmpc"]
+            if r["status"] == "ok"} == {False}
     assert results["design"]["name"] == "uvg_biped"
     assert results["scan"]["stable_range_deg"] == pytest.approx([-0.6, -0.5])
 
@@ -380,12 +385,21 @@ def test_a_uvg_point_without_a_gait_says_so(model):
 
 # ------------------------------------------------------------- command and report
 @pytest.mark.slow
-def test_the_command_writes_results_figures_and_the_report(serial, tmp_path, capsys):
+def test_the_command_writes_results_figures_and_the_report(serial, tmp_path, capsys,
+                                                          monkeypatch):
+    """The command with TINY's settings as flags resumes the serial sweep: every point
+    is reused (a point run again fails the test), so the flags are those settings."""
     out, _ = serial
+
+    def must_not_run(*args):
+        raise AssertionError("a finished point ran again")
+
+    monkeypatch.setattr("uvg_ros.benchmark.sweep.uvg_point", must_not_run)
+    monkeypatch.setattr("uvg_ros.benchmark.sweep.topt_nmpc_point", must_not_run)
     args = ["benchmark", "--params", str(BIPED), "--out", str(out), "--scan-from", "-0.5",
             "--scan-to", "-0.6", "--a-star-step", "0.1", "--speeds", "3", "--steps", "2",
             "--settle-steps", "0", "--passes", "20", "--topt-max-iter", "600", "--speed-margin",
-            "1", "--workers", "1", "--resume", "--json", "--quiet"]
+            "1", "--no-schedule-search", "--workers", "1", "--resume", "--json", "--quiet"]
     assert cli.main(args) == 0
     printed = json.loads(capsys.readouterr().out)
     on_disk = json.loads((out / "results.json").read_text())
@@ -402,7 +416,9 @@ def test_the_command_writes_results_figures_and_the_report(serial, tmp_path, cap
     text = report.read_text()
     assert "| UVG walks at | 0.23 .. 0.42 m/s |" in text
     # the command in the report is the one run, the iteration bound with it
-    assert "--passes 20 --topt-max-iter 600`" in text and "topt_max_iter 600 (default" in text
+    assert "--passes 20 --topt-max-iter 600 --no-schedule-search`" in text
+    assert "topt_max_iter 600 (default" in text
+    assert "topt_schedule_search False (default True)" in text
     for name in figures:
         if name in text:
             assert (report.parent / "figures" / name).is_file()

@@ -22,8 +22,10 @@ from design_support import DESIGN, TRAJECTORY
 
 from uvg_ros.cli.topt import DEFAULT_GUESS_A_STAR_DEG, uvg_seed
 from uvg_ros.model.fingerprint import fingerprint_sha256, model_fingerprint
+from uvg_ros.model.names import JOINTS, KNEES
 from uvg_ros.optim import trajectory_file
-from uvg_ros.optim.multistart import shifted_schedules, solve_best
+from uvg_ros.optim.multistart import _refine_schedule, shifted_schedules, solve_best
+from uvg_ros.optim.problem import knee_lower_bound
 from uvg_ros.optim.solution import ToptError, ToptSettings, status_words
 from uvg_ros.optim.solve import solve_topt
 from uvg_ros.optim.verify import collocation_defect, open_loop_check, periodicity_residual
@@ -377,3 +379,47 @@ def test_the_cap_schedule_search_ends_where_no_one_node_move_pays(model, small, 
     for _, label, locks in shifted_schedules(small.locks):
         moved = solve_topt(model, final, dataclasses.replace(small.as_guess(), locks=locks))
         assert not (moved.success and moved.cost < small.cost * (1 - 1e-6)), label
+
+
+def test_without_the_schedule_search_a_start_keeps_its_schedule(model, small,
+                                                                 monkeypatch):
+    """ToptSettings.schedule_search False: the pass's solution is the result, no move
+    of its schedule is solved (a solve here fails the test)."""
+    def no_solve(*args, **kwargs):
+        raise AssertionError("a move was solved")
+
+    monkeypatch.setattr("uvg_ros.optim.multistart.solve_topt", no_solve)
+    off = dataclasses.replace(small.settings, schedule_search=False)
+    starts: list = []
+    assert _refine_schedule(model, off, small, starts) is small and starts == []
+    with pytest.raises(AssertionError, match="a move was solved"):
+        _refine_schedule(model, small.settings, small, starts)
+
+
+def test_a_problem_solved_again_holds_the_schedule_it_is_given(model, small):
+    """The cap schedule is the built problem's parameters (problem.set_schedule): the
+    search's moves solve one problem per grid, each with its own schedule. On the cap a
+    knee's cap torque pushes and it does not accelerate; off it the torque is zero; at a
+    landing the knee is at its cap at rest. A schedule left over from the solve before
+    breaks this at the moved node. 1e-7: IPOPT's tol is 1e-8, and these rows are met to
+    ~1e-10 here (N m; rad/s^2 recomputed from the model's rhs, rad, rad/s)."""
+    final = dataclasses.replace(small.settings, passes=(small.N,))
+    engage = knee_lower_bound(model, small.settings)
+    na, tol = model.n_angles, 1e-7
+    solved = 0
+    for _, label, locks in shifted_schedules(small.locks):
+        moved = solve_topt(model, final, dataclasses.replace(small.as_guess(), locks=locks))
+        if not moved.success:
+            continue
+        solved += 1
+        assert np.array_equal(moved.locks, locks), label
+        for col, knee in enumerate(KNEES):
+            on, cap = locks[col], moved.cap[col]
+            angle, rate = moved.z[knee - JOINTS.start], moved.z[na + knee - JOINTS.start]
+            assert np.abs(cap[~on]).max(initial=0) <= tol, label
+            assert cap[on].min() >= -tol, label
+            assert np.abs(moved.dz[na + knee - JOINTS.start, on]).max() <= tol, label
+            landing = np.flatnonzero(on[1:] & ~on[:-1]) + 1
+            assert np.abs(angle[landing] - engage).max(initial=0) <= tol, label
+            assert np.abs(rate[landing]).max(initial=0) <= tol, label
+    assert solved >= 1  # of its 2 moves: both in a process of their own, 1 in a suite run

@@ -215,7 +215,8 @@ def _topt_nmpc_point(task: dict, params: dict, settings_data: dict) -> dict:
         # UVG's step is a start and the optimality check's reference (line 10);
         # neighbouring solutions are starts only (line 12); the cheapest is kept
         topt = ToptSettings(speed=speed, passes=settings.topt_passes,
-                            max_iter=settings.topt_max_iter)
+                            max_iter=settings.topt_max_iter,
+                            schedule_search=settings.topt_schedule_search)
         sol = solve_best(model, topt, others, uvg, solve_from_uvg=check is None)
     except UvgError as err:
         return {**row, "status": "topt_error", "detail": str(err),

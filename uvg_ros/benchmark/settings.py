@@ -38,6 +38,8 @@ class BenchmarkSettings:
     #: changes no solve whose attempts all end within it; it shortens the ones that run
     #: out of iterations (a sweep's polish from a far optimum: up to 7000 iterations).
     topt_max_iter: int = ToptSettings.max_iter
+    #: TOPT's local search on the rigid caps' schedule (``ToptSettings.schedule_search``)
+    topt_schedule_search: bool = ToptSettings.schedule_search
     control_period_s: float = 0.001
     #: One-step traces kept per point for Figs. 6-7 (samples per step).
     trace_samples: int = 200

@@ -50,8 +50,10 @@ from uvg_ros.parallel import map_tasks
 
 #: Bumped when what a cached point means changes (3: TOPT's warm restart,
 #: ``optim.solve.RESTART_MU_STRATEGY``; 4: a simulated step's knee bounces read as
-#: one contact in its cap schedule, every reading tried, ``optim.solve.cap_schedule``).
-POINT_VERSION = 4
+#: one contact in its cap schedule, every reading tried, ``optim.solve.cap_schedule``;
+#: 5: the cap schedule's local search, ``optim.multistart.solve_searched``, and the
+#: projected dynamics, which take IPOPT other ways).
+POINT_VERSION = 5
 #: Keys of a point row that are kept in its point file only (large).
 HEAVY_KEYS = ("trace", "seed_step", "solution")
 

@@ -58,6 +58,9 @@ def add_arguments(parser):
     parser.add_argument("--topt-max-iter", type=int, default=DEFAULTS.topt_max_iter,
                         metavar="K", help="IPOPT iterations per TOPT pass attempt "
                         f"(default {DEFAULTS.topt_max_iter})")
+    parser.add_argument("--no-schedule-search", action="store_true",
+                        help="TOPT keeps each start's rigid-cap schedule (no local search "
+                             "on it after each pass: up to ~10x faster, J up to 36 %% higher)")
     where = parser.add_mutually_exclusive_group()
     where.add_argument("--workers", type=int, metavar="K",
                        help="local Dask workers (default: one per core; 1: serial)")
@@ -77,7 +80,8 @@ def run(args) -> int:
         scan_to_deg=args.scan_to, speeds=args.speeds, speed_margin=args.speed_margin,
         steps=args.steps,
         settle_steps=args.settle_steps, topt_passes=parse_passes(args.passes),
-        topt_max_iter=args.topt_max_iter).check()
+        topt_max_iter=args.topt_max_iter,
+        topt_schedule_search=not args.no_schedule_search).check()
     model = BipedModel(params_mod.load(args.params))
     out = Path(args.out)
     if out.exists() and not out.is_dir():

@@ -132,6 +132,9 @@ def add_arguments(parser):
                              f"{ToptSettings.period_bounds[1]:g})")
     parser.add_argument("--max-iter", type=int, default=ToptSettings.max_iter, metavar="K",
                         help=f"IPOPT iterations per pass (default {ToptSettings.max_iter})")
+    parser.add_argument("--no-schedule-search", action="store_true",
+                        help="keep each start's rigid-cap schedule (no local search on it "
+                             "after each pass: up to ~10x faster, J up to 36 %% higher)")
     parser.add_argument("--no-uvg-check", action="store_true",
                         help="with --speed: do not look for UVG's step at that speed (a "
                              "secant search on a* in "
@@ -216,7 +219,8 @@ def run(args) -> int:
     if not (math.isfinite(args.clearance) and args.clearance >= 0):
         raise UvgError(f"--clearance must be >= 0 m (got {args.clearance:g})")
     settings = ToptSettings(speed=speed, passes=passes, max_iter=args.max_iter,
-                            period_bounds=tuple(bounds), clearance=args.clearance)
+                            period_bounds=tuple(bounds), clearance=args.clearance,
+                            schedule_search=not args.no_schedule_search)
     sources = "; ".join(g.source for g in seeds + ([uvg] if uvg else []))
     if not args.json:
         print(f"TOPT at {speed:.6g} m/s for {params.name}, passes "

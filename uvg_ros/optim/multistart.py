@@ -113,7 +113,8 @@ def _refine_schedule(model: BipedModel, settings: ToptSettings, best: ToptSoluti
     falls between the coarse pass's nodes is put on a fine node by rounding, and each
     node it moves is worth several % of J (docs/topt_nmpc.md, "The cap schedule's
     local search")."""
-    if settings.kneecap != "rigid" or not best.success or best.locks is None:
+    if (settings.kneecap != "rigid" or not settings.schedule_search or not best.success
+            or best.locks is None):
         return best
     final = dataclasses.replace(settings, passes=(best.N,))
     paid = None

@@ -85,6 +85,10 @@ class ToptSettings:
     tol: float = 1e-8                  # IPOPT tol
     max_iter: int = 3000
     optimality_tol: float = 0.02       # J <= (1 + this) J_UVG when UVG's step is feasible
+    # after each pass, the local search on the rigid caps' schedule (multistart.
+    # solve_searched: 6x the tiny sweep's time, J up to 36 % lower); off, each start
+    # keeps the schedule read from it
+    schedule_search: bool = True
 
     def to_dict(self) -> dict:
         out = asdict(self)

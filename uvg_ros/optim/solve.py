@@ -69,7 +69,8 @@ MAX_PROBLEMS = 8
 
 def _problem_key(model: BipedModel, settings: ToptSettings, N: int, locks,
                  mu: str) -> tuple:
-    rest = dataclasses.replace(settings, speed=0.0, period_bounds=(0.0, 0.0), passes=())
+    rest = dataclasses.replace(settings, speed=0.0, period_bounds=(0.0, 0.0), passes=(),
+                               schedule_search=True)
     return (fingerprint_sha256(model_fingerprint(model.params)), repr(rest), N,
             None if locks is None else np.asarray(locks, bool).tobytes(), mu)
 

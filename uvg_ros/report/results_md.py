@@ -101,6 +101,8 @@ def markdown(results: dict, figures: set[str] | None = None) -> str:
            f"--passes {','.join(map(str, s['topt_passes']))}")
     if s.get("topt_max_iter", BenchmarkSettings.topt_max_iter) != BenchmarkSettings.topt_max_iter:
         cmd += f" --topt-max-iter {s['topt_max_iter']}"
+    if not s.get("topt_schedule_search", True):
+        cmd += " --no-schedule-search"
     versions = ", ".join(f"{k} {v}" for k, v in results["versions"].items())
     defaults = BenchmarkSettings().to_dict()
     changed = [f"{k} {s[k]} (default {defaults[k]})" for k in defaults
