@@ -65,7 +65,9 @@ def test_periodicity_holds_through_the_simulators_impact_map(model, small, refer
 
 def test_committed_trajectory_is_a_converged_two_pass_solution(model, reference):
     assert reference.success and reference.N == 40
-    assert [p.N for p in reference.passes] == [15, 40]
+    # N = 15, then 40, each pass followed by the cap schedule's moves (solves on its grid)
+    grids = [p.N for p in reference.passes]
+    assert list(dict.fromkeys(grids)) == [15, 40] and grids == sorted(grids)
     assert all(p.status == "Solve_Succeeded" for p in reference.passes)
     assert collocation_defect(model, reference) < 1e-8
     assert reference.speed == pytest.approx(0.3, abs=1e-8)
@@ -200,11 +202,11 @@ def test_open_loop_replay_drifts_but_completes_the_step(model, reference):
     # complete the step (the old knees >= 0 step buckled its bent stance knee at 0.18 s).
     # They still drift off the plan, which is why NMPC exists.
     assert (check.status, check.detail) == ("ok", "")
-    # heelstrike 0.15 ms before the plan (0.5701 s); 1 ms margin allows a change of
+    # heelstrike 0.85 ms before the plan (0.5265 s); 1 ms margin allows a change of
     # solver tolerances, not another outcome
-    assert check.heelstrike_s == pytest.approx(0.5699, abs=1e-3)
-    # the worst angle error (1.07 deg) to 0.05 deg, for the same reason
-    assert check.max_angle_error_deg == pytest.approx(1.07, abs=0.05)
+    assert check.heelstrike_s == pytest.approx(0.5257, abs=1e-3)
+    # the worst angle error (0.28 deg) to 0.05 deg, for the same reason
+    assert check.max_angle_error_deg == pytest.approx(0.28, abs=0.05)
 
 
 def test_committed_trajectory_rests_the_stance_knee_on_its_cap(model, reference):

@@ -159,6 +159,7 @@ def solve_searched(model: BipedModel, settings: ToptSettings, seed: Guess, start
         guess = result.as_guess()
     result.passes = history
     result.guess = seed.source
+    result.settings = settings  # all passes asked for, not the last one's
     return result
 
 
