@@ -434,11 +434,17 @@ class Launch:
 
     def _interrupted_starting(self, node: str, code: int) -> bool:
         """Whether ``node`` ended on this launcher's SIGINT before it could handle one:
-        killed by it, or (SIGINT while the interpreter itself starts up, in ``site``) a
-        KeyboardInterrupt traceback and code 1."""
-        return node in self.signalled and (
-            code == -signal.SIGINT or (code == 1 and last_error_line(
-                self.logs / f"{node}.log") == "KeyboardInterrupt"))
+        killed by it, or code 1 with a KeyboardInterrupt traceback (SIGINT while the
+        interpreter itself starts up, in ``site``) or with a traceback before its first
+        ROS log line (SIGINT while it imports: numpy's C import turns the interrupt into
+        an ImportError, 'PyCapsule_Import could not import module "datetime"')."""
+        if node not in self.signalled:
+            return False
+        if code == -signal.SIGINT:
+            return True
+        log = self.logs / f"{node}.log"
+        return code == 1 and (last_error_line(log) == "KeyboardInterrupt"
+                              or not has_ros_log_line(log))
 
     def _has_run_started(self) -> bool:
         """Whether biped_sim has started the run, its log read up to now. Before then
@@ -587,6 +593,15 @@ def last_error_line(log: Path) -> str:
             continue
         return line[match.end():].strip() if match else line.strip()
     return ""
+
+
+def has_ros_log_line(log: Path) -> bool:
+    """Whether a node's log has a line of rclpy's logger (the node got that far)."""
+    try:
+        text = log.read_text(errors="replace")
+    except OSError:
+        return False
+    return any(_LOG_PREFIX.match(line) for line in text.splitlines())
 
 
 def _detail_count(detail: str, key: str) -> int | None:
