@@ -4,7 +4,10 @@ energy audit of every solution closes to 1 % of the absolute motor work, and the
 command reports both J values, the audit and both COTs.
 
 Small N (20: on config/biped.yaml's 0.65 s step N = 10 misses the energy audit) to fit
-two shared cores; the N = 40 figures are in docs/topt_nmpc.md.
+two shared cores; the N = 40 figures are in docs/topt_nmpc.md. The solves keep each
+start's cap schedule (``--no-schedule-search``, ``schedule_search=False``): the search
+keeps a move only where J falls, so a bound J_TOPT <= 1.02 J_UVG met without it holds with
+it (test_topt.py tests the search; with it these solves took 46 and 49 s of the suite).
 """
 
 from __future__ import annotations
@@ -37,10 +40,12 @@ def uvg_step(model):
 
 @pytest.fixture(scope="module")
 def solved(tmp_path_factory):
-    """`uvg-ros topt --uvg-a-star -0.6 --passes 20 --json`: (report, written file)."""
+    """`uvg-ros topt --uvg-a-star -0.6 --passes 20 --no-schedule-search --json`:
+    (report, written file)."""
     out = tmp_path_factory.mktemp("topt") / "t.json"
     cmd = [sys.executable, "-m", "uvg_ros.cli", "topt", "--params", str(DESIGN),
-           "--uvg-a-star", str(A_STAR_DEG), "--passes", "20", "--json", "-o", str(out)]
+           "--uvg-a-star", str(A_STAR_DEG), "--passes", "20", "--no-schedule-search",
+           "--json", "-o", str(out)]
     done = subprocess.run(cmd, capture_output=True, text=True, timeout=900,
                           stdin=subprocess.DEVNULL)
     assert done.returncode == 0, done.stderr[-2000:]
@@ -63,6 +68,8 @@ def test_json_reports_the_figures_of_issue_11(solved):
         assert key in report, key
     assert 0 < report["cot_net_open_loop"] <= report["cot_open_loop"]
     assert report["starts"] and report["starts"][0]["status"] == "Solve_Succeeded"
+    # --no-schedule-search reached the solve: no move of a schedule among the starts
+    assert not any("; cap schedule: " in start["start"] for start in report["starts"])
     assert "expected" in report["open_loop"]["note"]
 
 
@@ -133,7 +140,7 @@ def test_where_uvg_step_is_feasible_the_optimum_beats_it(model, uvg_step):
     from uvg_ros.optim.multistart import solve_best
 
     settings = ToptSettings(speed=step_speed(model, uvg_step), passes=(20,),
-                            clearance=0.0)
+                            clearance=0.0, schedule_search=False)
     sol = solve_best(model, settings, [], uvg_step)
     assert sol.uvg_check["feasible"]
     assert sol.success, sol.status
