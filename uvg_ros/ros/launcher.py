@@ -161,7 +161,6 @@ def run(args) -> int:
     # listener's DDS teardown, in which Fast DDS can deadlock holding the GIL
     # (uvg_ros.ros.teardown); rclpy's exit handlers would run into it too.
     end_process(code)
-    return code  # not reached
 
 
 def claim_domain(asked: int | None) -> int:

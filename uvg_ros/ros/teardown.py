@@ -26,6 +26,7 @@ import os
 import signal
 import sys
 import threading
+from typing import NoReturn
 
 #: s a teardown normally takes well under (the launcher's listener: 4-6 ms, node and
 #: context), and short beside the launcher's 8 s grace before it kills a node.
@@ -56,17 +57,15 @@ def teardown_within(teardown, seconds: float = TEARDOWN_S) -> bool:
         faulthandler.cancel_dump_traceback_later()
 
 
-def exit_without_teardown(who: str, code: int, seconds: float = TEARDOWN_S):
+def exit_without_teardown(who: str, code: int, seconds: float = TEARDOWN_S) -> NoReturn:
     """End this process with ``code`` at once: its teardown hung (one line on stderr
     says so)."""
     print(f"{who}: DDS teardown did not end within {seconds:g} s (Fast DDS deadlock, "
           "eProsima/Fast-DDS#6502); exiting without it", file=sys.stderr)
-    sys.stdout.flush()
-    sys.stderr.flush()
-    os._exit(code)
+    end_process(code)
 
 
-def end_process(code: int):
+def end_process(code: int) -> NoReturn:
     """End this process with ``code`` now, after flushing stdout and stderr, without
     rclpy's exit handlers or any DDS teardown (for a process whose work is written and
     whose DDS peers are gone). A reader that went away makes the code 128 + SIGPIPE."""
