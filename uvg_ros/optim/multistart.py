@@ -209,12 +209,18 @@ def solve_best(model: BipedModel, settings: ToptSettings, seeds: list[Guess],
     seeds += [other for seed in seeds for other in _other_readings(model, settings, seed)]
     if not seeds:
         raise ValueError("solve_best needs at least one seed")
-    starts, candidates = [], []
-    for seed in seeds:
+    starts: list = []
+    candidates = []
+
+    def searched(seed: Guess, label: str) -> ToptSolution:
+        """``solve_searched`` from ``seed``, recorded as ``label`` and then its moves."""
         moves: list = []
         sol = solve_searched(model, settings, seed, moves, verbose, on_pass)
-        starts += [_record(seed.source, sol), *moves]
-        candidates.append(sol)
+        starts.extend([_record(label, sol), *moves])
+        return sol
+
+    for seed in seeds:
+        candidates.append(searched(seed, seed.source))
     if periods:
         first = dataclasses.replace(settings, passes=settings.passes[:1])
         base = min((c for c in candidates if c.success), key=lambda c: c.cost,
@@ -230,10 +236,7 @@ def solve_best(model: BipedModel, settings: ToptSettings, seeds: list[Guess],
         if scanned:
             seed = min(scanned, key=lambda c: c.cost).as_guess()
             seed.source = f"best fixed-T solution (T={seed.period:g} s)"
-            moves = []
-            sol = solve_searched(model, settings, seed, moves, verbose, on_pass)
-            starts += [_record(seed.source, sol), *moves]
-            candidates.append(sol)
+            candidates.append(searched(seed, seed.source))
     ok = [c for c in candidates if c.success]
     best = min(ok, key=lambda c: c.cost) if ok else candidates[-1]
     if uvg is not None:
@@ -248,9 +251,7 @@ def solve_best(model: BipedModel, settings: ToptSettings, seeds: list[Guess],
             held = dataclasses.replace(settings, passes=settings.passes[:1],
                                        period_bounds=(uvg.period, uvg.period))
             seed = solve_topt(model, held, uvg, verbose).as_guess()
-            moves = []
-            retry = solve_searched(model, settings, seed, moves, verbose, on_pass)
-            starts += [_record(f"retry: {uvg.source}", retry), *moves]
+            retry = searched(seed, f"retry: {uvg.source}")
             check["retried_from_uvg"] = True
             if retry.success and retry.cost < best.cost:
                 retry.cost_uvg = best.cost_uvg
