@@ -46,13 +46,19 @@ HANGS_AT_SHUTDOWN = textwrap.dedent("""
 """)
 
 
-def test_a_node_whose_dds_teardown_hangs_exits_with_its_code(domain_id):
+def run_script(script: str, domain_id: int, *args: str, timeout: float = 30):
+    """(the finished process, its wall time in s) of ``python -c script args`` in the
+    test's domain; a process that outlives ``timeout`` fails the test."""
     began = time.monotonic()
-    done = subprocess.run([sys.executable, "-c", HANGS_AT_SHUTDOWN],
+    done = subprocess.run([sys.executable, "-c", script, *args],
                           env=rosenv.ros_environment(domain_id=domain_id),
-                          capture_output=True, text=True, timeout=30,
+                          capture_output=True, text=True, timeout=timeout,
                           stdin=subprocess.DEVNULL)
-    took = time.monotonic() - began
+    return done, time.monotonic() - began
+
+
+def test_a_node_whose_dds_teardown_hangs_exits_with_its_code(domain_id):
+    done, took = run_script(HANGS_AT_SHUTDOWN, domain_id)
     assert done.returncode == 3, done.stderr[-2000:]
     assert "closed: finished" in done.stdout
     assert done.stderr.strip().splitlines()[-1] == (
@@ -73,12 +79,7 @@ def test_a_teardown_that_holds_the_gil_is_ended_by_faulthandler(domain_id):
     """No Python thread runs again, the waiting one included: faulthandler's C thread
     ends the process (exit 1, tracebacks on stderr) GIL_GRACE_S after the time limit."""
     assert HOLDS_THE_GIL != HANGS_AT_SHUTDOWN
-    began = time.monotonic()
-    done = subprocess.run([sys.executable, "-c", HOLDS_THE_GIL],
-                          env=rosenv.ros_environment(domain_id=domain_id),
-                          capture_output=True, text=True, timeout=30,
-                          stdin=subprocess.DEVNULL)
-    took = time.monotonic() - began
+    done, took = run_script(HOLDS_THE_GIL, domain_id)
     assert done.returncode == 1, done.stderr[-2000:]
     assert "closed: finished" in done.stdout
     assert f"Timeout (0:00:0{TEARDOWN_S + GIL_GRACE_S:g})!" in done.stderr, done.stderr[-2000:]
@@ -103,10 +104,7 @@ def test_a_run_ends_without_its_listeners_teardown(tmp_path, domain_id):
     import json
 
     bag = tmp_path / "hung.mcap"
-    done = subprocess.run([sys.executable, "-c", LISTENER_HANGS, str(bag)],
-                          env=rosenv.ros_environment(domain_id=domain_id),
-                          capture_output=True, text=True, timeout=120,
-                          stdin=subprocess.DEVNULL)
+    done, _ = run_script(LISTENER_HANGS, domain_id, str(bag), timeout=120)
     assert done.returncode == 0, done.stderr[-2000:]
     summary = json.loads(done.stdout.strip().splitlines()[-1])
     assert summary["status"] == "done" and summary["steps"] == 1
