@@ -302,18 +302,23 @@ def _same_row(a: dict, b: dict, rel: float) -> bool:
     return True
 
 
+def forbid_point_runs(monkeypatch):
+    """Make any UVG or TOPT+NMPC point that runs (rather than being read back from its
+    point file) fail the test."""
+    def must_not_run(*args):
+        raise AssertionError("a finished point ran again")
+
+    monkeypatch.setattr("uvg_ros.benchmark.sweep.uvg_point", must_not_run)
+    monkeypatch.setattr("uvg_ros.benchmark.sweep.topt_nmpc_point", must_not_run)
+
+
 @pytest.mark.slow
 def test_resume_reuses_every_finished_point(model, serial, tmp_path, monkeypatch):
     out, expected = serial
     files = sorted((out / "points").iterdir())
     # a point file per row, and one per retry or re-solve a row did not keep
     assert len(files) >= len(expected["uvg"]) + len(expected["topt_nmpc"])
-
-    def must_not_run(*args):
-        raise AssertionError("a finished point ran again")
-
-    monkeypatch.setattr("uvg_ros.benchmark.sweep.uvg_point", must_not_run)
-    monkeypatch.setattr("uvg_ros.benchmark.sweep.topt_nmpc_point", must_not_run)
+    forbid_point_runs(monkeypatch)
     again = run_benchmark(model, TINY, out, resume=True)
     for method in ("uvg", "topt_nmpc"):
         assert [lean(r) for r in again[method]] == [lean(r) for r in expected[method]]
@@ -390,12 +395,7 @@ def test_the_command_writes_results_figures_and_the_report(serial, tmp_path, cap
     """The command with TINY's settings as flags resumes the serial sweep: every point
     is reused (a point run again fails the test), so the flags are those settings."""
     out, _ = serial
-
-    def must_not_run(*args):
-        raise AssertionError("a finished point ran again")
-
-    monkeypatch.setattr("uvg_ros.benchmark.sweep.uvg_point", must_not_run)
-    monkeypatch.setattr("uvg_ros.benchmark.sweep.topt_nmpc_point", must_not_run)
+    forbid_point_runs(monkeypatch)
     args = ["benchmark", "--params", str(BIPED), "--out", str(out), "--scan-from", "-0.5",
             "--scan-to", "-0.6", "--a-star-step", "0.1", "--speeds", "3", "--steps", "2",
             "--settle-steps", "0", "--passes", "20", "--topt-max-iter", "600", "--speed-margin",
