@@ -10,6 +10,14 @@
   100 ms costs a few small loopback packets per writer per period.
   ROS QoS (history, depth, reliability, durability) still comes from the nodes.
 
+  NACK suppression 10 ms (Fast DDS: 0). A reliable writer starts a timer per reader
+  with every sample it sends, which after the suppression time lets the reader's NACKs
+  for it be answered again. At 0 the timer fires at once and is idle by the next
+  sample, so every sample woke the writer's event thread: 10.5 futex calls per bare
+  ping-pong round trip in the echo, 6.3 with 10 ms (strace -c), and the ping-pong
+  8000-9300 round trips/s instead of 6900-7600. Repairs still come with the 100 ms
+  heartbeats: a NACK is only ignored within 10 ms of the sample's send.
+
   Participants announce themselves every 0.5 s, not Fast DDS's 3 s. The launcher's
   listener comes up before the nodes, and in half or more of all runs one of its readers
   (/gait_events) matched the simulator only at its next periodic announcement, so the
@@ -37,6 +45,10 @@
           <sec>0</sec>
           <nanosec>100000000</nanosec>
         </heartbeat_period>
+        <nack_supression_duration>
+          <sec>0</sec>
+          <nanosec>10000000</nanosec>
+        </nack_supression_duration>
       </times>
     </data_writer>
   </profiles>
