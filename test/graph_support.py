@@ -23,6 +23,7 @@ from pathlib import Path
 
 import numpy as np
 import yaml
+from rclpy.serialization import deserialize_message, serialize_message
 from uvg_ros_msgs.msg import EffortCommand
 
 from uvg_ros.control.uvg import UvgController, UvgLaw
@@ -48,6 +49,14 @@ STEPS = 3
 BOUND = 60.0
 #: biped_sim's standard views of the state, each recorded (wait_for_subscribers entries).
 VIEWS = ["/joint_states=1", "/base_pose=1", "/base_twist=1"]
+
+
+def as_received(msg):
+    """``msg`` as a subscriber gets it: a copy through its serialised bytes. A real
+    publisher serialises at once, so the nodes reuse message objects after publishing
+    them (biped_sim's ring of states, the controller's one EffortCommand); a stand-in
+    publisher that kept the object itself would see every later change."""
+    return deserialize_message(serialize_message(msg), type(msg))
 
 
 def compass_scenario():

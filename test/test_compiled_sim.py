@@ -252,6 +252,26 @@ def test_held_torques_period_by_period_keep_the_guard_table_until_the_phase_chan
                                                         abs=1e-9)
 
 
+def test_the_state_after_each_call_is_the_reconstruction_of_its_z(biped_gait):
+    """The C call returns the full state at its end (the simulator's ``state`` takes it
+    from there): bit for bit what reconstructing z in Python gives, the hip moved to the
+    stance foot's X0, period by period and across the heelstrikes of two steps."""
+    gait = biped_gait
+    q, dq = gait.model.state_from_reduced(np.asarray(gait.z, float), 1)
+    sim = Simulator(gait.model, gait.slope, None, COMPILED, record=False)
+    sim.reset(q, dq, 1)
+    checked = 0
+    while len(sim.steps) < 2 and sim.failure is None:
+        sim.advance(0.001, np.zeros(4), max_steps=2 - len(sim.steps))
+        got = sim.state
+        q_ref, dq_ref = gait.model.state_from_reduced(sim.z, sim.stance, sim.x0)
+        assert got.t == sim.t and got.stance == sim.stance
+        np.testing.assert_array_equal(got.q, q_ref)
+        np.testing.assert_array_equal(got.dq, dq_ref)
+        checked += 1
+    assert sim.failure is None and checked > 500 and sim.x0 != 0.0
+
+
 # ------------------------------------------------------------------ controllers in C
 def _compass_uvg(period, compiled_law):
     """UVG on the compass gait: level ground replicating its 3 deg gait."""

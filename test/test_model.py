@@ -24,6 +24,7 @@ from physics_support import (
 from scipy.integrate import solve_ivp
 from scipy.optimize import brentq
 
+from uvg_ros.model.finite import all_finite
 from uvg_ros.model.names import HIP, JOINTS, KNEES, STANCE_NORMAL, angle_index, leg_joints
 from uvg_ros.sim.simulator import SimConfig, Simulator
 
@@ -284,3 +285,21 @@ def test_kneecap_locking_impact_keeps_the_laws():
     unlocked = _flat(model.impact[2](q, dq)[0])
     assert unlocked[trailing_knee] < -0.1  # without the stop it would hyperextend
     assert dq_plus[trailing_knee] == pytest.approx(0.0, abs=1e-12)
+
+
+@pytest.mark.parametrize("bad", [math.nan, math.inf, -math.inf])
+@pytest.mark.parametrize("where", [0, 3, 6])
+def test_all_finite_finds_a_nonfinite_value_anywhere(bad, where):
+    x = np.linspace(-1.0, 1.0, 7)
+    assert all_finite(x)
+    x[where] = bad
+    assert not all_finite(x)
+
+
+def test_all_finite_accepts_finite_values_whose_square_overflows():
+    """x . x overflows to inf above ~1e154: the elementwise check decides then."""
+    x = np.array([1e200, -3e250, 0.5])
+    with np.errstate(over="ignore"):  # the dot product's overflow, expected here
+        assert all_finite(x)
+        x[1] = math.inf
+        assert not all_finite(x)

@@ -41,6 +41,7 @@ from graph_support import (
     STEPS,
     VIEWS,
     Graph,
+    as_received,
     check_markers,
     check_recorded_counts,
     check_views,
@@ -149,8 +150,8 @@ def test_a_controller_node_echoes_stamps_answers_resends_and_counts_failures(dom
     try:
         node = _RampNode()
         sent, diags = [], []
-        node.pub_command = SimpleNamespace(publish=sent.append)
-        node.pub_diag = SimpleNamespace(publish=diags.append)
+        node.pub_command = SimpleNamespace(publish=lambda m: sent.append(as_received(m)))
+        node.pub_diag = SimpleNamespace(publish=lambda m: diags.append(as_received(m)))
         node.diagnostics_every = 2
         model = node.model
         node.on_state(biped_state(model, 1))
@@ -160,7 +161,7 @@ def test_a_controller_node_echoes_stamps_answers_resends_and_counts_failures(dom
         node.on_state(biped_state(model, 3))  # non-finite torques
         assert [(m.header.stamp.sec, m.state_seq, m.effort[0]) for m in sent] == [
             (1, 0, 1.0), (1, 0, 1.0), (2, 1, 2.0)]
-        assert sent[0] is sent[1] and node.controller.asked == [1.0, 2.0, 3.0]
+        assert sent[0] == sent[1] and node.controller.asked == [1.0, 2.0, 3.0]
         assert all(list(m.name) == list(MOTOR_NAMES) and m.controller == "ramp" for m in sent)
         assert (node.answered, node.failures) == (2, 2)
         # Four updates (two answered, two refused), every second one published.
@@ -272,7 +273,7 @@ def test_killing_the_controller_ends_the_run_with_controller_timeout(graph, tmp_
     assert graph.stop("recorder") == 0
     got = read_bag(bag)
     assert got["status"][-1].status == "controller_timeout"
-    check_recorded_counts(bag)
+    check_recorded_counts(bag, commands=True)
     assert got["events"][-1].event == "timeout"
     assert "controller_timeout" in graph.log("biped_sim")
 
@@ -298,7 +299,7 @@ def test_bad_commands_are_rejected_and_big_ones_clamped(graph, tmp_path):
     assert c["clamped"] == c["applied"]
     assert max(abs(x) for effort in applied for x in effort) == 0.5
     assert "rejected effort command" in graph.log("biped_sim")
-    check_recorded_counts(bag)
+    check_recorded_counts(bag, commands=True)
 
 
 def test_realtime_mode_paces_the_run_by_the_wall_clock(graph, tmp_path):
@@ -383,7 +384,7 @@ def test_uvg_run_with_the_product_controller_equals_library(tmp_path, domain_id)
     assert summary["exit_codes"]["uvg_controller"] == 0
     got = read_bag(bag)
     assert got["events"][-1].event == "knee_buckle"
-    check_recorded_counts(bag)
+    check_recorded_counts(bag, commands=True)
 
 
 def test_sigint_to_uvg_ros_run_leaves_a_readable_bag(tmp_path, domain_id):

@@ -18,7 +18,15 @@ from contextlib import contextmanager
 import numpy as np
 import pytest
 import rclpy
-from graph_support import COMPASS, PERIOD, Graph, StandInController, compass_scenario, write_params
+from graph_support import (
+    COMPASS,
+    PERIOD,
+    Graph,
+    StandInController,
+    as_received,
+    compass_scenario,
+    write_params,
+)
 from uvg_ros_msgs.msg import BipedState, GaitEvent
 
 from uvg_ros.model.names import MOTOR_NAMES, coordinate_names
@@ -34,10 +42,10 @@ def ros(domain_id):
 
 
 class Sent(list):
-    """Stands in for a publisher: keeps what is published."""
+    """Stands in for a publisher: keeps what is published (as received)."""
 
     def publish(self, msg):
-        self.append(msg)
+        self.append(as_received(msg))
 
 
 class Log:

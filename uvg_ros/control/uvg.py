@@ -39,6 +39,7 @@ import numpy as np
 from uvg_ros.errors import ControllerError, UvgError
 from uvg_ros.model.codegen import compile_functions
 from uvg_ros.model.equations import BipedModel
+from uvg_ros.model.finite import all_finite
 from uvg_ros.model.names import JOINTS, MOTOR_NAMES, TORSO
 from uvg_ros.settings import setting
 from uvg_ros.sim.controller import Controller, State
@@ -134,7 +135,7 @@ class UvgLaw:
         """The paper's law alone (eq. 9, no torso damping): a function of q only, as
         along the passive reference's gait (``gait.torso`` balances the torso on it)."""
         q = np.asarray(q, dtype=float)
-        if not np.all(np.isfinite(q)):
+        if not all_finite(q):
             raise ControllerError(f"UVG: non-finite state reached the controller: {q!r}")
         return np.asarray(self._fast_uvg[stance](q[:self.reference.n]), dtype=float).ravel()
 
@@ -148,7 +149,7 @@ class UvgLaw:
             raise ControllerError(f"UVG: torso damping needs the active biped's q and dq "
                                   f"(>= {self.n_in} coordinates, the torso included)")
         dq = np.asarray(dq, dtype=float)
-        if not (np.all(np.isfinite(q)) and np.all(np.isfinite(dq))):
+        if not (all_finite(q) and all_finite(dq)):
             raise ControllerError(f"UVG: non-finite state reached the controller: q {q!r}, "
                                   f"dq {dq!r}")
         return np.asarray(self._fast[stance](q[:self.n_in], dq[:self.n_in]),

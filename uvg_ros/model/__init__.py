@@ -6,5 +6,6 @@ constraints, KKT dynamics, impact, derived once with CasADi), ``codegen`` (the h
 functions as generated C), ``names`` (coordinate and motor names, state slices, event
 vector components), ``relabel`` (the leg exchange W on q, z and motors),
 ``fingerprint`` (the parameters a result was computed for), ``stick`` (stick-figure
-points). Imports nothing else of uvg_ros but ``errors`` and ``settings``.
+points), ``finite`` (the per-period finiteness check of short vectors). Imports nothing
+else of uvg_ros but ``errors`` and ``settings``.
 """

@@ -167,15 +167,24 @@ class CompiledFunction:
         self._call.restype = ctypes.c_int
         self._ptrs = (ctypes.addressof(self._arg), ctypes.addressof(self._res),
                       self._iw.ctypes.data, self._w.ctypes.data)
+        # dense column vectors (most outputs) come back as a flat copy of the buffer
+        self._flat = [scatter is None and cols == 1
+                      for scatter, (_, cols) in zip(self._scatter, self._shapes, strict=True)]
 
     def __call__(self, *args):
         for buf, value in zip(self._inputs, args, strict=True):
-            buf[:] = np.ravel(value, order="F")
+            if getattr(value, "ndim", 0) == 1:
+                buf[:] = value  # a vector: no ravel (it is most calls, per control period)
+            else:
+                buf[:] = np.ravel(value, order="F")
         if self._call(*self._ptrs, 0):
             raise RuntimeError(f"{self.name}: evaluation failed")
         outs = []
-        for buf, (rows, cols), scatter in zip(self._outputs, self._shapes, self._scatter,
-                                              strict=True):
+        for buf, (rows, cols), scatter, flat in zip(self._outputs, self._shapes,
+                                                    self._scatter, self._flat, strict=True):
+            if flat:
+                outs.append(buf.copy())
+                continue
             if scatter is None:
                 out = buf.reshape((rows, cols), order="F").copy()
             else:

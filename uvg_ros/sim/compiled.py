@@ -130,7 +130,7 @@ class _Run(ctypes.Structure):
                 ("guard", ctypes.c_int), ("t_fail", ctypes.c_double),
                 ("signals", ctypes.c_double * len(SIGNALS)),
                 ("evaluations", ctypes.c_long), ("steps", ctypes.c_long),
-                ("rejected", ctypes.c_long)]
+                ("rejected", ctypes.c_long), ("q", ctypes.c_void_p), ("dq", ctypes.c_void_p)]
 
 
 def _cfun(fn: CompiledFunction) -> _CFun:
@@ -199,7 +199,8 @@ def compiled_law(controller, n: int | None = None) -> dict | None:
 
 class Outcome:
     """What one call ended in: ``code`` (REACHED, GUARD, ...), ``guard`` (index into the
-    watched guards), ``signals`` (Signals at the returned state), ``t_fail`` (s)."""
+    watched guards), ``signals`` (Signals at the returned state; None when REACHED),
+    ``t_fail`` (s)."""
 
     __slots__ = ("code", "guard", "signals", "t_fail")
 
@@ -250,6 +251,13 @@ class StanceIntegrator:
                 problem.stiffness, problem.damping = cap.stiffness, cap.damping
         self._run = _Run()
         self._run.z, self._run.tau = self._z.ctypes.data, self._tau.ctypes.data
+        #: The full state (q, dq) at the state the last call returned (X0 applied).
+        self.q, self.dq = np.zeros(n), np.zeros(n)
+        self._run.q, self._run.dq = self.q.ctypes.data, self.dq.ctypes.data
+        # the C call's arguments, made once (a byref per call costs as much as the call)
+        self._problem_refs = {leg: ctypes.byref(p) for leg, p in self._problems.items()}
+        self._run_ref = ctypes.byref(self._run)
+        self._law_fn: dict = {1: None, 2: None}  # the compiled law each problem holds
         self._watched: tuple | None = None
         self._t_stop, self._stance, self._h_next = math.nan, 0, 0.0
         #: Statistics: right-hand-side evaluations, accepted and rejected steps.
@@ -274,10 +282,10 @@ class StanceIntegrator:
         t_update, samples (count, row) view)."""
         self._set_guards(watched)
         problem = self._problems[stance]
-        if law is not None:
-            problem.law = _cfun(law[stance])
-        else:
-            problem.law = _CFun(None, None, None)
+        law_fn = None if law is None else law[stance]
+        if law_fn is not self._law_fn[stance]:  # ctypes fields rewritten only on a change
+            problem.law = _CFun(None, None, None) if law_fn is None else _cfun(law_fn)
+            self._law_fn[stance] = law_fn
         run = self._run
         self._z[:] = z
         self._tau[:] = tau
@@ -299,14 +307,16 @@ class StanceIntegrator:
         else:
             run.samples, run.capacity = None, 0
         run.evaluations = run.steps = run.rejected = 0
-        code = self.lib.advance(ctypes.byref(problem), ctypes.byref(run))
+        code = self.lib.advance(self._problem_refs[stance], self._run_ref)
         self.evaluations += run.evaluations
         self.steps += run.steps
         self.rejected += run.rejected
         z[:] = self._z
         self._t_stop, self._stance = run.t, stance
         self._h_next = run.h_next if code == REACHED else 0.0
-        outcome = Outcome(code, run.guard, Signals(*run.signals), run.t_fail)
+        # the signals matter at a guard: a period that reached its end does without them
+        signals = None if code == REACHED else Signals(*run.signals)
+        outcome = Outcome(code, run.guard, signals, run.t_fail)
         if record_dt > 0 and run.count >= run.capacity:
             raise RuntimeError("compiled simulator: sample buffer too small")
         return outcome, run.t, self._tau.copy(), run.t_update, self._samples[:run.count]

@@ -69,6 +69,7 @@ typedef struct {
     double t_fail;      /* out: time of a non-finite value */
     double signals[NSIG];  /* out: at the returned state */
     long evaluations, steps, rejected;  /* out: statistics, accumulated */
+    double *q, *dq;     /* nq each, out: the full state at the returned z (NULL: none) */
 } run;
 
 static const double SAFETY = 0.9, MIN_FACTOR = 0.2, MAX_FACTOR = 10.0;
@@ -509,9 +510,7 @@ static int phase(const problem *p, run *r, double t_bound) {
     return REACHED;
 }
 
-/* Advance from r->t to min(t_end, t_limit) or the first guard crossing; with a
-   periodic law, torques are recomputed from the state every period. */
-int uvg_advance(const problem *p, run *r) {
+static int advance(const problem *p, run *r) {
     for (;;) {
         int periodic = p->law.fn != NULL && r->period > 0;
         if (periodic && r->t >= r->t_update - 1e-12) {
@@ -525,4 +524,14 @@ int uvg_advance(const problem *p, run *r) {
         if (outcome != REACHED || !periodic || r->t >= fmin(r->t_end, r->t_limit))
             return outcome;
     }
+}
+
+/* Advance from r->t to min(t_end, t_limit) or the first guard crossing; with a
+   periodic law, torques are recomputed from the state every period. The full state at
+   the end comes with it: the caller needs it every control period, and one more
+   Python call into the reconstruction cost more than the rest of the call's Python. */
+int uvg_advance(const problem *p, run *r) {
+    int outcome = advance(p, r);
+    if (r->q != NULL) full_state(p, r, r->z, r->q, r->dq);
+    return outcome;
 }

@@ -20,6 +20,7 @@ import numpy as np
 
 from uvg_ros.errors import UvgError
 from uvg_ros.model.equations import BipedModel
+from uvg_ros.model.finite import all_finite
 from uvg_ros.model.names import HIP_X, MOTOR_NAMES
 from uvg_ros.sim.controller import Controller, State
 from uvg_ros.sim.simulator import SimConfig, Simulator, StepEvent
@@ -37,6 +38,11 @@ def check_command(names, efforts, expected=MOTOR_NAMES) -> np.ndarray:
     """Motor torques (4,) in ``expected`` order from a command's ``name``/``effort``
     lists, or CommandRejected (wrong length, unknown/duplicate/missing names,
     non-finite values)."""
+    if len(efforts) == len(expected) and tuple(names) == tuple(expected):
+        tau = np.array(efforts, dtype=float)  # the usual case, and the fast one
+        if not all_finite(tau):
+            raise CommandRejected(f"non-finite effort in {tau.tolist()}")
+        return tau
     names, efforts = list(names), list(efforts)
     if len(names) != len(expected) or len(efforts) != len(expected):
         raise CommandRejected(f"need {len(expected)} names and efforts "
@@ -119,8 +125,10 @@ class SimSession:
     def clamp(self, tau) -> np.ndarray:
         """Torques within the limits; counts a clamped command."""
         tau = np.asarray(tau, float)
-        out = np.clip(tau, -self.limits, self.limits)
-        if np.any(out != tau):
+        if (np.abs(tau) <= self.limits).all():  # the usual case: nothing to clip
+            return tau
+        out = np.minimum(np.maximum(tau, -self.limits), self.limits)  # np.clip: 2x slower
+        if (out != tau).any():
             self.counters.clamped += 1
         return out
 

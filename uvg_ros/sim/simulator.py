@@ -40,6 +40,7 @@ import numpy as np
 
 from uvg_ros.errors import ControllerError
 from uvg_ros.model.equations import BipedModel
+from uvg_ros.model.finite import all_finite
 from uvg_ros.model.names import HIP_X, other_leg
 from uvg_ros.sim import compiled
 from uvg_ros.sim.controller import Controller, State
@@ -206,11 +207,18 @@ class Simulator:
     def state(self) -> State:
         """The full state now. Cached until t, z, the stance or x0 change: a node reads
         it several times per control period. Its arrays are read-only for that reason."""
-        key = (self.t, self.stance, self.x0, self.z.tobytes())
+        key = self._key()
         if self._state is None or self._state_key != key:
             q, dq = self.model.state_from_reduced(self.z, self.stance, self.x0)
-            q.flags.writeable = dq.flags.writeable = False
-            self._state_key, self._state = key, State(self.t, q, dq, self.stance)
+            return self._cache_state(key, q, dq)
+        return self._state
+
+    def _key(self) -> tuple:
+        return (self.t, self.stance, self.x0, self.z.tobytes())
+
+    def _cache_state(self, key: tuple, q: np.ndarray, dq: np.ndarray) -> State:
+        q.flags.writeable = dq.flags.writeable = False
+        self._state_key, self._state = key, State(self.t, q, dq, self.stance)
         return self._state
 
     def _watched(self) -> tuple[Guard, ...]:
@@ -238,7 +246,7 @@ class Simulator:
         source = torques
         if not callable(torques) and not isinstance(torques, _LawHold):
             source = np.zeros(4) if torques is None else np.asarray(torques, float)
-            if source.shape != (4,) or not np.all(np.isfinite(source)):
+            if source.shape != (4,) or not all_finite(source):
                 self.failure = Failure(NONFINITE, len(self.steps), self.t,
                                        f"torques {source!r} are not 4 finite numbers")
                 return done
@@ -492,6 +500,8 @@ class Simulator:
         if len(samples):
             self._rec.add_block(samples, self.stance)
         self.t, self.z = t, z
+        # the C call's full state at z: what ``state`` would reconstruct, computed there
+        self._cache_state(self._key(), integrator.q.copy(), integrator.dq.copy())
         code = out.code
         if code == compiled.REACHED:
             if self.t >= t_limit - 1e-12:

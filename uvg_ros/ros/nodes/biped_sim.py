@@ -81,6 +81,8 @@ import hashlib
 import json
 import math
 import time
+from array import array
+from collections import deque
 from dataclasses import fields
 from pathlib import Path
 
@@ -114,6 +116,7 @@ from uvg_ros.ros.nodes.common import (
     from_time,
     publisher,
     qos,
+    set_time,
     to_time,
 )
 from uvg_ros.sim.session import (
@@ -299,7 +302,7 @@ class BipedSim(Node):
         self.last_send = 0.0
         self.first_reply = False
         self.last_valid_wall = 0.0
-        self.answered: list[int] = []     # recent stamps already answered
+        self.answered: deque[int] = deque(maxlen=16)  # recent stamps already answered
         # realtime: when recent states were sent (stamp ns -> wall s), so that a reply
         # that comes after the next state, past its deadline, is timed too
         self.sent_at: dict[int, float] = {}
@@ -323,6 +326,11 @@ class BipedSim(Node):
         # every state once more, in batches, for the bookkeeping (COT monitor, recorder)
         self.pub_batch = publisher(self, BipedStateBatch, topics.BIPED_STATE_BATCH)
         self.batch: list[BipedState] = []  # states sent since the last batch
+        # the reused state messages (see state_message)
+        self.ring = [BipedState(name=self.names) for _ in range(v["state_batch"] + 1)]
+        for msg in self.ring:
+            msg.header.frame_id = topics.FIXED_FRAME
+        self.ring_next = 0
         self.batches_published = 0
         # views of the state for standard tools, every views_period
         self.pub_joints = publisher(self, JointState, topics.JOINT_STATES)
@@ -354,17 +362,27 @@ class BipedSim(Node):
     # ------------------------------------------------------------------ publishing
     def state_message(self) -> BipedState:
         """The session's current state as a BipedState (stamp: its simulated time), with
-        the torques held since the state before (none before the first period)."""
+        the torques held since the state before (none before the first period).
+
+        The message is the next of a ring of reused ones (``self.ring``), filled in
+        place: building a BipedState anew, with the setters' checks of every name and
+        value, was the largest part of the period's work before the state went out
+        (~25 us of ~100 us in a lockstep run). Publishing serialises at once, and a
+        message is reused only after the len(ring) - 1 states after it, by which time
+        the batch that holds it has gone out (a batch holds at most state_batch)."""
         state = self.session.state
-        msg = BipedState(seq=self.session.counters.states_published, stance_leg=int(state.stance),
-                         name=self.names, position=state.q.tolist(),
-                         velocity=state.dq.tolist())
-        msg.header.stamp = to_time(stamp_ns(state.t))
-        msg.header.frame_id = topics.FIXED_FRAME
+        msg = self.ring[self.ring_next]
+        self.ring_next = (self.ring_next + 1) % len(self.ring)
+        msg.seq = self.session.counters.states_published
+        msg.stance_leg = int(state.stance)
+        msg.position = array("d", state.q.tobytes())  # bytes: no per-value check
+        msg.velocity = array("d", state.dq.tobytes())
+        set_time(msg.header.stamp, stamp_ns(state.t))
         if self.held is not None:
-            msg.effort_name = MOTOR_NAMES
-            msg.effort = self.held[1].tolist()
-            msg.effort_stamp = to_time(self.held[0])
+            if not msg.effort_name:
+                msg.effort_name = MOTOR_NAMES
+            msg.effort = array("d", self.held[1].tobytes())
+            set_time(msg.effort_stamp, self.held[0])
         return msg
 
     def publish_views(self, msg: BipedState):
@@ -519,7 +537,7 @@ class BipedSim(Node):
         publish the new state at once, realtime: keep it for the next tick."""
         s = self.session
         tau = s.clamp(tau)
-        stance = s.state.stance
+        stance = s.sim.stance
         began = time.perf_counter()
         events = s.apply(tau)
         self.held = (stamp, tau)  # the next state carries them
@@ -611,7 +629,7 @@ class BipedSim(Node):
             self.reject(str(err), info)
             return
         self.last_valid_wall = time.monotonic()
-        self.answered = (self.answered + [stamp])[-16:]
+        self.answered.append(stamp)
         self.spent.add("take_command", began)
         if self.lockstep:
             self.first_reply = True

@@ -66,6 +66,7 @@ from rclpy.signals import SignalHandlerOptions
 from rclpy.subscription import Subscription
 
 from uvg_ros.errors import ParameterError, UvgError
+from uvg_ros.model.finite import all_finite
 from uvg_ros.model.names import coordinate_names
 from uvg_ros.ros import rosenv
 from uvg_ros.ros.node_params import (
@@ -215,6 +216,11 @@ def to_time(ns: int) -> Time:
     return Time(sec=int(ns // 1_000_000_000), nanosec=int(ns % 1_000_000_000))
 
 
+def set_time(stamp, ns: int):
+    """Set the builtin_interfaces/Time ``stamp`` in place to ``ns`` nanoseconds."""
+    stamp.sec, stamp.nanosec = divmod(int(ns), 1_000_000_000)
+
+
 def from_time(stamp) -> int:
     return int(stamp.sec) * 1_000_000_000 + int(stamp.nanosec)
 
@@ -227,29 +233,32 @@ class StateReader:
 
     def __init__(self, model):
         self.names = list(coordinate_names(model.n))
-        self._index: list | None = None
-        self._key: tuple | None = None
+        self._index: list | None = None  # None: the names in our order
+        self._key: list | None = None
 
     def __call__(self, msg) -> State:
-        key = tuple(msg.name)
-        pos, vel = np.asarray(msg.position, float), np.asarray(msg.velocity, float)
+        key = msg.name
+        pos, vel = np.array(msg.position, float), np.array(msg.velocity, float)
         if len(pos) != len(key) or len(vel) != len(key):
             raise UvgError(f"biped state has {len(key)} names but {len(pos)} positions and "
                            f"{len(vel)} velocities")
-        bad = [f"{n} {kind} {x}" for kind, values in (("position", pos), ("velocity", vel))
-               for n, x in zip(key, values.tolist(), strict=True) if not math.isfinite(x)]
-        if bad:
+        if not (all_finite(pos) and all_finite(vel)):
+            bad = [f"{n} {kind} {x}" for kind, values in (("position", pos), ("velocity", vel))
+                   for n, x in zip(key, values.tolist(), strict=True) if not math.isfinite(x)]
             raise UvgError(f"biped state holds non-finite values: {', '.join(bad)}")
         if key != self._key:
             missing = [n for n in self.names if n not in key]
             if missing:
                 raise UvgError(f"biped state lacks {missing}")
-            self._index = [key.index(n) for n in self.names]
-            self._key = key
+            index = [key.index(n) for n in self.names]
+            self._index = None if index == list(range(len(key))) else index
+            self._key = list(key)
         if msg.stance_leg not in (1, 2):
             raise UvgError(f"stance_leg {msg.stance_leg} is not 1 or 2")
         t = msg.header.stamp.sec + 1e-9 * msg.header.stamp.nanosec
-        return State(t, pos[self._index], vel[self._index], int(msg.stance_leg))
+        if self._index is not None:
+            pos, vel = pos[self._index], vel[self._index]
+        return State(t, pos, vel, int(msg.stance_leg))
 
 
 # --------------------------------------------------------------------------- realtime

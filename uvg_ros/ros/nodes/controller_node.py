@@ -16,6 +16,7 @@ and, if it reports diagnostics, what one update reports (``diagnostics``).
 from __future__ import annotations
 
 import time
+from array import array
 
 import numpy as np
 from rclpy.node import Node
@@ -24,6 +25,7 @@ from uvg_ros_msgs.msg import BipedState, ControllerDiagnostics, EffortCommand
 from uvg_ros.errors import UvgError
 from uvg_ros.model import params as biped_params
 from uvg_ros.model.equations import BipedModel
+from uvg_ros.model.finite import all_finite
 from uvg_ros.model.names import MOTOR_NAMES
 from uvg_ros.ros import topics
 from uvg_ros.ros.nodes import common
@@ -56,6 +58,9 @@ class ControllerNode(Node):
         self.answered = 0    # distinct states answered
         self.failures = 0    # states left without a command
         self.last: tuple | None = None  # (stamp sec, nanosec), the reply sent for it
+        # the one EffortCommand, refilled for each reply (``self.last`` keeps it for a
+        # re-sent state, which is always the newest)
+        self.command = EffortCommand(name=list(MOTOR_NAMES), controller=self.LABEL)
         self.pub_command = self.create_publisher(EffortCommand, topics.EFFORT_COMMAND.name,
                                                  qos(topics.EFFORT_COMMAND))
         self.pub_diag = self.create_publisher(ControllerDiagnostics, topics.DIAGNOSTICS.name,
@@ -120,14 +125,15 @@ class ControllerNode(Node):
     def torques(self, state: State) -> np.ndarray:
         """The controller's torques (4,) N m for ``state``, checked finite."""
         tau = np.asarray(self.controller.torques(state), float)
-        if tau.shape != (len(MOTOR_NAMES),) or not np.all(np.isfinite(tau)):
+        if tau.shape != (len(MOTOR_NAMES),) or not all_finite(tau):
             raise UvgError(f"{self.LABEL} returned {tau!r}")
         return tau
 
     def reply(self, msg: BipedState, tau: np.ndarray):
         """Send ``tau`` as the answer to the state ``msg``, and keep it for a re-send."""
-        reply = EffortCommand(state_seq=self.answered, name=list(MOTOR_NAMES),
-                              effort=[float(x) for x in tau], controller=self.LABEL)
+        reply = self.command  # reused: publishing serialises it at once
+        reply.state_seq = self.answered
+        reply.effort = array("d", tau.tobytes())  # bytes: no per-value check
         reply.header.stamp = msg.header.stamp
         self.pub_command.publish(reply)
         self.answered += 1
