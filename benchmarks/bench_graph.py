@@ -240,7 +240,7 @@ def role_main(args) -> int:
     import rclpy
     from rclpy.executors import ExternalShutdownException
 
-    from uvg_ros.ros.nodes.common import apply_realtime_priority, make_executor
+    from uvg_ros.ros.nodes.common import apply_realtime_priority, make_executor, spin_slice
 
     rclpy.init()
     nodes = []
@@ -260,7 +260,7 @@ def role_main(args) -> int:
     end = time.monotonic() + 600
     try:
         while time.monotonic() < end and not (pinger and pinger.done):
-            executor.spin_once(timeout_sec=0.05)
+            spin_slice(executor)  # the stack's run loop (nodes.common.run)
     except (KeyboardInterrupt, ExternalShutdownException):
         pass  # the echo's end: SIGINT from the bench
     if pinger is not None:

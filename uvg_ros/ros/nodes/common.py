@@ -64,6 +64,7 @@ from rclpy.parameter import Parameter
 from rclpy.qos import DurabilityPolicy, HistoryPolicy, QoSProfile, ReliabilityPolicy
 from rclpy.signals import SignalHandlerOptions
 from rclpy.subscription import Subscription
+from rclpy.task import Future
 
 from uvg_ros.errors import ParameterError, UvgError
 from uvg_ros.model.finite import all_finite
@@ -405,6 +406,22 @@ def process_age() -> float:
         return float("nan")
 
 
+#: How long (s) the run loop lets the executor dispatch callbacks before it looks at the
+#: node's ``finished`` and the stop flag again (a signal's Python handler runs at the
+#: next callback or at the slice's end).
+SPIN_SLICE_S = 0.01
+
+
+def spin_slice(executor, seconds: float = SPIN_SLICE_S):
+    """Run ``executor``'s callbacks for ``seconds`` in its own loop (C++ for the
+    EventsExecutor). ``spin_once`` returned to Python after every callback: in lockstep,
+    with a callback per message, that cost the loop ~7 % of its rate (docs/ros_graph.md,
+    "Throughput of the lockstep loop"). A fresh future each time: the executor adds a
+    done-callback to the one it is given, which a shared never-done future would
+    collect for the whole run."""
+    executor.spin_until_future_complete(Future(), timeout_sec=seconds)
+
+
 def make_executor(kind: str = DEFAULT_EXECUTOR, context=None):
     """An rclpy executor: ``events`` (EventsExecutor, rclpy.experimental) or
     ``single_threaded``."""
@@ -513,7 +530,7 @@ def run(node_class, node_name: str, args=None) -> int:
                 if stop.requested:
                     reason = stop.signal_name
                     break
-                executor.spin_once(timeout_sec=0.05)
+                spin_slice(executor)
         except ExternalShutdownException:
             reason = "context shut down"
         for node in nodes:
