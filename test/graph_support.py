@@ -30,7 +30,7 @@ from uvg_ros.control.uvg import UvgController, UvgLaw
 from uvg_ros.model import params
 from uvg_ros.model.equations import BipedModel
 from uvg_ros.model.names import MOTOR_NAMES
-from uvg_ros.ros import rosenv
+from uvg_ros.ros import rosenv, topics
 from uvg_ros.ros.bag import BagReader
 from uvg_ros.ros.node_params import CONTROLLER_WAIT_FOR
 from uvg_ros.ros.nodes import common
@@ -72,6 +72,11 @@ def compass_uvg(model, period: float) -> UvgController:
     return UvgController(UvgLaw(model, math.radians(A_STAR_DEG)), period)
 
 
+#: The recorder's default topics and /effort_command.
+RECORDED_WITH_COMMANDS = [t.name for t in topics.ALL
+                          if t.recorded or t is topics.EFFORT_COMMAND]
+
+
 def write_params(path: Path, biped: Path, q0, dq0, stance, bag: Path, stand_in=True,
                  **sim) -> Path:
     """A parameter file of the scenario; ``stand_in``: with the section of the stand-in
@@ -82,7 +87,9 @@ def write_params(path: Path, biped: Path, q0, dq0, stance, bag: Path, stand_in=T
             "initial_q": [float(x) for x in q0], "initial_dq": [float(x) for x in dq0],
             "initial_stance": int(stance), "control_period": PERIOD, "steps": STEPS,
             "command_timeout": 5.0, "startup_timeout": 30.0, **sim}},
-        "recorder": {"ros__parameters": {"bag_path": str(bag), "biped_file": str(biped)}},
+        # the commands too (not recorded by default), which these tests check
+        "recorder": {"ros__parameters": {"bag_path": str(bag), "biped_file": str(biped),
+                                         "topics": RECORDED_WITH_COMMANDS}},
         # biped_sim and the recorder hear the first command (the stand-in publishes no
         # diagnostics); a node that waits for neither would make that a race.
         StandInController.NAME: {"ros__parameters": {
@@ -108,13 +115,14 @@ def recorded_states(bag: Path) -> list:
     return out
 
 
-def check_recorded_counts(bag: Path, commands: bool = True):
+def check_recorded_counts(bag: Path, commands: bool | None = None):
     """The bag holds every message the simulator's final /sim_status says it sent: each
     state once in /biped_state_batch (in order, seq without a gap, every batch of
     ``state_batch`` states but the last), each /biped_state (first sends and re-sends)
     where it was recorded too, standard view (/joint_states, /base_pose,
     /base_twist: one each per view), /clock message, applied torque and gait event (one per
-    heelstrike, and the run's end unless interrupted). With ``commands`` (lockstep),
+    heelstrike, and the run's end unless interrupted). With ``commands`` (lockstep; None:
+    when the bag has /effort_command, which the recorder records only when asked),
     every command the simulator saw too: applied, duplicate or rejected, all those not
     answering the final state (which the run ended before hearing). A recorder that
     drops a message fails here, on whichever topic it was. Returns (info, final)."""
@@ -151,6 +159,8 @@ def check_recorded_counts(bag: Path, commands: bool = True):
                    }, (got, final.detail)
     # Every period held torques that the state ending it carries (the first has none).
     assert held == c["applied"], (held, final.detail)
+    if commands is None:
+        commands = "/effort_command" in info.counts
     if commands:
         seen = sum(1 for stamp in answers if stamp != states[-1])
         assert seen == c["applied"] + c["duplicates"] + final.rejected_commands, final.detail

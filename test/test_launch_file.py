@@ -19,6 +19,7 @@ from argparse import Namespace
 from pathlib import Path
 
 import pytest
+import yaml
 
 from uvg_ros.ros import launcher
 from uvg_ros.ros.node_params import NODES
@@ -155,12 +156,27 @@ def test_the_description_and_the_launcher_import_without_rclpy():
 @pytest.mark.parametrize(("config", "controller"), [("uvg.yaml", "uvg_controller"),
                                                     ("nmpc.yaml", "nmpc_controller")])
 def test_the_controller_waits_for_whoever_hears_its_commands(config, controller, tmp_path):
-    """biped_sim and the recorder must hear the first command: the controller subscribes
-    to /biped_state only when both listen, so biped_sim's own wait covers that."""
+    """biped_sim (and the recorder, when it records the commands) must hear the first
+    command: the controller subscribes to /biped_state only when they listen, so
+    biped_sim's own wait covers that. By default the recorder has the commands as
+    applied in /biped_state_batch, not /effort_command; listed in its ``topics``, the
+    controller waits for it too."""
     run = describe_run(REPO / "config" / config, bag=tmp_path / "b.mcap")
     node = {n.name: n for n in run.nodes}[controller]
     recorded = {e.partition(":")[0] for e in run.run_file.values["recorder"]["topics"]}
-    assert "/effort_command" in recorded and "/controller_diagnostics" in recorded
+    assert "/effort_command" not in recorded and "/controller_diagnostics" in recorded
+    assert node.overrides["wait_for_subscribers"] == ["/effort_command=1",
+                                                      "/controller_diagnostics=1"]
+    data = yaml.safe_load((REPO / "config" / config).read_text())
+    data["recorder"]["ros__parameters"]["topics"] = [*sorted(recorded), "/effort_command"]
+    for section in data.values():  # the data files, relative to config/
+        params = section.get("ros__parameters") or {}
+        for key in ("biped_file", "trajectory_file"):
+            if isinstance(params.get(key), str):
+                params[key] = str(REPO / "config" / params[key])
+    (tmp_path / config).write_text(yaml.safe_dump(data))
+    run = describe_run(tmp_path / config, bag=tmp_path / "b.mcap")
+    node = {n.name: n for n in run.nodes}[controller]
     assert node.overrides["wait_for_subscribers"] == ["/effort_command=2",
                                                       "/controller_diagnostics=1"]
 

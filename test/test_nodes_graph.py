@@ -220,7 +220,7 @@ def test_lockstep_run_equals_library_and_bag_reads_back(graph, tmp_path):
     assert abs(net - absolute) > 0.01 * absolute  # the motors brake too: |P| is not P
 
     # Message counts: what the simulator says it sent (and heard) is what the bag holds.
-    info, _ = check_recorded_counts(bag)
+    info, _ = check_recorded_counts(bag, commands=True)
     assert info.counts["/cot_report"] == STEPS
     # The standard views (/joint_states, /base_pose, /base_twist) mirror the states.
     assert check_views(model, bag, 0.01) == info.counts["/joint_states"] > 10
@@ -409,7 +409,7 @@ def test_sigint_to_uvg_ros_run_leaves_a_readable_bag(tmp_path, domain_id):
     summary = json.loads(out)
     assert summary["status"] == "interrupted" and summary["problems"] == []
     # Stopped mid-run, the bag still holds every message the simulator says it sent.
-    _, final = check_recorded_counts(bag)
+    _, final = check_recorded_counts(bag, commands=True)
     assert final.status == "interrupted" and counters(final.detail)["states"] > 0
     assert summary["joint_states_lost"] == 0
 

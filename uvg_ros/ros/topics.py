@@ -96,8 +96,12 @@ BASE_POSE = Topic("/base_pose", "geometry_msgs/msg/PoseStamped", "biped_sim",
                   "live_view, Foxglove / RViz", VIEWS_RATE)
 BASE_TWIST = Topic("/base_twist", "geometry_msgs/msg/TwistStamped", "biped_sim",
                    "Foxglove / RViz", VIEWS_RATE)
+#: Not recorded by default: every state in /biped_state_batch carries the torques held
+#: over the period before it (after limits), so the bag has each applied command; a
+#: second reader of every command cost the controller's reply, on the loop's path, ~5 %
+#: of lockstep throughput (docs/ros_graph.md). The recorder's ``topics`` can add it.
 EFFORT_COMMAND = Topic("/effort_command", "uvg_ros_msgs/msg/EffortCommand", "controller",
-                       "biped_sim", "one per biped state received")
+                       "biped_sim", "one per biped state received", recorded=False)
 #: Recordings made before the torques held rode in /biped_state (its ``effort``) carry them
 #: here, one message per control period; ``uvg-ros analyze`` still reads them.
 LEGACY_APPLIED_EFFORT = "/applied_effort"
