@@ -18,7 +18,7 @@ biped_sim:
     realtime_priority: 50   # SCHED_FIFO priority in realtime mode (0: normal scheduler;
                             # a warning if the system refuses it)
     control_period: 0.001   # s: states at 1 kHz; the NMPC solves every Ts and holds
-    clock_period: 0.01      # s simulated between /clock messages (lockstep; 100 Hz)
+    clock_period: 0.02      # s simulated between /clock messages (lockstep; 50 Hz)
     slope_deg: 0.0
     steps: 10
     torque_limits: [50.0, 50.0, 50.0, 50.0]

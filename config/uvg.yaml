@@ -35,19 +35,25 @@ biped_sim:
     command_timeout: 2.0    # s wall without a valid command -> controller_timeout
     startup_timeout: 60.0   # s wall for discovery and the first command
     resend_period: 0.1      # s wall between re-sends of the first state
-    marker_period: 0.02     # s simulated between stick-figure markers (50 Hz)
-    clock_period: 0.01      # s simulated between /clock messages (lockstep; 100 Hz)
-    views_period: 0.01      # s simulated between /joint_states, /base_pose, /base_twist
-                            # (100 Hz; 0: every state; /biped_state comes with every state)
-    state_batch: 10         # states per /biped_state_batch (the COT monitor's and the
-                            # recorder's copy of every state; 1: a message per state)
+    # The messages besides the loop's own, at rates that serve their readers: each one
+    # is a publish in the simulator and a wake-up of a reader on the two cores the loop
+    # runs on (halving these four took lockstep from ~3600 to ~3950 control steps/s;
+    # docs/ros_graph.md, "Throughput of the lockstep loop").
+    marker_period: 0.04     # s simulated between stick-figure markers (25 Hz)
+    clock_period: 0.02      # s simulated between /clock messages (lockstep; 50 Hz)
+    views_period: 0.02      # s simulated between /joint_states, /base_pose, /base_twist
+                            # (50 Hz; 0: every state; /biped_state comes with every state)
+    state_batch: 20         # states per /biped_state_batch (the COT monitor's and the
+                            # recorder's copy of every state, 50 Hz at 1 kHz; 1: a message
+                            # per state)
     status_period: 0.5      # s wall between SimStatus messages
 
 uvg_controller:
   ros__parameters:
     realtime_priority: 50   # SCHED_FIFO priority, as biped_sim's (uvg-ros run: 0 in lockstep)
-    diagnostics_every: 10   # ControllerDiagnostics every 10th update (closed form: the
-                            # solve time is all they say; one per period costs a message)
+    diagnostics_every: 100  # ControllerDiagnostics every 100th update, 10 Hz at 1 kHz
+                            # (closed form: the solve time is all they say; each one is a
+                            # message on the loop's path)
     # Torso damping (UvgSettings.torso_damping, N m s/rad): each hip motor adds
     # torso_damping/2 * dth_c, so the torso receives -torso_damping * dth_c (eq. 13's
     # reaction). 0 = the paper's law. 1.0 takes the UVG closed loop's torso pair at

@@ -223,9 +223,9 @@ def test_lockstep_run_equals_library_and_bag_reads_back(graph, tmp_path):
     info, _ = check_recorded_counts(bag, commands=True)
     assert info.counts["/cot_report"] == STEPS
     # The standard views (/joint_states, /base_pose, /base_twist) mirror the states.
-    assert check_views(model, bag, 0.01) == info.counts["/joint_states"] > 10
+    assert check_views(model, bag, 0.02) == info.counts["/joint_states"] > 10
     # The stick figure of /biped_markers draws the recorded state of its stamp.
-    assert check_markers(model, bag, 0.02) == info.counts["/biped_markers"] > 5
+    assert check_markers(model, bag, 0.04) == info.counts["/biped_markers"] > 5
     meta = info.channels["/biped_state_batch"][1]
     assert meta["topic_type_hash"].startswith("RIHS01_")
     assert "reliability: reliable" in meta["offered_qos_profiles"]

@@ -50,7 +50,10 @@ def _size(bag: Path) -> int:
 
 
 def start_run(tmp_path: Path, domain: int, *extra: str, bag_name: str = "run.mcap",
-              params: Path = UVG, steps: int = 20) -> tuple[subprocess.Popen, Path]:
+              params: Path = UVG, steps: int = 100) -> tuple[subprocess.Popen, Path]:
+    """``uvg-ros run`` of ``steps`` steps in the background. 100: the tests kill a node
+    a few seconds into the run, which must still be going then; 20 steps took ~3.5 s of
+    a quiet machine in stop 30, and the run ended before the kill."""
     bag = tmp_path / bag_name
     proc = subprocess.Popen([sys.executable, "-m", "uvg_ros.cli", "run", "--params", str(params),
                              "--steps", str(steps), "--bag", str(bag), "--json", *extra],
@@ -211,7 +214,7 @@ def test_a_controller_lost_before_the_run_starts_fails_it_with_one_line(tmp_path
 
 
 def test_a_run_longer_than_its_timeout_fails_with_one_line(tmp_path, domain_id):
-    # 200 steps take over a minute (a whole 20-step run took under 8 s here in stop 29):
+    # 200 steps take over 30 s (a whole 20-step run took ~5 s here in stop 30):
     # 8 s end it.
     proc, bag = start_run(tmp_path, domain_id, "--timeout", "8", steps=200)
     code, summary, err = finish(proc)

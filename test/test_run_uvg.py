@@ -55,12 +55,13 @@ def test_run_matches_library_walk(tmp_path, domain_id):
     counts = reader.info.counts
     assert counts["/joint_states"] == graph["joint_states_published"] > 0
     # each state once in /biped_state_batch (first sends: the published count adds
-    # re-sends), in batches of config/uvg.yaml's state_batch (the default, 10), the last
+    # re-sends), in batches of config/uvg.yaml's state_batch (20), the last
     # one shorter
     states = sum(len(m.message.states) for m in reader.messages(["/biped_state_batch"]))
     final = list(reader.messages(["/sim_status"]))[-1].message
     assert f"; states={states} " in final.detail and states > counts["/joint_states"]
     assert states <= graph["biped_states_published"]
-    assert counts["/biped_state_batch"] == graph["state_batches_published"] == -(-states // 10)
+    batch = check_run_file(REPO / "config" / "uvg.yaml").values["biped_sim"]["state_batch"]
+    assert counts["/biped_state_batch"] == graph["state_batches_published"] == -(-states // batch)
     assert "/biped_state" not in counts  # the controller's alone: its batches are recorded
     assert counts["/gait_events"] == STEPS + 1

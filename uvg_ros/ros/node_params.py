@@ -181,17 +181,17 @@ BIPED_SIM = (
     Param("wait_for_subscribers", "string_array", [], "before the first state, wait until "
           "each listed topic has that many subscribers: entries '/topic=N', e.g. "
           "'/biped_state=3'; empty: start at once"),
-    Param("marker_period", "double", 0.02, "simulated time (s) between stick-figure "
+    Param("marker_period", "double", 0.04, "simulated time (s) between stick-figure "
           "markers (one falling on a state with views waits a period); 0 = none",
           range=(0.0, 60.0)),
     Param("clock_period", "double", 0.0, "lockstep: simulated time (s) between /clock "
           "messages; 0 = with every state (realtime publishes none: the wall clock is the "
           "run's clock)", range=(0.0, 60.0)),
-    Param("views_period", "double", 0.01, "simulated time (s) between the standard views "
+    Param("views_period", "double", 0.02, "simulated time (s) between the standard views "
           "of the state (/joint_states, /base_pose, /base_twist); 0 = with every state "
           "(/biped_state, the controllers' message, always comes with every state)",
           range=(0.0, 60.0)),
-    Param("state_batch", "int", 10, "states per /biped_state_batch message (the "
+    Param("state_batch", "int", 20, "states per /biped_state_batch message (the "
           "bookkeeping's copy of every state: COT monitor, recorder); 1 = one message per "
           "state; the last batch of a run may be shorter", range=(1, 10_000)),
     Param("status_period", "double", 0.5, "wall time (s) between SimStatus messages",

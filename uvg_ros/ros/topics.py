@@ -81,14 +81,14 @@ class Topic:
 
 
 #: How often the standard views of the state come (biped_sim's views_period).
-VIEWS_RATE = "every views_period s of sim time (100 Hz), after its /biped_state"
+VIEWS_RATE = "every views_period s of sim time (50 Hz), after its /biped_state"
 BIPED_STATE = Topic("/biped_state", "uvg_ros_msgs/msg/BipedState", "biped_sim",
                     "controller", "one per control period (lockstep: per reply), with the "
                     "torques held since the state before (after limits); the first re-sent "
                     "until answered", recorded=False)
 BIPED_STATE_BATCH = Topic("/biped_state_batch", "uvg_ros_msgs/msg/BipedStateBatch",
                           "biped_sim", "cot_monitor",
-                          "every state_batch states (10: 100 Hz at 1 kHz) and at the run's "
+                          "every state_batch states (20: 50 Hz at 1 kHz) and at the run's "
                           "end: each /biped_state once, in order")
 JOINT_STATES = Topic("/joint_states", "sensor_msgs/msg/JointState", "biped_sim",
                      "live_view, Foxglove / RViz", VIEWS_RATE)
