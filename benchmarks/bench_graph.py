@@ -2,7 +2,7 @@
 
     .venv/bin/python benchmarks/bench_graph.py [--rates 1000 500 250] [--steps 10]
         [--layouts separate composed] [--params config/uvg.yaml] [--ticks 3000]
-        [--round-trips 2000] [--executor events|single_threaded] [--skip-lockstep]
+        [--round-trips 5000] [--executor events|single_threaded] [--skip-lockstep]
         [--skip-realtime] [--repeats N]
 
 For each layout (``separate``: simulator and controller in a process each, as deployed;
@@ -26,14 +26,15 @@ For each layout (``separate``: simulator and controller in a process each, as de
    ``stack <= 1.5 x ping-pong + 0.2 percentage points``.
 
 Then lockstep: the bare ping-pong as fast as it goes (two processes, next ping on each
-reply) against ``uvg-ros run --mode lockstep`` at the first rate (control steps per
-wall second from the recorder's receive times of the first and last /biped_state_batch),
-their ratio (goal >= 0.5), the composed layout's lockstep run against the same
-ping-pong (when ``--layouts`` has it), the same ping-pong with two passive readers
-niced like the COT monitor and the recorder (the pinger also sends its pings in
-batches of 10 as biped_sim sends /biped_state_batch; one reader takes the batches and
-the pongs, one the batches: what the stack's layout costs the loop before any of its
-work), and the COT of lockstep and realtime at the last rate.
+reply; once before and once after the stack, their mean) against ``uvg-ros run --mode
+lockstep`` at the first rate (control steps per wall second from the recorder's receive
+times of the first and last /biped_state_batch), their ratio (goal >= 0.5), the
+composed layout's lockstep run against the same ping-pong (when ``--layouts`` has
+it), the same ping-pong with two passive readers niced like the COT monitor and the
+recorder (the pinger also sends its pings in batches of 10 as biped_sim sends
+/biped_state_batch; one reader takes the batches and the pongs, one the batches: what
+the stack's layout costs the loop before any of its work), and the COT of lockstep and
+realtime at the last rate.
 
 Not a test: numbers depend on the machine and its load. Prints one JSON line last.
 """
@@ -406,7 +407,8 @@ def main(argv=None) -> int:
                         choices=["separate", "composed"])
     parser.add_argument("--params", type=Path, default=REPO / "config" / "uvg.yaml")
     parser.add_argument("--ticks", type=int, default=3000, help="ping-pong ticks per case")
-    parser.add_argument("--round-trips", type=int, default=2000)
+    parser.add_argument("--round-trips", type=int, default=5000,
+                        help="round trips of each lockstep ping-pong")
     parser.add_argument("--executor", default="events", choices=["events", "single_threaded"])
     parser.add_argument("--skip-lockstep", action="store_true")
     parser.add_argument("--skip-realtime", action="store_true")
@@ -489,16 +491,25 @@ def main(argv=None) -> int:
             print_repeats(results["realtime"])
         if not args.skip_lockstep:
             rate = args.rates[0]
-            bare = ping_pong(env, "separate", 0.0, args.round_trips, names, args.executor,
-                             lockstep=True)
+            # The floor before and after the stack, and their mean: one short ping-pong
+            # moved by up to 30 % from one run to the next (the machine's speed drifts),
+            # which alone moved the ratio from 0.41 to 0.59 with the same stack.
+            brackets = [ping_pong(env, "separate", 0.0, args.round_trips, names,
+                                  args.executor, lockstep=True)]
             run = stack(env, run_params(args.params, tmp, rate, args.executor), tmp,
                         "lockstep", "separate", args.steps)
+            brackets.append(ping_pong(env, "separate", 0.0, args.round_trips, names,
+                                      args.executor, lockstep=True))
+            bare = dict(brackets[0], round_trips_per_s=statistics.mean(
+                b["round_trips_per_s"] for b in brackets))
             heard = ping_pong(env, "separate", 0.0, args.round_trips, names, args.executor,
                               lockstep=True, listeners=True)
             ratio = run.get("steps_per_s", 0.0) / bare["round_trips_per_s"]
             ratio_heard = run.get("steps_per_s", 0.0) / heard["round_trips_per_s"]
             results["lockstep"] = {"rate_hz": rate, "ping_pong_per_s":
                                    bare["round_trips_per_s"], "ping_pong": bare,
+                                   "ping_pong_before_after_per_s": [
+                                       b["round_trips_per_s"] for b in brackets],
                                    "ping_pong_with_listeners_per_s":
                                    heard["round_trips_per_s"],
                                    "ratio_to_listened_ping_pong": ratio_heard,
@@ -508,7 +519,9 @@ def main(argv=None) -> int:
                                    "sim_time_s": run["sim_time_s"],
                                    "time_per_period_us": run["time_per_period_us"]}
             print(f"lockstep {rate:g} Hz (separate): ping-pong {bare['round_trips_per_s']:.0f} "
-                  f"round trips/s (p50 {bare['reply_p50_us']} us); stack "
+                  f"round trips/s (before the stack {brackets[0]['round_trips_per_s']:.0f}, "
+                  f"after {brackets[1]['round_trips_per_s']:.0f}; p50 "
+                  f"{bare['reply_p50_us']} us); stack "
                   f"{run.get('steps_per_s', 0):.0f} control steps/s, ratio {ratio:.2f} "
                   f"(goal >= 0.5); {run['status']}, {run['sim_time_s']:.2f} s simulated in "
                   f"{run['wall_time_s']:.1f} s wall", flush=True)
