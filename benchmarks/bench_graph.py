@@ -554,6 +554,7 @@ def main(argv=None) -> int:
                     print(f"COT at {slow:g} Hz: lockstep {locked['cot']:.5f}, realtime "
                           f"{r['layout']} {r['stack']['cot']:.5f} ({100 * diff:+.3f} %)")
     rosenv.release_domain_id(domain)
+    rosenv.remove_dead_shm_segments()  # the ping-pongs' and the runs' (see rosenv)
     print(json.dumps(results))
     return 0
 

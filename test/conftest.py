@@ -31,6 +31,12 @@ def pytest_configure(config):
     rosenv.prepare_current_process()
 
 
+def pytest_sessionfinish(session, exitstatus):
+    """The shared-memory segments of the nodes the tests started and killed (they end
+    without DDS teardown) go with the session, not with the machine's RAM."""
+    rosenv.remove_dead_shm_segments()
+
+
 @pytest.fixture
 def domain_id():
     """A ROS_DOMAIN_ID no other test or test run on this machine is using."""

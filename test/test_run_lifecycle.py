@@ -124,3 +124,35 @@ def test_sigkill_of_uvg_ros_run_leaves_no_node_and_a_readable_bag(tmp_path, doma
         assert sum(1 for conn, _, raw in ar.messages()
                    if ar.deserialize(raw, conn.msgtype) is not None) == decoded
     assert decoded == sum(info.counts.values())
+
+
+def _segment(directory: Path, ident: str, age_s: float) -> tuple[Path, Path]:
+    """A Fast DDS segment file and its lock file, ``age_s`` old."""
+    segment, lock = directory / f"fastdds_{ident}", directory / f"fastdds_{ident}_el"
+    for path in (segment, lock):
+        path.write_bytes(b"")
+        os.utime(path, (time.time() - age_s,) * 2)
+    return segment, lock
+
+
+def test_dead_shm_segments_go_and_live_or_new_ones_stay(tmp_path):
+    """Fast DDS's segments of participants that ended without teardown are removed; a
+    segment whose lock is held (its participant lives), one just created, and files of
+    other names stay."""
+    import fcntl
+
+    dead = _segment(tmp_path, "0123456789abcdef", 60.0)
+    held = _segment(tmp_path, "fedcba9876543210", 60.0)
+    new = _segment(tmp_path, "00000000ffffffff", 0.0)
+    port = tmp_path / "fastdds_port7411_el"
+    port.write_bytes(b"")
+    os.utime(port, (time.time() - 60.0,) * 2)
+    with open(held[1], "rb") as holder:
+        fcntl.flock(holder, fcntl.LOCK_EX)  # as a living participant holds its lock
+        assert rosenv.remove_dead_shm_segments(tmp_path) == 1
+    assert not any(p.exists() for p in dead)
+    assert all(p.exists() for p in (*held, *new, port))
+    # the lock released (its participant gone): removed next time; the new one once old
+    assert rosenv.remove_dead_shm_segments(tmp_path) == 1
+    assert rosenv.remove_dead_shm_segments(tmp_path, min_age_s=0.0) == 1
+    assert sorted(p.name for p in tmp_path.iterdir()) == [port.name]

@@ -30,9 +30,11 @@ from __future__ import annotations
 import fcntl
 import os
 import random
+import re
 import shlex
 import sys
 import tempfile
+import time
 from collections.abc import Mapping
 from pathlib import Path
 
@@ -186,6 +188,57 @@ def release_domain_id(domain: int) -> None:
     fd = _held_domain_locks.pop(domain, None)
     if fd is not None:
         os.close(fd)
+
+
+#: Where Fast DDS keeps its shared-memory transport's files (boost.interprocess, Linux).
+SHM_DIR = Path("/dev/shm")
+#: A participant's segment ``fastdds_<16 hex>`` and its lock file (``_el``).
+_SEGMENT_LOCK = re.compile(r"fastdds_[0-9a-f]{16}_el")
+
+
+def remove_dead_shm_segments(directory: Path = SHM_DIR, min_age_s: float = 1.0) -> int:
+    """Delete the shared-memory segments of Fast DDS participants that are gone; returns
+    how many.
+
+    A participant holds an flock on its segment's ``_el`` file while it lives. Our
+    processes end without DDS teardown (``teardown.end_process``: rclpy's destroy can
+    deadlock in Fast DDS), so their segments stay in /dev/shm, RAM, ~0.5 MB each: 2
+    per ``uvg-ros run`` measured, 1761 files and 267 MB after a few hours of this
+    project's tests and runs. A lock file nobody holds marks a dead segment
+    (``fastdds shm clean`` uses the same test, and removes every such file); one younger
+    than ``min_age_s`` is left alone, as its participant may be between creating and
+    locking it. Files of other names (the shared ports, other programs') are not
+    touched."""
+    removed = 0
+    try:
+        names = os.listdir(directory)
+    except OSError:
+        return 0
+    now = time.time()
+    for name in names:
+        if not _SEGMENT_LOCK.fullmatch(name):
+            continue
+        lock = directory / name
+        try:
+            if now - lock.stat().st_mtime < min_age_s:
+                continue
+            fd = os.open(lock, os.O_RDONLY)
+        except OSError:
+            continue  # gone meanwhile (another cleaner), or not ours to open
+        try:
+            fcntl.flock(fd, fcntl.LOCK_EX | fcntl.LOCK_NB)
+        except OSError:
+            continue  # held: its participant lives
+        else:
+            for path in (directory / name[: -len("_el")], lock):
+                try:
+                    path.unlink()
+                except OSError:
+                    pass
+            removed += 1
+        finally:
+            os.close(fd)
+    return removed
 
 
 #: What :func:`ros_environment` may add or change (``ROS_DOMAIN_ID`` only on request).
