@@ -260,8 +260,7 @@ class StanceIntegrator:
         self._law_fn: dict = {1: None, 2: None}  # the compiled law each problem holds
         self._watched: tuple | None = None
         self._t_stop, self._stance, self._h_next = math.nan, 0, 0.0
-        #: Statistics: right-hand-side evaluations, accepted and rejected steps.
-        self.evaluations = self.steps = self.rejected = 0
+        self._no_samples = self._samples[:0]
 
     def _set_guards(self, watched: tuple[Guard, ...]):
         if watched is self._watched:
@@ -306,11 +305,7 @@ class StanceIntegrator:
             run.samples, run.capacity = self._samples.ctypes.data, len(self._samples)
         else:
             run.samples, run.capacity = None, 0
-        run.evaluations = run.steps = run.rejected = 0
         code = self.lib.advance(self._problem_refs[stance], self._run_ref)
-        self.evaluations += run.evaluations
-        self.steps += run.steps
-        self.rejected += run.rejected
         z[:] = self._z
         self._t_stop, self._stance = run.t, stance
         self._h_next = run.h_next if code == REACHED else 0.0
@@ -319,4 +314,21 @@ class StanceIntegrator:
         outcome = Outcome(code, run.guard, signals, run.t_fail)
         if record_dt > 0 and run.count >= run.capacity:
             raise RuntimeError("compiled simulator: sample buffer too small")
-        return outcome, run.t, self._tau.copy(), run.t_update, self._samples[:run.count]
+        samples = self._samples[:run.count] if run.count else self._no_samples
+        return outcome, run.t, self._tau.copy(), run.t_update, samples
+
+    # Statistics since this integrator was made, accumulated by the C calls.
+    @property
+    def evaluations(self) -> int:
+        """Right-hand-side evaluations."""
+        return self._run.evaluations
+
+    @property
+    def steps(self) -> int:
+        """Accepted steps."""
+        return self._run.steps
+
+    @property
+    def rejected(self) -> int:
+        """Rejected steps."""
+        return self._run.rejected

@@ -82,7 +82,7 @@ import json
 import math
 import time
 from array import array
-from collections import deque
+from collections import defaultdict, deque
 from dataclasses import fields
 from pathlib import Path
 
@@ -257,11 +257,11 @@ class Spent:
     """Wall time (s) per part of the node's work, for the end-of-run breakdown."""
 
     def __init__(self):
-        self.total: dict[str, float] = {}
+        self.total: defaultdict[str, float] = defaultdict(float)
 
     def add(self, part: str, since: float) -> float:
         now = time.perf_counter()
-        self.total[part] = self.total.get(part, 0.0) + now - since
+        self.total[part] += now - since
         return now
 
     def line(self, periods: int) -> str:
@@ -431,18 +431,18 @@ class BipedSim(Node):
         if len(self.batch) >= self.values["state_batch"]:
             self.publish_batch()
             began = self.spent.add("batch", began)
-        views = self.session.state.t - self.last_views_t >= self.values["views_period"] - 1e-9
+        state = self.session.state  # (each read checks its cache key: read it once)
+        views = state.t - self.last_views_t >= self.values["views_period"] - 1e-9
         if views:
-            self.last_views_t = self.session.state.t
+            self.last_views_t = state.t
             self.publish_views(msg)
             began = self.spent.add("views", began)
-        if self.lockstep and self.session.state.t - self.last_clock_t >= \
-                self.values["clock_period"] - 1e-9:
-            self.last_clock_t = self.session.state.t
+        if self.lockstep and state.t - self.last_clock_t >= self.values["clock_period"] - 1e-9:
+            self.last_clock_t = state.t
             self.pub_clock.publish(Clock(clock=msg.header.stamp))
             self.clocks_published += 1
         if not views:  # a marker due with the views waits a period: one heavy tick less
-            self.maybe_publish_markers(self.session.state)
+            self.maybe_publish_markers(state)
         self.spent.add("clock_markers", began)
 
     def publish_batch(self):
