@@ -264,7 +264,9 @@ def test_killing_the_controller_ends_the_run_with_controller_timeout(graph, tmp_
     graph.start("controller", [str(REPO / "test" / "graph_support.py")], params)
     graph.node("biped_sim", params)
     graph.wait_for_log("biped_sim", "starting the run")
-    time.sleep(0.5)
+    # Killed while the compass walks: 0.5 s of a stop 30 lockstep loop was ~6 s of
+    # walking, and the stand-in's gait had fallen by then (status 'fall').
+    time.sleep(0.1)
     graph.procs["controller"].kill()
     killed = time.monotonic()
     assert graph.wait("biped_sim", timeout=15.0) == 2, graph.log("biped_sim")
@@ -273,7 +275,15 @@ def test_killing_the_controller_ends_the_run_with_controller_timeout(graph, tmp_
     assert graph.stop("recorder") == 0
     got = read_bag(bag)
     assert got["status"][-1].status == "controller_timeout"
-    check_recorded_counts(bag, commands=True)
+    _, final = check_recorded_counts(bag, commands=False)
+    # The commands: a publisher killed by SIGKILL can die inside a publish, after its
+    # sample reached the simulator's reader and before the recorder's (a CI run of
+    # stop 30 lost one), and what it had sent and the recorder had not yet taken has no
+    # writer left to repair it. So the bag holds the commands the simulator applied but
+    # for at most those of the controller's last 0.1 s (50 at this 500 Hz).
+    applied = counters(final.detail)["applied"]
+    seen = got["info"].counts.get("/effort_command", 0)
+    assert applied - 50 <= seen <= applied + 1, (seen, final.detail)
     assert got["events"][-1].event == "timeout"
     assert "controller_timeout" in graph.log("biped_sim")
 
