@@ -79,7 +79,7 @@ from uvg_ros.ros.node_params import (
     spec,
 )
 from uvg_ros.ros.run_description import LAUNCHER_PID
-from uvg_ros.ros.teardown import exit_without_teardown, teardown_within
+from uvg_ros.ros.teardown import end_process, exit_without_teardown, teardown_within
 from uvg_ros.ros.topics import Topic
 from uvg_ros.sim.controller import State
 
@@ -470,8 +470,10 @@ def run(node_class, node_name: str, args=None) -> int:
     process (the first one's ``executor`` parameter picks it) and the process ends when
     the first is finished. A node provides ``finished`` (bool), ``exit_code`` and
     ``close(reason, spin)``, called once with the context still alive (``spin(timeout_s)``
-    runs callbacks, e.g. to take queued messages), the first node's first. Returns the
-    exit status (the first non-zero of the nodes', in order)."""
+    runs callbacks, e.g. to take queued messages), the first node's first. The process
+    then tears DDS down and ends with the exit status (the first non-zero of the nodes',
+    in order; ``teardown.end_process``); a bad parameter file returns EXIT_ERROR before
+    anything starts, and a bug propagates with its traceback."""
     classes = list(node_class) if isinstance(node_class, (list, tuple)) else [node_class]
     rosenv.prepare_current_process()  # the ament index needs AMENT_PREFIX_PATH
     argv = list(sys.argv if args is None else args)
@@ -487,9 +489,11 @@ def run(node_class, node_name: str, args=None) -> int:
         stop.requested = True
         stop.signal_name = signal.Signals(signum).name
 
-    previous = {s: signal.signal(s, on_signal) for s in (signal.SIGINT, signal.SIGTERM)}
+    for s in (signal.SIGINT, signal.SIGTERM):
+        signal.signal(s, on_signal)
     nodes: list = []
     code = EXIT_ERROR
+    bug: BaseException | None = None
     try:
         if not die_with_launcher():  # after the handlers: its SIGTERM is a clean stop
             print(f"{node_name}: uvg-ros run ended before this node started",
@@ -537,6 +541,9 @@ def run(node_class, node_name: str, args=None) -> int:
             node.close(reason, lambda timeout: executor.spin_once(timeout_sec=timeout))
         code = next((n.exit_code for n in nodes if n.exit_code), EXIT_OK)
         return code
+    except BaseException as err:  # a bug: it keeps its traceback (after the teardown)
+        bug = err
+        raise
     finally:
         def teardown():
             for node in reversed(nodes):
@@ -548,5 +555,9 @@ def run(node_class, node_name: str, args=None) -> int:
 
         if not teardown_within(teardown):  # everything of the run is written by now
             exit_without_teardown(node_name, code)
-        for s, handler in previous.items():
-            signal.signal(s, handler)
+        # And the process ends here, past its DDS teardown, without Python's own
+        # finalisation (the executor's destructor, rclpy's exit handlers): in a CI run
+        # of stop 30 a controller that had logged its stop and torn down sat there past
+        # the launcher's 8 s grace, with nothing left to do, and was killed.
+        if bug is None:
+            end_process(code)
