@@ -200,11 +200,12 @@ def remove_dead_shm_segments(directory: Path = SHM_DIR, min_age_s: float = 1.0) 
     """Delete the shared-memory segments of Fast DDS participants that are gone; returns
     how many.
 
-    A participant holds an flock on its segment's ``_el`` file while it lives. Our
-    processes end without DDS teardown (``teardown.end_process``: rclpy's destroy can
-    deadlock in Fast DDS), so their segments stay in /dev/shm, RAM, ~0.5 MB each: 2
-    per ``uvg-ros run`` measured, 1761 files and 267 MB after a few hours of this
-    project's tests and runs. A lock file nobody holds marks a dead segment
+    A participant holds an flock on its segment's ``_el`` file while it lives. The
+    launcher ends without its listener's DDS teardown, and so does a node whose teardown
+    hangs or that is killed (``teardown.end_process``: rclpy's destroy can deadlock in
+    Fast DDS), so their segments stay in /dev/shm, RAM, ~0.5 MB each: 2 per ``uvg-ros
+    run`` measured, 1761 files and 267 MB after a few hours of this project's tests and
+    runs. A lock file nobody holds marks a dead segment
     (``fastdds shm clean`` uses the same test, and removes every such file); one younger
     than ``min_age_s`` is left alone, as its participant may be between creating and
     locking it. Files of other names (the shared ports, other programs') are not
