@@ -115,7 +115,7 @@ def recorded_states(bag: Path) -> list:
     return out
 
 
-def check_recorded_counts(bag: Path, commands: bool | None = None):
+def check_recorded_counts(bag: Path, commands: bool | None = None, commands_lost: int = 0):
     """The bag holds every message the simulator's final /sim_status says it sent: each
     state once in /biped_state_batch (in order, seq without a gap, every batch of
     ``state_batch`` states but the last), each /biped_state (first sends and re-sends)
@@ -124,7 +124,8 @@ def check_recorded_counts(bag: Path, commands: bool | None = None):
     heelstrike, and the run's end unless interrupted). With ``commands`` (lockstep; None:
     when the bag has /effort_command, which the recorder records only when asked),
     every command the simulator saw too: applied, duplicate or rejected, all those not
-    answering the final state (which the run ended before hearing). A recorder that
+    answering the final state (which the run ended before hearing); at most
+    ``commands_lost`` of them missing (a controller killed mid-run). A recorder that
     drops a message fails here, on whichever topic it was. Returns (info, final)."""
     reader = BagReader(bag)
     final, states, answers, held, seqs, sizes = None, [], [], 0, [], []
@@ -163,7 +164,8 @@ def check_recorded_counts(bag: Path, commands: bool | None = None):
         commands = "/effort_command" in info.counts
     if commands:
         seen = sum(1 for stamp in answers if stamp != states[-1])
-        assert seen == c["applied"] + c["duplicates"] + final.rejected_commands, final.detail
+        heard = c["applied"] + c["duplicates"] + final.rejected_commands
+        assert heard - commands_lost <= seen <= heard, (seen, final.detail)
     return info, final
 
 

@@ -31,7 +31,8 @@ def test_commands_are_checked_and_reordered_by_name():
                            (("a", "b", "c", "d"), [1.0] * 4),
                            (MOTOR_NAMES[:3] + MOTOR_NAMES[:1], [1.0] * 4),
                            (MOTOR_NAMES, [1.0, math.nan, 0.0, 0.0]),
-                           (MOTOR_NAMES, [1.0, math.inf, 0.0, 0.0])]:
+                           (MOTOR_NAMES, [1.0, math.inf, 0.0, 0.0]),
+                           (tuple(reversed(MOTOR_NAMES)), [1.0, math.nan, 0.0, 0.0])]:
         with pytest.raises(CommandRejected):
             check_command(names, efforts)
 

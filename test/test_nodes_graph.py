@@ -275,15 +275,12 @@ def test_killing_the_controller_ends_the_run_with_controller_timeout(graph, tmp_
     assert graph.stop("recorder") == 0
     got = read_bag(bag)
     assert got["status"][-1].status == "controller_timeout"
-    _, final = check_recorded_counts(bag, commands=False)
     # The commands: a publisher killed by SIGKILL can die inside a publish, after its
     # sample reached the simulator's reader and before the recorder's (a CI run of
     # stop 30 lost one), and what it had sent and the recorder had not yet taken has no
-    # writer left to repair it. So the bag holds the commands the simulator applied but
+    # writer left to repair it. So the bag holds the commands the simulator heard but
     # for at most those of the controller's last 0.1 s (50 at this 500 Hz).
-    applied = counters(final.detail)["applied"]
-    seen = got["info"].counts.get("/effort_command", 0)
-    assert applied - 50 <= seen <= applied + 1, (seen, final.detail)
+    check_recorded_counts(bag, commands=True, commands_lost=50)
     assert got["events"][-1].event == "timeout"
     assert "controller_timeout" in graph.log("biped_sim")
 

@@ -159,9 +159,10 @@ def run(args) -> int:
         code = EXIT_INTERRUPTED if summary["status"] == "interrupted" else EXIT_RUN_FAILED
     # Every node is gone and everything is written: the process ends here, without the
     # listener's DDS teardown, in which Fast DDS can deadlock holding the GIL
-    # (uvg_ros.ros.teardown); rclpy's exit handlers would run into it too. The nodes
-    # ended that way as well: their shared-memory segments go now (this process's own,
-    # still locked, with the next run).
+    # (uvg_ros.ros.teardown); rclpy's exit handlers would run into it too. A node that
+    # was killed or whose teardown hung ended without it as well: the shared-memory
+    # segments such processes leave go now (this process's own, still locked, with the
+    # next run).
     rosenv.remove_dead_shm_segments()
     end_process(code)
 

@@ -39,19 +39,17 @@ def check_command(names, efforts, expected=MOTOR_NAMES) -> np.ndarray:
     lists, or CommandRejected (wrong length, unknown/duplicate/missing names,
     non-finite values)."""
     if len(efforts) == len(expected) and tuple(names) == tuple(expected):
-        tau = np.array(efforts, dtype=float)  # the usual case, and the fast one
-        if not all_finite(tau):
-            raise CommandRejected(f"non-finite effort in {tau.tolist()}")
-        return tau
-    names, efforts = list(names), list(efforts)
-    if len(names) != len(expected) or len(efforts) != len(expected):
-        raise CommandRejected(f"need {len(expected)} names and efforts "
-                              f"(got {len(names)} names, {len(efforts)} efforts)")
-    if sorted(names) != sorted(expected):
-        raise CommandRejected(f"joint names {names} are not {list(expected)}")
-    by_name = dict(zip(names, efforts, strict=True))
-    tau = np.array([float(by_name[n]) for n in expected])
-    if not np.all(np.isfinite(tau)):
+        tau = np.array(efforts, dtype=float)  # the usual case (names in order): fast
+    else:
+        names, efforts = list(names), list(efforts)
+        if len(names) != len(expected) or len(efforts) != len(expected):
+            raise CommandRejected(f"need {len(expected)} names and efforts "
+                                  f"(got {len(names)} names, {len(efforts)} efforts)")
+        if sorted(names) != sorted(expected):
+            raise CommandRejected(f"joint names {names} are not {list(expected)}")
+        by_name = dict(zip(names, efforts, strict=True))
+        tau = np.array([float(by_name[n]) for n in expected])
+    if not all_finite(tau):
         raise CommandRejected(f"non-finite effort in {tau.tolist()}")
     return tau
 
