@@ -3,7 +3,7 @@
     .venv/bin/python benchmarks/bench_graph.py [--rates 1000 500 250] [--steps 10]
         [--layouts separate composed] [--params config/uvg.yaml] [--ticks 3000]
         [--round-trips 5000] [--executor events|single_threaded] [--skip-lockstep]
-        [--skip-realtime] [--repeats N]
+        [--skip-realtime] [--repeats N] [--lockstep-runs N]
 
 For each layout (``separate``: simulator and controller in a process each, as deployed;
 ``composed``: both on one executor in one process) and control rate:
@@ -26,9 +26,10 @@ For each layout (``separate``: simulator and controller in a process each, as de
    ``stack <= 1.5 x ping-pong + 0.2 percentage points``.
 
 Then lockstep: the bare ping-pong as fast as it goes (two processes, next ping on each
-reply; once before and once after the stack, their mean) against ``uvg-ros run --mode
-lockstep`` at the first rate (control steps per wall second from the recorder's receive
-times of the first and last /biped_state_batch), their ratio (goal >= 0.5), the
+reply) against ``uvg-ros run --mode lockstep`` at the first rate (control steps per wall
+second from the recorder's receive times of the first and last /biped_state_batch):
+``--lockstep-runs`` runs of the stack (3), each between two ping-pongs and compared
+with their mean, and the median of those ratios (goal >= 0.5); the
 composed layout's lockstep run against the same ping-pong (when ``--layouts`` has
 it), the same ping-pong with two passive readers niced like the COT monitor and the
 recorder (the pinger also sends its pings in batches of 10 as biped_sim sends
@@ -412,6 +413,9 @@ def main(argv=None) -> int:
     parser.add_argument("--executor", default="events", choices=["events", "single_threaded"])
     parser.add_argument("--skip-lockstep", action="store_true")
     parser.add_argument("--skip-realtime", action="store_true")
+    parser.add_argument("--lockstep-runs", type=int, default=3,
+                        help="lockstep runs of the stack, each between two ping-pongs; the "
+                             "figure is their median ratio")
     parser.add_argument("--repeats", type=int, default=1,
                         help="realtime pairs (ping-pong, then the stack) per layout and rate; "
                              "with more than one, a summary of them (the machine's speed "
@@ -429,6 +433,8 @@ def main(argv=None) -> int:
         return role_main(args)
     if args.repeats < 1:
         parser.error(f"--repeats must be >= 1 (got {args.repeats})")
+    if args.lockstep_runs < 1:
+        parser.error(f"--lockstep-runs must be >= 1 (got {args.lockstep_runs})")
 
     rosenv.prepare_current_process()
     domain = rosenv.free_domain_id()
@@ -491,25 +497,42 @@ def main(argv=None) -> int:
             print_repeats(results["realtime"])
         if not args.skip_lockstep:
             rate = args.rates[0]
-            # The floor before and after the stack, and their mean: one short ping-pong
-            # moved by up to 30 % from one run to the next (the machine's speed drifts),
-            # which alone moved the ratio from 0.41 to 0.59 with the same stack.
+            # Each stack run against the mean of the ping-pongs right before and after it:
+            # one short ping-pong moved by up to 30 % from one run to the next (the
+            # machine's speed drifts), which alone moved the ratio from 0.41 to 0.59 with
+            # the same stack. The figure is the median of --lockstep-runs such ratios (one
+            # run of the same code varied by +-15 %).
             brackets = [ping_pong(env, "separate", 0.0, args.round_trips, names,
                                   args.executor, lockstep=True)]
-            run = stack(env, run_params(args.params, tmp, rate, args.executor), tmp,
-                        "lockstep", "separate", args.steps)
-            brackets.append(ping_pong(env, "separate", 0.0, args.round_trips, names,
-                                      args.executor, lockstep=True))
-            bare = dict(brackets[0], round_trips_per_s=statistics.mean(
+            runs, ratios = [], []
+            for k in range(args.lockstep_runs):
+                one = stack(env, run_params(args.params, tmp, rate, args.executor), tmp,
+                            "lockstep", "separate", args.steps)
+                brackets.append(ping_pong(env, "separate", 0.0, args.round_trips, names,
+                                          args.executor, lockstep=True))
+                floor = statistics.mean(b["round_trips_per_s"] for b in brackets[-2:])
+                runs.append(one)
+                ratios.append(one.get("steps_per_s", 0.0) / floor)
+                print(f"lockstep {rate:g} Hz (separate), run {k + 1} of "
+                      f"{args.lockstep_runs}: ping-pong {floor:.0f} round trips/s (before "
+                      f"{brackets[-2]['round_trips_per_s']:.0f}, after "
+                      f"{brackets[-1]['round_trips_per_s']:.0f}); stack "
+                      f"{one.get('steps_per_s', 0):.0f} control steps/s, ratio "
+                      f"{ratios[-1]:.3f}; {one['status']}, {one['sim_time_s']:.2f} s "
+                      f"simulated in {one['wall_time_s']:.1f} s wall", flush=True)
+            ratio = statistics.median(ratios)
+            run = runs[min(range(len(runs)), key=lambda i: abs(ratios[i] - ratio))]
+            bare = dict(brackets[0], round_trips_per_s=statistics.median(
                 b["round_trips_per_s"] for b in brackets))
             heard = ping_pong(env, "separate", 0.0, args.round_trips, names, args.executor,
                               lockstep=True, listeners=True)
-            ratio = run.get("steps_per_s", 0.0) / bare["round_trips_per_s"]
             ratio_heard = run.get("steps_per_s", 0.0) / heard["round_trips_per_s"]
             results["lockstep"] = {"rate_hz": rate, "ping_pong_per_s":
                                    bare["round_trips_per_s"], "ping_pong": bare,
-                                   "ping_pong_before_after_per_s": [
+                                   "ping_pong_brackets_per_s": [
                                        b["round_trips_per_s"] for b in brackets],
+                                   "ratios": ratios,
+                                   "steps_per_s_runs": [r.get("steps_per_s") for r in runs],
                                    "ping_pong_with_listeners_per_s":
                                    heard["round_trips_per_s"],
                                    "ratio_to_listened_ping_pong": ratio_heard,
@@ -518,13 +541,11 @@ def main(argv=None) -> int:
                                    "wall_time_s": run["wall_time_s"],
                                    "sim_time_s": run["sim_time_s"],
                                    "time_per_period_us": run["time_per_period_us"]}
-            print(f"lockstep {rate:g} Hz (separate): ping-pong {bare['round_trips_per_s']:.0f} "
-                  f"round trips/s (before the stack {brackets[0]['round_trips_per_s']:.0f}, "
-                  f"after {brackets[1]['round_trips_per_s']:.0f}; p50 "
-                  f"{bare['reply_p50_us']} us); stack "
-                  f"{run.get('steps_per_s', 0):.0f} control steps/s, ratio {ratio:.2f} "
-                  f"(goal >= 0.5); {run['status']}, {run['sim_time_s']:.2f} s simulated in "
-                  f"{run['wall_time_s']:.1f} s wall", flush=True)
+            print(f"lockstep {rate:g} Hz (separate): median ratio {ratio:.3f} of "
+                  f"{len(ratios)} runs ({', '.join(f'{r:.3f}' for r in ratios)}; goal >= "
+                  f"0.5); ping-pong median {bare['round_trips_per_s']:.0f} round trips/s "
+                  f"(p50 {bare['reply_p50_us']} us), the median run's stack "
+                  f"{run.get('steps_per_s', 0):.0f} control steps/s", flush=True)
             print(f"  ping-pong with the stack's two passive readers: "
                   f"{heard['round_trips_per_s']:.0f} round trips/s (p50 "
                   f"{heard['reply_p50_us']} us); stack / that {ratio_heard:.2f}", flush=True)
