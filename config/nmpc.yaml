@@ -17,6 +17,8 @@ biped_sim:
     mode: lockstep          # or realtime (uvg-ros run --mode realtime)
     realtime_priority: 50   # SCHED_FIFO priority in realtime mode (0: normal scheduler;
                             # a warning if the system refuses it)
+    sched_slice_us: 100     # scheduler slice without SCHED_FIFO (lockstep): the loop's
+                            # nodes take a core sooner from the bookkeeping (0: kernel's)
     control_period: 0.001   # s: states at 1 kHz; the NMPC solves every Ts and holds
     clock_period: 0.02      # s simulated between /clock messages (lockstep; 50 Hz)
     slope_deg: 0.0
@@ -31,6 +33,8 @@ biped_sim:
 nmpc_controller:
   ros__parameters:
     realtime_priority: 50   # SCHED_FIFO priority, as biped_sim's (uvg-ros run: 0 in lockstep)
+    sched_slice_us: 100     # scheduler slice without SCHED_FIFO (lockstep): the loop's
+                            # nodes take a core sooner from the bookkeeping (0: kernel's)
     # Besides the two files and diagnostics_every, the fields of NmpcSettings
     # (uvg_ros.control.nmpc), at their defaults; `ros2 param describe` gives each.
     # Relative paths: this file's directory, the working directory, then share config/.

@@ -27,6 +27,8 @@ biped_sim:
     mode: lockstep          # or realtime (uvg-ros run --mode realtime)
     realtime_priority: 50   # SCHED_FIFO priority in realtime mode (0: normal scheduler;
                             # a warning if the system refuses it)
+    sched_slice_us: 100     # scheduler slice without SCHED_FIFO (lockstep): the loop's
+                            # nodes take a core sooner from the bookkeeping (0: kernel's)
     control_period: 0.001   # s: 1 kHz zero-order hold
     slope_deg: 0.0          # level ground
     steps: 10               # heelstrikes, then the run is done (0: until a failure)
@@ -51,6 +53,8 @@ biped_sim:
 uvg_controller:
   ros__parameters:
     realtime_priority: 50   # SCHED_FIFO priority, as biped_sim's (uvg-ros run: 0 in lockstep)
+    sched_slice_us: 100     # scheduler slice without SCHED_FIFO (lockstep): the loop's
+                            # nodes take a core sooner from the bookkeeping (0: kernel's)
     diagnostics_every: 100  # ControllerDiagnostics every 100th update, 10 Hz at 1 kHz
                             # (closed form: the solve time is all they say; each one is a
                             # message on the loop's path)

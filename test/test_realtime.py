@@ -18,8 +18,9 @@ import yaml
 from graph_support import held_torques
 
 from uvg_ros.ros import rosenv
+from uvg_ros.ros.node_params import NODES
 from uvg_ros.ros.nodes import biped_sim
-from uvg_ros.ros.nodes.common import TickSchedule, apply_realtime_priority
+from uvg_ros.ros.nodes.common import TickSchedule, apply_realtime_priority, apply_sched_slice
 from uvg_ros.ros.run_description import CONTROL_LOOP, describe_run
 
 REPO = Path(__file__).resolve().parents[1]
@@ -116,6 +117,82 @@ def test_the_controller_gets_its_realtime_priority_in_realtime_mode_only():
 
 
 # --------------------------------------------------------------------------- pieces
+def test_sched_slice_goes_to_every_thread_or_warns_once():
+    calls, warnings = [], []
+
+    def setter(tid, slice_ns):
+        if tid == 13:
+            raise ProcessLookupError(3, "No such process")  # ended since the listing
+        calls.append((tid, slice_ns))
+
+    assert not apply_sched_slice(0, warnings.append, [11], setter)
+    assert calls == [] and warnings == []
+    assert apply_sched_slice(100, warnings.append, [11, 13, 12], setter)
+    assert calls == [(11, 100_000), (12, 100_000)] and warnings == []
+
+    def refuse(tid, slice_ns):
+        raise OSError(22, "Invalid argument")
+
+    assert not apply_sched_slice(100, warnings.append, [11, 12], refuse)
+    assert warnings == ["sched_slice_us 100 not applied (Invalid argument): running with "
+                        "the kernel's default slice (custom slices need Linux 6.12 or "
+                        "newer)"]
+
+
+SLICE_PROBE = """
+import json, os, threading
+from uvg_ros.ros.nodes.common import apply_sched_slice
+os.nice(3)
+release = threading.Event()
+worker = threading.Thread(target=release.wait)
+worker.start()
+def nice():
+    return {t: os.getpriority(os.PRIO_PROCESS, int(t)) for t in os.listdir("/proc/self/task")}
+before = nice()
+warnings = []
+took = apply_sched_slice(250, warnings.append)
+slices = []
+for tid in os.listdir("/proc/self/task"):
+    for line in open(f"/proc/self/task/{tid}/sched"):
+        if line.startswith("se.slice"):
+            slices.append(int(line.split()[-1]))
+after = nice()
+release.set()
+print(json.dumps({"took": took, "warnings": warnings, "slices": slices, "before": before,
+                  "after": after}))
+"""
+
+
+def test_sched_slice_reaches_every_thread_in_nanoseconds_and_keeps_the_nice_value():
+    """In a process of its own (the test runner's threads keep theirs): 250 us, not the
+    kernel's clamp of a wrong unit (100 us) or its default, on every thread, and each
+    thread's nice value as it was (sched_setattr sets it too; Linux keeps one per
+    thread: the main thread's 3, the import-time threads' 0)."""
+    if not Path("/proc/self/sched").exists() or "se.slice" not in Path(
+            "/proc/self/sched").read_text():
+        pytest.skip("this kernel does not show its slices (/proc/self/sched)")
+    done = subprocess.run([sys.executable, "-c", SLICE_PROBE], capture_output=True,
+                          text=True, timeout=60, check=True)
+    probe = json.loads(done.stdout)
+    if not probe["took"]:
+        pytest.skip(f"sched_setattr refused here: {probe['warnings']}")
+    assert probe["warnings"] == []
+    assert len(probe["slices"]) >= 2 and set(probe["slices"]) == {250_000}
+    assert probe["after"] == probe["before"] and 3 in probe["before"].values()
+
+
+def test_only_the_control_loop_asks_for_short_slices():
+    """The simulator and the controllers declare sched_slice_us (default 100 us); the
+    bookkeeping (COT monitor, recorder, live view) runs at the kernel's slice, below
+    them."""
+    declares = {name for name, params in NODES.items()
+                if any(p.name == "sched_slice_us" for p in params)}
+    assert declares == {"biped_sim", "uvg_controller", "nmpc_controller"}
+    values = describe_run(UVG).run_file.values
+    assert values["biped_sim"]["sched_slice_us"] == 100
+    assert values["uvg_controller"]["sched_slice_us"] == 100
+
+
 def test_realtime_priority_goes_to_every_thread_or_warns_once():
     calls, warnings = [], []
 
@@ -287,6 +364,13 @@ def test_realtime_runs(tmp_path, domain_id):
                                            "uvg_controller": 0}
     assert realtime["realtime_priority"] == (50 if fifo_allowed() else 0)
     assert realtime["node_priorities"] == {"recorder": 0, "cot_monitor": 0}
+    # and short scheduler slices (sched_slice_us 100) for the controller in lockstep,
+    # where the kernel shows them; the bookkeeping keeps the kernel's
+    slices = lockstep["node_slices_us"]
+    assert set(slices) == {"recorder", "cot_monitor", "uvg_controller"}
+    if slices["uvg_controller"] is not None:
+        assert slices["uvg_controller"] == 100
+        assert slices["recorder"] != 100 and slices["cot_monitor"] != 100
 
     assert realtime["status"] == "done" and realtime["steps"] == 3
     assert realtime["cot"] == pytest.approx(lockstep["cot"], rel=0.01)

@@ -265,6 +265,7 @@ class Launch:
         self._progress_at = 0         # bytes of its log shown so far
         self.run_started = False      # biped_sim logged "starting the run"
         self.priorities: dict = {}    # node: SCHED_FIFO priority at the run's end
+        self.slices: dict = {}        # node: scheduler slice (us) at the run's end
         self.walk: progress.Progress | None = None  # the walk's progress, once it runs
         self._walk_stack = ExitStack()
 
@@ -338,6 +339,9 @@ class Launch:
                 sim_code = self.stop("biped_sim")["biped_sim"]
                 self.priorities = {n: fifo_priority(proc.pid) for n, proc in self.procs.items()
                                    if n != "biped_sim" and proc.poll() is None}
+                self.slices = {n: scheduler_slice_us(proc.pid)
+                               for n, proc in self.procs.items()
+                               if n != "biped_sim" and proc.poll() is None}
                 listener.spin_until(self._final_status, 2.0)
                 if self._expect_report() and not self.stop_signal:
                     listener.spin_until(self._report_complete, 3.0)
@@ -517,6 +521,8 @@ class Launch:
             "layout": "composed" if self.description.composed else "separate",
             # the other processes' SCHED_FIFO priorities, read at the run's end (0: none)
             "node_priorities": self.priorities,
+            # and their scheduler slices (us; the loop's: sched_slice_us without FIFO)
+            "node_slices_us": self.slices,
             "startup_s": _startup(st.detail if st is not None else ""),
             "bag": str(self.bag) if self.bag.exists() else None,
             "logs": str(self.logs),
@@ -649,6 +655,18 @@ def fifo_priority(pid: int) -> int | None:
         return os.sched_getparam(pid).sched_priority
     except (OSError, AttributeError):
         return None
+
+
+def scheduler_slice_us(pid: int) -> float | None:
+    """The scheduler slice (us) of process ``pid``'s main thread, from /proc/PID/sched
+    (None: the process is gone or this kernel does not show it)."""
+    try:
+        for line in Path(f"/proc/{pid}/sched").read_text().splitlines():
+            if line.startswith("se.slice"):
+                return int(line.split()[-1]) / 1000
+    except (OSError, ValueError):
+        return None
+    return None
 
 
 def _speed(report, periods: dict) -> float:

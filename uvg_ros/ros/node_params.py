@@ -136,6 +136,15 @@ REALTIME_PRIORITY = Param(
     "there, and a loop busy above everything else would starve the recorder of a small "
     "machine)", range=(0, 99))
 
+#: Short scheduler slices for the control loop's threads (``nodes.common.apply_sched_slice``).
+SCHED_SLICE = Param(
+    "sched_slice_us", "int", 100, "slice (us) asked of Linux's normal scheduler (EEVDF, "
+    "Linux 6.12+: sched_setattr's sched_runtime) for every thread of this node's process "
+    "when it runs without SCHED_FIFO; a thread with a shorter slice takes the core sooner "
+    "from one with a longer one. On two shared cores the controller was often woken on "
+    "the core where the simulator still published its bookkeeping and waited for it to "
+    "end. The kernel clamps it to 100-100000; 0 = the kernel's default", range=(0, 100_000))
+
 BIPED_FILE = Param("biped_file", "string", "biped.yaml",
                    "biped design YAML (uvg_ros.model.params); a relative path is looked up in "
                    "the working directory, then in the uvg_ros share config/ directory")
@@ -148,6 +157,7 @@ BIPED_SIM = (
     A_STAR,
     EXECUTOR,
     REALTIME_PRIORITY,
+    SCHED_SLICE,
     Param("slope_deg", "double", 0.0, "ground slope the biped walks on (deg; downhill < 0)",
           range=(-10.0, 10.0)),
     Param("mode", "string", "lockstep",
@@ -242,6 +252,7 @@ UVG_CONTROLLER = (
     A_STAR,
     EXECUTOR,
     REALTIME_PRIORITY,
+    SCHED_SLICE,
     CONTROLLER_WAIT_FOR,
     Param("diagnostics_every", "int", 1, "publish ControllerDiagnostics every N updates; "
           "0 = never", range=(0, 1_000_000)),
@@ -254,6 +265,7 @@ NMPC_CONTROLLER = (
     BIPED_FILE,
     EXECUTOR,
     REALTIME_PRIORITY,
+    SCHED_SLICE,
     Param("trajectory_file", "string", "topt_v0.30.json",
           "TOPT trajectory file (uvg-ros topt) to track; must have been solved for the "
           "biped_file's parameters. Relative paths as biped_file"),

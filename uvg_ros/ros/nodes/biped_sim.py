@@ -291,6 +291,7 @@ class BipedSim(Node):
         self.lockstep = v["mode"] == "lockstep"
         # read by common.run, which applies it to the process and sets ``applied_priority``
         self.realtime_priority = 0 if self.lockstep else v["realtime_priority"]
+        self.sched_slice_us = v["sched_slice_us"]  # common.run: without SCHED_FIFO
         self.applied_priority = 0
         self.finished = False
         self.exit_code = EXIT_OK

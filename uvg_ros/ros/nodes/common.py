@@ -36,6 +36,7 @@ traceback.
 from __future__ import annotations
 
 import ctypes
+import errno
 import math
 import os
 import signal
@@ -299,6 +300,62 @@ def apply_realtime_priority(priority: int, warn, tasks=None, set_scheduler=None)
     return True
 
 
+class _SchedAttr(ctypes.Structure):
+    """struct sched_attr of sched_setattr(2), its first version (48 bytes)."""
+
+    _fields_ = [("size", ctypes.c_uint32), ("sched_policy", ctypes.c_uint32),
+                ("sched_flags", ctypes.c_uint64), ("sched_nice", ctypes.c_int32),
+                ("sched_priority", ctypes.c_uint32), ("sched_runtime", ctypes.c_uint64),
+                ("sched_deadline", ctypes.c_uint64), ("sched_period", ctypes.c_uint64)]
+
+
+#: sched_setattr's system call number by machine (glibc has no wrapper for it).
+_SYS_SCHED_SETATTR = {"x86_64": 314, "aarch64": 274}
+
+
+def set_fair_slice(tid: int, slice_ns: int):
+    """Thread ``tid`` under SCHED_OTHER with the slice ``slice_ns`` and its nice value as
+    it was (sched_setattr sets both); OSError on a refusal."""
+    number = _SYS_SCHED_SETATTR.get(os.uname().machine)
+    if number is None or not hasattr(os, "SCHED_OTHER"):
+        raise OSError(errno.ENOSYS, f"no sched_setattr for {os.uname().machine}")
+    attr = _SchedAttr(ctypes.sizeof(_SchedAttr), os.SCHED_OTHER, 0,
+                      os.getpriority(os.PRIO_PROCESS, tid), 0, slice_ns, 0, 0)
+    libc = ctypes.CDLL(None, use_errno=True)
+    if libc.syscall(number, tid, ctypes.byref(attr), 0) != 0:
+        code = ctypes.get_errno()
+        raise OSError(code, os.strerror(code))
+
+
+def apply_sched_slice(slice_us: int, warn, tasks=None, set_slice=None) -> bool:
+    """Ask for ``slice_us`` us slices (0: leave the kernel's) for every thread of this
+    process under the normal scheduler; whether it took. EEVDF (Linux 6.12+) lets a
+    woken thread with a shorter slice take the core from a running one with a longer
+    slice at once. In lockstep the simulator publishes its bookkeeping (batch, views,
+    markers) right after the state, and the controller was often woken on that same core
+    (the kernel packs tasks onto few vCPUs here): it waited ~130 us instead of ~55 for
+    the state (docs/ros_graph.md, "Scheduler slices"). A refusal or an older system is
+    one ``warn(line)`` and the default slice: the run goes on. ``tasks`` (thread ids,
+    default /proc/self/task) and ``set_slice(tid, ns)`` (default set_fair_slice) for
+    tests."""
+    if slice_us <= 0:
+        return False
+    setter = set_slice or set_fair_slice
+    if tasks is None:
+        tasks = [int(t) for t in os.listdir("/proc/self/task")]
+    try:
+        for tid in tasks:
+            try:
+                setter(tid, slice_us * 1000)
+            except ProcessLookupError:  # a thread that ended since the listing
+                continue
+    except OSError as err:
+        warn(f"sched_slice_us {slice_us} not applied ({err.strerror}): running with the "
+             "kernel's default slice (custom slices need Linux 6.12 or newer)")
+        return False
+    return True
+
+
 def steady_timer(node, period: float, callback):
     """A timer of ``node`` on the steady clock (time.monotonic's), not the system clock a
     node's timers use by default: a clock step would shift every tick."""
@@ -523,6 +580,10 @@ def run(node_class, node_name: str, args=None) -> int:
             for node in nodes:  # for the nodes that report it (biped_sim's status)
                 if hasattr(node, "applied_priority"):
                     node.applied_priority = priority
+        else:  # the normal scheduler: short slices for the loop's nodes
+            slices = [n.sched_slice_us for n in nodes if getattr(n, "sched_slice_us", 0)]
+            if slices and apply_sched_slice(min(slices), main.get_logger().warning):
+                main.get_logger().info(f"scheduler slice {min(slices)} us for this process")
         executor = make_executor(getattr(main, "values", {}).get("executor", DEFAULT_EXECUTOR))
         for node in nodes:
             if not isinstance(executor, SingleThreadedExecutor):

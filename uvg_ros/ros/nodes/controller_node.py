@@ -52,6 +52,7 @@ class ControllerNode(Node):
         self.read_state = StateReader(self.model)
         self.diagnostics_every = self.values.get("diagnostics_every", 0)
         self.realtime_priority = self.values.get("realtime_priority", 0)  # for common.run
+        self.sched_slice_us = self.values.get("sched_slice_us", 0)  # for common.run
         self.finished = False
         self.exit_code = EXIT_OK
         self.updates = 0     # updates that reported diagnostics
