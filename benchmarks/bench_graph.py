@@ -242,7 +242,12 @@ def role_main(args) -> int:
     import rclpy
     from rclpy.executors import ExternalShutdownException
 
-    from uvg_ros.ros.nodes.common import apply_realtime_priority, make_executor, spin_slice
+    from uvg_ros.ros.nodes.common import (
+        apply_realtime_priority,
+        apply_sched_slice,
+        make_executor,
+        spin_slice,
+    )
 
     rclpy.init()
     nodes = []
@@ -254,7 +259,10 @@ def role_main(args) -> int:
     if args.role.startswith("listen-"):
         nodes.append(_listener_node(None, args.role.removeprefix("listen-")))
     if args.role in ("ping", "echo", "both"):  # the loop's processes, as the stack's
-        apply_realtime_priority(args.priority, lambda line: print(line, file=sys.stderr))
+        def warn(line):
+            print(line, file=sys.stderr)
+        if not apply_realtime_priority(args.priority, warn):
+            apply_sched_slice(args.slice_us, warn)
     executor = make_executor(args.executor)
     for node in nodes:
         executor.add_node(node)
@@ -273,16 +281,18 @@ def role_main(args) -> int:
 
 def ping_pong(env: dict, layout: str, period: float, ticks: int, names: list[str],
               executor: str, lockstep: bool = False, listeners: bool = False,
-              priority: int = 0) -> dict:
+              priority: int = 0, slice_us: int = 0) -> dict:
     """Run the bare ping-pong in ``layout`` and return the pinger's figures;
     ``listeners``: with two passive readers in processes of their own, niced like the
     stack's bookkeeping (run_description.BOOKKEEPING_NICE): the recorder's and the COT
     monitor's share of the layout, without their work; ``priority``: the pinger and
-    the echo under SCHED_FIFO at it, as the stack's loop (its realtime_priority)."""
+    the echo under SCHED_FIFO at it, as the stack's loop (its realtime_priority), or
+    else ``slice_us`` scheduler slices (its sched_slice_us)."""
     from uvg_ros.ros.run_description import BOOKKEEPING_NICE
 
     base = [sys.executable, __file__, "--period", str(period), "--ticks", str(ticks),
             "--names", ",".join(names), "--executor", executor, "--priority", str(priority),
+            "--slice-us", str(slice_us),
             "--readers", str(2 if listeners else 0)] + (["--lockstep"] if lockstep else [])
     echo = None
     # (stderr too: a reader still starting when the pinger is done is stopped mid-import)
@@ -389,11 +399,13 @@ def state_names(params: Path) -> list[str]:
     return list(coordinate_names(model.n))
 
 
-def realtime_priority(params: Path) -> int:
-    """biped_sim's realtime_priority in the file (its SCHED_FIFO priority in realtime)."""
+def loop_scheduling(params: Path) -> tuple[int, int]:
+    """biped_sim's realtime_priority (its SCHED_FIFO priority in realtime) and
+    sched_slice_us (its slice without FIFO) in the file."""
     from uvg_ros.ros.run_description import describe_run
 
-    return int(describe_run(params).run_file.values["biped_sim"]["realtime_priority"])
+    values = describe_run(params).run_file.values["biped_sim"]
+    return int(values["realtime_priority"]), int(values["sched_slice_us"])
 
 
 def pct(x: float) -> str:
@@ -428,6 +440,7 @@ def main(argv=None) -> int:
     parser.add_argument("--lockstep", action="store_true", help=argparse.SUPPRESS)
     parser.add_argument("--readers", type=int, default=0, help=argparse.SUPPRESS)
     parser.add_argument("--priority", type=int, default=0, help=argparse.SUPPRESS)
+    parser.add_argument("--slice-us", type=int, default=0, help=argparse.SUPPRESS)
     args = parser.parse_args(argv)
     if args.role:
         return role_main(args)
@@ -441,10 +454,12 @@ def main(argv=None) -> int:
     env = rosenv.ros_environment(domain_id=domain)
     env["PYTHONPATH"] = os.pathsep.join([str(REPO), env.get("PYTHONPATH", "")])
     names = state_names(args.params)
-    priority = realtime_priority(args.params)
-    results: dict = {"realtime": [], "executor": args.executor, "realtime_priority": priority}
+    priority, slice_us = loop_scheduling(args.params)
+    results: dict = {"realtime": [], "executor": args.executor, "realtime_priority": priority,
+                     "sched_slice_us": slice_us}
     print(f"realtime cases: simulator and controller (and the ping-pong's pinger and echo) "
-          f"at SCHED_FIFO priority {priority} (the file's realtime_priority; 0: none)",
+          f"at SCHED_FIFO priority {priority} (the file's realtime_priority; 0: none); "
+          f"lockstep: at {slice_us} us scheduler slices (sched_slice_us; 0: the kernel's)",
           flush=True)
     with tempfile.TemporaryDirectory() as tmp_name:
         tmp = Path(tmp_name)
@@ -453,7 +468,7 @@ def main(argv=None) -> int:
                 for rate, repeat in ((r, k) for r in args.rates for k in range(args.repeats)):
                     period = 1.0 / rate
                     bare = ping_pong(env, layout, period, args.ticks, names, args.executor,
-                                     priority=priority)
+                                     priority=priority, slice_us=slice_us)
                     run = stack(env, run_params(args.params, tmp, rate, args.executor), tmp,
                                 "realtime", layout, args.steps)
                     due = max(run.get("deadlines") or 0, 1)
@@ -503,13 +518,13 @@ def main(argv=None) -> int:
             # the same stack. The figure is the median of --lockstep-runs such ratios (one
             # run of the same code varied by +-15 %).
             brackets = [ping_pong(env, "separate", 0.0, args.round_trips, names,
-                                  args.executor, lockstep=True)]
+                                  args.executor, lockstep=True, slice_us=slice_us)]
             runs, ratios = [], []
             for k in range(args.lockstep_runs):
                 one = stack(env, run_params(args.params, tmp, rate, args.executor), tmp,
                             "lockstep", "separate", args.steps)
                 brackets.append(ping_pong(env, "separate", 0.0, args.round_trips, names,
-                                          args.executor, lockstep=True))
+                                          args.executor, lockstep=True, slice_us=slice_us))
                 floor = statistics.mean(b["round_trips_per_s"] for b in brackets[-2:])
                 runs.append(one)
                 ratios.append(one.get("steps_per_s", 0.0) / floor)
@@ -525,7 +540,7 @@ def main(argv=None) -> int:
             bare = dict(brackets[0], round_trips_per_s=statistics.median(
                 b["round_trips_per_s"] for b in brackets))
             heard = ping_pong(env, "separate", 0.0, args.round_trips, names, args.executor,
-                              lockstep=True, listeners=True)
+                              lockstep=True, listeners=True, slice_us=slice_us)
             ratio_heard = run.get("steps_per_s", 0.0) / heard["round_trips_per_s"]
             results["lockstep"] = {"rate_hz": rate, "ping_pong_per_s":
                                    bare["round_trips_per_s"], "ping_pong": bare,
