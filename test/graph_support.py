@@ -51,11 +51,16 @@ BOUND = 60.0
 VIEWS = ["/joint_states=1", "/base_pose=1", "/base_twist=1"]
 
 
-def as_received(msg):
+def as_received(msg, msg_type=None):
     """``msg`` as a subscriber gets it: a copy through its serialised bytes. A real
     publisher serialises at once, so the nodes reuse message objects after publishing
-    them (biped_sim's ring of states, the controller's one EffortCommand); a stand-in
-    publisher that kept the object itself would see every later change."""
+    them (biped_sim's ring of states); a stand-in publisher that kept the object itself
+    would see every later change. ``msg`` may be the CDR bytes a node publishes
+    (uvg_ros.ros.fixed_layout): then ``msg_type`` says what they hold."""
+    if isinstance(msg, bytes):
+        if msg_type is None:
+            raise TypeError("as_received: CDR bytes need their msg_type")
+        return deserialize_message(msg, msg_type)
     return deserialize_message(serialize_message(msg), type(msg))
 
 
@@ -315,16 +320,16 @@ class StandInController(ControllerNode):
         model = compass_scenario()[0]
         return model, compass_uvg(model, 0.0)
 
-    def reply(self, msg, tau):
+    def reply(self, stamp, tau):
         if self.bad:
             for names, efforts in ((["a", "b", "c", "d"], [0.0] * 4),
                                    (list(MOTOR_NAMES), [math.nan] * 4),
                                    (list(MOTOR_NAMES), [0.0] * 3)):
                 wrong = EffortCommand(name=names, effort=efforts, controller="bad")
-                wrong.header.stamp = msg.header.stamp
+                wrong.header.stamp.sec, wrong.header.stamp.nanosec = stamp
                 self.pub_command.publish(wrong)
             tau = 100.0 * tau
-        super().reply(msg, tau)
+        super().reply(stamp, tau)
 
 
 def controller_main(args=None) -> int:

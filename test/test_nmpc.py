@@ -178,7 +178,7 @@ def test_node_parameter_defaults_equal_the_library_settings():
             assert table[field.name] == expected, field.name
     assert set(table) - {f.name for f in dataclasses.fields(defaults)} == {
         "biped_file", "trajectory_file", "diagnostics_every", "wait_for_subscribers",
-        "executor", "realtime_priority"}
+        "executor", "realtime_priority", "sched_slice_us"}
 
 
 def test_nmpc_run_file_starts_on_the_trajectory(model, reference):

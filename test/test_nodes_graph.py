@@ -52,7 +52,7 @@ from graph_support import (
     recorded_states,
     write_params,
 )
-from uvg_ros_msgs.msg import BipedState
+from uvg_ros_msgs.msg import BipedState, EffortCommand
 
 from uvg_ros.model.names import MOTOR_NAMES, coordinate_names
 from uvg_ros.ros import rosenv
@@ -150,7 +150,8 @@ def test_a_controller_node_echoes_stamps_answers_resends_and_counts_failures(dom
     try:
         node = _RampNode()
         sent, diags = [], []
-        node.pub_command = SimpleNamespace(publish=lambda m: sent.append(as_received(m)))
+        node.pub_command = SimpleNamespace(
+            publish=lambda m: sent.append(as_received(m, EffortCommand)))
         node.pub_diag = SimpleNamespace(publish=lambda m: diags.append(as_received(m)))
         node.diagnostics_every = 2
         model = node.model

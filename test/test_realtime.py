@@ -266,10 +266,11 @@ def test_a_reply_that_comes_after_the_next_state_is_timed_too():
     import time
     from types import SimpleNamespace
 
+    from rclpy.serialization import serialize_message
     from uvg_ros_msgs.msg import EffortCommand
 
     from uvg_ros.model.names import MOTOR_NAMES
-    from uvg_ros.ros.nodes.common import Samples, to_time
+    from uvg_ros.ros.nodes.common import COMMAND_FIELDS, LayoutReader, Samples, to_time
 
     period_ns = 1_000_000
     now = time.monotonic()
@@ -278,10 +279,11 @@ def test_a_reply_that_comes_after_the_next_state_is_timed_too():
         awaiting=2 * period_ns, next_msg=None, pending=None, last_valid_wall=0.0,
         sent_at={period_ns: now - 1.5e-3, 2 * period_ns: now - 0.5e-3},
         reply_latency=Samples(), spent=biped_sim.Spent(),
+        command_reader=LayoutReader(EffortCommand, COMMAND_FIELDS),
         session=SimpleNamespace(counters=SimpleNamespace(duplicates=0)))
     late = EffortCommand(name=list(MOTOR_NAMES), effort=[0.5] * 4)
     late.header.stamp = to_time(period_ns)  # answers the state before the awaited one
-    biped_sim.BipedSim.on_effort_command(sim, late, {})
+    biped_sim.BipedSim.on_effort_command(sim, serialize_message(late), {})  # as received
     assert sim.pending[0] == period_ns  # held if the awaited state's reply is late
     assert len(sim.reply_latency) == 1 and sim.reply_latency.values[0] >= 1.5e-3
     assert list(sim.sent_at) == [2 * period_ns]  # each state is timed once

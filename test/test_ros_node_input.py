@@ -27,6 +27,7 @@ from graph_support import (
     compass_scenario,
     write_params,
 )
+from rclpy.serialization import serialize_message
 from uvg_ros_msgs.msg import BipedState, GaitEvent
 
 from uvg_ros.model.names import MOTOR_NAMES, coordinate_names
@@ -42,10 +43,15 @@ def ros(domain_id):
 
 
 class Sent(list):
-    """Stands in for a publisher: keeps what is published (as received)."""
+    """Stands in for a publisher of ``msg_type``: keeps what is published (as
+    received)."""
+
+    def __init__(self, msg_type=None):
+        super().__init__()
+        self.msg_type = msg_type
 
     def publish(self, msg):
-        self.append(as_received(msg))
+        self.append(as_received(msg, self.msg_type))
 
 
 class Log:
@@ -67,7 +73,7 @@ class Log:
 def captured(node, publisher: str):
     """``node`` with its publisher attribute ``publisher`` and its logger replaced by a
     ``Sent`` and a ``Log`` (yielded); the node is destroyed at the end."""
-    sent, log = Sent(), Log()
+    sent, log = Sent(getattr(node, publisher).msg_type), Log()
     setattr(node, publisher, sent)
     node.get_logger = lambda: log
     try:
@@ -108,13 +114,20 @@ BAD_STATES = [
 ]
 
 
+@pytest.mark.parametrize("received", ["message", "cdr"])
 @pytest.mark.parametrize("case, change, reason", BAD_STATES, ids=[c[0] for c in BAD_STATES])
-def test_the_controller_node_answers_no_malformed_state(ros, case, change, reason):
+def test_the_controller_node_answers_no_malformed_state(ros, case, change, reason, received):
+    """As a message object and as the CDR bytes its raw subscription gets (the good
+    state first teaches the reader its layout, so a bad one of the same shape takes the
+    fast path: NaN, inf, stance leg)."""
+    def feed(msg):
+        node.on_state(serialize_message(msg) if received == "cdr" else msg)
+
     node = StandInController()
     with captured(node, "pub_command") as (sent, log):
-        node.on_state(state_message(1))  # a good state first: names cached
-        node.on_state(state_message(2, **change))
-        node.on_state(state_message(3))  # and the node still answers the next one
+        feed(state_message(1))  # a good state first: names cached
+        feed(state_message(2, **change))
+        feed(state_message(3))  # and the node still answers the next one
         assert [m.header.stamp.sec for m in sent] == [1, 3]
         assert all(np.all(np.isfinite(m.effort)) for m in node.pub_command)
         assert (node.answered, node.failures) == (2, 1)

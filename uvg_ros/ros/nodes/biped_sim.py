@@ -38,7 +38,10 @@ Modes (parameter ``mode``):
   this mode only; the status detail's ``priority=`` says what took (0: none).
 
 The hot path is one message each way per period: /biped_state out, to the controller
-alone, the command back. The torques actually held ride in /biped_state (``effort``: from
+alone, the command back. Both go as CDR bytes with only their numbers written or read
+(``uvg_ros.ros.fixed_layout``; the controller's side in ``controller_node``): converting
+message objects, strings and all, on both sides held lockstep at ~0.5 of the bare
+ping-pong. The torques actually held ride in /biped_state (``effort``: from
 the previous state to this one) rather than in a message of their own, which cost the
 simulator, the COT monitor and the recorder one message each per period. The COT
 monitor and the recorder take every state from ``/biped_state_batch`` instead: the
@@ -104,12 +107,16 @@ from uvg_ros.model.fingerprint import model_fingerprint
 from uvg_ros.model.names import MOTOR_NAMES, coordinate_names
 from uvg_ros.model.stick import stick_points
 from uvg_ros.ros import topics
+from uvg_ros.ros.fixed_layout import FixedLayout
 from uvg_ros.ros.node_params import BIPED_SIM, CONTROLLERS
 from uvg_ros.ros.nodes import common
 from uvg_ros.ros.nodes.common import (
+    COMMAND_FIELDS,
     EXIT_OK,
     EXIT_RUN_FAILED,
+    STATE_FIELDS,
     UNKNOWN_NODE_NAME,
+    LayoutReader,
     Samples,
     TickSchedule,
     declare,
@@ -298,7 +305,7 @@ class BipedSim(Node):
         self.phase = "discovery"          # -> running -> ended
         self.started_wall = time.monotonic()
         self.awaiting: int | None = None  # stamp (ns) of the state waiting for its command
-        self.state_msg: BipedState | None = None
+        self.state_wire: bytes | BipedState | None = None  # the awaited state as sent
         self.sent_wall = 0.0              # when the awaited state was first sent
         self.last_send = 0.0
         self.first_reply = False
@@ -318,7 +325,8 @@ class BipedSim(Node):
         self.startup_s = math.nan         # process start -> first state sent
         # realtime
         self.schedule = TickSchedule(v["control_period"])
-        self.next_msg: BipedState | None = None  # the next state, integrated, due at the tick
+        # the next state, integrated, due at the tick: (wire, stamp ns, message)
+        self.next_msg: tuple | None = None
         self.deadlines = 0                # states that had a deadline
         self.reply_latency = Samples()    # s, state sent -> its command received
         self.spent = Spent()
@@ -332,6 +340,13 @@ class BipedSim(Node):
         for msg in self.ring:
             msg.header.frame_id = topics.FIXED_FRAME
         self.ring_next = 0
+        # /biped_state goes out as CDR bytes written in place (see state_encoded)
+        template = BipedState(name=self.names, position=[0.0] * self.model.n,
+                              velocity=[0.0] * self.model.n, effort_name=MOTOR_NAMES,
+                              effort=[0.0] * len(MOTOR_NAMES))
+        template.header.frame_id = topics.FIXED_FRAME
+        self.wire = FixedLayout(template, STATE_FIELDS)
+        self.wire_views = [self.wire.view(f) for f in STATE_FIELDS]
         self.batches_published = 0
         # views of the state for standard tools, every views_period
         self.pub_joints = publisher(self, JointState, topics.JOINT_STATES)
@@ -342,9 +357,11 @@ class BipedSim(Node):
         self.pub_events = publisher(self, GaitEvent, topics.GAIT_EVENTS)
         self.pub_status = publisher(self, SimStatus, topics.SIM_STATUS)
         self.pub_markers = publisher(self, MarkerArray, topics.MARKERS)
+        # raw: commands arrive as CDR bytes, read through fixed layouts
+        self.command_reader = LayoutReader(EffortCommand, COMMAND_FIELDS)
         self.sub_command = self.create_subscription(
             EffortCommand, topics.EFFORT_COMMAND.name, self.on_effort_command,
-            qos(topics.EFFORT_COMMAND))
+            qos(topics.EFFORT_COMMAND), raw=True)
         self.watchdog = self.create_timer(min(0.05, v["resend_period"]), self.on_watchdog)
         self.status_timer = self.create_timer(v["status_period"], self.publish_status)
         self.tick_timer = None
@@ -365,12 +382,13 @@ class BipedSim(Node):
         """The session's current state as a BipedState (stamp: its simulated time), with
         the torques held since the state before (none before the first period).
 
-        The message is the next of a ring of reused ones (``self.ring``), filled in
-        place: building a BipedState anew, with the setters' checks of every name and
-        value, was the largest part of the period's work before the state went out
-        (~25 us of ~100 us in a lockstep run). Publishing serialises at once, and a
-        message is reused only after the len(ring) - 1 states after it, by which time
-        the batch that holds it has gone out (a batch holds at most state_batch)."""
+        The batch's copy of the state (and the first state's message): /biped_state
+        itself goes out as bytes (``state_encoded``), and this message is filled after
+        that, off the controller's path. It is the next of a ring of reused ones
+        (``self.ring``), filled in place: building a BipedState anew, with the setters'
+        checks of every name and value, cost ~25 us a period. A message is reused only
+        after the len(ring) - 1 states after it, by which time the batch that holds it
+        has gone out (a batch holds at most state_batch)."""
         state = self.session.state
         msg = self.ring[self.ring_next]
         self.ring_next = (self.ring_next + 1) % len(self.ring)
@@ -385,6 +403,27 @@ class BipedSim(Node):
             msg.effort = array("d", self.held[1].tobytes())
             set_time(msg.effort_stamp, self.held[0])
         return msg
+
+    def state_encoded(self) -> tuple[bytes | BipedState, int]:
+        """The session's current state as /biped_state sends it, and its stamp (ns):
+        the CDR bytes of ``self.wire`` with this state's numbers written in (the
+        message ``state_message`` builds, without converting a message object). The
+        first state, which holds no torques yet, goes out as that message."""
+        if self.held is None:
+            msg = self.state_message()
+            return msg, from_time(msg.header.stamp)
+        state = self.session.state
+        stamp = stamp_ns(state.t)
+        sec, nanosec, seq, stance, position, velocity, effort, held_sec, held_nanosec = (
+            self.wire_views)
+        sec[0], nanosec[0] = divmod(stamp, 1_000_000_000)
+        seq[0] = self.session.counters.states_published
+        stance[0] = state.stance
+        position[:] = state.q
+        velocity[:] = state.dq
+        effort[:] = self.held[1]
+        held_sec[0], held_nanosec[0] = divmod(self.held[0], 1_000_000_000)
+        return self.wire.bytes(), stamp
 
     def publish_views(self, msg: BipedState):
         """The state ``msg`` as standard messages for tools: /joint_states (motor joints
@@ -407,26 +446,27 @@ class BipedSim(Node):
         self.pub_twist.publish(twist)
         self.views_published += 1
 
-    def publish_state(self, resend: bool = False, msg: BipedState | None = None):
-        """Send the current state (``msg`` if it was built already), then what else a new
-        state brings (its standard views, /clock in lockstep, markers), off the
-        controller's path."""
+    def publish_state(self, resend: bool = False, prepared: tuple | None = None):
+        """Send the current state (``prepared``: (wire, stamp, message) made before), then
+        what else a new state brings (the message for the batch, its standard views,
+        /clock in lockstep, markers), off the controller's path."""
         if resend:
             self.session.counters.resends += 1
             self.last_send = time.monotonic()
-            self.pub_state.publish(self.state_msg)
+            self.pub_state.publish(self.state_wire)
             return
         began = time.perf_counter()
-        msg = self.state_message() if msg is None else msg
+        wire, stamp = self.state_encoded() if prepared is None else prepared[:2]
         began = self.spent.add("state_msg", began)
-        self.state_msg, self.awaiting = msg, from_time(msg.header.stamp)
-        self.pub_state.publish(msg)
+        self.state_wire, self.awaiting = wire, stamp
+        self.pub_state.publish(wire)
         self.sent_wall = self.last_send = time.monotonic()
         if not self.lockstep:
             self.sent_at[self.awaiting] = self.sent_wall
             if len(self.sent_at) > 16:
                 del self.sent_at[next(iter(self.sent_at))]
         began = self.spent.add("publish_state", began)
+        msg = self.state_message() if prepared is None else prepared[2]
         self.session.counters.states_published += 1
         self.batch.append(msg)
         if len(self.batch) >= self.values["state_batch"]:
@@ -547,7 +587,7 @@ class BipedSim(Node):
             self.publish_state()  # accounts its own parts
             began = time.perf_counter()
         else:
-            self.next_msg = self.state_message()
+            self.next_msg = (*self.state_encoded(), self.state_message())
             began = self.spent.add("state_msg", began)
         for ev in events:
             self.publish_event(GaitEvent.EVENT_HEELSTRIKE, ev.step - 1, stance, ev.time,
@@ -608,11 +648,18 @@ class BipedSim(Node):
         return self.publisher_kinds.get(gid, True)
 
     # ------------------------------------------------------------------ callbacks
-    def on_effort_command(self, msg: EffortCommand, info: dict):
+    def on_effort_command(self, data: bytes | EffortCommand, info: dict):
+        """A command (CDR bytes from the subscription, or an EffortCommand)."""
         if self.phase != "running":
             return
         began = time.perf_counter()
-        stamp = from_time(msg.header.stamp)
+        layout, msg = self.command_reader.read(data)
+        if layout is not None:
+            sec, nanosec = LayoutReader.stamp(layout, data)
+            stamp = sec * 1_000_000_000 + nanosec
+            names, efforts = layout.template.name, layout.read(data, "effort")
+        else:
+            stamp, names, efforts = from_time(msg.header.stamp), msg.name, msg.effort
         if stamp in self.answered:
             self.session.counters.duplicates += 1
             return
@@ -625,7 +672,7 @@ class BipedSim(Node):
                                       f"(waiting for {self.awaiting} ns)")
             if not self.lockstep and (stamp > self.awaiting or stamp <= self.held_stamp):
                 raise CommandRejected(f"stamp {stamp} ns is stale or unknown")
-            tau = check_command(msg.name, msg.effort)
+            tau = check_command(names, efforts)
         except CommandRejected as err:
             self.reject(str(err), info)
             return
@@ -660,8 +707,8 @@ class BipedSim(Node):
             tau = self.pending[1] if self.pending is not None else self.session.held
             self.step(tau, self.awaiting)
         self.pending = None
-        msg, self.next_msg = self.next_msg, None
-        self.publish_state(msg=msg)
+        prepared, self.next_msg = self.next_msg, None
+        self.publish_state(prepared=prepared)
         if self.session.finished:
             self.end()
 

@@ -63,14 +63,17 @@ from rclpy.executors import ExternalShutdownException, SingleThreadedExecutor
 from rclpy.impl.implementation_singleton import rclpy_implementation as _rclpy
 from rclpy.parameter import Parameter
 from rclpy.qos import DurabilityPolicy, HistoryPolicy, QoSProfile, ReliabilityPolicy
+from rclpy.serialization import deserialize_message
 from rclpy.signals import SignalHandlerOptions
 from rclpy.subscription import Subscription
 from rclpy.task import Future
+from uvg_ros_msgs.msg import BipedState
 
 from uvg_ros.errors import ParameterError, UvgError
 from uvg_ros.model.finite import all_finite
 from uvg_ros.model.names import coordinate_names
 from uvg_ros.ros import rosenv
+from uvg_ros.ros.fixed_layout import FixedLayout, LayoutError
 from uvg_ros.ros.node_params import (
     DEFAULT_EXECUTOR,
     NODES,
@@ -227,20 +230,82 @@ def from_time(stamp) -> int:
     return int(stamp.sec) * 1_000_000_000 + int(stamp.nanosec)
 
 
+#: The numeric fields of /biped_state that change from one state to the next (the
+#: simulator's FixedLayout and the controllers' readers of it).
+STATE_FIELDS = ("header.stamp.sec", "header.stamp.nanosec", "seq", "stance_leg", "position",
+                "velocity", "effort", "effort_stamp.sec", "effort_stamp.nanosec")
+#: The numeric fields of /effort_command that change from one command to the next.
+COMMAND_FIELDS = ("header.stamp.sec", "header.stamp.nanosec", "state_seq", "effort")
+#: Fixed layouts a reader of serialised messages keeps (one per message size): the
+#: simulator's first state (no torques yet) and every later one are two.
+READER_LAYOUTS = 4
+
+
+class LayoutReader:
+    """Serialised messages of ``msg_type`` (a raw subscription's bytes), read through a
+    ``FixedLayout`` (of ``fields``) of an earlier message of the same shape where one
+    matches, deserialised where none does: the first of each shape (which then gives
+    its layout, READER_LAYOUTS at most) and any message whose strings differ.
+    ``read(data)`` returns ``(layout, None)`` when a layout matches, else
+    ``(None, message)``; a message object passes through as ``(None, data)``.
+    ``stamp_ns(layout, data)``: the header stamp (ns) through the layout."""
+
+    def __init__(self, msg_type, fields):
+        self.msg_type, self.fields = msg_type, tuple(fields)
+        self._layouts: dict[int, FixedLayout | None] = {}  # by size; None: none possible
+
+    def read(self, data) -> tuple:
+        if not isinstance(data, bytes):
+            return None, data
+        layout = self._layouts.get(len(data))
+        if layout is not None and layout.matches(data):
+            return layout, None
+        msg = deserialize_message(data, self.msg_type)
+        if len(data) not in self._layouts and len(self._layouts) < READER_LAYOUTS:
+            try:
+                self._layouts[len(data)] = FixedLayout(msg, self.fields)
+            except LayoutError:  # e.g. a sequence too short for a field: stays slow
+                self._layouts[len(data)] = None
+        return None, msg
+
+    @staticmethod
+    def stamp(layout: FixedLayout, data: bytes) -> tuple[int, int]:
+        return (layout.unpack(data, "<i", "header.stamp.sec"),
+                layout.unpack(data, "<I", "header.stamp.nanosec"))
+
+
 class StateReader:
     """BipedState (``/biped_state``) -> library State, for the coordinates of ``model``.
     Every message is checked (array lengths, finite values, the stance leg), not only
     the first of a name list, so a short array, a NaN or a stance leg of 0 is a UvgError,
-    not a crash or a NaN torque."""
+    not a crash or a NaN torque.
+
+    ``fields(data)`` takes a BipedState or its CDR bytes (a raw subscription's, read
+    through a ``LayoutReader``) and returns (stamp (sec, nanosec), names, position,
+    velocity, stance_leg); ``state(fields)`` checks them and makes the State;
+    ``reader(msg)`` does both."""
 
     def __init__(self, model):
         self.names = list(coordinate_names(model.n))
         self._index: list | None = None  # None: the names in our order
         self._key: list | None = None
+        self._raw = LayoutReader(BipedState, STATE_FIELDS)
+
+    def fields(self, data) -> tuple:
+        layout, msg = self._raw.read(data)
+        if layout is not None:
+            return (LayoutReader.stamp(layout, data), layout.template.name,
+                    layout.read(data, "position"), layout.read(data, "velocity"),
+                    layout.unpack(data, "<B", "stance_leg"))
+        return ((msg.header.stamp.sec, msg.header.stamp.nanosec), msg.name, msg.position,
+                msg.velocity, msg.stance_leg)
 
     def __call__(self, msg) -> State:
-        key = msg.name
-        pos, vel = np.array(msg.position, float), np.array(msg.velocity, float)
+        return self.state(self.fields(msg))
+
+    def state(self, fields) -> State:
+        (sec, nanosec), key, pos, vel, stance = fields
+        pos, vel = np.array(pos, float), np.array(vel, float)
         if len(pos) != len(key) or len(vel) != len(key):
             raise UvgError(f"biped state has {len(key)} names but {len(pos)} positions and "
                            f"{len(vel)} velocities")
@@ -255,12 +320,12 @@ class StateReader:
             index = [key.index(n) for n in self.names]
             self._index = None if index == list(range(len(key))) else index
             self._key = list(key)
-        if msg.stance_leg not in (1, 2):
-            raise UvgError(f"stance_leg {msg.stance_leg} is not 1 or 2")
-        t = msg.header.stamp.sec + 1e-9 * msg.header.stamp.nanosec
+        if stance not in (1, 2):
+            raise UvgError(f"stance_leg {stance} is not 1 or 2")
+        t = sec + 1e-9 * nanosec
         if self._index is not None:
             pos, vel = pos[self._index], vel[self._index]
-        return State(t, pos, vel, int(msg.stance_leg))
+        return State(t, pos, vel, int(stance))
 
 
 # --------------------------------------------------------------------------- realtime

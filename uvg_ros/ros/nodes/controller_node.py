@@ -16,7 +16,6 @@ and, if it reports diagnostics, what one update reports (``diagnostics``).
 from __future__ import annotations
 
 import time
-from array import array
 
 import numpy as np
 from rclpy.node import Node
@@ -28,8 +27,9 @@ from uvg_ros.model.equations import BipedModel
 from uvg_ros.model.finite import all_finite
 from uvg_ros.model.names import MOTOR_NAMES
 from uvg_ros.ros import topics
+from uvg_ros.ros.fixed_layout import FixedLayout
 from uvg_ros.ros.nodes import common
-from uvg_ros.ros.nodes.common import EXIT_OK, StateReader, declare, qos
+from uvg_ros.ros.nodes.common import COMMAND_FIELDS, EXIT_OK, StateReader, declare, qos
 from uvg_ros.sim.controller import Controller, State
 
 #: The controller's /biped_state queue: the newest state only.
@@ -61,7 +61,10 @@ class ControllerNode(Node):
         self.last: tuple | None = None  # (stamp sec, nanosec), the reply sent for it
         # the one EffortCommand, refilled for each reply (``self.last`` keeps it for a
         # re-sent state, which is always the newest)
-        self.command = EffortCommand(name=list(MOTOR_NAMES), controller=self.LABEL)
+        self.command = FixedLayout(EffortCommand(name=list(MOTOR_NAMES),
+                                                 effort=[0.0] * len(MOTOR_NAMES),
+                                                 controller=self.LABEL), COMMAND_FIELDS)
+        self.command_views = [self.command.view(f) for f in COMMAND_FIELDS]
         self.pub_command = self.create_publisher(EffortCommand, topics.EFFORT_COMMAND.name,
                                                  qos(topics.EFFORT_COMMAND))
         self.pub_diag = self.create_publisher(ControllerDiagnostics, topics.DIAGNOSTICS.name,
@@ -84,7 +87,7 @@ class ControllerNode(Node):
         # answered states up to 260 periods old in a 1 kHz realtime run, whose torques
         # the simulator then held, and the biped fell. Lockstep has one state in flight.
         self.create_subscription(BipedState, topics.BIPED_STATE.name, self.on_state,
-                                 qos(topics.BIPED_STATE, depth=STATE_DEPTH))
+                                 qos(topics.BIPED_STATE, depth=STATE_DEPTH), raw=True)
 
     # ------------------------------------------------------------------ subclass hooks
     def build(self, values: dict) -> tuple[BipedModel, Controller]:
@@ -106,22 +109,24 @@ class ControllerNode(Node):
         return ""
 
     # ------------------------------------------------------------------ callbacks
-    def on_state(self, msg: BipedState):
-        stamp = (msg.header.stamp.sec, msg.header.stamp.nanosec)
+    def on_state(self, data: bytes | BipedState):
+        """A state (CDR bytes from the subscription, or a BipedState) -> its command."""
+        fields = self.read_state.fields(data)
+        stamp = fields[0]
         if self.last is not None and self.last[0] == stamp:
             self.pub_command.publish(self.last[1])  # a re-sent state: same answer
             return
         start = time.perf_counter()
         try:
-            tau = self.torques(self.read_state(msg))
+            tau = self.torques(self.read_state.state(fields))
         except UvgError as err:
             self.failures += 1
             self.get_logger().error(f"no command for this state: {err}",
                                     throttle_duration_sec=1.0)
-            self.publish_diagnostics(msg, self.diagnostics(err, time.perf_counter() - start))
+            self.publish_diagnostics(stamp, self.diagnostics(err, time.perf_counter() - start))
             return
-        self.reply(msg, tau)
-        self.publish_diagnostics(msg, self.diagnostics(None, time.perf_counter() - start))
+        self.reply(stamp, tau)
+        self.publish_diagnostics(stamp, self.diagnostics(None, time.perf_counter() - start))
 
     def torques(self, state: State) -> np.ndarray:
         """The controller's torques (4,) N m for ``state``, checked finite."""
@@ -130,17 +135,19 @@ class ControllerNode(Node):
             raise UvgError(f"{self.LABEL} returned {tau!r}")
         return tau
 
-    def reply(self, msg: BipedState, tau: np.ndarray):
-        """Send ``tau`` as the answer to the state ``msg``, and keep it for a re-send."""
-        reply = self.command  # reused: publishing serialises it at once
-        reply.state_seq = self.answered
-        reply.effort = array("d", tau.tobytes())  # bytes: no per-value check
-        reply.header.stamp = msg.header.stamp
+    def reply(self, stamp: tuple[int, int], tau: np.ndarray):
+        """Send ``tau`` as the answer to the state of ``stamp`` (sec, nanosec), and keep
+        it for a re-send."""
+        sec, nanosec, state_seq, effort = self.command_views
+        sec[0], nanosec[0] = stamp
+        state_seq[0] = self.answered
+        effort[:] = tau
+        reply = self.command.bytes()
         self.pub_command.publish(reply)
         self.answered += 1
-        self.last = ((msg.header.stamp.sec, msg.header.stamp.nanosec), reply)
+        self.last = (stamp, reply)
 
-    def publish_diagnostics(self, msg: BipedState, fields: dict | None):
+    def publish_diagnostics(self, stamp: tuple[int, int], fields: dict | None):
         if fields is None:
             return
         self.updates += 1
@@ -150,7 +157,7 @@ class ControllerNode(Node):
         diag = ControllerDiagnostics(controller=self.LABEL, **{
             "cost": 0.0, "tracking_error": 0.0, "fallback_count": 0,
             "update_count": self.updates, **fields})
-        diag.header.stamp = msg.header.stamp
+        diag.header.stamp.sec, diag.header.stamp.nanosec = stamp
         self.pub_diag.publish(diag)
 
     def close(self, reason: str, spin=None):
