@@ -20,6 +20,7 @@ from uvg_ros.ros.nodes.common import (
     STATE_FIELDS,
     LayoutReader,
     StateReader,
+    command_template,
 )
 
 N = 7  # the kneed biped with a torso
@@ -148,15 +149,16 @@ def test_a_reader_takes_the_fast_path_only_for_a_shape_it_has_seen():
 ])
 def test_bytes_and_message_objects_read_to_the_same_state_or_the_same_refusal(
         case, change, reason):
-    """The good state first (its shape learnt: the bad one of the same shape takes the
-    fast path), then the bad one as bytes and as an object: the same UvgError."""
+    """The reader knows the simulator's shape before any state (StateReader learns it
+    at construction), so a bad state of that shape takes the fast path; as bytes and as
+    an object: the same UvgError."""
     from types import SimpleNamespace
 
     from uvg_ros.errors import UvgError
 
     read = StateReader(SimpleNamespace(n=N))
     good = state()
-    read(serialize_message(good))
+    assert read._raw.read(serialize_message(good))[0] is not None  # fast from the first
     fast = read(serialize_message(good))
     slow = read(good)
     assert (fast.t, fast.stance) == (slow.t, slow.stance) == (3.25, 2)
@@ -205,8 +207,11 @@ def test_the_simulators_wire_state_is_its_state_message(domain_id):
     try:
         sim = BipedSim()
         sim.phase = "running"
-        first, stamp = sim.state_encoded()  # no torques held yet: the message itself
-        assert isinstance(first, BipedState) and stamp == 0
+        first, stamp = sim.state_encoded()  # no torques held yet: the other layout
+        kept = sim.state_message()
+        assert stamp == 0 and len(kept.effort) == len(kept.effort_name) == 0
+        assert deserialize_message(first, BipedState) == deserialize_message(
+            serialize_message(kept), BipedState)
         stances = set()
         for k in range(3000):  # the compass gait's step takes ~0.7 s: 1 kHz periods
             sim.step(np.array([0.1, -0.2, 0.3, -0.4]) * 1e-3 * math.sin(k),
@@ -244,6 +249,11 @@ def test_the_simulator_refuses_a_bad_command_on_the_fast_path_too(domain_id):
                                           "-p", "slope_deg:=-3.0"])
     try:
         sim = BipedSim()
+        # the stack's controllers' command layouts are made before the loop: making one
+        # at the loop's first commands cost a 1 kHz realtime run 5 deadlines
+        learnt = {size for size, layout in sim.command_reader._layouts.items() if layout}
+        assert learnt == {len(serialize_message(command_template(label)))
+                          for label in ("uvg", "nmpc")}
         sim.get_logger = lambda: type("Quiet", (), {"warning": lambda *a, **k: None})()
         sim.phase = "running"
         sim.publish_state()
@@ -261,3 +271,20 @@ def test_the_simulator_refuses_a_bad_command_on_the_fast_path_too(domain_id):
         sim.destroy_node()
     finally:
         rclpy.try_shutdown()
+
+
+def test_a_state_reader_knows_both_of_the_simulators_shapes_before_any_state():
+    """The first state (no torques held) and every later one: both read the fast way
+    from the first message on. A layout made at a message instead cost a 1 kHz
+    realtime run an overrun and missed deadlines (a few ms each)."""
+    from types import SimpleNamespace
+
+    from uvg_ros.ros.nodes.common import state_template
+
+    read = StateReader(SimpleNamespace(n=N))
+    for held in (False, True):
+        msg = state_template(N, held)
+        msg.position, msg.stance_leg = list(np.arange(N, dtype=float)), 1
+        layout, _ = read._raw.read(serialize_message(msg))
+        assert layout is not None, held
+        assert read(serialize_message(msg)).q.tolist() == list(range(N))

@@ -83,7 +83,8 @@ def _resolve(msg, path: str):
 
 def _filled(dtype: np.dtype, count: int | None, pattern: bytes):
     """The value whose every byte is ``pattern``: a list of ``count`` or a scalar."""
-    values = np.frombuffer(pattern * (dtype.itemsize * (count or 1)), dtype).tolist()
+    values = np.frombuffer(pattern * (dtype.itemsize * (1 if count is None else count)),
+                           dtype).tolist()
     if count is None:
         return values[0]
     return array("d", values) if dtype.kind == "f" and dtype.itemsize == 8 else values
@@ -114,10 +115,11 @@ class FixedLayout:
             if len(images[0]) != self.size or len(images[1]) != self.size:
                 raise LayoutError(f"{path}: the message's size depends on the field")
             differ = np.flatnonzero(images[0] != images[1])
-            nbytes = dtype.itemsize * (count or 1)
+            nbytes = dtype.itemsize * (1 if count is None else count)
             if nbytes and (len(differ) != nbytes or differ[-1] - differ[0] != nbytes - 1):
                 raise LayoutError(f"{path}: its bytes are not one range of the message")
-            self.spans[path] = (int(differ[0]) if nbytes else 0, count or 1, dtype)
+            self.spans[path] = (int(differ[0]) if nbytes else 0,
+                                1 if count is None else count, dtype)
         self.buffer = bytearray(base)
         self._const = bytes(base)
         self._views = {path: np.frombuffer(self.buffer, dtype, count, offset)
@@ -173,6 +175,12 @@ class FixedLayout:
                 return False
         return True
 
+    def prepare_reading(self):
+        """Find what ``matches`` compares now (a few ms of deserialising), not at the
+        first message read."""
+        if self._fixed is None:
+            self._fixed = self._fixed_ranges()
+
     def view(self, path: str) -> np.ndarray:
         return self._views[path]
 
@@ -182,8 +190,7 @@ class FixedLayout:
     def matches(self, data: bytes) -> bool:
         if len(data) != self.size:
             return False
-        if self._fixed is None:
-            self._fixed = self._fixed_ranges()
+        self.prepare_reading()
         return all(data[a:b] == fixed for a, b, fixed in self._fixed)
 
     def read(self, data: bytes, path: str) -> np.ndarray:

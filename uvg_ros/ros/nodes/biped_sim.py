@@ -305,7 +305,7 @@ class BipedSim(Node):
         self.phase = "discovery"          # -> running -> ended
         self.started_wall = time.monotonic()
         self.awaiting: int | None = None  # stamp (ns) of the state waiting for its command
-        self.state_wire: bytes | BipedState | None = None  # the awaited state as sent
+        self.state_wire: bytes | None = None  # the awaited state as sent
         self.sent_wall = 0.0              # when the awaited state was first sent
         self.last_send = 0.0
         self.first_reply = False
@@ -341,12 +341,12 @@ class BipedSim(Node):
             msg.header.frame_id = topics.FIXED_FRAME
         self.ring_next = 0
         # /biped_state goes out as CDR bytes written in place (see state_encoded)
-        template = BipedState(name=self.names, position=[0.0] * self.model.n,
-                              velocity=[0.0] * self.model.n, effort_name=MOTOR_NAMES,
-                              effort=[0.0] * len(MOTOR_NAMES))
-        template.header.frame_id = topics.FIXED_FRAME
-        self.wire = FixedLayout(template, STATE_FIELDS)
+        self.wire = FixedLayout(common.state_template(self.model.n), STATE_FIELDS)
         self.wire_views = [self.wire.view(f) for f in STATE_FIELDS]
+        # the first state's (no torques held yet): its publish is the first of bytes,
+        # which costs ~2 ms once (at the first tick of a realtime run, before this)
+        self.first_wire = FixedLayout(common.state_template(self.model.n, held=False),
+                                      STATE_FIELDS)
         self.batches_published = 0
         # views of the state for standard tools, every views_period
         self.pub_joints = publisher(self, JointState, topics.JOINT_STATES)
@@ -359,6 +359,8 @@ class BipedSim(Node):
         self.pub_markers = publisher(self, MarkerArray, topics.MARKERS)
         # raw: commands arrive as CDR bytes, read through fixed layouts
         self.command_reader = LayoutReader(EffortCommand, COMMAND_FIELDS)
+        for label in CONTROLLERS:  # the stack's controllers' commands, before any comes
+            self.command_reader.learn(common.command_template(label))
         self.sub_command = self.create_subscription(
             EffortCommand, topics.EFFORT_COMMAND.name, self.on_effort_command,
             qos(topics.EFFORT_COMMAND), raw=True)
@@ -404,16 +406,22 @@ class BipedSim(Node):
             set_time(msg.effort_stamp, self.held[0])
         return msg
 
-    def state_encoded(self) -> tuple[bytes | BipedState, int]:
+    def state_encoded(self) -> tuple[bytes, int]:
         """The session's current state as /biped_state sends it, and its stamp (ns):
         the CDR bytes of ``self.wire`` with this state's numbers written in (the
-        message ``state_message`` builds, without converting a message object). The
-        first state, which holds no torques yet, goes out as that message."""
-        if self.held is None:
-            msg = self.state_message()
-            return msg, from_time(msg.header.stamp)
+        message ``state_message`` builds, without converting a message object); the
+        first state's, which holds no torques yet, of ``self.first_wire``."""
         state = self.session.state
         stamp = stamp_ns(state.t)
+        if self.held is None:
+            wire = self.first_wire
+            for path, value in (("header.stamp.sec", stamp // 1_000_000_000),
+                                ("header.stamp.nanosec", stamp % 1_000_000_000),
+                                ("seq", self.session.counters.states_published),
+                                ("stance_leg", state.stance), ("position", state.q),
+                                ("velocity", state.dq)):
+                wire.view(path)[:] = value
+            return wire.bytes(), stamp
         sec, nanosec, seq, stance, position, velocity, effort, held_sec, held_nanosec = (
             self.wire_views)
         sec[0], nanosec[0] = divmod(stamp, 1_000_000_000)

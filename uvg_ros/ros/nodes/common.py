@@ -63,15 +63,15 @@ from rclpy.executors import ExternalShutdownException, SingleThreadedExecutor
 from rclpy.impl.implementation_singleton import rclpy_implementation as _rclpy
 from rclpy.parameter import Parameter
 from rclpy.qos import DurabilityPolicy, HistoryPolicy, QoSProfile, ReliabilityPolicy
-from rclpy.serialization import deserialize_message
+from rclpy.serialization import deserialize_message, serialize_message
 from rclpy.signals import SignalHandlerOptions
 from rclpy.subscription import Subscription
 from rclpy.task import Future
-from uvg_ros_msgs.msg import BipedState
+from uvg_ros_msgs.msg import BipedState, EffortCommand
 
 from uvg_ros.errors import ParameterError, UvgError
 from uvg_ros.model.finite import all_finite
-from uvg_ros.model.names import coordinate_names
+from uvg_ros.model.names import MOTOR_NAMES, coordinate_names
 from uvg_ros.ros import rosenv
 from uvg_ros.ros.fixed_layout import FixedLayout, LayoutError
 from uvg_ros.ros.node_params import (
@@ -84,7 +84,7 @@ from uvg_ros.ros.node_params import (
 )
 from uvg_ros.ros.run_description import LAUNCHER_PID
 from uvg_ros.ros.teardown import end_process, exit_without_teardown, teardown_within
-from uvg_ros.ros.topics import Topic
+from uvg_ros.ros.topics import FIXED_FRAME, Topic
 from uvg_ros.sim.controller import State
 
 #: The node name the ROS graph gives an endpoint whose node's name it does not know (yet,
@@ -234,6 +234,23 @@ def from_time(stamp) -> int:
 #: simulator's FixedLayout and the controllers' readers of it).
 STATE_FIELDS = ("header.stamp.sec", "header.stamp.nanosec", "seq", "stance_leg", "position",
                 "velocity", "effort", "effort_stamp.sec", "effort_stamp.nanosec")
+def state_template(n: int, held: bool = True) -> BipedState:
+    """A /biped_state message as biped_sim sends it (names of ``n`` coordinates, the
+    fixed frame; with ``held``, the motor names and their torques; numbers 0): the
+    layouts its writer and its readers share. The first state holds no torques."""
+    motors = list(MOTOR_NAMES) if held else []
+    msg = BipedState(name=list(coordinate_names(n)), position=[0.0] * n,
+                     velocity=[0.0] * n, effort_name=motors, effort=[0.0] * len(motors))
+    msg.header.frame_id = FIXED_FRAME
+    return msg
+
+
+def command_template(label: str) -> EffortCommand:
+    """An /effort_command as the controller labelled ``label`` sends it."""
+    return EffortCommand(name=list(MOTOR_NAMES), effort=[0.0] * len(MOTOR_NAMES),
+                         controller=label)
+
+
 #: The numeric fields of /effort_command that change from one command to the next.
 COMMAND_FIELDS = ("header.stamp.sec", "header.stamp.nanosec", "state_seq", "effort")
 #: Fixed layouts a reader of serialised messages keeps (one per message size): the
@@ -248,7 +265,10 @@ class LayoutReader:
     its layout, READER_LAYOUTS at most) and any message whose strings differ.
     ``read(data)`` returns ``(layout, None)`` when a layout matches, else
     ``(None, message)``; a message object passes through as ``(None, data)``.
-    ``stamp_ns(layout, data)``: the header stamp (ns) through the layout."""
+    ``learn(msg)`` makes the layout of a message expected later now: making one takes
+    a few ms, which in a realtime run at 1 kHz cost 5 deadlines when the first
+    messages of the loop taught the layouts. ``stamp(layout, data)``: the header stamp
+    (sec, nanosec) through the layout."""
 
     def __init__(self, msg_type, fields):
         self.msg_type, self.fields = msg_type, tuple(fields)
@@ -261,12 +281,21 @@ class LayoutReader:
         if layout is not None and layout.matches(data):
             return layout, None
         msg = deserialize_message(data, self.msg_type)
-        if len(data) not in self._layouts and len(self._layouts) < READER_LAYOUTS:
-            try:
-                self._layouts[len(data)] = FixedLayout(msg, self.fields)
-            except LayoutError:  # e.g. a sequence too short for a field: stays slow
-                self._layouts[len(data)] = None
+        self._learn(msg, len(data))
         return None, msg
+
+    def learn(self, msg):
+        self._learn(msg, len(serialize_message(msg)))
+
+    def _learn(self, msg, size: int):
+        if size in self._layouts or len(self._layouts) >= READER_LAYOUTS:
+            return
+        try:
+            layout = FixedLayout(msg, self.fields)
+            layout.prepare_reading()
+        except LayoutError:  # e.g. a sequence too short for a field: stays slow
+            layout = None
+        self._layouts[size] = layout
 
     @staticmethod
     def stamp(layout: FixedLayout, data: bytes) -> tuple[int, int]:
@@ -290,6 +319,8 @@ class StateReader:
         self._index: list | None = None  # None: the names in our order
         self._key: list | None = None
         self._raw = LayoutReader(BipedState, STATE_FIELDS)
+        for held in (False, True):  # the simulator's two, before any state
+            self._raw.learn(state_template(model.n, held))
 
     def fields(self, data) -> tuple:
         layout, msg = self._raw.read(data)

@@ -61,9 +61,7 @@ class ControllerNode(Node):
         self.last: tuple | None = None  # (stamp sec, nanosec), the reply sent for it
         # the one EffortCommand, refilled for each reply (``self.last`` keeps it for a
         # re-sent state, which is always the newest)
-        self.command = FixedLayout(EffortCommand(name=list(MOTOR_NAMES),
-                                                 effort=[0.0] * len(MOTOR_NAMES),
-                                                 controller=self.LABEL), COMMAND_FIELDS)
+        self.command = FixedLayout(common.command_template(self.LABEL), COMMAND_FIELDS)
         self.command_views = [self.command.view(f) for f in COMMAND_FIELDS]
         self.pub_command = self.create_publisher(EffortCommand, topics.EFFORT_COMMAND.name,
                                                  qos(topics.EFFORT_COMMAND))
