@@ -343,8 +343,8 @@ class BipedSim(Node):
         # /biped_state goes out as CDR bytes written in place (see state_encoded)
         self.wire = FixedLayout(common.state_template(self.model.n), STATE_FIELDS)
         self.wire_views = [self.wire.view(f) for f in STATE_FIELDS]
-        # the first state's (no torques held yet): its publish is the first of bytes,
-        # which costs ~2 ms once (at the first tick of a realtime run, before this)
+        # the first state's (no torques held yet), so that the one-off ~2 ms of the
+        # first publish of bytes falls before the run, not on the first realtime tick
         self.first_wire = FixedLayout(common.state_template(self.model.n, held=False),
                                       STATE_FIELDS)
         self.batches_published = 0
@@ -384,9 +384,9 @@ class BipedSim(Node):
         """The session's current state as a BipedState (stamp: its simulated time), with
         the torques held since the state before (none before the first period).
 
-        The batch's copy of the state (and the first state's message): /biped_state
-        itself goes out as bytes (``state_encoded``), and this message is filled after
-        that, off the controller's path. It is the next of a ring of reused ones
+        The batch's copy of the state: /biped_state itself goes out as bytes
+        (``state_encoded``), and this message is filled after that, off the
+        controller's path. It is the next of a ring of reused ones
         (``self.ring``), filled in place: building a BipedState anew, with the setters'
         checks of every name and value, cost ~25 us a period. A message is reused only
         after the len(ring) - 1 states after it, by which time the batch that holds it

@@ -312,7 +312,7 @@ class StateReader:
     ``fields(data)`` takes a BipedState or its CDR bytes (a raw subscription's, read
     through a ``LayoutReader``) and returns (stamp (sec, nanosec), names, position,
     velocity, stance_leg); ``state(fields)`` checks them and makes the State;
-    ``reader(msg)`` does both."""
+    calling the reader on a message or its bytes does both."""
 
     def __init__(self, model):
         self.names = list(coordinate_names(model.n))
