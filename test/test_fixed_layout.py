@@ -288,3 +288,36 @@ def test_a_state_reader_knows_both_of_the_simulators_shapes_before_any_state():
         layout, _ = read._raw.read(serialize_message(msg))
         assert layout is not None, held
         assert read(serialize_message(msg)).q.tolist() == list(range(N))
+
+
+def test_layouts_are_found_whatever_the_serialiser_leaves_in_the_padding(monkeypatch):
+    """The padding of a serialised message holds whatever the serialiser's buffer held
+    before, so two serialisations of one message can differ there. Found in CI: a layout
+    located by comparing two serialisations failed ("header.stamp.nanosec: its bytes
+    are not one range") when the padding changed in between. Here every padding byte
+    is random in every serialisation; the layouts must still write the messages
+    rclpy would send."""
+    from uvg_ros.ros import fixed_layout
+
+    template = state()
+    reader = FixedLayout(template, STATE_FIELDS)
+    reader.prepare_reading()
+    numeric = {i for o, c, d in reader.spans.values() for i in range(o, o + c * d.itemsize)}
+    kept = {i for a, b, _ in reader._fixed for i in range(a, b)}
+    padding = [i for i in range(reader.size) if i not in numeric | kept]
+    rng = np.random.default_rng(7)
+    real = fixed_layout.serialize_message
+
+    def noisy(msg):
+        data = bytearray(real(msg))
+        if len(data) == reader.size:
+            for i in padding:
+                data[i] = int(rng.integers(256))
+        return bytes(data)
+
+    monkeypatch.setattr(fixed_layout, "serialize_message", noisy)
+    for seq in range(30):
+        layout = FixedLayout(template, STATE_FIELDS)
+        assert layout.spans == reader.spans
+        msg = state(seq=seq)
+        assert deserialize_message(written(layout, msg), BipedState) == msg

@@ -7,8 +7,9 @@ to the next: a state's names, frame and array lengths are those of the state bef
 
 A ``FixedLayout`` is the CDR bytes of one template message plus the byte range of each
 of its numeric fields. The ranges are found, not computed from CDR's alignment rules:
-the template is serialised once with each field's bytes all 0x55 and once all 0xAA,
-and the bytes that differ are the field's. A writer sets fields in a buffer and hands
+the template is serialised with each field's bytes all 0x55, then all 0xAA, then all
+0x33, and the field's bytes are the one range of its size that follows the pattern in
+all three. A writer sets fields in a buffer and hands
 ``bytes`` to ``Publisher.publish`` (rmw_publish_serialized_message). A reader (a raw
 subscription) checks that a message's bytes equal the template's outside the numeric
 fields and the alignment padding (same length: same array lengths; same strings)
@@ -32,6 +33,8 @@ from array import array
 import numpy as np
 from rclpy.serialization import deserialize_message, serialize_message
 
+#: The byte values a field is filled with, one serialisation each, to find its bytes.
+PATTERNS = (0x55, 0xAA, 0x33)
 #: CDR's little-endian numeric types by their ROS IDL names.
 _DTYPES = {"double": "<f8", "float": "<f4", "int8": "i1", "uint8": "u1", "int16": "<i2",
            "uint16": "<u2", "int32": "<i4", "uint32": "<u4", "int64": "<i8",
@@ -106,26 +109,39 @@ class FixedLayout:
         self.spans: dict[str, tuple[int, int, np.dtype]] = {}  # path: (offset, count, dtype)
         for path in fields:
             parent, attr, dtype, count = _resolve(self.template, path)
-            kept = getattr(parent, attr)
-            images = []
-            for pattern in (b"\x55", b"\xaa"):
-                setattr(parent, attr, _filled(dtype, count, pattern))
-                images.append(np.frombuffer(serialize_message(self.template), np.uint8))
-            setattr(parent, attr, kept)
-            if len(images[0]) != self.size or len(images[1]) != self.size:
-                raise LayoutError(f"{path}: the message's size depends on the field")
-            differ = np.flatnonzero(images[0] != images[1])
-            nbytes = dtype.itemsize * (1 if count is None else count)
-            if nbytes and (len(differ) != nbytes or differ[-1] - differ[0] != nbytes - 1):
-                raise LayoutError(f"{path}: its bytes are not one range of the message")
-            self.spans[path] = (int(differ[0]) if nbytes else 0,
-                                1 if count is None else count, dtype)
+            n = 1 if count is None else count
+            self.spans[path] = (self._locate(path, parent, attr, dtype, count), n, dtype)
         self.buffer = bytearray(base)
         self._const = bytes(base)
         self._views = {path: np.frombuffer(self.buffer, dtype, count, offset)
                        for path, (offset, count, dtype) in self.spans.items()}
         self._fixed: list | None = None  # for readers: made at the first ``matches``
         self._check()
+
+    def _locate(self, path, parent, attr, dtype, count) -> int:
+        """The offset of field ``attr`` of ``parent`` (part of the template): the one
+        range of its size whose bytes follow the pattern the field is filled with, in
+        each of three serialisations. (Comparing two serialisations is not enough: the
+        padding holds whatever the serialiser's buffer held, so it can differ too.)"""
+        nbytes = dtype.itemsize * (1 if count is None else count)
+        kept = getattr(parent, attr)
+        hits = np.ones(self.size, bool)
+        try:
+            for pattern in PATTERNS:
+                setattr(parent, attr, _filled(dtype, count, bytes([pattern])))
+                image = np.frombuffer(serialize_message(self.template), np.uint8)
+                if len(image) != self.size:
+                    raise LayoutError(f"{path}: the message's size depends on the field")
+                hits &= image == pattern
+        finally:
+            setattr(parent, attr, kept)
+        if nbytes == 0:
+            return 0
+        full = np.convolve(hits, np.ones(nbytes, int), "valid") == nbytes
+        starts = np.flatnonzero(full)
+        if len(starts) != 1:
+            raise LayoutError(f"{path}: its bytes are not one range of the message")
+        return int(starts[0])
 
     def _check(self):
         """Every field written with distinct values deserialises to exactly them."""
