@@ -8,8 +8,10 @@
 For each layout (``separate``: simulator and controller in a process each, as deployed;
 ``composed``: both on one executor in one process) and control rate:
 
-1. Bare ping-pong: a pinger publishes a uvg_ros_msgs/BipedState shaped like the
-   simulator's (the design's coordinates, a stance leg) on the realtime tick schedule the
+1. Bare ping-pong: a pinger publishes a uvg_ros_msgs/BipedState as the simulator sends
+   it (the CDR bytes of its fixed layout, ``nodes.common.state_template``; the echo
+   reads it and answers through raw subscriptions and layouts, as the controller does:
+   the floor gets the stack's message path) on the realtime tick schedule the
    simulator uses (``nodes.common.TickSchedule``, a steady-clock timer), an echo node
    answers each with an EffortCommand like the controller's; the same deadline rule
    as biped_sim (the reply to a ping must be in when the next tick runs), the same
@@ -59,6 +61,8 @@ from uvg_ros.ros import rosenv
 
 REPO = Path(__file__).resolve().parents[1]
 PING, PONG, BATCH = "/bench_ping", "/bench_pong", "/bench_batch"
+#: The echo's controller label (its replies' shape).
+ECHO_LABEL = "echo"
 #: Pings per batch of the passive readers' topic (config/uvg.yaml's state_batch default).
 READER_BATCH = 10
 
@@ -66,17 +70,26 @@ READER_BATCH = 10
 # --------------------------------------------------------------------------- ping-pong
 def _ping_node(context, period: float, ticks: int, names: list[str], lockstep: bool,
                readers: int = 0):
-    """The pinger: a node whose ``result()`` is the run's figures once ``done``. With
-    ``readers``, it also sends every ping once more in batches of READER_BATCH on BATCH
-    (as biped_sim sends /biped_state_batch) and waits for that many readers of them."""
+    """The pinger: a node whose ``result()`` is the run's figures once ``done``. Its pings
+    are the simulator's /biped_state as biped_sim sends them (CDR bytes of its fixed
+    layout), and it reads the pongs through raw subscriptions and layouts, as the stack
+    does. With ``readers``, it also sends every ping once more in batches of
+    READER_BATCH on BATCH (as biped_sim sends /biped_state_batch) and waits for that
+    many readers of them."""
     from rclpy.node import Node
     from uvg_ros_msgs.msg import BipedState, BipedStateBatch, EffortCommand
 
     from uvg_ros.ros import topics
+    from uvg_ros.ros.fixed_layout import FixedLayout
     from uvg_ros.ros.nodes.common import (
+        COMMAND_FIELDS,
+        STATE_FIELDS,
+        LayoutReader,
         Samples,
         TickSchedule,
+        command_template,
         qos,
+        state_template,
         steady_timer,
         take_queued,
     )
@@ -88,10 +101,11 @@ def _ping_node(context, period: float, ticks: int, names: list[str], lockstep: b
             self.pub_batch = self.create_publisher(BipedStateBatch, BATCH,
                                                    qos(topics.BIPED_STATE_BATCH))
             self.sub = self.create_subscription(EffortCommand, PONG, self.on_pong,
-                                                qos(topics.EFFORT_COMMAND))
-            n = len(names)
-            self.msg = BipedState(name=names, position=[0.1] * n, velocity=[0.2] * n,
-                                  stance_leg=1)
+                                                qos(topics.EFFORT_COMMAND), raw=True)
+            self.wire = FixedLayout(state_template(len(names)), STATE_FIELDS)
+            self.wire_sec = self.wire.view("header.stamp.sec")
+            self.pongs = LayoutReader(EffortCommand, COMMAND_FIELDS)
+            self.pongs.learn(command_template(ECHO_LABEL))
             self.batch: list = []
             self.schedule = TickSchedule(period)
             self.latency = Samples()
@@ -119,19 +133,19 @@ def _ping_node(context, period: float, ticks: int, names: list[str], lockstep: b
 
         def ping(self):
             self.seq += 1
-            if readers:  # a message per ping, as biped_sim builds one per state
-                n = len(names)
-                self.msg = BipedState(name=names, position=[0.1] * n, velocity=[0.2] * n,
-                                      stance_leg=1)
-            self.msg.header.stamp.sec = self.seq
+            self.wire_sec[0] = self.seq
             began = time.perf_counter()
-            self.pub.publish(self.msg)
+            self.pub.publish(self.wire.bytes())
             self.publish_time.add(time.perf_counter() - began)
             self.sent_at[self.seq] = time.monotonic()
             if len(self.sent_at) > 16:
                 del self.sent_at[next(iter(self.sent_at))]
-            if readers and self.started:
-                self.batch.append(self.msg)
+            if readers and self.started:  # a message per ping, as biped_sim fills one
+                n = len(names)
+                msg = BipedState(name=names, position=[0.1] * n, velocity=[0.2] * n,
+                                 stance_leg=1)
+                msg.header.stamp.sec = self.seq
+                self.batch.append(msg)
                 if len(self.batch) >= READER_BATCH:
                     self.pub_batch.publish(BipedStateBatch(states=self.batch))
                     self.batch = []
@@ -150,9 +164,10 @@ def _ping_node(context, period: float, ticks: int, names: list[str], lockstep: b
                 return
             self.ping()
 
-        def on_pong(self, msg):
+        def on_pong(self, data):
             now = time.monotonic()
-            seq = msg.header.stamp.sec
+            layout, msg = self.pongs.read(data)
+            seq = LayoutReader.stamp(layout, data)[0] if layout else msg.header.stamp.sec
             sent = self.sent_at.pop(seq, None)
             if sent is not None and self.started:  # a late pong too, as biped_sim times
                 self.latency.add(now - sent)       # a reply after the next state
@@ -188,24 +203,41 @@ def _ping_node(context, period: float, ticks: int, names: list[str], lockstep: b
     return Pinger()
 
 
-def _echo_node(context):
+def _echo_node(context, names: list[str]):
+    """The echo: answers each ping with an EffortCommand echoing its stamp, the
+    controller's message path (raw subscription and layouts, bytes out) without a law."""
     from rclpy.node import Node
     from uvg_ros_msgs.msg import BipedState, EffortCommand
 
-    from uvg_ros.model.names import MOTOR_NAMES
     from uvg_ros.ros import topics
-    from uvg_ros.ros.nodes.common import qos
+    from uvg_ros.ros.fixed_layout import FixedLayout
+    from uvg_ros.ros.nodes.common import (
+        COMMAND_FIELDS,
+        STATE_FIELDS,
+        LayoutReader,
+        command_template,
+        qos,
+        state_template,
+    )
 
     class Echo(Node):
         def __init__(self):
             super().__init__("bench_echo", context=context)
             self.pub = self.create_publisher(EffortCommand, PONG, qos(topics.EFFORT_COMMAND))
-            self.create_subscription(BipedState, PING, self.on_ping, qos(topics.BIPED_STATE))
+            self.pings = LayoutReader(BipedState, STATE_FIELDS)
+            self.pings.learn(state_template(len(names)))
+            self.reply = FixedLayout(command_template(ECHO_LABEL), COMMAND_FIELDS)
+            self.stamp = (self.reply.view("header.stamp.sec"),
+                          self.reply.view("header.stamp.nanosec"))
+            self.create_subscription(BipedState, PING, self.on_ping, qos(topics.BIPED_STATE),
+                                     raw=True)
 
-        def on_ping(self, msg):
-            reply = EffortCommand(name=list(MOTOR_NAMES), effort=[0.0] * 4, controller="echo")
-            reply.header.stamp = msg.header.stamp
-            self.pub.publish(reply)
+        def on_ping(self, data):
+            layout, msg = self.pings.read(data)
+            sec, nanosec = (LayoutReader.stamp(layout, data) if layout else
+                            (msg.header.stamp.sec, msg.header.stamp.nanosec))
+            self.stamp[0][0], self.stamp[1][0] = sec, nanosec
+            self.pub.publish(self.reply.bytes())
 
     return Echo()
 
@@ -255,7 +287,7 @@ def role_main(args) -> int:
         nodes.append(_ping_node(None, args.period, args.ticks, args.names.split(","),
                                 args.lockstep, args.readers))
     if args.role in ("echo", "both"):
-        nodes.append(_echo_node(None))
+        nodes.append(_echo_node(None, args.names.split(",")))
     if args.role.startswith("listen-"):
         nodes.append(_listener_node(None, args.role.removeprefix("listen-")))
     if args.role in ("ping", "echo", "both"):  # the loop's processes, as the stack's
