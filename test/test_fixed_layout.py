@@ -149,14 +149,14 @@ def test_a_reader_takes_the_fast_path_only_for_a_shape_it_has_seen():
 ])
 def test_bytes_and_message_objects_read_to_the_same_state_or_the_same_refusal(
         case, change, reason):
-    """The reader knows the simulator's shape before any state (StateReader learns it
+    """A raw reader knows the simulator's shape before any state (StateReader learns it
     at construction), so a bad state of that shape takes the fast path; as bytes and as
     an object: the same UvgError."""
     from types import SimpleNamespace
 
     from uvg_ros.errors import UvgError
 
-    read = StateReader(SimpleNamespace(n=N))
+    read = StateReader(SimpleNamespace(n=N), raw=True)
     good = state()
     assert read._raw.read(serialize_message(good))[0] is not None  # fast from the first
     fast = read(serialize_message(good))
@@ -281,7 +281,8 @@ def test_a_state_reader_knows_both_of_the_simulators_shapes_before_any_state():
 
     from uvg_ros.ros.nodes.common import state_template
 
-    read = StateReader(SimpleNamespace(n=N))
+    assert StateReader(SimpleNamespace(n=N))._raw._layouts == {}  # not raw: none made
+    read = StateReader(SimpleNamespace(n=N), raw=True)
     for held in (False, True):
         msg = state_template(N, held)
         msg.position, msg.stance_leg = list(np.arange(N, dtype=float)), 1

@@ -28,7 +28,6 @@ import copy
 import os
 import struct
 import sys
-from array import array
 
 import numpy as np
 from rclpy.serialization import deserialize_message, serialize_message
@@ -88,9 +87,7 @@ def _filled(dtype: np.dtype, count: int | None, pattern: bytes):
     """The value whose every byte is ``pattern``: a list of ``count`` or a scalar."""
     values = np.frombuffer(pattern * (dtype.itemsize * (1 if count is None else count)),
                            dtype).tolist()
-    if count is None:
-        return values[0]
-    return array("d", values) if dtype.kind == "f" and dtype.itemsize == 8 else values
+    return values[0] if count is None else values
 
 
 class FixedLayout:
@@ -115,7 +112,7 @@ class FixedLayout:
         self._const = bytes(base)
         self._views = {path: np.frombuffer(self.buffer, dtype, count, offset)
                        for path, (offset, count, dtype) in self.spans.items()}
-        self._fixed: list | None = None  # for readers: made at the first ``matches``
+        self._fixed: list | None = None  # for readers: ``prepare_reading`` makes it
         self._check()
 
     def _locate(self, path, parent, attr, dtype, count) -> int:
@@ -206,7 +203,8 @@ class FixedLayout:
     def matches(self, data: bytes) -> bool:
         if len(data) != self.size:
             return False
-        self.prepare_reading()
+        if self._fixed is None:
+            self.prepare_reading()
         return all(data[a:b] == fixed for a, b, fixed in self._fixed)
 
     def read(self, data: bytes, path: str) -> np.ndarray:

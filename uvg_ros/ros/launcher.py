@@ -337,11 +337,10 @@ class Launch:
                     self._end_walk()
                 self._check_graph(listener, final=True)
                 sim_code = self.stop("biped_sim")["biped_sim"]
-                self.priorities = {n: fifo_priority(proc.pid) for n, proc in self.procs.items()
-                                   if n != "biped_sim" and proc.poll() is None}
-                self.slices = {n: scheduler_slice_us(proc.pid)
-                               for n, proc in self.procs.items()
-                               if n != "biped_sim" and proc.poll() is None}
+                alive = {n: proc.pid for n, proc in self.procs.items()
+                         if n != "biped_sim" and proc.poll() is None}
+                self.priorities = {n: fifo_priority(pid) for n, pid in alive.items()}
+                self.slices = {n: scheduler_slice_us(pid) for n, pid in alive.items()}
                 listener.spin_until(self._final_status, 2.0)
                 if self._expect_report() and not self.stop_signal:
                     listener.spin_until(self._report_complete, 3.0)

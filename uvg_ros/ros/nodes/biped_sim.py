@@ -341,12 +341,12 @@ class BipedSim(Node):
             msg.header.frame_id = topics.FIXED_FRAME
         self.ring_next = 0
         # /biped_state goes out as CDR bytes written in place (see state_encoded)
-        self.wire = FixedLayout(common.state_template(self.model.n), STATE_FIELDS)
-        self.wire_views = [self.wire.view(f) for f in STATE_FIELDS]
-        # the first state's (no torques held yet), so that the one-off ~2 ms of the
-        # first publish of bytes falls before the run, not on the first realtime tick
-        self.first_wire = FixedLayout(common.state_template(self.model.n, held=False),
-                                      STATE_FIELDS)
+        # and the first state's (no torques held yet) too, so that the one-off ~2 ms of
+        # the first publish of bytes falls before the run, not on the first realtime tick
+        self.wires = {held: FixedLayout(common.state_template(self.model.n, held),
+                                        STATE_FIELDS) for held in (False, True)}
+        self.wire_views = {held: [wire.view(f) for f in STATE_FIELDS]
+                           for held, wire in self.wires.items()}
         self.batches_published = 0
         # views of the state for standard tools, every views_period
         self.pub_joints = publisher(self, JointState, topics.JOINT_STATES)
@@ -408,30 +408,23 @@ class BipedSim(Node):
 
     def state_encoded(self) -> tuple[bytes, int]:
         """The session's current state as /biped_state sends it, and its stamp (ns):
-        the CDR bytes of ``self.wire`` with this state's numbers written in (the
-        message ``state_message`` builds, without converting a message object); the
-        first state's, which holds no torques yet, of ``self.first_wire``."""
+        the CDR bytes of ``self.wires`` (by whether torques are held: the first state
+        holds none) with this state's numbers written in, the message ``state_message``
+        builds without converting a message object."""
         state = self.session.state
         stamp = stamp_ns(state.t)
-        if self.held is None:
-            wire = self.first_wire
-            for path, value in (("header.stamp.sec", stamp // 1_000_000_000),
-                                ("header.stamp.nanosec", stamp % 1_000_000_000),
-                                ("seq", self.session.counters.states_published),
-                                ("stance_leg", state.stance), ("position", state.q),
-                                ("velocity", state.dq)):
-                wire.view(path)[:] = value
-            return wire.bytes(), stamp
+        held = self.held is not None
         sec, nanosec, seq, stance, position, velocity, effort, held_sec, held_nanosec = (
-            self.wire_views)
+            self.wire_views[held])
         sec[0], nanosec[0] = divmod(stamp, 1_000_000_000)
         seq[0] = self.session.counters.states_published
         stance[0] = state.stance
         position[:] = state.q
         velocity[:] = state.dq
-        effort[:] = self.held[1]
-        held_sec[0], held_nanosec[0] = divmod(self.held[0], 1_000_000_000)
-        return self.wire.bytes(), stamp
+        if held:
+            effort[:] = self.held[1]
+            held_sec[0], held_nanosec[0] = divmod(self.held[0], 1_000_000_000)
+        return self.wires[held].bytes(), stamp
 
     def publish_views(self, msg: BipedState):
         """The state ``msg`` as standard messages for tools: /joint_states (motor joints

@@ -234,6 +234,8 @@ def from_time(stamp) -> int:
 #: simulator's FixedLayout and the controllers' readers of it).
 STATE_FIELDS = ("header.stamp.sec", "header.stamp.nanosec", "seq", "stance_leg", "position",
                 "velocity", "effort", "effort_stamp.sec", "effort_stamp.nanosec")
+
+
 def state_template(n: int, held: bool = True) -> BipedState:
     """A /biped_state message as biped_sim sends it (names of ``n`` coordinates, the
     fixed frame; with ``held``, the motor names and their torques; numbers 0): the
@@ -312,14 +314,16 @@ class StateReader:
     ``fields(data)`` takes a BipedState or its CDR bytes (a raw subscription's, read
     through a ``LayoutReader``) and returns (stamp (sec, nanosec), names, position,
     velocity, stance_leg); ``state(fields)`` checks them and makes the State;
-    calling the reader on a message or its bytes does both."""
+    calling the reader on a message or its bytes does both. ``raw``: a reader of a raw
+    subscription, which makes the layouts of the simulator's two state shapes (without
+    and with held torques) before any state comes."""
 
-    def __init__(self, model):
+    def __init__(self, model, raw: bool = False):
         self.names = list(coordinate_names(model.n))
         self._index: list | None = None  # None: the names in our order
         self._key: list | None = None
         self._raw = LayoutReader(BipedState, STATE_FIELDS)
-        for held in (False, True):  # the simulator's two, before any state
+        for held in (False, True) if raw else ():
             self._raw.learn(state_template(model.n, held))
 
     def fields(self, data) -> tuple:
@@ -677,9 +681,10 @@ def run(node_class, node_name: str, args=None) -> int:
                 if hasattr(node, "applied_priority"):
                     node.applied_priority = priority
         else:  # the normal scheduler: short slices for the loop's nodes
-            slices = [n.sched_slice_us for n in nodes if getattr(n, "sched_slice_us", 0)]
-            if slices and apply_sched_slice(min(slices), main.get_logger().warning):
-                main.get_logger().info(f"scheduler slice {min(slices)} us for this process")
+            slice_us = min((n.sched_slice_us for n in nodes
+                            if getattr(n, "sched_slice_us", 0)), default=0)
+            if apply_sched_slice(slice_us, main.get_logger().warning):
+                main.get_logger().info(f"scheduler slice {slice_us} us for this process")
         executor = make_executor(getattr(main, "values", {}).get("executor", DEFAULT_EXECUTOR))
         for node in nodes:
             if not isinstance(executor, SingleThreadedExecutor):

@@ -49,7 +49,7 @@ class ControllerNode(Node):
         super().__init__(self.NAME)
         self.values = declare(self, self.PARAMS)
         self.model, self.controller = self.build(self.values)
-        self.read_state = StateReader(self.model)
+        self.read_state = StateReader(self.model, raw=True)
         self.diagnostics_every = self.values.get("diagnostics_every", 0)
         self.realtime_priority = self.values.get("realtime_priority", 0)  # for common.run
         self.sched_slice_us = self.values.get("sched_slice_us", 0)  # for common.run
@@ -59,8 +59,8 @@ class ControllerNode(Node):
         self.answered = 0    # distinct states answered
         self.failures = 0    # states left without a command
         self.last: tuple | None = None  # (stamp sec, nanosec), the reply sent for it
-        # the one EffortCommand, refilled for each reply (``self.last`` keeps it for a
-        # re-sent state, which is always the newest)
+        # the replies' fixed layout, refilled for each (``self.last`` keeps the bytes for
+        # a re-sent state, which is always the newest)
         self.command = FixedLayout(common.command_template(self.LABEL), COMMAND_FIELDS)
         self.command_views = [self.command.view(f) for f in COMMAND_FIELDS]
         self.pub_command = self.create_publisher(EffortCommand, topics.EFFORT_COMMAND.name,
