@@ -125,3 +125,20 @@ def test_live_port_out_of_range_is_one_line(tmp_path):
                           env=rosenv.ros_environment(), capture_output=True, text=True,
                           timeout=BOUND, stdin=subprocess.DEVNULL)
     assert done.returncode == 2 and "--live" in done.stderr and "Traceback" not in done.stderr
+
+
+def test_the_live_view_forwards_what_is_queued_before_it_stops():
+    """The run's final /sim_status comes right before the stop: close() takes and
+    forwards what waits, then stops the server (a CI run whose client came late saw no
+    status at all)."""
+    from types import SimpleNamespace
+
+    from uvg_ros.ros.nodes.live_view import LiveView
+
+    calls = []
+    view = SimpleNamespace(on_tick=lambda: calls.append("forward"),
+                           server=SimpleNamespace(stop=lambda: calls.append("stop")),
+                           taps=SimpleNamespace(destroy_node=lambda: calls.append("taps")),
+                           forwarded={}, get_logger=lambda: SimpleNamespace(info=print))
+    LiveView.close(view, "SIGINT")
+    assert calls == ["forward", "stop", "taps"]

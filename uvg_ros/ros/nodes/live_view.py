@@ -74,6 +74,10 @@ class LiveView(Node):
                 self.forwarded[topic] += 1
 
     def close(self, reason: str, spin=None):
+        # What came since the last tick goes out first: the run's final /sim_status
+        # comes right before the stop, and a run shorter than a status period (the
+        # periodic ones are 0.5 s apart) otherwise showed a client none at all.
+        self.on_tick()
         self.server.stop()
         self.taps.destroy_node()
         self.get_logger().info(f"live view stopped ({reason}); forwarded "
