@@ -156,9 +156,11 @@ def test_a_damaged_foot_fit_in_the_cache_is_fitted_again(tmp_path, monkeypatch, 
     monkeypatch.setenv("UVG_ROS_CACHE", str(tmp_path))
     fresh = fit_points(ARC_POINTS, order=2)
     (path,) = (tmp_path / "foot_fits").glob("*.json")
-    path.write_text(record)
+    key = json.loads(path.read_text())["key"]
+    path.write_text(json.dumps({"key": key, "value": json.loads(record)})
+                    if record.startswith("{") else record)
     assert fit_points(ARC_POINTS, order=2) == fresh
-    assert json.loads(path.read_text())["a0"] == fresh.a0  # and the record mended
+    assert json.loads(path.read_text())["value"]["a0"] == fresh.a0  # and the record mended
 
 
 def test_point_set_arc_rolls_like_the_analytic_arc():

@@ -20,8 +20,6 @@ reports the stable range. Slopes are in rad here (``a < 0`` is downhill, see
 
 from __future__ import annotations
 
-import hashlib
-import json
 import math
 import os
 from dataclasses import dataclass, field, replace
@@ -31,7 +29,7 @@ import numpy as np
 
 from uvg_ros import progress
 from uvg_ros.gait.poincare import Gait, GaitNotFound, find_gait, settle
-from uvg_ros.model.cache import cache_dir, store_json_entry
+from uvg_ros.model.cache import CacheTable, cache_dir, cache_key
 from uvg_ros.model.equations import BipedModel
 from uvg_ros.model.params import BipedParams, KneeParams, to_dict
 
@@ -233,9 +231,7 @@ def find_passive_gait(model: BipedModel, slope: float, guess=None,
 
 
 def _seed_key(model: BipedModel, slope: float) -> str:
-    text = json.dumps({"params": to_dict(model.params), "slope": round(slope, 12)},
-                      sort_keys=True)
-    return hashlib.sha256(text.encode()).hexdigest()[:24]
+    return cache_key("gait_seeds", to_dict(model.params), round(slope, 12))
 
 
 def seed_file() -> Path:
@@ -247,15 +243,17 @@ def seed_file() -> Path:
 def _seed_cache_get(model, slope):
     """A fixed point found earlier for this design and slope (only a seed for Newton,
     never a result: the gait is always recomputed from it)."""
-    try:
-        seeds = json.loads(seed_file().read_text())
-        return np.array(seeds[_seed_key(model, slope)], dtype=float)
-    except (OSError, ValueError, KeyError, TypeError):
-        return None
+    return CacheTable(seed_file()).get(_seed_key(model, slope),
+                                       lambda z: _section_state(model, z))
+
+
+def _section_state(model: BipedModel, values) -> np.ndarray | None:
+    z = np.array(values, dtype=float)
+    return z if z.shape == (2 * model.n_angles,) and np.all(np.isfinite(z)) else None
 
 
 def _seed_cache_put(model, slope, z):
-    store_json_entry(seed_file(), _seed_key(model, slope), [float(v) for v in z])
+    CacheTable(seed_file()).put(_seed_key(model, slope), [float(v) for v in z])
 
 
 def _search(model, slope, attempts, seeds=True):

@@ -20,7 +20,6 @@ so that the smooth contour passes through (or near) every point.
 
 from __future__ import annotations
 
-import hashlib
 import math
 from dataclasses import dataclass
 from pathlib import Path
@@ -28,7 +27,7 @@ from pathlib import Path
 import numpy as np
 
 from uvg_ros.errors import ParameterError
-from uvg_ros.model.cache import cache_dir, read_json, scipy_version, write_json_atomic
+from uvg_ros.model.cache import cache_file, scipy_version
 
 
 @dataclass(frozen=True)
@@ -119,33 +118,24 @@ def fit_points(points: np.ndarray, order: int = 2) -> Foot:
     of the five processes of ``uvg-ros run``, which start together on two cores.
     """
     points = np.asarray(points, dtype=float)
-    path = cache_dir() / "foot_fits" / f"{_fit_key(points, order)}.json"
-    foot = _foot_from_record(read_json(path), order)
-    if foot is None:
-        foot = _fit_points(points, order)
-        write_json_atomic(path, {"a0": foot.a0, "a": list(foot.a), "b": list(foot.b),
-                                 "beta_range": list(foot.beta_range),
-                                 "fit_error": foot.fit_error})
-    return foot
+    entry = cache_file("foot_fits", order, list(points.shape), np.__version__,
+                       scipy_version(), Path(__file__).read_bytes(),
+                       np.ascontiguousarray(points, dtype="<f8").tobytes())
+    return entry.get_or_make(lambda: _fit_points(points, order),
+                             lambda record: _foot_from_record(record, order), _foot_record)
 
 
-def _fit_key(points: np.ndarray, order: int) -> str:
-    digest = hashlib.sha256(f"foot fit order {order} shape {points.shape} numpy "
-                            f"{np.__version__} scipy {scipy_version()}".encode())
-    digest.update(Path(__file__).read_bytes())
-    digest.update(np.ascontiguousarray(points, dtype="<f8").tobytes())
-    return digest.hexdigest()[:24]
+def _foot_record(foot: Foot) -> dict:
+    return {"a0": foot.a0, "a": list(foot.a), "b": list(foot.b),
+            "beta_range": list(foot.beta_range), "fit_error": foot.fit_error}
 
 
 def _foot_from_record(record, order: int) -> Foot | None:
-    """The Foot a cache record holds, None if it is not one (missing, damaged, other
-    order)."""
-    try:
-        a, b = tuple(float(v) for v in record["a"]), tuple(float(v) for v in record["b"])
-        lo, hi = (float(v) for v in record["beta_range"])
-        foot = Foot(float(record["a0"]), a, b, (lo, hi), float(record["fit_error"]))
-    except (TypeError, KeyError, ValueError):
-        return None
+    """The Foot a cache record holds, None if it is not one (damaged, other order);
+    raises one of ``cache.MALFORMED`` for a record of the wrong shape."""
+    a, b = tuple(float(v) for v in record["a"]), tuple(float(v) for v in record["b"])
+    lo, hi = (float(v) for v in record["beta_range"])
+    foot = Foot(float(record["a0"]), a, b, (lo, hi), float(record["fit_error"]))
     if len(a) != len(b) or not 1 <= len(a) <= max(order, 1) or not np.all(
             np.isfinite([foot.a0, *a, *b, lo, hi, foot.fit_error])):
         return None
