@@ -4,6 +4,7 @@ recording on the requested grid."""
 
 from __future__ import annotations
 
+import ctypes
 import json
 import math
 import os
@@ -371,14 +372,60 @@ def test_the_library_name_hashes_the_driver_source(tmp_path, monkeypatch):
     assert "DOP_E5" in source and "uvg_advance" in source
 
 
+def test_the_library_name_hashes_the_driver_file(tmp_path, monkeypatch):
+    """An edit of hybrid_dop853.c names another library: a stale build is never loaded."""
+    from uvg_ros.model import codegen
+
+    monkeypatch.setenv("UVG_ROS_CACHE", str(tmp_path))
+    functions = compiled.flow_functions(compass_model())
+    source = compiled.driver_source()
+    assert source.endswith(compiled.resources.files("uvg_ros.sim").joinpath(
+        "hybrid_dop853.c").read_text())
+    name = codegen.library_name(functions, "hybrid", source, compiled.FLAGS)
+    assert codegen.library_name(functions, "hybrid", source, compiled.FLAGS) == name
+    edited = source.replace("SAFETY = 0.9", "SAFETY = 0.8")
+    assert edited != source
+    assert codegen.library_name(functions, "hybrid", edited, compiled.FLAGS) != name
+
+
+def test_the_driver_reports_the_layout_its_ctypes_mirror_has():
+    lib = compiled.library(compass_model())
+    assert lib is not None, "no compiled integrator here"
+    reported = compiled.driver_layout(lib.lib)
+    assert reported == compiled.expected_layout()
+    # every field of every mirrored struct is compared, not only the sizes
+    for name, struct in (("problem", compiled._Problem), ("run", compiled._Run)):
+        assert {f"{name}.{field}" for field, *_ in struct._fields_} <= set(reported)
+
+
+def test_a_ctypes_mirror_that_differs_from_the_driver_is_refused_at_load(monkeypatch):
+    """A field dropped from the mirror (the driver writes past it) and a constant that
+    differs are named in the error, before any call into C."""
+    model = compass_model()
+    assert compiled.library(model) is not None, "no compiled integrator here"
+
+    class ShortRun(ctypes.Structure):
+        _fields_ = compiled._Run._fields_[:-1]
+
+    monkeypatch.setattr(compiled, "_Run", ShortRun)
+    with pytest.raises(compiled.LayoutMismatch, match=r"run\.dq: C \d+, ctypes absent.*"
+                                                       r"sizeof\(run\): C \d+, ctypes \d+"):
+        compiled._Library(model)
+    monkeypatch.undo()
+    monkeypatch.setattr(compiled, "_NG_MAX", compiled._NG_MAX + 1)
+    with pytest.raises(compiled.LayoutMismatch, match=r"^[^;]*NG_MAX: C 8, ctypes 9$"):
+        compiled._Library(model)
+
+
 def test_the_tableau_is_scipys_whether_read_from_scipy_or_the_cache(tmp_path, monkeypatch):
     monkeypatch.setenv("UVG_ROS_CACHE", str(tmp_path))
     scipys = compiled._tableau_from_scipy()
     assert compiled.tableau_source() == scipys  # cold: read from SciPy and kept
-    (path,) = tmp_path.glob("dop853_tableau_scipy-*.json")
+    (path,) = (tmp_path / "dop853_tableau").glob("*.json")
     assert compiled.tableau_source() == scipys  # warm: the same text, so the same library
+    key = json.loads(path.read_text())["key"]
     for damaged in (scipys[:len(scipys) // 2], "/* another */\n" + scipys):
-        path.write_text(json.dumps({"source": damaged}))
+        path.write_text(json.dumps({"key": key, "value": damaged}))
         assert compiled.tableau_source() == scipys
 
 

@@ -13,7 +13,6 @@ from __future__ import annotations
 import contextlib
 import ctypes
 import fcntl
-import hashlib
 import os
 import shutil
 import subprocess
@@ -25,7 +24,7 @@ import casadi as ca
 import numpy as np
 
 from uvg_ros import progress
-from uvg_ros.model.cache import cache_dir
+from uvg_ros.model.cache import cache_dir, cache_key
 
 _warned = False
 
@@ -60,14 +59,7 @@ def compile_library(functions: dict, label: str, extra_source: str = "",
                   file=sys.stderr)
             _warned = True
         return None, {}
-    digest = hashlib.sha256(ca.CasadiMeta.version().encode())
-    for key in sorted(functions, key=str):
-        digest.update(str(key).encode())
-        digest.update(functions[key].serialize().encode())
-    if extra_source or flags != ("-O1",):  # (keeps the names of earlier caches)
-        digest.update(extra_source.encode())
-        digest.update(" ".join(flags).encode())
-    name = f"{label}_{digest.hexdigest()[:16]}"
+    name = library_name(functions, label, extra_source, flags)
     directory = cache_dir()
     library = directory / f"{name}.so"
     if not library.exists():
@@ -79,6 +71,16 @@ def compile_library(functions: dict, label: str, extra_source: str = "",
                 return None, {}
     lib = ctypes.CDLL(str(library))
     return lib, {key: CompiledFunction(lib, fn) for key, fn in functions.items()}
+
+
+def library_name(functions: dict, label: str, extra_source: str = "",
+                 flags: tuple[str, ...] = ("-O1",)) -> str:
+    """The cached library's name: ``label`` and a key (``cache.cache_key``) of the CasADi
+    version, every function's serialised form, the extra source and the flags."""
+    keyed = [[str(key), functions[key].serialize()] for key in sorted(functions, key=str)]
+    key = cache_key("codegen", ca.CasadiMeta.version(), keyed, extra_source, list(flags),
+                    length=16)
+    return f"{label}_{key}"
 
 
 @contextlib.contextmanager

@@ -24,6 +24,12 @@ is one translation unit with the generated functions, compiled -O2 (no -ffast-ma
 IEEE arithmetic as in NumPy); the cache name hashes the generated functions, the
 driver source, the tableau and the flags.
 
+The boundary checks itself: ctypes mirrors the driver's ``problem`` and ``run`` structs
+by hand, so the driver reports its struct sizes, every field's offset, its array bounds
+and outcome codes (``uvg_layout_*``), and loading compares them with the mirror
+(``check_layout``): a field changed on one side only is a ``LayoutMismatch`` naming it,
+not a call that reads memory at the wrong place.
+
 Guards are passed as (signal index, sign, limit) triples of ``events.Guard``, the
 signals built from ``events.stance_signals`` on CasADi symbols, so the C arithmetic is
 ``Guard.value``'s.
@@ -39,15 +45,17 @@ from importlib import resources
 import casadi as ca
 import numpy as np
 
-from uvg_ros.model.cache import cache_dir, read_json, scipy_version, write_json_atomic
+from uvg_ros.model.cache import cache_file, scipy_version
 from uvg_ros.model.codegen import CompiledFunction, compile_library
 from uvg_ros.model.equations import BipedModel
 from uvg_ros.model.names import HIP_X, KNEES, angle_index
 from uvg_ros.sim.events import Guard, Signals, stance_signals
 
-#: Outcomes of one call (the C enum).
+#: Outcomes of one call (the C enum; ``check_layout`` compares the codes).
+OUTCOMES = ("REACHED", "GUARD", "START_VIOLATION", "NONFINITE_RHS", "NONFINITE_STATE",
+            "NONFINITE_TORQUE", "STEP_TOO_SMALL")
 REACHED, GUARD, START_VIOLATION, NONFINITE_RHS, NONFINITE_STATE, NONFINITE_TORQUE, \
-    STEP_TOO_SMALL = range(7)
+    STEP_TOO_SMALL = range(len(OUTCOMES))
 
 SIGNALS = Signals._fields
 FLAGS = ("-O2",)
@@ -61,15 +69,16 @@ def tableau_source() -> str:
     """C definitions of SciPy's DOP853 coefficients (exact: shortest round-trip reprs),
     kept in the design cache per SciPy version: importing scipy.integrate to read them
     took ~0.6 s of every simulator's start (of biped_sim's ~1.9 s to its first state)."""
-    path = cache_dir() / f"dop853_tableau_scipy-{scipy_version()}.json"
-    record = read_json(path)
-    source = record.get("source") if isinstance(record, dict) else None
+    return cache_file("dop853_tableau", scipy_version()).get_or_make(
+        _tableau_from_scipy, _tableau_from_record, lambda source: source)
+
+
+def _tableau_from_record(source) -> str | None:
+    """The cached tableau if it is one whole (its header and its last closing brace)."""
     if isinstance(source, str) and source.startswith(TABLEAU_HEADER) \
             and source.endswith("};\n"):
         return source
-    source = _tableau_from_scipy()
-    write_json_atomic(path, {"source": source})
-    return source
+    return None
 
 
 def _tableau_from_scipy() -> str:
@@ -133,6 +142,54 @@ class _Run(ctypes.Structure):
                 ("rejected", ctypes.c_long), ("q", ctypes.c_void_p), ("dq", ctypes.c_void_p)]
 
 
+def sample_row(n: int) -> int:
+    """Length of a recorded sample of a model of ``n`` coordinates: t, q, dq, tau, lam
+    (the C driver's NSAMPLE)."""
+    return 1 + 2 * n + 4 + 2
+
+
+class LayoutMismatch(RuntimeError):
+    """The compiled driver's structs or constants are not what this module mirrors."""
+
+
+def expected_layout() -> dict[str, int]:
+    """The C driver's layout as the ctypes mirror above has it, in the driver's names
+    (``uvg_layout_*`` in ``hybrid_dop853.c``): sizes, field offsets, bounds, outcomes.
+    ``uvg_int`` is CasADi's casadi_int, the int64 work arrays of ``CompiledFunction``."""
+    layout = {"sizeof(uvg_int)": ctypes.sizeof(ctypes.c_int64)}
+    for name, struct in (("cfun", _CFun), ("problem", _Problem), ("run", _Run)):
+        layout[f"sizeof({name})"] = ctypes.sizeof(struct)
+        for field_name, *_ in struct._fields_:
+            layout[f"{name}.{field_name}"] = getattr(struct, field_name).offset
+    layout.update({"NZ_MAX": _NZ_MAX, "NQ_MAX": _NQ_MAX, "NSIG": len(SIGNALS),
+                   "NG_MAX": _NG_MAX, "NSAMPLE(0)": sample_row(0),
+                   "NSAMPLE(1)": sample_row(1)})
+    layout.update({name: code for code, name in enumerate(OUTCOMES)})
+    return layout
+
+
+def driver_layout(lib) -> dict[str, int]:
+    """The layout the compiled driver ``lib`` reports (its ``uvg_layout_*`` functions)."""
+    lib.uvg_layout_count.restype = ctypes.c_int
+    lib.uvg_layout_name.argtypes = lib.uvg_layout_value.argtypes = [ctypes.c_int]
+    lib.uvg_layout_name.restype = ctypes.c_char_p
+    lib.uvg_layout_value.restype = ctypes.c_long
+    return {lib.uvg_layout_name(i).decode(): int(lib.uvg_layout_value(i))
+            for i in range(lib.uvg_layout_count())}
+
+
+def check_layout(lib) -> None:
+    """Raise LayoutMismatch, naming every entry that differs, unless the driver's
+    layout is the one ``expected_layout`` mirrors."""
+    actual, expected = driver_layout(lib), expected_layout()
+    wrong = [f"{name}: C {actual.get(name, 'absent')}, ctypes {expected.get(name, 'absent')}"
+             for name in sorted(set(actual) | set(expected))
+             if actual.get(name) != expected.get(name)]
+    if wrong:
+        raise LayoutMismatch("uvg_ros.sim.compiled does not mirror hybrid_dop853.c "
+                             f"(update the ctypes structs or constants): {'; '.join(wrong)}")
+
+
 def _cfun(fn: CompiledFunction) -> _CFun:
     return _CFun(ctypes.cast(fn._call, ctypes.c_void_p).value, fn._iw.ctypes.data,
                  fn._w.ctypes.data)
@@ -167,6 +224,7 @@ class _Library:
         self.lib, self.functions = compile_library(flow_functions(model), "hybrid",
                                                    driver_source(), FLAGS)
         if self.lib is not None:
+            check_layout(self.lib)
             self.advance = self.lib.uvg_advance
             self.advance.argtypes = [ctypes.POINTER(_Problem), ctypes.POINTER(_Run)]
             self.advance.restype = ctypes.c_int
@@ -229,7 +287,7 @@ class StanceIntegrator:
         self._signal = np.zeros(_NG_MAX, dtype=np.intc)
         self._sign = np.zeros(_NG_MAX)
         self._limit = np.zeros(_NG_MAX)
-        self.row = 1 + 2 * n + 4 + 2
+        self.row = sample_row(n)
         self._samples = np.zeros((0, self.row))
         self._problems = {}
         for leg in (1, 2):

@@ -10,6 +10,7 @@
  * the CasADi calling convention with their own work arrays.
  */
 #include <math.h>
+#include <stddef.h>
 #include <string.h>
 
 typedef long long uvg_int;  /* CasADi's casadi_int */
@@ -535,3 +536,43 @@ int uvg_advance(const problem *p, run *r) {
     if (r->q != NULL) full_state(p, r, r->z, r->q, r->dq);
     return outcome;
 }
+
+/* The layout compiled.py mirrors in ctypes, as (name, value) pairs: the structs' sizes
+   and every field's offset, the array bounds and the outcome codes. compiled.py compares
+   them with its own at load, so a field added, removed, retyped or reordered on one side
+   only is an error naming it, not memory read at the wrong place. */
+typedef struct {
+    const char *name;
+    long value;
+} layout_entry;
+
+#define SIZE(type) {"sizeof(" #type ")", (long)sizeof(type)}
+#define AT(type, field) {#type "." #field, (long)offsetof(type, field)}
+#define CONSTANT(name) {#name, (long)(name)}
+
+static const layout_entry LAYOUT[] = {
+    SIZE(uvg_int), SIZE(cfun), SIZE(problem), SIZE(run),
+    AT(cfun, fn), AT(cfun, iw), AT(cfun, w),
+    AT(problem, rhs), AT(problem, flow), AT(problem, reconstruct), AT(problem, law),
+    AT(problem, actuation), AT(problem, nz), AT(problem, nq), AT(problem, hip_x),
+    AT(problem, slope), AT(problem, rtol), AT(problem, atol), AT(problem, max_step),
+    AT(problem, n_guards), AT(problem, n_checked), AT(problem, guard_signal),
+    AT(problem, guard_sign), AT(problem, guard_limit), AT(problem, n_kinks),
+    AT(problem, kink_angle), AT(problem, kink_rate), AT(problem, engage),
+    AT(problem, stiffness), AT(problem, damping),
+    AT(run, t), AT(run, t_end), AT(run, t_limit), AT(run, x0), AT(run, z), AT(run, tau),
+    AT(run, period), AT(run, t_update), AT(run, h_next), AT(run, record_dt),
+    AT(run, samples), AT(run, capacity), AT(run, count), AT(run, guard), AT(run, t_fail),
+    AT(run, signals), AT(run, evaluations), AT(run, steps), AT(run, rejected), AT(run, q),
+    AT(run, dq),
+    CONSTANT(NZ_MAX), CONSTANT(NQ_MAX), CONSTANT(NSIG), CONSTANT(NG_MAX),
+    {"NSAMPLE(0)", NSAMPLE(0)}, {"NSAMPLE(1)", NSAMPLE(1)},
+    CONSTANT(REACHED), CONSTANT(GUARD), CONSTANT(START_VIOLATION), CONSTANT(NONFINITE_RHS),
+    CONSTANT(NONFINITE_STATE), CONSTANT(NONFINITE_TORQUE), CONSTANT(STEP_TOO_SMALL),
+};
+
+int uvg_layout_count(void) { return (int)(sizeof(LAYOUT) / sizeof(LAYOUT[0])); }
+
+const char *uvg_layout_name(int i) { return LAYOUT[i].name; }
+
+long uvg_layout_value(int i) { return LAYOUT[i].value; }
