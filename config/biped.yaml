@@ -1,4 +1,4 @@
-# uvg_ros biped (issue 12): a planar kneed walker with a torso, found by `uvg-ros design`
+# uvg_ros biped: a planar kneed walker with a torso, found by `uvg-ros design`
 # (differential evolution, 2 local Dask workers, 28 min, 76 candidates; the search's 2nd
 # best: its best, with a* 0.06 deg from the range's upper end, scuffed after 3 UVG steps)
 # from the first design (config/biped_v1.yaml, kept for comparison) scaled by 0.6699:

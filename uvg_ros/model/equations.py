@@ -64,7 +64,7 @@ class BipedModel:
     #: rigid stop in the impact (``heelstrike``). 0.1 deg is the cap's own scale (a
     #: stance knee rests ~0.1 deg into it); a knee farther off is not touching it. The
     #: same rule serves the simulator and TOPT (``optim.problem.cst_impact_locks``).
-    #: Was 2.0: that locked knees that were still flexed and extending (issue 11).
+    #: A wider tolerance (2 deg) would lock knees that are still flexed and extending.
     LOCK_TOLERANCE_DEG = 0.1
 
     def __init__(self, params: BipedParams):
