@@ -1,7 +1,7 @@
-# Design space for `uvg-ros design` (uvg_ros/gait/design_search.py), toward issue 12's
-# targets: a stable passive range >= 0.6 deg wide containing -0.6 deg; at a* = -0.6 deg
-# a speed within 10 % of 0.30 m/s and a step period within 15 % of 0.67 s (the paper's
-# UVG gait); the UVG closed loop's |eigenvalues| <= 0.95; UVG torques within 5 N m.
+# Design space for `uvg-ros design` (uvg_ros/design/), toward the design goals: a stable
+# passive range >= 0.6 deg wide containing -0.6 deg; at a* = -0.6 deg a speed within
+# 10 % of 0.30 m/s and a step period within 15 % of 0.67 s (the paper's UVG gait); the
+# UVG closed loop's |eigenvalues| <= 0.95; UVG torques within 5 N m.
 # Start from config/biped.yaml scaled geometrically by 0.6699 (docs/design.md says how):
 #   nice -n 19 uvg-ros design --params SCALED_START.yaml --space config/design_space.yaml \
 #       -o NEW.yaml --workers 2 --time-limit 30

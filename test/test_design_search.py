@@ -1,4 +1,4 @@
-"""``uvg-ros design`` (``gait.design_search``): the space file, candidate designs from
+"""``uvg-ros design`` (``uvg_ros.design``): the space file, candidate designs from
 named parameters, the score's order, and a tiny search end to end (compass gait: 2
 parameters, one generation of 5 candidates) with its resume and a Dask LocalCluster of
 2 workers that gives the serial result."""
@@ -14,8 +14,10 @@ import yaml
 from physics_support import COMPASS_YAML, ROOT
 
 from uvg_ros.cli.main import main
+from uvg_ros.design.candidate import FootArc, apply, scaled, scaled_state, vector_of
+from uvg_ros.design.evaluation import BAD_PARAMS_SCORE, Objective, goal_misses, score
+from uvg_ros.design.space import Evaluation, Goals, load_space
 from uvg_ros.errors import UvgError
-from uvg_ros.gait import design_search as ds
 from uvg_ros.model import params as params_mod
 
 SPACE = ROOT / "test" / "data" / "design_space_compass.yaml"
@@ -35,34 +37,34 @@ def test_the_foot_arc_of_the_biped_rebuilds_its_points():
     axis (config/biped_v1.yaml): the fitted arc rebuilds its points to the file's 6
     decimals."""
     start = params_mod.load(BIPED_V1_YAML)
-    arc = ds.FootArc.of(start)
+    arc = FootArc.of(start)
     assert arc.radius == pytest.approx(0.25, abs=1e-6)
     assert arc.offset == pytest.approx(0.04, abs=1e-6)
-    same = ds.apply(start, ["foot.radius", "foot.offset"], [arc.radius, arc.offset])
+    same = apply(start, ["foot.radius", "foot.offset"], [arc.radius, arc.offset])
     np.testing.assert_allclose(same.foot.points, start.foot.points, atol=1e-6)
 
 
 def test_a_new_radius_and_a_shorter_tibia_move_the_foot_with_it():
     start = params_mod.load(BIPED_V1_YAML)
-    new = ds.apply(start, ["foot.radius", "tibia.length"], [0.15, 0.35])
+    new = apply(start, ["foot.radius", "tibia.length"], [0.15, 0.35])
     points = np.array(new.foot.points)
-    arc = ds.FootArc.of(start)  # offset 0.04, lowest point at the tibia's end (to 1e-7)
+    arc = FootArc.of(start)  # offset 0.04, lowest point at the tibia's end (to 1e-7)
     centre = np.array([arc.offset, -0.35 + arc.drop + 0.15])
     # the points are rounded to 1e-9 m
     np.testing.assert_allclose(np.linalg.norm(points - centre, axis=1), 0.15, atol=1e-8)
     assert points[:, 1].min() > -0.35 - 1e-6
     assert new.tibia.length == 0.35 and new.femur == start.femur
-    assert ds.vector_of(new, ["tibia.length", "foot.radius"]) == pytest.approx([0.35, 0.15])
+    assert vector_of(new, ["tibia.length", "foot.radius"]) == pytest.approx([0.35, 0.15])
 
 
 def test_a_value_the_parameter_file_refuses_is_a_parameter_error():
     start = params_mod.load(COMPASS_YAML)
     with pytest.raises(UvgError, match="hip_mass"):
-        ds.apply(start, ["hip_mass"], [-1.0])
-    result = ds.Objective(params_mod.to_dict(start), ("hip_mass",), ds.Goals(),
-                          ds.Evaluation(closed_loop=False)).evaluate([-1.0])
+        apply(start, ["hip_mass"], [-1.0])
+    result = Objective(params_mod.to_dict(start), ("hip_mass",), Goals(),
+                          Evaluation(closed_loop=False)).evaluate([-1.0])
     assert result["failure"].startswith("parameters:")
-    assert ds.score(result, ds.Goals()) == ds.BAD_PARAMS_SCORE
+    assert score(result, Goals()) == BAD_PARAMS_SCORE
 
 
 @pytest.mark.parametrize("edit, message", [
@@ -84,20 +86,20 @@ def test_a_bad_space_file_is_one_error_line(capsys, tmp_path, edit, message):
 
 
 def test_the_score_orders_failures_below_every_walking_design():
-    goals = ds.Goals(a_star_deg=-0.6, speed_mps=0.3, step_period_s=None,
+    goals = Goals(a_star_deg=-0.6, speed_mps=0.3, step_period_s=None,
                      closed_loop_eig_max=None, torque_max_nm=None)
     walking = {"failure": None, "speed_mps": 0.3, "passive_eig_max": 0.5,
                "range_deg": [-0.9, -0.3]}
     slow = {**walking, "speed_mps": 0.24}   # 20 % slow: one tolerance beyond the 10 %
     unstable = {**walking, "range_deg": None, "passive_eig_max": 1.3}
     no_gait = {"failure": "no passive gait at a*: ..."}
-    assert ds.score(walking, goals) == pytest.approx(-0.6)
-    assert ds.score(slow, goals) == pytest.approx(-0.6 + 1.0)
-    assert ds.score(walking, goals) < ds.score(slow, goals) < ds.score(unstable, goals) \
-        < ds.score(no_gait, goals)
+    assert score(walking, goals) == pytest.approx(-0.6)
+    assert score(slow, goals) == pytest.approx(-0.6 + 1.0)
+    assert score(walking, goals) < score(slow, goals) < score(unstable, goals) \
+        < score(no_gait, goals)
     # a range that misses a* costs 10 per degree it misses by
     aside = {**walking, "range_deg": [-0.5, -0.2]}
-    assert ds.score(aside, goals) == pytest.approx(-0.3 + 10 * 0.1)
+    assert score(aside, goals) == pytest.approx(-0.3 + 10 * 0.1)
 
 
 # ------------------------------------------------------------------ the tiny search
@@ -149,7 +151,7 @@ def test_a_tiny_search_writes_a_verified_design(serial, capsys):
     best = params_mod.load(output)  # a valid parameter file
     header = output.read_text().splitlines()[:5]
     assert any("Re-verified from scratch" in line for line in header)
-    scores = [ds.score(r["result"], ds.load_space(SPACE, best).goals) for r in rows]
+    scores = [score(r["result"], load_space(SPACE, best).goals) for r in rows]
     chosen = min(range(5), key=lambda i: scores[i])
     assert best.hip_mass == pytest.approx(rows[chosen]["x"][0], rel=1e-12)
     assert best.femur.mass == pytest.approx(rows[chosen]["x"][1], rel=1e-12)
@@ -219,13 +221,13 @@ def test_a_scaled_design_walks_the_same_gait_in_dimensionless_form(empty_seed_ca
     from uvg_ros.gait.poincare import find_gait
 
     start = params_mod.load(COMPASS_YAML)
-    small = ds.scaled(start, 0.5)
+    small = scaled(start, 0.5)
     assert small.femur.length == 0.25 and small.femur.mass == start.femur.mass
     a = find_gait(passive_model(start), COMPASS_SLOPE, COMPASS_GUESS)
     b = find_gait(passive_model(small), COMPASS_SLOPE,
-                  ds.scaled_state(COMPASS_GUESS, 4, 0.5))
+                  scaled_state(COMPASS_GUESS, 4, 0.5))
     # two Newton fixed points at 1e-9 of maps integrated at rtol 1e-11
-    np.testing.assert_allclose(b.z, ds.scaled_state(a.z, 4, 0.5), atol=1e-7)
+    np.testing.assert_allclose(b.z, scaled_state(a.z, 4, 0.5), atol=1e-7)
     assert b.step_period == pytest.approx(a.step_period * math.sqrt(0.5), rel=1e-7)
     assert b.speed == pytest.approx(a.speed * math.sqrt(0.5), rel=1e-7)
     np.testing.assert_allclose(np.sort(np.abs(b.eigenvalues)),
@@ -233,28 +235,28 @@ def test_a_scaled_design_walks_the_same_gait_in_dimensionless_form(empty_seed_ca
 
 
 def test_a_failed_walk_and_a_star_near_an_end_cost_tolerances():
-    goals = ds.Goals(a_star_deg=-0.6, speed_mps=None, step_period_s=None,
+    goals = Goals(a_star_deg=-0.6, speed_mps=None, step_period_s=None,
                      closed_loop_eig_max=None, torque_max_nm=None, a_star_margin_deg=0.1)
     walking = {"failure": None, "speed_mps": 0.3, "passive_eig_max": 0.5,
                "range_deg": [-1.5, -0.3], "walk_failure": None}
     near = {**walking, "range_deg": [-1.5, -0.55]}   # 0.05 deg short of the margin
     scuffs = {**walking, "walk_failure": "scuff", "walk_steps_completed": 3}
-    assert ds.goal_misses(walking, goals) == {"range": 0.0, "margin": 0.0}
-    assert ds.goal_misses(near, goals)["margin"] == pytest.approx(1.0)
-    assert ds.score(near, goals) == pytest.approx(-0.95 + 1.0)
-    assert ds.goal_misses(scuffs, goals)["walk"] == pytest.approx(2.5)
-    assert ds.score(scuffs, goals) > ds.score(walking, goals)
+    assert goal_misses(walking, goals) == {"range": 0.0, "margin": 0.0}
+    assert goal_misses(near, goals)["margin"] == pytest.approx(1.0)
+    assert score(near, goals) == pytest.approx(-0.95 + 1.0)
+    assert goal_misses(scuffs, goals)["walk"] == pytest.approx(2.5)
+    assert score(scuffs, goals) > score(walking, goals)
 
 
 def test_a_candidate_can_be_asked_to_walk(empty_seed_cache):
     """``walk_steps``: the UVG walk on level ground from the passive start; the compass
     gait at -3 deg (stable, no torso) walks its 3 steps."""
     start = params_mod.load(COMPASS_YAML)
-    goals = ds.Goals(a_star_deg=-3.0, speed_mps=None, step_period_s=None,
+    goals = Goals(a_star_deg=-3.0, speed_mps=None, step_period_s=None,
                      closed_loop_eig_max=None, torque_max_nm=None)
-    evaluation = ds.Evaluation(scan_from_deg=-3.0, scan_to_deg=-3.0, closed_loop=False,
+    evaluation = Evaluation(scan_from_deg=-3.0, scan_to_deg=-3.0, closed_loop=False,
                                walk_steps=3)
-    result = ds.Objective(params_mod.to_dict(start), ("hip_mass",), goals,
+    result = Objective(params_mod.to_dict(start), ("hip_mass",), goals,
                           evaluation).evaluate([10.0])
     assert result["walk_failure"] is None and result["walk_steps_completed"] == 3
-    assert "walk" not in ds.goal_misses(result, goals)
+    assert "walk" not in goal_misses(result, goals)

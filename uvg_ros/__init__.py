@@ -17,6 +17,8 @@ shared ``errors``, ``settings``, ``progress`` and ``parallel``)::
       |
     gait      Poincare map, passive gaits, torso design, level-ground walks
       |
+    design    design search: the space file, candidates, their evaluation and score,
+      |       the search driver (differential evolution, on Dask) and its resume
     benchmark Algorithm 1: UVG and TOPT+NMPC across speeds (points, sweep on Dask)
       |
     report    figures in the paper's style, the benchmark's figures and RESULTS.md

@@ -41,7 +41,9 @@ def add_arguments(parser):
 def run(args) -> int:
     from dataclasses import replace
 
-    from uvg_ros.gait import design_search as ds
+    from uvg_ros.design.candidate import apply
+    from uvg_ros.design.search import DaskMap, header, search, verify, write_design
+    from uvg_ros.design.space import load_space
 
     if args.workers is not None and args.workers < 1:
         raise UvgError(f"--workers must be >= 1 (got {args.workers})")
@@ -54,7 +56,7 @@ def run(args) -> int:
         raise UvgError(f"--time-limit must be a positive number of minutes "
                        f"(got {args.time_limit})")
     start = params_mod.load(args.params)
-    space = ds.load_space(args.space, start)
+    space = load_space(args.space, start)
     settings = replace(space.search, **{k: getattr(args, k) for k in ("maxiter", "popsize")
                                         if getattr(args, k) is not None})
     space = replace(space, search=settings)
@@ -64,33 +66,33 @@ def run(args) -> int:
     limit = None if args.time_limit is None else 60.0 * args.time_limit
     workers = 2 if args.workers is None and not args.scheduler else args.workers
     if workers == 1:
-        result = ds.search(args.params, space, output, resume=args.resume,
+        result = search(args.params, space, output, resume=args.resume,
                            time_limit_s=limit)
     else:
         with evaluation_client(workers, args.scheduler) as client:
-            result = ds.search(args.params, space, output, ds.DaskMap(client),
+            result = search(args.params, space, output, DaskMap(client),
                                resume=args.resume, time_limit_s=limit)
     if result.best_x is None:
         raise UvgError("the design search evaluated no candidate")
-    best = ds.apply(start, space.names, result.best_x)
+    best = apply(start, space.names, result.best_x)
     out = {"output": str(output), "evaluations": result.evaluations,
            "replayed_from_cache": result.replayed, "wall_s": result.wall_s,
            "stopped_by_time_limit": result.stopped, "best_parameters": result.named,
            "best_score": result.best_score, "best_search_result": result.best_result}
     if args.verify:
-        verified = ds.verify(best, space.goals, space.evaluation)
+        verified = verify(best, space.goals, space.evaluation)
         out["verified"] = verified
-        header = ds._header(args.params, space, {"score": result.best_score,
-                                                 "x": result.best_x,
-                                                 "result": result.best_result}, "final")
+        comment = header(args.params, space, {"score": result.best_score,
+                                              "x": result.best_x,
+                                              "result": result.best_result}, "final")
         window = verified.get("range_deg")
-        header += ("\nRe-verified from scratch (no seeds, scan ends to 0.01 deg): stable "
-                   + (f"{window[0]:.3f} .. {window[1]:.3f} deg" if window else "none")
-                   + f", speed {verified.get('speed_mps', math.nan):.4f} m/s, period "
-                   f"{verified.get('step_period_s', math.nan):.4f} s, closed-loop max|eig| "
-                   f"{verified.get('closed_loop_eig_max', math.nan):.4f}, goals "
-                   f"{'met' if verified['goals_met'] else 'not all met'}")
-        ds.write_design(output, best, header)
+        comment += ("\nRe-verified from scratch (no seeds, scan ends to 0.01 deg): stable "
+                    + (f"{window[0]:.3f} .. {window[1]:.3f} deg" if window else "none")
+                    + f", speed {verified.get('speed_mps', math.nan):.4f} m/s, period "
+                    f"{verified.get('step_period_s', math.nan):.4f} s, closed-loop max|eig| "
+                    f"{verified.get('closed_loop_eig_max', math.nan):.4f}, goals "
+                    f"{'met' if verified['goals_met'] else 'not all met'}")
+        write_design(output, best, comment)
     if args.json:
         print(json.dumps(plain(out), allow_nan=False))
         return 0
