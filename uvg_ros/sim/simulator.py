@@ -24,17 +24,17 @@ Two integrators give the same runs (``SimConfig.integrator``): ``"compiled"`` (t
 default) integrates each phase in generated C (``uvg_ros.sim.compiled``: SciPy's DOP853
 with guard location and recording inside one C call, a compiled controller law
 evaluated there too); ``"scipy"`` is the reference, SciPy's ``solve_ivp`` with the
-guards as Python events. The compiled path needs a C compiler and handles held
-torques and compiled laws; a controller evaluated continuously in Python (period 0, no
-compiled law), a ``method`` other than DOP853, or a machine without a compiler use the
-reference path.
+guards as Python events (``uvg_ros.sim.reference``). The compiled path needs a C
+compiler and handles held torques and compiled laws; a controller evaluated
+continuously in Python (period 0, no compiled law), a ``method`` other than DOP853, or
+a machine without a compiler use the reference path. What a run records (steps,
+failure, samples: ``uvg_ros.sim.trajectory``) is importable from here too.
 """
 
 from __future__ import annotations
 
 import math
-from dataclasses import dataclass, field
-from typing import NamedTuple
+from dataclasses import dataclass
 
 import numpy as np
 
@@ -54,8 +54,16 @@ from uvg_ros.sim.events import (
     Guard,
     Signals,
     stance_guards,
-    stance_signals,
     touchdown,
+)
+from uvg_ros.sim.reference import ReferencePhase
+from uvg_ros.sim.trajectory import (
+    Failure,
+    FinalState,
+    PhaseStop,
+    Recorder,
+    StepEvent,
+    Trajectory,
 )
 
 __all__ = ["FAILURES", "INTEGRATORS", "Failure", "FinalState", "SimConfig", "Simulator",
@@ -87,73 +95,6 @@ class SimConfig:
         if self.integrator not in INTEGRATORS:
             raise ValueError(f"SimConfig.integrator must be one of {INTEGRATORS} "
                              f"(got {self.integrator!r})")
-
-
-@dataclass
-class StepEvent:
-    """One completed step, recorded at its heelstrike."""
-
-    step: int
-    time: float            # s, heelstrike time
-    hip_x: float           # m
-    step_length: float     # m, this heelstrike's footprint - the previous one's
-    step_period: float     # s
-    energy_loss: float     # J, kinetic energy lost in the impact
-    new_stance: int
-
-
-@dataclass
-class Failure:
-    """How a run ended: ``kind`` (one of FAILURES), at heelstrike count ``step`` and time
-    ``time`` (s), with a one-line ``detail``."""
-
-    kind: str
-    step: int
-    time: float
-    detail: str
-
-
-class FinalState(NamedTuple):
-    """The state after the last event: time (s), q and dq (n,), stance leg, and X0, the
-    stance foot's ground reference (m)."""
-
-    t: float
-    q: np.ndarray
-    dq: np.ndarray
-    stance: int
-    x0: float
-
-
-@dataclass
-class Trajectory:
-    """Simulation record. Arrays are sampled in time: t (N,), q and dq (N, n), tau (N, 4)
-    motor torques, lam (N, 2) stance GRF, stance (N,) stance leg."""
-
-    t: np.ndarray
-    q: np.ndarray
-    dq: np.ndarray
-    tau: np.ndarray
-    lam: np.ndarray
-    stance: np.ndarray
-    steps: list = field(default_factory=list)
-    failure: Failure | None = None
-    final: FinalState | None = None
-
-    @property
-    def status(self) -> str:
-        return self.failure.kind if self.failure else "ok"
-
-    @property
-    def steps_completed(self) -> int:
-        return len(self.steps)
-
-
-class _Stop(Exception):
-    """A failure met inside a phase: its kind, detail and time (s)."""
-
-    def __init__(self, kind, detail, t):
-        super().__init__(detail)
-        self.kind, self.detail, self.t = kind, detail, t
 
 
 class Simulator:
@@ -196,7 +137,7 @@ class Simulator:
         self.strike_x = self._contact_x(q0, stance)
         self.steps: list[StepEvent] = []
         self.failure = None
-        self._rec = _Recorder(m)
+        self._rec = Recorder(m)
         self._state_key: tuple | None = None
         self._state: State | None = None
         self._below = False
@@ -253,7 +194,7 @@ class Simulator:
         while self.t < t_end - 1e-12 and (max_steps is None or len(done) < max_steps):
             try:
                 struck = self._integrate(t_end, source)
-            except _Stop as stop:
+            except PhaseStop as stop:
                 self.failure = Failure(stop.kind, len(self.steps), stop.t, stop.detail)
                 break
             if struck:
@@ -300,7 +241,7 @@ class Simulator:
             else:
                 try:
                     tau = self._checked_torques(self.state)
-                except _Stop as stop:
+                except PhaseStop as stop:
                     self.failure = Failure(stop.kind, len(self.steps), stop.t, stop.detail)
                     break
                 self.advance(ctrl.period, tau, max_steps=remaining)
@@ -327,9 +268,9 @@ class Simulator:
         try:
             tau = np.asarray(self.controller.torques(state), dtype=float)
         except ControllerError as err:
-            raise _Stop(NONFINITE, str(err), state.t) from None
+            raise PhaseStop(NONFINITE, str(err), state.t) from None
         if tau.shape != (4,) or not np.all(np.isfinite(tau)):
-            raise _Stop(NONFINITE, f"controller returned {tau!r} (need 4 finite torques)",
+            raise PhaseStop(NONFINITE, f"controller returned {tau!r} (need 4 finite torques)",
                         state.t)
         return tau
 
@@ -365,102 +306,59 @@ class Simulator:
     def _integrate(self, t_end, torques) -> bool:
         """Integrate the current stance phase to ``t_end`` or its first event.
 
-        ``torques`` is a held (4,) array or a function of State. Returns True when the
-        phase ends in a heelstrike (state left just before the impact); raises _Stop on
-        a failure.
+        ``torques`` is a held (4,) array, a ``_LawHold`` or a function of State. Returns
+        True when the phase ends in a heelstrike (state left just before the impact);
+        raises PhaseStop on a failure.
         """
         integrator = self.compiled_integrator()
         if integrator is not None and not callable(torques):
             return self._integrate_compiled(integrator, t_end, torques)
         if isinstance(torques, _LawHold):  # (only made when the C integrator exists)
             raise RuntimeError("a compiled law needs the compiled integrator")
-        m, cfg, a = self.model, self.config, self.slope
-        stance, x0 = self.stance, self.x0
-        fast = m.fast
-        rhs, grf = fast[("rhs", stance)], fast[("grf", stance)]
-        events_fn = fast[("events_z", stance)]
+        return self._integrate_reference(t_end, torques)
 
-        if callable(torques):
-            def tau_of(tt, zz):
-                q, dq = m.state_from_reduced(zz, stance, x0)
-                return torques(State(tt, q, dq, stance))
-
-            def u_of(tt, zz):
-                return m.actuation @ tau_of(tt, zz)
-        else:
-            held = m.actuation @ torques
-
-            def tau_of(tt, zz):
-                return torques
-
-            def u_of(tt, zz):
-                return held
-
-        def f(tt, zz):
-            out = rhs(zz, u_of(tt, zz), a)
-            if not np.all(np.isfinite(out)):
-                raise _Stop(NONFINITE, f"non-finite acceleration at t={tt:.4f} s", tt)
-            return out
-
-        def jacobian(tt, zz):
-            return np.asarray(m.rhs_jacobian[stance](zz, u_of(tt, zz), a))
-
-        # The solver asks every guard at the same (t, z) in turn: compute once per point.
-        last: dict[tuple, Signals] = {}
-
-        def signals(tt, zz) -> Signals:
-            key = (tt, zz.tobytes())
-            if key not in last:
-                events = np.asarray(events_fn(zz), float).ravel()
-                lam = np.asarray(grf(zz, u_of(tt, zz), a), float).ravel()
-                last.clear()
-                last[key] = stance_signals(events, zz, lam, stance)
-            return last[key]
-
+    def _integrate_reference(self, t_end, torques) -> bool:
+        """``_integrate`` on SciPy's solve_ivp (``reference.ReferencePhase``)."""
+        cfg = self.config
+        phase = ReferencePhase(self.model, self.slope, self.stance, self.x0, torques)
         watched = self._watched()
         # A guard only fires on a crossing, so a limit already passed at the start of
         # the phase (a bad initial state, or right after an impact) is caught here.
-        now = signals(self.t, self.z)
+        now = phase.signals(self.t, self.z)
         for guard in self.guards:
             if guard.value(now) < 0:
-                raise _Stop(guard.kind, guard.describe(now), self.t)
+                raise PhaseStop(guard.kind, guard.describe(now), self.t)
         t_limit = self.step_start + cfg.max_step_time
         stop_at = min(t_end, t_limit)
-        # Here, not at the top: scipy.integrate costs 0.65 s of every node's start-up and
-        # the compiled integrator (the default) never needs it.
-        from scipy.integrate import solve_ivp
-
-        extra = {"jac": jacobian} if cfg.method in ("LSODA", "Radau", "BDF") else {}
-        sol = solve_ivp(f, (self.t, stop_at), self.z, method=cfg.method, rtol=cfg.rtol,
-                        atol=cfg.atol, events=[_Watch(g, signals) for g in watched],
-                        dense_output=True, max_step=cfg.max_solver_step, **extra)
-        if sol.status == -1:
-            raise _Stop(NONFINITE, f"integrator failed: {sol.message}", self.t)
+        sol = phase.solve(self.t, stop_at, self.z, watched, cfg)
         hit = [i for i, te in enumerate(sol.t_events) if len(te)]
         t_stop = min(sol.t_events[i][0] for i in hit) if hit else stop_at
         if self.record:
-            self._rec.add_segment(sol, self.t, float(t_stop), stance, x0, tau_of, self,
-                                  self._record_dt())
+            self._rec.add_segment(sol, self.t, float(t_stop), self.stance, self.x0,
+                                  phase.tau_of, self, self._record_dt())
         if not hit:
             self.t, self.z = stop_at, sol.y[:, -1]
             if not np.all(np.isfinite(self.z)):
-                raise _Stop(NONFINITE, f"state became non-finite at t={self.t:.4f} s",
-                            self.t)
+                raise PhaseStop(NONFINITE, f"state became non-finite at t={self.t:.4f} s",
+                                self.t)
             if self.t >= t_limit - 1e-12:
-                raise _Stop(FALL, f"no heelstrike within {cfg.max_step_time:g} s of the "
-                            f"step's start (step {len(self.steps) + 1})", self.t)
+                raise self._no_heelstrike()
             return False
         i = min(hit, key=lambda j: sol.t_events[j][0])
         te, ze = float(sol.t_events[i][0]), sol.y_events[i][0]
         self.t, self.z = te, ze
-        return self._crossed(watched[i], signals(te, ze))
+        return self._crossed(watched[i], phase.signals(te, ze))
+
+    def _no_heelstrike(self) -> PhaseStop:
+        return PhaseStop(FALL, f"no heelstrike within {self.config.max_step_time:g} s of "
+                         f"the step's start (step {len(self.steps) + 1})", self.t)
 
     def _crossed(self, guard: Guard, crossed: Signals) -> bool:
         """What the crossing of ``guard`` at the current state means: True for a
-        heelstrike, False for a pass through the ground; raises _Stop on a failure."""
+        heelstrike, False for a pass through the ground; raises PhaseStop on a failure."""
         te = self.t
         if guard.kind is not None:
-            raise _Stop(guard.kind, guard.describe(crossed), te)
+            raise PhaseStop(guard.kind, guard.describe(crossed), te)
         m = self.model
         outcome, detail = touchdown(crossed, te - self.step_start, below=self._below,
                                     leg_length=m.params.leg_length,
@@ -470,7 +368,7 @@ class Simulator:
             return False
         if outcome == HEELSTRIKE:
             return True
-        raise _Stop(outcome, detail, te)
+        raise PhaseStop(outcome, detail, te)
 
     def _record_dt(self) -> float:
         """s between recorded samples: ``record_dt``, or the control period if shorter."""
@@ -505,23 +403,22 @@ class Simulator:
         code = out.code
         if code == compiled.REACHED:
             if self.t >= t_limit - 1e-12:
-                raise _Stop(FALL, f"no heelstrike within {cfg.max_step_time:g} s of the "
-                            f"step's start (step {len(self.steps) + 1})", self.t)
+                raise self._no_heelstrike()
             return False
         if code == compiled.GUARD:
             return self._crossed(watched[out.guard], out.signals)
         if code == compiled.START_VIOLATION:
             guard = watched[out.guard]
-            raise _Stop(guard.kind, guard.describe(out.signals), self.t)
+            raise PhaseStop(guard.kind, guard.describe(out.signals), self.t)
         if code == compiled.NONFINITE_RHS:
-            raise _Stop(NONFINITE, f"non-finite acceleration at t={out.t_fail:.4f} s",
+            raise PhaseStop(NONFINITE, f"non-finite acceleration at t={out.t_fail:.4f} s",
                         out.t_fail)
         if code == compiled.NONFINITE_STATE:
-            raise _Stop(NONFINITE, f"state became non-finite at t={self.t:.4f} s", self.t)
+            raise PhaseStop(NONFINITE, f"state became non-finite at t={self.t:.4f} s", self.t)
         if code == compiled.NONFINITE_TORQUE:
-            raise _Stop(NONFINITE, f"controller returned {tau!r} (need 4 finite torques)",
+            raise PhaseStop(NONFINITE, f"controller returned {tau!r} (need 4 finite torques)",
                         out.t_fail)
-        raise _Stop(NONFINITE, "integrator failed: Required step size is less than "
+        raise PhaseStop(NONFINITE, "integrator failed: Required step size is less than "
                     "spacing between numbers.", self.t)
 
 
@@ -533,66 +430,3 @@ class _LawHold:
     def __init__(self, law: dict, period: float, t_update: float):
         self.law, self.period, self.t_update = law, float(period), float(t_update)
         self.tau = np.zeros(4)
-
-
-class _Watch:
-    """A guard as a ``solve_ivp`` event: its value at (t, z), direction and terminal."""
-
-    __slots__ = ("guard", "signals", "direction", "terminal")
-
-    def __init__(self, guard: Guard, signals):
-        self.guard, self.signals = guard, signals
-        self.direction, self.terminal = guard.direction, guard.terminal
-
-    def __call__(self, t, z):
-        return self.guard.value(self.signals(t, z))
-
-
-class _Recorder:
-    """Collects samples in chunks: a regular grid of each integrated segment (the
-    reference path's samples, or the compiled path's buffer) and the event samples."""
-
-    def __init__(self, model: BipedModel):
-        self.model = model
-        self.chunks: list[tuple] = []  # (t (k,), q (k, n), dq, tau (k, 4), lam (k, 2), stance)
-
-    def add_segment(self, sol, t0, t1, stance, x0, torques, sim, dt):
-        """Samples [t0, t1) of one integrated segment every ``dt`` s (SciPy's dense
-        output ``sol``)."""
-        m = self.model
-        count = max(1, int(math.ceil((t1 - t0) / dt - 1e-9)))
-        times = np.linspace(t0, t1, count, endpoint=False)
-        q, dq, tau, lam = [], [], [], []
-        for tt in times:
-            z = sol.sol(tt)
-            qi, dqi = m.state_from_reduced(z, stance, x0)
-            taui = np.array(torques(tt, z), dtype=float)
-            q.append(qi)
-            dq.append(dqi)
-            tau.append(taui)
-            lm = np.asarray(m.grf[stance](z, m.actuation @ taui, sim.slope)).ravel()
-            lam.append(lm[:2])  # the rolling contact's [tangential, normal] (N)
-        self.chunks.append((times, np.array(q), np.array(dq), np.array(tau), np.array(lam),
-                            np.full(count, stance)))
-
-    def add_block(self, rows: np.ndarray, stance: int):
-        """Samples from the compiled path: rows [t, q (n), dq (n), tau (4), lam (2)]."""
-        n = self.model.n
-        rows = np.array(rows)
-        self.chunks.append((rows[:, 0], rows[:, 1:1 + n], rows[:, 1 + n:1 + 2 * n],
-                            rows[:, 1 + 2 * n:5 + 2 * n], rows[:, 5 + 2 * n:7 + 2 * n],
-                            np.full(len(rows), stance)))
-
-    def add_event_sample(self, t, q, dq, stance):
-        tau = self.chunks[-1][3][-1] if self.chunks else np.zeros(4)
-        self.chunks.append((np.array([t]), np.array([q]), np.array([dq]), np.array([tau]),
-                            np.full((1, 2), np.nan), np.array([stance])))
-
-    def finish(self) -> Trajectory:
-        n = self.model.n
-        if not self.chunks:
-            return Trajectory(np.zeros(0), np.zeros((0, n)), np.zeros((0, n)), np.zeros((0, 4)),
-                              np.zeros((0, 2)), np.zeros(0, int))
-        t, q, dq, tau, lam, stance = (np.concatenate(parts)
-                                     for parts in zip(*self.chunks, strict=True))
-        return Trajectory(t, q, dq, tau, lam, stance.astype(int))
