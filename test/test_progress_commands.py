@@ -11,7 +11,8 @@ from physics_support import COMPASS_SLOPE, compass_model
 
 from uvg_ros import progress
 from uvg_ros.cli.main import main
-from uvg_ros.gait.passive import find_passive_gait, scan
+from uvg_ros.gait.passive import find_passive_gait
+from uvg_ros.gait.slope_scan import scan
 from uvg_ros.gait.walk import walk
 
 

@@ -1,4 +1,4 @@
-"""The robust slope scan (``gait.passive.scan``) on the compass gait (cheap): a first
+"""The robust slope scan (``gait.slope_scan.scan``) on the compass gait (cheap): a first
 gait found anywhere in the window, continuation both ways that stays on its branch, and
 each end of the stable range located to the resolution and classified.
 
@@ -13,8 +13,8 @@ import numpy as np
 import pytest
 from physics_support import COMPASS_GUESS, compass_model
 
-from uvg_ros.gait import passive
-from uvg_ros.gait.passive import (
+from uvg_ros.gait import slope_scan
+from uvg_ros.gait.slope_scan import (
     PERIOD_DOUBLING,
     VANISHES,
     WINDOW_END,
@@ -55,7 +55,7 @@ def test_a_gait_is_found_where_the_first_slopes_tried_have_none(empty_seed_cache
     # towards level ground the compass gait's step shrinks until the walker fails
     assert upper.kind == VANISHES and upper.failure is not None
     assert -0.5 < math.degrees(upper.stable) < 0.0
-    assert abs(math.degrees(upper.beyond - upper.stable)) <= passive.EDGE_RESOLUTION_DEG
+    assert abs(math.degrees(upper.beyond - upper.stable)) <= slope_scan.EDGE_RESOLUTION_DEG
     # every uphill slope is reported, none silently dropped
     assert [round(math.degrees(p.slope)) for p in result.points] == list(range(6, -3, -1))
     assert all(p.gait is None and p.reason for p in result.points[:7])
@@ -71,7 +71,7 @@ def test_the_period_doubling_end_is_located_to_the_resolution(empty_seed_cache):
     assert upper.kind == WINDOW_END and math.degrees(upper.stable) == pytest.approx(-3.0)
     assert lower.kind == PERIOD_DOUBLING
     gap = math.degrees(lower.stable - lower.beyond)
-    assert 0 < gap <= passive.EDGE_RESOLUTION_DEG * (1 + 1e-9)
+    assert 0 < gap <= slope_scan.EDGE_RESOLUTION_DEG * (1 + 1e-9)
     by_slope = {p.slope: p for p in result.branch}
     inside, outside = by_slope[lower.stable].gait, by_slope[lower.beyond].gait
     assert inside.stable and not outside.stable

@@ -42,7 +42,8 @@ from uvg_ros import progress
 from uvg_ros.benchmark.points import params_data, topt_nmpc_point, uvg_point
 from uvg_ros.benchmark.settings import BenchmarkSettings
 from uvg_ros.errors import UvgError
-from uvg_ros.gait.passive import passive_model, scan
+from uvg_ros.gait.passive import passive_model
+from uvg_ros.gait.slope_scan import scan
 from uvg_ros.model.cache import write_json_atomic
 from uvg_ros.model.equations import BipedModel
 from uvg_ros.model.fingerprint import fingerprint_sha256

@@ -11,8 +11,9 @@ import numpy as np
 
 from uvg_ros.cli.arguments import add_params
 from uvg_ros.errors import UvgError
-from uvg_ros.gait.passive import EDGE_RESOLUTION_DEG, find_passive_gait, passive_model, scan
+from uvg_ros.gait.passive import find_passive_gait, passive_model
 from uvg_ros.gait.poincare import GaitNotFound
+from uvg_ros.gait.slope_scan import EDGE_RESOLUTION_DEG, scan
 from uvg_ros.io.jsonsafe import plain
 from uvg_ros.model import params as params_mod
 

@@ -4,7 +4,7 @@ minimises (``score``), and the picklable ``Objective`` that runs on a Dask worke
 Each candidate: the passive gait at a* (Newton from the start design's gait, else the
 heuristics), its speed, period and the UVG torques along it; the torso design and the
 UVG closed loop's eigenvalues on level ground (``gait.walk.uvg_limit_cycle``); the
-stable range around a* (``passive.scan``, stopping at the first unstable gait each way).
+stable range around a* (``slope_scan.scan``, stopping at the first unstable gait each way).
 ``score`` turns that into one number to minimise: minus the width (deg), plus one deg
 per tolerance by which each goal is missed (speed, period, closed-loop |eig|, torque),
 plus the range's distance from a*; a design without a stable gait at a* scores above
@@ -33,8 +33,9 @@ from uvg_ros.control.uvg import UvgLaw
 from uvg_ros.design.candidate import apply, scaled_state
 from uvg_ros.design.space import Evaluation, Goals
 from uvg_ros.errors import UvgError
-from uvg_ros.gait.passive import find_passive_gait, passive_model, scan
+from uvg_ros.gait.passive import find_passive_gait, passive_model
 from uvg_ros.gait.poincare import Gait, GaitNotFound, find_gait, passive_step
+from uvg_ros.gait.slope_scan import scan
 from uvg_ros.gait.torso import TorsoCannotBalance
 from uvg_ros.gait.walk import uvg_limit_cycle, uvg_setup, walk
 from uvg_ros.model import params as params_mod
