@@ -80,11 +80,29 @@ class BipedModel:
 
     # ------------------------------------------------------------------ derivation
     def _derive(self):
-        p, n = self.params, self.n
+        """Every symbolic function of the model: the Lagrangian's M, C, G and energies,
+        then for each stance leg its constrained dynamics, impacts and minimal-coordinate
+        forms, then the feet's lowest points."""
+        n = self.n
         q, dq = ca.SX.sym("q", n), ca.SX.sym("dq", n)
         u, a, x0 = ca.SX.sym("u", n), ca.SX.sym("a"), ca.SX.sym("X0")
         bodies, self._knee_sym, self._tibia_angle = self._bodies(q)
+        M, C, G = self._derive_lagrangian(bodies, q, dq, a)
 
+        self.s, self.J, self.Jdot_dq = {}, {}, {}
+        self.dynamics, self.impact, self.impact_locked, self.rhs = {}, {}, {}, {}
+        self.reconstruct, self.grf, self.events, self.events_z = {}, {}, {}, {}
+        self.rhs_jacobian = {}
+        theta, dtheta = ca.SX.sym("theta", self.n_angles), ca.SX.sym("dtheta", self.n_angles)
+        for leg in (1, 2):
+            self._derive_stance(leg, q, dq, u, a, x0, M, C, G)
+            self._derive_minimal(leg, q, theta, dtheta, u, a)
+        self._derive_feet(q)
+
+    def _derive_lagrangian(self, bodies, q, dq, a):
+        """M, C (Coriolis, gravity-free forces and the kneecaps) and G of the bodies;
+        sets the functions M, C, G and energy."""
+        p = self.params
         kinetic, potential = 0, 0
         g = p.gravity
         for mass, inertia, pos, angle in bodies:
@@ -112,64 +130,67 @@ class BipedModel:
         self.G = ca.Function("G", [q, a], [G], ["q", "a"], ["G"])
         self.energy = ca.Function("energy", [q, dq, a], [kinetic, potential, cap_energy],
                                   ["q", "dq", "a"], ["T", "V", "kneecap"])
+        return M, C, G
 
-        self.s, self.J, self.Jdot_dq = {}, {}, {}
-        self.dynamics, self.impact, self.impact_locked, self.rhs = {}, {}, {}, {}
-        self.reconstruct, self.grf, self.events, self.events_z = {}, {}, {}, {}
-        self.rhs_jacobian = {}
-        theta, dtheta = ca.SX.sym("theta", self.n_angles), ca.SX.sym("dtheta", self.n_angles)
-        for leg in (1, 2):
-            s_leg = self._stance_constraint(q, x0, leg)
-            J = ca.jacobian(s_leg, q).T
-            Jd = ca.jtimes(ca.mtimes(J.T, dq), q, dq)
-            nc = s_leg.shape[0]
-            kkt = ca.blockcat([[M, -J], [J.T, ca.SX.zeros(nc, nc)]])
-            sol = ca.solve(kkt, ca.vertcat(u - C - G, -Jd))
-            qdd, lam = sol[:n], sol[n:]
-            self.s[leg] = ca.Function(f"s{leg}", [q, x0], [s_leg])
-            self.J[leg] = ca.Function(f"J{leg}", [q], [J])
-            self.Jdot_dq[leg] = ca.Function(f"Jdot_dq{leg}", [q, dq], [Jd])
-            self.dynamics[leg] = ca.Function(f"dynamics{leg}", [q, dq, u, a], [qdd, lam],
-                                             ["q", "dq", "u", "a"], ["qdd", "lam"])
-            imp = ca.solve(kkt, ca.vertcat(ca.mtimes(M, dq), ca.SX.zeros(nc)))
-            self.impact[leg] = ca.Function(f"impact{leg}", [q, dq], [imp[:n], imp[n:]],
-                                           ["q", "dq_minus"], ["dq_plus", "impulse"])
-            if not self.rigid_knees:
-                # Both knees resting on their caps act as rigid stops (see heelstrike()).
-                locks = ca.SX.zeros(n, len(KNEES))
-                for col, k in enumerate(KNEES):
-                    locks[k, col] = 1
-                A = ca.horzcat(J, locks)
-                kkt_l = ca.blockcat([[M, -A], [A.T, ca.SX.zeros(nc + 2, nc + 2)]])
-                imp_l = ca.solve(kkt_l, ca.vertcat(ca.mtimes(M, dq), ca.SX.zeros(nc + 2)))
-                self.impact_locked[leg] = ca.Function(
-                    f"impact_locked{leg}", [q, dq], [imp_l[:n], imp_l[n:]],
-                    ["q", "dq_minus"], ["dq_plus", "impulse"])
+    def _derive_stance(self, leg, q, dq, u, a, x0, M, C, G):
+        """Stance on ``leg`` in full coordinates: the contact constraint, the KKT
+        dynamics, the impact and the impact with the knees locked on their caps."""
+        n = self.n
+        s_leg = self._stance_constraint(q, x0, leg)
+        J = ca.jacobian(s_leg, q).T
+        Jd = ca.jtimes(ca.mtimes(J.T, dq), q, dq)
+        nc = s_leg.shape[0]
+        kkt = ca.blockcat([[M, -J], [J.T, ca.SX.zeros(nc, nc)]])
+        sol = ca.solve(kkt, ca.vertcat(u - C - G, -Jd))
+        qdd, lam = sol[:n], sol[n:]
+        self.s[leg] = ca.Function(f"s{leg}", [q, x0], [s_leg])
+        self.J[leg] = ca.Function(f"J{leg}", [q], [J])
+        self.Jdot_dq[leg] = ca.Function(f"Jdot_dq{leg}", [q, dq], [Jd])
+        self.dynamics[leg] = ca.Function(f"dynamics{leg}", [q, dq, u, a], [qdd, lam],
+                                         ["q", "dq", "u", "a"], ["qdd", "lam"])
+        imp = ca.solve(kkt, ca.vertcat(ca.mtimes(M, dq), ca.SX.zeros(nc)))
+        self.impact[leg] = ca.Function(f"impact{leg}", [q, dq], [imp[:n], imp[n:]],
+                                       ["q", "dq_minus"], ["dq_plus", "impulse"])
+        if not self.rigid_knees:
+            # Both knees resting on their caps act as rigid stops (see heelstrike()).
+            locks = ca.SX.zeros(n, len(KNEES))
+            for col, k in enumerate(KNEES):
+                locks[k, col] = 1
+            A = ca.horzcat(J, locks)
+            kkt_l = ca.blockcat([[M, -A], [A.T, ca.SX.zeros(nc + 2, nc + 2)]])
+            imp_l = ca.solve(kkt_l, ca.vertcat(ca.mtimes(M, dq), ca.SX.zeros(nc + 2)))
+            self.impact_locked[leg] = ca.Function(
+                f"impact_locked{leg}", [q, dq], [imp_l[:n], imp_l[n:]],
+                ["q", "dq_minus"], ["dq_plus", "impulse"])
 
-            # Minimal coordinates: hip from the stance foot's closure (X0 = 0).
-            hip_xy = self._hip_from_stance(theta, leg)
-            dhip = ca.jtimes(hip_xy, theta, dtheta)
-            q_r, dq_r = ca.vertcat(hip_xy, theta), ca.vertcat(dhip, dtheta)
-            z = ca.vertcat(theta, dtheta)
-            # The projected form, not the KKT solve in minimal coordinates: the same
-            # dynamics (test_model and test_compiled_sim check them against
-            # ``dynamics``) in a third of the operations, and the one expression the
-            # simulator, the reference integrator, TOPT and NMPC all use.
-            dz_r, lam_r = self.rhs_projected[leg](z, u, a)
-            self.rhs[leg] = ca.Function(f"rhs{leg}", [z, u, a], [dz_r], ["z", "u", "a"],
-                                        ["dz"], {"cse": True})
-            self.grf[leg] = ca.Function(f"grf{leg}", [z, u, a], [lam_r], ["z", "u", "a"],
-                                        ["lam"], {"cse": True})
-            self.reconstruct[leg] = ca.Function(f"reconstruct{leg}", [z], [q_r, dq_r],
-                                                ["z"], ["q", "dq"])
-            self.events[leg] = ca.Function(f"events{leg}", [q], [self._event_values(q, leg)])
-            self.events_z[leg] = ca.Function(f"events_z{leg}", [z], [self.events[leg](q_r)],
-                                             ["z"], ["events"])
-            dz = self.rhs[leg](z, u, a)
-            self.rhs_jacobian[leg] = ca.Function(f"rhs_jacobian{leg}", [z, u, a],
-                                                 [ca.jacobian(dz, z)], ["z", "u", "a"], ["jac"])
-        # Lowest point of each leg's foot (x, y) and, keyed by the stance leg, the
-        # Jacobian of the swing foot's lowest point (its velocity at lift-off).
+    def _derive_minimal(self, leg, q, theta, dtheta, u, a):
+        """Stance on ``leg`` in minimal coordinates z = (theta, dtheta): the hip from the
+        stance foot's closure (X0 = 0), the right-hand side, contact force, guards."""
+        hip_xy = self._hip_from_stance(theta, leg)
+        dhip = ca.jtimes(hip_xy, theta, dtheta)
+        q_r, dq_r = ca.vertcat(hip_xy, theta), ca.vertcat(dhip, dtheta)
+        z = ca.vertcat(theta, dtheta)
+        # The projected form, not the KKT solve in minimal coordinates: the same
+        # dynamics (test_model and test_compiled_sim check them against
+        # ``dynamics``) in a third of the operations, and the one expression the
+        # simulator, the reference integrator, TOPT and NMPC all use.
+        dz_r, lam_r = self.rhs_projected[leg](z, u, a)
+        self.rhs[leg] = ca.Function(f"rhs{leg}", [z, u, a], [dz_r], ["z", "u", "a"],
+                                    ["dz"], {"cse": True})
+        self.grf[leg] = ca.Function(f"grf{leg}", [z, u, a], [lam_r], ["z", "u", "a"],
+                                    ["lam"], {"cse": True})
+        self.reconstruct[leg] = ca.Function(f"reconstruct{leg}", [z], [q_r, dq_r],
+                                            ["z"], ["q", "dq"])
+        self.events[leg] = ca.Function(f"events{leg}", [q], [self._event_values(q, leg)])
+        self.events_z[leg] = ca.Function(f"events_z{leg}", [z], [self.events[leg](q_r)],
+                                         ["z"], ["events"])
+        dz = self.rhs[leg](z, u, a)
+        self.rhs_jacobian[leg] = ca.Function(f"rhs_jacobian{leg}", [z, u, a],
+                                             [ca.jacobian(dz, z)], ["z", "u", "a"], ["jac"])
+
+    def _derive_feet(self, q):
+        """Lowest point of each leg's foot (x, y) and, keyed by the stance leg, the
+        Jacobian of the swing foot's lowest point (its velocity at lift-off)."""
         self.foot_point = {}
         self.swing_foot_jacobian = {}
         for leg in (1, 2):
