@@ -142,8 +142,9 @@ def _foot_from_record(record, order: int) -> Foot | None:
     return foot
 
 
-def _fit_points(points: np.ndarray, order: int) -> Foot:
-    key = "foot.points"
+def _ground_contour(points: np.ndarray, key: str) -> np.ndarray:
+    """The ground-facing contour of a foot's points (counter-clockwise, the hull edge
+    facing the knee dropped), after checking they can define a convex foot."""
     distinct = np.unique(np.round(points, 12), axis=0)
     if len(distinct) < 3:
         raise ParameterError(f"{key}: a foot needs at least 3 distinct points "
@@ -169,8 +170,14 @@ def _fit_points(points: np.ndarray, order: int) -> Foot:
         edge_normal_y.append(-edge[0] / np.linalg.norm(edge))  # outward normal of a CCW edge
     top = int(np.argmax(edge_normal_y))
     contour = [hull[(top + 1 + j) % n] for j in range(n)]  # CCW from the top edge's end
-    pts = points[contour]
+    return points[contour]
 
+
+def _fit_points(points: np.ndarray, order: int) -> Foot:
+    """The least-squares fit of ``fit_points`` (not cached)."""
+    key = "foot.points"
+    scale = float(np.ptp(points, axis=0).max())
+    pts = _ground_contour(points, key)
     # Initial guess: algebraic (Kasa) circle, normals from it.
     A = np.column_stack([2 * pts[:, 0], 2 * pts[:, 1], np.ones(len(pts))])
     rhs = (pts ** 2).sum(axis=1)
