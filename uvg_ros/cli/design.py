@@ -39,12 +39,35 @@ def add_arguments(parser):
 
 
 def run(args) -> int:
-    from dataclasses import replace
-
     from uvg_ros.design.candidate import apply
-    from uvg_ros.design.search import DaskMap, header, search, verify, write_design
-    from uvg_ros.design.space import load_space
+    from uvg_ros.design.search import verify, write_design
 
+    _check(args)
+    start = params_mod.load(args.params)
+    space = _space(args, start)
+    output = Path(args.output)
+    if output.resolve() == Path(args.params).resolve():
+        raise UvgError("-o must not be the start design's file")
+    result = _search(args, space, output)
+    if result.best_x is None:
+        raise UvgError("the design search evaluated no candidate")
+    best = apply(start, space.names, result.best_x)
+    out = {"output": str(output), "evaluations": result.evaluations,
+           "replayed_from_cache": result.replayed, "wall_s": result.wall_s,
+           "stopped_by_time_limit": result.stopped, "best_parameters": result.named,
+           "best_score": result.best_score, "best_search_result": result.best_result}
+    if args.verify:
+        out["verified"] = verify(best, space.goals, space.evaluation)
+        write_design(output, best, _final_header(args.params, space, result, out["verified"]))
+    if args.json:
+        print(json.dumps(plain(out), allow_nan=False))
+    else:
+        _print_summary(out, result, output)
+    return 0
+
+
+def _check(args):
+    """The options' values (one error line for the first bad one)."""
     if args.workers is not None and args.workers < 1:
         raise UvgError(f"--workers must be >= 1 (got {args.workers})")
     for name, least in (("maxiter", 0), ("popsize", 1)):
@@ -55,53 +78,56 @@ def run(args) -> int:
                                             and args.time_limit > 0):
         raise UvgError(f"--time-limit must be a positive number of minutes "
                        f"(got {args.time_limit})")
-    start = params_mod.load(args.params)
+
+
+def _space(args, start):
+    """The space file with the search settings the options override."""
+    from dataclasses import replace
+
+    from uvg_ros.design.space import load_space
+
     space = load_space(args.space, start)
     settings = replace(space.search, **{k: getattr(args, k) for k in ("maxiter", "popsize")
                                         if getattr(args, k) is not None})
-    space = replace(space, search=settings)
-    output = Path(args.output)
-    if output.resolve() == Path(args.params).resolve():
-        raise UvgError("-o must not be the start design's file")
+    return replace(space, search=settings)
+
+
+def _search(args, space, output):
+    """The search, in this process (``--workers 1``) or on Dask."""
+    from uvg_ros.design.search import DaskMap, search
+
     limit = None if args.time_limit is None else 60.0 * args.time_limit
     workers = 2 if args.workers is None and not args.scheduler else args.workers
     if workers == 1:
-        result = search(args.params, space, output, resume=args.resume,
-                           time_limit_s=limit)
-    else:
-        with evaluation_client(workers, args.scheduler) as client:
-            result = search(args.params, space, output, DaskMap(client),
-                               resume=args.resume, time_limit_s=limit)
-    if result.best_x is None:
-        raise UvgError("the design search evaluated no candidate")
-    best = apply(start, space.names, result.best_x)
-    out = {"output": str(output), "evaluations": result.evaluations,
-           "replayed_from_cache": result.replayed, "wall_s": result.wall_s,
-           "stopped_by_time_limit": result.stopped, "best_parameters": result.named,
-           "best_score": result.best_score, "best_search_result": result.best_result}
-    if args.verify:
-        verified = verify(best, space.goals, space.evaluation)
-        out["verified"] = verified
-        comment = header(args.params, space, {"score": result.best_score,
-                                              "x": result.best_x,
-                                              "result": result.best_result}, "final")
-        window = verified.get("range_deg")
-        comment += ("\nRe-verified from scratch (no seeds, scan ends to 0.01 deg): stable "
-                    + (f"{window[0]:.3f} .. {window[1]:.3f} deg" if window else "none")
-                    + f", speed {verified.get('speed_mps', math.nan):.4f} m/s, period "
-                    f"{verified.get('step_period_s', math.nan):.4f} s, closed-loop max|eig| "
-                    f"{verified.get('closed_loop_eig_max', math.nan):.4f}, goals "
-                    f"{'met' if verified['goals_met'] else 'not all met'}")
-        write_design(output, best, comment)
-    if args.json:
-        print(json.dumps(plain(out), allow_nan=False))
-        return 0
+        return search(args.params, space, output, resume=args.resume, time_limit_s=limit)
+    with evaluation_client(workers, args.scheduler) as client:
+        return search(args.params, space, output, DaskMap(client), resume=args.resume,
+                      time_limit_s=limit)
+
+
+def _final_header(start_path, space, result, verified) -> str:
+    """The written design's comment: the search's result and its re-verification."""
+    from uvg_ros.design.search import header
+
+    comment = header(start_path, space, {"score": result.best_score, "x": result.best_x,
+                                         "result": result.best_result}, "final")
+    window = verified.get("range_deg")
+    return comment + (
+        "\nRe-verified from scratch (no seeds, scan ends to 0.01 deg): stable "
+        + (f"{window[0]:.3f} .. {window[1]:.3f} deg" if window else "none")
+        + f", speed {verified.get('speed_mps', math.nan):.4f} m/s, period "
+        f"{verified.get('step_period_s', math.nan):.4f} s, closed-loop max|eig| "
+        f"{verified.get('closed_loop_eig_max', math.nan):.4f}, goals "
+        f"{'met' if verified['goals_met'] else 'not all met'}")
+
+
+def _print_summary(out, result, output):
     print(f"design search: {result.evaluations} candidates evaluated "
           f"({result.replayed} from the cache) in {result.wall_s:.0f} s"
           + (" (stopped by the time limit)" if result.stopped else ""))
     print("  best: " + ", ".join(f"{k} = {v:.5g}" for k, v in result.named.items()))
     print(f"  score {result.best_score:.4f}; written to {output}")
-    if args.verify:
+    if "verified" in out:
         v = out["verified"]
         window = v.get("range_deg")
         print("  re-verified: stable range "
@@ -111,5 +137,3 @@ def run(args) -> int:
               f"{v.get('closed_loop_eig_max', math.nan):.4f}; goals "
               + ("met" if v["goals_met"] else "missed: " + ", ".join(
                   k for k, m in v["goal_misses"].items() if m > 0)))
-    return 0
-

@@ -95,18 +95,11 @@ def measure(params: params_mod.BipedParams, goals: Goals, evaluation: Evaluation
     out: dict = {"failure": None}
     reference = passive_model(params)
     a_star = math.radians(goals.a_star_deg)
-    gait: Gait | None = None
-    if guess is not None:
-        try:
-            gait = find_gait(reference, a_star, np.asarray(guess, float))
-        except GaitNotFound:
-            gait = None
-    if gait is None:
-        try:
-            gait = find_passive_gait(reference, a_star, seeds=seeds)
-        except GaitNotFound as err:
-            out["failure"] = f"no passive gait at a*: {err}"
-            return out
+    try:
+        gait = _gait_at(reference, a_star, guess, seeds)
+    except GaitNotFound as err:
+        out["failure"] = f"no passive gait at a*: {err}"
+        return out
     eig = float(np.max(np.abs(gait.eigenvalues)))
     out.update(speed_mps=gait.speed, step_period_s=gait.step_period,
                step_length_m=gait.step_length, passive_eig_max=eig, stable=gait.stable,
@@ -116,16 +109,45 @@ def measure(params: params_mod.BipedParams, goals: Goals, evaluation: Evaluation
     tau = np.array([law.torques(q, int(st)) for q, st in zip(traj.q, traj.stance,
                                                                strict=True)])
     out["torque_max_nm"] = float(np.max(np.abs(tau)))
-    if evaluation.closed_loop or evaluation.walk_steps:
-        active = BipedModel(params)
+    if (evaluation.closed_loop or evaluation.walk_steps) \
+            and not _measure_uvg(params, gait, evaluation, out):
+        return out
+    if not gait.stable:
+        out["range_deg"] = None
+        return out
+    result = scan(reference, search_grid(evaluation, goals.a_star_deg), guess=gait.z,
+                  start=a_star, start_attempts=1, resolution_deg=evaluation.resolution_deg,
+                  seeds=seeds, follow_unstable=follow_unstable)
+    window = result.stable_range()
+    out["range_deg"] = None if window is None else [math.degrees(s) for s in window]
+    out["edges"] = [e.summary() for e in result.edges]
+    return out
+
+
+def _gait_at(reference: BipedModel, a_star: float, guess, seeds: bool) -> Gait:
+    """The passive gait at a*: Newton from ``guess`` if it converges, else the search."""
+    if guess is not None:
         try:
-            setup = uvg_setup(active, gait)
-        except TorsoCannotBalance as err:
-            out["failure"] = f"torso: {err}"
-            return out
-        if setup.torso is not None:
-            out["torso_theta_deg"] = math.degrees(setup.torso.theta_stable)
-            out["u_c_mean_nm"] = setup.torso.u_c_mean
+            return find_gait(reference, a_star, np.asarray(guess, float))
+        except GaitNotFound:
+            pass
+    return find_passive_gait(reference, a_star, seeds=seeds)
+
+
+def _measure_uvg(params: params_mod.BipedParams, gait: Gait, evaluation: Evaluation,
+                 out: dict) -> bool:
+    """The active design under UVG from ``gait`` into ``out``: the torso's equilibrium,
+    the walk (``evaluation.walk_steps``), the closed loop's eigenvalues; False when the
+    torso cannot balance (``out["failure"]`` says so)."""
+    active = BipedModel(params)
+    try:
+        setup = uvg_setup(active, gait)
+    except TorsoCannotBalance as err:
+        out["failure"] = f"torso: {err}"
+        return False
+    if setup.torso is not None:
+        out["torso_theta_deg"] = math.degrees(setup.torso.theta_stable)
+        out["u_c_mean_nm"] = setup.torso.u_c_mean
     if evaluation.walk_steps:
         traj = walk(active, setup.controller(), setup.initial, evaluation.walk_steps)
         out["walk_steps_completed"] = traj.steps_completed
@@ -138,16 +160,7 @@ def measure(params: params_mod.BipedParams, goals: Goals, evaluation: Evaluation
             out["closed_loop_eig_max"] = moduli[0]
         except GaitNotFound as err:
             out["closed_loop_failure"] = str(err)
-    if not gait.stable:
-        out["range_deg"] = None
-        return out
-    result = scan(reference, search_grid(evaluation, goals.a_star_deg), guess=gait.z,
-                  start=a_star, start_attempts=1, resolution_deg=evaluation.resolution_deg,
-                  seeds=seeds, follow_unstable=follow_unstable)
-    window = result.stable_range()
-    out["range_deg"] = None if window is None else [math.degrees(s) for s in window]
-    out["edges"] = [e.summary() for e in result.edges]
-    return out
+    return True
 
 
 def score(result: dict, goals: Goals) -> float:
