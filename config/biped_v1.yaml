@@ -1,5 +1,5 @@
 # uvg_ros biped, first design (v1, hand-tuned; config/biped.yaml before the design search), kept
-# for comparison with today's config/biped.yaml (found by `uvg-ros design`). A planar
+# for comparison with the current config/biped.yaml (found by `uvg-ros design`). A planar
 # kneed walker with a torso designed for this project (the paper's design parameters are
 # in a citation we do not have). SI units; angle conventions in uvg_ros/params.py. The
 # passive reference (torso mass carried at the hip) walks passively and stably from

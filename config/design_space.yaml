@@ -2,7 +2,7 @@
 # passive range >= 0.6 deg wide containing -0.6 deg; at a* = -0.6 deg a speed within
 # 10 % of 0.30 m/s and a step period within 15 % of 0.67 s (the paper's UVG gait); the
 # UVG closed loop's |eigenvalues| <= 0.95; UVG torques within 5 N m.
-# Start from config/biped.yaml scaled geometrically by 0.6699 (docs/design.md says how):
+# Start from config/biped_v1.yaml scaled geometrically by 0.6699 (docs/design.md says how):
 #   nice -n 19 uvg-ros design --params SCALED_START.yaml --space config/design_space.yaml \
 #       -o NEW.yaml --workers 2 --time-limit 30
 parameters:
@@ -16,7 +16,7 @@ parameters:
   femur.mass: [1.0, 4.0]
   femur.com: [0.06, 0.20]
   tibia.mass: [0.3, 1.2]
-  # the torso sets the UVG closed loop's torso pair (0.9989 today)
+  # the torso sets the UVG closed loop's torso pair (0.9989 for config/biped_v1.yaml)
   torso.com: [0.01, 0.06]
   torso.inertia: [0.3, 3.0]
 goals:
