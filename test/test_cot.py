@@ -239,3 +239,49 @@ def test_cot_stream_ends_at_the_earliest_announced_end():
     assert _feed(stream, 3 * S) + _feed(stream, 4 * S) == []
     assert stream.end(4 * S) == []  # a later end announced second does not move it
     assert [r["step_index"] for r in stream.flush()] == [1]
+
+
+# ------------------------------------------------------------------ the stream's cost
+def _counted(op):
+    def compare(self, other):
+        _CountedStamp.comparisons += 1
+        return op(int(self), int(other))
+    return compare
+
+
+class _CountedStamp(int):
+    """A stamp that counts how often the stream compares it (or with it)."""
+
+    comparisons = 0
+    __lt__, __le__ = _counted(int.__lt__), _counted(int.__le__)
+    __gt__, __ge__ = _counted(int.__gt__), _counted(int.__ge__)
+    __eq__, __ne__ = _counted(int.__eq__), _counted(int.__ne__)
+    __hash__ = int.__hash__
+
+
+def _comparisons_to_analyse(model, states: int) -> int:
+    """Stamp comparisons the stream makes over a recording of ``states`` control instants
+    (1 kHz, a heelstrike every 100) in the order ``uvg-ros analyze`` feeds it: each
+    state with its torques, then every heelstrike, so every state after the first
+    stance change waits for the heelstrikes."""
+    stream, n = CotStream(model), model.n
+    _CountedStamp.comparisons = 0
+    for k in range(states):
+        stamp = _CountedStamp(1_000_000 * k)
+        stream.add_state(stamp, np.full(n, 0.1), 0.001 * k, 1 + (k // 100) % 2)
+        stream.add_effort(stamp, np.full(4, 0.5))
+    for step in range(states // 100):
+        strike = _CountedStamp(1_000_000 * 100 * (step + 1) - 500_000)
+        stream.add_heelstrike(strike, step, 0.1 * (step + 1), 0.1)
+    stream.flush()
+    assert len(stream.reports) == states // 100 and stream.samples == states
+    return _CountedStamp.comparisons
+
+
+def test_the_stream_grows_linearly_with_the_recording():
+    """Four times the recording, about four times the work (a heap's log factor allows
+    a little more): a stream that looked at every waiting state per input was sixteen
+    times (O(n^2)); counted in comparisons of stamps, not timed."""
+    model = compass_model()
+    short, long = (_comparisons_to_analyse(model, states) for states in (1000, 4000))
+    assert long / short < 6.0, (short, long)

@@ -18,6 +18,12 @@ for it. Each heelstrike closes a step and yields a report (the fields of
 pending steps are closed only once every state before the last one and its torques are
 in, so a late sample is never left out of the last step.
 
+Cost: each input is O(log n) in the n inputs waiting (a heap of states, a set of their
+stamps, the latest torques' stamp), so a recording is analysed in time linear in its
+length up to that log, whatever the order its topics are read in (``uvg-ros analyze``
+feeds every state before any heelstrike, so every state after the first stance change
+waits).
+
 Time base: samples sit at the control instants; the trapezoid between the last
 instant before a heelstrike and the first after it is counted in the new step (its
 share is at most one control period of motor power per step).
@@ -26,6 +32,7 @@ share is at most one control period of motor power per step).
 from __future__ import annotations
 
 import bisect
+import heapq
 import math
 
 import numpy as np
@@ -37,8 +44,10 @@ class CotStream:
     def __init__(self, model):
         self.model = model
         self.acc = CotAccumulator(model.params.total_mass, model.params.gravity)
-        self._states: list = []       # sorted (stamp, omega, hip_x, stance), unprocessed
+        self._states: list = []       # heap of (stamp, omega, hip_x, stance), unprocessed
+        self._waiting: set = set()    # the stamps in _states
         self._efforts: dict = {}      # stamp -> tau
+        self._latest_effort = -1      # the latest stamp whose torques arrived
         self._strikes: list = []      # sorted (stamp, step_index, hip_x, step_period)
         self._last_stance: int | None = None
         self._last_stamp = -1
@@ -49,15 +58,17 @@ class CotStream:
 
     # ------------------------------------------------------------------ input
     def add_state(self, stamp: int, dq, hip_x: float, stance: int) -> list[dict]:
-        if stamp <= self._last_stamp or any(s[0] == stamp for s in self._states):
+        if stamp <= self._last_stamp or stamp in self._waiting:
             return []  # a re-sent or stale state
         omega = self.model.joint_rates(np.asarray(dq, float))
-        bisect.insort(self._states, (stamp, tuple(omega), float(hip_x), int(stance)))
+        heapq.heappush(self._states, (stamp, tuple(omega), float(hip_x), int(stance)))
+        self._waiting.add(stamp)
         return self._drain()
 
     def add_effort(self, stamp: int, tau) -> list[dict]:
         if stamp > self._last_stamp:
             self._efforts[stamp] = np.asarray(tau, float)
+            self._latest_effort = max(self._latest_effort, stamp)
         return self._drain()
 
     def add_heelstrike(self, stamp: int, step_index: int, hip_x: float,
@@ -74,9 +85,8 @@ class CotStream:
 
     def complete_through(self, stamp: int) -> bool:
         """The state at ``stamp`` has arrived and every earlier one has been fed."""
-        waiting = [s[0] for s in self._states]
-        arrived = self._last_stamp >= stamp or stamp in waiting
-        return arrived and all(w >= stamp for w in waiting)
+        arrived = self._last_stamp >= stamp or stamp in self._waiting
+        return arrived and (not self._states or self._states[0][0] >= stamp)
 
     def flush(self) -> list[dict]:
         """Close every heelstrike still pending, whatever is still on the way (the end
@@ -111,18 +121,23 @@ class CotStream:
                 continue
             tau = self._efforts.pop(stamp, None)
             if tau is None:
-                if not any(later > stamp for later in self._efforts):
+                # (torques taken out were those of states before this one: the latest
+                # stamp is later than this state's only if those torques are still here)
+                if self._latest_effort <= stamp:
                     break  # its torques are still on the way
                 # A later state's torques arrived first: this one's were lost (a
                 # subscriber queue overflowed). Skip it rather than stall for good.
-                self._states.pop(0)
+                self._pop_state()
                 self.lost += 1
                 continue
-            self._states.pop(0)
+            self._pop_state()
             self.acc.add_sample(stamp * 1e-9, tau, np.array(omega), hip_x)
             self.samples += 1
             self._last_stance, self._last_stamp = stance, stamp
         return out
+
+    def _pop_state(self):
+        self._waiting.discard(heapq.heappop(self._states)[0])
 
     def _close(self, strike) -> dict:
         stamp, index, hip_x, period = strike
