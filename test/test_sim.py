@@ -20,6 +20,7 @@ from physics_support import (
 from uvg_ros.metrics.cot_stream import CotStream
 from uvg_ros.model import relabel
 from uvg_ros.model.names import HIP_X, KNEES, TORSO, angle_index, leg_joints
+from uvg_ros.sim import simulator as simulator_mod
 from uvg_ros.sim.events import signals_at
 from uvg_ros.sim.session import SimSession, reference_run
 from uvg_ros.sim.simulator import FAILURES, SimConfig, Simulator
@@ -205,6 +206,23 @@ def test_no_heelstrike_within_max_step_time_is_a_fall():
     assert traj.failure.detail == "no heelstrike within 0.2 s of the step's start (step 1)"
     assert traj.failure.time == pytest.approx(0.2, abs=1e-12)
     assert all(v > 0 for v in values.values()), values  # no guard crossed
+
+
+@pytest.mark.parametrize("integrator", ["compiled", "scipy"])
+def test_an_integration_that_makes_no_progress_is_a_failure(monkeypatch, integrator):
+    """With the max-step-time check off, a step that outlasts it has nowhere to go: every
+    phase ends where it started. That is a failure after a few phases, not a run that
+    asks again for ever (a hang, the recording growing)."""
+    monkeypatch.setattr(Simulator, "_check_step_time", lambda self, t_limit: None)
+    model = compass_model()
+    q, dq = model.state_from_reduced(np.asarray(COMPASS_GUESS, float), 1)
+    config = SimConfig(max_step_time=0.2, integrator=integrator)
+    traj = Simulator(model, COMPASS_SLOPE, config=config).run(q, dq, 1, steps=1)
+    assert traj.failure is not None and traj.failure.kind == "nonfinite", traj.failure
+    assert traj.failure.detail == (f"integrator failed: no progress at t=0.2000 s in "
+                                   f"{simulator_mod.STALLED_CALLS} phases in a row")
+    assert traj.failure.time == pytest.approx(0.2, abs=1e-12)
+    assert traj.steps_completed == 0 and traj.t[-1] <= 0.2 + 1e-12
 
 
 def test_falling_backwards_lifts_the_stance_foot():

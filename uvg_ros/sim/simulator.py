@@ -71,6 +71,10 @@ __all__ = ["FAILURES", "INTEGRATORS", "Failure", "FinalState", "SimConfig", "Sim
 
 #: SimConfig.integrator values.
 INTEGRATORS = ("compiled", "scipy")
+#: Phase integrations in a row that leave the run where it was (no time passed, no
+#: event) before it is declared stuck: a phase that cannot advance would otherwise be
+#: asked again for ever, its recording growing.
+STALLED_CALLS = 10
 
 
 @dataclass(frozen=True)
@@ -191,7 +195,9 @@ class Simulator:
                 self.failure = Failure(NONFINITE, len(self.steps), self.t,
                                        f"torques {source!r} are not 4 finite numbers")
                 return done
+        stalled = 0
         while self.t < t_end - 1e-12 and (max_steps is None or len(done) < max_steps):
+            before = (self.t, self._below)
             try:
                 struck = self._integrate(t_end, source)
             except PhaseStop as stop:
@@ -201,6 +207,12 @@ class Simulator:
                 done.append(self._heelstrike())
                 if self.failure is not None:
                     break
+            stalled = stalled + 1 if not struck and (self.t, self._below) == before else 0
+            if stalled >= STALLED_CALLS:
+                self.failure = Failure(NONFINITE, len(self.steps), self.t,
+                                       f"integrator failed: no progress at t={self.t:.4f} s "
+                                       f"in {STALLED_CALLS} phases in a row")
+                break
         return done
 
     def trajectory(self) -> Trajectory:
@@ -341,17 +353,18 @@ class Simulator:
             if not np.all(np.isfinite(self.z)):
                 raise PhaseStop(NONFINITE, f"state became non-finite at t={self.t:.4f} s",
                                 self.t)
-            if self.t >= t_limit - 1e-12:
-                raise self._no_heelstrike()
+            self._check_step_time(t_limit)
             return False
         i = min(hit, key=lambda j: sol.t_events[j][0])
         te, ze = float(sol.t_events[i][0]), sol.y_events[i][0]
         self.t, self.z = te, ze
         return self._crossed(watched[i], phase.signals(te, ze))
 
-    def _no_heelstrike(self) -> PhaseStop:
-        return PhaseStop(FALL, f"no heelstrike within {self.config.max_step_time:g} s of "
-                         f"the step's start (step {len(self.steps) + 1})", self.t)
+    def _check_step_time(self, t_limit: float):
+        """Raise PhaseStop (a fall) when the step has lasted its ``max_step_time``."""
+        if self.t >= t_limit - 1e-12:
+            raise PhaseStop(FALL, f"no heelstrike within {self.config.max_step_time:g} s "
+                            f"of the step's start (step {len(self.steps) + 1})", self.t)
 
     def _crossed(self, guard: Guard, crossed: Signals) -> bool:
         """What the crossing of ``guard`` at the current state means: True for a
@@ -402,8 +415,7 @@ class Simulator:
         self._cache_state(self._key(), integrator.q.copy(), integrator.dq.copy())
         code = out.code
         if code == compiled.REACHED:
-            if self.t >= t_limit - 1e-12:
-                raise self._no_heelstrike()
+            self._check_step_time(t_limit)
             return False
         if code == compiled.GUARD:
             return self._crossed(watched[out.guard], out.signals)
