@@ -223,3 +223,21 @@ def test_installed_wheels_cmake_files_are_as_pip_installed_them():
     if not checked:
         pytest.skip("no distribution with CMake files in RECORD (not the setup.sh venv)")
     assert not edited, f"installed CMake files differ from their wheel's RECORD: {edited}"
+
+
+def test_a_hung_test_fails_at_its_timeout(tmp_path):
+    """pytest-timeout is on for the suite (pyproject.toml's ``timeout``): a test that
+    never returns fails, here with the timeout lowered to 1 s, instead of stalling."""
+    import subprocess
+    import tomllib
+
+    (tmp_path / "test_hang.py").write_text("import time\n\n\ndef test_hang():\n"
+                                           "    while True:\n        time.sleep(0.05)\n")
+    config = Path(__file__).resolve().parents[1] / "pyproject.toml"
+    assert tomllib.loads(config.read_text())["tool"]["pytest"]["ini_options"]["timeout"] > 0
+    run = subprocess.run([sys.executable, "-m", "pytest", "-q", "-p", "no:cacheprovider",
+                          "-c", str(config), "--rootdir", str(tmp_path), "-o", "timeout=1",
+                          str(tmp_path / "test_hang.py")],
+                         capture_output=True, text=True, timeout=60, cwd=tmp_path)
+    assert run.returncode == 1, run.stdout + run.stderr
+    assert "Timeout" in run.stdout and "1 failed" in run.stdout, run.stdout
