@@ -35,7 +35,11 @@ for m in "${modules[@]}"; do
 done
 
 # The mutated copy must be what the tests import (not this tree nor the venv's install),
-# and generated C for mutated expressions goes to a cache of its own.
+# and generated C for mutated expressions goes to a cache of its own. mutants/ must exist
+# before mutmut starts: Python drops a PYTHONPATH entry that is not a directory at start-up
+# for the whole process, and mutmut runs the tests in its own process, so on a first run
+# (no mutants/ yet) they imported this tree and no test reached a mutant.
+mkdir -p "$root/mutants"
 export PYTHONPATH=$root/mutants
 export UVG_ROS_CACHE=${UVG_ROS_CACHE:-$HOME/.cache/uvg_ros}/mutation
 
