@@ -275,6 +275,7 @@ def _comparisons_to_analyse(model, states: int) -> int:
         stream.add_heelstrike(strike, step, 0.1 * (step + 1), 0.1)
     stream.flush()
     assert len(stream.reports) == states // 100 and stream.samples == states
+    assert not stream._waiting  # (nothing is kept of the states fed: memory)
     return _CountedStamp.comparisons
 
 
