@@ -106,9 +106,13 @@ def write_params(path: Path, biped: Path, q0, dq0, stance, bag: Path, stand_in=T
     return path
 
 
-def counters(detail: str) -> dict:
-    """The simulator's counters from a SimStatus detail ('...; states=N applied=N ...')."""
-    return {k: int(v) for k, v in (kv.split("=") for kv in detail.split("; ")[-1].split())}
+def counters(status) -> dict:
+    """The simulator's counts from a SimStatus, by short name."""
+    return {"states": status.states_published, "resends": status.resends,
+            "applied": status.commands_applied, "clamped": status.clamped_commands,
+            "duplicates": status.duplicate_commands, "views": status.views_published,
+            "batches": status.batches_published, "clocks": status.clocks_published,
+            "foreign_rejected": status.foreign_rejected}
 
 
 def recorded_states(bag: Path) -> list:
@@ -149,28 +153,28 @@ def check_recorded_counts(bag: Path, commands: bool | None = None, commands_lost
                 held += len(state.effort) > 0
         else:
             answers.append(stamp)
-    info, c = reader.info, counters(final.detail)
+    info, c = reader.info, counters(final)
     assert not info.truncated, info.problem
     assert seqs == list(range(len(seqs))) and states == sorted(set(states))
     assert len(sizes) == c["batches"] and all(n == sizes[0] for n in sizes[:-1]), sizes
     assert sizes[-1] <= sizes[0]
     if "/biped_state" in info.counts:
-        assert info.counts["/biped_state"] == c["states"] + c["resends"], final.detail
+        assert info.counts["/biped_state"] == c["states"] + c["resends"], c
     got = {t: info.counts.get(t, 0) for t in ("/joint_states", "/base_pose",
                                                "/base_twist", "/clock", "/gait_events")}
-    assert len(states) == c["states"], (len(states), final.detail)
+    assert len(states) == c["states"], (len(states), counters(final))
     assert got == {"/joint_states": c["views"],
                    "/base_pose": c["views"], "/base_twist": c["views"], "/clock": c["clocks"],
                    "/gait_events": final.steps_completed + (final.status != "interrupted")
-                   }, (got, final.detail)
+                   }, (got, counters(final))
     # Every period held torques that the state ending it carries (the first has none).
-    assert held == c["applied"], (held, final.detail)
+    assert held == c["applied"], (held, counters(final))
     if commands is None:
         commands = "/effort_command" in info.counts
     if commands:
         seen = sum(1 for stamp in answers if stamp != states[-1])
         heard = c["applied"] + c["duplicates"] + final.rejected_commands
-        assert heard - commands_lost <= seen <= heard, (seen, final.detail)
+        assert heard - commands_lost <= seen <= heard, (seen, counters(final))
     return info, final
 
 

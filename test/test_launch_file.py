@@ -260,22 +260,18 @@ def test_a_run_never_writes_over_an_earlier_runs_bag_or_logs(tmp_path, capsys):
 
 
 def test_a_node_interrupted_while_it_imports_is_no_problem_of_the_run(tmp_path):
-    """SIGINT from the launcher while a node still imports ends it with code 1 and a
-    traceback: a KeyboardInterrupt, or numpy's ImportError (its C import swallows the
-    interrupt). Before the node's first ROS log line that is the stop, not a failure; after
-    it, or without the launcher's SIGINT, or with another code, it is a failure."""
+    """SIGINT from the launcher while a node still starts (the interpreter or its imports:
+    numpy's C import turns the interrupt into an ImportError) ends it with code 1 before
+    it ever shows on the ROS graph: that is the stop, not a failure. Seen on the graph, or
+    without the launcher's SIGINT, or with another code, it is a failure; killed by the
+    SIGINT itself it is the stop. Decided from exit codes and the graph, not from logs."""
     run = describe_run(REPO / "config" / "uvg.yaml", bag=tmp_path / "b.mcap")
     launch = launcher.Launch(run, domain=0, timeout=10.0)
-    launch.logs.mkdir(parents=True)
-    log = launch.logs / "biped_sim.log"
-    numpy_import = ('Traceback (most recent call last):\n  File "numpy/_core/__init__.py"\n'
-                    'ImportError: PyCapsule_Import could not import module "datetime"\n')
-    started = "[INFO] [1798087592.326362687] [biped_sim]: building the model\n"
-    cases = [(numpy_import, 1, True, True), (numpy_import, 1, False, False),
-             (numpy_import, 2, True, False), (started + numpy_import, 1, True, False),
-             (started + "Traceback (most recent call last):\nKeyboardInterrupt\n", 1, True,
-              True), ("", -signal.SIGINT, True, True)]
-    for text, code, signalled, expected in cases:
-        log.write_text(text)
+    cases = [(1, True, False, True), (1, False, False, False), (2, True, False, False),
+             (1, True, True, False), (-signal.SIGINT, True, True, True),
+             (-signal.SIGINT, False, True, False)]
+    for code, signalled, seen, expected in cases:
         launch.signalled = {"biped_sim"} if signalled else set()
-        assert launch._interrupted_starting("biped_sim", code) is expected, (text, code)
+        launch.seen_nodes = {"biped_sim"} if seen else {"recorder"}
+        assert launch._interrupted_starting("biped_sim", code) is expected, \
+            (code, signalled, seen)

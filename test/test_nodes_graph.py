@@ -301,7 +301,7 @@ def test_bad_commands_are_rejected_and_big_ones_clamped(graph, tmp_path):
     assert graph.stop("recorder") == 0
     applied = list(held_torques(bag).values())
     final = read_bag(bag)["status"][-1]
-    c = counters(final.detail)
+    c = counters(final)
     assert final.status == "done" and c["applied"] == len(applied) == 25
     assert final.rejected_commands == 3 * c["applied"]
     assert c["clamped"] == c["applied"]
@@ -332,7 +332,7 @@ def test_realtime_mode_paces_the_run_by_the_wall_clock(graph, tmp_path):
         answers[stamp] = list(m.message.effort)
     applied = list(held_torques(bag).items())
     final = read_bag(bag)["status"][-1]
-    c = counters(final.detail)
+    c = counters(final)
     # On this loaded machine nearly every tick holds a command several periods old (356
     # of 357 seen at load 9.5); the unstable gait (|eig| 4.3 per step) once fell in its
     # second step from that, but its first step ended in the heelstrike in every run.
@@ -418,7 +418,7 @@ def test_sigint_to_uvg_ros_run_leaves_a_readable_bag(tmp_path, domain_id):
     assert summary["status"] == "interrupted" and summary["problems"] == []
     # Stopped mid-run, the bag still holds every message the simulator says it sent.
     _, final = check_recorded_counts(bag, commands=True)
-    assert final.status == "interrupted" and counters(final.detail)["states"] > 0
+    assert final.status == "interrupted" and counters(final)["states"] > 0
     assert summary["joint_states_lost"] == 0
 
 

@@ -1,7 +1,7 @@
 """Realtime mode, the composed control loop and the run's choice of them, without timed
-assertions: how a run is described (--mode, --compose), the tick schedule's arithmetic,
-the start cache, and whole runs of config/uvg.yaml at 250 Hz in both layouts and
-modes (test_realtime_runs).
+assertions: how a run is described (--mode, --compose), scheduling, the start cache, the
+summary of a realtime run (the loop's rules themselves: test_loop_protocol.py), and
+whole runs of config/uvg.yaml at 250 Hz in both layouts and modes (test_realtime_runs).
 """
 
 from __future__ import annotations
@@ -18,9 +18,9 @@ import yaml
 from graph_support import held_torques
 
 from uvg_ros.ros import rosenv
+from uvg_ros.ros.graph import sim_start
 from uvg_ros.ros.node_params import NODES
-from uvg_ros.ros.nodes import biped_sim
-from uvg_ros.ros.nodes.common import TickSchedule, apply_realtime_priority, apply_sched_slice
+from uvg_ros.ros.nodes.common import apply_realtime_priority, apply_sched_slice
 from uvg_ros.ros.run_description import CONTROL_LOOP, describe_run
 
 REPO = Path(__file__).resolve().parents[1]
@@ -215,80 +215,6 @@ def test_realtime_priority_goes_to_every_thread_or_warns_once():
                         "or an rtprio limit (limits.conf)"]
 
 
-def test_tick_schedule_counts_skipped_periods_and_lateness():
-    schedule = TickSchedule(0.01)
-    schedule.start(now=100.0)
-    assert schedule.tick(now=100.0102) == 1             # 0.2 ms late
-    assert schedule.tick(now=100.0201) == 2
-    assert schedule.tick(now=100.0503) == 5             # ticks 3 and 4 never ran
-    assert schedule.tick(now=100.0599) == 6             # a hair early: still the next
-    assert schedule.overruns == 2
-    assert np.allclose(schedule.lateness.values, [2e-4, 1e-4, 3e-4, -1e-4], atol=1e-9)
-    assert schedule.lateness.percentile_us(50) == 150
-
-
-def test_the_realtime_percentiles_are_sorted_only_into_the_final_status():
-    """A periodic /sim_status (every 0.5 s) gives the deadlines so far; the late replies
-    and percentiles, which sort every sample of the run, come once, in the final one
-    (sorted every 0.5 s they made the next tick late in 1 kHz runs)."""
-    from types import SimpleNamespace
-
-    from uvg_ros.ros.nodes.common import Samples
-
-    class Unsortable(Samples):
-        def percentile_us(self, q):
-            raise AssertionError("sorted during the run")
-
-        def count_above(self, limit):
-            raise AssertionError("counted during the run")
-
-    sim = SimpleNamespace(lockstep=False, phase="running", deadlines=7,
-                          values={"control_period": 0.001}, reply_latency=Unsortable(),
-                          schedule=SimpleNamespace(lateness=Unsortable()))
-    assert biped_sim.BipedSim.realtime_detail(sim) == " deadlines=7"
-    reply, lateness = Samples(), Samples()
-    for latency in (4e-4, 6e-4, 1.2e-3):
-        reply.add(latency)
-        lateness.add(latency / 4)
-    sim.phase, sim.reply_latency, sim.schedule.lateness = "ended", reply, lateness
-    assert biped_sim.BipedSim.realtime_detail(sim) == (
-        " deadlines=7 late_replies=1 jitter_p50_us=150 jitter_p99_us=297 "
-        "reply_p50_us=600 reply_p99_us=1188")
-    sim.lockstep = True
-    assert biped_sim.BipedSim.realtime_detail(sim) == ""
-
-
-def test_a_reply_that_comes_after_the_next_state_is_timed_too():
-    """The reply latency (and so ``late_replies``, the p50/p99) counts every reply to a
-    state this run sent, the one to an older state too: before, only a reply to the
-    state still awaited was timed, and the replies that missed their deadline by more
-    than a period were left out of the figures (16 late replies for 653 misses)."""
-    import time
-    from types import SimpleNamespace
-
-    from rclpy.serialization import serialize_message
-    from uvg_ros_msgs.msg import EffortCommand
-
-    from uvg_ros.model.names import MOTOR_NAMES
-    from uvg_ros.ros.nodes.common import COMMAND_FIELDS, LayoutReader, Samples, to_time
-
-    period_ns = 1_000_000
-    now = time.monotonic()
-    sim = SimpleNamespace(
-        phase="running", lockstep=False, first_reply=True, answered=[], held_stamp=0,
-        awaiting=2 * period_ns, next_msg=None, pending=None, last_valid_wall=0.0,
-        sent_at={period_ns: now - 1.5e-3, 2 * period_ns: now - 0.5e-3},
-        reply_latency=Samples(), spent=biped_sim.Spent(),
-        command_reader=LayoutReader(EffortCommand, COMMAND_FIELDS),
-        session=SimpleNamespace(counters=SimpleNamespace(duplicates=0)))
-    late = EffortCommand(name=list(MOTOR_NAMES), effort=[0.5] * 4)
-    late.header.stamp = to_time(period_ns)  # answers the state before the awaited one
-    biped_sim.BipedSim.on_effort_command(sim, serialize_message(late), {})  # as received
-    assert sim.pending[0] == period_ns  # held if the awaited state's reply is late
-    assert len(sim.reply_latency) == 1 and sim.reply_latency.values[0] >= 1.5e-3
-    assert list(sim.sent_at) == [2 * period_ns]  # each state is timed once
-
-
 def test_start_state_comes_from_the_cache(tmp_path, monkeypatch):
     """A cached start (per design, a* and library code) is used without a gait search;
     another a* misses; a malformed entry is ignored."""
@@ -298,16 +224,16 @@ def test_start_state_comes_from_the_cache(tmp_path, monkeypatch):
     monkeypatch.setenv("UVG_ROS_CACHE", str(tmp_path))
     design = params.load(REPO / "config" / "biped.yaml")
     model = BipedModel(design)
-    key = biped_sim.start_key(design, -0.6)
-    assert key != biped_sim.start_key(design, -0.7)
+    key = sim_start.start_key(design, -0.6)
+    assert key != sim_start.start_key(design, -0.7)
     start = (np.arange(model.n) * 0.01, np.arange(model.n) * -0.02, 2)
-    biped_sim.start_cache_put(key, start)
+    sim_start.start_cache_put(key, start)
     values = {"initial_q": [], "initial_dq": [], "a_star_deg": -0.6}
-    q0, dq0, stance = biped_sim.initial_state(values, design, model,
+    q0, dq0, stance = sim_start.initial_state(values, design, model,
                                               log=pytest.fail)  # no search, no message
     assert np.array_equal(q0, start[0]) and np.array_equal(dq0, start[1]) and stance == 2
-    assert biped_sim.start_cache_get(biped_sim.start_key(design, -0.7), model.n) is None
-    assert biped_sim.start_cache_get(key, model.n + 1) is None
+    assert sim_start.start_cache_get(sim_start.start_key(design, -0.7), model.n) is None
+    assert sim_start.start_cache_get(key, model.n + 1) is None
 
 
 # --------------------------------------------------------------------------- runs
@@ -393,16 +319,39 @@ def test_realtime_runs(tmp_path, domain_id):
     (50, "  scheduling: SCHED_FIFO 50"),
     (0, "  scheduling: normal (no realtime_priority, or refused: the logs say)")])
 def test_the_summary_of_a_realtime_run_says_how_it_was_scheduled(capsys, priority, line):
+    from uvg_ros_msgs.msg import SimStatus
+
     from uvg_ros.ros import launcher
 
+    final = SimStatus(status="done", realtime=True, deadlines=9, missed_deadlines=1,
+                      late_replies=0, jitter_p50_us=-3, reply_p50_us=250,
+                      realtime_priority=priority)
     summary = {"status": "done", "detail": "3 steps", "steps": 3, "sim_time_s": 1.0,
                "wall_time_s": 2.0, "controller": "uvg", "domain_id": 5, "speed_mps": 0.3,
                "cot": 0.011, "rejected_commands": 0, "missed_deadlines": 1, "bag": None,
                "logs": "/tmp/x.logs", "layout": "separate",
-               **launcher._realtime_figures("realtime", f"deadlines=9 priority={priority}")}
+               **launcher._realtime_figures("realtime", final)}
     launcher._print_summary(summary)
     printed = capsys.readouterr().out.splitlines()
     assert summary["realtime_priority"] == priority
+    assert summary["tick_jitter_p50_s"] == pytest.approx(-3e-6)  # an early tick is early
+    assert summary["reply_latency_p50_s"] == pytest.approx(250e-6)
     assert printed[printed.index(line) - 1].startswith("  realtime (separate): 1 of 9 ")
-    launcher._print_summary({**summary, **launcher._realtime_figures("lockstep", "")})
+    launcher._print_summary({**summary, **launcher._realtime_figures("lockstep", final)})
     assert "scheduling" not in capsys.readouterr().out
+
+
+def test_a_periodic_status_gives_the_deadlines_so_far_and_no_percentiles():
+    """The percentiles and late replies of a realtime run come with its final status
+    only; a periodic one's -1 is "not yet", never a figure."""
+    from uvg_ros_msgs.msg import SimStatus
+
+    from uvg_ros.ros import launcher
+
+    periodic = SimStatus(status="running", realtime=True, deadlines=7, overruns=2,
+                         late_replies=-1, jitter_p50_us=-1, reply_p99_us=-1)
+    figures = launcher._realtime_figures("realtime", periodic)
+    assert (figures["deadlines"], figures["overruns"]) == (7, 2)
+    assert figures["late_replies"] is None and figures["tick_jitter_p50_s"] is None
+    assert figures["reply_latency_p99_s"] is None
+    assert launcher._realtime_figures("realtime", None)["deadlines"] == 0

@@ -13,7 +13,6 @@ from __future__ import annotations
 
 import json
 import os
-import re
 import signal
 import subprocess
 import sys
@@ -98,7 +97,7 @@ def test_a_node_killed_under_the_run_fails_it_with_one_line(tmp_path, domain_id,
     assert err == [f"uvg-ros run: {problem}"]
     assert summary["exit_codes"]["biped_sim"] == 0  # stopped by the launcher, cleanly
     if node == "recorder":
-        check_recovered_recording(tmp_path, bag)
+        check_recovered_recording(tmp_path, bag, summary)
 
 
 @pytest.mark.solo  # a loaded neighbour decides the outcome: ./test.sh runs it alone
@@ -119,7 +118,7 @@ def test_a_killed_recorders_bag_directory_opens_in_rosbags_and_recovers(tmp_path
     os.kill(wait_until_running(proc, bag, run_s=12.0)["recorder"], signal.SIGKILL)
     code, summary, _ = finish(proc)
     assert (code, summary["problems"]) == (1, ["recorder exited early (killed by SIGKILL)"])
-    published = published_counts(bag)
+    published = published_counts(summary)
     before = rosbags_counts(bag, published)
     assert BagReader(bag).info.truncated
     done = subprocess.run([sys.executable, "-m", "uvg_ros.cli", "bag", "recover", str(bag)],
@@ -133,13 +132,13 @@ def test_a_killed_recorders_bag_directory_opens_in_rosbags_and_recovers(tmp_path
         assert after[topic] >= before[topic] >= 0.8 * sent, (topic, before, after, published)
 
 
-def published_counts(bag: Path) -> dict:
-    """What biped_sim published, from its log's final counts: /biped_state_batch (every
-    state once, in batches) and /joint_states (its views)."""
-    sim_log = (bag.with_suffix(".logs") / "biped_sim.log").read_text()
-    counts = re.search(r"run ended: interrupted .*; states=\d+ .*views=(\d+) batches=(\d+)",
-                       sim_log)
-    return {"/biped_state_batch": int(counts[2]), "/joint_states": int(counts[1])}
+def published_counts(summary: dict) -> dict:
+    """What biped_sim published, from its final status in the run's summary:
+    /biped_state_batch (every state once, in batches) and /joint_states (its views)."""
+    published = {"/biped_state_batch": summary["state_batches_published"],
+                 "/joint_states": summary["joint_states_published"]}
+    assert None not in published.values(), summary
+    return published
 
 
 def rosbags_counts(path: Path, topics) -> dict:
@@ -153,15 +152,15 @@ def rosbags_counts(path: Path, topics) -> dict:
                 for topic in topics}
 
 
-def check_recovered_recording(tmp_path: Path, bag: Path):
+def check_recovered_recording(tmp_path: Path, bag: Path, summary: dict):
     """The killed recorder's file lacks its footer; ``uvg-ros bag recover`` rewrites it
     with every complete chunk, and rosbags reads that. The recorder closes a chunk every
     0.25 s, so what is lost is at most that, what DDS still held, and what the simulator
     sent before the launcher stopped it: at least 80 % of the states the simulator
-    published (its log's final counts) are read (issue 14's goal), on /joint_states and
-    on /biped_state_batch alike."""
+    published (its final status's counts, in the run's summary) are read, on
+    /joint_states and on /biped_state_batch alike."""
     assert BagReader(bag).info.truncated
-    published = published_counts(bag)
+    published = published_counts(summary)
     out = tmp_path / "recovered.mcap"
     done = subprocess.run([sys.executable, "-m", "uvg_ros.ros.bag", "recover", str(bag),
                            "--output", str(out)], capture_output=True, text=True,

@@ -6,11 +6,9 @@ from __future__ import annotations
 
 import io
 import json
-import re
 import subprocess
 import sys
 from pathlib import Path
-from types import SimpleNamespace
 
 import pytest
 
@@ -24,8 +22,17 @@ REPO = Path(__file__).resolve().parents[1]
 BOUND = 300.0
 
 
-def _status(status: str, steps: int, sim_time: float):
-    return SimpleNamespace(status=status, steps_completed=steps, sim_time=sim_time, detail="")
+def _status(status: str, steps: int, sim_time: float, started: bool = True):
+    from uvg_ros_msgs.msg import SimStatus
+
+    return SimStatus(status=status, steps_completed=steps, sim_time=sim_time,
+                     run_started=started)
+
+
+def seconds_between(line: str, head: str, tail: str) -> float:
+    """The wall seconds of a progress line ``<head><s> s<tail>``, checking both ends."""
+    assert line.startswith(head) and line.endswith(tail), line
+    return float(line[len(head):len(line) - len(tail)].removesuffix(" s"))
 
 
 def test_the_walk_reports_steps_done_of_those_requested(monkeypatch, tmp_path):
@@ -35,10 +42,9 @@ def test_the_walk_reports_steps_done_of_those_requested(monkeypatch, tmp_path):
     try:
         launch = Launch(describe_run(REPO / "config" / "uvg.yaml", steps=4,
                                      bag=tmp_path / "bag"), 0, 60.0)
-        launch.status = _status("running", 0, 0.0)  # biped_sim still starting up
+        launch.status = _status("running", 0, 0.0, started=False)  # still starting up
         launch.report_walk()
         assert out.getvalue() == ""
-        launch.run_started = True
         launch.status = _status("running", 0, 0.1)
         launch.report_walk()
         launch.heelstrikes = 2  # heelstrikes heard before the next status
@@ -51,10 +57,10 @@ def test_the_walk_reports_steps_done_of_those_requested(monkeypatch, tmp_path):
     lines = out.getvalue().splitlines()
     # The first update, then the 5 s interval holds lines back until the end.
     assert len(lines) == 2, lines
-    assert re.fullmatch(r"uvg-ros run: 0/4 steps \(0 %\), [0-9.]+ s, 0\.10 s simulated",
-                        lines[0]), lines[0]
-    assert re.fullmatch(r"uvg-ros run: done, 4/4 steps \(100 %\), [0-9.]+ s, 3\.20 s "
-                        r"simulated, done", lines[1]), lines[1]
+    assert seconds_between(lines[0], "uvg-ros run: 0/4 steps (0 %), ",
+                           ", 0.10 s simulated") >= 0
+    assert seconds_between(lines[1], "uvg-ros run: done, 4/4 steps (100 %), ",
+                           ", 3.20 s simulated, done") >= 0
 
 
 def test_quiet_shows_nothing(monkeypatch, tmp_path):
@@ -64,7 +70,6 @@ def test_quiet_shows_nothing(monkeypatch, tmp_path):
     try:
         launch = Launch(describe_run(REPO / "config" / "uvg.yaml", steps=4,
                                      bag=tmp_path / "bag"), 0, 60.0)
-        launch.run_started = True
         launch.status = _status("running", 1, 0.8)
         launch.report_walk()
         launch._end_walk()
@@ -92,6 +97,7 @@ def test_progress_leaves_the_json_alone(tmp_path, domain_id, quiet):
     if quiet:
         assert lines == []
     else:
-        assert all(re.match(r"uvg-ros run: (done, )?[0-3]/3 steps ", ln) for ln in lines), lines
+        assert all(ln.removeprefix("uvg-ros run: ").removeprefix("done, ")[:10] in
+                   {f"{k}/3 steps " for k in range(4)} for ln in lines), lines
         if lines:
             assert lines[-1].startswith("uvg-ros run: done, 3/3 steps (100 %), ")

@@ -59,7 +59,7 @@ def test_run_matches_library_walk(tmp_path, domain_id):
     # one shorter
     states = sum(len(m.message.states) for m in reader.messages(["/biped_state_batch"]))
     final = list(reader.messages(["/sim_status"]))[-1].message
-    assert f"; states={states} " in final.detail and states > counts["/joint_states"]
+    assert final.states_published == states and states > counts["/joint_states"]
     assert states <= graph["biped_states_published"]
     batch = check_run_file(REPO / "config" / "uvg.yaml").values["biped_sim"]["state_batch"]
     assert counts["/biped_state_batch"] == graph["state_batches_published"] == -(-states // batch)

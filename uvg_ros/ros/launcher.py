@@ -48,7 +48,6 @@ import argparse
 import json
 import math
 import os
-import re
 import signal
 import subprocess
 import sys
@@ -93,8 +92,6 @@ PROBE_S = 4.0
 GRAPH_CHECK_S = 0.5
 #: Valid ROS_DOMAIN_IDs (the DDS port mapping of ROS 2 on Linux).
 DOMAIN_IDS = range(0, 233)
-#: rclpy's log line prefix, e.g. ``[ERROR] [1712.3] [recorder]: ``.
-_LOG_PREFIX = re.compile(r"^\[(?P<level>[A-Z]+)\] \[[0-9.]+\] \[[^\]]*\]: ")
 
 
 def add_arguments(parser):
@@ -263,7 +260,8 @@ class Launch:
                            for t in topics.ALL}
         self.progress = None          # callable(line) for biped_sim's start-up log lines
         self._progress_at = 0         # bytes of its log shown so far
-        self.run_started = False      # biped_sim logged "starting the run"
+        self.progress_done = False    # its start-up lines are all shown
+        self.seen_nodes: set[str] = set()  # the run's nodes seen on the graph so far
         self.priorities: dict = {}    # node: SCHED_FIFO priority at the run's end
         self.slices: dict = {}        # node: scheduler slice (us) at the run's end
         self.walk: progress.Progress | None = None  # the walk's progress, once it runs
@@ -375,7 +373,7 @@ class Launch:
             for node, proc in self.procs.items():
                 if node == "biped_sim" or proc.poll() is None or \
                         (node == CONTROLLERS[self.run_file.controller]
-                         and self._has_run_started()):
+                         and self.run_started):
                     # a controller lost under the run is biped_sim's to end (its
                     # controller_timeout, in the recording), as on the robot
                     continue
@@ -417,9 +415,10 @@ class Launch:
         self.walk = None
 
     def _show_progress(self):
-        """biped_sim's INFO lines up to "starting the run", through ``progress``; notes
-        when the run has started (``run_started``)."""
-        if self.run_started:
+        """biped_sim's INFO lines until it has started the run (``SimStatus.run_started``),
+        through ``progress``: what a first run spends its start-up on (code generation,
+        the gait search). For people only: nothing is decided from them."""
+        if self.run_started or self.progress is None or self.progress_done:
             return
         try:
             with open(self.logs / "biped_sim.log", "rb") as log:
@@ -430,35 +429,29 @@ class Launch:
         complete = text[:text.rfind("\n") + 1]
         self._progress_at += len(complete.encode())
         for line in complete.splitlines():
-            match = _LOG_PREFIX.match(line)
-            if match and match["level"] == "INFO":
-                if self.progress is not None:
-                    self.progress(line[match.end():])
-                if "starting the run" in line:
-                    self.run_started = True
-                    return
+            level, message = log_line(line)
+            if level == "INFO" and not self.progress_done:
+                self.progress(message)
+                # its last start-up line; what follows is the run's
+                self.progress_done = message.startswith("starting the run")
+
+    @property
+    def run_started(self) -> bool:
+        """Whether biped_sim has started the run (its status says so, or a step came).
+        Before then nothing waits on a lost controller but biped_sim's start-up timeout."""
+        return bool(self.status is not None and self.status.run_started) or \
+            self.heelstrikes > 0
 
     def _interrupted_starting(self, node: str, code: int) -> bool:
         """Whether ``node`` ended on this launcher's SIGINT before it could handle one:
-        killed by it, or code 1 with a KeyboardInterrupt traceback (SIGINT while the
-        interpreter itself starts up, in ``site``) or with a traceback before its first
-        ROS log line (SIGINT while it imports: numpy's C import turns the interrupt into
-        an ImportError, 'PyCapsule_Import could not import module "datetime"')."""
+        killed by it, or code 1 before it ever showed on the ROS graph (SIGINT while the
+        interpreter starts or imports: an interrupted C import is an ImportError)."""
         if node not in self.signalled:
             return False
-        if code == -signal.SIGINT:
-            return True
-        log = self.logs / f"{node}.log"
-        return code == 1 and (last_error_line(log) == "KeyboardInterrupt"
-                              or not has_ros_log_line(log))
-
-    def _has_run_started(self) -> bool:
-        """Whether biped_sim has started the run, its log read up to now. Before then
-        nothing waits on a lost controller but biped_sim's start-up timeout (60 s)."""
-        self._show_progress()
-        return self.run_started
+        return code == -signal.SIGINT or (code == 1 and node not in self.seen_nodes)
 
     def _check_graph(self, listener, final: bool = False):
+        self.seen_nodes |= listener.node_names()
         for line in listener.foreign_publishers(self.publishers, final):
             if line not in self.foreign:
                 self.foreign.append(line)
@@ -492,12 +485,13 @@ class Launch:
             self.early_exit = "biped_sim"
         counts = _recorded_counts(self.bag)
         # Only a final status counts what was sent in all (a periodic one is a snapshot).
-        final = st is not None and st.status != "running"
-        published = _detail_count(st.detail, "views") if final else None
+        final = st if st is not None and st.status != "running" else None
+        published = int(final.views_published) if final is not None else None
         recorded = counts.get(topics.JOINT_STATES.name) if counts else None
-        states = {"published": _published_states(st.detail) if final else None,
+        states = {"published": (int(final.states_published + final.resends)
+                                if final is not None else None),
                   "recorded": counts.get(topics.BIPED_STATE.name) if counts else None,
-                  "batches": _detail_count(st.detail, "batches") if final else None,
+                  "batches": int(final.batches_published) if final is not None else None,
                   "batches_recorded": (counts.get(topics.BIPED_STATE_BATCH.name)
                                        if counts else None)}
         r = self.report
@@ -508,21 +502,20 @@ class Launch:
         return {
             "status": status,
             "problems": problems,
-            "detail": outcome or (st.detail.split("; ")[0] if st is not None else ""),
+            "detail": outcome or (st.detail if st is not None else ""),
             "steps": int(st.steps_completed) if st is not None else self.heelstrikes,
             "sim_time_s": float(st.sim_time) if st is not None else math.nan,
             "speed_mps": _speed(r, self.step_periods),
             "cot": float(r.cumulative_cot) if r is not None else math.nan,
             "rejected_commands": int(st.rejected_commands) if st is not None else 0,
             "missed_deadlines": int(st.missed_deadlines) if st is not None else 0,
-            **_realtime_figures(self.run_file.values["biped_sim"]["mode"],
-                                st.detail if st is not None else ""),
+            **_realtime_figures(self.run_file.values["biped_sim"]["mode"], st),
             "layout": "composed" if self.description.composed else "separate",
             # the other processes' SCHED_FIFO priorities, read at the run's end (0: none)
             "node_priorities": self.priorities,
             # and their scheduler slices (us; the loop's: sched_slice_us without FIFO)
             "node_slices_us": self.slices,
-            "startup_s": _startup(st.detail if st is not None else ""),
+            "startup_s": _startup(st),
             "bag": str(self.bag) if self.bag.exists() else None,
             "logs": str(self.logs),
             "recorded": counts,
@@ -559,7 +552,7 @@ class Launch:
                 continue
             problems.append(f"{node} exited with {exit_text(code)}" + self._reason(node))
         problems += self.foreign
-        foreign = _detail_count(st.detail if st is not None else "", "foreign_rejected")
+        foreign = int(st.foreign_rejected) if st is not None else 0
         if foreign:
             problems.append(f"biped_sim rejected {foreign} effort command(s) from publishers "
                             "that are not the run's controller")
@@ -588,61 +581,65 @@ def exit_text(code: int | None) -> str:
     return f"code {code}"
 
 
+def log_line(line: str) -> tuple[str, str]:
+    """(level, message) of a line of rclpy's logger, ``[LEVEL] [stamp] [node]: message``;
+    ("", line) for any other line (a traceback's, a print's)."""
+    if line.startswith("["):
+        level, _, rest = line[1:].partition("] [")
+        _stamp, _, rest = rest.partition("] [")
+        _node, sep, message = rest.partition("]: ")
+        if sep and level.isalpha() and level.isupper():
+            return level, message
+    return "", line
+
+
 def last_error_line(log: Path) -> str:
     """The last line of a node's log that is not INFO/WARN/DEBUG, without rclpy's prefix
-    ("" if there is none)."""
+    ("" if there is none): shown with a problem, for people."""
     try:
         lines = log.read_text(errors="replace").splitlines()
     except OSError:
         return ""
     for line in reversed(lines):
-        match = _LOG_PREFIX.match(line)
-        if not line.strip() or (match and match["level"] in ("INFO", "WARN", "DEBUG")):
-            continue
-        return line[match.end():].strip() if match else line.strip()
+        level, message = log_line(line)
+        if line.strip() and level not in ("INFO", "WARN", "DEBUG"):
+            return message.strip()
     return ""
 
 
-def has_ros_log_line(log: Path) -> bool:
-    """Whether a node's log has a line of rclpy's logger (the node got that far)."""
-    try:
-        text = log.read_text(errors="replace")
-    except OSError:
-        return False
-    return any(_LOG_PREFIX.match(line) for line in text.splitlines())
-
-
-def _detail_count(detail: str, key: str) -> int | None:
-    """``key=N`` of a SimStatus detail, None if absent."""
-    found = re.search(rf"\b{key}=(\d+)", detail)
-    return int(found.group(1)) if found else None
-
-
-def _startup(detail: str) -> float | None:
+def _startup(status) -> float | None:
     """Seconds from biped_sim's process start to its first state (None if unknown)."""
-    ms = _detail_count(detail, "startup_ms")
-    return None if ms is None else ms * 1e-3
+    if status is None or not math.isfinite(status.startup_s):
+        return None
+    return float(status.startup_s)
 
 
-def _realtime_figures(mode: str, detail: str) -> dict:
-    """The mode and biped_sim's realtime counts (see nodes.biped_sim) from its SimStatus
-    detail: states with a deadline, overruns, replies later than a period, tick jitter
-    and reply latency p50/p99 (s); None where the run has none (lockstep, no ticks)."""
-    def seconds(key):
-        us = _detail_count(detail, key)
-        return None if us is None else us * 1e-6
-
+def _realtime_figures(mode: str, status) -> dict:
+    """The mode and biped_sim's realtime counts (``SimStatus``, see nodes.biped_sim):
+    states with a deadline, overruns, replies later than a period, tick jitter and reply
+    latency p50/p99 (s); None where the run has none (lockstep, no ticks, no status, a
+    periodic status)."""
     realtime = mode == "realtime"
+    final = status is not None and status.status != "running"
+    figures = realtime and final and status.late_replies >= 0  # the final figures came
+
+    def seconds(us):
+        return us * 1e-6 if figures else None
+
+    def count(value):
+        return int(value) if status is not None and value >= 0 else None
+
     return {"mode": mode,
-            "deadlines": _detail_count(detail, "deadlines") if realtime else 0,
-            "overruns": (_detail_count(detail, "overruns") or 0) if realtime else 0,
-            "late_replies": _detail_count(detail, "late_replies") if realtime else 0,
-            "tick_jitter_p50_s": seconds("jitter_p50_us"),
-            "tick_jitter_p99_s": seconds("jitter_p99_us"),
-            "reply_latency_p50_s": seconds("reply_p50_us"),
-            "reply_latency_p99_s": seconds("reply_p99_us"),
+            "deadlines": count(status.deadlines) if realtime and status else 0,
+            "overruns": int(status.overruns) if realtime and status else 0,
+            "late_replies": (count(status.late_replies) if realtime and final else
+                             (None if realtime else 0)),
+            "tick_jitter_p50_s": seconds(status.jitter_p50_us) if status else None,
+            "tick_jitter_p99_s": seconds(status.jitter_p99_us) if status else None,
+            "reply_latency_p50_s": seconds(status.reply_p50_us) if status else None,
+            "reply_latency_p99_s": seconds(status.reply_p99_us) if status else None,
             # SCHED_FIFO priority biped_sim's process got (0: the normal scheduler)
-            "realtime_priority": _detail_count(detail, "priority") or 0}
+            "realtime_priority": int(status.realtime_priority) if status else 0}
 
 
 def fifo_priority(pid: int) -> int | None:
@@ -674,13 +671,6 @@ def _speed(report, periods: dict) -> float:
         return math.nan
     duration = sum(p for i, p in periods.items() if i <= report.step_index)
     return report.cumulative_distance / duration if duration > 0 else math.nan
-
-
-def _published_states(detail: str) -> int | None:
-    """/biped_state messages sent by biped_sim (first sends + re-sends), from its
-    SimStatus detail."""
-    states = _detail_count(detail, "states")
-    return None if states is None else states + (_detail_count(detail, "resends") or 0)
 
 
 def _recorded_counts(bag: Path) -> dict | None:

@@ -113,6 +113,10 @@ class RunListener(Node):
         return foreign_lines({topic: self.get_publishers_info_by_topic(topic)
                               for topic in expected}, expected, final)
 
+    def node_names(self) -> set[str]:
+        """The names of the nodes on the graph now (in the root namespace or not)."""
+        return {name for name, _ns in self.get_node_names_and_namespaces()}
+
     def spin_once(self, timeout: float):
         self.spinner.spin_once(timeout_sec=timeout)
 
