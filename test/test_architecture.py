@@ -152,12 +152,12 @@ def test_a_command_imports_only_its_own_module():
     code = ("import sys\nfrom uvg_ros.cli.main import build_parser\n"
             "build_parser(['run', '--help'][:{n}])\n"
             "print(' '.join(sorted(m for m in ('matplotlib', 'distributed', "
-            "'uvg_ros.optim.solve', 'uvg_ros.ros.launcher', 'uvg_ros.cli.walk') "
+            "'uvg_ros.optim.solve', 'uvg_ros.ros.launch.launcher', 'uvg_ros.cli.walk') "
             "if m in sys.modules)))")
     loaded = {n: subprocess.run([sys.executable, "-c", code.replace("{n}", str(n))],
                                 capture_output=True, text=True, check=True).stdout.split()
               for n in (0, 1)}
-    assert loaded == {0: [], 1: ["uvg_ros.ros.launcher"]}
+    assert loaded == {0: [], 1: ["uvg_ros.ros.launch.launcher"]}
 
 
 def test_the_analyze_exit_code_in_the_help_is_analyzes_own():

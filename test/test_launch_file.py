@@ -21,7 +21,7 @@ from pathlib import Path
 import pytest
 import yaml
 
-from uvg_ros.ros import launcher
+from uvg_ros.ros.launch import launcher
 from uvg_ros.ros.node_params import NODES
 from uvg_ros.ros.run_description import LISTENER, SUBSCRIBES, describe_run
 
@@ -144,7 +144,7 @@ def test_the_launch_file_defaults_to_config_uvg_yaml(launch_file, tmp_path):
 def test_the_description_and_the_launcher_import_without_rclpy():
     """The launch file may load on a machine where only its caller has ROS set up, and
     uvg-ros's other commands start no ROS: neither module loads rclpy."""
-    probe = ("import sys, uvg_ros.ros.run_description, uvg_ros.ros.launcher; "
+    probe = ("import sys, uvg_ros.ros.run_description, uvg_ros.ros.launch.launcher; "
              "print(sorted(m for m in sys.modules if m.split('.')[0] in "
              "('rclpy', 'uvg_ros_msgs', 'foxglove')))")
     done = subprocess.run([sys.executable, "-c", probe], capture_output=True, text=True,

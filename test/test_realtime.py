@@ -321,7 +321,7 @@ def test_realtime_runs(tmp_path, domain_id):
 def test_the_summary_of_a_realtime_run_says_how_it_was_scheduled(capsys, priority, line):
     from uvg_ros_msgs.msg import SimStatus
 
-    from uvg_ros.ros import launcher
+    from uvg_ros.ros.launch import summary as run_summary
 
     final = SimStatus(status="done", realtime=True, deadlines=9, missed_deadlines=1,
                       late_replies=0, jitter_p50_us=-3, reply_p50_us=250,
@@ -330,14 +330,14 @@ def test_the_summary_of_a_realtime_run_says_how_it_was_scheduled(capsys, priorit
                "wall_time_s": 2.0, "controller": "uvg", "domain_id": 5, "speed_mps": 0.3,
                "cot": 0.011, "rejected_commands": 0, "missed_deadlines": 1, "bag": None,
                "logs": "/tmp/x.logs", "layout": "separate",
-               **launcher._realtime_figures("realtime", final)}
-    launcher._print_summary(summary)
+               **run_summary.realtime_figures("realtime", final)}
+    run_summary.print_summary(summary)
     printed = capsys.readouterr().out.splitlines()
     assert summary["realtime_priority"] == priority
     assert summary["tick_jitter_p50_s"] == pytest.approx(-3e-6)  # an early tick is early
     assert summary["reply_latency_p50_s"] == pytest.approx(250e-6)
     assert printed[printed.index(line) - 1].startswith("  realtime (separate): 1 of 9 ")
-    launcher._print_summary({**summary, **launcher._realtime_figures("lockstep", final)})
+    run_summary.print_summary({**summary, **run_summary.realtime_figures("lockstep", final)})
     assert "scheduling" not in capsys.readouterr().out
 
 
@@ -346,12 +346,12 @@ def test_a_periodic_status_gives_the_deadlines_so_far_and_no_percentiles():
     only; a periodic one's -1 is "not yet", never a figure."""
     from uvg_ros_msgs.msg import SimStatus
 
-    from uvg_ros.ros import launcher
+    from uvg_ros.ros.launch import summary as run_summary
 
     periodic = SimStatus(status="running", realtime=True, deadlines=7, overruns=2,
                          late_replies=-1, jitter_p50_us=-1, reply_p99_us=-1)
-    figures = launcher._realtime_figures("realtime", periodic)
+    figures = run_summary.realtime_figures("realtime", periodic)
     assert (figures["deadlines"], figures["overruns"]) == (7, 2)
     assert figures["late_replies"] is None and figures["tick_jitter_p50_s"] is None
     assert figures["reply_latency_p99_s"] is None
-    assert launcher._realtime_figures("realtime", None)["deadlines"] == 0
+    assert run_summary.realtime_figures("realtime", None)["deadlines"] == 0

@@ -139,7 +139,7 @@ def test_the_socket_tables_show_a_domains_participants_at_once():
 def test_a_free_domain_with_a_participant_in_it_is_skipped(monkeypatch):
     """claim_domain skips an unlocked domain whose RTPS ports are bound (a DDS
     participant that holds no lock file) and takes the next one, without a probe."""
-    from uvg_ros.ros import launcher
+    from uvg_ros.ros.launch import launcher
 
     first, second = rosenv.free_domain_id(), rosenv.free_domain_id()
     rosenv.release_domain_id(first)

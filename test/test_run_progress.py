@@ -14,7 +14,7 @@ import pytest
 
 from uvg_ros import progress
 from uvg_ros.ros import rosenv
-from uvg_ros.ros.launcher import Launch
+from uvg_ros.ros.launch.launcher import Launch
 from uvg_ros.ros.run_description import describe_run
 
 REPO = Path(__file__).resolve().parents[1]

@@ -25,7 +25,7 @@ declare -A GLOB=(
     [relabel]='uvg_ros.model.relabel.*'
     [events]='uvg_ros.sim.events.*'
     # the recorder's write path (several globs, space-separated)
-    [recorder]='uvg_ros.ros.bag.xǁBagWriterǁ* uvg_ros.ros.nodes.recorder.xǁRecorderǁon_message__mutmut_* uvg_ros.ros.nodes.recorder.x_qos_dict__mutmut_* uvg_ros.ros.nodes.recorder.x__ns__mutmut_*'
+    [recorder]='uvg_ros.ros.bag.writer.xǁBagWriterǁ* uvg_ros.ros.nodes.recorder.xǁRecorderǁon_message__mutmut_* uvg_ros.ros.nodes.recorder.x_qos_dict__mutmut_* uvg_ros.ros.nodes.recorder.x__ns__mutmut_*'
 )
 ORDER=(cot cot_stream uvg impact relabel events recorder)
 modules=("$@")

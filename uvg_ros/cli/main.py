@@ -56,7 +56,7 @@ COMMANDS: dict[str, Command] = {
     "walk": Command("walk the active biped on level ground (library simulator)",
                     "uvg_ros.cli.walk", "walk_arguments", "walk_command"),
     "run": Command("run the ROS 2 stack (simulator, controller, COT monitor, recorder)",
-                   "uvg_ros.ros.launcher"),
+                   "uvg_ros.ros.launch.launcher"),
     "analyze": Command("analyse a recorded run (MCAP) offline: speed, COT, torques, plots "
                        f"(exit {ANALYZE_PARTIAL} if a topic is missing)",
                        "uvg_ros.ros.analyze"),

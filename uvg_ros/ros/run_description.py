@@ -1,7 +1,7 @@
 """The nodes of one run of the stack, read from its parameter file (no rclpy, no launch).
 
 The one source of a run for both ways of starting it: ``uvg-ros run``
-(``uvg_ros.ros.launcher``: each node a subprocess) and ``launch/uvg.launch.py``
+(``uvg_ros.ros.launch.launcher``: each node a subprocess) and ``launch/uvg.launch.py``
 (``ros2 launch`` on a full ROS 2 install). :func:`describe_run` checks the file
 (``node_params.check_run_file``), resolves the data files it names and returns the
 nodes in start order, each with its executable, the parameter file, the parameters set
@@ -47,6 +47,9 @@ LIVE_HOST, LIVE_PORT = "127.0.0.1", 8765
 #: Environment variable ``uvg-ros run`` sets for its nodes: its own process id (a node
 #: dies with that process, ``nodes.common.die_with_launcher``).
 LAUNCHER_PID = "UVG_ROS_LAUNCHER_PID"
+#: Exit statuses of the nodes: done (or stopped by a signal), a bad parameter or file,
+#: the run ended in a failure mode or a controller timeout (biped_sim).
+NODE_EXIT_OK, NODE_EXIT_ERROR, NODE_EXIT_RUN_FAILED = 0, 1, 2
 #: Node name of the launcher's listener (``uvg_ros.ros.nodes.run_listener``), not launched.
 LISTENER = "uvg_ros_run"
 #: The node whose exit ends the run.

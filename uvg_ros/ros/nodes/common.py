@@ -82,7 +82,12 @@ from uvg_ros.ros.node_params import (
     resolve_data_file,
     spec,
 )
-from uvg_ros.ros.run_description import LAUNCHER_PID
+from uvg_ros.ros.run_description import (
+    LAUNCHER_PID,
+    NODE_EXIT_ERROR,
+    NODE_EXIT_OK,
+    NODE_EXIT_RUN_FAILED,
+)
 from uvg_ros.ros.teardown import end_process, exit_without_teardown, teardown_within
 from uvg_ros.ros.topics import FIXED_FRAME, Topic
 from uvg_ros.sim.controller import State
@@ -90,8 +95,8 @@ from uvg_ros.sim.controller import State
 #: The node name the ROS graph gives an endpoint whose node's name it does not know (yet,
 #: or any more).
 UNKNOWN_NODE_NAME = "_NODE_NAME_UNKNOWN_"
-#: Exit statuses of the nodes.
-EXIT_OK, EXIT_ERROR, EXIT_RUN_FAILED = 0, 1, 2
+#: Exit statuses of the nodes (``run_description``: the launcher reads them too).
+EXIT_OK, EXIT_ERROR, EXIT_RUN_FAILED = NODE_EXIT_OK, NODE_EXIT_ERROR, NODE_EXIT_RUN_FAILED
 _PR_SET_PDEATHSIG = 1  # <linux/prctl.h>
 
 _TYPES = {"bool": ParameterType.PARAMETER_BOOL, "int": ParameterType.PARAMETER_INTEGER,

@@ -1,4 +1,4 @@
-"""run_listener: the node of ``uvg-ros run`` itself (``uvg_ros.ros.launcher``).
+"""run_listener: the node of ``uvg-ros run`` itself (``uvg_ros.ros.launch.launcher``).
 
 It listens, in the run's domain and in a context of its own (the launcher's process
 keeps its signal handlers), to ``/sim_status`` (the final status), ``/cot_report``

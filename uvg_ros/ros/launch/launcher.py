@@ -46,7 +46,6 @@ from __future__ import annotations
 
 import argparse
 import json
-import math
 import os
 import signal
 import subprocess
@@ -61,7 +60,18 @@ from uvg_ros.io.jsonsafe import plain
 from uvg_ros.model import params as biped_params
 from uvg_ros.optim.trajectory_file import load as load_trajectory
 from uvg_ros.ros import rosenv, topics
-from uvg_ros.ros.bag import BagError, BagReader, earlier_recording
+from uvg_ros.ros.bag import earlier_recording
+from uvg_ros.ros.launch.domain import claim_domain
+from uvg_ros.ros.launch.summary import print_summary, summarize
+from uvg_ros.ros.launch.supervision import (
+    DEFAULT_GRACE_S,
+    GRACE_S,
+    exit_text,
+    fifo_priority,
+    last_error_line,
+    log_line,
+    scheduler_slice_us,
+)
 from uvg_ros.ros.node_params import CONTROLLERS, MODES
 from uvg_ros.ros.run_description import (
     LAUNCHER_PID,
@@ -80,18 +90,8 @@ EXIT_DONE, EXIT_RUN_FAILED, EXIT_INTERRUPTED = 0, 1, 130
 #: The launcher's record of its processes, in the run's log directory.
 PIDS_FILE = "pids.json"
 CLAIM_FILE = "launcher.pid"  # created first, exclusively: the directory is this run's
-GRACE_S = {"biped_sim": 10.0, "recorder": 20.0}
-DEFAULT_GRACE_S = 8.0
-#: Discovery probe of a domain with ports bound, s: a node already there may answer
-#: the probe's first announcements or only with its periodic one, every 3 s in Fast DDS
-#: (measured here: found after 0.2-3.1 s). The probe returns at the first node it finds.
-#: On the usual path (a free domain, no ports bound) no probe runs: it cost every run
-#: these 4 s.
-PROBE_S = 4.0
 #: Interval of the listener's publisher check during the run (wall), s.
 GRAPH_CHECK_S = 0.5
-#: Valid ROS_DOMAIN_IDs (the DDS port mapping of ROS 2 on Linux).
-DOMAIN_IDS = range(0, 233)
 
 
 def add_arguments(parser):
@@ -147,7 +147,7 @@ def run(args) -> int:
     if args.json:
         print(json.dumps(plain(summary), allow_nan=False))
     else:
-        _print_summary(summary)
+        print_summary(summary)
     for problem in summary["problems"]:
         print(f"uvg-ros run: {problem}", file=sys.stderr)
     if summary["status"] == "done" and not summary["problems"]:
@@ -162,38 +162,6 @@ def run(args) -> int:
     # next run).
     rosenv.remove_dead_shm_segments()
     end_process(code)
-
-
-def claim_domain(asked: int | None) -> int:
-    """The run's domain, held (``rosenv.claim_domain_id``) until ``release_domain_id``:
-    ``asked`` if it is free, else UvgError; None: a free domain without nodes in it."""
-    from uvg_ros.ros.nodes.run_listener import domain_nodes  # rclpy only for a run
-
-    if asked is not None:
-        if asked not in DOMAIN_IDS:
-            raise UvgError(f"--domain {asked}: a ROS_DOMAIN_ID is in "
-                           f"{DOMAIN_IDS.start}..{DOMAIN_IDS.stop - 1}")
-        if not rosenv.claim_domain_id(asked):
-            raise UvgError(f"--domain {asked}: in use by another uvg-ros run or test on "
-                           f"this machine (lock {rosenv.domain_lock_file(asked)})")
-        nodes = domain_nodes(asked, PROBE_S) if rosenv.domain_ports_in_use(asked) != [] \
-            else []
-        if nodes:
-            rosenv.release_domain_id(asked)
-            raise UvgError(f"--domain {asked}: in use, ROS nodes found on it: "
-                           f"{', '.join(nodes)}")
-        return asked
-    skipped: list[int] = []
-    while True:
-        try:
-            domain = rosenv.free_domain_id(exclude=skipped)
-        except RuntimeError as err:
-            raise UvgError(str(err)) from None
-        ports = rosenv.domain_ports_in_use(domain)
-        if ports == [] or (ports is None and not domain_nodes(domain, PROBE_S)):
-            return domain
-        rosenv.release_domain_id(domain)
-        skipped.append(domain)
 
 
 def describe(args, domain_id: int | None = None) -> RunDescription:
@@ -472,241 +440,5 @@ class Launch:
 
     # ------------------------------------------------------------------ summary
     def _summary(self, outcome, codes, wall, domain) -> dict:
-        st = self.status
-        status = st.status if st is not None else None
-        if self.stop_signal:
-            status = "interrupted"
-        elif outcome:
-            status = "error" if status in (None, "running", "interrupted") else status
-        elif status in (None, "running"):  # it died before it could say how the run ended
-            status = "error"
-            outcome = f"biped_sim ended ({exit_text(codes.get('biped_sim'))}) without a " \
-                "final status" + self._reason("biped_sim")
-            self.early_exit = "biped_sim"
-        counts = _recorded_counts(self.bag)
-        # Only a final status counts what was sent in all (a periodic one is a snapshot).
-        final = st if st is not None and st.status != "running" else None
-        published = int(final.views_published) if final is not None else None
-        recorded = counts.get(topics.JOINT_STATES.name) if counts else None
-        states = {"published": (int(final.states_published + final.resends)
-                                if final is not None else None),
-                  "recorded": counts.get(topics.BIPED_STATE.name) if counts else None,
-                  "batches": int(final.batches_published) if final is not None else None,
-                  "batches_recorded": (counts.get(topics.BIPED_STATE_BATCH.name)
-                                       if counts else None)}
-        r = self.report
-        lost = published - recorded if published is not None and recorded is not None else None
-        problems = self._problems(outcome, status, codes, st, recorded, published, states)
-        if status == "done" and problems:
-            status = "failed"
-        return {
-            "status": status,
-            "problems": problems,
-            "detail": outcome or (st.detail if st is not None else ""),
-            "steps": int(st.steps_completed) if st is not None else self.heelstrikes,
-            "sim_time_s": float(st.sim_time) if st is not None else math.nan,
-            "speed_mps": _speed(r, self.step_periods),
-            "cot": float(r.cumulative_cot) if r is not None else math.nan,
-            "rejected_commands": int(st.rejected_commands) if st is not None else 0,
-            "missed_deadlines": int(st.missed_deadlines) if st is not None else 0,
-            **_realtime_figures(self.run_file.values["biped_sim"]["mode"], st),
-            "layout": "composed" if self.description.composed else "separate",
-            # the other processes' SCHED_FIFO priorities, read at the run's end (0: none)
-            "node_priorities": self.priorities,
-            # and their scheduler slices (us; the loop's: sched_slice_us without FIFO)
-            "node_slices_us": self.slices,
-            "startup_s": _startup(st),
-            "bag": str(self.bag) if self.bag.exists() else None,
-            "logs": str(self.logs),
-            "recorded": counts,
-            "joint_states_published": published,
-            "joint_states_lost": lost,
-            "biped_states_published": states["published"],
-            "state_batches_published": states["batches"],
-            "exit_codes": codes,
-            "controller": self.run_file.controller,
-            "params": str(self.run_file.path),
-            "domain_id": domain,
-            "wall_time_s": wall,
-        }
+        return summarize(self, outcome, codes, wall, domain)
 
-    def _problems(self, outcome, status, codes, st, recorded, published,
-                  states) -> list[str]:
-        """Why the run is not to be trusted (or not done), one line each."""
-        problems = [outcome] if outcome and not self.stop_signal else []
-        for node, code in codes.items():
-            if code in (0, None) or node == self.early_exit:
-                continue
-            if node == "biped_sim" and code == EXIT_RUN_FAILED and status not in (
-                    "done", "interrupted", "error"):
-                continue  # the failure or timeout the status reports
-            if problems and self._interrupted_starting(node, code):
-                continue  # still starting when the failed run was stopped: no reason
-            if node in self.killed:
-                # Still starting when a run that already failed was stopped: a
-                # consequence of the reason above, not a reason of its own.
-                if not problems:
-                    problems.append(f"{node} did not stop within "
-                                    f"{GRACE_S.get(node, DEFAULT_GRACE_S):g} s of SIGINT "
-                                    "(killed)")
-                continue
-            problems.append(f"{node} exited with {exit_text(code)}" + self._reason(node))
-        problems += self.foreign
-        foreign = int(st.foreign_rejected) if st is not None else 0
-        if foreign:
-            problems.append(f"biped_sim rejected {foreign} effort command(s) from publishers "
-                            "that are not the run's controller")
-        for what, got, sent in (("joint states", recorded, published),
-                                ("biped states", states["recorded"], states["published"]),
-                                ("state batches", states["batches_recorded"],
-                                 states["batches"])):
-            if got is None or sent is None or got == sent:
-                continue
-            problems.append(f"{what} lost: {got} recorded of {sent} published"
-                            if got < sent else
-                            f"more {what} recorded ({got}) than biped_sim published "
-                            f"({sent}): another publisher")
-        if recorded is None and not problems and status != "interrupted":
-            problems.append(f"no complete recording in {self.bag}")
-        return problems
-
-
-def exit_text(code: int | None) -> str:
-    """A process's exit status in words: 'code 1', 'killed by SIGKILL'."""
-    if code is not None and code < 0:
-        try:
-            return f"killed by {signal.Signals(-code).name}"
-        except ValueError:
-            pass
-    return f"code {code}"
-
-
-def log_line(line: str) -> tuple[str, str]:
-    """(level, message) of a line of rclpy's logger, ``[LEVEL] [stamp] [node]: message``;
-    ("", line) for any other line (a traceback's, a print's)."""
-    if line.startswith("["):
-        level, _, rest = line[1:].partition("] [")
-        _stamp, _, rest = rest.partition("] [")
-        _node, sep, message = rest.partition("]: ")
-        if sep and level.isalpha() and level.isupper():
-            return level, message
-    return "", line
-
-
-def last_error_line(log: Path) -> str:
-    """The last line of a node's log that is not INFO/WARN/DEBUG, without rclpy's prefix
-    ("" if there is none): shown with a problem, for people."""
-    try:
-        lines = log.read_text(errors="replace").splitlines()
-    except OSError:
-        return ""
-    for line in reversed(lines):
-        level, message = log_line(line)
-        if line.strip() and level not in ("INFO", "WARN", "DEBUG"):
-            return message.strip()
-    return ""
-
-
-def _startup(status) -> float | None:
-    """Seconds from biped_sim's process start to its first state (None if unknown)."""
-    if status is None or not math.isfinite(status.startup_s):
-        return None
-    return float(status.startup_s)
-
-
-def _realtime_figures(mode: str, status) -> dict:
-    """The mode and biped_sim's realtime counts (``SimStatus``, see nodes.biped_sim):
-    states with a deadline, overruns, replies later than a period, tick jitter and reply
-    latency p50/p99 (s); None where the run has none (lockstep, no ticks, no status, a
-    periodic status)."""
-    realtime = mode == "realtime"
-    final = status is not None and status.status != "running"
-    figures = realtime and final and status.late_replies >= 0  # the final figures came
-
-    def seconds(us):
-        return us * 1e-6 if figures else None
-
-    def count(value):
-        return int(value) if status is not None and value >= 0 else None
-
-    return {"mode": mode,
-            "deadlines": count(status.deadlines) if realtime and status else 0,
-            "overruns": int(status.overruns) if realtime and status else 0,
-            "late_replies": (count(status.late_replies) if realtime and final else
-                             (None if realtime else 0)),
-            "tick_jitter_p50_s": seconds(status.jitter_p50_us) if status else None,
-            "tick_jitter_p99_s": seconds(status.jitter_p99_us) if status else None,
-            "reply_latency_p50_s": seconds(status.reply_p50_us) if status else None,
-            "reply_latency_p99_s": seconds(status.reply_p99_us) if status else None,
-            # SCHED_FIFO priority biped_sim's process got (0: the normal scheduler)
-            "realtime_priority": int(status.realtime_priority) if status else 0}
-
-
-def fifo_priority(pid: int) -> int | None:
-    """The SCHED_FIFO priority of process ``pid``'s main thread (0: another policy;
-    None: the process is gone or this system cannot tell)."""
-    try:
-        if os.sched_getscheduler(pid) != os.SCHED_FIFO:
-            return 0
-        return os.sched_getparam(pid).sched_priority
-    except (OSError, AttributeError):
-        return None
-
-
-def scheduler_slice_us(pid: int) -> float | None:
-    """The scheduler slice (us) of process ``pid``'s main thread, from /proc/PID/sched
-    (None: the process is gone or this kernel does not show it)."""
-    try:
-        for line in Path(f"/proc/{pid}/sched").read_text().splitlines():
-            if line.startswith("se.slice"):
-                return int(line.split()[-1]) / 1000
-    except (OSError, ValueError):
-        return None
-    return None
-
-
-def _speed(report, periods: dict) -> float:
-    """Hip advance over the reported steps / their duration (m/s)."""
-    if report is None:
-        return math.nan
-    duration = sum(p for i, p in periods.items() if i <= report.step_index)
-    return report.cumulative_distance / duration if duration > 0 else math.nan
-
-
-def _recorded_counts(bag: Path) -> dict | None:
-    """Messages per topic in the bag (None if there is no complete, readable file)."""
-    if not bag.exists():
-        return None
-    try:
-        info = BagReader(bag).info
-    except BagError:
-        return None
-    return None if info.truncated else dict(info.counts)
-
-
-def _print_summary(s: dict):
-    def num(x, spec):
-        return "n/a" if x is None or (isinstance(x, float) and not math.isfinite(x)) \
-            else format(x, spec)
-
-    print(f"run: {s['status']}" + (f" ({s['detail']})" if s["detail"] else ""))
-    print(f"  steps {s['steps']}, {num(s['sim_time_s'], '.3f')} s simulated in "
-          f"{s['wall_time_s']:.1f} s, controller {s['controller']}, domain {s['domain_id']}")
-    print(f"  speed {num(s['speed_mps'], '.4f')} m/s, COT {num(s['cot'], '.5f')}")
-    print(f"  commands rejected {s['rejected_commands']}, missed deadlines "
-          f"{s['missed_deadlines']}")
-    if s["mode"] == "realtime":
-        def us(x):
-            return "n/a" if x is None else f"{1e6 * x:.0f} us"
-        print(f"  realtime ({s['layout']}): {s['missed_deadlines']} of {s['deadlines']} "
-              f"deadlines missed, {s['overruns']} overruns, tick jitter p50 "
-              f"{us(s['tick_jitter_p50_s'])} p99 {us(s['tick_jitter_p99_s'])}, reply p50 "
-              f"{us(s['reply_latency_p50_s'])} p99 {us(s['reply_latency_p99_s'])}")
-        priority = s["realtime_priority"]
-        print("  scheduling: " + (f"SCHED_FIFO {priority}" if priority else
-                                  "normal (no realtime_priority, or refused: the logs say)"))
-    if s["bag"]:
-        lost = s["joint_states_lost"]
-        print(f"  bag {s['bag']} (joint states: {num(s['joint_states_published'], 'd')} "
-              f"published, {num(lost, 'd')} lost)")
-    print(f"  logs {s['logs']}")  # the problems go to stderr, one line each (run)

@@ -1,0 +1,197 @@
+"""The summary of a run: its status and problems from the typed ``SimStatus`` and the
+nodes' exit codes, messages recorded against published, the realtime figures, and the
+text ``uvg-ros run`` prints."""
+
+from __future__ import annotations
+
+import math
+from pathlib import Path
+
+from uvg_ros.ros import topics
+from uvg_ros.ros.bag import BagError, BagReader
+from uvg_ros.ros.launch.supervision import DEFAULT_GRACE_S, GRACE_S, exit_text
+from uvg_ros.ros.run_description import NODE_EXIT_RUN_FAILED
+
+
+def summarize(self, outcome, codes, wall, domain) -> dict:
+    """The summary of the run ``self`` (a ``launcher.Launch``) watched: status, problems,
+    figures, counts recorded against published."""
+    st = self.status
+    status = st.status if st is not None else None
+    if self.stop_signal:
+        status = "interrupted"
+    elif outcome:
+        status = "error" if status in (None, "running", "interrupted") else status
+    elif status in (None, "running"):  # it died before it could say how the run ended
+        status = "error"
+        outcome = f"biped_sim ended ({exit_text(codes.get('biped_sim'))}) without a " \
+            "final status" + self._reason("biped_sim")
+        self.early_exit = "biped_sim"
+    counts = _recorded_counts(self.bag)
+    # Only a final status counts what was sent in all (a periodic one is a snapshot).
+    final = st if st is not None and st.status != "running" else None
+    published = int(final.views_published) if final is not None else None
+    recorded = counts.get(topics.JOINT_STATES.name) if counts else None
+    states = {"published": (int(final.states_published + final.resends)
+                            if final is not None else None),
+              "recorded": counts.get(topics.BIPED_STATE.name) if counts else None,
+              "batches": int(final.batches_published) if final is not None else None,
+              "batches_recorded": (counts.get(topics.BIPED_STATE_BATCH.name)
+                                   if counts else None)}
+    r = self.report
+    lost = published - recorded if published is not None and recorded is not None else None
+    problems = problems_of(self, outcome, status, codes, st, recorded, published, states)
+    if status == "done" and problems:
+        status = "failed"
+    return {
+        "status": status,
+        "problems": problems,
+        "detail": outcome or (st.detail if st is not None else ""),
+        "steps": int(st.steps_completed) if st is not None else self.heelstrikes,
+        "sim_time_s": float(st.sim_time) if st is not None else math.nan,
+        "speed_mps": _speed(r, self.step_periods),
+        "cot": float(r.cumulative_cot) if r is not None else math.nan,
+        "rejected_commands": int(st.rejected_commands) if st is not None else 0,
+        "missed_deadlines": int(st.missed_deadlines) if st is not None else 0,
+        **realtime_figures(self.run_file.values["biped_sim"]["mode"], st),
+        "layout": "composed" if self.description.composed else "separate",
+        # the other processes' SCHED_FIFO priorities, read at the run's end (0: none)
+        "node_priorities": self.priorities,
+        # and their scheduler slices (us; the loop's: sched_slice_us without FIFO)
+        "node_slices_us": self.slices,
+        "startup_s": _startup(st),
+        "bag": str(self.bag) if self.bag.exists() else None,
+        "logs": str(self.logs),
+        "recorded": counts,
+        "joint_states_published": published,
+        "joint_states_lost": lost,
+        "biped_states_published": states["published"],
+        "state_batches_published": states["batches"],
+        "exit_codes": codes,
+        "controller": self.run_file.controller,
+        "params": str(self.run_file.path),
+        "domain_id": domain,
+        "wall_time_s": wall,
+    }
+
+def problems_of(self, outcome, status, codes, st, recorded, published,
+                states) -> list[str]:
+    """Why the run is not to be trusted (or not done), one line each."""
+    problems = [outcome] if outcome and not self.stop_signal else []
+    for node, code in codes.items():
+        if code in (0, None) or node == self.early_exit:
+            continue
+        if node == "biped_sim" and code == NODE_EXIT_RUN_FAILED and status not in (
+                "done", "interrupted", "error"):
+            continue  # the failure or timeout the status reports
+        if problems and self._interrupted_starting(node, code):
+            continue  # still starting when the failed run was stopped: no reason
+        if node in self.killed:
+            # Still starting when a run that already failed was stopped: a
+            # consequence of the reason above, not a reason of its own.
+            if not problems:
+                problems.append(f"{node} did not stop within "
+                                f"{GRACE_S.get(node, DEFAULT_GRACE_S):g} s of SIGINT "
+                                "(killed)")
+            continue
+        problems.append(f"{node} exited with {exit_text(code)}" + self._reason(node))
+    problems += self.foreign
+    foreign = int(st.foreign_rejected) if st is not None else 0
+    if foreign:
+        problems.append(f"biped_sim rejected {foreign} effort command(s) from publishers "
+                        "that are not the run's controller")
+    for what, got, sent in (("joint states", recorded, published),
+                            ("biped states", states["recorded"], states["published"]),
+                            ("state batches", states["batches_recorded"],
+                             states["batches"])):
+        if got is None or sent is None or got == sent:
+            continue
+        problems.append(f"{what} lost: {got} recorded of {sent} published"
+                        if got < sent else
+                        f"more {what} recorded ({got}) than biped_sim published "
+                        f"({sent}): another publisher")
+    if recorded is None and not problems and status != "interrupted":
+        problems.append(f"no complete recording in {self.bag}")
+    return problems
+
+
+def _startup(status) -> float | None:
+    """Seconds from biped_sim's process start to its first state (None if unknown)."""
+    if status is None or not math.isfinite(status.startup_s):
+        return None
+    return float(status.startup_s)
+
+
+def realtime_figures(mode: str, status) -> dict:
+    """The mode and biped_sim's realtime counts (``SimStatus``, see nodes.biped_sim):
+    states with a deadline, overruns, replies later than a period, tick jitter and reply
+    latency p50/p99 (s); None where the run has none (lockstep, no ticks, no status, a
+    periodic status)."""
+    realtime = mode == "realtime"
+    final = status is not None and status.status != "running"
+    figures = realtime and final and status.late_replies >= 0  # the final figures came
+
+    def seconds(us):
+        return us * 1e-6 if figures else None
+
+    def count(value):
+        return int(value) if status is not None and value >= 0 else None
+
+    return {"mode": mode,
+            "deadlines": count(status.deadlines) if realtime and status else 0,
+            "overruns": int(status.overruns) if realtime and status else 0,
+            "late_replies": (count(status.late_replies) if realtime and final else
+                             (None if realtime else 0)),
+            "tick_jitter_p50_s": seconds(status.jitter_p50_us) if status else None,
+            "tick_jitter_p99_s": seconds(status.jitter_p99_us) if status else None,
+            "reply_latency_p50_s": seconds(status.reply_p50_us) if status else None,
+            "reply_latency_p99_s": seconds(status.reply_p99_us) if status else None,
+            # SCHED_FIFO priority biped_sim's process got (0: the normal scheduler)
+            "realtime_priority": int(status.realtime_priority) if status else 0}
+
+
+def _speed(report, periods: dict) -> float:
+    """Hip advance over the reported steps / their duration (m/s)."""
+    if report is None:
+        return math.nan
+    duration = sum(p for i, p in periods.items() if i <= report.step_index)
+    return report.cumulative_distance / duration if duration > 0 else math.nan
+
+
+def _recorded_counts(bag: Path) -> dict | None:
+    """Messages per topic in the bag (None if there is no complete, readable file)."""
+    if not bag.exists():
+        return None
+    try:
+        info = BagReader(bag).info
+    except BagError:
+        return None
+    return None if info.truncated else dict(info.counts)
+
+
+def print_summary(s: dict):
+    def num(x, spec):
+        return "n/a" if x is None or (isinstance(x, float) and not math.isfinite(x)) \
+            else format(x, spec)
+
+    print(f"run: {s['status']}" + (f" ({s['detail']})" if s["detail"] else ""))
+    print(f"  steps {s['steps']}, {num(s['sim_time_s'], '.3f')} s simulated in "
+          f"{s['wall_time_s']:.1f} s, controller {s['controller']}, domain {s['domain_id']}")
+    print(f"  speed {num(s['speed_mps'], '.4f')} m/s, COT {num(s['cot'], '.5f')}")
+    print(f"  commands rejected {s['rejected_commands']}, missed deadlines "
+          f"{s['missed_deadlines']}")
+    if s["mode"] == "realtime":
+        def us(x):
+            return "n/a" if x is None else f"{1e6 * x:.0f} us"
+        print(f"  realtime ({s['layout']}): {s['missed_deadlines']} of {s['deadlines']} "
+              f"deadlines missed, {s['overruns']} overruns, tick jitter p50 "
+              f"{us(s['tick_jitter_p50_s'])} p99 {us(s['tick_jitter_p99_s'])}, reply p50 "
+              f"{us(s['reply_latency_p50_s'])} p99 {us(s['reply_latency_p99_s'])}")
+        priority = s["realtime_priority"]
+        print("  scheduling: " + (f"SCHED_FIFO {priority}" if priority else
+                                  "normal (no realtime_priority, or refused: the logs say)"))
+    if s["bag"]:
+        lost = s["joint_states_lost"]
+        print(f"  bag {s['bag']} (joint states: {num(s['joint_states_published'], 'd')} "
+              f"published, {num(lost, 'd')} lost)")
+    print(f"  logs {s['logs']}")  # the problems go to stderr, one line each (run)
