@@ -9,10 +9,10 @@ For each layout (``separate``: simulator and controller in a process each, as de
 ``composed``: both on one executor in one process) and control rate:
 
 1. Bare ping-pong: a pinger publishes a uvg_ros_msgs/BipedState as the simulator sends
-   it (the CDR bytes of its fixed layout, ``nodes.common.state_template``; the echo
+   it (the CDR bytes of its fixed layout, ``nodes.wire.state_template``; the echo
    reads it and answers through raw subscriptions and layouts, as the controller does:
    the floor gets the stack's message path) on the realtime tick schedule the
-   simulator uses (``nodes.common.TickSchedule``, a steady-clock timer), an echo node
+   simulator uses (``graph.loop_protocol.TickSchedule``, a steady-clock timer), an echo node
    answers each with an EffortCommand like the controller's; the same deadline rule
    as biped_sim (the reply to a ping must be in when the next tick runs), the same
    QoS, executor and scheduling (SCHED_FIFO at the file's biped_sim
@@ -81,17 +81,14 @@ def _ping_node(context, period: float, ticks: int, names: list[str], lockstep: b
 
     from uvg_ros.ros import topics
     from uvg_ros.ros.fixed_layout import FixedLayout
-    from uvg_ros.ros.nodes.common import (
+    from uvg_ros.ros.graph.loop_protocol import Samples, TickSchedule
+    from uvg_ros.ros.nodes.common import qos, steady_timer, take_queued
+    from uvg_ros.ros.nodes.wire import (
         COMMAND_FIELDS,
         STATE_FIELDS,
         LayoutReader,
-        Samples,
-        TickSchedule,
         command_template,
-        qos,
         state_template,
-        steady_timer,
-        take_queued,
     )
 
     class Pinger(Node):
@@ -211,12 +208,12 @@ def _echo_node(context, names: list[str]):
 
     from uvg_ros.ros import topics
     from uvg_ros.ros.fixed_layout import FixedLayout
-    from uvg_ros.ros.nodes.common import (
+    from uvg_ros.ros.nodes.common import qos
+    from uvg_ros.ros.nodes.wire import (
         COMMAND_FIELDS,
         STATE_FIELDS,
         LayoutReader,
         command_template,
-        qos,
         state_template,
     )
 
@@ -274,12 +271,8 @@ def role_main(args) -> int:
     import rclpy
     from rclpy.executors import ExternalShutdownException
 
-    from uvg_ros.ros.nodes.common import (
-        apply_realtime_priority,
-        apply_sched_slice,
-        make_executor,
-        spin_slice,
-    )
+    from uvg_ros.ros.nodes.process import make_executor, spin_slice
+    from uvg_ros.ros.nodes.scheduling import apply_realtime_priority, apply_sched_slice
 
     rclpy.init()
     nodes = []
@@ -302,7 +295,7 @@ def role_main(args) -> int:
     end = time.monotonic() + 600
     try:
         while time.monotonic() < end and not (pinger and pinger.done):
-            spin_slice(executor)  # the stack's run loop (nodes.common.run)
+            spin_slice(executor)  # the stack's run loop (nodes.process.run)
     except (KeyboardInterrupt, ExternalShutdownException):
         pass  # the echo's end: SIGINT from the bench
     if pinger is not None:

@@ -33,7 +33,7 @@ from uvg_ros.model.names import MOTOR_NAMES
 from uvg_ros.ros import rosenv, topics
 from uvg_ros.ros.bag import BagReader
 from uvg_ros.ros.node_params import CONTROLLER_WAIT_FOR
-from uvg_ros.ros.nodes import common
+from uvg_ros.ros.nodes import process
 from uvg_ros.ros.nodes.controller_node import ControllerNode
 
 REPO = Path(__file__).resolve().parents[1]
@@ -337,7 +337,7 @@ class StandInController(ControllerNode):
 
 
 def controller_main(args=None) -> int:
-    return common.run(StandInController, StandInController.NAME, args)
+    return process.run(StandInController, StandInController.NAME, args)
 
 
 if __name__ == "__main__":

@@ -14,7 +14,7 @@ from uvg_ros_msgs.msg import BipedState, EffortCommand
 
 from uvg_ros.model.names import MOTOR_NAMES, coordinate_names
 from uvg_ros.ros.fixed_layout import FixedLayout, LayoutError
-from uvg_ros.ros.nodes.common import (
+from uvg_ros.ros.nodes.wire import (
     COMMAND_FIELDS,
     READER_LAYOUTS,
     STATE_FIELDS,
@@ -193,9 +193,9 @@ def test_a_command_read_fast_is_the_command_sent():
 
 
 def test_the_simulators_wire_state_is_its_state_message(domain_id):
-    """biped_sim's /biped_state bytes (state_encoded) against the message it keeps for
-    the batch (state_message), over states of both stances with torques held: the
-    same message, field for field."""
+    """biped_sim's /biped_state bytes (``StateMessages.encoded``) against the message it
+    keeps for the batch (``StateMessages.message``), over states of both stances with
+    torques held: the same message, field for field."""
     import rclpy
     from graph_support import COMPASS
 
@@ -206,18 +206,22 @@ def test_the_simulators_wire_state_is_its_state_message(domain_id):
                                           "-p", "slope_deg:=-3.0"])
     try:
         sim = BipedSim()
-        sim.phase = "running"
-        first, stamp = sim.state_encoded()  # no torques held yet: the other layout
-        kept = sim.state_message()
+        sim.protocol.start()
+
+        def encoded_and_kept():
+            state, seq = sim.session.state, sim.session.counters.states_published
+            return (*sim.messages.encoded(state, seq, sim.held),
+                    sim.messages.message(state, seq, sim.held))
+
+        first, stamp, kept = encoded_and_kept()  # no torques held yet: the other layout
         assert stamp == 0 and len(kept.effort) == len(kept.effort_name) == 0
         assert deserialize_message(first, BipedState) == deserialize_message(
             serialize_message(kept), BipedState)
         stances = set()
         for k in range(3000):  # the compass gait's step takes ~0.7 s: 1 kHz periods
             sim.step(np.array([0.1, -0.2, 0.3, -0.4]) * 1e-3 * math.sin(k),
-                     sim.awaiting or 0)
-            wire, stamp = sim.state_encoded()
-            kept = sim.state_message()
+                     sim.protocol.awaiting or 0)
+            wire, stamp, kept = encoded_and_kept()
             sent = deserialize_message(wire, BipedState)
             assert sent == deserialize_message(serialize_message(kept), BipedState), k
             assert stamp == from_time(kept.header.stamp)
@@ -255,16 +259,16 @@ def test_the_simulator_refuses_a_bad_command_on_the_fast_path_too(domain_id):
         assert learnt == {len(serialize_message(command_template(label)))
                           for label in ("uvg", "nmpc")}
         sim.get_logger = lambda: type("Quiet", (), {"warning": lambda *a, **k: None})()
-        sim.phase = "running"
+        sim.protocol.start()
         sim.publish_state()
         counters = sim.session.counters
-        sim.on_effort_command(command(sim.awaiting, [0.0, 0.1, 0.0, 0.2]), {})
+        sim.on_effort_command(command(sim.protocol.awaiting, [0.0, 0.1, 0.0, 0.2]), {})
         assert counters.commands_applied == 1
-        sim.on_effort_command(command(sim.awaiting, [0.0, math.nan, 0.0, 0.0]), {})
+        sim.on_effort_command(command(sim.protocol.awaiting, [0.0, math.nan, 0.0, 0.0]), {})
         assert (counters.commands_applied, counters.rejected) == (1, 1)
         assert sim.command_reader._layouts  # the NaN came the fast way
         assert np.all(np.isfinite(sim.session.held))
-        sim.on_effort_command(command(sim.awaiting, [1.0, 2.0, 3.0, 4.0],
+        sim.on_effort_command(command(sim.protocol.awaiting, [1.0, 2.0, 3.0, 4.0],
                                       list(reversed(MOTOR_NAMES))), {})
         assert counters.commands_applied == 2
         assert sim.held[1].tolist() == [4.0, 3.0, 2.0, 1.0]
@@ -279,7 +283,7 @@ def test_a_state_reader_knows_both_of_the_simulators_shapes_before_any_state():
     realtime run an overrun and missed deadlines (a few ms each)."""
     from types import SimpleNamespace
 
-    from uvg_ros.ros.nodes.common import state_template
+    from uvg_ros.ros.nodes.wire import state_template
 
     assert StateReader(SimpleNamespace(n=N))._raw._layouts == {}  # not raw: none made
     read = StateReader(SimpleNamespace(n=N), raw=True)

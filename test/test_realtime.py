@@ -20,7 +20,7 @@ from graph_support import held_torques
 from uvg_ros.ros import rosenv
 from uvg_ros.ros.graph import sim_start
 from uvg_ros.ros.node_params import NODES
-from uvg_ros.ros.nodes.common import apply_realtime_priority, apply_sched_slice
+from uvg_ros.ros.nodes.scheduling import apply_realtime_priority, apply_sched_slice
 from uvg_ros.ros.run_description import CONTROL_LOOP, describe_run
 
 REPO = Path(__file__).resolve().parents[1]
@@ -141,7 +141,7 @@ def test_sched_slice_goes_to_every_thread_or_warns_once():
 
 SLICE_PROBE = """
 import json, os, threading
-from uvg_ros.ros.nodes.common import apply_sched_slice
+from uvg_ros.ros.nodes.scheduling import apply_sched_slice
 os.nice(3)
 release = threading.Event()
 worker = threading.Thread(target=release.wait)

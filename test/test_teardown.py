@@ -31,7 +31,7 @@ def test_a_teardown_that_ends_is_waited_for_and_one_that_hangs_is_not():
 HANGS_AT_SHUTDOWN = textwrap.dedent("""
     import threading, rclpy
     from rclpy.node import Node
-    from uvg_ros.ros.nodes import common
+    from uvg_ros.ros.nodes import process
 
     class Done(Node):
         NAME = "done_node"
@@ -42,7 +42,7 @@ HANGS_AT_SHUTDOWN = textwrap.dedent("""
             print("closed:", reason, flush=True)
 
     rclpy.try_shutdown = lambda *a, **k: threading.Event().wait()
-    raise SystemExit(common.run(Done, Done.NAME, ["done_node"]))
+    raise SystemExit(process.run(Done, Done.NAME, ["done_node"]))
 """)
 
 

@@ -120,14 +120,14 @@ class Param:
 
 # --------------------------------------------------------------------------- tables
 
-#: Executors a node can spin on (``nodes.common.make_executor``).
+#: Executors a node can spin on (``nodes.process.make_executor``).
 EXECUTORS = ("events", "single_threaded")
 DEFAULT_EXECUTOR = "events"
 EXECUTOR = Param("executor", "string", DEFAULT_EXECUTOR,
                  "rclpy executor of the node's process: events (EventsExecutor, dispatch in "
                  "C++) or single_threaded (SingleThreadedExecutor)", choices=EXECUTORS)
 
-#: SCHED_FIFO for the control loop's processes (``nodes.common.apply_realtime_priority``).
+#: SCHED_FIFO for the control loop's processes (``nodes.scheduling.apply_realtime_priority``).
 REALTIME_PRIORITY = Param(
     "realtime_priority", "int", 0, "SCHED_FIFO priority (1-99) of every thread of this "
     "node's process (Linux; it needs CAP_SYS_NICE or an rtprio limit, else a warning and "
@@ -136,7 +136,7 @@ REALTIME_PRIORITY = Param(
     "there, and a loop busy above everything else would starve the recorder of a small "
     "machine)", range=(0, 99))
 
-#: Short scheduler slices for the control loop's threads (``nodes.common.apply_sched_slice``).
+#: Short scheduler slices for the control loop's threads (``nodes.scheduling.apply_sched_slice``).
 SCHED_SLICE = Param(
     "sched_slice_us", "int", 100, "slice (us) asked of Linux's normal scheduler (EEVDF, "
     "Linux 6.12+: sched_setattr's sched_runtime) for every thread of this node's process "
@@ -462,7 +462,7 @@ def resolve_data_file(name: str, base: Path | None = None) -> Path:
 def _share_config() -> Path | None:
     """The uvg_ros share config/ directory from the ament index, or None. The index
     needs AMENT_PREFIX_PATH: a process sets it with ``rosenv.prepare_current_process``
-    before looking files up (the nodes' ``common.run`` and ``uvg-ros run`` do)."""
+    before looking files up (the nodes' ``process.run`` and ``uvg-ros run`` do)."""
     if get_package_share_directory is None:
         return None
     try:

@@ -45,7 +45,7 @@ LIVE_VIEW = "live_view"
 #: Where the live view listens: this machine only; the port ``uvg-ros run --live`` uses.
 LIVE_HOST, LIVE_PORT = "127.0.0.1", 8765
 #: Environment variable ``uvg-ros run`` sets for its nodes: its own process id (a node
-#: dies with that process, ``nodes.common.die_with_launcher``).
+#: dies with that process, ``nodes.process.die_with_launcher``).
 LAUNCHER_PID = "UVG_ROS_LAUNCHER_PID"
 #: Exit statuses of the nodes: done (or stopped by a signal), a bad parameter or file,
 #: the run ended in a failure mode or a controller timeout (biped_sim).

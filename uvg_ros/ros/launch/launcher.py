@@ -24,7 +24,7 @@
    --ros-args --params-file FILE -p ...``) in their own sessions, logs and
    ``pids.json`` (the processes and the domain) in ``<bag>.logs/``. biped_sim waits until
    the others subscribe, so the recording starts with the first state. Each node dies
-   with this process (SIGTERM from the kernel, ``nodes.common.die_with_launcher``), even
+   with this process (SIGTERM from the kernel, ``nodes.process.die_with_launcher``), even
    if this process is killed with SIGKILL.
 4. Wait for biped_sim to end the run (N steps, a failure, a controller timeout), watching
    ``/sim_status`` and ``/cot_report`` from a node of its own (``nodes.run_listener``),
@@ -240,7 +240,7 @@ class Launch:
         log = open(self.logs / f"{node.name}.log", "wb")  # noqa: SIM115 (child owns it)
         # Own sessions: a Ctrl-C in the terminal reaches only this process, which stops
         # the nodes in order. LAUNCHER_PID: each node dies with this process, however it
-        # ends (nodes.common.die_with_launcher), so a SIGKILL here leaves no orphans.
+        # ends (nodes.process.die_with_launcher), so a SIGKILL here leaves no orphans.
         self.procs[node.name] = subprocess.Popen(
             node.argv(), env={**env, **node.env, LAUNCHER_PID: str(os.getpid())},
             stdout=log, stderr=subprocess.STDOUT, stdin=subprocess.DEVNULL,

@@ -62,20 +62,19 @@ from uvg_ros.ros import topics
 from uvg_ros.ros.graph.loop_protocol import DISCOVERY, ENDED, LoopProtocol, LoopSettings
 from uvg_ros.ros.graph.sim_start import initial_state, sim_config
 from uvg_ros.ros.node_params import BIPED_SIM, CONTROLLERS
-from uvg_ros.ros.nodes import common
+from uvg_ros.ros.nodes import common, parameters, process, wire
 from uvg_ros.ros.nodes.common import (
-    COMMAND_FIELDS,
     EXIT_OK,
     EXIT_RUN_FAILED,
     UNKNOWN_NODE_NAME,
-    LayoutReader,
-    declare,
     from_time,
     publisher,
     qos,
     to_time,
 )
+from uvg_ros.ros.nodes.parameters import declare
 from uvg_ros.ros.nodes.sim_messages import StateMessages
+from uvg_ros.ros.nodes.wire import COMMAND_FIELDS, LayoutReader
 from uvg_ros.sim.session import CONTROLLER_TIMEOUT, DONE, INTERRUPTED, SimSession, stamp_ns
 
 NAME = "biped_sim"
@@ -113,7 +112,7 @@ class BipedSim(Node):
     def __init__(self):
         super().__init__(NAME)
         v = self.values = declare(self, BIPED_SIM)
-        self.params = biped_params.load(common.data_file(NAME, v["biped_file"], "biped_file"))
+        self.params = biped_params.load(parameters.data_file(NAME, v["biped_file"], "biped_file"))
         log = self.get_logger().info
         log(f"building the model of {self.params.name} (a first run generates and compiles "
             "its C code)")
@@ -125,9 +124,9 @@ class BipedSim(Node):
                                   config=sim_config(v["integrator"]))
         self.protocol = LoopProtocol(loop_settings(v), self.session.counters)
         self.lockstep = self.protocol.lockstep
-        # read by common.run, which applies it to the process and sets ``applied_priority``
+        # read by process.run, which applies it to the process and sets ``applied_priority``
         self.realtime_priority = 0 if self.lockstep else v["realtime_priority"]
-        self.sched_slice_us = v["sched_slice_us"]  # common.run: without SCHED_FIFO
+        self.sched_slice_us = v["sched_slice_us"]  # process.run: without SCHED_FIFO
         self.applied_priority = 0
         self.finished = False
         self.exit_code = EXIT_OK
@@ -164,14 +163,14 @@ class BipedSim(Node):
         # raw: commands arrive as CDR bytes, read through fixed layouts
         self.command_reader = LayoutReader(EffortCommand, COMMAND_FIELDS)
         for label in CONTROLLERS:  # the stack's controllers' commands, before any comes
-            self.command_reader.learn(common.command_template(label))
+            self.command_reader.learn(wire.command_template(label))
         self.sub_command = self.create_subscription(
             EffortCommand, topics.EFFORT_COMMAND.name, self.on_effort_command,
             qos(topics.EFFORT_COMMAND), raw=True)
         self.watchdog = self.create_timer(min(0.05, v["resend_period"]), self.on_watchdog)
         self.status_timer = self.create_timer(v["status_period"], self.publish_status)
         self.tick_timer = None
-        self.wait_for = common.parse_wait_for(NAME, v["wait_for_subscribers"], (
+        self.wait_for = parameters.parse_wait_for(NAME, v["wait_for_subscribers"], (
             self.pub_state, self.pub_batch, self.pub_joints, self.pub_pose, self.pub_twist,
             self.pub_clock, self.pub_events, self.pub_status, self.pub_markers))
 
@@ -394,7 +393,7 @@ class BipedSim(Node):
             self.end()
 
     def on_watchdog(self):
-        verdict = self.protocol.watchdog(lambda: common.subscribers_ready(self.wait_for))
+        verdict = self.protocol.watchdog(lambda: parameters.subscribers_ready(self.wait_for))
         if verdict.action == "start":
             self.start()
         elif verdict.action == "resend":
@@ -439,7 +438,7 @@ def status_line(msg: SimStatus) -> str:
 
 
 def main(args=None) -> int:
-    return common.run(BipedSim, NAME, args)
+    return process.run(BipedSim, NAME, args)
 
 
 if __name__ == "__main__":

@@ -4,7 +4,7 @@ ROS 2's composition pattern for the control loop: the simulator (``nodes.biped_s
 and the run's controller (``--controller uvg|nmpc``: ``nodes.uvg_controller`` or
 ``nodes.nmpc_controller``) are the same node classes as in their own processes, with
 their own names, parameters and topics, added to one executor
-(``common.run``); /biped_state and /effort_command then pass within one DDS
+(``process.run``); /biped_state and /effort_command then pass within one DDS
 participant instead of between processes. The COT monitor and the recorder stay in
 their own processes and see the same topics. The process ends when biped_sim ends the
 run; its exit status is biped_sim's (or the controller's, if that one failed).
@@ -20,7 +20,7 @@ from __future__ import annotations
 import sys
 
 from uvg_ros.ros.node_params import CONTROLLERS
-from uvg_ros.ros.nodes import common
+from uvg_ros.ros.nodes import common, process
 from uvg_ros.ros.nodes.biped_sim import BipedSim
 
 NAME = "control_loop"
@@ -44,7 +44,7 @@ def main(args=None) -> int:
         print(f"{NAME}: usage: control_loop --controller {{{','.join(CONTROLLERS)}}} "
               "--ros-args ...", file=sys.stderr)
         return common.EXIT_ERROR
-    return common.run((BipedSim, controller_class(own[1])), NAME, argv)
+    return process.run((BipedSim, controller_class(own[1])), NAME, argv)
 
 
 if __name__ == "__main__":

@@ -28,8 +28,10 @@ from uvg_ros.model.finite import all_finite
 from uvg_ros.model.names import MOTOR_NAMES
 from uvg_ros.ros import topics
 from uvg_ros.ros.fixed_layout import FixedLayout
-from uvg_ros.ros.nodes import common
-from uvg_ros.ros.nodes.common import COMMAND_FIELDS, EXIT_OK, StateReader, declare, qos
+from uvg_ros.ros.nodes import parameters, wire
+from uvg_ros.ros.nodes.common import EXIT_OK, qos
+from uvg_ros.ros.nodes.parameters import declare
+from uvg_ros.ros.nodes.wire import COMMAND_FIELDS, StateReader
 from uvg_ros.sim.controller import Controller, State
 
 #: The controller's /biped_state queue: the newest state only.
@@ -51,8 +53,8 @@ class ControllerNode(Node):
         self.model, self.controller = self.build(self.values)
         self.read_state = StateReader(self.model, raw=True)
         self.diagnostics_every = self.values.get("diagnostics_every", 0)
-        self.realtime_priority = self.values.get("realtime_priority", 0)  # for common.run
-        self.sched_slice_us = self.values.get("sched_slice_us", 0)  # for common.run
+        self.realtime_priority = self.values.get("realtime_priority", 0)  # for process.run
+        self.sched_slice_us = self.values.get("sched_slice_us", 0)  # for process.run
         self.finished = False
         self.exit_code = EXIT_OK
         self.updates = 0     # updates that reported diagnostics
@@ -61,7 +63,7 @@ class ControllerNode(Node):
         self.last: tuple | None = None  # (stamp sec, nanosec), the reply sent for it
         # the replies' fixed layout, refilled for each (``self.last`` keeps the bytes for
         # a re-sent state, which is always the newest)
-        self.command = FixedLayout(common.command_template(self.LABEL), COMMAND_FIELDS)
+        self.command = FixedLayout(wire.command_template(self.LABEL), COMMAND_FIELDS)
         self.command_views = [self.command.view(f) for f in COMMAND_FIELDS]
         self.pub_command = self.create_publisher(EffortCommand, topics.EFFORT_COMMAND.name,
                                                  qos(topics.EFFORT_COMMAND))
@@ -69,14 +71,14 @@ class ControllerNode(Node):
                                               qos(topics.DIAGNOSTICS))
         # Subscribing to the states last, once the command's listeners are matched,
         # makes the simulator's own wait for /biped_state subscribers wait for them too.
-        self.wait_for = common.parse_wait_for(
+        self.wait_for = parameters.parse_wait_for(
             self.NAME, self.values.get("wait_for_subscribers", []),
             (self.pub_command, self.pub_diag))
         self.wait_timer = self.create_timer(0.02, self.subscribe_when_ready)
         self.subscribe_when_ready()
 
     def subscribe_when_ready(self):
-        if self.wait_timer is None or not common.subscribers_ready(self.wait_for):
+        if self.wait_timer is None or not parameters.subscribers_ready(self.wait_for):
             return
         self.destroy_timer(self.wait_timer)
         self.wait_timer = None
@@ -99,7 +101,7 @@ class ControllerNode(Node):
 
     def load_biped(self, values: dict):
         """The design (``uvg_ros.model.params``) named by the ``biped_file`` parameter."""
-        return biped_params.load(common.data_file(self.NAME, values["biped_file"],
+        return biped_params.load(parameters.data_file(self.NAME, values["biped_file"],
                                                   "biped_file"))
 
     def summary(self) -> str:

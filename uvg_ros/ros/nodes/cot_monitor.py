@@ -8,7 +8,7 @@ spare the control loop a reader) and ``/gait_events`` (heelstrikes), and publish
 subscribers). The offline analysis of a bag runs the same stream on the same messages,
 so both give the same figures.
 
-A malformed input (a state ``common.StateReader`` refuses, held torques
+A malformed input (a state ``wire.StateReader`` refuses, held torques
 ``sim.session.check_command`` refuses) is ignored, counted (``rejected``) and logged: a
 step whose torques never come stays open rather than report a NaN COT.
 """
@@ -25,8 +25,10 @@ from uvg_ros.model import params as biped_params
 from uvg_ros.model.equations import BipedModel
 from uvg_ros.ros import topics
 from uvg_ros.ros.node_params import COT_MONITOR
-from uvg_ros.ros.nodes import common
-from uvg_ros.ros.nodes.common import EXIT_OK, StateReader, declare, from_time, qos, to_time
+from uvg_ros.ros.nodes import parameters, process
+from uvg_ros.ros.nodes.common import EXIT_OK, from_time, qos, to_time
+from uvg_ros.ros.nodes.parameters import declare
+from uvg_ros.ros.nodes.wire import StateReader
 from uvg_ros.sim.session import CommandRejected, check_command
 
 #: The monitor must see every state and torque of a run; a deep reader queue rides out a
@@ -41,7 +43,7 @@ class CotMonitor(Node):
     def __init__(self):
         super().__init__(NAME)
         v = declare(self, COT_MONITOR)
-        biped_file = common.data_file(NAME, v["biped_file"], "biped_file")
+        biped_file = parameters.data_file(NAME, v["biped_file"], "biped_file")
         self.model = BipedModel(biped_params.load(biped_file))
         self.stream = CotStream(self.model)
         self.read_state = StateReader(self.model)
@@ -117,7 +119,7 @@ class CotMonitor(Node):
 
 
 def main(args=None) -> int:
-    return common.run(CotMonitor, NAME, args)
+    return process.run(CotMonitor, NAME, args)
 
 
 if __name__ == "__main__":

@@ -20,11 +20,12 @@ import time
 from rclpy.node import Node
 from rclpy.qos import DurabilityPolicy, HistoryPolicy, QoSProfile, ReliabilityPolicy
 
-from uvg_ros.ros import topics
+from uvg_ros.ros import compat, topics
 from uvg_ros.ros.live import FORWARDED, LiveServer
 from uvg_ros.ros.node_params import Param
-from uvg_ros.ros.nodes import common
-from uvg_ros.ros.nodes.common import EXIT_OK, declare
+from uvg_ros.ros.nodes import process
+from uvg_ros.ros.nodes.common import EXIT_OK
+from uvg_ros.ros.nodes.parameters import declare
 from uvg_ros.ros.nodes.recorder import message_class
 from uvg_ros.ros.run_description import LIVE_PORT, LIVE_VIEW
 
@@ -64,8 +65,7 @@ class LiveView(Node):
     def on_tick(self):
         for topic, sub in self.subscriptions_by_topic.items():
             for _ in range(DEPTH.get(topic, 1)):
-                with sub.handle:
-                    taken = sub.handle.take_message(sub.msg_type, sub.raw)
+                taken = compat.take_message(sub)
                 if taken is None:
                     break
                 data, info = taken
@@ -85,7 +85,7 @@ class LiveView(Node):
 
 
 def main(args=None) -> int:
-    return common.run(LiveView, NAME, args)
+    return process.run(LiveView, NAME, args)
 
 
 if __name__ == "__main__":

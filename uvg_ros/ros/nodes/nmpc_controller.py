@@ -25,7 +25,7 @@ from uvg_ros.control.nmpc import NmpcController, settings_from
 from uvg_ros.model.equations import BipedModel
 from uvg_ros.optim.trajectory_file import load as load_trajectory
 from uvg_ros.ros.node_params import NMPC_CONTROLLER
-from uvg_ros.ros.nodes import common
+from uvg_ros.ros.nodes import parameters, process
 from uvg_ros.ros.nodes.controller_node import ControllerNode
 
 
@@ -34,7 +34,7 @@ class NmpcControllerNode(ControllerNode):
 
     def build(self, values):
         params = self.load_biped(values)
-        trajectory_file = common.data_file(self.NAME, values["trajectory_file"],
+        trajectory_file = parameters.data_file(self.NAME, values["trajectory_file"],
                                            "trajectory_file")
         model = BipedModel(params)
         reference = load_trajectory(trajectory_file, params)
@@ -70,7 +70,7 @@ class NmpcControllerNode(ControllerNode):
 
 
 def main(args=None) -> int:
-    return common.run(NmpcControllerNode, NmpcControllerNode.NAME, args)
+    return process.run(NmpcControllerNode, NmpcControllerNode.NAME, args)
 
 
 if __name__ == "__main__":

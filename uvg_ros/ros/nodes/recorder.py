@@ -33,8 +33,9 @@ from uvg_ros.model import params as biped_params
 from uvg_ros.ros import topics
 from uvg_ros.ros.bag import BIPED_METADATA, INFINITE_NS, BagError, open_writer
 from uvg_ros.ros.node_params import RECORDER
-from uvg_ros.ros.nodes import common
-from uvg_ros.ros.nodes.common import EXIT_OK, declare, qos
+from uvg_ros.ros.nodes import parameters, process
+from uvg_ros.ros.nodes.common import EXIT_OK, qos
+from uvg_ros.ros.nodes.parameters import declare
 from uvg_ros.ros.topics import Topic
 
 NAME = "recorder"
@@ -121,7 +122,7 @@ class Recorder(Node):
         except BagError as err:
             raise ParameterError(f"{NAME}: parameter 'bag_path': {err}") from None
         if v["biped_file"]:
-            design = biped_params.load(common.data_file(NAME, v["biped_file"], "biped_file"))
+            design = biped_params.load(parameters.data_file(NAME, v["biped_file"], "biped_file"))
             self.writer.add_metadata(BIPED_METADATA, {
                 "name": design.name, "source": v["biped_file"],
                 "params_json": json.dumps(biped_params.to_dict(design))})
@@ -171,7 +172,7 @@ class Recorder(Node):
 
 
 def main(args=None) -> int:
-    return common.run(Recorder, NAME, args)
+    return process.run(Recorder, NAME, args)
 
 
 if __name__ == "__main__":

@@ -18,7 +18,8 @@ from uvg_ros.model.names import MOTOR_NAMES, coordinate_names
 from uvg_ros.model.stick import stick_points
 from uvg_ros.ros import topics
 from uvg_ros.ros.fixed_layout import FixedLayout
-from uvg_ros.ros.nodes.common import STATE_FIELDS, set_time, state_template, to_time
+from uvg_ros.ros.nodes.common import set_time, to_time
+from uvg_ros.ros.nodes.wire import STATE_FIELDS, state_template
 from uvg_ros.sim.session import stamp_ns
 
 #: Line colours (r, g, b) of the stick figure's parts.

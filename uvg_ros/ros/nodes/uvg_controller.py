@@ -16,7 +16,7 @@ from uvg_ros.control.uvg import UvgController, UvgLaw, uvg_settings_from
 from uvg_ros.gait.passive import passive_model
 from uvg_ros.model.equations import BipedModel
 from uvg_ros.ros.node_params import UVG_CONTROLLER
-from uvg_ros.ros.nodes import common
+from uvg_ros.ros.nodes import process
 from uvg_ros.ros.nodes.controller_node import ControllerNode
 
 
@@ -39,7 +39,7 @@ class UvgControllerNode(ControllerNode):
 
 
 def main(args=None) -> int:
-    return common.run(UvgControllerNode, UvgControllerNode.NAME, args)
+    return process.run(UvgControllerNode, UvgControllerNode.NAME, args)
 
 
 if __name__ == "__main__":
