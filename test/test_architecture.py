@@ -38,7 +38,24 @@ OFFLINE_ALLOWED = {"ament_index_python"}
 #: ROS modules that must work without a ROS environment (offline analysis, parameters).
 ROS_OFFLINE = ("uvg_ros.ros.topics", "uvg_ros.ros.node_params", "uvg_ros.ros.rosenv",
                "uvg_ros.ros.bag", "uvg_ros.ros.analyze", "uvg_ros.ros.run_description",
-               "uvg_ros.ros.live")
+               "uvg_ros.ros.live", "uvg_ros.ros.graph")
+#: The ROS wing's own layering, by role: each group may import itself and the groups
+#: before it. graph/ is the loop's rules and the start-up state without ROS; then what
+#: describes a run (topics, parameters, the ROS environment, the run's description, the
+#: wire layouts, rclpy workarounds); bag/ writes and reads recordings; the offline and
+#: live tools on top of them; the nodes; launch/, which starts and watches them.
+ROS_GROUPS = (
+    ("graph", ("uvg_ros.ros.graph",)),
+    ("description", ("uvg_ros.ros.topics", "uvg_ros.ros.node_params", "uvg_ros.ros.rosenv",
+                     "uvg_ros.ros.run_description", "uvg_ros.ros.teardown",
+                     "uvg_ros.ros.fixed_layout", "uvg_ros.ros.compat")),
+    ("bag", ("uvg_ros.ros.bag",)),
+    ("tools", ("uvg_ros.ros.analyze", "uvg_ros.ros.live")),
+    ("nodes", ("uvg_ros.ros.nodes",)),
+    ("launch", ("uvg_ros.ros.launch",)),
+)
+#: ROS groups that import no ROS at all, function-local imports included.
+ROS_FREE_GROUPS = ("graph", "bag")
 
 
 def module_name(path: Path) -> str:
@@ -133,6 +150,51 @@ def test_no_module_imports_a_layer_below_its_own(layer):
         wrong += violations(layer, module, imported(path.read_text(), module,
                                                     path.name == "__init__.py"))
     assert not wrong, "\n".join(wrong)
+
+
+def ros_group(name: str) -> int | None:
+    """The index in ROS_GROUPS of module ``name`` (None: not a ROS module, or ``ros``
+    itself)."""
+    for index, (_group, prefixes) in enumerate(ROS_GROUPS):
+        if any(name == p or name.startswith(p + ".") for p in prefixes):
+            return index
+    return None
+
+
+def ros_violations(module: str, names: set[str]) -> list[str]:
+    own = ros_group(module)
+    if own is None:
+        return [f"{module} is in no group of ROS_GROUPS"]
+    group = ROS_GROUPS[own][0]
+    wrong = []
+    for name in sorted(names):
+        if group in ROS_FREE_GROUPS and name.split(".")[0] in ROS_ROOTS:
+            wrong.append(f"{module} ({group}/, no ROS) imports {name}")
+        target = ros_group(name)
+        if target is not None and target > own:
+            wrong.append(f"{module} ({group}) imports {name} ({ROS_GROUPS[target][0]} comes "
+                         f"after {group})")
+    return wrong
+
+
+def test_the_ros_wing_respects_its_own_layering():
+    wrong = []
+    for path in sorted((PACKAGE / "ros").rglob("*.py")):
+        module = module_name(path)
+        if module == "uvg_ros.ros":
+            continue
+        wrong += ros_violations(module, imported(path.read_text(), module,
+                                                path.name == "__init__.py"))
+    assert not wrong, "\n".join(wrong)
+
+
+def test_the_ros_layer_check_catches_a_wrong_way_import_and_rclpy_in_graph():
+    names = imported("def f():\n    from uvg_ros.ros.launch import launcher\n"
+                     "    import rclpy\n", "uvg_ros.ros.graph.x")
+    assert len(ros_violations("uvg_ros.ros.graph.x", names)) == 3  # launch, launcher, rclpy
+    assert ros_violations("uvg_ros.ros.launch.x", names) == []
+    assert ros_violations("uvg_ros.ros.elsewhere", set()) == [
+        "uvg_ros.ros.elsewhere is in no group of ROS_GROUPS"]
 
 
 def test_the_layer_check_catches_hidden_imports():

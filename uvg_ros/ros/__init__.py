@@ -1,7 +1,18 @@
-"""Everything ROS 2: the topic map, node parameters, the ROS environment of the PyPI
-wheels, rosbag2-style MCAP recordings and their analysis, the launcher, and the nodes.
+"""Everything ROS 2, by role (test/test_architecture.py checks the order; each group may
+import itself and those before it, and the whole core):
 
-Only ``nodes/`` imports rclpy (the launcher only when a run starts, through
-``nodes.run_listener``); ``topics``, ``node_params``, ``rosenv``, ``bag`` and
-``analyze`` import without a ROS environment. May import the whole core.
+* ``graph/``: the simulator's loop protocol and its start-up state, without ROS;
+* what describes a run: ``topics`` (the topic map), ``node_params`` (every node's
+  parameters), ``rosenv`` (the ROS environment of the PyPI wheels), ``run_description``
+  (the nodes a run starts), ``teardown``, ``fixed_layout`` (CDR layouts of the loop's
+  messages) and ``compat`` (rclpy workarounds, with the release each targets);
+* ``bag/``: rosbag2-style MCAP recordings, written, read and recovered, without ROS;
+* ``analyze`` (a recording, offline) and ``live`` (the Foxglove live view's server);
+* ``nodes/``: the rclpy nodes and what they share;
+* ``launch/``: ``uvg-ros run``, which starts and watches them.
+
+rclpy is imported by ``nodes/``, ``fixed_layout`` and ``compat`` (and by ``launch/``
+only when a run starts, through ``nodes.run_listener``); ``graph/``, ``bag/``,
+``topics``, ``node_params``, ``rosenv``, ``run_description``, ``analyze`` and ``live``
+import without a ROS environment.
 """
