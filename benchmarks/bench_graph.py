@@ -24,7 +24,7 @@ For each layout (``separate``: simulator and controller in a process each, as de
    deadlines, overruns and tick jitter from the run's JSON, and where biped_sim's time
    went per period (its log's ``time per period`` line: simulation step, building and
    publishing the state, taking commands, the other messages).
-3. The stack's misses against the ping-pong's: the issue's bound is
+3. The stack's misses against the ping-pong's: the bound asked of the stack is
    ``stack <= 1.5 x ping-pong + 0.2 percentage points``.
 
 Then lockstep: the bare ping-pong as fast as it goes (two processes, next ping on each
@@ -68,8 +68,10 @@ READER_BATCH = 10
 
 
 # --------------------------------------------------------------------------- ping-pong
-def _ping_node(context, period: float, ticks: int, names: list[str], lockstep: bool,
-               readers: int = 0):
+# The node's class is the complexity: it is defined here, in the function, so that
+# rclpy and the messages are imported only in the role's own process.
+def _ping_node(context, period: float, ticks: int, names: list[str],  # noqa: C901
+               lockstep: bool, readers: int = 0):
     """The pinger: a node whose ``result()`` is the run's figures once ``done``. Its pings
     are the simulator's /biped_state as biped_sim sends them (CDR bytes of its fixed
     layout), and it reads the pongs through raw subscriptions and layouts, as the stack

@@ -39,8 +39,8 @@ biped_sim:
     resend_period: 0.1      # s wall between re-sends of the first state
     # The messages besides the loop's own, at rates that serve their readers: each one
     # is a publish in the simulator and a wake-up of a reader on the two cores the loop
-    # runs on (halving these four took lockstep from ~3600 to ~3950 control steps/s;
-    # docs/ros_graph.md, "Throughput of the lockstep loop").
+    # runs on (halving them raised the lockstep rate by about a tenth:
+    # docs/perf/ros_graph_2026-12.md).
     marker_period: 0.04     # s simulated between stick-figure markers (25 Hz)
     clock_period: 0.02      # s simulated between /clock messages (lockstep; 50 Hz)
     views_period: 0.02      # s simulated between /joint_states, /base_pose, /base_twist

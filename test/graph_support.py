@@ -32,7 +32,7 @@ from uvg_ros.model.equations import BipedModel
 from uvg_ros.model.names import MOTOR_NAMES
 from uvg_ros.ros import rosenv, topics
 from uvg_ros.ros.bag import BagReader
-from uvg_ros.ros.node_params import CONTROLLER_WAIT_FOR
+from uvg_ros.ros.node_params import UVG_CONTROLLER
 from uvg_ros.ros.nodes import process
 from uvg_ros.ros.nodes.controller_node import ControllerNode
 
@@ -317,7 +317,7 @@ class StandInController(ControllerNode):
     simulator's rejections and limits at work."""
 
     NAME, LABEL = "test_controller", "test_uvg"
-    PARAMS = (CONTROLLER_WAIT_FOR,)
+    PARAMS = tuple(p for p in UVG_CONTROLLER if p.name == "wait_for_subscribers")
     bad = os.environ.get("UVG_TEST_BAD_COMMANDS") == "1"
 
     def build(self, values):

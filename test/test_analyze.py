@@ -392,8 +392,8 @@ def test_a_killed_recorders_bag_is_analysed_up_to_its_last_flush(capsys, full_ba
     # Half the messages, or up to the first COT report, the first periodic status or the
     # first heelstrike if that came later: the recorder's arrival order varies from run
     # to run, a fast run of ~1 s wall sees its first 0.5 s status late in it, and when the
-    # recorder falls behind it takes each topic's queue in turn (a CI run in stop 29 had
-    # the first heelstrike, at 0.58 s of 1.74 s simulated, at message 889 of 1415).
+    # recorder falls behind it takes each topic's queue in turn (a loaded run has had the
+    # first heelstrike, at 0.58 s of 1.74 s simulated, at message 889 of 1415).
     topics = [m.topic for m in BagReader(full_bag).messages(decode=False)]
     first_report, first_status = topics.index(CR), topics.index(SS)
     first_strike = next(i for i, m in enumerate(BagReader(full_bag).messages())

@@ -36,7 +36,8 @@ ROS_ROOTS = ("rclpy", "rosidl", "rcl_interfaces", "rmw", "uvg_ros_msgs", "std_ms
 #: that finds files, and works without a ROS environment.
 OFFLINE_ALLOWED = {"ament_index_python"}
 #: ROS modules that must work without a ROS environment (offline analysis, parameters).
-ROS_OFFLINE = ("uvg_ros.ros.topics", "uvg_ros.ros.node_params", "uvg_ros.ros.rosenv",
+ROS_OFFLINE = ("uvg_ros.ros.topics", "uvg_ros.ros.node_params", "uvg_ros.ros.node_settings",
+               "uvg_ros.ros.rosenv",
                "uvg_ros.ros.bag", "uvg_ros.ros.analyze", "uvg_ros.ros.run_description",
                "uvg_ros.ros.live", "uvg_ros.ros.graph")
 #: The ROS wing's own layering, by role: each group may import itself and the groups
@@ -46,7 +47,8 @@ ROS_OFFLINE = ("uvg_ros.ros.topics", "uvg_ros.ros.node_params", "uvg_ros.ros.ros
 #: live tools on top of them; the nodes; launch/, which starts and watches them.
 ROS_GROUPS = (
     ("graph", ("uvg_ros.ros.graph",)),
-    ("description", ("uvg_ros.ros.topics", "uvg_ros.ros.node_params", "uvg_ros.ros.rosenv",
+    ("description", ("uvg_ros.ros.topics", "uvg_ros.ros.node_settings",
+                     "uvg_ros.ros.node_params", "uvg_ros.ros.rosenv",
                      "uvg_ros.ros.run_description", "uvg_ros.ros.teardown",
                      "uvg_ros.ros.fixed_layout", "uvg_ros.ros.compat")),
     ("bag", ("uvg_ros.ros.bag",)),

@@ -297,8 +297,8 @@ def test_a_state_reader_knows_both_of_the_simulators_shapes_before_any_state():
 
 def test_layouts_are_found_whatever_the_serialiser_leaves_in_the_padding(monkeypatch):
     """The padding of a serialised message holds whatever the serialiser's buffer held
-    before, so two serialisations of one message can differ there. Found in CI: a layout
-    located by comparing two serialisations failed ("header.stamp.nanosec: its bytes
+    before, so two serialisations of one message can differ there: a layout located by
+    comparing two serialisations can fail ("header.stamp.nanosec: its bytes
     are not one range") when the padding changed in between. Here every padding byte
     is random in every serialisation; the layouts must still write the messages
     rclpy would send."""

@@ -129,7 +129,7 @@ def test_live_port_out_of_range_is_one_line(tmp_path):
 
 def test_the_live_view_forwards_what_is_queued_before_it_stops():
     """The run's final /sim_status comes right before the stop: close() takes and
-    forwards what waits, then stops the server (a CI run whose client came late saw no
+    forwards what waits, then stops the server (else a client that comes late can see no
     status at all)."""
     from types import SimpleNamespace
 

@@ -265,8 +265,8 @@ def test_killing_the_controller_ends_the_run_with_controller_timeout(graph, tmp_
     graph.start("controller", [str(REPO / "test" / "graph_support.py")], params)
     graph.node("biped_sim", params)
     graph.wait_for_log("biped_sim", "starting the run")
-    # Killed while the compass walks: 0.5 s of a stop 30 lockstep loop was ~6 s of
-    # walking, and the stand-in's gait had fallen by then (status 'fall').
+    # Killed while the compass walks: 0.5 s of the lockstep loop can be ~6 s of walking,
+    # and the stand-in's gait falls by then (status 'fall').
     time.sleep(0.1)
     graph.procs["controller"].kill()
     killed = time.monotonic()
@@ -277,8 +277,8 @@ def test_killing_the_controller_ends_the_run_with_controller_timeout(graph, tmp_
     got = read_bag(bag)
     assert got["status"][-1].status == "controller_timeout"
     # The commands: a publisher killed by SIGKILL can die inside a publish, after its
-    # sample reached the simulator's reader and before the recorder's (a CI run of
-    # stop 30 lost one), and what it had sent and the recorder had not yet taken has no
+    # sample reached the simulator's reader and before the recorder's (one such command
+    # has been lost), and what it had sent and the recorder had not yet taken has no
     # writer left to repair it. So the bag holds the commands the simulator heard but
     # for at most those of the controller's last 0.1 s (50 at this 500 Hz).
     check_recorded_counts(bag, commands=True, commands_lost=50)

@@ -263,7 +263,7 @@ def test_realtime_runs(tmp_path, domain_id):
     """config/uvg.yaml at 250 Hz, 3 steps: lockstep in a process each, lockstep composed,
     realtime composed. Composition changes no number of a lockstep run; the realtime run
     walks the same steps, and holding a late command for one more period changes COT
-    by far less than the issue's 1 % (the bound asked of realtime at 250 Hz)."""
+    by far less than 1 % (the bound asked of realtime at 250 Hz)."""
     params = write_file(tmp_path, "uvg250.yaml")
     lockstep = uvg_ros_run(params, tmp_path / "lockstep.mcap", domain_id)
     composed = uvg_ros_run(params, tmp_path / "composed.mcap", domain_id, "--compose")

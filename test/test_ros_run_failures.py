@@ -51,8 +51,8 @@ def _size(bag: Path) -> int:
 def start_run(tmp_path: Path, domain: int, *extra: str, bag_name: str = "run.mcap",
               params: Path = UVG, steps: int = 100) -> tuple[subprocess.Popen, Path]:
     """``uvg-ros run`` of ``steps`` steps in the background. 100: the tests kill a node
-    a few seconds into the run, which must still be going then; 20 steps took ~3.5 s of
-    a quiet machine in stop 30, and the run ended before the kill."""
+    a few seconds into the run, which must still be going then; 20 steps can take ~3.5 s
+    on a quiet machine, and the run would end before the kill."""
     bag = tmp_path / bag_name
     proc = subprocess.Popen([sys.executable, "-m", "uvg_ros.cli", "run", "--params", str(params),
                              "--steps", str(steps), "--bag", str(bag), "--json", *extra],
@@ -108,11 +108,10 @@ def test_a_killed_recorders_bag_directory_opens_in_rosbags_and_recovers(tmp_path
     hold >= 80 % of the joint states and biped states the simulator published. What is
     lost is about fixed (the last flush interval, what DDS still held for the recorder,
     what biped_sim sent until the launcher stopped it): 0.8 s of 5 s at load 5 once,
-    which a kill after 3 s of the run brought to 78 %; in CI, beside another graph test,
-    a kill after 6 s kept 42 %. The kill comes after 12 s of the run, of 400 steps the
-    run cannot finish by then: a quiet machine finished 20 steps, and in a CI run of stop
-    29 also 40 (~26 s simulated), before the kill; the kill ends the run, so the steps
-    left cost nothing."""
+    which a kill after 3 s of the run brought to 78 %, and beside another graph test a
+    kill after 6 s kept 42 %. The kill comes after 12 s of the run, of 400 steps the run
+    cannot finish by then (a fast machine walks ~40, ~26 s simulated, in those 12 s); the
+    kill ends the run, so the steps left cost nothing."""
     proc, bag = start_run(tmp_path, domain_id, bag_name="run",
                           params=split_params(tmp_path, 0.25), steps=400)
     os.kill(wait_until_running(proc, bag, run_s=12.0)["recorder"], signal.SIGKILL)
@@ -213,8 +212,7 @@ def test_a_controller_lost_before_the_run_starts_fails_it_with_one_line(tmp_path
 
 
 def test_a_run_longer_than_its_timeout_fails_with_one_line(tmp_path, domain_id):
-    # 200 steps take over 30 s (a whole 20-step run took ~5 s here in stop 30):
-    # 8 s end it.
+    # 200 steps take over 30 s (a whole 20-step run takes ~5 s here): 8 s end it.
     proc, bag = start_run(tmp_path, domain_id, "--timeout", "8", steps=200)
     code, summary, err = finish(proc)
     problem = "the run took longer than --timeout 8 s"

@@ -88,7 +88,7 @@ def test_a_teardown_that_holds_the_gil_is_ended_by_faulthandler(domain_id):
 
 
 # `uvg-ros run --steps 1` whose listener's teardown would block for good holding the GIL
-# (where a launcher hung 9 minutes, and a CI run's 15, inside Thread.start).
+# (where a launcher can hang for good, inside Thread.start).
 LISTENER_HANGS = textwrap.dedent("""
     import ctypes, sys
     from uvg_ros.ros.nodes import run_listener

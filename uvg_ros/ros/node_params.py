@@ -34,8 +34,15 @@ import yaml
 from uvg_ros.control.nmpc import NmpcSettings
 from uvg_ros.control.uvg import UvgSettings
 from uvg_ros.errors import ParameterError
-from uvg_ros.model.names import MOTOR_NAMES
-from uvg_ros.ros import topics
+from uvg_ros.ros.graph.sim_start import check_a_star
+from uvg_ros.ros.node_settings import (
+    BipedSimSettings,
+    CotMonitorSettings,
+    LiveViewSettings,
+    NmpcNodeSettings,
+    RecorderSettings,
+    UvgNodeSettings,
+)
 from uvg_ros.settings import described
 
 try:
@@ -44,8 +51,6 @@ except ImportError:  # no ROS 2 here: files are looked up in the working directo
     PackageNotFoundError, get_package_share_directory = LookupError, None
 
 KINDS = ("bool", "int", "double", "string", "double_array", "string_array")
-#: biped_sim's modes (``uvg-ros run --mode``).
-MODES = ("lockstep", "realtime")
 
 
 @dataclass(frozen=True)
@@ -120,185 +125,48 @@ class Param:
 
 # --------------------------------------------------------------------------- tables
 
-#: Executors a node can spin on (``nodes.process.make_executor``).
-EXECUTORS = ("events", "single_threaded")
-DEFAULT_EXECUTOR = "events"
-EXECUTOR = Param("executor", "string", DEFAULT_EXECUTOR,
-                 "rclpy executor of the node's process: events (EventsExecutor, dispatch in "
-                 "C++) or single_threaded (SingleThreadedExecutor)", choices=EXECUTORS)
-
-#: SCHED_FIFO for the control loop's processes (``nodes.scheduling.apply_realtime_priority``).
-REALTIME_PRIORITY = Param(
-    "realtime_priority", "int", 0, "SCHED_FIFO priority (1-99) of every thread of this "
-    "node's process (Linux; it needs CAP_SYS_NICE or an rtprio limit, else a warning and "
-    "the normal scheduler); 0 = the normal scheduler. biped_sim applies it in realtime "
-    "mode only, and uvg-ros run sets the controller's to 0 in lockstep (no deadline "
-    "there, and a loop busy above everything else would starve the recorder of a small "
-    "machine)", range=(0, 99))
-
-#: Short scheduler slices for the control loop's threads (``nodes.scheduling.apply_sched_slice``).
-SCHED_SLICE = Param(
-    "sched_slice_us", "int", 100, "slice (us) asked of Linux's normal scheduler (EEVDF, "
-    "Linux 6.12+: sched_setattr's sched_runtime) for every thread of this node's process "
-    "when it runs without SCHED_FIFO; a thread with a shorter slice takes the core sooner "
-    "from one with a longer one. On two shared cores the controller was often woken on "
-    "the core where the simulator still published its bookkeeping and waited for it to "
-    "end. The kernel clamps it to 100-100000; 0 = the kernel's default", range=(0, 100_000))
-
-BIPED_FILE = Param("biped_file", "string", "biped.yaml",
-                   "biped design YAML (uvg_ros.model.params); a relative path is looked up in "
-                   "the working directory, then in the uvg_ros share config/ directory")
-A_STAR = Param("a_star_deg", "double", -0.7,
-               "virtual slope a* of the passive gait replicated (deg; downhill < 0)",
-               range=(-10.0, 10.0))
-
-BIPED_SIM = (
-    BIPED_FILE,
-    A_STAR,
-    EXECUTOR,
-    REALTIME_PRIORITY,
-    SCHED_SLICE,
-    Param("slope_deg", "double", 0.0, "ground slope the biped walks on (deg; downhill < 0)",
-          range=(-10.0, 10.0)),
-    Param("mode", "string", "lockstep",
-          "lockstep: step only when the command for the current state arrives; realtime: "
-          "advance one control period per tick of the wall clock, holding the newest "
-          "command", choices=MODES),
-    Param("integrator", "string", "auto", "simulator integrator: compiled (one generated C "
-          "call per control period), scipy (the reference DOP853 loop), auto (compiled "
-          "when this uvg_ros has it)", choices=("auto", "compiled", "scipy")),
-    Param("control_period", "double", 0.001, "control period: zero-order hold of each "
-          "command (s)", range=(1e-4, 0.1)),
-    Param("steps", "int", 10, "heelstrikes to simulate; 0 = until a failure or max_time",
-          range=(0, 1_000_000)),
-    Param("max_time", "double", 0.0, "simulated time limit (s); 0 = none", range=(0.0, 1e6)),
-    Param("torque_limits", "double_array", [100.0, 100.0, 100.0, 100.0],
-          f"per-motor torque limit |tau| <= limit, N m, order {', '.join(MOTOR_NAMES)}; "
-          "larger commands are clamped (and counted)", range=(0.0, 1e6),
-          lengths=(4,)),
-    Param("initial_q", "double_array", [], "initial coordinates q (empty: the gait's state "
-          "from uvg_ros.gait.walk.initial_state)", range=(-1e3, 1e3), lengths=(0, 6, 7)),
-    Param("initial_dq", "double_array", [], "initial rates dq (with initial_q)",
-          range=(-1e3, 1e3), lengths=(0, 6, 7)),
-    Param("initial_stance", "int", 1, "stance leg of the initial state (with initial_q)",
-          range=(1, 2)),
-    Param("startup_timeout", "double", 60.0, "wall time (s) to wait for subscribers and "
-          "the first command before giving up", range=(0.1, 3600.0)),
-    Param("command_timeout", "double", 2.0, "wall time (s) without a valid command after "
-          "which the run ends with status controller_timeout", range=(0.01, 3600.0)),
-    Param("resend_period", "double", 0.1, "wall time (s) between re-sends of the current "
-          "state until the first command arrives", range=(0.01, 60.0)),
-    Param("wait_for_subscribers", "string_array", [], "before the first state, wait until "
-          "each listed topic has that many subscribers: entries '/topic=N', e.g. "
-          "'/biped_state=3'; empty: start at once"),
-    Param("marker_period", "double", 0.04, "simulated time (s) between stick-figure "
-          "markers (one falling on a state with views waits a period); 0 = none",
-          range=(0.0, 60.0)),
-    Param("clock_period", "double", 0.0, "lockstep: simulated time (s) between /clock "
-          "messages; 0 = with every state (realtime publishes none: the wall clock is the "
-          "run's clock)", range=(0.0, 60.0)),
-    Param("views_period", "double", 0.02, "simulated time (s) between the standard views "
-          "of the state (/joint_states, /base_pose, /base_twist); 0 = with every state "
-          "(/biped_state, the controllers' message, always comes with every state)",
-          range=(0.0, 60.0)),
-    Param("state_batch", "int", 20, "states per /biped_state_batch message (the "
-          "bookkeeping's copy of every state: COT monitor, recorder); 1 = one message per "
-          "state; the last batch of a run may be shorter", range=(1, 10_000)),
-    Param("status_period", "double", 0.5, "wall time (s) between SimStatus messages",
-          range=(0.01, 3600.0)),
-)
-
-#: A controller subscribes to /biped_state only once its own publishers have these
-#: subscribers, so whoever records its commands hears the first one (uvg-ros run sets it).
-CONTROLLER_WAIT_FOR = Param(
-    "wait_for_subscribers", "string_array", [], "before subscribing to /biped_state, "
-    "wait until each listed topic of this node has that many subscribers: entries "
-    "'/topic=N', e.g. '/effort_command=2'; empty: subscribe at once")
-
 
 def settings_params(cls) -> tuple[Param, ...]:
     """One Param per described field of the settings dataclass ``cls``
     (``uvg_ros.settings.setting``): name, default, description, range, choices and
-    lengths from the field; the kind from the default's type."""
+    lengths from the field; the ROS 2 type from the field's annotation."""
     out = []
     for f in described(cls):
         meta = f.metadata
         default = list(f.default) if isinstance(f.default, tuple) else f.default
-        out.append(Param(f.name, _kind(f.name, default), default, meta["description"],
-                         range=meta["range"], choices=meta["choices"],
+        out.append(Param(f.name, _kind(f.name, f.type, default), default,
+                         meta["description"], range=meta["range"], choices=meta["choices"],
                          lengths=meta["lengths"]))
     return tuple(out)
 
 
-def _kind(name: str, default) -> str:
-    if isinstance(default, bool):
-        return "bool"
-    if isinstance(default, int):
-        return "int"
-    if isinstance(default, float):
-        return "double"
-    if isinstance(default, str):
-        return "string"
+#: ROS 2 parameter types by a settings field's annotation.
+_ANNOTATION_KINDS = {"bool": "bool", "int": "int", "float": "double", "str": "string",
+                     "tuple[float, ...]": "double_array", "tuple[str, ...]": "string_array"}
+
+
+def _kind(name: str, annotation, default) -> str:
+    kind = _ANNOTATION_KINDS.get(annotation if isinstance(annotation, str)
+                                 else getattr(annotation, "__name__", ""))
+    if kind is not None:
+        return kind
+    # a bare ``tuple`` annotation (the library's settings): the default's elements say
     if isinstance(default, list) and default and all(isinstance(v, float) for v in default):
         return "double_array"
     if isinstance(default, list) and default and all(isinstance(v, str) for v in default):
         return "string_array"
-    raise TypeError(f"setting {name!r}: no ROS 2 parameter type for default {default!r}")
+    raise TypeError(f"setting {name!r}: no ROS 2 parameter type for {annotation!r}")
 
 
-#: The UVG node: its files, a*, then UvgSettings' fields (the torso damping).
-UVG_CONTROLLER = (
-    BIPED_FILE,
-    A_STAR,
-    EXECUTOR,
-    REALTIME_PRIORITY,
-    SCHED_SLICE,
-    CONTROLLER_WAIT_FOR,
-    Param("diagnostics_every", "int", 1, "publish ControllerDiagnostics every N updates; "
-          "0 = never", range=(0, 1_000_000)),
-    *settings_params(UvgSettings),
-)
-
-
-#: NMPC tracking a TOPT trajectory: the node's files, then NmpcSettings' fields.
-NMPC_CONTROLLER = (
-    BIPED_FILE,
-    EXECUTOR,
-    REALTIME_PRIORITY,
-    SCHED_SLICE,
-    Param("trajectory_file", "string", "topt_v0.30.json",
-          "TOPT trajectory file (uvg-ros topt) to track; must have been solved for the "
-          "biped_file's parameters. Relative paths as biped_file"),
-    *settings_params(NmpcSettings),
-    CONTROLLER_WAIT_FOR,
-    Param("diagnostics_every", "int", 1, "publish ControllerDiagnostics every N solves; "
-          "0 = never", range=(0, 1_000_000)),
-)
-
-COT_MONITOR = (BIPED_FILE, EXECUTOR)
-
-RECORDER = (
-    EXECUTOR,
-    Param("biped_file", "string", "", "biped design to store in the recording (metadata "
-          "uvg_ros_biped) so it can be analysed offline; empty: none"),
-    Param("bag_path", "string", "", "where to record: a bag directory (metadata.yaml and "
-          "split .mcap files, as rosbag2 writes it), or one MCAP file when the name ends in "
-          ".mcap; empty: the directory bags/run-<time> in the working directory"),
-    Param("topics", "string_array", [t.name for t in topics.ALL if t.recorded],
-          "topics to record: '/name' (a topic of the stack) or '/name:pkg/msg/Type'"),
-    Param("compression", "string", "zstd", "chunk compression",
-          choices=("none", "lz4", "zstd")),
-    Param("chunk_size", "int", 262144, "MCAP chunk size (bytes, uncompressed); a chunk "
-          "also ends at every flush (0.25 s)", range=(1024, 1 << 30)),
-    Param("split_duration", "double", 5.0, "bag directory: a split file ends when its "
-          "messages span this many seconds of receive time (0: no limit); a killed "
-          "recorder loses at most the open split (uvg-ros bag recover saves its flushed "
-          "chunks)", range=(0.0, 86400.0)),
-    Param("split_size", "int", 0, "bag directory: a split file also ends at this many "
-          "bytes of message data (0: no limit)", range=(0, 1 << 40)),
-    Param("qos_depth", "int", 1000, "keep-last depth of each recording subscription",
-          range=(1, 1_000_000)),
-)
+BIPED_SIM = settings_params(BipedSimSettings)
+#: The UVG node: its own parameters, then UvgSettings' fields (the torso damping).
+UVG_CONTROLLER = settings_params(UvgNodeSettings) + settings_params(UvgSettings)
+#: NMPC tracking a TOPT trajectory: the node's own parameters, then NmpcSettings' fields.
+NMPC_CONTROLLER = settings_params(NmpcNodeSettings) + settings_params(NmpcSettings)
+COT_MONITOR = settings_params(CotMonitorSettings)
+RECORDER = settings_params(RecorderSettings)
+LIVE_VIEW = settings_params(LiveViewSettings)
+EXECUTOR = next(p for p in BIPED_SIM if p.name == "executor")
 
 #: Controller name -> node name.
 CONTROLLERS = {"uvg": "uvg_controller", "nmpc": "nmpc_controller"}
@@ -433,6 +301,8 @@ def check_run_file(path, overrides: dict | None = None,
         for name, param in known.items():
             values[name] = param.check(given[name], f"{path}: {node}: ") if name in given \
                 else param.default
+        if "a_star_deg" in values and (node != "biped_sim" or not values["initial_q"]):
+            check_a_star(values["a_star_deg"], f"{path}: {node}: ")
         run.values[node] = values
     return run
 
@@ -469,3 +339,46 @@ def _share_config() -> Path | None:
         return Path(get_package_share_directory("uvg_ros")) / "config"
     except (PackageNotFoundError, KeyError, ValueError, OSError):
         return None
+
+
+# --------------------------------------------------------------------------- documentation
+
+#: Where docs/ros_graph.md's generated parameter section starts and ends.
+DOC_BEGIN = "<!-- parameters: generated by python -m uvg_ros.ros.node_params -->"
+DOC_END = "<!-- end of the generated parameters -->"
+
+
+def _doc_value(value) -> str:
+    if isinstance(value, bool):
+        return "true" if value else "false"
+    if isinstance(value, list):
+        return "[" + ", ".join(_doc_value(v) for v in value) + "]"
+    if isinstance(value, str):
+        return f"`{value}`" if value else "''"
+    return f"{value:g}" if isinstance(value, float) else str(value)
+
+
+def _doc_allowed(param: Param) -> str:
+    parts = []
+    if param.range is not None:
+        parts.append(f"[{param.range[0]:g}, {param.range[1]:g}]")
+    if param.choices:
+        parts.append(", ".join(param.choices))
+    if param.lengths:
+        parts.append(f"{' or '.join(map(str, param.lengths))} entries")
+    return "; ".join(parts)
+
+
+def markdown() -> str:
+    """docs/ros_graph.md's parameter section: a table per node, from the tables above."""
+    lines = [DOC_BEGIN]
+    for node, params in (*NODES.items(), ("live_view", LIVE_VIEW)):
+        lines += ["", f"**{node}**", "", "| parameter | type | default | allowed | what |",
+                  "| --- | --- | --- | --- | --- |"]
+        lines += [f"| `{p.name}` | {p.kind} | {_doc_value(p.default)} | {_doc_allowed(p)} | "
+                  f"{p.description.replace('|', '/')} |" for p in params]
+    return "\n".join([*lines, "", DOC_END])
+
+
+if __name__ == "__main__":
+    print(markdown())

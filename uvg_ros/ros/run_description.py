@@ -34,16 +34,17 @@ from uvg_ros.errors import ParameterError
 from uvg_ros.ros import topics
 from uvg_ros.ros.node_params import (
     CONTROLLERS,
-    MODES,
     RunFile,
     check_run_file,
     resolve_data_file,
 )
+from uvg_ros.ros.node_settings import MODES, LiveViewSettings
 
 #: Node name of the live view (``uvg-ros run --live``), see ``uvg_ros.ros.nodes.live_view``.
 LIVE_VIEW = "live_view"
-#: Where the live view listens: this machine only; the port ``uvg-ros run --live`` uses.
-LIVE_HOST, LIVE_PORT = "127.0.0.1", 8765
+#: Where the live view listens: this machine only; the port ``uvg-ros run --live`` uses
+#: (the live view's default).
+LIVE_HOST, LIVE_PORT = "127.0.0.1", LiveViewSettings().port
 #: Environment variable ``uvg-ros run`` sets for its nodes: its own process id (a node
 #: dies with that process, ``nodes.process.die_with_launcher``).
 LAUNCHER_PID = "UVG_ROS_LAUNCHER_PID"

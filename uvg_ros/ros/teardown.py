@@ -12,7 +12,7 @@ time is abandoned: the process exits without it (``os._exit``, after flushing).
 
 rclpy's destroy calls (pybind11) keep the GIL while Fast DDS blocks them, so once
 deadlocked no Python thread of the process runs again, the one waiting with a timeout
-included (a CI run's launcher sat 15 minutes inside ``Thread.start``). The last resort is
+included (a launcher has sat 15 minutes inside ``Thread.start``). The last resort is
 therefore faulthandler's watchdog, a C thread: ``GIL_GRACE_S`` after the time limit it
 prints every thread's traceback on stderr and ends the process with exit code 1. The
 launcher needs no teardown at all (its nodes are gone when it ends) and skips it

@@ -26,6 +26,17 @@ from uvg_ros.sim.simulator import SimConfig
 NAME = "biped_sim"
 
 
+def check_a_star(a_star_deg: float, where: str = ""):
+    """ParameterError unless ``a_star_deg`` is a downhill virtual slope, as ``uvg-ros walk``
+    asks of ``--a-star``: on a level or uphill slope gravity does no net work on a passive
+    walker, so there is no gait for UVG to replicate. (Whether the design has a passive
+    gait there, stable or not, is the gait search's to say, at the node's start.)"""
+    if not a_star_deg < 0:
+        raise ParameterError(f"{where}parameter 'a_star_deg' must be negative, a downhill "
+                             f"virtual slope (got {a_star_deg:g} deg): on a level or "
+                             "uphill slope there is no passive gait for UVG to replicate")
+
+
 def initial_state(values: dict, params, model: BipedModel, log=print):
     """(q0, dq0, stance) from the parameters, else UVG's start (uvg_ros.gait.walk.uvg_setup)
     from the start cache or, on a miss, computed (``log`` says so) and cached."""
@@ -38,6 +49,7 @@ def initial_state(values: dict, params, model: BipedModel, log=print):
         return np.array(q), np.array(dq), values["initial_stance"]
     if dq:
         raise ParameterError(f"{NAME}: parameter 'initial_dq' is set but 'initial_q' is not")
+    check_a_star(values["a_star_deg"], f"{NAME}: ")
     key = start_key(params, values["a_star_deg"])
     cached = start_cache_get(key, model.n)
     if cached is not None:
@@ -46,10 +58,21 @@ def initial_state(values: dict, params, model: BipedModel, log=print):
         "the passive gait (Newton on the step map; a first run also generates and "
         "compiles its C code), once per design")
     from uvg_ros.gait.passive import find_passive_gait, passive_model  # scipy.optimize:
+    from uvg_ros.gait.poincare import GaitNotFound
     from uvg_ros.gait.walk import uvg_setup  # imported only when there is a search to do
 
     started = time.monotonic()
-    gait = find_passive_gait(passive_model(params), math.radians(values["a_star_deg"]))
+    try:
+        gait = find_passive_gait(passive_model(params), math.radians(values["a_star_deg"]))
+    except GaitNotFound as err:
+        raise ParameterError(f"{NAME}: parameter 'a_star_deg': a* = "
+                             f"{values['a_star_deg']:g} deg is outside this design's passive "
+                             f"range: {err}; `uvg-ros passive --scan` reports the "
+                             "range") from None
+    if not gait.stable:
+        log(f"warning: a* = {values['a_star_deg']:g} deg is outside this design's stable "
+            f"passive range (max |eigenvalue| {max(abs(gait.eigenvalues)):.3f} >= 1): the "
+            "UVG gait that replicates it is unstable too")
     q0, dq0, stance = uvg_setup(model, gait).initial
     start = np.asarray(q0, float), np.asarray(dq0, float), int(stance)
     start_cache_put(key, start)

@@ -72,7 +72,8 @@ from uvg_ros.ros.launch.supervision import (
     log_line,
     scheduler_slice_us,
 )
-from uvg_ros.ros.node_params import CONTROLLERS, MODES
+from uvg_ros.ros.node_params import CONTROLLERS
+from uvg_ros.ros.node_settings import MODES
 from uvg_ros.ros.run_description import (
     LAUNCHER_PID,
     LIVE_HOST,

@@ -22,20 +22,15 @@ from rclpy.qos import DurabilityPolicy, HistoryPolicy, QoSProfile, ReliabilityPo
 
 from uvg_ros.ros import compat, topics
 from uvg_ros.ros.live import FORWARDED, LiveServer
-from uvg_ros.ros.node_params import Param
+from uvg_ros.ros.node_params import LIVE_VIEW as LIVE_VIEW_PARAMS
 from uvg_ros.ros.nodes import process
 from uvg_ros.ros.nodes.common import EXIT_OK
 from uvg_ros.ros.nodes.parameters import declare
 from uvg_ros.ros.nodes.recorder import message_class
-from uvg_ros.ros.run_description import LIVE_PORT, LIVE_VIEW
+from uvg_ros.ros.run_description import LIVE_VIEW
 
 NAME = LIVE_VIEW
-PARAMS = (
-    Param("port", "int", LIVE_PORT, "TCP port of the Foxglove WebSocket server (on "
-          "127.0.0.1 only); 0: any free port", range=(0, 65535)),
-    Param("rate_hz", "double", 30.0, "most messages per second forwarded per topic "
-          "(the newest at each tick)", range=(0.1, 1000.0)),
-)
+PARAMS = LIVE_VIEW_PARAMS
 #: Samples kept per topic between ticks: the newest only, but every COT report.
 DEPTH = {topics.COT_REPORT.name: 10}
 

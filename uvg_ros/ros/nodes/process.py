@@ -44,9 +44,7 @@ from rclpy.task import Future
 
 from uvg_ros.errors import ParameterError, UvgError
 from uvg_ros.ros import compat, rosenv
-from uvg_ros.ros.node_params import (
-    DEFAULT_EXECUTOR,
-)
+from uvg_ros.ros.node_settings import DEFAULT_EXECUTOR
 from uvg_ros.ros.nodes.common import EXIT_ERROR, EXIT_OK
 from uvg_ros.ros.nodes.parameters import check_params_files
 from uvg_ros.ros.nodes.scheduling import apply_realtime_priority, apply_sched_slice

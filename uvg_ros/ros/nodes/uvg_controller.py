@@ -15,6 +15,7 @@ import math
 from uvg_ros.control.uvg import UvgController, UvgLaw, uvg_settings_from
 from uvg_ros.gait.passive import passive_model
 from uvg_ros.model.equations import BipedModel
+from uvg_ros.ros.graph.sim_start import check_a_star
 from uvg_ros.ros.node_params import UVG_CONTROLLER
 from uvg_ros.ros.nodes import process
 from uvg_ros.ros.nodes.controller_node import ControllerNode
@@ -24,6 +25,7 @@ class UvgControllerNode(ControllerNode):
     NAME, LABEL, PARAMS = "uvg_controller", "uvg", UVG_CONTROLLER
 
     def build(self, values):
+        check_a_star(values["a_star_deg"], f"{self.NAME}: ")
         model = BipedModel(self.load_biped(values))
         settings = uvg_settings_from(values)
         self.get_logger().info(f"UVG at a* = {values['a_star_deg']:g} deg for "

@@ -1,0 +1,215 @@
+"""Every node's own parameters, one settings dataclass per node (``uvg_ros.settings``):
+each field's default, description and range or choices are written once, here, and
+``node_params`` makes the node's ROS 2 parameter table from them (as from the library's
+``UvgSettings`` and ``NmpcSettings``, whose fields the controller nodes add).
+
+Shared quantities have one default: the virtual slope ``A_STAR_DEG`` (the design's
+passive reference, -0.6 deg, as in the parameter files and ``uvg-ros walk``) and the
+motors' torque limit (NMPC's ``torque_limit``, 50 N m, which biped_sim clamps to).
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass, fields
+
+from uvg_ros.control.nmpc import NmpcSettings
+from uvg_ros.model.names import MOTOR_NAMES
+from uvg_ros.ros import topics
+from uvg_ros.settings import setting
+
+#: biped_sim's modes (``uvg-ros run --mode``).
+MODES = ("lockstep", "realtime")
+#: Executors a node can spin on (``nodes.process.make_executor``).
+EXECUTORS = ("events", "single_threaded")
+DEFAULT_EXECUTOR = "events"
+#: The virtual slope a* of the passive gait UVG replicates (deg): the design's reference.
+A_STAR_DEG = -0.6
+#: The motors' torque limit (N m): the bound NMPC plans with, and biped_sim's clamp.
+TORQUE_LIMIT_NM = next(f.default for f in fields(NmpcSettings) if f.name == "torque_limit")
+WAIT_FOR_DESCRIPTION = ("before the first state, wait until each listed topic has that "
+                        "many subscribers: entries '/topic=N', e.g. '/biped_state=3'; "
+                        "empty: start at once")
+
+
+def _executor():
+    return setting(DEFAULT_EXECUTOR, "rclpy executor of the node's process: events "
+                   "(EventsExecutor, dispatch in C++) or single_threaded "
+                   "(SingleThreadedExecutor)", choices=EXECUTORS)
+
+
+def _biped_file():
+    return setting("biped.yaml", "biped design YAML (uvg_ros.model.params); a relative path "
+                   "is looked up in the working directory, then in the uvg_ros share "
+                   "config/ directory")
+
+
+def _a_star():
+    return setting(A_STAR_DEG, "virtual slope a* of the passive gait replicated (deg; "
+                   "downhill < 0, within the design's stable passive range)",
+                   range=(-10.0, 0.0))
+
+
+def _realtime_priority():
+    return setting(0, "SCHED_FIFO priority (1-99) of every thread of this node's process "
+                   "(Linux; it needs CAP_SYS_NICE or an rtprio limit, else a warning and the "
+                   "normal scheduler); 0 = the normal scheduler. biped_sim applies it in "
+                   "realtime mode only, and uvg-ros run sets the controller's to 0 in "
+                   "lockstep (no deadline there, and a loop busy above everything else "
+                   "would starve the recorder of a small machine)", range=(0, 99))
+
+
+def _sched_slice():
+    return setting(100, "slice (us) asked of Linux's normal scheduler (EEVDF, Linux 6.12+: "
+                   "sched_setattr's sched_runtime) for every thread of this node's process "
+                   "when it runs without SCHED_FIFO: a woken thread with a shorter slice "
+                   "takes the core sooner from one with a longer one, so the controller "
+                   "does not wait behind the simulator's bookkeeping. The kernel clamps it "
+                   "to 100-100000; 0 = the kernel's default", range=(0, 100_000))
+
+
+def _controller_wait_for():
+    return setting([], "before subscribing to /biped_state, wait until each listed topic "
+                   "of this node has that many subscribers: entries '/topic=N', e.g. "
+                   "'/effort_command=2'; empty: subscribe at once")
+
+
+def _diagnostics_every(what: str):
+    return setting(1, f"publish ControllerDiagnostics every N {what}; 0 = never",
+                   range=(0, 1_000_000))
+
+
+@dataclass(frozen=True)
+class BipedSimSettings:
+    """biped_sim (``uvg_ros.ros.nodes.biped_sim``)."""
+
+    biped_file: str = _biped_file()
+    a_star_deg: float = _a_star()
+    executor: str = _executor()
+    realtime_priority: int = _realtime_priority()
+    sched_slice_us: int = _sched_slice()
+    slope_deg: float = setting(0.0, "ground slope the biped walks on (deg; downhill < 0)",
+                               range=(-10.0, 10.0))
+    mode: str = setting("lockstep", "lockstep: step only when the command for the current "
+                        "state arrives; realtime: advance one control period per tick of "
+                        "the wall clock, holding the newest command", choices=MODES)
+    integrator: str = setting("auto", "simulator integrator: compiled (one generated C call "
+                              "per control period), scipy (the reference DOP853 loop), auto "
+                              "(compiled when this uvg_ros has it)",
+                              choices=("auto", "compiled", "scipy"))
+    control_period: float = setting(0.001, "control period: zero-order hold of each command "
+                                    "(s)", range=(1e-4, 0.1))
+    steps: int = setting(10, "heelstrikes to simulate; 0 = until a failure or max_time",
+                         range=(0, 1_000_000))
+    max_time: float = setting(0.0, "simulated time limit (s); 0 = none", range=(0.0, 1e6))
+    torque_limits: tuple[float, ...] = setting(
+        [TORQUE_LIMIT_NM] * len(MOTOR_NAMES),
+        f"per-motor torque limit |tau| <= limit, N m, order {', '.join(MOTOR_NAMES)}; "
+        "larger commands are clamped (and counted)", range=(0.0, 1e6), lengths=(4,))
+    initial_q: tuple[float, ...] = setting(
+        [], "initial coordinates q (empty: UVG's start on the passive gait at a_star_deg)",
+        range=(-1e3, 1e3), lengths=(0, 6, 7))
+    initial_dq: tuple[float, ...] = setting([], "initial rates dq (with initial_q)",
+                                            range=(-1e3, 1e3), lengths=(0, 6, 7))
+    initial_stance: int = setting(1, "stance leg of the initial state (with initial_q)",
+                                  range=(1, 2))
+    startup_timeout: float = setting(60.0, "wall time (s) to wait for subscribers and the "
+                                     "first command before giving up", range=(0.1, 3600.0))
+    command_timeout: float = setting(2.0, "wall time (s) without a valid command after "
+                                     "which the run ends with status controller_timeout",
+                                     range=(0.01, 3600.0))
+    resend_period: float = setting(0.1, "wall time (s) between re-sends of the current "
+                                   "state until the first command arrives",
+                                   range=(0.01, 60.0))
+    wait_for_subscribers: tuple[str, ...] = setting([], WAIT_FOR_DESCRIPTION)
+    marker_period: float = setting(0.04, "simulated time (s) between stick-figure markers "
+                                   "(one falling on a state with views waits a period); "
+                                   "0 = none", range=(0.0, 60.0))
+    clock_period: float = setting(0.0, "lockstep: simulated time (s) between /clock "
+                                  "messages; 0 = with every state (realtime publishes none: "
+                                  "the wall clock is the run's clock)", range=(0.0, 60.0))
+    views_period: float = setting(0.02, "simulated time (s) between the standard views of "
+                                  "the state (/joint_states, /base_pose, /base_twist); 0 = "
+                                  "with every state (/biped_state, the controllers' "
+                                  "message, always comes with every state)",
+                                  range=(0.0, 60.0))
+    state_batch: int = setting(20, "states per /biped_state_batch message (the "
+                               "bookkeeping's copy of every state: COT monitor, recorder); "
+                               "1 = one message per state; the last batch of a run may be "
+                               "shorter", range=(1, 10_000))
+    status_period: float = setting(0.5, "wall time (s) between SimStatus messages",
+                                   range=(0.01, 3600.0))
+
+
+@dataclass(frozen=True)
+class UvgNodeSettings:
+    """uvg_controller's own parameters (then ``UvgSettings``' fields)."""
+
+    biped_file: str = _biped_file()
+    a_star_deg: float = _a_star()
+    executor: str = _executor()
+    realtime_priority: int = _realtime_priority()
+    sched_slice_us: int = _sched_slice()
+    wait_for_subscribers: tuple[str, ...] = _controller_wait_for()
+    diagnostics_every: int = _diagnostics_every("updates")
+
+
+@dataclass(frozen=True)
+class NmpcNodeSettings:
+    """nmpc_controller's own parameters (then ``NmpcSettings``' fields)."""
+
+    biped_file: str = _biped_file()
+    executor: str = _executor()
+    realtime_priority: int = _realtime_priority()
+    sched_slice_us: int = _sched_slice()
+    trajectory_file: str = setting("topt_v0.30.json", "TOPT trajectory file (uvg-ros topt) "
+                                   "to track; must have been solved for the biped_file's "
+                                   "parameters. Relative paths as biped_file")
+    wait_for_subscribers: tuple[str, ...] = _controller_wait_for()
+    diagnostics_every: int = _diagnostics_every("solves")
+
+
+@dataclass(frozen=True)
+class CotMonitorSettings:
+    """cot_monitor (``uvg_ros.ros.nodes.cot_monitor``)."""
+
+    biped_file: str = _biped_file()
+    executor: str = _executor()
+
+
+@dataclass(frozen=True)
+class RecorderSettings:
+    """recorder (``uvg_ros.ros.nodes.recorder``)."""
+
+    executor: str = _executor()
+    biped_file: str = setting("", "biped design to store in the recording (metadata "
+                              "uvg_ros_biped) so it can be analysed offline; empty: none")
+    bag_path: str = setting("", "where to record: a bag directory (metadata.yaml and split "
+                            ".mcap files, as rosbag2 writes it), or one MCAP file when the "
+                            "name ends in .mcap; empty: the directory bags/run-<time> in the "
+                            "working directory")
+    topics: tuple[str, ...] = setting([t.name for t in topics.ALL if t.recorded],
+                                      "topics to record: '/name' (a topic of the stack) or "
+                                      "'/name:pkg/msg/Type'")
+    compression: str = setting("zstd", "chunk compression", choices=("none", "lz4", "zstd"))
+    chunk_size: int = setting(262144, "MCAP chunk size (bytes, uncompressed); a chunk also "
+                              "ends at every flush (0.25 s)", range=(1024, 1 << 30))
+    split_duration: float = setting(5.0, "bag directory: a split file ends when its "
+                                    "messages span this many seconds of receive time (0: no "
+                                    "limit); a killed recorder loses at most the open split "
+                                    "(uvg-ros bag recover saves its flushed chunks)",
+                                    range=(0.0, 86400.0))
+    split_size: int = setting(0, "bag directory: a split file also ends at this many bytes "
+                              "of message data (0: no limit)", range=(0, 1 << 40))
+    qos_depth: int = setting(1000, "keep-last depth of each recording subscription",
+                             range=(1, 1_000_000))
+
+
+@dataclass(frozen=True)
+class LiveViewSettings:
+    """live_view (``uvg_ros.ros.nodes.live_view``)."""
+
+    port: int = setting(8765, "TCP port of the Foxglove WebSocket server (on 127.0.0.1 "
+                        "only); 0: any free port", range=(0, 65535))
+    rate_hz: float = setting(30.0, "most messages per second forwarded per topic (the "
+                             "newest at each tick)", range=(0.1, 1000.0))
+
