@@ -161,6 +161,17 @@ def test_realtime_times_out_from_the_last_valid_command_alone():
 
 
 # --------------------------------------------------------------------------- realtime
+def second_state_sent(clock: FakeClock) -> LoopProtocol:
+    """A realtime run whose first state was answered and whose first tick sent the
+    second state, stamped MS."""
+    loop = running(False, clock, stamp=0)
+    answer(loop, 0)
+    clock.advance(P)
+    loop.tick()
+    loop.state_sent(MS)
+    return loop
+
+
 def test_realtimes_first_command_starts_the_clock_and_is_integrated_for_the_tick():
     clock = FakeClock()
     loop = running(False, clock, stamp=0)
@@ -176,11 +187,7 @@ def test_realtimes_first_command_starts_the_clock_and_is_integrated_for_the_tick
 
 def test_a_tick_without_the_awaited_command_is_a_miss_holding_the_newest_older_one():
     clock = FakeClock()
-    loop = running(False, clock, stamp=0)
-    answer(loop, 0)
-    clock.advance(P)
-    loop.tick()
-    loop.state_sent(MS)
+    loop = second_state_sent(clock)
     clock.advance(P)
     loop.tick()             # state MS's command did not come: a miss, the held torques
     loop.state_sent(2 * MS)
@@ -197,11 +204,7 @@ def test_a_tick_without_the_awaited_command_is_a_miss_holding_the_newest_older_o
 
 def test_a_miss_with_no_newer_command_holds_the_torques_already_held():
     clock = FakeClock()
-    loop = running(False, clock, stamp=0)
-    answer(loop, 0)
-    clock.advance(P)
-    loop.tick()
-    loop.state_sent(MS)
+    loop = second_state_sent(clock)
     clock.advance(P)
     tick = loop.tick()
     assert tick.missed and tick.tau is None and tick.stamp == MS
@@ -209,11 +212,7 @@ def test_a_miss_with_no_newer_command_holds_the_torques_already_held():
 
 def test_a_command_already_queued_at_the_tick_is_taken_before_a_miss_is_judged():
     clock = FakeClock()
-    loop = running(False, clock, stamp=0)
-    answer(loop, 0)
-    clock.advance(P)
-    loop.tick()
-    loop.state_sent(MS)
+    loop = second_state_sent(clock)
     clock.advance(P)
     taken = []
     tick = loop.tick(lambda: taken.append(answer(loop, MS)))
@@ -223,11 +222,7 @@ def test_a_command_already_queued_at_the_tick_is_taken_before_a_miss_is_judged()
 
 def test_realtime_rejects_a_stale_stamp_and_one_of_no_state_sent():
     clock = FakeClock()
-    loop = running(False, clock, stamp=0)
-    answer(loop, 0)
-    clock.advance(P)
-    loop.tick()
-    loop.state_sent(MS)
+    loop = second_state_sent(clock)
     assert answer(loop, 2 * MS).action == "reject"  # no such state yet
     assert answer(loop, MS).action == "apply"
     loop.state_sent(2 * MS)

@@ -138,12 +138,10 @@ def parse_window(text: str) -> tuple[int, int]:
     return settle, steps
 
 
-def analyze(path, biped=None, window: tuple[int, int] | None = None) -> dict:
-    """Figures of one recorded run (see module docstring); raises BagError/UvgError.
-    ``missing_topics`` lists what the bag lacks, ``unavailable`` the figures (None)
-    that needed it. ``window`` (settle, steps): also ``window``, that window's COT
-    (``step_window``; None if the run closed fewer steps)."""
-    reader = BagReader(path)  # a file or a bag directory
+def _read(reader: BagReader) -> tuple:
+    """The recording's states (stamp, names, q, dq, stance), the torques held from each
+    stamp on, gait events, COT reports, the last status, and whether the states carry
+    their torques (bags recorded before that field carry them on /applied_effort)."""
     states, efforts, events, reports, status = [], {}, [], [], None
     torques_in_states = True
     for m in reader.messages():
@@ -167,13 +165,12 @@ def analyze(path, biped=None, window: tuple[int, int] | None = None) -> dict:
             reports.append(msg)
         else:
             status = msg
-    info = reader.info
-    design = _design(reader, biped)
-    model = BipedModel(design)
-    names = list(coordinate_names(model.n))
-    missing = missing_topics(info, torques_in_states)
+    return states, efforts, events, reports, status, torques_in_states
 
-    # One row per distinct state, in stamp order (re-sent states share a stamp).
+
+def _distinct_states(states, names: list[str], where: str, design: str) -> list:
+    """One row (stamp, q, dq, stance) per distinct state, in stamp order (re-sent states
+    share a stamp), coordinates in ``names`` order."""
     seen, rows = set(), []
     for stamp, msg_names, pos, vel, stance in sorted(states, key=lambda s: s[0]):
         if stamp in seen:
@@ -182,9 +179,26 @@ def analyze(path, biped=None, window: tuple[int, int] | None = None) -> dict:
         try:
             index = [msg_names.index(n) for n in names]
         except ValueError:
-            raise BagError(f"{reader.path}: {_BS} names {msg_names}, not the coordinates "
-                           f"{names} of {design.name}") from None
+            raise BagError(f"{where} names {msg_names}, not the coordinates {names} of "
+                           f"{design}") from None
         rows.append((stamp, pos[index], vel[index], stance))
+    return rows
+
+
+def analyze(path, biped=None, window: tuple[int, int] | None = None) -> dict:
+    """Figures of one recorded run (see module docstring); raises BagError/UvgError.
+    ``missing_topics`` lists what the bag lacks, ``unavailable`` the figures (None)
+    that needed it. ``window`` (settle, steps): also ``window``, that window's COT
+    (``step_window``; None if the run closed fewer steps)."""
+    reader = BagReader(path)  # a file or a bag directory
+    states, efforts, events, reports, status, torques_in_states = _read(reader)
+    info = reader.info
+    design = _design(reader, biped)
+    model = BipedModel(design)
+    names = list(coordinate_names(model.n))
+    missing = missing_topics(info, torques_in_states)
+
+    rows = _distinct_states(states, names, f"{reader.path}: {_BS}", design.name)
     t = np.array([r[0] for r in rows]) * 1e-9
     q = np.array([r[1] for r in rows]).reshape(-1, model.n)
     dq = np.array([r[2] for r in rows]).reshape(-1, model.n)
@@ -212,6 +226,7 @@ def analyze(path, biped=None, window: tuple[int, int] | None = None) -> dict:
                  for r in stream.reports if r["step_index"] in recorded]
         monitor_diff = max(diffs) if diffs else None
 
+    seen = {r[0] for r in rows}
     stamps = sorted(s for s in efforts if s in seen)
     tau = np.array([efforts[s] for s in stamps]) if stamps else np.zeros((0, 4))
     result = {

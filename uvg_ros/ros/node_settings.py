@@ -79,14 +79,21 @@ def _diagnostics_every(what: str):
 
 
 @dataclass(frozen=True)
-class BipedSimSettings:
-    """biped_sim (``uvg_ros.ros.nodes.biped_sim``)."""
+class _LoopNodeSettings:
+    """What the control loop's UVG nodes share: the design, a*, the executor and the
+    scheduling."""
 
     biped_file: str = _biped_file()
     a_star_deg: float = _a_star()
     executor: str = _executor()
     realtime_priority: int = _realtime_priority()
     sched_slice_us: int = _sched_slice()
+
+
+@dataclass(frozen=True)
+class BipedSimSettings(_LoopNodeSettings):
+    """biped_sim (``uvg_ros.ros.nodes.biped_sim``)."""
+
     slope_deg: float = setting(0.0, "ground slope the biped walks on (deg; downhill < 0)",
                                range=(-10.0, 10.0))
     mode: str = setting("lockstep", "lockstep: step only when the command for the current "
@@ -141,14 +148,9 @@ class BipedSimSettings:
 
 
 @dataclass(frozen=True)
-class UvgNodeSettings:
+class UvgNodeSettings(_LoopNodeSettings):
     """uvg_controller's own parameters (then ``UvgSettings``' fields)."""
 
-    biped_file: str = _biped_file()
-    a_star_deg: float = _a_star()
-    executor: str = _executor()
-    realtime_priority: int = _realtime_priority()
-    sched_slice_us: int = _sched_slice()
     wait_for_subscribers: tuple[str, ...] = _controller_wait_for()
     diagnostics_every: int = _diagnostics_every("updates")
 

@@ -162,6 +162,34 @@ def default_params_file() -> Path:
     return resolve_data_file("uvg.yaml", base=Path("config"))
 
 
+def _node_sets(name: str, run_file: RunFile, biped_file: Path, bag_path: Path,
+               live_port: int | None) -> dict:
+    """The parameters ``uvg-ros run`` sets on node ``name`` over the file (the
+    ``wait_for_subscribers`` entries and the controller's priority apart)."""
+    sets: dict = {}
+    if name in run_file.values:
+        sets["biped_file"] = str(biped_file)
+    if name == ENDS_RUN:
+        sets.update(steps=run_file.values[name]["steps"], mode=run_file.values[name]["mode"])
+    elif name == "recorder":
+        sets["bag_path"] = str(bag_path)
+    elif name == "nmpc_controller":
+        sets["trajectory_file"] = str(_data_file(run_file, name, "trajectory_file",
+                                                 f"{name}: "))
+    elif name == LIVE_VIEW:
+        sets["port"] = int(live_port)  # type: ignore[arg-type]
+    return sets
+
+
+def _composed(nodes: list, controller_label: str) -> list:
+    """``nodes`` with biped_sim and the controller as one control_loop process."""
+    controller = next(n for n in nodes if n.name in CONTROLLERS.values())
+    sim = next(n for n in nodes if n.name == ENDS_RUN)
+    loop = replace(sim, executable=CONTROL_LOOP, arguments=("--controller", controller_label),
+                   hosted=(replace(controller, env={}),))
+    return [loop if n is sim else n for n in nodes if n is not controller]
+
+
 def describe_run(params, *, steps: int | None = None, bag=None, live_port: int | None = None,
                  launcher_listens: bool = False, domain_id: int | None = None,
                  now: datetime | None = None, mode: str | None = None,
@@ -184,9 +212,8 @@ def describe_run(params, *, steps: int | None = None, bag=None, live_port: int |
         overrides["recorder"]["bag_path"] = str(bag)
     run_file = check_run_file(params, overrides, compose)
     biped_file = _data_file(run_file, "biped_sim", "biped_file", "")
-    # The process id too: two runs started in the same second shared one bag directory
-    # and one log directory (the second's logs overwrote the first's, whose recorder
-    # then refused the other's bag).
+    # The process id too: two runs started in the same second would share one bag
+    # directory and one log directory.
     bag_path = run_file.values["recorder"]["bag_path"] or \
         f"bags/{run_file.path.stem}-{(now or datetime.now()):%Y%m%d-%H%M%S}-{os.getpid()}"
     bag_path = Path(bag_path).expanduser().resolve()
@@ -205,20 +232,9 @@ def describe_run(params, *, steps: int | None = None, bag=None, live_port: int |
     env = {} if domain_id is None else {"ROS_DOMAIN_ID": str(int(domain_id))}
     nodes = []
     for name in names:
-        sets: dict = {}
-        if name in run_file.values:
-            sets["biped_file"] = str(biped_file)
+        sets = _node_sets(name, run_file, biped_file, bag_path, live_port)
         if name == ENDS_RUN:
-            sets.update(steps=run_file.values[name]["steps"],
-                        mode=run_file.values[name]["mode"],
-                        wait_for_subscribers=wait_for(SIM_TOPICS, listeners))
-        elif name == "recorder":
-            sets["bag_path"] = str(bag_path)
-        elif name == "nmpc_controller":
-            sets["trajectory_file"] = str(_data_file(run_file, name, "trajectory_file",
-                                                     f"{name}: "))
-        elif name == LIVE_VIEW:
-            sets["port"] = int(live_port)
+            sets["wait_for_subscribers"] = wait_for(SIM_TOPICS, listeners)
         if name in CONTROLLERS.values():
             sets["wait_for_subscribers"] = wait_for(
                 CONTROLLER_TOPICS, [n for n in names if n != name])
@@ -227,12 +243,7 @@ def describe_run(params, *, steps: int | None = None, bag=None, live_port: int |
         nodes.append(NodeLaunch(name, name, run_file.path, sets, dict(env),
                                 nice=BOOKKEEPING_NICE if name in OFF_THE_LOOP else 0))
     if run_file.compose:
-        controller = next(n for n in nodes if n.name in CONTROLLERS.values())
-        sim = next(n for n in nodes if n.name == ENDS_RUN)
-        loop = replace(sim, executable=CONTROL_LOOP,
-                       arguments=("--controller", run_file.controller),
-                       hosted=(replace(controller, env={}),))
-        nodes = [loop if n is sim else n for n in nodes if n is not controller]
+        nodes = _composed(nodes, run_file.controller)
     return RunDescription(run_file, biped_file, bag_path, tuple(nodes))
 
 

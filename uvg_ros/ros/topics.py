@@ -99,7 +99,7 @@ BASE_TWIST = Topic("/base_twist", "geometry_msgs/msg/TwistStamped", "biped_sim",
 #: Not recorded by default: every state in /biped_state_batch carries the torques held
 #: over the period before it (after limits), so the bag has each applied command; a
 #: second reader of every command cost the controller's reply, on the loop's path, ~5 %
-#: of lockstep throughput (docs/ros_graph.md). The recorder's ``topics`` can add it.
+#: of lockstep throughput (docs/perf/ros_graph_2026-12.md). The recorder's ``topics`` can add it.
 EFFORT_COMMAND = Topic("/effort_command", "uvg_ros_msgs/msg/EffortCommand", "controller",
                        "biped_sim", "one per biped state received", recorded=False)
 #: Recordings made before the torques held rode in /biped_state (its ``effort``) carry them

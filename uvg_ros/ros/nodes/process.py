@@ -64,9 +64,9 @@ SPIN_SLICE_S = 0.01
 
 def spin_slice(executor, seconds: float = SPIN_SLICE_S):
     """Run ``executor``'s callbacks for ``seconds`` in its own loop (C++ for the
-    EventsExecutor). ``spin_once`` returned to Python after every callback: in lockstep,
-    with a callback per message, that cost the loop ~7 % of its rate (docs/ros_graph.md,
-    "Throughput of the lockstep loop"). A fresh future each time: the executor adds a
+    EventsExecutor). ``spin_once`` returns to Python after every callback: in lockstep,
+    with a callback per message, that costs the loop ~7 % of its rate
+    (docs/perf/ros_graph_2026-12.md). A fresh future each time: the executor adds a
     done-callback to the one it is given, which a shared never-done future would
     collect for the whole run."""
     executor.spin_until_future_complete(Future(), timeout_sec=seconds)
@@ -113,6 +113,72 @@ class _Stop:
     signal_name = ""
 
 
+def _start(classes, node_name: str, argv: list[str], nodes: list) -> int | None:
+    """rclpy and the nodes of ``classes``, appended to ``nodes`` as they are made;
+    EXIT_ERROR (and one stderr line) when they cannot start, else None."""
+    if not die_with_launcher():  # after the handlers: its SIGTERM is a clean stop
+        print(f"{node_name}: uvg-ros run ended before this node started", file=sys.stderr)
+        return EXIT_ERROR
+    try:
+        rclpy.init(args=argv, signal_handler_options=SignalHandlerOptions.NO)
+    except compat.RCLError as err:
+        first = str(err).split(", at ")[0]
+        print(f"{node_name}: cannot start: {first}", file=sys.stderr)
+        return EXIT_ERROR
+    for cls in classes:
+        try:
+            nodes.append(cls())
+        except UvgError as err:
+            message = str(err)
+            name = getattr(cls, "NAME", node_name) or node_name
+            if not message.startswith(f"{name}:"):
+                message = f"{name}: {message}"
+            print(message, file=sys.stderr)
+            return EXIT_ERROR
+    return None
+
+
+def _schedule(nodes: list):
+    """The process's scheduling, once the nodes (and so their DDS threads) exist:
+    SCHED_FIFO at the highest priority a node asks for, else short slices for the loop's
+    nodes."""
+    main = nodes[0]
+    priority = max(getattr(n, "realtime_priority", 0) for n in nodes)
+    if apply_realtime_priority(priority, main.get_logger().warning):
+        main.get_logger().info(f"SCHED_FIFO priority {priority} for this process")
+        for node in nodes:  # for the nodes that report it (biped_sim's status)
+            if hasattr(node, "applied_priority"):
+                node.applied_priority = priority
+        return
+    slice_us = min((n.sched_slice_us for n in nodes if getattr(n, "sched_slice_us", 0)),
+                   default=0)
+    if apply_sched_slice(slice_us, main.get_logger().warning):
+        main.get_logger().info(f"scheduler slice {slice_us} us for this process")
+
+
+def _spin(nodes: list, stop: _Stop) -> int:
+    """Spin ``nodes`` on one executor until the first is finished or a signal stops
+    them, close each, and return the exit status."""
+    main = nodes[0]
+    executor = make_executor(getattr(main, "values", {}).get("executor", DEFAULT_EXECUTOR))
+    for node in nodes:
+        if not isinstance(executor, SingleThreadedExecutor):
+            compat.info_callbacks_as_pairs(node)
+        executor.add_node(node)
+    reason = "finished"
+    try:
+        while not main.finished:
+            if stop.requested:
+                reason = stop.signal_name
+                break
+            spin_slice(executor)
+    except ExternalShutdownException:
+        reason = "context shut down"
+    for node in nodes:
+        node.close(reason, lambda timeout: executor.spin_once(timeout_sec=timeout))
+    return next((n.exit_code for n in nodes if n.exit_code), EXIT_OK)
+
+
 def run(node_class, node_name: str, args=None) -> int:
     """Create ``node_class()`` and spin it until it is ``finished`` or a signal stops it.
 
@@ -145,56 +211,11 @@ def run(node_class, node_name: str, args=None) -> int:
     code = EXIT_ERROR
     bug: BaseException | None = None
     try:
-        if not die_with_launcher():  # after the handlers: its SIGTERM is a clean stop
-            print(f"{node_name}: uvg-ros run ended before this node started",
-                  file=sys.stderr)
-            return EXIT_ERROR
-        try:
-            rclpy.init(args=argv, signal_handler_options=SignalHandlerOptions.NO)
-        except compat.RCLError as err:
-            first = str(err).split(", at ")[0]
-            print(f"{node_name}: cannot start: {first}", file=sys.stderr)
-            return EXIT_ERROR
-        try:
-            for cls in classes:
-                nodes.append(cls())
-        except UvgError as err:
-            message = str(err)
-            name = getattr(cls, "NAME", node_name) or node_name
-            if not message.startswith(f"{name}:"):
-                message = f"{name}: {message}"
-            print(message, file=sys.stderr)
-            return EXIT_ERROR
-        main = nodes[0]
-        # after the nodes: their DDS participant's threads exist by now
-        priority = max(getattr(n, "realtime_priority", 0) for n in nodes)
-        if apply_realtime_priority(priority, main.get_logger().warning):
-            main.get_logger().info(f"SCHED_FIFO priority {priority} for this process")
-            for node in nodes:  # for the nodes that report it (biped_sim's status)
-                if hasattr(node, "applied_priority"):
-                    node.applied_priority = priority
-        else:  # the normal scheduler: short slices for the loop's nodes
-            slice_us = min((n.sched_slice_us for n in nodes
-                            if getattr(n, "sched_slice_us", 0)), default=0)
-            if apply_sched_slice(slice_us, main.get_logger().warning):
-                main.get_logger().info(f"scheduler slice {slice_us} us for this process")
-        executor = make_executor(getattr(main, "values", {}).get("executor", DEFAULT_EXECUTOR))
-        for node in nodes:
-            if not isinstance(executor, SingleThreadedExecutor):
-                compat.info_callbacks_as_pairs(node)
-            executor.add_node(node)
-        reason = "finished"
-        try:
-            while not main.finished:
-                if stop.requested:
-                    reason = stop.signal_name
-                    break
-                spin_slice(executor)
-        except ExternalShutdownException:
-            reason = "context shut down"
-        for node in nodes:
-            node.close(reason, lambda timeout: executor.spin_once(timeout_sec=timeout))
-        code = next((n.exit_code for n in nodes if n.exit_code), EXIT_OK)
+        failed = _start(classes, node_name, argv, nodes)
+        if failed is not None:
+            return failed
+        _schedule(nodes)
+        code = _spin(nodes, stop)
         return code
     except BaseException as err:  # a bug: it keeps its traceback (after the teardown)
         bug = err
@@ -211,8 +232,7 @@ def run(node_class, node_name: str, args=None) -> int:
         if not teardown_within(teardown):  # everything of the run is written by now
             exit_without_teardown(node_name, code)
         # And the process ends here, past its DDS teardown, without Python's own
-        # finalisation (the executor's destructor, rclpy's exit handlers): in a CI run
-        # of stop 30 a controller that had logged its stop and torn down sat there past
-        # the launcher's 8 s grace, with nothing left to do, and was killed.
+        # finalisation (the executor's destructor, rclpy's exit handlers), where a node
+        # that had torn down could sit past the launcher's grace and be killed.
         if bug is None:
             end_process(code)

@@ -15,8 +15,8 @@ def apply_realtime_priority(priority: int, warn, tasks=None, set_scheduler=None)
     the normal scheduler); whether it took. The threads are DDS's receive and event
     threads as well as Python's (threads started later inherit it from theirs). At 1 kHz
     on two shared cores, the loop's processes otherwise wait behind the bookkeeping and
-    whatever else runs: measured, 8.3-13.5 % of the deadlines missed at the normal
-    scheduler and 0.67-2.82 % at FIFO 50 (docs/ros_graph.md, "Realtime scheduling").
+    whatever else runs: several times more deadlines are missed at the normal scheduler
+    than at FIFO 50 (docs/perf/ros_graph_2026-12.md).
     A refusal (no CAP_SYS_NICE, no rtprio limit) or a system without SCHED_FIFO is one
     ``warn(line)`` and the normal scheduler: the run goes on. ``tasks`` (thread ids, default
     /proc/self/task) and ``set_scheduler`` (default os.sched_setscheduler) for tests."""
@@ -78,7 +78,7 @@ def apply_sched_slice(slice_us: int, warn, tasks=None, set_slice=None) -> bool:
     slice at once. In lockstep the simulator publishes its bookkeeping (batch, views,
     markers) right after the state, and the controller was often woken on that same core
     (the kernel packs tasks onto few vCPUs here): it waited ~130 us instead of ~55 for
-    the state (docs/ros_graph.md, "Scheduler slices"). A refusal or an older system is
+    the state (docs/perf/ros_graph_2026-12.md). A refusal or an older system is
     one ``warn(line)`` and the default slice: the run goes on. ``tasks`` (thread ids,
     default /proc/self/task) and ``set_slice(tid, ns)`` (default set_fair_slice) for
     tests."""
