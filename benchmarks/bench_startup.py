@@ -23,7 +23,6 @@ from __future__ import annotations
 import argparse
 import json
 import os
-import re
 import statistics
 import subprocess
 import sys
@@ -74,10 +73,13 @@ def discovery_wait(log: Path) -> float:
     first state (the 'starting the run' line): the wait for its subscribers."""
     stamps: dict[str, float] = {}
     for line in log.read_text().splitlines():
-        match = re.match(r"\[\w+\] \[(\d+\.\d+)\] \[biped_sim\]: (.*)", line)
-        if not match:
+        # rclpy's lines: [LEVEL] [stamp] [biped_sim]: text
+        _level, _, rest = line.partition("] [")
+        stamp_text, _, rest = rest.partition("] [biped_sim]: ")
+        try:
+            stamp, text = float(stamp_text), rest
+        except ValueError:
             continue
-        stamp, text = float(match.group(1)), match.group(2)
         if " Hz, slope " in text:
             stamps.setdefault("built", stamp)
         elif text.startswith("starting the run"):

@@ -185,6 +185,30 @@ def _distinct_states(states, names: list[str], where: str, design: str) -> list:
     return rows
 
 
+def _cot_stream(model, rows, efforts: dict, strikes) -> CotStream:
+    """The COT monitor's own code (``CotStream``) fed the recording's states, the
+    torques held from each and the heelstrikes, as the graph's monitor is fed."""
+    stream = CotStream(model)
+    for stamp, qq, vv, stance in rows:
+        stream.add_state(stamp, vv, qq[0], stance)
+        if stamp in efforts:
+            stream.add_effort(stamp, efforts[stamp])
+    for e in strikes:
+        stream.add_heelstrike(_ns(e.header.stamp), e.step_index, e.hip_x, e.step_period)
+    stream.flush()
+    return stream
+
+
+def _monitor_diff(reports, stream: CotStream) -> float | None:
+    """The largest difference of the recorded /cot_report to the recomputed COT."""
+    if not reports:
+        return None
+    recorded = {r.step_index: r.cumulative_cot for r in reports}
+    diffs = [abs(recorded[r["step_index"]] - r["cumulative_cot"])
+             for r in stream.reports if r["step_index"] in recorded]
+    return max(diffs) if diffs else None
+
+
 def analyze(path, biped=None, window: tuple[int, int] | None = None) -> dict:
     """Figures of one recorded run (see module docstring); raises BagError/UvgError.
     ``missing_topics`` lists what the bag lacks, ``unavailable`` the figures (None)
@@ -203,15 +227,8 @@ def analyze(path, biped=None, window: tuple[int, int] | None = None) -> dict:
     q = np.array([r[1] for r in rows]).reshape(-1, model.n)
     dq = np.array([r[2] for r in rows]).reshape(-1, model.n)
 
-    stream = CotStream(model)
     strikes = [e for e in events if e.event == "heelstrike"]
-    for stamp, qq, vv, stance in rows:
-        stream.add_state(stamp, vv, qq[0], stance)
-        if stamp in efforts:
-            stream.add_effort(stamp, efforts[stamp])
-    for e in strikes:
-        stream.add_heelstrike(_ns(e.header.stamp), e.step_index, e.hip_x, e.step_period)
-    stream.flush()
+    stream = _cot_stream(model, rows, efforts, strikes)
     steps = [{"step_index": r["step_index"], "cot": r["step_cot"],
               "energy_j": r["step_energy"], "distance_m": r["step_distance"],
               "speed_mps": r["speed"]} for r in stream.reports]
@@ -219,13 +236,6 @@ def analyze(path, biped=None, window: tuple[int, int] | None = None) -> dict:
     speed = math.nan
     if strikes and duration > 0 and len(q):
         speed = (strikes[-1].hip_x - q[0, 0]) / duration
-    monitor_diff = None
-    if reports:
-        recorded = {r.step_index: r.cumulative_cot for r in reports}
-        diffs = [abs(recorded[r["step_index"]] - r["cumulative_cot"])
-                 for r in stream.reports if r["step_index"] in recorded]
-        monitor_diff = max(diffs) if diffs else None
-
     seen = {r[0] for r in rows}
     stamps = sorted(s for s in efforts if s in seen)
     tau = np.array([efforts[s] for s in stamps]) if stamps else np.zeros((0, 4))
@@ -245,7 +255,7 @@ def analyze(path, biped=None, window: tuple[int, int] | None = None) -> dict:
         "energy_j": float(stream.acc.total_energy) if stream.reports else math.nan,
         "distance_m": float(stream.acc.total_distance) if stream.reports else math.nan,
         "monitor_cot": float(reports[-1].cumulative_cot) if reports else None,
-        "monitor_max_abs_diff": monitor_diff,
+        "monitor_max_abs_diff": _monitor_diff(reports, stream),
         "per_step": steps,
         "torque_range_nm": {n: [float(tau[:, i].min()), float(tau[:, i].max())]
                             for i, n in enumerate(MOTOR_NAMES)} if len(tau) else {},
