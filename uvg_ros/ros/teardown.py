@@ -5,8 +5,8 @@ The deadlock (Fast DDS 3.2, eProsima/Fast-DDS#6502, open): a receive thread that
 removes a leaving participant's endpoints holds the discovery (PDP) mutex while it waits
 for the event thread to finish its timers, and the event thread waits for that mutex in
 its participant announcement. At the end of a run every node leaves at once, so each
-process's teardown runs beside such removals; a launcher here once hung for 9 minutes
-in its listener's ``destroy_node``. Everything a process has to write (the bag, the
+process's teardown runs beside such removals, and can hang for good (a launcher's
+listener in ``destroy_node``, for one). Everything a process has to write (the bag, the
 summary, the logs) is written before its teardown, so a teardown that does not end in
 time is abandoned: the process exits without it (``os._exit``, after flushing).
 

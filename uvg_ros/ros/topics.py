@@ -67,7 +67,7 @@ class Topic:
     publisher: str     # node that publishes it
     subscribers: str   # nodes that subscribe (besides the recorder)
     rate: str          # how often, in words
-    depth: int = 1000  # keep-last depth: a reader starved ~1 s at 1 kHz (CI load) loses none
+    depth: int = 1000  # keep-last: a reader starved ~1 s at 1 kHz (a loaded machine) loses none
     latched: bool = False  # transient local
     recorded: bool = True  # the recorder's default topics (/biped_state: its batches are)
 
