@@ -129,7 +129,7 @@ def realtime_figures(mode: str, status) -> dict:
     periodic status)."""
     realtime = mode == "realtime"
     final = status is not None and status.status != "running"
-    figures = realtime and final and status.late_replies >= 0  # the final figures came
+    figures = realtime and final  # the percentiles come with the final status only
 
     def seconds(us):
         return us * 1e-6 if figures else None
