@@ -65,11 +65,11 @@ def test_the_documented_tables_are_the_tables():
         "docs/ros_graph.md: regenerate with python -m uvg_ros.ros.node_params"
 
 
-def stated_defaults(text: str, name: str) -> list[str]:
-    """The values ``text`` states as the default of ``name``: '``name``' followed,
-    within the same sentence, by 'default ' or 'defaults to ' and a value."""
+def stated_defaults(text: str, name: str, quote: str = "``") -> list[str]:
+    """The numbers ``text`` states as the default of ``name``: the name in ``quote``s
+    followed, within the same sentence, by 'default ' or 'defaults to ' and a value."""
     found = []
-    start = text.find(f"``{name}``")
+    start = text.find(f"{quote}{name}{quote}")
     while start >= 0:
         sentence = text[start:start + 160].split(". ")[0]
         for word in ("defaults to ", "default "):
@@ -79,22 +79,26 @@ def stated_defaults(text: str, name: str) -> list[str]:
                 if value.lstrip("-").replace(".", "", 1).isdigit():  # a number
                     found.append(value)
                 break
-        start = text.find(f"``{name}``", start + 1)
+        start = text.find(f"{quote}{name}{quote}", start + 1)
     return found
 
 
-def test_the_defaults_the_code_states_are_the_defaults():
-    sources = {p: p.read_text() for p in (REPO / "uvg_ros" / "ros").rglob("*.py")}
+def test_the_defaults_the_code_and_the_design_document_state_are_the_defaults():
+    sources = {p: (p.read_text(), "``") for p in (REPO / "uvg_ros" / "ros").rglob("*.py")}
+    doc = REPO / "docs" / "ros_graph.md"
+    text = doc.read_text()
+    generated = text[text.index(node_params.DOC_BEGIN):text.index(node_params.DOC_END)]
+    sources[doc] = (text.replace(generated, ""), "`")
     checked = 0
     for params in NODES.values():
         for p in params:
             if not isinstance(p.default, (int, float)) or isinstance(p.default, bool):
                 continue
-            for path, text in sources.items():
-                for value in stated_defaults(text, p.name):
+            for path, (text, quote) in sources.items():
+                for value in stated_defaults(text, p.name, quote):
                     assert float(value) == p.default, (path, p.name, value)
                     checked += 1
-    assert checked >= 1  # the check read something (biped_sim's views_period)
+    assert checked >= 2  # the check read something (views_period, in code and document)
 
 
 def test_stated_defaults_reads_a_wrong_one():
