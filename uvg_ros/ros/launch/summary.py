@@ -119,7 +119,7 @@ def _startup(status) -> float | None:
     """Seconds from biped_sim's process start to its first state (None if unknown)."""
     if status is None or not math.isfinite(status.startup_s):
         return None
-    return float(status.startup_s)
+    return round(float(status.startup_s), 3)  # /proc's clock ticks: ms say all there is
 
 
 def realtime_figures(mode: str, status) -> dict:
