@@ -273,5 +273,5 @@ def test_a_node_interrupted_while_it_imports_is_no_problem_of_the_run(tmp_path):
     for code, signalled, seen, expected in cases:
         launch.signalled = {"biped_sim"} if signalled else set()
         launch.seen_nodes = {"biped_sim"} if seen else {"recorder"}
-        assert launch._interrupted_starting("biped_sim", code) is expected, \
+        assert launch.interrupted_starting("biped_sim", code) is expected, \
             (code, signalled, seen)

@@ -348,7 +348,7 @@ class Launch:
                     continue
                 self.early_exit = node
                 return f"{node} exited early ({exit_text(proc.returncode)})" + \
-                    self._reason(node)
+                    self.reason_of(node)
             now = time.monotonic()
             if now - checked >= GRAPH_CHECK_S:
                 self._check_graph(listener)
@@ -411,7 +411,7 @@ class Launch:
         return bool(self.status is not None and self.status.run_started) or \
             self.heelstrikes > 0
 
-    def _interrupted_starting(self, node: str, code: int) -> bool:
+    def interrupted_starting(self, node: str, code: int) -> bool:
         """Whether ``node`` ended on this launcher's SIGINT before it could handle one:
         killed by it, or code 1 before it ever showed on the ROS graph (SIGINT while the
         interpreter starts or imports: an interrupted C import is an ImportError)."""
@@ -425,7 +425,7 @@ class Launch:
             if line not in self.foreign:
                 self.foreign.append(line)
 
-    def _reason(self, node: str) -> str:
+    def reason_of(self, node: str) -> str:
         """``": <the last error line of the node's log>"``, or "" if it has none."""
         line = last_error_line(self.logs / f"{node}.log")
         return f": {line}" if line else ""

@@ -13,21 +13,21 @@ from uvg_ros.ros.launch.supervision import DEFAULT_GRACE_S, GRACE_S, exit_text
 from uvg_ros.ros.run_description import NODE_EXIT_RUN_FAILED
 
 
-def summarize(self, outcome, codes, wall, domain) -> dict:
-    """The summary of the run ``self`` (a ``launcher.Launch``) watched: status, problems,
+def summarize(launch, outcome, codes, wall, domain) -> dict:
+    """The summary of the run ``launch`` (a ``launcher.Launch``) watched: status, problems,
     figures, counts recorded against published."""
-    st = self.status
+    st = launch.status
     status = st.status if st is not None else None
-    if self.stop_signal:
+    if launch.stop_signal:
         status = "interrupted"
     elif outcome:
         status = "error" if status in (None, "running", "interrupted") else status
     elif status in (None, "running"):  # it died before it could say how the run ended
         status = "error"
         outcome = f"biped_sim ended ({exit_text(codes.get('biped_sim'))}) without a " \
-            "final status" + self._reason("biped_sim")
-        self.early_exit = "biped_sim"
-    counts = _recorded_counts(self.bag)
+            "final status" + launch.reason_of("biped_sim")
+        launch.early_exit = "biped_sim"
+    counts = _recorded_counts(launch.bag)
     # Only a final status counts what was sent in all (a periodic one is a snapshot).
     final = st if st is not None and st.status != "running" else None
     published = int(final.views_published) if final is not None else None
@@ -38,55 +38,55 @@ def summarize(self, outcome, codes, wall, domain) -> dict:
               "batches": int(final.batches_published) if final is not None else None,
               "batches_recorded": (counts.get(topics.BIPED_STATE_BATCH.name)
                                    if counts else None)}
-    r = self.report
+    r = launch.report
     lost = published - recorded if published is not None and recorded is not None else None
-    problems = problems_of(self, outcome, status, codes, st, recorded, published, states)
+    problems = problems_of(launch, outcome, status, codes, st, recorded, published, states)
     if status == "done" and problems:
         status = "failed"
     return {
         "status": status,
         "problems": problems,
         "detail": outcome or (st.detail if st is not None else ""),
-        "steps": int(st.steps_completed) if st is not None else self.heelstrikes,
+        "steps": int(st.steps_completed) if st is not None else launch.heelstrikes,
         "sim_time_s": float(st.sim_time) if st is not None else math.nan,
-        "speed_mps": _speed(r, self.step_periods),
+        "speed_mps": _speed(r, launch.step_periods),
         "cot": float(r.cumulative_cot) if r is not None else math.nan,
         "rejected_commands": int(st.rejected_commands) if st is not None else 0,
         "missed_deadlines": int(st.missed_deadlines) if st is not None else 0,
-        **realtime_figures(self.run_file.values["biped_sim"]["mode"], st),
-        "layout": "composed" if self.description.composed else "separate",
+        **realtime_figures(launch.run_file.values["biped_sim"]["mode"], st),
+        "layout": "composed" if launch.description.composed else "separate",
         # the other processes' SCHED_FIFO priorities, read at the run's end (0: none)
-        "node_priorities": self.priorities,
+        "node_priorities": launch.priorities,
         # and their scheduler slices (us; the loop's: sched_slice_us without FIFO)
-        "node_slices_us": self.slices,
+        "node_slices_us": launch.slices,
         "startup_s": _startup(st),
-        "bag": str(self.bag) if self.bag.exists() else None,
-        "logs": str(self.logs),
+        "bag": str(launch.bag) if launch.bag.exists() else None,
+        "logs": str(launch.logs),
         "recorded": counts,
         "joint_states_published": published,
         "joint_states_lost": lost,
         "biped_states_published": states["published"],
         "state_batches_published": states["batches"],
         "exit_codes": codes,
-        "controller": self.run_file.controller,
-        "params": str(self.run_file.path),
+        "controller": launch.run_file.controller,
+        "params": str(launch.run_file.path),
         "domain_id": domain,
         "wall_time_s": wall,
     }
 
-def problems_of(self, outcome, status, codes, st, recorded, published,
+def problems_of(launch, outcome, status, codes, st, recorded, published,
                 states) -> list[str]:
     """Why the run is not to be trusted (or not done), one line each."""
-    problems = [outcome] if outcome and not self.stop_signal else []
+    problems = [outcome] if outcome and not launch.stop_signal else []
     for node, code in codes.items():
-        if code in (0, None) or node == self.early_exit:
+        if code in (0, None) or node == launch.early_exit:
             continue
         if node == "biped_sim" and code == NODE_EXIT_RUN_FAILED and status not in (
                 "done", "interrupted", "error"):
             continue  # the failure or timeout the status reports
-        if problems and self._interrupted_starting(node, code):
+        if problems and launch.interrupted_starting(node, code):
             continue  # still starting when the failed run was stopped: no reason
-        if node in self.killed:
+        if node in launch.killed:
             # Still starting when a run that already failed was stopped: a
             # consequence of the reason above, not a reason of its own.
             if not problems:
@@ -94,8 +94,8 @@ def problems_of(self, outcome, status, codes, st, recorded, published,
                                 f"{GRACE_S.get(node, DEFAULT_GRACE_S):g} s of SIGINT "
                                 "(killed)")
             continue
-        problems.append(f"{node} exited with {exit_text(code)}" + self._reason(node))
-    problems += self.foreign
+        problems.append(f"{node} exited with {exit_text(code)}" + launch.reason_of(node))
+    problems += launch.foreign
     foreign = int(st.foreign_rejected) if st is not None else 0
     if foreign:
         problems.append(f"biped_sim rejected {foreign} effort command(s) from publishers "
@@ -111,7 +111,7 @@ def problems_of(self, outcome, status, codes, st, recorded, published,
                         f"more {what} recorded ({got}) than biped_sim published "
                         f"({sent}): another publisher")
     if recorded is None and not problems and status != "interrupted":
-        problems.append(f"no complete recording in {self.bag}")
+        problems.append(f"no complete recording in {launch.bag}")
     return problems
 
 
