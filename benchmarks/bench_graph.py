@@ -53,6 +53,7 @@ import subprocess
 import sys
 import tempfile
 import time
+from dataclasses import dataclass
 from pathlib import Path
 
 import yaml
@@ -439,7 +440,7 @@ def pct(x: float) -> str:
     return f"{100 * x:.2f} %"
 
 
-def main(argv=None) -> int:
+def _parser() -> argparse.ArgumentParser:
     parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     parser.add_argument("--rates", type=float, nargs="+", default=[1000.0, 500.0, 250.0])
     parser.add_argument("--steps", type=int, default=10)
@@ -468,6 +469,154 @@ def main(argv=None) -> int:
     parser.add_argument("--readers", type=int, default=0, help=argparse.SUPPRESS)
     parser.add_argument("--priority", type=int, default=0, help=argparse.SUPPRESS)
     parser.add_argument("--slice-us", type=int, default=0, help=argparse.SUPPRESS)
+    return parser
+
+
+@dataclass
+class Case:
+    """What every case of one bench run shares."""
+
+    args: argparse.Namespace
+    env: dict
+    names: list
+    priority: int
+    slice_us: int
+    tmp: Path
+
+
+#: The stack's figures a realtime case keeps.
+STACK_KEYS = ("status", "problems", "detail", "steps", "cot", "missed_deadlines",
+              "realtime_priority", "node_priorities", "deadlines", "overruns", "late_replies",
+              "tick_jitter_p50_s", "tick_jitter_p99_s", "reply_latency_p50_s",
+              "reply_latency_p99_s", "wall_time_s", "sim_time_s", "time_per_period_us")
+
+
+def _us(x) -> str:
+    return "n/a" if x is None else f"{1e6 * x:.0f} us"
+
+
+def realtime_case(c: Case, layout: str, rate: float, repeat: int) -> dict:
+    """One realtime pair at ``rate``: the bare ping-pong, then the stack; printed."""
+    bare = ping_pong(c.env, layout, 1.0 / rate, c.args.ticks, c.names, c.args.executor,
+                     priority=c.priority, slice_us=c.slice_us)
+    run = stack(c.env, run_params(c.args.params, c.tmp, rate, c.args.executor), c.tmp,
+                "realtime", layout, c.args.steps)
+    frac = run["missed_deadlines"] / max(run.get("deadlines") or 0, 1)
+    bound = 1.5 * bare["missed_fraction"] + 0.002
+    print(f"{layout} {rate:g} Hz: ping-pong missed {bare['missed']} of "
+          f"{bare['ticks']} ({pct(bare['missed_fraction'])}), reply p50 "
+          f"{bare['reply_p50_us']} us p99 {bare['reply_p99_us']} us, jitter "
+          f"p50 {bare['jitter_p50_us']} us p99 {bare['jitter_p99_us']} us, "
+          f"{bare['overruns']} overruns", flush=True)
+    print(f"  stack: {run['status']} ({run.get('detail')}), "
+          f"{run['steps']} steps, missed {run['missed_deadlines']} of "
+          f"{run.get('deadlines')} ({pct(frac)}; bound {pct(bound)}: "
+          f"{'within' if frac <= bound else 'OVER'}), {run.get('overruns')} "
+          f"overruns, jitter p50 {_us(run.get('tick_jitter_p50_s'))} p99 "
+          f"{_us(run.get('tick_jitter_p99_s'))}, reply p50 "
+          f"{_us(run.get('reply_latency_p50_s'))} p99 {_us(run.get('reply_latency_p99_s'))}, "
+          f"COT {run['cot']:.5f}, {run['sim_time_s']:.2f} s simulated in "
+          f"{run['wall_time_s']:.1f} s wall", flush=True)
+    print(f"  biped_sim time per period (us): {run['time_per_period_us']}", flush=True)
+    for problem in run.get("problems") or []:
+        print(f"  problem: {problem}", flush=True)
+    return {"layout": layout, "rate_hz": rate, "repeat": repeat, "ping_pong": bare,
+            "stack": {k: run.get(k) for k in STACK_KEYS}, "stack_missed_fraction": frac,
+            "bound": bound, "within_bound": frac <= bound}
+
+
+def _lockstep_ping_pong(c: Case, listeners: bool = False) -> dict:
+    return ping_pong(c.env, "separate", 0.0, c.args.round_trips, c.names, c.args.executor,
+                     lockstep=True, listeners=listeners, slice_us=c.slice_us)
+
+
+def _lockstep_stack(c: Case, rate: float, layout: str = "separate") -> dict:
+    return stack(c.env, run_params(c.args.params, c.tmp, rate, c.args.executor), c.tmp,
+                 "lockstep", layout, c.args.steps)
+
+
+def lockstep_runs(c: Case, rate: float) -> tuple[list, list, list]:
+    """``--lockstep-runs`` stack runs, each between two ping-pongs, and each one's ratio
+    to the mean of the two: one short ping-pong can move by up to 30 % from one run to
+    the next (the machine's speed drifts), which alone moves the ratio by as much."""
+    brackets = [_lockstep_ping_pong(c)]
+    runs, ratios = [], []
+    for k in range(c.args.lockstep_runs):
+        one = _lockstep_stack(c, rate)
+        brackets.append(_lockstep_ping_pong(c))
+        floor = statistics.mean(b["round_trips_per_s"] for b in brackets[-2:])
+        runs.append(one)
+        ratios.append(one.get("steps_per_s", 0.0) / floor)
+        print(f"lockstep {rate:g} Hz (separate), run {k + 1} of "
+              f"{c.args.lockstep_runs}: ping-pong {floor:.0f} round trips/s (before "
+              f"{brackets[-2]['round_trips_per_s']:.0f}, after "
+              f"{brackets[-1]['round_trips_per_s']:.0f}); stack "
+              f"{one.get('steps_per_s', 0):.0f} control steps/s, ratio "
+              f"{ratios[-1]:.3f}; {one['status']}, {one['sim_time_s']:.2f} s "
+              f"simulated in {one['wall_time_s']:.1f} s wall", flush=True)
+    return brackets, runs, ratios
+
+
+def lockstep_case(c: Case, rate: float) -> tuple[dict, dict]:
+    """The lockstep figure (the median ratio of ``lockstep_runs``), against the bare and
+    the listened ping-pong; printed. Returns it and the median run."""
+    brackets, runs, ratios = lockstep_runs(c, rate)
+    ratio = statistics.median(ratios)
+    run = runs[min(range(len(runs)), key=lambda i: abs(ratios[i] - ratio))]
+    bare = dict(brackets[0], round_trips_per_s=statistics.median(
+        b["round_trips_per_s"] for b in brackets))
+    heard = _lockstep_ping_pong(c, listeners=True)
+    ratio_heard = run.get("steps_per_s", 0.0) / heard["round_trips_per_s"]
+    print(f"lockstep {rate:g} Hz (separate): median ratio {ratio:.3f} of "
+          f"{len(ratios)} runs ({', '.join(f'{r:.3f}' for r in ratios)}; goal >= "
+          f"0.5); ping-pong median {bare['round_trips_per_s']:.0f} round trips/s "
+          f"(p50 {bare['reply_p50_us']} us), the median run's stack "
+          f"{run.get('steps_per_s', 0):.0f} control steps/s", flush=True)
+    print(f"  ping-pong with the stack's two passive readers: "
+          f"{heard['round_trips_per_s']:.0f} round trips/s (p50 "
+          f"{heard['reply_p50_us']} us); stack / that {ratio_heard:.2f}", flush=True)
+    print(f"  biped_sim time per period (us): {run['time_per_period_us']}", flush=True)
+    figure = {"rate_hz": rate, "ping_pong_per_s": bare["round_trips_per_s"],
+              "ping_pong": bare,
+              "ping_pong_brackets_per_s": [b["round_trips_per_s"] for b in brackets],
+              "ratios": ratios, "steps_per_s_runs": [r.get("steps_per_s") for r in runs],
+              "ping_pong_with_listeners_per_s": heard["round_trips_per_s"],
+              "ratio_to_listened_ping_pong": ratio_heard, "status": run["status"],
+              "cot": run["cot"], "steps_per_s": run.get("steps_per_s"), "ratio": ratio,
+              "wall_time_s": run["wall_time_s"], "sim_time_s": run["sim_time_s"],
+              "time_per_period_us": run["time_per_period_us"]}
+    if "composed" in c.args.layouts:
+        # what composition buys in lockstep, against the same two-process floor
+        one = _lockstep_stack(c, rate, "composed")
+        figure["composed"] = {
+            "status": one["status"], "steps_per_s": one.get("steps_per_s"),
+            "ratio": one.get("steps_per_s", 0.0) / bare["round_trips_per_s"],
+            "wall_time_s": one["wall_time_s"], "sim_time_s": one["sim_time_s"]}
+        print(f"lockstep {rate:g} Hz (composed): stack "
+              f"{one.get('steps_per_s', 0):.0f} control steps/s, ratio "
+              f"{figure['composed']['ratio']:.2f} to the two-process "
+              f"ping-pong; {one['status']}, {one['sim_time_s']:.2f} s simulated in "
+              f"{one['wall_time_s']:.1f} s wall", flush=True)
+    return figure, run
+
+
+def compare_cot(c: Case, realtime: list, lockstep_run: dict | None, rate: float):
+    """The realtime runs' COT at the slowest rate against a lockstep run's."""
+    slow = c.args.rates[-1]
+    rows = [r for r in realtime if r["rate_hz"] == slow]
+    if not rows:
+        return
+    locked = lockstep_run if lockstep_run is not None and slow == rate else \
+        _lockstep_stack(c, slow)
+    for r in rows:
+        diff = r["stack"]["cot"] / locked["cot"] - 1.0
+        r["cot_vs_lockstep"] = diff
+        print(f"COT at {slow:g} Hz: lockstep {locked['cot']:.5f}, realtime "
+              f"{r['layout']} {r['stack']['cot']:.5f} ({100 * diff:+.3f} %)")
+
+
+def main(argv=None) -> int:
+    parser = _parser()
     args = parser.parse_args(argv)
     if args.role:
         return role_main(args)
@@ -480,7 +629,6 @@ def main(argv=None) -> int:
     domain = rosenv.free_domain_id()
     env = rosenv.ros_environment(domain_id=domain)
     env["PYTHONPATH"] = os.pathsep.join([str(REPO), env.get("PYTHONPATH", "")])
-    names = state_names(args.params)
     priority, slice_us = loop_scheduling(args.params)
     results: dict = {"realtime": [], "executor": args.executor, "realtime_priority": priority,
                      "sched_slice_us": slice_us}
@@ -489,138 +637,21 @@ def main(argv=None) -> int:
           f"lockstep: at {slice_us} us scheduler slices (sched_slice_us; 0: the kernel's)",
           flush=True)
     with tempfile.TemporaryDirectory() as tmp_name:
-        tmp = Path(tmp_name)
+        c = Case(args, env, state_names(args.params), priority, slice_us, Path(tmp_name))
         if not args.skip_realtime:
-            for layout in args.layouts:
-                for rate, repeat in ((r, k) for r in args.rates for k in range(args.repeats)):
-                    period = 1.0 / rate
-                    bare = ping_pong(env, layout, period, args.ticks, names, args.executor,
-                                     priority=priority, slice_us=slice_us)
-                    run = stack(env, run_params(args.params, tmp, rate, args.executor), tmp,
-                                "realtime", layout, args.steps)
-                    due = max(run.get("deadlines") or 0, 1)
-                    frac = run["missed_deadlines"] / due
-                    bound = 1.5 * bare["missed_fraction"] + 0.002
-                    row = {"layout": layout, "rate_hz": rate, "repeat": repeat,
-                           "ping_pong": bare,
-                           "stack": {k: run.get(k) for k in (
-                               "status", "problems", "detail", "steps", "cot",
-                               "missed_deadlines", "realtime_priority", "node_priorities",
-                               "deadlines", "overruns", "late_replies",
-                               "tick_jitter_p50_s", "tick_jitter_p99_s",
-                               "reply_latency_p50_s", "reply_latency_p99_s",
-                               "wall_time_s", "sim_time_s", "time_per_period_us")},
-                           "stack_missed_fraction": frac, "bound": bound,
-                           "within_bound": frac <= bound}
-                    results["realtime"].append(row)
-                    print(f"{layout} {rate:g} Hz: ping-pong missed {bare['missed']} of "
-                          f"{bare['ticks']} ({pct(bare['missed_fraction'])}), reply p50 "
-                          f"{bare['reply_p50_us']} us p99 {bare['reply_p99_us']} us, jitter "
-                          f"p50 {bare['jitter_p50_us']} us p99 {bare['jitter_p99_us']} us, "
-                          f"{bare['overruns']} overruns", flush=True)
-                    jit = run.get("tick_jitter_p50_s"), run.get("tick_jitter_p99_s")
-                    rep = run.get("reply_latency_p50_s"), run.get("reply_latency_p99_s")
-
-                    def us(x):
-                        return "n/a" if x is None else f"{1e6 * x:.0f} us"
-                    print(f"  stack: {run['status']} ({run.get('detail')}), "
-                          f"{run['steps']} steps, missed {run['missed_deadlines']} of "
-                          f"{run.get('deadlines')} ({pct(frac)}; bound {pct(bound)}: "
-                          f"{'within' if frac <= bound else 'OVER'}), {run.get('overruns')} "
-                          f"overruns, jitter p50 {us(jit[0])} p99 {us(jit[1])}, reply p50 "
-                          f"{us(rep[0])} p99 {us(rep[1])}, COT {run['cot']:.5f}, "
-                          f"{run['sim_time_s']:.2f} s simulated in {run['wall_time_s']:.1f} s "
-                          "wall", flush=True)
-                    print(f"  biped_sim time per period (us): {run['time_per_period_us']}",
-                          flush=True)
-                    for problem in run.get("problems") or []:
-                        print(f"  problem: {problem}", flush=True)
+            results["realtime"] = [realtime_case(c, layout, rate, repeat)
+                                   for layout in args.layouts for rate in args.rates
+                                   for repeat in range(args.repeats)]
         if args.repeats > 1:
             print_repeats(results["realtime"])
         if not args.skip_lockstep:
             rate = args.rates[0]
-            # Each stack run against the mean of the ping-pongs right before and after it:
-            # one short ping-pong moved by up to 30 % from one run to the next (the
-            # machine's speed drifts), which alone moved the ratio from 0.41 to 0.59 with
-            # the same stack. The figure is the median of --lockstep-runs such ratios (one
-            # run of the same code varied by +-15 %).
-            brackets = [ping_pong(env, "separate", 0.0, args.round_trips, names,
-                                  args.executor, lockstep=True, slice_us=slice_us)]
-            runs, ratios = [], []
-            for k in range(args.lockstep_runs):
-                one = stack(env, run_params(args.params, tmp, rate, args.executor), tmp,
-                            "lockstep", "separate", args.steps)
-                brackets.append(ping_pong(env, "separate", 0.0, args.round_trips, names,
-                                          args.executor, lockstep=True, slice_us=slice_us))
-                floor = statistics.mean(b["round_trips_per_s"] for b in brackets[-2:])
-                runs.append(one)
-                ratios.append(one.get("steps_per_s", 0.0) / floor)
-                print(f"lockstep {rate:g} Hz (separate), run {k + 1} of "
-                      f"{args.lockstep_runs}: ping-pong {floor:.0f} round trips/s (before "
-                      f"{brackets[-2]['round_trips_per_s']:.0f}, after "
-                      f"{brackets[-1]['round_trips_per_s']:.0f}); stack "
-                      f"{one.get('steps_per_s', 0):.0f} control steps/s, ratio "
-                      f"{ratios[-1]:.3f}; {one['status']}, {one['sim_time_s']:.2f} s "
-                      f"simulated in {one['wall_time_s']:.1f} s wall", flush=True)
-            ratio = statistics.median(ratios)
-            run = runs[min(range(len(runs)), key=lambda i: abs(ratios[i] - ratio))]
-            bare = dict(brackets[0], round_trips_per_s=statistics.median(
-                b["round_trips_per_s"] for b in brackets))
-            heard = ping_pong(env, "separate", 0.0, args.round_trips, names, args.executor,
-                              lockstep=True, listeners=True, slice_us=slice_us)
-            ratio_heard = run.get("steps_per_s", 0.0) / heard["round_trips_per_s"]
-            results["lockstep"] = {"rate_hz": rate, "ping_pong_per_s":
-                                   bare["round_trips_per_s"], "ping_pong": bare,
-                                   "ping_pong_brackets_per_s": [
-                                       b["round_trips_per_s"] for b in brackets],
-                                   "ratios": ratios,
-                                   "steps_per_s_runs": [r.get("steps_per_s") for r in runs],
-                                   "ping_pong_with_listeners_per_s":
-                                   heard["round_trips_per_s"],
-                                   "ratio_to_listened_ping_pong": ratio_heard,
-                                   "status": run["status"], "cot": run["cot"],
-                                   "steps_per_s": run.get("steps_per_s"), "ratio": ratio,
-                                   "wall_time_s": run["wall_time_s"],
-                                   "sim_time_s": run["sim_time_s"],
-                                   "time_per_period_us": run["time_per_period_us"]}
-            print(f"lockstep {rate:g} Hz (separate): median ratio {ratio:.3f} of "
-                  f"{len(ratios)} runs ({', '.join(f'{r:.3f}' for r in ratios)}; goal >= "
-                  f"0.5); ping-pong median {bare['round_trips_per_s']:.0f} round trips/s "
-                  f"(p50 {bare['reply_p50_us']} us), the median run's stack "
-                  f"{run.get('steps_per_s', 0):.0f} control steps/s", flush=True)
-            print(f"  ping-pong with the stack's two passive readers: "
-                  f"{heard['round_trips_per_s']:.0f} round trips/s (p50 "
-                  f"{heard['reply_p50_us']} us); stack / that {ratio_heard:.2f}", flush=True)
-            print(f"  biped_sim time per period (us): {run['time_per_period_us']}", flush=True)
-            if "composed" in args.layouts:
-                # what composition buys in lockstep, against the same two-process floor
-                one = stack(env, run_params(args.params, tmp, rate, args.executor), tmp,
-                            "lockstep", "composed", args.steps)
-                results["lockstep"]["composed"] = {
-                    "status": one["status"], "steps_per_s": one.get("steps_per_s"),
-                    "ratio": one.get("steps_per_s", 0.0) / bare["round_trips_per_s"],
-                    "wall_time_s": one["wall_time_s"], "sim_time_s": one["sim_time_s"]}
-                print(f"lockstep {rate:g} Hz (composed): stack "
-                      f"{one.get('steps_per_s', 0):.0f} control steps/s, ratio "
-                      f"{results['lockstep']['composed']['ratio']:.2f} to the two-process "
-                      f"ping-pong; {one['status']}, {one['sim_time_s']:.2f} s simulated in "
-                      f"{one['wall_time_s']:.1f} s wall", flush=True)
-            slow = args.rates[-1]
-            realtime = [r for r in results["realtime"] if r["rate_hz"] == slow]
-            if realtime:
-                locked = run if slow == rate else stack(
-                    env, run_params(args.params, tmp, slow, args.executor), tmp, "lockstep",
-                    "separate", args.steps)
-                for r in realtime:
-                    diff = r["stack"]["cot"] / locked["cot"] - 1.0
-                    r["cot_vs_lockstep"] = diff
-                    print(f"COT at {slow:g} Hz: lockstep {locked['cot']:.5f}, realtime "
-                          f"{r['layout']} {r['stack']['cot']:.5f} ({100 * diff:+.3f} %)")
+            results["lockstep"], run = lockstep_case(c, rate)
+            compare_cot(c, results["realtime"], run, rate)
     rosenv.release_domain_id(domain)
     rosenv.remove_dead_shm_segments()  # the ping-pongs' and the runs' (see rosenv)
     print(json.dumps(results))
     return 0
-
 
 if __name__ == "__main__":
     sys.exit(main())
