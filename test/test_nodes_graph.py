@@ -265,8 +265,8 @@ def test_killing_the_controller_ends_the_run_with_controller_timeout(graph, tmp_
     graph.start("controller", [str(REPO / "test" / "graph_support.py")], params)
     graph.node("biped_sim", params)
     graph.wait_for_log("biped_sim", "starting the run")
-    # Killed while the compass walks: 0.5 s of a stop 30 lockstep loop was ~6 s of
-    # walking, and the stand-in's gait had fallen by then (status 'fall').
+    # Killed while the compass walks: 0.5 s of the lockstep loop can be ~6 s of walking,
+    # and the stand-in's gait falls by then (status 'fall').
     time.sleep(0.1)
     graph.procs["controller"].kill()
     killed = time.monotonic()
@@ -277,8 +277,8 @@ def test_killing_the_controller_ends_the_run_with_controller_timeout(graph, tmp_
     got = read_bag(bag)
     assert got["status"][-1].status == "controller_timeout"
     # The commands: a publisher killed by SIGKILL can die inside a publish, after its
-    # sample reached the simulator's reader and before the recorder's (a CI run of
-    # stop 30 lost one), and what it had sent and the recorder had not yet taken has no
+    # sample reached the simulator's reader and before the recorder's (one such command
+    # has been lost), and what it had sent and the recorder had not yet taken has no
     # writer left to repair it. So the bag holds the commands the simulator heard but
     # for at most those of the controller's last 0.1 s (50 at this 500 Hz).
     check_recorded_counts(bag, commands=True, commands_lost=50)
@@ -301,7 +301,7 @@ def test_bad_commands_are_rejected_and_big_ones_clamped(graph, tmp_path):
     assert graph.stop("recorder") == 0
     applied = list(held_torques(bag).values())
     final = read_bag(bag)["status"][-1]
-    c = counters(final.detail)
+    c = counters(final)
     assert final.status == "done" and c["applied"] == len(applied) == 25
     assert final.rejected_commands == 3 * c["applied"]
     assert c["clamped"] == c["applied"]
@@ -332,7 +332,7 @@ def test_realtime_mode_paces_the_run_by_the_wall_clock(graph, tmp_path):
         answers[stamp] = list(m.message.effort)
     applied = list(held_torques(bag).items())
     final = read_bag(bag)["status"][-1]
-    c = counters(final.detail)
+    c = counters(final)
     # On this loaded machine nearly every tick holds a command several periods old (356
     # of 357 seen at load 9.5); the unstable gait (|eig| 4.3 per step) once fell in its
     # second step from that, but its first step ended in the heelstrike in every run.
@@ -418,7 +418,7 @@ def test_sigint_to_uvg_ros_run_leaves_a_readable_bag(tmp_path, domain_id):
     assert summary["status"] == "interrupted" and summary["problems"] == []
     # Stopped mid-run, the bag still holds every message the simulator says it sent.
     _, final = check_recorded_counts(bag, commands=True)
-    assert final.status == "interrupted" and counters(final.detail)["states"] > 0
+    assert final.status == "interrupted" and counters(final)["states"] > 0
     assert summary["joint_states_lost"] == 0
 
 

@@ -31,7 +31,7 @@ def test_a_teardown_that_ends_is_waited_for_and_one_that_hangs_is_not():
 HANGS_AT_SHUTDOWN = textwrap.dedent("""
     import threading, rclpy
     from rclpy.node import Node
-    from uvg_ros.ros.nodes import common
+    from uvg_ros.ros.nodes import process
 
     class Done(Node):
         NAME = "done_node"
@@ -42,7 +42,7 @@ HANGS_AT_SHUTDOWN = textwrap.dedent("""
             print("closed:", reason, flush=True)
 
     rclpy.try_shutdown = lambda *a, **k: threading.Event().wait()
-    raise SystemExit(common.run(Done, Done.NAME, ["done_node"]))
+    raise SystemExit(process.run(Done, Done.NAME, ["done_node"]))
 """)
 
 
@@ -88,7 +88,7 @@ def test_a_teardown_that_holds_the_gil_is_ended_by_faulthandler(domain_id):
 
 
 # `uvg-ros run --steps 1` whose listener's teardown would block for good holding the GIL
-# (where a launcher hung 9 minutes, and a CI run's 15, inside Thread.start).
+# (where a launcher can hang for good, inside Thread.start).
 LISTENER_HANGS = textwrap.dedent("""
     import ctypes, sys
     from uvg_ros.ros.nodes import run_listener

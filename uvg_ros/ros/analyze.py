@@ -138,12 +138,10 @@ def parse_window(text: str) -> tuple[int, int]:
     return settle, steps
 
 
-def analyze(path, biped=None, window: tuple[int, int] | None = None) -> dict:
-    """Figures of one recorded run (see module docstring); raises BagError/UvgError.
-    ``missing_topics`` lists what the bag lacks, ``unavailable`` the figures (None)
-    that needed it. ``window`` (settle, steps): also ``window``, that window's COT
-    (``step_window``; None if the run closed fewer steps)."""
-    reader = BagReader(path)  # a file or a bag directory
+def _read(reader: BagReader) -> tuple:
+    """The recording's states (stamp, names, q, dq, stance), the torques held from each
+    stamp on, gait events, COT reports, the last status, and whether the states carry
+    their torques (bags recorded before that field carry them on /applied_effort)."""
     states, efforts, events, reports, status = [], {}, [], [], None
     torques_in_states = True
     for m in reader.messages():
@@ -167,13 +165,12 @@ def analyze(path, biped=None, window: tuple[int, int] | None = None) -> dict:
             reports.append(msg)
         else:
             status = msg
-    info = reader.info
-    design = _design(reader, biped)
-    model = BipedModel(design)
-    names = list(coordinate_names(model.n))
-    missing = missing_topics(info, torques_in_states)
+    return states, efforts, events, reports, status, torques_in_states
 
-    # One row per distinct state, in stamp order (re-sent states share a stamp).
+
+def _distinct_states(states, names: list[str], where: str, design: str) -> list:
+    """One row (stamp, q, dq, stance) per distinct state, in stamp order (re-sent states
+    share a stamp), coordinates in ``names`` order."""
     seen, rows = set(), []
     for stamp, msg_names, pos, vel, stance in sorted(states, key=lambda s: s[0]):
         if stamp in seen:
@@ -182,15 +179,16 @@ def analyze(path, biped=None, window: tuple[int, int] | None = None) -> dict:
         try:
             index = [msg_names.index(n) for n in names]
         except ValueError:
-            raise BagError(f"{reader.path}: {_BS} names {msg_names}, not the coordinates "
-                           f"{names} of {design.name}") from None
+            raise BagError(f"{where} names {msg_names}, not the coordinates {names} of "
+                           f"{design}") from None
         rows.append((stamp, pos[index], vel[index], stance))
-    t = np.array([r[0] for r in rows]) * 1e-9
-    q = np.array([r[1] for r in rows]).reshape(-1, model.n)
-    dq = np.array([r[2] for r in rows]).reshape(-1, model.n)
+    return rows
 
+
+def _cot_stream(model, rows, efforts: dict, strikes) -> CotStream:
+    """The COT monitor's own code (``CotStream``) fed the recording's states, the
+    torques held from each and the heelstrikes, as the graph's monitor is fed."""
     stream = CotStream(model)
-    strikes = [e for e in events if e.event == "heelstrike"]
     for stamp, qq, vv, stance in rows:
         stream.add_state(stamp, vv, qq[0], stance)
         if stamp in efforts:
@@ -198,6 +196,39 @@ def analyze(path, biped=None, window: tuple[int, int] | None = None) -> dict:
     for e in strikes:
         stream.add_heelstrike(_ns(e.header.stamp), e.step_index, e.hip_x, e.step_period)
     stream.flush()
+    return stream
+
+
+def _monitor_diff(reports, stream: CotStream) -> float | None:
+    """The largest difference of the recorded /cot_report to the recomputed COT."""
+    if not reports:
+        return None
+    recorded = {r.step_index: r.cumulative_cot for r in reports}
+    diffs = [abs(recorded[r["step_index"]] - r["cumulative_cot"])
+             for r in stream.reports if r["step_index"] in recorded]
+    return max(diffs) if diffs else None
+
+
+def analyze(path, biped=None, window: tuple[int, int] | None = None) -> dict:
+    """Figures of one recorded run (see module docstring); raises BagError/UvgError.
+    ``missing_topics`` lists what the bag lacks, ``unavailable`` the figures (None)
+    that needed it. ``window`` (settle, steps): also ``window``, that window's COT
+    (``step_window``; None if the run closed fewer steps)."""
+    reader = BagReader(path)  # a file or a bag directory
+    states, efforts, events, reports, status, torques_in_states = _read(reader)
+    info = reader.info
+    design = _design(reader, biped)
+    model = BipedModel(design)
+    names = list(coordinate_names(model.n))
+    missing = missing_topics(info, torques_in_states)
+
+    rows = _distinct_states(states, names, f"{reader.path}: {_BS}", design.name)
+    t = np.array([r[0] for r in rows]) * 1e-9
+    q = np.array([r[1] for r in rows]).reshape(-1, model.n)
+    dq = np.array([r[2] for r in rows]).reshape(-1, model.n)
+
+    strikes = [e for e in events if e.event == "heelstrike"]
+    stream = _cot_stream(model, rows, efforts, strikes)
     steps = [{"step_index": r["step_index"], "cot": r["step_cot"],
               "energy_j": r["step_energy"], "distance_m": r["step_distance"],
               "speed_mps": r["speed"]} for r in stream.reports]
@@ -205,13 +236,7 @@ def analyze(path, biped=None, window: tuple[int, int] | None = None) -> dict:
     speed = math.nan
     if strikes and duration > 0 and len(q):
         speed = (strikes[-1].hip_x - q[0, 0]) / duration
-    monitor_diff = None
-    if reports:
-        recorded = {r.step_index: r.cumulative_cot for r in reports}
-        diffs = [abs(recorded[r["step_index"]] - r["cumulative_cot"])
-                 for r in stream.reports if r["step_index"] in recorded]
-        monitor_diff = max(diffs) if diffs else None
-
+    seen = {r[0] for r in rows}
     stamps = sorted(s for s in efforts if s in seen)
     tau = np.array([efforts[s] for s in stamps]) if stamps else np.zeros((0, 4))
     result = {
@@ -230,7 +255,7 @@ def analyze(path, biped=None, window: tuple[int, int] | None = None) -> dict:
         "energy_j": float(stream.acc.total_energy) if stream.reports else math.nan,
         "distance_m": float(stream.acc.total_distance) if stream.reports else math.nan,
         "monitor_cot": float(reports[-1].cumulative_cot) if reports else None,
-        "monitor_max_abs_diff": monitor_diff,
+        "monitor_max_abs_diff": _monitor_diff(reports, stream),
         "per_step": steps,
         "torque_range_nm": {n: [float(tau[:, i].min()), float(tau[:, i].max())]
                             for i, n in enumerate(MOTOR_NAMES)} if len(tau) else {},

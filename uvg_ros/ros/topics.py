@@ -67,7 +67,7 @@ class Topic:
     publisher: str     # node that publishes it
     subscribers: str   # nodes that subscribe (besides the recorder)
     rate: str          # how often, in words
-    depth: int = 1000  # keep-last depth: a reader starved ~1 s at 1 kHz (CI load) loses none
+    depth: int = 1000  # keep-last: a reader starved ~1 s at 1 kHz (a loaded machine) loses none
     latched: bool = False  # transient local
     recorded: bool = True  # the recorder's default topics (/biped_state: its batches are)
 
@@ -99,7 +99,7 @@ BASE_TWIST = Topic("/base_twist", "geometry_msgs/msg/TwistStamped", "biped_sim",
 #: Not recorded by default: every state in /biped_state_batch carries the torques held
 #: over the period before it (after limits), so the bag has each applied command; a
 #: second reader of every command cost the controller's reply, on the loop's path, ~5 %
-#: of lockstep throughput (docs/ros_graph.md). The recorder's ``topics`` can add it.
+#: of lockstep throughput (docs/perf/ros_graph_2026-12.md). The recorder's ``topics`` can add it.
 EFFORT_COMMAND = Topic("/effort_command", "uvg_ros_msgs/msg/EffortCommand", "controller",
                        "biped_sim", "one per biped state received", recorded=False)
 #: Recordings made before the torques held rode in /biped_state (its ``effort``) carry them

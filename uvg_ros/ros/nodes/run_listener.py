@@ -1,4 +1,4 @@
-"""run_listener: the node of ``uvg-ros run`` itself (``uvg_ros.ros.launcher``).
+"""run_listener: the node of ``uvg-ros run`` itself (``uvg_ros.ros.launch.launcher``).
 
 It listens, in the run's domain and in a context of its own (the launcher's process
 keeps its signal handlers), to ``/sim_status`` (the final status), ``/cot_report``
@@ -112,6 +112,10 @@ class RunListener(Node):
         it}) other than that one node, one line each (``foreign_lines``)."""
         return foreign_lines({topic: self.get_publishers_info_by_topic(topic)
                               for topic in expected}, expected, final)
+
+    def node_names(self) -> set[str]:
+        """The names of the nodes on the graph now (in the root namespace or not)."""
+        return {name for name, _ns in self.get_node_names_and_namespaces()}
 
     def spin_once(self, timeout: float):
         self.spinner.spin_once(timeout_sec=timeout)
