@@ -192,24 +192,21 @@ def test_an_arc_foot_is_drawn_as_its_circle():
 
 
 # ------------------------------------------------------------------------------ CLI
-def _run(capsys, *argv):
-    code = main(list(argv))
+def _urdf(capsys, *argv):
+    """(exit code, stdout, stderr) of ``uvg-ros urdf ARGV``; a failure says one line."""
+    code = main(["urdf", *argv])
     out, err = capsys.readouterr()
+    if code:
+        assert len(err.strip().splitlines()) == 1 and err.startswith("uvg-ros: error: "), err
     return code, out, err
-
-
-def _one_error_line(err):
-    lines = err.strip().splitlines()
-    assert len(lines) == 1 and lines[0].startswith("uvg-ros: error: "), err
-    return lines[0]
 
 
 def test_the_command_prints_and_writes_the_urdf(capsys, tmp_path):
     expected = urdf_text(params_mod.load(BIPED_YAML))
-    code, out, err = _run(capsys, "urdf", "--params", str(BIPED_YAML))
+    code, out, err = _urdf(capsys, "--params", str(BIPED_YAML))
     assert (code, out, err) == (0, expected, "")
     target = tmp_path / "biped.urdf"
-    code, out, err = _run(capsys, "urdf", "--params", str(BIPED_YAML), "-o", str(target))
+    code, out, err = _urdf(capsys, "--params", str(BIPED_YAML), "-o", str(target))
     assert (code, out, err) == (0, "", "")
     assert target.read_text() == expected
 
@@ -218,17 +215,23 @@ def test_the_command_prints_and_writes_the_urdf(capsys, tmp_path):
 def test_the_command_refuses_an_unwritable_output_before_the_work(capsys, tmp_path, where):
     target = tmp_path / "missing" / "x.urdf" if where == "no_directory" else tmp_path
     # a params file that does not exist: the output is refused first, so it is named
-    code, out, err = _run(capsys, "urdf", "--params", "/nonexistent/design.yaml",
-                          "-o", str(target))
+    code, out, err = _urdf(capsys, "--params", "/nonexistent/design.yaml", "-o", str(target))
     assert code == 2 and out == ""
-    assert str(target) in _one_error_line(err)
+    assert str(target) in err
     assert not (tmp_path / "missing").exists()
+
+
+def test_a_file_that_cannot_be_written_is_one_line(capsys):
+    """/proc/version: refused by the check, or, for root (whom os.access lets through),
+    by the write itself; either way one line naming it, exit 2."""
+    code, out, err = _urdf(capsys, "--params", str(BIPED_YAML), "-o", "/proc/version")
+    assert code == 2 and out == "" and "/proc/version" in err
 
 
 def test_the_command_refuses_a_file_that_is_not_a_biped(capsys, tmp_path):
     target = tmp_path / "x.urdf"
-    code, out, err = _run(capsys, "urdf", "--params", str(ROOT / "config" / "uvg.yaml"),
-                          "-o", str(target))
+    code, out, err = _urdf(capsys, "--params", str(ROOT / "config" / "uvg.yaml"), "-o",
+                           str(target))
     assert code == 2 and out == ""
-    assert "uvg.yaml" in _one_error_line(err)
+    assert "uvg.yaml" in err
     assert not target.exists()
