@@ -36,7 +36,7 @@ from __future__ import annotations
 
 import math
 from dataclasses import dataclass
-from typing import NamedTuple
+from typing import NamedTuple, Protocol
 
 import numpy as np
 
@@ -87,11 +87,23 @@ def quaternion(theta: float) -> tuple[float, float, float, float]:
     return (0.0, -math.sin(half), 0.0, math.cos(half))
 
 
+class Kinematics(Protocol):
+    """What the frames need of a design: a ``Skeleton`` or a ``BipedModel``."""
+
+    @property
+    def params(self) -> BipedParams: ...
+
+    @property
+    def knee(self) -> FourBar: ...
+
+    @property
+    def foot(self) -> Foot: ...
+
+
 @dataclass(frozen=True)
 class Skeleton:
-    """What the frames need of a design: its parameters, four-bar and foot.
-    ``BipedModel`` has the same three attributes and may be passed instead; building
-    one from parameters costs no symbolic derivation (the URDF command uses it)."""
+    """A design's parameters with its four-bar and foot, without ``BipedModel``'s
+    symbolic derivation (the URDF command's; a node that has the model passes that)."""
 
     params: BipedParams
     knee: FourBar
@@ -107,14 +119,14 @@ def _clamped(foot: Foot, beta: float) -> float:
     return min(max(beta, lo), hi)
 
 
-def sole(skeleton) -> tuple[float, float]:
+def sole(skeleton: Kinematics) -> tuple[float, float]:
     """The foot frame's origin in the tibia frame (model x, y; m): the contour point with
     outward normal along the tibia's -y, clamped to the contour's normal range."""
     x, y = skeleton.foot.contact_point(_clamped(skeleton.foot, -0.5 * math.pi))
     return (float(x), float(y))
 
 
-def lowest_point_in_tibia(skeleton, tibia_angle: float) -> tuple[float, float]:
+def lowest_point_in_tibia(skeleton: Kinematics, tibia_angle: float) -> tuple[float, float]:
     """The foot's lowest point (tibia frame, m) for a tibia at absolute ``tibia_angle``:
     the contour point with outward normal straight down, as ``BipedModel.foot_point``."""
     x, y = skeleton.foot.contact_point(_clamped(skeleton.foot, -0.5 * math.pi - tibia_angle))
@@ -134,7 +146,7 @@ def tree(has_torso: bool) -> list[tuple[str, str]]:
     return edges
 
 
-def link_transforms(skeleton, q) -> list[Transform]:
+def link_transforms(skeleton: Kinematics, q) -> list[Transform]:
     """Every edge of the tree at configuration ``q`` (full coordinates), ``tree`` order.
     ``skeleton``: a ``Skeleton`` or a ``BipedModel``."""
     q = np.asarray(q, float)

@@ -115,7 +115,7 @@ def _joint(robot: ET.Element, name: str, kind: str, parent: str, child: str, xyz
                       effort="0.0", velocity="0.0")
 
 
-def foot_circle(skeleton) -> tuple[tuple[float, float], float, float]:
+def foot_circle(skeleton: frames.Kinematics) -> tuple[tuple[float, float], float, float]:
     """(centre (foot frame, model x y; m), radius (m), largest miss of the contour (m)):
     the contour's osculating circle at the sole, and how far the contour strays from it
     over its normal range."""
@@ -132,7 +132,7 @@ def foot_circle(skeleton) -> tuple[tuple[float, float], float, float]:
     return (float(centre[0]), float(centre[1])), radius, miss
 
 
-def _leg(robot: ET.Element, skeleton, leg: int, femur_parent: str, radius: float,
+def _leg(robot: ET.Element, skeleton: frames.Kinematics, leg: int, femur_parent: str, radius: float,
          offset: float) -> None:
     p = skeleton.params
     side = offset if leg == 1 else -offset
