@@ -7,6 +7,7 @@ model's counter-clockwise angles turn +x towards +z, which is a rotation about *
 (the model's out-of-plane axis x × y is -y): a link at model angle ``theta`` has the
 quaternion ``(x, y, z, w) = (0, -sin(theta/2), 0, cos(theta/2))``, a pitch of
 ``-theta``. Every frame keeps y = 0 (the legs share the plane; the URDF draws them apart).
+On a slope ``odom`` is the slope's ground frame; the ROS stack walks on level ground.
 
 The tree, each frame's origin and orientation (model angles, ``params.py``'s symbols)::
 

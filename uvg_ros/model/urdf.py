@@ -17,7 +17,8 @@ mass properties, simple visual shapes.
   knee joint is a pin at the femur's distal end, where the four-bar puts the tibia
   origin at zero flexion. It carries the joint's name and limits; /tf carries the true
   tibia pose. With /joint_states, robot_state_publisher reproduces /tf exactly for pin
-  knees and to the four-bar's few-millimetre origin shift otherwise.
+  knees; a four-bar's tibia origin drifts from the pin as the knee flexes
+  (config/biped.yaml: 1.3 mm at 30 deg, 15 mm at 120 deg).
 * **Mass properties** are the design's, in the link frames (``params.py``): femur and
   tibia COM at ``com`` down the link (-z), the torso's at ``com`` along its local +x,
   the hip mass at the hip. The planar model gives one moment of inertia, about the
