@@ -22,6 +22,7 @@ from uvg_ros.model import params as params_mod
 from uvg_ros.model.equations import BipedModel
 from uvg_ros.optim.guess import guess_from_trajectory, step_speed
 from uvg_ros.optim.multistart import solve_best
+from uvg_ros.optim.problem import OBJECTIVES
 from uvg_ros.optim.solution import Guess, ToptError, ToptSettings, status_words
 from uvg_ros.optim.trajectory_file import load, save
 from uvg_ros.optim.verify import open_loop_check, periodicity_residual
@@ -122,10 +123,24 @@ def add_arguments(parser):
                         help="multi-start: also solve the first pass with T fixed at "
                              "each of these (s) and start a free solve from the best "
                              "(J and COT against T in the output's starts)")
+    parser.add_argument("--objective", choices=OBJECTIVES, default=ToptSettings.objective,
+                        help="what TOPT minimises: effort, the integral of |tau|^2 (eq. "
+                             "16, the paper's); cot, eq. 25 itself (absolute motor work "
+                             "over M g distance) plus --cot-regulariser times the effort "
+                             f"(default {ToptSettings.objective})")
+    parser.add_argument("--cot-regulariser", type=float,
+                        default=ToptSettings.cot_regulariser, metavar="EPS",
+                        help="weight of the effort in the cot objective (default "
+                             f"{ToptSettings.cot_regulariser:g})")
     parser.add_argument("--clearance", type=float, default=ToptSettings.clearance,
                         metavar="M", help="peak of the swing clearance floor, eq. 21 (m, "
-                        f"default {ToptSettings.clearance:g}; UVG's step at a* = -0.6 deg "
-                        "dips up to 6.3 mm below that floor, 0 admits it)")
+                        f"default {ToptSettings.clearance:g}), held on the plan's "
+                        "interpolant; every gait's clearance is measured against the "
+                        "same floor (min_clearance_m)")
+    parser.add_argument("--no-knee-strike", action="store_true",
+                        help="the swing knee lands on its cap at rest before the "
+                             "heelstrike only (default: it may also strike the cap at "
+                             "the heelstrike, locked in the impact as the simulator does)")
     parser.add_argument("--period-bounds", default=None, metavar="LO,HI",
                         help="bounds c on the step period T (s, default "
                              f"{ToptSettings.period_bounds[0]:g},"
@@ -169,9 +184,8 @@ def _floats(text: str, option: str) -> tuple:
     return values
 
 
-def run(args) -> int:
-    """``uvg-ros topt``: 0 solved, checked and written, 1 the solve failed or is not
-    optimal (nothing written), 2 bad input."""
+def _check_args(args):
+    """UvgError naming the first unusable option."""
     if args.speed is None and args.uvg_a_star is None:
         raise UvgError("give --speed V, or --uvg-a-star DEG to solve at UVG's speed there")
     if args.speed is not None and not (math.isfinite(args.speed) and args.speed > 0):
@@ -185,18 +199,24 @@ def run(args) -> int:
                        f"(got {args.guess_a_star:g})")
     if args.max_iter < 1:
         raise UvgError(f"--max-iter must be >= 1 (got {args.max_iter})")
-    passes, periods = parse_passes(args.passes), _floats(args.periods, "--periods")
-    bounds = ToptSettings.period_bounds
-    if args.period_bounds is not None:
-        bounds = _floats(args.period_bounds, "--period-bounds")
-        if len(bounds) != 2 or bounds[0] > bounds[1]:
-            raise UvgError(f"--period-bounds must be LO,HI with LO <= HI (got "
-                           f"{args.period_bounds!r})")
-    params = params_mod.load(args.params)
-    model = BipedModel(params)
-    output = Path(args.output)
-    if not output.parent.is_dir():
-        raise UvgError(f"{output}: directory {output.parent} does not exist")
+    if not (math.isfinite(args.clearance) and args.clearance >= 0):
+        raise UvgError(f"--clearance must be >= 0 m (got {args.clearance:g})")
+    if not (math.isfinite(args.cot_regulariser) and args.cot_regulariser >= 0):
+        raise UvgError(f"--cot-regulariser must be >= 0 (got {args.cot_regulariser:g})")
+
+
+def _period_bounds(args) -> tuple:
+    if args.period_bounds is None:
+        return ToptSettings.period_bounds
+    bounds = _floats(args.period_bounds, "--period-bounds")
+    if len(bounds) != 2 or bounds[0] > bounds[1]:
+        raise UvgError(f"--period-bounds must be LO,HI with LO <= HI (got "
+                       f"{args.period_bounds!r})")
+    return bounds
+
+
+def _starts(args, model, params):
+    """(speed, seeds, UVG's step or None) from the options."""
     seeds, uvg = [], None
     speed = args.speed
     if args.uvg_a_star is not None:
@@ -216,15 +236,32 @@ def run(args) -> int:
         seeds.append(guess)
     elif uvg is None:
         seeds.append(uvg_seed(model, math.radians(args.guess_a_star))[0])
-    if not (math.isfinite(args.clearance) and args.clearance >= 0):
-        raise UvgError(f"--clearance must be >= 0 m (got {args.clearance:g})")
+    return speed, seeds, uvg
+
+
+def run(args) -> int:
+    """``uvg-ros topt``: 0 solved, checked and written, 1 the solve failed or is not
+    optimal (nothing written), 2 bad input."""
+    _check_args(args)
+    passes, periods = parse_passes(args.passes), _floats(args.periods, "--periods")
+    bounds = _period_bounds(args)
+    params = params_mod.load(args.params)
+    model = BipedModel(params)
+    output = Path(args.output)
+    if not output.parent.is_dir():
+        raise UvgError(f"{output}: directory {output.parent} does not exist")
+    speed, seeds, uvg = _starts(args, model, params)
     settings = ToptSettings(speed=speed, passes=passes, max_iter=args.max_iter,
                             period_bounds=tuple(bounds), clearance=args.clearance,
+                            objective=args.objective,
+                            cot_regulariser=args.cot_regulariser,
+                            knee_strike=not args.no_knee_strike,
                             schedule_search=not args.no_schedule_search)
     sources = "; ".join(g.source for g in seeds + ([uvg] if uvg else []))
     if not args.json:
-        print(f"TOPT at {speed:.6g} m/s for {params.name}, passes "
-              f"{', '.join(map(str, settings.passes))}; starts: {sources}"
+        print(f"TOPT ({settings.objective}) at {speed:.6g} m/s for {params.name}, passes "
+              f"{', '.join(map(str, settings.passes))}, clearance floor "
+              f"{settings.clearance:g} m; starts: {sources}"
               + (f"; T fixed at {', '.join(map(str, periods))} s" if periods else ""),
               flush=True)
 
@@ -236,6 +273,11 @@ def run(args) -> int:
 
     sol = solve_best(model, settings, seeds, uvg, periods, verbose=args.verbose,
                      on_pass=progress)
+    return _finish(args, model, params, sol, output)
+
+
+def _finish(args, model, params, sol, output) -> int:
+    """Report the solution; check and write it if it succeeded."""
     out = {**sol.summary(), "guess": sol.guess, "params": str(args.params),
            "design": params.name}
     if not sol.success:
@@ -266,17 +308,27 @@ def _print_result(o: dict):
     print(f"status                    {o['status']}")
     print(f"speed_mps                 {o['speed_mps']:.4f}")
     print(f"step_period_s             {o['step_period_s']:.4f}")
-    print(f"cost                      {o['cost']:.6g}  (integral of |tau|^2, N^2 m^2 s)")
+    unit = ("integral of |tau|^2, N^2 m^2 s" if o["objective"] == "effort" else
+            "eq. 25 plus the regulariser")
+    print(f"objective                 {o['objective']}")
+    print(f"cost                      {o['cost']:.6g}  ({unit})")
     print(f"max_constraint_violation  {o['max_constraint_violation']:.2e}")
     print(f"max_collocation_defect    {o['max_collocation_defect']:.2e}")
     print(f"periodicity_residual      {o['periodicity_residual']:.2e}  (through the "
           "simulator's impact)")
     print(f"cot_open_loop             {o['cot_open_loop']:.4f}  (eq. 25, absolute power)")
     print(f"cot_net_open_loop         {o['cot_net_open_loop']:.4f}  (net motor work)")
+    print(f"min_clearance_m           {o['min_clearance_m']:.5f}  (the highest sine floor "
+          "the plan clears)")
     cu = o["cost_uvg"]
-    print(f"cost_uvg                  {cu:.6g}  (UVG's step in this objective, feasible "
-          f"{o['uvg_check']['feasible']})" if cu is not None else
-          "cost_uvg                  none (no UVG step given: --uvg-a-star)")
+    if cu is None:
+        print("cost_uvg                  none (no UVG step at this speed)")
+    else:
+        worst = o["worst_violation"]
+        print(f"cost_uvg                  {cu:.6g}  (UVG's step in this objective; eq. 25 "
+              f"{o['cot_uvg_step']:.4f}, clearance {o['uvg_check']['min_clearance_m']:.5f}"
+              f" m; feasible {o['uvg_step_feasible']}, worst violation "
+              f"{worst['group']} {worst['value']:.2e})")
     a = o["energy_audit"]
     print(f"energy audit              net motor work {a['motor_work_net']:.4f} J = impact "
           f"{a['impact_loss']:.4f} + caps {a['kneecap_dissipation']:.4f} + dE "

@@ -70,6 +70,14 @@ class StepTranscription:
         #: problem.build's constraints (problem.set_values changes them)
         self.speed_value: ca.MX | None = None
         self.period_value: ca.MX | None = None
+        #: the objective's parts, set by problem.objective: the effort (N^2 m^2 s) and,
+        #: for the cot objective, the absolute motor work (J), the motors' power at its
+        #: samples (4, K) W and its slacks p+, p- (problem.cot_cost)
+        self.effort: ca.MX | None = None
+        self.work: ca.MX | None = None
+        self.power: ca.MX | None = None
+        self.power_plus: ca.MX | None = None
+        self.power_minus: ca.MX | None = None
         na = model.n_angles
         self.Z = opti.variable(2 * na, N + 1)
         self.T = opti.variable()
@@ -112,6 +120,26 @@ class StepTranscription:
         self.hip_advance = self.q[N][0] - self.q[0][0]
         self.speed = self.hip_advance / self.T
 
+    def sample(self, k: int, j: int, per_interval: int):
+        """(z, u) at point j of ``per_interval`` equal steps into interval k: the
+        trapezoid method's own interpolant (``ToptSolution.interp``): z quadratic (its
+        rate the linear interpolant of the nodes' rhs), motor torques linear."""
+        if j == 0:
+            return self.Z[:, k], self.U[:, k] if self.U is not None else None
+        frac = j / per_interval
+        s = frac * self.h
+        f0, f1 = self.f[k], self.f[k + 1]
+        z = self.Z[:, k] + f0 * s + (f1 - f0) * (frac * s / 2)
+        u = None if self.U is None else self.U[:, k] + (self.U[:, k + 1] - self.U[:, k]) * frac
+        return z, u
+
+    def samples(self, per_interval: int):
+        """[(phase in [0, 1], z, u)] at ``per_interval`` points per interval, the nodes
+        included (N per_interval + 1 points, equally spaced in time)."""
+        out = [((k + j / per_interval) / self.N, *self.sample(k, j, per_interval))
+               for k in range(self.N) for j in range(per_interval)]
+        return out + [(1.0, self.Z[:, self.N], None if self.U is None else self.U[:, self.N])]
+
     def angle(self, i):
         """Row of Z (1 x N+1): the angle of full coordinate q[i] at every node."""
         return self.Z[i - JOINTS.start, :]
@@ -139,6 +167,12 @@ class StepTranscription:
         """Normal velocity (m/s) of the trailing foot's lowest point at the step start."""
         jac = self.model.swing_foot_jacobian[1](self.q[0])
         return (jac @ self.dq[0])[1]
+
+    def landing_speed(self):
+        """Vertical velocity (m/s) of the swing foot's lowest point at T, before the
+        impact."""
+        jac = self.model.swing_foot_jacobian[1](self.q[self.N])
+        return (jac @ self.dq[self.N])[1]
 
     def initial_guess(self, times, states, controls=None, period=None, caps=None):
         """Seed Z (and U, L, T) by linear interpolation of a sampled trajectory."""

@@ -22,9 +22,11 @@ import math
 
 import numpy as np
 
+from uvg_ros.metrics.clearance import minimal_step_clearance
+from uvg_ros.metrics.cot import energy, motor_power
 from uvg_ros.model.equations import BipedModel
 from uvg_ros.model.names import JOINTS, KNEES
-from uvg_ros.optim.problem import build, knee_lower_bound
+from uvg_ros.optim.problem import build, knee_lower_bound, seed_power_slacks
 from uvg_ros.optim.solution import Guess, ToptSettings, ToptSolution
 from uvg_ros.optim.solve import _guess_caps, cap_schedule, solve_topt
 
@@ -46,10 +48,13 @@ FEASIBILITY_TOL = 2e-3
 
 def evaluate_step(model: BipedModel, settings: ToptSettings, step: Guess, N: int) -> dict:
     """A sampled step (e.g. UVG's) on TOPT's N-interval grid: its cost J (TOPT's own
-    objective) and the largest violation of each constraint group; ``feasible`` if the
-    judged groups (``JUDGED``) are within ``FEASIBILITY_TOL``. Its knees, which rest a
-    fraction of a degree into the compliant cap, are put on the rigid cap (clipped to
-    ``knee_lower_bound``)."""
+    objective), its eq. 25 and clearance from its own samples (``cot``,
+    ``min_clearance_m``), the largest violation of each constraint group and the worst
+    judged one; ``feasible`` if the judged groups (``JUDGED``) are within
+    ``FEASIBILITY_TOL`` and the step clears the floor on its own samples (to
+    ``CLEARANCE_TOL``: the grid's interpolant of a simulated step is not the step). Its knees,
+    which rest a fraction of a degree into the compliant cap, are put on the rigid cap
+    (clipped to ``knee_lower_bound``)."""
     states = np.array(step.states, float)
     lo = knee_lower_bound(model, settings)
     for k in KNEES:
@@ -59,6 +64,7 @@ def evaluate_step(model: BipedModel, settings: ToptSettings, step: Guess, N: int
     opti, st, J = build(model, settings, N, locks)
     st.initial_guess(step.times, step.states, step.controls, step.period,
                      _guess_caps(model, settings, step))
+    seed_power_slacks(opti, st)
     at = opti.initial()
     g = np.atleast_1d(opti.value(opti.g, at)).ravel()
     lbg = np.atleast_1d(opti.value(opti.lbg, at)).ravel()
@@ -66,10 +72,42 @@ def evaluate_step(model: BipedModel, settings: ToptSettings, step: Guess, N: int
     excess = np.maximum(0.0, np.maximum(lbg - g, g - ubg))
     groups = {name: float(excess[a:b].max()) if b > a else 0.0
               for name, (a, b) in st.groups.items()}
-    judged = max(groups[name] for name in JUDGED)
-    return {"cost": float(opti.value(J, at)), "N": N, "violations": groups,
-            "max_judged_violation": judged, "feasible": bool(judged <= FEASIBILITY_TOL),
-            "period_s": float(step.period)}
+    clearance = minimal_step_clearance(model, step.times, step.states, step.period)
+    groups["clearance"] = max(0.0, settings.clearance - clearance)
+    worst = max(JUDGED, key=lambda name: groups[name] / _tolerance(name))
+    feasible = all(groups[name] <= _tolerance(name) for name in JUDGED)
+    cot_objective = math.nan
+    if settings.objective == "cot":
+        p = model.params
+        cot_objective = float(opti.value(st.work, at)) / (
+            p.total_mass * p.gravity * float(opti.value(st.hip_advance, at)))
+    return {"cost": float(opti.value(J, at)), "cot_objective": cot_objective,
+            "N": N, "violations": groups,
+            "max_judged_violation": max(groups[name] for name in JUDGED),
+            "worst_violation": {"group": worst, "value": groups[worst]},
+            "feasible": bool(feasible), "period_s": float(step.period),
+            "cot": sampled_cot(model, step), "min_clearance_m": clearance}
+
+
+#: Clearance tolerance (m) of a sampled step, judged on its own samples: IPOPT's
+#: feasibility on a TOPT plan's nodes, far below any floor.
+CLEARANCE_TOL = 1e-6
+
+
+def _tolerance(group: str) -> float:
+    """What a judged group's violation is measured against (``evaluate_step``)."""
+    return CLEARANCE_TOL if group == "clearance" else FEASIBILITY_TOL
+
+
+def sampled_cot(model: BipedModel, step: Guess) -> float:
+    """Eq. 25 of a sampled step (leg 1 in stance) from its own samples: the trapezoid
+    of the motors' absolute power over the step's distance (``metrics.cot``)."""
+    rates = np.array([model.joint_rates(np.asarray(model.reconstruct[1](z)[1]).ravel())
+                      for z in np.asarray(step.states, float).T])
+    work = float(energy(step.times, motor_power(np.asarray(step.controls).T, rates)).sum())
+    x = [float(model.reconstruct[1](step.states[:, i])[0][0]) for i in (0, -1)]
+    p = model.params
+    return work / (p.total_mass * p.gravity * (x[1] - x[0]))
 
 
 def time_scaled(guess: Guess, period: float) -> Guess:
@@ -192,8 +230,41 @@ def _other_readings(model: BipedModel, settings: ToptSettings, seed: Guess) -> l
 def _record(label: str, sol: ToptSolution) -> dict:
     return {"start": label, "status": sol.status, "N": sol.N, "cost": sol.cost,
             "step_period_s": sol.period, "cot_open_loop": sol.cot_open_loop,
+            "min_clearance_m": sol.min_clearance_m,
             "cot_net_open_loop": sol.cot_net_open_loop,
             "energy_audit_residual": sol.energy_audit.get("residual_rel")}
+
+
+def beats_uvg(settings: ToptSettings, sol: ToptSolution, check: dict) -> bool:
+    """The self-check's test: the optimum no worse than UVG's step (``optimality_tol``)
+    in what the objective minimises: J for "effort", eq. 25 (open loop, against the
+    step's own samples) for "cot"."""
+    if settings.objective == "cot":
+        return sol.cot_open_loop <= (1 + settings.optimality_tol) * check["cot"]
+    return sol.cost <= (1 + settings.optimality_tol) * check["cost"]
+
+
+def _check_against_uvg(model, settings, best, uvg, searched, verbose) -> ToptSolution:
+    """UVG's step judged in this problem (``evaluate_step``); where it is feasible and
+    beats ``best``, one more solve from it with T held at its period on the first pass,
+    then free; still beaten, the status says so (``Not_Optimal_Vs_UVG``)."""
+    check = evaluate_step(model, settings, uvg, best.N)
+    check["optimality_tol"] = settings.optimality_tol
+    check["retried_from_uvg"] = False
+    if best.success and check["feasible"] and not beats_uvg(settings, best, check):
+        # the UVG seed already ran free; once more held at UVG's own period
+        held = dataclasses.replace(settings, passes=settings.passes[:1],
+                                   period_bounds=(uvg.period, uvg.period))
+        seed = solve_topt(model, held, uvg, verbose).as_guess()
+        retry = searched(seed, f"retry: {uvg.source}")
+        check["retried_from_uvg"] = True
+        if retry.success and retry.cost < best.cost:
+            best = retry
+        if not beats_uvg(settings, best, check):
+            best.status = "Not_Optimal_Vs_UVG"
+    best.cost_uvg = check["cost"]
+    best.uvg_check = check
+    return best
 
 
 def solve_best(model: BipedModel, settings: ToptSettings, seeds: list[Guess],
@@ -240,25 +311,7 @@ def solve_best(model: BipedModel, settings: ToptSettings, seeds: list[Guess],
     ok = [c for c in candidates if c.success]
     best = min(ok, key=lambda c: c.cost) if ok else candidates[-1]
     if uvg is not None:
-        check = evaluate_step(model, settings, uvg, best.N)
-        best.cost_uvg = check["cost"]
-        check["optimality_tol"] = settings.optimality_tol
-        check["retried_from_uvg"] = False
-        if (best.success and check["feasible"]
-                and best.cost > (1 + settings.optimality_tol) * check["cost"]):
-            # the UVG seed already ran free above; once more with T held at UVG's own
-            # period on the first pass, then free, before calling the result not optimal
-            held = dataclasses.replace(settings, passes=settings.passes[:1],
-                                       period_bounds=(uvg.period, uvg.period))
-            seed = solve_topt(model, held, uvg, verbose).as_guess()
-            retry = searched(seed, f"retry: {uvg.source}")
-            check["retried_from_uvg"] = True
-            if retry.success and retry.cost < best.cost:
-                retry.cost_uvg = best.cost_uvg
-                best = retry
-            if best.cost > (1 + settings.optimality_tol) * check["cost"]:
-                best.status = "Not_Optimal_Vs_UVG"
-        best.uvg_check = check
+        best = _check_against_uvg(model, settings, best, uvg, searched, verbose)
     if best.success and not best.energy_audit.get("residual_rel", math.inf) <= AUDIT_TOLERANCE:
         best.status = "Energy_Audit_Failed"
     best.starts = starts

@@ -5,11 +5,15 @@ One step of the active biped, leg 1 in stance, on the trapezoidal transcription
 ``collocation.StepTranscription`` (dynamics eq. 15 at the nodes, periodicity through
 the heelstrike map and the leg swap, eqs. 17-19)::
 
-    minimise   J = integral_0^T |tau(t)|^2 dt        (trapezoid; tau = 4 motor torques,
-                                                      N m; the torso's -(u1f+u2f) is
-                                                      their reaction, not an input)
+    minimise   J = integral_0^T |tau(t)|^2 dt        "effort" (eq. 16; trapezoid; tau =
+                                                      4 motor torques, N m; the torso's
+                                                      -(u1f+u2f) is their reaction)
+           or  J = (integral sum_i |tau_i w_i| dt    "cot" (eq. 25 of the step, its
+                    + eps integral |tau|^2 dt)        distance d = x_h(T) - x_h(0);
+                   / (M g d)                          cot_cost)
     subject to (x_h(T) - x_h(0)) / T = v             eq. 20, speed        cst_speed
-               y_swing(t_k) >= c sin(pi k / N)       eq. 21, 0 < k < N    cst_clearance
+               y_swing(t) >= c sin(pi t / T)         eq. 21, on the       cst_clearance
+                                                      interpolant, 0 < t < T
                knee_min <= th_1k, th_2k <= knee_max  eqs. 22-23 relaxed   cst_knees
                y_swing(T) = 0, swing foot ahead      heelstrike at T      cst_heelstrike
                trailing foot lifts off                                    cst_liftoff
@@ -30,8 +34,11 @@ import numpy as np
 
 from uvg_ros.model.equations import BipedModel
 from uvg_ros.model.names import JOINTS, KNEES, TORSO, leg_joints
-from uvg_ros.optim.collocation import StepTranscription
+from uvg_ros.optim.collocation import SWING_HEIGHT, StepTranscription
 from uvg_ros.optim.solution import ToptError, ToptSettings
+
+#: What TOPT may minimise (``ToptSettings.objective``).
+OBJECTIVES = ("effort", "cot")
 
 
 def cost(st: StepTranscription):
@@ -40,6 +47,70 @@ def cost(st: StepTranscription):
     if U is None:
         raise ToptError("the TOPT cost needs the actuated transcription")
     return sum(st.h / 2 * (ca.sumsqr(U[:, k]) + ca.sumsqr(U[:, k + 1])) for k in range(st.N))
+
+
+def motor_rates(model: BipedModel, z):
+    """Relative joint rates (4,) rad/s the motors act on at minimal state z, as
+    ``BipedModel.joint_rates`` (B^T dq; B has no rows on the hip's coordinates)."""
+    B = ca.DM(np.asarray(model.actuation)[JOINTS.start:])
+    return B.T @ z[model.n_angles:]
+
+
+def cot_cost(opti, st: StepTranscription, s: ToptSettings):
+    """Eq. 25 of the step, smooth: at each of ``s.cot_samples`` points per interval of
+    the interpolant (nodes included) and each motor, slacks p+, p- >= 0 with p+ - p- =
+    tau omega (omega as ``motor_rates``); the absolute work is Simpson's rule of
+    sum(p+ + p-) over those points (J), |tau omega| where one slack of each pair is
+    zero, which any optimum makes so (lowering both lowers J). Simpson's rule because
+    on the interpolant (tau linear, omega quadratic) each interval's power is a cubic:
+    exact where it keeps its sign (the trapezoid is not), the kinks where it changes
+    sign the only error (docs/topt_nmpc.md, "The cot objective"). Plus ``s.cot_regulariser``
+    times the effort (N^2 m^2 s), all over M g d. Sets ``st.work`` (J), ``st.effort``
+    and the slacks ``st.power_plus``, ``st.power_minus`` and products ``st.power``."""
+    if s.cot_samples < 4 or s.cot_samples % 2:
+        raise ToptError(f"cot_samples must be even and >= 4 (got {s.cot_samples})")
+    points = st.samples(s.cot_samples)
+    power = ca.horzcat(*[u * motor_rates(st.model, z) for _, z, u in points])
+    plus, minus = opti.variable(*power.shape), opti.variable(*power.shape)
+    opti.subject_to(ca.vec(plus - minus - power) == 0)
+    opti.subject_to(ca.vec(plus) >= 0)
+    opti.subject_to(ca.vec(minus) >= 0)
+    weights = ca.DM(simpson_weights(power.shape[1])).T * (st.h / s.cot_samples)
+    st.work = ca.sum2(ca.sum1(plus + minus) * weights)
+    st.effort = cost(st)
+    st.power, st.power_plus, st.power_minus = power, plus, minus
+    p = st.model.params
+    return (st.work + s.cot_regulariser * st.effort) / (p.total_mass * p.gravity
+                                                         * st.hip_advance)
+
+
+def simpson_weights(points: int) -> np.ndarray:
+    """Composite Simpson weights (in units of the spacing) over an odd number of
+    equally spaced points."""
+    if points < 3 or points % 2 == 0:
+        raise ToptError(f"Simpson's rule needs an odd number of points >= 3 (got {points})")
+    weights = np.full(points, 2.0)
+    weights[1::2] = 4.0
+    weights[[0, -1]] = 1.0
+    return weights / 3.0
+
+
+def seed_power_slacks(opti, st):
+    """Initial slacks of the cot objective consistent with the initial guess (p+ the
+    positive part of tau omega, p- the negative one): the guess's own cost."""
+    if st.power is None:
+        return
+    power = np.atleast_2d(opti.value(st.power, opti.initial()))
+    opti.set_initial(st.power_plus, np.maximum(power, 0.0))
+    opti.set_initial(st.power_minus, np.maximum(-power, 0.0))
+
+
+def objective(opti, st, s: ToptSettings):
+    """J of ``s.objective`` (module docstring)."""
+    if s.objective == "cot":
+        return cot_cost(opti, st, s)
+    st.effort = cost(st)
+    return st.effort
 
 
 def cst_speed(opti, st, s: ToptSettings):
@@ -51,11 +122,28 @@ def cst_speed(opti, st, s: ToptSettings):
 
 
 def cst_clearance(opti, st, s: ToptSettings):
-    """Eq. 21: the swing foot above a floor peaking at ``s.clearance`` (m) mid-step."""
-    # The swing foot leaves the ground at k=0 and lands at k=N; a sine-shaped floor
+    """Eq. 21: the swing foot above a floor peaking at ``s.clearance`` (m) mid-step, at
+    the nodes and ``s.clearance_samples`` points per interval of the interpolant (the
+    plan NMPC tracks is the interpolant; a floor at the nodes only lets the foot dip
+    between them). ``metrics.clearance`` measures every gait against the same floor."""
+    # The swing foot leaves the ground at t=0 and lands at T; a sine-shaped floor
     # keeps it clear in between without demanding an instant lift.
-    for k in range(1, st.N):
-        opti.subject_to(st.swing_height(k) >= s.clearance * math.sin(math.pi * k / st.N))
+    if s.clearance_samples < 1:
+        raise ToptError(f"clearance_samples must be >= 1 (got {s.clearance_samples})")
+    events = st.model.events[1]
+    for phase, z, _ in st.samples(s.clearance_samples)[1:-1]:
+        height = st.swing_height(round(phase * st.N)) if _is_node(phase, st.N) else \
+            events(st.model.reconstruct[1](z)[0])[SWING_HEIGHT]
+        opti.subject_to(height >= s.clearance * math.sin(math.pi * phase))
+    # at the ends, where floor and foot are both on the ground, the floor's slope:
+    # the foot rises at least as fast at lift-off and falls as fast at heelstrike
+    slope = s.clearance * math.pi / st.T
+    opti.subject_to(st.liftoff_speed() >= slope)
+    opti.subject_to(st.landing_speed() <= -slope)
+
+
+def _is_node(phase: float, N: int) -> bool:
+    return abs(phase * N - round(phase * N)) < 1e-9
 
 
 def knee_lower_bound(model: BipedModel, s: ToptSettings) -> float:
@@ -80,8 +168,12 @@ def cst_kneecaps(opti, st, s: ToptSettings):
     cap the cap torque pushes (>= 0) and holds it (no knee acceleration; at the first
     node of each stretch on the cap also angle = cap and rate = 0, unless that is node
     0, which the impact fixes); elsewhere the cap torque is zero. The knee thus
-    reaches its cap at zero rate: no knee strike inside the step. Nothing for
-    compliant caps (their torque is in the model's C)."""
+    reaches its cap at zero rate: no knee strike inside the step. With
+    ``s.knee_strike`` a knee whose first node on the cap is N (the heelstrike) may
+    arrive there moving towards it: at T it is on the cap (angle = cap) with a rate
+    <= 0 and no cap torque yet, and the impact, which locks it (``cst_impact_locks``,
+    as the simulator's ``model.heelstrike``), stops it. Nothing for compliant caps
+    (their torque is in the model's C)."""
     if st.L is None:
         return
     engage = knee_lower_bound(st.model, s)
@@ -90,12 +182,16 @@ def cst_kneecaps(opti, st, s: ToptSettings):
         mask = st.locks[col]
         for k in range(st.N + 1):
             lam = st.L[col, k]
-            if not mask[k]:
+            landing = k > 0 and mask[k] and not mask[k - 1]
+            if not mask[k] or (landing and k == st.N and s.knee_strike):
                 opti.subject_to(lam == 0)
+                if mask[k]:   # struck at T
+                    opti.subject_to(st.angle(knee)[k] == engage)
+                    opti.subject_to(st.rate(knee)[k] <= 0)
                 continue
             opti.subject_to(lam >= 0)
             opti.subject_to(st.f[k][na + knee - JOINTS.start] == 0)
-            if k > 0 and not mask[k - 1]:
+            if landing:
                 opti.subject_to(st.angle(knee)[k] == engage)
                 opti.subject_to(st.rate(knee)[k] == 0)
 
@@ -191,11 +287,15 @@ def build(model: BipedModel, settings: ToptSettings, N: int, locks=None):
         raise ToptError("the cap schedule must be (2, N+1) with both knees on their caps "
                         "at T")
     st.locks = locks
-    J = cost(st)
+    if settings.objective not in OBJECTIVES:
+        raise ToptError(f"objective must be one of {', '.join(OBJECTIVES)} "
+                        f"(got {settings.objective!r})")
+    start = opti.ng
+    J = objective(opti, st, settings)
     opti.minimize(J)
     # rows of opti.g per constraint group: the transcription's own (dynamics,
     # periodicity) first, then one group per cst_* function
-    st.groups = {"dynamics": (0, opti.ng)}
+    st.groups = {"dynamics": (0, start), "objective": (start, opti.ng)}
     for constraint in CONSTRAINTS:
         start = opti.ng
         constraint(opti, st, settings)

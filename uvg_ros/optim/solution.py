@@ -74,6 +74,18 @@ class ToptSettings:
     torso_limit: float = 1.6           # rad, |th_c|
     period_bounds: tuple = (0.3, 2.0)  # s, T
     clearance: float = 0.01            # m, peak of the swing clearance floor
+    # the floor holds at the nodes and at this many points per interval of the
+    # trapezoid's own interpolant (``ToptSolution.interp``), not at the nodes only
+    clearance_samples: int = 4
+    # "effort": J = integral |tau|^2 (eq. 16, the paper's); "cot": J = eq. 25, the
+    # absolute motor work over the step's distance (M g d), exactly and smoothly
+    # (problem.cot_cost), plus cot_regulariser times integral |tau|^2 over M g d
+    objective: str = "effort"
+    cot_regulariser: float = 1e-3      # epsilon (J / (N^2 m^2 s)) of the cot objective
+    cot_samples: int = 4               # samples per interval of the cot objective (even, >= 4)
+    # the swing knee may reach its cap at T moving (struck, locked in the heelstrike
+    # impact as the simulator does) as well as at rest (landed before T, held)
+    knee_strike: bool = True
     min_step: float = 0.05             # m, swing foot ahead of the stance foot at T
     min_normal_force: float = 10.0     # N, stance normal force at every node
     min_liftoff_speed: float = 0.01    # m/s, trailing foot's normal speed after impact
@@ -155,6 +167,10 @@ class ToptSolution:
     cost_uvg: float | None = None   # J of UVG's step at this speed on this grid
     uvg_check: dict = field(default_factory=dict)
     starts: list = field(default_factory=list)   # multi-start record
+    #: the swing foot's clearance on the interpolant (m, metrics.clearance)
+    min_clearance_m: float = math.nan
+    #: the cot objective's own eq. 25 (its quadrature), NaN for the effort objective
+    cot_objective: float = math.nan
 
     @property
     def success(self) -> bool:
@@ -196,13 +212,21 @@ class ToptSolution:
                      self.locks, self.N)
 
     def summary(self) -> dict:
-        return {"status": self.status, "speed_mps": self.speed,
+        return {"status": self.status, "objective": self.settings.objective,
+                "speed_mps": self.speed,
                 "step_period_s": self.period, "cost": self.cost,
                 "max_constraint_violation": self.max_violation,
                 "max_collocation_defect": self.max_defect,
                 "cot_open_loop": self.cot_open_loop,
                 "cot_net_open_loop": self.cot_net_open_loop,
+                "cot_objective": self.cot_objective,
+                "min_clearance_m": self.min_clearance_m,
+                "cot_regulariser": (self.settings.cot_regulariser
+                                    if self.settings.objective == "cot" else None),
                 "cost_uvg": self.cost_uvg,
+                "cot_uvg_step": self.uvg_check.get("cot"),
+                "uvg_step_feasible": self.uvg_check.get("feasible"),
+                "worst_violation": self.uvg_check.get("worst_violation"),
                 "energy_audit_residual": self.energy_audit.get("residual_rel"),
                 "energy_audit": self.energy_audit, "uvg_check": self.uvg_check,
                 "starts": self.starts, "N": self.N,

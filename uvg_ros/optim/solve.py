@@ -20,11 +20,12 @@ from uvg_ros import progress
 from uvg_ros.model.equations import BipedModel
 from uvg_ros.model.fingerprint import fingerprint_sha256, model_fingerprint
 from uvg_ros.model.names import JOINTS, KNEES
-from uvg_ros.optim.problem import build, set_values
+from uvg_ros.optim.problem import build, seed_power_slacks, set_values
 from uvg_ros.optim.solution import Guess, PassResult, ToptError, ToptSettings, ToptSolution
 from uvg_ros.optim.verify import (
     collocation_defect,
     compliant_cap_torques,
+    dense_clearance,
     energy_audit,
     node_rates,
     open_loop_cot,
@@ -146,6 +147,7 @@ def _solve_once(model, settings, N, guess, verbose, mu) -> ToptSolution:
     opti, st, cost = problem_for(model, settings, N, locks, verbose, mu)
     st.initial_guess(guess.times, guess.states, guess.controls, guess.period,
                      _guess_caps(model, settings, guess))
+    seed_power_slacks(opti, st)
     start = time.perf_counter()
     try:
         sol = opti.solve()
@@ -163,6 +165,10 @@ def _solve_once(model, settings, N, guess, verbose, mu) -> ToptSolution:
     violation = float(np.max(np.concatenate([[0.0], lbg - g, g - ubg])))
     result = _solution(model, settings, T, z, u, float(values(cost)), status, violation,
                        cap)
+    if settings.objective == "cot":
+        p = model.params
+        result.cot_objective = float(values(st.work)) / (
+            p.total_mass * p.gravity * float(values(st.hip_advance)))
     result.locks = locks
     result.passes = [PassResult(N, status, int(stats.get("iter_count", -1)), wall,
                                 result.cost)]
@@ -265,6 +271,7 @@ def _solution(model, settings, T, z, u, cost, status, violation, cap=None) -> To
     qT = model.reconstruct[1](z[:, -1])[0]
     sol.speed = float(qT[0] - q0[0]) / T
     sol.cot_open_loop = open_loop_cot(model, sol)
+    sol.min_clearance_m = dense_clearance(model, sol)
     audit = energy_audit(model, sol)
     sol.energy_audit = asdict(audit)
     p = model.params

@@ -7,7 +7,10 @@ Format (``FORMAT``, ``VERSION``)::
     params          the biped parameters (params.to_dict) the step was solved for
     params_sha256   hash of that mapping (canonical JSON), for display
     status          IPOPT return status of the last pass (only Solve_Succeeded written)
-    speed_mps, step_period_s, cost (N^2 m^2 s), max_constraint_violation,
+    objective       "effort" (cost in N^2 m^2 s) or "cot" (cost dimensionless, eq. 25
+                    plus its regulariser; cot_objective its eq. 25 alone)
+    min_clearance_m the swing foot's clearance on the interpolant (metrics.clearance)
+    speed_mps, step_period_s, cost, max_constraint_violation,
     max_collocation_defect, cot_open_loop, cot_net_open_loop (net motor work over
     M g distance), slope_rad, N, stance_leg (1), guess
     cost_uvg        J of UVG's step at this speed on this grid (null: no UVG step)
@@ -36,6 +39,7 @@ knees >= 0 with the compliant cap never engaged; both are refused.
 from __future__ import annotations
 
 import json
+import math
 import os
 from dataclasses import asdict
 from pathlib import Path
@@ -74,6 +78,9 @@ def to_json(sol: ToptSolution) -> dict:
         "cot_net_open_loop": sol.cot_net_open_loop, "cost_uvg": sol.cost_uvg,
         "uvg_check": sol.uvg_check, "energy_audit": sol.energy_audit,
         "energy_audit_residual": sol.energy_audit.get("residual_rel"),
+        "objective": sol.settings.objective,
+        "min_clearance_m": _finite_or_none(sol.min_clearance_m),
+        "cot_objective": _finite_or_none(sol.cot_objective),
         "starts": sol.starts,
         "slope_rad": sol.settings.slope, "N": sol.N, "stance_leg": 1, "guess": sol.guess,
         "settings": sol.settings.to_dict(),
@@ -84,6 +91,17 @@ def to_json(sol: ToptSolution) -> dict:
         "cap": sol.cap.T.tolist() if sol.cap is not None else None,
         "cap_locks": sol.locks.T.tolist() if sol.locks is not None else None,
     }
+
+
+def _finite_or_none(value: float):
+    return float(value) if math.isfinite(value) else None
+
+
+def _read_later_figures(sol: ToptSolution, data: dict):
+    """Figures added since the format's first files (absent or null: NaN)."""
+    for name in ("min_clearance_m", "cot_objective"):
+        if data.get(name) is not None:
+            setattr(sol, name, float(data[name]))
 
 
 def save(sol: ToptSolution, path) -> Path:
@@ -146,6 +164,7 @@ def load(path, params: BipedParams | None = None) -> ToptSolution:
         sol.cost_uvg = None if data["cost_uvg"] is None else float(data["cost_uvg"])
         sol.uvg_check, sol.energy_audit = dict(data["uvg_check"]), dict(data["energy_audit"])
         sol.starts = list(data["starts"])
+        _read_later_figures(sol, data)
     except ToptError:
         raise
     except (KeyError, TypeError, ValueError) as err:

@@ -13,6 +13,7 @@ from dataclasses import dataclass
 
 import numpy as np
 
+from uvg_ros.metrics.clearance import step_clearance
 from uvg_ros.metrics.cot import energy, motor_power
 from uvg_ros.model import relabel
 from uvg_ros.model.equations import BipedModel
@@ -90,6 +91,14 @@ def open_loop_cot(model: BipedModel, sol: ToptSolution,
     p = model.params
     distance = q[-1, 0] - q[0, 0]
     return work / (p.total_mass * p.gravity * distance) if distance > 0 else math.nan
+
+
+def dense_clearance(model: BipedModel, sol: ToptSolution,
+                    per_interval: int = PER_INTERVAL) -> float:
+    """The plan's swing-foot clearance (m, ``metrics.clearance``: the highest sine floor
+    it clears) on its interpolant, ``per_interval`` samples per collocation interval."""
+    times, q, _, _ = _dense(model, sol, per_interval)
+    return step_clearance(model, times, q, 1, (0.0, sol.period))
 
 
 def kneecap_dissipation_rate(model: BipedModel, q, dq) -> float:
