@@ -16,6 +16,8 @@ import design_support
 import numpy as np
 import pytest
 
+from uvg_ros.model import relabel
+from uvg_ros.model.names import JOINTS, KNEES
 from uvg_ros.optim.multistart import evaluate_step
 from uvg_ros.optim.solution import ToptSettings, status_words
 from uvg_ros.optim.solve import _solution, solve_topt
@@ -93,3 +95,37 @@ def test_the_clearance_floor_holds_on_the_dense_interpolant(model, cot_plan):
     # samples per interval; the constraints hold it at 4 per interval, and the foot's
     # height between those is within 0.2 % of the floor (measured: 0.08 %)
     assert cot_plan.min_clearance_m >= (1 - 2e-3) * COT.clearance
+
+
+# ------------------------------------------------------------------ knee strike at T
+@pytest.fixture(scope="module")
+def struck(model, reference):
+    """Effort at N = 20 from the committed plan with the swing knee free at every
+    interior node (its first node on the cap is N): (struck plan, soft-landing plan)."""
+    locks = np.array(reference.locks, bool)
+    locks[1, 1:-1] = False
+    seed = dataclasses.replace(reference.as_guess(), locks=locks)
+    plans = []
+    for strike in (True, False):
+        settings = ToptSettings(speed=0.3, passes=(20,), knee_strike=strike)
+        plans.append(solve_topt(model, settings, seed))
+    return plans
+
+
+def test_a_struck_knee_is_locked_by_the_simulators_impact(model, struck):
+    plan, soft = struck
+    assert plan.success and soft.success
+    knee_rate = plan.z[8, -1]                    # leg2_knee_rate at T, before the impact
+    assert knee_rate < -0.1                      # it strikes the cap, it does not land
+    assert abs(soft.z[8, -1]) < 1e-8             # held to rest without the strike
+    # the plan's next step starts where the simulator's own impact (model.heelstrike,
+    # which locks a knee on its cap when the lock pushes) takes its last state: the
+    # struck knee stopped in the impact, its loss in the energy audit
+    q, dq = (np.asarray(v).ravel() for v in model.reconstruct[1](plan.z[:, -1]))
+    dq_plus = model.heelstrike(q, dq, 2, lock_kneecaps=True)[0]
+    assert dq_plus[KNEES[1]] == pytest.approx(0.0, abs=1e-12)
+    z_plus = relabel.minimal(model.n_angles) @ np.concatenate([q[JOINTS], dq_plus[JOINTS]])
+    assert np.max(np.abs(plan.z[:, 0] - z_plus)) < 1e-8
+    assert plan.energy_audit["residual_rel"] < 0.01
+    # a relaxation of the soft landing: never dearer
+    assert plan.cost <= soft.cost * (1 + 1e-6)
