@@ -197,7 +197,7 @@ def test_cli_bad_input_is_one_line(tmp_path, args, words):
 
 def test_open_loop_replay_drifts_but_completes_the_step(model, reference):
     check = open_loop_check(model, reference)
-    # Issue 11's formulation: the stance knee rests on its cap (rigid in TOPT, the
+    # The formulation: the stance knee rests on its cap (rigid in TOPT, the
     # compliant cap ~0.1 deg deep in the simulator), so the same torques open loop
     # complete the step (the old knees >= 0 step buckled its bent stance knee at 0.18 s).
     # They still drift off the plan, which is why NMPC exists.
@@ -210,7 +210,7 @@ def test_open_loop_replay_drifts_but_completes_the_step(model, reference):
 
 
 def test_committed_trajectory_rests_the_stance_knee_on_its_cap(model, reference):
-    # the cap carries the stance knee all step (issue 11, cause 1): its torque is > 1 N m
+    # the cap carries the stance knee all step: its torque is > 1 N m
     # at every node and the knee motor is not holding it
     assert (reference.cap[0] > 1.0).all()
     assert reference.locks[0].all() and reference.locks[1, -1]

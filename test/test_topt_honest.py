@@ -1,4 +1,4 @@
-"""Issue 11, an honest TOPT baseline: at the speed of UVG's step at a* = -0.6 deg the
+"""An honest TOPT baseline: at the speed of UVG's step at a* = -0.6 deg the
 optimum is no worse than that step in TOPT's own objective (J_TOPT <= 1.02 J_UVG), the
 energy audit of every solution closes to 1 % of the absolute motor work, and the
 command reports both J values, the audit and both COTs.
@@ -23,6 +23,7 @@ import pytest
 from design_support import DESIGN
 
 from uvg_ros.cli.topt import step_speed, uvg_seed
+from uvg_ros.metrics.clearance import UVG_SWEEP_FLOOR_M
 from uvg_ros.optim import trajectory_file
 from uvg_ros.optim.multistart import AUDIT_TOLERANCE, evaluate_step
 from uvg_ros.optim.solution import ToptSettings
@@ -57,15 +58,18 @@ def test_optimum_at_uvg_speed_is_no_worse_than_uvg_step(solved, model, uvg_step)
     assert report["status"] == "Solve_Succeeded"
     assert report["speed_mps"] == pytest.approx(step_speed(model, uvg_step), abs=1e-8)
     assert report["cost_uvg"] is not None
-    # Acceptance of issue 11 (2 %: the rate the self-check allows, optimality_tol).
+    # 2 %: the rate the self-check allows (optimality_tol)
     assert report["cost"] <= 1.02 * report["cost_uvg"]
 
 
-def test_json_reports_the_figures_of_issue_11(solved):
+def test_json_reports_both_sides_of_the_self_check(solved):
     report, _ = solved
-    for key in ("status", "speed_mps", "step_period_s", "cost", "cost_uvg",
-                "energy_audit_residual", "cot_open_loop", "cot_net_open_loop"):
+    for key in ("status", "objective", "speed_mps", "step_period_s", "cost", "cost_uvg",
+                "energy_audit_residual", "cot_open_loop", "cot_net_open_loop",
+                "cot_uvg_step", "uvg_step_feasible", "worst_violation",
+                "min_clearance_m"):
         assert key in report, key
+    assert report["objective"] == "effort"
     assert 0 < report["cot_net_open_loop"] <= report["cot_open_loop"]
     assert report["starts"] and report["starts"][0]["status"] == "Solve_Succeeded"
     # --no-schedule-search reached the solve: no move of a schedule among the starts
@@ -100,16 +104,24 @@ def test_audit_sees_energy_from_nowhere(solved, model, design):
 
 def test_uvg_step_in_topts_problem(model, uvg_step):
     """UVG's own step, evaluated in TOPT's objective, costs what its torques cost (the
-    trapezoid on 10 intervals vs the simulator's 1 ms samples, 5 %), and without the
-    clearance floor it meets TOPT's constraints."""
+    trapezoid on 10 intervals vs the simulator's 1 ms samples, 5 %), and it meets
+    TOPT's constraints under the floor it clears at every a* of the sweep
+    (``UVG_SWEEP_FLOOR_M``), not under one above its own clearance."""
     speed = step_speed(model, uvg_step)
     dense = float(np.trapezoid((uvg_step.controls ** 2).sum(0), uvg_step.times))
-    free = evaluate_step(model, ToptSettings(speed=speed, clearance=0.0), uvg_step, 10)
-    assert free["cost"] == pytest.approx(dense, rel=0.05)
-    assert free["feasible"], free["violations"]
-    floor = evaluate_step(model, ToptSettings(speed=speed), uvg_step, 10)
-    # the default 1 cm clearance floor is more than UVG's swing foot keeps
-    assert floor["violations"]["clearance"] > 1e-3 and not floor["feasible"]
+    low = evaluate_step(model, ToptSettings(speed=speed, clearance=UVG_SWEEP_FLOOR_M),
+                        uvg_step, 10)
+    assert low["cost"] == pytest.approx(dense, rel=0.05)
+    assert low["feasible"], low["violations"]
+    # its clearance from its own samples, at mid-swing: 0.96 mm on the seed walk's
+    # third step (0.75-0.94 mm over 20 steps at -0.6 deg)
+    assert low["min_clearance_m"] == pytest.approx(9.6e-4, abs=1e-4)
+    above = evaluate_step(model, ToptSettings(speed=speed,
+                                              clearance=low["min_clearance_m"] + 1e-5),
+                          uvg_step, 10)
+    assert not above["feasible"]
+    assert above["worst_violation"]["group"] == "clearance"
+    assert above["worst_violation"]["value"] == pytest.approx(1e-5, rel=1e-6)
 
 
 @pytest.mark.slow

@@ -23,6 +23,14 @@ import numpy as np
 
 from uvg_ros.model.equations import BipedModel
 
+#: A floor (m) UVG's gait on config/biped.yaml clears at every a* of the default sweep
+#: (-0.40 .. -1.50 deg in 0.05 deg steps, 20-step walks): its lowest clearance is
+#: 0.11 mm at -0.40 deg (0.24 m/s), rising with |a*| to 3.2 mm at -1.50 deg, always at
+#: mid-swing (phase 0.45-0.49), where the swing foot passes the stance foot. A foot a
+#: tenth of a millimetre above a level floor is a robot that trips on any real one:
+#: this floor keeps the rule the same for every gait, not a safe one.
+UVG_SWEEP_FLOOR_M = 1e-4
+
 #: Component of ``BipedModel.events[leg](q)``: the swing foot's lowest point's height (m).
 SWING_HEIGHT = 0
 

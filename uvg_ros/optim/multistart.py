@@ -1,4 +1,4 @@
-"""Multi-start TOPT with an optimality self-check against UVG's step (issue 11).
+"""Multi-start TOPT with an optimality self-check against UVG's step.
 
 ``solve_best`` runs the passes of ``solve.solve_topt`` from every seed (UVG's step at
 the speed where UVG walks there, Algorithm 1 line 10; a neighbouring TOPT solution;
@@ -30,7 +30,7 @@ from uvg_ros.optim.problem import build, knee_lower_bound, seed_power_slacks
 from uvg_ros.optim.solution import Guess, ToptSettings, ToptSolution
 from uvg_ros.optim.solve import _guess_caps, cap_schedule, solve_topt
 
-#: Largest |energy audit residual| / absolute motor work accepted (issue 11).
+#: Largest |energy audit residual| / absolute motor work accepted.
 AUDIT_TOLERANCE = 0.01
 
 #: Constraint groups (``problem.build``'s ``st.groups``) a simulated step is judged

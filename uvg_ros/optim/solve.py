@@ -47,8 +47,8 @@ FALLBACK_MU_STRATEGY = "monotone"
 #: nearest feasibility, with a fresh barrier parameter and filter. Its two attempts
 #: often stop close to a point it then solves (acceptable level, failed restoration):
 #: the tiny sweep's solves from UVG's steps on config/biped.yaml at N = 20 failed in 2
-#: of 4 runs before (a CI run: both), which the last bits of the UVG step decide
-#: (which seeds the scan's Newton started from); with the restart they solved in 10 of
+#: of 4 runs without it, which the last bits of the UVG step decide (which seeds the
+#: scan's Newton started from); with the restart they solved in 10 of
 #: 10 (J 1.1329 and 1.4258). It does not make every solve robust: from the 0.3123 m/s
 #: step with 1e-12 relative noise, 5 of 12 solves still ended at the acceptable level.
 #: Most of that fragility was the cap schedule copying the knee's bounce on its cap
@@ -216,8 +216,8 @@ def cap_schedule(model: BipedModel, guess: Guess, N: int) -> np.ndarray:
 # knee bounce after its strike, and a schedule that copies the bounce (on, off, on at
 # nodes 11-13 of 20 in the tiny sweep) asks the knee to leave the rigid cap and come
 # back within an interval. From the tiny sweep's two UVG steps with 1e-12 relative
-# noise, 4 of 16 such solves failed after all three attempts (a CI run had both
-# unperturbed ones fail) and the rest scattered over local optima (J 1.13-1.80 and
+# noise, 4 of 16 such solves failed after all three attempts (and so can the
+# unperturbed ones) and the rest scattered over local optima (J 1.13-1.80 and
 # 1.43-1.99). Each clean reading solved every time to one J per speed. The copy is
 # still sometimes the cheapest (0.3 m/s without the clearance floor: J 0.404 against
 # 0.513 freed), so multistart.solve_best starts from every reading that differs
