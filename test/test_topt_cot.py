@@ -11,14 +11,19 @@ two shared cores), without the cap schedule's search (test_topt.py tests the sea
 from __future__ import annotations
 
 import dataclasses
+import json
+import subprocess
+import sys
 
 import design_support
 import numpy as np
 import pytest
+from design_support import DESIGN, TRAJECTORY
 
 from uvg_ros.model import relabel
 from uvg_ros.model.names import JOINTS, KNEES
-from uvg_ros.optim.multistart import evaluate_step
+from uvg_ros.optim import trajectory_file
+from uvg_ros.optim.multistart import AUDIT_TOLERANCE, evaluate_step
 from uvg_ros.optim.solution import ToptSettings, status_words
 from uvg_ros.optim.solve import _solution, solve_topt
 from uvg_ros.optim.verify import open_loop_cot
@@ -129,3 +134,34 @@ def test_a_struck_knee_is_locked_by_the_simulators_impact(model, struck):
     assert plan.energy_audit["residual_rel"] < 0.01
     # a relaxation of the soft landing: never dearer
     assert plan.cost <= soft.cost * (1 + 1e-6)
+
+
+def test_cli_cot_solve_reports_and_writes_the_figures(tmp_path, design):
+    """`uvg-ros topt --objective cot --clearance M --json`: the report and the file carry
+    the objective, eq. 25 open loop, the clearance and the energy audit."""
+    out = tmp_path / "t.json"
+    cmd = [sys.executable, "-m", "uvg_ros.cli", "topt", "--params", str(DESIGN),
+           "--speed", "0.3", "--objective", "cot", "--clearance", "0.001",
+           "--guess", str(TRAJECTORY), "--no-uvg-check", "--passes", "20",
+           "--no-schedule-search", "--no-check", "--json", "-o", str(out)]
+    done = subprocess.run(cmd, capture_output=True, text=True, timeout=900,
+                          stdin=subprocess.DEVNULL)
+    assert done.returncode == 0, done.stderr[-2000:]
+    report = json.loads(done.stdout.strip().splitlines()[-1])
+    assert report["objective"] == "cot" and report["cot_regulariser"] == 1e-3
+    assert report["min_clearance_m"] >= (1 - 2e-3) * 0.001
+    assert report["energy_audit_residual"] <= AUDIT_TOLERANCE
+    assert report["cot_objective"] == pytest.approx(report["cot_open_loop"], rel=0.01)
+    sol = trajectory_file.load(out, design)
+    assert sol.settings.objective == "cot" and sol.settings.clearance == 0.001
+    assert sol.cot_open_loop == report["cot_open_loop"]
+    assert sol.min_clearance_m == report["min_clearance_m"]
+
+
+def test_cli_refuses_an_unknown_objective(tmp_path):
+    cmd = [sys.executable, "-m", "uvg_ros.cli", "topt", "--params", str(DESIGN),
+           "--speed", "0.3", "--objective", "work", "-o", str(tmp_path / "t.json")]
+    done = subprocess.run(cmd, capture_output=True, text=True, timeout=120,
+                          stdin=subprocess.DEVNULL)
+    assert done.returncode == 2 and "objective" in done.stderr
+    assert not (tmp_path / "t.json").exists()
