@@ -11,8 +11,10 @@ keeps the cheapest successful solution and then checks it:
 * energy audit: |net motor work - (impact loss + cap dissipation + energy change)|
   <= ``AUDIT_TOLERANCE`` of the absolute motor work, else ``Energy_Audit_Failed``;
 * optimality: UVG's step evaluated in this problem's objective and constraints
-  (``evaluate_step``); if it is feasible, J_TOPT <= (1 + ``optimality_tol``) J_UVG,
-  else one more solve from UVG's step and, failing that, ``Not_Optimal_Vs_UVG``.
+  (``evaluate_step``); if it is feasible, J_TOPT <= (1 + ``optimality_tol``) J_UVG
+  (effort) or eq. 25 of the optimum <= (1 + ``optimality_tol``) eq. 25 of UVG's step
+  (cot, ``beats_uvg``), else one more solve from UVG's step (for cot also from the
+  effort optimum) and, failing that, ``Not_Optimal_Vs_UVG``.
 """
 
 from __future__ import annotations
@@ -247,10 +249,11 @@ def beats_uvg(settings: ToptSettings, sol: ToptSolution, check: dict) -> bool:
 def _check_against_uvg(model, settings, best, uvg, searched, verbose) -> ToptSolution:
     """UVG's step judged in this problem (``evaluate_step``); where it is feasible and
     beats ``best``, one more solve from it with T held at its period on the first pass,
-    then free; still beaten, the status says so (``Not_Optimal_Vs_UVG``)."""
+    then free, and for the cot objective one from the effort optimum; still beaten, the
+    status says so (``Not_Optimal_Vs_UVG``)."""
     check = evaluate_step(model, settings, uvg, best.N)
     check["optimality_tol"] = settings.optimality_tol
-    check["retried_from_uvg"] = False
+    check["retried_from_uvg"] = check["retried_from_effort"] = False
     if best.success and check["feasible"] and not beats_uvg(settings, best, check):
         # the UVG seed already ran free; once more held at UVG's own period
         held = dataclasses.replace(settings, passes=settings.passes[:1],
@@ -260,11 +263,27 @@ def _check_against_uvg(model, settings, best, uvg, searched, verbose) -> ToptSol
         check["retried_from_uvg"] = True
         if retry.success and retry.cost < best.cost:
             best = retry
+        if settings.objective == "cot" and not beats_uvg(settings, best, check):
+            best = _retry_from_effort(model, settings, best, uvg, searched, verbose)
+            check["retried_from_effort"] = True
         if not beats_uvg(settings, best, check):
             best.status = "Not_Optimal_Vs_UVG"
     best.cost_uvg = check["cost"]
     best.uvg_check = check
     return best
+
+
+def _retry_from_effort(model, settings, best, seed, searched, verbose) -> ToptSolution:
+    """The cot problem once more from the effort optimum at the same speed and floor
+    (solved from ``seed``): a start of another shape than UVG's and the neighbours'."""
+    effort = dataclasses.replace(settings, objective="effort")
+    start = solve_searched(model, effort, seed, [], verbose)
+    if not start.success:
+        return best
+    guess = start.as_guess()
+    guess.source = f"effort optimum from {seed.source}"
+    retry = searched(guess, f"retry: {guess.source}")
+    return retry if retry.success and retry.cost < best.cost else best
 
 
 def solve_best(model: BipedModel, settings: ToptSettings, seeds: list[Guess],
