@@ -9,6 +9,7 @@ from __future__ import annotations
 
 import json
 import math
+import signal
 import sys
 from dataclasses import asdict
 from pathlib import Path
@@ -24,6 +25,7 @@ from uvg_ros.optim.guess import guess_from_trajectory, step_speed
 from uvg_ros.optim.multistart import solve_best
 from uvg_ros.optim.problem import OBJECTIVES
 from uvg_ros.optim.solution import Guess, ToptError, ToptSettings, status_words
+from uvg_ros.optim.stop import ToptInterrupted, clear_stop, request_stop
 from uvg_ros.optim.trajectory_file import load, save
 from uvg_ros.optim.verify import open_loop_check, periodicity_residual
 
@@ -241,8 +243,29 @@ def _starts(args, model, params):
 
 def run(args) -> int:
     """``uvg-ros topt``: 0 solved, checked and written, 1 the solve failed or is not
-    optimal (nothing written), 2 bad input."""
+    optimal (nothing written), 2 bad input, 130 stopped by SIGINT or SIGTERM (nothing
+    written)."""
     _check_args(args)
+    handlers = {sig: signal.signal(sig, _stop_on_signal)
+                for sig in (signal.SIGINT, signal.SIGTERM)}
+    try:
+        return _run(args)
+    except ToptInterrupted as stop:
+        print(f"uvg-ros topt: {stop}; no trajectory written to {args.output}",
+              file=sys.stderr)
+        return 130
+    finally:
+        clear_stop()
+        for sig, handler in handlers.items():
+            signal.signal(sig, handler)
+
+
+def _stop_on_signal(signum, frame):
+    # IPOPT runs in C: the handler only sets the flag its iteration callback reads
+    request_stop(f"stopped by {signal.Signals(signum).name}")
+
+
+def _run(args) -> int:
     passes, periods = parse_passes(args.passes), _floats(args.periods, "--periods")
     bounds = _period_bounds(args)
     params = params_mod.load(args.params)

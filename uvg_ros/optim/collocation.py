@@ -78,6 +78,8 @@ class StepTranscription:
         self.power: ca.MX | None = None
         self.power_plus: ca.MX | None = None
         self.power_minus: ca.MX | None = None
+        #: IPOPT's iteration callback (optim.stop), kept alive with the problem
+        self.stop_callback: ca.Callback | None = None
         na = model.n_angles
         self.Z = opti.variable(2 * na, N + 1)
         self.T = opti.variable()

@@ -78,7 +78,7 @@ def evaluate_step(model: BipedModel, settings: ToptSettings, step: Guess, N: int
     groups["clearance"] = max(0.0, settings.clearance - clearance)
     worst = max(JUDGED, key=lambda name: groups[name] / _tolerance(name))
     feasible = all(groups[name] <= _tolerance(name) for name in JUDGED)
-    cot_objective = math.nan
+    cot_objective = None   # JSON's null: the effort objective has none
     if settings.objective == "cot":
         p = model.params
         cot_objective = float(opti.value(st.work, at)) / (

@@ -22,6 +22,7 @@ from uvg_ros.model.fingerprint import fingerprint_sha256, model_fingerprint
 from uvg_ros.model.names import JOINTS, KNEES
 from uvg_ros.optim.problem import build, seed_power_slacks, set_values
 from uvg_ros.optim.solution import Guess, PassResult, ToptError, ToptSettings, ToptSolution
+from uvg_ros.optim.stop import StopCallback, raise_if_stopped
 from uvg_ros.optim.verify import (
     collocation_defect,
     compliant_cap_torques,
@@ -90,7 +91,10 @@ def _with_ipopt(model, settings, N, locks, print_level, mu=MU_STRATEGY):
     max_iter = settings.max_iter
     if mu == MU_STRATEGY:
         max_iter = min(max_iter, ADAPTIVE_MAX_ITER)
-    opti.solver("ipopt", {"print_time": False, "expand": N <= EXPAND_MAX_N},
+    # kept with the problem: IPOPT calls it at every iteration (a stop request)
+    st.stop_callback = StopCallback(opti.nx, opti.ng, opti.np)
+    opti.solver("ipopt", {"print_time": False, "expand": N <= EXPAND_MAX_N,
+                          "iteration_callback": st.stop_callback},
                 {"tol": settings.tol, "max_iter": max_iter,
                  "mu_strategy": mu, "print_level": print_level, "sb": "yes"})
     return opti, st, cost
@@ -143,6 +147,9 @@ def solve_pass(model: BipedModel, settings: ToptSettings, N: int, guess: Guess,
 
 
 def _solve_once(model, settings, N, guess, verbose, mu) -> ToptSolution:
+    """One IPOPT attempt; ``stop.ToptInterrupted`` if a stop was requested before or
+    during it."""
+    raise_if_stopped()
     locks = cap_schedule(model, guess, N) if settings.kneecap == "rigid" else None
     opti, st, cost = problem_for(model, settings, N, locks, verbose, mu)
     st.initial_guess(guess.times, guess.states, guess.controls, guess.period,
@@ -155,6 +162,7 @@ def _solve_once(model, settings, N, guess, verbose, mu) -> ToptSolution:
         # A failed solve: its last iterate, reported with IPOPT's status.
         sol = opti.debug
     wall = time.perf_counter() - start
+    raise_if_stopped()
     stats = opti.stats()
     status = str(stats.get("return_status", "unknown"))
     values = sol.value
