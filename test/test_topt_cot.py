@@ -88,9 +88,12 @@ def test_torque_spikes_at_zero_rate_nodes_cost_their_true_cot(model, reference):
     assert objective_cot(model, spiky) == pytest.approx(true, rel=0.02)
 
 
-def test_halving_the_regulariser_moves_the_cot_by_under_2_percent(model, cot_plan):
+def test_halving_the_regulariser_moves_the_cot_by_under_2_percent(model, reference,
+                                                                  cot_plan):
+    # from the same start as cot_plan (from cot_plan itself IPOPT may walk to another
+    # local optimum: 2.5 % higher, measured)
     half = dataclasses.replace(COT, cot_regulariser=COT.cot_regulariser / 2)
-    again = solve_topt(model, half, cot_plan.as_guess())
+    again = solve_topt(model, half, reference.as_guess())
     assert again.success, status_words(again.status)
     assert again.cot_open_loop == pytest.approx(cot_plan.cot_open_loop, rel=0.02)
 

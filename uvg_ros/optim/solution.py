@@ -82,7 +82,7 @@ class ToptSettings:
     # (problem.cot_cost), plus cot_regulariser times integral |tau|^2 over M g d
     objective: str = "effort"
     cot_regulariser: float = 1e-3      # epsilon (J / (N^2 m^2 s)) of the cot objective
-    cot_samples: int = 4               # samples per interval of the cot objective (even, >= 4)
+    cot_samples: int = 8               # samples per interval of the cot objective (even, >= 4)
     # the swing knee may reach its cap at T moving (struck, locked in the heelstrike
     # impact as the simulator does) as well as at rest (landed before T, held)
     knee_strike: bool = True
