@@ -477,3 +477,17 @@ def test_a_file_that_is_not_mcap_gets_one_line(capsys, tmp_path):
     text.write_text("not a recording\n")
     code, out, err = _cli(capsys, text)
     assert (code, out, err) == (2, "", f"uvg-ros: error: {text}: not an MCAP file\n")
+
+
+@pytest.mark.parametrize("json_flag", [["--json"], []], ids=["json", "text"])
+def test_a_plot_that_fails_comes_after_the_results(capsys, full_bag, tmp_path, json_flag):
+    plots = tmp_path / "plots"
+    (plots / "phase.png").mkdir(parents=True)  # the first figure cannot be saved there
+    code, out, err = _cli(capsys, full_bag, "--plot", plots, *json_flag)
+    assert code == 2
+    assert err == f"uvg-ros: error: --plot {plots}: cannot write phase.png (Is a directory)\n"
+    if json_flag:
+        assert json.loads(out)["plots"] == [str(plots / f"{name}.png")
+                                            for name in ("phase", "torques", "power")]
+    else:
+        assert out.startswith(f"{full_bag}: ") and "speed " in out and "wrote" not in out

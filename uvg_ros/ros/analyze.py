@@ -51,6 +51,7 @@ from uvg_ros.model.equations import BipedModel
 from uvg_ros.model.names import MOTOR_NAMES, coordinate_names
 from uvg_ros.ros import topics
 from uvg_ros.ros.bag import BIPED_METADATA, BagError, BagReader
+from uvg_ros.ros.output_paths import check_directory
 
 #: Exit code of ``uvg-ros analyze`` when a topic is missing and --allow-partial is not given.
 PARTIAL = 3
@@ -280,6 +281,16 @@ def analyze(path, biped=None, window: tuple[int, int] | None = None) -> dict:
     return result
 
 
+def planned_plots(result: dict, directory) -> list[Path]:
+    """The plots :func:`plot` writes for ``result``: phase.png with the states, torques.png
+    and power.png with the torques (the bag's topics decide)."""
+    s, out = result["_series"], Path(directory)
+    if not len(s["t"]):
+        return []  # no states: nothing to plot (the warning names the topic)
+    return [out / "phase.png"] + ([out / "torques.png", out / "power.png"]
+                                  if len(s["tau"]) else [])
+
+
 def plot(result: dict, directory) -> list[Path]:
     """Write phase.png, torques.png, power.png into ``directory`` (those whose topics the
     bag holds); returns the paths written."""
@@ -291,7 +302,7 @@ def plot(result: dict, directory) -> list[Path]:
     out = Path(directory)
     out.mkdir(parents=True, exist_ok=True)
     s = result["_series"]
-    written = []
+    written: list[Path] = []
     if not len(s["t"]):
         return written  # no states: nothing to plot (the warning names the topic)
 
@@ -353,15 +364,34 @@ def run(args) -> int:
     """``uvg-ros analyze``: 0 when the bag was read (even if truncated); ``PARTIAL`` when
     a topic is missing, unless ``--allow-partial``."""
     window = parse_window(args.window) if args.window else None
+    if args.plot:
+        check_directory(args.plot, "--plot")  # before the bag is read, not after
     result = analyze(args.bag, args.biped, window)
     for topic in result["missing_topics"]:
         print(warning(result, topic), file=sys.stderr)
     code = PARTIAL if result["missing_topics"] and not args.allow_partial else 0
     if args.plot:
-        result["plots"] = [str(p) for p in plot(result, args.plot)]
+        result["plots"] = [str(p) for p in planned_plots(result, args.plot)]
+    # The results first, the plots after: a plot that fails loses none of them.
     if args.json:
-        print(json.dumps(plain(result, skip_private=True), allow_nan=False))
-        return code
+        print(json.dumps(plain(result, skip_private=True), allow_nan=False), flush=True)
+    else:
+        print_result(result, window)
+    if args.plot:
+        try:
+            written = plot(result, args.plot)
+        except OSError as err:
+            what = Path(err.filename).name if err.filename else "a plot"
+            raise UvgError(f"--plot {args.plot}: cannot write {what} "
+                           f"({err.strerror or err})") from None
+        if not args.json:
+            for p in written:
+                print(f"  wrote {p}")
+    return code
+
+
+def print_result(result: dict, window) -> None:
+    """The text form of ``result`` (``--json`` prints it whole)."""
     r = plain(result, skip_private=True)
 
     def show(figure, spec="", unit=""):
@@ -394,6 +424,4 @@ def run(args) -> int:
     elif r["torso_range_deg"]:
         lo, hi = r["torso_range_deg"]
         print(f"  torso angle {lo:.2f} .. {hi:.2f} deg")
-    for p in result.get("plots", []):
-        print(f"  wrote {p}")
-    return code
+    sys.stdout.flush()

@@ -208,6 +208,12 @@ class RunFile:
         return ["recorder", "cot_monitor", CONTROLLERS[self.controller], "biped_sim"]
 
 
+#: Top-level keys every biped design file has (``uvg_ros.model.params``) and no ROS 2
+#: parameter file does (its keys are node names): how a design given for a run's
+#: parameters is recognised.
+BIPED_DESIGN_KEYS = frozenset({"gravity", "femur", "tibia"})
+
+
 def read_params_file(path) -> dict:
     """The YAML of a ROS 2 parameter file as {section: {key: value}}, checked for shape."""
     path = Path(path)
@@ -225,6 +231,9 @@ def read_params_file(path) -> dict:
         data = {}
     if not isinstance(data, dict):
         raise ParameterError(f"{path}: expected a mapping of node names to ros__parameters")
+    if BIPED_DESIGN_KEYS <= set(data):
+        raise ParameterError(f"{path}: a biped design file, not a ROS 2 parameter file (a "
+                             "run's file, e.g. config/uvg.yaml, names it as biped_file)")
     sections = {}
     for section, body in data.items():
         if not isinstance(body, dict) or set(body) != {"ros__parameters"} or \

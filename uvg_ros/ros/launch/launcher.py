@@ -74,6 +74,7 @@ from uvg_ros.ros.launch.supervision import (
 )
 from uvg_ros.ros.node_params import CONTROLLERS
 from uvg_ros.ros.node_settings import MODES
+from uvg_ros.ros.output_paths import CreatedDirectories, check_bag
 from uvg_ros.ros.run_description import (
     LAUNCHER_PID,
     LIVE_HOST,
@@ -98,14 +99,19 @@ GRAPH_CHECK_S = 0.5
 def add_arguments(parser):
     parser.add_argument("--params", metavar="FILE", default=None,
                         help="ROS 2 parameter file of the run (default: config/uvg.yaml)")
-    parser.add_argument("--steps", type=int, metavar="N", default=None,
-                        help="heelstrikes to simulate (default: the file's biped_sim.steps)")
+    bound = parser.add_mutually_exclusive_group()
+    bound.add_argument("--steps", type=int, metavar="N", default=None,
+                       help="heelstrikes to simulate, N >= 1 (default: the file's "
+                            "biped_sim.steps)")
+    bound.add_argument("--unbounded", action="store_true",
+                       help="no step limit: walk until a failure, --timeout or Ctrl-C "
+                            "(a file's biped_sim.steps 0 needs it too)")
     parser.add_argument("--bag", metavar="PATH",
                         help="where to record: a bag directory (rosbag2's layout: "
                              "metadata.yaml and split .mcap files), one MCAP file if PATH "
                              "ends in .mcap (default: the directory bags/<params>-<time>-<pid>)")
     parser.add_argument("--timeout", type=float, metavar="S", default=600.0,
-                        help="wall-clock limit of the whole run (default 600 s)")
+                        help="wall-clock limit of the whole run, S > 0 (default 600 s)")
     parser.add_argument("--domain", type=int, metavar="N", default=None,
                         help="ROS_DOMAIN_ID of the run, refused when in use (default: a free "
                              "one; an exported ROS_DOMAIN_ID is not used)")
@@ -134,6 +140,9 @@ def run(args) -> int:
         description = describe(args)  # bad input fails before any domain is probed
         domain = claim_domain(getattr(args, "domain", None))
         description = description.in_domain(domain)
+        if not args.json and not progress.quiet():
+            print(domain_line(domain, getattr(args, "domain", None)), file=sys.stderr,
+                  flush=True)
         if description.live_port is not None and not args.json:
             print(f"live view: ws://{LIVE_HOST}:{description.live_port} (Foxglove: Open "
                   "connection -> Foxglove WebSocket)", flush=True)
@@ -165,19 +174,41 @@ def run(args) -> int:
     end_process(code)
 
 
+def domain_line(domain: int, asked: int | None, environ=os.environ) -> str:
+    """The line that says, before any node starts, which DDS domain the run has, and
+    that an exported ROS_DOMAIN_ID is not it unless asked for with --domain."""
+    line = f"uvg-ros run: DDS domain {domain}"
+    if asked is not None:
+        return line + " (--domain)"
+    exported = environ.get("ROS_DOMAIN_ID")
+    if exported:
+        return line + f" (a free one; the exported ROS_DOMAIN_ID={exported} is not used " \
+            "unless given as --domain)"
+    return line + " (a free one)"
+
+
 def describe(args, domain_id: int | None = None) -> RunDescription:
     """The run ``args`` ask for (``run_description.describe_run``), its biped design and
     controller files checked before anything starts. Raises UvgError."""
-    if args.steps is not None and args.steps < 0:
-        raise UvgError(f"--steps must be >= 0 (got {args.steps})")
+    unbounded = getattr(args, "unbounded", False)
+    if args.steps is not None and args.steps < 1:
+        raise UvgError(f"--steps must be >= 1 (got {args.steps}); --unbounded for a run "
+                       "without a step limit")
+    timeout = getattr(args, "timeout", None)
+    if timeout is not None and not timeout > 0:  # NaN too
+        raise UvgError(f"--timeout must be > 0 s (got {timeout:g})")
     live = getattr(args, "live", None)
     if live is not None and not 1 <= live <= 65535:
         raise UvgError(f"--live: port must be in 1..65535 (got {live})")
     params_path = Path(args.params) if args.params is not None else default_params_file()
-    description = describe_run(params_path, steps=args.steps, bag=args.bag, live_port=live,
+    description = describe_run(params_path, steps=0 if unbounded else args.steps,
+                               bag=args.bag, live_port=live,
                                launcher_listens=True, domain_id=domain_id,
                                mode=getattr(args, "mode", None),
                                compose=getattr(args, "compose", None))
+    if description.run_file.values["biped_sim"]["steps"] == 0 and not unbounded:
+        raise UvgError(f"{description.run_file.path}: biped_sim.steps is 0 (no step "
+                       "limit): give --steps N, or --unbounded to walk without one")
     # Refused here, before any node starts: the recorder would refuse the bag only after
     # the other nodes had started, and the node logs of the earlier run would be lost.
     if (reason := earlier_recording(description.bag)) is not None:
@@ -185,6 +216,7 @@ def describe(args, domain_id: int | None = None) -> RunDescription:
     logs = description.bag.with_suffix(".logs")
     if logs.is_dir() and any(logs.iterdir()):
         raise UvgError(f"{logs}: holds an earlier run's logs; give another --bag")
+    check_bag(description.bag, logs)
     design = biped_params.load(description.biped_file)  # one line here, not one per node
     if description.run_file.controller == "nmpc":
         # NMPC's trajectory must load and be solved for this design.
@@ -193,18 +225,25 @@ def describe(args, domain_id: int | None = None) -> RunDescription:
     return description
 
 
-def claim_logs(logs: Path):
+def claim_logs(logs: Path, made: CreatedDirectories):
     """Make ``logs`` this run's log directory, or UvgError if another run has it: its
     ``launcher.pid`` (this process's id) is created exclusively. ``describe`` refuses a
     directory holding logs; this settles the race of two runs given one ``--bag`` at
-    once, before either starts a node."""
-    logs.mkdir(parents=True, exist_ok=True)
+    once, before either starts a node. The directories made go into ``made``."""
+    made.make(logs)
     try:
         fd = os.open(logs / CLAIM_FILE, os.O_CREAT | os.O_EXCL | os.O_WRONLY, 0o644)
     except FileExistsError:
         raise UvgError(f"{logs}: holds another run's logs; give another --bag") from None
     with os.fdopen(fd, "w") as claim:
         claim.write(f"{os.getpid()}\n")
+
+
+def release_logs(logs: Path, made: CreatedDirectories):
+    """Undo :func:`claim_logs` and the bag's parent directories of a run that started no
+    node: a retry with the same ``--bag`` is then not refused."""
+    (logs / CLAIM_FILE).unlink(missing_ok=True)
+    made.undo()
 
 
 class Launch:
@@ -283,8 +322,13 @@ class Launch:
     def execute(self) -> dict:
         domain = self.domain
         env = rosenv.ros_environment(domain_id=domain)
-        claim_logs(self.logs)
-        self.bag.parent.mkdir(parents=True, exist_ok=True)
+        made = CreatedDirectories()
+        claim_logs(self.logs, made)
+        try:
+            made.make(self.bag.parent)
+        except BaseException:
+            release_logs(self.logs, made)
+            raise
         previous = {s: signal.signal(s, self._on_signal) for s in (signal.SIGINT, signal.SIGTERM)}
         started = time.monotonic()
         outcome, codes = "", {}
@@ -293,7 +337,11 @@ class Launch:
             # rclpy only when a run starts: the other uvg-ros commands need no ROS.
             from uvg_ros.ros.nodes.run_listener import RunListener
 
-            listener = RunListener(domain, self)
+            try:
+                listener = RunListener(domain, self)
+            except BaseException:
+                release_logs(self.logs, made)  # no node started
+                raise
             try:
                 for node in self.description.nodes:
                     self.start(node, env)
