@@ -151,6 +151,9 @@ def run(args) -> int:
             launch.progress = lambda line: print(f"biped_sim: {line}", file=sys.stderr,
                                                  flush=True)
         summary = launch.execute()
+    except KeyboardInterrupt:  # Ctrl-C before the run's own handler (execute) was set
+        print("uvg-ros run: stopped by SIGINT before any node started", file=sys.stderr)
+        return EXIT_INTERRUPTED
     finally:
         if domain is not None:
             rosenv.release_domain_id(domain)
@@ -160,6 +163,8 @@ def run(args) -> int:
         print_summary(summary)
     for problem in summary["problems"]:
         print(f"uvg-ros run: {problem}", file=sys.stderr)
+    if summary["status"] == "interrupted":
+        print(f"uvg-ros run: {interrupted_line(summary)}", file=sys.stderr)
     if summary["status"] == "done" and not summary["problems"]:
         code = EXIT_DONE
     else:
@@ -172,6 +177,18 @@ def run(args) -> int:
     # next run).
     rosenv.remove_dead_shm_segments()
     end_process(code)
+
+
+def interrupted_line(summary: dict) -> str:
+    """What an interrupted run left: the signal, the steps done, whether its bag is
+    complete (``summary["recorded"]``: the counts of a readable, untruncated bag)."""
+    bag = summary["bag"]
+    if summary["recorded"] is not None:
+        kept = f"the bag {bag} is closed"
+    else:
+        kept = f"the bag {bag} is incomplete (uvg-ros bag recover)" if bag else \
+            "nothing was recorded"
+    return f"{summary['detail']} after {summary['steps']} steps; {kept}"
 
 
 def domain_line(domain: int, asked: int | None, environ=os.environ) -> str:

@@ -1,0 +1,71 @@
+"""Ctrl-C (SIGINT) or SIGTERM to a running ``uvg-ros run``: it stops the nodes, the
+recorder closes the bag, one line says so, and the exit status is 130.
+
+The run is config/uvg.yaml for 200 steps (over a minute of lockstep round trips here),
+signalled a second after biped_sim has started the run. The bound on its end after the
+signal is generous (a loaded 2-core machine; the figure itself is measured, not
+asserted): what is tested is that it ends, how, and what it leaves.
+"""
+
+from __future__ import annotations
+
+import json
+import signal
+import subprocess
+import sys
+import time
+from pathlib import Path
+
+import pytest
+import run_support
+
+from uvg_ros.ros import rosenv
+from uvg_ros.ros.bag import BagReader
+
+REPO = Path(__file__).resolve().parents[1]
+#: Bound on the run's start-up (code generation is cached), s.
+START_BOUND = 300.0
+#: Bound on its end after the signal, s: the point is that it ends.
+STOP_BOUND = 20.0
+
+
+def _started(proc: subprocess.Popen, logs: Path) -> None:
+    end = time.monotonic() + START_BOUND
+    sim_log = logs / "biped_sim.log"
+    while not ((logs / "pids.json").is_file() and sim_log.is_file()
+               and "starting the run" in sim_log.read_text()):
+        assert proc.poll() is None and time.monotonic() < end, proc.communicate()
+        time.sleep(0.05)
+
+
+@pytest.mark.parametrize("signum", [signal.SIGINT, signal.SIGTERM],
+                         ids=["SIGINT", "SIGTERM"])
+def test_a_signal_stops_the_run_with_130_and_a_readable_bag(tmp_path, domain_id, signum):
+    bag = tmp_path / "run.mcap"
+    proc = subprocess.Popen(
+        [sys.executable, "-m", "uvg_ros.cli", "run", "--params",
+         str(REPO / "config" / "uvg.yaml"), "--steps", "200", "--bag", str(bag), "--json"],
+        env=rosenv.ros_environment(domain_id=domain_id), stdout=subprocess.PIPE,
+        stderr=subprocess.PIPE, text=True, stdin=subprocess.DEVNULL)
+    try:
+        _started(proc, bag.with_suffix(".logs"))
+        time.sleep(1.0)
+        pids = json.loads((bag.with_suffix(".logs") / "pids.json").read_text())["nodes"]
+        proc.send_signal(signum)
+        code, out, err = run_support.finish(proc, STOP_BOUND)
+    finally:
+        if proc.poll() is None:
+            proc.kill()
+    assert code == 130, err[-2000:]
+    summary = json.loads(out)
+    assert summary["status"] == "interrupted" and summary["problems"] == [], summary
+    assert 0 < summary["steps"] < 200
+    lines = [ln for ln in err.splitlines() if ln.strip()]
+    assert lines == [f"uvg-ros run: stopped by {signum.name} after {summary['steps']} steps; "
+                     f"the bag {bag} is closed"], err
+    for pid in pids.values():  # every node has ended
+        assert not Path(f"/proc/{pid}").exists() or \
+            Path(f"/proc/{pid}/stat").read_text().split()[2] == "Z"
+    reader = BagReader(bag)  # complete: read without a recovery
+    assert not reader.info.truncated
+    assert reader.info.counts["/gait_events"] >= summary["steps"]
