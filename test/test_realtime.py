@@ -265,6 +265,12 @@ def test_realtime_runs(tmp_path, domain_id):
     walks the same steps, and holding a late command for one more period changes COT
     by far less than 1 % (the bound asked of realtime at 250 Hz)."""
     params = write_file(tmp_path, "uvg250.yaml")
+    # What this run shows is the walk and its figures, not the misses a loaded neighbour
+    # causes (at most 1 of its ~500 deadlines would be within the default bound; the
+    # bound's verdict is tested on the summary's counts below): no bound here.
+    data = yaml.safe_load(params.read_text())
+    data["biped_sim"]["ros__parameters"]["max_missed_fraction"] = 1.0
+    params.write_text(yaml.safe_dump(data))
     lockstep = uvg_ros_run(params, tmp_path / "lockstep.mcap", domain_id)
     composed = uvg_ros_run(params, tmp_path / "composed.mcap", domain_id, "--compose")
     realtime = uvg_ros_run(params, tmp_path / "realtime.mcap", domain_id, "--compose",
@@ -355,3 +361,37 @@ def test_a_periodic_status_gives_the_deadlines_so_far_and_no_percentiles():
     assert figures["late_replies"] is None and figures["tick_jitter_p50_s"] is None
     assert figures["reply_latency_p99_s"] is None
     assert run_summary.realtime_figures("realtime", None)["deadlines"] == 0
+
+
+def test_a_realtime_run_above_its_missed_deadline_bound_has_that_problem():
+    """biped_sim.max_missed_fraction (default 0.002, the documented 0.20 % at 1 kHz):
+    13 misses of 6555 deadlines (0.198 %) pass, 14 (0.214 %) are the run's problem, so
+    it ends failed, exit 1; lockstep and periodic counts are never judged."""
+    from types import SimpleNamespace
+
+    from uvg_ros_msgs.msg import SimStatus
+
+    from uvg_ros.ros.launch import summary as run_summary
+
+    assert describe_run(UVG).run_file.values["biped_sim"]["max_missed_fraction"] == 0.002
+
+    def problems(mode, missed, status="done", bound=0.002):
+        launch = SimpleNamespace(
+            stop_signal="", early_exit="", foreign=[], killed=set(), bag=Path("none"),
+            run_file=SimpleNamespace(values={"biped_sim": {
+                "mode": mode, "max_missed_fraction": bound}}))
+        st = SimStatus(status=status, realtime=mode == "realtime", deadlines=6555,
+                       missed_deadlines=missed)
+        return run_summary.problems_of(launch, "", "done", {}, st, 10, 10, {
+            "recorded": None, "published": None, "batches": None,
+            "batches_recorded": None})
+
+    assert problems("realtime", 13) == []
+    assert problems("realtime", 14) == [
+        "realtime: 14 of 6555 deadlines missed (0.21 %), above "
+        "biped_sim.max_missed_fraction 0.002 (0.20 %)"]
+    assert problems("realtime", 14, bound=0.01) == []
+    assert problems("realtime", 0, bound=0.0) == []
+    assert problems("realtime", 1, bound=0.0) != []
+    assert problems("lockstep", 500) == []
+    assert problems("realtime", 500, status="running") == []

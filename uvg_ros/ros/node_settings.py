@@ -26,6 +26,10 @@ DEFAULT_EXECUTOR = "events"
 A_STAR_DEG = -0.6
 #: The motors' torque limit (N m): the bound NMPC plans with, and biped_sim's clamp.
 TORQUE_LIMIT_NM = next(f.default for f in fields(NmpcSettings) if f.name == "torque_limit")
+#: The documented bound on a realtime run's missed deadlines: 0.20 % at 1 kHz, the bound
+#: benchmarks/bench_graph.py asks of the stack over a bare ping-pong that misses none
+#: (1.5 x its fraction + 0.2 %).
+MAX_MISSED_FRACTION = 0.002
 WAIT_FOR_DESCRIPTION = ("before the first state, wait until each listed topic has that "
                         "many subscribers: entries '/topic=N', e.g. '/biped_state=3'; "
                         "empty: start at once")
@@ -145,6 +149,10 @@ class BipedSimSettings(_LoopNodeSettings):
                                "shorter", range=(1, 10_000))
     status_period: float = setting(0.5, "wall time (s) between SimStatus messages",
                                    range=(0.01, 3600.0))
+    max_missed_fraction: float = setting(
+        MAX_MISSED_FRACTION, "realtime: the largest fraction of deadlines a run may miss "
+        "and still succeed; above it uvg-ros run reports the misses as a problem and exits "
+        "1 (read by uvg-ros run from this file, not by biped_sim)", range=(0.0, 1.0))
 
 
 @dataclass(frozen=True)

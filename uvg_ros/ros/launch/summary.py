@@ -96,6 +96,10 @@ def problems_of(launch, outcome, status, codes, st, recorded, published,
             continue
         problems.append(f"{node} exited with {exit_text(code)}" + launch.reason_of(node))
     problems += launch.foreign
+    biped_sim = launch.run_file.values["biped_sim"]
+    if (missed := missed_deadlines_problem(biped_sim["mode"], st,
+                                           biped_sim["max_missed_fraction"])):
+        problems.append(missed)
     foreign = int(st.foreign_rejected) if st is not None else 0
     if foreign:
         problems.append(f"biped_sim rejected {foreign} effort command(s) from publishers "
@@ -113,6 +117,19 @@ def problems_of(launch, outcome, status, codes, st, recorded, published,
     if recorded is None and not problems and status != "interrupted":
         problems.append(f"no complete recording in {launch.bag}")
     return problems
+
+
+def missed_deadlines_problem(mode: str, status, bound: float) -> str | None:
+    """The problem of a realtime run whose final ``status`` (a ``SimStatus``) counts more
+    missed deadlines than the fraction ``bound`` of its deadlines (None: within it, not
+    realtime, or no final count)."""
+    if mode != "realtime" or status is None or status.status == "running":
+        return None
+    deadlines, missed = int(status.deadlines), int(status.missed_deadlines)
+    if deadlines <= 0 or missed <= bound * deadlines:
+        return None
+    return (f"realtime: {missed} of {deadlines} deadlines missed ({100 * missed / deadlines:.2f}"
+            f" %), above biped_sim.max_missed_fraction {bound:g} ({100 * bound:.2f} %)")
 
 
 def _startup(status) -> float | None:
