@@ -142,7 +142,14 @@ def test_sched_slice_goes_to_every_thread_or_warns_once():
 SLICE_PROBE = """
 import json, os, threading
 from uvg_ros.ros.nodes.scheduling import apply_sched_slice
-os.nice(3)
+# A nice value for the main thread other than the inherited one, whatever the test
+# runner's own (a suite under `nice -n 19` included): +3, or -3 where +3 would pass 19.
+inherited = os.getpriority(os.PRIO_PROCESS, 0)
+target = inherited + 3 if inherited <= 16 else inherited - 3
+try:
+    os.setpriority(os.PRIO_PROCESS, 0, target)
+except PermissionError:  # lowering it needs privilege
+    target = None
 release = threading.Event()
 worker = threading.Thread(target=release.wait)
 worker.start()
@@ -159,7 +166,7 @@ for tid in os.listdir("/proc/self/task"):
 after = nice()
 release.set()
 print(json.dumps({"took": took, "warnings": warnings, "slices": slices, "before": before,
-                  "after": after}))
+                  "after": after, "target": target}))
 """
 
 
@@ -167,7 +174,9 @@ def test_sched_slice_reaches_every_thread_in_nanoseconds_and_keeps_the_nice_valu
     """In a process of its own (the test runner's threads keep theirs): 250 us, not the
     kernel's clamp of a wrong unit (100 us) or its default, on every thread, and each
     thread's nice value as it was (sched_setattr sets it too; Linux keeps one per
-    thread: the main thread's 3, the import-time threads' 0)."""
+    thread: the main thread's own, set apart from the import-time threads' inherited
+    one; relative to the runner's nice value, so that a suite under `nice` sees the
+    same)."""
     if not Path("/proc/self/sched").exists() or "se.slice" not in Path(
             "/proc/self/sched").read_text():
         pytest.skip("this kernel does not show its slices (/proc/self/sched)")
@@ -178,7 +187,9 @@ def test_sched_slice_reaches_every_thread_in_nanoseconds_and_keeps_the_nice_valu
         pytest.skip(f"sched_setattr refused here: {probe['warnings']}")
     assert probe["warnings"] == []
     assert len(probe["slices"]) >= 2 and set(probe["slices"]) == {250_000}
-    assert probe["after"] == probe["before"] and 3 in probe["before"].values()
+    assert probe["after"] == probe["before"]
+    if probe["target"] is not None:  # the main thread's own value, kept
+        assert probe["target"] in probe["before"].values()
 
 
 def test_only_the_control_loop_asks_for_short_slices():
