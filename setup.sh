@@ -146,7 +146,7 @@ ln -sfn "$REPO/config" "$VENV/share/uvg_ros/config"
 # --- 6. Check -----------------------------------------------------------------------------
 step "checking the result"
 check="$("$PY" -m pip check 2>&1)" || { echo "$check"; fail "pip check: requirements not met"; }
-for script in uvg-ros biped_sim uvg_controller nmpc_controller cot_monitor recorder; do
+for script in uvg-ros biped_sim uvg_controller nmpc_controller cot_monitor recorder live_view; do
   [[ -x "$VENV/bin/$script" ]] || fail "console script $script missing from .venv/bin"
 done
 [[ ! -e "$VENV/lib/uvg_ros" ]] || fail ".venv/lib/uvg_ros exists: console scripts went astray"

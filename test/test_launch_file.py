@@ -275,3 +275,21 @@ def test_a_node_interrupted_while_it_imports_is_no_problem_of_the_run(tmp_path):
         launch.seen_nodes = {"biped_sim"} if seen else {"recorder"}
         assert launch.interrupted_starting("biped_sim", code) is expected, \
             (code, signalled, seen)
+
+
+def test_every_executable_a_run_starts_has_a_console_script():
+    """ros2 launch starts each node by its console script (``ros2 run uvg_ros <node>``):
+    every executable of a run, with --live and --compose too, is one of setup.py's, and
+    setup.sh installed it."""
+    tree = ast.parse((REPO / "setup.py").read_text())
+    scripts = next(ast.literal_eval(node.value) for node in ast.walk(tree)
+                   if isinstance(node, ast.Assign)
+                   and any(getattr(t, "id", "") == "NODES" for t in node.targets))
+    uvg = REPO / "config" / "uvg.yaml"
+    executables = {n.executable for compose in (False, True)
+                   for n in describe_run(uvg, live_port=8765, compose=compose).nodes}
+    executables |= {n.executable for n in describe_run(REPO / "config" / "nmpc.yaml").nodes}
+    assert "live_view" in executables
+    assert executables <= set(scripts), executables - set(scripts)
+    for script in executables:
+        assert (Path(sys.executable).parent / script).is_file(), script

@@ -142,3 +142,29 @@ def test_the_live_view_forwards_what_is_queued_before_it_stops():
                            forwarded={}, get_logger=lambda: SimpleNamespace(info=print))
     LiveView.close(view, "SIGINT")
     assert calls == ["forward", "stop", "taps"]
+
+
+@pytest.mark.parametrize(("offered", "accepted"), [
+    ("foxglove.sdk.v1", True), ("foxglove.sdk.v1.1", True),
+    # what Lichtblick offers since it speaks the new name too
+    ("foxglove.websocket.v1, foxglove.sdk.v1", True),
+    # older Foxglove Studio and Lichtblick: refused (foxglove-sdk has no option for it)
+    ("foxglove.websocket.v1", False)])
+def test_the_live_server_speaks_the_subprotocols_its_documentation_names(offered, accepted):
+    from live_client import LiveClient
+
+    from uvg_ros.ros.live import SUBPROTOCOLS, LiveServer
+
+    server = LiveServer(0)
+    try:
+        if accepted:
+            client = LiveClient(LIVE_HOST, server.port, subprotocol=offered)
+            opcode, payload = client.frame()
+            assert json.loads(payload)["op"] == "serverInfo"
+            assert any(p in SUBPROTOCOLS for p in offered.split(", "))
+        else:
+            with pytest.raises(ConnectionError, match="400 Bad Request"):
+                LiveClient(LIVE_HOST, server.port, subprotocol=offered)
+            assert offered not in SUBPROTOCOLS
+    finally:
+        server.stop()

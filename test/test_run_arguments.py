@@ -11,6 +11,7 @@ a domain is claimed or rclpy imported, so each costs the parameter file's checks
 
 from __future__ import annotations
 
+import socket
 from pathlib import Path
 
 import pytest
@@ -157,3 +158,16 @@ def test_analyze_refuses_a_plot_directory_under_proc_before_reading(capsys, tmp_
     # The bag does not exist either: the plot directory is checked first.
     line = refused(capsys, "analyze", str(tmp_path / "none.mcap"), "--plot", "/proc/x")
     assert line == "--plot /proc/x: cannot write there (/proc): No such file or directory"
+
+
+def test_a_live_port_in_use_is_refused_before_any_node(capsys, tmp_path):
+    with socket.socket() as holder:
+        holder.bind(("127.0.0.1", 0))
+        holder.listen()
+        port = holder.getsockname()[1]
+        line = refused(capsys, "run", "--steps", "1", "--live", str(port),
+                       "--bag", str(tmp_path / "b.mcap"))
+    assert line == (f"--live {port}: 127.0.0.1:{port} is in use (Address already in use); "
+                    "give another port")
+    assert list(tmp_path.iterdir()) == []
+    assert launcher.port_in_use("127.0.0.1", port) is None  # free again once closed

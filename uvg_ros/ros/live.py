@@ -10,6 +10,14 @@ live run and its bag alike: the stick figure (``/biped_markers``) and the floati
 positions and efforts: the motor joints and the torso), COT (``/cot_report``) and the
 run's status (``/sim_status``).
 
+Viewers: the WebSocket subprotocol is foxglove-sdk's, ``foxglove.sdk.v1`` (and
+``foxglove.sdk.v1.1``); the SDK has no option to accept the older name of the same
+protocol, ``foxglove.websocket.v1``, and answers a client that offers only that one with
+HTTP 400. Current Foxglove (the app that foxglove_bridge 3.x serves) offers the new name;
+Lichtblick does from its releases after December 2025 (lichtblick-suite/lichtblick#819,
+which offers both names); older Lichtblick and Foxglove Studio releases, and clients
+that offer only ``foxglove.websocket.v1``, cannot connect: open the run's bag instead.
+
     python -m uvg_ros.ros.live > config/foxglove/uvg_live.json   # rewrite the layout
 """
 
@@ -26,6 +34,8 @@ from uvg_ros.ros import topics
 from uvg_ros.ros.bag import message_definition
 from uvg_ros.ros.run_description import LIVE_HOST
 
+#: The WebSocket subprotocols a client must offer one of (foxglove-sdk's; see above).
+SUBPROTOCOLS = ("foxglove.sdk.v1", "foxglove.sdk.v1.1")
 #: What the live view forwards, in layout order.
 FORWARDED = (topics.MARKERS, topics.JOINT_STATES, topics.BASE_POSE, topics.COT_REPORT,
              topics.SIM_STATUS)

@@ -48,6 +48,7 @@ import argparse
 import json
 import os
 import signal
+import socket
 import subprocess
 import sys
 import time
@@ -145,7 +146,8 @@ def run(args) -> int:
                   flush=True)
         if description.live_port is not None and not args.json:
             print(f"live view: ws://{LIVE_HOST}:{description.live_port} (Foxglove: Open "
-                  "connection -> Foxglove WebSocket)", flush=True)
+                  "connection -> Foxglove WebSocket; subprotocol foxglove.sdk.v1 only: "
+                  "Lichtblick after December 2025, not older)", flush=True)
         launch = Launch(description, domain, args.timeout)
         if not args.json and not progress.quiet():  # biped_sim's start-up (code generation)
             launch.progress = lambda line: print(f"biped_sim: {line}", file=sys.stderr,
@@ -191,6 +193,20 @@ def interrupted_line(summary: dict) -> str:
     return f"{summary['detail']} after {summary['steps']} steps; {kept}"
 
 
+def port_in_use(host: str, port: int) -> str | None:
+    """Why the live view could not listen on ``host:port`` (None: it could), found by
+    binding it for a moment before any node starts: the live view's own server starts
+    only after the recorder, and would fail with a bag begun. SO_REUSEADDR, as servers
+    bind: a port left in TIME_WAIT is free, one a process listens on is not."""
+    with socket.socket(socket.AF_INET, socket.SOCK_STREAM) as probe:
+        probe.setsockopt(socket.SOL_SOCKET, socket.SO_REUSEADDR, 1)
+        try:
+            probe.bind((host, port))
+        except OSError as err:
+            return err.strerror or str(err)
+    return None
+
+
 def domain_line(domain: int, asked: int | None, environ=os.environ) -> str:
     """The line that says, before any node starts, which DDS domain the run has, and
     that an exported ROS_DOMAIN_ID is not it unless asked for with --domain."""
@@ -217,6 +233,9 @@ def describe(args, domain_id: int | None = None) -> RunDescription:
     live = getattr(args, "live", None)
     if live is not None and not 1 <= live <= 65535:
         raise UvgError(f"--live: port must be in 1..65535 (got {live})")
+    if live is not None and (why := port_in_use(LIVE_HOST, live)):
+        raise UvgError(f"--live {live}: {LIVE_HOST}:{live} is in use ({why}); give another "
+                       "port")
     params_path = Path(args.params) if args.params is not None else default_params_file()
     description = describe_run(params_path, steps=0 if unbounded else args.steps,
                                bag=args.bag, live_port=live,
