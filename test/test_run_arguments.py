@@ -171,3 +171,15 @@ def test_a_live_port_in_use_is_refused_before_any_node(capsys, tmp_path):
                     "give another port")
     assert list(tmp_path.iterdir()) == []
     assert launcher.port_in_use("127.0.0.1", port) is None  # free again once closed
+
+
+def test_the_wall_time_split_is_the_phases_between_the_runs_moments():
+    from uvg_ros.ros.launch.summary import wall_split
+
+    assert wall_split(10.0, 12.5, 16.5, 17.25, 6.0) == {
+        "startup_wall_s": 2.5, "loop_wall_s": 4.0, "teardown_wall_s": 0.75,
+        "loop_sim_per_wall": 1.5}
+    # a run that never started its loop: all start-up, no loop, no rate
+    assert wall_split(10.0, None, 13.0, 13.5, float("nan")) == {
+        "startup_wall_s": 3.0, "loop_wall_s": None, "teardown_wall_s": 0.5,
+        "loop_sim_per_wall": None}

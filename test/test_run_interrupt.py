@@ -60,6 +60,11 @@ def test_a_signal_stops_the_run_with_130_and_a_readable_bag(tmp_path, domain_id,
     summary = json.loads(out)
     assert summary["status"] == "interrupted" and summary["problems"] == [], summary
     assert 0 < summary["steps"] < 200
+    # the wall time's split: the loop ran from biped_sim's start of the run to the signal
+    split = [summary[f"{phase}_wall_s"] for phase in ("startup", "loop", "teardown")]
+    assert all(t is not None and t >= 0 for t in split) and split[1] >= 0.5, split
+    assert summary["loop_sim_per_wall"] == pytest.approx(
+        summary["sim_time_s"] / summary["loop_wall_s"], rel=1e-3)
     lines = [ln for ln in err.splitlines() if ln.strip()]
     assert lines == [f"uvg-ros run: stopped by {signum.name} after {summary['steps']} steps; "
                      f"the bag {bag} is closed"], err

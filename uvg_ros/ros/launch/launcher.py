@@ -133,6 +133,7 @@ def add_arguments(parser):
 
 def run(args) -> int:
     """Entry point of ``uvg-ros run``."""
+    begun = time.monotonic()  # the wall-time split's start (summary.wall_split)
     rosenv.prepare_current_process()  # the ament index (share config/) and the listener
     # The listener's and the probe's discovery stays on loopback like the nodes'.
     os.environ.setdefault("ROS_AUTOMATIC_DISCOVERY_RANGE", "LOCALHOST")
@@ -149,6 +150,7 @@ def run(args) -> int:
                   "connection -> Foxglove WebSocket; subprotocol foxglove.sdk.v1 only: "
                   "Lichtblick after December 2025, not older)", flush=True)
         launch = Launch(description, domain, args.timeout)
+        launch.begun = begun
         if not args.json and not progress.quiet():  # biped_sim's start-up (code generation)
             launch.progress = lambda line: print(f"biped_sim: {line}", file=sys.stderr,
                                                  flush=True)
@@ -309,6 +311,13 @@ class Launch:
         self.priorities: dict = {}    # node: SCHED_FIFO priority at the run's end
         self.slices: dict = {}        # node: scheduler slice (us) at the run's end
         self.walk: progress.Progress | None = None  # the walk's progress, once it runs
+        # Wall clock (monotonic) of the run's phases, for the summary's split: the
+        # command's start, biped_sim's start of the run as the listener heard it, the
+        # loop's end (biped_sim ended, or the run was stopped), the summary.
+        self.begun = time.monotonic()
+        self.loop_started: float | None = None
+        self.loop_ended: float | None = None
+        self.finished: float | None = None
         self._walk_stack = ExitStack()
 
     # ------------------------------------------------------------------ processes
@@ -385,6 +394,7 @@ class Launch:
                 try:
                     outcome = self._wait(listener, started)
                 finally:
+                    self.loop_ended = time.monotonic()
                     self._end_walk()
                 self._check_graph(listener, final=True)
                 sim_code = self.stop("biped_sim")["biped_sim"]
@@ -409,7 +419,8 @@ class Launch:
         finally:
             for s, h in previous.items():
                 signal.signal(s, h)
-        return self._summary(outcome, codes, time.monotonic() - started, domain)
+        self.finished = time.monotonic()
+        return self._summary(outcome, codes, self.finished - started, domain)
 
     def _on_signal(self, signum, _frame):
         self.stop_signal = signal.Signals(signum).name
@@ -418,6 +429,8 @@ class Launch:
         checked = time.monotonic()
         while True:
             listener.spin_once(0.05)
+            if self.loop_started is None and self.run_started:
+                self.loop_started = time.monotonic()
             if self.stop_signal:
                 return f"stopped by {self.stop_signal}"
             sim = self.procs["biped_sim"]

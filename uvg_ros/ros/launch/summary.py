@@ -72,6 +72,8 @@ def summarize(launch, outcome, codes, wall, domain) -> dict:
         "params": str(launch.run_file.path),
         "domain_id": domain,
         "wall_time_s": wall,
+        **wall_split(launch.begun, launch.loop_started, launch.loop_ended, launch.finished,
+                     float(st.sim_time) if st is not None else math.nan),
     }
 
 def problems_of(launch, outcome, status, codes, st, recorded, published,
@@ -117,6 +119,26 @@ def problems_of(launch, outcome, status, codes, st, recorded, published,
     if recorded is None and not problems and status != "interrupted":
         problems.append(f"no complete recording in {launch.bag}")
     return problems
+
+
+def wall_split(begun: float, loop_started: float | None, loop_ended: float | None,
+               finished: float | None, sim_time: float) -> dict:
+    """Where a run's wall time went (monotonic seconds of its phases): ``startup_wall_s``
+    from the command's start (its checks, the domain, the nodes' start, their discovery,
+    biped_sim's start-up) until biped_sim's run started, as the launcher heard it (within
+    its 0.05 s spin); ``loop_wall_s`` from there until biped_sim ended or the run was
+    stopped; ``teardown_wall_s`` from there until the summary (the nodes stopped, the
+    bag closed). ``loop_sim_per_wall``: simulated seconds per wall second of the loop.
+    None where a phase never came (a run that never started)."""
+    def span(a, b):
+        return None if a is None or b is None else round(b - a, 3)
+
+    loop = span(loop_started, loop_ended)
+    rate = sim_time / loop if loop and math.isfinite(sim_time) else None
+    return {"startup_wall_s": span(begun, loop_started if loop_started is not None
+                                   else loop_ended),
+            "loop_wall_s": loop, "teardown_wall_s": span(loop_ended, finished),
+            "loop_sim_per_wall": None if rate is None else round(rate, 4)}
 
 
 def missed_deadlines_problem(mode: str, status, bound: float) -> str | None:
@@ -194,6 +216,10 @@ def print_summary(s: dict):
     print(f"run: {s['status']}" + (f" ({s['detail']})" if s["detail"] else ""))
     print(f"  steps {s['steps']}, {num(s['sim_time_s'], '.3f')} s simulated in "
           f"{s['wall_time_s']:.1f} s, controller {s['controller']}, domain {s['domain_id']}")
+    if s.get("loop_wall_s") is not None:
+        print(f"  wall: start-up {num(s['startup_wall_s'], '.2f')} s, loop "
+              f"{s['loop_wall_s']:.2f} s ({num(s['loop_sim_per_wall'], '.3f')} s simulated "
+              f"per s), teardown {num(s['teardown_wall_s'], '.2f')} s")
     print(f"  speed {num(s['speed_mps'], '.4f')} m/s, COT {num(s['cot'], '.5f')}")
     print(f"  commands rejected {s['rejected_commands']}, missed deadlines "
           f"{s['missed_deadlines']}")
