@@ -263,12 +263,12 @@ def describe(args, domain_id: int | None = None) -> RunDescription:
     return description
 
 
-def claim_logs(logs: Path, made: CreatedDirectories):
+def claim_logs(logs: Path, made: CreatedDirectories | None = None):
     """Make ``logs`` this run's log directory, or UvgError if another run has it: its
     ``launcher.pid`` (this process's id) is created exclusively. ``describe`` refuses a
     directory holding logs; this settles the race of two runs given one ``--bag`` at
     once, before either starts a node. The directories made go into ``made``."""
-    made.make(logs)
+    (made or CreatedDirectories()).make(logs)
     try:
         fd = os.open(logs / CLAIM_FILE, os.O_CREAT | os.O_EXCL | os.O_WRONLY, 0o644)
     except FileExistsError:
