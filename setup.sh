@@ -12,7 +12,6 @@ set -euo pipefail
 REPO="$(cd "$(dirname "${BASH_SOURCE[0]}")" && pwd)"
 VENV="$REPO/.venv"
 PYTHON="${PYTHON:-python3.11}"
-BUILD="$VENV/build/uvg_ros_msgs"   # cmake build tree; lives and dies with the venv
 START=$SECONDS
 
 step() { printf '\n== setup.sh [%3ds] %s\n' "$((SECONDS - START))" "$*"; }
@@ -103,24 +102,30 @@ if ((${#edited[@]})); then
   pip install --require-hashes --no-deps --force-reinstall -r "$VENV/setup-reinstall-requirements.txt"
 fi
 
-# --- 4. Interface package msg_defs/ -> uvg_ros_msgs in the venv -------------------------
-step "building msg_defs/ (uvg_ros_msgs) into .venv"
+# --- 4. Interface packages msg_defs/ -> uvg_ros_msgs, tf2_msgs in the venv -----------------
+# tf2_msgs (the /tf message) has no wheel: msg_defs/tf2_msgs builds its definition.
 PY_INCLUDE="$("$PY" -c 'import sysconfig; print(sysconfig.get_paths()["include"])')"
 [[ -f "$PY_INCLUDE/Python.h" ]] || fail "no Python.h in $PY_INCLUDE (install the Python 3.11 headers)"
 export PATH="$VENV/bin:$PATH"
 export CMAKE_PREFIX_PATH="$VENV"
 export CMAKE_BUILD_PARALLEL_LEVEL="${CMAKE_BUILD_PARALLEL_LEVEL:-2}"
-mkdir -p "$BUILD"
-cmake -S "$REPO/msg_defs" -B "$BUILD" --log-level=WARNING \
-  -DCMAKE_INSTALL_PREFIX="$VENV" \
-  -DCMAKE_BUILD_TYPE=Release \
-  -DBUILD_TESTING=OFF \
-  -DPython3_EXECUTABLE="$PY" >"$BUILD/setup-configure.log" 2>&1 ||
-  { cat "$BUILD/setup-configure.log"; fail "cmake configure of msg_defs"; }
-cmake --build "$BUILD" >"$BUILD/setup-build.log" 2>&1 ||
-  { tail -50 "$BUILD/setup-build.log"; fail "cmake build of msg_defs (log: $BUILD/setup-build.log)"; }
-cmake --install "$BUILD" >"$BUILD/setup-install.log" 2>&1 ||
-  { cat "$BUILD/setup-install.log"; fail "cmake install of msg_defs"; }
+build_interfaces() {  # name, source dir
+  local build="$VENV/build/$1"  # cmake build tree; lives and dies with the venv
+  step "building $2 ($1) into .venv"
+  mkdir -p "$build"
+  cmake -S "$2" -B "$build" --log-level=WARNING \
+    -DCMAKE_INSTALL_PREFIX="$VENV" \
+    -DCMAKE_BUILD_TYPE=Release \
+    -DBUILD_TESTING=OFF \
+    -DPython3_EXECUTABLE="$PY" >"$build/setup-configure.log" 2>&1 ||
+    { cat "$build/setup-configure.log"; fail "cmake configure of $2"; }
+  cmake --build "$build" >"$build/setup-build.log" 2>&1 ||
+    { tail -50 "$build/setup-build.log"; fail "cmake build of $2 (log: $build/setup-build.log)"; }
+  cmake --install "$build" >"$build/setup-install.log" 2>&1 ||
+    { cat "$build/setup-install.log"; fail "cmake install of $2"; }
+}
+build_interfaces uvg_ros_msgs "$REPO/msg_defs"
+build_interfaces tf2_msgs "$REPO/msg_defs/tf2_msgs"
 
 # --- 5. uvg_ros itself ------------------------------------------------------------------
 # Editable, so edits take effect without re-running this script. pip writes the console
@@ -156,10 +161,11 @@ from uvg_ros.ros import rosenv
 rosenv.prepare_current_process()
 import rclpy
 from ament_index_python.packages import get_package_share_directory
+from tf2_msgs.msg import TFMessage
 from uvg_ros_msgs.msg import (BipedState, ControllerDiagnostics, CotReport, EffortCommand,
                               GaitEvent, SimStatus)
 
-for pkg in ("uvg_ros", "uvg_ros_msgs"):
+for pkg in ("uvg_ros", "uvg_ros_msgs", "tf2_msgs"):
     get_package_share_directory(pkg)
 EOF
 

@@ -69,7 +69,51 @@ def test_the_layout_file_is_the_generated_one_and_names_forwarded_topics():
     assert LAYOUT.read_text() == layout_json(), "rewrite it: python -m uvg_ros.ros.live"
     text = LAYOUT.read_text()
     named = {t.name for t in topics.ALL if f'"{t.name}' in text}
-    assert named == {t.name for t in FORWARDED}
+    # /tf is every 3D panel's source of frames: forwarded, named by no panel
+    assert named == {t.name for t in FORWARDED} - {topics.TF.name}
+
+
+def test_the_layouts_robot_panel_takes_the_urdf_from_its_topic_and_follows_the_hip():
+    panels = []
+
+    def walk(node):
+        if isinstance(node, dict):
+            if node.get("type") == "3D" or "followTf" in node.get("config", {}):
+                panels.append(node["config"])
+            for value in node.values():
+                walk(value)
+        elif isinstance(node, list):
+            for value in node:
+                walk(value)
+
+    walk(json.loads(LAYOUT.read_text()))
+    robot = [c for c in panels if c.get("layers")]
+    assert len(robot) == 1, panels
+    (layer,) = robot[0]["layers"].values()
+    assert (layer["layerId"], layer["sourceType"], layer["topic"]) == (
+        "foxglove.Urdf", "topic", topics.ROBOT_DESCRIPTION.name)
+    assert (robot[0]["fixedFrame"], robot[0]["followTf"]) == (topics.FIXED_FRAME,
+                                                              topics.BASE_FRAME)
+
+
+def test_a_client_that_comes_late_gets_the_latched_robot_description():
+    """/robot_description comes once, at the run's start: a viewer connected later gets
+    it on subscribing, as a ROS subscriber of a latched topic would; an unlatched topic's
+    old message is not sent again."""
+    from live_client import LiveClient
+
+    from uvg_ros.ros.live import LiveServer
+
+    server = LiveServer(0)
+    try:
+        server.forward(topics.ROBOT_DESCRIPTION.name, b"\x00\x01\x00\x00urdf", 123)
+        server.forward(topics.JOINT_STATES.name, b"\x00\x01\x00\x00old", 124)
+        client = LiveClient(LIVE_HOST, server.port)
+        got = client.collect({topics.ROBOT_DESCRIPTION.name}, timeout=10.0)
+        client.close()
+    finally:
+        server.stop()
+    assert got == {topics.ROBOT_DESCRIPTION.name: [(123, b"\x00\x01\x00\x00urdf")]}
 
 
 @pytest.mark.solo  # a loaded neighbour decides the outcome: ./test.sh runs it alone
@@ -106,6 +150,11 @@ def test_live_view_serves_every_topic_and_leaves_the_run_unchanged(tmp_path, dom
     reports = [deserialize_message(data, message_class(topics.COT_REPORT.type))
                for _, data in got[topics.COT_REPORT.name]]
     assert all(r.cumulative_cot > 0 for r in reports)
+    tf = deserialize_message(got[topics.TF.name][-1][1], message_class(topics.TF.type))
+    assert tf.transforms[0].header.frame_id == topics.FIXED_FRAME
+    description = deserialize_message(got[topics.ROBOT_DESCRIPTION.name][0][1],
+                                      message_class(topics.ROBOT_DESCRIPTION.type))
+    assert description.data.startswith("<?xml") and "<robot" in description.data
     # Bounded rate: at most 30 Hz per topic (+1: the first tick) over the run's wall time.
     assert len(got[topics.JOINT_STATES.name]) <= 30 * live["wall_time_s"] + 1
     assert live["exit_codes"]["live_view"] == 0

@@ -6,9 +6,10 @@ schema ``ros2msg`` (the type's ``.msg`` text with its dependencies,
 ``uvg_ros.ros.bag.message_definition``) and CDR messages forwarded byte for byte. So
 one layout (:func:`layout`, checked in as ``config/foxglove/uvg_live.json``) serves a
 live run and its bag alike: the stick figure (``/biped_markers``) and the floating base
-(``/base_pose``) in the 3D panel, joint angles and motor torques (``/joint_states``
-positions and efforts: the motor joints and the torso), COT (``/cot_report``) and the
-run's status (``/sim_status``).
+(``/base_pose``) in one 3D panel, the design's URDF (``/robot_description``) posed by
+``/tf`` in another (fixed frame ``odom``, following ``hip``), joint angles and motor
+torques (``/joint_states`` positions and efforts: the motor joints and the torso), COT
+(``/cot_report``) and the run's status (``/sim_status``).
 
 Viewers: the WebSocket subprotocol is foxglove-sdk's, ``foxglove.sdk.v1`` (and
 ``foxglove.sdk.v1.1``); the SDK has no option to accept the older name of the same
@@ -27,6 +28,7 @@ import json
 
 import foxglove
 import foxglove.layouts as fl
+from foxglove.websocket import ServerListener
 
 from uvg_ros.errors import UvgError
 from uvg_ros.model.names import COORDINATES, MOTOR_NAMES
@@ -38,22 +40,41 @@ from uvg_ros.ros.run_description import LIVE_HOST
 SUBPROTOCOLS = ("foxglove.sdk.v1", "foxglove.sdk.v1.1")
 #: What the live view forwards, in layout order.
 FORWARDED = (topics.MARKERS, topics.JOINT_STATES, topics.BASE_POSE, topics.COT_REPORT,
-             topics.SIM_STATUS)
+             topics.SIM_STATUS, topics.TF, topics.ROBOT_DESCRIPTION)
 #: Joints plotted, by index into /joint_states (topics.joint_names: the motor joints,
 #: then the torso of the active biped).
 JOINT_INDEX = {name: i for i, name in enumerate(topics.joint_names(len(COORDINATES)))}
 
 
+class _Latched(ServerListener):
+    """The server's listener: a client that subscribes to a latched topic (the map's
+    transient local ones: /robot_description, /sim_status, /cot_report) gets its last
+    message at once, as a ROS subscriber of such a topic would; /robot_description comes
+    once, at the run's start, before most viewers connect."""
+
+    def __init__(self, server: LiveServer):
+        self.server = server
+
+    def on_subscribe(self, client, channel) -> None:
+        last = self.server.latched.get(channel.topic)
+        if last is not None:
+            self.server.channels[channel.topic].log(last[0], log_time=last[1],
+                                                    sink_id=None)
+
+
 class LiveServer:
     """A Foxglove WebSocket server on ``LIVE_HOST``:``port`` with a channel per topic
     of ``FORWARDED``. ``forward(topic, cdr, log_time_ns)`` sends one message to every
-    connected client (none: dropped, at no cost)."""
+    connected client (none: dropped, at no cost); the last of each latched topic goes
+    again to a client that subscribes later."""
 
     def __init__(self, port: int, name: str = "uvg_ros live view"):
         self.context = foxglove.Context()  # this server's channels only, no other sink
+        self.latched: dict[str, tuple[bytes, int]] = {}
         try:
             self.server = foxglove.start_server(name=name, host=LIVE_HOST, port=port,
-                                                context=self.context)
+                                                context=self.context,
+                                                server_listener=_Latched(self))
         except Exception as err:  # noqa: BLE001 (the SDK raises plain RuntimeError)
             raise UvgError(f"cannot serve the live view on {LIVE_HOST}:{port}: {err}") \
                 from None
@@ -70,6 +91,8 @@ class LiveServer:
 
     def forward(self, topic: str, data: bytes, log_time: int):
         """One CDR message of ``topic``, ``log_time`` in ns (wall, as the recorder's)."""
+        if topics.BY_NAME[topic].latched:
+            self.latched[topic] = (bytes(data), int(log_time))
         self.channels[topic].log(data, log_time=int(log_time))
 
     def stop(self):
@@ -77,7 +100,8 @@ class LiveServer:
 
 
 def layout() -> fl.Layout:
-    """Stick figure left; joint angles, torques and COT right; status below the figure."""
+    """Stick figure and the URDF robot left; joint angles, torques and COT right; status
+    below the figures."""
     angles = [fl.PlotSeries(value=f"{topics.JOINT_STATES.name}.position[{i}]", label=name)
               for name, i in JOINT_INDEX.items()]
     torques = [fl.PlotSeries(value=f"{topics.JOINT_STATES.name}.effort[{i}]", label=name)
@@ -89,6 +113,15 @@ def layout() -> fl.Layout:
         fixed_frame=topics.FIXED_FRAME, follow_mode="follow-none",
         topics={topics.MARKERS.name: fl.BaseRendererRosMarkerTopicSettings(visible=True),
                 topics.BASE_POSE.name: fl.BaseRendererPoseTopicSettings(visible=True)}))
+    # The robot from its URDF (/robot_description) posed by /tf, in odom, the camera
+    # following the hip along the walk.
+    robot = fl.ThreeDeePanel(title="robot (URDF, /tf)", config=fl.ThreeDeeConfig(
+        fixed_frame=topics.FIXED_FRAME, follow_tf=topics.BASE_FRAME,
+        follow_mode="follow-position",
+        layers={"urdf": fl.BaseRendererUrdfLayerSettings(
+            instance_id="urdf", layer_id="foxglove.Urdf", label="biped URDF",
+            source_type="topic", topic=topics.ROBOT_DESCRIPTION.name,
+            control_mode="transforms")}))
     status = fl.RawMessagesPanel(title="status", config=fl.RawMessagesConfig(
         topic_path=topics.SIM_STATUS.name))
 
@@ -98,7 +131,9 @@ def layout() -> fl.Layout:
 
     return fl.Layout(content=fl.SplitContainer(direction="row", items=[
         fl.SplitItem(proportion=3, content=fl.SplitContainer(direction="column", items=[
-            fl.SplitItem(proportion=3, content=figure),
+            fl.SplitItem(proportion=3, content=fl.SplitContainer(direction="row", items=[
+                fl.SplitItem(proportion=1, content=figure),
+                fl.SplitItem(proportion=1, content=robot)])),
             fl.SplitItem(proportion=1, content=status)])),
         fl.SplitItem(proportion=2, content=fl.SplitContainer(direction="column", items=[
             plot("joint angles", angles, "rad"), plot("motor torques", torques, "N m"),

@@ -61,7 +61,7 @@ CONTROL_LOOP = "control_loop"
 SIM_TOPICS = tuple(t.name for t in (topics.BIPED_STATE, topics.BIPED_STATE_BATCH,
                                     topics.JOINT_STATES, topics.BASE_POSE, topics.BASE_TWIST,
                                     topics.GAIT_EVENTS, topics.SIM_STATUS, topics.CLOCK,
-                                    topics.MARKERS))
+                                    topics.MARKERS, topics.TF, topics.ROBOT_DESCRIPTION))
 #: Niceness of the nodes off the control loop (COT monitor, recorder, live view). They
 #: take every state too, and on a 2-core machine at 1 kHz the four processes want more
 #: than the cores have at times; the kernel then runs the simulator and the controller
@@ -79,7 +79,8 @@ SUBSCRIBES = {
     "cot_monitor": (topics.BIPED_STATE_BATCH.name, topics.GAIT_EVENTS.name),
     LISTENER: (topics.SIM_STATUS.name, topics.COT_REPORT.name, topics.GAIT_EVENTS.name),
     LIVE_VIEW: (topics.MARKERS.name, topics.JOINT_STATES.name, topics.BASE_POSE.name,
-                topics.COT_REPORT.name, topics.SIM_STATUS.name),
+                topics.COT_REPORT.name, topics.SIM_STATUS.name, topics.TF.name,
+                topics.ROBOT_DESCRIPTION.name),
 }
 
 

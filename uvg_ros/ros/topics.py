@@ -116,11 +116,21 @@ MARKERS = Topic("/biped_markers", "visualization_msgs/msg/MarkerArray", "biped_s
                 "Foxglove / RViz", "every marker_period s of sim time", depth=10)
 COT_REPORT = Topic("/cot_report", "uvg_ros_msgs/msg/CotReport", "cot_monitor", "uvg-ros run",
                    "one per completed step", depth=10, latched=True)
+#: The link frames (``uvg_ros.model.frames``: odom -> hip -> torso, femurs, tibias, feet)
+#: with the views, stamped as /joint_states: Foxglove's and RViz's 3D views of the robot.
+TF = Topic("/tf", "tf2_msgs/msg/TFMessage", "biped_sim", "live_view, Foxglove / RViz",
+           VIEWS_RATE)
+#: The design's URDF (``uvg_ros.model.urdf``), once, latched (as robot_state_publisher's):
+#: a viewer that comes late, or a bag, still gets it.
+ROBOT_DESCRIPTION = Topic("/robot_description", "std_msgs/msg/String", "biped_sim",
+                          "live_view, Foxglove / RViz", "once, at the start", depth=1,
+                          latched=True)
 DIAGNOSTICS = Topic("/controller_diagnostics", "uvg_ros_msgs/msg/ControllerDiagnostics",
                     "controller", "-", "one per controller update")
 
 ALL = (BIPED_STATE, BIPED_STATE_BATCH, JOINT_STATES, BASE_POSE, BASE_TWIST, EFFORT_COMMAND,
-       CLOCK, GAIT_EVENTS, SIM_STATUS, MARKERS, COT_REPORT, DIAGNOSTICS)
+       CLOCK, GAIT_EVENTS, SIM_STATUS, MARKERS, COT_REPORT, DIAGNOSTICS, TF,
+       ROBOT_DESCRIPTION)
 BY_NAME = {t.name: t for t in ALL}
 
 

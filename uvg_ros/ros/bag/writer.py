@@ -104,8 +104,12 @@ class BagDirWriter:
 
     def __init__(self, path, compression: str = "zstd", chunk_size: int = 262144,
                  split_duration: float = 5.0, split_size: int = 0,
-                 library: str = "uvg_ros recorder"):
+                 library: str = "uvg_ros recorder", repeated: tuple[str, ...] = ()):
         self.path = Path(path)
+        # Topics whose last message opens every split again (a latched message sent
+        # once, /robot_description): a split read alone still has it.
+        self.repeated = frozenset(repeated)
+        self._last_of: dict[str, tuple[bytes, int | None, int]] = {}
         if self.path.exists() and not self.path.is_dir():
             raise BagError(f"{self.path}: exists and is not a directory")
         if (reason := earlier_recording(self.path)) is not None:  # a directory by now
@@ -181,6 +185,15 @@ class BagDirWriter:
                 or (self.split_size and self._bytes >= self.split_size)):
             self._close_split()
             self._open_split()
+            for again, (last, last_publish, last_sequence) in self._last_of.items():
+                if again != topic:  # a new one comes now anyway
+                    self._write_one(again, last, log_time, last_publish, last_sequence)
+        if topic in self.repeated:
+            self._last_of[topic] = (data, publish_time, sequence)
+        self._write_one(topic, data, log_time, publish_time, sequence)
+
+    def _write_one(self, topic: str, data: bytes, log_time: int, publish_time: int | None,
+                   sequence: int):
         self._split.write(topic, data, log_time, publish_time, sequence)
         self.counts[topic] += 1
         self._messages += 1
@@ -265,7 +278,8 @@ def earlier_recording(path) -> str | None:
 
 
 def open_writer(path, compression: str = "zstd", chunk_size: int = 262144,
-                split_duration: float = 5.0, split_size: int = 0):
+                split_duration: float = 5.0, split_size: int = 0,
+                repeated: tuple[str, ...] = ()):
     """The writer for ``path``: one MCAP file when it ends in ``.mcap``
     (:class:`BagWriter`), else a bag directory (:class:`BagDirWriter`). Refuses a path
     that holds a recording already, as ``ros2 bag record`` does: a recorder never
@@ -275,4 +289,5 @@ def open_writer(path, compression: str = "zstd", chunk_size: int = 262144,
         raise BagError(f"{reason}; give another path")
     if path.suffix == ".mcap":
         return BagWriter(path, compression, chunk_size)
-    return BagDirWriter(path, compression, chunk_size, split_duration, split_size)
+    return BagDirWriter(path, compression, chunk_size, split_duration, split_size,
+                        repeated=repeated)

@@ -53,11 +53,14 @@ from rclpy.duration import Duration
 from rclpy.node import Node
 from rosgraph_msgs.msg import Clock
 from sensor_msgs.msg import JointState
+from std_msgs.msg import String
+from tf2_msgs.msg import TFMessage
 from uvg_ros_msgs.msg import BipedState, BipedStateBatch, EffortCommand, GaitEvent, SimStatus
 from visualization_msgs.msg import MarkerArray
 
 from uvg_ros.model import params as biped_params
 from uvg_ros.model.equations import BipedModel
+from uvg_ros.model.urdf import urdf_text
 from uvg_ros.ros import topics
 from uvg_ros.ros.graph.loop_protocol import DISCOVERY, ENDED, LoopProtocol, LoopSettings
 from uvg_ros.ros.graph.sim_start import initial_state, sim_config
@@ -160,6 +163,10 @@ class BipedSim(Node):
         self.pub_events = publisher(self, GaitEvent, topics.GAIT_EVENTS)
         self.pub_status = publisher(self, SimStatus, topics.SIM_STATUS)
         self.pub_markers = publisher(self, MarkerArray, topics.MARKERS)
+        self.pub_tf = publisher(self, TFMessage, topics.TF)
+        self.pub_description = publisher(self, String, topics.ROBOT_DESCRIPTION)
+        # once: latched, so whoever comes later (the recorder, a viewer) gets it too
+        self.pub_description.publish(String(data=urdf_text(self.params)))
         # raw: commands arrive as CDR bytes, read through fixed layouts
         self.command_reader = LayoutReader(EffortCommand, COMMAND_FIELDS)
         for label in CONTROLLERS:  # the stack's controllers' commands, before any comes
@@ -172,7 +179,8 @@ class BipedSim(Node):
         self.tick_timer = None
         self.wait_for = parameters.parse_wait_for(NAME, v["wait_for_subscribers"], (
             self.pub_state, self.pub_batch, self.pub_joints, self.pub_pose, self.pub_twist,
-            self.pub_clock, self.pub_events, self.pub_status, self.pub_markers))
+            self.pub_clock, self.pub_events, self.pub_status, self.pub_markers, self.pub_tf,
+            self.pub_description))
 
     # ------------------------------------------------------------------ publishing
     def _seq(self) -> int:
@@ -206,6 +214,7 @@ class BipedSim(Node):
                                  self.messages.views(state, msg.header.stamp,
                                                      self.session.held), strict=True):
                 pub.publish(view)
+            self.pub_tf.publish(self.messages.frames(state, msg.header.stamp))
             self.published["views"] += 1
             began = self.spent.add("views", began)
         if self.lockstep and state.t - self.last_clock_t >= self.values["clock_period"] - 1e-9:

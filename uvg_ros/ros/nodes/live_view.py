@@ -23,7 +23,7 @@ from rclpy.qos import DurabilityPolicy, HistoryPolicy, QoSProfile, ReliabilityPo
 from uvg_ros.ros import compat, topics
 from uvg_ros.ros.live import FORWARDED, LiveServer
 from uvg_ros.ros.node_params import LIVE_VIEW as LIVE_VIEW_PARAMS
-from uvg_ros.ros.nodes import process
+from uvg_ros.ros.nodes import common, process
 from uvg_ros.ros.nodes.common import EXIT_OK
 from uvg_ros.ros.nodes.parameters import declare
 from uvg_ros.ros.nodes.recorder import message_class
@@ -33,6 +33,9 @@ NAME = LIVE_VIEW
 PARAMS = LIVE_VIEW_PARAMS
 #: Samples kept per topic between ticks: the newest only, but every COT report.
 DEPTH = {topics.COT_REPORT.name: 10}
+#: Published once, at the start, latched: taken reliable and transient local (the map's
+#: QoS) to get it whenever this node matches; no loop waits on a message sent once.
+ONCE = {topics.ROBOT_DESCRIPTION.name}
 
 
 class LiveView(Node):
@@ -48,6 +51,8 @@ class LiveView(Node):
                                  depth=DEPTH.get(t.name, 1),
                                  reliability=ReliabilityPolicy.BEST_EFFORT,
                                  durability=DurabilityPolicy.VOLATILE)
+            if t.name in ONCE:  # sent before this node may have matched
+                profile = common.qos(t)
             self.subscriptions_by_topic[t.name] = self.taps.create_subscription(
                 message_class(t.type), t.name, lambda _msg: None, profile, raw=True)
         self.forwarded = {t.name: 0 for t in FORWARDED}

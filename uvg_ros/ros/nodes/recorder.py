@@ -117,8 +117,10 @@ class Recorder(Node):
         self.topics = [parse_topic(entry) for entry in v["topics"]]
         classes = {t.name: message_class(t.type) for t in self.topics}
         try:
+            # the URDF, sent once, opens every split: a split opened alone shows the robot
             self.writer = open_writer(self.path, v["compression"], v["chunk_size"],
-                                      v["split_duration"], v["split_size"])
+                                      v["split_duration"], v["split_size"],
+                                      repeated=(topics.ROBOT_DESCRIPTION.name,))
         except BagError as err:
             raise ParameterError(f"{NAME}: parameter 'bag_path': {err}") from None
         if v["biped_file"]:

@@ -9,11 +9,13 @@ from __future__ import annotations
 
 from array import array
 
-from geometry_msgs.msg import Point, PoseStamped, TwistStamped
+from geometry_msgs.msg import Point, PoseStamped, TransformStamped, TwistStamped
 from sensor_msgs.msg import JointState
+from tf2_msgs.msg import TFMessage
 from uvg_ros_msgs.msg import BipedState
 from visualization_msgs.msg import Marker, MarkerArray
 
+from uvg_ros.model.frames import link_transforms
 from uvg_ros.model.names import MOTOR_NAMES, coordinate_names
 from uvg_ros.model.stick import stick_points
 from uvg_ros.ros import topics
@@ -127,6 +129,19 @@ class StateMessages:
         twist.header.stamp, twist.header.frame_id = stamp, topics.BASE_FRAME
         twist.twist.linear.x, twist.twist.linear.z = float(state.dq[0]), float(state.dq[1])
         return joints, pose, twist
+
+    def frames(self, state, stamp) -> TFMessage:
+        """The link frames at ``state`` (``frames.link_transforms``), each with ``stamp``
+        (its /joint_states')."""
+        out = TFMessage()
+        for edge in link_transforms(self.model, state.q):
+            t = TransformStamped()
+            t.header.stamp, t.header.frame_id, t.child_frame_id = stamp, edge.parent, edge.child
+            tr, rot = t.transform.translation, t.transform.rotation
+            tr.x, tr.y, tr.z = (float(v) for v in edge.translation)
+            rot.x, rot.y, rot.z, rot.w = (float(v) for v in edge.rotation)
+            out.transforms.append(t)
+        return out
 
     def markers(self, state) -> MarkerArray:
         """The stick figure at ``state``. Updated in place: building the five Markers
