@@ -73,6 +73,7 @@ class StateMessages:
         self.wire_views = {held: [wire.view(f) for f in STATE_FIELDS]
                            for held, wire in self.wires.items()}
         self.joint_names = topics.joint_names(model.n)
+        self._tf: TFMessage | None = None  # /tf, updated in place (frames)
         self._markers: MarkerArray | None = None  # built at the first, then updated
 
     def message(self, state, seq: int, held) -> BipedState:
@@ -132,16 +133,20 @@ class StateMessages:
 
     def frames(self, state, stamp) -> TFMessage:
         """The link frames at ``state`` (``frames.link_transforms``), each with ``stamp``
-        (its /joint_states')."""
-        out = TFMessage()
-        for edge in link_transforms(self.model, state.q):
-            t = TransformStamped()
-            t.header.stamp, t.header.frame_id, t.child_frame_id = stamp, edge.parent, edge.child
+        (its /joint_states'). Updated in place, as the markers are: building the
+        transforms anew took ~4x as long (~110 us a views tick)."""
+        edges = link_transforms(self.model, state.q)
+        if self._tf is None:
+            self._tf = TFMessage(transforms=[
+                TransformStamped(child_frame_id=e.child) for e in edges])
+            for t, e in zip(self._tf.transforms, edges, strict=True):
+                t.header.frame_id = e.parent
+        for t, e in zip(self._tf.transforms, edges, strict=True):
+            t.header.stamp = stamp
             tr, rot = t.transform.translation, t.transform.rotation
-            tr.x, tr.y, tr.z = (float(v) for v in edge.translation)
-            rot.x, rot.y, rot.z, rot.w = (float(v) for v in edge.rotation)
-            out.transforms.append(t)
-        return out
+            tr.x, tr.y, tr.z = e.translation
+            rot.x, rot.y, rot.z, rot.w = e.rotation
+        return self._tf
 
     def markers(self, state) -> MarkerArray:
         """The stick figure at ``state``. Updated in place: building the five Markers
