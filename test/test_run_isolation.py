@@ -19,12 +19,14 @@ from pathlib import Path
 
 import rclpy
 import run_support
+import yaml
 from graph_support import check_recorded_counts
 from rclpy.executors import SingleThreadedExecutor
 from rclpy.signals import SignalHandlerOptions
 from uvg_ros_msgs.msg import EffortCommand
 
 from uvg_ros.ros import rosenv
+from uvg_ros.ros.node_settings import RecorderSettings
 from uvg_ros.ros.nodes.common import qos
 from uvg_ros.ros.topics import EFFORT_COMMAND
 
@@ -220,14 +222,21 @@ def test_a_foreign_publisher_on_effort_command_fails_the_run(tmp_path, domain_id
 
 
 def test_a_recorder_start_failure_says_why_in_one_line(tmp_path, domain_id):
-    bag_dir = tmp_path / "bags.mcap"  # a single file's name (see --bag), but a directory
-    bag_dir.mkdir()
-    code, out, err = finish(uvg_ros_run("--params", str(UVG), "--steps", "1", "--bag",
-                                        str(bag_dir), exported_domain=domain_id), 120)
+    # A recorded topic whose type is not installed: the recorder finds it as it starts.
+    # (A bag path it could not write is refused before any node: test_run_arguments.py.)
+    data = yaml.safe_load(UVG.read_text())
+    data["/**"]["ros__parameters"]["biped_file"] = str(REPO / "config" / "biped.yaml")
+    data["recorder"]["ros__parameters"]["topics"] = [
+        *RecorderSettings().topics, "/extra:no_such_msgs/msg/Thing"]
+    params = tmp_path / "extra.yaml"
+    params.write_text(yaml.safe_dump(data))
+    code, out, err = finish(uvg_ros_run("--params", str(params), "--steps", "1", "--bag",
+                                        str(tmp_path / "run.mcap"),
+                                        exported_domain=domain_id), 120)
     assert code == 1
     assert stderr_line(err) == (
-        "uvg-ros run: recorder exited early (code 1): recorder: parameter 'bag_path': "
-        f"{bag_dir}: cannot write (Is a directory)")
+        "uvg-ros run: recorder exited early (code 1): recorder: parameter 'topics': type "
+        "no_such_msgs/msg/Thing is not installed")
     assert out.startswith("run: error (recorder exited early (code 1): recorder: "), out
 
 
