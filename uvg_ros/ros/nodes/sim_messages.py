@@ -9,11 +9,13 @@ from __future__ import annotations
 
 from array import array
 
-from geometry_msgs.msg import Point, PoseStamped, TwistStamped
+from geometry_msgs.msg import Point, PoseStamped, TransformStamped, TwistStamped
 from sensor_msgs.msg import JointState
+from tf2_msgs.msg import TFMessage
 from uvg_ros_msgs.msg import BipedState
 from visualization_msgs.msg import Marker, MarkerArray
 
+from uvg_ros.model.frames import link_transforms
 from uvg_ros.model.names import MOTOR_NAMES, coordinate_names
 from uvg_ros.model.stick import stick_points
 from uvg_ros.ros import topics
@@ -71,6 +73,7 @@ class StateMessages:
         self.wire_views = {held: [wire.view(f) for f in STATE_FIELDS]
                            for held, wire in self.wires.items()}
         self.joint_names = topics.joint_names(model.n)
+        self._tf: TFMessage | None = None  # /tf, updated in place (frames)
         self._markers: MarkerArray | None = None  # built at the first, then updated
 
     def message(self, state, seq: int, held) -> BipedState:
@@ -127,6 +130,23 @@ class StateMessages:
         twist.header.stamp, twist.header.frame_id = stamp, topics.BASE_FRAME
         twist.twist.linear.x, twist.twist.linear.z = float(state.dq[0]), float(state.dq[1])
         return joints, pose, twist
+
+    def frames(self, state, stamp) -> TFMessage:
+        """The link frames at ``state`` (``frames.link_transforms``), each with ``stamp``
+        (its /joint_states'). Updated in place, as the markers are: building the
+        transforms anew took ~4x as long (~110 us a views tick)."""
+        edges = link_transforms(self.model, state.q)
+        if self._tf is None:
+            self._tf = TFMessage(transforms=[
+                TransformStamped(child_frame_id=e.child) for e in edges])
+            for t, e in zip(self._tf.transforms, edges, strict=True):
+                t.header.frame_id = e.parent
+        for t, e in zip(self._tf.transforms, edges, strict=True):
+            t.header.stamp = stamp
+            tr, rot = t.transform.translation, t.transform.rotation
+            tr.x, tr.y, tr.z = e.translation
+            rot.x, rot.y, rot.z, rot.w = e.rotation
+        return self._tf
 
     def markers(self, state) -> MarkerArray:
         """The stick figure at ``state``. Updated in place: building the five Markers
