@@ -1,6 +1,6 @@
 """The product carries no history: no work-log numbers ("stop" or "issue" followed by a
-number, with a space or a hyphen, any case) in the package, the tests, the config, the
-docs or the README. What is true now and why belongs there; how it came to be belongs in
+number, with a space or a hyphen, any case) and no CI incident notes ("a CI run ...") in
+the package, the messages, the launch file, the tests, the config, the docs or the README. What is true now and why belongs there; how it came to be belongs in
 the commit messages, and dated measurements under docs/perf/ (without such numbers).
 
 Every text file below those places is read but this one, whose examples of what the
@@ -13,9 +13,9 @@ import re
 from pathlib import Path
 
 REPO = Path(__file__).resolve().parents[1]
-PLACES = ("uvg_ros", "test", "config", "docs", "README.md")
-#: The words, then a space or a hyphen, then a number.
-HISTORY = re.compile(r"\b(stop|issue)[ -][0-9]+", re.IGNORECASE)
+PLACES = ("uvg_ros", "msg_defs", "launch", "test", "config", "docs", "README.md")
+#: The words, then a space or a hyphen, then a number; or an incident's "CI run".
+HISTORY = re.compile(r"\b(stop|issue)[ -][0-9]+|\bCI[ -]runs?\b", re.IGNORECASE)
 SKIPPED_DIRS = {"__pycache__", ".pytest_cache", ".mypy_cache"}
 #: The one file not read: this test, for its examples of hits.
 OWN_EXAMPLES = Path(__file__).resolve()
@@ -48,11 +48,12 @@ def history_hits(root: Path = REPO) -> list[str]:
 
 
 def test_the_pattern_finds_the_numbers_and_not_the_words():
-    found = ["stop 31", "Stop-27", "ISSUE 12", "issue-11", "(stop 5)", "stop 3."]
+    found = ["stop 31", "Stop-27", "ISSUE 12", "issue-11", "(stop 5)", "stop 3.",
+             "a CI run's launcher", "in CI runs"]
     for text in found:
         assert HISTORY.search(text), text
     for text in ("the run stops", "stop N", "issue N", "nonstop 3", "stops 3", "stop: 3",
-                 "reissue 4"):
+                 "reissue 4", ".ci/run", "CI-free", "CI: run it"):
         assert not HISTORY.search(text), text
 
 
