@@ -206,3 +206,23 @@ def test_exit_codes_from_a_subprocess(tmp_path, compass_json):
     lost = cli("passive", "--params", COMPASS, "--slope", "3", "--guess", str(guess), "--json")
     assert lost.returncode == 1 and json.loads(lost.stdout)["found"] is False
     assert lost.stderr == ""
+
+
+def test_a_passive_gait_reports_its_swing_foot_clearance(capsys):
+    """``min_clearance_m`` of the gait's own step (metrics.clearance, from the slope's
+    surface): the kneed design's foot clears less on shallower slopes (0.55 mm at -0.5
+    deg, 1.17 mm at -0.7 measured), and the figure is the function's on that step."""
+    from uvg_ros.gait.passive import find_passive_gait, passive_model
+    from uvg_ros.gait.poincare import passive_step
+    from uvg_ros.metrics.clearance import trajectory_clearance
+    from uvg_ros.model import params as params_mod
+
+    biped = ROOT / "config" / "biped.yaml"
+    found = {}
+    for slope in ("-0.5", "-0.7"):
+        assert main(["passive", "--params", str(biped), "--slope", slope, "--json"]) == 0
+        found[slope] = json.loads(capsys.readouterr().out)["min_clearance_m"]
+    assert 0 < found["-0.5"] < found["-0.7"] < 0.002
+    gait = find_passive_gait(passive_model(params_mod.load(biped)), math.radians(-0.7))
+    assert found["-0.7"] == pytest.approx(
+        trajectory_clearance(gait.model, passive_step(gait), 0, 1), rel=1e-6)

@@ -12,6 +12,7 @@ whose gait is found in seconds, where the kneed design needs minutes.
 from __future__ import annotations
 
 import json
+import math
 import subprocess
 import sys
 
@@ -210,3 +211,42 @@ def test_a_bad_torso_damping_is_refused(capsys, gain):
     assert code != 0
     assert "--torso-damping must be a finite number >= 0" in err
     assert len(err.strip().splitlines()) == 1
+
+
+# ------------------------------------------------------------- swing-foot clearance
+def test_a_uvg_walk_reports_the_clearance_of_its_measured_steps(capsys):
+    """``min_clearance_m`` is metrics.clearance's figure over the steps the walk's other
+    figures measure (after the 5 settling steps), and UVG's foot at a* = -0.6 deg passes
+    within 2 mm of the floor at mid-swing (0.8 mm measured; the passive gait's 0.87)."""
+    from uvg_ros.gait.passive import passive_model
+    from uvg_ros.gait.walk import report, uvg_setup, verified_passive_gait, walk
+    from uvg_ros.metrics.clearance import trajectory_clearances
+    from uvg_ros.model import params as params_mod
+    from uvg_ros.model.equations import BipedModel
+
+    code, out, _ = _run(capsys, "walk", "--params", BIPED_YAML, "--a-star", "-0.6",
+                        "--steps", "8", "--json", "--quiet")
+    assert code == 0
+    assert 0 < json.loads(out)["min_clearance_m"] < 0.002
+    params = params_mod.load(BIPED_YAML)
+    active = BipedModel(params)
+    setup = uvg_setup(active, verified_passive_gait(passive_model(params),
+                                                    math.radians(-0.6)))
+    traj = walk(active, setup.controller(), setup.initial, 8)
+    per_step = trajectory_clearances(active, traj)
+    assert len(per_step) == 8
+    # the walk's first steps, from the passive start, clear differently
+    assert min(per_step[:5]) != pytest.approx(min(per_step[5:]), rel=1e-3)
+    assert report(active, traj).min_clearance_m == pytest.approx(min(per_step[5:]),
+                                                                 rel=1e-9)
+
+
+def test_an_nmpc_walk_reports_the_clearance_its_reference_keeps(capsys):
+    """config/topt_v0.30.json was solved under a 1 cm floor; NMPC tracks it to a few
+    tenths of a degree, so its foot clears well above UVG's millimetre (9.9 mm
+    measured); the NMPC's own clearance rows act above 5 mm of reference height."""
+    code, out, _ = _run(capsys, "walk", "--params", BIPED_YAML, "--controller", "nmpc",
+                        "--trajectory", BIPED_YAML.parent / "topt_v0.30.json",
+                        "--steps", "2", "--json", "--quiet")
+    assert code == 0
+    assert 0.008 < json.loads(out)["min_clearance_m"] < 0.012

@@ -12,8 +12,9 @@ import numpy as np
 from uvg_ros.cli.arguments import add_params
 from uvg_ros.errors import UvgError
 from uvg_ros.gait.passive import EDGE_RESOLUTION_DEG, find_passive_gait, passive_model, scan
-from uvg_ros.gait.poincare import GaitNotFound
+from uvg_ros.gait.poincare import GaitNotFound, passive_step
 from uvg_ros.io.jsonsafe import plain
+from uvg_ros.metrics.clearance import trajectory_clearance
 from uvg_ros.model import params as params_mod
 
 
@@ -93,7 +94,7 @@ def run(args) -> int:
             _print_json({"found": False, "slope_deg": args.slope, "reason": str(err),
                          **about})
             return 1
-        summary = gait.summary()
+        summary = {**gait.summary(), "min_clearance_m": _clearance(gait)}
         if args.json:
             _print_json({**summary, **about})
         else:
@@ -103,7 +104,8 @@ def run(args) -> int:
     slopes_deg = _scan_slopes_deg(args)
     start = math.radians(guess_slope) if guess_slope is not None else None
     result = scan(model, [math.radians(s) for s in slopes_deg], guess, start)
-    rows = [p.summary() for p in result.points]
+    rows = [{**p.summary(), **({"min_clearance_m": _clearance(p.gait)} if p.gait else {})}
+            for p in result.points]
     window = result.stable_range()
     stable = None if window is None else sorted(math.degrees(s) for s in window)
     edges = [e.summary() for e in result.edges]
@@ -126,6 +128,15 @@ def run(args) -> int:
     return 0
 
 
+def _clearance(gait) -> float:
+    """The swing foot's clearance (m, ``metrics.clearance``) over the gait's own step,
+    measured from the slope's surface."""
+    try:
+        return trajectory_clearance(gait.model, passive_step(gait), 0, 1)
+    except GaitNotFound:
+        return math.nan
+
+
 def _print_json(obj):
     print(json.dumps(plain(obj), allow_nan=False))
 
@@ -141,6 +152,7 @@ def _print_gait(s, about):
     print(f"  step length   {s['step_length_m']:.4f} m")
     print(f"  step period   {s['step_period_s']:.4f} s")
     print(f"  speed         {s['speed_mps']:.4f} m/s")
+    print(f"  clearance     {s['min_clearance_m']:.5f} m (swing foot)")
     print(f"  |eigenvalues| {eig}")
     print(f"  stable        {'yes' if s['stable'] else 'no'}")
     print(f"  (Newton: {s['newton_iterations']} iterations, "

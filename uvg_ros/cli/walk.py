@@ -238,6 +238,10 @@ def _print_walk(s):
         value = s.get(key)
         text = "n/a" if value is None else f"{value:.4f}"
         print(f"  {key:22s} {text} {unit}")
+    clearance = s.get("min_clearance_m")
+    if clearance is not None:
+        print(f"  {'min_clearance_m':22s} {clearance:.5f} m (swing foot, "
+              "metrics.clearance)")
     if s["torso_deg"]:
         t = s["torso_deg"]
         print(f"  torso deg              mean {t['mean']:.2f}, min {t['min']:.2f}, "

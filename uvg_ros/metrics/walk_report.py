@@ -12,6 +12,7 @@ from dataclasses import dataclass, field
 
 import numpy as np
 
+from uvg_ros.metrics.clearance import trajectory_clearance
 from uvg_ros.metrics.cot import trajectory_cot
 from uvg_ros.model.equations import BipedModel
 from uvg_ros.model.names import MOTOR_NAMES, TORSO
@@ -26,8 +27,10 @@ class WalkReport:
     """What a walk did: status and whole steps completed, speed m/s, step period s, COT
     (eq. 25) and ``cot_theory`` = sin|a*| (NaN without a*), torso angle deg
     {mean, min, max} (empty without torso), max |torque| N m per motor name, the
-    replication error deg (None without a passive gait), the failure detail, the
-    trajectory and controller-specific ``extra`` entries (summary-ready)."""
+    replication error deg (None without a passive gait), the swing foot's clearance
+    ``min_clearance_m`` over the measured steps (``metrics.clearance``: the highest
+    mid-step-peaking sine floor it clears, m), the failure detail, the trajectory and
+    controller-specific ``extra`` entries (summary-ready)."""
 
     status: str
     steps_completed: int
@@ -38,6 +41,7 @@ class WalkReport:
     torso_deg: dict
     max_torque_nm: dict
     replication_error_deg: float | None
+    min_clearance_m: float = math.nan
     detail: str = ""
     trajectory: Trajectory | None = field(default=None, repr=False)
     extra: dict = field(default_factory=dict)
@@ -47,7 +51,8 @@ class WalkReport:
         through ``io.jsonsafe.plain`` for JSON)."""
         out = {k: getattr(self, k) for k in (
             "status", "steps_completed", "speed_mps", "step_period_s", "cot", "cot_theory",
-            "torso_deg", "max_torque_nm", "replication_error_deg", "detail")}
+            "torso_deg", "max_torque_nm", "replication_error_deg", "min_clearance_m",
+            "detail")}
         out.update(self.extra)
         return out
 
@@ -59,8 +64,9 @@ def walk_metrics(model: BipedModel, traj: Trajectory, a_star: float | None = Non
     (rad) sets ``cot_theory``. No replication error (see ``gait.walk.report``)."""
     n_steps = len(traj.steps)
     first = settle_steps if n_steps > settle_steps + 1 else 0
-    speed = period = cot = math.nan
+    speed = period = cot = clearance = math.nan
     if n_steps - first >= 1:
+        clearance = trajectory_clearance(model, traj, first, n_steps)
         energy = trajectory_cot(model, traj, first, n_steps)
         cot = energy["cot"]
         speed = energy["distance_m"] / energy["duration_s"]
@@ -74,5 +80,5 @@ def walk_metrics(model: BipedModel, traj: Trajectory, a_star: float | None = Non
     detail = traj.failure.detail if traj.failure else ""
     return WalkReport(traj.status, n_steps, speed, period, cot,
                       math.sin(abs(a_star)) if a_star is not None else math.nan,
-                      torso, max_tau, None, detail, traj)
+                      torso, max_tau, None, clearance, detail, traj)
 
