@@ -14,6 +14,12 @@
 With ``--cot-window A_STAR_DEG`` instead: the one COT window of every controller
 (``gait.nmpc_walk.cot_window``: steps 6-15 of a 15-step run) for TOPT open loop (its
 own step), TOPT+NMPC and UVG at that a*, eq. 25 and net-work COT side by side.
+
+With ``--variants FILE...``: each NMPC variant (``VARIANTS``: the tracking NMPC as
+configured, retuned weights, the economic stage cost at several weights) on each
+trajectory file, the same COT window (eq. 25 and net work, steps 6-15 of a 15-step
+run), fallbacks and the worst tracking error; a variant that falls or falls back is
+marked as such, whatever its COT.
 """
 
 from __future__ import annotations
@@ -69,9 +75,16 @@ def main():
     parser.add_argument("--steps", type=int, default=10)
     parser.add_argument("--no-topt", action="store_true")
     parser.add_argument("--cot-window", type=float, metavar="A_STAR_DEG")
+    parser.add_argument("--variants", nargs="+", metavar="FILE",
+                        help="compare the NMPC variants on these trajectory files")
+    parser.add_argument("--only", nargs="+", metavar="NAME",
+                        help="with --variants: only these variants")
     args = parser.parse_args()
     design = params_mod.load(args.params)
     model = BipedModel(design)
+    if args.variants:
+        variants_table(model, design, args.variants, args.only)
+        return
     ref = trajectory_file.load(args.trajectory, design)
     if args.cot_window is not None:
         cot_table(model, ref, args.cot_window)
@@ -141,6 +154,42 @@ def cot_table(model, ref, a_star_deg):
     else:
         print(f"| UVG a*={a_star_deg:g} deg, steps {win['first_step']}-{win['last_step']} | "
               f"{win['speed_mps']:.3f} | {win['cot']:.4f} | {win['cot_net']:.4f} |")
+
+
+#: NMPC variants compared by ``--variants``: name -> NmpcSettings changes.
+VARIANTS = {
+    "tracking": {},
+    "tracking, light torque weight": {"r": 0.01},
+    "tracking, heavy torque weight": {"r": 0.25},
+    "economic w=0.3": {"economic_weight": 0.3},
+    "economic w=1": {"economic_weight": 1.0},
+    "economic w=3": {"economic_weight": 3.0},
+    "economic w=10": {"economic_weight": 10.0},
+}
+
+
+def variants_table(model, design, files, only=None):
+    """Each NMPC variant on each reference: the COT window, fallbacks, tracking."""
+    steps = SETTLE_STEPS + COT_WINDOW_STEPS
+    print("| reference | open-loop COT | variant | status | COT eq. 25 | COT net | "
+          "fallbacks | max angle error (deg) | median update (ms) |")
+    print("| --- | --- | --- | --- | --- | --- | --- | --- | --- |")
+    for path in files:
+        ref = trajectory_file.load(path, design)
+        for name, changes in VARIANTS.items():
+            if only and name not in only:
+                continue
+            settings = nmpc.NmpcSettings(**changes)
+            ctrl = nmpc.NmpcController(model, ref, settings)
+            rep = walk_nmpc(model, ctrl, steps)
+            win = rep.extra["cot_window"] or {}
+            summary = rep.extra["nmpc"]
+            print(f"| {Path(path).name} ({ref.speed:.3f} m/s) | {ref.cot_open_loop:.4f} | "
+                  f"{name} | {rep.status} ({rep.steps_completed} steps) | "
+                  f"{win.get('cot', math.nan):.4f} | {win.get('cot_net', math.nan):.4f} | "
+                  f"{summary['fallbacks']} | "
+                  f"{rep.extra['tracking']['max_angle_error_deg']:.2f} | "
+                  f"{1e3 * summary['solve_time_median_s']:.2f} |", flush=True)
 
 
 if __name__ == "__main__":

@@ -60,6 +60,35 @@ def test_perfect_model_reproduces_the_reference_over_a_step(model, reference, pr
     assert np.max(np.abs(traj.tau)) < 1.5 * np.max(np.abs(reference.u))
 
 
+def test_the_economic_residuals_add_up_to_the_smoothed_absolute_motor_work(model,
+                                                                          problem):
+    """The economic variant's extra residuals, squared and summed, are w_e times the
+    trapezoid over each stage of eq. 25's absolute power sqrt(P^2 + delta^2) (P = u *
+    omega, omega the motor's joint rate as metrics.cot multiplies it), on the states the
+    prediction itself reports; the tracking residuals before them are unchanged."""
+    w, delta = 2.0, 0.05
+    settings = nmpc.NmpcSettings(economic_weight=w, economic_smoothing=delta)
+    economic = nmpc.NmpcProblem(model, settings)
+    p, m, nx = settings.horizon, settings.control_horizon, economic.nx
+    rng = np.random.default_rng(3)
+    z = np.array([0.09, 0.0, -0.19, 0.0, -1.42, -0.9, 0.0, -1.1, 2.0, 0.05])
+    U = rng.uniform(-1.5, 1.5, 4 * m)
+    args = (np.tile(z, p), np.zeros(4 * p), np.ones(nx * p), np.ones(4 * p))
+    r0, _ = problem.merit(z, U, *args)
+    r, g = economic.merit(z, U, *args)
+    r0, r, g = (np.asarray(a).ravel() for a in (r0, r, g))
+    assert len(r) == len(r0) + 8 * p
+    assert r[:len(r0)] == pytest.approx(r0, rel=1e-12)
+    states = [z] + list(g[3 * p:3 * p + p * nx].reshape(p, nx))
+    omega = [model.actuation[2:].T @ x[model.n_angles:] for x in states]
+    work = 0.0
+    for i in range(p):
+        u = U[4 * min(i, m - 1):4 * min(i, m - 1) + 4]
+        ends = [np.sqrt((u * omega[k]) ** 2 + delta ** 2) for k in (i, i + 1)]
+        work += settings.sample_time * float(np.sum(ends[0] + ends[1])) / 2
+    assert float(np.sum(r[len(r0):] ** 2)) == pytest.approx(w * work, rel=1e-9)
+
+
 @pytest.mark.parametrize("target, lo, expected", [
     ((2.0, -3.0), -np.inf, (1.0, -1.0)),   # the box binds, the soft bound is off
     ((0.0, 0.0), 0.5, (0.5, 0.0)),         # the soft bound g = x0 >= 0.5 binds
@@ -293,7 +322,7 @@ def _check_graph_equals_library(graph, bag, library, steps):
     assert library.status == "ok" and library.steps_completed == steps
     # Same model, initial state, 1 kHz hold and NMPC sampling in both; the node sees
     # time as integer ns stamps, the library as float sums (~1e-12 s apart). Since the
-    # reference rests the stance knee on its cap (issue 11) the closed loop amplifies
+    # reference rests the stance knee on its cap the closed loop amplifies
     # rounding: in the library alone, 1e-12 rad/s on one initial rate moves the 2-step
     # speed by 7e-5 (relative), 1e-10 by 3e-4 and changes which SQP updates stop at
     # max_iterations (the convergence test and line search are discrete). Measured

@@ -18,7 +18,7 @@ from pathlib import Path
 import numpy as np
 
 from uvg_ros import progress
-from uvg_ros.control.nmpc import NmpcController
+from uvg_ros.control.nmpc import NmpcController, NmpcSettings
 from uvg_ros.control.uvg import UvgSettings, uvg_settings_from
 from uvg_ros.errors import UvgError
 from uvg_ros.gait.nmpc_walk import walk_nmpc
@@ -169,6 +169,9 @@ def walk_arguments(parser):
                         help="UVG virtual slope a* (deg, default -0.6)")
     parser.add_argument("--trajectory", metavar="PATH",
                         help="nmpc: the TOPT trajectory file to track")
+    parser.add_argument("--nmpc-economic", type=float, default=0.0, metavar="W",
+                        help="nmpc: weight of the absolute motor work in its stage cost "
+                             "(1/J; default 0, tracking only; the benchmark's: 3)")
     parser.add_argument("--steps", type=int, default=10, help="steps to walk (default 10)")
     parser.add_argument("--initial", metavar="JSON",
                         help="initial state: JSON object with q, dq (full coordinates) "
@@ -207,7 +210,11 @@ def walk_command(args) -> int:
         if not args.trajectory:
             raise UvgError("--controller nmpc needs --trajectory PATH (a file from "
                            "uvg-ros topt)")
-        controller = NmpcController(active, trajectory_file.load(args.trajectory, params))
+        if not (math.isfinite(args.nmpc_economic) and args.nmpc_economic >= 0):
+            raise UvgError(f"--nmpc-economic must be a weight >= 0 (got "
+                           f"{args.nmpc_economic})")
+        controller = NmpcController(active, trajectory_file.load(args.trajectory, params),
+                                    NmpcSettings(economic_weight=args.nmpc_economic))
         rep = walk_nmpc(active, controller, args.steps, initial,
                         reference_file=args.trajectory)
     else:

@@ -8,6 +8,11 @@ stage references and square-root weights of the prediction horizon p::
                                eq. 15 with the rolling constraint built into z)
     u_i = U_min(i, m-1)
     r = [wx_i * (x_{i+1} - xref_i)]_i ++ [wu_i * (u_i - uref_i)]_i
+        ++ [sqrt(w_e Ts / 2) (P_j^2 + delta^2)^(1/4)]   (economic_weight w_e > 0 only)
+
+P_j: each motor's power u_i * omega at both ends of stage i (omega the motor's joint
+rate, as ``metrics.cot`` multiplies it), so that the squared residuals add up to w_e
+times the trapezoid of eq. 25's absolute power sqrt(P^2 + delta^2) over the horizon.
     g = [swing foot height after stage i (m)]_i ++ [knee angles after stage i]_i
         ++ [x_{i+1}]_i ++ [-x_{i+1}]_i
 
@@ -17,6 +22,8 @@ hard (``control.sqp``).
 """
 
 from __future__ import annotations
+
+import math
 
 import casadi as ca
 import numpy as np
@@ -55,16 +62,28 @@ class NmpcProblem:
         def f(x, u):
             return rhs(x, B @ u, slope)
 
-        x, res_x, res_u, heights, states = x0, [], [], [], []
+        motor_rates = ca.DM(model.actuation[JOINTS].T)
+        na = model.n_angles
+
+        def work(x, u):  # residuals whose squares are w_e Ts / 2 sqrt(P^2 + delta^2)
+            power = u * (motor_rates @ x[na:])
+            return (math.sqrt(s.economic_weight * s.sample_time / 2)
+                    * (power ** 2 + s.economic_smoothing ** 2) ** 0.25)
+
+        x, res_x, res_u, res_e, heights, states = x0, [], [], [], [], []
         for i in range(p):
             u = U[4 * min(i, m - 1):4 * min(i, m - 1) + 4]
             res_u.append(wu[4 * i:4 * i + 4] * (u - uref[4 * i:4 * i + 4]))
+            if s.economic_weight > 0:
+                res_e.append(work(x, u))
             for _ in range(s.substeps):
                 x = rk4_step(f, x, u, h)
+            if s.economic_weight > 0:
+                res_e.append(work(x, u))
             res_x.append(wx[nx * i:nx * (i + 1)] * (x - xref[nx * i:nx * (i + 1)]))
             heights.append(model.events_z[1](x)[0])
             states.append(x)
-        r = ca.vertcat(*res_x, *res_u)
+        r = ca.vertcat(*res_x, *res_u, *res_e)
         knees = [x[[k - JOINTS.start for k in KNEES]] for x in states]
         g = ca.vertcat(*heights, *knees, *states, *[-x for x in states])
         names = ["x0", "U", "xref", "uref", "wx", "wu"]

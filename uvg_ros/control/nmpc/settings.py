@@ -67,6 +67,12 @@ class NmpcSettings:
     clearance_active: float = setting(0.005, "clearance constraint applies where the "
                                       "reference foot is higher than this (m)",
                                       range=(0.0, 1.0))
+    # The economic variant: eq. 25's absolute motor power in the stage cost, smoothed
+    # as sqrt(P^2 + delta^2) so that Gauss-Newton sees a differentiable residual.
+    economic_weight: float = setting(0.0, "weight on the predicted absolute motor work "
+                                     "(1/J; 0: tracking only)", range=(0.0, 1e9))
+    economic_smoothing: float = setting(0.05, "delta of the smoothed absolute power "
+                                        "sqrt(P^2 + delta^2) (W)", range=(1e-6, 1e3))
     max_iterations: int = setting(4, "Gauss-Newton SQP iterations per update",
                                   range=(1, 100))
     step_tolerance: float = setting(1e-3, "SQP converged when the torque step is below "
