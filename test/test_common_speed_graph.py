@@ -1,4 +1,4 @@
-"""Issue 13: the common-speed pair through the ROS graph. UVG at the a* of
+"""The common-speed pair through the ROS graph. UVG at the a* of
 config/uvg.yaml and NMPC tracking a TOPT step solved here at that UVG walk's speed,
 each run with `uvg-ros run` (real nodes, Fast DDS) and analysed from its bag with
 `uvg_ros.ros.analyze` over the benchmark's kind of window (SETTLE steps discarded, the

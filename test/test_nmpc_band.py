@@ -1,4 +1,4 @@
-"""NMPC (eq. 24) across the speed band with one set of weights (issue 11): TOPT
+"""NMPC (eq. 24) across the speed band with one set of weights: TOPT
 references at 0.2, 0.3 and 0.45 m/s tracked for 10 steps each with no fallback, and
 the path constraints h1 (clearance), h2, h3 (knees) and the bounds c respected
 (no slack taken). The 0.2 and 0.45 m/s references are `uvg-ros topt --speed V --guess
