@@ -16,10 +16,12 @@ from __future__ import annotations
 import hashlib
 import json
 import math
+import re
 import shutil
 from dataclasses import replace
 from pathlib import Path
 
+import numpy as np
 import pytest
 
 from uvg_ros.benchmark import points as points_mod
@@ -90,8 +92,9 @@ def test_the_next_wave_continues_from_the_nearest_solution_on_each_side():
     rows = {0.3: solved(0.3), 0.4: {"status": "topt_failed"}, 0.6: solved(0.6)}
     wave = {task["speed"]: [seed["source"] for seed in task["seeds"]]
             for task in _next_wave(speeds, rows)}
-    assert wave == {0.2: ["TOPT at 0.3000 m/s"],
-                    0.5: ["TOPT at 0.3000 m/s", "TOPT at 0.6000 m/s"]}
+    assert wave == {0.2: ["TOPT at 0.3000 m/s (effort optimum)"],
+                    0.5: ["TOPT at 0.3000 m/s (effort optimum)",
+                          "TOPT at 0.6000 m/s (effort optimum)"]}
     assert _next_wave(speeds, {v: {"status": "topt_failed"} for v in speeds[1:]}) == []
 
 
@@ -113,7 +116,8 @@ def test_a_failed_uvg_speed_is_retried_once_from_its_neighbours():
     wave = _retry_wave(speeds, rows, walked)
     assert [(t["speed"], [s["source"] for s in t["seeds"]], t["check"]["source"],
              t["retry_of"]) for t in wave] == [
-        (0.2, ["TOPT at 0.1000 m/s", "TOPT at 0.4000 m/s"], "UVG 0.2", "topt_failed: why")]
+        (0.2, ["TOPT at 0.1000 m/s (effort optimum)", "TOPT at 0.4000 m/s (effort optimum)"],
+         "UVG 0.2", "topt_failed: why")]
     rows[0.2] = {"status": "topt_failed", "retry_of": "topt_failed: why"}
     assert _retry_wave(speeds, rows, walked) == []
 
@@ -136,8 +140,8 @@ def test_every_solved_speed_starts_again_from_its_neighbours_optima_until_none_i
     wave = _polish_wave(speeds, rows, walked, tried)
     assert [(t["speed"], [s["source"] for s in t["seeds"]], t["from_costs"],
              t["check"]["source"], t["polish_of"]) for t in wave] == [
-        (0.2, ["TOPT at 0.1000 m/s", "TOPT at 0.3000 m/s"], [1.0, 1.0], "UVG 0.2",
-         "UVG 0.2 (J 5)")]
+        (0.2, ["TOPT at 0.1000 m/s (effort optimum)", "TOPT at 0.3000 m/s (effort optimum)"],
+         [1.0, 1.0], "UVG 0.2", "UVG 0.2 (J 5)")]
     _note_starts(wave, tried)
     assert _polish_wave(speeds, rows, walked, tried) == []  # nothing new to start from
 
@@ -205,7 +209,10 @@ def test_the_tiny_sweep_runs_algorithm_1(serial):
     for r in uvg:
         assert r["cot"] == pytest.approx(math.sin(math.radians(-r["a_star_deg"])), rel=0.1)
         assert r["cot_net"] <= r["cot"]
-    speeds = [r["speed_mps"] for r in results["topt_nmpc"]]
+    # both TOPT families over the same speed grid, effort first
+    assert [r["objective"] for r in results["topt_nmpc"]] == ["effort"] * 3 + ["cot"] * 3
+    speeds = [r["speed_mps"] for r in results["topt_nmpc"][:3]]
+    assert [r["speed_mps"] for r in results["topt_nmpc"][3:]] == speeds
     assert len(speeds) == 3 and speeds == sorted(speeds)
     # UVG's speeds as TOPT gets them: its seed step's own (eq. 20 holds for that step)
     uvg_speeds = {r["seed_speed_mps"] for r in uvg}
@@ -226,23 +233,34 @@ def test_the_tiny_sweep_runs_algorithm_1(serial):
         expected = ("UVG" if r["speed_mps"] in uvg_speeds and "retry_of" not in r
                     and "improved_from" not in r else "TOPT at")
         assert r.get("seed", r["status"]).startswith(expected), r
+        if r["objective"] == "cot" and expected == "UVG":
+            # multi-start: UVG's step and the effort optimum at the same speed
+            assert "(effort optimum)" in r["seed"], r["seed"]
         if r["status"] == "ok":
             assert r["fallbacks"] == 0 and r["cot_nmpc"] > 0 and r["cot_topt"] > 0
-            assert abs(r["energy_audit_residual"]) <= 0.01  # issue 11's audit
+            assert abs(r["energy_audit_residual"]) <= 0.01  # the energy audit
         if r["seed"].startswith("UVG") and r["status"] == "ok":
-            # the optimality self-check: no worse than UVG's own step in J where that
-            # step is feasible in TOPT's problem (else the row would be
-            # Not_Optimal_Vs_UVG). On config/biped.yaml UVG's steps miss the 1 cm
-            # clearance floor, and a fresh-cache CI run landed at J 1.907 > 1.797.
+            # the optimality self-check, in each family's own objective: the optimum no
+            # worse than UVG's own step (within 2 %), which is a feasible candidate of
+            # TOPT's problem under the benchmark's floor (0.1 mm; UVG keeps 0.55 mm
+            # and more on these a*)
             check = r["solution"]["uvg_check"]
             assert r["cost_uvg"] == check["cost"]
-            assert not check["feasible"] or r["cost"] <= 1.02 * r["cost_uvg"]
+            assert r["uvg_step_feasible"] is True, r.get("worst_violation")
+            if r["objective"] == "effort":
+                assert r["cost"] <= 1.02 * r["cost_uvg"]
+            else:
+                assert r["cot_topt"] <= 1.02 * r["cot_uvg_step"]
+            # every gait's clearance, one rule: TOPT's plan above the floor
+            assert r["min_clearance_topt_m"] >= 0.99 * TINY.clearance_m
     assert sum(r["status"] == "ok" for r in results["topt_nmpc"]) >= 2
     # TINY's settings reach TOPT: each start's cap schedule kept
     assert {r["solution"]["settings"]["schedule_search"] for r in results["topt_nmpc"]
             if r["status"] == "ok"} == {False}
     assert results["design"]["name"] == "uvg_biped"
     assert results["scan"]["stable_range_deg"] == pytest.approx([-0.6, -0.5])
+    # UVG's clearance at each a*, as measured on its walk
+    assert all(0 < r["min_clearance_m"] < 0.002 for r in uvg)
 
 
 #: One a* (the scan window's single slope) and its UVG speed alone: the Dask comparison's
@@ -273,8 +291,10 @@ def test_two_dask_workers_give_the_serial_results(model, frozen_seeds, tmp_path,
     assert len(got["uvg"]) == len(expected["uvg"])
     for a, b in zip(got["uvg"], expected["uvg"], strict=True):
         assert _same_row(a, b, rel=1e-9)  # other processes, the same code and inputs
-    assert [r["speed_mps"] for r in got["topt_nmpc"]] == \
-        [r["speed_mps"] for r in expected["topt_nmpc"]] == [expected["uvg"][0]["seed_speed_mps"]]
+    # one speed, a row of each TOPT family
+    assert [(r["objective"], r["speed_mps"]) for r in got["topt_nmpc"]] == \
+        [(r["objective"], r["speed_mps"]) for r in expected["topt_nmpc"]] == \
+        [(o, expected["uvg"][0]["seed_speed_mps"]) for o in ("effort", "cot")]
     for a, b in zip(got["topt_nmpc"], expected["topt_nmpc"], strict=True):
         # the same task: its speed, its start (UVG's step) and UVG's step's J in TOPT's
         # problem (a function of the walked step, ~1e-12 apart between processes)
@@ -405,15 +425,31 @@ def test_the_command_writes_results_figures_and_the_report(serial, tmp_path, cap
     on_disk = json.loads((out / "results.json").read_text())
     assert printed["uvg"] == on_disk["uvg"] and "trace" not in on_disk["uvg"][0]
     csv_lines = (out / "results.csv").read_text().splitlines()
-    assert csv_lines[0].startswith("method,status,a_star_deg,speed_mps")
+    assert csv_lines[0].startswith("method,objective,status,a_star_deg,speed_mps")
+    header = csv_lines[0].split(",")
+    assert "min_clearance_m" in header and "min_clearance_topt_m" in header
     assert len(csv_lines) == 1 + len(on_disk["uvg"]) + len(on_disk["topt_nmpc"])
     figures = {p.name for p in (out / "figures").iterdir()}
     assert {"fig8_torso.png", "fig9_torques.png", "fig10_cot.png", "update_cost.png"} <= \
         figures
     assert any((out / "trajectories").iterdir())
+    # without -o the report goes beside its input, never over docs/RESULTS.md
+    committed = ROOT / "docs" / "RESULTS.md"
+    before = committed.stat().st_mtime_ns if committed.exists() else None
+    assert cli.main(["report", str(out), "--quiet"]) == 0
+    assert (out / "RESULTS.md").is_file()
+    assert (committed.stat().st_mtime_ns if committed.exists() else None) == before
     report = tmp_path / "docs" / "RESULTS.md"
     assert cli.main(["report", str(out), "-o", str(report), "--quiet"]) == 0
     text = report.read_text()
+    assert (out / "RESULTS.md").read_text() == text
+    # no history in the product: the generator writes none
+    assert not re.search(r"\b(stop|issue) \d", text, re.IGNORECASE)
+    # UVG against each family, open and closed loop, eq. 25 and net work
+    for family in ("TOPT(effort)", "TOPT(COT)"):
+        for what in ("open loop, eq. 25", "closed loop, eq. 25", "open loop, net work",
+                     "closed loop, net work"):
+            assert f"| {family}, {what} |" in text
     assert "| UVG walks at | 0.23 .. 0.42 m/s |" in text
     # the command in the report is the one run, the iteration bound with it
     assert "--passes 20 --topt-max-iter 600 --no-schedule-search`" in text
@@ -441,6 +477,10 @@ def test_uvg_wins_only_where_its_cot_is_below_the_interpolated_nmpc_cot():
     (["--passes", "10,x"], "--passes must be integers"),
     (["--workers", "0"], "--workers must be >= 1"),
     (["--topt-max-iter", "0"], "--topt-max-iter must be >= 1"),
+    (["--objectives", "effort,speed"], "--objectives must name each of effort, cot"),
+    (["--objectives", "cot,cot"], "--objectives must name each of effort, cot"),
+    (["--clearance", "-0.001"], "--clearance must be a number of metres >= 0"),
+    (["--nmpc-economic", "nan"], "--nmpc-economic must be a weight >= 0"),
 ])
 def test_bad_benchmark_input_is_one_line_and_exit_2(argv, message, tmp_path, capsys):
     code = cli.main(["benchmark", "--params", str(BIPED), "--out", str(tmp_path / "o"),
@@ -453,3 +493,68 @@ def test_report_of_a_directory_without_results_is_one_line(tmp_path, capsys):
     assert cli.main(["report", str(tmp_path)]) == 2
     err = capsys.readouterr().err.strip().splitlines()
     assert len(err) == 1 and "not a benchmark output" in err[0]
+
+
+@pytest.mark.slow
+def test_the_figures_plot_the_torso_angles_of_the_rows(serial, tmp_path, monkeypatch):
+    """Fig. 8's points are the rows' torso means, per method and family, and Fig. 6's
+    torso traces lie inside the range their rows report (the trace is the window's last
+    gait cycle)."""
+    from uvg_ros.benchmark.sweep import trace_key
+    from uvg_ros.cli.benchmark import _traces
+    from uvg_ros.report import benchmark_figures as figs
+
+    out, results = serial
+    drawn = {}
+
+    def keep(fig, path):
+        drawn[Path(path).name] = fig
+        return str(path)
+
+    monkeypatch.setattr(figs, "save_figure", keep)
+    figs.write_figures(results, _traces(results), tmp_path)
+    labels = {"UVG": ("uvg", None)}
+    labels.update({f"{figs.FAMILIES[o][0]}+NMPC": ("topt_nmpc", o) for o in figs.FAMILIES})
+    plotted = {c.get_label(): list(c.lines[0].get_ydata())
+               for c in drawn["fig8_torso.png"].axes[0].containers}
+    assert set(plotted) == {"UVG", *(f"{figs.FAMILIES[o][0]}+NMPC"
+                                     for o in figs.families(results))}
+    for label, means in plotted.items():
+        rows = figs.ok_rows(results, *labels[label])
+        assert means == [r["torso_deg"]["mean"] for r in rows]
+    common = figs.common_traces(results, _traces(results))
+    assert common is not None
+    torso_panel = drawn["fig6_phase_planes.png"].axes[2]
+    u, n = figs.common_speed(results, objective="effort")
+    rows = {"UVG": u}
+    for o in figs.families(results):
+        rows[f"{figs.FAMILIES[o][0]}+NMPC"] = next(
+            r for r in figs.ok_rows(results, "topt_nmpc", o)
+            if r["speed_mps"] == n["speed_mps"])
+    assert len(torso_panel.lines) == len(rows)
+    for line in torso_panel.lines:
+        row = rows[line.get_label()]
+        angles = np.asarray(line.get_xdata())
+        assert row["torso_deg"]["min"] - 1e-9 <= angles.min()
+        assert angles.max() <= row["torso_deg"]["max"] + 1e-9
+        if line.get_label() != "UVG":
+            assert trace_key(row) in _traces(results)["topt_nmpc"]
+
+
+def test_the_benchmark_scans_a_window_either_way_as_the_passive_command(model):
+    """The benchmark's scan of -0.7 .. -0.5 deg (steeper end first) tries the slopes
+    ``uvg-ros passive --scan --from -0.7 --to -0.5`` tries and finds its stable range:
+    every one of them stable on config/biped.yaml (the range is -3.38 .. -0.362)."""
+    from argparse import Namespace
+
+    from uvg_ros.benchmark.sweep import stable_passive_range
+    from uvg_ros.cli.passive import _scan_slopes_deg
+
+    for lo, hi in ((-0.7, -0.5), (-0.5, -0.7)):
+        settings = BenchmarkSettings(scan_from_deg=lo, scan_to_deg=hi)
+        assert settings.scan_slopes_deg() == pytest.approx(_scan_slopes_deg(
+            Namespace(slope_from=lo, slope_to=hi, slope_step=settings.scan_step_deg)))
+        assert len(settings.scan_slopes_deg()) == 5
+        found, stable = stable_passive_range(model, settings)
+        assert sorted(stable) == pytest.approx([-0.7, -0.5])
+        assert sum(p.gait is not None and p.gait.stable for p in found.points) == 5

@@ -18,12 +18,13 @@ import numpy as np
 
 from uvg_ros import progress
 from uvg_ros.benchmark.settings import BenchmarkSettings
-from uvg_ros.control.nmpc import NmpcController
+from uvg_ros.control.nmpc import NmpcController, NmpcSettings
 from uvg_ros.errors import UvgError
 from uvg_ros.gait.nmpc_walk import walk_nmpc
 from uvg_ros.gait.passive import find_passive_gait, passive_model
 from uvg_ros.gait.poincare import GaitNotFound
 from uvg_ros.gait.walk import uvg_setup, verified_passive_gait, walk
+from uvg_ros.metrics.clearance import trajectory_clearance
 from uvg_ros.metrics.cot import motor_power
 from uvg_ros.model import params as params_mod
 from uvg_ros.model.equations import BipedModel
@@ -64,7 +65,8 @@ def _stats(values: np.ndarray) -> dict:
 def window_metrics(model: BipedModel, traj: Trajectory, settings: BenchmarkSettings) -> dict:
     """The figures of steps settle .. settle + steps of ``traj`` (a level-ground walk
     starting at a heelstrike): speed, step period, COT (eq. 25, absolute power), net-work
-    COT (signed power), torso angle and each motor's torque {mean, min, max}, and the
+    COT (signed power), the swing foot's clearance (``metrics.clearance``, m), torso
+    angle and each motor's torque {mean, min, max}, and the
     last two steps (one gait cycle) resampled for the figures. {"status": kind, ...}
     when the walk ended before the window did."""
     first, last = settings.settle_steps, settings.settle_steps + settings.steps
@@ -86,6 +88,7 @@ def window_metrics(model: BipedModel, traj: Trajectory, settings: BenchmarkSetti
     out = {"status": "ok", "detail": "", "speed_mps": distance / (t1 - t0),
            "step_period_s": (t1 - t0) / settings.steps,
            "cot": absolute / (weight * distance), "cot_net": net / (weight * distance),
+           "min_clearance_m": trajectory_clearance(model, traj, first, last),
            "torque_Nm": {name: _stats(tau[:, i]) for i, name in enumerate(MOTOR_NAMES)}}
     out["torso_deg"] = _stats(np.degrees(q[:, TORSO])) if model.has_torso else None
     out["trace"] = _trace(events[last - 2], t1, traj, model, settings.trace_samples)
@@ -201,7 +204,9 @@ def _topt_nmpc_point(task: dict, params: dict, settings_data: dict) -> dict:
     uvg = next((g for g, seed in zip(guesses, task["seeds"], strict=True)
                 if seed.get("kind") == "uvg"), None)
     others = [g for g in guesses if g is not uvg]
-    row: dict = {"speed_mps": speed, "seed": "; ".join(g.source for g in guesses)}
+    objective = task.get("objective", "effort")
+    row: dict = {"speed_mps": speed, "objective": objective,
+                 "seed": "; ".join(g.source for g in guesses)}
     # a retry or a polish (sweep._retry_wave, sweep._polish_wave): neighbouring solutions
     # are the starts, UVG's step (task["check"]) the optimality check's reference only
     check = task.get("check")
@@ -216,41 +221,77 @@ def _topt_nmpc_point(task: dict, params: dict, settings_data: dict) -> dict:
         # neighbouring solutions are starts only (line 12); the cheapest is kept
         topt = ToptSettings(speed=speed, passes=settings.topt_passes,
                             max_iter=settings.topt_max_iter,
-                            schedule_search=settings.topt_schedule_search)
+                            schedule_search=settings.topt_schedule_search,
+                            clearance=settings.clearance_m, objective=objective)
         sol = solve_best(model, topt, others, uvg, solve_from_uvg=check is None)
     except UvgError as err:
         return {**row, "status": "topt_error", "detail": str(err),
                 "solve_s": time.perf_counter() - began}
     row["solve_s"] = time.perf_counter() - began
+    summary = sol.summary()
     row.update({"cost": sol.cost, "cost_uvg": sol.cost_uvg, "step_period_s": sol.period,
                 "cot_topt": sol.cot_open_loop, "cot_net_topt": sol.cot_net_open_loop,
+                # the optimality check's other side (UVG's step in this problem)
+                **{k: summary.get(k) for k in ("cot_uvg_step", "uvg_step_feasible",
+                                               "worst_violation")},
+                "min_clearance_topt_m": summary.get("min_clearance_m"),
                 "energy_audit_residual": sol.energy_audit.get("residual_rel"),
                 "topt_status": sol.status, "starts": len(sol.starts)})
     if not sol.success:
         return {**row, "status": "topt_failed",
                 "detail": f"{status_words(sol.status)} (N={sol.N})"}
     row["solution"] = to_json(sol)
-    controller = NmpcController(model, sol)
+    # the sweep's NMPC; the other variant walks the plan too for the record, and stands
+    # in where the sweep's does not walk it cleanly (a fall, a fallback, off speed)
+    weight = settings.nmpc_economic_weight
+    chosen = _nmpc_walk(model, sol, settings, weight)
+    other = None
+    if settings.nmpc_compare or not _clean(chosen):
+        other = _nmpc_walk(model, sol, settings,
+                           0.0 if weight > 0 else COMPARED_ECONOMIC_WEIGHT)
+        if _clean(other) and not _clean(chosen):
+            chosen, other = other, chosen
+    row.update(chosen)
+    if other is not None:
+        row["nmpc_other"] = {k: other.get(k) for k in OTHER_KEYS}
+    return row
+
+
+def _clean(walked: dict) -> bool:
+    return walked["status"] == "ok" and walked["fallbacks"] == 0
+
+
+#: NMPC figures kept of the variant a point walks for comparison (``nmpc_compare``).
+OTHER_KEYS = ("nmpc_economic_weight", "status", "detail", "cot_nmpc", "cot_net_nmpc",
+              "speed_nmpc_mps", "fallbacks", "min_clearance_m", "update_ms")
+#: The economic weight of the comparison walk when the sweep's NMPC tracks only.
+COMPARED_ECONOMIC_WEIGHT = 3.0
+
+
+def _nmpc_walk(model: BipedModel, sol, settings: BenchmarkSettings,
+               economic_weight: float) -> dict:
+    """NMPC (``economic_weight`` on its stage cost's absolute motor work; 0: tracking
+    only) on the plan ``sol``: the row's NMPC figures over the measured window, its
+    status "off_speed" when it walked too far from the plan's speed."""
+    controller = NmpcController(model, sol, NmpcSettings(economic_weight=economic_weight))
     rep = walk_nmpc(model, controller, settings.settle_steps + settings.steps)
     assert rep.trajectory is not None  # walk_nmpc's report keeps its trajectory
     metrics = window_metrics(model, rep.trajectory, settings)
     nmpc = controller.summary()
     # the speed and period asked of TOPT stay the row's; NMPC's walked ones beside them
-    walked = {"speed_nmpc_mps": metrics.pop("speed_mps", None),
-              "step_period_nmpc_s": metrics.pop("step_period_s", None),
-              "cot_nmpc": metrics.pop("cot", None), "cot_net_nmpc": metrics.pop("cot_net", None)}
-    row.update(metrics)
-    row.update(walked)
-    row.update({"step_period_s": sol.period, "update_ms": 1e3 * nmpc["solve_time_median_s"],
-                "update_p99_ms": 1e3 * nmpc["solve_time_p99_s"],
-                "fallbacks": nmpc["fallbacks"]})
-    walked_speed = walked["speed_nmpc_mps"]
-    if row["status"] == "ok" and abs(walked_speed - speed) > \
+    out = {"speed_nmpc_mps": metrics.pop("speed_mps", None),
+           "step_period_nmpc_s": metrics.pop("step_period_s", None),
+           "cot_nmpc": metrics.pop("cot", None), "cot_net_nmpc": metrics.pop("cot_net", None),
+           **metrics, "nmpc_economic_weight": economic_weight,
+           "update_ms": 1e3 * nmpc["solve_time_median_s"],
+           "update_p99_ms": 1e3 * nmpc["solve_time_p99_s"], "fallbacks": nmpc["fallbacks"]}
+    walked_speed, speed = out["speed_nmpc_mps"], sol.speed
+    if out["status"] == "ok" and abs(walked_speed - speed) > \
             settings.nmpc_speed_tolerance * speed:
-        row["status"] = "off_speed"
-        row["detail"] = (f"NMPC walked {walked_speed:.3f} m/s, "
+        out["status"] = "off_speed"
+        out["detail"] = (f"NMPC walked {walked_speed:.3f} m/s, "
                          f"{100 * (walked_speed / speed - 1):+.0f} % from its reference")
-    return row
+    return out
 
 
 def with_settings(settings: BenchmarkSettings, **changes) -> dict:

@@ -6,7 +6,11 @@ import math
 from dataclasses import asdict, dataclass
 
 from uvg_ros.errors import UvgError
+from uvg_ros.optim.problem import OBJECTIVES
 from uvg_ros.optim.solution import ToptSettings
+
+#: The benchmark's clearance floor (m, ``BenchmarkSettings.clearance_m``).
+DEFAULT_CLEARANCE_M = 0.0001
 
 
 @dataclass(frozen=True)
@@ -40,6 +44,23 @@ class BenchmarkSettings:
     topt_max_iter: int = ToptSettings.max_iter
     #: TOPT's local search on the rigid caps' schedule (``ToptSettings.schedule_search``)
     topt_schedule_search: bool = ToptSettings.schedule_search
+    #: TOPT families, each solved and tracked over the whole speed grid, in this order
+    #: (a later one starts from the earlier ones' optima too): "effort" minimises the
+    #: integral of the squared torques (the paper's eq. 16), "cot" eq. 25's numerator.
+    objectives: tuple = OBJECTIVES
+    #: Peak (m) of the swing foot's clearance floor in TOPT (eq. 21 with a sine over the
+    #: step, ``ToptSettings.clearance``): one rule for every gait. UVG's gait keeps
+    #: 0.14 mm at a* = -0.4 deg, its lowest in the default grid (0.8 mm at -0.6, 3.2 mm
+    #: at -1.5), so the default floor is below it and UVG's step is a feasible
+    #: TOPT candidate at every UVG speed.
+    clearance_m: float = DEFAULT_CLEARANCE_M
+    #: Weight of the absolute motor work in the NMPC's stage cost
+    #: (``NmpcSettings.economic_weight``; 0: the tracking NMPC) for every TOPT family:
+    #: on the 0.3 m/s effort plan 3 walked eq. 25's COT 0.0205 against tracking's
+    #: 0.0210 (plan 0.0204), 0 fallbacks; 10 overdid it (0.0218, 2 deg off the plan).
+    nmpc_economic_weight: float = 3.0
+    #: Walk each plan with the other NMPC variant too, for the record (``nmpc_other``).
+    nmpc_compare: bool = True
     control_period_s: float = 0.001
     #: One-step traces kept per point for Figs. 6-7 (samples per step).
     trace_samples: int = 200
@@ -62,16 +83,40 @@ class BenchmarkSettings:
             raise UvgError(f"--topt-max-iter must be >= 1 (got {self.topt_max_iter})")
         if not (self.scan_from_deg < 0 and self.scan_to_deg < 0):
             raise UvgError("the scan window must be downhill (negative deg)")
+        if not (math.isfinite(self.scan_step_deg) and self.scan_step_deg > 0):
+            raise UvgError(f"the scan step must be a positive number of deg "
+                           f"(got {self.scan_step_deg})")
+        unknown = [o for o in self.objectives if o not in OBJECTIVES]
+        if not self.objectives or unknown or len(set(self.objectives)) < len(self.objectives):
+            raise UvgError(f"--objectives must name each of {', '.join(OBJECTIVES)} at "
+                           f"most once (got {','.join(self.objectives)})")
+        if not (math.isfinite(self.clearance_m) and self.clearance_m >= 0):
+            raise UvgError(f"--clearance must be a number of metres >= 0 "
+                           f"(got {self.clearance_m})")
+        if not (math.isfinite(self.nmpc_economic_weight) and self.nmpc_economic_weight >= 0):
+            raise UvgError(f"--nmpc-economic must be a weight >= 0 "
+                           f"(got {self.nmpc_economic_weight})")
         return self
+
+    def scan_slopes_deg(self) -> list[float]:
+        """The slopes (deg) the passive scan tries: from ``scan_from_deg`` to
+        ``scan_to_deg`` inclusive every ``scan_step_deg``, whichever is steeper (as
+        ``uvg-ros passive --scan --from --to --step`` lists them)."""
+        lo, hi, step = self.scan_from_deg, self.scan_to_deg, abs(self.scan_step_deg)
+        count = int(math.floor(abs(hi - lo) / step + 1e-9)) + 1
+        direction = 1.0 if hi >= lo else -1.0
+        return [lo + direction * i * step for i in range(count)]
 
     def to_dict(self) -> dict:
         out = asdict(self)
         out["topt_passes"] = list(self.topt_passes)
+        out["objectives"] = list(self.objectives)
         return out
 
     @classmethod
     def from_dict(cls, data: dict) -> BenchmarkSettings:
         known = {k: v for k, v in data.items() if k in cls.__dataclass_fields__}
-        if "topt_passes" in known:
-            known["topt_passes"] = tuple(known["topt_passes"])
+        for key in ("topt_passes", "objectives"):
+            if key in known:
+                known[key] = tuple(known[key])
         return cls(**known)

@@ -52,8 +52,9 @@ from uvg_ros.parallel import map_tasks
 #: ``optim.solve.RESTART_MU_STRATEGY``; 4: a simulated step's knee bounces read as
 #: one contact in its cap schedule, every reading tried, ``optim.solve.cap_schedule``;
 #: 5: the cap schedule's local search, ``optim.multistart.solve_searched``, and the
-#: projected dynamics, which take IPOPT other ways).
-POINT_VERSION = 5
+#: projected dynamics, which take IPOPT other ways; 6: the TOPT objective in the key,
+#: the clearance floor held on the interpolant, the knee's strike at heelstrike).
+POINT_VERSION = 6
 #: Keys of a point row that are kept in its point file only (large).
 HEAVY_KEYS = ("trace", "seed_step", "solution")
 
@@ -121,12 +122,27 @@ def _versions() -> dict:
     return out
 
 
+def stable_passive_range(model: BipedModel, settings: BenchmarkSettings):
+    """(the scan, its stable range in deg) of the passive reference over the settings'
+    window, by the scan ``uvg-ros passive --scan`` runs (``gait.passive.scan`` on the
+    same list of slopes, either direction); UvgError when no gait in it is stable."""
+    found = scan(passive_model(model.params), np.radians(settings.scan_slopes_deg()))
+    stable = found.stable_range()
+    if stable is None:
+        raise UvgError(f"the design has no stable passive gait in the scan window "
+                       f"{settings.scan_from_deg:g} .. {settings.scan_to_deg:g} deg")
+    return found, (math.degrees(stable[0]), math.degrees(stable[1]))
+
+
 def run_benchmark(model: BipedModel, settings: BenchmarkSettings, out_dir: Path,
                   client=None, resume: bool = False,
-                  log: Callable[[str], None] | None = None) -> dict:
+                  log: Callable[[str], None] | None = None,
+                  on_partial: Callable[[dict], None] | None = None) -> dict:
     """Algorithm 1 for ``model`` (the active biped); the results (results.json's
-    content). ``client``: a Dask client (None: serial here); ``resume``: reuse the point
-    files of an earlier run with the same design and settings."""
+    content, ``complete`` True). ``client``: a Dask client (None: serial here);
+    ``resume``: reuse the point files of an earlier run with the same design and
+    settings; ``on_partial``: given the results so far (``complete`` False: the rows
+    finished, ``pending`` what is not) after the UVG walks and after each TOPT wave."""
     settings.check()
     began = time.perf_counter()
     out_dir.mkdir(parents=True, exist_ok=True)
@@ -137,14 +153,7 @@ def run_benchmark(model: BipedModel, settings: BenchmarkSettings, out_dir: Path,
     shared = (data, settings.to_dict())
 
     # lines 1-6: A* from the passive scan, UVG at each a*
-    window = np.arange(settings.scan_from_deg, settings.scan_to_deg - 1e-9,
-                       -settings.scan_step_deg)
-    found = scan(passive_model(model.params), np.radians(window))
-    stable = found.stable_range()
-    if stable is None:
-        raise UvgError(f"the design has no stable passive gait in the scan window "
-                       f"{settings.scan_from_deg:g} .. {settings.scan_to_deg:g} deg")
-    stable_deg = (math.degrees(stable[0]), math.degrees(stable[1]))
+    found, stable_deg = stable_passive_range(model, settings)
     grid = a_star_grid(stable_deg, settings.a_star_step_deg)
     say(f"benchmark: stable passive range {stable_deg[0]:.3f} .. {stable_deg[1]:.3f} deg; "
         f"{len(grid)} a* values")
@@ -157,6 +166,19 @@ def run_benchmark(model: BipedModel, settings: BenchmarkSettings, out_dir: Path,
     uvg_rows = _run_points("UVG", "uvg", tasks, uvg_point, store, resume, shared, client,
                             say, lambda t: {"a_star_deg": t["a_star_deg"]})
 
+    def results(topt_rows: list[dict], pending: str = "") -> dict:
+        out = {"format": "uvg_ros.benchmark", "version": 1,
+               "design": {"name": model.params.name, "fingerprint_sha256": design_sha},
+               "settings": settings.to_dict(),
+               "scan": {"window_deg": [settings.scan_from_deg, settings.scan_to_deg],
+                        "step_deg": settings.scan_step_deg,
+                        "stable_range_deg": list(stable_deg)},
+               "uvg": uvg_rows, "topt_nmpc": topt_rows, "complete": not pending,
+               "wall_time_s": time.perf_counter() - began, "versions": _versions()}
+        if pending:
+            out["pending"] = pending
+        return out
+
     # lines 7-8: the speed grid
     # a UVG speed is that of the last step, the step TOPT is seeded with (equal to the
     # window's mean speed to the limit cycle's convergence)
@@ -165,36 +187,65 @@ def run_benchmark(model: BipedModel, settings: BenchmarkSettings, out_dir: Path,
     say(f"benchmark: {len(speeds)} speeds from {speeds[0]:.3f} to {speeds[-1]:.3f} m/s"
         if speeds else "benchmark: no UVG gait walked: no speeds for TOPT+NMPC")
 
-    # lines 9-19: UVG-seeded speeds first, then waves outward from solved speeds
+    # lines 9-19 once per TOPT objective; a later family starts from the earlier ones'
+    # optima at the same speed too (multi-start: UVG's step, the effort optimum,
+    # neighbours)
+    topt_rows: list[dict] = []
+    solved: dict[float, list[dict]] = {v: [] for v in speeds}
+    partial = on_partial or (lambda snapshot: None)
+    partial(results([], "every TOPT+NMPC point"))
+    for objective in settings.objectives:
+        def wave_done(rows: dict, objective=objective, done=topt_rows):
+            partial(results(done + [rows[v] for v in speeds if v in rows],
+                            f"TOPT({objective})+NMPC still running; later families"))
+
+        family = _topt_family(objective, speeds, walked, solved,
+                              (store, resume, shared, client, say), wave_done)
+        for v in speeds:
+            if "solution" in family[v]:
+                solved[v].append(family[v]["solution"])
+        topt_rows += [family[v] for v in speeds]
+    return results(topt_rows)
+
+
+def _topt_family(objective: str, speeds: list[float], walked: dict, solved: dict,
+                 run: tuple, wave_done: Callable[[dict], None]) -> dict[float, dict]:
+    """TOPT(``objective``)+NMPC at every speed (lines 9-19), by speed: first from UVG's
+    step where UVG walks and from the earlier families' optima at the same speed
+    (``solved``), then waves outward from solved speeds, retries, and the polish from
+    neighbouring optima until none improves."""
+    store, resume, shared, client, say = run
+
+    def wave_rows(wave):
+        for task in wave:
+            task["objective"] = objective
+        done = _topt_wave(wave, store, resume, shared, client, say)
+        wave_done({**rows, **done})
+        return done
+
     rows: dict[float, dict] = {}
     tried: dict[float, set] = {v: set() for v in speeds}  # neighbour starts, per speed
-    first = [{"speed": v, "seeds": [walked[v]["seed_step"]]} for v in speeds if v in walked]
-    rows.update(_topt_wave(first, store, resume, shared, client, say))
+    first = [{"speed": v,
+              "seeds": ([walked[v]["seed_step"]] if v in walked else [])
+              + [_solution_seed(sol) for sol in solved[v]]}
+             for v in speeds if v in walked or solved[v]]
+    rows.update(wave_rows(first))
     while True:
         wave = _next_wave(speeds, rows) or _retry_wave(speeds, rows, walked)
         if not wave:
             break
         _note_starts(wave, tried)
-        rows.update(_topt_wave(wave, store, resume, shared, client, say))
+        rows.update(wave_rows(wave))
     # line 12's continuation, both ways, until TOPT's optima stop improving
     while wave := _polish_wave(speeds, rows, walked, tried):
         _note_starts(wave, tried)
-        better = _keep_better(rows, _topt_wave(wave, store, resume, shared, client, say))
-        say(f"benchmark: multi-start from neighbouring optima: {len(better)} of "
-            f"{len(wave)} speeds improved")
+        better = _keep_better(rows, wave_rows(wave))
+        say(f"benchmark: {objective}: multi-start from neighbouring optima: "
+            f"{len(better)} of {len(wave)} speeds improved")
     for v in speeds:
-        rows.setdefault(v, {"speed_mps": v, "status": "no_seed",
+        rows.setdefault(v, {"speed_mps": v, "objective": objective, "status": "no_seed",
                             "detail": "no solved TOPT step to continue from"})
-    topt_rows = [rows[v] for v in speeds]
-    results = {"format": "uvg_ros.benchmark", "version": 1,
-               "design": {"name": model.params.name, "fingerprint_sha256": design_sha},
-               "settings": settings.to_dict(),
-               "scan": {"window_deg": [settings.scan_from_deg, settings.scan_to_deg],
-                        "step_deg": settings.scan_step_deg,
-                        "stable_range_deg": list(stable_deg)},
-               "uvg": uvg_rows, "topt_nmpc": topt_rows,
-               "wall_time_s": time.perf_counter() - began, "versions": _versions()}
-    return results
+    return rows
 
 
 def _run_points(label, kind, points, function, store, resume, shared, client, say,
@@ -228,15 +279,17 @@ def _topt_wave(tasks, store, resume, shared, client, say) -> dict[float, dict]:
     if not tasks:
         return {}
     keyed = {t["speed"]: t for t in tasks}
+    objective = tasks[0]["objective"]
 
     def describe(v):
         # a polish starts from neighbours' current optima: their J is part of the point
         task = keyed[v]
-        return {"speed": v, "seeds": [g["source"] for g in task["seeds"]],
+        return {"speed": v, "objective": objective,
+                "seeds": [g["source"] for g in task["seeds"]],
                 **({"from_costs": task["from_costs"]} if "from_costs" in task else {})}
 
-    done = _run_points("TOPT+NMPC", "topt_nmpc", list(keyed), _topt_task, store, resume,
-                       (keyed, *shared), client, say, describe)
+    done = _run_points(f"TOPT({objective})+NMPC", "topt_nmpc", list(keyed), _topt_task,
+                       store, resume, (keyed, *shared), client, say, describe)
     return {row["speed_mps"]: row for row in done}
 
 
@@ -345,7 +398,8 @@ def _solution_seed(sol: dict) -> dict:
     torques and schedule included."""
     seed = {"times": sol["t"], "states": np.asarray(sol["z"]).T.tolist(),
             "controls": np.asarray(sol["u"]).T.tolist(), "period": sol["step_period_s"],
-            "source": f"TOPT at {sol['speed_mps']:.4f} m/s", "kind": "topt",
+            "source": f"TOPT at {sol['speed_mps']:.4f} m/s "
+                      f"({sol.get('objective', 'effort')} optimum)", "kind": "topt",
             "grid": len(sol["t"]) - 1}
     if sol.get("cap") is not None:
         seed["caps"] = np.asarray(sol["cap"]).T.tolist()
@@ -364,6 +418,11 @@ def _outcome(row: dict) -> str:
         return (f"ok, NMPC walked {row['speed_nmpc_mps']:.3f} m/s, COT TOPT "
                 f"{row['cot_topt']:.4f}, NMPC {row['cot_nmpc']:.4f}")
     return f"ok, {row['speed_mps']:.3f} m/s, COT {row['cot']:.4f}"
+
+
+def trace_key(row: dict) -> str:
+    """The key of a TOPT+NMPC row's gait cycle in traces.json: its objective and speed."""
+    return f"{row.get('objective', 'effort')} {row['speed_mps']:.4f}"
 
 
 def lean(row: dict) -> dict:

@@ -16,7 +16,7 @@ from pathlib import Path
 
 from uvg_ros import progress
 from uvg_ros.benchmark.settings import BenchmarkSettings
-from uvg_ros.benchmark.sweep import lean, run_benchmark
+from uvg_ros.benchmark.sweep import lean, run_benchmark, trace_key
 from uvg_ros.cli.topt import parse_passes
 from uvg_ros.errors import UvgError
 from uvg_ros.io.jsonsafe import plain
@@ -61,6 +61,21 @@ def add_arguments(parser):
     parser.add_argument("--no-schedule-search", action="store_true",
                         help="TOPT keeps each start's rigid-cap schedule (no local search "
                              "on it after each pass: up to ~10x faster, J up to 36 %% higher)")
+    parser.add_argument("--objectives", default=",".join(DEFAULTS.objectives),
+                        metavar="A,B", help="TOPT families, each over the whole speed grid "
+                        "(effort: the integral of squared torques, eq. 16; cot: eq. 25's "
+                        f"motor work; default {','.join(DEFAULTS.objectives)})")
+    parser.add_argument("--clearance", type=float, default=DEFAULTS.clearance_m,
+                        metavar="M", help="peak of TOPT's swing-foot clearance floor (m, "
+                        f"default {DEFAULTS.clearance_m:g}: below the clearance UVG's "
+                        "gait keeps at every a* of the default sweep)")
+    parser.add_argument("--nmpc-economic", type=float, default=DEFAULTS.nmpc_economic_weight,
+                        metavar="W", help="weight of the absolute motor work in the NMPC's "
+                        "stage cost (1/J; 0: tracking only; default "
+                        f"{DEFAULTS.nmpc_economic_weight:g})")
+    parser.add_argument("--no-nmpc-compare", action="store_true",
+                        help="walk each plan with the chosen NMPC only (by default the "
+                             "other variant walks it too, recorded as nmpc_other)")
     where = parser.add_mutually_exclusive_group()
     where.add_argument("--workers", type=int, metavar="K",
                        help="local Dask workers (default: one per core; 1: serial)")
@@ -81,7 +96,10 @@ def run(args) -> int:
         steps=args.steps,
         settle_steps=args.settle_steps, topt_passes=parse_passes(args.passes),
         topt_max_iter=args.topt_max_iter,
-        topt_schedule_search=not args.no_schedule_search).check()
+        topt_schedule_search=not args.no_schedule_search,
+        objectives=tuple(o.strip() for o in args.objectives.split(",") if o.strip()),
+        clearance_m=args.clearance, nmpc_economic_weight=args.nmpc_economic,
+        nmpc_compare=not args.no_nmpc_compare).check()
     model = BipedModel(params_mod.load(args.params))
     out = Path(args.out)
     if out.exists() and not out.is_dir():
@@ -90,8 +108,14 @@ def run(args) -> int:
         if not progress.quiet():
             print(line, file=sys.stderr, flush=True)
 
+    def partial(results: dict):
+        # results.json as far as the sweep got: readable (and reportable, marked
+        # partial) if the run stops before the end
+        results["params"] = str(args.params)
+        write_results(results, out)
+
     with evaluation_client(args.workers, args.scheduler) as client:
-        results = run_benchmark(model, settings, out, client, args.resume, log)
+        results = run_benchmark(model, settings, out, client, args.resume, log, partial)
     results["params"] = str(args.params)
     written = write_results(results, out)
     if not args.no_figures:
@@ -113,8 +137,8 @@ def _lean_results(results: dict) -> dict:
 def _traces(results: dict) -> dict:
     return {"uvg": {f"{r['a_star_deg']:g}": r["trace"] for r in results["uvg"]
                     if "trace" in r},
-            "topt_nmpc": {f"{r['speed_mps']:.4f}": r["trace"]
-                          for r in results["topt_nmpc"] if "trace" in r}}
+            "topt_nmpc": {trace_key(r): r["trace"] for r in results["topt_nmpc"]
+                          if "trace" in r}}
 
 
 def write_results(results: dict, out: Path) -> dict:
@@ -129,17 +153,22 @@ def write_results(results: dict, out: Path) -> dict:
     for row in results["topt_nmpc"]:
         sol = row.get("solution")
         if sol is not None and sol.get("format") == FORMAT:
-            write_json_atomic(trajectories / f"topt_v{row['speed_mps']:.4f}.json", sol)
+            write_json_atomic(trajectories / f"topt_{row.get('objective', 'effort')}_"
+                              f"v{row['speed_mps']:.4f}.json", sol)
     return {k: str(v) for k, v in paths.items()}
 
 
 #: CSV columns: (header, row key path) for both methods' rows.
 CSV_COLUMNS = [
-    ("method", None), ("status", ("status",)), ("a_star_deg", ("a_star_deg",)),
+    ("method", None), ("objective", ("objective",)), ("status", ("status",)),
+    ("a_star_deg", ("a_star_deg",)),
     ("speed_mps", ("speed_mps",)), ("speed_nmpc_mps", ("speed_nmpc_mps",)),
     ("step_period_s", ("step_period_s",)), ("cot", ("cot",)), ("cot_net", ("cot_net",)),
     ("cot_theory", ("cot_theory",)), ("cot_topt", ("cot_topt",)),
+    ("cot_net_topt", ("cot_net_topt",)), ("cot_uvg_step", ("cot_uvg_step",)),
     ("cot_nmpc", ("cot_nmpc",)), ("cot_net_nmpc", ("cot_net_nmpc",)),
+    ("min_clearance_m", ("min_clearance_m",)),
+    ("min_clearance_topt_m", ("min_clearance_topt_m",)),
     ("cost", ("cost",)), ("cost_uvg", ("cost_uvg",)), ("solve_s", ("solve_s",)),
     ("update_us", ("update_us",)), ("update_ms", ("update_ms",)),
     ("fallbacks", ("fallbacks",)),
@@ -183,8 +212,11 @@ def _print_summary(results: dict, written: dict):
     print(f"UVG                      {len(uvg)} of {len(results['uvg'])} a* walked"
           + (f", {min(r['speed_mps'] for r in uvg):.3f} .. "
              f"{max(r['speed_mps'] for r in uvg):.3f} m/s" if uvg else ""))
-    print(f"TOPT+NMPC                {len(nmpc)} of {len(results['topt_nmpc'])} speeds "
-          "tracked")
+    for objective in dict.fromkeys(r.get("objective", "effort")
+                                   for r in results["topt_nmpc"]):
+        rows = [r for r in results["topt_nmpc"] if r.get("objective", "effort") == objective]
+        walked = [r for r in nmpc if r in rows]
+        print(f"{f'TOPT({objective})+NMPC':<25}{len(walked)} of {len(rows)} speeds tracked")
     print(f"wall time                {results['wall_time_s']:.0f} s")
     for key, path in written.items():
         if key != "figures":
@@ -197,9 +229,9 @@ def _print_summary(results: dict, written: dict):
 def add_report_arguments(parser):
     parser.add_argument("results", metavar="DIR",
                         help="a benchmark's output directory (with results.json)")
-    parser.add_argument("-o", "--output", default="docs/RESULTS.md", metavar="PATH",
-                        help="the report (Markdown; default docs/RESULTS.md); its "
-                             "figures are copied to a figures/ folder beside it")
+    parser.add_argument("-o", "--output", metavar="PATH",
+                        help="the report (Markdown; default DIR/RESULTS.md, beside its "
+                             "input); its figures go to a figures/ folder beside it")
 
 
 def run_report(args) -> int:
@@ -214,6 +246,7 @@ def run_report(args) -> int:
                        "missing)") from None
     except ValueError as err:
         raise UvgError(f"{args.results}: results.json is not JSON ({err})") from None
-    path = write_report(results, traces, Path(args.output))
+    path = write_report(results, traces,
+                        Path(args.output) if args.output else source / "RESULTS.md")
     print(f"written {path}", file=sys.stderr)
     return 0
