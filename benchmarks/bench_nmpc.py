@@ -171,9 +171,9 @@ VARIANTS = {
 def variants_table(model, design, files, only=None):
     """Each NMPC variant on each reference: the COT window, fallbacks, tracking."""
     steps = SETTLE_STEPS + COT_WINDOW_STEPS
-    print("| reference | open-loop COT | variant | status | COT eq. 25 | COT net | "
-          "fallbacks | max angle error (deg) | median update (ms) |")
-    print("| --- | --- | --- | --- | --- | --- | --- | --- | --- |")
+    print("| reference | open-loop COT | variant | status | speed (m/s) | COT eq. 25 | "
+          "COT net | fallbacks | max angle error (deg) | median update (ms) |")
+    print("| --- | --- | --- | --- | --- | --- | --- | --- | --- | --- |")
     for path in files:
         ref = trajectory_file.load(path, design)
         for name, changes in VARIANTS.items():
@@ -186,7 +186,8 @@ def variants_table(model, design, files, only=None):
             summary = rep.extra["nmpc"]
             print(f"| {Path(path).name} ({ref.speed:.3f} m/s) | {ref.cot_open_loop:.4f} | "
                   f"{name} | {rep.status} ({rep.steps_completed} steps) | "
-                  f"{win.get('cot', math.nan):.4f} | {win.get('cot_net', math.nan):.4f} | "
+                  f"{win.get('speed_mps', math.nan):.3f} | {win.get('cot', math.nan):.4f} | "
+                  f"{win.get('cot_net', math.nan):.4f} | "
                   f"{summary['fallbacks']} | "
                   f"{rep.extra['tracking']['max_angle_error_deg']:.2f} | "
                   f"{1e3 * summary['solve_time_median_s']:.2f} |", flush=True)
