@@ -374,9 +374,10 @@ def test_a_failing_point_is_a_row_and_the_sweep_goes_on(model, serial, tmp_path,
     results = run_benchmark(model, TINY, tmp_path / "out", resume=True)
     # TOPT is asked with the sweep's passes and iteration bound
     assert asked and {(s.passes, s.max_iter) for s in asked} == {((20,), 600)}
-    rows = {r["speed_mps"]: r for r in results["topt_nmpc"]}
-    failed = rows[victim["speed_mps"]]
-    assert failed["status"] == "topt_error" and "IPOPT stopped (test)" in failed["detail"]
+    rows = {(r["objective"], r["speed_mps"]): r for r in results["topt_nmpc"]}
+    for objective in ("effort", "cot"):  # every point at that speed, of both families
+        failed = rows[(objective, victim["speed_mps"])]
+        assert failed["status"] == "topt_error" and "IPOPT stopped (test)" in failed["detail"]
     assert [lean(r) for r in results["uvg"]] == [lean(r) for r in expected["uvg"]]
     assert len(rows) == len(expected["topt_nmpc"])
     assert "`topt_error` IPOPT stopped (test)" in markdown(results)
@@ -558,3 +559,16 @@ def test_the_benchmark_scans_a_window_either_way_as_the_passive_command(model):
         found, stable = stable_passive_range(model, settings)
         assert sorted(stable) == pytest.approx([-0.7, -0.5])
         assert sum(p.gait is not None and p.gait.stable for p in found.points) == 5
+
+
+def test_the_tracking_nmpc_stands_in_only_where_the_economic_one_does_not_walk_cleanly():
+    economic = {"nmpc_economic_weight": 3.0, "status": "ok", "fallbacks": 0, "cot_nmpc": 0.01}
+    tracking = {"nmpc_economic_weight": 0.0, "status": "ok", "fallbacks": 0, "cot_nmpc": 0.02}
+    # both clean: the sweep's own variant, even where the other walks cheaper
+    assert points_mod.stand_in(tracking, economic) == (tracking, economic)
+    assert points_mod.stand_in(economic, tracking) == (economic, tracking)
+    for broken in ({"status": "fall"}, {"fallbacks": 2}, {"status": "off_speed"}):
+        bad = {**economic, **broken}
+        assert points_mod.stand_in(bad, tracking) == (tracking, bad)
+        # neither clean: the sweep's own variant, its failure reported
+        assert points_mod.stand_in(bad, {**tracking, **broken}) == (bad, {**tracking, **broken})

@@ -249,8 +249,7 @@ def _topt_nmpc_point(task: dict, params: dict, settings_data: dict) -> dict:
     if settings.nmpc_compare or not _clean(chosen):
         other = _nmpc_walk(model, sol, settings,
                            0.0 if weight > 0 else COMPARED_ECONOMIC_WEIGHT)
-        if _clean(other) and not _clean(chosen):
-            chosen, other = other, chosen
+        chosen, other = stand_in(chosen, other)
     row.update(chosen)
     if other is not None:
         row["nmpc_other"] = {k: other.get(k) for k in OTHER_KEYS}
@@ -259,6 +258,15 @@ def _topt_nmpc_point(task: dict, params: dict, settings_data: dict) -> dict:
 
 def _clean(walked: dict) -> bool:
     return walked["status"] == "ok" and walked["fallbacks"] == 0
+
+
+def stand_in(chosen: dict, other: dict) -> tuple[dict, dict]:
+    """(the NMPC walk a row reports, the one it records beside): the sweep's variant
+    unless it did not walk the plan cleanly (a fall, a fallback, off speed) and the
+    other did."""
+    if _clean(other) and not _clean(chosen):
+        return other, chosen
+    return chosen, other
 
 
 #: NMPC figures kept of the variant a point walks for comparison (``nmpc_compare``).
