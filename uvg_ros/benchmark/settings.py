@@ -55,10 +55,11 @@ class BenchmarkSettings:
     #: TOPT candidate at every UVG speed.
     clearance_m: float = DEFAULT_CLEARANCE_M
     #: Weight of the absolute motor work in the NMPC's stage cost
-    #: (``NmpcSettings.economic_weight``; 0: the tracking NMPC) for every TOPT family:
-    #: on the 0.3 m/s effort plan 3 walked eq. 25's COT 0.0205 against tracking's
-    #: 0.0210 (plan 0.0204), 0 fallbacks; 10 overdid it (0.0218, 2 deg off the plan).
-    nmpc_economic_weight: float = 3.0
+    #: (``NmpcSettings.economic_weight``; 0: the tracking NMPC) for every TOPT family.
+    #: Tracking: at 0.391 m/s it walked the cot plan (open loop 0.0113) at 0.0148, the
+    #: economic NMPC (w_e 3) at 0.0257; on the effort plan the economic one was cheaper
+    #: (0.0172 against 0.0182) but 3 % slower than the plan (docs/topt_nmpc.md).
+    nmpc_economic_weight: float = 0.0
     #: Walk each plan with the other NMPC variant too, for the record (``nmpc_other``).
     nmpc_compare: bool = True
     control_period_s: float = 0.001

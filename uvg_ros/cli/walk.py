@@ -171,7 +171,7 @@ def walk_arguments(parser):
                         help="nmpc: the TOPT trajectory file to track")
     parser.add_argument("--nmpc-economic", type=float, default=0.0, metavar="W",
                         help="nmpc: weight of the absolute motor work in its stage cost "
-                             "(1/J; default 0, tracking only; the benchmark's: 3)")
+                             "(1/J; default 0, tracking only, as the benchmark's)")
     parser.add_argument("--steps", type=int, default=10, help="steps to walk (default 10)")
     parser.add_argument("--initial", metavar="JSON",
                         help="initial state: JSON object with q, dq (full coordinates) "
