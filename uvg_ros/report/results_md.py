@@ -299,8 +299,9 @@ def _meaning(c: dict) -> list[str]:
     said = [f'"UVG beats numerical optimisation", read against {_label(strongest)}'
             + (" (the optimiser of eq. 25 itself, the metric compared)"
                if strongest == "cot" else "") +
-            f": {where} UVG's COT is {_pct(closed)} below its closed loop and "
-            f"{_pct(open_loop)} below its open-loop plan (the paper: "
+            f": {where} UVG's saving is {_pct(closed)} against its closed loop and "
+            f"{_pct(open_loop)} against its open-loop plan (negative: UVG spends more; "
+            "the paper: "
             f"{100 * PAPER['uvg_advantage']:.0f} % against TOPT(effort)+NMPC at "
             f"{PAPER['common_speed_mps']} m/s); over the band UVG is cheaper than its "
             f"closed loop at {band['wins']} of {f['pairs']} UVG speeds."]
