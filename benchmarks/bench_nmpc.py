@@ -161,6 +161,8 @@ VARIANTS = {
     "tracking": {},
     "tracking, light torque weight": {"r": 0.01},
     "tracking, heavy torque weight": {"r": 0.25},
+    "tracking, R 0.5": {"r": 0.5},
+    "tracking, R 1": {"r": 1.0},
     "economic w=0.3": {"economic_weight": 0.3},
     "economic w=1": {"economic_weight": 1.0},
     "economic w=3": {"economic_weight": 3.0},

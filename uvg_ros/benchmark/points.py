@@ -281,7 +281,8 @@ def _nmpc_walk(model: BipedModel, sol, settings: BenchmarkSettings,
     """NMPC (``economic_weight`` on its stage cost's absolute motor work; 0: tracking
     only) on the plan ``sol``: the row's NMPC figures over the measured window, its
     status "off_speed" when it walked too far from the plan's speed."""
-    controller = NmpcController(model, sol, NmpcSettings(economic_weight=economic_weight))
+    controller = NmpcController(model, sol, NmpcSettings(
+        economic_weight=economic_weight, r=settings.nmpc_torque_weight))
     rep = walk_nmpc(model, controller, settings.settle_steps + settings.steps)
     assert rep.trajectory is not None  # walk_nmpc's report keeps its trajectory
     metrics = window_metrics(model, rep.trajectory, settings)

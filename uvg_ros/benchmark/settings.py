@@ -5,6 +5,7 @@ from __future__ import annotations
 import math
 from dataclasses import asdict, dataclass
 
+from uvg_ros.control.nmpc.settings import NmpcSettings
 from uvg_ros.errors import UvgError
 from uvg_ros.optim.problem import OBJECTIVES
 from uvg_ros.optim.solution import ToptSettings
@@ -60,6 +61,8 @@ class BenchmarkSettings:
     #: economic NMPC (w_e 3) at 0.0257; on the effort plan the economic one was cheaper
     #: (0.0172 against 0.0182) but 3 % slower than the plan (docs/topt_nmpc.md).
     nmpc_economic_weight: float = 0.0
+    #: The NMPC's weight on the deviation from the plan's torque (``NmpcSettings.r``).
+    nmpc_torque_weight: float = NmpcSettings.r
     #: Walk each plan with the other NMPC variant too, for the record (``nmpc_other``).
     nmpc_compare: bool = True
     control_period_s: float = 0.001
@@ -97,6 +100,9 @@ class BenchmarkSettings:
         if not (math.isfinite(self.nmpc_economic_weight) and self.nmpc_economic_weight >= 0):
             raise UvgError(f"--nmpc-economic must be a weight >= 0 "
                            f"(got {self.nmpc_economic_weight})")
+        if not (math.isfinite(self.nmpc_torque_weight) and self.nmpc_torque_weight >= 0):
+            raise UvgError(f"--nmpc-torque-weight must be >= 0 "
+                           f"(got {self.nmpc_torque_weight})")
         return self
 
     def scan_slopes_deg(self) -> list[float]:

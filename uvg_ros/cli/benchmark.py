@@ -73,6 +73,10 @@ def add_arguments(parser):
                         metavar="W", help="weight of the absolute motor work in the NMPC's "
                         "stage cost (1/J; 0: tracking only; default "
                         f"{DEFAULTS.nmpc_economic_weight:g})")
+    parser.add_argument("--nmpc-torque-weight", type=float,
+                        default=DEFAULTS.nmpc_torque_weight, metavar="R",
+                        help="the NMPC's weight on the deviation from the plan's torque "
+                        f"(1/(N m)^2, default {DEFAULTS.nmpc_torque_weight:g})")
     parser.add_argument("--no-nmpc-compare", action="store_true",
                         help="walk each plan with the chosen NMPC only (by default the "
                              "other variant walks it too, recorded as nmpc_other)")
@@ -99,6 +103,7 @@ def run(args) -> int:
         topt_schedule_search=not args.no_schedule_search,
         objectives=tuple(o.strip() for o in args.objectives.split(",") if o.strip()),
         clearance_m=args.clearance, nmpc_economic_weight=args.nmpc_economic,
+        nmpc_torque_weight=args.nmpc_torque_weight,
         nmpc_compare=not args.no_nmpc_compare).check()
     model = BipedModel(params_mod.load(args.params))
     out = Path(args.out)

@@ -171,6 +171,9 @@ def _what_was_run(results: dict) -> list[str]:
         cmd += " --no-schedule-search"
     if s.get("nmpc_economic_weight"):
         cmd += f" --nmpc-economic {s['nmpc_economic_weight']:g}"
+    if s.get("nmpc_torque_weight", BenchmarkSettings.nmpc_torque_weight) != \
+            BenchmarkSettings.nmpc_torque_weight:
+        cmd += f" --nmpc-torque-weight {s['nmpc_torque_weight']:g}"
     versions = ", ".join(f"{k} {v}" for k, v in results["versions"].items())
     defaults = BenchmarkSettings().to_dict()
     changed = [f"{k} {s[k]} (default {defaults[k]})" for k in defaults
