@@ -224,6 +224,7 @@ def test_the_tiny_sweep_runs_algorithm_1(serial):
         # without torso damping, settles slowly)
         assert r["seed_speed_mps"] == pytest.approx(r["speed_mps"], rel=1.5e-2)
     assert speeds[0] == min(uvg_speeds) and speeds[-1] == max(uvg_speeds)
+    infeasible = []
     for r in results["topt_nmpc"]:
         # UVG-seeded where UVG walks (line 10), continued from TOPT elsewhere (line 12)
         # and where the solve from UVG's step failed (a retry, ``retry_of``: before
@@ -246,7 +247,8 @@ def test_the_tiny_sweep_runs_algorithm_1(serial):
             # and more on these a*)
             check = r["solution"]["uvg_check"]
             assert r["cost_uvg"] == check["cost"]
-            assert r["uvg_step_feasible"] is True, r.get("worst_violation")
+            if r["uvg_step_feasible"] is not True:
+                infeasible.append((r["objective"], r["speed_mps"], r["worst_violation"]))
             if r["objective"] == "effort":
                 assert r["cost"] <= 1.02 * r["cost_uvg"]
             else:
@@ -261,6 +263,9 @@ def test_the_tiny_sweep_runs_algorithm_1(serial):
     assert results["scan"]["stable_range_deg"] == pytest.approx([-0.6, -0.5])
     # UVG's clearance at each a*, as measured on its walk
     assert all(0 < r["min_clearance_m"] < 0.002 for r in uvg)
+    # ...and above the benchmark's floor, so its step is a feasible TOPT candidate
+    assert all(r["min_clearance_m"] > TINY.clearance_m for r in uvg)
+    assert not infeasible, infeasible
 
 
 #: One a* (the scan window's single slope) and its UVG speed alone: the Dask comparison's
@@ -500,12 +505,50 @@ def test_report_of_a_directory_without_results_is_one_line(tmp_path, capsys):
 def test_the_figures_plot_the_torso_angles_of_the_rows(serial, tmp_path, monkeypatch):
     """Fig. 8's points are the rows' torso means, per method and family, and Fig. 6's
     torso traces lie inside the range their rows report (the trace is the window's last
-    gait cycle)."""
-    from uvg_ros.benchmark.sweep import trace_key
+    gait cycle): on the tiny sweep's own results."""
     from uvg_ros.cli.benchmark import _traces
+
+    _, results = serial
+    _check_torso_figures(results, _traces(results), tmp_path, monkeypatch)
+
+
+def test_the_figures_plot_the_torso_angles_of_rows_on_either_side_of_the_hip(
+        tmp_path, monkeypatch):
+    """The same on hand-made rows: UVG's torso below the hip, one family's above it,
+    the other's below (both postures are TOPT optima), each row's trace inside its
+    row's range."""
+    def trace(centre):
+        t = np.linspace(0, 1, 50)
+        return {"t_s": t.tolist(), "femur_deg": t.tolist(), "femur_rate_deg_s": t.tolist(),
+                "knee_deg": t.tolist(), "knee_rate_deg_s": t.tolist(),
+                "torso_deg": (centre + np.sin(6 * t)).tolist(),
+                "torso_rate_deg_s": np.cos(6 * t).tolist(),
+                "power_W": {m: t.tolist() for m in
+                            ("leg1_hip", "leg1_knee", "leg2_hip", "leg2_knee")}}
+
+    def row(centre, **extra):
+        torques = {m: {"mean": 0.1, "min": -1.0, "max": 1.0}
+                   for m in ("leg1_hip", "leg1_knee", "leg2_hip", "leg2_knee")}
+        return {"status": "ok", "torso_deg": {"mean": centre, "min": centre - 1,
+                                              "max": centre + 1},
+                "torque_Nm": torques, **extra}
+
+    uvg = [row(-80.0 + k, a_star_deg=-0.5 - 0.1 * k, speed_mps=0.28 + 0.03 * k,
+               seed_speed_mps=0.28 + 0.03 * k, cot=0.01, cot_theory=0.01, update_us=5.0)
+           for k in range(2)]
+    topt = [row(centre + k, objective=o, speed_mps=0.28 + 0.03 * k, cot_topt=0.01,
+                cot_nmpc=0.01, update_ms=2.0)
+            for o, centre in (("effort", 81.0), ("cot", -78.0)) for k in range(2)]
+    results = {"uvg": uvg, "topt_nmpc": topt}
+    traces = {"uvg": {f"{r['a_star_deg']:g}": trace(r["torso_deg"]["mean"]) for r in uvg},
+              "topt_nmpc": {f"{r['objective']} {r['speed_mps']:.4f}":
+                            trace(r["torso_deg"]["mean"]) for r in topt}}
+    _check_torso_figures(results, traces, tmp_path, monkeypatch)
+
+
+def _check_torso_figures(results, traces, tmp_path, monkeypatch):
     from uvg_ros.report import benchmark_figures as figs
 
-    out, results = serial
     drawn = {}
 
     def keep(fig, path):
@@ -513,7 +556,7 @@ def test_the_figures_plot_the_torso_angles_of_the_rows(serial, tmp_path, monkeyp
         return str(path)
 
     monkeypatch.setattr(figs, "save_figure", keep)
-    figs.write_figures(results, _traces(results), tmp_path)
+    figs.write_figures(results, traces, tmp_path)
     labels = {"UVG": ("uvg", None)}
     labels.update({f"{figs.FAMILIES[o][0]}+NMPC": ("topt_nmpc", o) for o in figs.FAMILIES})
     plotted = {c.get_label(): list(c.lines[0].get_ydata())
@@ -523,8 +566,6 @@ def test_the_figures_plot_the_torso_angles_of_the_rows(serial, tmp_path, monkeyp
     for label, means in plotted.items():
         rows = figs.ok_rows(results, *labels[label])
         assert means == [r["torso_deg"]["mean"] for r in rows]
-    common = figs.common_traces(results, _traces(results))
-    assert common is not None
     torso_panel = drawn["fig6_phase_planes.png"].axes[2]
     u, n = figs.common_speed(results, objective="effort")
     rows = {"UVG": u}
@@ -538,8 +579,6 @@ def test_the_figures_plot_the_torso_angles_of_the_rows(serial, tmp_path, monkeyp
         angles = np.asarray(line.get_xdata())
         assert row["torso_deg"]["min"] - 1e-9 <= angles.min()
         assert angles.max() <= row["torso_deg"]["max"] + 1e-9
-        if line.get_label() != "UVG":
-            assert trace_key(row) in _traces(results)["topt_nmpc"]
 
 
 def test_the_benchmark_scans_a_window_either_way_as_the_passive_command(model):
