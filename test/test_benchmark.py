@@ -458,7 +458,8 @@ def test_the_command_writes_results_figures_and_the_report(serial, tmp_path, cap
             assert f"| {family}, {what} |" in text
     assert "| UVG walks at | 0.23 .. 0.42 m/s |" in text
     # the command in the report is the one run, the iteration bound with it
-    assert "--passes 20 --topt-max-iter 600 --no-schedule-search`" in text
+    assert ("--passes 20 --objectives effort,cot --clearance 0.0001 --topt-max-iter 600 "
+            "--no-schedule-search`") in text
     assert "topt_max_iter 600 (default" in text
     assert "topt_schedule_search False (default True)" in text
     for name in figures:
