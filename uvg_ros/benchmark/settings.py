@@ -7,11 +7,13 @@ from dataclasses import asdict, dataclass
 
 from uvg_ros.control.nmpc.settings import NmpcSettings
 from uvg_ros.errors import UvgError
+from uvg_ros.metrics.clearance import UVG_SWEEP_FLOOR_M
 from uvg_ros.optim.problem import OBJECTIVES
 from uvg_ros.optim.solution import ToptSettings
 
-#: The benchmark's clearance floor (m, ``BenchmarkSettings.clearance_m``).
-DEFAULT_CLEARANCE_M = 0.0001
+#: The benchmark's clearance floor (m, ``BenchmarkSettings.clearance_m``): the one UVG's
+#: gait clears at every a* of the default sweep (``metrics.clearance``).
+DEFAULT_CLEARANCE_M = UVG_SWEEP_FLOOR_M
 
 
 @dataclass(frozen=True)

@@ -22,6 +22,7 @@ from uvg_ros.model.fingerprint import fingerprint_sha256, model_fingerprint
 from uvg_ros.model.names import JOINTS, KNEES
 from uvg_ros.optim.problem import build, seed_power_slacks, set_values
 from uvg_ros.optim.solution import Guess, PassResult, ToptError, ToptSettings, ToptSolution
+from uvg_ros.optim.stop import StopCallback, raise_if_stopped
 from uvg_ros.optim.verify import (
     collocation_defect,
     compliant_cap_torques,
@@ -47,8 +48,8 @@ FALLBACK_MU_STRATEGY = "monotone"
 #: nearest feasibility, with a fresh barrier parameter and filter. Its two attempts
 #: often stop close to a point it then solves (acceptable level, failed restoration):
 #: the tiny sweep's solves from UVG's steps on config/biped.yaml at N = 20 failed in 2
-#: of 4 runs before (a CI run: both), which the last bits of the UVG step decide
-#: (which seeds the scan's Newton started from); with the restart they solved in 10 of
+#: of 4 runs without it, which the last bits of the UVG step decide (which seeds the
+#: scan's Newton started from); with the restart they solved in 10 of
 #: 10 (J 1.1329 and 1.4258). It does not make every solve robust: from the 0.3123 m/s
 #: step with 1e-12 relative noise, 5 of 12 solves still ended at the acceptable level.
 #: Most of that fragility was the cap schedule copying the knee's bounce on its cap
@@ -90,7 +91,10 @@ def _with_ipopt(model, settings, N, locks, print_level, mu=MU_STRATEGY):
     max_iter = settings.max_iter
     if mu == MU_STRATEGY:
         max_iter = min(max_iter, ADAPTIVE_MAX_ITER)
-    opti.solver("ipopt", {"print_time": False, "expand": N <= EXPAND_MAX_N},
+    # kept with the problem: IPOPT calls it at every iteration (a stop request)
+    st.stop_callback = StopCallback(opti.nx, opti.ng, opti.np)
+    opti.solver("ipopt", {"print_time": False, "expand": N <= EXPAND_MAX_N,
+                          "iteration_callback": st.stop_callback},
                 {"tol": settings.tol, "max_iter": max_iter,
                  "mu_strategy": mu, "print_level": print_level, "sb": "yes"})
     return opti, st, cost
@@ -143,6 +147,9 @@ def solve_pass(model: BipedModel, settings: ToptSettings, N: int, guess: Guess,
 
 
 def _solve_once(model, settings, N, guess, verbose, mu) -> ToptSolution:
+    """One IPOPT attempt; ``stop.ToptInterrupted`` if a stop was requested before or
+    during it."""
+    raise_if_stopped()
     locks = cap_schedule(model, guess, N) if settings.kneecap == "rigid" else None
     opti, st, cost = problem_for(model, settings, N, locks, verbose, mu)
     st.initial_guess(guess.times, guess.states, guess.controls, guess.period,
@@ -155,6 +162,7 @@ def _solve_once(model, settings, N, guess, verbose, mu) -> ToptSolution:
         # A failed solve: its last iterate, reported with IPOPT's status.
         sol = opti.debug
     wall = time.perf_counter() - start
+    raise_if_stopped()
     stats = opti.stats()
     status = str(stats.get("return_status", "unknown"))
     values = sol.value
@@ -216,8 +224,8 @@ def cap_schedule(model: BipedModel, guess: Guess, N: int) -> np.ndarray:
 # knee bounce after its strike, and a schedule that copies the bounce (on, off, on at
 # nodes 11-13 of 20 in the tiny sweep) asks the knee to leave the rigid cap and come
 # back within an interval. From the tiny sweep's two UVG steps with 1e-12 relative
-# noise, 4 of 16 such solves failed after all three attempts (a CI run had both
-# unperturbed ones fail) and the rest scattered over local optima (J 1.13-1.80 and
+# noise, 4 of 16 such solves failed after all three attempts (and so can the
+# unperturbed ones) and the rest scattered over local optima (J 1.13-1.80 and
 # 1.43-1.99). Each clean reading solved every time to one J per speed. The copy is
 # still sometimes the cheapest (0.3 m/s without the clearance floor: J 0.404 against
 # 0.513 freed), so multistart.solve_best starts from every reading that differs
