@@ -1,6 +1,7 @@
 """The product carries no history: no work-log numbers ("stop" or "issue" followed by a
 number, with a space or a hyphen, any case) and no CI incident notes ("a CI run ...") in
-the package, the messages, the launch file, the tests, the config, the docs or the README. What is true now and why belongs there; how it came to be belongs in
+the package, the messages, the launch file, the tests, the config, the docs or the
+README. What is true now and why belongs there; how it came to be belongs in
 the commit messages, and dated measurements under docs/perf/ (without such numbers).
 
 Every text file below those places is read but this one, whose examples of what the

@@ -1,14 +1,15 @@
 """Nonlinear MPC tracking a TOPT step (paper §III.B, eq. 24).
 
-At every sample (``Ts``, default 25 ms) the controller solves::
+At every sample (``Ts``, default 13 ms) the controller solves::
 
-    min_{u_k, u_k+1}  sum_{i=1..p} |x_i - x_ref(tau + i Ts)|^2_{Q_i}
+    min_{u_k..u_k+m-1} sum_{i=1..p} |x_i - x_ref(tau + i Ts)|^2_{Q_i}
                                  + |u_{i-1} - u_ref(tau + (i-1) Ts)|^2_{R_i}
                                  + rho * sum_i max(0, h_min,i - y_swing(x_i))
     s.t.  x_{i+1} = f_d(x_i, u_i)  (RK4, ``substeps`` per Ts, on the model's rhs[1]:
                                     eq. 15 with the rolling constraint s(x) = 0 built
                                     into the minimal coordinates),
-          u_i = u_{m-1} for i >= m (control horizon m = 2 of prediction horizon p = 3),
+          u_i = u_{m-1} for i >= m (control horizon m, default 3, of prediction horizon p,
+                                    default 4; NmpcSettings),
           |u| <= torque_limit,  swing-foot clearance h (eq. 21) as an exact L1 penalty,
 
 with ``tau`` the time since the last heelstrike (the reference is re-indexed at every
