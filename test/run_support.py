@@ -6,6 +6,7 @@ import json
 import os
 import subprocess
 import sys
+import time
 from pathlib import Path
 
 from graph_support import check_recorded_counts
@@ -46,3 +47,15 @@ def finish(proc: subprocess.Popen, timeout: float) -> tuple[int, str, str]:
             proc.kill()
             proc.communicate()
     return proc.returncode, out, err
+
+
+def wait_for_run_start(proc: subprocess.Popen, logs: Path, bound: float) -> None:
+    """Until ``uvg-ros run`` (``proc``, logging to ``logs``) has written its pids and
+    biped_sim has logged the start of the run; fails if the run ends or ``bound`` s pass
+    first."""
+    end = time.monotonic() + bound
+    sim_log = logs / "biped_sim.log"
+    while not ((logs / "pids.json").is_file() and sim_log.is_file()
+               and "starting the run" in sim_log.read_text()):
+        assert proc.poll() is None and time.monotonic() < end, proc.communicate()
+        time.sleep(0.05)

@@ -73,11 +73,7 @@ def wait_until_running(proc: subprocess.Popen, bag: Path, run_s: float = 3.0) ->
     ``run_s`` more seconds of the run are in it."""
     logs = bag.with_suffix(".logs")
     end = time.monotonic() + BOUND
-    sim_log = logs / "biped_sim.log"
-    while not ((logs / "pids.json").is_file() and sim_log.is_file()
-               and "starting the run" in sim_log.read_text()):
-        assert proc.poll() is None and time.monotonic() < end, proc.communicate()
-        time.sleep(0.05)
+    run_support.wait_for_run_start(proc, logs, BOUND)
     size = _size(bag)
     while _size(bag) == size:  # the recorder closes a chunk every 0.25 s
         assert proc.poll() is None and time.monotonic() < end, proc.communicate()

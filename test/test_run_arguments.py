@@ -17,7 +17,7 @@ from pathlib import Path
 import pytest
 
 from uvg_ros.cli import main as cli
-from uvg_ros.ros.launch import launcher
+from uvg_ros.ros.launch import launcher, prestart
 from uvg_ros.ros.output_paths import CreatedDirectories
 
 REPO = Path(__file__).resolve().parents[1]
@@ -126,31 +126,31 @@ def test_a_biped_design_file_as_the_run_file_is_named_as_such(capsys):
 
 
 def test_the_domain_line_says_an_exported_id_is_not_used():
-    assert launcher.domain_line(17, None, {"ROS_DOMAIN_ID": "5"}) == (
+    assert prestart.domain_line(17, None, {"ROS_DOMAIN_ID": "5"}) == (
         "uvg-ros run: DDS domain 17 (a free one; the exported ROS_DOMAIN_ID=5 is not used "
         "unless given as --domain)")
-    assert launcher.domain_line(17, None, {}) == "uvg-ros run: DDS domain 17 (a free one)"
-    assert launcher.domain_line(5, 5, {"ROS_DOMAIN_ID": "5"}) == \
+    assert prestart.domain_line(17, None, {}) == "uvg-ros run: DDS domain 17 (a free one)"
+    assert prestart.domain_line(5, 5, {"ROS_DOMAIN_ID": "5"}) == \
         "uvg-ros run: DDS domain 5 (--domain)"
 
 
 def test_a_start_that_fails_leaves_nothing_so_a_retry_can_claim_the_same_logs(tmp_path):
     logs = tmp_path / "deep" / "er" / "run.logs"
     made = CreatedDirectories()
-    launcher.claim_logs(logs, made)
-    assert (logs / launcher.CLAIM_FILE).is_file()
-    launcher.release_logs(logs, made)
+    prestart.claim_logs(logs, made)
+    assert (logs / prestart.CLAIM_FILE).is_file()
+    prestart.release_logs(logs, made)
     assert list(tmp_path.iterdir()) == []
-    launcher.claim_logs(logs, CreatedDirectories())  # the retry
-    assert (logs / launcher.CLAIM_FILE).read_text() != ""
+    prestart.claim_logs(logs, CreatedDirectories())  # the retry
+    assert (logs / prestart.CLAIM_FILE).read_text() != ""
 
 
 def test_release_keeps_a_log_directory_it_did_not_make(tmp_path):
     logs = tmp_path / "run.logs"
     logs.mkdir()
     made = CreatedDirectories()
-    launcher.claim_logs(logs, made)
-    launcher.release_logs(logs, made)
+    prestart.claim_logs(logs, made)
+    prestart.release_logs(logs, made)
     assert logs.is_dir() and list(logs.iterdir()) == []
 
 
@@ -170,7 +170,7 @@ def test_a_live_port_in_use_is_refused_before_any_node(capsys, tmp_path):
     assert line == (f"--live {port}: 127.0.0.1:{port} is in use (Address already in use); "
                     "give another port")
     assert list(tmp_path.iterdir()) == []
-    assert launcher.port_in_use("127.0.0.1", port) is None  # free again once closed
+    assert prestart.port_in_use("127.0.0.1", port) is None  # free again once closed
 
 
 def test_the_wall_time_split_is_the_phases_between_the_runs_moments():

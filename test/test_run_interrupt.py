@@ -29,15 +29,6 @@ START_BOUND = 300.0
 STOP_BOUND = 20.0
 
 
-def _started(proc: subprocess.Popen, logs: Path) -> None:
-    end = time.monotonic() + START_BOUND
-    sim_log = logs / "biped_sim.log"
-    while not ((logs / "pids.json").is_file() and sim_log.is_file()
-               and "starting the run" in sim_log.read_text()):
-        assert proc.poll() is None and time.monotonic() < end, proc.communicate()
-        time.sleep(0.05)
-
-
 @pytest.mark.parametrize("signum", [signal.SIGINT, signal.SIGTERM],
                          ids=["SIGINT", "SIGTERM"])
 def test_a_signal_stops_the_run_with_130_and_a_readable_bag(tmp_path, domain_id, signum):
@@ -48,7 +39,7 @@ def test_a_signal_stops_the_run_with_130_and_a_readable_bag(tmp_path, domain_id,
         env=rosenv.ros_environment(domain_id=domain_id), stdout=subprocess.PIPE,
         stderr=subprocess.PIPE, text=True, stdin=subprocess.DEVNULL)
     try:
-        _started(proc, bag.with_suffix(".logs"))
+        run_support.wait_for_run_start(proc, bag.with_suffix(".logs"), START_BOUND)
         time.sleep(1.0)
         pids = json.loads((bag.with_suffix(".logs") / "pids.json").read_text())["nodes"]
         proc.send_signal(signum)

@@ -83,15 +83,21 @@ def _diagnostics_every(what: str):
 
 
 @dataclass(frozen=True)
-class _LoopNodeSettings:
-    """What the control loop's UVG nodes share: the design, a*, the executor and the
+class _ControlLoopNodeSettings:
+    """What every node on the control loop shares: the design, the executor and the
     scheduling."""
 
     biped_file: str = _biped_file()
-    a_star_deg: float = _a_star()
     executor: str = _executor()
     realtime_priority: int = _realtime_priority()
     sched_slice_us: int = _sched_slice()
+
+
+@dataclass(frozen=True)
+class _LoopNodeSettings(_ControlLoopNodeSettings):
+    """The loop's UVG nodes (biped_sim, uvg_controller): also the virtual slope a*."""
+
+    a_star_deg: float = _a_star()
 
 
 @dataclass(frozen=True)
@@ -164,13 +170,9 @@ class UvgNodeSettings(_LoopNodeSettings):
 
 
 @dataclass(frozen=True)
-class NmpcNodeSettings:
+class NmpcNodeSettings(_ControlLoopNodeSettings):
     """nmpc_controller's own parameters (then ``NmpcSettings``' fields)."""
 
-    biped_file: str = _biped_file()
-    executor: str = _executor()
-    realtime_priority: int = _realtime_priority()
-    sched_slice_us: int = _sched_slice()
     trajectory_file: str = setting("topt_v0.30.json", "TOPT trajectory file (uvg-ros topt) "
                                    "to track; must have been solved for the biped_file's "
                                    "parameters. Relative paths as biped_file")

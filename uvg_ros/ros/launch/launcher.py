@@ -2,7 +2,7 @@
 
 1. Pick the DDS domain, the run's own whatever the environment (an exported
    ``ROS_DOMAIN_ID`` is not used): a free one (``rosenv.free_domain_id``), or the
-   ``--domain N`` asked for, refused when in use (:func:`claim_domain`). A domain is in
+   ``--domain N`` asked for, refused when in use (``domain.claim_domain``). A domain is in
    use when another process holds its machine-wide lock file (``rosenv``: every
    ``uvg-ros run`` and the tests hold theirs for as long as they use it) or when a DDS
    participant on this machine is in it: a free domain with UDP ports of its RTPS range
@@ -18,7 +18,7 @@
    ``launch/uvg.launch.py`` uses: the parameter file checked, the nodes and their
    parameters) and check the biped design, before starting anything. A bag that holds
    a recording already, or a log directory that holds a run's logs, is refused: a run
-   never overwrites an earlier one (:func:`claim_logs`).
+   never overwrites an earlier one (``prestart.claim_logs``).
 3. Start recorder, cot_monitor, the controller node, with ``--live`` the live view
    (``nodes.live_view``), and biped_sim (each ``python -m uvg_ros.ros.nodes.<node>
    --ros-args --params-file FILE -p ...``) in their own sessions, logs and
@@ -48,21 +48,16 @@ import argparse
 import json
 import os
 import signal
-import socket
 import subprocess
 import sys
 import time
 from contextlib import ExitStack
-from pathlib import Path
 
 from uvg_ros import progress
-from uvg_ros.errors import UvgError
 from uvg_ros.io.jsonsafe import plain
-from uvg_ros.model import params as biped_params
-from uvg_ros.optim.trajectory_file import load as load_trajectory
 from uvg_ros.ros import rosenv, topics
-from uvg_ros.ros.bag import earlier_recording
 from uvg_ros.ros.launch.domain import claim_domain
+from uvg_ros.ros.launch.prestart import claim_logs, describe, domain_line, release_logs
 from uvg_ros.ros.launch.summary import print_summary, summarize
 from uvg_ros.ros.launch.supervision import (
     DEFAULT_GRACE_S,
@@ -75,15 +70,13 @@ from uvg_ros.ros.launch.supervision import (
 )
 from uvg_ros.ros.node_params import CONTROLLERS
 from uvg_ros.ros.node_settings import MODES
-from uvg_ros.ros.output_paths import CreatedDirectories, check_bag
+from uvg_ros.ros.output_paths import CreatedDirectories
 from uvg_ros.ros.run_description import (
     LAUNCHER_PID,
     LIVE_HOST,
     LIVE_PORT,
     NodeLaunch,
     RunDescription,
-    default_params_file,
-    describe_run,
 )
 from uvg_ros.ros.teardown import end_process
 
@@ -92,7 +85,6 @@ from uvg_ros.ros.teardown import end_process
 EXIT_DONE, EXIT_RUN_FAILED, EXIT_INTERRUPTED = 0, 1, 130
 #: The launcher's record of its processes, in the run's log directory.
 PIDS_FILE = "pids.json"
-CLAIM_FILE = "launcher.pid"  # created first, exclusively: the directory is this run's
 #: Interval of the listener's publisher check during the run (wall), s.
 GRAPH_CHECK_S = 0.5
 
@@ -193,95 +185,6 @@ def interrupted_line(summary: dict) -> str:
         kept = f"the bag {bag} is incomplete (uvg-ros bag recover)" if bag else \
             "nothing was recorded"
     return f"{summary['detail']} after {summary['steps']} steps; {kept}"
-
-
-def port_in_use(host: str, port: int) -> str | None:
-    """Why the live view could not listen on ``host:port`` (None: it could), found by
-    binding it for a moment before any node starts: the live view's own server starts
-    only after the recorder, and would fail with a bag begun. SO_REUSEADDR, as servers
-    bind: a port left in TIME_WAIT is free, one a process listens on is not."""
-    with socket.socket(socket.AF_INET, socket.SOCK_STREAM) as probe:
-        probe.setsockopt(socket.SOL_SOCKET, socket.SO_REUSEADDR, 1)
-        try:
-            probe.bind((host, port))
-        except OSError as err:
-            return err.strerror or str(err)
-    return None
-
-
-def domain_line(domain: int, asked: int | None, environ=os.environ) -> str:
-    """The line that says, before any node starts, which DDS domain the run has, and
-    that an exported ROS_DOMAIN_ID is not it unless asked for with --domain."""
-    line = f"uvg-ros run: DDS domain {domain}"
-    if asked is not None:
-        return line + " (--domain)"
-    exported = environ.get("ROS_DOMAIN_ID")
-    if exported:
-        return line + f" (a free one; the exported ROS_DOMAIN_ID={exported} is not used " \
-            "unless given as --domain)"
-    return line + " (a free one)"
-
-
-def describe(args, domain_id: int | None = None) -> RunDescription:
-    """The run ``args`` ask for (``run_description.describe_run``), its biped design and
-    controller files checked before anything starts. Raises UvgError."""
-    unbounded = getattr(args, "unbounded", False)
-    if args.steps is not None and args.steps < 1:
-        raise UvgError(f"--steps must be >= 1 (got {args.steps}); --unbounded for a run "
-                       "without a step limit")
-    timeout = getattr(args, "timeout", None)
-    if timeout is not None and not timeout > 0:  # NaN too
-        raise UvgError(f"--timeout must be > 0 s (got {timeout:g})")
-    live = getattr(args, "live", None)
-    if live is not None and not 1 <= live <= 65535:
-        raise UvgError(f"--live: port must be in 1..65535 (got {live})")
-    if live is not None and (why := port_in_use(LIVE_HOST, live)):
-        raise UvgError(f"--live {live}: {LIVE_HOST}:{live} is in use ({why}); give another "
-                       "port")
-    params_path = Path(args.params) if args.params is not None else default_params_file()
-    description = describe_run(params_path, steps=0 if unbounded else args.steps,
-                               bag=args.bag, live_port=live,
-                               launcher_listens=True, domain_id=domain_id,
-                               mode=getattr(args, "mode", None),
-                               compose=getattr(args, "compose", None))
-    if description.run_file.values["biped_sim"]["steps"] == 0 and not unbounded:
-        raise UvgError(f"{description.run_file.path}: biped_sim.steps is 0 (no step "
-                       "limit): give --steps N, or --unbounded to walk without one")
-    # Refused here, before any node starts: the recorder would refuse the bag only after
-    # the other nodes had started, and the node logs of the earlier run would be lost.
-    if (reason := earlier_recording(description.bag)) is not None:
-        raise UvgError(f"{reason}; give another --bag")
-    logs = description.bag.with_suffix(".logs")
-    if logs.is_dir() and any(logs.iterdir()):
-        raise UvgError(f"{logs}: holds an earlier run's logs; give another --bag")
-    check_bag(description.bag, logs)
-    design = biped_params.load(description.biped_file)  # one line here, not one per node
-    if description.run_file.controller == "nmpc":
-        # NMPC's trajectory must load and be solved for this design.
-        load_trajectory(Path(description.node("nmpc_controller")
-                             .overrides["trajectory_file"]), design)
-    return description
-
-
-def claim_logs(logs: Path, made: CreatedDirectories | None = None):
-    """Make ``logs`` this run's log directory, or UvgError if another run has it: its
-    ``launcher.pid`` (this process's id) is created exclusively. ``describe`` refuses a
-    directory holding logs; this settles the race of two runs given one ``--bag`` at
-    once, before either starts a node. The directories made go into ``made``."""
-    (made or CreatedDirectories()).make(logs)
-    try:
-        fd = os.open(logs / CLAIM_FILE, os.O_CREAT | os.O_EXCL | os.O_WRONLY, 0o644)
-    except FileExistsError:
-        raise UvgError(f"{logs}: holds another run's logs; give another --bag") from None
-    with os.fdopen(fd, "w") as claim:
-        claim.write(f"{os.getpid()}\n")
-
-
-def release_logs(logs: Path, made: CreatedDirectories):
-    """Undo :func:`claim_logs` and the bag's parent directories of a run that started no
-    node: a retry with the same ``--bag`` is then not refused."""
-    (logs / CLAIM_FILE).unlink(missing_ok=True)
-    made.undo()
 
 
 class Launch:
