@@ -57,16 +57,9 @@ COUNTER_CLOCKWISE = (0.0, -1.0, 0.0)
 FLEXION = (0.0, 1.0, 0.0)
 
 
-def hip_joint(leg: int) -> str:
-    return f"leg{leg}_hip"
-
-
-def knee_joint(leg: int) -> str:
-    return f"leg{leg}_knee"
-
-
-def foot_joint(leg: int) -> str:
-    return f"leg{leg}_foot"
+def leg_joint(leg: int, part: str) -> str:
+    """A leg's joint name as /joint_states names it: ``leg1_hip``, ``leg2_knee``, ..."""
+    return f"leg{leg}_{part}"
 
 
 #: The torso joint (hip -> torso), as in /joint_states.
@@ -156,14 +149,16 @@ def _leg(robot: ET.Element, skeleton: frames.Kinematics, leg: int, femur_parent:
                 radius=repr(foot_radius), length=repr(2 * radius))
     else:
         _visual(link, "sphere", material, (0.0, side, radius), radius=repr(radius))
-    _joint(robot, hip_joint(leg), "continuous", femur_parent, femur, axis=COUNTER_CLOCKWISE)
+    _joint(robot, leg_joint(leg, "hip"), "continuous", femur_parent, femur, axis=COUNTER_CLOCKWISE)
     knee_at = frames.point_3d(skeleton.knee.tibia_origin(0.0, np))
     if p.knee.type == "rigid":
-        _joint(robot, knee_joint(leg), "fixed", femur, tibia, knee_at)
+        _joint(robot, leg_joint(leg, "knee"), "fixed", femur, tibia, knee_at)
     else:
         limits = tuple(math.radians(v) for v in p.knee.range_deg)
-        _joint(robot, knee_joint(leg), "revolute", femur, tibia, knee_at, FLEXION, limits)
-    _joint(robot, foot_joint(leg), "fixed", tibia, foot, frames.point_3d(frames.sole(skeleton)))
+        _joint(robot, leg_joint(leg, "knee"), "revolute", femur, tibia, knee_at, FLEXION,
+               limits)
+    sole = frames.point_3d(frames.sole(skeleton))
+    _joint(robot, leg_joint(leg, "foot"), "fixed", tibia, foot, sole)
 
 
 def urdf_tree(params: BipedParams) -> ET.Element:
