@@ -21,7 +21,7 @@ from pathlib import Path
 import pytest
 import yaml
 
-from uvg_ros.ros.launch import launcher
+from uvg_ros.ros.launch import launcher, prestart
 from uvg_ros.ros.node_params import NODES
 from uvg_ros.ros.run_description import LISTENER, SUBSCRIBES, describe_run
 
@@ -252,10 +252,10 @@ def test_a_run_never_writes_over_an_earlier_runs_bag_or_logs(tmp_path, capsys):
     fresh.mkdir()
     launcher.describe(Namespace(params=str(params), steps=1, bag=str(tmp_path / "fresh"),
                                 live=None))
-    launcher.claim_logs(fresh)
-    assert (fresh / launcher.CLAIM_FILE).read_text() == f"{os.getpid()}\n"
+    prestart.claim_logs(fresh)
+    assert (fresh / prestart.CLAIM_FILE).read_text() == f"{os.getpid()}\n"
     with pytest.raises(UvgError) as err:
-        launcher.claim_logs(fresh)
+        prestart.claim_logs(fresh)
     assert str(err.value) == f"{fresh}: holds another run's logs; give another --bag"
 
 
