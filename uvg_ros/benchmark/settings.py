@@ -7,6 +7,7 @@ from dataclasses import asdict, dataclass
 
 from uvg_ros.control.nmpc.settings import NmpcSettings
 from uvg_ros.errors import UvgError
+from uvg_ros.gait.slope_scan import slope_grid_deg
 from uvg_ros.metrics.clearance import UVG_SWEEP_FLOOR_M
 from uvg_ros.optim.problem import OBJECTIVES
 from uvg_ros.optim.solution import ToptSettings
@@ -111,10 +112,7 @@ class BenchmarkSettings:
         """The slopes (deg) the passive scan tries: from ``scan_from_deg`` to
         ``scan_to_deg`` inclusive every ``scan_step_deg``, whichever is steeper (as
         ``uvg-ros passive --scan --from --to --step`` lists them)."""
-        lo, hi, step = self.scan_from_deg, self.scan_to_deg, abs(self.scan_step_deg)
-        count = int(math.floor(abs(hi - lo) / step + 1e-9)) + 1
-        direction = 1.0 if hi >= lo else -1.0
-        return [lo + direction * i * step for i in range(count)]
+        return slope_grid_deg(self.scan_from_deg, self.scan_to_deg, self.scan_step_deg)
 
     def to_dict(self) -> dict:
         out = asdict(self)

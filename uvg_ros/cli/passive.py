@@ -13,7 +13,12 @@ from uvg_ros.cli.arguments import add_params
 from uvg_ros.errors import UvgError
 from uvg_ros.gait.passive import find_passive_gait, passive_model
 from uvg_ros.gait.poincare import GaitNotFound, passive_step
-from uvg_ros.gait.slope_scan import EDGE_RESOLUTION_DEG, scan
+from uvg_ros.gait.slope_scan import (
+    EDGE_RESOLUTION_DEG,
+    scan,
+    slope_count,
+    slope_grid_deg,
+)
 from uvg_ros.io.jsonsafe import plain
 from uvg_ros.metrics.clearance import trajectory_clearance
 from uvg_ros.model import params as params_mod
@@ -67,11 +72,10 @@ def _scan_slopes_deg(args):
     step = 0.1 if args.slope_step is None else abs(args.slope_step)
     if step <= 0 or not all(math.isfinite(v) for v in (lo, hi, step)):
         raise UvgError("--from, --to and --step must be finite, and --step non-zero")
-    count = int(math.floor(abs(hi - lo) / step + 1e-9)) + 1
+    count = slope_count(lo, hi, step)
     if count > 1000:
         raise UvgError(f"--scan would try {count} slopes; use a larger --step")
-    direction = 1.0 if hi >= lo else -1.0
-    return [lo + direction * i * step for i in range(count)]
+    return slope_grid_deg(lo, hi, step)
 
 
 def run(args) -> int:

@@ -125,6 +125,21 @@ def classify_instability(gait: Gait) -> tuple[str, complex]:
     return (PERIOD_DOUBLING if critical.real < 0 else THROUGH_PLUS_ONE), critical
 
 
+def slope_count(start_deg: float, end_deg: float, step_deg: float) -> int:
+    """How many slopes :func:`slope_grid_deg` lists (known before any is made)."""
+    return int(math.floor(abs(end_deg - start_deg) / abs(step_deg) + 1e-9)) + 1
+
+
+def slope_grid_deg(start_deg: float, end_deg: float, step_deg: float) -> list[float]:
+    """The slopes (deg) a scan tries: from ``start_deg`` to ``end_deg`` inclusive every
+    ``|step_deg|``, in either direction (the end is kept when the step divides the
+    window to within 1e-9 of a step)."""
+    step = abs(step_deg)
+    count = slope_count(start_deg, end_deg, step)
+    direction = 1.0 if end_deg >= start_deg else -1.0
+    return [start_deg + direction * i * step for i in range(count)]
+
+
 _KIND_TEXT = {PERIOD_DOUBLING: "an eigenvalue through -1 (period doubling)",
               THROUGH_PLUS_ONE: "an eigenvalue through +1",
               COMPLEX_PAIR: "a complex pair leaves the unit circle",
