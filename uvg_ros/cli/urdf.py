@@ -2,13 +2,13 @@
 
 from __future__ import annotations
 
-import os
 from pathlib import Path
 
 from uvg_ros.cli.arguments import add_params
 from uvg_ros.errors import UvgError
 from uvg_ros.model import params as params_mod
 from uvg_ros.model.urdf import urdf_text
+from uvg_ros.ros.output_paths import check_file
 
 
 def add_arguments(parser) -> None:
@@ -18,15 +18,12 @@ def add_arguments(parser) -> None:
 
 
 def _check_output(path: Path) -> None:
-    """Refuse an output path that cannot be written, before any work."""
-    if path.is_dir():
-        raise UvgError(f"{path}: is a directory, not a file to write")
-    parent = path.parent
-    if not parent.is_dir():
-        raise UvgError(f"{path}: directory {parent} does not exist")
-    if not os.access(parent, os.W_OK | os.X_OK) or (path.exists()
-                                                    and not os.access(path, os.W_OK)):
-        raise UvgError(f"{path}: not writable")
+    """Refuse an output path that cannot be written, before any work: in a directory
+    that exists (this command makes none), writable as ``output_paths`` tries it (a
+    write, not permission bits, which say yes to root under /proc)."""
+    if not path.is_dir() and not path.parent.is_dir():
+        raise UvgError(f"{path}: directory {path.parent} does not exist")
+    check_file(path)
 
 
 def run(args) -> int:
