@@ -96,7 +96,7 @@ def problems_of(launch, outcome, status, codes, st, recorded, published,
                                 f"{GRACE_S.get(node, DEFAULT_GRACE_S):g} s of SIGINT "
                                 "(killed)")
             continue
-        problems.append(f"{node} exited with {exit_text(code)}" + launch.reason_of(node))
+        problems.append(f"{node} exited ({exit_text(code)})" + launch.reason_of(node))
     problems += launch.foreign
     biped_sim = launch.run_file.values["biped_sim"]
     if (missed := missed_deadlines_problem(biped_sim["mode"], st,
