@@ -133,7 +133,7 @@ def fig10_cot(results: dict, path: Path) -> str:
     if uvg:
         v = [r["speed_mps"] for r in uvg]
         ax.plot(v, [r["cot"] for r in uvg], "o-", color=UVG_COLOUR, label="UVG")
-        ax.plot(v, [r["cot_theory"] for r in uvg], "--", color=UVG_COLOUR,
+        ax.plot(v, [r["cot_theory"] for r in uvg], "x--", color=UVG_COLOUR,
                 label=r"UVG theory $\sin|a_*|$")
     for objective in families(results):
         label, closed, open_loop = FAMILIES[objective]
