@@ -17,6 +17,8 @@ rosidl_generate_interfaces(${PROJECT_NAME}
   "msg/SimStatus.msg"
   "msg/BipedState.msg"
   "msg/BipedStateBatch.msg"
+  "msg/WalkCommand.msg"
+  "msg/ModeChange.msg"
   DEPENDENCIES builtin_interfaces std_msgs
 )
 

@@ -21,7 +21,9 @@ from uvg_ros_msgs.msg import (
     CotReport,
     EffortCommand,
     GaitEvent,
+    ModeChange,
     SimStatus,
+    WalkCommand,
 )
 
 from uvg_ros.ros import rosenv
@@ -64,6 +66,10 @@ def test_every_message_round_trips_through_cdr():
                   rejected_commands=2, missed_deadlines=1, detail="no command for 0.1 s"),
         BipedState(seq=2**40, stance_leg=BipedState.LEG_2, name=["hip_x", "hip_y", "torso"],
                    position=[0.5, 0.9, 0.1], velocity=[0.3, -0.1, 2.0]),
+        WalkCommand(stop=False, speed=0.3),
+        ModeChange(previous_mode=ModeChange.MODE_STANDING, mode=ModeChange.MODE_INITIATION,
+                   deactivate=["stand"], activate=["initiation"], target_speed=0.3,
+                   a_star=-0.0105, step_index=0, refused=False, reason="commanded 0.3 m/s"),
         BipedStateBatch(first_seq=5, states=[
             BipedState(seq=5 + i, stance_leg=BipedState.LEG_1, name=["hip_x"],
                        position=[0.1 * i], velocity=[0.3], effort_name=["leg1_hip"],
@@ -237,3 +243,13 @@ def test_gait_event_travels_between_two_processes(domain_id):
         i = first + k
         assert m == {"sec": 100 + i, "step_index": i, "stance_leg": 1 + i % 2,
                      "event": "heelstrike", "hip_x": 0.5 * i, "detail": f"step {i}"}
+
+
+def test_mode_change_names_the_mode_machines_modes():
+    """The message's MODE_* constants are the library's modes, so a bag's modes read
+    back as ``uvg_ros.control.modes`` names them."""
+    from uvg_ros.control import modes
+
+    declared = {getattr(ModeChange, name) for name in dir(ModeChange)
+                if name.startswith("MODE_")}
+    assert declared == set(modes.MODES)
