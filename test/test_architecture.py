@@ -22,7 +22,7 @@ REPO = Path(__file__).resolve().parents[1]
 PACKAGE = REPO / "uvg_ros"
 
 #: Subpackages in layering order: each may import itself and those before it.
-LAYERS = ("model", "sim", "metrics", "io", "optim", "control", "gait", "design", "benchmark",
+LAYERS = ("model", "sim", "metrics", "estimation", "io", "optim", "control", "gait", "design", "benchmark",
           "report", "ros", "cli")
 CORE = LAYERS[: LAYERS.index("ros")]
 #: Modules every layer may import.
