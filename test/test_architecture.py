@@ -22,8 +22,8 @@ REPO = Path(__file__).resolve().parents[1]
 PACKAGE = REPO / "uvg_ros"
 
 #: Subpackages in layering order: each may import itself and those before it.
-LAYERS = ("model", "sim", "metrics", "estimation", "io", "optim", "control", "gait", "design", "benchmark",
-          "report", "ros", "cli")
+LAYERS = ("model", "sim", "metrics", "estimation", "io", "optim", "control", "gait",
+          "design", "benchmark", "report", "ros", "cli")
 CORE = LAYERS[: LAYERS.index("ros")]
 #: Modules every layer may import.
 SHARED = {"uvg_ros", "uvg_ros.errors", "uvg_ros.settings", "uvg_ros.progress",
