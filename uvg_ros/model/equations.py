@@ -384,8 +384,11 @@ class BipedModel:
             free[[angle_index(k) for k in KNEES]] = False
         return np.concatenate([free, free])
 
-    def heelstrike(self, q, dq_minus, new_leg, lock_kneecaps=True):
+    def heelstrike(self, q, dq_minus, new_leg, lock_kneecaps=True, external=None):
         """Plastic impact (eq. 18) of ``new_leg``'s foot; returns (dq_plus, impulse).
+
+        ``external``: a generalised impulse (n,) applied in the same instant (a push;
+        ``model.push``), with ``new_leg`` the foot that stays on the ground.
 
         With ``lock_kneecaps`` a knee on its kneecap (flexion at most LOCK_TOLERANCE_DEG
         above the cap's engage angle, hyperextended ones included) acts as a rigid stop
@@ -404,7 +407,8 @@ class BipedModel:
             A = np.hstack(rows)
             nc = A.shape[1]
             kkt = np.block([[M, -A], [A.T, np.zeros((nc, nc))]])
-            sol = np.linalg.solve(kkt, np.concatenate([M @ dq_minus, np.zeros(nc)]))
+            momentum = M @ dq_minus if external is None else M @ dq_minus + external
+            sol = np.linalg.solve(kkt, np.concatenate([momentum, np.zeros(nc)]))
             dq_plus, impulse = sol[:self.n], sol[self.n:]
             # A cap impulse pushes flexion positive; a negative one would pull.
             pulling = [k for k, imp in zip(candidates, impulse[J.shape[1]:], strict=True)
