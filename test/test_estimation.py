@@ -115,9 +115,12 @@ def test_readings_must_move_forward(model, walk):
     traj, keep = walk
     est = StateEstimator(model)
     r = ideal_reading(model, 1.0, traj.q[0], traj.dq[0], 1)
-    est.update(r)
+    first = est.update(r)
+    # the same reading again (a resend) changes nothing; an older one is an error
+    again = est.update(ideal_reading(model, 1.0, traj.q[5], traj.dq[5], 1))
+    np.testing.assert_array_equal(again.q, first.q)
     with pytest.raises(UvgError, match="forward in time"):
-        est.update(r)
+        est.update(ideal_reading(model, 0.999, traj.q[0], traj.dq[0], 1))
 
 
 def test_impact_opens_the_rates_so_a_smoothing_filter_follows_the_jump(model, walk):

@@ -132,6 +132,8 @@ class StateEstimator:
             self._start(reading)
         else:
             dt = reading.t - self._t
+            if dt == 0:
+                return self.estimate()  # the same reading again (a bus may resend one)
             if not dt > 0:
                 raise UvgError(f"sensor readings must move forward in time (t {reading.t} "
                                f"after {self._t})")
@@ -227,4 +229,4 @@ class StateEstimator:
                "torso_pitch": math.sqrt(self._p_torso[0, 0]),
                "torso_rate": math.sqrt(self._p_torso[1, 1]),
                "gyro_bias": math.sqrt(self._p_torso[2, 2])}
-        return StateEstimate(float(self._t), q, dq, self.stance, float(self._torso[2]), std)
+        return StateEstimate(float(self._t or 0.0), q, dq, self.stance, float(self._torso[2]), std)
