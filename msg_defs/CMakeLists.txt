@@ -19,6 +19,7 @@ rosidl_generate_interfaces(${PROJECT_NAME}
   "msg/BipedStateBatch.msg"
   "msg/WalkCommand.msg"
   "msg/ModeChange.msg"
+  "msg/FootContacts.msg"
   DEPENDENCIES builtin_interfaces std_msgs
 )
 

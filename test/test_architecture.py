@@ -51,7 +51,7 @@ ROS_GROUPS = (
                      "uvg_ros.ros.node_params", "uvg_ros.ros.rosenv",
                      "uvg_ros.ros.run_description", "uvg_ros.ros.teardown",
                      "uvg_ros.ros.fixed_layout", "uvg_ros.ros.compat",
-                     "uvg_ros.ros.output_paths")),
+                     "uvg_ros.ros.output_paths", "uvg_ros.ros.sensor_wire")),
     ("bag", ("uvg_ros.ros.bag",)),
     ("tools", ("uvg_ros.ros.analyze", "uvg_ros.ros.live")),
     ("nodes", ("uvg_ros.ros.nodes",)),
