@@ -2,12 +2,13 @@
 design's stable band.
 
     .venv/bin/python benchmarks/speed_changes.py [--params config/biped.yaml]
-        [--speeds 5] [--ramps 1 3 5] [--steps 40] [--torso-damping 1.0]
+        [--speeds 5] [--rates 0.25 0.5] [--ramps 1 3 5] [--steps 40] [--torso-damping 1.0]
 
 The design's speed table (``gait.speed_table``, made once and kept in the design
 cache) gives the band; ``--speeds`` speeds evenly across it make every ordered pair a
 change. Each change starts on UVG's limit cycle at the first speed, takes effect at the
-first heelstrike (directly, or ramped in a* over N steps for each N of ``--ramps``) and
+first heelstrike, ramped in a* at each rate of ``--rates`` (deg per step; the library's
+default is 0.25) and over N steps for each N of ``--ramps`` (1: a direct change), and
 walks ``--steps`` steps; a step counts as settled when the hip's mean speed over it is
 within 1 % of the new cycle's own speed, and settling means every later step is too.
 Prints the table, the commanded-vs-cycle speed error of the interpolation, and per ramp
@@ -41,7 +42,8 @@ def main():
     parser.add_argument("--params", default=str(Path(__file__).resolve().parents[1]
                                                 / "config" / "biped.yaml"))
     parser.add_argument("--speeds", type=int, default=5)
-    parser.add_argument("--ramps", type=int, nargs="+", default=[1, 3, 5])
+    parser.add_argument("--rates", type=float, nargs="*", default=[0.25, 0.5])
+    parser.add_argument("--ramps", type=int, nargs="*", default=[1, 3, 5])
     parser.add_argument("--steps", type=int, default=40)
     parser.add_argument("--torso-damping", type=float, default=1.0,
                         help="UVG torso damping (N m s/rad; config/uvg.yaml's value)")
@@ -55,15 +57,18 @@ def main():
     lo, hi = table.band
     speeds = [float(v) for v in np.linspace(lo, hi, args.speeds)]
     laws = LawBank(active, settings)
-    for ramp_steps in args.ramps:
-        rows = speed_change_grid(active, table, speeds, ramp_steps, args.steps, laws=laws)
-        if ramp_steps == args.ramps[0]:
+    strategies = [(f"at most {r:g} deg per step", 1, r) for r in args.rates]
+    strategies += [(f"over {n} step(s)", n, None) for n in args.ramps]
+    for index, (label, ramp_steps, rate) in enumerate(strategies):
+        rows = speed_change_grid(active, table, speeds, ramp_steps, args.steps, laws=laws,
+                                 max_step_deg=rate)
+        if index == 0:
             errors = {r.v_to: (r.cycle_speed - r.v_to) / r.v_to * 100 for r in rows}
             print("commanded -> cycle speed: " + ", ".join(
                 f"{v:.3f} -> {v * (1 + e / 100):.4f} ({e:+.2f} %)"
                 for v, e in sorted(errors.items())))
         grid = {(r.v_from, r.v_to): r for r in rows}
-        print(f"\nsteps to settle within 1 %, a* ramped over {ramp_steps} step(s) "
+        print(f"\nsteps to settle within 1 %, a* ramped {label} "
               "(rows: from m/s, columns: to m/s)")
         print("from\\to " + "".join(f"{v:>8.3f}" for v in speeds))
         for a in speeds:

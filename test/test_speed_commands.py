@@ -120,11 +120,12 @@ def test_steps_to_settle_counts_the_last_step_outside():
 
 
 def test_speed_change_settles_on_the_new_cycle(model, table, laws):
-    """Slowest to fastest of the table and back, ramped over 3 steps: no fall, the walk
+    """Slowest to fastest of the table and back, ramped at the default rate (0.25 deg
+    per step, 3 steps here): no fall, the walk
     ends within 1 % of the new cycle's own speed (which differs from the old by > 20 %),
     and it settles within 15 steps (measured: 7 and 9 between 0.30 and 0.40 m/s)."""
     lo, hi = table.band
-    rows = speed_change_grid(model, table, [lo, hi], ramp_steps=3, steps_after=30,
+    rows = speed_change_grid(model, table, [lo, hi], steps_after=30,
                              laws=laws)
     assert [(r.v_from, r.v_to) for r in rows] == [(lo, hi), (hi, lo)]
     for row in rows:

@@ -33,6 +33,12 @@ from uvg_ros.sim.trajectory import Failure
 CLOCKS = ("time", "step")
 #: Settling: a step's speed within this fraction of the new cycle's speed.
 SETTLE_TOLERANCE = 0.01
+#: deg per step: the default ramp rate of a*. Measured over the 20 changes between 5
+#: speeds across config/biped.yaml's band (benchmarks/speed_changes.py): at 0.25 none
+#: falls (mean 11.1 steps to settle, worst 19); at 0.5 six do, a direct change 12 and a
+#: fixed 5-step ramp 3 (the changes from the band's fast end scuff: the swing leg,
+#: slowed at once, lands short).
+RAMP_DEG_PER_STEP = 0.25
 
 
 @dataclass(frozen=True)
@@ -112,13 +118,15 @@ def ramp_length(a_from: float, a_to: float, ramp_steps: int,
 
 def commanded_walk(active: BipedModel, table: SpeedTable, initial: tuple, a_star0: float,
                    schedule, steps: int, *, clock: str = "time", ramp_steps: int = 1,
-                   max_step_deg: float | None = None, laws: LawBank | None = None,
+                   max_step_deg: float | None = RAMP_DEG_PER_STEP,
+                   laws: LawBank | None = None,
                    config: SimConfig | None = None) -> CommandedWalk:
     """``steps`` level steps of ``active`` under UVG from ``initial`` = (q0, dq0, stance),
     walking at a* = ``a_star0`` (rad) until the commands of ``schedule`` [(at, speed
     m/s), ...] (``at`` in s or steps, per ``clock``) change it at heelstrikes, directly
-    or over ``ramp_steps`` steps; with ``max_step_deg`` the ramp instead takes as many
-    steps as a* needs to change by at most that much per step. Commands outside the band
+    or over ``ramp_steps`` steps when ``max_step_deg`` is None; with ``max_step_deg``
+    (the default) the ramp takes as many steps as a* needs to change by at most that
+    much per step. Commands outside the band
     are refused and recorded."""
     if clock not in CLOCKS:
         raise UvgError(f"clock must be one of {CLOCKS} (got {clock!r})")
@@ -209,10 +217,11 @@ class SpeedChange:
 def speed_change_grid(active: BipedModel, table: SpeedTable, speeds, ramp_steps: int = 1,
                       steps_after: int = 40, settings: UvgSettings | None = None,
                       laws: LawBank | None = None, pairs=None,
-                      max_step_deg: float | None = None) -> list[SpeedChange]:
+                      max_step_deg: float | None = RAMP_DEG_PER_STEP) -> list[SpeedChange]:
     """Every ordered pair of ``speeds`` (m/s; or the given ``pairs``): start on UVG's
     cycle at the first speed, command the second at the first heelstrike, walk
-    ``steps_after`` steps and count the steps to settle (``steps_to_settle``)."""
+    ``steps_after`` steps and count the steps to settle (``steps_to_settle``). The ramp:
+    ``max_step_deg`` per step, or ``ramp_steps`` steps when it is None."""
     laws = laws or LawBank(active, settings)
     cycles = {v: uvg_cycle(active, table.a_star_for(v), laws.settings) for v in speeds}
     if pairs is None:
