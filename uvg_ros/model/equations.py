@@ -188,6 +188,28 @@ class BipedModel:
         self.rhs_jacobian[leg] = ca.Function(f"rhs_jacobian{leg}", [z, u, a],
                                              [ca.jacobian(dz, z)], ["z", "u", "a"], ["jac"])
 
+    @cached_property
+    def double_support(self) -> ca.Function:
+        """``(q, dq, u, a) -> (qdd, lam)``: the dynamics in full coordinates with both
+        feet's rolling constraints (eq. 2 with J = [J_1 J_2]), one KKT solve; ``lam`` =
+        [t_1, n_1, t_2, n_2] (N: each foot's tangential and normal force; then, for
+        rigid knees, their two constraint torques).
+        Standing and the double-support phase use it; X0 does not enter (J does not
+        depend on it)."""
+        n = self.n
+        q, dq, u, a = (ca.SX.sym("q", n), ca.SX.sym("dq", n), ca.SX.sym("u", n),
+                       ca.SX.sym("a"))
+        # Rigid knees: each leg's J ends with the same two knee rows; keep them once.
+        J1, J2 = self.J[1](q), self.J[2](q)
+        Jd1, Jd2 = self.Jdot_dq[1](q, dq), self.Jdot_dq[2](q, dq)
+        J = ca.horzcat(J1[:, :2], J2[:, :2], J1[:, 2:])
+        Jd = ca.vertcat(Jd1[:2], Jd2[:2], Jd1[2:])
+        nc = J.shape[1]
+        kkt = ca.blockcat([[self.M(q), -J], [J.T, ca.SX.zeros(nc, nc)]])
+        sol = ca.solve(kkt, ca.vertcat(u - self.C(q, dq) - self.G(q, a), -Jd))
+        return ca.Function("double_support", [q, dq, u, a], [sol[:n], sol[n:]],
+                           ["q", "dq", "u", "a"], ["qdd", "lam"])
+
     def _derive_feet(self, q):
         """Lowest point of each leg's foot (x, y) and, keyed by the stance leg, the
         Jacobian of the swing foot's lowest point (its velocity at lift-off)."""
