@@ -132,3 +132,18 @@ def test_speed_change_settles_on_the_new_cycle(model, table, laws):
         assert row.failure is None
         assert row.settle_steps is not None and 3 <= row.settle_steps <= 15
     assert rows[0].cycle_speed > 1.2 * rows[1].cycle_speed
+
+
+def test_command_in_seconds_takes_effect_at_the_next_heelstrike(model, table, laws):
+    """A command at 1.0 s of simulated time changes a* from the first step that starts
+    at or after 1.0 s (steps start at heelstrikes), not before."""
+    start = uvg_cycle(model, table.a_star[0], SETTINGS)
+    walked = commanded_walk(model, table, start.initial, start.a_star,
+                            [(1.0, table.speed[1])], 4, laws=laws)
+    assert walked.failure is None
+    starts = [0.0] + [s.time for s in walked.steps[:-1]]
+    for began, record in zip(starts, walked.steps, strict=True):
+        changed = record.a_star != start.a_star
+        assert changed == (began >= 1.0)
+        assert record.commanded == (table.speed[1] if began >= 1.0 else table.speed[0])
+    assert any(began >= 1.0 for began in starts) and starts[1] < 1.0

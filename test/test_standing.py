@@ -87,3 +87,27 @@ def test_unloading_a_foot_lifts_it(model, standing):
     assert np.all(free.forces[:-1, 3] > 0)
     watched = DoubleSupport(model, standing.x0, ramped).run(standing.q, standing.dq, 1.0)
     assert watched.event == "slip_2" and watched.t[-1] < free.t[-1]
+
+
+def test_double_support_is_single_stance_plus_the_other_foot(model, standing):
+    """The two dynamics forms agree: at the lift-off state (foot 2 unloaded normally,
+    still pushing sideways) the simulator's single-stance right-hand side on foot 1,
+    with foot 2's contact force added as an external force J_2 lam_2, gives the
+    double-support accelerations and foot 1's force."""
+    def ramped(t, q, dq):
+        return standing.torques + np.array([0.0, 0.0, 0.0, 30.0 * t])
+
+    run = DoubleSupport(model, standing.x0, ramped, mu=None).run(standing.q, standing.dq,
+                                                                 1.0)
+    q, dq, stance, x0 = run.single_stance_start(standing.x0)
+    assert stance == 1 and x0 == standing.x0[0]
+    torques = ramped(run.t[-1], q, dq)
+    qdd, lam = DoubleSupport(model, standing.x0, torques).accelerations(run.t[-1], q, dq)
+    assert abs(lam[3]) < 1e-6 and abs(lam[2]) > 1.0  # unloaded, still sideways
+    z = model.reduced_from_state(q, dq)
+    u = model.actuation @ torques + model.jacobian(q, 2) @ lam[2:]
+    dz = np.asarray(model.rhs[1](z, u, 0.0), float).ravel()
+    single = np.asarray(model.grf[1](z, u, 0.0), float).ravel()
+    # two derivations of the same accelerations (~100 rad/s^2): rounding only
+    assert np.allclose(dz[model.n_angles:], qdd[2:], rtol=1e-9, atol=1e-8)
+    assert np.allclose(single, lam[:2], rtol=1e-9, atol=1e-8)

@@ -13,8 +13,12 @@ events:
   reaches its friction cone before its normal force reaches zero: it slips first;
 * ``fall``: the hip drops below ``fall_height`` x leg length.
 
-The constraints hold at velocity level by the KKT solve; the position drift over a
-phase is reported (``DoubleSupportRun.drift``) rather than corrected.
+The contacts are bilateral while both hold: at ``liftoff_k`` foot k's normal force is
+zero but its tangential force need not be, so the hand-over to single stance is exact
+only for a controller that unloads the foot sideways too; otherwise, with friction
+watched, ``slip_k`` ends the phase first (a sliding contact is not modelled). The
+constraints hold at velocity level by the KKT solve; the position drift over a phase
+is reported (``DoubleSupportRun.drift``) rather than corrected.
 """
 
 from __future__ import annotations
@@ -44,6 +48,17 @@ class DoubleSupportRun:
     forces: np.ndarray
     event: str | None
     drift: float
+
+
+    def single_stance_start(self, x0: tuple[float, float]) -> tuple:
+        """After a lift-off: (q, dq, stance, x0) of the foot that stays, the start of
+        its single stance (``Simulator.reset``/``run``); the velocities already satisfy
+        its constraint (they satisfied both). See the module docstring for the leaving
+        foot's tangential force."""
+        if self.event not in LIFTOFF:
+            raise ValueError(f"double support ended by {self.event!r}, not a lift-off")
+        stance = 2 if self.event == LIFTOFF[0] else 1
+        return self.q[-1].copy(), self.dq[-1].copy(), stance, x0[stance - 1]
 
 
 class DoubleSupport:
