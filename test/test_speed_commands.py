@@ -19,7 +19,6 @@ from uvg_ros.gait import speed_table as speed_table_mod
 from uvg_ros.gait.commands import (
     LawBank,
     commanded_walk,
-    parse_schedule,
     ramp,
     speed_change_grid,
     steps_to_settle,
@@ -148,14 +147,6 @@ def test_command_in_seconds_takes_effect_at_the_next_heelstrike(model, table, la
         assert changed == (began >= 1.0)
         assert record.commanded == (table.speed[1] if began >= 1.0 else table.speed[0])
     assert any(began >= 1.0 for began in starts) and starts[1] < 1.0
-
-
-def test_schedule_text_is_parsed_and_checked():
-    assert parse_schedule("0.40@8 0.30@0 stop@16") == [(0.0, 0.30), (8.0, 0.40),
-                                                       (16.0, None)]
-    for bad in ("0.3", "fast@0", "0.3@-1", "-0.2@0", "0.3@nan", "inf@1", ""):
-        with pytest.raises(UvgError, match="SPEED@AT"):
-            parse_schedule(bad)
 
 
 def test_a_stop_is_refused_by_the_speed_walk(model, table, laws):

@@ -74,33 +74,6 @@ class CommandedWalk:
     final: tuple | None = None  # (q, dq, stance, t, x0) after the last step
 
 
-#: The word of a stop command in a schedule's text.
-STOP = "stop"
-
-
-def parse_schedule(text: str) -> list[tuple[float, float | None]]:
-    """A schedule from its text: whitespace-separated ``SPEED@AT`` entries (m/s at s or
-    steps, e.g. ``"0.30@0 0.40@8 stop@16"``), ``stop`` for a speed giving None. Sorted
-    by ``at``; UvgError naming the first entry that is not SPEED@AT with finite numbers,
-    AT >= 0 and SPEED > 0."""
-    schedule: list[tuple[float, float | None]] = []
-    for entry in text.split():
-        speed_text, sep, at_text = entry.partition("@")
-        try:
-            at = float(at_text)
-            speed = None if speed_text.lower() == STOP else float(speed_text)
-        except ValueError:
-            at, speed = math.nan, math.nan
-        if not sep or not math.isfinite(at) or at < 0 or (
-                speed is not None and not (math.isfinite(speed) and speed > 0)):
-            raise UvgError(f"command {entry!r}: expected SPEED@AT (m/s > 0 or 'stop', at "
-                           "a time or step >= 0), e.g. 0.30@0")
-        schedule.append((at, speed))
-    if not schedule:
-        raise UvgError("the command schedule is empty: give SPEED@AT entries, e.g. 0.30@0")
-    return sorted(schedule, key=lambda c: c[0])
-
-
 class LawBank:
     """UVG laws by a*, made once each (a law compiles its expressions): a ramp revisits
     the same a* values across changes."""
