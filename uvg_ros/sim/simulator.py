@@ -42,6 +42,7 @@ from uvg_ros.errors import ControllerError
 from uvg_ros.model.equations import BipedModel
 from uvg_ros.model.finite import all_finite
 from uvg_ros.model.names import HIP_X, other_leg
+from uvg_ros.model.push import PushOutcome, hip_push
 from uvg_ros.sim import compiled
 from uvg_ros.sim.controller import Controller, State
 from uvg_ros.sim.events import (
@@ -215,6 +216,34 @@ class Simulator:
                 break
         return done
 
+    def _on_period(self, t: float) -> float:
+        """``t`` moved on to the controller's next period boundary (a held torque is
+        computed from the state at a boundary; a push between two would change the
+        state under a torque already chosen). Unchanged without a period."""
+        period = getattr(self.controller, "period", 0.0) or 0.0
+        if period <= 0 or t <= self.t:
+            return t
+        return self.t + math.ceil((t - self.t) / period - 1e-9) * period
+
+    def push(self, impulse) -> PushOutcome | None:
+        """An impulse (x, y) N s at the hip now (``model.push.hip_push``): the rates
+        jump, the stance foot held. The recording gets two samples at this time, the
+        state before and the state after, as at a heelstrike; None after a failure."""
+        if self.failure is not None:
+            return None
+        q, dq = self.model.state_from_reduced(self.z, self.stance, self.x0)
+        out = hip_push(self.model, q, dq, self.stance, impulse)
+        self.z = self.model.reduced_from_state(q, out.dq)
+        if not all_finite(self.z):
+            self.failure = Failure(NONFINITE, len(self.steps), self.t,
+                                   f"the push {impulse} left a state that is not finite")
+        if self.record and self._rec.last_time() != self.t:
+            # the state the push met, where the call that ended here did not record its
+            # end (the reference path's segments are [t0, t1)); the next call records
+            # its start, the state the push left
+            self._rec.add_event_sample(self.t, q, dq, self.stance)
+        return out
+
     def trajectory(self) -> Trajectory:
         """Everything recorded since reset()."""
         traj = self._rec.finish()
@@ -225,10 +254,17 @@ class Simulator:
 
     # -------------------------------------------------------------------- batch API
     def run(self, q0, dq0, stance: int, steps: int, t0: float = 0.0,
-            x0: float | None = None, on_step=None) -> Trajectory:
+            x0: float | None = None, on_step=None, pushes=()) -> Trajectory:
         """Simulate up to ``steps`` heelstrikes with this simulator's controller;
-        ``on_step(event)`` after each (progress): the same trajectory, one step per call."""
+        ``on_step(event)`` after each (progress): the same trajectory, one step per call.
+        ``pushes``: (time s, (x, y) N s) hip impulses, each applied at the first moment
+        the run reaches its time (a held controller's next period boundary); zero ones
+        are left out."""
         self.reset(q0, dq0, stance, t0, x0)
+        # A push of zero is no push: the run is the undisturbed one, bit for bit (ending
+        # an integration call at a push moves the integrator's steps by ~1e-13).
+        pending = sorted((self._on_period(float(t)), impulse) for t, impulse in pushes
+                         if np.any(np.asarray(impulse, float) != 0))
         ctrl = self.controller
         limit = self.config.max_step_time
         hold = None
@@ -237,6 +273,11 @@ class Simulator:
             hold = _LawHold(law, ctrl.period, self.t) if law is not None else None
         reported = 0
         while self.failure is None and len(self.steps) < steps:
+            if pending and self.t >= pending[0][0] - 1e-12:
+                self.push(pending.pop(0)[1])
+                continue
+            # a push ends the call that reaches it
+            until = pending[0][0] - self.t if pending else math.inf
             remaining = steps - len(self.steps)
             if on_step is not None:
                 for event in self.steps[reported:]:
@@ -245,11 +286,12 @@ class Simulator:
             # A call that runs to the next heelstrikes stops after one when reporting.
             through = 1 if on_step is not None else remaining
             if ctrl is None:
-                self.advance(limit * through, None, max_steps=through)
+                self.advance(min(limit * through, until), None, max_steps=through)
             elif hold is not None:  # the law runs in C, updated every period there
-                self.advance(limit * through, hold, max_steps=through)
+                self.advance(min(limit * through, until), hold, max_steps=through)
             elif ctrl.period <= 0:
-                self.advance(limit * through, self._checked_torques, max_steps=through)
+                self.advance(min(limit * through, until), self._checked_torques,
+                             max_steps=through)
             else:
                 try:
                     tau = self._checked_torques(self.state)

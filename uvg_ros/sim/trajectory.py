@@ -87,6 +87,10 @@ class Recorder:
         self.model = model
         self.chunks: list[tuple] = []  # (t (k,), q (k, n), dq, tau (k, 4), lam (k, 2), stance)
 
+    def last_time(self) -> float | None:
+        """Time of the last sample recorded (None: none yet)."""
+        return float(self.chunks[-1][0][-1]) if self.chunks else None
+
     def add_segment(self, sol, t0, t1, stance, x0, torques, sim, dt):
         """Samples [t0, t1) of one integrated segment every ``dt`` s (SciPy's dense
         output ``sol``)."""
