@@ -23,7 +23,7 @@ PACKAGE = REPO / "uvg_ros"
 
 #: Subpackages in layering order: each may import itself and those before it.
 LAYERS = ("model", "sim", "metrics", "estimation", "io", "optim", "control", "gait",
-          "design", "benchmark", "report", "ros", "cli")
+          "design", "benchmark", "robustness", "report", "ros", "cli")
 CORE = LAYERS[: LAYERS.index("ros")]
 #: Modules every layer may import.
 SHARED = {"uvg_ros", "uvg_ros.errors", "uvg_ros.settings", "uvg_ros.progress",

@@ -71,6 +71,9 @@ COMMANDS: dict[str, Command] = {
     "report": Command("write docs/RESULTS.md (the paper's numbers next to ours) from a "
                       "benchmark's results", "uvg_ros.cli.benchmark",
                       "add_report_arguments", "run_report"),
+    "robustness": Command("disturbances side by side: pushes, model error, sensing, motor "
+                          "limits and lag; survival per controller (Dask, resumable)",
+                          "uvg_ros.cli.robustness"),
     "urdf": Command("the design's URDF (for /robot_description, RViz, Foxglove's 3D panel)",
                     "uvg_ros.cli.urdf"),
 }
