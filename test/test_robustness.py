@@ -112,3 +112,24 @@ def test_bad_arguments_are_one_line(tmp_path, extra, named):
     assert done.returncode == 2
     assert named in done.stderr and "Traceback" not in done.stderr
     assert len(done.stderr.strip().splitlines()) == 1
+
+
+def test_report_figures_draw_the_rows(tmp_path):
+    from uvg_ros.report.robustness_report import survival_lines, write_report
+
+    rows = [dict(row("push_forward", m, s), unit="N s", trials=2, recover_steps=1.0,
+                 cot=0.0106, failures={}) for m, s in ((2.0, 0.5), (1.0, 1.0))]
+    rows.append(dict(row("push_forward", 1.0, 0.0), controller="nmpc_effort", unit="N s",
+                     trials=2, recover_steps=None, cot=None, failures={"scuff": 2}))
+    lines = survival_lines(rows, SPEED)
+    assert lines == {"push_forward": {"uvg": ([1.0, 2.0], [1.0, 0.5]),
+                                      "nmpc_effort": ([1.0], [0.0])}}
+    result = {"rows": rows, "survived_95": sweep.bar_table(rows), "plans": [],
+              "grid": {"controllers": ["uvg", "nmpc_effort"], "speeds": [SPEED],
+                       "trials": 2, "quick": True}, "wall_s": 1.0}
+    written = write_report(result, tmp_path / "R.md", tmp_path / "figures")
+    text = (tmp_path / "R.md").read_text()
+    assert "| uvg | 0.3 | push_forward | 1 N s | 1, 2 |" in text
+    assert "| nmpc_effort | 0.3 | push_forward | none | 1 |" in text
+    assert "![survival_0.30](figures/survival_0.30.png)" in text
+    assert all(p.exists() for p in written)

@@ -15,11 +15,12 @@ from uvg_ros.errors import UvgError
 from uvg_ros.io.jsonsafe import plain
 from uvg_ros.model import params as params_mod
 from uvg_ros.parallel import evaluation_client
+from uvg_ros.report.robustness_report import write_report
 from uvg_ros.robustness import sweep
 from uvg_ros.robustness.families import FAMILIES, family
 from uvg_ros.robustness.trial import CONTROLLERS, Context
 from uvg_ros.ros import node_params
-from uvg_ros.ros.output_paths import check_directory
+from uvg_ros.ros.output_paths import check_directory, check_file
 
 #: The plan NMPC tracks when none is given: the committed TOPT(effort) step at 0.3 m/s,
 #: looked for beside --params (config/ for config/biped.yaml); without it, UVG alone.
@@ -58,6 +59,10 @@ def add_arguments(parser):
                         help="a TOPT trajectory file NMPC(OBJECTIVE) tracks at SPEED m/s "
                              "(repeatable; default: effort:0.3:topt_v0.30.json beside "
                              "--params, if there)")
+    parser.add_argument("--report", metavar="FILE.md", default=None,
+                        help="where the report goes (default DIR/ROBUSTNESS.md; its "
+                             "figures beside it in figures/); docs/ROBUSTNESS.md is an "
+                             "explicit --report")
     parser.add_argument("--json", action="store_true", help="print one JSON object")
     uvg_settings_arguments(parser)
 
@@ -131,6 +136,8 @@ def _grid(args, plans) -> sweep.Grid:
 def run(args) -> int:
     out_dir = Path(args.out)
     check_directory(out_dir, "--out")
+    report = Path(args.report) if args.report else out_dir / "ROBUSTNESS.md"
+    check_file(report, "--report")
     if args.workers is not None and args.workers < 1:
         raise UvgError(f"--workers must be >= 1 (got {args.workers})")
     plans = _plans(args)
@@ -153,6 +160,9 @@ def run(args) -> int:
            "uvg_torso_damping": uvg.torso_damping, "plans": [list(p) for p in plans],
            "rows": table, "survived_95": sweep.bar_table(table)}
     (out_dir / "robustness.json").write_text(json.dumps(plain(out), indent=1))
+    # the results are written before the figures: a plot that fails loses nothing
+    written = write_report(plain(out), report, report.parent / "figures")
+    out["report"] = [str(p) for p in written]
     if args.json:
         print(json.dumps(plain(out), allow_nan=False))
     else:
@@ -164,8 +174,9 @@ def _print(out):
     print(f"{'controller':<12} {'speed':>5}  {'family':<14} largest magnitude survived "
           "in 95 % of trials")
     for row in out["survived_95"]:
-        best = "none" if row["survived_95"] is None else f"{row['survived_95']:g}"
+        best = "none" if row["survived_95"] is None else \
+            f"{row['survived_95']:g} {row['unit']}"
         print(f"{row['controller']:<12} {row['speed']:>5.2f}  {row['family']:<14} {best} "
-              f"{row['unit']} (tried {', '.join(f'{m:g}' for m in row['tried'])})")
+              f"(tried {', '.join(f'{m:g}' for m in row['tried'])})")
     print(f"{len(out['rows'])} rows in {out['out']}/robustness.json, "
           f"{out['wall_s']:.0f} s")
