@@ -57,3 +57,24 @@ def test_uvg_has_the_passive_basin_along_the_stance_hip_rate(design):
     backwards = basin.basin_edge(("passive", index_of(design, "passive", STANCE_HIP_RATE),
                                   STANCE_HIP_RATE, -1), design, A_STAR, settings)
     assert backwards.radius > 2 * passive.radius
+
+
+def test_basin_command_reports_every_direction():
+    import json
+    import subprocess
+    import sys
+
+    done = subprocess.run(
+        [sys.executable, "-m", "uvg_ros.cli", "basin", "--params", str(design_support.DESIGN),
+         "--systems", "passive", "--steps", "5", "--bisections", "1", "--workers", "1",
+         "--json", "--quiet"], capture_output=True, text=True, timeout=600,
+        stdin=subprocess.DEVNULL)
+    assert done.returncode == 0, done.stderr
+    edges = json.loads(done.stdout)["edges"]
+    # the passive biped's four rates, each way
+    assert len(edges) == 8 and {e["sign"] for e in edges} == {1, -1}
+    assert all(e["system"] == "passive" and e["radius"] >= 0 for e in edges)
+    bad = subprocess.run([sys.executable, "-m", "uvg_ros.cli", "basin", "--params",
+                          str(design_support.DESIGN), "--systems", "robot"],
+                         capture_output=True, text=True, timeout=120, stdin=subprocess.DEVNULL)
+    assert bad.returncode == 2 and "basin systems are" in bad.stderr

@@ -71,6 +71,8 @@ COMMANDS: dict[str, Command] = {
     "report": Command("write docs/RESULTS.md (the paper's numbers next to ours) from a "
                       "benchmark's results", "uvg_ros.cli.benchmark",
                       "add_report_arguments", "run_report"),
+    "basin": Command("basin of attraction of UVG's cycle and its passive gait, per "
+                     "section direction (Dask)", "uvg_ros.cli.basin"),
     "robustness": Command("disturbances side by side: pushes, model error, sensing, motor "
                           "limits and lag; survival per controller (Dask, resumable)",
                           "uvg_ros.cli.robustness"),
