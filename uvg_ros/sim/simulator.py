@@ -34,14 +34,14 @@ failure, samples: ``uvg_ros.sim.trajectory``) is importable from here too.
 from __future__ import annotations
 
 import math
-from dataclasses import dataclass
+from dataclasses import dataclass, replace
 
 import numpy as np
 
 from uvg_ros.errors import ControllerError
 from uvg_ros.model.equations import BipedModel
 from uvg_ros.model.finite import all_finite
-from uvg_ros.model.names import HIP_X, other_leg
+from uvg_ros.model.names import HIP_X, HIP_Y, other_leg
 from uvg_ros.model.push import PushOutcome, hip_push
 from uvg_ros.sim import compiled
 from uvg_ros.sim.controller import Controller, State
@@ -52,12 +52,15 @@ from uvg_ros.sim.events import (
     NO_LIFTOFF,
     NONFINITE,
     PASS,
+    SCUFF,
     Guard,
     Signals,
+    signals_at,
     stance_guards,
     touchdown,
 )
 from uvg_ros.sim.reference import ReferencePhase
+from uvg_ros.sim.terrain import Terrain
 from uvg_ros.sim.trajectory import (
     Failure,
     FinalState,
@@ -111,8 +114,11 @@ class Simulator:
     """
 
     def __init__(self, model: BipedModel, slope: float, controller: Controller | None = None,
-                 config: SimConfig | None = None, record: bool = True):
+                 config: SimConfig | None = None, record: bool = True,
+                 terrain: Terrain | None = None):
         self.model, self.slope = model, float(slope)
+        #: Uneven ground (``sim.terrain``); None: flat, the guards as they always are.
+        self.terrain = terrain
         self.controller = controller
         self.config = config or SimConfig()
         self.record = record
@@ -143,6 +149,11 @@ class Simulator:
         self.steps: list[StepEvent] = []
         self.failure = None
         self._rec = Recorder(m)
+        #: The stance patch's height (m above the start's) and the swing foot's zone
+        #: on the terrain (0: over the patch behind, 1: the stance foot's, 2: ahead;
+        #: None: to be read from the state).
+        self.ground = 0.0
+        self._zone: int | None = None
         self._state_key: tuple | None = None
         self._state: State | None = None
         self._below = False
@@ -156,6 +167,7 @@ class Simulator:
         key = self._key()
         if self._state is None or self._state_key != key:
             q, dq = self.model.state_from_reduced(self.z, self.stance, self.x0)
+            q[HIP_Y] += self.ground
             return self._cache_state(key, q, dq)
         return self._state
 
@@ -173,10 +185,51 @@ class Simulator:
         the C driver rewrites its guard table only for another tuple, and rewriting it
         every control period took a period of the kneed biped's 1 kHz walk from ~52-56
         to ~60 us (offline)."""
+        if self.terrain is not None:
+            return self._terrain_watched()
         first = self._resurface if self._below else self._touchdown
         if self._watch is None or self._watch[0] is not first or self._watch[1] is not self.guards:
             self._watch = (first, self.guards, (first, *self.guards))
         return self._watch[2]
+
+    # ---------------------------------------------------------------------- terrain
+    def _rise(self, zone: int) -> float:
+        """Height (m) of the patch under the swing foot in ``zone``, above the stance
+        patch."""
+        assert self.terrain is not None
+        footfall = len(self.steps) + zone - 1  # behind: the last footfall's patch
+        return self.terrain.height(footfall) - self.ground
+
+    def _terrain_watched(self) -> tuple[Guard, ...]:
+        """The touchdown guard over the zone's patch, the next edge (none past the
+        last), then the failure guards."""
+        assert self.terrain is not None
+        zone = self._zone
+        if zone is None:
+            ahead = signals_at(self.model, self.stance, self.z).swing_ahead
+            edge = self.terrain.edge_distance
+            zone = self._zone = 0 if ahead < -edge else 1 if ahead < edge else 2
+        key = (zone, len(self.steps), self._below)
+        if self._watch is None or self._watch[0] != key:
+            base = self._resurface if self._below else self._touchdown
+            guards = [replace(base, limit=self._rise(zone))]
+            if zone < 2:
+                at = (zone * 2 - 1) * self.terrain.edge_distance
+                guards.append(Guard(TERRAIN_EDGE, "swing_ahead", -1.0, at, None,
+                                    lambda s: "the swing foot passed a patch's edge"))
+            self._watch = (key, self.guards, (*guards, *self.guards))
+        return self._watch[2]
+
+    def _edge(self, crossed: Signals) -> None:
+        """The swing foot passed onto the next patch: a trip when it is below its top."""
+        assert self._zone is not None
+        riser = self._rise(self._zone + 1) - self._rise(self._zone)
+        self._zone += 1
+        rise = self._rise(self._zone)
+        if crossed.swing_height < rise:
+            raise PhaseStop(SCUFF, f"swing foot tripped on the edge of a {riser * 1000:.1f} "
+                            f"mm step up, {(rise - crossed.swing_height) * 1000:.1f} mm "
+                            "below the top", self.t)
 
     def advance(self, duration: float, torques=None, max_steps: int | None = None) -> list:
         """Integrate ``duration`` seconds holding motor ``torques`` (4,) (or calling a
@@ -249,6 +302,7 @@ class Simulator:
         traj = self._rec.finish()
         traj.steps, traj.failure = list(self.steps), self.failure
         q, dq = self.model.state_from_reduced(self.z, self.stance, self.x0)
+        q[HIP_Y] += self.ground
         traj.final = FinalState(self.t, q, dq, self.stance, self.x0)
         return traj
 
@@ -330,6 +384,9 @@ class Simulator:
 
     def _heelstrike(self) -> StepEvent:
         m = self.model
+        # the patch it lands on (read before this footfall is counted); a foot that comes
+        # down short of the edge ahead lands on the stance foot's patch
+        landing = self._rise(2) if self.terrain is not None and self._zone == 2 else 0.0
         q, dq = m.state_from_reduced(self.z, self.stance, self.x0)
         new = other_leg(self.stance)
         dq_plus = m.heelstrike(q, dq, new, self.config.lock_kneecaps)[0]
@@ -345,6 +402,9 @@ class Simulator:
             self._rec.add_event_sample(self.t, q, dq_plus, new)
         self.stance, self.z, self.step_start = new, m.reduced_from_state(q, dq_plus), self.t
         self._below = False
+        if self.terrain is not None:
+            self.ground += landing
+            self._rec.ground, self._zone = self.ground, None
         jac = np.asarray(m.fast_kinematics[("swing_foot_jacobian", new)](q))
         lift = float((jac @ dq_plus)[1])
         if lift <= 0:
@@ -412,6 +472,9 @@ class Simulator:
         """What the crossing of ``guard`` at the current state means: True for a
         heelstrike, False for a pass through the ground; raises PhaseStop on a failure."""
         te = self.t
+        if guard.name == TERRAIN_EDGE:
+            self._edge(crossed)
+            return False
         if guard.kind is not None:
             raise PhaseStop(guard.kind, guard.describe(crossed), te)
         m = self.model
@@ -454,7 +517,9 @@ class Simulator:
             self._rec.add_block(samples, self.stance)
         self.t, self.z = t, z
         # the C call's full state at z: what ``state`` would reconstruct, computed there
-        self._cache_state(self._key(), integrator.q.copy(), integrator.dq.copy())
+        q = integrator.q.copy()
+        q[HIP_Y] += self.ground
+        self._cache_state(self._key(), q, integrator.dq.copy())
         code = out.code
         if code == compiled.REACHED:
             self._check_step_time(t_limit)
@@ -474,6 +539,10 @@ class Simulator:
                         out.t_fail)
         raise PhaseStop(NONFINITE, "integrator failed: Required step size is less than "
                     "spacing between numbers.", self.t)
+
+
+#: Name of the guard that fires when the swing foot passes a terrain patch's edge.
+TERRAIN_EDGE = "terrain_edge"
 
 
 class _LawHold:

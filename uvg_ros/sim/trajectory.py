@@ -10,6 +10,7 @@ from typing import NamedTuple
 import numpy as np
 
 from uvg_ros.model.equations import BipedModel
+from uvg_ros.model.names import HIP_Y
 
 
 @dataclass
@@ -86,6 +87,9 @@ class Recorder:
     def __init__(self, model: BipedModel):
         self.model = model
         self.chunks: list[tuple] = []  # (t (k,), q (k, n), dq, tau (k, 4), lam (k, 2), stance)
+        #: Height (m) of the stance patch on uneven ground, added to every sample's hip y
+        #: (the integrators work in the stance patch's frame).
+        self.ground = 0.0
 
     def last_time(self) -> float | None:
         """Time of the last sample recorded (None: none yet)."""
@@ -101,6 +105,7 @@ class Recorder:
         for tt in times:
             z = sol.sol(tt)
             qi, dqi = m.state_from_reduced(z, stance, x0)
+            qi[HIP_Y] += self.ground
             taui = np.array(torques(tt, z), dtype=float)
             q.append(qi)
             dq.append(dqi)
@@ -114,11 +119,14 @@ class Recorder:
         """Samples from the compiled path: rows [t, q (n), dq (n), tau (4), lam (2)]."""
         n = self.model.n
         rows = np.array(rows)
+        rows[:, 1 + HIP_Y] += self.ground
         self.chunks.append((rows[:, 0], rows[:, 1:1 + n], rows[:, 1 + n:1 + 2 * n],
                             rows[:, 1 + 2 * n:5 + 2 * n], rows[:, 5 + 2 * n:7 + 2 * n],
                             np.full(len(rows), stance)))
 
     def add_event_sample(self, t, q, dq, stance):
+        q = np.array(q, float)
+        q[HIP_Y] += self.ground
         tau = self.chunks[-1][3][-1] if self.chunks else np.zeros(4)
         self.chunks.append((np.array([t]), np.array([q]), np.array([dq]), np.array([tau]),
                             np.full((1, 2), np.nan), np.array([stance])))
