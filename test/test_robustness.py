@@ -33,7 +33,7 @@ def nominal(context):
 
 
 def test_nothing_disturbed_is_the_nominal_walk_bit_for_bit(context, nominal):
-    for name in ("push_forward", "torque_limit"):
+    for name in ("push_forward", "torque_limit", "terrain"):
         dist = disturbance(name, 0.0, 3)
         traj = _walk(TrialSpec("uvg", SPEED, name, 0.0, 3), context, dist)[0]
         np.testing.assert_array_equal(traj.q, nominal.q)
@@ -133,3 +133,12 @@ def test_report_figures_draw_the_rows(tmp_path):
     assert "| nmpc_effort | 0.3 | push_forward | none | 1 |" in text
     assert "![survival_0.30](figures/survival_0.30.png)" in text
     assert all(p.exists() for p in written)
+
+
+def test_uvg_trips_on_millimetre_terrain(context):
+    # UVG's swing foot passes about a millimetre above the ground: a quarter of that is
+    # walked over, patches of +-1 mm end every trial (measured: 4 of 4 seeds at each)
+    gentle = run_trial(TrialSpec("uvg", SPEED, "terrain", 0.25, 0), context)
+    rough = run_trial(TrialSpec("uvg", SPEED, "terrain", 1.0, 0), context)
+    assert gentle.survived, gentle
+    assert not rough.survived and rough.failure in ("scuff", "no_liftoff"), rough

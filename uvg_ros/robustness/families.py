@@ -12,6 +12,9 @@ step is back within ``SPEED_TOLERANCE`` of the cycle's speed (``trial.judge``).
 * ``sensing``: the controller sees the estimator's state from sensors whose noise is m
   times ``BASE_SENSORS`` (encoders, IMU, gyro, with a gyro bias of m x 0.01 rad/s and a
   delay of one period from m >= 4 on).
+* ``terrain``: every footfall after settling on a level patch of its own height,
+  uniform in [-m, m] mm (``sim.terrain``: patches meet halfway between footfalls; a foot
+  below a patch's top at its edge trips).
 * ``torque_limit``: the motors saturate at m times the largest torque the controller
   uses on its undisturbed walk (deterministic: one trial).
 * ``motor_lag``: a first-order motor lag of m ms (deterministic: one trial).
@@ -55,6 +58,7 @@ FAMILIES = {f.name: f for f in (
     Family("push_up", "N s", (2.0, 4.0, 8.0, 16.0, 32.0), True, (4.0,)),
     Family("model_error", "relative", (0.02, 0.05, 0.1, 0.2), True, (0.05,)),
     Family("sensing", "x base noise", (1.0, 2.0, 4.0, 8.0), True, (2.0,)),
+    Family("terrain", "mm", (0.25, 0.5, 1.0, 2.0), True, (0.5,)),
     Family("torque_limit", "x nominal peak", (0.8, 0.6, 0.4, 0.2), False, (0.4,)),
     Family("motor_lag", "ms", (1.0, 2.0, 5.0, 10.0), False, (5.0,)),
 )}
@@ -80,6 +84,8 @@ class Disturbance:
     sensors: SensorSettings | None = None
     torque_fraction: float = math.inf
     lag_s: float = 0.0
+    terrain_mm: float = 0.0
+    terrain_seed: int = 0
 
 
 def disturbance(name: str, magnitude: float, seed: int) -> Disturbance:
@@ -104,6 +110,8 @@ def disturbance(name: str, magnitude: float, seed: int) -> Disturbance:
             joint_angle_noise=m * b.joint_angle_noise, joint_rate_noise=m * b.joint_rate_noise,
             imu_angle_noise=m * b.imu_angle_noise, gyro_noise=m * b.gyro_noise,
             gyro_bias=0.01 * m, delay_periods=1 if m >= 4 else 0, seed=seed))
+    if name == "terrain":
+        return Disturbance(terrain_mm=float(magnitude), terrain_seed=int(rng.integers(2**31)))
     if name == "torque_limit":
         return Disturbance(torque_fraction=float(magnitude) if magnitude > 0 else math.inf)
     return Disturbance(lag_s=magnitude * 1e-3)  # motor_lag

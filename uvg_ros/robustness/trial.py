@@ -48,6 +48,7 @@ from uvg_ros.robustness.families import (
     disturbance,
 )
 from uvg_ros.sim.simulator import Simulator
+from uvg_ros.sim.terrain import Terrain
 
 CONTROLLERS = ("uvg", "nmpc_effort", "nmpc_cot")
 TOTAL_STEPS = SETTLE_STEPS + 1 + AFTER_STEPS
@@ -165,7 +166,11 @@ def _walk(spec: TrialSpec, ctx: Context, dist: Disturbance):
     pushes = []
     if any(dist.push):
         pushes = [((SETTLE_STEPS + dist.push_phase) * period, dist.push)]
-    sim = Simulator(model, slope, controller)
+    terrain = None
+    if dist.terrain_mm > 0:
+        terrain = Terrain.random(dist.terrain_mm * 1e-3, TOTAL_STEPS + 1, dist.terrain_seed,
+                                 speed * period, flat_first=SETTLE_STEPS)
+    sim = Simulator(model, slope, controller, terrain=terrain)
     return sim.run(q0, dq0, stance, TOTAL_STEPS, pushes=pushes), speed
 
 
