@@ -250,3 +250,55 @@ def test_an_nmpc_walk_reports_the_clearance_its_reference_keeps(capsys):
                         "--steps", "2", "--json", "--quiet")
     assert code == 0
     assert 0.008 < json.loads(out)["min_clearance_m"] < 0.012
+
+
+# ------------------------------------------------------------------- output paths
+@pytest.mark.parametrize("argv, line", [
+    (["walk", "--steps", "1", "--plot", "/proc/x"],
+     "--plot /proc/x: cannot write there (/proc): No such file or directory"),
+    (["torso", "--a-star", "-0.6", "--plot", "/proc/x/t.png"],
+     "--plot /proc/x/t.png: cannot write there (/proc): No such file or directory"),
+], ids=["walk", "torso"])
+def test_a_plot_path_that_cannot_be_written_is_refused_before_the_work(capsys, argv, line):
+    # the design file does not exist either: the plot path is checked first
+    code, out, err = _run(capsys, argv[0], "--params", "/nonexistent/biped.yaml", *argv[1:])
+    assert (code, out, err) == (2, "", f"uvg-ros: error: {line}\n")
+
+
+@pytest.mark.parametrize("json_flag", [["--json"], []], ids=["json", "text"])
+def test_a_walk_plot_that_fails_comes_after_the_results(capsys, tmp_path, json_flag):
+    plots = tmp_path / "plots"
+    (plots / "phase_portraits.png").mkdir(parents=True)  # the first figure cannot go there
+    code, out, err = _run(capsys, "walk", "--params", BIPED_YAML, "--steps", "2",
+                          "--plot", plots, *json_flag)
+    assert code == 2
+    assert err == (f"uvg-ros: error: --plot {plots}: cannot write phase_portraits.png "
+                   "(Is a directory)\n")
+    if json_flag:
+        summary = json.loads(out)
+        assert summary["steps_completed"] == 2 and summary["plots"] == [
+            str(plots / f"{name}.png")
+            for name in ("phase_portraits", "femoral_torques", "torso_equilibrium")]
+    else:
+        assert out.startswith("uvg walk on level ground: ok after 2 steps\n")
+        assert "wrote" not in out
+
+
+def test_a_torso_plot_that_fails_comes_after_the_results(capsys, tmp_path):
+    plot = tmp_path / "t.png"
+    plot.mkdir()
+    code, out, err = _run(capsys, "torso", "--params", BIPED_YAML, "--a-star", "-0.6",
+                          "--plot", plot, "--json")
+    assert code == 2
+    assert err == f"uvg-ros: error: --plot {plot}: is a directory\n"
+    assert out == ""  # a directory is refused before the work, as /proc is
+
+
+@pytest.mark.parametrize("command", [["walk", "--steps", "1"], ["torso", "--a-star", "-0.6"],
+                                     ["passive", "--slope", "-0.6"]], ids=lambda c: c[0])
+def test_a_ros_parameter_file_given_for_the_design_is_named_as_such(capsys, command):
+    run_file = BIPED_YAML.parent / "uvg.yaml"
+    code, out, err = _run(capsys, command[0], "--params", run_file, *command[1:])
+    assert (code, out) == (2, "")
+    assert err == (f"uvg-ros: error: {run_file}: a ROS 2 parameter file (for `uvg-ros run "
+                   "--params`), not a biped design file (its biped_file: biped.yaml)\n")

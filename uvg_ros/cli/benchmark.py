@@ -12,11 +12,13 @@ from __future__ import annotations
 import json
 import math
 import sys
+from contextlib import ExitStack
 from pathlib import Path
 
 from uvg_ros import progress
 from uvg_ros.benchmark.settings import BenchmarkSettings
 from uvg_ros.benchmark.sweep import lean, run_benchmark, trace_key
+from uvg_ros.cli import stopping
 from uvg_ros.cli.topt import parse_passes
 from uvg_ros.errors import UvgError
 from uvg_ros.io.jsonsafe import plain
@@ -25,8 +27,11 @@ from uvg_ros.model.cache import write_json_atomic
 from uvg_ros.model.equations import BipedModel
 from uvg_ros.optim.trajectory_file import FORMAT
 from uvg_ros.parallel import evaluation_client
+from uvg_ros.ros.output_paths import check_directory, check_file
 
 DEFAULTS = BenchmarkSettings()
+#: Exit code of a benchmark stopped by a signal (as ``cli.main``'s).
+EXIT_STOPPED = 130
 
 
 def add_arguments(parser):
@@ -105,10 +110,9 @@ def run(args) -> int:
         clearance_m=args.clearance, nmpc_economic_weight=args.nmpc_economic,
         nmpc_torque_weight=args.nmpc_torque_weight,
         nmpc_compare=not args.no_nmpc_compare).check()
-    model = BipedModel(params_mod.load(args.params))
     out = Path(args.out)
-    if out.exists() and not out.is_dir():
-        raise UvgError(f"--out {out}: exists and is not a directory")
+    check_directory(out, "--out")  # before the sweep, not at its first write
+    model = BipedModel(params_mod.load(args.params))
     def log(line: str):
         if not progress.quiet():
             print(line, file=sys.stderr, flush=True)
@@ -119,8 +123,15 @@ def run(args) -> int:
         results["params"] = str(args.params)
         write_results(results, out)
 
-    with evaluation_client(args.workers, args.scheduler) as client:
-        results = run_benchmark(model, settings, out, client, args.resume, log, partial)
+    try:
+        with ExitStack() as cluster:
+            with stopping.ignored_by_children():  # its workers: this process ends them
+                client = cluster.enter_context(evaluation_client(args.workers,
+                                                                 args.scheduler))
+            results = run_benchmark(model, settings, out, client, args.resume, log, partial)
+    except stopping.Stopped as stop:
+        print(f"uvg-ros benchmark: {stop}; {_kept(out)}", file=sys.stderr)
+        return EXIT_STOPPED
     results["params"] = str(args.params)
     written = write_results(results, out)
     if not args.no_figures:
@@ -132,6 +143,25 @@ def run(args) -> int:
     else:
         _print_summary(results, written)
     return 0
+
+
+def _kept(out: Path) -> str:
+    """What a stopped benchmark leaves in ``out``: the points it finished (a stop is not
+    a result: the point file of a TOPT solve the stop ended is removed, so ``--resume``
+    solves it again) and its partial results.json."""
+    finished = 0
+    for path in sorted((out / "points").glob("*.json")):
+        try:
+            row = json.loads(path.read_text())
+        except (OSError, ValueError):
+            continue
+        if str(row.get("detail", "")).startswith("stopped by SIG"):
+            path.unlink()
+        else:
+            finished += 1
+    results = out / "results.json"
+    return (f"{finished} finished points kept in {out / 'points'} (--resume goes on from "
+            "them)" + (f", partial results in {results}" if results.is_file() else ""))
 
 
 def _lean_results(results: dict) -> dict:
@@ -243,6 +273,8 @@ def run_report(args) -> int:
     from uvg_ros.report.results_md import write_report
 
     source = Path(args.results)
+    output = Path(args.output) if args.output else source / "RESULTS.md"
+    check_file(output, "-o" if args.output else "")
     try:
         results = json.loads((source / "results.json").read_text())
         traces = json.loads((source / "traces.json").read_text())
@@ -251,7 +283,6 @@ def run_report(args) -> int:
                        "missing)") from None
     except ValueError as err:
         raise UvgError(f"{args.results}: results.json is not JSON ({err})") from None
-    path = write_report(results, traces,
-                        Path(args.output) if args.output else source / "RESULTS.md")
+    path = write_report(results, traces, output)
     print(f"written {path}", file=sys.stderr)
     return 0

@@ -7,7 +7,8 @@ Exit codes: 0 success; 1 no gait found (``--json`` mode, which prints
 line per topic; ``--allow-partial`` gives 0); 141 (128 + SIGPIPE) when stdout is closed
 early (``uvg-ros ... | head``): silent, the status a shell shows for any command a
 closed pipe stopped, so ``set -o pipefail`` scripts see what ``cat`` would give them,
-and not 0, since the output was not all delivered.
+and not 0, since the output was not all delivered; 130 when SIGINT or SIGTERM stopped
+the command (one line saying so, ``cli.stopping``).
 Slopes on the command line are in degrees, negative downhill.
 """
 
@@ -21,6 +22,7 @@ import sys
 from dataclasses import dataclass
 
 from uvg_ros import progress
+from uvg_ros.cli import stopping
 from uvg_ros.errors import UvgError
 
 
@@ -43,6 +45,9 @@ class Command:
         return getattr(importlib.import_module(self.module), self.run_name)(args)
 
 
+#: The exit code of a command stopped by SIGINT or SIGTERM (128 + SIGINT, as a shell
+#: shows for a Ctrl-C).
+EXIT_STOPPED = 130
 #: ``uvg-ros analyze``'s exit code for a recording without a topic (``analyze.PARTIAL``).
 ANALYZE_PARTIAL = 3
 
@@ -102,12 +107,16 @@ def main(argv=None) -> int:
         progress.configure(quiet=True)
         os.environ["UVG_ROS_QUIET"] = "1"  # and the nodes `run` starts
     try:
-        code = args._run(args)
+        with stopping.on_signals():
+            code = args._run(args)
         sys.stdout.flush()  # here, not at exit, so that a closed pipe is caught below
         return code
     except UvgError as err:
         print(f"uvg-ros: error: {err}", file=sys.stderr)
         return 2
+    except stopping.Stopped as stop:  # a command with nothing finished to keep
+        print(f"uvg-ros {args.command}: {stop}", file=sys.stderr)
+        return EXIT_STOPPED
     except BrokenPipeError:
         # The reader went away (``| head``). Python flushes stdout again at exit: point it
         # at /dev/null so that flush cannot fail a second time.

@@ -28,6 +28,7 @@ from uvg_ros.optim.solution import Guess, ToptError, ToptSettings, status_words
 from uvg_ros.optim.stop import ToptInterrupted, clear_stop, request_stop
 from uvg_ros.optim.trajectory_file import load, save
 from uvg_ros.optim.verify import open_loop_check, periodicity_residual
+from uvg_ros.ros.output_paths import check_file
 
 #: Virtual slope (deg) of the UVG walk that seeds TOPT by default: near the shallow end
 #: of the passive range (config/biped.yaml: stable from -0.362 deg, 0.245 m/s at -0.40;
@@ -271,8 +272,7 @@ def _run(args) -> int:
     params = params_mod.load(args.params)
     model = BipedModel(params)
     output = Path(args.output)
-    if not output.parent.is_dir():
-        raise UvgError(f"{output}: directory {output.parent} does not exist")
+    check_file(output, "-o")  # before the solve, not at the write after it
     speed, seeds, uvg = _starts(args, model, params)
     settings = ToptSettings(speed=speed, passes=passes, max_iter=args.max_iter,
                             period_bounds=tuple(bounds), clearance=args.clearance,

@@ -18,6 +18,7 @@ from pathlib import Path
 import numpy as np
 
 from uvg_ros import progress
+from uvg_ros.cli import stopping
 from uvg_ros.control.nmpc import NmpcController, NmpcSettings
 from uvg_ros.control.uvg import UvgSettings, uvg_settings_from
 from uvg_ros.errors import UvgError
@@ -30,10 +31,13 @@ from uvg_ros.model import params as params_mod
 from uvg_ros.model.equations import BipedModel
 from uvg_ros.model.names import MOTOR_NAMES
 from uvg_ros.optim import trajectory_file
-from uvg_ros.report.plots import torso_equilibrium, walk_plots
+from uvg_ros.report.plots import torso_equilibrium, walk_plot_paths, walk_plots
 from uvg_ros.ros import node_params
+from uvg_ros.ros.output_paths import check_directory, check_file
 
 CONTROLLERS = ("uvg", "nmpc")
+#: Exit code of a walk stopped by a signal (as ``cli.main``'s).
+EXIT_STOPPED = 130
 
 
 def _gait_at(params_file, reference, a_star_deg):
@@ -106,7 +110,20 @@ def torso_arguments(parser):
     uvg_settings_arguments(parser)
 
 
+def _draw(plot_option: str, draw):
+    """``draw()``, the plots of ``--plot plot_option``; a file that cannot be written is
+    one UvgError line naming it (the results are printed already)."""
+    try:
+        return draw()
+    except OSError as err:
+        what = Path(err.filename).name if err.filename else "a plot"
+        raise UvgError(f"--plot {plot_option}: cannot write {what} "
+                       f"({err.strerror or err})") from None
+
+
 def torso(args) -> int:
+    if args.plot:
+        check_file(args.plot, "--plot")  # before the work, not after it
     params = params_mod.load(args.params)
     settings, source = uvg_settings(args)
     gait, warnings = _gait_at(args.params, passive_model(params), args.a_star)
@@ -121,12 +138,21 @@ def torso(args) -> int:
            "uvg_settings_from": source, **analysis.summary(), **closed,
            "warnings": warnings}
     if args.plot:
-        torso_equilibrium(params, analysis, args.plot)
         out["plot"] = args.plot
+    # The results first, the plot after: a plot that fails loses none of them.
     if args.json:
-        print(json.dumps(plain(out), allow_nan=False))
-        return 0
-    print(f"torso of {params.name} at a* = {args.a_star:g} deg (torso damping "
+        print(json.dumps(plain(out), allow_nan=False), flush=True)
+    else:
+        _print_torso(out, params.name, settings, source, analysis, closed)
+    if args.plot:
+        _draw(args.plot, lambda: torso_equilibrium(params, analysis, args.plot))
+        if not args.json:
+            print(f"  wrote {args.plot}")
+    return 0
+
+
+def _print_torso(out, name, settings, source, analysis, closed):
+    print(f"torso of {name} at a* = {out['a_star_deg']:g} deg (torso damping "
           f"{settings.torso_damping:g} N m s/rad, from {source or 'the defaults'})")
     print(f"  u_c = -(u1f + u2f): mean {analysis.u_c_mean:.4f}, min {analysis.u_c_min:.4f}, "
           f"max {analysis.u_c_max:.4f} N m")
@@ -139,8 +165,7 @@ def torso(args) -> int:
     else:
         eig = " ".join(f"{e:.4f}" for e in closed["closed_loop_eigenvalues_abs"][:4])
         print(f"  closed-loop |eigenvalues| {eig} ... (UVG on level ground, torso "
-              "included)")
-    return 0
+              "included)", flush=True)
 
 
 def closed_loop(active: BipedModel, setup) -> dict:
@@ -200,6 +225,8 @@ def _read_initial(path, n):
 def walk_command(args) -> int:
     if args.steps < 1:
         raise UvgError(f"--steps must be >= 1 (got {args.steps})")
+    if args.plot:
+        check_directory(args.plot, "--plot")  # before the walk, not after it
     params = params_mod.load(args.params)
     if params.torso is None:
         raise UvgError(f"{args.params}: the active biped needs a torso (eqs. 10-13)")
@@ -229,11 +256,23 @@ def walk_command(args) -> int:
     out = {"controller": args.controller, "a_star_deg": args.a_star, **rep.summary(),
            "warnings": warnings}
     if args.plot:
-        out["plots"] = walk_plots(active, rep, torso, args.plot)
+        out["plots"] = [str(p) for p in walk_plot_paths(args.plot, torso is not None)]
+    # The results first, the plots after: a plot that fails loses none of them.
     if args.json:
-        print(json.dumps(plain(out), allow_nan=False))
+        print(json.dumps(plain(out), allow_nan=False), flush=True)
     else:
         _print_walk(out)
+        sys.stdout.flush()
+    if args.plot:
+        try:
+            written = _draw(args.plot, lambda: walk_plots(active, rep, torso, args.plot))
+        except stopping.Stopped as stop:
+            print(f"uvg-ros walk: {stop} while drawing the plots; the results above are "
+                  "complete", file=sys.stderr)
+            return EXIT_STOPPED
+        if not args.json:
+            for path in written:
+                print(f"  wrote {path}")
     return 0 if rep.status == "ok" else 1
 
 

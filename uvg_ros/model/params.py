@@ -410,7 +410,19 @@ def load(path) -> BipedParams:
         raise ParameterError(f"{path}: not valid YAML{where}") from None
     if not isinstance(data, dict):
         raise ParameterError(f"{path}: expected a mapping of biped parameters")
+    if _is_ros_parameter_file(data):
+        design = (data.get("/**") or {}).get("ros__parameters", {}) or {}
+        named = f" (its biped_file: {design['biped_file']})" if "biped_file" in design else ""
+        raise ParameterError(f"{path}: a ROS 2 parameter file (for `uvg-ros run --params`), "
+                             f"not a biped design file{named}")
     return from_dict(data, str(path))
+
+
+def _is_ros_parameter_file(data: dict) -> bool:
+    """Whether ``data`` has a ROS 2 parameter file's shape: every top-level key a node
+    section holding ``ros__parameters`` (a biped design has none)."""
+    return bool(data) and all(isinstance(body, dict) and "ros__parameters" in body
+                              for body in data.values())
 
 
 def to_dict(params: BipedParams) -> dict:

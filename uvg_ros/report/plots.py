@@ -78,13 +78,20 @@ def phase_portraits(model, traj, path, label="UVG", reference=None):
     return save_figure(fig, path)
 
 
+def walk_plot_paths(directory, with_torso: bool) -> list[Path]:
+    """The files :func:`walk_plots` writes into ``directory``."""
+    out = Path(directory)
+    return [out / "phase_portraits.png"] + (
+        [out / "femoral_torques.png", out / "torso_equilibrium.png"] if with_torso else [])
+
+
 def walk_plots(active, rep, torso, directory):
     """The walk's figures into ``directory``, with Figs. 2 and 3a when ``torso`` (the
     UVG torso design, ``gait.torso.TorsoAnalysis``) is given; returns their paths."""
-    out = Path(directory)
-    out.mkdir(parents=True, exist_ok=True)
-    paths = [phase_portraits(active, rep.trajectory, out / "phase_portraits.png")]
+    Path(directory).mkdir(parents=True, exist_ok=True)
+    phase, *design = walk_plot_paths(directory, torso is not None)
+    paths = [phase_portraits(active, rep.trajectory, phase)]
     if torso is not None:
-        paths.append(femoral_torques(torso, out / "femoral_torques.png"))
-        paths.append(torso_equilibrium(active.params, torso, out / "torso_equilibrium.png"))
+        paths.append(femoral_torques(torso, design[0]))
+        paths.append(torso_equilibrium(active.params, torso, design[1]))
     return paths

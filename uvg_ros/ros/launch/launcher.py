@@ -147,8 +147,10 @@ def run(args) -> int:
             launch.progress = lambda line: print(f"biped_sim: {line}", file=sys.stderr,
                                                  flush=True)
         summary = launch.execute()
-    except KeyboardInterrupt:  # Ctrl-C before the run's own handler (execute) was set
-        print("uvg-ros run: stopped by SIGINT before any node started", file=sys.stderr)
+    except KeyboardInterrupt as stop:  # a signal before the run's own handler was set
+        # (cli.main turns SIGTERM into a KeyboardInterrupt too, naming its signal)
+        name = getattr(stop, "signal", signal.SIGINT).name
+        print(f"uvg-ros run: stopped by {name} before any node started", file=sys.stderr)
         return EXIT_INTERRUPTED
     finally:
         if domain is not None:
