@@ -7,9 +7,11 @@ is fed to ``metrics.cot_stream.CotStream`` in the order ``uvg-ros analyze`` feed
 every state with its torques, then every heelstrike, so every state after the first
 stance change waits in the stream until the heelstrikes come. Prints the wall time per
 length and per state: linear in the length means the same time per state at every
-length. The bag reading itself (``ros.analyze``) is not in these figures.
+length. The bag reading itself (``ros.analyze``) is not in these figures; ``--bag``
+times ``uvg-ros analyze``'s whole work on a real recording (made with ``uvg-ros run``),
+its reading alone and the generic decoder's, per state and scaled to 1000 steps.
 
-    python benchmarks/bench_analyze.py [--steps 100 300 1000] [--rate 1000]
+    python benchmarks/bench_analyze.py [--steps 100 300 1000] [--rate 1000] [--bag FILE]
 """
 
 from __future__ import annotations
@@ -50,10 +52,35 @@ def analyse(model: BipedModel, steps: int, rate: float) -> tuple[float, int]:
     return wall, states
 
 
+def time_bag(path: str) -> None:
+    """``analyze`` on a recording: the whole, the reading alone (direct and generic
+    decoding of the state batches), per state and scaled to a 1000-step run."""
+    from uvg_ros.ros import analyze as analyze_mod
+    from uvg_ros.ros.bag import BagReader
+
+    t0 = time.perf_counter()
+    result = analyze_mod.analyze(path)
+    whole = time.perf_counter() - t0
+    states, steps = len(result["_series"]["t"]), result["steps"]
+    t0 = time.perf_counter()
+    analyze_mod._read(BagReader(path))
+    read = time.perf_counter() - t0
+    t0 = time.perf_counter()
+    sum(1 for _ in BagReader(path).messages(analyze_mod.TOPICS))
+    generic = time.perf_counter() - t0
+    print(f"{path}: {steps} steps, {states} states")
+    print(f"{'':24}{'wall s':>8} {'us/state':>9} {'1000 steps s':>13}")
+    for name, wall in (("analyze", whole), ("its reading", read),
+                       ("generic decoding alone", generic)):
+        print(f"{name:24}{wall:8.2f} {1e6 * wall / states:9.2f} "
+              f"{wall / max(steps, 1) * 1000:13.1f}")
+
+
 def main():
     parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     parser.add_argument("--steps", type=int, nargs="+", default=[100, 300, 1000])
     parser.add_argument("--rate", type=float, default=1000.0, help="states per second")
+    parser.add_argument("--bag", help="also time analyze on this recording")
     args = parser.parse_args()
     model = BipedModel(params_mod.load(ROOT / "config" / "biped.yaml"))
     print(f"COT stream, analyze's feeding order, {args.rate:g} Hz, {PERIOD} s steps")
@@ -61,6 +88,8 @@ def main():
     for steps in args.steps:
         wall, states = analyse(model, steps, args.rate)
         print(f"{steps:6d} {states:8d} {wall:8.2f} {1e6 * wall / states:9.2f}")
+    if args.bag:
+        time_bag(args.bag)
 
 
 if __name__ == "__main__":

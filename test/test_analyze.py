@@ -17,6 +17,7 @@ import subprocess
 import sys
 from pathlib import Path
 
+import numpy as np
 import pytest
 from graph_support import (
     COMPASS,
@@ -32,7 +33,7 @@ from uvg_ros.cli.main import main
 from uvg_ros.io.jsonsafe import plain
 from uvg_ros.ros import analyze as analyze_mod
 from uvg_ros.ros import rosenv
-from uvg_ros.ros.bag import BIPED_METADATA, BagReader, BagWriter, recover
+from uvg_ros.ros.bag import BIPED_METADATA, BagReader, BagWriter, recover, state_batch
 
 REPO = Path(__file__).resolve().parents[1]
 BS, AE, GE, CR, SS = ("/biped_state", "/applied_effort", "/gait_events", "/cot_report",
@@ -491,3 +492,43 @@ def test_a_plot_that_fails_comes_after_the_results(capsys, full_bag, tmp_path, j
                                             for name in ("phase", "torques", "power")]
     else:
         assert out.startswith(f"{full_bag}: ") and "speed " in out and "wrote" not in out
+
+
+# ------------------------------------------------------------ reading the state batches
+def _figures(result: dict) -> tuple:
+    series = result["_series"]
+    return (json.dumps(plain(result, skip_private=True), sort_keys=True),
+            {k: np.asarray(v) for k, v in series.items() if k != "names"})
+
+
+def test_state_batches_read_from_their_bytes_give_what_the_generic_decoder_gives(
+        full_bag, monkeypatch):
+    """bag.state_batch reads /biped_state_batch from its CDR bytes: every figure and
+    every series equals what the generic (mcap_ros2) decoding of the same bag gives."""
+    first = next(BagReader(full_bag).messages([BB]))
+    mine = state_batch.read(first.data)
+    assert len(mine) == len(first.message.states) >= 1
+    assert state_batch.matches(mine, first.message)
+    assert analyze_mod._batches_read_directly(BagReader(full_bag))
+    direct_json, direct_series = _figures(analyze_mod.analyze(full_bag))
+    monkeypatch.setattr(analyze_mod, "_batches_read_directly", lambda reader: False)
+    generic_json, generic_series = _figures(analyze_mod.analyze(full_bag))
+    assert direct_json == generic_json
+    assert direct_series.keys() == generic_series.keys()
+    for key, values in direct_series.items():
+        assert np.array_equal(values, generic_series[key]), key
+
+
+def test_a_state_batch_of_another_layout_is_not_read_as_this_one(full_bag):
+    """The direct reading is used only when it agrees with the generic decoder: one
+    number that differs, or bytes beyond the layout's end, and it is refused."""
+    first = next(BagReader(full_bag).messages([BB]))
+    mine = state_batch.read(first.data)
+    stamp, names, q, *rest = mine[0]
+    changed = q.copy()
+    changed[2] += 1e-12
+    assert not state_batch.matches([(stamp, names, changed, *rest), *mine[1:]],
+                                   first.message)
+    assert not state_batch.matches(mine[1:], first.message)
+    with pytest.raises(ValueError, match="not a BipedStateBatch"):
+        state_batch.read(first.data + b"\0" * 8)

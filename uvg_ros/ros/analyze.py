@@ -43,6 +43,7 @@ from pathlib import Path
 
 import numpy as np
 
+from uvg_ros import progress
 from uvg_ros.errors import UvgError
 from uvg_ros.io.jsonsafe import plain
 from uvg_ros.metrics.cot_stream import CotStream
@@ -50,7 +51,7 @@ from uvg_ros.model import params as biped_params
 from uvg_ros.model.equations import BipedModel
 from uvg_ros.model.names import MOTOR_NAMES, coordinate_names
 from uvg_ros.ros import topics
-from uvg_ros.ros.bag import BIPED_METADATA, BagError, BagReader
+from uvg_ros.ros.bag import BIPED_METADATA, BagError, BagReader, state_batch
 from uvg_ros.ros.output_paths import check_directory
 
 #: Exit code of ``uvg-ros analyze`` when a topic is missing and --allow-partial is not given.
@@ -145,28 +146,55 @@ def _read(reader: BagReader) -> tuple:
     their torques (bags recorded before that field carry them on /applied_effort)."""
     states, efforts, events, reports, status = [], {}, [], [], None
     torques_in_states = True
-    for m in reader.messages():
-        if m.topic not in TOPICS:
-            continue
-        msg = m.message
-        if m.topic in (_BS, _BB):
-            for state in msg.states if m.topic == _BB else (msg,):
-                states.append((_ns(state.header.stamp), list(state.name),
-                               np.array(state.position), np.array(state.velocity),
-                               int(state.stance_leg)))
-                torques_in_states = hasattr(state, "effort")  # the bag's own message schema
-                if torques_in_states and len(state.effort):  # held from the state before
-                    efforts[_ns(state.effort_stamp)] = _by_motor(state.effort_name,
-                                                                 state.effort)
-        elif m.topic == _AE:
-            efforts[_ns(msg.header.stamp)] = _by_motor(msg.name, msg.effort)
-        elif m.topic == _GE:
-            events.append(msg)
-        elif m.topic == _CR:
-            reports.append(msg)
-        else:
-            status = msg
+    # a long recording reads for tens of seconds (CDR decoding in Python): progress
+    total = sum(n for topic, n in reader.info.counts.items() if topic in TOPICS)
+    direct = _batches_read_directly(reader)
+    with progress.bar(f"analyze: reading {reader.path.name}", total or None,
+                      "messages") as shown:
+        if direct:  # the bulk of the recording, read from its bytes (bag.state_batch)
+            for m in reader.messages([_BB], decode=False):
+                shown.advance()
+                try:
+                    batch = state_batch.read(m.data)
+                except ValueError as err:
+                    raise BagError(f"{reader.path}: {_BB}: {err}") from None
+                for stamp, names, q, dq, stance, effort_names, effort, held in batch:
+                    states.append((stamp, names, q, dq, stance))
+                    if len(effort):  # held from the state before
+                        efforts[held] = _by_motor(effort_names, effort)
+        for m in reader.messages([t for t in TOPICS if not (direct and t == _BB)]):
+            shown.advance()
+            msg = m.message
+            if m.topic in (_BS, _BB):
+                for state in msg.states if m.topic == _BB else (msg,):
+                    states.append((_ns(state.header.stamp), list(state.name),
+                                   np.array(state.position), np.array(state.velocity),
+                                   int(state.stance_leg)))
+                    torques_in_states = hasattr(state, "effort")  # the bag's own schema
+                    if torques_in_states and len(state.effort):  # held from the state before
+                        efforts[_ns(state.effort_stamp)] = _by_motor(state.effort_name,
+                                                                     state.effort)
+            elif m.topic == _AE:
+                efforts[_ns(msg.header.stamp)] = _by_motor(msg.name, msg.effort)
+            elif m.topic == _GE:
+                events.append(msg)
+            elif m.topic == _CR:
+                reports.append(msg)
+            else:
+                status = msg
     return states, efforts, events, reports, status, torques_in_states
+
+
+def _batches_read_directly(reader: BagReader) -> bool:
+    """Whether the recording's state batches are this package's layout: the first one
+    read from its bytes equals what the generic decoder makes of it."""
+    first = next(iter(reader.messages([_BB])), None)
+    if first is None:
+        return False
+    try:
+        return state_batch.matches(state_batch.read(first.data), first.message)
+    except ValueError:
+        return False
 
 
 def _distinct_states(states, names: list[str], where: str, design: str) -> list:
