@@ -15,6 +15,7 @@ from dataclasses import replace
 import design_support
 import numpy as np
 import pytest
+import yaml
 from physics_support import potential_energy, random_stance_state
 
 from uvg_ros.control.uvg import UvgController, UvgLaw, UvgSettings, uvg_settings_from
@@ -437,3 +438,37 @@ def test_torso_damping_puts_the_first_design_inside_095():
     gait = find_passive_gait(passive_model(candidate), A_STAR)
     cycle = uvg_limit_cycle(active, uvg_setup(active, gait, RUN_SETTINGS))
     assert max(abs(cycle.eigenvalues)) <= 0.95
+
+
+# ------------------------------------------------------------- settings from a run file
+def test_the_run_files_torso_damping_reaches_the_settings():
+    """config/uvg.yaml's uvg_controller section sets torso_damping 1.0; the settings
+    built from it carry exactly that (the default, 0, is the paper's law: dropping the
+    file's value would silently walk another controller)."""
+    data = yaml.safe_load((design_support.REPO / "config" / "uvg.yaml").read_text())
+    written = data["uvg_controller"]["ros__parameters"]["torso_damping"]
+    assert written == 1.0 != UvgSettings().torso_damping
+    # built here, not at import (mutation testing forks after the module is imported)
+    run_file = check_run_file(design_support.REPO / "config" / "uvg.yaml")
+    assert uvg_settings_from(run_file.values["uvg_controller"]) == UvgSettings(
+        torso_damping=1.0)
+
+
+@pytest.mark.parametrize("value", [2, 2.0, "2", "2.0"], ids=["int", "float", "str", "str."])
+def test_settings_from_a_mapping_take_its_number_as_a_float_and_ignore_other_keys(value):
+    settings = uvg_settings_from({"torso_damping": value, "biped_file": "biped.yaml",
+                                  "a_star_deg": -0.6, "control_period": 0.001})
+    assert settings == UvgSettings(torso_damping=2.0)
+    assert type(settings.torso_damping) is float
+
+
+def test_settings_from_a_mapping_without_the_key_are_the_defaults():
+    assert uvg_settings_from({}) == UvgSettings() == uvg_settings_from({"other": 3.0})
+    assert UvgSettings().torso_damping == 0.0
+
+
+def test_a_bad_torso_damping_in_a_mapping_is_refused():
+    with pytest.raises(UvgError, match="torso_damping must be finite and >= 0"):
+        uvg_settings_from({"torso_damping": -1.0})
+    with pytest.raises(ValueError):
+        uvg_settings_from({"torso_damping": "damped"})
