@@ -472,3 +472,34 @@ def test_a_bad_torso_damping_in_a_mapping_is_refused():
         uvg_settings_from({"torso_damping": -1.0})
     with pytest.raises(ValueError):
         uvg_settings_from({"torso_damping": "damped"})
+
+
+@pytest.mark.parametrize("short", ["dq missing", "dq short", "q short"])
+def test_the_damped_law_refuses_a_state_without_the_torso_coordinate(law, short):
+    """With torso damping the law reads q and dq up to the torso: either one missing or
+    short is a ControllerError naming what it needs, whichever of the two is short."""
+    damped = UvgLaw(law.reference, A_STAR, UvgSettings(torso_damping=1.0))
+    q7, dq7 = np.zeros(TORSO + 1), np.zeros(TORSO + 1)
+    q, dq = {"dq missing": (q7, None), "dq short": (q7, dq7[:TORSO]),
+             "q short": (q7[:TORSO], dq7)}[short]
+    with pytest.raises(ControllerError, match=re.escape(
+            "UVG: torso damping needs the active biped's q and dq (>= 7 coordinates, "
+            "the torso included)")):
+        damped.torques(q, 1, dq)
+
+
+class _ReferenceWithoutTorsoSlot:
+    """A passive reference whose coordinates stop before the torso's index (every
+    design of this package has the six of config/biped.yaml): only what UvgLaw reads
+    before its guard."""
+
+    has_torso = False
+    n = TORSO - 1
+
+
+@pytest.mark.parametrize("gain", [0.5, 2.0])
+def test_torso_damping_on_a_reference_whose_torso_does_not_follow_is_refused(gain):
+    with pytest.raises(UvgError, match=re.escape(
+            "UVG: torso damping needs the torso right after the reference's 5 "
+            "coordinates")):
+        UvgLaw(_ReferenceWithoutTorsoSlot(), A_STAR, UvgSettings(torso_damping=gain))
