@@ -103,3 +103,32 @@ def test_ctrl_c_stops_a_benchmark_and_keeps_its_finished_points(tmp_path):
         row = json.loads(path.read_text())
         assert row["status"] and "a_star_deg" in row
     assert not list(points.glob("*.tmp*")), "a half-written point file was left"
+
+
+def test_a_signal_inside_ipopt_asks_it_to_stop_and_raises_once_python_runs_again():
+    """A signal that comes while CasADi's code is on the stack (IPOPT's iteration
+    callback, where CasADi would swallow an exception) only asks IPOPT to stop
+    (optim.stop); the short re-check timer raises Stopped once Python runs outside
+    CasADi again."""
+    from uvg_ros.cli import stopping
+    from uvg_ros.optim.stop import clear_stop, stop_requested
+
+    # a frame that CasADi's code is running, as IPOPT's callback's caller would be
+    inside = compile("handler(signal.SIGINT, sys._getframe())",
+                     f"{stopping._CASADI}/casadi.py", "exec")
+    clear_stop()
+    try:
+        with stopping.on_signals():
+            try:
+                exec(inside, {"handler": stopping._on_signal, "signal": signal, "sys": sys})
+            except stopping.Stopped:  # a KeyboardInterrupt: would end the session
+                pytest.fail("raised inside CasADi, where CasADi would swallow it")
+            assert stop_requested()  # asked, not raised
+            with pytest.raises(stopping.Stopped) as stopped:
+                deadline = time.monotonic() + STOP_BOUND
+                while time.monotonic() < deadline:  # Python outside CasADi: the timer
+                    time.sleep(0.001)
+            assert stopped.value.signal == signal.SIGINT
+            assert str(stopped.value) == "stopped by SIGINT"
+    finally:
+        clear_stop()
