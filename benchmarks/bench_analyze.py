@@ -3,13 +3,14 @@ a test).
 
 A recording of STEPS steps of PERIOD s at RATE Hz (config/biped.yaml's model; states,
 torques and heelstrikes made up, the torques 0.5 N m, each step's stance the other leg)
-is fed to ``metrics.cot_stream.CotStream`` in the order ``uvg-ros analyze`` feeds a bag:
-every state with its torques, then every heelstrike, so every state after the first
-stance change waits in the stream until the heelstrikes come. Prints the wall time per
-length and per state: linear in the length means the same time per state at every
-length. The bag reading itself (``ros.analyze``) is not in these figures; ``--bag``
-times ``uvg-ros analyze``'s whole work on a real recording (made with ``uvg-ros run``),
-its reading alone and the generic decoder's, per state and scaled to 1000 steps.
+is fed to ``metrics.cot_stream.CotStream`` in its worst order: every state with its
+torques, then every heelstrike, so every state after the first stance change waits in
+the stream until the heelstrikes come (``uvg-ros analyze`` feeds the heelstrikes
+first). Prints the wall time per length and per state: linear in the length means the
+same time per state at every length. The bag reading itself (``ros.analyze``) is not in
+these figures; ``--bag`` times ``uvg-ros analyze``'s whole work on a real recording
+(made with ``uvg-ros run``), its reading alone and the generic decoder's, per state and
+scaled to 1000 steps.
 
     python benchmarks/bench_analyze.py [--steps 100 300 1000] [--rate 1000] [--bag FILE]
 """
@@ -83,7 +84,8 @@ def main():
     parser.add_argument("--bag", help="also time analyze on this recording")
     args = parser.parse_args()
     model = BipedModel(params_mod.load(ROOT / "config" / "biped.yaml"))
-    print(f"COT stream, analyze's feeding order, {args.rate:g} Hz, {PERIOD} s steps")
+    print(f"COT stream, every state before the heelstrikes, {args.rate:g} Hz, "
+          f"{PERIOD} s steps")
     print(f"{'steps':>6} {'states':>8} {'wall s':>8} {'us/state':>9}")
     for steps in args.steps:
         wall, states = analyse(model, steps, args.rate)

@@ -20,9 +20,9 @@ in, so a late sample is never left out of the last step.
 
 Cost: each input is O(log n) in the n inputs waiting (a heap of states, a set of their
 stamps, the latest torques' stamp), so a recording is analysed in time linear in its
-length up to that log, whatever the order its topics are read in (``uvg-ros analyze``
-feeds every state before any heelstrike, so every state after the first stance change
-waits).
+length up to that log, whatever the order its topics are read in (every state before
+any heelstrike, the worst case, makes every state after the first stance change wait;
+``uvg-ros analyze`` feeds the heelstrikes first, so its states are taken as they come).
 
 Time base: samples sit at the control instants; the trapezoid between the last
 instant before a heelstrike and the first after it is counted in the new step (its

@@ -216,14 +216,17 @@ def _distinct_states(states, names: list[str], where: str, design: str) -> list:
 
 def _cot_stream(model, rows, efforts: dict, strikes) -> CotStream:
     """The COT monitor's own code (``CotStream``) fed the recording's states, the
-    torques held from each and the heelstrikes, as the graph's monitor is fed."""
+    torques held from each and the heelstrikes, as the graph's monitor is fed. The
+    heelstrikes go first: the stream's figures do not depend on the order its inputs
+    come in, and with every heelstrike in, each state is taken as it comes instead of
+    waiting in the stream's heap for the heelstrike after it (half the stream's time)."""
     stream = CotStream(model)
+    for e in strikes:
+        stream.add_heelstrike(_ns(e.header.stamp), e.step_index, e.hip_x, e.step_period)
     for stamp, qq, vv, stance in rows:
         stream.add_state(stamp, vv, qq[0], stance)
         if stamp in efforts:
             stream.add_effort(stamp, efforts[stamp])
-    for e in strikes:
-        stream.add_heelstrike(_ns(e.header.stamp), e.step_index, e.hip_x, e.step_period)
     stream.flush()
     return stream
 
