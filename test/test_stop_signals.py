@@ -67,13 +67,20 @@ def _finish(proc, seen):
 @pytest.mark.parametrize("sig", [signal.SIGINT, signal.SIGTERM], ids=["SIGINT", "SIGTERM"])
 def test_a_signal_stops_a_walk_with_one_line_and_130(sig):
     proc = _start(["walk", "--params", DESIGN, "--steps", "100000", "--json"])
-    seen = _read_until(proc, lambda text: re.search(r"walk: \d+/100000 steps .*\n", text))
+    seen = _read_until(proc, lambda text: re.search(r"walk: [1-9]\d*/100000 steps .*\n",
+                                                    text))
     assert proc.poll() is None, "the walk ended before the signal"
     proc.send_signal(sig)
     code, out, err, lines = _finish(proc, seen)
     assert code == 130, err[-2000:]
-    assert lines == [f"uvg-ros walk: stopped by {sig.name}"], err[-2000:]
-    assert "Traceback" not in err and out == ""
+    # the finished steps are kept: reported as a walk is, and the line says how many
+    result = json.loads(out)
+    walked = result["steps_completed"]
+    assert result["status"] == "stopped" and walked >= 1
+    assert result["speed_mps"] > 0 and result["cot"] > 0
+    assert lines == [f"uvg-ros walk: stopped by {sig.name} after {walked} steps; the "
+                     "results above are of those"], err[-2000:]
+    assert "Traceback" not in err
 
 
 def test_ctrl_c_stops_a_benchmark_and_keeps_its_finished_points(tmp_path):

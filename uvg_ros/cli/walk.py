@@ -25,7 +25,14 @@ from uvg_ros.errors import UvgError
 from uvg_ros.gait.nmpc_walk import walk_nmpc
 from uvg_ros.gait.passive import passive_model
 from uvg_ros.gait.poincare import GaitNotFound
-from uvg_ros.gait.walk import report, uvg_limit_cycle, uvg_setup, verified_passive_gait, walk
+from uvg_ros.gait.walk import (
+    partial_trajectory,
+    report,
+    uvg_limit_cycle,
+    uvg_setup,
+    verified_passive_gait,
+    walk,
+)
 from uvg_ros.io.jsonsafe import plain
 from uvg_ros.model import params as params_mod
 from uvg_ros.model.equations import BipedModel
@@ -222,6 +229,39 @@ def _read_initial(path, n):
     return q, dq, stance
 
 
+def _nmpc_walk(args, active, params, initial):
+    """The NMPC walk's report, or the exit code of a stopped one (``_stopped``)."""
+    if not args.trajectory:
+        raise UvgError("--controller nmpc needs --trajectory PATH (a file from "
+                       "uvg-ros topt)")
+    if not (math.isfinite(args.nmpc_economic) and args.nmpc_economic >= 0):
+        raise UvgError(f"--nmpc-economic must be a weight >= 0 (got "
+                       f"{args.nmpc_economic})")
+    controller = NmpcController(active, trajectory_file.load(args.trajectory, params),
+                                NmpcSettings(economic_weight=args.nmpc_economic))
+    try:
+        return walk_nmpc(active, controller, args.steps, initial,
+                         reference_file=args.trajectory)
+    except stopping.Stopped as stop:
+        return _stopped(args, stop, lambda traj: report(active, traj, settle_steps=0), [])
+
+
+def _uvg_walk(args, active, params, initial):
+    """(the UVG walk's report or a stopped one's exit code, torso design, warnings)."""
+    if args.trajectory:
+        raise UvgError("--trajectory goes with --controller nmpc")
+    settings, _ = uvg_settings(args)
+    gait, warnings = _gait_at(args.params, passive_model(params), args.a_star)
+    setup = uvg_setup(active, gait, settings)
+    try:
+        traj = walk(active, setup.controller(), initial or setup.initial, args.steps)
+    except stopping.Stopped as stop:
+        code = _stopped(args, stop, lambda t: report(active, t, setup.gait.slope, setup.gait),
+                        warnings)
+        return code, setup.torso, warnings
+    return report(active, traj, setup.gait.slope, setup.gait), setup.torso, warnings
+
+
 def walk_command(args) -> int:
     if args.steps < 1:
         raise UvgError(f"--steps must be >= 1 (got {args.steps})")
@@ -232,27 +272,14 @@ def walk_command(args) -> int:
         raise UvgError(f"{args.params}: the active biped needs a torso (eqs. 10-13)")
     active = BipedModel(params)
     initial = _read_initial(args.initial, active.n) if args.initial else None
-    torso, warnings = None, []
     if args.controller == "nmpc":
-        if not args.trajectory:
-            raise UvgError("--controller nmpc needs --trajectory PATH (a file from "
-                           "uvg-ros topt)")
-        if not (math.isfinite(args.nmpc_economic) and args.nmpc_economic >= 0):
-            raise UvgError(f"--nmpc-economic must be a weight >= 0 (got "
-                           f"{args.nmpc_economic})")
-        controller = NmpcController(active, trajectory_file.load(args.trajectory, params),
-                                    NmpcSettings(economic_weight=args.nmpc_economic))
-        rep = walk_nmpc(active, controller, args.steps, initial,
-                        reference_file=args.trajectory)
+        torso, warnings = None, []
+        result = _nmpc_walk(args, active, params, initial)
     else:
-        if args.trajectory:
-            raise UvgError("--trajectory goes with --controller nmpc")
-        settings, _ = uvg_settings(args)
-        gait, warnings = _gait_at(args.params, passive_model(params), args.a_star)
-        setup = uvg_setup(active, gait, settings)
-        traj = walk(active, setup.controller(), initial or setup.initial, args.steps)
-        rep = report(active, traj, setup.gait.slope, setup.gait)
-        torso = setup.torso
+        result, torso, warnings = _uvg_walk(args, active, params, initial)
+    if isinstance(result, int):  # stopped by a signal, the finished steps reported
+        return result
+    rep = result
     out = {"controller": args.controller, "a_star_deg": args.a_star, **rep.summary(),
            "warnings": warnings}
     if args.plot:
@@ -274,6 +301,24 @@ def walk_command(args) -> int:
             for path in written:
                 print(f"  wrote {path}")
     return 0 if rep.status == "ok" else 1
+
+
+def _stopped(args, stop: stopping.Stopped, make_report, warnings) -> int:
+    """A walk stopped by a signal: the whole steps it walked reported as a walk is (no
+    plots), the one line, exit 130; nothing when no step was finished."""
+    traj = partial_trajectory(stop)
+    if traj is None:
+        raise stop
+    out = {"controller": args.controller, "a_star_deg": args.a_star,
+           **make_report(traj).summary(), "status": "stopped", "warnings": warnings}
+    if args.json:
+        print(json.dumps(plain(out), allow_nan=False), flush=True)
+    else:
+        _print_walk(out)
+        sys.stdout.flush()
+    print(f"uvg-ros walk: {stop} after {len(traj.steps)} steps; the results above are of "
+          "those", file=sys.stderr)
+    return EXIT_STOPPED
 
 
 def _print_walk(s):

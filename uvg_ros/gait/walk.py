@@ -45,8 +45,21 @@ def walk(model: BipedModel, controller: Controller | None, initial: tuple, steps
     q0, dq0, stance = initial
     sim = Simulator(model, slope, controller, config or SimConfig())
     with progress.bar("walk", total=steps, unit="steps") as shown:
-        return sim.run(q0, dq0, stance, steps,
-                       on_step=lambda e: shown.advance(detail=f"{e.time:.2f} s simulated"))
+        try:
+            return sim.run(q0, dq0, stance, steps,
+                           on_step=lambda e: shown.advance(detail=f"{e.time:.2f} s simulated"))
+        except KeyboardInterrupt as stop:
+            # a stopped walk keeps what it walked: the trajectory so far rides on the
+            # interrupt (``partial_trajectory``) for the caller to report
+            stop.partial = sim.trajectory()  # type: ignore[attr-defined]
+            raise
+
+
+def partial_trajectory(stop: BaseException) -> Trajectory | None:
+    """The trajectory walked before ``stop`` (a KeyboardInterrupt out of ``walk``), if
+    it has a whole step; else None."""
+    traj = getattr(stop, "partial", None)
+    return traj if traj is not None and traj.steps else None
 
 
 def report(model: BipedModel, traj: Trajectory, a_star: float | None = None,
