@@ -48,7 +48,7 @@ def add_arguments(parser):
                         help=f"comma-separated, of {', '.join(CONTROLLERS)} (default: uvg "
                              "and every NMPC with a plan)")
     parser.add_argument("--speeds", default=None, metavar="LIST",
-                        help="m/s, comma-separated (default 0.25,0.30,0.40)")
+                        help="m/s, comma-separated (default 0.28,0.30,0.40)")
     parser.add_argument("--families", default=",".join(FAMILIES), metavar="LIST",
                         help="comma-separated disturbance families")
     parser.add_argument("--trials", type=int, default=None, metavar="N",

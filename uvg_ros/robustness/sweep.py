@@ -23,7 +23,9 @@ from uvg_ros.robustness.families import FAMILIES, family
 from uvg_ros.robustness.trial import Context, TrialResult, TrialSpec, run_trial
 
 SURVIVAL_BAR = 0.95
-DEFAULT_SPEEDS = (0.25, 0.30, 0.40)
+#: The common band's low end, the paper's common speed and a faster one; 0.25 m/s is
+#: below this design's UVG speed table (from 0.268 m/s, ``gait.speed_table``).
+DEFAULT_SPEEDS = (0.28, 0.30, 0.40)
 DEFAULT_TRIALS = 20
 
 
