@@ -144,8 +144,16 @@ def shifted_schedules(locks: np.ndarray) -> list[tuple[tuple, str, np.ndarray]]:
     return out
 
 
+#: Iterations a move of the cap schedule's search may take (one adaptive attempt, no
+#: fallback): it starts at a converged optimum with one node's contact changed. At
+#: 0.3 m/s every move that lowered J took at most 174 (N = 15) and 43 (N = 40); the
+#: ones that ran to 637 and 1120 ended no lower than the search's result.
+MOVE_MAX_ITER = 250
+
+
 def _refine_schedule(model: BipedModel, settings: ToptSettings, best: ToptSolution,
-                     starts: list, verbose=False, on_pass=None) -> ToptSolution:
+                     starts: list, verbose=False, on_pass=None,
+                     solve=solve_topt) -> ToptSolution:
     """Local search on the rigid caps' schedule, which a solve keeps fixed: the best
     solution solved again on its own grid with a schedule a node away
     (``shifted_schedules``), the last move that paid tried first; the first cheaper
@@ -165,7 +173,7 @@ def _refine_schedule(model: BipedModel, settings: ToptSettings, best: ToptSoluti
         for move, label, locks in moves:
             seed = dataclasses.replace(best.as_guess(), locks=locks,
                                        source=f"{best.guess}; cap schedule: {label}")
-            sol = solve_topt(model, final, seed, verbose, on_pass)
+            sol = solve(model, final, seed, verbose, on_pass, MOVE_MAX_ITER)
             starts.append(_record(seed.source, sol))
             if sol.success and sol.cost < best.cost * (1 - 1e-6):
                 sol.passes = best.passes + sol.passes
@@ -178,21 +186,22 @@ def _refine_schedule(model: BipedModel, settings: ToptSettings, best: ToptSoluti
 
 
 def solve_searched(model: BipedModel, settings: ToptSettings, seed: Guess, starts: list,
-                   verbose=False, on_pass=None) -> ToptSolution:
+                   verbose=False, on_pass=None, solve=solve_topt) -> ToptSolution:
     """``solve.solve_topt``'s passes from ``seed`` with the cap schedule's search
     (``_refine_schedule``) after each: on the coarse pass a move costs a ~1-2 s solve
     and takes a landing ~3 fine nodes, so the fine pass starts near its best schedule
     and needs a move or two (from UVG's step at a* = -1.1 deg the fine pass alone made
-    14 moves of ~5-10 s). The moves' records go to ``starts``."""
+    14 moves of ~5-10 s). The moves' records go to ``starts``; ``solve`` runs each pass
+    (``solve.solve_topt``, or ``Repeats.solve``)."""
     passes = list(settings.passes)
     if seed.grid is not None:  # as solve_topt: no coarser pass than the seed's grid
         passes = [N for N in passes if N >= seed.grid] or passes[-1:]
     guess, history = seed, []
     for N in passes:
         one = dataclasses.replace(settings, passes=(N,))
-        result = solve_topt(model, one, guess, verbose, on_pass)
+        result = solve(model, one, guess, verbose, on_pass)
         if result.success:
-            result = _refine_schedule(model, one, result, starts, verbose, on_pass)
+            result = _refine_schedule(model, one, result, starts, verbose, on_pass, solve)
         history += result.passes
         if not result.success:
             break
@@ -201,6 +210,51 @@ def solve_searched(model: BipedModel, settings: ToptSettings, seed: Guess, start
     result.guess = seed.source
     result.settings = settings  # all passes asked for, not the last one's
     return result
+
+
+#: Seeds closer than this (rad, rad/s, N m, s) are the same seed (``Repeats``): the
+#: solutions of one problem that IPOPT reaches from different starts agree to ~1e-8.
+SAME_SEED_ATOL = 1e-6
+
+
+def same_seed(a: Guess, b: Guess) -> bool:
+    """``a`` and ``b`` are one start: the same samples (to ``SAME_SEED_ATOL``), cap
+    schedule, grid and reading of a simulated step's knee bounces."""
+    def close(x, y):
+        if x is None or y is None:
+            return x is None and y is None
+        x, y = np.asarray(x, float), np.asarray(y, float)
+        return x.shape == y.shape and bool(np.allclose(x, y, rtol=0, atol=SAME_SEED_ATOL))
+
+    return (a.grid == b.grid and a.knee_landing == b.knee_landing
+            and abs(a.period - b.period) <= SAME_SEED_ATOL
+            and (a.locks is None) == (b.locks is None)
+            and (a.locks is None or np.array_equal(a.locks, b.locks))
+            and all(close(x, y) for x, y in ((a.times, b.times), (a.states, b.states),
+                                             (a.controls, b.controls), (a.caps, b.caps))))
+
+
+class Repeats:
+    """The passes one multi-start has solved, so that a start that reaches a point an
+    earlier start passed through (at 0.3 m/s all three readings of UVG's step meet at
+    the coarse pass's optimum and search on along the same moves) is not solved on
+    again: the same settings from the same seed (``same_seed``) is the same IPOPT run.
+    ``solve`` has ``solve.solve_topt``'s signature; a repeat is a copy marked
+    ``reused``."""
+
+    def __init__(self):
+        self.done: list[tuple[ToptSettings, int | None, Guess, ToptSolution]] = []
+
+    def solve(self, model, settings, seed, verbose=False, on_pass=None,
+              budget=None) -> ToptSolution:
+        for done_settings, done_budget, done_seed, sol in self.done:
+            if (done_settings, done_budget) == (settings, budget) and \
+                    same_seed(done_seed, seed):
+                return dataclasses.replace(sol, passes=list(sol.passes), reused=True)
+        sol = solve_topt(model, settings, seed, verbose, on_pass, budget)
+        self.done.append((settings, budget, seed,
+                          dataclasses.replace(sol, passes=list(sol.passes))))
+        return sol
 
 
 #: The other readings of a simulated step's knee bounces (``solve.cap_schedule``), as
@@ -231,6 +285,7 @@ def _other_readings(model: BipedModel, settings: ToptSettings, seed: Guess) -> l
 
 def _record(label: str, sol: ToptSolution) -> dict:
     return {"start": label, "status": sol.status, "N": sol.N, "cost": sol.cost,
+            "reused": sol.reused,
             "step_period_s": sol.period, "cot_open_loop": sol.cot_open_loop,
             "min_clearance_m": sol.min_clearance_m,
             "cot_net_open_loop": sol.cot_net_open_loop,
@@ -286,6 +341,40 @@ def _retry_from_effort(model, settings, best, seed, searched, verbose) -> ToptSo
     return retry if retry.success and retry.cost < best.cost else best
 
 
+#: A start whose coarse pass (with its schedule search) ends more than this fraction
+#: above the best start's coarse J is not solved on the finer passes. At 0.3 m/s the
+#: fine pass moved each start's J by 1-45 % (0.42425 -> 0.42054; 1.1627 -> 0.641 after
+#: 7 moves) without changing which start is cheapest; a fine pass with its search costs
+#: 5-10x the coarse one.
+FINE_MARGIN = 0.10
+
+
+def _coarse_then_fine(settings: ToptSettings, seeds: list[Guess], searched) -> list:
+    """Every seed's first pass (with its search), then the finer passes only from the
+    coarse optima within ``FINE_MARGIN`` of the cheapest (``searched(seed, label,
+    passes)``); a TOPT solution as fine as the first pass's grid or finer runs its passes
+    as ``solve_searched`` does. The candidates (solutions after their last pass)."""
+    passes = tuple(settings.passes)
+    done, coarse = [], []
+    for seed in seeds:
+        if len(passes) < 2 or (seed.grid is not None and seed.grid >= passes[0]):
+            done.append(searched(seed, seed.source))
+        else:
+            coarse.append((seed, searched(seed, seed.source, passes[:1])))
+    ok = [c for _, c in coarse if c.success]
+    if not ok:   # nothing to refine: the failed coarse passes are the candidates
+        return done + [c for _, c in coarse]
+    cheapest = min(c.cost for c in ok)
+    for seed, sol in coarse:
+        if sol.success and sol.cost <= (1 + FINE_MARGIN) * cheapest:
+            fine = searched(sol.as_guess(), f"{seed.source}: its N={sol.N} optimum",
+                            passes[1:])
+            fine.passes = sol.passes + fine.passes
+            fine.guess, fine.settings = seed.source, settings
+            done.append(fine)
+    return done
+
+
 def solve_best(model: BipedModel, settings: ToptSettings, seeds: list[Guess],
                uvg: Guess | None = None, periods=(), verbose=False,
                on_pass=None, solve_from_uvg: bool = True) -> ToptSolution:
@@ -301,16 +390,18 @@ def solve_best(model: BipedModel, settings: ToptSettings, seeds: list[Guess],
         raise ValueError("solve_best needs at least one seed")
     starts: list = []
     candidates = []
+    repeats = Repeats()
 
-    def searched(seed: Guess, label: str) -> ToptSolution:
-        """``solve_searched`` from ``seed``, recorded as ``label`` and then its moves."""
+    def searched(seed: Guess, label: str, passes=None) -> ToptSolution:
+        """``solve_searched`` from ``seed`` (its ``passes``, default all), recorded as
+        ``label`` and then its moves."""
         moves: list = []
-        sol = solve_searched(model, settings, seed, moves, verbose, on_pass)
+        run = settings if passes is None else dataclasses.replace(settings, passes=passes)
+        sol = solve_searched(model, run, seed, moves, verbose, on_pass, repeats.solve)
         starts.extend([_record(label, sol), *moves])
         return sol
 
-    for seed in seeds:
-        candidates.append(searched(seed, seed.source))
+    candidates += _coarse_then_fine(settings, seeds, searched)
     if periods:
         first = dataclasses.replace(settings, passes=settings.passes[:1])
         base = min((c for c in candidates if c.success), key=lambda c: c.cost,

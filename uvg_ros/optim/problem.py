@@ -162,6 +162,11 @@ def cst_knees(opti, st, s: ToptSettings):
         opti.subject_to(opti.bounded(lo, st.angle(knee), s.knee_max))
 
 
+#: A scheduled constraint's bound where its node's schedule parameter is 0: beyond
+#: IPOPT's infinity (``nlp_lower_bound_inf`` -1e19), so the row is free there.
+FREE = 1e20
+
+
 def cst_kneecaps(opti, st, s: ToptSettings):
     """Rigid kneecaps as a scheduled contact (``st.locks``, (2, N+1) bool, KNEES order,
     from the seed; both knees on their caps at T): at a node where a knee is on its
@@ -173,27 +178,63 @@ def cst_kneecaps(opti, st, s: ToptSettings):
     arrive there moving towards it: at T it is on the cap (angle = cap) with a rate
     <= 0 and no cap torque yet, and the impact, which locks it (``cst_impact_locks``,
     as the simulator's ``model.heelstrike``), stops it. Nothing for compliant caps
-    (their torque is in the model's C)."""
+    (their torque is in the model's C).
+
+    The schedule is a parameter of the NLP (``schedule_values``): every row is there at
+    every node and a node's 0/1 parameters make it an equality or free (``FREE``), so
+    one built problem serves every schedule the local search tries."""
     if st.L is None:
         return
     engage = knee_lower_bound(st.model, s)
-    na = st.model.n_angles
+    na, N = st.model.n_angles, st.N
+    st.held = opti.parameter(len(KNEES), N + 1)      # on the cap, holding it
+    st.landed = opti.parameter(len(KNEES), N + 1)    # first node of a stretch held
+    st.struck = opti.parameter(len(KNEES))           # reaches its cap moving at T
     for col, knee in enumerate(KNEES):
-        mask = st.locks[col]
-        for k in range(st.N + 1):
-            lam = st.L[col, k]
-            landing = k > 0 and mask[k] and not mask[k - 1]
-            if not mask[k] or (landing and k == st.N and s.knee_strike):
-                opti.subject_to(lam == 0)
-                if mask[k]:   # struck at T
-                    opti.subject_to(st.angle(knee)[k] == engage)
-                    opti.subject_to(st.rate(knee)[k] <= 0)
-                continue
-            opti.subject_to(lam >= 0)
-            opti.subject_to(st.f[k][na + knee - JOINTS.start] == 0)
-            if landing:
-                opti.subject_to(st.angle(knee)[k] == engage)
-                opti.subject_to(st.rate(knee)[k] == 0)
+        held, landed, struck = st.held[col, :], st.landed[col, :], st.struck[col]
+        accel = ca.horzcat(*[st.f[k][na + knee - JOINTS.start] for k in range(N + 1)])
+        opti.subject_to(opti.bounded(0, st.L[col, :], FREE * held))
+        opti.subject_to(opti.bounded(-FREE * (1 - held), accel, FREE * (1 - held)))
+        opti.subject_to(opti.bounded(engage - FREE * (1 - landed), st.angle(knee),
+                                     engage + FREE * (1 - landed)))
+        opti.subject_to(opti.bounded(-FREE * (1 - landed), st.rate(knee),
+                                     FREE * (1 - landed)))
+        opti.subject_to(opti.bounded(engage - FREE * (1 - struck), st.angle(knee)[N],
+                                     engage + FREE * (1 - struck)))
+        opti.subject_to(st.rate(knee)[N] <= FREE * (1 - struck))
+    set_schedule(opti, st, s, st.locks)
+
+
+def schedule_values(locks, knee_strike: bool):
+    """(held, landed, struck) 0/1 arrays of the cap schedule ``locks`` (2, N+1)
+    (``cst_kneecaps``): held where a knee is on its cap but for a strike at T, landed
+    at the first node (> 0) of each stretch held, struck where a knee's first node on
+    the cap is N and ``knee_strike`` allows it to arrive moving."""
+    locks = np.asarray(locks, bool)
+    landing = np.zeros_like(locks)
+    landing[:, 1:] = locks[:, 1:] & ~locks[:, :-1]
+    struck = landing[:, -1] & knee_strike
+    held = locks.copy()
+    held[:, -1] &= ~struck
+    landed = landing & held
+    return held.astype(float), landed.astype(float), struck.astype(float)
+
+
+def set_schedule(opti, st, s: ToptSettings, locks):
+    """Put the cap schedule ``locks`` into a problem built with rigid caps."""
+    if st.L is None:
+        return
+    locks = np.asarray(locks, bool)
+    if locks.shape != (len(KNEES), st.N + 1) or not locks[:, st.N].all():
+        raise ToptError("the cap schedule must be (2, N+1) with both knees on their caps "
+                        "at T")
+    if bool(locks[1, 0]) == st.release_trailing and s.lock_knees_at_impact:
+        raise ToptError("the cap schedule's node 0 differs from the problem's impact")
+    st.locks = locks
+    held, landed, struck = schedule_values(locks, s.knee_strike)
+    opti.set_value(st.held, held)
+    opti.set_value(st.landed, landed)
+    opti.set_value(st.struck, struck)
 
 
 def cst_heelstrike(opti, st, s: ToptSettings):

@@ -171,6 +171,9 @@ class ToptSolution:
     min_clearance_m: float = math.nan
     #: the cot objective's own eq. 25 (its quadrature), NaN for the effort objective
     cot_objective: float = math.nan
+    #: a multi-start's repeat of a solve it had run from the same seed, not run again
+    #: (``multistart.Repeats``)
+    reused: bool = False
 
     @property
     def success(self) -> bool:

@@ -20,7 +20,7 @@ from uvg_ros import progress
 from uvg_ros.model.equations import BipedModel
 from uvg_ros.model.fingerprint import fingerprint_sha256, model_fingerprint
 from uvg_ros.model.names import JOINTS, KNEES
-from uvg_ros.optim.problem import build, seed_power_slacks, set_values
+from uvg_ros.optim.problem import build, seed_power_slacks, set_schedule, set_values
 from uvg_ros.optim.solution import Guess, PassResult, ToptError, ToptSettings, ToptSolution
 from uvg_ros.optim.stop import StopCallback, raise_if_stopped
 from uvg_ros.optim.verify import (
@@ -61,9 +61,10 @@ ADAPTIVE_MAX_ITER = 1000
 
 #: Problems built in this process, by what fixes their structure (``_problem_key``):
 #: (opti with its IPOPT instance, transcription, cost). Building one is cheap; IPOPT's
-#: first solve of it is not (deriving the NLP's Hessian, and expanding it for small N),
-#: so a later solve with the same grid and cap schedule (the next speed of a
-#: continuation, a fixed-T scan) reuses it with new parameter values and initial guess.
+#: first solve of it is not (deriving the NLP's Hessian, and expanding it for small N:
+#: 2-3 s at N = 15, against ~13 ms per iteration after), so a later solve on the same
+#: grid (another cap schedule of the local search, the next speed of a continuation,
+#: a fixed-T scan) reuses it with new parameter values and initial guess.
 _PROBLEMS: dict[tuple, tuple] = {}
 #: Most problems kept (each holds its expanded NLP, a few MB).
 MAX_PROBLEMS = 8
@@ -73,8 +74,10 @@ def _problem_key(model: BipedModel, settings: ToptSettings, N: int, locks,
                  mu: str) -> tuple:
     rest = dataclasses.replace(settings, speed=0.0, period_bounds=(0.0, 0.0), passes=(),
                                schedule_search=True)
+    # the cap schedule is a parameter (problem.cst_kneecaps) but for node 0's trailing
+    # knee, which decides the impact's structure (released or locked)
     return (fingerprint_sha256(model_fingerprint(model.params)), repr(rest), N,
-            None if locks is None else np.asarray(locks, bool).tobytes(), mu)
+            None if locks is None else bool(np.asarray(locks, bool)[1, 0]), mu)
 
 
 #: Grids up to this many intervals are expanded to one SX graph (``expand``): evaluated
@@ -115,18 +118,24 @@ def problem_for(model: BipedModel, settings: ToptSettings, N: int, locks=None,
         _PROBLEMS[key] = _with_ipopt(model, settings, N, locks, 0, mu)
     opti, st, cost = _PROBLEMS[key]
     set_values(opti, st, settings)
+    if locks is not None:
+        set_schedule(opti, st, settings, locks)
     return opti, st, cost
 
 
 def solve_pass(model: BipedModel, settings: ToptSettings, N: int, guess: Guess,
-               verbose: bool = False) -> ToptSolution:
+               verbose: bool = False, budget: int | None = None) -> ToptSolution:
     """One collocation pass with N intervals from ``guess``: IPOPT's adaptive barrier
     update; if that does not succeed the monotone one from the same guess
     (``MU_STRATEGY``); if neither does, a monotone warm restart from the failed attempt
     nearest feasibility (``RESTART_MU_STRATEGY``). The pass's record counts the
     iterations and time of every attempt. Never raises on a failed solve (see
-    ``status``/``success``)."""
-    attempts = [_solve_once(model, settings, N, guess, verbose, MU_STRATEGY)]
+    ``status``/``success``). With an iteration ``budget``: a trial (a move of the cap
+    schedule's search), the adaptive attempt alone, stopped after ``budget``
+    iterations (status ``Maximum_Iterations_Exceeded``)."""
+    attempts = [_solve_once(model, settings, N, guess, verbose, MU_STRATEGY, budget)]
+    if budget is not None:
+        return attempts[0]
     if not attempts[-1].success:
         attempts.append(_solve_once(model, settings, N, guess, verbose,
                                     FALLBACK_MU_STRATEGY))
@@ -146,15 +155,16 @@ def solve_pass(model: BipedModel, settings: ToptSettings, N: int, guess: Guess,
     return result
 
 
-def _solve_once(model, settings, N, guess, verbose, mu) -> ToptSolution:
-    """One IPOPT attempt; ``stop.ToptInterrupted`` if a stop was requested before or
-    during it."""
+def _solve_once(model, settings, N, guess, verbose, mu, budget=None) -> ToptSolution:
+    """One IPOPT attempt (at most ``budget`` iterations, None: IPOPT's own limit);
+    ``stop.ToptInterrupted`` if a stop was requested before or during it."""
     raise_if_stopped()
     locks = cap_schedule(model, guess, N) if settings.kneecap == "rigid" else None
     opti, st, cost = problem_for(model, settings, N, locks, verbose, mu)
     st.initial_guess(guess.times, guess.states, guess.controls, guess.period,
                      _guess_caps(model, settings, guess))
     seed_power_slacks(opti, st)
+    st.stop_callback.start(budget)
     start = time.perf_counter()
     try:
         sol = opti.solve()
@@ -165,6 +175,8 @@ def _solve_once(model, settings, N, guess, verbose, mu) -> ToptSolution:
     raise_if_stopped()
     stats = opti.stats()
     status = str(stats.get("return_status", "unknown"))
+    if st.stop_callback.over_budget:
+        status = "Maximum_Iterations_Exceeded"
     values = sol.value
     T = float(values(st.T))
     z, u = np.atleast_2d(values(st.Z)), np.atleast_2d(values(st.U))
@@ -289,13 +301,15 @@ def _solution(model, settings, T, z, u, cost, status, violation, cap=None) -> To
 
 
 def solve_topt(model: BipedModel, settings: ToptSettings, guess: Guess,
-               verbose: bool = False, on_pass=None) -> ToptSolution:
+               verbose: bool = False, on_pass=None, budget: int | None = None
+               ) -> ToptSolution:
     """All passes of ``settings.passes``, each seeded by the previous one; from a TOPT
     solution (``guess.grid`` set) only the passes at least as fine as its grid (the
     last one if none is): a coarser pass would only blur a converged step (Algorithm 1
     line 12's continuation: the neighbouring speed's N = 40 step seeds N = 40). Stops
     at the first pass that does not succeed and returns it (``success`` False);
-    ``passes`` lists every pass run. ``on_pass(solution)`` is called after each pass."""
+    ``passes`` lists every pass run. ``on_pass(solution)`` is called after each pass;
+    ``budget``: each pass a trial of at most that many iterations (``solve_pass``)."""
     if not settings.passes:
         raise ToptError("TOPT needs at least one pass (settings.passes is empty)")
     passes = list(settings.passes)
@@ -306,7 +320,7 @@ def solve_topt(model: BipedModel, settings: ToptSettings, guess: Guess,
     with progress.bar("TOPT", total=len(passes), unit="passes") as shown:
         for N in passes:
             shown.update(detail=f"IPOPT on N={N}")
-            result = solve_pass(model, settings, N, guess, verbose)
+            result = solve_pass(model, settings, N, guess, verbose, budget)
             history += result.passes
             result.passes = list(history)
             result.guess = first

@@ -40,12 +40,23 @@ def raise_if_stopped():
 class StopCallback(ca.Callback):
     """IPOPT's intermediate callback (nlpsol's ``iteration_callback``) for an NLP of nx
     variables, ng constraints and np parameters: asks IPOPT to stop (returns 1) once a
-    stop is requested, else 0."""
+    stop is requested or the solve has run ``budget`` iterations (None: no budget;
+    ``start`` resets the count), else 0."""
 
     def __init__(self, nx: int, ng: int, np_: int):
         ca.Callback.__init__(self)
         self._dims = {"x": nx, "lam_x": nx, "g": ng, "lam_g": ng, "lam_p": np_, "f": 1}
+        self.budget: int | None = None
+        self.iterations = 0
         self.construct("stop_on_request", {})
+
+    def start(self, budget: int | None):
+        """Count a new solve's iterations against ``budget``."""
+        self.budget, self.iterations = budget, 0
+
+    @property
+    def over_budget(self) -> bool:
+        return self.budget is not None and self.iterations > self.budget
 
     def get_n_in(self):
         return ca.nlpsol_n_out()
@@ -66,4 +77,5 @@ class StopCallback(ca.Callback):
         return ca.Sparsity.dense(1, 1)
 
     def eval(self, arg):
-        return [1 if _requested else 0]
+        self.iterations += 1   # called once per iteration, the starting point included
+        return [1 if _requested or self.over_budget else 0]
