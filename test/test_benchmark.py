@@ -262,15 +262,11 @@ def test_the_tiny_sweep_runs_algorithm_1(serial):
     assert all(r["min_clearance_m"] > TINY.clearance_m for r in uvg)
 
 
-# Two known defects of the self-check, kept visible: each marks what must hold and does
-# not yet. (1) evaluate_step puts UVG's knees on TOPT's rigid cap before it measures the
-# clearance, and the swing foot then dips ~16 um below the ground 0.16 ms before
-# heelstrike, which the sine floor's ratio reads as -2 cm, while the walk itself clears
-# 0.79 mm at -0.6 deg. (2) TOPT holds its floor at 4 samples per interval, and between
-# them the plan's foot dips below it (75 um against 100 um at N = 20).
+# UVG's step is judged on its own clearance: evaluate_step puts its knees on TOPT's rigid
+# cap for the grid's constraints, and that flexed knee would dip the swing foot ~16 um
+# below the ground 0.16 ms before heelstrike (the sine floor's ratio reads it as -2 cm),
+# while the walk itself clears 0.79 mm at -0.6 deg.
 @pytest.mark.slow
-@pytest.mark.xfail(reason="evaluate_step's rigid-cap knees make UVG's step dip below the "
-                   "floor just before heelstrike", strict=False)
 def test_uvgs_step_is_a_feasible_topt_candidate_under_the_floor(serial):
     _, results = serial
     infeasible = [(r["objective"], r["speed_mps"], r["worst_violation"])
@@ -280,6 +276,8 @@ def test_uvgs_step_is_a_feasible_topt_candidate_under_the_floor(serial):
     assert not infeasible, infeasible
 
 
+# A known defect, kept visible: TOPT holds its floor at 4 samples per interval, and between
+# them the plan's foot dips below it (75 um against 100 um at N = 20).
 @pytest.mark.slow
 @pytest.mark.xfail(reason="the floor is held at samples; between them the plan's foot "
                    "dips below it", strict=False)

@@ -279,7 +279,7 @@ def test_a_bouncing_knee_is_solved_every_way_and_the_cheapest_kept(model, monkey
     costs = {"last": 2.0, "first": 3.0, "copied": 1.0}
     started = []
 
-    def scripted(model_, settings_, guess, verbose=False, on_pass=None):
+    def scripted(model_, settings_, guess, verbose=False, on_pass=None, budget=None):
         started.append((guess.source, guess.knee_landing))
         sol = ToptSolution({}, settings_, t[:2], np.zeros((10, 2)), np.zeros((10, 2)),
                            np.zeros((4, 2)), costs[guess.knee_landing], "Solve_Succeeded",
@@ -335,7 +335,7 @@ def test_a_pass_whose_two_attempts_fail_restarts_from_the_one_nearest_feasibilit
               outcome("Solve_Succeeded", 1e-12, 3.0)]
     calls = []
 
-    def scripted(model_, settings_, N, guess, verbose, mu):
+    def scripted(model_, settings_, N, guess, verbose, mu, budget=None):
         calls.append((mu, float(np.asarray(guess.states)[0, 0])))
         return script[len(calls) - 1]
 
@@ -350,6 +350,11 @@ def test_a_pass_whose_two_attempts_fail_restarts_from_the_one_nearest_feasibilit
     calls.clear()
     script[:] = [outcome("Solve_Succeeded", 0.0, 5.0)]
     assert solve_mod.solve_pass(model, settings, 4, guess).passes[0].iterations == 10
+    assert calls == [("adaptive", 0.0)]
+    # a trial with an iteration budget (a move of the schedule's search): one attempt
+    calls.clear()
+    script[:] = [outcome("Maximum_Iterations_Exceeded", 1e-3, 6.0)]
+    assert not solve_mod.solve_pass(model, settings, 4, guess, budget=5).success
     assert calls == [("adaptive", 0.0)]
 
 
@@ -425,3 +430,68 @@ def test_a_problem_solved_again_holds_the_schedule_it_is_given(model, small):
             assert np.abs(angle[landing] - engage).max(initial=0) <= tol, label
             assert np.abs(rate[landing]).max(initial=0) <= tol, label
     assert solved >= 1  # of its 2 moves: both in a process of their own, 1 in a suite run
+
+
+def test_a_problem_built_for_one_cap_schedule_solves_another_as_a_fresh_build(model, small):
+    """The cap schedule is a parameter of the built NLP (problem.cst_kneecaps): a solve
+    on a moved schedule with the cached problem is the solve of a problem built for that
+    schedule alone, to IPOPT's tolerance."""
+    from uvg_ros.optim import solve as solve_mod
+
+    final = dataclasses.replace(small.settings, passes=(small.N,))
+    moved = [locks for _, _, locks in shifted_schedules(small.locks)]
+    assert moved
+    seed = dataclasses.replace(small.as_guess(), locks=moved[0])
+    solve_topt(model, final, small.as_guess())          # the problem, cached on its schedule
+    reused = solve_topt(model, final, seed)
+    solve_mod._PROBLEMS.clear()
+    fresh = solve_topt(model, final, seed)              # built with the moved schedule
+    assert np.array_equal(reused.locks, moved[0]) and np.array_equal(fresh.locks, moved[0])
+    assert reused.status == fresh.status
+    if fresh.success:
+        assert reused.cost == pytest.approx(fresh.cost, rel=1e-6)
+
+
+def test_a_multistart_solves_a_seed_once_and_refines_only_the_cheap_coarse_optima(
+        model, monkeypatch):
+    """multistart.Repeats: a pass from the same seed under the same settings is solved
+    once; _coarse_then_fine: the finer passes run only from coarse optima within
+    FINE_MARGIN of the cheapest. Solves are scripted (their J is the seed's mark)."""
+    from uvg_ros.optim import multistart
+    from uvg_ros.optim.solution import Guess, PassResult, ToptSolution
+
+    t = np.linspace(0.0, 0.6, 5)
+    calls = []
+
+    def scripted(model_, settings_, guess, verbose=False, on_pass=None, budget=None):
+        N = settings_.passes[-1]
+        calls.append((guess.source, N))
+        cost = float(np.asarray(guess.states)[0, 0]) + (0.0 if N == 15 else -0.01)
+        sol = ToptSolution({}, settings_, np.linspace(0.0, 0.6, N + 1),
+                           np.full((10, N + 1), cost), np.zeros((10, N + 1)),
+                           np.zeros((4, N + 1)), cost, "Solve_Succeeded", 0.0, 0.0)
+        sol.passes = [PassResult(N, sol.status, 10, 0.1, cost)]
+        sol.energy_audit = {"residual_rel": 0.0}
+        return sol
+
+    monkeypatch.setattr(multistart, "solve_topt", scripted)
+    repeats = multistart.Repeats()
+    seed = Guess(t, np.ones((10, 5)), np.zeros((4, 5)), 0.6, "a")
+    settings = ToptSettings(speed=0.3, passes=(15,), schedule_search=False)
+    first = repeats.solve(model, settings, seed)
+    again = repeats.solve(model, settings, dataclasses.replace(seed, source="b"))
+    other = repeats.solve(model, settings, dataclasses.replace(
+        seed, states=np.full((10, 5), 1.0 + 10 * multistart.SAME_SEED_ATOL)))
+    assert [c[0] for c in calls] == ["a", "a"] and not first.reused and again.reused
+    assert again.cost == first.cost and not other.reused
+    calls.clear()
+    both = ToptSettings(speed=0.3, passes=(15, 40), schedule_search=False)
+    margin = 1 + multistart.FINE_MARGIN
+    seeds = [Guess(t, np.full((10, 5), mark), np.zeros((4, 5)), 0.6, name)
+             for name, mark in (("cheap", 1.0), ("near", 0.99 * margin),
+                                ("dear", 1.01 * margin))]
+    best = multistart.solve_best(model, both, seeds)
+    fine = [source for source, N in calls if N == 40]
+    assert fine == ["cheap: its N=15 optimum", "near: its N=15 optimum"]
+    assert best.cost == pytest.approx(0.99) and best.N == 40
+    assert [p.N for p in best.passes] == [15, 40] and best.guess == "cheap"

@@ -30,7 +30,7 @@ from uvg_ros.model.equations import BipedModel
 from uvg_ros.model.names import JOINTS, KNEES
 from uvg_ros.optim.problem import build, knee_lower_bound, seed_power_slacks
 from uvg_ros.optim.solution import Guess, ToptSettings, ToptSolution
-from uvg_ros.optim.solve import _guess_caps, cap_schedule, solve_topt
+from uvg_ros.optim.solve import ADAPTIVE_MAX_ITER, _guess_caps, cap_schedule, solve_topt
 
 #: Largest |energy audit residual| / absolute motor work accepted.
 AUDIT_TOLERANCE = 0.01
@@ -56,7 +56,10 @@ def evaluate_step(model: BipedModel, settings: ToptSettings, step: Guess, N: int
     ``FEASIBILITY_TOL`` and the step clears the floor on its own samples (to
     ``CLEARANCE_TOL``: the grid's interpolant of a simulated step is not the step). Its knees,
     which rest a fraction of a degree into the compliant cap, are put on the rigid cap
-    (clipped to ``knee_lower_bound``)."""
+    (clipped to ``knee_lower_bound``) for the grid's groups; the clearance is the step's
+    own (the clipped knee is a flexed one, which before the heelstrike dips the swing
+    foot by ~16 um through the ground)."""
+    clearance = minimal_step_clearance(model, step.times, step.states, step.period)
     states = np.array(step.states, float)
     lo = knee_lower_bound(model, settings)
     for k in KNEES:
@@ -74,7 +77,6 @@ def evaluate_step(model: BipedModel, settings: ToptSettings, step: Guess, N: int
     excess = np.maximum(0.0, np.maximum(lbg - g, g - ubg))
     groups = {name: float(excess[a:b].max()) if b > a else 0.0
               for name, (a, b) in st.groups.items()}
-    clearance = minimal_step_clearance(model, step.times, step.states, step.period)
     groups["clearance"] = max(0.0, settings.clearance - clearance)
     worst = max(JUDGED, key=lambda name: groups[name] / _tolerance(name))
     feasible = all(groups[name] <= _tolerance(name) for name in JUDGED)
@@ -144,16 +146,17 @@ def shifted_schedules(locks: np.ndarray) -> list[tuple[tuple, str, np.ndarray]]:
     return out
 
 
-#: Iterations a move of the cap schedule's search may take (one adaptive attempt, no
-#: fallback): it starts at a converged optimum with one node's contact changed. At
-#: 0.3 m/s every move that lowered J took at most 174 (N = 15) and 43 (N = 40); the
-#: ones that ran to 637 and 1120 ended no lower than the search's result.
-MOVE_MAX_ITER = 250
+#: Iterations a move of the cap schedule's search may take: one adaptive attempt, no
+#: monotone fallback or restart (a move starts at a converged optimum with one node's
+#: contact changed; one that does not converge is not taken). A tighter budget cost
+#: the cot objective its optimum: at 0.3 m/s under the 0.1 mm floor 250 iterations cut
+#: moves that lead, 3 moves on, to a 4 % lower J (0.0073724 against 0.0070952).
+MOVE_MAX_ITER = ADAPTIVE_MAX_ITER
 
 
 def _refine_schedule(model: BipedModel, settings: ToptSettings, best: ToptSolution,
                      starts: list, verbose=False, on_pass=None,
-                     solve=solve_topt) -> ToptSolution:
+                     solve=None) -> ToptSolution:
     """Local search on the rigid caps' schedule, which a solve keeps fixed: the best
     solution solved again on its own grid with a schedule a node away
     (``shifted_schedules``), the last move that paid tried first; the first cheaper
@@ -165,6 +168,7 @@ def _refine_schedule(model: BipedModel, settings: ToptSettings, best: ToptSoluti
             or best.locks is None):
         return best
     final = dataclasses.replace(settings, passes=(best.N,))
+    solve = solve or solve_topt
     paid = None
     for _ in range(best.N):  # a landing crosses the grid at most once
         if best.locks is None:  # every rigid-cap solve has one
@@ -186,7 +190,7 @@ def _refine_schedule(model: BipedModel, settings: ToptSettings, best: ToptSoluti
 
 
 def solve_searched(model: BipedModel, settings: ToptSettings, seed: Guess, starts: list,
-                   verbose=False, on_pass=None, solve=solve_topt) -> ToptSolution:
+                   verbose=False, on_pass=None, solve=None) -> ToptSolution:
     """``solve.solve_topt``'s passes from ``seed`` with the cap schedule's search
     (``_refine_schedule``) after each: on the coarse pass a move costs a ~1-2 s solve
     and takes a landing ~3 fine nodes, so the fine pass starts near its best schedule
@@ -197,6 +201,7 @@ def solve_searched(model: BipedModel, settings: ToptSettings, seed: Guess, start
     if seed.grid is not None:  # as solve_topt: no coarser pass than the seed's grid
         passes = [N for N in passes if N >= seed.grid] or passes[-1:]
     guess, history = seed, []
+    solve = solve or solve_topt
     for N in passes:
         one = dataclasses.replace(settings, passes=(N,))
         result = solve(model, one, guess, verbose, on_pass)
@@ -228,8 +233,8 @@ def same_seed(a: Guess, b: Guess) -> bool:
 
     return (a.grid == b.grid and a.knee_landing == b.knee_landing
             and abs(a.period - b.period) <= SAME_SEED_ATOL
-            and (a.locks is None) == (b.locks is None)
-            and (a.locks is None or np.array_equal(a.locks, b.locks))
+            and (a.locks is None if b.locks is None
+                 else a.locks is not None and np.array_equal(a.locks, b.locks))
             and all(close(x, y) for x, y in ((a.times, b.times), (a.states, b.states),
                                              (a.controls, b.controls), (a.caps, b.caps))))
 
@@ -367,8 +372,9 @@ def _coarse_then_fine(settings: ToptSettings, seeds: list[Guess], searched) -> l
     cheapest = min(c.cost for c in ok)
     for seed, sol in coarse:
         if sol.success and sol.cost <= (1 + FINE_MARGIN) * cheapest:
-            fine = searched(sol.as_guess(), f"{seed.source}: its N={sol.N} optimum",
-                            passes[1:])
+            guess = sol.as_guess()
+            guess.source = f"{seed.source}: its N={sol.N} optimum"
+            fine = searched(guess, guess.source, passes[1:])
             fine.passes = sol.passes + fine.passes
             fine.guess, fine.settings = seed.source, settings
             done.append(fine)

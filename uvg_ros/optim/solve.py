@@ -66,8 +66,9 @@ ADAPTIVE_MAX_ITER = 1000
 #: grid (another cap schedule of the local search, the next speed of a continuation,
 #: a fixed-T scan) reuses it with new parameter values and initial guess.
 _PROBLEMS: dict[tuple, tuple] = {}
-#: Most problems kept (each holds its expanded NLP, a few MB).
-MAX_PROBLEMS = 8
+#: Most problems kept (each holds its expanded NLP, a few MB): a sweep's worker meets
+#: up to 2 objectives x 2 grids x 2 impacts (node 0's trailing knee) x 2 barrier updates.
+MAX_PROBLEMS = 16
 
 
 def _problem_key(model: BipedModel, settings: ToptSettings, N: int, locks,
@@ -81,12 +82,14 @@ def _problem_key(model: BipedModel, settings: ToptSettings, N: int, locks,
 
 
 #: Grids up to this many intervals are expanded to one SX graph (``expand``): evaluated
-#: ~2x faster than the MX graph of calls to the model's functions (53 against 120 ms
-#: per iteration at N = 15, where a solve from UVG's step takes ~100 iterations), but
-#: its construction grows fast with N (~22 s at N = 40, where a pass seeded by the
-#: N = 15 solution or a neighbour's takes 10-20 iterations of ~0.35 s: 27.4 s expanded
-#: against 7.6 s not, the same J to 1e-12). The same functions either way.
-EXPAND_MAX_N = 20
+#: 2-3.5x faster than the MX graph of calls to the model's functions (53 against 120 ms
+#: per iteration at N = 15; ~60 against ~210 ms at N = 40 under load 5), at a cost in
+#: construction that grows with N (~20 s at N = 40). Since one built problem serves
+#: every cap schedule of the search and every speed of a continuation in the process
+#: (``_problem_key``), N = 40 is built once and expanded pays: one 0.3 m/s effort solve
+#: took 147 s against 176 s unexpanded, the same J (0.420539). The same functions either
+#: way.
+EXPAND_MAX_N = 40
 
 
 def _with_ipopt(model, settings, N, locks, print_level, mu=MU_STRATEGY):

@@ -197,7 +197,9 @@ class NmpcController(Controller):
             href[i] = float(height(xs[i])[0])
             wh[i] = math.sqrt(s.q_height * s.q_stage[i])
             if href[i] > s.clearance_active:
-                hmin[i] = 0.0
+                # the plan's own floor (TOPT's eq. 21, metrics.clearance's rule)
+                hmin[i] = s.clearance_scale * self.ref.settings.clearance * \
+                    math.sin(math.pi * min(tx, T) / T)
         return _Stages(np.concatenate(xs), np.concatenate(us), wx, wu, href, wh, hmin)
 
     def _solve(self, state, q, dq) -> NmpcUpdate:
