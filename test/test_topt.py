@@ -452,11 +452,10 @@ def test_a_problem_built_for_one_cap_schedule_solves_another_as_a_fresh_build(mo
         assert reused.cost == pytest.approx(fresh.cost, rel=1e-6)
 
 
-def test_a_multistart_solves_a_seed_once_and_refines_only_the_cheap_coarse_optima(
-        model, monkeypatch):
+def test_a_multistart_solves_a_seed_once(model, monkeypatch):
     """multistart.Repeats: a pass from the same seed under the same settings is solved
-    once; _coarse_then_fine: the finer passes run only from coarse optima within
-    FINE_MARGIN of the cheapest. Solves are scripted (their J is the seed's mark)."""
+    once, a seed further than SAME_SEED_ATOL is another. Solves are scripted (their J
+    is the seed's mark)."""
     from uvg_ros.optim import multistart
     from uvg_ros.optim.solution import Guess, PassResult, ToptSolution
 
@@ -484,14 +483,3 @@ def test_a_multistart_solves_a_seed_once_and_refines_only_the_cheap_coarse_optim
         seed, states=np.full((10, 5), 1.0 + 10 * multistart.SAME_SEED_ATOL)))
     assert [c[0] for c in calls] == ["a", "a"] and not first.reused and again.reused
     assert again.cost == first.cost and not other.reused
-    calls.clear()
-    both = ToptSettings(speed=0.3, passes=(15, 40), schedule_search=False)
-    margin = 1 + multistart.FINE_MARGIN
-    seeds = [Guess(t, np.full((10, 5), mark), np.zeros((4, 5)), 0.6, name)
-             for name, mark in (("cheap", 1.0), ("near", 0.99 * margin),
-                                ("dear", 1.01 * margin))]
-    best = multistart.solve_best(model, both, seeds)
-    fine = [source for source, N in calls if N == 40]
-    assert fine == ["cheap: its N=15 optimum", "near: its N=15 optimum"]
-    assert best.cost == pytest.approx(0.99) and best.N == 40
-    assert [p.N for p in best.passes] == [15, 40] and best.guess == "cheap"

@@ -6,7 +6,8 @@ a simulated step once per reading of its knee's bounce on the cap, ``_other_read
 each pass followed by a local search on the rigid caps' schedule, which a solve keeps
 fixed (``solve_searched``, ``_refine_schedule``), scans a few fixed step periods T on
 the first pass (J and COT against T; the best of them seeds one more free-T solve),
-keeps the cheapest successful solution and then checks it:
+keeps the cheapest successful solution and then checks it (a pass already solved
+from the same seed in this multi-start is not solved again, ``Repeats``):
 
 * energy audit: |net motor work - (impact loss + cap dissipation + energy change)|
   <= ``AUDIT_TOLERANCE`` of the absolute motor work, else ``Energy_Audit_Failed``;
@@ -148,9 +149,11 @@ def shifted_schedules(locks: np.ndarray) -> list[tuple[tuple, str, np.ndarray]]:
 
 #: Iterations a move of the cap schedule's search may take: one adaptive attempt, no
 #: monotone fallback or restart (a move starts at a converged optimum with one node's
-#: contact changed; one that does not converge is not taken). A tighter budget cost
-#: the cot objective its optimum: at 0.3 m/s under the 0.1 mm floor 250 iterations cut
-#: moves that lead, 3 moves on, to a 4 % lower J (0.0073724 against 0.0070952).
+#: contact changed; one that does not converge is not taken). A budget of 250 (with
+#: the fine passes run only from the cheapest coarse optima) took one 0.3 m/s effort
+#: solve from 284 to 147 s at the same J, but cost the cot objective its optimum: its
+#: moves took another path (7 of 20 ran out) and ended at J 0.0073724, against
+#: 0.0070952 or lower without.
 MOVE_MAX_ITER = ADAPTIVE_MAX_ITER
 
 
@@ -346,41 +349,6 @@ def _retry_from_effort(model, settings, best, seed, searched, verbose) -> ToptSo
     return retry if retry.success and retry.cost < best.cost else best
 
 
-#: A start whose coarse pass (with its schedule search) ends more than this fraction
-#: above the best start's coarse J is not solved on the finer passes. At 0.3 m/s the
-#: fine pass moved each start's J by 1-45 % (0.42425 -> 0.42054; 1.1627 -> 0.641 after
-#: 7 moves) without changing which start is cheapest; a fine pass with its search costs
-#: 5-10x the coarse one.
-FINE_MARGIN = 0.10
-
-
-def _coarse_then_fine(settings: ToptSettings, seeds: list[Guess], searched) -> list:
-    """Every seed's first pass (with its search), then the finer passes only from the
-    coarse optima within ``FINE_MARGIN`` of the cheapest (``searched(seed, label,
-    passes)``); a TOPT solution as fine as the first pass's grid or finer runs its passes
-    as ``solve_searched`` does. The candidates (solutions after their last pass)."""
-    passes = tuple(settings.passes)
-    done, coarse = [], []
-    for seed in seeds:
-        if len(passes) < 2 or (seed.grid is not None and seed.grid >= passes[0]):
-            done.append(searched(seed, seed.source))
-        else:
-            coarse.append((seed, searched(seed, seed.source, passes[:1])))
-    ok = [c for _, c in coarse if c.success]
-    if not ok:   # nothing to refine: the failed coarse passes are the candidates
-        return done + [c for _, c in coarse]
-    cheapest = min(c.cost for c in ok)
-    for seed, sol in coarse:
-        if sol.success and sol.cost <= (1 + FINE_MARGIN) * cheapest:
-            guess = sol.as_guess()
-            guess.source = f"{seed.source}: its N={sol.N} optimum"
-            fine = searched(guess, guess.source, passes[1:])
-            fine.passes = sol.passes + fine.passes
-            fine.guess, fine.settings = seed.source, settings
-            done.append(fine)
-    return done
-
-
 def solve_best(model: BipedModel, settings: ToptSettings, seeds: list[Guess],
                uvg: Guess | None = None, periods=(), verbose=False,
                on_pass=None, solve_from_uvg: bool = True) -> ToptSolution:
@@ -398,16 +366,15 @@ def solve_best(model: BipedModel, settings: ToptSettings, seeds: list[Guess],
     candidates = []
     repeats = Repeats()
 
-    def searched(seed: Guess, label: str, passes=None) -> ToptSolution:
-        """``solve_searched`` from ``seed`` (its ``passes``, default all), recorded as
-        ``label`` and then its moves."""
+    def searched(seed: Guess, label: str) -> ToptSolution:
+        """``solve_searched`` from ``seed``, recorded as ``label`` and then its moves."""
         moves: list = []
-        run = settings if passes is None else dataclasses.replace(settings, passes=passes)
-        sol = solve_searched(model, run, seed, moves, verbose, on_pass, repeats.solve)
+        sol = solve_searched(model, settings, seed, moves, verbose, on_pass, repeats.solve)
         starts.extend([_record(label, sol), *moves])
         return sol
 
-    candidates += _coarse_then_fine(settings, seeds, searched)
+    for seed in seeds:
+        candidates.append(searched(seed, seed.source))
     if periods:
         first = dataclasses.replace(settings, passes=settings.passes[:1])
         base = min((c for c in candidates if c.success), key=lambda c: c.cost,
