@@ -63,8 +63,8 @@ nmpc_controller:
     torso_limit: 1.6
     rate_limit: 13.0        # rad/s: TOPT's 12 is active on the swing knee; 1 rad/s margin
     bound_penalty: 10000.0
-    clearance_active: 0.0
-    clearance_scale: 2.0    # x the plan's floor c sin(pi t/T): the walk then clears c
+    clearance_active: 0.005
+    clearance_scale: 0.0    # x the plan's floor c sin(pi t/T); 0: the ground
     max_iterations: 4
     step_tolerance: 0.001
     qp_solver: daqp

@@ -54,9 +54,8 @@ from uvg_ros.parallel import map_tasks
 #: one contact in its cap schedule, every reading tried, ``optim.solve.cap_schedule``;
 #: 5: the cap schedule's local search, ``optim.multistart.solve_searched``, and the
 #: projected dynamics, which take IPOPT other ways; 6: the TOPT objective in the key,
-#: the clearance floor held on the interpolant, the knee's strike at heelstrike; 7: the
-#: NMPC holds the plan's sine floor at every stage, UVG's step judged on its own
-#: clearance, the fine passes only from the cheap coarse optima).
+#: the clearance floor held on the interpolant, the knee's strike at heelstrike; 7: UVG's
+#: step judged on its own clearance, TOPT's moves one attempt each, on one built NLP).
 POINT_VERSION = 7
 #: Keys of a point row that are kept in its point file only (large).
 HEAVY_KEYS = ("trace", "seed_step", "solution")

@@ -64,16 +64,19 @@ class NmpcSettings:
     bound_penalty: float = setting(1e4, "L1 penalty on violations of h2, h3, the knee "
                                    "bounds (1/rad); the bounds c on the other states "
                                    "are hard", range=(0.0, 1e12))
-    clearance_active: float = setting(0.0, "clearance constraint applies where the "
+    clearance_active: float = setting(0.005, "clearance constraint applies where the "
                                       "reference foot is higher than this (m)",
                                       range=(0.0, 1.0))
-    # The floor is the plan's own (TOPT's eq. 21, c sin(pi t / T), the rule every gait
-    # is measured by), held with a margin: the prediction's stages are Ts apart and its
-    # model is not the plant. On the 0.3 m/s plans under a 0.1 mm floor the walks kept
-    # 0.062-0.074 mm at 1x, 0.135 mm at 2x (the cot plan's COT 0.0082 -> 0.0089).
-    clearance_scale: float = setting(2.0, "the predicted swing foot is held above this "
-                                     "multiple of the plan's clearance floor",
-                                     range=(0.0, 100.0))
+    # The floor: this multiple of the plan's own (TOPT's eq. 21, c sin(pi t / T), the
+    # rule every gait is measured by); 0, the ground. The prediction's stages are Ts
+    # apart and its model is not the plant: on the 0.3 m/s plans under a 0.1 mm floor,
+    # with clearance_active 0, the walks kept 0.062-0.065 mm at 1x and 0.135 mm (cot
+    # plan, COT 0.0082 -> 0.0089) and 0.235 mm (effort plan, 0.0115 -> 0.0158) at 2x;
+    # on a plan under a 1 cm floor 2x tracks badly (9.8 deg). So the ground stays the
+    # default (docs/perf/topt_speed_2026-12.md).
+    clearance_scale: float = setting(0.0, "the predicted swing foot is held above this "
+                                     "multiple of the plan's clearance floor (0: the "
+                                     "ground)", range=(0.0, 100.0))
     # The economic variant: eq. 25's absolute motor power in the stage cost, smoothed
     # as sqrt(P^2 + delta^2) so that Gauss-Newton sees a differentiable residual.
     economic_weight: float = setting(0.0, "weight on the predicted absolute motor work "
