@@ -6,7 +6,8 @@ a simulated step once per reading of its knee's bounce on the cap, ``_other_read
 each pass followed by a local search on the rigid caps' schedule, which a solve keeps
 fixed (``solve_searched``, ``_refine_schedule``), scans a few fixed step periods T on
 the first pass (J and COT against T; the best of them seeds one more free-T solve),
-keeps the cheapest successful solution and then checks it:
+keeps the cheapest successful solution and then checks it (a pass already solved
+from the same seed in this multi-start is not solved again, ``Repeats``):
 
 * energy audit: |net motor work - (impact loss + cap dissipation + energy change)|
   <= ``AUDIT_TOLERANCE`` of the absolute motor work, else ``Energy_Audit_Failed``;
@@ -30,7 +31,7 @@ from uvg_ros.model.equations import BipedModel
 from uvg_ros.model.names import JOINTS, KNEES
 from uvg_ros.optim.problem import build, knee_lower_bound, seed_power_slacks
 from uvg_ros.optim.solution import Guess, ToptSettings, ToptSolution
-from uvg_ros.optim.solve import _guess_caps, cap_schedule, solve_topt
+from uvg_ros.optim.solve import ADAPTIVE_MAX_ITER, _guess_caps, cap_schedule, solve_topt
 
 #: Largest |energy audit residual| / absolute motor work accepted.
 AUDIT_TOLERANCE = 0.01
@@ -56,7 +57,10 @@ def evaluate_step(model: BipedModel, settings: ToptSettings, step: Guess, N: int
     ``FEASIBILITY_TOL`` and the step clears the floor on its own samples (to
     ``CLEARANCE_TOL``: the grid's interpolant of a simulated step is not the step). Its knees,
     which rest a fraction of a degree into the compliant cap, are put on the rigid cap
-    (clipped to ``knee_lower_bound``)."""
+    (clipped to ``knee_lower_bound``) for the grid's groups; the clearance is the step's
+    own (the clipped knee is a flexed one, which before the heelstrike dips the swing
+    foot by ~16 um through the ground)."""
+    clearance = minimal_step_clearance(model, step.times, step.states, step.period)
     states = np.array(step.states, float)
     lo = knee_lower_bound(model, settings)
     for k in KNEES:
@@ -74,7 +78,6 @@ def evaluate_step(model: BipedModel, settings: ToptSettings, step: Guess, N: int
     excess = np.maximum(0.0, np.maximum(lbg - g, g - ubg))
     groups = {name: float(excess[a:b].max()) if b > a else 0.0
               for name, (a, b) in st.groups.items()}
-    clearance = minimal_step_clearance(model, step.times, step.states, step.period)
     groups["clearance"] = max(0.0, settings.clearance - clearance)
     worst = max(JUDGED, key=lambda name: groups[name] / _tolerance(name))
     feasible = all(groups[name] <= _tolerance(name) for name in JUDGED)
@@ -144,8 +147,19 @@ def shifted_schedules(locks: np.ndarray) -> list[tuple[tuple, str, np.ndarray]]:
     return out
 
 
+#: Iterations a move of the cap schedule's search may take: one adaptive attempt, no
+#: monotone fallback or restart (a move starts at a converged optimum with one node's
+#: contact changed; one that does not converge is not taken). A budget of 250 (with
+#: the fine passes run only from the cheapest coarse optima) took one 0.3 m/s effort
+#: solve from 284 to 147 s at the same J, but cost the cot objective its optimum: its
+#: moves took another path (7 of 20 ran out) and ended at J 0.0073724, against
+#: 0.0070952 or lower without.
+MOVE_MAX_ITER = ADAPTIVE_MAX_ITER
+
+
 def _refine_schedule(model: BipedModel, settings: ToptSettings, best: ToptSolution,
-                     starts: list, verbose=False, on_pass=None) -> ToptSolution:
+                     starts: list, verbose=False, on_pass=None,
+                     solve=None) -> ToptSolution:
     """Local search on the rigid caps' schedule, which a solve keeps fixed: the best
     solution solved again on its own grid with a schedule a node away
     (``shifted_schedules``), the last move that paid tried first; the first cheaper
@@ -157,6 +171,7 @@ def _refine_schedule(model: BipedModel, settings: ToptSettings, best: ToptSoluti
             or best.locks is None):
         return best
     final = dataclasses.replace(settings, passes=(best.N,))
+    solve = solve or solve_topt
     paid = None
     for _ in range(best.N):  # a landing crosses the grid at most once
         if best.locks is None:  # every rigid-cap solve has one
@@ -165,7 +180,7 @@ def _refine_schedule(model: BipedModel, settings: ToptSettings, best: ToptSoluti
         for move, label, locks in moves:
             seed = dataclasses.replace(best.as_guess(), locks=locks,
                                        source=f"{best.guess}; cap schedule: {label}")
-            sol = solve_topt(model, final, seed, verbose, on_pass)
+            sol = solve(model, final, seed, verbose, on_pass, MOVE_MAX_ITER)
             starts.append(_record(seed.source, sol))
             if sol.success and sol.cost < best.cost * (1 - 1e-6):
                 sol.passes = best.passes + sol.passes
@@ -178,21 +193,23 @@ def _refine_schedule(model: BipedModel, settings: ToptSettings, best: ToptSoluti
 
 
 def solve_searched(model: BipedModel, settings: ToptSettings, seed: Guess, starts: list,
-                   verbose=False, on_pass=None) -> ToptSolution:
+                   verbose=False, on_pass=None, solve=None) -> ToptSolution:
     """``solve.solve_topt``'s passes from ``seed`` with the cap schedule's search
     (``_refine_schedule``) after each: on the coarse pass a move costs a ~1-2 s solve
     and takes a landing ~3 fine nodes, so the fine pass starts near its best schedule
     and needs a move or two (from UVG's step at a* = -1.1 deg the fine pass alone made
-    14 moves of ~5-10 s). The moves' records go to ``starts``."""
+    14 moves of ~5-10 s). The moves' records go to ``starts``; ``solve`` runs each pass
+    (``solve.solve_topt``, or ``Repeats.solve``)."""
     passes = list(settings.passes)
     if seed.grid is not None:  # as solve_topt: no coarser pass than the seed's grid
         passes = [N for N in passes if N >= seed.grid] or passes[-1:]
     guess, history = seed, []
+    solve = solve or solve_topt
     for N in passes:
         one = dataclasses.replace(settings, passes=(N,))
-        result = solve_topt(model, one, guess, verbose, on_pass)
+        result = solve(model, one, guess, verbose, on_pass)
         if result.success:
-            result = _refine_schedule(model, one, result, starts, verbose, on_pass)
+            result = _refine_schedule(model, one, result, starts, verbose, on_pass, solve)
         history += result.passes
         if not result.success:
             break
@@ -201,6 +218,51 @@ def solve_searched(model: BipedModel, settings: ToptSettings, seed: Guess, start
     result.guess = seed.source
     result.settings = settings  # all passes asked for, not the last one's
     return result
+
+
+#: Seeds closer than this (rad, rad/s, N m, s) are the same seed (``Repeats``): the
+#: solutions of one problem that IPOPT reaches from different starts agree to ~1e-8.
+SAME_SEED_ATOL = 1e-6
+
+
+def same_seed(a: Guess, b: Guess) -> bool:
+    """``a`` and ``b`` are one start: the same samples (to ``SAME_SEED_ATOL``), cap
+    schedule, grid and reading of a simulated step's knee bounces."""
+    def close(x, y):
+        if x is None or y is None:
+            return x is None and y is None
+        x, y = np.asarray(x, float), np.asarray(y, float)
+        return x.shape == y.shape and bool(np.allclose(x, y, rtol=0, atol=SAME_SEED_ATOL))
+
+    return (a.grid == b.grid and a.knee_landing == b.knee_landing
+            and abs(a.period - b.period) <= SAME_SEED_ATOL
+            and (a.locks is None if b.locks is None
+                 else a.locks is not None and np.array_equal(a.locks, b.locks))
+            and all(close(x, y) for x, y in ((a.times, b.times), (a.states, b.states),
+                                             (a.controls, b.controls), (a.caps, b.caps))))
+
+
+class Repeats:
+    """The passes one multi-start has solved, so that a start that reaches a point an
+    earlier start passed through (at 0.3 m/s all three readings of UVG's step meet at
+    the coarse pass's optimum and search on along the same moves) is not solved on
+    again: the same settings from the same seed (``same_seed``) is the same IPOPT run.
+    ``solve`` has ``solve.solve_topt``'s signature; a repeat is a copy marked
+    ``reused``."""
+
+    def __init__(self):
+        self.done: list[tuple[ToptSettings, int | None, Guess, ToptSolution]] = []
+
+    def solve(self, model, settings, seed, verbose=False, on_pass=None,
+              budget=None) -> ToptSolution:
+        for done_settings, done_budget, done_seed, sol in self.done:
+            if (done_settings, done_budget) == (settings, budget) and \
+                    same_seed(done_seed, seed):
+                return dataclasses.replace(sol, passes=list(sol.passes), reused=True)
+        sol = solve_topt(model, settings, seed, verbose, on_pass, budget)
+        self.done.append((settings, budget, seed,
+                          dataclasses.replace(sol, passes=list(sol.passes))))
+        return sol
 
 
 #: The other readings of a simulated step's knee bounces (``solve.cap_schedule``), as
@@ -231,6 +293,7 @@ def _other_readings(model: BipedModel, settings: ToptSettings, seed: Guess) -> l
 
 def _record(label: str, sol: ToptSolution) -> dict:
     return {"start": label, "status": sol.status, "N": sol.N, "cost": sol.cost,
+            "reused": sol.reused,
             "step_period_s": sol.period, "cot_open_loop": sol.cot_open_loop,
             "min_clearance_m": sol.min_clearance_m,
             "cot_net_open_loop": sol.cot_net_open_loop,
@@ -301,11 +364,12 @@ def solve_best(model: BipedModel, settings: ToptSettings, seeds: list[Guess],
         raise ValueError("solve_best needs at least one seed")
     starts: list = []
     candidates = []
+    repeats = Repeats()
 
     def searched(seed: Guess, label: str) -> ToptSolution:
         """``solve_searched`` from ``seed``, recorded as ``label`` and then its moves."""
         moves: list = []
-        sol = solve_searched(model, settings, seed, moves, verbose, on_pass)
+        sol = solve_searched(model, settings, seed, moves, verbose, on_pass, repeats.solve)
         starts.extend([_record(label, sol), *moves])
         return sol
 
