@@ -4,6 +4,7 @@ from __future__ import annotations
 
 import json
 import os
+import re
 import subprocess
 import sys
 import time
@@ -57,5 +58,15 @@ def wait_for_run_start(proc: subprocess.Popen, logs: Path, bound: float) -> None
     sim_log = logs / "biped_sim.log"
     while not ((logs / "pids.json").is_file() and sim_log.is_file()
                and "starting the run" in sim_log.read_text()):
+        assert proc.poll() is None and time.monotonic() < end, proc.communicate()
+        time.sleep(0.05)
+
+
+def wait_for_a_step(proc: subprocess.Popen, logs: Path, bound: float) -> None:
+    """Until the run's COT monitor has logged a completed step (an event of the run, not
+    a time: a loaded machine walks slower); fails if the run ends or ``bound`` s pass."""
+    end = time.monotonic() + bound
+    monitor_log = logs / "cot_monitor.log"
+    while not (monitor_log.is_file() and re.search(r"step \d+: COT", monitor_log.read_text())):
         assert proc.poll() is None and time.monotonic() < end, proc.communicate()
         time.sleep(0.05)

@@ -13,7 +13,6 @@ import json
 import signal
 import subprocess
 import sys
-import time
 from pathlib import Path
 
 import pytest
@@ -40,7 +39,8 @@ def test_a_signal_stops_the_run_with_130_and_a_readable_bag(tmp_path, domain_id,
         stderr=subprocess.PIPE, text=True, stdin=subprocess.DEVNULL)
     try:
         run_support.wait_for_run_start(proc, bag.with_suffix(".logs"), START_BOUND)
-        time.sleep(1.0)
+        # a step walked before the signal (so the summary has one to report)
+        run_support.wait_for_a_step(proc, bag.with_suffix(".logs"), START_BOUND)
         pids = json.loads((bag.with_suffix(".logs") / "pids.json").read_text())["nodes"]
         proc.send_signal(signum)
         code, out, err = run_support.finish(proc, STOP_BOUND)
@@ -53,7 +53,7 @@ def test_a_signal_stops_the_run_with_130_and_a_readable_bag(tmp_path, domain_id,
     assert 0 < summary["steps"] < 200
     # the wall time's split: the loop ran from biped_sim's start of the run to the signal
     split = [summary[f"{phase}_wall_s"] for phase in ("startup", "loop", "teardown")]
-    assert all(t is not None and t >= 0 for t in split) and split[1] >= 0.5, split
+    assert all(t is not None and t >= 0 for t in split) and split[1] > 0, split
     assert summary["loop_sim_per_wall"] == pytest.approx(
         summary["sim_time_s"] / summary["loop_wall_s"], rel=1e-3)
     lines = [ln for ln in err.splitlines() if ln.strip()]
