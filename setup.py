@@ -16,6 +16,7 @@ NODES = [
     "nmpc_controller",
     "cot_monitor",
     "recorder",
+    "state_estimator",
     "live_view",  # Foxglove WebSocket server of a run (uvg-ros run --live)
     "control_loop",  # biped_sim + the controller in one process (uvg-ros run --compose)
 ]

@@ -28,7 +28,8 @@ SETTINGS = {"biped_sim": (node_settings.BipedSimSettings,),
             "uvg_controller": (node_settings.UvgNodeSettings, UvgSettings),
             "nmpc_controller": (node_settings.NmpcNodeSettings, NmpcSettings),
             "cot_monitor": (node_settings.CotMonitorSettings,),
-            "recorder": (node_settings.RecorderSettings,)}
+            "recorder": (node_settings.RecorderSettings,),
+            "state_estimator": (node_settings.StateEstimatorSettings,)}
 
 
 @pytest.mark.parametrize("node", sorted(NODES))

@@ -41,6 +41,7 @@ from uvg_ros.ros.node_settings import (
     LiveViewSettings,
     NmpcNodeSettings,
     RecorderSettings,
+    StateEstimatorSettings,
     UvgNodeSettings,
 )
 from uvg_ros.settings import described
@@ -164,6 +165,9 @@ UVG_CONTROLLER = settings_params(UvgNodeSettings) + settings_params(UvgSettings)
 #: NMPC tracking a TOPT trajectory: the node's own parameters, then NmpcSettings' fields.
 NMPC_CONTROLLER = settings_params(NmpcNodeSettings) + settings_params(NmpcSettings)
 COT_MONITOR = settings_params(CotMonitorSettings)
+STATE_ESTIMATOR = settings_params(StateEstimatorSettings)
+#: The node that makes /biped_state of the sensors in biped_sim's hardware profile.
+ESTIMATOR = "state_estimator"
 RECORDER = settings_params(RecorderSettings)
 LIVE_VIEW = settings_params(LiveViewSettings)
 EXECUTOR = next(p for p in BIPED_SIM if p.name == "executor")
@@ -174,7 +178,7 @@ CONTROLLERS = {"uvg": "uvg_controller", "nmpc": "nmpc_controller"}
 #: Node name -> its parameters.
 NODES = {"biped_sim": BIPED_SIM, "uvg_controller": UVG_CONTROLLER,
          "nmpc_controller": NMPC_CONTROLLER,
-         "cot_monitor": COT_MONITOR, "recorder": RECORDER}
+         "cot_monitor": COT_MONITOR, "recorder": RECORDER, ESTIMATOR: STATE_ESTIMATOR}
 
 #: Keys every node accepts (rclpy declares them itself) and keys of the run, not a node.
 BUILTIN_KEYS = {"use_sim_time"}
@@ -202,10 +206,13 @@ class RunFile:
     controller: str
     values: dict  # node -> {name: value}
     compose: bool = False  # biped_sim and the controller in one process
+    hardware: bool = False  # biped_sim's hardware profile: the state_estimator runs too
 
     @property
     def nodes(self) -> list[str]:
-        return ["recorder", "cot_monitor", CONTROLLERS[self.controller], "biped_sim"]
+        estimator = [ESTIMATOR] if self.hardware else []
+        return ["recorder", "cot_monitor", CONTROLLERS[self.controller], *estimator,
+                "biped_sim"]
 
 
 #: Top-level keys every biped design file has (``uvg_ros.model.params``) and no ROS 2
@@ -300,7 +307,14 @@ def check_run_file(path, overrides: dict | None = None,
                              f"{controller!r} (known: {', '.join(CONTROLLERS)})")
     if compose is None:
         compose = RUN_KEYS["compose"].check(shared.get("compose", False), f"{path}: /**: ")
-    run = RunFile(path, controller, {}, compose)
+    sim_given = {**shared, **per_node["biped_sim"], **(overrides or {}).get("biped_sim", {})}
+    profile = spec("biped_sim")["profile"].check(sim_given.get("profile", "simulation"),
+                                                 f"{path}: biped_sim: ")
+    if compose and profile == "hardware":
+        raise ParameterError(f"{path}: compose runs biped_sim and the controller in one "
+                             "process; the hardware profile needs the state_estimator "
+                             "between them (compose: false)")
+    run = RunFile(path, controller, {}, compose, profile == "hardware")
     for node in run.nodes:
         known = spec(node)
         given = {k: v for k, v in shared.items() if k in known}

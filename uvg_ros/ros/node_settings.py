@@ -19,6 +19,9 @@ from uvg_ros.settings import setting
 
 #: biped_sim's modes (``uvg-ros run --mode``).
 MODES = ("lockstep", "realtime")
+#: What biped_sim gives the controller: the full state (simulation) or a robot's
+#: sensors, which the state_estimator turns into the state (hardware).
+PROFILES = ("simulation", "hardware")
 #: Executors a node can spin on (``nodes.process.make_executor``).
 EXECUTORS = ("events", "single_threaded")
 DEFAULT_EXECUTOR = "events"
@@ -83,6 +86,36 @@ def _diagnostics_every(what: str):
 
 
 @dataclass(frozen=True)
+class _SensorSettings:
+    """The hardware profile's sensors (``estimation.sensors.SensorSettings``): biped_sim
+    makes its readings with them, the state_estimator weighs them by them; a run file
+    sets them once for both (its ``/**`` section)."""
+
+    sensor_encoder_counts: int = setting(0, "encoder counts per revolution of each motor "
+                                         "joint; 0 = not quantised", range=(0, 1 << 24))
+    sensor_joint_angle_noise: float = setting(0.0, "encoder angle noise, std (rad)",
+                                              range=(0.0, 1.0))
+    sensor_joint_rate_noise: float = setting(0.0, "joint rate noise, std (rad/s)",
+                                             range=(0.0, 100.0))
+    sensor_imu_angle_noise: float = setting(0.0, "IMU pitch noise, std (rad)",
+                                            range=(0.0, 1.0))
+    sensor_gyro_noise: float = setting(0.0, "gyro rate noise, std (rad/s)",
+                                       range=(0.0, 100.0))
+    sensor_gyro_bias: float = setting(0.0, "gyro bias (rad/s), constant", range=(-10.0, 10.0))
+    sensor_delay_periods: int = setting(0, "readings held back by this many control periods",
+                                        range=(0, 1000))
+    sensor_seed: int = setting(0, "seed of the sensors' noise", range=(0, 2**31 - 1))
+
+
+def sensor_settings_from(values: dict):
+    """``estimation.sensors.SensorSettings`` of a node's ``sensor_*`` parameters."""
+    from uvg_ros.estimation.sensors import SensorSettings
+
+    return SensorSettings(**{f.name.removeprefix("sensor_"): values[f.name]
+                             for f in fields(_SensorSettings)}).check()
+
+
+@dataclass(frozen=True)
 class _ControlLoopNodeSettings:
     """What every node on the control loop shares: the design, the executor and the
     scheduling."""
@@ -101,8 +134,14 @@ class _LoopNodeSettings(_ControlLoopNodeSettings):
 
 
 @dataclass(frozen=True)
-class BipedSimSettings(_LoopNodeSettings):
+class BipedSimSettings(_LoopNodeSettings, _SensorSettings):
     """biped_sim (``uvg_ros.ros.nodes.biped_sim``)."""
+
+    profile: str = setting("simulation", "simulation: the full state on /biped_state for "
+                           "the controller; hardware: what a robot's sensors give "
+                           "(/sensors/joint_encoders, /sensors/imu, /sensors/foot_contacts, "
+                           "per the sensor_* parameters), the state_estimator making "
+                           "/biped_state of them", choices=PROFILES)
 
     slope_deg: float = setting(0.0, "ground slope the biped walks on (deg; downhill < 0)",
                                range=(-10.0, 10.0))
@@ -178,6 +217,28 @@ class NmpcNodeSettings(_ControlLoopNodeSettings):
                                    "parameters. Relative paths as biped_file")
     wait_for_subscribers: tuple[str, ...] = _controller_wait_for()
     diagnostics_every: int = _diagnostics_every("solves")
+
+
+@dataclass(frozen=True)
+class StateEstimatorSettings(_SensorSettings):
+    """state_estimator (``uvg_ros.ros.nodes.state_estimator``; the hardware profile),
+    ``estimation.estimator.EstimatorSettings`` in its ``estimator_*`` parameters."""
+
+    biped_file: str = _biped_file()
+    executor: str = _executor()
+    estimator_joint_accel: float = setting(200.0, "white acceleration noise the joint "
+                                           "filters assume (rad/s^2 per period)",
+                                           range=(0.0, 1e6))
+    estimator_torso_accel: float = setting(50.0, "the torso filter's (rad/s^2 per period)",
+                                           range=(0.0, 1e6))
+    estimator_bias_walk: float = setting(1e-3, "gyro bias random walk (rad/s per sqrt(s))",
+                                         range=(0.0, 10.0))
+    estimator_bias_std: float = setting(0.1, "initial gyro bias uncertainty (rad/s)",
+                                        range=(0.0, 10.0))
+    wait_for_subscribers: tuple[str, ...] = setting(
+        [], "before subscribing to the sensors, wait until each listed topic of this node "
+        "has that many subscribers: entries '/topic=N', e.g. '/biped_state=1'; empty: "
+        "subscribe at once")
 
 
 @dataclass(frozen=True)

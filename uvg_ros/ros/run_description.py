@@ -34,6 +34,7 @@ from uvg_ros.errors import ParameterError
 from uvg_ros.ros import topics
 from uvg_ros.ros.node_params import (
     CONTROLLERS,
+    ESTIMATOR,
     RunFile,
     check_run_file,
     resolve_data_file,
@@ -62,6 +63,11 @@ SIM_TOPICS = tuple(t.name for t in (topics.BIPED_STATE, topics.BIPED_STATE_BATCH
                                     topics.JOINT_STATES, topics.BASE_POSE, topics.BASE_TWIST,
                                     topics.GAIT_EVENTS, topics.SIM_STATUS, topics.CLOCK,
                                     topics.MARKERS, topics.TF, topics.ROBOT_DESCRIPTION))
+#: biped_sim's topics in the hardware profile: the sensors instead of /biped_state (the
+#: state_estimator publishes that).
+HARDWARE_SIM_TOPICS = tuple(t.name for t in topics.SENSORS) + SIM_TOPICS[1:]
+#: The state_estimator's topics, in the order of its ``wait_for_subscribers`` entries.
+ESTIMATOR_TOPICS = (topics.BIPED_STATE.name,)
 #: Niceness of the nodes off the control loop (COT monitor, recorder, live view). They
 #: take every state too, and on a 2-core machine at 1 kHz the four processes want more
 #: than the cores have at times; the kernel then runs the simulator and the controller
@@ -77,6 +83,7 @@ SUBSCRIBES = {
     "uvg_controller": (topics.BIPED_STATE.name,),
     "nmpc_controller": (topics.BIPED_STATE.name,),
     "cot_monitor": (topics.BIPED_STATE_BATCH.name, topics.GAIT_EVENTS.name),
+    ESTIMATOR: tuple(t.name for t in topics.SENSORS),
     LISTENER: (topics.SIM_STATUS.name, topics.COT_REPORT.name, topics.GAIT_EVENTS.name),
     LIVE_VIEW: (topics.MARKERS.name, topics.JOINT_STATES.name, topics.BASE_POSE.name,
                 topics.COT_REPORT.name, topics.SIM_STATUS.name, topics.TF.name,
@@ -235,7 +242,11 @@ def describe_run(params, *, steps: int | None = None, bag=None, live_port: int |
     for name in names:
         sets = _node_sets(name, run_file, biped_file, bag_path, live_port)
         if name == ENDS_RUN:
-            sets["wait_for_subscribers"] = wait_for(SIM_TOPICS, listeners)
+            sets["wait_for_subscribers"] = wait_for(
+                HARDWARE_SIM_TOPICS if run_file.hardware else SIM_TOPICS, listeners)
+        if name == ESTIMATOR:
+            sets["wait_for_subscribers"] = wait_for(
+                ESTIMATOR_TOPICS, [n for n in names if n != name])
         if name in CONTROLLERS.values():
             sets["wait_for_subscribers"] = wait_for(
                 CONTROLLER_TOPICS, [n for n in names if n != name])

@@ -128,9 +128,21 @@ ROBOT_DESCRIPTION = Topic("/robot_description", "std_msgs/msg/String", "biped_si
 DIAGNOSTICS = Topic("/controller_diagnostics", "uvg_ros_msgs/msg/ControllerDiagnostics",
                     "controller", "-", "one per controller update")
 
+#: The hardware profile's sensors (``ros.sensor_wire``): what biped_sim publishes instead
+#: of /biped_state when it stands in for a robot, all three with the state's stamp, and
+#: what the state_estimator turns into /biped_state for the controller.
+SENSOR_RATE = "hardware profile: one per control period, with the state's stamp"
+SENSOR_JOINTS = Topic("/sensors/joint_encoders", "sensor_msgs/msg/JointState", "biped_sim",
+                      "state_estimator", SENSOR_RATE)
+SENSOR_IMU = Topic("/sensors/imu", "sensor_msgs/msg/Imu", "biped_sim", "state_estimator",
+                   SENSOR_RATE)
+SENSOR_CONTACTS = Topic("/sensors/foot_contacts", "uvg_ros_msgs/msg/FootContacts",
+                        "biped_sim", "state_estimator", SENSOR_RATE)
+SENSORS = (SENSOR_JOINTS, SENSOR_IMU, SENSOR_CONTACTS)
+
 ALL = (BIPED_STATE, BIPED_STATE_BATCH, JOINT_STATES, BASE_POSE, BASE_TWIST, EFFORT_COMMAND,
        CLOCK, GAIT_EVENTS, SIM_STATUS, MARKERS, COT_REPORT, DIAGNOSTICS, TF,
-       ROBOT_DESCRIPTION)
+       ROBOT_DESCRIPTION, *SENSORS)
 BY_NAME = {t.name: t for t in ALL}
 
 

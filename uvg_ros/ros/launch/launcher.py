@@ -68,7 +68,7 @@ from uvg_ros.ros.launch.supervision import (
     log_line,
     scheduler_slice_us,
 )
-from uvg_ros.ros.node_params import CONTROLLERS
+from uvg_ros.ros.node_params import CONTROLLERS, ESTIMATOR
 from uvg_ros.ros.node_settings import MODES
 from uvg_ros.ros.output_paths import CreatedDirectories
 from uvg_ros.ros.run_description import (
@@ -209,6 +209,8 @@ class Launch:
         controller = CONTROLLERS[self.run_file.controller]
         self.publishers = {t.name: controller if t.publisher == "controller" else t.publisher
                            for t in topics.ALL}
+        if self.run_file.hardware:  # the state comes from the estimator, of the sensors
+            self.publishers[topics.BIPED_STATE.name] = ESTIMATOR
         self.progress = None          # callable(line) for biped_sim's start-up log lines
         self._progress_at = 0         # bytes of its log shown so far
         self.progress_done = False    # its start-up lines are all shown

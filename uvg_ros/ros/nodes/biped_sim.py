@@ -52,19 +52,28 @@ from geometry_msgs.msg import PoseStamped, TwistStamped
 from rclpy.duration import Duration
 from rclpy.node import Node
 from rosgraph_msgs.msg import Clock
-from sensor_msgs.msg import JointState
+from sensor_msgs.msg import Imu, JointState
 from std_msgs.msg import String
 from tf2_msgs.msg import TFMessage
-from uvg_ros_msgs.msg import BipedState, BipedStateBatch, EffortCommand, GaitEvent, SimStatus
+from uvg_ros_msgs.msg import (
+    BipedState,
+    BipedStateBatch,
+    EffortCommand,
+    FootContacts,
+    GaitEvent,
+    SimStatus,
+)
 from visualization_msgs.msg import MarkerArray
 
+from uvg_ros.estimation.sensors import Sensors
 from uvg_ros.model import params as biped_params
 from uvg_ros.model.equations import BipedModel
 from uvg_ros.model.urdf import urdf_text
-from uvg_ros.ros import topics
+from uvg_ros.ros import sensor_wire, topics
 from uvg_ros.ros.graph.loop_protocol import DISCOVERY, ENDED, LoopProtocol, LoopSettings
 from uvg_ros.ros.graph.sim_start import initial_state, sim_config
 from uvg_ros.ros.node_params import BIPED_SIM, CONTROLLERS
+from uvg_ros.ros.node_settings import sensor_settings_from
 from uvg_ros.ros.nodes import common, parameters, process, wire
 from uvg_ros.ros.nodes.common import (
     EXIT_OK,
@@ -144,6 +153,8 @@ class BipedSim(Node):
         self.spent = Spent()
         self.messages = StateMessages(self.model, v["state_batch"] + 1)
         self.batch: list[BipedState] = []  # states sent since the last batch
+        self.hardware = v["profile"] == "hardware"
+        self.sensors = Sensors(self.model, sensor_settings_from(v)) if self.hardware else None
         self._create_endpoints()
         self.get_logger().info(
             f"{self.params.name}: {v['mode']} at {1 / v['control_period']:g} Hz, "
@@ -153,7 +164,14 @@ class BipedSim(Node):
 
     def _create_endpoints(self):
         v = self.values
-        self.pub_state = publisher(self, BipedState, topics.BIPED_STATE)
+        if self.hardware:  # a robot's sensors instead of the state (the estimator's job)
+            self.sensor_pubs = tuple(publisher(self, msg_type, topic) for msg_type, topic in
+                                     zip((JointState, Imu, FootContacts), topics.SENSORS,
+                                         strict=True))
+            self.state_pubs = self.sensor_pubs
+        else:
+            self.pub_state = publisher(self, BipedState, topics.BIPED_STATE)
+            self.state_pubs = (self.pub_state,)
         # every state once more, in batches, for the bookkeeping (COT monitor, recorder)
         self.pub_batch = publisher(self, BipedStateBatch, topics.BIPED_STATE_BATCH)
         self.pub_joints = publisher(self, JointState, topics.JOINT_STATES)
@@ -178,7 +196,7 @@ class BipedSim(Node):
         self.status_timer = self.create_timer(v["status_period"], self.publish_status)
         self.tick_timer = None
         self.wait_for = parameters.parse_wait_for(NAME, v["wait_for_subscribers"], (
-            self.pub_state, self.pub_batch, self.pub_joints, self.pub_pose, self.pub_twist,
+            *self.state_pubs, self.pub_batch, self.pub_joints, self.pub_pose, self.pub_twist,
             self.pub_clock, self.pub_events, self.pub_status, self.pub_markers, self.pub_tf,
             self.pub_description))
 
@@ -197,8 +215,14 @@ class BipedSim(Node):
         else:
             wire, stamp = prepared[:2]
         began = self.spent.add("state_msg", began)
+        if self.hardware:  # what the sensors read of this state, stamped as the state
+            reading = self.sensors.read(state.t, state.q, state.dq, state.stance)
+            wire = sensor_wire.messages(reading, to_time(stamp))
+            for pub, msg in zip(self.sensor_pubs, wire, strict=True):
+                pub.publish(msg)
+        else:
+            self.pub_state.publish(wire)
         self.state_wire = wire
-        self.pub_state.publish(wire)
         seq = self._seq()
         self.protocol.state_sent(stamp)
         began = self.spent.add("publish_state", began)
@@ -227,7 +251,11 @@ class BipedSim(Node):
 
     def resend_state(self):
         self.protocol.state_resent()
-        self.pub_state.publish(self.state_wire)
+        if self.hardware:
+            for pub, msg in zip(self.sensor_pubs, self.state_wire, strict=True):
+                pub.publish(msg)
+        else:
+            self.pub_state.publish(self.state_wire)
 
     def publish_batch(self):
         """The states sent since the last batch, as one /biped_state_batch (none: no
