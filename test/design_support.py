@@ -41,3 +41,15 @@ def model(design):
 def reference(design):
     """The ToptSolution in TRAJECTORY, checked against DESIGN."""
     return load(TRAJECTORY, design)
+
+
+def uvg_reference_setup(model):
+    """UVG at the design's reference a* (-0.6 deg) on ``model``, the paper's law (no
+    torso damping): ``gait.walk.UvgSetup``."""
+    import math
+
+    from uvg_ros.gait.passive import passive_model
+    from uvg_ros.gait.walk import uvg_setup, verified_passive_gait
+
+    return uvg_setup(model, verified_passive_gait(passive_model(model.params),
+                                                  math.radians(-0.6)))

@@ -4,8 +4,6 @@ the lag and the limit act exactly as specified."""
 
 from __future__ import annotations
 
-import math
-
 import design_support
 import numpy as np
 import pytest
@@ -14,8 +12,7 @@ from uvg_ros.control.robot_io import Motors, MotorSettings, Sensed
 from uvg_ros.errors import UvgError
 from uvg_ros.estimation.estimator import EstimatorSettings
 from uvg_ros.estimation.sensors import SensorSettings
-from uvg_ros.gait.passive import passive_model
-from uvg_ros.gait.walk import uvg_setup, verified_passive_gait, walk
+from uvg_ros.gait.walk import walk
 from uvg_ros.sim.controller import State
 
 design, model = design_support.design, design_support.model
@@ -24,8 +21,7 @@ STEPS = 6
 
 @pytest.fixture(scope="module")
 def uvg(model):
-    setup = uvg_setup(model, verified_passive_gait(passive_model(model.params),
-                                                   math.radians(-0.6)))
+    setup = design_support.uvg_reference_setup(model)
     return setup, walk(model, setup.controller(), setup.initial, STEPS)
 
 

@@ -9,8 +9,6 @@ import design_support
 import numpy as np
 import pytest
 
-from uvg_ros.gait.passive import passive_model
-from uvg_ros.gait.walk import uvg_setup, verified_passive_gait
 from uvg_ros.sim.simulator import SimConfig, Simulator
 
 design, model = design_support.design, design_support.model
@@ -19,8 +17,7 @@ STEPS = 6
 
 @pytest.fixture(scope="module")
 def uvg(model):
-    setup = uvg_setup(model, verified_passive_gait(passive_model(model.params),
-                                                   math.radians(-0.6)))
+    setup = design_support.uvg_reference_setup(model)
     q0, dq0, stance = setup.initial
     nominal = Simulator(model, 0.0, setup.controller()).run(q0, dq0, stance, STEPS)
     # mid-swing of the third step, off the control period's grid on purpose

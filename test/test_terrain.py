@@ -4,15 +4,11 @@ foot cannot clear at its edge trips it."""
 
 from __future__ import annotations
 
-import math
-
 import design_support
 import numpy as np
 import pytest
 
 from uvg_ros.errors import UvgError
-from uvg_ros.gait.passive import passive_model
-from uvg_ros.gait.walk import uvg_setup, verified_passive_gait
 from uvg_ros.sim.simulator import Simulator
 from uvg_ros.sim.terrain import Terrain
 
@@ -22,8 +18,7 @@ STEPS = 5
 
 @pytest.fixture(scope="module")
 def uvg(model):
-    setup = uvg_setup(model, verified_passive_gait(passive_model(model.params),
-                                                   math.radians(-0.6)))
+    setup = design_support.uvg_reference_setup(model)
     q0, dq0, stance = setup.initial
     nominal = Simulator(model, 0.0, setup.controller()).run(q0, dq0, stance, STEPS)
     return setup, nominal, nominal.steps[2].step_length

@@ -6,7 +6,7 @@ from __future__ import annotations
 import json
 import math
 
-from uvg_ros.cli.arguments import add_params
+from uvg_ros.cli.arguments import add_cluster, add_params
 from uvg_ros.cli.walk import uvg_settings, uvg_settings_arguments
 from uvg_ros.errors import UvgError
 from uvg_ros.gait import basin
@@ -26,10 +26,7 @@ def add_arguments(parser):
                         help="steps a trial must survive (default %(default)s)")
     parser.add_argument("--bisections", type=int, default=basin.BasinSettings.bisections,
                         help="bisections per edge (default %(default)s)")
-    where = parser.add_mutually_exclusive_group()
-    where.add_argument("--workers", type=int, metavar="K",
-                       help="Dask LocalCluster workers on 127.0.0.1 (default 2; 1: here)")
-    where.add_argument("--scheduler", metavar="ADDRESS", help="an existing Dask scheduler")
+    add_cluster(parser)
     parser.add_argument("--json", action="store_true", help="print one JSON object")
     uvg_settings_arguments(parser)
 

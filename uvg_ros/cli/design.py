@@ -7,7 +7,7 @@ import json
 import math
 from pathlib import Path
 
-from uvg_ros.cli.arguments import add_params
+from uvg_ros.cli.arguments import add_cluster, add_params
 from uvg_ros.errors import UvgError
 from uvg_ros.io.jsonsafe import plain
 from uvg_ros.model import params as params_mod
@@ -21,12 +21,7 @@ def add_arguments(parser):
                              "settings (see config/design_space.yaml)")
     parser.add_argument("-o", "--output", required=True, metavar="NEW.yaml",
                         help="where the best design goes (written as the search goes)")
-    where = parser.add_mutually_exclusive_group()
-    where.add_argument("--workers", type=int, metavar="K",
-                       help="Dask LocalCluster worker processes on 127.0.0.1 (default 2; "
-                            "1: in this process, no Dask)")
-    where.add_argument("--scheduler", metavar="ADDRESS",
-                       help="an existing Dask scheduler (e.g. tcp://host:8786)")
+    add_cluster(parser)
     parser.add_argument("--resume", action="store_true",
                         help="reuse the candidates evaluated before (NEW.evals.jsonl)")
     parser.add_argument("--time-limit", dest="time_limit", type=float, metavar="MIN",

@@ -9,7 +9,7 @@ import sys
 import time
 from pathlib import Path
 
-from uvg_ros.cli.arguments import add_params
+from uvg_ros.cli.arguments import add_cluster, add_params
 from uvg_ros.cli.walk import uvg_settings, uvg_settings_arguments
 from uvg_ros.errors import UvgError
 from uvg_ros.io.jsonsafe import plain
@@ -33,12 +33,7 @@ def add_arguments(parser):
     add_params(parser)
     parser.add_argument("--out", required=True, metavar="DIR",
                         help="where trials.jsonl and robustness.json go")
-    where = parser.add_mutually_exclusive_group()
-    where.add_argument("--workers", type=int, metavar="K",
-                       help="Dask LocalCluster worker processes on 127.0.0.1 (default 2; "
-                            "1: in this process, no Dask)")
-    where.add_argument("--scheduler", metavar="ADDRESS",
-                       help="an existing Dask scheduler (e.g. tcp://host:8786)")
+    add_cluster(parser)
     parser.add_argument("--resume", action="store_true",
                         help="keep the trials of DIR/trials.jsonl and run only the others")
     parser.add_argument("--quick", action="store_true",
