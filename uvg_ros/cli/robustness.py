@@ -18,7 +18,7 @@ from uvg_ros.parallel import evaluation_client
 from uvg_ros.report.robustness_report import write_report
 from uvg_ros.robustness import sweep
 from uvg_ros.robustness.families import FAMILIES, family
-from uvg_ros.robustness.trial import CONTROLLERS, Context
+from uvg_ros.robustness.trial import CONTROLLERS, Context, plan_for
 from uvg_ros.ros import node_params
 from uvg_ros.ros.output_paths import check_directory, check_file
 
@@ -115,8 +115,7 @@ def _grid(args, plans) -> sweep.Grid:
         if c == "uvg":
             continue
         objective = c.removeprefix("nmpc_")
-        missing = [v for v in speeds if not any(o == objective and abs(s - v) < 1e-9
-                                                for o, s, _ in plans)]
+        missing = [v for v in speeds if plan_for(plans, objective, v) is None]
         if missing and args.controllers:
             raise UvgError(f"{c} needs a --plan {objective}:SPEED:FILE for "
                            f"{', '.join(f'{v:g}' for v in missing)} m/s")

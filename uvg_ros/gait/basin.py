@@ -32,7 +32,7 @@ from uvg_ros import progress
 from uvg_ros.control.uvg import UvgSettings
 from uvg_ros.errors import UvgError
 from uvg_ros.gait.passive import passive_model
-from uvg_ros.gait.poincare import step_map
+from uvg_ros.gait.poincare import GaitNotFound, settle
 from uvg_ros.gait.walk import uvg_limit_cycle, uvg_setup, verified_passive_gait
 from uvg_ros.model.equations import BipedModel
 from uvg_ros.model.names import TORSO, angle_index
@@ -107,14 +107,11 @@ def directions(model: BipedModel) -> list[tuple[int, str]]:
 def recovers(model, slope, z_star, controller, z0, settings: BasinSettings,
              config: SimConfig | None = None) -> tuple[bool, str]:
     """Whether the walker started at section state z0 recovers (see the module)."""
-    config = config or SimConfig()
     start = float(np.max(np.abs(z0 - z_star)))
-    z = z0
-    for step in range(settings.steps):
-        out = step_map(model, slope, z, controller, config)
-        if out.z_next is None or out.failure:
-            return False, f"step {step}: {out.failure}"
-        z = out.z_next
+    try:
+        z, _ = settle(model, slope, z0, settings.steps, controller, config)
+    except GaitNotFound as err:
+        return False, str(err)
     end = float(np.max(np.abs(z - z_star)))
     if end <= settings.shrink * start or start == 0.0:
         return True, ""

@@ -175,11 +175,12 @@ def commanded_walk(active: BipedModel, table: SpeedTable, initial: tuple, a_star
 @dataclass(frozen=True)
 class Cycle:
     """UVG's level-ground limit cycle at ``a_star`` (rad): its start (q0, dq0, stance)
-    just after a heelstrike and its speed (m/s)."""
+    just after a heelstrike, its speed (m/s) and its step period (s)."""
 
     a_star: float
     initial: tuple
     speed: float
+    period: float
 
 
 def uvg_cycle(active: BipedModel, a_star: float, settings: UvgSettings | None = None) -> Cycle:
@@ -188,7 +189,7 @@ def uvg_cycle(active: BipedModel, a_star: float, settings: UvgSettings | None = 
     setup = uvg_setup(active, verified_passive_gait(reference, a_star), settings)
     gait = uvg_limit_cycle(active, setup)
     q, dq = active.state_from_reduced(gait.z, 1)
-    return Cycle(float(a_star), (q, dq, 1), float(gait.speed))
+    return Cycle(float(a_star), (q, dq, 1), float(gait.speed), float(gait.step_period))
 
 
 def steps_to_settle(speeds, target: float, tolerance: float = SETTLE_TOLERANCE) -> int | None:

@@ -95,10 +95,17 @@ class Context:
     plans: tuple = ()  # ((objective, speed, path), ...)
 
     def plan(self, objective: str, speed: float) -> str:
-        for obj, v, path in self.plans:
-            if obj == objective and abs(v - speed) < 1e-9:
-                return path
-        raise UvgError(f"no TOPT({objective}) plan at {speed:g} m/s for NMPC")
+        path = plan_for(self.plans, objective, speed)
+        if path is None:
+            raise UvgError(f"no TOPT({objective}) plan at {speed:g} m/s for NMPC")
+        return path
+
+
+def plan_for(plans, objective: str, speed: float) -> str | None:
+    """The file of ``plans`` ((objective, speed m/s, path), ...) for ``objective`` at
+    ``speed``, or None."""
+    return next((path for obj, v, path in plans
+                 if obj == objective and abs(v - speed) < 1e-9), None)
 
 
 @lru_cache(maxsize=8)
@@ -109,17 +116,10 @@ def _truth(params) -> BipedModel:
 @lru_cache(maxsize=16)
 def _uvg_start(params, uvg: UvgSettings, speed: float):
     """(a*, cycle start, cycle speed, step period) of UVG at ``speed`` on the true
-    design (the period from one undisturbed step of a controller of its own)."""
-    active = _truth(params)
-    a_star = speed_table(active, uvg).a_star_for(speed)
-    cycle = uvg_cycle(active, a_star, uvg)
-    gait = verified_passive_gait(passive_model(params), a_star)
-    q0, dq0, stance = cycle.initial
-    first = Simulator(active, 0.0, uvg_setup(active, gait, uvg).controller(),
-                      record=False).run(q0, dq0, stance, 1)
-    if not first.steps:
-        raise UvgError(f"UVG's cycle at {speed:g} m/s does not complete a step")
-    return a_star, cycle.initial, cycle.speed, first.steps[0].step_period
+    design: its own limit cycle's (``gait.commands.uvg_cycle``)."""
+    a_star = speed_table(_truth(params), uvg).a_star_for(speed)
+    cycle = uvg_cycle(_truth(params), a_star, uvg)
+    return a_star, cycle.initial, cycle.speed, cycle.period
 
 
 def _controller(spec: TrialSpec, ctx: Context, dist: Disturbance):

@@ -166,10 +166,15 @@ class Simulator:
         it several times per control period. Its arrays are read-only for that reason."""
         key = self._key()
         if self._state is None or self._state_key != key:
-            q, dq = self.model.state_from_reduced(self.z, self.stance, self.x0)
-            q[HIP_Y] += self.ground
-            return self._cache_state(key, q, dq)
+            return self._cache_state(key, *self._world_state())
         return self._state
+
+    def _world_state(self) -> tuple[np.ndarray, np.ndarray]:
+        """(q, dq) now, the hip's height above the start's ground (the integrators work
+        in the stance patch's frame)."""
+        q, dq = self.model.state_from_reduced(self.z, self.stance, self.x0)
+        q[HIP_Y] += self.ground
+        return q, dq
 
     def _key(self) -> tuple:
         return (self.t, self.stance, self.x0, self.z.tobytes())
@@ -301,9 +306,7 @@ class Simulator:
         """Everything recorded since reset()."""
         traj = self._rec.finish()
         traj.steps, traj.failure = list(self.steps), self.failure
-        q, dq = self.model.state_from_reduced(self.z, self.stance, self.x0)
-        q[HIP_Y] += self.ground
-        traj.final = FinalState(self.t, q, dq, self.stance, self.x0)
+        traj.final = FinalState(self.t, *self._world_state(), self.stance, self.x0)
         return traj
 
     # -------------------------------------------------------------------- batch API
