@@ -125,9 +125,7 @@ def run(args) -> int:
 
     try:
         with ExitStack() as cluster:
-            with stopping.ignored_by_children():  # its workers: this process ends them
-                client = cluster.enter_context(evaluation_client(args.workers,
-                                                                 args.scheduler))
+            client = cluster.enter_context(evaluation_client(args.workers, args.scheduler))
             results = run_benchmark(model, settings, out, client, args.resume, log, partial)
     except stopping.Stopped as stop:
         print(f"uvg-ros benchmark: {stop}; {_kept(out)}", file=sys.stderr)

@@ -134,10 +134,11 @@ def run(args) -> int:
     check_file(report, "--report")
     if args.workers is not None and args.workers < 1:
         raise UvgError(f"--workers must be >= 1 (got {args.workers})")
+    params = params_mod.load(args.params)  # a wrong file is the one line, before any note
     plans = _plans(args)
     grid = _grid(args, plans)
     uvg, _ = uvg_settings(args)
-    context = Context(params_mod.load(args.params), uvg, plans=plans)
+    context = Context(params, uvg, plans=plans)
     start = time.perf_counter()
     try:
         with evaluation_client(args.workers or 2, args.scheduler) as client:

@@ -82,14 +82,3 @@ def on_signals():
             signal.signal(s, handler)
 
 
-@contextmanager
-def ignored_by_children():
-    """SIGINT ignored while the block starts child processes (a Dask cluster's
-    workers): a process inherits an ignored signal, so a Ctrl-C at the terminal, which
-    reaches the whole process group, stops the command here and not its workers
-    mid-task with a traceback each; the command ends them itself."""
-    previous = signal.signal(signal.SIGINT, signal.SIG_IGN)
-    try:
-        yield
-    finally:
-        signal.signal(signal.SIGINT, previous)
