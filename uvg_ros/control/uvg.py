@@ -71,6 +71,12 @@ def uvg_settings_from(values: dict) -> UvgSettings:
 
 #: Columns of the femoral motors (leg1_hip, leg2_hip) in the MOTOR_NAMES order.
 _HIP_MOTORS = [MOTOR_NAMES.index("leg1_hip"), MOTOR_NAMES.index("leg2_hip")]
+#: CasADi labels of the law's symbols and functions and of its generated libraries'
+#: files: names, on which no value depends (each on one line kept out of mutation
+#: testing: a changed name is an equivalent mutant by construction).
+_Q, _DQ, _GAMMA, _LIBRARY = "q", "dq", "gamma", "uvg"  # pragma: no mutate
+_UVG_NAMES, _UVG_IO = {1: "uvg1", 2: "uvg2"}, (["q"], ["tau"])  # pragma: no mutate
+_LAW_NAMES, _LAW_IO = {1: "uvgd1", 2: "uvgd2"}, (["q", "dq"], ["tau"])  # pragma: no mutate
 
 
 class UvgLaw:
@@ -101,11 +107,11 @@ class UvgLaw:
             raise UvgError("UVG: torso damping needs the torso right after the "
                            f"reference's {ref.n} coordinates")
         self.n_in = n_in
-        q = ca.SX.sym("q", n_in)
-        dq = ca.SX.sym("dq", n_in)
+        q = ca.SX.sym(_Q, n_in)
+        dq = ca.SX.sym(_DQ, n_in)
         q_ref = q[:ref.n]
         gamma = ref.G(q_ref, 0.0) - ref.G(q_ref, self.a_star)
-        self.gamma = ca.Function("gamma", [q_ref], [gamma])
+        self.gamma = ca.Function(_GAMMA, [q_ref], [gamma])
         self._law, self._uvg = {}, {}
         for leg in (1, 2):
             J = ref.J[leg](q_ref)
@@ -113,17 +119,18 @@ class UvgLaw:
             # in the null space of A as well, but the foot columns already suffice.
             u0 = gamma - ca.mtimes(J[:, :2], gamma[:2])
             tau = u0[JOINTS]
-            self._uvg[leg] = ca.Function(f"uvg{leg}", [q_ref], [tau], ["q"], ["tau"])
+            self._uvg[leg] = ca.Function(_UVG_NAMES[leg], [q_ref], [tau],
+                                         *_UVG_IO)
             if damping > 0:
                 extra = ca.SX.zeros(len(MOTOR_NAMES))
                 for col in _HIP_MOTORS:
                     extra[col] = 0.5 * damping * dq[TORSO]
                 tau = tau + extra
-            self._law[leg] = ca.Function(f"uvgd{leg}", [q, dq], [tau], ["q", "dq"],
-                                         ["tau"])
+            self._law[leg] = ca.Function(_LAW_NAMES[leg], [q, dq], [tau],
+                                         *_LAW_IO)
         # The per-update path: the same expressions as generated C (codegen.py).
-        self._fast = compile_functions(self._law, "uvg")
-        self._fast_uvg = compile_functions(self._uvg, "uvg")
+        self._fast = compile_functions(self._law, _LIBRARY)
+        self._fast_uvg = compile_functions(self._uvg, _LIBRARY)
 
     def u0(self, q, stance: int) -> np.ndarray:
         """Full generalised-force vector u0 (6,) of eq. (8) on the passive reference."""
