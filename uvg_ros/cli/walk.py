@@ -210,7 +210,90 @@ def walk_arguments(parser):
                              "and stance; default: the passive fixed point")
     parser.add_argument("--json", action="store_true", help="print one JSON object")
     parser.add_argument("--plot", metavar="DIR", help="write Figs. 2, 3a and 6-style PNGs")
+    parser.add_argument("--from-rest", dest="from_rest", action="store_true",
+                        help="start in static double support and follow --command "
+                             "(initiation, UVG, stopping: docs/robot.md)")
+    parser.add_argument("--command", metavar="SCHEDULE",
+                        help='--from-rest: speeds and stops at sim seconds, e.g. '
+                             '"0.30@0 0.40@8 stop@16"')
+    parser.add_argument("--plans", metavar="DIR",
+                        help="--from-rest: directory of the initiation and stopping plans "
+                             "(default: config/; benchmarks/rest_to_rest.py --plan makes "
+                             "them)")
+    parser.add_argument("--duration", type=float, metavar="S",
+                        help="--from-rest: sim seconds to run (default: until at rest "
+                             "after a final stop, else the last command + 30 s)")
     uvg_settings_arguments(parser)
+
+
+def _rest_walk(args) -> int:
+    """``walk --from-rest``: the schedule from standing to standing, phases in its JSON."""
+    from uvg_ros.control.modes import parse_schedule
+    from uvg_ros.gait.from_rest import rest_walk
+    from uvg_ros.gait.rest import rest_plans
+    from uvg_ros.gait.speed_table import speed_table
+
+    if not args.command:
+        raise UvgError("--from-rest needs --command SCHEDULE, e.g. \"0.30@0 stop@10\"")
+    if args.controller != "uvg" or args.trajectory or args.initial:
+        raise UvgError("--from-rest walks its own modes: leave out --controller nmpc, "
+                       "--trajectory and --initial")
+    if args.duration is not None and not (math.isfinite(args.duration) and args.duration > 0):
+        raise UvgError(f"--duration must be > 0 s (got {args.duration})")
+    requests = parse_schedule(args.command)
+    params = params_mod.load(args.params)
+    if params.torso is None:
+        raise UvgError(f"{args.params}: the active biped needs a torso (eqs. 10-13)")
+    active = BipedModel(params)
+    settings, _ = uvg_settings(args)
+    a_star = math.radians(args.a_star)
+    plans = rest_plans(active, a_star, settings, args.plans)
+    table = speed_table(active, settings)
+    walked = rest_walk(active, table, plans, requests, args.duration, settings)
+    out = rest_summary(walked)
+    if args.json:
+        print(json.dumps(plain(out), allow_nan=False), flush=True)
+    else:
+        _print_rest(out)
+    return 0 if walked.status == "done" else 1
+
+
+def rest_summary(walked) -> dict:
+    """The JSON of a walk from rest: status, final speed and mode, phases, switches,
+    refusals, the hand-overs' torque jumps."""
+    failure = walked.failure
+    return {
+        "controller": "from_rest", "status": walked.status,
+        "detail": None if failure is None else f"{failure.kind} at {failure.time:.3f} s: "
+                                               f"{failure.detail}",
+        "final_mode": walked.final_mode, "final_speed_mps": walked.final_speed,
+        "duration_s": float(walked.trajectory.t[-1]) if len(walked.trajectory.t) else 0.0,
+        "steps_completed": len(walked.steps),
+        "phases": [{"mode": p.name, "start": p.start_s, "end": p.end_s, "steps": p.steps,
+                    "cot": p.cot, "energy_j": p.energy_j, "mean_speed_mps": p.mean_speed,
+                    "target_speed_mps": p.target_speed,
+                    "peak_torque_nm": list(p.peak_torque_nm)} for p in walked.metrics],
+        "switches": [{"time_s": s.time_s, "step": s.step, "from": s.from_mode,
+                      "to": s.to_mode, "target_speed_mps": s.target_speed,
+                      "reason": s.reason} for s in walked.switches],
+        "refusals": [{"time_s": r.time_s, "request": str(r.request), "reason": r.reason}
+                     for r in walked.refusals],
+        "handover_torque_jump_nm": walked.handover_jumps}
+
+
+def _print_rest(s):
+    print(f"walk from rest: {s['status']} after {s['steps_completed']} steps, "
+          f"{s['duration_s']:.2f} s, ending {s['final_mode']} at "
+          f"{s['final_speed_mps']:.2e} m/s" + (f" ({s['detail']})" if s["detail"] else ""))
+    for p in s["phases"]:
+        cot = "n/a" if p["cot"] is None or not math.isfinite(p["cot"]) else f"{p['cot']:.4f}"
+        print(f"  {p['mode']:10s} {p['start']:7.3f} .. {p['end']:7.3f} s  "
+              f"{p['steps']:3d} steps  COT {cot}")
+    for r in s["refusals"]:
+        print(f"  refused {r['request']}: {r['reason']}")
+    for name, jump in s["handover_torque_jump_nm"].items():
+        print(f"  torque jump {name}: {jump:.3f} N m")
+    sys.stdout.flush()
 
 
 def _read_initial(path, n):
@@ -263,6 +346,10 @@ def _uvg_walk(args, active, params, initial):
 
 
 def walk_command(args) -> int:
+    if args.from_rest:
+        return _rest_walk(args)
+    if args.command or args.plans or args.duration is not None:
+        raise UvgError("--command, --plans and --duration go with --from-rest")
     if args.steps < 1:
         raise UvgError(f"--steps must be >= 1 (got {args.steps})")
     if args.plot:

@@ -54,13 +54,15 @@ class StepTranscription:
     Attributes after construction: ``Z``, ``U`` (or None), ``T``, ``q``/``dq`` (lists of
     full coordinates per node, symbolic), ``events`` (per-node [swing height, swing
     ahead, hip height, stance knee, beta]), ``z_plus`` (post-impact relabelled state),
-    ``impulse`` and the helpers ``speed`` and ``hip_advance``; ``angle(i)`` and
-    ``rate(i)`` are the rows of Z holding coordinate q[i] (``model.names``) and its rate.
+    ``impulse`` and the helpers ``speed`` and ``hip_advance``; ``periodic`` False leaves
+    out the closure ``Z[:, 0] = z_plus`` (a transient step's boundaries are its own);
+    ``angle(i)`` and ``rate(i)`` are the rows of Z holding coordinate q[i]
+    (``model.names``) and its rate.
     """
 
     def __init__(self, model: BipedModel, slope: float, N: int, opti: ca.Opti,
                  actuated: bool, lock_knees_at_impact: bool, rigid_caps: bool = False,
-                 release_trailing: bool = False):
+                 release_trailing: bool = False, periodic: bool = True):
         self.model, self.N, self.opti = model, N, opti
         #: (2, N+1) bool cap schedule and the rows of opti.g per constraint group, set
         #: by problem.build
@@ -118,7 +120,8 @@ class StepTranscription:
                 self.q[N], self.dq[N])
         z_plus = ca.vertcat(self.q[N][2:], dq_plus[2:])
         self.z_plus = ca.DM(relabel.minimal(na)) @ z_plus
-        opti.subject_to(self.Z[:, 0] == self.z_plus)
+        if periodic:  # a transient step (optim.transient) sets its own boundaries
+            opti.subject_to(self.Z[:, 0] == self.z_plus)
         self.hip_advance = self.q[N][0] - self.q[0][0]
         self.speed = self.hip_advance / self.T
 
