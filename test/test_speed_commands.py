@@ -101,7 +101,7 @@ def test_refused_command_keeps_walking(model, table, laws):
     walked = commanded_walk(model, table, start.initial, start.a_star,
                             [(1, table.band[1] + 0.1)], 4, clock="step", laws=laws)
     assert walked.failure is None and len(walked.steps) == 4
-    assert [r.speed for r in walked.refused] == [table.band[1] + 0.1]
+    assert [r.request.speed for r in walked.refused] == [table.band[1] + 0.1]
     assert "outside the stable band" in walked.refused[0].reason
     assert all(s.a_star == start.a_star for s in walked.steps)
 

@@ -46,6 +46,9 @@ CHANGE, STEADY = "change", "steady"
 PHASES = (STANDING, INITIATION, CHANGE, STEADY, STOPPING)
 
 STOP = "stop"
+#: Settling: a step's mean speed within this fraction of the target (the change phase's
+#: end here, ``gait.commands.steps_to_settle`` there).
+SETTLE_TOLERANCE = 0.01
 
 
 @dataclass(frozen=True)
@@ -127,7 +130,8 @@ class Switch:
 
 @dataclass(frozen=True)
 class Refusal:
-    """A request not honoured, and why; the active controller keeps running."""
+    """A request not honoured (at ``time_s``, in s or in steps, as the schedule's clock),
+    and why; the active controller keeps running."""
 
     time_s: float
     request: WalkRequest
@@ -158,7 +162,7 @@ class ModeMachine:
 
     band: tuple[float, float]
     initiation_steps: int = 1
-    settle_tolerance: float = 0.01
+    settle_tolerance: float = SETTLE_TOLERANCE
     mode: str = STANDING
     target_speed: float = 0.0
     pending: WalkRequest | None = None

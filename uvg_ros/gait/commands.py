@@ -20,6 +20,7 @@ from dataclasses import dataclass, field
 import numpy as np
 
 from uvg_ros import progress
+from uvg_ros.control.modes import SETTLE_TOLERANCE, Refusal, WalkRequest
 from uvg_ros.control.uvg import CompiledUvgController, UvgLaw, UvgSettings
 from uvg_ros.errors import UvgError
 from uvg_ros.gait.passive import passive_model
@@ -31,23 +32,12 @@ from uvg_ros.sim.trajectory import Failure
 
 #: ``clock`` values of a schedule.
 CLOCKS = ("time", "step")
-#: Settling: a step's speed within this fraction of the new cycle's speed.
-SETTLE_TOLERANCE = 0.01
 #: deg per step: the default ramp rate of a*. Measured over the 20 changes between 5
 #: speeds across config/biped.yaml's band (benchmarks/speed_changes.py): at 0.25 none
 #: falls (mean 11.1 steps to settle, worst 19); at 0.5 six do, a direct change 12 and a
 #: fixed 5-step ramp 3 (the changes from the band's fast end scuff: the swing leg,
 #: slowed at once, lands short).
 RAMP_DEG_PER_STEP = 0.25
-
-
-@dataclass(frozen=True)
-class Refusal:
-    """A command the walk did not follow, and why."""
-
-    at: float
-    speed: float
-    reason: str
 
 
 @dataclass
@@ -148,7 +138,7 @@ def commanded_walk(active: BipedModel, table: SpeedTable, initial: tuple, a_star
                 try:
                     target = table.a_star_for(speed)
                 except UvgError as err:
-                    out.refused.append(Refusal(at, speed, str(err)))
+                    out.refused.append(Refusal(at, WalkRequest(at, speed), str(err)))
                     continue
                 commanded = float(speed)
                 plan = ramp(a_now, target, ramp_length(a_now, target, ramp_steps, max_step_deg))

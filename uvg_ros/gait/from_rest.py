@@ -48,6 +48,7 @@ from uvg_ros.gait.standing import TORQUE_LIMIT, holding
 from uvg_ros.metrics.phases import PhaseMetrics, trajectory_phases
 from uvg_ros.model.equations import BipedModel
 from uvg_ros.model.names import HIP_X
+from uvg_ros.optim.transient import REST_BUCKLE_DEG
 from uvg_ros.sim.simulator import SimConfig
 from uvg_ros.sim.support import SupportSimulator
 from uvg_ros.sim.trajectory import Failure, Trajectory
@@ -93,12 +94,14 @@ def rest_walk(active: BipedModel, table: SpeedTable, plans: RestPlans, requests,
               config: SimConfig | None = None) -> RestWalk:
     """Walk ``requests`` (``WalkRequest`` list) from rest (module docstring) until
     ``duration`` s, or, when the schedule ends with a stop, until at rest and held
-    ``FINAL_HOLD`` s."""
+    ``FINAL_HOLD`` s. ``config`` defaults to the simulator's with buckling watched at
+    ``optim.transient.REST_BUCKLE_DEG`` (the stopping step's planned crouch)."""
     requests = sorted(requests, key=lambda r: r.time_s)
     if not requests:
         raise UvgError("the command schedule is empty")
     end = duration if duration is not None else requests[-1].time_s + 30.0
-    run = _RestRun(active, table, plans, requests, settings, config)
+    run = _RestRun(active, table, plans, requests, settings,
+                   config or SimConfig(buckle_deg=REST_BUCKLE_DEG))
     with progress.bar("walk from rest", total=end, unit="s") as shown:
         while run.sim.failure is None and run.sim.t < end - 1e-9:
             run.deliver()

@@ -62,26 +62,43 @@ class RestPlans:
     stopping: TransientPlan
 
 
-def rest_plans(active: BipedModel, a_star: float, settings: UvgSettings | None = None,
-               directory=None, solve: bool = False, N: int = 24) -> RestPlans:
-    """The initiation and stopping plans of ``active`` at ``a_star`` from ``directory``
-    (default config/); with ``solve`` the missing ones are solved and saved there.
-    UvgError naming a missing plan and the command that makes it."""
+#: Collocation intervals of each plan's passes, each seeded by the last (as TOPT's):
+#: the initiation solves at 16 (32 from it ran out of IPOPT's 3000 iterations); the
+#: stopping plan's landing needs the finer grid.
+PASSES = {"initiation": (16,), "stopping": (16, 32)}
+
+
+def solve_plans(active: BipedModel, a_star: float, settings: UvgSettings | None = None,
+                directory=None) -> list[TransientPlan]:
+    """Solve both plans of ``active`` at ``a_star`` (``PASSES``) and save them in
+    ``directory`` (default config/); UvgError when one does not converge."""
     directory = Path(directory) if directory is not None else CONFIG_DIR
-    plans, cycle = {}, None
+    cycle = cycle_step(active, a_star, settings)
+    out = []
+    for kind in transient.KINDS:
+        plan = None
+        for N in PASSES[kind]:
+            try:
+                plan = transient.plan_transient(active, kind, cycle, N=N, guess=plan)
+            except ToptError as err:
+                raise UvgError(f"{err} (N = {N})") from None
+        assert plan is not None
+        transient.save(plan, transient.plan_path(directory, kind, a_star))
+        out.append(plan)
+    return out
+
+
+def rest_plans(active: BipedModel, a_star: float, settings: UvgSettings | None = None,
+               directory=None) -> RestPlans:
+    """The initiation and stopping plans of ``active`` at ``a_star`` from ``directory``
+    (default config/); UvgError naming a missing plan and the command that makes it."""
+    directory = Path(directory) if directory is not None else CONFIG_DIR
+    plans = {}
     for kind in transient.KINDS:
         path = transient.plan_path(directory, kind, a_star)
-        if path.is_file():
-            plans[kind] = transient.load(path, active)
-            continue
-        if not solve:
+        if not path.is_file():
             raise UvgError(f"no {kind} plan {path} for a* {math.degrees(a_star):.3f} deg: "
                            "make it with `python benchmarks/rest_to_rest.py --plan` "
-                           "(or give a* of a stored plan)")
-        cycle = cycle or cycle_step(active, a_star, settings)
-        try:
-            plans[kind] = transient.plan_transient(active, kind, cycle, N=N)
-        except ToptError as err:
-            raise UvgError(str(err)) from None
-        transient.save(plans[kind], path)
+                           "(or give the a* of a stored plan)")
+        plans[kind] = transient.load(path, active)
     return RestPlans(plans["initiation"], plans["stopping"])

@@ -48,7 +48,7 @@ from uvg_ros import progress
 from uvg_ros.model.equations import BipedModel
 from uvg_ros.model.fingerprint import fingerprint_sha256, model_fingerprint
 from uvg_ros.model.names import KNEES
-from uvg_ros.optim.collocation import StepTranscription
+from uvg_ros.optim.collocation import SWING_HEIGHT, StepTranscription
 from uvg_ros.optim.problem import cost, cst_bounds, cst_stance_foot
 from uvg_ros.optim.solution import ToptError, ToptSettings, status_words
 
@@ -56,9 +56,14 @@ KINDS = ("initiation", "stopping")
 #: Coulomb friction the standing feet and the last impact may use (gait.standing's).
 FRICTION = 0.6
 FORMAT = "uvg_ros.transient/1"
-#: rad: the stance knee's most flexion, a third of the simulator's buckling limit
-#: (``SimConfig.buckle_deg``, 15 deg); UVG's steps keep it on its cap.
-STANCE_KNEE_MAX = math.radians(5.0)
+#: rad: the stance knee's most flexion, per kind. Initiation: about half the
+#: simulator's default buckling limit (``SimConfig.buckle_deg``, 15 deg), room for the
+#: tracker's error. Stopping crouches: the trailing foot can stay down at the landing
+#: only when the hip moves into both legs, which a straight stance leg (the hip on its
+#: circle) cannot do; a walk from rest watches buckling at ``REST_BUCKLE_DEG``.
+STANCE_KNEE_MAX = {"initiation": math.radians(8.0), "stopping": math.radians(25.0)}
+#: deg: the buckling limit of a walk from rest (``SimConfig.buckle_deg``).
+REST_BUCKLE_DEG = 35.0
 
 
 @dataclass
@@ -135,39 +140,49 @@ def _static_double_support(opti, model: BipedModel, q, s: ToptSettings,
     return tau, lam
 
 
-def _knees(opti, st, s: ToptSettings, nodes):
-    """Both knees within [knee_min, knee_max], the stance knee within STANCE_KNEE_MAX."""
+def _knees(opti, st, s: ToptSettings, nodes, stance_max: float):
+    """Both knees within [knee_min, knee_max], the stance knee within ``stance_max``."""
     for knee in KNEES:
         row = st.angle(knee)
-        high = STANCE_KNEE_MAX if knee == KNEES[0] else s.knee_max
+        high = stance_max if knee == KNEES[0] else s.knee_max
         for k in nodes:
             opti.subject_to(opti.bounded(s.knee_min, row[k], high))
 
 
-def _floor(opti, st, clearance: float, squared_start: bool):
-    """The swing foot above c sin(pi phase) (c sin^2 near a start from rest, where the
-    foot leaves the ground at zero speed) at the interior nodes."""
-    for k in range(1, st.N):
-        phase = k / st.N
-        floor = clearance * math.sin(math.pi * phase)
-        if squared_start and phase < 0.5:
-            floor = clearance * math.sin(math.pi * phase) ** 2
-        opti.subject_to(st.swing_height(k) >= floor)
+def _floor(opti, st, clearance: float, from_rest: bool, per_interval: int = 4):
+    """The swing foot above a floor at the nodes and ``per_interval`` points of each
+    interval of the interpolant the tracker follows: ``clearance`` over the middle of
+    the step (a transient step passes the stance foot late or early, where a sine floor
+    would be low), ramping as 3 c sin(pi phase) to the ends, as 3 c sin^2 at a start
+    from rest, where the foot leaves the ground at zero speed."""
+    model = st.model
+    for phase, z, _ in st.samples(per_interval)[1:-1]:
+        k = phase * st.N
+        height = st.swing_height(round(k)) if abs(k - round(k)) < 1e-9 else \
+            model.events[1](model.reconstruct[1](z)[0])[SWING_HEIGHT]
+        shape = math.sin(math.pi * phase)
+        if from_rest and phase < 0.5:
+            shape = shape ** 2
+        opti.subject_to(height >= clearance * min(1.0, 3.0 * shape))
 
 
 def plan_settings(**changes) -> ToptSettings:
     """TOPT's settings for a transient step: compliant caps (module docstring)."""
     return dataclasses.replace(ToptSettings(speed=0.0, kneecap="compliant",
-                                            period_bounds=(0.3, 3.0)), **changes)
+                                            period_bounds=(0.3, 2.0)), **changes)
 
 
 def plan_transient(model: BipedModel, kind: str, cycle: CycleStep, *, N: int = 24,
                    settings: ToptSettings | None = None, min_standing_force: float = 5.0,
-                   match_torques: bool = True, verbose: bool = False,
+                   match_torques: bool = True, landing_impulse: float = 0.0,
+                   stance_knee_max: float | None = None,
+                   verbose: bool = False,
                    guess: TransientPlan | None = None) -> TransientPlan:
     """Solve the ``kind`` step (module docstring) meeting UVG's ``cycle`` on N
     intervals, seeded by UVG's step or by ``guess`` (a plan on a coarser grid, as
-    TOPT's passes); ToptError with IPOPT's status in words when it does not
+    TOPT's passes); a stopping lands with both feet's normal impulses at least
+    ``landing_impulse`` (N s): a margin that keeps the trailing foot down when the
+    landing comes a little fast; ToptError with IPOPT's status in words when it does not
     converge."""
     if kind not in KINDS:
         raise ToptError(f"kind must be one of {KINDS} (got {kind!r})")
@@ -191,8 +206,8 @@ def plan_transient(model: BipedModel, kind: str, cycle: CycleStep, *, N: int = 2
         opti.subject_to(st.Z[:, N] == cycle.z_minus)
         if match_torques:
             opti.subject_to(st.U[:, N] == cycle.tau_minus)
-        _knees(opti, st, s, range(N))
-        _floor(opti, st, s.clearance, squared_start=True)
+        _knees(opti, st, s, range(N), stance_knee_max or STANCE_KNEE_MAX[kind])
+        _floor(opti, st, s.clearance, from_rest=True)
     else:
         opti.subject_to(st.Z[:, 0] == cycle.z0)
         if match_torques:
@@ -203,12 +218,12 @@ def plan_transient(model: BipedModel, kind: str, cycle: CycleStep, *, N: int = 2
         J = ca.horzcat(model.J[1](st.q[N]), model.J[2](st.q[N]))
         opti.subject_to(model.M(st.q[N]) @ st.dq[N] + J @ impulse == 0)
         for t_i, n_i in ((0, 1), (2, 3)):
-            opti.subject_to(impulse[n_i] >= 0)
+            opti.subject_to(impulse[n_i] >= landing_impulse)
             opti.subject_to(opti.bounded(-FRICTION * impulse[n_i], impulse[t_i],
                                          FRICTION * impulse[n_i]))
         tau_s, lam_s = _static_double_support(opti, model, st.q[N], s, min_standing_force)
-        _knees(opti, st, s, range(1, N + 1))
-        _floor(opti, st, s.clearance, squared_start=False)
+        _knees(opti, st, s, range(1, N + 1), stance_knee_max or STANCE_KNEE_MAX[kind])
+        _floor(opti, st, s.clearance, from_rest=False)
     _guess(opti, st, model, kind, cycle, tau_s, lam_s)
     if guess is not None:
         grid = np.linspace(0.0, guess.period, N + 1)
