@@ -5,8 +5,9 @@ step with leg 2 in stance the state is relabelled first (``model.relabel``) and 
 torques back. The PD acts on the four motor joints' relative angles and rates
 (B^T q, B^T dq) against the plan's at the same time since ``t_start``, both hip
 joints' references shifted in proportion to the hip's error (``TRACK_BALANCE``); past
-the plan's end its last node is held. This is the justified alternative to NMPC on a non-periodic
-plan (``control.nmpc`` tracks a periodic ``ToptSolution``); the report measures it.
+the plan's end its last node is held, the swing foot turned down (``LOWER_RATE``).
+This is the alternative to NMPC on a non-periodic plan (``control.nmpc`` tracks a
+periodic ``ToptSolution``); docs/robot.md gives what it achieves.
 """
 
 from __future__ import annotations
@@ -15,7 +16,7 @@ import numpy as np
 
 from uvg_ros.model import relabel
 from uvg_ros.model.equations import BipedModel
-from uvg_ros.model.names import JOINTS
+from uvg_ros.model.names import JOINTS, leg_joints
 from uvg_ros.optim.transient import TransientPlan
 from uvg_ros.sim.controller import State
 
@@ -28,6 +29,14 @@ TRACK_KP, TRACK_KD = 60.0, 4.0
 #: with it, it stays within 1 mm (benchmarks/rest_to_rest.py). The torso turning against
 #: the legs moves the centre of mass back under the hip.
 TRACK_BALANCE = (60.0, 6.0)
+#: rad/s: past a plan's end the swing hip's reference turns the swing foot down at this
+#: rate (~4 cm/s at the foot): a stopping plan lands at rest with the foot on the ground,
+#: where a held last node would leave it hovering a tracking error above it.
+LOWER_RATE = 0.05
+
+
+#: The swing femur's coordinate (leg 2 swings in the plan's frame).
+SWING_FEMUR = leg_joints(2)[0]
 
 
 class PlanTracker:
@@ -36,9 +45,10 @@ class PlanTracker:
 
     def __init__(self, model: BipedModel, plan: TransientPlan, t_start: float,
                  kp: float = TRACK_KP, kd: float = TRACK_KD, torque_limit: float = 50.0,
-                 period: float = 0.001, balance: tuple[float, float] = TRACK_BALANCE):
+                 period: float = 0.001, balance: tuple[float, float] = TRACK_BALANCE,
+                 lower_rate: float = LOWER_RATE):
         self.model, self.plan, self.t_start = model, plan, float(t_start)
-        self.balance = balance
+        self.balance, self.lower_rate = balance, lower_rate
         self.kp, self.kd, self.limit, self.period = kp, kd, torque_limit, period
         self.Bj = np.asarray(model.actuation, float)[JOINTS.start:]
         self.na = model.n_angles
@@ -61,6 +71,11 @@ class PlanTracker:
                                         self.model.state_from_reduced(z_ref, 1))
             shift = self.balance[0] * (q[0] - q_ref[0]) + self.balance[1] * (dq[0] - dq_ref[0])
             error[[0, 2]] += shift
+        late = state.t - self.t_start - self.plan.period
+        if late > 0 and self.lower_rate > 0:
+            q = self.model.state_from_reduced(z, 1)[0]
+            slope = float(np.asarray(self.model.swing_foot_jacobian[1](q))[1, SWING_FEMUR])
+            error[2] -= np.sign(slope) * self.lower_rate * late
         rate_error = self.Bj.T @ (z_ref[na:] - z[na:])
         tau = np.clip(u_ref + self.kp * error + self.kd * rate_error, -self.limit, self.limit)
         return relabel.motors(tau) if state.stance == 2 else tau

@@ -56,6 +56,14 @@ from uvg_ros.sim.trajectory import Failure, Trajectory
 #: rad/s and m/s: every rate below this counts as at rest (the holding PD's decay
 #: reaches it within ~1 s of a landing; far below the encoders' resolution per period).
 REST_RATE = 1e-3
+#: m/s: the stopping step's landing is a touchdown when the trailing foot would leave
+#: the impact this slowly (``SupportSimulator.step``: it would rise 5 um).
+RESTING_LIFT = 0.01
+#: m: the stopping plan lands its swing foot at rest on the ground; at the plan's end
+#: a foot this close is put down (the gap stays as the double-support constraint's
+#: offset, below a floor's unevenness), where a foot left to come down by itself
+#: would meet the ground with the legs still moving.
+LANDING_GAP = 1e-3
 #: s of standing kept at the end of a run that stopped (the static hold, shown).
 FINAL_HOLD = 0.5
 #: s per chunk of a standing hold (progress and request times).
@@ -150,7 +158,7 @@ class _RestRun:
             if self.at_rest_since is not None and not self.pending and \
                     sim.t - self.at_rest_since >= FINAL_HOLD - 1e-9:
                 return False
-            sim.hold(min(HOLD_CHUNK, end - sim.t), self.stand)
+            sim.hold(min(HOLD_CHUNK, end - sim.t), self.stand, resting_lift=RESTING_LIFT)
             return True
         if mode == INITIATION:
             return self._initiation()
@@ -158,8 +166,8 @@ class _RestRun:
             return self._walking()
         if not sim.double_support:
             return self._stopping_step()
-        sim.hold(min(HOLD_CHUNK, end - sim.t), self.stand)
-        if float(np.max(np.abs(sim.state.dq))) < REST_RATE:
+        sim.hold(min(HOLD_CHUNK, end - sim.t), self.stand, resting_lift=RESTING_LIFT)
+        if sim.double_support and float(np.max(np.abs(sim.state.dq))) < REST_RATE:
             self.machine.at_rest(sim.t, self.steps_done)
             self.at_rest_since = sim.t
         return True
@@ -203,11 +211,15 @@ class _RestRun:
             self.a_plan = _ramp_to(self.a_now, self.table.a_star_for(switch.target_speed))
 
     def _stopping_step(self) -> bool:
-        sim = self.sim
-        tracker = PlanTracker(self.active, self.plans.stopping, sim.t,
-                              torque_limit=TORQUE_LIMIT)
+        sim, plan = self.sim, self.plans.stopping
+        tracker = PlanTracker(self.active, plan, sim.t, torque_limit=TORQUE_LIMIT)
         self.jumps["uvg_to_stopping"] = _jump(sim, tracker)
-        events = sim.step(tracker)
+        events = sim.step(tracker, limit=plan.period, resting_lift=RESTING_LIFT)
+        if not events and sim.failure is None:
+            # the plan lands at rest: the foot is down when it is within LANDING_GAP
+            touched = sim.touch_down(LANDING_GAP)
+            events = [touched] if touched is not None else \
+                sim.step(tracker, resting_lift=RESTING_LIFT)
         if self._stepped(events) is None:
             return False
         if events[-1].kind != "touchdown":

@@ -4,7 +4,8 @@ Each phase ``[start_s, end_s]`` of ``control.modes.Phase`` gets its duration, st
 eq. 25's absolute motor work and COT over the hip's advance, the peak |torque| per
 motor and the mean speed, from the same samples and the same ``metrics.cot`` functions
 as a walk's COT, so the phases of a run add up to the run (energy, distance, steps).
-A phase that does not advance (standing) has COT NaN: eq. 25 divides by the distance.
+A phase that does not advance (standing: less than ``MIN_DISTANCE``) has COT NaN: eq. 25
+divides by the distance.
 
 The arrays come from a library ``Trajectory`` (``trajectory_phases``) or from a bag's
 states (``phase_metrics``), so ``uvg-ros walk`` and ``uvg-ros analyze`` agree.
@@ -18,6 +19,10 @@ from dataclasses import asdict, dataclass
 import numpy as np
 
 from uvg_ros.metrics.cot import energy, motor_power
+
+#: m: a phase whose hip advances less does not walk (a standing phase's drift and
+#: sway): its COT, work over a distance that is not one, is NaN.
+MIN_DISTANCE = 1e-3
 
 
 @dataclass(frozen=True)
@@ -63,7 +68,7 @@ def phase_metrics(t, tau, omega, hip_x, phases, mass: float, gravity: float
             duration_s=duration, distance_m=distance,
             mean_speed=distance / duration if duration > 0 else math.nan,
             energy_j=work,
-            cot=work / (mass * gravity * distance) if distance > 0 else math.nan,
+            cot=work / (mass * gravity * distance) if distance >= MIN_DISTANCE else math.nan,
             peak_torque_nm=tuple(float(p) for p in peaks)))
     return out
 

@@ -31,11 +31,11 @@ import numpy as np
 
 from uvg_ros.model.equations import BipedModel
 from uvg_ros.model.finite import all_finite
-from uvg_ros.model.names import HIP_X
+from uvg_ros.model.names import HIP_X, other_leg
 from uvg_ros.sim import compiled
 from uvg_ros.sim.controller import Controller, State
 from uvg_ros.sim.double_support import FALL, LIFTOFF, SLIP, DoubleSupport
-from uvg_ros.sim.events import NO_LIFTOFF, NONFINITE
+from uvg_ros.sim.events import NO_LIFTOFF, NONFINITE, SCUFF
 from uvg_ros.sim.simulator import SimConfig, Simulator, _LawHold
 from uvg_ros.sim.trajectory import Failure, Trajectory
 
@@ -68,6 +68,7 @@ class SupportSimulator:
         self.t = 0.0
         self._segments: list[Trajectory] = []
         self._double: tuple | None = None  # (q, dq, x0) while in double support
+        self._resting_lift = 0.0
         self._front = 1
 
     # ---------------------------------------------------------------------- states
@@ -136,15 +137,30 @@ class SupportSimulator:
             return []
         return self._drive(duration, tau, None, max_steps=None)
 
-    def hold(self, duration: float, controller: Controller) -> list[SupportEvent]:
-        """``duration`` s under ``controller`` (continuously in double support)."""
-        return self._drive(duration, None, controller, max_steps=None)
+    def hold(self, duration: float, controller: Controller,
+             resting_lift: float = 0.0) -> list[SupportEvent]:
+        """``duration`` s under ``controller`` (continuously in double support). With
+        ``resting_lift`` (m/s) > 0 the robot is meant to stand: a foot that lifts off
+        and comes down again lands as a touchdown (see ``step``), behind the other foot
+        too (where walking calls it a scuff)."""
+        self._resting_lift = resting_lift
+        try:
+            return self._drive(duration, None, controller, max_steps=None)
+        finally:
+            self._resting_lift = 0.0
 
-    def step(self, controller: Controller, limit: float | None = None) -> list[SupportEvent]:
+    def step(self, controller: Controller, limit: float | None = None,
+             resting_lift: float = 0.0) -> list[SupportEvent]:
         """Under ``controller`` until the next heelstrike or touchdown (or ``limit`` s,
-        default the config's ``max_step_time``)."""
-        return self._drive(limit or self.config.max_step_time, None, controller,
-                           max_steps=1)
+        default the config's ``max_step_time``). ``resting_lift`` (m/s): a heelstrike
+        whose trailing foot leaves the impact this slowly is a touchdown too (a resting
+        contact: at 0.01 m/s the foot would rise v^2 / 2g = 5 um and land again)."""
+        self._resting_lift = resting_lift
+        try:
+            return self._drive(limit or self.config.max_step_time, None, controller,
+                               max_steps=1)
+        finally:
+            self._resting_lift = 0.0
 
     def _drive(self, duration, tau, controller, max_steps) -> list[SupportEvent]:
         done: list[SupportEvent] = []
@@ -211,11 +227,18 @@ class SupportSimulator:
             self._run_controlled(duration)
         self.t = sim.t
         if len(sim.steps) == steps_before:
+            if sim.failure is not None and sim.failure.kind == SCUFF and self._resting_lift > 0:
+                # standing: the lifted foot came down behind, before any impact
+                q, dq = sim._world_state()
+                return self._land(q, dq, sim.failure.time, other_leg(sim.stance))
             if sim.failure is not None:
                 self.failure = sim.failure
             return None
         strike = sim.steps[-1]
         if sim.failure is not None and sim.failure.kind == NO_LIFTOFF:
+            return self._touchdown(strike.time)
+        if sim.failure is None and self._resting_lift > 0 and \
+                self.trailing_lift() <= self._resting_lift:
             return self._touchdown(strike.time)
         self.failure = sim.failure
         return SupportEvent("heelstrike", strike.time, strike.new_stance, strike.hip_x)
@@ -246,16 +269,42 @@ class SupportSimulator:
 
     def _touchdown(self, time: float) -> SupportEvent:
         """The heelstrike's foot landed and the trailing one stays: both held."""
-        sim = self.sim
-        q, dq_single = sim._world_state()
-        dq = self.both_feet_impact(q, dq_single)
+        q, dq_single = self.sim._world_state()
+        return self._land(q, dq_single, time, self.sim.stance)
+
+    def _land(self, q, dq, time: float, landed: int) -> SupportEvent:
+        """Both feet held from (q, dq) on: the impact that holds both, double support."""
+        dq = self.both_feet_impact(q, dq)
         x0 = (self.model.contact_x0(q, 1), self.model.contact_x0(q, 2))
         self._flush()
         self._double = (q, dq, x0)
-        self._front = sim.stance
+        feet = [float(np.asarray(self.model.foot_point[leg](q)).ravel()[0]) for leg in (1, 2)]
+        self._front = 1 if feet[0] >= feet[1] else 2
         self.t = float(time)
         self.failure = None
         return SupportEvent("touchdown", time, 0, float(q[HIP_X]))
+
+    def touch_down(self, max_gap: float) -> SupportEvent | None:
+        """Single stance: put the swing foot down when its lowest point is within
+        ``max_gap`` (m) of the ground (the gap left as the double-support constraint's
+        offset, ``DoubleSupportRun.drift``), with the impact that holds both feet; None
+        (nothing changed) when it is farther."""
+        if self._double is not None or self.failure is not None:
+            return None
+        q, dq = self.sim._world_state()
+        swing = other_leg(self.sim.stance)
+        height = float(np.asarray(self.model.foot_point[swing](q)).ravel()[1])
+        if height > max_gap:
+            return None
+        event = self._land(q, dq, self.t, swing)
+        self.events.append(event)
+        return event
+
+    def trailing_lift(self) -> float:
+        """Single stance: the normal speed (m/s) of the swing foot's lowest point."""
+        q, dq = self.sim._world_state()
+        jac = np.asarray(self.model.fast_kinematics[("swing_foot_jacobian", self.sim.stance)](q))
+        return float((jac @ dq)[1])
 
     def both_feet_impact(self, q, dq) -> np.ndarray:
         """The rates after a plastic impact holding both feet (KKT: M-orthogonal
