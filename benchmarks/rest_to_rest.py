@@ -30,8 +30,6 @@ from uvg_ros.gait.rest import CONFIG_DIR, rest_plans, solve_plans
 from uvg_ros.gait.speed_table import speed_table
 from uvg_ros.model import params as params_mod
 from uvg_ros.model.equations import BipedModel
-from uvg_ros.optim.transient import REST_BUCKLE_DEG
-from uvg_ros.sim.simulator import SimConfig
 from uvg_ros.sim.support import SupportSimulator
 
 
@@ -83,7 +81,7 @@ def uvg_alone(active, plans, settings):
     """The simpler alternative: from the same standing posture, the rear foot lifted at
     rest and UVG's law at the plan's a* in charge."""
     q, dq = plans.initiation.rest_state(active)
-    sim = SupportSimulator(active, SimConfig(buckle_deg=REST_BUCKLE_DEG))
+    sim = SupportSimulator(active)
     sim.reset(q, dq, 1)
     events = sim.step(LawBank(active, settings).controller(plans.initiation.a_star))
     what = sim.failure.kind + f" ({sim.failure.detail})" if sim.failure else \

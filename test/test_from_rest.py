@@ -24,7 +24,7 @@ from uvg_ros.control.plan_tracker import PlanTracker
 from uvg_ros.control.stand import StandController
 from uvg_ros.control.uvg import UvgSettings
 from uvg_ros.gait.from_rest import REST_RATE, rest_walk
-from uvg_ros.gait.rest import CONFIG_DIR, rest_plans
+from uvg_ros.gait.rest import rest_plans
 from uvg_ros.gait.speed_table import speed_table
 from uvg_ros.gait.standing import Standing, check_static, holding, static_check
 from uvg_ros.model.names import HIP_X
@@ -80,6 +80,22 @@ def test_standing_holds_in_double_support(model, plans):
     assert events == [] and sim.failure is None and sim.double_support
     assert np.max(np.abs(sim.state.dq)) < 1e-9
     assert np.max(np.abs(sim.state.q - q)) < 1e-9
+
+
+def test_stand_controller_damps_a_push(model, plans):
+    """From the stopping plan's landing posture (where a stop stands; both feet carry
+    ~120-140 N) with rates up to ~0.07 rad/s (a push, projected onto both feet's
+    constraints) the stand controller brings every rate below 1e-3 (REST_RATE) within
+    1 s, both feet down throughout. (The initiation's posture leans onto the front
+    foot, the rear one at its 5 N bound: a push like this lifts the rear foot.)"""
+    q, _ = plans.stopping.rest_state(model)
+    sim = SupportSimulator(model)
+    pushed = sim.both_feet_impact(q, np.full(model.n, 0.005))
+    assert np.max(np.abs(pushed)) > 0.01
+    sim.stand(q, dq=pushed)
+    stand = StandController(model, q, holding(model, q)[0])
+    assert sim.hold(1.0, stand) == [] and sim.failure is None
+    assert np.max(np.abs(sim.state.dq)) < REST_RATE
 
 
 def test_plan_torques_lift_the_rear_foot(model, plans):
@@ -180,16 +196,28 @@ def test_walk_from_rest_ends_at_rest(model, walked):
 
 @pytest.mark.slow
 def test_initiation_hands_over_on_the_cycle(model, plans, walked):
-    """The initiation's one step lands on UVG's cycle: the steps after it keep the
-    cycle's speed within 1 % (ModeMachine's settle tolerance), so the first walking
-    phase settles at once."""
+    """The initiation's one step lands on UVG's cycle: just after its heelstrike the
+    state is within 0.5 deg (legs) and 2 deg (torso, the least actuated) and 0.1 rad/s
+    of the cycle's post-impact state (the tracker's errors at the landing; the plan
+    ends exactly on it), and the machine hands over to UVG there."""
     from uvg_ros.gait.rest import cycle_step
+    from uvg_ros.model import relabel
 
-    speed = cycle_step(model, A_STAR, SETTINGS).speed
+    cycle = cycle_step(model, A_STAR, SETTINGS)
     initiation = next(p for p in walked.phases if p.name == INITIATION)
     assert initiation.steps == 1
-    walking = [s for t, s in walked.steps[1:-1]]
-    assert walking and all(abs(s - speed) <= 0.01 * speed for s in walking)
+    strike = walked.steps[0][0]
+    traj = walked.trajectory
+    after = next(k for k in range(len(traj.t)) if traj.t[k] >= strike - 1e-12
+                 and traj.stance[k] == 2)
+    z = relabel.minimal(model.n_angles) @ model.reduced_from_state(traj.q[after],
+                                                                   traj.dq[after])
+    na = model.n_angles
+    angles = np.degrees(np.abs(z[:na] - cycle.z0[:na]))
+    assert np.max(angles[:4]) < 0.5 and angles[4] < 2.0
+    assert np.max(np.abs(z[na:] - cycle.z0[na:])) < 0.1
+    handover = next(s for s in walked.switches if s.from_mode == INITIATION)
+    assert handover.time_s == pytest.approx(strike) and handover.step == 1
 
 
 @pytest.mark.slow
@@ -216,4 +244,3 @@ def test_cli_walk_from_rest_json():
     modes = [p["mode"] for p in out["phases"]]
     assert modes[0] == STANDING and modes[1] == INITIATION and modes[-1] == STANDING
     assert all({"mode", "start", "end", "steps", "cot"} <= set(p) for p in out["phases"])
-    assert CONFIG_DIR.is_dir()

@@ -56,14 +56,16 @@ KINDS = ("initiation", "stopping")
 #: Coulomb friction the standing feet and the last impact may use (gait.standing's).
 FRICTION = 0.6
 FORMAT = "uvg_ros.transient/1"
-#: rad: the stance knee's most flexion, per kind. Initiation: about half the
-#: simulator's default buckling limit (``SimConfig.buckle_deg``, 15 deg), room for the
-#: tracker's error. Stopping crouches: the trailing foot can stay down at the landing
-#: only when the hip moves into both legs, which a straight stance leg (the hip on its
-#: circle) cannot do; a walk from rest watches buckling at ``REST_BUCKLE_DEG``.
-STANCE_KNEE_MAX = {"initiation": math.radians(8.0), "stopping": math.radians(25.0)}
-#: deg: the buckling limit of a walk from rest (``SimConfig.buckle_deg``).
-REST_BUCKLE_DEG = 35.0
+#: rad: the stance knee's most flexion, per kind, below the simulator's buckling limit
+#: (``SimConfig.buckle_deg``, 15 deg). Initiation: about half of it, room for the
+#: tracker's error. Stopping crouches nearly to it: the trailing foot can stay down at
+#: the landing only when the hip moves into both legs, which a straight stance leg (the
+#: hip on its circle) cannot do.
+STANCE_KNEE_MAX = {"initiation": math.radians(8.0), "stopping": math.radians(14.0)}
+#: deg: the buckling limit a walk from rest watches (``SimConfig.buckle_deg``): the
+#: stopping plan's 14 deg crouch and the tracker's error on it (the walk from rest of
+#: test_from_rest reaches 15 deg); UVG's steps keep the stance knee on its cap.
+REST_BUCKLE_DEG = 20.0
 
 
 @dataclass
@@ -102,8 +104,10 @@ class TransientPlan:
         """(q, dq) of the rest end (node 0 of an initiation, node N of a stopping) in
         full coordinates, leg 1's foot at X0 = 0; dq zero for an initiation, the
         pre-impact rates for a stopping."""
-        z = self.z[0] if self.kind == "initiation" else self.z[-1]
-        return model.state_from_reduced(z, 1)
+        if self.kind == "initiation":  # at rest by a constraint (IPOPT leaves ~1e-30)
+            q, _ = model.state_from_reduced(self.z[0], 1)
+            return q, np.zeros(model.n)
+        return model.state_from_reduced(self.z[-1], 1)
 
 
 # ------------------------------------------------------------------- UVG's cycle step
@@ -166,10 +170,16 @@ def _floor(opti, st, clearance: float, from_rest: bool, per_interval: int = 4):
         opti.subject_to(height >= clearance * min(1.0, 3.0 * shape))
 
 
-def plan_settings(**changes) -> ToptSettings:
-    """TOPT's settings for a transient step: compliant caps (module docstring)."""
-    return dataclasses.replace(ToptSettings(speed=0.0, kneecap="compliant",
-                                            period_bounds=(0.3, 2.0)), **changes)
+def plan_settings(kind: str = "initiation", **changes) -> ToptSettings:
+    """TOPT's settings for a transient step: compliant caps (module docstring), a 2 cm
+    swing clearance (a transient step passes the stance foot late or early, where
+    tracking errors are largest), T within 0.3-2 s; a stopping's rates within 5 rad/s
+    (at TOPT's 12 rad/s its swing leg whips down in the last tenth of the step, faster
+    than the tracker follows)."""
+    base = ToptSettings(speed=0.0, kneecap="compliant", clearance=0.02,
+                        period_bounds=(0.3, 2.0),
+                        rate_limit=5.0 if kind == "stopping" else 12.0)
+    return dataclasses.replace(base, **changes)
 
 
 def plan_transient(model: BipedModel, kind: str, cycle: CycleStep, *, N: int = 24,
@@ -188,7 +198,7 @@ def plan_transient(model: BipedModel, kind: str, cycle: CycleStep, *, N: int = 2
         raise ToptError(f"kind must be one of {KINDS} (got {kind!r})")
     if model.params.torso is None or model.rigid_knees:
         raise ToptError("a transient plan needs the active kneed biped")
-    s = settings or plan_settings()
+    s = settings or plan_settings(kind)
     opti = ca.Opti()
     st = StepTranscription(model, 0.0, N, opti, actuated=True, lock_knees_at_impact=True,
                            periodic=False)
