@@ -213,6 +213,10 @@ def plan_transient(model: BipedModel, kind: str, cycle: CycleStep, *, N: int = 2
         opti.subject_to(st.swing_height(0) == 0)
         opti.subject_to(st.swing_ahead(0) <= -s.min_step)
         tau_s, lam_s = _static_double_support(opti, model, st.q[0], s, min_standing_force)
+        # the first torques unload the rear foot at once: under them both feet held
+        # would need the ground to pull on it, so it lifts where the plan lifts it
+        lam_0 = model.double_support(st.q[0], ca.DM.zeros(model.n), st.u[0], 0.0)[1]
+        opti.subject_to(lam_0[3] <= 0)
         opti.subject_to(st.Z[:, N] == cycle.z_minus)
         if match_torques:
             opti.subject_to(st.U[:, N] == cycle.tau_minus)

@@ -132,7 +132,7 @@ class SupportSimulator:
         events passed. Stops at a failure (``failure``)."""
         tau = np.zeros(4) if torques is None else np.asarray(torques, float)
         if tau.shape != (4,) or not all_finite(tau):
-            self.failure = Failure(NONFINITE, len(self.sim.steps), self.t,
+            self.failure = Failure(NONFINITE, self._steps(), self.t,
                                    f"torques {tau!r} are not 4 finite numbers")
             return []
         return self._drive(duration, tau, None, max_steps=None)
@@ -177,6 +177,10 @@ class SupportSimulator:
                 self.events.append(event)
         return done
 
+    def _steps(self) -> int:
+        """Heelstrikes and touchdowns so far (a failure's step number)."""
+        return sum(e.kind != "liftoff" for e in self.events)
+
     def _phase(self, x0, torques) -> DoubleSupport:
         return DoubleSupport(self.model, x0, torques, 0.0, self.mu,
                              self.config.fall_height)
@@ -206,8 +210,7 @@ class SupportSimulator:
         if run.event == FALL or run.event in SLIP:
             what = "the hip fell" if run.event == FALL else f"foot {run.event[-1]} slipped"
             self.failure = Failure(FALL if run.event == FALL else "slip",
-                                   len(self.sim.steps), self.t,
-                                   f"double support: {what}")
+                                   self._steps(), self.t, f"double support: {what}")
         return None
 
     def _lift(self, leaving: int, q, dq, x0) -> SupportEvent:
