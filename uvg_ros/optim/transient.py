@@ -12,7 +12,10 @@ boundary conditions of a transient instead of the periodic closure::
     initiation:  node 0 at rest, both feet on the ground (the rear foot behind), a
                  static double-support posture: torques tau_s and contact forces with
                  B tau_s + J_1 lam_1 + J_2 lam_2 = C(q, 0) + G(q), both normal forces
-                 >= ``min_standing_force``, friction within ``FRICTION``, |tau_s| within
+                 >= ``min_standing_force`` (30 N: at 5 N a push of 0.01 rad/s lifts
+                 the rear foot of the posture chosen, at 30 N one of 0.02 rad/s; at
+                 80 N the tracked step reaches UVG 14.5 N m off its torques and UVG's
+                 first step buckles), friction within ``FRICTION``, |tau_s| within
                  the limit; the configuration is free (the optimiser picks the stance);
                  node N is UVG's pre-impact state of its cycle at a* and the torques
                  there are UVG's just before that heelstrike: the simulator's impact
@@ -183,7 +186,7 @@ def plan_settings(kind: str = "initiation", **changes) -> ToptSettings:
 
 
 def plan_transient(model: BipedModel, kind: str, cycle: CycleStep, *, N: int = 24,
-                   settings: ToptSettings | None = None, min_standing_force: float = 5.0,
+                   settings: ToptSettings | None = None, min_standing_force: float = 30.0,
                    match_torques: bool = True, landing_impulse: float = 0.0,
                    stance_knee_max: float | None = None,
                    verbose: bool = False,
