@@ -197,13 +197,13 @@ def test_walk_from_rest_ends_at_rest(model, walked):
 @pytest.fixture(scope="module")
 def on_cycle(model, plans):
     """A walk from rest at the speed of the initiation plan's own cycle (no a* ramp),
-    stopped at 6 s."""
+    stopped at 6 s, asked to walk again at 7 s (refused: no plan starts there)."""
     from uvg_ros.control.modes import WalkRequest
 
     table = speed_table(model, SETTINGS)
     speed = table.speed_for(plans.initiation.a_star)
-    return rest_walk(model, table, plans, [WalkRequest(0.0, speed), WalkRequest(6.0, None)],
-                     settings=SETTINGS)
+    return rest_walk(model, table, plans, [WalkRequest(0.0, speed), WalkRequest(6.0, None),
+                                           WalkRequest(7.0, speed)], settings=SETTINGS)
 
 
 def _post_impact_errors(model, walked, cycle):
@@ -246,6 +246,9 @@ def test_initiation_reaches_the_cycle(model, plans, on_cycle):
     errors = _post_impact_errors(model, on_cycle, cycle)
     assert all(rate < 0.05 for _, rate in errors[1:])
     assert all(angle < 0.3 for angle, _ in errors[-3:])
+    assert on_cycle.final_mode == STANDING
+    assert [r.request.time_s for r in on_cycle.refusals] == [7.0]
+    assert "after a stop" in on_cycle.refusals[0].reason
 
 
 @pytest.mark.slow

@@ -31,6 +31,7 @@ from uvg_ros import progress
 from uvg_ros.control.modes import (
     INITIATION,
     STANDING,
+    STOPPING,
     WALKING,
     ModeMachine,
     Refusal,
@@ -143,6 +144,13 @@ class _RestRun:
         """Hand the machine the requests whose time has come."""
         while self.pending and self.pending[0].time_s <= self.sim.t + 1e-9:
             request = self.pending.pop(0)
+            stopped = any(sw.to_mode == STOPPING for sw in self.machine.switches)
+            if not request.is_stop and stopped:
+                self.machine.refusals.append(Refusal(
+                    request.time_s, request, f"{request.speed:g} m/s after a stop: a start "
+                    "from the stopping posture has no plan (initiation starts from its "
+                    f"own); still {self.machine.mode}"))
+                continue
             if request.is_stop and self.machine.mode == WALKING:
                 # the stopping plan starts on its own cycle: approach it first
                 self.stop_wanted = True
