@@ -73,11 +73,12 @@ PER_INTERVAL = 20
 def _dense(model: BipedModel, sol: ToptSolution, per_interval: int):
     """(times, q, dq, tau) on ``per_interval`` samples per interval of the interpolant."""
     times = np.linspace(0.0, sol.period, sol.N * per_interval + 1)
-    q, dq = np.zeros((len(times), model.n)), np.zeros((len(times), model.n))
-    tau = np.zeros((len(times), 4))
-    for i, t in enumerate(times):
-        z, tau[i] = sol.interp(t)
-        q[i], dq[i] = (np.asarray(v).ravel() for v in model.reconstruct[1](z))
+    samples = [sol.interp(t) for t in times]
+    tau = np.array([u for _, u in samples])
+    # one call over every sample (the same function per column as one call per sample,
+    # at a fraction of the calls' overhead)
+    q, dq = (np.asarray(v).T for v in model.reconstruct[1].map(len(times))(
+        np.column_stack([z for z, _ in samples])))
     return times, q, dq, tau
 
 
