@@ -21,6 +21,17 @@ def motor_power(tau: np.ndarray, omega: np.ndarray) -> np.ndarray:
     return np.abs(np.asarray(tau, float) * np.asarray(omega, float))
 
 
+def summed_power(tau, omega):
+    """Total absolute power |tau . omega| (W) over the last axis, added motor by motor in
+    order: one sample and a batch of them (shape (N, 4)) give the same bits (np.sum's
+    order is numpy's to choose)."""
+    power = motor_power(tau, omega)
+    total = power[..., 0]
+    for i in range(1, power.shape[-1]):
+        total = total + power[..., i]
+    return total
+
+
 def energy(t: np.ndarray, power: np.ndarray) -> np.ndarray:
     """Energy per motor (J) by the trapezoid rule over samples t (N,), power (N, 4); zero
     for fewer than two samples."""
@@ -42,13 +53,36 @@ class CotAccumulator:
     steps: int = 0
 
     def add_sample(self, t: float, tau, omega, hip_x: float):
-        power = float(np.sum(motor_power(tau, omega)))
+        self.add_power(t, float(summed_power(tau, omega)), hip_x)
+
+    def add_power(self, t: float, power: float, hip_x: float):
+        """``add_sample`` of a sample whose ``summed_power`` is ``power``."""
         if self._last is not None:
             t_prev, p_prev = self._last
             self._step_energy += 0.5 * (power + p_prev) * (t - t_prev)
         self._last = (t, power)
         if self._step_x0 is None:
             self._step_x0 = hip_x
+
+    def add_powers(self, t: np.ndarray, power: np.ndarray, hip_x: float):
+        """``add_power`` of each sample in order (times ``t`` s, powers ``power`` W), the
+        same to the bit: the same trapezoids, summed one after another (np.add.accumulate,
+        never pairwise). ``hip_x``: the first sample's hip position."""
+        if not len(t):
+            return
+        if self._step_x0 is None:
+            self._step_x0 = hip_x
+        if self._last is None:
+            self._last = (float(t[0]), float(power[0]))
+            t, power = t[1:], power[1:]
+        if not len(t):
+            return
+        t_prev = np.concatenate(([self._last[0]], t[:-1]))
+        p_prev = np.concatenate(([self._last[1]], power[:-1]))
+        pieces = 0.5 * (power + p_prev) * (t - t_prev)
+        self._step_energy = float(np.add.accumulate(
+            np.concatenate(([self._step_energy], pieces)))[-1])
+        self._last = (float(t[-1]), float(power[-1]))
 
     def heelstrike(self, hip_x: float) -> tuple[float, float, float]:
         """Close a step at hip position ``hip_x`` (m); returns (step COT, step energy J,

@@ -7,7 +7,11 @@ integer stamp (ns) of the state they belong to:
 * ``add_state(stamp, dq, hip_x, stance)``: a state at a control instant;
 * ``add_effort(stamp, tau)``: the motor torques held from that state on;
 * ``add_heelstrike(stamp, step_index, hip_x, step_period)``: a heelstrike;
-* ``end(stamp)``: the run ended at the state stamped ``stamp``.
+* ``end(stamp)``: the run ended at the state stamped ``stamp``;
+* ``add_states(stamps, dq, hip_x, stance, tau, has_tau)``: many states at once, each
+  followed by its torques where ``has_tau`` (a recording, ``uvg-ros analyze``): the
+  same reports, counts and sums, to the bit, as ``add_state`` and ``add_effort`` one
+  state after the other, in numpy instead of one Python call per state.
 
 The three arrive on different topics, so not necessarily in time order; the stream
 puts them back in order. A sample (state + its torques) is fed to
@@ -37,7 +41,7 @@ import math
 
 import numpy as np
 
-from uvg_ros.metrics.cot import CotAccumulator
+from uvg_ros.metrics.cot import CotAccumulator, summed_power
 
 
 class CotStream:
@@ -70,6 +74,91 @@ class CotStream:
             self._efforts[stamp] = np.asarray(tau, float)
             self._latest_effort = max(self._latest_effort, stamp)
         return self._drain()
+
+    def add_states(self, stamps, dq, hip_x, stance, tau, has_tau) -> list[dict]:
+        """``add_state(stamps[k], dq[k], hip_x[k], stance[k])`` then, where
+        ``has_tau[k]``, ``add_effort(stamps[k], tau[k])``, for k in order: the same
+        result to the bit (shapes (N,), (N, n), (N,), (N,), (N, 4), (N,)).
+
+        The states up to the last one taken that nothing holds up are done at once: the
+        heelstrikes closed at their stance changes (the i-th change closes the i-th
+        heelstrike waiting, if it is not later than the state), the states without
+        torques skipped as lost (a later state's torques came), a re-sent state counted
+        once, the rest summed by ``CotAccumulator.add_powers``. What is left (states
+        held up by a heelstrike not in yet, states after the last torques, stamps out of
+        order, inputs already waiting) goes through ``add_state``/``add_effort``."""
+        given = (np.asarray(stamps, np.int64), np.asarray(dq, float),
+                 np.asarray(hip_x, float), np.asarray(stance, np.int64),
+                 np.asarray(tau, float), np.asarray(has_tau, bool))
+        if self._states or self._efforts or self._end is not None \
+                or np.any(np.diff(given[0]) < 0):
+            return self._add_each(*given, 0)
+        # Stale states (not after the last one taken) are dropped, torques and all; a
+        # re-sent state (its stamp again) counts once, with its first copy's values and
+        # the first torques given with any copy.
+        start = int(np.searchsorted(given[0], self._last_stamp, side="right"))
+        stamps = given[0][start:]
+        if not len(stamps):
+            return []
+        first = np.flatnonzero(np.concatenate(([True], stamps[1:] != stamps[:-1])))
+        copies = np.repeat(np.arange(len(first)), np.diff(np.append(first, len(stamps))))
+        with_tau = np.flatnonzero(given[5][start:])
+        copy_with_tau, earliest = np.unique(copies[with_tau], return_index=True)
+        tau = np.zeros((len(first), given[4].shape[1]))
+        tau[copy_with_tau] = given[4][start:][with_tau[earliest]]
+        has_tau = np.zeros(len(first), bool)
+        has_tau[copy_with_tau] = True
+        dq, hip_x, stance = (a[start:][first] for a in given[1:4])
+        stamps = stamps[first]
+
+        taken = np.flatnonzero(has_tau)
+        if not len(taken):
+            return self._add_each(*given, start)
+        # Stance changes, each against the state before (every state's check leaves the
+        # reference at its own stance); with no reference yet, the states before the
+        # first one taken are lost unchecked.
+        reference = -1 if self._last_stance is None else self._last_stance
+        changes = np.flatnonzero(stance != np.concatenate(([reference], stance[:-1])))
+        if self._last_stance is None:
+            changes = changes[changes > taken[0]]
+        closable = min(len(changes), len(self._strikes))
+        ready = np.array([s[0] for s in self._strikes[:closable]], np.int64) \
+            <= stamps[changes[:closable]]
+        held_up = closable if ready.all() else int(np.argmin(ready))
+        stop = int(changes[held_up]) if held_up < len(changes) else len(stamps)
+        taken = taken[taken < stop]
+        if not len(taken):
+            return self._add_each(*given, start)
+        done = int(taken[-1]) + 1  # states [0, done) are settled here
+        closes = changes[:held_up]
+        closes = closes[closes < done]
+
+        omega = self.model.joint_rates(dq[taken].T).T
+        power = summed_power(tau[taken], omega)
+        t = stamps[taken] * 1e-9
+        cuts = np.searchsorted(taken, closes)  # the first sample after each heelstrike
+        out = []
+        for i, (lo, hi) in enumerate(zip(np.concatenate(([0], cuts)),
+                                         np.append(cuts, len(taken)), strict=True)):
+            if lo < hi:
+                self.acc.add_powers(t[lo:hi], power[lo:hi], float(hip_x[taken[lo]]))
+            if i < len(closes):
+                out.append(self._close(self._strikes.pop(0)))
+        self.samples += len(taken)
+        self.lost += done - len(taken)
+        last = int(taken[-1])
+        self._last_stance, self._last_stamp = int(stance[last]), int(stamps[last])
+        self._latest_effort = max(self._latest_effort, self._last_stamp)
+        rest = start + (int(first[done]) if done < len(first) else len(given[0]) - start)
+        return out + self._add_each(*given, rest)
+
+    def _add_each(self, stamps, dq, hip_x, stance, tau, has_tau, start: int) -> list[dict]:
+        out = []
+        for k in range(start, len(stamps)):
+            out += self.add_state(int(stamps[k]), dq[k], float(hip_x[k]), int(stance[k]))
+            if has_tau[k]:
+                out += self.add_effort(int(stamps[k]), tau[k])
+        return out
 
     def add_heelstrike(self, stamp: int, step_index: int, hip_x: float,
                        step_period: float) -> list[dict]:

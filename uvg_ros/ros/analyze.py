@@ -99,10 +99,20 @@ def _ns(stamp) -> int:
     return int(stamp.sec) * 1_000_000_000 + int(stamp.nanosec)
 
 
-def _by_motor(names, efforts) -> np.ndarray:
-    """Torques in MOTOR_NAMES order from a message's name/effort lists (NaN if absent)."""
-    by_name = dict(zip(names, efforts, strict=False))
-    return np.array([by_name.get(n, math.nan) for n in MOTOR_NAMES])
+def _motor_columns(names) -> list:
+    """For each of MOTOR_NAMES, its column among ``names`` (None if absent: NaN)."""
+    names = list(names)
+    return [names.index(n) if n in names else None for n in MOTOR_NAMES]
+
+
+def _by_motor(effort: np.ndarray, names) -> np.ndarray:
+    """Torques (N, 4) in MOTOR_NAMES order from rows (N, len(names)) of ``names`` (NaN
+    where a motor is absent)."""
+    out = np.full((len(effort), len(MOTOR_NAMES)), math.nan)
+    for i, col in enumerate(_motor_columns(names)):
+        if col is not None and col < effort.shape[1]:
+            out[:, i] = effort[:, col]
+    return out
 
 
 def _design(reader: BagReader, biped):
@@ -140,93 +150,149 @@ def parse_window(text: str) -> tuple[int, int]:
     return settle, steps
 
 
-def _read(reader: BagReader) -> tuple:
-    """The recording's states (stamp, names, q, dq, stance), the torques held from each
-    stamp on, gait events, COT reports, the last status, and whether the states carry
-    their torques (bags recorded before that field carry them on /applied_effort)."""
-    states, efforts, events, reports, status = [], {}, [], [], None
-    torques_in_states = True
-    # a long recording reads for tens of seconds (CDR decoding in Python): progress
+class _Recorded:
+    """What ``_read`` takes from a recording: the states (``states``, gathered into
+    arrays by a state_batch.Collector: ``batches()``), the torques on /applied_effort
+    as (places, stamps, (N, 4) by motor), gait events, COT reports, the last status, and
+    whether the states carry their torques (bags recorded before that field carry them
+    on /applied_effort)."""
+
+    def __init__(self):
+        self.states = state_batch.Collector()
+        self.applied: list[tuple[np.ndarray, np.ndarray, np.ndarray]] = []
+        self.events: list = []
+        self.reports: list = []
+        self.status = None
+        self.torques_in_states = True
+
+
+def _read(reader: BagReader) -> _Recorded:
+    """Every message analyze reads (``TOPICS``) in one pass, the state batches from
+    their bytes (``bag.state_batch``) when they are this package's layout, the rest
+    decoded."""
+    got = _Recorded()
+    # a long recording reads for seconds: progress
     total = sum(n for topic, n in reader.info.counts.items() if topic in TOPICS)
     direct = _batches_read_directly(reader)
+    # The torques a state carries and those of /applied_effort for the same stamp: the
+    # later read counts, the batches read from their bytes counting as read first.
+    applied_after = 1 << 62 if direct else 0
     with progress.bar(f"analyze: reading {reader.path.name}", total or None,
                       "messages") as shown:
-        if direct:  # the bulk of the recording, read from its bytes (bag.state_batch)
-            for m in reader.messages([_BB], decode=False):
-                shown.advance()
-                try:
-                    batch = state_batch.read(m.data)
-                except ValueError as err:
-                    raise BagError(f"{reader.path}: {_BB}: {err}") from None
-                for stamp, names, q, dq, stance, effort_names, effort, held in batch:
-                    states.append((stamp, names, q, dq, stance))
-                    if len(effort):  # held from the state before
-                        efforts[held] = _by_motor(effort_names, effort)
-        for m in reader.messages([t for t in TOPICS if not (direct and t == _BB)]):
+        for m in reader.messages(TOPICS, undecoded=[_BB] if direct else []):
             shown.advance()
             msg = m.message
-            if m.topic in (_BS, _BB):
-                for state in msg.states if m.topic == _BB else (msg,):
-                    states.append((_ns(state.header.stamp), list(state.name),
-                                   np.array(state.position), np.array(state.velocity),
-                                   int(state.stance_leg)))
-                    torques_in_states = hasattr(state, "effort")  # the bag's own schema
-                    if torques_in_states and len(state.effort):  # held from the state before
-                        efforts[_ns(state.effort_stamp)] = _by_motor(state.effort_name,
-                                                                     state.effort)
+            if msg is None:
+                try:
+                    got.states.add(m.data)
+                except ValueError as err:
+                    raise BagError(f"{reader.path}: {_BB}: {err}") from None
+            elif m.topic in (_BS, _BB):
+                states = msg.states if m.topic == _BB else (msg,)
+                got.states.add_states([_state_tuple(state) for state in states])
+                if states:
+                    got.torques_in_states = hasattr(states[-1], "effort")  # its schema
             elif m.topic == _AE:
-                efforts[_ns(msg.header.stamp)] = _by_motor(msg.name, msg.effort)
+                got.applied.append((np.array([applied_after + got.states.states]),
+                                    np.array([_ns(msg.header.stamp)], np.int64),
+                                    _by_motor(np.array([msg.effort]), msg.name)))
             elif m.topic == _GE:
-                events.append(msg)
+                got.events.append(msg)
             elif m.topic == _CR:
-                reports.append(msg)
+                got.reports.append(msg)
             else:
-                status = msg
-    return states, efforts, events, reports, status, torques_in_states
+                got.status = msg
+    return got
+
+
+def _state_tuple(state) -> state_batch.State:
+    """A decoded BipedState as ``state_batch.read`` gives one (no torques in a schema
+    without them)."""
+    held = hasattr(state, "effort")
+    return (_ns(state.header.stamp), list(state.name), np.array(state.position, float),
+            np.array(state.velocity, float), int(state.stance_leg),
+            list(state.effort_name) if held else [],
+            np.array(state.effort if held else [], float),
+            _ns(state.effort_stamp) if held else 0)
 
 
 def _batches_read_directly(reader: BagReader) -> bool:
-    """Whether the recording's state batches are this package's layout: the first one
-    read from its bytes equals what the generic decoder makes of it."""
-    first = next(iter(reader.messages([_BB])), None)
-    if first is None:
-        return False
-    try:
-        return state_batch.matches(state_batch.read(first.data), first.message)
-    except ValueError:
-        return False
-
-
-def _distinct_states(states, names: list[str], where: str, design: str) -> list:
-    """One row (stamp, q, dq, stance) per distinct state, in stamp order (re-sent states
-    share a stamp), coordinates in ``names`` order."""
-    seen, rows = set(), []
-    for stamp, msg_names, pos, vel, stance in sorted(states, key=lambda s: s[0]):
-        if stamp in seen:
-            continue
-        seen.add(stamp)
+    """Whether the recording's state batches are this package's layout: the first two
+    read from their bytes (the first state of a run holds no torques, so the first batch
+    is read state by state, the next with one view) equal what the generic decoder makes
+    of them."""
+    checked = 0
+    for m in reader.messages([_BB]):
         try:
-            index = [msg_names.index(n) for n in names]
+            if not state_batch.batch_matches(state_batch.read_arrays(m.data), m.message):
+                return False
         except ValueError:
-            raise BagError(f"{where} names {msg_names}, not the coordinates {names} of "
-                           f"{design}") from None
-        rows.append((stamp, pos[index], vel[index], stance))
-    return rows
+            return False
+        checked += 1
+        if checked == 2:
+            break
+    return checked > 0
 
 
-def _cot_stream(model, rows, efforts: dict, strikes) -> CotStream:
+def _distinct_states(batches, names: list[str], where: str, design: str):
+    """(stamps, q, dq, stance): one row per distinct state in stamp order (re-sent
+    states share a stamp; the first read counts), coordinates in ``names`` order."""
+    stamps, places, q, dq, stance = [], [], [], [], []
+    for batch in batches:
+        try:
+            index = [batch.names.index(n) for n in names]
+        except ValueError:
+            raise BagError(f"{where} names {list(batch.names)}, not the coordinates "
+                           f"{names} of {design}") from None
+        stamps.append(batch.stamps)
+        places.append(batch.order)
+        q.append(batch.position[:, index])
+        dq.append(batch.velocity[:, index])
+        stance.append(batch.stance)
+    if not stamps:
+        return (np.zeros(0, np.int64), np.zeros((0, len(names))),
+                np.zeros((0, len(names))), np.zeros(0, np.int64))
+    stamps_all = np.concatenate(stamps)
+    order = np.lexsort((np.concatenate(places), stamps_all))  # by stamp, then as read
+    _, first = np.unique(stamps_all[order], return_index=True)
+    rows = order[first]
+    return (stamps_all[rows], np.concatenate(q)[rows], np.concatenate(dq)[rows],
+            np.concatenate(stance).astype(np.int64)[rows])
+
+
+def _torques(batches, applied) -> tuple[np.ndarray, np.ndarray]:
+    """(stamps, (N, 4)): the torques held from each stamp, in stamp order, from the
+    states that carry them (each from its ``effort_stamps``, the state before) and
+    /applied_effort (``applied``), the last read of a stamp counting."""
+    parts = [(b.order[b.has_effort], b.effort_stamps[b.has_effort],
+              _by_motor(b.effort[b.has_effort], b.effort_names))
+             for b in batches if b.has_effort.any()] + list(applied)
+    if not parts:
+        return np.zeros(0, np.int64), np.zeros((0, len(MOTOR_NAMES)))
+    places, stamps, tau = (np.concatenate(column) for column in zip(*parts, strict=True))
+    order = np.lexsort((places, stamps))[::-1]  # by stamp, the last read first
+    unique, last = np.unique(stamps[order], return_index=True)
+    return unique, tau[order[last]]
+
+
+def _cot_stream(model, stamps, q, dq, stance, effort_stamps, tau, strikes) -> CotStream:
     """The COT monitor's own code (``CotStream``) fed the recording's states, the
-    torques held from each and the heelstrikes, as the graph's monitor is fed. The
-    heelstrikes go first: the stream's figures do not depend on the order its inputs
-    come in, and with every heelstrike in, each state is taken as it comes instead of
-    waiting in the stream's heap for the heelstrike after it (half the stream's time)."""
+    torques held from each and the heelstrikes, as the graph's monitor is fed (its
+    ``add_states``: the same figures to the bit as one state at a time). The heelstrikes
+    go first: the stream's figures do not depend on the order its inputs come in, and
+    with every heelstrike in, each state is taken as it comes instead of waiting in the
+    stream's heap for the heelstrike after it."""
     stream = CotStream(model)
     for e in strikes:
         stream.add_heelstrike(_ns(e.header.stamp), e.step_index, e.hip_x, e.step_period)
-    for stamp, qq, vv, stance in rows:
-        stream.add_state(stamp, vv, qq[0], stance)
-        if stamp in efforts:
-            stream.add_effort(stamp, efforts[stamp])
+    at = np.searchsorted(effort_stamps, stamps)
+    has_tau = np.zeros(len(stamps), bool)
+    inside = at < len(effort_stamps)
+    has_tau[inside] = effort_stamps[at[inside]] == stamps[inside]
+    rows_tau = np.zeros((len(stamps), len(MOTOR_NAMES)))
+    rows_tau[has_tau] = tau[at[has_tau]]
+    stream.add_states(stamps, dq, q[:, 0] if len(q) else np.zeros(0), stance, rows_tau,
+                      has_tau)
     stream.flush()
     return stream
 
@@ -247,20 +313,22 @@ def analyze(path, biped=None, window: tuple[int, int] | None = None) -> dict:
     that needed it. ``window`` (settle, steps): also ``window``, that window's COT
     (``step_window``; None if the run closed fewer steps)."""
     reader = BagReader(path)  # a file or a bag directory
-    states, efforts, events, reports, status, torques_in_states = _read(reader)
+    recorded = _read(reader)
+    events, reports, status = recorded.events, recorded.reports, recorded.status
     info = reader.info
     design = _design(reader, biped)
     model = BipedModel(design)
     names = list(coordinate_names(model.n))
-    missing = missing_topics(info, torques_in_states)
+    missing = missing_topics(info, recorded.torques_in_states)
 
-    rows = _distinct_states(states, names, f"{reader.path}: {_BS}", design.name)
-    t = np.array([r[0] for r in rows]) * 1e-9
-    q = np.array([r[1] for r in rows]).reshape(-1, model.n)
-    dq = np.array([r[2] for r in rows]).reshape(-1, model.n)
+    batches = recorded.states.batches()
+    stamps_q, q, dq, stance = _distinct_states(batches, names, f"{reader.path}: {_BS}",
+                                               design.name)
+    t = stamps_q * 1e-9
+    effort_stamps, effort_tau = _torques(batches, recorded.applied)
 
     strikes = [e for e in events if e.event == "heelstrike"]
-    stream = _cot_stream(model, rows, efforts, strikes)
+    stream = _cot_stream(model, stamps_q, q, dq, stance, effort_stamps, effort_tau, strikes)
     steps = [{"step_index": r["step_index"], "cot": r["step_cot"],
               "energy_j": r["step_energy"], "distance_m": r["step_distance"],
               "speed_mps": r["speed"]} for r in stream.reports]
@@ -268,9 +336,11 @@ def analyze(path, biped=None, window: tuple[int, int] | None = None) -> dict:
     speed = math.nan
     if strikes and duration > 0 and len(q):
         speed = (strikes[-1].hip_x - q[0, 0]) / duration
-    seen = {r[0] for r in rows}
-    stamps = sorted(s for s in efforts if s in seen)
-    tau = np.array([efforts[s] for s in stamps]) if stamps else np.zeros((0, 4))
+    at_state = np.searchsorted(stamps_q, effort_stamps)  # the torques taken at a state
+    at_state[at_state == len(stamps_q)] = 0
+    taken = (stamps_q[at_state] == effort_stamps) if len(stamps_q) else \
+        np.zeros(len(effort_stamps), bool)
+    stamps, tau, tau_rows = effort_stamps[taken], effort_tau[taken], at_state[taken]
     result = {
         "bag": str(reader.path),
         "design": design.name,
@@ -305,10 +375,9 @@ def analyze(path, biped=None, window: tuple[int, int] | None = None) -> dict:
         weight = model.params.total_mass * model.params.gravity
         result["window"] = (None if "per_step" in unavailable
                             else step_window(steps, weight, *window))
-    row_of = {r[0]: i for i, r in enumerate(rows)}
-    omega = np.array([model.joint_rates(dq[row_of[st]]) for st in stamps]).reshape(-1, 4)
+    omega = model.joint_rates(dq[tau_rows].T).T.reshape(-1, len(MOTOR_NAMES))
     result["_series"] = {"t": t, "q": q, "dq": dq, "names": names,
-                         "tau_t": np.array(stamps) * 1e-9, "tau": tau, "omega": omega}
+                         "tau_t": stamps * 1e-9, "tau": tau, "omega": omega}
     return result
 
 

@@ -5,7 +5,10 @@ read up to its last complete record and says so.
 
 from __future__ import annotations
 
+import io
+import mmap
 import struct
+import zlib
 from collections.abc import Iterator
 from dataclasses import dataclass, field
 from functools import cached_property
@@ -13,7 +16,9 @@ from pathlib import Path
 
 import yaml
 from mcap import records
+from mcap.data_stream import ReadDataStream
 from mcap.exceptions import EndOfFile, McapError
+from mcap.opcode import Opcode
 from mcap.reader import make_reader
 from mcap.stream_reader import StreamReader
 from mcap_ros2.decoder import DecoderFactory
@@ -74,17 +79,26 @@ class McapFile:
         the file is complete, else by one scan up to its last complete record."""
         return self._summary_info() or self._scan_info()
 
-    def messages(self, topics=None, decode: bool = True) -> Iterator[BagMessage]:
-        """Messages in file order (for a recorder, receive order); ``topics`` filters.
-        A truncated file ends at its last complete message (``info`` says so)."""
+    def messages(self, topics=None, decode: bool = True,
+                 undecoded=()) -> Iterator[BagMessage]:
+        """Messages in file order (for a recorder, receive order); ``topics`` filters;
+        those on ``undecoded`` topics (or all, ``decode`` False) come with their bytes
+        alone. A truncated file ends at its last complete message (``info`` says so)."""
+        undecoded = frozenset(undecoded)
         wanted = set(topics) if topics is not None else None
         factory = DecoderFactory()
         schemas, channels, decoders = {}, {}, {}
-        for record in self._records({}):
+        # A complete file is walked by _chunk_records, which skips the messages of
+        # channels not wanted (wanted_ids) unread; a damaged one by mcap's reader.
+        wanted_ids: set[int] | None = None if wanted is None else set()
+        walk = self._records({}) if self.info.truncated else self._chunk_records(wanted_ids)
+        for record in walk:
             if isinstance(record, records.Schema):
                 schemas[record.id] = record
             elif isinstance(record, records.Channel):
                 channels[record.id] = record
+                if wanted_ids is not None and record.topic in wanted:
+                    wanted_ids.add(record.id)
             elif isinstance(record, records.Message):
                 channel = channels.get(record.channel_id)
                 if channel is None:
@@ -94,7 +108,7 @@ class McapFile:
                     continue
                 schema = schemas.get(channel.schema_id)
                 decoded = None
-                if decode:
+                if decode and channel.topic not in undecoded:
                     if channel.id not in decoders:
                         decoders[channel.id] = factory.decoder_for(channel.message_encoding,
                                                                    schema)
@@ -129,6 +143,36 @@ class McapFile:
             raise BagError(f"{self.path}: no MCAP header record")
         if not finished and not end["problem"]:
             end["problem"] = NO_FOOTER
+
+    def _chunk_records(self, wanted_ids: set[int] | None) -> Iterator:
+        """The records of a complete file as ``_records`` gives them (header, schemas,
+        channels, messages, footer), its chunks decompressed and walked here instead of
+        by mcap's reader, which builds a Python object for every record and message
+        index entry (most of the time a long recording takes to read): a message on a
+        channel not in ``wanted_ids`` (None: every channel) is skipped unread, and the
+        indexes, statistics and summary are not read at all. Stops, as ``_records``
+        does, at the first record that is cut short or whose chunk fails its CRC."""
+        with open(self.path, "rb") as f, mmap.mmap(f.fileno(), 0, access=mmap.ACCESS_READ) \
+                as data:
+            at, size = len(MAGIC), len(data)
+            while at + 9 <= size:
+                op, length = struct.unpack_from("<BQ", data, at)
+                body, at = at + 9, at + 9 + length
+                if at > size:
+                    return
+                if op == Opcode.CHUNK:
+                    content = _chunk_content(data, body, at)
+                    if content is None:
+                        return
+                    yield from _inner_records(content, wanted_ids)
+                elif op == Opcode.HEADER:
+                    header = records.Header.read(_stream(data[body:at]))
+                    _check_profile(self.path, header.profile)
+                    yield header
+                elif op in (Opcode.SCHEMA, Opcode.CHANNEL, Opcode.MESSAGE):
+                    yield from _inner_records(data[at - length - 9:at], wanted_ids)
+                elif op == Opcode.FOOTER:
+                    return
 
     def _scan_info(self) -> BagInfo:
         schemas, channels, metadata, counts, names = {}, {}, {}, {}, {}
@@ -171,6 +215,61 @@ class McapFile:
             channels[channel.topic] = (schema.name if schema else "", dict(channel.metadata))
             counts[channel.topic] = counts.get(channel.topic, 0) + stats.get(cid, 0)
         return BagInfo(header.profile, header.library, channels, metadata, counts)
+
+
+def _stream(content: bytes) -> ReadDataStream:
+    return ReadDataStream(io.BytesIO(content))
+
+
+def _chunk_content(data, body: int, end: int) -> bytes | None:
+    """The records of the chunk record at ``data[body:end]``, decompressed; None when
+    its compression is unknown or its CRC fails."""
+    _, _, size, crc, name_length = struct.unpack_from("<QQQII", data, body)
+    at = body + 32
+    compression = bytes(data[at:at + name_length]).decode()
+    at += name_length
+    (length,) = struct.unpack_from("<Q", data, at)
+    packed = data[at + 8:at + 8 + length]
+    if at + 8 + length > end:
+        return None
+    if compression == "zstd":
+        import zstandard
+
+        content = zstandard.decompress(packed, size)
+    elif compression == "lz4":
+        import lz4.frame
+
+        content = lz4.frame.decompress(packed)
+    elif compression == "":
+        content = bytes(packed)
+    else:
+        return None
+    if len(content) != size or (crc and zlib.crc32(content) != crc):
+        return None
+    return content
+
+
+def _inner_records(content: bytes, wanted_ids: set[int] | None) -> Iterator:
+    """The schema, channel and message records of a chunk's ``content`` (the messages
+    of channels not in ``wanted_ids`` skipped unread, unless it is None)."""
+    at, size = 0, len(content)
+    while at + 9 <= size:
+        op, length = struct.unpack_from("<BQ", content, at)
+        body, at = at + 9, at + 9 + length
+        if at > size:
+            return
+        if op == Opcode.MESSAGE:
+            (channel,) = struct.unpack_from("<H", content, body)
+            if wanted_ids is None or channel in wanted_ids:
+                sequence, log_time, publish_time = struct.unpack_from("<IQQ", content,
+                                                                      body + 2)
+                yield records.Message(channel_id=channel, sequence=sequence,
+                                      log_time=log_time, publish_time=publish_time,
+                                      data=bytes(content[body + 22:at]))
+        elif op == Opcode.CHANNEL:
+            yield records.Channel.read(_stream(content[body:at]))
+        elif op == Opcode.SCHEMA:
+            yield records.Schema.read(_stream(content[body:at]))
 
 
 class BagReader:
@@ -219,9 +318,10 @@ class BagReader:
         return BagInfo(infos[0].profile, infos[0].library, channels, metadata, counts,
                        bool(problems), "; ".join(problems))
 
-    def messages(self, topics=None, decode: bool = True) -> Iterator[BagMessage]:
+    def messages(self, topics=None, decode: bool = True,
+                 undecoded=()) -> Iterator[BagMessage]:
         for f in self.files:
-            yield from f.messages(topics, decode)
+            yield from f.messages(topics, decode, undecoded)
 
 
 def unstarted(path: Path) -> bool:
