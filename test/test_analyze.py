@@ -31,6 +31,7 @@ from graph_support import (
 
 from uvg_ros.cli.main import main
 from uvg_ros.io.jsonsafe import plain
+from uvg_ros.metrics.cot_stream import CotStream
 from uvg_ros.ros import analyze as analyze_mod
 from uvg_ros.ros import rosenv
 from uvg_ros.ros.bag import BIPED_METADATA, BagReader, BagWriter, recover, state_batch
@@ -532,3 +533,88 @@ def test_a_state_batch_of_another_layout_is_not_read_as_this_one(full_bag):
     assert not state_batch.matches(mine[1:], first.message)
     with pytest.raises(ValueError, match="not a BipedStateBatch"):
         state_batch.read(first.data + b"\0" * 8)
+
+
+def test_every_state_batch_read_as_arrays_is_what_the_generic_decoder_gives(full_bag):
+    """Each /biped_state_batch of a real recording read by state_batch.read_arrays
+    (the fixed-stride view for all but the run's first batch, whose first state holds
+    no torques yet), and all of them by one Collector, equal the generic decoding of
+    the same messages, field by field."""
+    messages = list(BagReader(full_bag).messages([BB]))
+    collector = state_batch.Collector()
+    for m in messages:
+        assert state_batch.batch_matches(state_batch.read_arrays(m.data), m.message)
+        collector.add(m.data)
+    states = [s for m in messages for s in m.message.states]
+    batches = collector.batches()
+    assert sum(len(b.stamps) for b in batches) == len(states)
+    for batch in batches:
+        for k, place in enumerate(batch.order):
+            state = states[place]
+            stamp = state.header.stamp
+            assert batch.stamps[k] == stamp.sec * 1_000_000_000 + stamp.nanosec
+            assert np.array_equal(batch.position[k], state.position)
+            assert np.array_equal(batch.velocity[k], state.velocity)
+            assert np.array_equal(batch.effort[k] if batch.has_effort[k] else [],
+                                  state.effort)
+
+
+def test_a_state_of_other_names_inside_a_batch_is_not_read_as_the_first(full_bag):
+    """The fixed-stride view holds only while every state's names and lengths are the
+    first's: a batch with one name changed in a later state is read state by state,
+    which finds the names differ."""
+    m = list(BagReader(full_bag).messages([BB], decode=False))[1]
+    first = state_batch.read(m.data)
+    assert len(first) >= 3 and first[2][1][0] == "hip_x"
+    at = m.data.index(b"hip_x", m.data.index(b"hip_x", m.data.index(b"hip_x") + 1) + 1)
+    changed = m.data[:at] + b"hop_x" + m.data[at + 5:]  # the third state's first name
+    assert state_batch.read(changed)[2][1][0] == "hop_x"
+    with pytest.raises(ValueError, match="different names"):
+        state_batch.read_arrays(changed)
+
+
+def test_a_complete_file_walked_by_chunks_gives_what_mcaps_reader_gives(full_bag,
+                                                                       monkeypatch):
+    """bag.reader walks a complete file's chunks itself (messages of channels not asked
+    for skipped unread): every message, all topics or some, equals what mcap's stream
+    reader gives, in the same order."""
+    from uvg_ros.ros.bag.reader import McapFile
+
+    def listed(topics):
+        return [(m.topic, m.type, m.log_time, m.publish_time, m.sequence, m.data)
+                for m in BagReader(full_bag).messages(topics, decode=False)]
+
+    assert not BagReader(full_bag).info.truncated
+    walked = {topics: listed(topics) for topics in (None, (BB, GE))}
+    monkeypatch.setattr(McapFile, "_chunk_records", lambda self, ids: self._records({}))
+    for topics, messages in walked.items():
+        assert messages == listed(topics) and messages
+
+
+def test_analyze_sums_a_real_recording_as_the_monitor_does_one_state_at_a_time(full_bag):
+    """The stream analyze feeds in one add_states call gives, on a real recording, the
+    reports the monitor's path (one add_state/add_effort per state) gives, to the bit."""
+    reader = BagReader(full_bag)
+    recorded = analyze_mod._read(reader)
+    model = analyze_mod.BipedModel(analyze_mod._design(reader, None))
+    names = list(analyze_mod.coordinate_names(model.n))
+    batches = recorded.states.batches()
+    stamps, q, dq, stance = analyze_mod._distinct_states(batches, names, "", "")
+    effort_stamps, tau = analyze_mod._torques(batches, recorded.applied)
+    strikes = [e for e in recorded.events if e.event == "heelstrike"]
+    many = analyze_mod._cot_stream(model, stamps, q, dq, stance, effort_stamps, tau,
+                                   strikes)
+    one = CotStream(model)
+    for e in strikes:
+        one.add_heelstrike(analyze_mod._ns(e.header.stamp), e.step_index, e.hip_x,
+                           e.step_period)
+    held = dict(zip(effort_stamps.tolist(), tau, strict=True))
+    for k, stamp in enumerate(stamps.tolist()):
+        one.add_state(stamp, dq[k], q[k, 0], int(stance[k]))
+        if stamp in held:
+            one.add_effort(stamp, held[stamp])
+    one.flush()
+    assert len(many.reports) == STEPS and many.samples > 100
+    assert many.reports == one.reports
+    assert (many.samples, many.lost, many.acc.total_energy) == \
+        (one.samples, one.lost, one.acc.total_energy)

@@ -286,3 +286,89 @@ def test_the_stream_grows_linearly_with_the_recording():
     model = compass_model()
     short, long = (_comparisons_to_analyse(model, states) for states in (1000, 4000))
     assert long / short < 6.0, (short, long)
+
+
+# ------------------------------------------------------- many states at once (analyze's)
+def _stream_state(stream: CotStream) -> tuple:
+    """Everything a stream holds: its reports, counts, sums and what waits in it."""
+    acc = stream.acc
+    return (stream.reports, stream.samples, stream.lost, acc.total_energy,
+            acc.total_distance, acc.steps, acc._step_energy, acc._last, acc._step_x0,
+            stream._last_stamp, stream._last_stance, stream._latest_effort,
+            sorted(stream._states), sorted(stream._efforts), stream._strikes)
+
+
+def _synthetic_run(model, rng) -> tuple:
+    """A made-up recording with what a recording can hold: re-sent states (a stamp
+    twice in a row), states whose torques were lost (in runs of any length, also at the
+    start and at the end), a stance change whose heelstrike never came or comes late,
+    rates and torques of very different sizes (so that the order of any sum shows)."""
+    n = int(rng.integers(50, 400))
+    stamps = np.cumsum(rng.integers(1, 4, n)) * 1_000_000
+    stamps = np.sort(np.concatenate([stamps, stamps[rng.random(n) < 0.05]]))
+    count = len(stamps)
+    dq = rng.standard_normal((count, model.n)) * 10.0 ** rng.integers(-4, 3, (count, 1))
+    hip_x = np.cumsum(rng.random(count)) * 1e-3
+    changes = np.sort(rng.choice(np.arange(3, count), int(rng.integers(1, 8)),
+                                 replace=False))
+    stance = 1 + np.searchsorted(changes, np.arange(count), side="right") % 2
+    tau = rng.standard_normal((count, 4)) * 10.0 ** rng.integers(-3, 3, (count, 1))
+    has_tau = rng.random(count) > rng.choice([0.0, 0.1, 0.5])
+    strikes = [(int(stamps[c]) + int(rng.choice([-500_000, 0, 0, 0, 500_000])), i,
+                float(hip_x[c]), 0.6) for i, c in enumerate(changes) if rng.random() < 0.9]
+    return stamps, dq, hip_x, stance, tau, has_tau, strikes
+
+
+def test_many_states_at_once_give_the_one_by_one_figures_to_the_bit(model):
+    """``add_states`` (what ``uvg-ros analyze`` feeds a recording with) against
+    ``add_state`` and ``add_effort`` one state after the other (the monitor node's
+    path), on made-up recordings of every irregularity: the same reports, counts and
+    sums, exactly (==, not close), and the same inputs left waiting, whatever the
+    pieces the states come in."""
+    rng = np.random.default_rng(7)
+    for _ in range(60):
+        stamps, dq, hip_x, stance, tau, has_tau, strikes = _synthetic_run(model, rng)
+        one, many = CotStream(model), CotStream(model)
+        for stream in (one, many):
+            for strike in strikes:
+                stream.add_heelstrike(*strike)
+        one_out, many_out = [], []
+        for k, stamp in enumerate(stamps.tolist()):
+            one_out += one.add_state(stamp, dq[k], float(hip_x[k]), int(stance[k]))
+            if has_tau[k]:
+                one_out += one.add_effort(stamp, tau[k])
+        cuts = np.sort(rng.choice(len(stamps), int(rng.integers(0, 4)), replace=False))
+        for lo, hi in zip(np.r_[0, cuts], np.r_[cuts, len(stamps)], strict=True):
+            many_out += many.add_states(stamps[lo:hi], dq[lo:hi], hip_x[lo:hi],
+                                        stance[lo:hi], tau[lo:hi], has_tau[lo:hi])
+        assert many_out == one_out
+        assert _stream_state(many) == _stream_state(one)
+        assert many.flush() == one.flush()
+        assert _stream_state(many) == _stream_state(one)
+
+
+def test_many_states_at_once_sum_each_step_in_time_order():
+    """The steps' energies are the trapezoids added one after another, as one state at
+    a time adds them: a pairwise sum (np.sum's) of the same trapezoids differs in the
+    last bits, and is not what the monitor reports."""
+    model = compass_model()
+    count = 2000
+    stamps = np.arange(count, dtype=np.int64) * 1_000_000
+    # two samples of 4 W, then 2000 of 4e-12 W: each small trapezoid is below half a
+    # unit in the last place of the first ones, so added in order they are lost, and
+    # added among themselves first (pairwise) they are not
+    dq = np.full((count, model.n), 1e-12)
+    dq[:2] = 1.0
+    tau = np.ones((count, 4))
+    stream = CotStream(model)
+    stream.add_heelstrike(int(stamps[-1]) + 1, 0, 1.0, 2.0)
+    stream.add_states(stamps, dq, np.zeros(count), np.ones(count), tau, np.ones(count, bool))
+    (report,) = stream.flush()
+    power = np.array([float(np.sum(np.abs(tau[k] * model.joint_rates(dq[k]))))
+                      for k in range(count)])
+    pieces = 0.5 * (power[1:] + power[:-1]) * np.diff(stamps * 1e-9)
+    in_order = 0.0
+    for piece in pieces:
+        in_order += piece
+    assert report["step_energy"] == in_order
+    assert report["step_energy"] != float(np.sum(pieces))  # the case tells them apart
