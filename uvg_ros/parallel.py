@@ -6,7 +6,9 @@ no dashboard) by default, or on an existing cluster by its scheduler address; ``
 for serial runs in this process (``workers=1``), which give the same results. ``map_tasks``
 runs a function over items on either and yields each result as it finishes, so callers
 can show progress and cache each one at once. Dask is imported only when a cluster is
-used.
+used. A stop (Ctrl-C: ``cli.stopping.Stopped``) or an error inside the block ends a
+LocalCluster's workers at once instead of waiting for the tasks they are computing
+(``benchmarks/bench_stop.py`` times it).
 """
 
 from __future__ import annotations
@@ -54,9 +56,39 @@ def evaluation_client(workers: int | None = None, scheduler: str | None = None):
     client = Client(cluster)
     try:
         yield client
-    finally:
-        client.close()
-        cluster.close()
+    except BaseException:
+        # A stop (or a failure): what the workers are computing is of no use, and a
+        # plain close would wait for it (an IPOPT solve, a walk): end them now.
+        _end_at_once(client, cluster)
+        raise
+    client.close()
+    cluster.close()
+
+
+#: How long a worker process may take to stop once asked before it is killed, and to
+#: be joined after (s); a plain close gives it 4 s to finish its task.
+KILL_AFTER_S = 0.2
+
+
+def _end_at_once(client, cluster) -> None:
+    """Close the cluster's workers at once (each process killed if it does not stop
+    within KILL_AFTER_S), then the client and the cluster; the cluster's complaints
+    about the tasks it lost on the way are not logged (the caller says it stopped)."""
+    import asyncio
+
+    logging.getLogger("distributed").setLevel(logging.CRITICAL)
+
+    async def close_workers():
+        await asyncio.gather(*(worker.close(timeout=KILL_AFTER_S)
+                               for worker in list(cluster.workers.values())),
+                             return_exceptions=True)
+
+    try:
+        cluster.sync(close_workers)
+        client.close(timeout=1)
+        cluster.close(timeout=1)
+    except Exception:  # noqa: BLE001 - already ending: a late close is not the error
+        pass
 
 
 @contextmanager
