@@ -36,29 +36,64 @@ listed in ``metadata.yaml`` (rewritten atomically after each split), so rosbag2
 readers open it as it is, losing at most the open split (``split_duration``, 5 s by
 default); ``recover DIR`` rewrites that split in place, as ``ros2 bag reindex`` does,
 and lists it, which leaves again at most the last 0.25 s lost.
+
+Importing the package costs nothing: each name below is imported from its module on
+first use (a recorder writes and never reads, and starts faster without the readers).
 """
 
-from uvg_ros.ros.bag.format import (
-    BIPED_METADATA,
-    INFINITE_NS,
-    MAGIC,
-    METADATA_FILE,
-    NO_FOOTER,
-    BagError,
-    message_definition,
-    qos_yaml,
-    type_hash,
-)
-from uvg_ros.ros.bag.reader import BagInfo, BagMessage, BagReader, McapFile, bag_files
-from uvg_ros.ros.bag.recovery import (
-    RECOVERED_METADATA,
-    add_arguments,
-    main,
-    recover,
-    recover_summary,
-    run,
-)
-from uvg_ros.ros.bag.writer import BagDirWriter, BagWriter, earlier_recording, open_writer
+from __future__ import annotations
+
+import importlib
+from typing import TYPE_CHECKING
+
+#: The package's names, by the module that defines them.
+_MODULES = {
+    "format": ("BIPED_METADATA", "INFINITE_NS", "MAGIC", "METADATA_FILE", "NO_FOOTER",
+               "BagError", "message_definition", "qos_yaml", "type_hash"),
+    "reader": ("BagInfo", "BagMessage", "BagReader", "McapFile", "bag_files"),
+    "recovery": ("RECOVERED_METADATA", "add_arguments", "main", "recover",
+                 "recover_summary", "run"),
+    "writer": ("BagDirWriter", "BagWriter", "earlier_recording", "open_writer"),
+}
+_MODULE_OF = {name: module for module, names in _MODULES.items() for name in names}
+
+if TYPE_CHECKING:
+    from uvg_ros.ros.bag.format import (
+        BIPED_METADATA,
+        INFINITE_NS,
+        MAGIC,
+        METADATA_FILE,
+        NO_FOOTER,
+        BagError,
+        message_definition,
+        qos_yaml,
+        type_hash,
+    )
+    from uvg_ros.ros.bag.reader import BagInfo, BagMessage, BagReader, McapFile, bag_files
+    from uvg_ros.ros.bag.recovery import (
+        RECOVERED_METADATA,
+        add_arguments,
+        main,
+        recover,
+        recover_summary,
+        run,
+    )
+    from uvg_ros.ros.bag.writer import (
+        BagDirWriter,
+        BagWriter,
+        earlier_recording,
+        open_writer,
+    )
+
+
+def __getattr__(name: str):
+    module = _MODULE_OF.get(name)
+    if module is None:
+        raise AttributeError(f"module {__name__!r} has no attribute {name!r}")
+    value = getattr(importlib.import_module(f"{__name__}.{module}"), name)
+    globals()[name] = value
+    return value
+
 
 __all__ = ["BIPED_METADATA", "INFINITE_NS", "MAGIC", "METADATA_FILE", "NO_FOOTER",
            "RECOVERED_METADATA", "BagDirWriter", "BagError", "BagInfo", "BagMessage",
