@@ -8,7 +8,6 @@ from __future__ import annotations
 import io
 import mmap
 import struct
-import zlib
 from collections.abc import Iterator
 from dataclasses import dataclass, field
 from functools import cached_property
@@ -20,7 +19,7 @@ from mcap.data_stream import ReadDataStream
 from mcap.exceptions import EndOfFile, McapError
 from mcap.opcode import Opcode
 from mcap.reader import make_reader
-from mcap.stream_reader import StreamReader
+from mcap.stream_reader import StreamReader, get_chunk_data_stream
 from mcap_ros2.decoder import DecoderFactory
 
 from uvg_ros.ros.bag.format import MAGIC, METADATA_FILE, NO_FOOTER, BagError
@@ -222,31 +221,14 @@ def _stream(content: bytes) -> ReadDataStream:
 
 
 def _chunk_content(data, body: int, end: int) -> bytes | None:
-    """The records of the chunk record at ``data[body:end]``, decompressed; None when
-    its compression is unknown or its CRC fails."""
-    _, _, size, crc, name_length = struct.unpack_from("<QQQII", data, body)
-    at = body + 32
-    compression = bytes(data[at:at + name_length]).decode()
-    at += name_length
-    (length,) = struct.unpack_from("<Q", data, at)
-    packed = data[at + 8:at + 8 + length]
-    if at + 8 + length > end:
+    """The records of the chunk record at ``data[body:end]``, decompressed as mcap's
+    reader does; None when that fails or its CRC does not match."""
+    try:
+        chunk = records.Chunk.read(_stream(data[body:end]))
+        stream, size = get_chunk_data_stream(chunk, validate_crc=True)
+        return stream.read(size)
+    except _READ_ERRORS:
         return None
-    if compression == "zstd":
-        import zstandard
-
-        content = zstandard.decompress(packed, size)
-    elif compression == "lz4":
-        import lz4.frame
-
-        content = lz4.frame.decompress(packed)
-    elif compression == "":
-        content = bytes(packed)
-    else:
-        return None
-    if len(content) != size or (crc and zlib.crc32(content) != crc):
-        return None
-    return content
 
 
 def _inner_records(content: bytes, wanted_ids: set[int] | None) -> Iterator:
