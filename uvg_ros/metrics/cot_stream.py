@@ -133,6 +133,8 @@ class CotStream:
         closes = changes[:held_up]
         closes = closes[closes < done]
 
+        # One product for all rates: the same bits as one state's, since B has at most
+        # two entries, each +-1, per motor (a - b rounds the same in any order).
         omega = self.model.joint_rates(dq[taken].T).T
         power = summed_power(tau[taken], omega)
         t = stamps[taken] * 1e-9
