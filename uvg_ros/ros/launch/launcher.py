@@ -245,7 +245,10 @@ class Launch:
         them after this process is gone."""
         record = {"launcher": os.getpid(), "domain_id": self.domain,
                   "nodes": {name: proc.pid for name, proc in self.procs.items()}}
-        (self.logs / PIDS_FILE).write_text(json.dumps(record, indent=1) + "\n")
+        # through a rename: whoever polls for the file never reads half of it
+        tmp = self.logs / f"{PIDS_FILE}.tmp"
+        tmp.write_text(json.dumps(record, indent=1) + "\n")
+        os.replace(tmp, self.logs / PIDS_FILE)
 
     def stop(self, *nodes: str) -> dict:
         """SIGINT to each of ``nodes`` at once, then SIGKILL to any still running after
