@@ -19,6 +19,8 @@ NODES = [
     "state_estimator",
     "live_view",  # Foxglove WebSocket server of a run (uvg-ros run --live)
     "control_loop",  # biped_sim + the controller in one process (uvg-ros run --compose)
+    "mode_manager",  # UVG at commanded speeds (uvg-ros run --command)
+    "walk_commander",  # plays a command schedule on /walk_command
 ]
 
 setup(

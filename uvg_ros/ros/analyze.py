@@ -52,6 +52,7 @@ from uvg_ros.model.equations import BipedModel
 from uvg_ros.model.names import MOTOR_NAMES, coordinate_names
 from uvg_ros.ros import topics
 from uvg_ros.ros.bag import BIPED_METADATA, BagError, BagReader, state_batch
+from uvg_ros.ros.bag import phases as bag_phases
 from uvg_ros.ros.output_paths import check_directory
 
 #: Exit code of ``uvg-ros analyze`` when a topic is missing and --allow-partial is not given.
@@ -309,6 +310,8 @@ def analyze(path, biped=None, window: tuple[int, int] | None = None) -> dict:
     omega = np.array([model.joint_rates(dq[row_of[st]]) for st in stamps]).reshape(-1, 4)
     result["_series"] = {"t": t, "q": q, "dq": dq, "names": names,
                          "tau_t": np.array(stamps) * 1e-9, "tau": tau, "omega": omega}
+    # the mode manager's phases, when it ran (bag.phases)
+    result["phases"] = bag_phases.analyze_phases(reader, result["_series"], model)
     return result
 
 
@@ -443,6 +446,8 @@ def print_result(result: dict, window) -> None:
         print(f"  steps {window[0] + 1}..{sum(window)}: " + (
             "the run closed fewer steps" if w is None else
             f"COT {w['cot']:.5f}, {w['energy_j']:.3f} J over {w['distance_m']:.3f} m"))
+    for line in bag_phases.phase_lines(r.get("phases") or []):
+        print(line)
     for st in r["per_step"] or []:
         print(f"  step {st['step_index']:3d}: COT {fmt(st['cot'], '.5f')}, "
               f"{st['distance_m']:.4f} m, {fmt(st['speed_mps'], '.4f')} m/s")

@@ -39,10 +39,12 @@ from uvg_ros.ros.node_settings import (
     BipedSimSettings,
     CotMonitorSettings,
     LiveViewSettings,
+    ModeManagerSettings,
     NmpcNodeSettings,
     RecorderSettings,
     StateEstimatorSettings,
     UvgNodeSettings,
+    WalkCommanderSettings,
 )
 from uvg_ros.settings import described
 
@@ -164,6 +166,10 @@ BIPED_SIM = settings_params(BipedSimSettings)
 UVG_CONTROLLER = settings_params(UvgNodeSettings) + settings_params(UvgSettings)
 #: NMPC tracking a TOPT trajectory: the node's own parameters, then NmpcSettings' fields.
 NMPC_CONTROLLER = settings_params(NmpcNodeSettings) + settings_params(NmpcSettings)
+#: The mode manager: a controller node that runs UVG at the commanded speeds.
+MODE_MANAGER = settings_params(ModeManagerSettings) + settings_params(UvgSettings)
+#: The node that plays a command schedule on /walk_command.
+WALK_COMMANDER = settings_params(WalkCommanderSettings)
 COT_MONITOR = settings_params(CotMonitorSettings)
 STATE_ESTIMATOR = settings_params(StateEstimatorSettings)
 #: The node that makes /biped_state of the sensors in biped_sim's hardware profile.
@@ -173,11 +179,14 @@ LIVE_VIEW = settings_params(LiveViewSettings)
 EXECUTOR = next(p for p in BIPED_SIM if p.name == "executor")
 
 #: Controller name -> node name.
-CONTROLLERS = {"uvg": "uvg_controller", "nmpc": "nmpc_controller"}
+CONTROLLERS = {"uvg": "uvg_controller", "nmpc": "nmpc_controller", "modes": "mode_manager"}
+#: The controller of a run with speed commands, and the node that plays them.
+MODES_CONTROLLER, COMMANDER = "modes", "walk_commander"
 
 #: Node name -> its parameters.
 NODES = {"biped_sim": BIPED_SIM, "uvg_controller": UVG_CONTROLLER,
-         "nmpc_controller": NMPC_CONTROLLER,
+         "nmpc_controller": NMPC_CONTROLLER, "mode_manager": MODE_MANAGER,
+         COMMANDER: WALK_COMMANDER,
          "cot_monitor": COT_MONITOR, "recorder": RECORDER, ESTIMATOR: STATE_ESTIMATOR}
 
 #: Keys every node accepts (rclpy declares them itself) and keys of the run, not a node.
@@ -211,8 +220,9 @@ class RunFile:
     @property
     def nodes(self) -> list[str]:
         estimator = [ESTIMATOR] if self.hardware else []
+        commander = [COMMANDER] if self.controller == MODES_CONTROLLER else []
         return ["recorder", "cot_monitor", CONTROLLERS[self.controller], *estimator,
-                "biped_sim"]
+                *commander, "biped_sim"]
 
 
 #: Top-level keys every biped design file has (``uvg_ros.model.params``) and no ROS 2
@@ -271,11 +281,13 @@ def _section_node(section: str) -> str | None:
 
 
 def check_run_file(path, overrides: dict | None = None,
-                   compose: bool | None = None) -> RunFile:
+                   compose: bool | None = None, controller: str | None = None) -> RunFile:
     """Check a parameter file for ``uvg-ros run``: known sections and keys, types and
     ranges, a known and available controller. ``overrides``: {node: {name: value}}
     applied on top (command-line options); ``compose`` (not None) replaces the file's
-    ``compose``. Raises ParameterError (one line)."""
+    ``compose``, ``controller`` (not None) its ``controller``. The mode manager runs the
+    UVG law: it takes the ``uvg_controller`` section too, its own on top. Raises
+    ParameterError (one line)."""
     path = Path(path).resolve()
     sections = read_params_file(path)
     shared: dict = {}
@@ -301,10 +313,7 @@ def check_run_file(path, overrides: dict | None = None,
                 raise ParameterError(f"{path}: {node}: '{key}' is not a parameter of {node} "
                                      f"(known: {', '.join(sorted(known)) or 'none'})")
         per_node[node].update(values)
-    controller = RUN_KEYS["controller"].check(shared.get("controller", "uvg"), f"{path}: /**: ")
-    if controller not in CONTROLLERS:
-        raise ParameterError(f"{path}: /**: parameter 'controller': unknown controller "
-                             f"{controller!r} (known: {', '.join(CONTROLLERS)})")
+    controller = _controller(path, shared, controller)
     if compose is None:
         compose = RUN_KEYS["compose"].check(shared.get("compose", False), f"{path}: /**: ")
     sim_given = {**shared, **per_node["biped_sim"], **(overrides or {}).get("biped_sim", {})}
@@ -317,9 +326,7 @@ def check_run_file(path, overrides: dict | None = None,
     run = RunFile(path, controller, {}, compose, profile == "hardware")
     for node in run.nodes:
         known = spec(node)
-        given = {k: v for k, v in shared.items() if k in known}
-        given.update(per_node[node])
-        given.update((overrides or {}).get(node, {}))
+        given = _given(node, known, shared, per_node, overrides or {})
         values = {}
         for name, param in known.items():
             values[name] = param.check(given[name], f"{path}: {node}: ") if name in given \
@@ -328,6 +335,28 @@ def check_run_file(path, overrides: dict | None = None,
             check_a_star(values["a_star_deg"], f"{path}: {node}: ")
         run.values[node] = values
     return run
+
+
+def _controller(path, shared: dict, controller: str | None) -> str:
+    """The run's controller: ``controller`` if given, else the file's ``/**`` one."""
+    if controller is None:
+        controller = RUN_KEYS["controller"].check(shared.get("controller", "uvg"),
+                                                  f"{path}: /**: ")
+    if controller not in CONTROLLERS:
+        raise ParameterError(f"{path}: /**: parameter 'controller': unknown controller "
+                             f"{controller!r} (known: {', '.join(CONTROLLERS)})")
+    return controller
+
+
+def _given(node: str, known: dict, shared: dict, per_node: dict, overrides: dict) -> dict:
+    """What the file and the overrides give ``node``: ``/**``, its section (the mode
+    manager's after uvg_controller's, whose law it runs), the overrides."""
+    given = {k: v for k, v in shared.items() if k in known}
+    if node == CONTROLLERS[MODES_CONTROLLER]:
+        given.update((k, v) for k, v in per_node["uvg_controller"].items() if k in known)
+    given.update(per_node[node])
+    given.update(overrides.get(node, {}))
+    return given
 
 
 def resolve_data_file(name: str, base: Path | None = None) -> Path:

@@ -209,6 +209,36 @@ class UvgNodeSettings(_LoopNodeSettings):
 
 
 @dataclass(frozen=True)
+class ModeManagerSettings(_LoopNodeSettings):
+    """mode_manager's own parameters (then ``UvgSettings``' fields): the controller node
+    that walks under UVG at the commanded speeds (``uvg_ros.ros.nodes.mode_manager``)."""
+
+    wait_for_subscribers: tuple[str, ...] = _controller_wait_for()
+    diagnostics_every: int = _diagnostics_every("updates")
+    start_speed: float = setting(0.0, "speed (m/s) the run starts walking at, on UVG's "
+                                 "cycle at a_star_deg (uvg-ros run sets it from the first "
+                                 "command); 0: the speed table's speed at a_star_deg",
+                                 range=(0.0, 10.0))
+    ramp_deg_per_step: float = setting(0.25, "a speed change ramps a* by at most this much "
+                                       "per step (deg; gait.commands.RAMP_DEG_PER_STEP, "
+                                       "where a direct change falls at the band's ends)",
+                                       range=(0.001, 10.0))
+    settle_tolerance: float = setting(0.01, "a change phase ends at the first step whose "
+                                      "mean speed is within this fraction of the target",
+                                      range=(1e-6, 1.0))
+
+
+@dataclass(frozen=True)
+class WalkCommanderSettings:
+    """walk_commander (``uvg_ros.ros.nodes.walk_commander``): plays a command schedule on
+    /walk_command at sim time (/clock)."""
+
+    executor: str = _executor()
+    command: str = setting("", "the schedule: 'SPEED@TIME' (m/s at sim s) or 'stop@TIME', "
+                           "separated by spaces, e.g. '0.30@0 0.40@8'; empty: no command")
+
+
+@dataclass(frozen=True)
 class NmpcNodeSettings(_ControlLoopNodeSettings):
     """nmpc_controller's own parameters (then ``NmpcSettings``' fields)."""
 

@@ -30,11 +30,14 @@ from dataclasses import dataclass, field, replace
 from datetime import datetime
 from pathlib import Path
 
+from uvg_ros.control.uvg import UvgSettings
 from uvg_ros.errors import ParameterError
 from uvg_ros.ros import topics
 from uvg_ros.ros.node_params import (
+    COMMANDER,
     CONTROLLERS,
     ESTIMATOR,
+    MODES_CONTROLLER,
     RunFile,
     check_run_file,
     resolve_data_file,
@@ -77,11 +80,15 @@ BOOKKEEPING_NICE = 10
 OFF_THE_LOOP = ("cot_monitor", "recorder", LIVE_VIEW)
 #: A controller's topics, in the order of its ``wait_for_subscribers`` entries.
 CONTROLLER_TOPICS = (topics.EFFORT_COMMAND.name, topics.DIAGNOSTICS.name)
+#: The mode manager's parameters the run sets on it: where it starts and UVG's settings.
+MODE_MANAGER_SETS = ("a_star_deg", "start_speed", *UvgSettings.__dataclass_fields__)
 #: Topics each node subscribes to (the recorder's come from its ``topics`` parameter).
 SUBSCRIBES = {
     ENDS_RUN: (topics.EFFORT_COMMAND.name,),
     "uvg_controller": (topics.BIPED_STATE.name,),
     "nmpc_controller": (topics.BIPED_STATE.name,),
+    "mode_manager": (topics.BIPED_STATE.name, topics.WALK_COMMAND.name),
+    COMMANDER: (topics.CLOCK.name,),
     "cot_monitor": (topics.BIPED_STATE_BATCH.name, topics.GAIT_EVENTS.name),
     ESTIMATOR: tuple(t.name for t in topics.SENSORS),
     LISTENER: (topics.SIM_STATUS.name, topics.COT_REPORT.name, topics.GAIT_EVENTS.name),
@@ -175,10 +182,18 @@ def _node_sets(name: str, run_file: RunFile, biped_file: Path, bag_path: Path,
     """The parameters ``uvg-ros run`` sets on node ``name`` over the file (the
     ``wait_for_subscribers`` entries and the controller's priority apart)."""
     sets: dict = {}
-    if name in run_file.values:
+    if "biped_file" in run_file.values.get(name, {}):
         sets["biped_file"] = str(biped_file)
     if name == ENDS_RUN:
         sets.update(steps=run_file.values[name]["steps"], mode=run_file.values[name]["mode"])
+        if run_file.controller == MODES_CONTROLLER:  # it starts at the first speed's a*
+            sets["a_star_deg"] = run_file.values[name]["a_star_deg"]
+    elif name == CONTROLLERS[MODES_CONTROLLER]:
+        # its start and the UVG settings it takes from the uvg_controller section, which
+        # the node itself does not read
+        sets.update({k: run_file.values[name][k] for k in MODE_MANAGER_SETS})
+    elif name == COMMANDER:
+        sets["command"] = run_file.values[name]["command"]
     elif name == "recorder":
         sets["bag_path"] = str(bag_path)
     elif name == "nmpc_controller":
@@ -201,15 +216,27 @@ def _composed(nodes: list, controller_label: str) -> list:
 def describe_run(params, *, steps: int | None = None, bag=None, live_port: int | None = None,
                  launcher_listens: bool = False, domain_id: int | None = None,
                  now: datetime | None = None, mode: str | None = None,
-                 compose: bool | None = None) -> RunDescription:
+                 compose: bool | None = None, command: str | None = None,
+                 start: tuple[float, float] | None = None) -> RunDescription:
     """The run of parameter file ``params`` (ParameterError if it is wrong).
 
     ``steps``, ``mode`` and ``bag`` replace the file's biped_sim.steps, biped_sim.mode
     and recorder.bag_path (default bag: the directory ``bags/<file stem>-<now>-<pid>``); ``compose``
     (not None) the file's ``compose``; ``live_port`` adds the live view serving on
     127.0.0.1:<port>; ``launcher_listens``: ``uvg-ros run``'s listener is one more
-    subscriber biped_sim waits for; ``domain_id`` sets ROS_DOMAIN_ID."""
-    overrides: dict = {"biped_sim": {}, "recorder": {}}
+    subscriber biped_sim waits for; ``domain_id`` sets ROS_DOMAIN_ID. ``command`` (a
+    schedule, ``control.modes.parse_schedule``) makes the run's controller the mode
+    manager, with the walk_commander playing it; ``start`` = (a* deg, speed m/s) where
+    such a run starts walking (``launch.commands.plan_start``)."""
+    overrides: dict = {"biped_sim": {}, "recorder": {}, COMMANDER: {},
+                       CONTROLLERS[MODES_CONTROLLER]: {}}
+    if command is not None:
+        overrides[COMMANDER]["command"] = command
+    if start is not None:
+        a_star_deg, speed = start
+        overrides["biped_sim"]["a_star_deg"] = a_star_deg
+        overrides[CONTROLLERS[MODES_CONTROLLER]].update(a_star_deg=a_star_deg,
+                                                        start_speed=speed)
     if steps is not None:
         overrides["biped_sim"]["steps"] = steps
     if mode is not None:
@@ -218,7 +245,8 @@ def describe_run(params, *, steps: int | None = None, bag=None, live_port: int |
         overrides["biped_sim"]["mode"] = mode
     if bag:
         overrides["recorder"]["bag_path"] = str(bag)
-    run_file = check_run_file(params, overrides, compose)
+    run_file = check_run_file(params, overrides, compose,
+                              MODES_CONTROLLER if command is not None else None)
     biped_file = _data_file(run_file, "biped_sim", "biped_file", "")
     # The process id too: two runs started in the same second would share one bag
     # directory and one log directory.

@@ -127,6 +127,16 @@ ROBOT_DESCRIPTION = Topic("/robot_description", "std_msgs/msg/String", "biped_si
                           latched=True)
 DIAGNOSTICS = Topic("/controller_diagnostics", "uvg_ros_msgs/msg/ControllerDiagnostics",
                     "controller", "-", "one per controller update")
+#: The operator's commands (``uvg_ros_msgs/WalkCommand``: a speed, or stop) and the mode
+#: manager's decisions on them (``uvg_ros_msgs/ModeChange``: switches, speed changes,
+#: refusals). Both latched, deep enough for a run's whole history: a recorder or viewer
+#: that comes late still gets every command and every mode, the current one last.
+WALK_COMMAND = Topic("/walk_command", "uvg_ros_msgs/msg/WalkCommand", "walk_commander",
+                     "mode_manager", "one per command (at its sim time)", depth=100,
+                     latched=True)
+MODE_CHANGE = Topic("/mode_change", "uvg_ros_msgs/msg/ModeChange", "mode_manager",
+                    "live_view, uvg-ros analyze", "one at the start and one per decision "
+                    "(switch, speed change or refusal)", depth=100, latched=True)
 
 #: The hardware profile's sensors (``ros.sensor_wire``): what biped_sim publishes instead
 #: of /biped_state when it stands in for a robot, all three with the state's stamp, and
@@ -142,7 +152,7 @@ SENSORS = (SENSOR_JOINTS, SENSOR_IMU, SENSOR_CONTACTS)
 
 ALL = (BIPED_STATE, BIPED_STATE_BATCH, JOINT_STATES, BASE_POSE, BASE_TWIST, EFFORT_COMMAND,
        CLOCK, GAIT_EVENTS, SIM_STATUS, MARKERS, COT_REPORT, DIAGNOSTICS, TF,
-       ROBOT_DESCRIPTION, *SENSORS)
+       ROBOT_DESCRIPTION, WALK_COMMAND, MODE_CHANGE, *SENSORS)
 BY_NAME = {t.name: t for t in ALL}
 
 

@@ -120,6 +120,14 @@ def add_arguments(parser):
                         help="biped_sim and the controller as nodes of one process "
                              "(--no-compose: a process each, as deployed); default: the "
                              "file's compose")
+    parser.add_argument("--command", metavar="SCHEDULE|FILE", default=None,
+                        help="speed commands at sim seconds, e.g. \"0.30@0 0.40@8\" (m/s; "
+                             "stop@T), or a file of them: the mode manager walks UVG at "
+                             "each speed from the next heelstrike, refusing speeds outside "
+                             "the design's band (default: the file's walk_commander.command "
+                             "when its controller is modes)")
+    parser.add_argument("--from-rest", action="store_true",
+                        help="start standing in double support (not available yet)")
     parser.add_argument("--json", action="store_true", help="print one JSON object")
 
 

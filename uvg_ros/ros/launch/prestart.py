@@ -10,10 +10,13 @@ import os
 import socket
 from pathlib import Path
 
+from uvg_ros.control.modes import parse_schedule
 from uvg_ros.errors import UvgError
 from uvg_ros.model import params as biped_params
 from uvg_ros.optim.trajectory_file import load as load_trajectory
 from uvg_ros.ros.bag import earlier_recording
+from uvg_ros.ros.launch.commands import FROM_REST_UNAVAILABLE, plan_start, schedule_text
+from uvg_ros.ros.node_params import COMMANDER, MODES_CONTROLLER
 from uvg_ros.ros.output_paths import CreatedDirectories, check_bag
 from uvg_ros.ros.run_description import (
     LIVE_HOST,
@@ -68,12 +71,21 @@ def describe(args, domain_id: int | None = None) -> RunDescription:
     if live is not None and (why := port_in_use(LIVE_HOST, live)):
         raise UvgError(f"--live {live}: {LIVE_HOST}:{live} is in use ({why}); give another "
                        "port")
+    if getattr(args, "from_rest", False):
+        raise UvgError(FROM_REST_UNAVAILABLE)
+    command = getattr(args, "command", None)
+    command = schedule_text(command) if command is not None else None
     params_path = Path(args.params) if args.params is not None else default_params_file()
-    description = describe_run(params_path, steps=0 if unbounded else args.steps,
-                               bag=args.bag, live_port=live,
-                               launcher_listens=True, domain_id=domain_id,
-                               mode=getattr(args, "mode", None),
-                               compose=getattr(args, "compose", None))
+
+    def described(command=command, start=None):
+        return describe_run(params_path, steps=0 if unbounded else args.steps,
+                            bag=args.bag, live_port=live,
+                            launcher_listens=True, domain_id=domain_id,
+                            mode=getattr(args, "mode", None),
+                            compose=getattr(args, "compose", None), command=command,
+                            start=start)
+
+    description = described()
     if description.run_file.values["biped_sim"]["steps"] == 0 and not unbounded:
         raise UvgError(f"{description.run_file.path}: biped_sim.steps is 0 (no step "
                        "limit): give --steps N, or --unbounded to walk without one")
@@ -86,11 +98,32 @@ def describe(args, domain_id: int | None = None) -> RunDescription:
         raise UvgError(f"{logs}: holds an earlier run's logs; give another --bag")
     check_bag(description.bag, logs)
     design = biped_params.load(description.biped_file)  # one line here, not one per node
+    if description.run_file.controller == MODES_CONTROLLER:
+        description = described(*commanded_start(description, command))
     if description.run_file.controller == "nmpc":
         # NMPC's trajectory must load and be solved for this design.
         load_trajectory(Path(description.node("nmpc_controller")
                              .overrides["trajectory_file"]), design)
     return description
+
+
+def commanded_start(description: RunDescription, command: str | None):
+    """(schedule, (a* deg, speed)) of a run with speed commands (``launch.commands``): the
+    schedule from ``--command`` or the file's walk_commander.command."""
+    if description.run_file.values["biped_sim"]["mode"] != "lockstep":
+        raise UvgError("speed commands play at sim time on /clock, which biped_sim "
+                       "publishes in lockstep mode only: drop --mode realtime")
+    values = description.run_file.values
+    text = values[COMMANDER]["command"] if command is None else command
+    manager = values["mode_manager"]
+    try:
+        schedule = parse_schedule(text) if text.strip() else []
+    except UvgError as err:
+        raise UvgError(f"{description.run_file.path}: {COMMANDER}: parameter 'command': "
+                       f"{err}") from None
+    start = plan_start(description.biped_file, manager, schedule, manager["a_star_deg"],
+                       manager["ramp_deg_per_step"])
+    return text, start
 
 
 def claim_logs(logs: Path, made: CreatedDirectories | None = None):

@@ -9,7 +9,9 @@ from pathlib import Path
 
 from uvg_ros.ros import topics
 from uvg_ros.ros.bag import BagError, BagReader
+from uvg_ros.ros.bag.phases import phase_lines, run_phases
 from uvg_ros.ros.launch.supervision import DEFAULT_GRACE_S, GRACE_S, exit_text
+from uvg_ros.ros.node_params import MODES_CONTROLLER
 from uvg_ros.ros.run_description import NODE_EXIT_RUN_FAILED
 
 
@@ -74,7 +76,20 @@ def summarize(launch, outcome, codes, wall, domain) -> dict:
         "wall_time_s": wall,
         **wall_split(launch.begun, launch.loop_started, launch.loop_ended, launch.finished,
                      float(st.sim_time) if st is not None else math.nan),
+        **commanded_figures(launch, counts),
     }
+
+
+def commanded_figures(launch, counts) -> dict:
+    """A run with the mode manager: its ``phases`` and ``final_speed`` from the bag
+    (``bag.phases.run_phases``; None without a complete bag) and the refused commands."""
+    if launch.run_file.controller != MODES_CONTROLLER:
+        return {}
+    try:
+        figures = run_phases(launch.bag) if counts else None
+    except BagError:
+        figures = None
+    return figures or {"phases": None, "final_speed": None, "refused": None}
 
 def problems_of(launch, outcome, status, codes, st, recorded, published,
                 states) -> list[str]:
@@ -237,4 +252,9 @@ def print_summary(s: dict):
         lost = s["joint_states_lost"]
         print(f"  bag {s['bag']} (joint states: {num(s['joint_states_published'], 'd')} "
               f"published, {num(lost, 'd')} lost)")
+    if s.get("phases"):
+        for line in phase_lines(s["phases"]):
+            print(line)
+        print(f"  final speed {num(s['final_speed'], '.4f')} m/s; refused: "
+              + ("; ".join(r["reason"] for r in s["refused"]) or "none"))
     print(f"  logs {s['logs']}")  # the problems go to stderr, one line each (run)

@@ -32,6 +32,10 @@ def controller_class(controller: str):
         from uvg_ros.ros.nodes.uvg_controller import UvgControllerNode
 
         return UvgControllerNode
+    if controller == "modes":
+        from uvg_ros.ros.nodes.mode_manager import ModeManagerNode
+
+        return ModeManagerNode
     from uvg_ros.ros.nodes.nmpc_controller import NmpcControllerNode
 
     return NmpcControllerNode
