@@ -29,7 +29,9 @@ SETTINGS = {"biped_sim": (node_settings.BipedSimSettings,),
             "nmpc_controller": (node_settings.NmpcNodeSettings, NmpcSettings),
             "cot_monitor": (node_settings.CotMonitorSettings,),
             "recorder": (node_settings.RecorderSettings,),
-            "state_estimator": (node_settings.StateEstimatorSettings,)}
+            "state_estimator": (node_settings.StateEstimatorSettings,),
+            "mode_manager": (node_settings.ModeManagerSettings, UvgSettings),
+            "walk_commander": (node_settings.WalkCommanderSettings,)}
 
 
 @pytest.mark.parametrize("node", sorted(NODES))

@@ -40,7 +40,7 @@ from uvg_ros.ros.run_description import LIVE_HOST
 SUBPROTOCOLS = ("foxglove.sdk.v1", "foxglove.sdk.v1.1")
 #: What the live view forwards, in layout order.
 FORWARDED = (topics.MARKERS, topics.JOINT_STATES, topics.BASE_POSE, topics.COT_REPORT,
-             topics.SIM_STATUS, topics.TF, topics.ROBOT_DESCRIPTION)
+             topics.SIM_STATUS, topics.TF, topics.ROBOT_DESCRIPTION, topics.MODE_CHANGE)
 #: Joints plotted, by index into /joint_states (topics.joint_names: the motor joints,
 #: then the torso of the active biped).
 JOINT_INDEX = {name: i for i, name in enumerate(topics.joint_names(len(COORDINATES)))}
@@ -100,8 +100,9 @@ class LiveServer:
 
 
 def layout() -> fl.Layout:
-    """Stick figure and the URDF robot left; joint angles, torques and COT right; status
-    below the figures."""
+    """Stick figure and the URDF robot left; joint angles, torques and COT right; status,
+    the mode (the mode manager's /mode_change, by sim time) and the speed below the
+    figures."""
     angles = [fl.PlotSeries(value=f"{topics.JOINT_STATES.name}.position[{i}]", label=name)
               for name, i in JOINT_INDEX.items()]
     torques = [fl.PlotSeries(value=f"{topics.JOINT_STATES.name}.effort[{i}]", label=name)
@@ -124,6 +125,16 @@ def layout() -> fl.Layout:
             control_mode="transforms")}))
     status = fl.RawMessagesPanel(title="status", config=fl.RawMessagesConfig(
         topic_path=topics.SIM_STATUS.name))
+    mode = fl.StateTransitionsPanel(title="mode", config=fl.StateTransitionsConfig(
+        paths=[fl.StateTransitionsSeries(value=f"{topics.MODE_CHANGE.name}.mode",
+                                         label="mode", timestamp_method="headerStamp")],
+        show_points=True))
+    # the commanded speed (each decision) against each step's mean speed, by sim time
+    speed = [fl.PlotSeries(value=f"{topics.MODE_CHANGE.name}.target_speed",
+                           label="commanded", line_interpolation="step",
+                           timestamp_method="headerStamp"),
+             fl.PlotSeries(value=f"{topics.COT_REPORT.name}.speed", label="step mean",
+                           timestamp_method="headerStamp")]
 
     def plot(title, series, unit):
         return fl.SplitItem(proportion=1, content=fl.PlotPanel(
@@ -134,10 +145,12 @@ def layout() -> fl.Layout:
             fl.SplitItem(proportion=3, content=fl.SplitContainer(direction="row", items=[
                 fl.SplitItem(proportion=1, content=figure),
                 fl.SplitItem(proportion=1, content=robot)])),
-            fl.SplitItem(proportion=1, content=status)])),
+            fl.SplitItem(proportion=1, content=fl.SplitContainer(direction="row", items=[
+                fl.SplitItem(proportion=1, content=status),
+                fl.SplitItem(proportion=1, content=mode)]))])),
         fl.SplitItem(proportion=2, content=fl.SplitContainer(direction="column", items=[
             plot("joint angles", angles, "rad"), plot("motor torques", torques, "N m"),
-            plot("cost of transport", cot, "1")])),
+            plot("cost of transport", cot, "1"), plot("speed", speed, "m/s")])),
     ]))
 
 

@@ -94,7 +94,7 @@ SUBSCRIBES = {
     LISTENER: (topics.SIM_STATUS.name, topics.COT_REPORT.name, topics.GAIT_EVENTS.name),
     LIVE_VIEW: (topics.MARKERS.name, topics.JOINT_STATES.name, topics.BASE_POSE.name,
                 topics.COT_REPORT.name, topics.SIM_STATUS.name, topics.TF.name,
-                topics.ROBOT_DESCRIPTION.name),
+                topics.ROBOT_DESCRIPTION.name, topics.MODE_CHANGE.name),
 }
 
 

@@ -74,19 +74,22 @@ def plan_start(biped_file, uvg_values: dict, schedule: list[WalkRequest],
         speed = float(first.speed)
     else:
         a_star, speed = math.radians(a_star_deg), table.speed_for(math.radians(a_star_deg))
-    build_laws(model, settings, table, a_star, schedule, ramp_deg)
+    build_laws(model, settings, table, a_star, speed, schedule, ramp_deg)
     return math.degrees(a_star), speed
 
 
-def planned_a_stars(table: SpeedTable, a_star: float, schedule: list[WalkRequest],
-                    ramp_deg: float) -> list[float]:
+def planned_a_stars(table: SpeedTable, a_star: float, start_speed: float,
+                    schedule: list[WalkRequest], ramp_deg: float) -> list[float]:
     """Every a* (rad) the mode manager walks if each command's ramp ends before the next
-    one: the start, then each in-band speed's ramp from where the previous one ended."""
-    out, now = [a_star], a_star
+    one: the start (at ``start_speed``), then each in-band change's ramp from where the
+    previous one ended."""
+    out, now, speed = [a_star], a_star, start_speed
     low, high = table.band
     for request in schedule:
-        if request.speed is None or not low <= request.speed <= high:
-            continue
+        if request.speed is None or not low <= request.speed <= high or \
+                request.speed == speed:
+            continue  # refused, or no change
+        speed = request.speed
         target = table.a_star_for(request.speed)
         out += ramp(now, target, ramp_length(now, target, 1, ramp_deg))
         now = target
@@ -94,10 +97,10 @@ def planned_a_stars(table: SpeedTable, a_star: float, schedule: list[WalkRequest
 
 
 def build_laws(model: BipedModel, settings, table: SpeedTable, a_star: float,
-               schedule: list[WalkRequest], ramp_deg: float) -> None:
+               speed: float, schedule: list[WalkRequest], ramp_deg: float) -> None:
     """Build (and so cache) the UVG law of every a* of ``planned_a_stars``."""
     reference = passive_model(model.params)
-    wanted = planned_a_stars(table, a_star, schedule, ramp_deg)
+    wanted = planned_a_stars(table, a_star, speed, schedule, ramp_deg)
     with progress.bar("UVG laws of the schedule", total=len(wanted), unit="a*") as shown:
         for value in wanted:
             UvgLaw(reference, value, settings)

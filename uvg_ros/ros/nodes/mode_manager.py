@@ -159,10 +159,12 @@ class ModeManagerNode(ControllerNode):
             return
         self.get_logger().info(f"{speed:g} m/s commanded at {time_s:.3f} s: from the next "
                                "heelstrike on")
-        target = self.table.a_star_for(speed)
         # the laws of its ramp, from where the last accepted ramp ends
         start = self.plan[-1] if self.plan else self.a_star
-        self.laws.prepare(ramp(start, target, ramp_length(start, target, 1, self.ramp_deg)))
+        if speed != self.machine.target_speed or self.plan:
+            target = self.table.a_star_for(speed)
+            self.laws.prepare(ramp(start, target,
+                                   ramp_length(start, target, 1, self.ramp_deg)))
 
     def publish_refusal(self, refusal: Refusal):
         self.get_logger().warning(f"refused {refusal.request}: {refusal.reason}")
