@@ -31,7 +31,11 @@ line per missing topic, and exits ``PARTIAL`` (3) unless ``--allow-partial``.
 ``gait.nmpc_walk.cot_window`` takes of a library walk).
 
 ``--plot DIR`` writes Figs. 5-7-style figures: ``phase.png`` (joint angle vs rate),
-``torques.png`` (motor torques vs time), ``power.png`` (motor power |tau omega|).
+``torques.png`` (motor torques vs time), ``power.png`` (motor power |tau omega|), and
+for a run with the mode manager ``speed_mode.png`` (speed and phase against time).
+
+A run with the mode manager (``/mode_change``) also gets ``phases``
+(``bag.phases.analyze_phases``).
 """
 
 from __future__ import annotations
@@ -322,7 +326,8 @@ def planned_plots(result: dict, directory) -> list[Path]:
     if not len(s["t"]):
         return []  # no states: nothing to plot (the warning names the topic)
     return [out / "phase.png"] + ([out / "torques.png", out / "power.png"]
-                                  if len(s["tau"]) else [])
+                                  if len(s["tau"]) else []) + \
+        ([out / "speed_mode.png"] if result.get("phases") else [])
 
 
 def plot(result: dict, directory) -> list[Path]:
@@ -365,6 +370,8 @@ def plot(result: dict, directory) -> list[Path]:
         written.append(out / f"{name}.png")
         fig.savefig(written[-1], dpi=120)
         plt.close(fig)
+    if result.get("phases"):  # the mode manager ran: speed and mode against time
+        written.append(bag_phases.plot_speed_and_mode(result, out / "speed_mode.png", plt))
     return written
 
 

@@ -20,8 +20,9 @@ from __future__ import annotations
 
 import math
 from dataclasses import dataclass
+from pathlib import Path
 
-from uvg_ros.control.modes import CHANGE, STANDING, STEADY, WALKING, Phase
+from uvg_ros.control.modes import CHANGE, INITIATION, STANDING, STEADY, STOPPING, WALKING, Phase
 from uvg_ros.ros import topics
 from uvg_ros.ros.bag.reader import BagReader
 
@@ -165,7 +166,8 @@ def run_phases(bag) -> dict | None:
 def analyze_phases(reader: BagReader, series: dict, model) -> list[dict] | None:
     """``uvg-ros analyze``'s phases: ``metrics.phases.phase_metrics`` over the recorded
     states and the torques held (``series``: analyze's samples), as dicts whose first
-    keys are mode, start, end, steps, cot; None without /mode_change."""
+    keys are mode, start, end, steps, cot; None without /mode_change. The heelstrikes'
+    (time, step mean speed) go into ``series["strikes"]`` (``plot_speed_and_mode``)."""
     import numpy as np
 
     from uvg_ros.metrics.phases import phase_metrics
@@ -180,6 +182,7 @@ def analyze_phases(reader: BagReader, series: dict, model) -> list[dict] | None:
     end = next((e for e in reversed(events) if e.event != "heelstrike"), None)
     end_s = _s(end.header.stamp) if end is not None else (float(t[-1]) if len(t) else 0.0)
     phases = phases_of(changes, strikes, end_s, len(strikes))
+    series["strikes"] = [(s.time_s, s.speed) for s in strikes]  # for the speed figure
     tau_t = series["tau_t"]
     hip_x = np.interp(tau_t, t, q[:, 0]) if len(t) else np.zeros(0)
     metrics = phase_metrics(tau_t, series["tau"], series["omega"], hip_x, phases,
@@ -201,3 +204,37 @@ def phase_lines(phases: list[dict]) -> list[str]:
                      f"energy {p['energy_j']:.3f} J"
                      + (f", peak |tau| {max(peak):.2f} N m" if peak else ""))
     return lines
+
+
+#: Phase colours of the speed-and-mode figure, and the modes' order on its lower axis.
+PHASE_COLOURS = {STANDING: "tab:grey", INITIATION: "tab:orange", CHANGE: "tab:red",
+                 STEADY: "tab:green", STOPPING: "tab:purple"}
+MODE_ORDER = (STANDING, INITIATION, CHANGE, STEADY, STOPPING)
+
+
+def plot_speed_and_mode(result: dict, path, plt) -> Path:
+    """``path`` (PNG): above, the hip's horizontal rate, each step's mean speed and the
+    commanded speed against sim time over the phases' spans; below, the phase."""
+    s, phases = result["_series"], result["phases"]
+    fig, (top, low) = plt.subplots(2, 1, figsize=(9, 5), sharex=True,
+                                   gridspec_kw={"height_ratios": [3, 1]})
+    top.plot(s["t"], s["dq"][:, 0], lw=0.5, color="0.6", label="hip rate")
+    if s.get("strikes"):
+        t, v = zip(*s["strikes"], strict=True)
+        top.plot(t, v, "o", ms=3, color="k", label="step mean speed")
+    for p in phases:
+        colour = PHASE_COLOURS.get(p["mode"], "tab:blue")
+        top.axvspan(p["start"], p["end"], color=colour, alpha=0.12, lw=0)
+        top.plot([p["start"], p["end"]], [p["target_speed"]] * 2, color=colour, lw=2)
+        low.plot([p["start"], p["end"]], [MODE_ORDER.index(p["mode"])] * 2, color=colour,
+                 lw=6, solid_capstyle="butt")
+    top.set_ylabel("speed (m/s)")
+    top.legend(loc="lower right", fontsize=8)
+    top.set_title(f"speed and mode: {result['design']} (commanded: the phases' bars)")
+    low.set_yticks(range(len(MODE_ORDER)), MODE_ORDER)
+    low.set_xlabel("sim time (s)")
+    fig.tight_layout()
+    out = Path(path)
+    fig.savefig(out, dpi=120)
+    plt.close(fig)
+    return out
