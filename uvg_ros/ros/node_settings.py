@@ -38,6 +38,12 @@ WAIT_FOR_DESCRIPTION = ("before the first state, wait until each listed topic ha
                         "empty: start at once")
 
 
+def _initiation_plan():
+    return setting("", "from rest: the initiation plan (optim.transient JSON) whose rest "
+                   "posture the run starts standing in, in static double support; empty: "
+                   "the run starts on UVG's cycle")
+
+
 def _executor():
     return setting(DEFAULT_EXECUTOR, "rclpy executor of the node's process: events "
                    "(EventsExecutor, dispatch in C++) or single_threaded "
@@ -142,6 +148,7 @@ class BipedSimSettings(_LoopNodeSettings, _SensorSettings):
                            "(/sensors/joint_encoders, /sensors/imu, /sensors/foot_contacts, "
                            "per the sensor_* parameters), the state_estimator making "
                            "/biped_state of them", choices=PROFILES)
+    initiation_plan: str = _initiation_plan()
 
     slope_deg: float = setting(0.0, "ground slope the biped walks on (deg; downhill < 0)",
                                range=(-10.0, 10.0))
@@ -226,6 +233,11 @@ class ModeManagerSettings(_LoopNodeSettings):
     settle_tolerance: float = setting(0.01, "a change phase ends at the first step whose "
                                       "mean speed is within this fraction of the target",
                                       range=(1e-6, 1.0))
+    initiation_plan: str = _initiation_plan()
+    stopping_plan: str = setting("", "from rest: the stopping plan (optim.transient JSON) "
+                                 "that brings the biped from UVG's cycle to rest")
+    torque_limit: float = setting(TORQUE_LIMIT_NM, "from rest: the stand controller's and "
+                                  "the plan tracker's torque limit (N m)", range=(0.0, 1e4))
 
 
 @dataclass(frozen=True)

@@ -81,7 +81,8 @@ OFF_THE_LOOP = ("cot_monitor", "recorder", LIVE_VIEW)
 #: A controller's topics, in the order of its ``wait_for_subscribers`` entries.
 CONTROLLER_TOPICS = (topics.EFFORT_COMMAND.name, topics.DIAGNOSTICS.name)
 #: The mode manager's parameters the run sets on it: where it starts and UVG's settings.
-MODE_MANAGER_SETS = ("a_star_deg", "start_speed", *UvgSettings.__dataclass_fields__)
+MODE_MANAGER_SETS = ("a_star_deg", "start_speed", "initiation_plan", "stopping_plan",
+                     *UvgSettings.__dataclass_fields__)
 #: Topics each node subscribes to (the recorder's come from its ``topics`` parameter).
 SUBSCRIBES = {
     ENDS_RUN: (topics.EFFORT_COMMAND.name,),
@@ -186,8 +187,9 @@ def _node_sets(name: str, run_file: RunFile, biped_file: Path, bag_path: Path,
         sets["biped_file"] = str(biped_file)
     if name == ENDS_RUN:
         sets.update(steps=run_file.values[name]["steps"], mode=run_file.values[name]["mode"])
-        if run_file.controller == MODES_CONTROLLER:  # it starts at the first speed's a*
-            sets["a_star_deg"] = run_file.values[name]["a_star_deg"]
+        if run_file.controller == MODES_CONTROLLER:  # at the first speed's a*, or standing
+            sets.update({k: run_file.values[name][k]
+                         for k in ("a_star_deg", "initiation_plan", "max_time")})
     elif name == CONTROLLERS[MODES_CONTROLLER]:
         # its start and the UVG settings it takes from the uvg_controller section, which
         # the node itself does not read
@@ -213,11 +215,32 @@ def _composed(nodes: list, controller_label: str) -> list:
     return [loop if n is sim else n for n in nodes if n is not controller]
 
 
+def _commanded_overrides(command, start, rest, steps) -> dict:
+    """The parameters a run with speed commands sets (``describe_run``'s ``command``,
+    ``start``, ``rest``), by node."""
+    manager = CONTROLLERS[MODES_CONTROLLER]
+    overrides: dict = {"biped_sim": {}, "recorder": {}, COMMANDER: {}, manager: {}}
+    if command is not None:
+        overrides[COMMANDER]["command"] = command
+    if start is not None:
+        a_star_deg, speed = start
+        overrides["biped_sim"]["a_star_deg"] = a_star_deg
+        overrides[manager].update(a_star_deg=a_star_deg, start_speed=speed)
+    if rest is not None:
+        initiation, stopping, max_time = rest
+        overrides["biped_sim"].update(initiation_plan=str(initiation), steps=steps or 0)
+        if max_time:
+            overrides["biped_sim"]["max_time"] = max_time
+        overrides[manager].update(initiation_plan=str(initiation), stopping_plan=str(stopping))
+    return overrides
+
+
 def describe_run(params, *, steps: int | None = None, bag=None, live_port: int | None = None,
                  launcher_listens: bool = False, domain_id: int | None = None,
                  now: datetime | None = None, mode: str | None = None,
                  compose: bool | None = None, command: str | None = None,
-                 start: tuple[float, float] | None = None) -> RunDescription:
+                 start: tuple[float, float] | None = None,
+                 rest: tuple[Path, Path, float] | None = None) -> RunDescription:
     """The run of parameter file ``params`` (ParameterError if it is wrong).
 
     ``steps``, ``mode`` and ``bag`` replace the file's biped_sim.steps, biped_sim.mode
@@ -227,16 +250,11 @@ def describe_run(params, *, steps: int | None = None, bag=None, live_port: int |
     subscriber biped_sim waits for; ``domain_id`` sets ROS_DOMAIN_ID. ``command`` (a
     schedule, ``control.modes.parse_schedule``) makes the run's controller the mode
     manager, with the walk_commander playing it; ``start`` = (a* deg, speed m/s) where
-    such a run starts walking (``launch.commands.plan_start``)."""
-    overrides: dict = {"biped_sim": {}, "recorder": {}, COMMANDER: {},
-                       CONTROLLERS[MODES_CONTROLLER]: {}}
-    if command is not None:
-        overrides[COMMANDER]["command"] = command
-    if start is not None:
-        a_star_deg, speed = start
-        overrides["biped_sim"]["a_star_deg"] = a_star_deg
-        overrides[CONTROLLERS[MODES_CONTROLLER]].update(a_star_deg=a_star_deg,
-                                                        start_speed=speed)
+    such a run starts walking (``launch.commands.plan_start``); ``rest`` = (initiation
+    plan, stopping plan, max sim time or 0 for the file's) a run from rest
+    (``launch.commands.plan_rest``): biped_sim stands at the initiation plan's rest
+    posture, with no step limit unless ``steps`` gives one."""
+    overrides = _commanded_overrides(command, start, rest, steps)
     if steps is not None:
         overrides["biped_sim"]["steps"] = steps
     if mode is not None:

@@ -11,9 +11,11 @@
 * The UVG laws the schedule's ramps will ask the mode manager for, built now (each a*
   generates and compiles C once per design), so a heelstrike never waits on a compiler
   and the loop never reaches the simulator's command timeout.
-* ``--from-rest``: a standing start needs double support in the simulator and the
-  initiation and stopping controllers, which this stack does not have yet: refused
-  with one line before anything starts.
+* ``--from-rest`` (:func:`plan_rest`): the design's initiation and stopping plans
+  (``gait.rest.rest_plans``: stored in config/ or ``--plans DIR``; a missing one is
+  named with the command that makes it), the laws of the schedule's ramps (to the
+  stopping plan's a* for a stop), and a bound on the run's sim time: the last command
+  + ``REST_MARGIN_S`` (a run that stops ends at rest before it).
 """
 
 from __future__ import annotations
@@ -31,9 +33,8 @@ from uvg_ros.gait.speed_table import SpeedTable, speed_table
 from uvg_ros.model import params as biped_params
 from uvg_ros.model.equations import BipedModel
 
-FROM_REST_UNAVAILABLE = ("--from-rest is not available: biped_sim has no double support "
-                         "and the stack no initiation or stopping controller yet; runs "
-                         "start on UVG's cycle (drop --from-rest, and stop@ from --command)")
+#: s of sim time a run from rest may take past its last command (``gait.from_rest``'s).
+REST_MARGIN_S = 30.0
 
 
 def schedule_text(given: str) -> str:
@@ -79,13 +80,19 @@ def plan_start(biped_file, uvg_values: dict, schedule: list[WalkRequest],
 
 
 def planned_a_stars(table: SpeedTable, a_star: float, start_speed: float,
-                    schedule: list[WalkRequest], ramp_deg: float) -> list[float]:
+                    schedule: list[WalkRequest], ramp_deg: float,
+                    stop_a_star: float | None = None) -> list[float]:
     """Every a* (rad) the mode manager walks if each command's ramp ends before the next
     one: the start (at ``start_speed``), then each in-band change's ramp from where the
-    previous one ended."""
+    previous one ended; a stop ramps to ``stop_a_star`` (None: stops are refused)."""
     out, now, speed = [a_star], a_star, start_speed
     low, high = table.band
     for request in schedule:
+        if request.speed is None and stop_a_star is not None:
+            out += ramp(now, stop_a_star, ramp_length(now, stop_a_star, 1, ramp_deg)) \
+                if abs(stop_a_star - now) > 1e-12 else []
+            now, speed = stop_a_star, None
+            continue
         if request.speed is None or not low <= request.speed <= high or \
                 request.speed == speed:
             continue  # refused, or no change
@@ -97,11 +104,33 @@ def planned_a_stars(table: SpeedTable, a_star: float, start_speed: float,
 
 
 def build_laws(model: BipedModel, settings, table: SpeedTable, a_star: float,
-               speed: float, schedule: list[WalkRequest], ramp_deg: float) -> None:
+               speed: float, schedule: list[WalkRequest], ramp_deg: float,
+               stop_a_star: float | None = None) -> None:
     """Build (and so cache) the UVG law of every a* of ``planned_a_stars``."""
     reference = passive_model(model.params)
-    wanted = planned_a_stars(table, a_star, speed, schedule, ramp_deg)
+    wanted = planned_a_stars(table, a_star, speed, schedule, ramp_deg, stop_a_star)
     with progress.bar("UVG laws of the schedule", total=len(wanted), unit="a*") as shown:
         for value in wanted:
             UvgLaw(reference, value, settings)
             shown.advance(detail=f"{math.degrees(value):.4f} deg")
+
+
+def plan_rest(biped_file, uvg_values: dict, schedule: list[WalkRequest], a_star_deg: float,
+              ramp_deg: float, plans_dir=None) -> tuple[Path, Path, float]:
+    """(initiation plan file, stopping plan file, max sim time) of a run from rest at the
+    plans' a* (``a_star_deg``), the schedule's laws built."""
+    from uvg_ros.gait.rest import CONFIG_DIR, rest_plans
+    from uvg_ros.optim import transient
+
+    model = BipedModel(biped_params.load(biped_file))
+    settings = uvg_settings_from(uvg_values)
+    a_star = math.radians(a_star_deg)
+    plans = rest_plans(model, a_star, settings, plans_dir)
+    table = speed_table(model, settings)
+    build_laws(model, settings, table, plans.initiation.a_star,
+               table.speed_for(plans.initiation.a_star), schedule, ramp_deg,
+               plans.stopping.a_star)
+    directory = Path(plans_dir) if plans_dir is not None else CONFIG_DIR
+    files = [transient.plan_path(directory, kind, a_star).resolve()
+             for kind in ("initiation", "stopping")]
+    return files[0], files[1], (schedule[-1].time_s if schedule else 0.0) + REST_MARGIN_S

@@ -127,7 +127,11 @@ def add_arguments(parser):
                              "the design's band (default: the file's walk_commander.command "
                              "when its controller is modes)")
     parser.add_argument("--from-rest", action="store_true",
-                        help="start standing in double support (not available yet)")
+                        help="start standing in static double support: a speed starts the "
+                             "initiation plan, stop@T ends at rest (the run is done then)")
+    parser.add_argument("--plans", metavar="DIR", default=None,
+                        help="--from-rest: directory of the initiation and stopping plans "
+                             "(default: config/)")
     parser.add_argument("--json", action="store_true", help="print one JSON object")
 
 

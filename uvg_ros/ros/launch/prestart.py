@@ -15,7 +15,7 @@ from uvg_ros.errors import UvgError
 from uvg_ros.model import params as biped_params
 from uvg_ros.optim.trajectory_file import load as load_trajectory
 from uvg_ros.ros.bag import earlier_recording
-from uvg_ros.ros.launch.commands import FROM_REST_UNAVAILABLE, plan_start, schedule_text
+from uvg_ros.ros.launch.commands import plan_rest, plan_start, schedule_text
 from uvg_ros.ros.node_params import COMMANDER, MODES_CONTROLLER
 from uvg_ros.ros.output_paths import CreatedDirectories, check_bag
 from uvg_ros.ros.run_description import (
@@ -71,22 +71,29 @@ def describe(args, domain_id: int | None = None) -> RunDescription:
     if live is not None and (why := port_in_use(LIVE_HOST, live)):
         raise UvgError(f"--live {live}: {LIVE_HOST}:{live} is in use ({why}); give another "
                        "port")
-    if getattr(args, "from_rest", False):
-        raise UvgError(FROM_REST_UNAVAILABLE)
+    from_rest = getattr(args, "from_rest", False)
     command = getattr(args, "command", None)
+    if from_rest and command is None and args.params is None:
+        raise UvgError("--from-rest needs --command SCHEDULE (e.g. \"0.30@0 stop@10\") or "
+                       "a run file with walk_commander.command")
     command = schedule_text(command) if command is not None else None
     params_path = Path(args.params) if args.params is not None else default_params_file()
 
-    def described(command=command, start=None):
+    def described(command=command, start=None, rest=None):
         return describe_run(params_path, steps=0 if unbounded else args.steps,
                             bag=args.bag, live_port=live,
                             launcher_listens=True, domain_id=domain_id,
                             mode=getattr(args, "mode", None),
                             compose=getattr(args, "compose", None), command=command,
-                            start=start)
+                            start=start, rest=rest)
 
     description = described()
-    if description.run_file.values["biped_sim"]["steps"] == 0 and not unbounded:
+    if from_rest and description.run_file.controller != MODES_CONTROLLER:
+        raise UvgError(f"--from-rest needs the mode manager: give --command, or a run file "
+                       f"whose controller is modes ({description.run_file.path} has "
+                       f"{description.run_file.controller})")
+    if description.run_file.values["biped_sim"]["steps"] == 0 and not unbounded and \
+            not from_rest:
         raise UvgError(f"{description.run_file.path}: biped_sim.steps is 0 (no step "
                        "limit): give --steps N, or --unbounded to walk without one")
     # Refused here, before any node starts: the recorder would refuse the bag only after
@@ -99,7 +106,9 @@ def describe(args, domain_id: int | None = None) -> RunDescription:
     check_bag(description.bag, logs)
     design = biped_params.load(description.biped_file)  # one line here, not one per node
     if description.run_file.controller == MODES_CONTROLLER:
-        description = described(*commanded_start(description, command))
+        text, start = commanded_start(description, command, from_rest,
+                                      getattr(args, "plans", None))
+        description = described(text, *start)
     if description.run_file.controller == "nmpc":
         # NMPC's trajectory must load and be solved for this design.
         load_trajectory(Path(description.node("nmpc_controller")
@@ -107,9 +116,12 @@ def describe(args, domain_id: int | None = None) -> RunDescription:
     return description
 
 
-def commanded_start(description: RunDescription, command: str | None):
-    """(schedule, (a* deg, speed)) of a run with speed commands (``launch.commands``): the
-    schedule from ``--command`` or the file's walk_commander.command."""
+def commanded_start(description: RunDescription, command: str | None, from_rest: bool,
+                    plans_dir=None):
+    """(schedule, (start, rest)) of a run with speed commands (``launch.commands``): the
+    schedule from ``--command`` or the file's walk_commander.command; on UVG's cycle,
+    start = (a* deg, speed) and rest None; from rest, start None and rest the plans'
+    files and the sim-time bound."""
     if description.run_file.values["biped_sim"]["mode"] != "lockstep":
         raise UvgError("speed commands play at sim time on /clock, which biped_sim "
                        "publishes in lockstep mode only: drop --mode realtime")
@@ -121,9 +133,15 @@ def commanded_start(description: RunDescription, command: str | None):
     except UvgError as err:
         raise UvgError(f"{description.run_file.path}: {COMMANDER}: parameter 'command': "
                        f"{err}") from None
-    start = plan_start(description.biped_file, manager, schedule, manager["a_star_deg"],
-                       manager["ramp_deg_per_step"])
-    return text, start
+    if from_rest:
+        initiation, stopping, bound = plan_rest(
+            description.biped_file, manager, schedule, manager["a_star_deg"],
+            manager["ramp_deg_per_step"], plans_dir)
+        # the file's biped_sim.max_time, when it sets one, bounds the run instead
+        given = values["biped_sim"]["max_time"]
+        return text, (None, (initiation, stopping, 0.0 if given else bound))
+    return text, (plan_start(description.biped_file, manager, schedule,
+                             manager["a_star_deg"], manager["ramp_deg_per_step"]), None)
 
 
 def claim_logs(logs: Path, made: CreatedDirectories | None = None):

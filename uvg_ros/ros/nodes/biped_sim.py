@@ -61,6 +61,7 @@ from uvg_ros_msgs.msg import (
     EffortCommand,
     FootContacts,
     GaitEvent,
+    ModeChange,
     SimStatus,
 )
 from visualization_msgs.msg import MarkerArray
@@ -72,6 +73,7 @@ from uvg_ros.model.urdf import urdf_text
 from uvg_ros.ros import sensor_wire, topics
 from uvg_ros.ros.graph.loop_protocol import DISCOVERY, ENDED, LoopProtocol, LoopSettings
 from uvg_ros.ros.graph.sim_start import initial_state, sim_config
+from uvg_ros.ros.graph.support_session import standing_session
 from uvg_ros.ros.node_params import BIPED_SIM, CONTROLLERS
 from uvg_ros.ros.node_settings import sensor_settings_from
 from uvg_ros.ros.nodes import common, parameters, process, wire
@@ -129,11 +131,16 @@ class BipedSim(Node):
         log(f"building the model of {self.params.name} (a first run generates and compiles "
             "its C code)")
         self.model = BipedModel(self.params)
-        q0, dq0, stance = initial_state(v, self.params, self.model, log)
-        self.session = SimSession(self.model, math.radians(v["slope_deg"]),
-                                  v["control_period"], q0, dq0, stance, steps=v["steps"],
-                                  max_time=v["max_time"], limits=np.array(v["torque_limits"]),
-                                  config=sim_config(v["integrator"]))
+        if v["initiation_plan"]:  # standing in double support (graph.support_session)
+            self.session = standing_session(self.model, v, parameters.data_file(
+                NAME, v["initiation_plan"], "initiation_plan"), sim_config(v["integrator"]))
+        else:
+            q0, dq0, stance = initial_state(v, self.params, self.model, log)
+            self.session = SimSession(self.model, math.radians(v["slope_deg"]),
+                                      v["control_period"], q0, dq0, stance, steps=v["steps"],
+                                      max_time=v["max_time"],
+                                      limits=np.array(v["torque_limits"]),
+                                      config=sim_config(v["integrator"]))
         self.protocol = LoopProtocol(loop_settings(v), self.session.counters)
         self.lockstep = self.protocol.lockstep
         # read by process.run, which applies it to the process and sets ``applied_priority``
@@ -192,6 +199,9 @@ class BipedSim(Node):
         self.sub_command = self.create_subscription(
             EffortCommand, topics.EFFORT_COMMAND.name, self.on_effort_command,
             qos(topics.EFFORT_COMMAND), raw=True)
+        if v["initiation_plan"]:  # a run from rest ends when the mode manager says at rest
+            self.create_subscription(ModeChange, topics.MODE_CHANGE.name, self.on_mode_change,
+                                     qos(topics.MODE_CHANGE))
         self.watchdog = self.create_timer(min(0.05, v["resend_period"]), self.on_watchdog)
         self.status_timer = self.create_timer(v["status_period"], self.publish_status)
         self.tick_timer = None
@@ -414,6 +424,12 @@ class BipedSim(Node):
                                                   self.on_tick)
         if verdict.action == "apply":
             self.step(verdict.tau, verdict.stamp)
+
+    def on_mode_change(self, msg: ModeChange):
+        """From rest: standing again after stopping ends the run, done."""
+        if self.protocol.running and msg.mode == ModeChange.MODE_STANDING and \
+                msg.previous_mode == ModeChange.MODE_STOPPING and not msg.refused:
+            self.end(DONE, f"at rest after {self.session.steps_completed} steps")
 
     def on_tick(self):
         """Realtime: publish the state due now (``LoopProtocol.tick``)."""
