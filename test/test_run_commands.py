@@ -68,11 +68,20 @@ def refused(capsys, monkeypatch, *argv: str) -> str:
 # ---------------------------------------------------------------- before anything starts
 
 
-def test_from_rest_is_refused_as_not_available(capsys, monkeypatch, tmp_path):
+def test_from_rest_without_its_plans_names_the_missing_one(capsys, monkeypatch, tmp_path):
+    plans = tmp_path / "plans"
+    plans.mkdir()
     line = refused(capsys, monkeypatch, "run", "--from-rest", "--command",
-                   "0.30@0 0.40@8 stop@16", "--bag", str(tmp_path / "b"))
-    assert line.startswith("--from-rest is not available: biped_sim has no double support")
-    assert list(tmp_path.iterdir()) == []
+                   "0.30@0 0.40@8 stop@16", "--plans", str(plans), "--bag",
+                   str(tmp_path / "b"))
+    assert line.startswith(f"no initiation plan {plans / 'initiation_a-0.600.json'}")
+    assert sorted(p.name for p in tmp_path.iterdir()) == ["plans"]  # nothing started
+
+
+def test_from_rest_needs_the_mode_manager(capsys, monkeypatch, tmp_path):
+    line = refused(capsys, monkeypatch, "run", "--params", str(UVG), "--from-rest",
+                   "--bag", str(tmp_path / "b"))
+    assert line.startswith("--from-rest needs the mode manager: give --command")
 
 
 @pytest.mark.parametrize("command, words", [

@@ -104,9 +104,11 @@ class ModeManagerNode(ControllerNode):
                              step_index=d.step, refused=d.refused, reason=d.reason)
             set_time(msg.header.stamp, round(d.time_s * 1e9))
             self.pub_mode.publish(msg)
-            log = self.get_logger().warning if d.refused else self.get_logger().info
-            log(f"{d.time_s:.3f} s, step {d.step}: {d.previous or 'start'} -> {d.mode}: "
-                f"{d.reason}")
+            line = f"{d.time_s:.3f} s, step {d.step}: {d.previous or 'start'} -> {d.mode}: "
+            if d.refused:  # (rclpy fixes a call site's severity: one call per level)
+                self.get_logger().warning(line + f"refused: {d.reason}")
+            else:
+                self.get_logger().info(line + d.reason)
 
     def diagnostics(self, error, solve_time):
         return {"solve_time": float(solve_time), "success": error is None,
