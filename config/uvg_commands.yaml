@@ -40,8 +40,8 @@ mode_manager:
 
 walk_commander:
   ros__parameters:
-    # speeds in m/s at sim seconds, or stop@T (a stop is refused: the run starts on
-    # UVG's cycle and the stack has no stopping controller yet)
+    # speeds in m/s at sim seconds, or stop@T (on UVG's cycle a stop is refused: it
+    # needs the stopping plan of a run from rest, uvg-ros run --from-rest)
     command: "0.30@0 0.40@8"
 
 cot_monitor:
