@@ -1,20 +1,17 @@
 """From rest through the ROS graph: biped_sim standing in static double support
 (``graph.support_session``), the mode manager's rules from rest (``graph.mode_driver``),
-``uvg-ros run --from-rest``.
+``uvg-ros run --from-rest``, with the library's plans for config/biped.yaml
+(config/initiation_a-0.600.json, stopping_a-0.600.json).
 
-The plans: the committed config/initiation_a-0.600.json and stopping_a-0.600.json when
-the library has them (``gait.rest.rest_plans``), else test/data/rest_plans/ (a solved
-N = 16 pair for config/biped.yaml, whose tracked initiation scuffs at 0.963 s in the
-library's own ``rest_walk`` as in the graph). What must hold whatever the plans:
-
-* standing is static: held by the stand controller in double support, every rate stays
-  below the library's at-rest bound (1e-3) and the hip does not move;
-* the graph's rules are the library's: the driver on the support session, one control
-  period at a time, ends as ``gait.from_rest.rest_walk`` does, at the same time to 2 ms
-  (the library evaluates the tracker continuously in double support, the graph holds it
-  over each 1 ms period), and a graph run from rest ends the same way again.
-
-With the committed plans, rest -> 0.30 -> 0.40 -> stop must end at rest, done.
+* Standing is static: held by the stand controller in double support, every rate stays
+  below the library's at-rest bound (1e-3) and the hip does not move (1 um).
+* The graph's rules are the library's: the driver on the support session, one control
+  period at a time, switches as ``gait.from_rest.rest_walk`` does: the same modes and
+  steps, the hand-overs within 5 ms (the library evaluates the trackers and the stand
+  controller continuously in double support, the graph holds them over each 1 ms
+  period; a switch acts on the first state after its heelstrike), at rest at the end.
+* rest -> 0.30 -> 0.40 -> stop through ``uvg-ros run``: done, its modes and phases in
+  the bag in order, at rest at the end (speed 0, every recorded rate below 1e-3).
 """
 
 from __future__ import annotations
@@ -29,14 +26,21 @@ from pathlib import Path
 import numpy as np
 import pytest
 
-from uvg_ros.control.modes import INITIATION, STANDING, STOPPING, parse_schedule
+from uvg_ros.control.modes import (
+    CHANGE,
+    INITIATION,
+    STANDING,
+    STEADY,
+    STOPPING,
+    WALKING,
+    parse_schedule,
+)
 from uvg_ros.control.uvg import UvgSettings
 from uvg_ros.gait.from_rest import rest_walk
 from uvg_ros.gait.rest import CONFIG_DIR, rest_plans
 from uvg_ros.gait.speed_table import speed_table
 from uvg_ros.model import params as params_mod
 from uvg_ros.model.equations import BipedModel
-from uvg_ros.optim import transient
 from uvg_ros.ros import rosenv
 from uvg_ros.ros.bag import BagReader
 from uvg_ros.ros.graph.mode_driver import REST_RATE, ModeDriver
@@ -46,8 +50,7 @@ REPO = Path(__file__).resolve().parents[1]
 BIPED = REPO / "config" / "biped.yaml"
 A_STAR = math.radians(-0.6)
 SETTINGS = UvgSettings(torso_damping=1.0)  # config/uvg_commands.yaml's
-COMMITTED = transient.plan_path(CONFIG_DIR, "initiation", A_STAR).is_file()
-PLANS_DIR = CONFIG_DIR if COMMITTED else REPO / "test" / "data" / "rest_plans"
+PLANS_DIR = CONFIG_DIR
 
 
 @pytest.fixture(scope="module")
@@ -63,14 +66,17 @@ def graph_loop(model, plans, table, schedule: str, max_time: float):
                         start_speed=0.0, ramp_deg=0.25, settle_tolerance=0.01, plans=plans)
     q_stand, _ = plans.initiation.rest_state(model)
     session = SupportSession(model, 0.001, q_stand, max_time=max_time,
-                             limits=np.full(4, 50.0))
+                             limits=np.full(4, 50.0), stopping_period=plans.stopping.period)
     pending, decisions, rates = parse_schedule(schedule), [], []
     while not session.finished:
         state = session.state
         while pending and pending[0].time_s <= state.t + 1e-9:
             driver.command(pending.pop(0))
         tau = driver.torques(state)
-        decisions += driver.take()
+        for decision in driver.take():  # as biped_sim hears them on /mode_change
+            decisions.append(decision)
+            if not decision.refused:
+                session.mode(decision.mode, decision.time_s)
         rates.append((state.t, float(np.max(np.abs(state.dq))), float(state.q[0])))
         if driver.machine.mode == STANDING and driver.steps_done:
             break  # at rest again: biped_sim ends the run on this decision
@@ -87,17 +93,19 @@ def test_standing_holds_still_in_double_support(setup):
     assert np.ptp(rates[:, 2]) < 1e-6     # the hip stays where it stood (m)
 
 
-def test_the_graphs_rules_end_as_the_librarys(setup):
+def test_the_graphs_rules_are_the_librarys(setup):
     model, plans, table = setup
-    session, driver, decisions, _ = graph_loop(model, plans, table, "0.30@0.2", 3.0)
-    library = rest_walk(model, table, plans, parse_schedule("0.30@0.2"), 3.0, SETTINGS)
-    assert [d.mode for d in decisions][:2] == [STANDING, INITIATION]
-    if library.failure is None:
-        assert session.status == "done"
-        assert driver.steps_done == len(library.steps)
-    else:
-        assert session.status == library.failure.kind
-        assert session.support.failure.time == pytest.approx(library.failure.time, abs=2e-3)
+    schedule = "0.30@0.2 stop@2"
+    session, driver, decisions, rates = graph_loop(model, plans, table, schedule, 30.0)
+    library = rest_walk(model, table, plans, parse_schedule(schedule), None, SETTINGS)
+    assert library.status == "done" and library.final_mode == STANDING
+    switches = [d for d in decisions if not d.refused][1:]  # after the start's
+    assert [(d.previous, d.mode) for d in switches] == \
+        [(s.from_mode, s.to_mode) for s in library.switches]
+    assert driver.steps_done == len(library.steps)
+    for mine, theirs in zip(switches[:-1], library.switches[:-1], strict=True):
+        assert mine.time_s == pytest.approx(theirs.time_s, abs=5e-3), (mine, theirs)
+    assert session.double_support and rates[-1, 1] < REST_RATE  # at rest, both feet down
 
 
 def _run(*argv: str, timeout: float = 900) -> tuple[int, dict, str]:
@@ -110,53 +118,24 @@ def _run(*argv: str, timeout: float = 900) -> tuple[int, dict, str]:
     return done.returncode, json.loads(lines[-1]) if lines else {}, done.stderr
 
 
-def _params(tmp_path, max_time: float) -> Path:
-    text = (REPO / "config" / "uvg_commands.yaml").read_text()
-    text = text.replace("biped_file: biped.yaml", f"biped_file: {BIPED}")
-    text = text.replace("    steps: 45", f"    steps: 45\n    max_time: {max_time}")
-    path = tmp_path / "rest.yaml"
-    path.write_text(text)
-    return path
-
-
 @pytest.mark.slow
-def test_a_graph_run_stands_still_then_ends_as_the_library(setup, tmp_path):
-    """Through the graph: standing until 0.5 s is static (the recorded states), then
-    the initiation ends as the library's (status and time)."""
-    model, plans, table = setup
-    bag = tmp_path / "rest"
-    code, summary, err = _run("--params", str(_params(tmp_path, 3.0)), "--from-rest",
-                              "--command", "0.30@0.5", "--plans", str(PLANS_DIR),
-                              "--bag", str(bag))
-    library = rest_walk(model, table, plans, parse_schedule("0.30@0.5"), 3.0, SETTINGS)
-    reader = BagReader(bag)
-    modes = [m.message for m in reader.messages(["/mode_change"])]
-    assert [(m.mode, m.refused) for m in modes[:2]] == [(STANDING, False),
-                                                        (INITIATION, False)]
-    states = [s for m in reader.messages(["/biped_state_batch"]) for s in m.message.states]
-    t = np.array([s.header.stamp.sec + 1e-9 * s.header.stamp.nanosec for s in states])
-    dq = np.array([s.velocity for s in states])
-    standing = t < 0.5
-    assert standing.sum() > 400 and np.abs(dq[standing]).max() < REST_RATE
-    assert summary["phases"][0]["mode"] == STANDING
-    assert summary["phases"][0]["end"] == pytest.approx(0.5, abs=0.02)  # /clock: 20 ms
-    if library.failure is None:
-        assert code == 0 and summary["status"] == "done", err[-2000:]
-    else:
-        assert code == 1 and summary["status"] == library.failure.kind
-        # the command's moment: the first /clock at or after 0.5 s (every 20 ms)
-        assert summary["sim_time_s"] == pytest.approx(library.failure.time, abs=0.025)
-
-
-@pytest.mark.slow
-@pytest.mark.skipif(not COMMITTED, reason="the library's plans are not in config/ yet")
 def test_rest_to_rest_through_the_graph(tmp_path):
     bag = tmp_path / "rest_to_rest"
     code, summary, err = _run("--from-rest", "--command", "0.30@0 0.40@8 stop@16",
                               "--bag", str(bag))
     assert code == 0 and summary["status"] == "done", err[-2000:]
+    assert summary["detail"].startswith("at rest after ")
     modes = [p["mode"] for p in summary["phases"]]
-    assert modes[:2] == [STANDING, INITIATION] and modes[-2:] == [STOPPING, STANDING]
+    assert modes == [STANDING, INITIATION, CHANGE, STEADY, CHANGE, STEADY, STOPPING, STANDING]
+    assert [p["target_speed"] for p in summary["phases"]][1:6] == [0.30, 0.30, 0.30, 0.40,
+                                                                   0.40]
+    for before, after in zip(summary["phases"], summary["phases"][1:], strict=False):
+        assert before["end"] == after["start"]
+    assert sum(p["steps"] for p in summary["phases"]) == summary["steps"]
     assert summary["final_speed"] == 0.0
-    changes = [m.message for m in BagReader(bag).messages(["/mode_change"])]
-    assert [c.mode for c in changes if not c.refused][-1] == STANDING
+    reader = BagReader(bag)
+    changes = [m.message for m in reader.messages(["/mode_change"]) if not m.message.refused]
+    assert [c.mode for c in changes] == [STANDING, INITIATION, WALKING, WALKING, STOPPING,
+                                         STANDING]
+    last = [s for m in reader.messages(["/biped_state_batch"]) for s in m.message.states][-1]
+    assert np.abs(np.array(last.velocity)).max() < REST_RATE

@@ -44,6 +44,11 @@ def _initiation_plan():
                    "the run starts on UVG's cycle")
 
 
+def _stopping_plan():
+    return setting("", "from rest: the stopping plan (optim.transient JSON) that brings the "
+                   "biped from UVG's cycle to rest")
+
+
 def _executor():
     return setting(DEFAULT_EXECUTOR, "rclpy executor of the node's process: events "
                    "(EventsExecutor, dispatch in C++) or single_threaded "
@@ -149,6 +154,7 @@ class BipedSimSettings(_LoopNodeSettings, _SensorSettings):
                            "per the sensor_* parameters), the state_estimator making "
                            "/biped_state of them", choices=PROFILES)
     initiation_plan: str = _initiation_plan()
+    stopping_plan: str = _stopping_plan()
 
     slope_deg: float = setting(0.0, "ground slope the biped walks on (deg; downhill < 0)",
                                range=(-10.0, 10.0))
@@ -234,8 +240,7 @@ class ModeManagerSettings(_LoopNodeSettings):
                                       "mean speed is within this fraction of the target",
                                       range=(1e-6, 1.0))
     initiation_plan: str = _initiation_plan()
-    stopping_plan: str = setting("", "from rest: the stopping plan (optim.transient JSON) "
-                                 "that brings the biped from UVG's cycle to rest")
+    stopping_plan: str = _stopping_plan()
     torque_limit: float = setting(TORQUE_LIMIT_NM, "from rest: the stand controller's and "
                                   "the plan tracker's torque limit (N m)", range=(0.0, 1e4))
 

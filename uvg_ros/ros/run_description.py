@@ -189,7 +189,8 @@ def _node_sets(name: str, run_file: RunFile, biped_file: Path, bag_path: Path,
         sets.update(steps=run_file.values[name]["steps"], mode=run_file.values[name]["mode"])
         if run_file.controller == MODES_CONTROLLER:  # at the first speed's a*, or standing
             sets.update({k: run_file.values[name][k]
-                         for k in ("a_star_deg", "initiation_plan", "max_time")})
+                         for k in ("a_star_deg", "initiation_plan", "stopping_plan",
+                                   "max_time")})
     elif name == CONTROLLERS[MODES_CONTROLLER]:
         # its start and the UVG settings it takes from the uvg_controller section, which
         # the node itself does not read
@@ -228,7 +229,8 @@ def _commanded_overrides(command, start, rest, steps) -> dict:
         overrides[manager].update(a_star_deg=a_star_deg, start_speed=speed)
     if rest is not None:
         initiation, stopping, max_time = rest
-        overrides["biped_sim"].update(initiation_plan=str(initiation), steps=steps or 0)
+        overrides["biped_sim"].update(initiation_plan=str(initiation),
+                                      stopping_plan=str(stopping), steps=steps or 0)
         if max_time:
             overrides["biped_sim"]["max_time"] = max_time
         overrides[manager].update(initiation_plan=str(initiation), stopping_plan=str(stopping))

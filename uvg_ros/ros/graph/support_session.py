@@ -12,17 +12,27 @@ period (from the previous heelstrike, or the lift-off that began the first step)
 length (between the feet's contact points at the landing). The run ends at ``steps``
 heelstrikes or ``max_time`` (0: none), at a failure, or from outside (``end``: the
 mode manager's "at rest", a controller timeout, a signal).
+
+The contact rules of a robot meant to stand are the library's walk from rest's
+(``gait.from_rest``), keyed by the mode the mode manager announces (``mode``): while
+standing or stopping a foot that leaves an impact slower than ``RESTING_LIFT`` stays
+down (a touchdown), and when the stopping plan's step is over without a landing, a
+swing foot within ``LANDING_GAP`` of the ground is put down; knee buckling is watched at
+the stopping step's planned crouch (``optim.transient.REST_BUCKLE_DEG``).
 """
 
 from __future__ import annotations
 
 import math
-from dataclasses import dataclass, field
+from dataclasses import dataclass, field, replace
 
 import numpy as np
 
+from uvg_ros.control.modes import STANDING, STOPPING
+from uvg_ros.gait.from_rest import LANDING_GAP, RESTING_LIFT
 from uvg_ros.model.equations import BipedModel
 from uvg_ros.model.names import HIP_X
+from uvg_ros.optim.transient import REST_BUCKLE_DEG
 from uvg_ros.sim.controller import State
 from uvg_ros.sim.session import DONE, RUNNING, Counters
 from uvg_ros.sim.simulator import SimConfig
@@ -46,9 +56,13 @@ class SupportSession:
     limits: np.ndarray = field(default_factory=lambda: np.full(4, np.inf))
     config: SimConfig | None = None
     counters: Counters = field(default_factory=Counters)
+    stopping_period: float = math.inf  # s: the stopping plan's step
 
     def __post_init__(self):
-        self.support = SupportSimulator(self.model, self.config)
+        self.support = SupportSimulator(self.model, replace(self.config or SimConfig(),
+                                                            buckle_deg=REST_BUCKLE_DEG))
+        self.resting = True                # standing or stopping: resting contacts
+        self.touch_down_at: float | None = None  # stopping: when its step is over
         self.support.sim.compiled_integrator()  # built now, not in the first period
         self.model.fast_kinematics  # noqa: B018 (a cached property: built here)
         self.support.stand(np.asarray(self.q_stand, float))
@@ -97,8 +111,18 @@ class SupportSession:
             raise RuntimeError("the run has ended")
         self.held = np.asarray(tau, float)
         self.counters.commands_applied += 1
+        support = self.support
+        if self.resting:
+            events = support.hold(self.period, _Held(self.held, self.period),
+                                  resting_lift=RESTING_LIFT)
+        else:
+            events = support.advance(self.period, self.held)
+        if self.touch_down_at is not None and support.t >= self.touch_down_at - 1e-12:
+            self.touch_down_at = None  # once, as the library's stopping step
+            touched = support.touch_down(LANDING_GAP) if not events else None
+            events = events + ([touched] if touched is not None else [])
         out = []
-        for event in self.support.advance(self.period, self.held):
+        for event in events:
             if event.kind == "liftoff":
                 self._step_start = event.time
                 continue
@@ -116,6 +140,11 @@ class SupportSession:
     def end(self, status: str, detail: str = ""):
         if not self.finished:
             self.status, self.detail = status, detail
+
+    def mode(self, mode: str, time_s: float):
+        """The mode manager's mode from ``time_s`` on (its /mode_change)."""
+        self.resting = mode in (STANDING, STOPPING)
+        self.touch_down_at = time_s + self.stopping_period if mode == STOPPING else None
 
     # ------------------------------------------------------------------ internals
     def _front(self) -> int:
@@ -145,13 +174,25 @@ class SupportSession:
             (self.completed[-1].time - self.t0)
 
 
-def standing_session(model: BipedModel, values: dict, plan_file, config) -> SupportSession:
+class _Held:
+    """Torques held constant, as a controller of period ``period`` (``hold``'s)."""
+
+    def __init__(self, tau, period: float):
+        self.tau, self.period = tau, period
+
+    def torques(self, state: State) -> np.ndarray:
+        return self.tau
+
+
+def standing_session(model: BipedModel, values: dict, plan_file, stopping_file,
+                     config) -> SupportSession:
     """biped_sim's session of a run from rest: standing at the rest posture of the
-    initiation plan in ``plan_file``, with biped_sim's parameter ``values``."""
+    initiation plan in ``plan_file`` (the stopping plan's step period from
+    ``stopping_file``), with biped_sim's parameter ``values``."""
     from uvg_ros.optim import transient
 
-    plan = transient.load(plan_file, model)
-    q_stand, _ = plan.rest_state(model)
+    q_stand, _ = transient.load(plan_file, model).rest_state(model)
     return SupportSession(model, values["control_period"], q_stand, steps=values["steps"],
                           max_time=values["max_time"], limits=np.array(values["torque_limits"]),
-                          config=config)
+                          config=config,
+                          stopping_period=transient.load(stopping_file, model).period)

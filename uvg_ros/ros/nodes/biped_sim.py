@@ -132,8 +132,10 @@ class BipedSim(Node):
             "its C code)")
         self.model = BipedModel(self.params)
         if v["initiation_plan"]:  # standing in double support (graph.support_session)
-            self.session = standing_session(self.model, v, parameters.data_file(
-                NAME, v["initiation_plan"], "initiation_plan"), sim_config(v["integrator"]))
+            self.session = standing_session(
+                self.model, v, *(parameters.data_file(NAME, v[name], name)
+                                 for name in ("initiation_plan", "stopping_plan")),
+                sim_config(v["integrator"]))
         else:
             q0, dq0, stance = initial_state(v, self.params, self.model, log)
             self.session = SimSession(self.model, math.radians(v["slope_deg"]),
@@ -426,7 +428,11 @@ class BipedSim(Node):
             self.step(verdict.tau, verdict.stamp)
 
     def on_mode_change(self, msg: ModeChange):
-        """From rest: standing again after stopping ends the run, done."""
+        """From rest: the session follows the mode (its resting contacts); standing
+        again after stopping ends the run, done."""
+        if msg.refused:
+            return
+        self.session.mode(msg.mode, from_time(msg.header.stamp) * 1e-9)
         if self.protocol.running and msg.mode == ModeChange.MODE_STANDING and \
                 msg.previous_mode == ModeChange.MODE_STOPPING and not msg.refused:
             self.end(DONE, f"at rest after {self.session.steps_completed} steps")
