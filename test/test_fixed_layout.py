@@ -257,7 +257,7 @@ def test_the_simulator_refuses_a_bad_command_on_the_fast_path_too(domain_id):
         # at the loop's first commands cost a 1 kHz realtime run 5 deadlines
         learnt = {size for size, layout in sim.command_reader._layouts.items() if layout}
         assert learnt == {len(serialize_message(command_template(label)))
-                          for label in ("uvg", "nmpc")}
+                          for label in ("uvg", "nmpc", "modes")}
         sim.get_logger = lambda: type("Quiet", (), {"warning": lambda *a, **k: None})()
         sim.protocol.start()
         sim.publish_state()

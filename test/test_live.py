@@ -30,6 +30,8 @@ LAYOUT = REPO / "config" / "foxglove" / "uvg_live.json"
 STEPS = 3
 #: Bound on a run and on the client's waits, s.
 BOUND = 120.0
+#: What a plain UVG run sends of the forwarded topics.
+SENT = tuple(t for t in FORWARDED if t is not topics.MODE_CHANGE)
 
 
 def free_port() -> int:
@@ -123,7 +125,9 @@ def test_live_view_serves_every_topic_and_leaves_the_run_unchanged(tmp_path, dom
     try:
         client = connect(LIVE_HOST, port, timeout=BOUND)
         assert listening_addresses(port) == {"0100007F"}  # 127.0.0.1, nothing else
-        got = client.collect({t.name for t in FORWARDED}, timeout=BOUND)
+        # every forwarded topic but the mode manager's, which a run without speed
+        # commands does not start (test_run_commands.py has it in the bag)
+        got = client.collect({t.name for t in SENT}, timeout=BOUND)
         advertised = {c["topic"]: c for c in client.channels.values()}
         client.close()
         live = summary(proc)
@@ -136,7 +140,7 @@ def test_live_view_serves_every_topic_and_leaves_the_run_unchanged(tmp_path, dom
         channel = advertised[t.name]
         assert (channel["encoding"], channel["schemaEncoding"], channel["schemaName"]) == (
             "cdr", "ros2msg", t.type)
-        assert got.get(t.name), f"no message on {t.name}: {sorted(got)}"
+        assert t not in SENT or got.get(t.name), f"no message on {t.name}: {sorted(got)}"
     states = [deserialize_message(data, message_class(topics.JOINT_STATES.type))
               for _, data in got[topics.JOINT_STATES.name]]
     assert all(list(s.name) == [*MOTOR_NAMES, "torso"] for s in states)

@@ -198,7 +198,7 @@ def test_only_the_control_loop_asks_for_short_slices():
     them."""
     declares = {name for name, params in NODES.items()
                 if any(p.name == "sched_slice_us" for p in params)}
-    assert declares == {"biped_sim", "uvg_controller", "nmpc_controller"}
+    assert declares == {"biped_sim", "uvg_controller", "nmpc_controller", "mode_manager"}
     values = describe_run(UVG).run_file.values
     assert values["biped_sim"]["sched_slice_us"] == 100
     assert values["uvg_controller"]["sched_slice_us"] == 100
