@@ -24,7 +24,7 @@ from uvg_ros.control.plan_tracker import PlanTracker
 from uvg_ros.control.stand import StandController
 from uvg_ros.control.uvg import UvgSettings
 from uvg_ros.gait.from_rest import REST_RATE, rest_walk
-from uvg_ros.gait.rest import CONFIG_DIR, rest_plans
+from uvg_ros.gait.rest import rest_plans
 from uvg_ros.gait.speed_table import speed_table
 from uvg_ros.gait.standing import Standing, check_static, holding, static_check
 from uvg_ros.model.names import HIP_X
@@ -80,6 +80,22 @@ def test_standing_holds_in_double_support(model, plans):
     assert events == [] and sim.failure is None and sim.double_support
     assert np.max(np.abs(sim.state.dq)) < 1e-9
     assert np.max(np.abs(sim.state.q - q)) < 1e-9
+
+
+def test_stand_controller_damps_a_push(model, plans):
+    """From the stopping plan's landing posture (where a stop stands; both feet carry
+    ~120-140 N) with rates up to ~0.07 rad/s (a push, projected onto both feet's
+    constraints) the stand controller brings every rate below 1e-3 (REST_RATE) within
+    1 s, both feet down throughout. (The initiation's posture leans onto the front
+    foot, the rear one at its 30 N bound: a push of 0.02 rad/s lifts the rear foot.)"""
+    q, _ = plans.stopping.rest_state(model)
+    sim = SupportSimulator(model)
+    pushed = sim.both_feet_impact(q, np.full(model.n, 0.005))
+    assert np.max(np.abs(pushed)) > 0.01
+    sim.stand(q, dq=pushed)
+    stand = StandController(model, q, holding(model, q)[0])
+    assert sim.hold(1.0, stand) == [] and sim.failure is None
+    assert np.max(np.abs(sim.state.dq)) < REST_RATE
 
 
 def test_plan_torques_lift_the_rear_foot(model, plans):
@@ -178,18 +194,61 @@ def test_walk_from_rest_ends_at_rest(model, walked):
     assert _static(model, traj.q[-1]) == []
 
 
+@pytest.fixture(scope="module")
+def on_cycle(model, plans):
+    """A walk from rest at the speed of the initiation plan's own cycle (no a* ramp),
+    stopped at 6 s, asked to walk again at 7 s (refused: no plan starts there)."""
+    from uvg_ros.control.modes import WalkRequest
+
+    table = speed_table(model, SETTINGS)
+    speed = table.speed_for(plans.initiation.a_star)
+    return rest_walk(model, table, plans, [WalkRequest(0.0, speed), WalkRequest(6.0, None),
+                                           WalkRequest(7.0, speed)], settings=SETTINGS)
+
+
+def _post_impact_errors(model, walked, cycle):
+    """Per step after the initiation's: (max |angle error| deg, max |rate error| rad/s)
+    of the state just after its heelstrike against the cycle's post-impact state."""
+    from uvg_ros.model import relabel
+
+    traj, na = walked.trajectory, model.n_angles
+    out = []
+    for t, _ in walked.steps[:-1]:
+        k = next(i for i in range(len(traj.t)) if traj.t[i] >= t - 1e-12
+                 and traj.stance[i] in (1, 2))
+        z = model.reduced_from_state(traj.q[k], traj.dq[k])
+        if traj.stance[k] == 2:
+            z = relabel.minimal(na) @ z
+        out.append((float(np.degrees(np.max(np.abs(z[:na] - cycle.z0[:na])))),
+                    float(np.max(np.abs(z[na:] - cycle.z0[na:])))))
+    return out
+
+
 @pytest.mark.slow
-def test_initiation_hands_over_on_the_cycle(model, plans, walked):
-    """The initiation's one step lands on UVG's cycle: the steps after it keep the
-    cycle's speed within 1 % (ModeMachine's settle tolerance), so the first walking
-    phase settles at once."""
+def test_initiation_reaches_the_cycle(model, plans, on_cycle):
+    """The initiation's one step hands over to UVG at its heelstrike, and from there the
+    walk is on UVG's cycle: every walking step's speed is within 1 % of the cycle's
+    (ModeMachine's settle tolerance), and after the first walking step the post-impact
+    state is within 0.05 rad/s of the cycle's, its angles within 0.3 deg over the last
+    three steps (the landing's errors, 0.77 deg and 3.4 rad/s at the trailing knee whose
+    lock the impact released, decay under UVG's stable cycle)."""
     from uvg_ros.gait.rest import cycle_step
 
-    speed = cycle_step(model, A_STAR, SETTINGS).speed
-    initiation = next(p for p in walked.phases if p.name == INITIATION)
+    cycle = cycle_step(model, A_STAR, SETTINGS)
+    assert on_cycle.status == "done", on_cycle.failure
+    initiation = next(p for p in on_cycle.phases if p.name == INITIATION)
     assert initiation.steps == 1
-    walking = [s for t, s in walked.steps[1:-1]]
-    assert walking and all(abs(s - speed) <= 0.01 * speed for s in walking)
+    handover = next(s for s in on_cycle.switches if s.from_mode == INITIATION)
+    assert handover.time_s == pytest.approx(on_cycle.steps[0][0]) and handover.step == 1
+    walking = [speed for _, speed in on_cycle.steps[1:-1]]
+    assert len(walking) >= 5
+    assert all(abs(v - cycle.speed) <= 0.01 * cycle.speed for v in walking)
+    errors = _post_impact_errors(model, on_cycle, cycle)
+    assert all(rate < 0.05 for _, rate in errors[1:])
+    assert all(angle < 0.3 for angle, _ in errors[-3:])
+    assert on_cycle.final_mode == STANDING
+    assert [r.request.time_s for r in on_cycle.refusals] == [7.0]
+    assert "after a stop" in on_cycle.refusals[0].reason
 
 
 @pytest.mark.slow
@@ -216,4 +275,3 @@ def test_cli_walk_from_rest_json():
     modes = [p["mode"] for p in out["phases"]]
     assert modes[0] == STANDING and modes[1] == INITIATION and modes[-1] == STANDING
     assert all({"mode", "start", "end", "steps", "cot"} <= set(p) for p in out["phases"])
-    assert CONFIG_DIR.is_dir()
