@@ -165,6 +165,10 @@ class ModeDriver:
             return self._refuse(request, "stopping is not available: the run started on "
                                 "UVG's cycle, without the stopping plan; still walking at "
                                 f"{machine.target_speed:.3f} m/s")
+        if not request.is_stop and any(sw.to_mode == STOPPING for sw in machine.switches):
+            return self._refuse(request, f"{request.speed:g} m/s after a stop: a start from "
+                                "the stopping posture has no plan (initiation starts from "
+                                f"its own); still {machine.mode}")
         if request.is_stop and machine.mode == WALKING:
             # the stopping plan starts on its own cycle: approach it first
             self.stop_wanted = True
