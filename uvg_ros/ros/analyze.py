@@ -31,7 +31,11 @@ line per missing topic, and exits ``PARTIAL`` (3) unless ``--allow-partial``.
 ``gait.nmpc_walk.cot_window`` takes of a library walk).
 
 ``--plot DIR`` writes Figs. 5-7-style figures: ``phase.png`` (joint angle vs rate),
-``torques.png`` (motor torques vs time), ``power.png`` (motor power |tau omega|).
+``torques.png`` (motor torques vs time), ``power.png`` (motor power |tau omega|), and
+for a run with the mode manager ``speed_mode.png`` (speed and phase against time).
+
+A run with the mode manager (``/mode_change``) also gets ``phases``
+(``bag.phases.analyze_phases``).
 """
 
 from __future__ import annotations
@@ -52,6 +56,7 @@ from uvg_ros.model.equations import BipedModel
 from uvg_ros.model.names import MOTOR_NAMES, coordinate_names
 from uvg_ros.ros import topics
 from uvg_ros.ros.bag import BIPED_METADATA, BagError, BagReader, state_batch
+from uvg_ros.ros.bag import phases as bag_phases
 from uvg_ros.ros.output_paths import check_directory
 
 #: Exit code of ``uvg-ros analyze`` when a topic is missing and --allow-partial is not given.
@@ -378,6 +383,8 @@ def analyze(path, biped=None, window: tuple[int, int] | None = None) -> dict:
     omega = model.joint_rates(dq[tau_rows].T).T.reshape(-1, len(MOTOR_NAMES))
     result["_series"] = {"t": t, "q": q, "dq": dq, "names": names,
                          "tau_t": stamps * 1e-9, "tau": tau, "omega": omega}
+    # the mode manager's phases, when it ran (bag.phases)
+    result["phases"] = bag_phases.analyze_phases(reader, result["_series"], model)
     return result
 
 
@@ -388,7 +395,8 @@ def planned_plots(result: dict, directory) -> list[Path]:
     if not len(s["t"]):
         return []  # no states: nothing to plot (the warning names the topic)
     return [out / "phase.png"] + ([out / "torques.png", out / "power.png"]
-                                  if len(s["tau"]) else [])
+                                  if len(s["tau"]) else []) + \
+        ([out / "speed_mode.png"] if result.get("phases") else [])
 
 
 def plot(result: dict, directory) -> list[Path]:
@@ -431,6 +439,8 @@ def plot(result: dict, directory) -> list[Path]:
         written.append(out / f"{name}.png")
         fig.savefig(written[-1], dpi=120)
         plt.close(fig)
+    if result.get("phases"):  # the mode manager ran: speed and mode against time
+        written.append(bag_phases.plot_speed_and_mode(result, out / "speed_mode.png", plt))
     return written
 
 
@@ -512,6 +522,8 @@ def print_result(result: dict, window) -> None:
         print(f"  steps {window[0] + 1}..{sum(window)}: " + (
             "the run closed fewer steps" if w is None else
             f"COT {w['cot']:.5f}, {w['energy_j']:.3f} J over {w['distance_m']:.3f} m"))
+    for line in bag_phases.phase_lines(r.get("phases") or []):
+        print(line)
     for st in r["per_step"] or []:
         print(f"  step {st['step_index']:3d}: COT {fmt(st['cot'], '.5f')}, "
               f"{st['distance_m']:.4f} m, {fmt(st['speed_mps'], '.4f')} m/s")

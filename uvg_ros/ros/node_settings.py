@@ -38,6 +38,17 @@ WAIT_FOR_DESCRIPTION = ("before the first state, wait until each listed topic ha
                         "empty: start at once")
 
 
+def _initiation_plan():
+    return setting("", "from rest: the initiation plan (optim.transient JSON) whose rest "
+                   "posture the run starts standing in, in static double support; empty: "
+                   "the run starts on UVG's cycle")
+
+
+def _stopping_plan():
+    return setting("", "from rest: the stopping plan (optim.transient JSON) that brings the "
+                   "biped from UVG's cycle to rest")
+
+
 def _executor():
     return setting(DEFAULT_EXECUTOR, "rclpy executor of the node's process: events "
                    "(EventsExecutor, dispatch in C++) or single_threaded "
@@ -142,6 +153,8 @@ class BipedSimSettings(_LoopNodeSettings, _SensorSettings):
                            "(/sensors/joint_encoders, /sensors/imu, /sensors/foot_contacts, "
                            "per the sensor_* parameters), the state_estimator making "
                            "/biped_state of them", choices=PROFILES)
+    initiation_plan: str = _initiation_plan()
+    stopping_plan: str = _stopping_plan()
 
     slope_deg: float = setting(0.0, "ground slope the biped walks on (deg; downhill < 0)",
                                range=(-10.0, 10.0))
@@ -206,6 +219,40 @@ class UvgNodeSettings(_LoopNodeSettings):
 
     wait_for_subscribers: tuple[str, ...] = _controller_wait_for()
     diagnostics_every: int = _diagnostics_every("updates")
+
+
+@dataclass(frozen=True)
+class ModeManagerSettings(_LoopNodeSettings):
+    """mode_manager's own parameters (then ``UvgSettings``' fields): the controller node
+    that walks under UVG at the commanded speeds (``uvg_ros.ros.nodes.mode_manager``)."""
+
+    wait_for_subscribers: tuple[str, ...] = _controller_wait_for()
+    diagnostics_every: int = _diagnostics_every("updates")
+    start_speed: float = setting(0.0, "speed (m/s) the run starts walking at, on UVG's "
+                                 "cycle at a_star_deg (uvg-ros run sets it from the first "
+                                 "command); 0: the speed table's speed at a_star_deg",
+                                 range=(0.0, 10.0))
+    ramp_deg_per_step: float = setting(0.25, "a speed change ramps a* by at most this much "
+                                       "per step (deg; gait.commands.RAMP_DEG_PER_STEP, "
+                                       "where a direct change falls at the band's ends)",
+                                       range=(0.001, 10.0))
+    settle_tolerance: float = setting(0.01, "a change phase ends at the first step whose "
+                                      "mean speed is within this fraction of the target",
+                                      range=(1e-6, 1.0))
+    initiation_plan: str = _initiation_plan()
+    stopping_plan: str = _stopping_plan()
+    torque_limit: float = setting(TORQUE_LIMIT_NM, "from rest: the stand controller's and "
+                                  "the plan tracker's torque limit (N m)", range=(0.0, 1e4))
+
+
+@dataclass(frozen=True)
+class WalkCommanderSettings:
+    """walk_commander (``uvg_ros.ros.nodes.walk_commander``): plays a command schedule on
+    /walk_command at sim time (/clock)."""
+
+    executor: str = _executor()
+    command: str = setting("", "the schedule: 'SPEED@TIME' (m/s at sim s) or 'stop@TIME', "
+                           "separated by spaces, e.g. '0.30@0 0.40@8'; empty: no command")
 
 
 @dataclass(frozen=True)
