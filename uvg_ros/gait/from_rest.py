@@ -38,6 +38,8 @@ from uvg_ros.control.modes import (
     Switch,
     WalkRequest,
 )
+from uvg_ros.control.nmpc import NmpcProblem, NmpcSettings
+from uvg_ros.control.nmpc_plan import PlanNmpc
 from uvg_ros.control.plan_tracker import PlanTracker
 from uvg_ros.control.stand import StandController
 from uvg_ros.control.uvg import UvgSettings
@@ -47,9 +49,11 @@ from uvg_ros.gait.rest import RestPlans, cycle_step
 from uvg_ros.gait.speed_table import SpeedTable
 from uvg_ros.gait.standing import TORQUE_LIMIT, holding
 from uvg_ros.metrics.phases import PhaseMetrics, trajectory_phases
+from uvg_ros.model import relabel
 from uvg_ros.model.equations import BipedModel
 from uvg_ros.model.names import HIP_X
 from uvg_ros.optim.transient import REST_BUCKLE_DEG
+from uvg_ros.sim.controller import Controller
 from uvg_ros.sim.simulator import SimConfig
 from uvg_ros.sim.support import SupportSimulator
 from uvg_ros.sim.trajectory import Failure, Trajectory
@@ -67,6 +71,15 @@ RESTING_LIFT = 0.01
 LANDING_GAP = 1e-3
 #: s of standing kept at the end of a run that stopped (the static hold, shown).
 FINAL_HOLD = 0.5
+#: What tracks the transient plans: ``control.plan_tracker.PlanTracker`` (plan torques,
+#: joint PD and the balance shift) or ``control.nmpc_plan.PlanNmpc``.
+TRACKERS = ("pd", "nmpc")
+#: m: the swing foot's height from which the NMPC takes over a plan (the PD before).
+NMPC_LIFT = 0.005
+#: 1/(N m)^2: the NMPC's weight on the torques' deviation from a plan's (its default
+#: 0.05 lifts the stance foot within 0.02 s of taking over the initiation; 0.5 is the
+#: one tried that finishes the step: docs/perf/rest_to_rest_2026-12.md).
+NMPC_R = 0.5
 #: s per chunk of a standing hold (progress and request times).
 HOLD_CHUNK = 0.05
 
@@ -100,17 +113,20 @@ class RestWalk:
 
 def rest_walk(active: BipedModel, table: SpeedTable, plans: RestPlans, requests,
               duration: float | None = None, settings: UvgSettings | None = None,
-              config: SimConfig | None = None) -> RestWalk:
+              config: SimConfig | None = None, tracker: str = "pd") -> RestWalk:
     """Walk ``requests`` (``WalkRequest`` list) from rest (module docstring) until
     ``duration`` s, or, when the schedule ends with a stop, until at rest and held
     ``FINAL_HOLD`` s. ``config`` defaults to the simulator's with buckling watched at
-    ``optim.transient.REST_BUCKLE_DEG`` (the stopping step's planned crouch)."""
+    ``optim.transient.REST_BUCKLE_DEG`` (the stopping step's planned crouch).
+    ``tracker``: what tracks the transient plans (``TRACKERS``)."""
+    if tracker not in TRACKERS:
+        raise UvgError(f"tracker must be one of {', '.join(TRACKERS)} (got {tracker!r})")
     requests = sorted(requests, key=lambda r: r.time_s)
     if not requests:
         raise UvgError("the command schedule is empty")
     end = duration if duration is not None else requests[-1].time_s + 30.0
     run = _RestRun(active, table, plans, requests, settings,
-                   config or SimConfig(buckle_deg=REST_BUCKLE_DEG))
+                   config or SimConfig(buckle_deg=REST_BUCKLE_DEG), tracker)
     with progress.bar("walk from rest", total=end, unit="s") as shown:
         while run.sim.failure is None and run.sim.t < end - 1e-9:
             run.deliver()
@@ -123,8 +139,10 @@ def rest_walk(active: BipedModel, table: SpeedTable, plans: RestPlans, requests,
 class _RestRun:
     """The state of one ``rest_walk``: the machine, the simulator, the controllers."""
 
-    def __init__(self, active, table, plans, requests, settings, config):
+    def __init__(self, active, table, plans, requests, settings, config, tracker):
         self.active, self.table, self.plans = active, table, plans
+        self.tracker = tracker
+        self._nmpc_problem: NmpcProblem | None = None
         self.machine = ModeMachine(band=table.band, initiation_steps=1)
         self.sim = SupportSimulator(active, config)
         q_stand, _ = plans.initiation.rest_state(active)
@@ -191,8 +209,7 @@ class _RestRun:
 
     def _initiation(self) -> bool:
         plan = self.plans.initiation
-        speed = self._stepped(self.sim.step(PlanTracker(self.active, plan, self.sim.t,
-                                                        torque_limit=TORQUE_LIMIT)))
+        speed = self._stepped(self.sim.step(self._tracking(plan)))
         if speed is None:
             return False
         self.a_now = plan.a_star
@@ -220,7 +237,7 @@ class _RestRun:
 
     def _stopping_step(self) -> bool:
         sim, plan = self.sim, self.plans.stopping
-        tracker = PlanTracker(self.active, plan, sim.t, torque_limit=TORQUE_LIMIT)
+        tracker = self._tracking(plan)
         self.jumps["uvg_to_stopping"] = _jump(sim, tracker)
         events = sim.step(tracker, limit=plan.period, resting_lift=RESTING_LIFT)
         if not events and sim.failure is None:
@@ -240,12 +257,46 @@ class _RestRun:
                                      torque_limit=TORQUE_LIMIT)
         return True
 
+    def _tracking(self, plan) -> Controller:
+        """The controller tracking ``plan`` from now (``self.tracker``)."""
+        if self.tracker == "pd":
+            return PlanTracker(self.active, plan, self.sim.t, torque_limit=TORQUE_LIMIT)
+        settings = NmpcSettings(torque_limit=TORQUE_LIMIT, clearance_active=0.0, r=NMPC_R)
+        if self._nmpc_problem is None:  # compiles C once for both plans
+            self._nmpc_problem = NmpcProblem(self.active, settings)
+        pd = PlanTracker(self.active, plan, self.sim.t, torque_limit=TORQUE_LIMIT)
+        return _SingleStanceNmpc(self.active, self.sim, pd, PlanNmpc(
+            self.active, plan, self.sim.t, settings, self._nmpc_problem))
+
     def result(self) -> RestWalk:
         traj = self.sim.trajectory()
         phases = self.machine.close(self.sim.t, self.steps_done)
         return RestWalk(traj, self.machine.switches, self.machine.refusals, phases,
                         trajectory_phases(self.active, traj, phases), self.step_log,
                         self.jumps, self.sim.failure, self.machine.mode)
+
+
+class _SingleStanceNmpc:
+    """The NMPC once the swing foot is ``NMPC_LIFT`` clear of the ground: its prediction
+    is single stance, so while both feet are down (an initiation's start) and while the
+    rear foot creeps up (the plan lifts it 0.1 mm in its first 5 ms, which a
+    prediction Ts apart cannot hold off the ground) the plan's PD tracker acts."""
+
+    def __init__(self, active: BipedModel, sim: SupportSimulator, pd: PlanTracker,
+                 nmpc: PlanNmpc):
+        self.active, self.sim, self.pd, self.nmpc = active, sim, pd, nmpc
+        self.period = nmpc.period
+        self.height = active.fast[("events_z", 1)]
+        self.W = relabel.minimal(active.n_angles)
+        self.lifted = False
+
+    def torques(self, state) -> np.ndarray:
+        if not self.lifted and not self.sim.double_support:
+            z = self.active.reduced_from_state(np.asarray(state.q, float),
+                                               np.asarray(state.dq, float))
+            z = self.W @ z if state.stance == 2 else z
+            self.lifted = float(np.ravel(self.height(z)[0])[0]) >= NMPC_LIFT
+        return (self.nmpc if self.lifted else self.pd).torques(state)
 
 
 def _ramp_to(a_from: float, a_to: float) -> list[float]:
