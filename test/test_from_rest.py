@@ -8,6 +8,7 @@ The plans are the committed config/initiation_a-0.600.json and stopping_a-0.600.
 
 from __future__ import annotations
 
+import dataclasses
 import json
 import math
 import subprocess
@@ -275,3 +276,28 @@ def test_cli_walk_from_rest_json():
     modes = [p["mode"] for p in out["phases"]]
     assert modes[0] == STANDING and modes[1] == INITIATION and modes[-1] == STANDING
     assert all({"mode", "start", "end", "steps", "cot"} <= set(p) for p in out["phases"])
+
+
+def test_plan_nmpc_indexes_the_plan_from_its_start(model, plans):
+    """PlanNmpc reads the plan at t - t_start: at the plan's rest state 5 s into a run
+    its first update sees no tracking error (the plan's node 0; indexed by the run's
+    time it would compare with the plan's end, degrees away), and its torques are
+    finite and within the limit. Another design's plan and phase 'hip' are refused."""
+    from uvg_ros.control.nmpc import NmpcProblem, NmpcSettings
+    from uvg_ros.control.nmpc_plan import PlanNmpc
+    from uvg_ros.errors import UvgError
+    from uvg_ros.sim.controller import State
+
+    settings = NmpcSettings()
+    plan = plans.initiation
+    ctrl = PlanNmpc(model, plan, 5.0, settings, NmpcProblem(model, settings))
+    q, dq = plan.rest_state(model)
+    out = ctrl.update(State(5.0, q, dq, 1))
+    assert out.angle_error_deg < 1e-6  # the same state, interpolation round-off only
+    assert np.all(np.isfinite(out.tau)) and np.max(np.abs(out.tau)) <= settings.torque_limit
+    with pytest.raises(UvgError, match="phase"):
+        PlanNmpc(model, plan, 0.0, NmpcSettings(phase="hip"))
+    with pytest.raises(UvgError, match="another design"):
+        PlanNmpc(model, dataclasses.replace(plan, fingerprint="0" * 64), 0.0, settings)
+    with pytest.raises(UvgError, match="tracker"):
+        rest_walk(model, None, plans, parse_schedule("0.30@0"), tracker="lqr")
