@@ -391,18 +391,19 @@ def test_a_bag_directory_is_analysed_as_its_single_file(capsys, full_bag, tmp_pa
 def test_a_killed_recorders_bag_is_analysed_up_to_its_last_flush(capsys, full_bag,
                                                                   tmp_path):
     total = sum(BagReader(full_bag).info.counts.values())
-    # Half the messages, or up to the first COT report, the first periodic status or the
-    # first heelstrike if that came later: the recorder's arrival order varies from run
+    # Half the messages, or up to the first state batch, COT report, periodic status or
+    # heelstrike if that came later: the recorder's arrival order varies from run
     # to run, a fast run of ~1 s wall sees its first 0.5 s status late in it, and when the
     # recorder falls behind it takes each topic's queue in turn (a loaded run has had the
     # first heelstrike, at 0.58 s of 1.74 s simulated, at message 889 of 1415).
     topics = [m.topic for m in BagReader(full_bag).messages(decode=False)]
-    first_report, first_status = topics.index(CR), topics.index(SS)
+    first_batch, first_report, first_status = (topics.index(BB), topics.index(CR),
+                                                topics.index(SS))
     first_strike = next(i for i, m in enumerate(BagReader(full_bag).messages())
                         if m.topic == GE and m.message.event == "heelstrike")
     bag = tmp_path / "killed.mcap"
-    kept = killed_copy(full_bag, bag, max(total // 2, first_report + 1, first_status + 1,
-                                          first_strike + 1))
+    kept = killed_copy(full_bag, bag, max(total // 2, first_batch + 1, first_report + 1,
+                                          first_status + 1, first_strike + 1))
     counts = {}
     for m in kept:
         counts[m.topic] = counts.get(m.topic, 0) + 1
