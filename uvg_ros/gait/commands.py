@@ -75,8 +75,16 @@ class LawBank:
         self.period = period
         self._laws: dict[float, CompiledUvgController] = {}
 
+    @staticmethod
+    def key(a_star: float) -> float:
+        return round(float(a_star), 12)
+
+    def built(self, a_star: float) -> CompiledUvgController | None:
+        """The law of ``a_star`` if it is made already, else None (nothing is built)."""
+        return self._laws.get(self.key(a_star))
+
     def controller(self, a_star: float) -> CompiledUvgController:
-        key = round(float(a_star), 12)
+        key = self.key(a_star)
         if key not in self._laws:
             self._laws[key] = CompiledUvgController(
                 UvgLaw(self.reference, key, self.settings), self.period)

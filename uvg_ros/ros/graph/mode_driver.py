@@ -41,16 +41,13 @@ from uvg_ros.control.modes import (
     Switch,
     WalkRequest,
 )
-from uvg_ros.control.uvg import UvgController, UvgLaw
+from uvg_ros.control.uvg import UvgController
 from uvg_ros.errors import UvgError
-from uvg_ros.gait.commands import ramp, ramp_length
-from uvg_ros.gait.passive import passive_model
+from uvg_ros.gait.commands import LawBank, ramp, ramp_length
+from uvg_ros.gait.from_rest import REST_RATE
 from uvg_ros.gait.speed_table import SpeedTable
 from uvg_ros.model.equations import BipedModel
 from uvg_ros.sim.controller import State
-
-#: rad/s and m/s: every rate below this counts as at rest (``gait.from_rest``'s).
-REST_RATE = 1e-3
 
 
 @dataclass(frozen=True)
@@ -70,28 +67,18 @@ class Decision:
 
 
 class LawShelf:
-    """UVG controllers by a* (rad), each built once; ``prepare`` builds missing ones in
-    a background thread, ``get`` waits for it if it must."""
+    """``gait.commands.LawBank``'s UVG controllers by a* (rad), each built once;
+    ``prepare`` builds missing ones in a background thread, ``get`` waits for it if it
+    must. A law is built outside any lock, so a ``get`` of a law already made never
+    waits for another's build."""
 
     def __init__(self, model: BipedModel, settings):
-        self.reference = passive_model(model.params)
-        self.settings = settings
-        self.laws: dict[float, UvgController] = {}
-        self.lock = threading.Lock()
+        self.bank = LawBank(model, settings)
         self.worker: threading.Thread | None = None
-
-    @staticmethod
-    def key(a_star: float) -> float:
-        return round(float(a_star), 12)
 
     def _build(self, a_stars):
         for a_star in a_stars:
-            with self.lock:
-                if self.key(a_star) in self.laws:
-                    continue
-            law = UvgController(UvgLaw(self.reference, self.key(a_star), self.settings))
-            with self.lock:
-                self.laws[self.key(a_star)] = law
+            self.bank.controller(a_star)
 
     def prepare(self, a_stars):
         """Build the laws of ``a_stars`` in the background (after any build under way)."""
@@ -106,14 +93,12 @@ class LawShelf:
         self.worker.start()
 
     def get(self, a_star: float) -> UvgController:
-        with self.lock:
-            law = self.laws.get(self.key(a_star))
+        law = self.bank.built(a_star)
         if law is not None:
             return law
         if self.worker is not None:
             self.worker.join()
-        self._build([a_star])
-        return self.laws[self.key(a_star)]
+        return self.bank.controller(a_star)
 
 
 class ModeDriver:
